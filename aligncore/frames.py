@@ -1,0 +1,211 @@
+"""Frames, rotations and the attitude-error convention, written once.
+
+Frames
+    n  navigation = local geographic East-North-Up (ENU).
+    b  body: x right, y forward, z up.
+    p  IMU (sensor) frame, turned against the body by the turntable;
+       p == b when every turntable angle is zero.
+Direction cosine matrices are named ``C_a_b`` (maps b-frame vectors into a):
+``v_a = C_a_b @ v_b``.
+
+Euler angles are ``[pitch, roll, yaw]`` (rad) with
+``C_n_b = Rz(yaw) @ Rx(pitch) @ Ry(roll)``, active rotation matrices, yaw positive
+counter-clockwise seen from above (the PSINS convention).
+
+Attitude error phi (rad, n frame) of an estimate ``C_est`` of ``C_true`` (both n <- b)::
+
+    C_true @ C_est.T = I + [phi x]   (to first order; exactly: = exp([phi x]))
+
+so ``C_est = exp(-[phi x]) @ C_true``: phi is the small rotation that carries the
+computed navigation frame onto the true one. The error equations of the filter
+(``phi_dot = phi x w_in + dw_in - C_n_p dw_ip``) use this sign.
+
+Quaternions are ``[w, x, y, z]`` (scalar first), Hamilton product; ``q_a_b`` rotates
+b-frame vectors into a, and ``quat_to_dcm(q_a_b) == C_a_b``.
+"""
+
+import jax.numpy as jnp
+
+_SMALL_ANGLE_SQ = 1e-12  # rad^2: below this the series forms are exact in float64
+
+
+def skew(v):
+    """[v x]: the (..., 3, 3) matrix with ``skew(v) @ w == cross(v, w)``."""
+    v = jnp.asarray(v)
+    x, y, z = v[..., 0], v[..., 1], v[..., 2]
+    o = jnp.zeros_like(x)
+    return jnp.stack(
+        [jnp.stack([o, -z, y], -1), jnp.stack([z, o, -x], -1), jnp.stack([-y, x, o], -1)], -2
+    )
+
+
+def vee(m):
+    """Inverse of :func:`skew` for the antisymmetric part of ``m`` (..., 3, 3)."""
+    a = 0.5 * (m - jnp.swapaxes(m, -1, -2))
+    return jnp.stack([a[..., 2, 1], a[..., 0, 2], a[..., 1, 0]], -1)
+
+
+def rot_x(angle):
+    """Active rotation by ``angle`` (rad) about x."""
+    c, s = jnp.cos(angle), jnp.sin(angle)
+    o, i = jnp.zeros_like(c), jnp.ones_like(c)
+    return jnp.stack([jnp.stack([i, o, o], -1), jnp.stack([o, c, -s], -1), jnp.stack([o, s, c], -1)], -2)
+
+
+def rot_y(angle):
+    """Active rotation by ``angle`` (rad) about y."""
+    c, s = jnp.cos(angle), jnp.sin(angle)
+    o, i = jnp.zeros_like(c), jnp.ones_like(c)
+    return jnp.stack([jnp.stack([c, o, s], -1), jnp.stack([o, i, o], -1), jnp.stack([-s, o, c], -1)], -2)
+
+
+def rot_z(angle):
+    """Active rotation by ``angle`` (rad) about z."""
+    c, s = jnp.cos(angle), jnp.sin(angle)
+    o, i = jnp.zeros_like(c), jnp.ones_like(c)
+    return jnp.stack([jnp.stack([c, -s, o], -1), jnp.stack([s, c, o], -1), jnp.stack([o, o, i], -1)], -2)
+
+
+def axis_angle_dcm(axis_unit, angle):
+    """Rodrigues: rotation by ``angle`` (rad) about the unit vector ``axis_unit`` (3,).
+
+    A zero ``axis_unit`` gives the identity, which lets a dwell segment share the
+    rotate segment's formula.
+    """
+    k = skew(axis_unit)
+    s, c = jnp.sin(angle), jnp.cos(angle)
+    eye = jnp.eye(3, dtype=k.dtype)
+    return eye + s[..., None, None] * k + (1.0 - c)[..., None, None] * (k @ k)
+
+
+def _sinc_terms(theta_sq):
+    """sin(t)/t and (1-cos t)/t^2 with series below the small-angle threshold (grad-safe)."""
+    small = theta_sq < _SMALL_ANGLE_SQ
+    safe = jnp.where(small, 1.0, theta_sq)
+    t = jnp.sqrt(safe)
+    a = jnp.where(small, 1.0 - theta_sq / 6.0, jnp.sin(t) / t)
+    b = jnp.where(small, 0.5 - theta_sq / 24.0, (1.0 - jnp.cos(t)) / safe)
+    return a, b
+
+
+def rotvec_to_dcm(rv):
+    """exp([rv x]) for a rotation vector ``rv`` (rad), shape (..., 3)."""
+    rv = jnp.asarray(rv)
+    a, b = _sinc_terms(jnp.sum(rv * rv, -1))
+    k = skew(rv)
+    eye = jnp.eye(3, dtype=k.dtype)
+    return eye + a[..., None, None] * k + b[..., None, None] * (k @ k)
+
+
+def dcm_to_rotvec(c):
+    """Rotation vector (rad) of a DCM, the inverse of :func:`rotvec_to_dcm` for angles < pi."""
+    return quat_to_rotvec(dcm_to_quat(c))
+
+
+def quat_mul(p, q):
+    """Hamilton product ``p * q`` of scalar-first quaternions (..., 4)."""
+    pw, px, py, pz = p[..., 0], p[..., 1], p[..., 2], p[..., 3]
+    qw, qx, qy, qz = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    return jnp.stack(
+        [
+            pw * qw - px * qx - py * qy - pz * qz,
+            pw * qx + px * qw + py * qz - pz * qy,
+            pw * qy - px * qz + py * qw + pz * qx,
+            pw * qz + px * qy - py * qx + pz * qw,
+        ],
+        -1,
+    )
+
+
+def quat_conj(q):
+    return q * jnp.asarray([1.0, -1.0, -1.0, -1.0], dtype=q.dtype)
+
+
+def quat_normalize(q):
+    return q / jnp.linalg.norm(q, axis=-1, keepdims=True)
+
+
+def rotvec_to_quat(rv):
+    """Unit quaternion of the rotation vector ``rv`` (rad), grad-safe at zero."""
+    rv = jnp.asarray(rv)
+    theta_sq = jnp.sum(rv * rv, -1)
+    small = theta_sq < _SMALL_ANGLE_SQ
+    safe = jnp.where(small, 1.0, theta_sq)
+    t = jnp.sqrt(safe)
+    half_sinc = jnp.where(small, 0.5 - theta_sq / 48.0, jnp.sin(0.5 * t) / t)
+    w = jnp.where(small, 1.0 - theta_sq / 8.0, jnp.cos(0.5 * t))
+    return jnp.concatenate([w[..., None], half_sinc[..., None] * rv], -1)
+
+
+def quat_to_rotvec(q):
+    """Rotation vector (rad) of a unit quaternion; the sign is chosen so the angle is <= pi."""
+    q = jnp.where(q[..., :1] < 0, -q, q)
+    v = q[..., 1:]
+    s_sq = jnp.sum(v * v, -1)
+    small = s_sq < _SMALL_ANGLE_SQ
+    s = jnp.sqrt(jnp.where(small, 1.0, s_sq))
+    scale = jnp.where(small, 2.0 / q[..., 0] * (1.0 - s_sq / (3.0 * q[..., 0] ** 2)), 2.0 * jnp.arctan2(s, q[..., 0]) / s)
+    return scale[..., None] * v
+
+
+def quat_to_dcm(q):
+    """DCM of a unit quaternion ``q_a_b`` -> ``C_a_b``."""
+    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    return jnp.stack(
+        [
+            jnp.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
+            jnp.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
+            jnp.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
+        ],
+        -2,
+    )
+
+
+def dcm_to_quat(c):
+    """Unit quaternion (w >= 0) of a DCM, by Shepperd's method (branch-free select)."""
+    c = jnp.asarray(c)
+    m00, m11, m22 = c[..., 0, 0], c[..., 1, 1], c[..., 2, 2]
+    tr = m00 + m11 + m22
+    cands = jnp.stack(
+        [
+            jnp.stack([1 + tr, c[..., 2, 1] - c[..., 1, 2], c[..., 0, 2] - c[..., 2, 0], c[..., 1, 0] - c[..., 0, 1]], -1),
+            jnp.stack([c[..., 2, 1] - c[..., 1, 2], 1 + 2 * m00 - tr, c[..., 0, 1] + c[..., 1, 0], c[..., 0, 2] + c[..., 2, 0]], -1),
+            jnp.stack([c[..., 0, 2] - c[..., 2, 0], c[..., 0, 1] + c[..., 1, 0], 1 + 2 * m11 - tr, c[..., 1, 2] + c[..., 2, 1]], -1),
+            jnp.stack([c[..., 1, 0] - c[..., 0, 1], c[..., 0, 2] + c[..., 2, 0], c[..., 1, 2] + c[..., 2, 1], 1 + 2 * m22 - tr], -1),
+        ],
+        -2,
+    )
+    pick = jnp.argmax(jnp.stack([tr, m00, m11, m22], -1), -1)
+    q = jnp.take_along_axis(cands, pick[..., None, None], -2)[..., 0, :]
+    q = quat_normalize(q)
+    return jnp.where(q[..., :1] < 0, -q, q)
+
+
+def euler_to_dcm(pitch_roll_yaw):
+    """``C_n_b = Rz(yaw) Rx(pitch) Ry(roll)`` from ``[pitch, roll, yaw]`` (rad), shape (..., 3)."""
+    a = jnp.asarray(pitch_roll_yaw)
+    return rot_z(a[..., 2]) @ rot_x(a[..., 0]) @ rot_y(a[..., 1])
+
+
+def dcm_to_euler(c_n_b):
+    """``[pitch, roll, yaw]`` (rad) of ``C_n_b``; pitch in [-pi/2, pi/2], roll and yaw in (-pi, pi]."""
+    pitch = jnp.arcsin(jnp.clip(c_n_b[..., 2, 1], -1.0, 1.0))
+    roll = jnp.arctan2(-c_n_b[..., 2, 0], c_n_b[..., 2, 2])
+    yaw = jnp.arctan2(-c_n_b[..., 0, 1], c_n_b[..., 1, 1])
+    return jnp.stack([pitch, roll, yaw], -1)
+
+
+def attitude_error(c_true, c_est):
+    """phi (rad, n frame) with ``C_true C_est^T = exp([phi x])``; see the module docstring."""
+    return dcm_to_rotvec(c_true @ jnp.swapaxes(c_est, -1, -2))
+
+
+def apply_attitude_error(c_true, phi):
+    """The estimate ``C_est = exp(-[phi x]) C_true`` that has attitude error ``phi`` (rad)."""
+    return rotvec_to_dcm(-phi) @ c_true
+
+
+def euler_error(c_true, c_est):
+    """Estimated minus true ``[pitch, roll, yaw]`` (rad), yaw wrapped to (-pi, pi]."""
+    d = dcm_to_euler(c_est) - dcm_to_euler(c_true)
+    return (d + jnp.pi) % (2 * jnp.pi) - jnp.pi

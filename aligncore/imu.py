@@ -1,0 +1,78 @@
+"""Ideal IMU signals of a turntable-mounted IMU on a static body.
+
+For a body at rest on the earth with attitude ``C_n_b`` and a turntable profile
+``C_b_p(t)``, the IMU (p frame) senses::
+
+    omega_ip^p(t) = C_p_b(t) C_b_n omega_ie^n + omega_bp^p(t)       (rad/s)
+    f^p(t)        = C_p_b(t) C_b_n [0, 0, g]                         (m/s^2)
+
+Sample k holds the increments over (t_{k-1}, t_k], ``t_k = k / fs``:
+``dtheta_k = int omega_ip^p dt`` (rad) and ``dv_k = int f^p dt`` (m/s), both in the
+p frame at the sample's own instant (what a strapdown IMU outputs). They are integrated
+by 3-point Gauss-Legendre quadrature of the closed-form rates, never by differencing
+angles. The rotation-rate part is piecewise cubic in t and is integrated exactly when
+segment boundaries fall on samples; a boundary inside a sample costs an error of order
+``dt^3`` times the jump in the second derivative of the rate (micro-arcseconds here).
+"""
+
+import math
+
+import jax.numpy as jnp
+import numpy as np
+
+from . import earth, scheme as scheme_mod, validate
+
+_GL_NODES = np.array([-math.sqrt(3.0 / 5.0), 0.0, math.sqrt(3.0 / 5.0)])
+_GL_WEIGHTS = np.array([5.0 / 9.0, 8.0 / 9.0, 5.0 / 9.0])
+
+DEFAULT_RATE_HZ = 100.0
+
+
+def num_samples(total_time_s, fs_hz) -> int:
+    """Number of IMU samples in ``total_time_s``; ValueError unless it is a whole number.
+
+    Segment boundaries inside the run need not fall on samples (see the module docstring),
+    but the run itself must end on one.
+    """
+    fs = validate.positive("sample_rate_hz", fs_hz)
+    n = total_time_s * fs
+    k = int(round(n))
+    if k < 1 or abs(n - k) > 1e-6 * max(1.0, n):
+        raise ValueError(
+            f"sample_rate_hz: total time {total_time_s:g} s is not a whole number of samples at {fs:g} Hz"
+        )
+    return k
+
+
+def ideal_rates(profile: scheme_mod.Profile, site: earth.Site, c_n_b, t):
+    """(omega_ip^p (..., 3) rad/s, f^p (..., 3) m/s^2) at times ``t`` (...,) s."""
+    c_b_p = scheme_mod.turntable_dcm(profile, t)
+    c_p_n = jnp.swapaxes(c_n_b @ c_b_p, -1, -2)
+    w_ie_n = earth.earth_rate_n(site.lat_rad)
+    g = earth.gravity(site.lat_rad, site.height_m)
+    f_n = jnp.stack([jnp.zeros_like(g), jnp.zeros_like(g), g])
+    omega = c_p_n @ w_ie_n + scheme_mod.turntable_rate_p(profile, t)
+    f = c_p_n @ f_n
+    return omega, f
+
+
+def ideal_increments(profile: scheme_mod.Profile, site: earth.Site, c_n_b, t_end, dt):
+    """Increments over ``(t_end - dt, t_end]``: (dtheta (..., 3) rad, dv (..., 3) m/s)."""
+    t_end = jnp.asarray(t_end)
+    nodes = jnp.asarray(_GL_NODES, dtype=t_end.dtype)
+    w = jnp.asarray(_GL_WEIGHTS, dtype=t_end.dtype)
+    t = (t_end - 0.5 * dt)[..., None] + 0.5 * dt * nodes  # (..., 3)
+    omega, f = ideal_rates(profile, site, c_n_b, t)
+    dtheta = 0.5 * dt * jnp.einsum("...q,...qi->...i", w, omega)
+    dv = 0.5 * dt * jnp.einsum("...q,...qi->...i", w, f)
+    return dtheta, dv
+
+
+def sample_times_s(n_samples, fs_hz, dtype=None):
+    """End times t_k = k/fs, k = 1..n (s)."""
+    return jnp.arange(1, n_samples + 1, dtype=dtype) / fs_hz
+
+
+def true_c_n_p(profile: scheme_mod.Profile, c_n_b, t):
+    """True IMU attitude C_n_p(t) = C_n_b C_b_p(t)."""
+    return c_n_b @ scheme_mod.turntable_dcm(profile, t)

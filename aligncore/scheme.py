@@ -1,0 +1,323 @@
+"""Alignment schemes: segments, presets, smooth turntable profiles and TOML files.
+
+A scheme is a sequence of segments, each a ``Dwell`` (the turntable holds still) or a
+``Rotate`` (the IMU turns by ``angle_rad`` about its own x, y or z axis relative to
+the body). Segments follow one another; a rotation about the IMU's own axis composes
+on the right, so the turntable attitude at time t is::
+
+    C_b_p(t) = R_1(theta_1(t)) @ R_2(theta_2(t)) @ ... @ R_K(theta_K(t))
+
+where theta_j(t) runs from 0 to the segment's angle while segment j is active.
+
+Rate profile of a rotate segment of duration d, angle A and ramp time tau (0 < tau <= d/2):
+the rate rises from 0 to the cruise rate ``w_c = A / (d - tau)`` with the cubic smoothstep
+``S(x) = 3x^2 - 2x^3`` over ``tau``, cruises, and falls back symmetrically. Rate and
+acceleration are continuous; angle, rate and acceleration are closed-form functions
+of time (:func:`segment_angles`, :func:`segment_rates`, :func:`segment_accels`) and are
+differentiable in the durations, angles and ramp fractions held by :class:`Profile`.
+``tau = d/2`` (the default) is a pure S-curve with peak rate ``2A/d``.
+"""
+
+import math
+import tomllib
+from pathlib import Path
+from typing import NamedTuple
+
+import jax.numpy as jnp
+import numpy as np
+
+from . import frames, units, validate
+from ._atomic import atomic_write_text
+
+AXES = ("x", "y", "z")
+
+
+class Dwell(NamedTuple):
+    duration_s: float
+
+
+class Rotate(NamedTuple):
+    axis: str  # "x", "y" or "z" of the IMU frame
+    angle_rad: float
+    duration_s: float
+    ramp_s: float  # acceleration ramp, 0 < ramp_s <= duration_s / 2
+
+
+class Scheme(NamedTuple):
+    name: str
+    segments: tuple  # of Dwell | Rotate
+
+
+class Profile(NamedTuple):
+    """Array form of a scheme (a pytree; jit, vmap and grad act on its leaves).
+
+    duration_s (K,) s; angle_rad (K,) rad (0 for a dwell); ramp_frac (K,) ramp time as a
+    fraction of the duration, in (0, 0.5]; axis (K, 3) unit rotation axis in the IMU frame
+    (zero for a dwell).
+    """
+
+    duration_s: jnp.ndarray
+    angle_rad: jnp.ndarray
+    ramp_frac: jnp.ndarray
+    axis: jnp.ndarray
+
+
+def dwell(duration_s, *, field="duration"):
+    return Dwell(validate.positive(field, duration_s))
+
+
+def rotate(axis, angle_rad, duration_s, ramp_s=None, *, field="segment"):
+    """Validated :class:`Rotate`; ``ramp_s`` defaults to half the duration (pure S-curve)."""
+    validate.one_of(f"{field}.axis", axis, AXES)
+    a = validate.number(f"{field}.angle", angle_rad)
+    if a == 0.0:
+        raise ValueError(f"{field}.angle: a rotation needs a non-zero angle, got {angle_rad!r} (use a dwell)")
+    d = validate.positive(f"{field}.duration", duration_s)
+    r = 0.5 * d if ramp_s is None else validate.number(f"{field}.ramp", ramp_s, lo=0.0, lo_open=True)
+    if r > 0.5 * d * (1 + 1e-12):
+        raise ValueError(f"{field}.ramp: must be <= duration/2 = {0.5 * d:g} s, got {r:g}")
+    return Rotate(axis, a, d, min(r, 0.5 * d))
+
+
+def make_scheme(name, segments):
+    """Validated :class:`Scheme`: a non-empty sequence of Dwell/Rotate segments."""
+    if not isinstance(name, str) or not name:
+        raise ValueError(f"name: expected a non-empty string, got {name!r}")
+    segments = tuple(segments)
+    if not segments:
+        raise ValueError(f"segments: scheme {name!r} has no segments")
+    for i, s in enumerate(segments):
+        f = f"segments[{i}]"
+        if isinstance(s, Dwell):
+            dwell(s.duration_s, field=f"{f}.duration")
+        elif isinstance(s, Rotate):
+            rotate(s.axis, s.angle_rad, s.duration_s, s.ramp_s, field=f)
+        else:
+            raise ValueError(f"{f}: expected Dwell or Rotate, got {s!r}")
+    return Scheme(name, segments)
+
+
+def total_time_s(scheme: Scheme) -> float:
+    return float(sum(s.duration_s for s in scheme.segments))
+
+
+def to_profile(scheme: Scheme, dtype=None) -> Profile:
+    """Arrays of a scheme; ``dtype`` defaults to JAX's default float (float64 under x64)."""
+    d, a, r, ax = [], [], [], []
+    for s in scheme.segments:
+        d.append(s.duration_s)
+        if isinstance(s, Rotate):
+            a.append(s.angle_rad)
+            r.append(s.ramp_s / s.duration_s)
+            ax.append(np.eye(3)[AXES.index(s.axis)])
+        else:
+            a.append(0.0)
+            r.append(0.5)
+            ax.append(np.zeros(3))
+    arr = lambda x: jnp.asarray(np.asarray(x), dtype=dtype)  # noqa: E731
+    return Profile(arr(d), arr(a), arr(r), arr(np.stack(ax)))
+
+
+def segment_starts_s(profile: Profile):
+    return jnp.cumsum(profile.duration_s) - profile.duration_s
+
+
+def profile_total_time_s(profile: Profile):
+    return jnp.sum(profile.duration_s)
+
+
+def _s(x):
+    return x * x * (3.0 - 2.0 * x)
+
+
+def _s_int(x):
+    return x**3 - 0.5 * x**4
+
+
+def _s_d(x):
+    return 6.0 * x * (1.0 - x)
+
+
+def _terms(profile: Profile, t):
+    d = profile.duration_s
+    tau = profile.ramp_frac * d
+    rate_c = profile.angle_rad / (d - tau)
+    u = jnp.asarray(t)[..., None] - segment_starts_s(profile)
+    up = jnp.clip(u / tau, 0.0, 1.0)
+    down = jnp.clip((d - u) / tau, 0.0, 1.0)
+    return d, tau, rate_c, u, up, down
+
+
+def segment_angles(profile: Profile, t):
+    """theta_j(t) (rad) of every segment, shape (..., K) for t of shape (...)."""
+    d, tau, rate_c, u, up, down = _terms(profile, t)
+    cruise = jnp.clip(u - tau, 0.0, d - 2.0 * tau)
+    return rate_c * (tau * _s_int(up) + cruise + tau * (0.5 - _s_int(down)))
+
+
+def segment_rates(profile: Profile, t):
+    """d theta_j / dt (rad/s), shape (..., K)."""
+    _, _, rate_c, _, up, down = _terms(profile, t)
+    return rate_c * _s(up) * _s(down)
+
+
+def segment_accels(profile: Profile, t):
+    """d^2 theta_j / dt^2 (rad/s^2), shape (..., K)."""
+    _, tau, rate_c, _, up, down = _terms(profile, t)
+    return rate_c / tau * (_s_d(up) * _s(down) - _s(up) * _s_d(down))
+
+
+def turntable_dcm(profile: Profile, t):
+    """C_b_p(t): IMU frame -> body frame, shape (..., 3, 3)."""
+    theta = segment_angles(profile, t)
+    c = None
+    for j in range(profile.duration_s.shape[0]):
+        r = frames.axis_angle_dcm(profile.axis[j], theta[..., j])
+        c = r if c is None else c @ r
+    return c
+
+
+def turntable_rate_p(profile: Profile, t):
+    """omega_bp^p(t) (rad/s): the IMU's rate against the body, in the IMU frame, shape (..., 3).
+
+    Exact because segments never overlap: the segments after the active one still
+    stand at zero angle.
+    """
+    return segment_rates(profile, t) @ profile.axis
+
+
+def table_angles(profile: Profile, t):
+    """Accumulated turntable angle about each IMU axis (rad), shape (..., 3)."""
+    return segment_angles(profile, t) @ profile.axis
+
+
+# ---------------------------------------------------------------- presets
+
+PAPER_ROTATION_TIME_S = 10.0
+
+
+def _three_position(t1_s=145.0):
+    r = PAPER_ROTATION_TIME_S
+    return [Dwell(t1_s), rotate("z", math.pi, r), Dwell(2 * t1_s), rotate("z", -math.pi, r), Dwell(t1_s)]
+
+
+def _rotation(total_s=600.0, leg_s=60.0, ramp_s=1.0):
+    n = int(round(total_s / leg_s))
+    return [rotate("z", (1 if k % 2 == 0 else -1) * 2 * math.pi, leg_s, ramp_s) for k in range(n)]
+
+
+PRESET_DOCS = {
+    "static": "600 s dwell, no rotation",
+    "two-position": "295 s dwell, +180 deg about z in 10 s, 295 s dwell",
+    "three-position": "145 s, +180 deg z (10 s), 290 s, -180 deg z (10 s), 145 s (the paper's Figure 8)",
+    "rotation": "reciprocating +-360 deg about z, 60 s per turn with 1 s ramps (cruise 6.1 deg/s), 600 s",
+}
+
+
+def preset(name: str) -> Scheme:
+    """The paper's schemes by name: see PRESET_DOCS."""
+    validate.one_of("scheme", name, tuple(PRESET_DOCS))
+    segs = {
+        "static": lambda: [Dwell(600.0)],
+        "two-position": lambda: [Dwell(295.0), rotate("z", math.pi, PAPER_ROTATION_TIME_S), Dwell(295.0)],
+        "three-position": _three_position,
+        "rotation": _rotation,
+    }[name]()
+    return make_scheme(name, segs)
+
+
+# ---------------------------------------------------------------- TOML
+
+_DWELL_KEYS = ("kind", "duration")
+_ROTATE_KEYS = ("kind", "axis", "angle_deg", "duration", "ramp")
+
+
+def from_dict(data, where="scheme") -> Scheme:
+    """Scheme from the TOML layout (see README); every key and value is checked."""
+    if not isinstance(data, dict):
+        raise ValueError(f"{where}: expected a table, got {data!r}")
+    validate.known_keys(where, data, ("name", "segments"))
+    name = data.get("name", "scheme")
+    segs = data.get("segments")
+    if not isinstance(segs, list) or not segs:
+        raise ValueError(f"{where}.segments: expected a non-empty array of tables, got {segs!r}")
+    out = []
+    for i, s in enumerate(segs):
+        f = f"segments[{i}]"
+        if not isinstance(s, dict):
+            raise ValueError(f"{f}: expected a table, got {s!r}")
+        kind = s.get("kind")
+        validate.one_of(f"{f}.kind", kind, ("dwell", "rotate"))
+        if kind == "dwell":
+            validate.known_keys(f, s, _DWELL_KEYS)
+            if "duration" not in s:
+                raise ValueError(f"{f}.duration: missing")
+            out.append(dwell(s["duration"], field=f"{f}.duration"))
+        else:
+            validate.known_keys(f, s, _ROTATE_KEYS)
+            for k in ("axis", "angle_deg", "duration"):
+                if k not in s:
+                    raise ValueError(f"{f}.{k}: missing")
+            ang = validate.number(f"{f}.angle_deg", s["angle_deg"])
+            out.append(rotate(s["axis"], units.deg_to_rad(ang), s["duration"], s.get("ramp"), field=f))
+    return make_scheme(name, out)
+
+
+def to_dict(scheme: Scheme) -> dict:
+    segs = []
+    for s in scheme.segments:
+        if isinstance(s, Dwell):
+            segs.append({"kind": "dwell", "duration": s.duration_s})
+        else:
+            segs.append(
+                {"kind": "rotate", "axis": s.axis, "angle_deg": units.rad_to_deg(s.angle_rad),
+                 "duration": s.duration_s, "ramp": s.ramp_s}
+            )
+    return {"name": scheme.name, "segments": segs}
+
+
+def loads(text: str, where="scheme") -> Scheme:
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        raise ValueError(f"{where}: not valid TOML: {e}") from None
+    return from_dict(data, where)
+
+
+def load(path) -> Scheme:
+    p = Path(path)
+    try:
+        text = p.read_text()
+    except OSError as e:
+        raise ValueError(f"scheme file {str(p)!r}: {e.strerror}") from None
+    return loads(text, where=str(p))
+
+
+def dumps(scheme: Scheme) -> str:
+    d = to_dict(scheme)
+    lines = [f"name = {_toml_str(d['name'])}"]
+    units_note = {"duration": "  # s", "ramp": "  # s", "angle_deg": "  # deg"}
+    for seg in d["segments"]:
+        lines += ["", "[[segments]]"]
+        for k, v in seg.items():
+            val = _toml_str(v) if isinstance(v, str) else repr(float(v))
+            lines.append(f"{k} = {val}{units_note.get(k, '')}")
+    return "\n".join(lines) + "\n"
+
+
+def save(scheme: Scheme, path) -> None:
+    """Write ``scheme`` as TOML atomically (never leaves a half-written file)."""
+    atomic_write_text(path, dumps(scheme))
+
+
+def _toml_str(s: str) -> str:
+    return '"' + s.replace("\\", "\\\\").replace('"', '\\"') + '"'
+
+
+def resolve(spec: str) -> Scheme:
+    """A preset name or a path to a scheme TOML file."""
+    if spec in PRESET_DOCS:
+        return preset(spec)
+    if spec.endswith(".toml") or Path(spec).exists():
+        return load(spec)
+    raise ValueError(f"scheme: {spec!r} is neither a preset ({', '.join(PRESET_DOCS)}) nor a TOML file")

@@ -1,0 +1,263 @@
+"""IMU error model (the paper's Eqs. 1-4): spec, per-run draws, and their application.
+
+Measured increments over one sample of length dt::
+
+    dtheta~ = (I + dKg + G) dtheta + (eps + eps_m) dt + n_g,   n_g ~ N(0, ARW^2 dt)
+    dv~     = (I + dKa + A) dv     + nabla dt         + n_a,   n_a ~ N(0, VRW^2 dt)
+
+``dKg = diag(sf)``; ``G`` and ``A`` hold the six misalignment angles off the diagonal::
+
+    G = [[0, Gxy, Gxz], [Gyx, 0, Gyz], [Gzx, Gzy, 0]]   (order xy, xz, yx, yz, zx, zy)
+
+``eps_m`` is a first-order Gauss-Markov drift per axis with stationary sigma ``markov``
+and correlation time ``tau``, discretised exactly: ``eps_m <- phi eps_m + markov
+sqrt(1 - phi^2) w`` with ``phi = exp(-dt/tau)``, started from its stationary law, so
+its statistics do not depend on the sample rate.
+
+The constant terms (bias, scale factor, misalignment) of each run are drawn from
+N(0, sigma^2) with the run's own PRNG key, or, with ``fixed=True``, take the spec's
+values exactly (for single-error studies).
+"""
+
+import tomllib
+from pathlib import Path
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from . import units, validate
+
+MIS_ORDER = ("xy", "xz", "yx", "yz", "zx", "zy")
+_MIS_INDEX = ((0, 1), (0, 2), (1, 0), (1, 2), (2, 0), (2, 1))
+NOISE_DIM = 9  # standard normals per sample: gyro 3, accelerometer 3, Markov 3
+
+
+class ImuSpec(NamedTuple):
+    """Sizes of every error term, SI, per axis (misalignments in MIS_ORDER).
+
+    gyro_bias_radps (3,) rad/s; gyro_arw_radpsrs (3,) rad/sqrt(s); gyro_sf (3,) ratio;
+    gyro_misalignment_rad (6,) rad; gyro_markov_radps (3,) rad/s (stationary sigma);
+    gyro_markov_tau_s (3,) s; accel_bias_mps2 (3,) m/s^2; accel_vrw_mpsrs (3,)
+    (m/s)/sqrt(s); accel_sf (3,) ratio; accel_misalignment_rad (6,) rad; fixed () bool:
+    constant terms equal the sizes instead of being drawn.
+    """
+
+    gyro_bias_radps: jnp.ndarray
+    gyro_arw_radpsrs: jnp.ndarray
+    gyro_sf: jnp.ndarray
+    gyro_misalignment_rad: jnp.ndarray
+    gyro_markov_radps: jnp.ndarray
+    gyro_markov_tau_s: jnp.ndarray
+    accel_bias_mps2: jnp.ndarray
+    accel_vrw_mpsrs: jnp.ndarray
+    accel_sf: jnp.ndarray
+    accel_misalignment_rad: jnp.ndarray
+    fixed: jnp.ndarray
+
+
+class ImuErrors(NamedTuple):
+    """One run's constant errors (SI) and the initial Markov drift (rad/s)."""
+
+    gyro_bias_radps: jnp.ndarray  # (3,)
+    gyro_sf: jnp.ndarray  # (3,)
+    gyro_misalignment_rad: jnp.ndarray  # (6,)
+    accel_bias_mps2: jnp.ndarray  # (3,)
+    accel_sf: jnp.ndarray  # (3,)
+    accel_misalignment_rad: jnp.ndarray  # (6,)
+    markov0_radps: jnp.ndarray  # (3,)
+
+
+# TOML key -> (ImuSpec field, length, conversion to SI); the unit is in each key.
+SPEC_KEYS = {
+    "gyro_bias_dph": ("gyro_bias_radps", 3, units.dph_to_radps),
+    "gyro_arw_dpsh": ("gyro_arw_radpsrs", 3, units.dpsh_to_radpsrs),
+    "gyro_sf_ppm": ("gyro_sf", 3, units.ppm_to_ratio),
+    "gyro_misalignment_arcsec": ("gyro_misalignment_rad", 6, units.arcsec_to_rad),
+    "gyro_markov_dph": ("gyro_markov_radps", 3, units.dph_to_radps),
+    "gyro_markov_tau_s": ("gyro_markov_tau_s", 3, lambda x: x),
+    "accel_bias_ug": ("accel_bias_mps2", 3, units.ug_to_mps2),
+    "accel_vrw_ug_rthz": ("accel_vrw_mpsrs", 3, units.ugrthz_to_mpsrs),
+    "accel_sf_ppm": ("accel_sf", 3, units.ppm_to_ratio),
+    "accel_misalignment_arcsec": ("accel_misalignment_rad", 6, units.arcsec_to_rad),
+}
+_FROM_SI = {
+    "gyro_bias_dph": units.radps_to_dph,
+    "gyro_arw_dpsh": units.radpsrs_to_dpsh,
+    "gyro_sf_ppm": units.ratio_to_ppm,
+    "gyro_misalignment_arcsec": units.rad_to_arcsec,
+    "gyro_markov_dph": units.radps_to_dph,
+    "gyro_markov_tau_s": lambda x: x,
+    "accel_bias_ug": units.mps2_to_ug,
+    "accel_vrw_ug_rthz": units.mpsrs_to_ugrthz,
+    "accel_sf_ppm": units.ratio_to_ppm,
+    "accel_misalignment_arcsec": units.rad_to_arcsec,
+}
+
+PAPER_TABLE_1 = {
+    "gyro_bias_dph": 0.002,
+    "gyro_arw_dpsh": 0.0003,
+    "gyro_sf_ppm": 30.0,
+    "gyro_misalignment_arcsec": 2.0,
+    "gyro_markov_dph": 0.0003,
+    "gyro_markov_tau_s": 3000.0,
+    "accel_bias_ug": 20.0,
+    "accel_vrw_ug_rthz": 5.0,
+    "accel_sf_ppm": 30.0,
+    "accel_misalignment_arcsec": 2.0,
+}
+
+
+def make_spec(where="imu", fixed=False, dtype=None, **edge_values) -> ImuSpec:
+    """ImuSpec from edge units (the TOML keys of SPEC_KEYS; a scalar applies to every axis).
+
+    Keys left out are zero; ``gyro_markov_tau_s`` defaults to 1 s where the Markov sigma is zero
+    and is required (> 0) where it is not.
+    """
+    validate.known_keys(where, edge_values, SPEC_KEYS)
+    fields = {}
+    for key, (field, n, to_si) in SPEC_KEYS.items():
+        if key in edge_values:
+            vals = validate.vector(f"{where}.{key}", edge_values[key], n, nonnegative_entries=True)
+        else:
+            vals = (1.0,) * n if key == "gyro_markov_tau_s" else (0.0,) * n
+        fields[field] = np.asarray([to_si(v) for v in vals], dtype=float)
+    tau, sig = fields["gyro_markov_tau_s"], fields["gyro_markov_radps"]
+    for i in range(3):
+        if tau[i] <= 0:
+            raise ValueError(f"{where}.gyro_markov_tau_s[{i}]: must be > 0, got {tau[i]:g}")
+    if np.any(sig > 0) and "gyro_markov_tau_s" not in edge_values:
+        raise ValueError(f"{where}.gyro_markov_tau_s: missing (needed with gyro_markov_dph)")
+    if not isinstance(fixed, bool):
+        raise ValueError(f"{where}.fixed: expected true or false, got {fixed!r}")
+    arrs = {k: jnp.asarray(v, dtype=dtype) for k, v in fields.items()}
+    return ImuSpec(fixed=jnp.asarray(fixed), **arrs)
+
+
+def spec_to_dict(spec: ImuSpec) -> dict:
+    """Edge-unit dict (the TOML layout) of a spec."""
+    out = {}
+    for key, (field, n, _) in SPEC_KEYS.items():
+        vals = [float(_FROM_SI[key](v)) for v in np.asarray(getattr(spec, field))]
+        out[key] = vals[0] if all(v == vals[0] for v in vals) else vals
+    out["fixed"] = bool(spec.fixed)
+    return out
+
+
+PRESETS = {"paper": PAPER_TABLE_1, "ideal": {}}
+
+
+def preset(name: str, dtype=None) -> ImuSpec:
+    validate.one_of("imu", name, tuple(PRESETS))
+    return make_spec(where=f"imu preset {name}", dtype=dtype, **PRESETS[name])
+
+
+def loads(text: str, where="imu") -> ImuSpec:
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        raise ValueError(f"{where}: not valid TOML: {e}") from None
+    data = dict(data)
+    fixed = data.pop("fixed", False)
+    data.pop("name", None)
+    return make_spec(where=where, fixed=fixed, **data)
+
+
+def load(path) -> ImuSpec:
+    p = Path(path)
+    try:
+        text = p.read_text()
+    except OSError as e:
+        raise ValueError(f"imu file {str(p)!r}: {e.strerror}") from None
+    return loads(text, where=str(p))
+
+
+def dumps(spec: ImuSpec) -> str:
+    lines = []
+    for k, v in spec_to_dict(spec).items():
+        if isinstance(v, bool):
+            lines.append(f"{k} = {'true' if v else 'false'}")
+        elif isinstance(v, list):
+            lines.append(f"{k} = [{', '.join(repr(x) for x in v)}]")
+        else:
+            lines.append(f"{k} = {v!r}")
+    return "\n".join(lines) + "\n"
+
+
+def resolve(spec: str) -> ImuSpec:
+    """A preset name or a path to an IMU TOML file."""
+    if spec in PRESETS:
+        return preset(spec)
+    if spec.endswith(".toml") or Path(spec).exists():
+        return load(spec)
+    raise ValueError(f"imu: {spec!r} is neither a preset ({', '.join(PRESETS)}) nor a TOML file")
+
+
+# ---------------------------------------------------------------- per-run draws
+
+
+def draw_errors(spec: ImuSpec, key) -> ImuErrors:
+    """One run's constant errors from its own key (pure; vmap over keys for many runs)."""
+    ks = jax.random.split(key, 7)
+
+    def term(k, sigma):
+        z = jax.random.normal(k, sigma.shape, dtype=sigma.dtype)
+        return jnp.where(spec.fixed, sigma, sigma * z)
+
+    markov0 = spec.gyro_markov_radps * jax.random.normal(ks[6], (3,), dtype=spec.gyro_markov_radps.dtype)
+    return ImuErrors(
+        term(ks[0], spec.gyro_bias_radps),
+        term(ks[1], spec.gyro_sf),
+        term(ks[2], spec.gyro_misalignment_rad),
+        term(ks[3], spec.accel_bias_mps2),
+        term(ks[4], spec.accel_sf),
+        term(ks[5], spec.accel_misalignment_rad),
+        markov0,
+    )
+
+
+def misalignment_matrix(mis6):
+    """3x3 matrix with zeros on the diagonal from the six angles in MIS_ORDER."""
+    m = jnp.zeros(mis6.shape[:-1] + (3, 3), dtype=mis6.dtype)
+    for k, (i, j) in enumerate(_MIS_INDEX):
+        m = m.at[..., i, j].set(mis6[..., k])
+    return m
+
+
+def gyro_matrix(errors: ImuErrors):
+    """I + dKg + G."""
+    return jnp.eye(3, dtype=errors.gyro_sf.dtype) + jnp.diag(errors.gyro_sf) + misalignment_matrix(errors.gyro_misalignment_rad)
+
+
+def accel_matrix(errors: ImuErrors):
+    """I + dKa + A."""
+    return jnp.eye(3, dtype=errors.accel_sf.dtype) + jnp.diag(errors.accel_sf) + misalignment_matrix(errors.accel_misalignment_rad)
+
+
+def markov_coefficients(spec: ImuSpec, dt):
+    """(phi, driving sigma) of the exact discretisation at step ``dt`` (s)."""
+    phi = jnp.exp(-dt / spec.gyro_markov_tau_s)
+    return phi, spec.gyro_markov_radps * jnp.sqrt(1.0 - phi * phi)
+
+
+def corrupt(spec: ImuSpec, errors: ImuErrors, markov_radps, dtheta, dv, dt, normals):
+    """Measured increments of one sample and the next Markov state.
+
+    markov_radps (3,) current drift; dtheta, dv (3,) ideal increments (rad, m/s);
+    normals (NOISE_DIM,) standard normals for this sample. Returns (dtheta~, dv~, markov').
+    """
+    phi, drive = markov_coefficients(spec, dt)
+    sq = jnp.sqrt(dt)
+    dth = gyro_matrix(errors) @ dtheta + (errors.gyro_bias_radps + markov_radps) * dt + spec.gyro_arw_radpsrs * sq * normals[0:3]
+    dvm = accel_matrix(errors) @ dv + errors.accel_bias_mps2 * dt + spec.accel_vrw_mpsrs * sq * normals[3:6]
+    return dth, dvm, phi * markov_radps + drive * normals[6:9]
+
+
+def noise_block(key, block_index, n_steps, dtype=None):
+    """Standard normals (n_steps, NOISE_DIM) for one block of samples.
+
+    Keys derive as fold_in(key, block_index), so sample k of a run gets the same
+    numbers whatever the batch, chunk or device split around it.
+    """
+    return jax.random.normal(jax.random.fold_in(key, block_index), (n_steps, NOISE_DIM), dtype=dtype)

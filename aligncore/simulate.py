@@ -1,0 +1,94 @@
+"""Truth simulation: ideal increments -> sensor errors -> strapdown, one ``lax.scan``.
+
+:func:`free_run` integrates one IMU through a scheme with no filter (free inertial
+attitude), recording the attitude error against the truth at a decimated rate. The
+sample loop is a scan over blocks (one block per record) of a scan over samples, so
+compile time does not depend on the run length, and the noise of each block is drawn
+at once from ``fold_in(noise_key, block)``.
+"""
+
+from functools import partial
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+from . import frames, imu, scheme as scheme_mod, sensor_errors, strapdown
+
+
+class Truth(NamedTuple):
+    """What stays fixed through a run: turntable profile, site, body attitude C_n_b (3, 3)."""
+
+    profile: scheme_mod.Profile
+    site: object
+    c_n_b: jnp.ndarray
+
+
+class FreeRecord(NamedTuple):
+    """Records at t_s (R,) s: attitude error phi_rad (R, 3) (E, N, U), Euler error
+    euler_err_rad (R, 3) (pitch, roll, yaw; estimate minus truth), velocity v_n_mps (R, 3)."""
+
+    t_s: jnp.ndarray
+    phi_rad: jnp.ndarray
+    euler_err_rad: jnp.ndarray
+    v_n_mps: jnp.ndarray
+
+
+def run_keys(key):
+    """(constants key, noise key) of a run key."""
+    return jax.random.fold_in(key, 0), jax.random.fold_in(key, 1)
+
+
+def record_period(n_samples: int, fs_hz: float, record_hz: float) -> int:
+    """Samples per record; ValueError unless it divides the run."""
+    m = int(round(fs_hz / record_hz))
+    if m < 1 or abs(fs_hz / record_hz - m) > 1e-9 or n_samples % m:
+        raise ValueError(
+            f"record_rate_hz: {record_hz:g} Hz must divide the sample rate {fs_hz:g} Hz and the run of {n_samples} samples"
+        )
+    return m
+
+
+def sample_step(truth: Truth, spec, errors, cfg, dt, carry, k, normals):
+    """One IMU sample k (1-based): ideal increments at t_k, errors, strapdown update."""
+    nav, markov = carry
+    t = k * dt
+    dth0, dv0 = imu.ideal_increments(truth.profile, truth.site, truth.c_n_b, t, dt)
+    dth, dv, markov = sensor_errors.corrupt(spec, errors, markov, dth0, dv0, dt, normals)
+    nav = strapdown.step(cfg, nav, dth, dv, dt)
+    return nav, markov
+
+
+@partial(jax.jit, static_argnames=("n_samples", "fs_hz", "record_hz", "cfg"))
+def free_run(truth: Truth, spec, key, phi0_rad, *, n_samples, fs_hz=imu.DEFAULT_RATE_HZ, record_hz=1.0,
+             cfg=strapdown.StrapdownConfig()) -> FreeRecord:
+    """Free inertial attitude of one IMU started with attitude error ``phi0_rad`` (3,).
+
+    ``n_samples`` (static) samples at ``fs_hz``; records every ``fs_hz/record_hz`` samples.
+    """
+    dt = 1.0 / fs_hz
+    m = record_period(n_samples, fs_hz, record_hz)
+    k_const, k_noise = run_keys(key)
+    errors = sensor_errors.draw_errors(spec, k_const)
+    c0 = frames.apply_attitude_error(imu.true_c_n_p(truth.profile, truth.c_n_b, 0.0), phi0_rad)
+    nav = strapdown.init(c0, truth.site)
+    dtype = nav.v_n_mps.dtype
+
+    def block(carry, b):
+        normals = sensor_errors.noise_block(k_noise, b, m, dtype)
+        ks = b * m + 1 + jnp.arange(m)
+
+        def inner(c, xs):
+            k, z = xs
+            return sample_step(truth, spec, errors, cfg, dt, c, k, z), None
+
+        carry, _ = jax.lax.scan(inner, carry, (ks, normals))
+        nav = carry[0]
+        t = (b + 1) * m * dt
+        c_true = imu.true_c_n_p(truth.profile, truth.c_n_b, t)
+        c_est = strapdown.c_n_p(nav)
+        out = (t, frames.attitude_error(c_true, c_est), frames.euler_error(c_true, c_est), nav.v_n_mps)
+        return carry, out
+
+    _, (t, phi, eul, v) = jax.lax.scan(block, (nav, errors.markov0_radps), jnp.arange(n_samples // m))
+    return FreeRecord(t, phi, eul, v)

@@ -1,0 +1,80 @@
+"""Checks at the points where values enter the library.
+
+Each check raises ``ValueError`` whose message names the field and the offending
+value, so that a bad input never turns into a silent NaN further down.
+"""
+
+import math
+
+
+def _as_float(field, value):
+    if isinstance(value, bool):
+        raise ValueError(f"{field}: expected a number, got {value!r}")
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{field}: expected a number, got {value!r}") from None
+    return x
+
+
+def number(field, value, *, lo=None, hi=None, lo_open=False, hi_open=False):
+    """``value`` as a finite float inside the given bounds, else ValueError naming ``field``."""
+    x = _as_float(field, value)
+    if not math.isfinite(x):
+        raise ValueError(f"{field}: must be finite, got {value!r}")
+    if lo is not None and (x < lo or (lo_open and x == lo)):
+        rel = ">" if lo_open else ">="
+        raise ValueError(f"{field}: must be {rel} {lo:g}, got {x:g}")
+    if hi is not None and (x > hi or (hi_open and x == hi)):
+        rel = "<" if hi_open else "<="
+        raise ValueError(f"{field}: must be {rel} {hi:g}, got {x:g}")
+    return x
+
+
+def positive(field, value):
+    return number(field, value, lo=0.0, lo_open=True)
+
+
+def nonnegative(field, value):
+    return number(field, value, lo=0.0)
+
+
+def vector(field, value, n, *, nonnegative_entries=False):
+    """A scalar (broadcast) or a sequence of ``n`` finite numbers -> tuple of floats."""
+    if isinstance(value, (list, tuple)):
+        if len(value) != n:
+            raise ValueError(f"{field}: expected {n} values, got {len(value)}: {value!r}")
+        items = [number(f"{field}[{i}]", v) for i, v in enumerate(value)]
+    else:
+        try:
+            import numpy as np
+
+            arr = np.asarray(value, dtype=float)
+        except (TypeError, ValueError):
+            raise ValueError(f"{field}: expected a number or {n} numbers, got {value!r}") from None
+        if arr.ndim == 0:
+            items = [number(field, value)] * n
+        elif arr.shape == (n,):
+            items = [number(f"{field}[{i}]", v) for i, v in enumerate(arr.tolist())]
+        else:
+            raise ValueError(f"{field}: expected {n} values, got shape {arr.shape}")
+    if nonnegative_entries:
+        for i, v in enumerate(items):
+            if v < 0:
+                raise ValueError(f"{field}[{i}]: must be >= 0, got {v:g}")
+    return tuple(items)
+
+
+def one_of(field, value, choices):
+    if value not in choices:
+        raise ValueError(f"{field}: must be one of {', '.join(map(str, choices))}; got {value!r}")
+    return value
+
+
+def known_keys(where, mapping, allowed):
+    """Reject keys that are not in ``allowed`` (a misspelt key is reported, never ignored)."""
+    unknown = sorted(set(mapping) - set(allowed))
+    if unknown:
+        raise ValueError(
+            f"{where}: unknown key {unknown[0]!r} (allowed: {', '.join(sorted(allowed))})"
+        )

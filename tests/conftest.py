@@ -1,0 +1,4 @@
+import jax
+
+# Entry point: float64 is switched on here, never as an import side effect of aligncore.
+jax.config.update("jax_enable_x64", True)
