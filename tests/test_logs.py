@@ -1,0 +1,365 @@
+import os
+
+import numpy as np
+import pytest
+
+from aligncore import logs, units
+
+HEADER = "t,dtheta_x,dtheta_y,dtheta_z,dv_x,dv_y,dv_z"
+TABLE_HEADER = HEADER + ",table_x,table_y,table_z"
+
+
+def _random_log(n, seed=0, table=False):
+    rng = np.random.default_rng(seed)
+    dt = 0.01
+    t = 100.0 + dt * np.arange(1, n + 1)
+    dtheta = rng.normal(scale=1e-4, size=(n, 3))
+    dv = rng.normal(scale=0.1, size=(n, 3))
+    # values %.17g must not lose: signed zero, subnormal, huge, many digits
+    dtheta[0] = [-0.0, 5e-324, 1e300]
+    dv[1] = [np.nextafter(0.1, 1.0), -1.0 / 3.0, 2.0**-1074 * 3]
+    tab = rng.uniform(-np.pi, np.pi, size=(n, 3)) if table else None
+    return t, dtheta, dv, tab
+
+
+def _bits(a):
+    return np.ascontiguousarray(a, dtype=np.float64).view(np.uint64)
+
+
+def _write(tmp_path, text, name="log.csv"):
+    p = tmp_path / name
+    p.write_bytes(text.encode("utf-8") if isinstance(text, str) else text)
+    return p
+
+
+def _rows(n=5, dt=0.01, t0=0.0):
+    return [f"{t0 + dt * (k + 1)!r},1e-6,2e-6,3e-6,0.0,0.0,0.098" for k in range(n)]
+
+
+def _good_text(n=5):
+    return "\n".join([HEADER] + _rows(n)) + "\n"
+
+
+def _snapshot(folder):
+    return {p.name: p.read_bytes() for p in sorted(folder.iterdir())}
+
+
+# --------------------------------------------------------------------------- round trips
+
+
+def test_round_trip_bit_identical_without_table(tmp_path):
+    t, dth, dv, _ = _random_log(1000)
+    p = tmp_path / "imu.csv"
+    logs.write_imu_csv(p, t, dth, dv)
+    log = logs.read_imu_csv(p)
+    assert log.table_rad is None
+    assert log.t_s.shape == (1000,) and log.dtheta_rad.shape == (1000, 3) and log.dv_mps.shape == (1000, 3)
+    assert log.t_s.dtype == np.float64 and log.dtheta_rad.dtype == np.float64
+    np.testing.assert_array_equal(_bits(log.t_s), _bits(t))
+    np.testing.assert_array_equal(_bits(log.dtheta_rad), _bits(dth))
+    np.testing.assert_array_equal(_bits(log.dv_mps), _bits(dv))
+    assert log.dt_s == float(np.median(np.diff(t)))
+    assert log.dt_s == pytest.approx(0.01, rel=1e-9)
+    assert log.t0_s == t[0] - log.dt_s
+    assert log.t0_s == pytest.approx(100.0, abs=1e-9)
+
+
+def test_round_trip_with_table(tmp_path):
+    t, dth, dv, tab = _random_log(1000, seed=1, table=True)
+    p = tmp_path / "imu.csv"
+    logs.write_imu_csv(p, t, dth, dv, tab)
+    header = [ln for ln in p.read_text().splitlines() if not ln.startswith("#")][0]
+    assert header == TABLE_HEADER
+    log = logs.read_imu_csv(p)
+    np.testing.assert_array_equal(_bits(log.t_s), _bits(t))
+    np.testing.assert_array_equal(_bits(log.dtheta_rad), _bits(dth))
+    np.testing.assert_array_equal(_bits(log.dv_mps), _bits(dv))
+    # degrees in the file are exact; rad -> deg -> rad costs at most an ulp or two
+    np.testing.assert_array_equal(_bits(log.table_rad), _bits(units.deg_to_rad(units.rad_to_deg(tab))))
+    np.testing.assert_allclose(log.table_rad, tab, rtol=1e-15, atol=0)
+
+
+def test_file_holds_table_in_degrees(tmp_path):
+    t = np.array([0.01, 0.02])
+    tab = np.array([[np.pi / 2, 0.0, -np.pi], [np.pi / 4, np.pi / 6, 0.0]])
+    p = tmp_path / "imu.csv"
+    logs.write_imu_csv(p, t, np.zeros((2, 3)), np.zeros((2, 3)), tab)
+    data = np.loadtxt(p, delimiter=",", comments="#", skiprows=2)
+    np.testing.assert_allclose(data[:, 7:], [[90.0, 0.0, -180.0], [45.0, 30.0, 0.0]], rtol=1e-15, atol=1e-13)
+
+
+def test_handwritten_shuffled_columns(tmp_path):
+    t, dth, dv, tab = _random_log(1000, seed=2, table=True)
+    tab_deg = units.rad_to_deg(tab)
+    cols = {"t": t, "table_z": tab_deg[:, 2], "dv_y": dv[:, 1], "dtheta_z": dth[:, 2],
+            "dtheta_x": dth[:, 0], "table_x": tab_deg[:, 0], "dv_z": dv[:, 2],
+            "dtheta_y": dth[:, 1], "dv_x": dv[:, 0], "table_y": tab_deg[:, 1]}
+    names = list(cols)
+    lines = ["# handwritten", " , ".join(names)]  # spaces around names and values allowed
+    for k in range(len(t)):
+        lines.append(" , ".join(repr(float(cols[c][k])) for c in names))
+    p = _write(tmp_path, "\r\n".join(lines) + "\r\n\r\n")  # CRLF and trailing blank line
+    log = logs.read_imu_csv(p)
+    np.testing.assert_array_equal(_bits(log.t_s), _bits(t))
+    np.testing.assert_array_equal(_bits(log.dtheta_rad), _bits(dth))
+    np.testing.assert_array_equal(_bits(log.dv_mps), _bits(dv))
+    np.testing.assert_array_equal(_bits(log.table_rad), _bits(units.deg_to_rad(tab_deg)))
+
+
+def test_comments_skipped_and_trailing_blank_lines_ignored(tmp_path):
+    rows = _rows(4)
+    text = "# c1\n#c2\n" + HEADER + "\n" + rows[0] + "\n# mid\n" + "\n".join(rows[1:]) + "\n# end\n\n  \n\n"
+    log = logs.read_imu_csv(_write(tmp_path, text))
+    assert log.t_s.shape == (4,)
+    np.testing.assert_allclose(log.t_s, [0.01, 0.02, 0.03, 0.04], rtol=1e-15)
+    np.testing.assert_array_equal(log.dtheta_rad[2], [1e-6, 2e-6, 3e-6])
+    np.testing.assert_array_equal(log.dv_mps[3], [0.0, 0.0, 0.098])
+
+
+def test_utf8_bom_accepted(tmp_path):
+    log = logs.read_imu_csv(_write(tmp_path, b"\xef\xbb\xbf" + _good_text().encode()))
+    assert log.t_s.shape == (5,)
+
+
+def test_line_numbers_count_comment_lines(tmp_path):
+    rows = _rows(5)
+    rows[3] = rows[3].replace("2e-6", "x2")
+    # lines: 1 '#', 2 '#', 3 header, 4 row0, 5 '#', 6 row1, 7 row2, 8 row3 (bad)
+    text = "# a\n# b\n" + HEADER + "\n" + rows[0] + "\n# c\n" + "\n".join(rows[1:]) + "\n"
+    with pytest.raises(ValueError) as e:
+        logs.read_imu_csv(_write(tmp_path, text))
+    msg = str(e.value)
+    assert "line 8," in msg and "'dtheta_y'" in msg and "'x2'" in msg
+
+
+def test_sixty_thousand_rows_round_trip(tmp_path):
+    t, dth, dv, tab = _random_log(60_000, seed=3, table=True)
+    p = tmp_path / "big.csv"
+    logs.write_imu_csv(p, t, dth, dv, tab)
+    log = logs.read_imu_csv(p, min_rows=60_000)
+    np.testing.assert_array_equal(_bits(log.dv_mps), _bits(dv))
+
+
+def test_jitter_inside_tolerance_accepted(tmp_path):
+    rows = _rows(5)
+    rows[2] = rows[2].replace(repr(0.03), repr(0.03 + 0.01 * 5e-7), 1)
+    log = logs.read_imu_csv(_write(tmp_path, "\n".join([HEADER] + rows) + "\n"))
+    assert log.dt_s == pytest.approx(0.01, rel=1e-12)
+
+
+# --------------------------------------------------------------------------- bad files
+
+
+def _replace_row(k, old, new, n=5):
+    rows = _rows(n)
+    assert old in rows[k]
+    rows[k] = rows[k].replace(old, new, 1)
+    return "\n".join([HEADER] + rows) + "\n"
+
+
+def _set_field(k, col, value, n=5):
+    rows = _rows(n)
+    fields = rows[k].split(",")
+    fields[HEADER.split(",").index(col)] = value
+    rows[k] = ",".join(fields)
+    return "\n".join([HEADER] + rows) + "\n"
+
+
+BAD_FILES = {
+    # name: (text, min_rows, substrings the message must contain)
+    "empty": ("", 1, ["empty file"]),
+    "whitespace_only": ("\n  \n\n", 1, ["empty file"]),
+    "comments_only": ("# nothing\n# here\n", 1, ["empty file"]),
+    "header_only": (HEADER + "\n", 1, ["line 1", "no data rows"]),
+    "header_only_after_comment": ("# c\n" + HEADER + "\n\n", 1, ["line 2", "no data rows"]),
+    "missing_column": ("t,dtheta_x,dtheta_y,dtheta_z,dv_x,dv_y\n0.01,0,0,0,0,0\n", 1, ["line 1", "missing column 'dv_z'"]),
+    "unknown_extra_column": (HEADER + ",temp\n" + "0.01,0,0,0,0,0,0,25\n", 1, ["line 1", "column 8", "unknown column 'temp'"]),
+    "misspelt_column": (HEADER.replace("dv_y", "dv_Y") + "\n0.01,0,0,0,0,0,0\n", 1, ["line 1", "unknown column 'dv_Y'"]),
+    "duplicate_column": ("t,dtheta_x,dtheta_y,dtheta_z,dv_x,dv_y,dv_z,dv_x\n0.01,0,0,0,0,0,0,0\n", 1, ["line 1", "duplicate column 'dv_x'"]),
+    "empty_column_name": (HEADER + ",\n0.01,0,0,0,0,0,0,\n", 1, ["line 1", "column 8", "empty column name"]),
+    "table_partial": (HEADER + ",table_x,table_y\n0.01,0,0,0,0,0,0,0,0\n", 1, ["line 1", "table", "'table_z'"]),
+    "too_few_fields": (_replace_row(2, ",0.098", ""), 1, ["line 4", "expected 7 fields", "got 6", "'dv_z'"]),
+    "too_many_fields": (_replace_row(1, ",0.098", ",0.098,1"), 1, ["line 3", "expected 7 fields", "got 8", "extra field"]),
+    "non_numeric": (_set_field(2, "dv_y", "abc"), 1, ["line 4", "'dv_y'", "'abc'", "not a decimal number"]),
+    "empty_value": (_set_field(0, "dtheta_z", ""), 1, ["line 2", "'dtheta_z'", "empty value"]),
+    "underscore_number": (_set_field(3, "dv_x", "1_0"), 1, ["line 5", "'dv_x'", "'1_0'"]),
+    "hex_number": (_set_field(1, "dtheta_x", "0x10"), 1, ["line 3", "'dtheta_x'", "'0x10'"]),
+    "two_dots": (_set_field(4, "t", "0.0.5"), 1, ["line 6", "'t'", "'0.0.5'"]),
+    "nan": (_set_field(2, "dtheta_x", "nan"), 1, ["line 4", "'dtheta_x'", "not finite"]),
+    "NaN": (_set_field(1, "dv_z", "NaN"), 1, ["line 3", "'dv_z'", "not finite"]),
+    "inf": (_set_field(3, "dtheta_y", "inf"), 1, ["line 5", "'dtheta_y'", "not finite"]),
+    "minus_infinity": (_set_field(0, "dv_x", "-Infinity"), 1, ["line 2", "'dv_x'", "not finite"]),
+    "overflow_to_inf": (_set_field(4, "dv_y", "1e999"), 1, ["line 6", "'dv_y'", "'1e999'", "not finite"]),
+    "t_repeated": (_set_field(3, "t", repr(0.03)), 1, ["line 5", "'t'", "strictly increasing", "line 4"]),
+    "t_decreasing": (_set_field(2, "t", "0.005"), 1, ["line 4", "'t'", "strictly increasing"]),
+    "non_uniform": (_set_field(3, "t", repr(0.04 + 0.01 * 2e-6)), 1, ["line 5", "'t'", "median", "non-uniform"]),
+    "gap": ("\n".join([HEADER] + _rows(3) + _rows(3, t0=0.04)) + "\n", 1, ["line 5", "'t'", "non-uniform"]),
+    "too_few_rows": (_good_text(5), 10, ["found 5", "need at least 10", "min_rows=10"]),
+    "one_row": (_good_text(1), 1, ["found 1", "need at least 2", "sample interval"]),
+    "blank_line_inside": ("\n".join([HEADER] + _rows(2) + [""] + _rows(2, t0=0.02)) + "\n", 1, ["line 4", "blank line"]),
+    "not_utf8": (HEADER.encode() + b"\n0.01,0,0,0,0,0,\xff\n", 1, ["line 2", "UTF-8"]),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD_FILES))
+def test_bad_file_raises_with_location(tmp_path, case):
+    text, min_rows, parts = BAD_FILES[case]
+    p = _write(tmp_path, text)
+    before = _snapshot(tmp_path)
+    with pytest.raises(ValueError) as e:
+        logs.read_imu_csv(p, min_rows=min_rows)
+    msg = str(e.value)
+    assert str(p) in msg
+    for part in parts:
+        assert part in msg, f"{part!r} not in {msg!r}"
+    assert _snapshot(tmp_path) == before  # a failed read creates and changes nothing
+
+
+def test_bad_file_cases_are_otherwise_good(tmp_path):
+    # the helpers themselves produce a readable file, so each bad case fails for its own reason
+    assert logs.read_imu_csv(_write(tmp_path, _good_text(5))).t_s.shape == (5,)
+    assert logs.read_imu_csv(_write(tmp_path, _set_field(2, "dv_y", "-1.5e-3"))).dv_mps[2, 1] == -1.5e-3
+    assert logs.read_imu_csv(_write(tmp_path, _good_text(10)), min_rows=10).t_s.shape == (10,)
+
+
+def test_missing_file(tmp_path):
+    p = tmp_path / "nope.csv"
+    with pytest.raises(ValueError, match="nope.csv: cannot read"):
+        logs.read_imu_csv(p)
+    assert not p.exists()
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_unreadable_path_is_a_directory(tmp_path):
+    with pytest.raises(ValueError, match="cannot read"):
+        logs.read_imu_csv(tmp_path)
+
+
+@pytest.mark.parametrize("bad", [0, -1, 1.5, True, "3", None])
+def test_bad_min_rows(tmp_path, bad):
+    p = _write(tmp_path, _good_text())
+    with pytest.raises(ValueError, match="min_rows"):
+        logs.read_imu_csv(p, min_rows=bad)
+
+
+# --------------------------------------------------------------------------- writing
+
+
+def _good_args(n=4):
+    t = 0.01 * np.arange(1, n + 1)
+    return t, np.full((n, 3), 1e-6), np.full((n, 3), 0.098)
+
+
+@pytest.mark.parametrize(
+    "arg, value, part",
+    [
+        ("t_s", np.array([0.01, 0.02, np.nan, 0.04]), "t_s[2]: must be finite"),
+        ("dtheta_rad", np.array([[0, 0, 0]] * 3 + [[0, np.inf, 0]]), "dtheta_rad[3, 1]: must be finite"),
+        ("dv_mps", np.full((4, 3), np.nan), "dv_mps[0, 0]: must be finite"),
+        ("table_rad", np.array([[0, 0, 0]] * 3 + [[0, 0, np.nan]]), "table_rad[3, 2]: must be finite"),
+        ("dv_mps", np.zeros((4, 2)), "dv_mps: expected shape (4, 3), got (4, 2)"),
+        ("dtheta_rad", np.zeros((3, 3)), "dtheta_rad: expected shape (4, 3)"),
+        ("table_rad", np.zeros(4), "table_rad: expected shape (4, 3)"),
+        ("t_s", np.zeros((4, 1)), "t_s: expected shape (N,)"),
+        ("t_s", np.array([0.01, 0.02, 0.02, 0.03]), "t_s[2]: must be greater"),
+        ("t_s", np.array([0.01, 0.02, 0.03, 0.05]), "t_s[3]: interval"),
+        ("dv_mps", [["a", "b", "c"]] * 4, "dv_mps: expected an array of real numbers"),
+        ("dv_mps", np.ones((4, 3), dtype=bool), "dv_mps: expected an array of real numbers"),
+    ],
+)
+def test_failed_write_leaves_existing_file_unchanged(tmp_path, arg, value, part):
+    p = tmp_path / "imu.csv"
+    t, dth, dv = _good_args()
+    logs.write_imu_csv(p, t, dth, dv)
+    before = _snapshot(tmp_path)
+    kwargs = {"t_s": t, "dtheta_rad": dth, "dv_mps": dv, "table_rad": None}
+    kwargs[arg] = value
+    with pytest.raises(ValueError) as e:
+        logs.write_imu_csv(p, **kwargs)
+    assert part in str(e.value), str(e.value)
+    assert _snapshot(tmp_path) == before  # same bytes, no temp file left
+
+
+def test_write_needs_two_samples(tmp_path):
+    with pytest.raises(ValueError, match="t_s: expected at least 2 samples, got 1"):
+        logs.write_imu_csv(tmp_path / "x.csv", [0.01], [[0, 0, 0]], [[0, 0, 0]])
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_write_is_atomic_when_rename_fails(tmp_path, monkeypatch):
+    import aligncore._atomic as atomic
+
+    p = tmp_path / "imu.csv"
+    t, dth, dv = _good_args()
+    logs.write_imu_csv(p, t, dth, dv)
+    before = _snapshot(tmp_path)
+
+    def broken_replace(src, dst):
+        raise OSError("disk gone")
+
+    monkeypatch.setattr(atomic.os, "replace", broken_replace)
+    with pytest.raises(OSError, match="disk gone"):
+        logs.write_imu_csv(p, t, 2 * dth, dv)
+    assert _snapshot(tmp_path) == before
+
+
+def test_written_file_layout(tmp_path):
+    p = tmp_path / "imu.csv"
+    logs.write_imu_csv(p, [0.1, 0.2], [[0.1, 0, 0], [0, 0, 0]], [[0, 0, 9.8], [0, 0, 9.8]])
+    lines = p.read_text().splitlines()
+    assert lines[0].startswith("#")
+    assert lines[1] == HEADER
+    assert lines[2] == "0.10000000000000001,0.10000000000000001,0,0,0,0,9.8000000000000007"
+    assert len(lines) == 4 and p.read_text().endswith("\n")
+
+
+# --------------------------------------------------------------------------- attitude output
+
+
+def test_attitude_csv_without_sigma(tmp_path):
+    p = tmp_path / "att.csv"
+    t = np.array([1.0, 2.0, 4.0])  # need not be uniform
+    att = np.array([[0.01, -0.02, 3.0], [0.0, 0.0, -3.1], [1e-7, 2e-7, np.pi]])
+    logs.write_attitude_csv(p, t, att)
+    lines = p.read_text().splitlines()
+    assert lines[0].startswith("#")
+    assert lines[1] == "t,pitch_deg,roll_deg,yaw_deg"
+    data = np.loadtxt(p, delimiter=",", comments="#", skiprows=2)
+    np.testing.assert_array_equal(_bits(data[:, 0]), _bits(t))
+    np.testing.assert_array_equal(_bits(data[:, 1:]), _bits(units.rad_to_deg(att)))
+
+
+def test_attitude_csv_with_sigma(tmp_path):
+    p = tmp_path / "att.csv"
+    t = np.array([10.0, 20.0])
+    att = np.array([[0.01, -0.02, 3.0], [0.0, 0.0, -3.1]])
+    sig = units.arcsec_to_rad(np.array([[5.0, 6.0, 120.0], [4.0, 5.0, 60.0]]))
+    logs.write_attitude_csv(p, t, att, sig)
+    lines = p.read_text().splitlines()
+    assert lines[1] == "t,pitch_deg,roll_deg,yaw_deg,sigma_pitch_arcsec,sigma_roll_arcsec,sigma_yaw_arcsec"
+    data = np.loadtxt(p, delimiter=",", comments="#", skiprows=2)
+    np.testing.assert_array_equal(_bits(data[:, 4:]), _bits(units.rad_to_arcsec(sig)))
+    np.testing.assert_allclose(data[:, 4:], [[5.0, 6.0, 120.0], [4.0, 5.0, 60.0]], rtol=1e-14)
+
+
+@pytest.mark.parametrize(
+    "arg, value, part",
+    [
+        ("pitch_roll_yaw_rad", np.array([[0, 0, np.nan], [0, 0, 0]]), "pitch_roll_yaw_rad[0, 2]: must be finite"),
+        ("sigma_rad", np.array([[0, 0, 0], [0, np.inf, 0]]), "sigma_rad[1, 1]: must be finite"),
+        ("sigma_rad", np.array([[0, 0, 0], [0, -1e-6, 0]]), "sigma_rad[1, 1]: must be >= 0"),
+        ("sigma_rad", np.zeros((2, 2)), "sigma_rad: expected shape (2, 3)"),
+        ("t_s", np.array([2.0, 1.0]), "t_s[1]: must be greater"),
+        ("t_s", np.array([1.0, np.nan]), "t_s[1]: must be finite"),
+    ],
+)
+def test_failed_attitude_write_leaves_existing_file_unchanged(tmp_path, arg, value, part):
+    p = tmp_path / "att.csv"
+    kwargs = {"t_s": np.array([1.0, 2.0]), "pitch_roll_yaw_rad": np.zeros((2, 3)), "sigma_rad": np.zeros((2, 3))}
+    logs.write_attitude_csv(p, **kwargs)
+    before = _snapshot(tmp_path)
+    kwargs[arg] = value
+    with pytest.raises(ValueError) as e:
+        logs.write_attitude_csv(p, **kwargs)
+    assert part in str(e.value), str(e.value)
+    assert _snapshot(tmp_path) == before
