@@ -109,17 +109,27 @@ PAPER_TABLE_1 = {
 }
 
 
+# With fixed=True these terms are values, not sigmas, and may be negative.
+_SIGNED_WHEN_FIXED = ("gyro_bias_dph", "gyro_sf_ppm", "gyro_misalignment_arcsec", "accel_bias_ug", "accel_sf_ppm", "accel_misalignment_arcsec")
+
+
 def make_spec(where="imu", fixed=False, dtype=None, **edge_values) -> ImuSpec:
     """ImuSpec from edge units (the TOML keys of SPEC_KEYS; a scalar applies to every axis).
+
+    Sizes are sigmas (>= 0); with ``fixed=True`` the constant terms are the run's values
+    and may be signed. Noise terms (ARW, VRW, Markov) are always sigmas.
 
     Keys left out are zero; ``gyro_markov_tau_s`` defaults to 1 s where the Markov sigma is zero
     and is required (> 0) where it is not.
     """
     validate.known_keys(where, edge_values, SPEC_KEYS)
+    if not isinstance(fixed, bool):
+        raise ValueError(f"{where}.fixed: expected true or false, got {fixed!r}")
     fields = {}
     for key, (field, n, to_si) in SPEC_KEYS.items():
         if key in edge_values:
-            vals = validate.vector(f"{where}.{key}", edge_values[key], n, nonnegative_entries=True)
+            signed = fixed and key in _SIGNED_WHEN_FIXED
+            vals = validate.vector(f"{where}.{key}", edge_values[key], n, nonnegative_entries=not signed)
         else:
             vals = (1.0,) * n if key == "gyro_markov_tau_s" else (0.0,) * n
         fields[field] = np.asarray([to_si(v) for v in vals], dtype=float)
@@ -129,8 +139,6 @@ def make_spec(where="imu", fixed=False, dtype=None, **edge_values) -> ImuSpec:
             raise ValueError(f"{where}.gyro_markov_tau_s[{i}]: must be > 0, got {tau[i]:g}")
     if np.any(sig > 0) and "gyro_markov_tau_s" not in edge_values:
         raise ValueError(f"{where}.gyro_markov_tau_s: missing (needed with gyro_markov_dph)")
-    if not isinstance(fixed, bool):
-        raise ValueError(f"{where}.fixed: expected true or false, got {fixed!r}")
     arrs = {k: jnp.asarray(v, dtype=dtype) for k, v in fields.items()}
     return ImuSpec(fixed=jnp.asarray(fixed), **arrs)
 

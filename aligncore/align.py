@@ -1,0 +1,505 @@
+"""One fine alignment: truth IMU -> INS (strapdown with feedback) -> Kalman filter.
+
+Time structure (all static): ``k = fs / update_hz`` IMU samples make one filter step,
+``m = fs / record_hz`` samples one record (k divides m). A run is a scan over records of
+a scan over filter steps of a scan over samples; its cost and compile time do not grow
+with the run length, and its noise is drawn per record block from
+``fold_in(noise_key, block)``.
+
+Covariance modes (``FilterConfig.covariance``):
+
+* ``"nominal"``: :func:`nominal_covariance` runs the Riccati recursion once from the
+  nominal turntable attitude and ideal signals and returns Phi and K per filter step;
+  :func:`run` then only propagates the state. Nothing per-run flows into it, so a
+  Monte Carlo computes it once for all runs.
+* ``"computed"``: each run propagates its own P with F from its computed attitude and
+  compensated increments (the only choice for a recorded log).
+
+Closed loop (default): after every update the attitude and velocity estimates correct
+the INS, the sensor estimates are added to the compensation applied to the raw
+increments, and those states are reset to zero; the Markov states (not fed back) stay
+in the filter.
+"""
+
+from functools import partial
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from . import earth, filter as kf, frames, imu, scheme as scheme_mod, sensor_errors, simulate, strapdown
+
+
+class RunConfig(NamedTuple):
+    """Static settings of a run (hashable)."""
+
+    filter: kf.FilterConfig = kf.THIRTEEN_STATE
+    n_samples: int = 60000
+    fs_hz: float = imu.DEFAULT_RATE_HZ
+    record_hz: float = 1.0
+    strapdown_cfg: strapdown.StrapdownConfig = strapdown.StrapdownConfig()
+
+
+class AlignSetup(NamedTuple):
+    """Everything of a run that is an array (a pytree).
+
+    truth: turntable profile, site, body attitude. truth_spec: the IMU errors the truth
+    draws from. tuning: what the filter believes. phi0_rad (3,): attitude error of the INS
+    start (rad, E N U).
+    """
+
+    truth: simulate.Truth
+    truth_spec: sensor_errors.ImuSpec
+    tuning: kf.FilterTuning
+    phi0_rad: jnp.ndarray
+
+
+class Covariance(NamedTuple):
+    """Result of the nominal Riccati pass (shared by all runs).
+
+    phi (S, n, n), gain (S, n, 3): per filter step, scaled units. sigma (R, n): filter
+    sigma of each state at the records, SI. health: kf.Health at the records.
+    """
+
+    phi: jnp.ndarray
+    gain: jnp.ndarray
+    sigma: jnp.ndarray
+    health: kf.Health
+
+
+class Record(NamedTuple):
+    """Per-run records at t_s (R,) s, SI.
+
+    phi_rad (R, 3): true attitude error of the corrected estimate (E, N, U).
+    euler_err_rad (R, 3): body pitch, roll, yaw of the estimate minus truth.
+    estimate (R, n): the filter's estimate of every state (sensor states: compensation
+    plus state). error (R, n): estimate minus the true value of each state (phi, dv: of
+    the INS before the correction, so ``error_phi = -phi_rad``).
+    """
+
+    t_s: jnp.ndarray
+    phi_rad: jnp.ndarray
+    euler_err_rad: jnp.ndarray
+    estimate: jnp.ndarray
+    error: jnp.ndarray
+
+
+class Result(NamedTuple):
+    """One run: its records plus the filter's own sigma (R, n) SI and health (kf.Health of (R,))."""
+
+    record: Record
+    sigma: jnp.ndarray
+    health: kf.Health
+
+
+def steps(cfg: RunConfig):
+    """(k samples per filter step, m samples per record, records R); ValueError if they do not fit."""
+    k = _ratio("filter.update_hz", cfg.fs_hz, cfg.filter.update_hz)
+    m = _ratio("record_rate_hz", cfg.fs_hz, cfg.record_hz)
+    if m % k:
+        raise ValueError(f"record_rate_hz: {cfg.record_hz:g} Hz must be a whole fraction of the update rate {cfg.filter.update_hz:g} Hz")
+    if cfg.n_samples % m:
+        raise ValueError(f"record_rate_hz: {cfg.n_samples} samples are not a whole number of records of {m} samples")
+    return k, m, cfg.n_samples // m
+
+
+def _ratio(field, fs, rate):
+    if not rate > 0:
+        raise ValueError(f"{field}: must be > 0, got {rate!r}")
+    r = fs / rate
+    n = int(round(r))
+    if n < 1 or abs(r - n) > 1e-9 * r:
+        raise ValueError(f"{field}: {rate:g} Hz does not divide the sample rate {fs:g} Hz")
+    return n
+
+
+# ---------------------------------------------------------------- INS pieces shared by every mode
+
+
+class Ins(NamedTuple):
+    """INS and filter state of one run: nav, scaled filter state x (n,), compensation fb (n,) SI."""
+
+    nav: strapdown.NavState
+    x: jnp.ndarray
+    fb: jnp.ndarray
+
+
+def _fed_back(fcfg):
+    """Mask (n,) of the states that closed-loop feedback resets (all but Markov)."""
+    mask = np.ones(kf.n_states(fcfg), bool)
+    if (b := kf.block(fcfg, "markov")) is not None:
+        mask[b] = False
+    return mask
+
+
+def compensate(fcfg, fb, dtheta, dv, dt):
+    """Raw increments corrected by the fed-back sensor estimates ``fb`` (SI, first order)."""
+    eps = fb[kf.block(fcfg, "eps")]
+    nab = fb[kf.block(fcfg, "nabla")]
+    mg = jnp.zeros((3, 3), dtheta.dtype)
+    ma = jnp.zeros((3, 3), dtheta.dtype)
+    if (b := kf.block(fcfg, "dkg")) is not None:
+        idx = jnp.asarray(["xyz".index(a) for a in fcfg.gyro_sf_axes])
+        mg = mg.at[idx, idx].add(fb[b])
+    if (b := kf.block(fcfg, "gmis")) is not None:
+        mg = mg + sensor_errors.misalignment_matrix(fb[b])
+    if (b := kf.block(fcfg, "dka")) is not None:
+        ma = ma + jnp.diag(fb[b])
+    if (b := kf.block(fcfg, "amis")) is not None:
+        ma = ma + sensor_errors.misalignment_matrix(fb[b])
+    return dtheta - eps * dt - mg @ dtheta, dv - nab * dt - ma @ dv
+
+
+def _sample_model(fcfg, spec, site, c_n_p, dtheta, dv, dt):
+    F, Q = kf.continuous_model(fcfg, spec, c_n_p, dtheta / dt, dv / dt, site.lat_rad, site.height_m)
+    return kf.scale_model(fcfg, F, Q)
+
+
+def _update_and_feedback(fcfg, ins: Ins, K, H, scale):
+    z = ins.nav.v_n_mps / kf.STATE_UNITS["dv"]
+    x = ins.x + K @ (z - H @ ins.x)
+    return _feedback(fcfg, ins._replace(x=x), scale) if _closed_loop(fcfg) else ins._replace(x=x)
+
+
+def _closed_loop(fcfg):
+    return fcfg.closed_loop
+
+
+def _feedback(fcfg, ins: Ins, scale):
+    xs = ins.x * scale
+    nav = strapdown.correct(ins.nav, xs[0:3], xs[3:6])
+    mask = jnp.asarray(_fed_back(fcfg))
+    sensor = mask.at[0:6].set(False)
+    fb = ins.fb + jnp.where(sensor, xs, 0.0)
+    return Ins(nav, jnp.where(mask, 0.0, ins.x), fb)
+
+
+def estimated_c_n_p(ins: Ins, scale):
+    """The INS attitude corrected by the current attitude estimate."""
+    phi = ins.x[0:3] * scale[0:3]
+    return frames.rotvec_to_dcm(phi) @ strapdown.c_n_p(ins.nav)
+
+
+def estimate_si(fcfg, ins: Ins, scale):
+    """Total estimate of every state, SI (sensor states: compensation + filter state)."""
+    return ins.fb + ins.x * scale
+
+
+def sigma_si(fcfg, P, scale):
+    return jnp.sqrt(jnp.clip(jnp.diag(P), 0.0)) * scale
+
+
+# ---------------------------------------------------------------- nominal covariance
+
+
+@partial(jax.jit, static_argnames=("cfg",))
+def nominal_covariance(setup: AlignSetup, cfg: RunConfig) -> Covariance:
+    """Riccati recursion from the nominal attitude (the truth's profile and body attitude)."""
+    fcfg = cfg.filter
+    k, m, n_rec = steps(cfg)
+    dt = 1.0 / cfg.fs_hz
+    truth, tuning = setup.truth, setup.tuning
+    dtype = truth.c_n_b.dtype
+    n = kf.n_states(fcfg)
+    H = kf.measurement_matrix(fcfg, dtype)
+    R = kf.measurement_noise(tuning, fcfg)
+    scale = jnp.asarray(kf.state_scale(fcfg), dtype)
+
+    def filter_step(P, s):
+        def sample(model, j):
+            t = j * dt
+            dth, dv = imu.ideal_increments(truth.profile, truth.site, truth.c_n_b, t, dt)
+            c = imu.true_c_n_p(truth.profile, truth.c_n_b, t - 0.5 * dt)
+            F_s, Q_s = _sample_model(fcfg, tuning.spec, truth.site, c, dth, dv, dt)
+            return kf.accumulate(model, F_s, Q_s, dt), None
+
+        model, _ = jax.lax.scan(sample, kf.empty_step(n, dtype), s * k + 1 + jnp.arange(k))
+        _, P = kf.predict(jnp.zeros(n, dtype), P, model)
+        K = kf.gain(P, H, R)
+        P = kf.update_covariance(P, K, H, R)
+        return P, (model.phi, K, P)
+
+    def record(P, b):
+        P, (phis, Ks, Ps) = jax.lax.scan(filter_step, P, b * (m // k) + jnp.arange(m // k))
+        return P, (phis, Ks, sigma_si(fcfg, P, scale), kf.health(P))
+
+    _, (phis, Ks, sig, hl) = jax.lax.scan(record, kf.initial_covariance(fcfg, tuning), jnp.arange(n_rec))
+    flat = lambda a: a.reshape((-1,) + a.shape[2:])  # noqa: E731
+    return Covariance(flat(phis), flat(Ks), sig, hl)
+
+
+# ---------------------------------------------------------------- one run
+
+
+def _initial_ins(setup: AlignSetup, fcfg, dtype):
+    truth = setup.truth
+    c0 = frames.apply_attitude_error(imu.true_c_n_p(truth.profile, truth.c_n_b, 0.0), setup.phi0_rad)
+    n = kf.n_states(fcfg)
+    return Ins(strapdown.init(c0, truth.site), jnp.zeros(n, dtype), jnp.zeros(n, dtype))
+
+
+def _true_state(fcfg, errors: sensor_errors.ImuErrors, markov, phi_nav, v_nav):
+    parts = {
+        "phi": phi_nav,
+        "dv": v_nav,
+        "eps": errors.gyro_bias_radps,
+        "nabla": errors.accel_bias_mps2,
+        "dkg": errors.gyro_sf[jnp.asarray(["xyz".index(a) for a in fcfg.gyro_sf_axes], dtype=int)] if fcfg.gyro_sf_axes else None,
+        "gmis": errors.gyro_misalignment_rad,
+        "markov": markov,
+        "dka": errors.accel_sf,
+        "amis": errors.accel_misalignment_rad,
+    }
+    return jnp.concatenate([parts[b.name] for b in kf.layout(fcfg)])
+
+
+class _Const(NamedTuple):
+    """Per-call constants of the INS + filter step."""
+
+    H: jnp.ndarray
+    R: jnp.ndarray
+    scale: jnp.ndarray
+    dt: float
+
+
+def _consts(fcfg, tuning, fs_hz, dtype):
+    return _Const(kf.measurement_matrix(fcfg, dtype), kf.measurement_noise(tuning, fcfg),
+                  jnp.asarray(kf.state_scale(fcfg), dtype), 1.0 / fs_hz)
+
+
+def ins_filter_step(cfg: RunConfig, tuning, site, c: _Const, ins: Ins, P, dtheta, dv, cov_step=None):
+    """One filter step over k raw samples ``dtheta``, ``dv`` (k, 3): compensate, strapdown,
+    (computed mode: accumulate Phi, Q from the INS's own attitude), predict, update, feed back.
+
+    ``cov_step`` = (Phi, K) of this step in nominal mode, else None. Returns (ins, P).
+    """
+    fcfg = cfg.filter
+    computed = cov_step is None
+    n = ins.x.shape[0]
+
+    def sample(carry, ys):
+        ins, model = carry
+        dth, dvk = compensate(fcfg, ins.fb, ys[0], ys[1], c.dt)
+        if computed:
+            F_s, Q_s = _sample_model(fcfg, tuning.spec, site, strapdown.c_n_p(ins.nav), dth, dvk, c.dt)
+            model = kf.accumulate(model, F_s, Q_s, c.dt)
+        return (ins._replace(nav=strapdown.step(cfg.strapdown_cfg, ins.nav, dth, dvk, c.dt)), model), None
+
+    model0 = kf.empty_step(n, ins.x.dtype) if computed else None
+    (ins, model), _ = jax.lax.scan(sample, (ins, model0), (dtheta, dv))
+    if computed:
+        x, P = kf.predict(ins.x, P, model)
+        K = kf.gain(P, c.H, c.R)
+        P = kf.update_covariance(P, K, c.H, c.R)
+    else:
+        x, K = cov_step[0] @ ins.x, cov_step[1]
+    return _update_and_feedback(fcfg, ins._replace(x=x), K, c.H, c.scale), P
+
+
+def truth_samples(truth: simulate.Truth, spec, errors, markov, j, normals, dt):
+    """Measured increments (k, 3), (k, 3) of samples ``j`` (k,) (1-based) and the next Markov state."""
+    dth0, dv0 = imu.ideal_increments(truth.profile, truth.site, truth.c_n_b, j * dt, dt)
+
+    def one(mk, ys):
+        a, b, z = ys
+        dth, dv, mk = sensor_errors.corrupt(spec, errors, mk, a, b, dt, z)
+        return mk, (dth, dv)
+
+    markov, (dth, dv) = jax.lax.scan(one, markov, (dth0, dv0, normals))
+    return dth, dv, markov
+
+
+def run(setup: AlignSetup, key, cfg: RunConfig, cov: Covariance | None = None) -> Result:
+    """One alignment (pure; jit and vmap over ``key`` or ``setup``).
+
+    With ``covariance == "nominal"``, ``cov`` must be :func:`nominal_covariance` of the same
+    setup (pass it in to share it across runs). The returned sigma and health are the
+    filter's own: shared from ``cov`` in nominal mode, the run's own in computed mode.
+    """
+    fcfg = cfg.filter
+    nominal = fcfg.covariance == "nominal"
+    if nominal and cov is None:
+        raise ValueError("covariance: nominal mode needs the nominal_covariance() of this setup")
+    k, m, n_rec = steps(cfg)
+    truth, tuning, spec = setup.truth, setup.tuning, setup.truth_spec
+    dtype = truth.c_n_b.dtype
+    c = _consts(fcfg, tuning, cfg.fs_hz, dtype)
+    k_const, k_noise = simulate.run_keys(key)
+    errors = sensor_errors.draw_errors(spec, k_const)
+    per_rec = m // k
+
+    def filter_step(carry, xs):
+        ins, markov, P = carry
+        s, normals = xs
+        dth, dv, markov = truth_samples(truth, spec, errors, markov, s * k + 1 + jnp.arange(k), normals, c.dt)
+        ins, P = ins_filter_step(cfg, tuning, truth.site, c, ins, P, dth, dv, (cov.phi[s], cov.gain[s]) if nominal else None)
+        return (ins, markov, P), None
+
+    def record(carry, b):
+        normals = sensor_errors.noise_block(k_noise, b, m, dtype).reshape(per_rec, k, -1)
+        carry, _ = jax.lax.scan(filter_step, carry, (b * per_rec + jnp.arange(per_rec), normals))
+        ins, markov, P = carry
+        t = (b + 1) * m * c.dt
+        c_true = imu.true_c_n_p(truth.profile, truth.c_n_b, t)
+        c_est = estimated_c_n_p(ins, c.scale)
+        c_p_b = jnp.swapaxes(scheme_mod.turntable_dcm(truth.profile, t), -1, -2)
+        est = estimate_si(fcfg, ins, c.scale)
+        tru = _true_state(fcfg, errors, markov, frames.attitude_error(c_true, strapdown.c_n_p(ins.nav)), ins.nav.v_n_mps)
+        out = (t, frames.attitude_error(c_true, c_est), frames.euler_error(truth.c_n_b, c_est @ c_p_b), est, est - tru)
+        if not nominal:
+            out = out + (sigma_si(fcfg, P, c.scale), kf.health(P))
+        return carry, out
+
+    P0 = jnp.zeros((), dtype) if nominal else kf.initial_covariance(fcfg, tuning)
+    carry = (_initial_ins(setup, fcfg, dtype), errors.markov0_radps, P0)
+    _, out = jax.lax.scan(record, carry, jnp.arange(n_rec))
+    rec = Record(*out[:5])
+    if nominal:
+        return Result(rec, cov.sigma, cov.health)
+    return Result(rec, out[5], out[6])
+
+
+@partial(jax.jit, static_argnames=("cfg",))
+def measurements(setup: AlignSetup, key, cfg: RunConfig):
+    """The raw increments (N, 3) rad, (N, 3) m/s that :func:`run` feeds its INS for this key."""
+    k, m, n_rec = steps(cfg)
+    truth, spec = setup.truth, setup.truth_spec
+    dtype = truth.c_n_b.dtype
+    k_const, k_noise = simulate.run_keys(key)
+    errors = sensor_errors.draw_errors(spec, k_const)
+    dt = 1.0 / cfg.fs_hz
+
+    def record(markov, b):
+        normals = sensor_errors.noise_block(k_noise, b, m, dtype).reshape(m // k, k, -1)
+
+        def step(mk, xs):
+            s, z = xs
+            dth, dv, mk = truth_samples(truth, spec, errors, mk, s * k + 1 + jnp.arange(k), z, dt)
+            return mk, (dth, dv)
+
+        markov, out = jax.lax.scan(step, markov, (b * (m // k) + jnp.arange(m // k), normals))
+        return markov, out
+
+    _, (dth, dv) = jax.lax.scan(record, errors.markov0_radps, jnp.arange(n_rec))
+    return dth.reshape(-1, 3), dv.reshape(-1, 3)
+
+
+class LogResult(NamedTuple):
+    """Alignment of recorded increments, one row per filter step.
+
+    t_s (S,) s; c_n_p (S, 3, 3) estimated IMU attitude; euler_rad (S, 3) pitch, roll, yaw of
+    the estimated IMU (or body, with table angles) attitude; euler_sigma_rad (S, 3) their
+    filter sigma; estimate (S, n) and sigma (S, n) of every state, SI; health (kf.Health of (S,)).
+    """
+
+    t_s: jnp.ndarray
+    c_n_p: jnp.ndarray
+    euler_rad: jnp.ndarray
+    euler_sigma_rad: jnp.ndarray
+    estimate: jnp.ndarray
+    sigma: jnp.ndarray
+    health: kf.Health
+
+
+def euler_sigma(c_n_b, P_phi):
+    """sigma (3,) of [pitch, roll, yaw] for attitude-error covariance P_phi (3, 3) rad^2."""
+    J = jax.jacfwd(lambda phi: frames.dcm_to_euler(frames.apply_attitude_error(c_n_b, phi)))(jnp.zeros(3, c_n_b.dtype))
+    return jnp.sqrt(jnp.clip(jnp.diag(J @ P_phi @ J.T), 0.0))
+
+
+@partial(jax.jit, static_argnames=("cfg",))
+def align_increments(dtheta, dv, c_n_p0, site, tuning: kf.FilterTuning, cfg: RunConfig, c_p_b=None, t0_s=0.0) -> LogResult:
+    """Fine alignment of raw increments (N, 3) (rad, m/s; IMU frame) from the start attitude
+    ``c_n_p0`` with the computed-covariance filter (there is no nominal attitude in a log).
+
+    ``c_p_b`` (S, 3, 3), optional: turntable attitude at the end of each filter step, to
+    report the body attitude. Samples after the last whole filter step are not used.
+    """
+    fcfg = cfg.filter._replace(covariance="computed")
+    cfg = cfg._replace(filter=fcfg)
+    k = _ratio("filter.update_hz", cfg.fs_hz, fcfg.update_hz)
+    n_steps = dtheta.shape[0] // k
+    dtype = c_n_p0.dtype
+    c = _consts(fcfg, tuning, cfg.fs_hz, dtype)
+    n = kf.n_states(fcfg)
+    ins0 = Ins(strapdown.init(c_n_p0, site), jnp.zeros(n, dtype), jnp.zeros(n, dtype))
+    blocks = lambda a: a[: n_steps * k].reshape(n_steps, k, 3)  # noqa: E731
+    cpb = jnp.broadcast_to(jnp.eye(3, dtype=dtype), (n_steps, 3, 3)) if c_p_b is None else c_p_b
+
+    def step(carry, xs):
+        ins, P = carry
+        dth, dvb, c_pb = xs
+        ins, P = ins_filter_step(cfg, tuning, site, c, ins, P, dth, dvb)
+        c_est = estimated_c_n_p(ins, c.scale)
+        c_nb = c_est @ c_pb
+        out = (c_est, frames.dcm_to_euler(c_nb), euler_sigma(c_nb, P[0:3, 0:3] * c.scale[0] ** 2),
+               estimate_si(fcfg, ins, c.scale), sigma_si(fcfg, P, c.scale), kf.health(P))
+        return (ins, P), out
+
+    _, out = jax.lax.scan(step, (ins0, kf.initial_covariance(fcfg, tuning)), (blocks(dtheta), blocks(dv), cpb))
+    t = t0_s + (jnp.arange(1, n_steps + 1, dtype=dtype) * k) * c.dt
+    return LogResult(t, *out)
+
+
+@partial(jax.jit, static_argnames=("cfg",))
+def align(setup: AlignSetup, key, cfg: RunConfig) -> Result:
+    """One alignment run, jit-compiled: the nominal covariance (if used) is computed inside."""
+    cov = nominal_covariance(setup, cfg) if cfg.filter.covariance == "nominal" else None
+    return run(setup, key, cfg, cov)
+
+
+def make_setup(scheme: scheme_mod.Scheme, truth_spec, filter_spec=None, site=None, body_euler_rad=(0.0, 0.0, 0.0),
+               phi0_rad=None, tuning=None, dtype=None) -> AlignSetup:
+    """AlignSetup from library objects; defaults: the paper's site, initial error [0.5, 0.5, 1] deg,
+    the filter believing ``filter_spec`` (default: the truth's spec)."""
+    site = earth.site() if site is None else site
+    earth.check_alignment_latitude(site)
+    prof = scheme_mod.to_profile(scheme, dtype)
+    c_n_b = frames.euler_to_dcm(jnp.asarray(body_euler_rad, dtype=prof.duration_s.dtype))
+    if tuning is None:
+        tuning = kf.make_tuning(truth_spec if filter_spec is None else filter_spec)
+    phi0 = jnp.radians(jnp.asarray(kf.PAPER_INITIAL_ATTITUDE_ERROR_DEG, c_n_b.dtype)) if phi0_rad is None else jnp.asarray(phi0_rad, c_n_b.dtype)
+    return AlignSetup(simulate.Truth(prof, site, c_n_b), truth_spec, tuning, phi0)
+
+
+def table_c_b_p(table_rad):
+    """C_b_p from turntable angles [x, y, z] (rad): ``Rz(z) Rx(x) Ry(y)`` (outer azimuth axis,
+    then the x axis, then the inner y axis; the order of the Euler convention)."""
+    return frames.euler_to_dcm(table_rad)
+
+
+def align_log(log, site, tuning: kf.FilterTuning, cfg: RunConfig, initial_euler_rad=None, coarse_window_s=60.0) -> LogResult:
+    """Align a recorded log (:class:`aligncore.logs.ImuLog`).
+
+    Start attitude: ``initial_euler_rad`` ([pitch, roll, yaw] of the IMU at the start,
+    or of the body when the log has table angles), else analytic coarse alignment over
+    the first ``coarse_window_s`` seconds (the IMU must stand still there); the fine
+    filter then runs over the whole record from its start. With table angles the
+    reported attitude is the body's, else the IMU frame's.
+    """
+    import numpy as np
+
+    dt = float(log.dt_s)
+    cfg = cfg._replace(fs_hz=round(1.0 / dt, 6))
+    k = _ratio("filter.update_hz", cfg.fs_hz, cfg.filter.update_hz)
+    n_steps = log.t_s.shape[0] // k
+    if n_steps < 1:
+        raise ValueError(f"log: {log.t_s.shape[0]} rows are fewer than one filter step of {k} samples")
+    earth.check_alignment_latitude(site)
+    dtheta = jnp.asarray(log.dtheta_rad)
+    dv = jnp.asarray(log.dv_mps)
+    c_b_p0 = None if log.table_rad is None else table_c_b_p(jnp.asarray(log.table_rad[0]))
+    if initial_euler_rad is not None:
+        c0 = frames.euler_to_dcm(jnp.asarray(initial_euler_rad, dtype=dtheta.dtype))
+        c_n_p0 = c0 if c_b_p0 is None else c0 @ c_b_p0
+    else:
+        from . import coarse
+
+        w = coarse.window_samples(coarse_window_s, dt, log.t_s.shape[0])
+        c_n_p0 = coarse.coarse_c_n_p(dtheta[:w], dv[:w], dt, site)
+    c_p_b = None
+    if log.table_rad is not None:
+        ends = np.arange(1, n_steps + 1) * k - 1
+        c_p_b = jnp.swapaxes(table_c_b_p(jnp.asarray(log.table_rad[ends])), -1, -2)
+    return align_increments(dtheta, dv, c_n_p0, site, tuning, cfg, c_p_b, float(log.t0_s))

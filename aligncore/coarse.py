@@ -1,0 +1,41 @@
+"""Analytic coarse alignment (double-vector / TRIAD) of a still IMU.
+
+From the mean angular rate ``w^p`` and specific force ``f^p`` over a window, and their
+known values in ENU (``f^n = [0, 0, g]``, ``w^n = omega_ie^n``), the attitude is::
+
+    C_n_p = [u1 u2 u3]_n [u1 u2 u3]_p^T,  u1 = f/|f|, u2 = (f x w)/|f x w|, u3 = u1 x u2
+
+Gravity fixes the level axes exactly; the earth rate then fixes azimuth. Errors: level
+about nabla/g, azimuth about eps_E/(omega_ie cos L) plus ARW/(omega_ie cos L sqrt(T)).
+The IMU must stand still over the window.
+"""
+
+import jax.numpy as jnp
+
+from . import earth, validate
+
+
+def _triad(f, w):
+    u1 = f / jnp.linalg.norm(f)
+    c = jnp.cross(f, w)
+    u2 = c / jnp.linalg.norm(c)
+    return jnp.stack([u1, u2, jnp.cross(u1, u2)], -1)
+
+
+def coarse_c_n_p(dtheta, dv, dt_s, site: earth.Site):
+    """C_n_p from raw increments (W, 3) rad and (W, 3) m/s over a still window of W samples."""
+    w_p = jnp.sum(dtheta, 0) / (dtheta.shape[0] * dt_s)
+    f_p = jnp.sum(dv, 0) / (dv.shape[0] * dt_s)
+    g = earth.gravity(site.lat_rad, site.height_m)
+    f_n = jnp.stack([jnp.zeros_like(g), jnp.zeros_like(g), g])
+    w_n = earth.earth_rate_n(site.lat_rad)
+    return _triad(f_n, w_n) @ _triad(f_p, w_p).T
+
+
+def window_samples(window_s, dt_s, n_samples) -> int:
+    """Samples in a coarse window of ``window_s`` seconds; ValueError if it is not inside the record."""
+    w = validate.positive("coarse_window_s", window_s)
+    k = int(round(w / dt_s))
+    if k < 1 or k > n_samples:
+        raise ValueError(f"coarse_window_s: {w:g} s is not inside the record of {n_samples * dt_s:g} s")
+    return k
