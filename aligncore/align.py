@@ -133,12 +133,20 @@ def _fed_back(fcfg):
     return mask
 
 
-def compensate(fcfg, fb, dtheta, dv, dt):
-    """Raw increments corrected by the fed-back sensor estimates ``fb`` (SI, first order)."""
-    eps = fb[kf.block(fcfg, "eps")]
-    nab = fb[kf.block(fcfg, "nabla")]
-    mg = jnp.zeros((3, 3), dtheta.dtype)
-    ma = jnp.zeros((3, 3), dtheta.dtype)
+class Compensation(NamedTuple):
+    """Fed-back sensor estimates as applied to raw increments: gyro and accelerometer
+    matrices (3, 3) (scale factor + misalignment) and biases (3,) SI."""
+
+    gyro_matrix: jnp.ndarray
+    accel_matrix: jnp.ndarray
+    gyro_bias: jnp.ndarray
+    accel_bias: jnp.ndarray
+
+
+def compensation(fcfg, fb) -> Compensation:
+    """Compensation of the fed-back estimates ``fb`` (n,) SI."""
+    mg = jnp.zeros((3, 3), fb.dtype)
+    ma = jnp.zeros((3, 3), fb.dtype)
     if (b := kf.block(fcfg, "dkg")) is not None:
         idx = jnp.asarray(["xyz".index(a) for a in fcfg.gyro_sf_axes])
         mg = mg.at[idx, idx].add(fb[b])
@@ -148,7 +156,12 @@ def compensate(fcfg, fb, dtheta, dv, dt):
         ma = ma + jnp.diag(fb[b])
     if (b := kf.block(fcfg, "amis")) is not None:
         ma = ma + sensor_errors.misalignment_matrix(fb[b])
-    return dtheta - eps * dt - mg @ dtheta, dv - nab * dt - ma @ dv
+    return Compensation(mg, ma, fb[kf.block(fcfg, "eps")], fb[kf.block(fcfg, "nabla")])
+
+
+def compensate(comp: Compensation, dtheta, dv, dt):
+    """Raw increments corrected by the fed-back estimates (first order in the errors)."""
+    return dtheta - comp.gyro_bias * dt - comp.gyro_matrix @ dtheta, dv - comp.accel_bias * dt - comp.accel_matrix @ dv
 
 
 def _sample_model(fcfg, spec, site, c_n_p, dtheta, dv, dt):
@@ -277,14 +290,15 @@ def ins_filter_step(cfg: RunConfig, tuning, site, c: _Const, ins: Ins, P, dtheta
     fcfg = cfg.filter
     computed = cov_step is None
     n = ins.x.shape[0]
+    comp = compensation(fcfg, ins.fb)
 
     def sample(carry, ys):
         ins, model = carry
-        dth, dvk = compensate(fcfg, ins.fb, ys[0], ys[1], c.dt)
+        dth, dvk = compensate(comp, ys[0], ys[1], c.dt)
         if computed:
             F_s, Q_s = _sample_model(fcfg, tuning.spec, site, strapdown.c_n_p(ins.nav), dth, dvk, c.dt)
             model = kf.accumulate(model, F_s, Q_s, c.dt)
-        return (ins._replace(nav=strapdown.step(cfg.strapdown_cfg, ins.nav, dth, dvk, c.dt)), model), None
+        return (ins._replace(nav=strapdown.step(cfg.strapdown_cfg, ins.nav, dth, dvk, c.dt, site)), model), None
 
     model0 = kf.empty_step(n, ins.x.dtype) if computed else None
     (ins, model), _ = jax.lax.scan(sample, (ins, model0), (dtheta, dv))
@@ -297,13 +311,13 @@ def ins_filter_step(cfg: RunConfig, tuning, site, c: _Const, ins: Ins, P, dtheta
     return _update_and_feedback(fcfg, ins._replace(x=x), K, c.H, c.scale), P
 
 
-def truth_samples(truth: simulate.Truth, spec, errors, markov, j, normals, dt):
+def truth_samples(truth: simulate.Truth, model: sensor_errors.SensorModel, markov, j, normals, dt):
     """Measured increments (k, 3), (k, 3) of samples ``j`` (k,) (1-based) and the next Markov state."""
     dth0, dv0 = imu.ideal_increments(truth.profile, truth.site, truth.c_n_b, j * dt, dt)
 
     def one(mk, ys):
         a, b, z = ys
-        dth, dv, mk = sensor_errors.corrupt(spec, errors, mk, a, b, dt, z)
+        dth, dv, mk = sensor_errors.corrupt(model, mk, a, b, dt, z)
         return mk, (dth, dv)
 
     markov, (dth, dv) = jax.lax.scan(one, markov, (dth0, dv0, normals))
@@ -327,12 +341,13 @@ def run(setup: AlignSetup, key, cfg: RunConfig, cov: Covariance | None = None) -
     c = _consts(fcfg, tuning, cfg.fs_hz, dtype)
     k_const, k_noise = simulate.run_keys(key)
     errors = sensor_errors.draw_errors(spec, k_const)
+    model = sensor_errors.sensor_model(spec, errors, c.dt)
     per_rec = m // k
 
     def filter_step(carry, xs):
         ins, markov, P = carry
         s, normals = xs
-        dth, dv, markov = truth_samples(truth, spec, errors, markov, s * k + 1 + jnp.arange(k), normals, c.dt)
+        dth, dv, markov = truth_samples(truth, model, markov, s * k + 1 + jnp.arange(k), normals, c.dt)
         ins, P = ins_filter_step(cfg, tuning, truth.site, c, ins, P, dth, dv, (cov.phi[s], cov.gain[s]) if nominal else None)
         return (ins, markov, P), None
 
@@ -369,13 +384,14 @@ def measurements(setup: AlignSetup, key, cfg: RunConfig):
     k_const, k_noise = simulate.run_keys(key)
     errors = sensor_errors.draw_errors(spec, k_const)
     dt = 1.0 / cfg.fs_hz
+    model = sensor_errors.sensor_model(spec, errors, dt)
 
     def record(markov, b):
         normals = sensor_errors.noise_block(k_noise, b, m, dtype).reshape(m // k, k, -1)
 
         def step(mk, xs):
             s, z = xs
-            dth, dv, mk = truth_samples(truth, spec, errors, mk, s * k + 1 + jnp.arange(k), z, dt)
+            dth, dv, mk = truth_samples(truth, model, mk, s * k + 1 + jnp.arange(k), z, dt)
             return mk, (dth, dv)
 
         markov, out = jax.lax.scan(step, markov, (b * (m // k) + jnp.arange(m // k), normals))

@@ -61,9 +61,176 @@ def cmd_simulate(args):
     return 0
 
 
+FILTERS = {"12": "", "13": "z", "full": "xyz"}
+
+
+def _add_filter(p):
+    p.add_argument("--filter", default="13", choices=tuple(FILTERS),
+                   help="12-state, the paper's 13-state (z-gyro scale factor), or full (all gyro scale factors and misalignments)")
+    p.add_argument("--update-hz", type=float, default=10.0, help="filter update rate, Hz (default 10)")
+    p.add_argument("--velocity-noise", type=float, default=1e-4, help="velocity measurement sigma, m/s (default 1e-4)")
+    p.add_argument("--open-loop", action="store_true", help="estimate only, no feedback into the INS")
+
+
+def _filter_config(args, covariance="nominal"):
+    from . import filter as kf
+
+    full = args.filter == "full"
+    return kf.check_config(kf.FilterConfig(gyro_sf_axes=FILTERS[args.filter], gyro_misalignment=full,
+                                           update_hz=args.update_hz, closed_loop=not args.open_loop, covariance=covariance))
+
+
+def _positive_int(field, value):
+    try:
+        v = int(value)
+    except (TypeError, ValueError):
+        raise CliError(f"{field}: expected a whole number, got {value!r}") from None
+    if v < 1 or str(v) != str(value).strip():
+        raise CliError(f"{field}: must be a whole number >= 1, got {value!r}")
+    return v
+
+
+def _run_range(text, runs):
+    if text is None:
+        return None, None
+    parts = text.split(":")
+    if len(parts) != 2:
+        raise CliError(f"run-range: expected START:STOP, got {text!r}")
+    try:
+        a, b = int(parts[0]), int(parts[1])
+    except ValueError:
+        raise CliError(f"run-range: expected whole numbers START:STOP, got {text!r}") from None
+    return a, b
+
+
+def _progress(name):
+    def show(p):
+        print(f"  [{name}] {p.done}/{p.total} runs, {p.runs_per_s:.1f} runs/s, {p.remaining_s:.0f} s left", file=sys.stderr, flush=True)
+
+    return show
+
+
+def cmd_compare(args):
+    """Monte Carlo of several schemes with the same IMU; Table-2-like summary and figures."""
+    from pathlib import Path
+
+    from . import align, filter as kf, imu, report, scheme, sensor_errors
+
+    out = report.check_out_dir(args.out)
+    runs = _positive_int("runs", args.runs)
+    start, stop = _run_range(args.run_range, runs)
+    names = [n.strip() for n in args.schemes.split(",") if n.strip()]
+    if not names:
+        raise CliError(f"schemes: expected a comma-separated list, got {args.schemes!r}")
+    t_align = None if args.time is None else float(args.time)
+    schemes = [scheme.resolve(n, t_align) for n in names]
+    totals = {scheme.total_time_s(s) for s in schemes}
+    if len(totals) != 1:
+        raise CliError(f"schemes: all schemes must last the same time, got {sorted(totals)} s")
+    spec = sensor_errors.resolve(args.imu)
+    site = _site(args)
+    fcfg = _filter_config(args, args.covariance)
+    tuning = kf.make_tuning(spec, velocity_noise_mps=args.velocity_noise)
+    n = imu.num_samples(totals.pop(), args.rate)
+    cfg = align.RunConfig(filter=fcfg, n_samples=n, fs_hz=args.rate)
+    align.steps(cfg)
+    out.mkdir(parents=True, exist_ok=True)
+    results = []
+    for s in schemes:
+        print(f"{s.name}: {runs if start is None else stop - start} runs", file=sys.stderr, flush=True)
+        results.append(report.run_study(s, spec, site, tuning, cfg, runs, args.seed, args.chunk, args.devices, start, stop,
+                                        progress=_progress(s.name)))
+    print(report.format_table(results))
+    settings = report.settings_dict(spec, site, tuning, cfg, runs, args.seed, args.chunk, args.devices, args.imu)
+    written = report.write_outputs(Path(out), results, settings, fcfg, figures=not args.no_figures)
+    print(f"wrote {', '.join(written)} to {out}")
+    return 0
+
+
+def cmd_align(args):
+    """Align a recorded IMU log (CSV) and write its attitude."""
+    import json
+    from pathlib import Path
+
+    import numpy as np
+
+    from . import align, filter as kf, logs, report, sensor_errors, units
+    from ._atomic import atomic_write_text
+
+    out = report.check_out_dir(args.out)
+    if args.coarse == (args.initial_attitude is not None):
+        raise CliError("initial-attitude: give exactly one of --initial-attitude pitch,roll,yaw or --coarse")
+    spec = sensor_errors.resolve(args.imu)
+    site = _site(args)
+    fcfg = _filter_config(args, "computed")
+    k_min = 1
+    log = logs.read_imu_csv(args.log, min_rows=k_min)
+    tuning = kf.make_tuning(spec, velocity_noise_mps=args.velocity_noise)
+    cfg = align.RunConfig(filter=fcfg)
+    init = None if args.coarse else np.radians(_floats("initial-attitude", args.initial_attitude, 3))
+    res = align.align_log(log, site, tuning, cfg, initial_euler_rad=init, coarse_window_s=args.coarse_window)
+    t = np.asarray(res.t_s)
+    eul = np.asarray(res.euler_rad)
+    sig = np.asarray(res.euler_sigma_rad)
+    step = max(1, int(round(1.0 / (t[1] - t[0])))) if len(t) > 1 else 1
+    keep = np.arange(step - 1, len(t), step)
+    if keep.size == 0 or keep[-1] != len(t) - 1:
+        keep = np.append(keep, len(t) - 1)
+    out.mkdir(parents=True, exist_ok=True)
+    logs.write_attitude_csv(out / "attitude.csv", t[keep], eul[keep], sig[keep])
+    frame = "body" if log.table_rad is not None else "imu"
+    summary = {
+        "log": str(args.log),
+        "rows": int(len(log.t_s)),
+        "frame": frame,
+        "final": {a: float(np.degrees(eul[-1, i])) for i, a in enumerate(("pitch_deg", "roll_deg", "yaw_deg"))},
+        "final_sigma_arcsec": {a: float(units.rad_to_arcsec(sig[-1, i])) for i, a in enumerate(("pitch", "roll", "yaw"))},
+        "start": "coarse" if args.coarse else "given",
+        "filter": {"states": kf.state_names(fcfg), "update_hz": fcfg.update_hz, "closed_loop": fcfg.closed_loop},
+        "min_eigenvalue_P": float(np.min(np.asarray(res.health.min_eig))),
+        "nan": bool(np.any(np.asarray(res.health.nan))),
+    }
+    atomic_write_text(out / "summary.json", json.dumps(summary, indent=2) + "\n")
+    f = summary["final"]
+    sg = summary["final_sigma_arcsec"]
+    print(f"{frame} attitude after {t[-1] - float(log.t0_s):g} s: pitch {f['pitch_deg']:.6f} deg (+-{sg['pitch']:.2f}\"), "
+          f"roll {f['roll_deg']:.6f} deg (+-{sg['roll']:.2f}\"), yaw {f['yaw_deg']:.6f} deg (+-{sg['yaw']:.2f}\")")
+    print(f"wrote summary.json, attitude.csv to {out}")
+    return 0
+
+
 def build_parser():
     p = argparse.ArgumentParser(prog="aligncore", description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="command", required=True)
+
+    c = sub.add_parser("compare", help="Monte Carlo comparison of alignment schemes (the main job)")
+    c.add_argument("--schemes", default="two-position,rotation,three-position", help="comma-separated presets or scheme TOML files")
+    c.add_argument("--runs", default="500", help="Monte Carlo runs per scheme (default 500)")
+    c.add_argument("--seed", type=int, default=0)
+    c.add_argument("--imu", default="paper", help="IMU preset (paper, ideal) or IMU TOML file")
+    c.add_argument("--time", type=float, default=None, help="alignment time, s (presets are scaled; files must match)")
+    c.add_argument("--rate", type=float, default=100.0, help="IMU sample rate, Hz")
+    c.add_argument("--covariance", default="nominal", choices=("nominal", "computed"), help="shared nominal covariance (fast) or per run")
+    c.add_argument("--chunk", type=int, default=1000, help="runs per chunk (bounds memory)")
+    c.add_argument("--devices", type=int, default=1, help="local devices to shard the runs over (CPU: emulated devices)")
+    c.add_argument("--run-range", default=None, help="START:STOP subset of run ids (multiples of 100) for split studies")
+    c.add_argument("--no-figures", action="store_true")
+    c.add_argument("--out", default="out/compare", help="output directory")
+    _add_site(c)
+    _add_filter(c)
+    c.set_defaults(func=cmd_compare)
+
+    a = sub.add_parser("align", help="align a recorded IMU log (CSV: t,dtheta_x..z,dv_x..z[,table_x..z])")
+    a.add_argument("log")
+    a.add_argument("--initial-attitude", default=None, help="pitch,roll,yaw at the start, deg")
+    a.add_argument("--coarse", action="store_true", help="analytic coarse alignment over the first --coarse-window s")
+    a.add_argument("--coarse-window", type=float, default=60.0, help="s (default 60)")
+    a.add_argument("--imu", default="paper", help="the IMU spec the filter assumes")
+    a.add_argument("--out", default="out/align")
+    _add_site(a)
+    _add_filter(a)
+    a.set_defaults(func=cmd_align)
+
     s = sub.add_parser("simulate", help="one free-inertial run through a scheme, with a printed summary")
     s.add_argument("--scheme", default="three-position", help="preset name or scheme TOML file")
     s.add_argument("--imu", default="paper", help="IMU preset (paper, ideal) or IMU TOML file")
@@ -78,9 +245,17 @@ def build_parser():
 def main(argv=None):
     parser = build_parser()
     args = parser.parse_args(argv)
+    import jax
+
     from . import enable_x64
 
     enable_x64()
+    devices = getattr(args, "devices", 1)
+    if devices > 1:
+        try:
+            jax.config.update("jax_num_cpu_devices", devices)
+        except RuntimeError:
+            pass  # backend already started (e.g. called from a test); use what is there
     try:
         return args.func(args)
     except ValueError as e:  # includes CliError

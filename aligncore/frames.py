@@ -137,6 +137,16 @@ def rotvec_to_quat(rv):
     return jnp.concatenate([w[..., None], half_sinc[..., None] * rv], -1)
 
 
+def small_rotvec_to_quat(rv):
+    """Quaternion of a rotation vector known to be small (|rv| <= 1e-3 rad), by series:
+    the error is below |rv|^6 / 46080 (2e-23 at the bound). For the navigation-frame
+    rotation of one sample (earth and transport rate times dt, ~1e-6 rad)."""
+    t2 = jnp.sum(rv * rv, -1)
+    w = 1.0 - t2 / 8.0 + t2 * t2 / 384.0
+    s = 0.5 - t2 / 48.0 + t2 * t2 / 3840.0
+    return jnp.concatenate([w[..., None], s[..., None] * rv], -1)
+
+
 def quat_to_rotvec(q):
     """Rotation vector (rad) of a unit quaternion; the sign is chosen so the angle is <= pi."""
     q = jnp.where(q[..., :1] < 0, -q, q)

@@ -196,32 +196,44 @@ def table_angles(profile: Profile, t):
 PAPER_ROTATION_TIME_S = 10.0
 
 
-def _three_position(t1_s=145.0):
+def _two_position(total_s):
     r = PAPER_ROTATION_TIME_S
-    return [Dwell(t1_s), rotate("z", math.pi, r), Dwell(2 * t1_s), rotate("z", -math.pi, r), Dwell(t1_s)]
+    return [Dwell((total_s - r) / 2), rotate("z", math.pi, r), Dwell((total_s - r) / 2)]
 
 
-def _rotation(total_s=600.0, leg_s=60.0, ramp_s=1.0):
-    n = int(round(total_s / leg_s))
-    return [rotate("z", (1 if k % 2 == 0 else -1) * 2 * math.pi, leg_s, ramp_s) for k in range(n)]
+def _three_position(total_s):
+    r = PAPER_ROTATION_TIME_S
+    t1 = (total_s - 2 * r) / 4
+    return [Dwell(t1), rotate("z", math.pi, r), Dwell(2 * t1), rotate("z", -math.pi, r), Dwell(t1)]
+
+
+ROTATION_LEG_S = 60.0
+
+
+def _rotation(total_s, ramp_s=1.0):
+    n = total_s / ROTATION_LEG_S
+    if abs(n - round(n)) > 1e-9 or round(n) < 1:
+        raise ValueError(f"alignment_time_s: the rotation preset needs a multiple of {ROTATION_LEG_S:g} s, got {total_s:g}")
+    return [rotate("z", (1 if k % 2 == 0 else -1) * 2 * math.pi, ROTATION_LEG_S, ramp_s) for k in range(int(round(n)))]
 
 
 PRESET_DOCS = {
-    "static": "600 s dwell, no rotation",
-    "two-position": "295 s dwell, +180 deg about z in 10 s, 295 s dwell",
-    "three-position": "145 s, +180 deg z (10 s), 290 s, -180 deg z (10 s), 145 s (the paper's Figure 8)",
-    "rotation": "reciprocating +-360 deg about z, 60 s per turn with 1 s ramps (cruise 6.1 deg/s), 600 s",
+    "static": "one dwell, no rotation",
+    "two-position": "dwell, +180 deg about z in 10 s, dwell (295 s each at 600 s)",
+    "three-position": "T, +180 deg z (10 s), 2T, -180 deg z (10 s), T (T = 145 s at 600 s: the paper's Figure 8)",
+    "rotation": "reciprocating +-360 deg about z, 60 s per turn with 1 s ramps (cruise 6.1 deg/s)",
 }
 
 
-def preset(name: str) -> Scheme:
-    """The paper's schemes by name: see PRESET_DOCS."""
+def preset(name: str, total_s: float = 600.0) -> Scheme:
+    """The paper's schemes by name (see PRESET_DOCS), scaled to ``total_s`` seconds (default 600)."""
     validate.one_of("scheme", name, tuple(PRESET_DOCS))
+    t = validate.number("alignment_time_s", total_s, lo=4 * PAPER_ROTATION_TIME_S, lo_open=True)
     segs = {
-        "static": lambda: [Dwell(600.0)],
-        "two-position": lambda: [Dwell(295.0), rotate("z", math.pi, PAPER_ROTATION_TIME_S), Dwell(295.0)],
-        "three-position": _three_position,
-        "rotation": _rotation,
+        "static": lambda: [Dwell(t)],
+        "two-position": lambda: _two_position(t),
+        "three-position": lambda: _three_position(t),
+        "rotation": lambda: _rotation(t),
     }[name]()
     return make_scheme(name, segs)
 
@@ -314,10 +326,14 @@ def _toml_str(s: str) -> str:
     return '"' + s.replace("\\", "\\\\").replace('"', '\\"') + '"'
 
 
-def resolve(spec: str) -> Scheme:
-    """A preset name or a path to a scheme TOML file."""
+def resolve(spec: str, total_s: float | None = None) -> Scheme:
+    """A preset name or a path to a scheme TOML file; with ``total_s`` a preset is scaled to
+    it and a file must sum to it (ValueError otherwise)."""
     if spec in PRESET_DOCS:
-        return preset(spec)
+        return preset(spec) if total_s is None else preset(spec, total_s)
     if spec.endswith(".toml") or Path(spec).exists():
-        return load(spec)
+        s = load(spec)
+        if total_s is not None and abs(total_time_s(s) - total_s) > 1e-9 * total_s:
+            raise ValueError(f"alignment_time_s: scheme {spec!r} lasts {total_time_s(s):g} s, not the requested {total_s:g} s")
+        return s
     raise ValueError(f"scheme: {spec!r} is neither a preset ({', '.join(PRESET_DOCS)}) nor a TOML file")

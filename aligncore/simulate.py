@@ -49,13 +49,13 @@ def record_period(n_samples: int, fs_hz: float, record_hz: float) -> int:
     return m
 
 
-def sample_step(truth: Truth, spec, errors, cfg, dt, carry, k, normals):
+def sample_step(truth: Truth, model: sensor_errors.SensorModel, cfg, dt, carry, k, normals):
     """One IMU sample k (1-based): ideal increments at t_k, errors, strapdown update."""
     nav, markov = carry
     t = k * dt
     dth0, dv0 = imu.ideal_increments(truth.profile, truth.site, truth.c_n_b, t, dt)
-    dth, dv, markov = sensor_errors.corrupt(spec, errors, markov, dth0, dv0, dt, normals)
-    nav = strapdown.step(cfg, nav, dth, dv, dt)
+    dth, dv, markov = sensor_errors.corrupt(model, markov, dth0, dv0, dt, normals)
+    nav = strapdown.step(cfg, nav, dth, dv, dt, truth.site)
     return nav, markov
 
 
@@ -70,6 +70,7 @@ def free_run(truth: Truth, spec, key, phi0_rad, *, n_samples, fs_hz=imu.DEFAULT_
     m = record_period(n_samples, fs_hz, record_hz)
     k_const, k_noise = run_keys(key)
     errors = sensor_errors.draw_errors(spec, k_const)
+    model = sensor_errors.sensor_model(spec, errors, dt)
     c0 = frames.apply_attitude_error(imu.true_c_n_p(truth.profile, truth.c_n_b, 0.0), phi0_rad)
     nav = strapdown.init(c0, truth.site)
     dtype = nav.v_n_mps.dtype
@@ -80,7 +81,7 @@ def free_run(truth: Truth, spec, key, phi0_rad, *, n_samples, fs_hz=imu.DEFAULT_
 
         def inner(c, xs):
             k, z = xs
-            return sample_step(truth, spec, errors, cfg, dt, c, k, z), None
+            return sample_step(truth, model, cfg, dt, c, k, z), None
 
         carry, _ = jax.lax.scan(inner, carry, (ks, normals))
         nav = carry[0]

@@ -48,9 +48,16 @@ def c_n_p(state: NavState):
     return frames.quat_to_dcm(state.q_n_p)
 
 
-def step(cfg: StrapdownConfig, state: NavState, dtheta, dv, dt) -> NavState:
-    """One strapdown update; ``cfg`` is static (Python values)."""
-    lat, h = state.pos[0], state.pos[2]
+def step(cfg: StrapdownConfig, state: NavState, dtheta, dv, dt, site: earth.Site | None = None) -> NavState:
+    """One strapdown update; ``cfg`` is static (Python values).
+
+    With the position held and ``site`` given, the earth terms come from the site (the
+    same values as ``state.pos``), so a vmap over runs computes them once.
+    """
+    if cfg.integrate_position or site is None:
+        lat, h = state.pos[0], state.pos[2]
+    else:
+        lat, h = site.lat_rad, site.height_m
     w_ie = earth.earth_rate_n(lat)
     w_en = earth.transport_rate_n(state.v_n_mps, lat, h)
     w_in = w_ie + w_en
@@ -65,7 +72,7 @@ def step(cfg: StrapdownConfig, state: NavState, dtheta, dv, dt) -> NavState:
     dv_n = c @ dv_body - 0.5 * jnp.cross(w_in * dt, c @ dv_body)
     g_n = earth.gravity_n(lat, h)
     v_new = state.v_n_mps + dv_n + (g_n - jnp.cross(2.0 * w_ie + w_en, state.v_n_mps)) * dt
-    q = frames.quat_mul(frames.rotvec_to_quat(-w_in * dt), frames.quat_mul(state.q_n_p, frames.rotvec_to_quat(dtheta + coning)))
+    q = frames.quat_mul(frames.small_rotvec_to_quat(-w_in * dt), frames.quat_mul(state.q_n_p, frames.rotvec_to_quat(dtheta + coning)))
     q = frames.quat_normalize(q)
     if cfg.integrate_position:
         rm, rn = earth.radii(lat, h)

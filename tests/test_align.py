@@ -213,3 +213,23 @@ def test_run_settings_must_fit():
         align.steps(align.RunConfig(n_samples=60050))
     with pytest.raises(ValueError, match="latitude_deg: 89.5 is within 2 deg of a pole"):
         align.make_setup(scheme.preset("static"), PAPER, site=earth.site(89.5))
+
+
+def test_z_scale_factor_explains_the_scheme_ordering():
+    """Filter sigma of the final azimuth (600 s, paper IMU): with the z-gyro scale factor
+    uncertain (30 ppm) rotation is worst; without it rotation ~ three-position < two-position,
+    the paper's Figure 10 ordering, all near the noise limit."""
+    no_sf = se.make_spec(**{**se.PAPER_TABLE_1, "gyro_sf_ppm": [30.0, 30.0, 0.0]})
+    sig = {}
+    for name in ("two-position", "three-position", "rotation"):
+        for label, spec in (("sf", PAPER), ("no_sf", no_sf)):
+            setup = align.make_setup(scheme.preset(name), PAPER, filter_spec=spec)
+            sig[name, label] = ARCSEC(float(align.nominal_covariance(setup, align.RunConfig()).sigma[-1, 2]))
+    assert sig["rotation", "sf"] > sig["two-position", "sf"] > sig["three-position", "sf"]
+    assert sig["rotation", "no_sf"] < sig["three-position", "no_sf"] < sig["two-position", "no_sf"]
+    share = {n: math.sqrt(sig[n, "sf"] ** 2 - sig[n, "no_sf"] ** 2) for n in ("two-position", "three-position", "rotation")}
+    assert share["rotation"] > 1.5 * share["three-position"]
+    assert 8.0 < share["three-position"] < 12.0
+    g = float(earth.gravity(SITE.lat_rad, SITE.height_m))
+    limit = ARCSEC(float(analysis.noise_limited_azimuth_sigma(float(PAPER.gyro_arw_radpsrs[0]), float(PAPER.accel_vrw_mpsrs[0]), 600.0, SITE.lat_rad, g)))
+    assert limit < sig["rotation", "no_sf"] < 1.1 * limit

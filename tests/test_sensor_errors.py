@@ -52,10 +52,11 @@ def test_fixed_spec_takes_the_values_exactly():
 def _noise_run(spec, fs, n, key):
     dt = 1.0 / fs
     errors = se.draw_errors(spec._replace(fixed=jnp.asarray(True)), key)
+    model = se.sensor_model(spec, errors, dt)
     z = se.noise_block(key, 0, n)
 
     def step(m, zk):
-        dth, dv, m2 = se.corrupt(spec, errors, m, jnp.zeros(3), jnp.zeros(3), dt, zk)
+        dth, dv, m2 = se.corrupt(model, m, jnp.zeros(3), jnp.zeros(3), dt, zk)
         return m2, (dth, dv, m)
 
     m0 = spec.gyro_markov_radps * jax.random.normal(jax.random.fold_in(key, 9), (3,))

@@ -1,0 +1,308 @@
+"""Monte Carlo engine: many alignment runs in parallel, in chunks, with exact statistics.
+
+Run i of a study uses the key ``fold_in(PRNGKey(seed), i)``: it is bit-identical whatever
+the chunk size, device count or process split, because every chunk is padded to a
+multiple of ``LANES`` runs per device (XLA's vectorised loops give identical bits in
+every lane of a full SIMD width, but not in a remainder loop).
+
+Statistics are exact under any split as well: per-record sums are formed over fixed
+blocks of ``BLOCK`` consecutive run ids (one ``np.sum`` per block), and block partials
+are added in block order. A run range must therefore start and end on a block
+boundary (or end at the end of the study); :func:`merge` of the parts of a study
+returns the single-process result bit for bit.
+
+In the default nominal-covariance mode the Riccati pass runs once per scheme and only
+state propagation runs per run (about 30x cheaper than a per-run covariance).
+"""
+
+import math
+import time
+from typing import Callable, NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from . import align, filter as kf
+
+LANES = 8
+BLOCK = 100
+FIELDS = ("phi", "euler", "error")
+
+
+class Stats(NamedTuple):
+    """Exact, mergeable statistics of a study (NumPy, SI).
+
+    t_s (R,); block_ids (B,) ids of the blocks held; block_count (B,) runs per block;
+    block_sum[f], block_sumsq[f] (B, R, q_f) per field f in FIELDS; final_ids (N,) run
+    ids; final[f] (N, q_f) each run's final record; filter_sigma (R, n) the filter's own
+    sigma (nominal mode: shared; computed mode: RMS over runs, from block sums
+    of sigma^2 in block_sigma2 (B, R, n)).
+    """
+
+    t_s: np.ndarray
+    block_ids: np.ndarray
+    block_count: np.ndarray
+    block_sum: dict
+    block_sumsq: dict
+    final_ids: np.ndarray
+    final: dict
+    filter_sigma: np.ndarray | None
+    block_sigma2: np.ndarray | None
+
+
+class Summary(NamedTuple):
+    """Per-record mean, std (ddof=1) and RMS of each field, (R, q_f) SI; count N."""
+
+    t_s: np.ndarray
+    count: int
+    mean: dict
+    std: dict
+    rms: dict
+    filter_sigma: np.ndarray
+
+
+def run_key(seed: int, run_id):
+    return jax.random.fold_in(jax.random.PRNGKey(seed), run_id)
+
+
+def check_range(n_runs, run_start, run_stop):
+    """(start, stop) of a run range, validated against the block rule."""
+    if not isinstance(n_runs, int) or isinstance(n_runs, bool) or n_runs < 1:
+        raise ValueError(f"runs: must be a whole number >= 1, got {n_runs!r}")
+    start = 0 if run_start is None else run_start
+    stop = n_runs if run_stop is None else run_stop
+    if not (0 <= start < stop <= n_runs):
+        raise ValueError(f"run_range: must satisfy 0 <= start < stop <= runs ({n_runs}), got {start}:{stop}")
+    if start % BLOCK or (stop % BLOCK and stop != n_runs):
+        raise ValueError(f"run_range: {start}:{stop} must start and end on a multiple of {BLOCK} runs (or at the study's end)")
+    return start, stop
+
+
+def _per_run(setup, cfg, cov, key):
+    res = align.run(setup, key, cfg, cov)
+    r = res.record
+    out = {"phi": r.phi_rad, "euler": r.euler_err_rad, "error": r.error}
+    if cov is None:
+        out["sigma2"] = res.sigma**2
+    return out
+
+
+def _batched(cfg, n_devices):
+    f = jax.vmap(lambda setup, cov, key: _per_run(setup, cfg, cov, key), in_axes=(None, None, 0))
+    return jax.jit(f)
+
+
+_COMPILED = {}
+
+
+def _chunk_fn(cfg, n_devices):
+    k = (cfg, n_devices)
+    if k not in _COMPILED:
+        _COMPILED[k] = _batched(cfg, n_devices)
+    return _COMPILED[k]
+
+
+def _place(keys, n_devices):
+    if n_devices <= 1:
+        return keys
+    mesh = jax.sharding.Mesh(np.asarray(jax.devices()[:n_devices]), ("runs",))
+    return jax.device_put(keys, jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec("runs")))
+
+
+def run_chunk(setup, cfg, cov, seed, run_ids, n_devices=1):
+    """Per-run records of ``run_ids`` (NumPy dict of (C, R, q)), padded internally to full lanes."""
+    ids = np.asarray(run_ids, dtype=np.int64)
+    width = LANES * n_devices
+    pad = (-len(ids)) % width
+    padded = np.concatenate([ids, np.full(pad, ids[-1])]) if pad else ids
+    keys = jax.vmap(lambda i: run_key(seed, i))(jnp.asarray(padded, dtype=jnp.uint32))
+    out = _chunk_fn(cfg, n_devices)(setup, cov, _place(keys, n_devices))
+    return {f: np.asarray(v)[: len(ids)] for f, v in out.items()}
+
+
+class Progress(NamedTuple):
+    done: int
+    total: int
+    elapsed_s: float
+
+    @property
+    def runs_per_s(self):
+        return self.done / self.elapsed_s if self.elapsed_s > 0 else float("nan")
+
+    @property
+    def remaining_s(self):
+        return (self.total - self.done) / self.runs_per_s if self.done else float("nan")
+
+
+def simulate(setup: align.AlignSetup, cfg: align.RunConfig, n_runs: int, seed: int = 0, chunk_size: int = 1000,
+             run_start=None, run_stop=None, n_devices: int = 1, progress: Callable[[Progress], None] | None = None,
+             on_block: Callable | None = None, done_blocks=None) -> Stats:
+    """Run ids [run_start, run_stop) of a study of ``n_runs`` (default: all) and their Stats.
+
+    ``on_block(block_id, partial)`` is called as each statistics block completes (for
+    checkpointing); ``done_blocks`` maps block ids already finished to their partials
+    (a resumed study skips them).
+    """
+    start, stop = check_range(n_runs, run_start, run_stop)
+    if not isinstance(chunk_size, int) or chunk_size < 1:
+        raise ValueError(f"chunk_size: must be a whole number >= 1, got {chunk_size!r}")
+    if not isinstance(n_devices, int) or not 1 <= n_devices <= len(jax.devices()):
+        raise ValueError(f"devices: must be between 1 and {len(jax.devices())}, got {n_devices!r}")
+    align.steps(cfg)
+    nominal = cfg.filter.covariance == "nominal"
+    cov = align.nominal_covariance(setup, cfg) if nominal else None
+    done_blocks = dict(done_blocks or {})
+    blocks = {}
+    pending = []
+    t0 = time.perf_counter()
+    todo = [b for b in range(start // BLOCK, math.ceil(stop / BLOCK)) if b not in done_blocks]
+    run_ids = [i for b in todo for i in range(max(b * BLOCK, start), min((b + 1) * BLOCK, stop))]
+    total = len(run_ids)
+    for c0 in range(0, total, chunk_size):
+        ids = run_ids[c0 : c0 + chunk_size]
+        out = run_chunk(setup, cfg, cov, seed, ids, n_devices)
+        pending.append((np.asarray(ids), out))
+        pending = _flush(pending, blocks, stop, on_block)
+        if progress is not None:
+            progress(Progress(c0 + len(ids), total, time.perf_counter() - t0))
+    assert not pending or all(len(p[0]) == 0 for p in pending)
+    blocks.update(done_blocks)
+    t_s = np.arange(1, align.steps(cfg)[2] + 1) / cfg.record_hz
+    return _stats(t_s, blocks, np.asarray(cov.sigma) if nominal else None)
+
+
+def _flush(pending, blocks, stop, on_block):
+    """Move every completed block of ``pending`` runs into ``blocks``."""
+    ids = np.concatenate([p[0] for p in pending])
+    data = {f: np.concatenate([p[1][f] for p in pending]) for f in pending[0][1]}
+    keep = np.ones(len(ids), bool)
+    for b in np.unique(ids // BLOCK):
+        want = np.arange(b * BLOCK, min((b + 1) * BLOCK, stop))
+        sel = np.isin(ids, want)
+        if sel.sum() == len(want):
+            order = np.argsort(ids[sel])
+            part = {f: v[sel][order] for f, v in data.items()}
+            blocks[int(b)] = _block_partial(want, part)
+            if on_block is not None:
+                on_block(int(b), blocks[int(b)])
+            keep &= ~sel
+    return [(ids[keep], {f: v[keep] for f, v in data.items()})] if keep.any() else []
+
+
+def _block_partial(ids, part):
+    p = {"ids": ids, "count": len(ids)}
+    for f in FIELDS:
+        p[f"sum_{f}"] = np.sum(part[f], axis=0)
+        p[f"sumsq_{f}"] = np.sum(part[f] ** 2, axis=0)
+        p[f"final_{f}"] = part[f][:, -1]
+    if "sigma2" in part:
+        p["sigma2"] = np.sum(part["sigma2"], axis=0)
+    return p
+
+
+def _stats(t_s, blocks, shared_sigma):
+    ids = np.asarray(sorted(blocks))
+    bl = [blocks[b] for b in ids]
+    sig2 = np.stack([b["sigma2"] for b in bl]) if "sigma2" in bl[0] else None
+    return Stats(
+        t_s,
+        ids,
+        np.asarray([b["count"] for b in bl]),
+        {f: np.stack([b[f"sum_{f}"] for b in bl]) for f in FIELDS},
+        {f: np.stack([b[f"sumsq_{f}"] for b in bl]) for f in FIELDS},
+        np.concatenate([b["ids"] for b in bl]),
+        {f: np.concatenate([b[f"final_{f}"] for b in bl]) for f in FIELDS},
+        shared_sigma,
+        sig2,
+    )
+
+
+def blocks_of(stats: Stats) -> dict:
+    """The block partials of ``stats`` (inverse of the assembly in :func:`simulate`)."""
+    out = {}
+    offs = np.concatenate([[0], np.cumsum(stats.block_count)])
+    for j, b in enumerate(stats.block_ids):
+        p = {"ids": stats.final_ids[offs[j] : offs[j + 1]], "count": int(stats.block_count[j])}
+        for f in FIELDS:
+            p[f"sum_{f}"] = stats.block_sum[f][j]
+            p[f"sumsq_{f}"] = stats.block_sumsq[f][j]
+            p[f"final_{f}"] = stats.final[f][offs[j] : offs[j + 1]]
+        if stats.block_sigma2 is not None:
+            p["sigma2"] = stats.block_sigma2[j]
+        out[int(b)] = p
+    return out
+
+
+def merge(parts) -> Stats:
+    """Exact union of the Stats of disjoint run ranges of one study."""
+    parts = list(parts)
+    blocks = {}
+    for s in parts:
+        for b, p in blocks_of(s).items():
+            if b in blocks:
+                raise ValueError(f"merge: block {b} (runs {b * BLOCK}..) appears in two parts")
+            blocks[b] = p
+    return _stats(parts[0].t_s, blocks, parts[0].filter_sigma)
+
+
+def summarize(stats: Stats) -> Summary:
+    """Per-record mean, std and RMS from the block sums, added in block order."""
+    n = int(np.sum(stats.block_count))
+    mean, std, rms = {}, {}, {}
+    for f in FIELDS:
+        s1 = _ordered_sum(stats.block_sum[f])
+        s2 = _ordered_sum(stats.block_sumsq[f])
+        mean[f] = s1 / n
+        rms[f] = np.sqrt(s2 / n)
+        std[f] = np.sqrt(np.clip((s2 - n * mean[f] ** 2) / max(n - 1, 1), 0.0, None))
+    if stats.filter_sigma is not None:
+        fs = stats.filter_sigma
+    else:
+        fs = np.sqrt(_ordered_sum(stats.block_sigma2) / n)
+    return Summary(stats.t_s, n, mean, std, rms, fs)
+
+
+def _ordered_sum(a):
+    acc = np.zeros_like(a[0])
+    for x in a:
+        acc = acc + x
+    return acc
+
+
+# ---------------------------------------------------------------- confidence intervals
+
+_Z975 = 1.959963984540054
+
+
+def _chi2_quantile(k, z):
+    """Wilson-Hilferty approximation of the chi-square quantile with k dof at normal quantile z."""
+    a = 2.0 / (9.0 * k)
+    return k * (1.0 - a + z * math.sqrt(a)) ** 3
+
+
+def sigma_ci(values, axis=0):
+    """(std, lo, hi): sample sigma (ddof=1) with its 95 % chi-square confidence interval."""
+    x = np.asarray(values)
+    n = x.shape[axis]
+    s = np.std(x, axis=axis, ddof=1)
+    if n < 2:
+        return s, np.full_like(s, np.nan), np.full_like(s, np.nan)
+    k = n - 1
+    return s, s * math.sqrt(k / _chi2_quantile(k, _Z975)), s * math.sqrt(k / _chi2_quantile(k, -_Z975))
+
+
+def rms_ci(values, axis=0):
+    """(rms, lo, hi) with the 95 % interval of a zero-mean normal's RMS (N dof)."""
+    x = np.asarray(values)
+    n = x.shape[axis]
+    r = np.sqrt(np.mean(x**2, axis=axis))
+    return r, r * math.sqrt(n / _chi2_quantile(n, _Z975)), r * math.sqrt(n / _chi2_quantile(n, -_Z975))
+
+
+def mean_ci(values, axis=0):
+    x = np.asarray(values)
+    n = x.shape[axis]
+    m = np.mean(x, axis=axis)
+    h = _Z975 * np.std(x, axis=axis, ddof=1) / math.sqrt(n) if n > 1 else np.full_like(m, np.nan)
+    return m, m - h, m + h

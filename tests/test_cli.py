@@ -1,0 +1,88 @@
+import json
+import math
+import subprocess
+import sys
+
+import jax
+import numpy as np
+import pytest
+
+from aligncore import align, cli, frames, logs, scheme, sensor_errors as se, units
+
+
+def _run(args, tmp_path):
+    return subprocess.run([sys.executable, "-m", "aligncore.cli", *args], capture_output=True, text=True, cwd=tmp_path, timeout=600)
+
+
+@pytest.mark.parametrize(
+    "args,msg",
+    [
+        (["compare", "--runs", "0"], "runs: must be a whole number >= 1, got '0'"),
+        (["compare", "--runs", "ten"], "runs: expected a whole number, got 'ten'"),
+        (["compare", "--schemes", "bad.toml"], "segments[0].duration: must be > 0, got -3"),
+        (["compare", "--schemes", "four-position"], "scheme: 'four-position' is neither a preset"),
+        (["compare", "--out", "afile"], "out: 'afile' exists and is not a directory"),
+        (["compare", "--lat", "90"], "latitude_deg: must be < 90, got 90"),
+        (["compare", "--time", "610", "--schemes", "rotation"], "alignment_time_s: the rotation preset needs a multiple of 60 s"),
+        (["align", "missing.csv", "--coarse"], "missing.csv"),
+        (["align", "log.csv"], "initial-attitude: give exactly one of"),
+        (["align", "log.csv", "--initial-attitude", "1,2"], "initial-attitude: expected 3 comma-separated numbers"),
+    ],
+)
+def test_bad_cli_input_exits_2_with_one_line(tmp_path, args, msg):
+    (tmp_path / "bad.toml").write_text('[[segments]]\nkind = "dwell"\nduration = -3.0\n')
+    (tmp_path / "afile").write_text("keep me")
+    (tmp_path / "log.csv").write_text("t,dtheta_x,dtheta_y,dtheta_z,dv_x,dv_y,dv_z\n0.01,0,0,0,0,0,0.098\n0.02,0,0,0,0,0,0.098\n")
+    r = _run(args, tmp_path)
+    assert r.returncode == 2, r.stderr
+    assert msg in r.stderr
+    assert "Traceback" not in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1
+    assert (tmp_path / "afile").read_text() == "keep me"
+
+
+def test_compare_writes_summary_curves_and_figures(tmp_path):
+    out = tmp_path / "cmp"
+    r = _run(["compare", "--runs", "16", "--time", "60", "--schemes", "static,two-position", "--out", str(out)], tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert "yaw sigma" in r.stdout
+    s = json.loads((out / "summary.json").read_text())
+    two = s["schemes"]["two-position"]
+    assert two["runs"] == 16 and two["seed"] == 0
+    f = two["final_arcsec"]["yaw"]
+    assert f["std_ci95"][0] < f["std"] < f["std_ci95"][1]
+    assert s["settings"]["alignment_time_s"] == 60.0
+    assert len(s["settings"]["filter"]["states"]) == 13
+    for name in ["curves.npz", "fig08_z_gyro_input.png", "fig09_level_rms.png", "fig10_azimuth_rms.png",
+                 "fig11_eps_estimation_sigma.png", "fig12_nabla_estimation_sigma.png", "fig13_dkg_estimation_sigma.png"]:
+        assert (out / name).stat().st_size > 1000, name
+    z = np.load(out / "curves.npz")
+    assert z["s1_rms_euler"].shape == (60, 3)
+    assert not [p.name for p in out.iterdir() if p.name.endswith(".tmp")]
+
+
+def test_align_cli_on_a_simulated_log(tmp_path):
+    s = scheme.make_scheme("short", [scheme.Dwell(40.0), scheme.rotate("z", math.pi, 10.0), scheme.Dwell(70.0)])
+    setup = align.make_setup(s, se.preset("paper"), body_euler_rad=(0.001, -0.002, 0.6))
+    cfg = align.RunConfig(n_samples=12000)
+    dth, dv = align.measurements(setup, jax.random.PRNGKey(5), cfg)
+    t = np.arange(1, 12001) * 0.01
+    logs.write_imu_csv(tmp_path / "log.csv", t, np.asarray(dth), np.asarray(dv))
+    r = _run(["align", "log.csv", "--coarse", "--coarse-window", "30", "--out", "res"], tmp_path)
+    assert r.returncode == 0, r.stderr
+    summ = json.loads((tmp_path / "res" / "summary.json").read_text())
+    assert summ["frame"] == "imu"
+    c_true_end = frames.euler_to_dcm(np.array([0.001, -0.002, 0.6])) @ np.asarray(scheme.turntable_dcm(setup.truth.profile, 120.0))
+    est = np.radians([summ["final"]["pitch_deg"], summ["final"]["roll_deg"], summ["final"]["yaw_deg"]])
+    err = units.rad_to_arcsec(np.asarray(frames.euler_error(c_true_end, frames.euler_to_dcm(est))))
+    sig = summ["final_sigma_arcsec"]
+    assert abs(err[2]) < 4 * sig["yaw"], (err, sig)
+    assert abs(err[0]) < 30 and abs(err[1]) < 30
+    att = np.loadtxt(tmp_path / "res" / "attitude.csv", delimiter=",", comments="#", skiprows=2)
+    assert att.shape == (120, 7)
+
+
+def test_parser_lists_the_subcommands():
+    text = cli.build_parser().format_help()
+    for sub in ("compare", "align", "simulate"):
+        assert sub in text

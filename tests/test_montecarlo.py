@@ -1,0 +1,119 @@
+import math
+
+import jax
+import numpy as np
+import pytest
+
+from aligncore import align, filter as kf, montecarlo as mc, scheme, sensor_errors as se, units
+
+PAPER = se.preset("paper")
+SHORT = scheme.make_scheme("short", [scheme.Dwell(10.0), scheme.rotate("z", math.pi, 5.0), scheme.Dwell(15.0)])
+CFG = align.RunConfig(n_samples=3000)
+
+
+@pytest.fixture(scope="module")
+def setup():
+    return align.make_setup(SHORT, PAPER)
+
+
+@pytest.fixture(scope="module")
+def reference(setup):
+    return mc.simulate(setup, CFG, 120, seed=3, chunk_size=1000)
+
+
+def _same(a, b):
+    return all(np.array_equal(a.final[f], b.final[f]) and np.array_equal(a.block_sum[f], b.block_sum[f])
+               and np.array_equal(a.block_sumsq[f], b.block_sumsq[f]) for f in mc.FIELDS)
+
+
+@pytest.mark.parametrize("chunk,devices", [(1, 1), (7, 1), (1000, 2), (7, 2)])
+def test_run_i_is_identical_for_any_chunk_size_and_device_count(setup, reference, chunk, devices):
+    assert len(jax.devices()) >= 2
+    other = mc.simulate(setup, CFG, 120, seed=3, chunk_size=chunk, n_devices=devices)
+    assert _same(reference, other)
+    np.testing.assert_array_equal(other.final_ids, np.arange(120))
+
+
+def test_run_ranges_merge_into_the_single_process_result(setup, reference):
+    parts = [mc.simulate(setup, CFG, 120, seed=3, run_start=100, run_stop=120, chunk_size=9),
+             mc.simulate(setup, CFG, 120, seed=3, run_start=0, run_stop=100, chunk_size=64)]
+    merged = mc.merge(parts)
+    assert _same(reference, merged)
+    for f in mc.FIELDS:
+        np.testing.assert_array_equal(mc.summarize(merged).std[f], mc.summarize(reference).std[f])
+    with pytest.raises(ValueError, match="run_range: 50:120 must start and end on a multiple of 100"):
+        mc.simulate(setup, CFG, 120, seed=3, run_start=50, run_stop=120)
+    with pytest.raises(ValueError, match="appears in two parts"):
+        mc.merge([parts[0], parts[0]])
+
+
+def test_a_different_seed_gives_different_runs(setup, reference):
+    other = mc.simulate(setup, CFG, 120, seed=4, run_start=100, run_stop=120)
+    assert not np.array_equal(other.final["euler"], reference.final["euler"][100:])
+
+
+def test_summary_statistics_equal_direct_numpy(setup, reference):
+    out = mc.run_chunk(setup, CFG, align.nominal_covariance(setup, CFG), 3, np.arange(120))
+    s = mc.summarize(reference)
+    for f in mc.FIELDS:
+        np.testing.assert_allclose(s.mean[f], out[f].mean(0), rtol=1e-10, atol=1e-18)
+        np.testing.assert_allclose(s.std[f], out[f].std(0, ddof=1), rtol=1e-6, atol=1e-15)
+        np.testing.assert_allclose(s.rms[f], np.sqrt((out[f] ** 2).mean(0)), rtol=1e-10, atol=1e-18)
+        np.testing.assert_array_equal(reference.final[f], out[f][:, -1])
+
+
+def test_shared_and_per_run_covariance_give_the_same_statistics(setup):
+    cfg_c = CFG._replace(filter=kf.FilterConfig(covariance="computed"))
+    a = mc.simulate(setup, CFG, 200, seed=1)
+    b = mc.simulate(setup, cfg_c, 200, seed=1)
+    sa, _, _ = mc.sigma_ci(a.final["euler"])
+    sb, _, _ = mc.sigma_ci(b.final["euler"])
+    # same keys, same noise: far closer than the Monte Carlo error (+-10 % at N = 200)
+    np.testing.assert_allclose(sa / sb, 1.0, atol=0.05)
+    np.testing.assert_allclose(mc.summarize(a).filter_sigma[-1, :3] / mc.summarize(b).filter_sigma[-1, :3], 1.0, atol=0.05)
+
+
+def _shapes(jaxpr, out):
+    for eqn in jaxpr.eqns:
+        for v in eqn.outvars:
+            out.add(tuple(getattr(v.aval, "shape", ())))
+        for p in eqn.params.values():
+            for sub in p if isinstance(p, (list, tuple)) else [p]:
+                inner = getattr(sub, "jaxpr", None)
+                if inner is not None:
+                    _shapes(getattr(inner, "jaxpr", inner), out)
+    return out
+
+
+def test_nominal_mode_keeps_the_covariance_out_of_the_runs(setup):
+    """Guard against an accidental per-run covariance (about 30x the cost): in nominal mode
+    no per-run (batched) n x n matrix may appear anywhere in the batched program."""
+    n = kf.n_states(CFG.filter)
+    keys = jax.vmap(lambda i: mc.run_key(0, i))(np.arange(8, dtype=np.uint32))
+
+    def per_run_matrices(cfg):
+        cov = align.nominal_covariance(setup, cfg) if cfg.filter.covariance == "nominal" else None
+        f = jax.vmap(lambda k: mc._per_run(setup, cfg, cov, k))
+        shapes = _shapes(jax.make_jaxpr(f)(keys).jaxpr, set())
+        return {s for s in shapes if len(s) >= 3 and s[0] == 8 and s[-2:] == (n, n)}
+
+    assert per_run_matrices(CFG) == set()
+    assert per_run_matrices(CFG._replace(filter=kf.FilterConfig(covariance="computed")))
+
+
+def test_confidence_intervals():
+    # Wilson-Hilferty against tabulated chi-square quantiles (99 dof): 73.361, 128.422
+    assert mc._chi2_quantile(99, -1.959963984540054) == pytest.approx(73.361, rel=1e-3)
+    assert mc._chi2_quantile(99, 1.959963984540054) == pytest.approx(128.422, rel=1e-3)
+    x = np.random.default_rng(0).normal(0, 2.0, size=(4000, 1))
+    s, lo, hi = mc.sigma_ci(x)
+    assert lo[0] < 2.0 < hi[0] and (hi[0] - lo[0]) / s[0] == pytest.approx(2 * 1.96 / math.sqrt(2 * 3999), rel=0.02)
+
+
+def test_bad_study_arguments(setup):
+    with pytest.raises(ValueError, match="runs: must be a whole number >= 1, got 0"):
+        mc.simulate(setup, CFG, 0)
+    with pytest.raises(ValueError, match="chunk_size"):
+        mc.simulate(setup, CFG, 10, chunk_size=0)
+    with pytest.raises(ValueError, match="devices: must be between 1 and"):
+        mc.simulate(setup, CFG, 10, n_devices=64)
