@@ -199,6 +199,66 @@ def cmd_align(args):
     return 0
 
 
+def cmd_merge(args):
+    """Merge the outputs of split --run-range studies into the single-study result."""
+    import json
+    from pathlib import Path
+
+    from . import montecarlo as mc, report, scheme
+
+    out = report.check_out_dir(args.out)
+    parts = [Path(d) for d in args.dirs]
+    summaries, curves = [], []
+    for d in parts:
+        f = d / "summary.json"
+        try:
+            summaries.append(json.loads(f.read_text()))
+        except (OSError, json.JSONDecodeError) as e:
+            raise CliError(f"merge: {str(f)!r}: cannot read ({e})") from None
+        curves.append(report.read_curves(d / "curves.npz"))
+    settings = dict(summaries[0]["settings"])
+    for d, s in zip(parts[1:], summaries[1:]):
+        a = {k: v for k, v in s["settings"].items() if k != "noise_limit_yaw_sigma_arcsec"}
+        b = {k: v for k, v in settings.items() if k != "noise_limit_yaw_sigma_arcsec"}
+        if a != b:
+            diff = sorted(k for k in set(a) | set(b) if a.get(k) != b.get(k))
+            raise CliError(f"merge: {str(d)!r} was run with other settings ({', '.join(diff)})")
+    settings.pop("noise_limit_yaw_sigma_arcsec", None)
+    results = []
+    for name, entry in summaries[0]["schemes"].items():
+        stats = mc.merge([c[name] for c in curves])
+        sch = scheme.from_dict(entry["scheme"])
+        results.append(report.StudyResult(sch, stats, mc.summarize(stats), report.final_figures(stats)))
+    from . import filter as kf
+
+    states = settings["filter"]["states"]
+    fcfg = kf.FilterConfig(gyro_sf_axes="".join(n[-1] for n in states if n.startswith("dkg_")),
+                           gyro_misalignment=any(n.startswith("gmis") for n in states))
+    out.mkdir(parents=True, exist_ok=True)
+    print(report.format_table(results))
+    written = report.write_outputs(out, results, settings, fcfg, figures=not args.no_figures)
+    print(f"wrote {', '.join(written)} to {out}")
+    return 0
+
+
+def cmd_single_errors(args):
+    """The paper's Section 3.1: each error term alone, free strapdown and filtered."""
+    from . import single_errors
+
+    cases = None
+    if args.case:
+        cases = [c for c in single_errors.CASES if args.case.lower() in c.lower()]
+        if not cases:
+            raise CliError(f"case: {args.case!r} matches none of: {'; '.join(single_errors.CASES)}")
+    schemes = [s.strip() for s in args.schemes.split(",")]
+    for s in schemes:
+        from . import scheme
+
+        scheme.preset(s)
+    print(single_errors.format_rows(single_errors.study(cases, schemes, _site(args))))
+    return 0
+
+
 def build_parser():
     p = argparse.ArgumentParser(prog="aligncore", description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="command", required=True)
@@ -230,6 +290,18 @@ def build_parser():
     _add_site(a)
     _add_filter(a)
     a.set_defaults(func=cmd_align)
+
+    se_ = sub.add_parser("single-errors", help="the paper's Section 3.1: one error term at a time, free and filtered")
+    se_.add_argument("--case", default=None, help="substring of a case name (default: all)")
+    se_.add_argument("--schemes", default="static,two-position,three-position,rotation")
+    _add_site(se_)
+    se_.set_defaults(func=cmd_single_errors)
+
+    mg = sub.add_parser("merge", help="merge the output folders of split --run-range studies")
+    mg.add_argument("dirs", nargs="+")
+    mg.add_argument("--no-figures", action="store_true")
+    mg.add_argument("--out", required=True)
+    mg.set_defaults(func=cmd_merge)
 
     s = sub.add_parser("simulate", help="one free-inertial run through a scheme, with a printed summary")
     s.add_argument("--scheme", default="three-position", help="preset name or scheme TOML file")

@@ -19,14 +19,13 @@ differentiable in the durations, angles and ramp fractions held by :class:`Profi
 """
 
 import math
-import tomllib
 from pathlib import Path
 from typing import NamedTuple
 
 import jax.numpy as jnp
 import numpy as np
 
-from . import frames, units, validate
+from . import _toml, frames, units, validate
 from ._atomic import atomic_write_text
 
 AXES = ("x", "y", "z")
@@ -289,20 +288,11 @@ def to_dict(scheme: Scheme) -> dict:
 
 
 def loads(text: str, where="scheme") -> Scheme:
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as e:
-        raise ValueError(f"{where}: not valid TOML: {e}") from None
-    return from_dict(data, where)
+    return from_dict(_toml.parse(text, where), where)
 
 
 def load(path) -> Scheme:
-    p = Path(path)
-    try:
-        text = p.read_text()
-    except OSError as e:
-        raise ValueError(f"scheme file {str(p)!r}: {e.strerror}") from None
-    return loads(text, where=str(p))
+    return loads(*_toml.read(path, "scheme"))
 
 
 def dumps(scheme: Scheme) -> str:

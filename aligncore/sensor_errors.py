@@ -19,7 +19,6 @@ N(0, sigma^2) with the run's own PRNG key, or, with ``fixed=True``, take the spe
 values exactly (for single-error studies).
 """
 
-import tomllib
 from pathlib import Path
 from typing import NamedTuple
 
@@ -27,7 +26,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from . import units, validate
+from . import _toml, units, validate
 
 MIS_ORDER = ("xy", "xz", "yx", "yz", "zx", "zy")
 _MIS_INDEX = ((0, 1), (0, 2), (1, 0), (1, 2), (2, 0), (2, 1))
@@ -162,23 +161,14 @@ def preset(name: str, dtype=None) -> ImuSpec:
 
 
 def loads(text: str, where="imu") -> ImuSpec:
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as e:
-        raise ValueError(f"{where}: not valid TOML: {e}") from None
-    data = dict(data)
+    data = dict(_toml.parse(text, where))
     fixed = data.pop("fixed", False)
     data.pop("name", None)
     return make_spec(where=where, fixed=fixed, **data)
 
 
 def load(path) -> ImuSpec:
-    p = Path(path)
-    try:
-        text = p.read_text()
-    except OSError as e:
-        raise ValueError(f"imu file {str(p)!r}: {e.strerror}") from None
-    return loads(text, where=str(p))
+    return loads(*_toml.read(path, "imu"))
 
 
 def dumps(spec: ImuSpec) -> str:

@@ -86,3 +86,21 @@ def test_parser_lists_the_subcommands():
     text = cli.build_parser().format_help()
     for sub in ("compare", "align", "simulate"):
         assert sub in text
+
+
+def test_split_run_ranges_merge_into_the_single_study(tmp_path):
+    common = ["compare", "--runs", "150", "--time", "60", "--schemes", "two-position", "--no-figures"]
+    for extra, out in [([], "all"), (["--run-range", "0:100"], "a"), (["--run-range", "100:150", "--chunk", "17"], "b")]:
+        r = _run(common + extra + ["--out", out], tmp_path)
+        assert r.returncode == 0, r.stderr
+    r = _run(["merge", "a", "b", "--out", "m", "--no-figures"], tmp_path)
+    assert r.returncode == 0, r.stderr
+    whole = json.loads((tmp_path / "all" / "summary.json").read_text())["schemes"]["two-position"]
+    merged = json.loads((tmp_path / "m" / "summary.json").read_text())["schemes"]["two-position"]
+    assert merged["final_arcsec"] == whole["final_arcsec"]
+    assert merged["runs"] == 150
+    za, zm = np.load(tmp_path / "all" / "curves.npz"), np.load(tmp_path / "m" / "curves.npz")
+    for k in ("s0_std_euler", "s0_rms_error", "s0_final_euler"):
+        np.testing.assert_array_equal(za[k], zm[k])
+    r = _run(["merge", "a", "a", "--out", "m2"], tmp_path)
+    assert r.returncode == 2 and "appears in two parts" in r.stderr

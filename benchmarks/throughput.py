@@ -1,0 +1,170 @@
+"""Monte Carlo throughput: run-steps/s, compile time and peak RSS, against a NumPy loop.
+
+A run-step is one 100 Hz IMU step of one run: nonlinear strapdown truth, `paper` errors,
+the 13-state filter. Each configuration runs in its own process (so peak RSS is its own)
+and prints one JSON line; the parent prints the table. Usage::
+
+    python benchmarks/throughput.py            # the full matrix (about 15 min on 2 cores)
+    python benchmarks/throughput.py --quick    # N = 1000 only
+    python benchmarks/throughput.py --profile  # where the time goes
+"""
+
+import argparse
+import json
+import os
+import resource
+import subprocess
+import sys
+import time
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+
+
+def one(n_runs, mode, devices, seconds, chunk):
+    import jax
+
+    jax.config.update("jax_enable_x64", True)
+    if devices > 1:
+        jax.config.update("jax_num_cpu_devices", devices)
+    from aligncore import align, filter as kf, montecarlo as mc, scheme, sensor_errors as se
+
+    setup = align.make_setup(scheme.preset("three-position", seconds), se.preset("paper"))
+    cfg = align.RunConfig(filter=kf.FilterConfig(covariance=mode), n_samples=int(seconds * 100))
+    t0 = time.perf_counter()
+    mc.simulate(setup, cfg, min(chunk, n_runs), seed=1, chunk_size=chunk, n_devices=devices)
+    t_warm = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    stats = mc.simulate(setup, cfg, n_runs, seed=0, chunk_size=chunk, n_devices=devices)
+    t_run = time.perf_counter() - t0
+    steps = n_runs * cfg.n_samples
+    compile_s = max(0.0, t_warm - t_run * min(chunk, n_runs) / n_runs)
+    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    print(json.dumps({"runs": n_runs, "covariance": mode, "devices": devices, "alignment_s": seconds, "run_s": t_run,
+                      "compile_s": compile_s, "run_steps_per_s": steps / t_run, "peak_rss_mb": rss,
+                      "final_yaw_sigma_arcsec": float(mc.sigma_ci(stats.final["euler"])[0][2] * 206264.80624709636)}))
+
+
+def numpy_baseline(seconds=20.0):
+    """Run-steps/s of the NumPy loop, and its agreement with aligncore on identical increments."""
+    import math
+
+    import jax
+    import numpy as np
+
+    jax.config.update("jax_enable_x64", True)
+    sys.path.insert(0, HERE)
+    import numpy_baseline as nb
+
+    from aligncore import align, earth, frames, imu, scheme, sensor_errors as se, units, filter as kf
+
+    site = earth.site()
+    g = float(earth.gravity(site.lat_rad, site.height_m))
+    sch = scheme.preset("three-position")
+    prof = nb.Profile([(None, 0, s.duration_s, 0) if isinstance(s, scheme.Dwell) else ("xyz".index(s.axis), s.angle_rad, s.duration_s, s.ramp_s) for s in sch.segments])
+    spec = se.preset("paper")
+    n = int(seconds * 100)
+    rng = np.random.default_rng(0)
+    errs = {"gb": rng.normal(0, 9.7e-9, 3), "gsf": rng.normal(0, 3e-5, 3), "gmis": np.zeros((3, 3)), "ab": rng.normal(0, 1.96e-4, 3),
+            "asf": rng.normal(0, 3e-5, 3), "amis": np.zeros((3, 3)), "markov0": np.zeros(3)}
+    sig = {"arw": float(spec.gyro_arw_radpsrs[0]), "vrw": float(spec.accel_vrw_mpsrs[0]), "mphi": math.exp(-0.01 / 3000.0), "mdrive": 0.0}
+    p0 = np.array([math.radians(0.5), math.radians(0.5), math.radians(1.0), 1e-3, 1e-3, 1e-3] + [9.696e-9] * 3 + [1.96e-4] * 3 + [3e-5])
+    phi0 = np.radians([0.5, 0.5, 1.0])
+    t0 = time.perf_counter()
+    nb.run(prof, n, 100.0, site.lat_rad, site.height_m, g, errs, sig, p0, 1e-4, phi0, rng)
+    t_np = time.perf_counter() - t0
+    # agreement on identical increments (60 s), against aligncore's log path
+    setup = align.make_setup(scheme.preset("static", 60.0), spec, phi0_rad=jax.numpy.asarray(phi0))
+    cfg = align.RunConfig(n_samples=6000, filter=kf.FilterConfig(covariance="computed"))
+    dth, dv = align.measurements(setup, jax.random.PRNGKey(0), cfg)
+    c_np = nb.run(prof, 6000, 100.0, site.lat_rad, site.height_m, g, errs, sig, p0, 1e-4, phi0, rng, measured=(np.asarray(dth), np.asarray(dv)))
+    res = align.align_increments(dth, dv, frames.apply_attitude_error(jax.numpy.eye(3), jax.numpy.asarray(phi0)), site, setup.tuning, cfg)
+    diff = units.rad_to_arcsec(np.max(np.abs(np.asarray(frames.attitude_error(np.asarray(res.c_n_p[-1]), c_np)))))
+    print(json.dumps({"numpy_run_steps_per_s": n / t_np, "numpy_vs_aligncore_max_arcsec": float(diff)}))
+
+
+def profile(n_runs=800, seconds=600.0):
+    """Where the time goes (nominal mode, 1 device): whole runs, runs with the noise draws
+    replaced by zeros, and the noise draws alone."""
+    import jax
+    import jax.numpy as jnp
+    import numpy as np
+
+    jax.config.update("jax_enable_x64", True)
+    from aligncore import align, montecarlo as mc, scheme, sensor_errors as se
+
+    setup = align.make_setup(scheme.preset("three-position", seconds), se.preset("paper"))
+    cfg = align.RunConfig(n_samples=int(seconds * 100))
+    cov = align.nominal_covariance(setup, cfg)
+    ids = np.arange(n_runs)
+
+    def timed(fn):
+        fn()
+        t0 = time.perf_counter()
+        fn()
+        return time.perf_counter() - t0
+
+    full = timed(lambda: mc.run_chunk(setup, cfg, cov, 0, ids))
+    real_block = se.noise_block
+    se.noise_block = lambda key, b, n, dtype=None: jnp.zeros((n, se.NOISE_DIM), dtype or jnp.float64)
+    mc._COMPILED.clear()
+    try:
+        no_noise = timed(lambda: mc.run_chunk(setup, cfg, cov, 0, ids))
+    finally:
+        se.noise_block = real_block
+        mc._COMPILED.clear()
+    m, n_rec = 100, cfg.n_samples // 100
+
+    @jax.jit
+    def draws(keys):
+        def one(k):
+            return jax.lax.scan(lambda c, b: (c + jnp.sum(se.noise_block(k, b, m)), None), 0.0, jnp.arange(n_rec))[0]
+        return jax.vmap(one)(keys)
+
+    keys = jax.vmap(lambda i: mc.run_key(0, i))(jnp.asarray(ids, dtype=jnp.uint32))
+    rng = timed(lambda: draws(keys).block_until_ready())
+    steps = n_runs * cfg.n_samples
+    print(json.dumps({"runs": n_runs, "full_s": full, "without_noise_draws_s": no_noise, "noise_draws_alone_s": rng,
+                      "full_run_steps_per_s": steps / full, "without_noise_run_steps_per_s": steps / no_noise,
+                      "normals_per_s": steps * se.NOISE_DIM / rng}))
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--one", nargs=5, metavar=("RUNS", "MODE", "DEVICES", "SECONDS", "CHUNK"))
+    ap.add_argument("--numpy", action="store_true")
+    ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--profile", action="store_true", help="split the time: noise draws vs the rest")
+    a = ap.parse_args()
+    if a.profile:
+        profile()
+        return
+    if a.one:
+        one(int(a.one[0]), a.one[1], int(a.one[2]), float(a.one[3]), int(a.one[4]))
+        return
+    if a.numpy:
+        numpy_baseline()
+        return
+    configs = [(1000, "nominal", 1, 600, 1000), (1000, "nominal", 2, 600, 1000), (1000, "nominal", 1, 60, 1000),
+               (1000, "computed", 1, 60, 1000), (1000, "computed", 2, 60, 1000)]
+    if not a.quick:
+        configs += [(10000, "nominal", 1, 600, 1000), (10000, "nominal", 2, 600, 1000),
+                    (10000, "computed", 1, 60, 1000), (10000, "computed", 2, 60, 1000)]
+    rows = []
+    base = json.loads(subprocess.run([sys.executable, __file__, "--numpy"], capture_output=True, text=True, check=True).stdout.strip().splitlines()[-1])
+    for c in configs:
+        r = subprocess.run([sys.executable, __file__, "--one", *map(str, c)], capture_output=True, text=True)
+        if r.returncode:
+            print(r.stderr[-2000:], file=sys.stderr)
+            continue
+        rows.append(json.loads(r.stdout.strip().splitlines()[-1]))
+        print(json.dumps(rows[-1]), file=sys.stderr, flush=True)
+    print(f"NumPy float64 loop (one run, 13-state, per-run covariance): {base['numpy_run_steps_per_s']:.3g} run-steps/s; "
+          f"agrees with aligncore on identical increments to {base['numpy_vs_aligncore_max_arcsec']:.2e} arcsec")
+    print(f"{'runs':>6} {'covariance':>10} {'dev':>3} {'align s':>7} {'run-steps/s':>12} {'x NumPy':>8} {'compile s':>9} {'run s':>7} {'peak RSS MB':>11}")
+    for r in rows:
+        print(f"{r['runs']:>6} {r['covariance']:>10} {r['devices']:>3} {r['alignment_s']:>7g} {r['run_steps_per_s']:>12.3g} "
+              f"{r['run_steps_per_s'] / base['numpy_run_steps_per_s']:>8.0f} {r['compile_s']:>9.1f} {r['run_s']:>7.1f} {r['peak_rss_mb']:>11.0f}")
+
+
+if __name__ == "__main__":
+    main()
