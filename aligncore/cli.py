@@ -216,14 +216,16 @@ def cmd_merge(args):
         except (OSError, json.JSONDecodeError) as e:
             raise CliError(f"merge: {str(f)!r}: cannot read ({e})") from None
         curves.append(report.read_curves(d / "curves.npz"))
+    free = ("noise_limit_yaw_sigma_arcsec", "chunk_size", "devices")  # do not change any run
     settings = dict(summaries[0]["settings"])
     for d, s in zip(parts[1:], summaries[1:]):
-        a = {k: v for k, v in s["settings"].items() if k != "noise_limit_yaw_sigma_arcsec"}
-        b = {k: v for k, v in settings.items() if k != "noise_limit_yaw_sigma_arcsec"}
+        a = {k: v for k, v in s["settings"].items() if k not in free}
+        b = {k: v for k, v in settings.items() if k not in free}
         if a != b:
             diff = sorted(k for k in set(a) | set(b) if a.get(k) != b.get(k))
             raise CliError(f"merge: {str(d)!r} was run with other settings ({', '.join(diff)})")
     settings.pop("noise_limit_yaw_sigma_arcsec", None)
+    settings.update(chunk_size=None, devices=None, merged_from=[str(d) for d in parts])
     results = []
     for name, entry in summaries[0]["schemes"].items():
         stats = mc.merge([c[name] for c in curves])
