@@ -145,18 +145,13 @@ def read_imu_csv(path, min_rows=1) -> ImuLog:
 
     col = {c: j for j, c in enumerate(names)}
     t = np.ascontiguousarray(data[:, col["t"]])
-    d = np.diff(t)
-    bad = np.flatnonzero(~(d > 0))
-    if bad.size:
-        k = int(bad[0]) + 1
+    k, kind, d, dt = _time_fault(t, uniform=True)
+    if kind == "order":
         raise ValueError(
             f"{name}: line {row_lines[k]}, column 't': t = {t[k]!r} s is not greater than "
             f"t = {t[k - 1]!r} s at line {row_lines[k - 1]} (t must be strictly increasing)"
         )
-    dt = float(np.median(d))
-    bad = np.flatnonzero(np.abs(d - dt) > DT_REL_TOL * dt)
-    if bad.size:
-        k = int(bad[0]) + 1
+    if kind == "uniform":
         raise ValueError(
             f"{name}: line {row_lines[k]}, column 't': sample interval {d[k - 1]!r} s "
             f"(since line {row_lines[k - 1]}) deviates from the median interval {dt!r} s "
@@ -349,21 +344,31 @@ def _shape_str(shape):
     return "(" + ", ".join("N" if s is None else str(s) for s in shape) + ("," if len(shape) == 1 else "") + ")"
 
 
-def _check_times(field, t, *, uniform):
+def _time_fault(t, *, uniform):
+    """(index, kind, diffs, median interval) of the first fault of a time column:
+    kind "order" (not strictly increasing), "uniform" (an interval off the median), or None."""
     d = np.diff(t)
     bad = np.flatnonzero(~(d > 0))
     if bad.size:
-        k = int(bad[0]) + 1
+        return int(bad[0]) + 1, "order", d, None
+    if not uniform:
+        return None, None, d, None
+    dt = float(np.median(d))
+    bad = np.flatnonzero(np.abs(d - dt) > DT_REL_TOL * dt)
+    if bad.size:
+        return int(bad[0]) + 1, "uniform", d, dt
+    return None, None, d, dt
+
+
+def _check_times(field, t, *, uniform):
+    k, kind, d, dt = _time_fault(t, uniform=uniform)
+    if kind == "order":
         raise ValueError(f"{field}[{k}]: must be greater than {field}[{k - 1}] = {t[k - 1]!r}, got {t[k]!r}")
-    if uniform:
-        dt = float(np.median(d))
-        bad = np.flatnonzero(np.abs(d - dt) > DT_REL_TOL * dt)
-        if bad.size:
-            k = int(bad[0]) + 1
-            raise ValueError(
-                f"{field}[{k}]: interval {d[k - 1]!r} s deviates from the median {dt!r} s "
-                f"by more than {DT_REL_TOL:g} relative (non-uniform sampling)"
-            )
+    if kind == "uniform":
+        raise ValueError(
+            f"{field}[{k}]: interval {d[k - 1]!r} s deviates from the median {dt!r} s "
+            f"by more than {DT_REL_TOL:g} relative (non-uniform sampling)"
+        )
 
 
 def _csv_text(comments, names, data):
