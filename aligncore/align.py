@@ -206,6 +206,13 @@ def sigma_si(fcfg, P, scale):
 # ---------------------------------------------------------------- nominal covariance
 
 
+def nominal_sample(truth: simulate.Truth, j, dt):
+    """Nominal signals of sample j (1-based): mid-sample C_n_p and ideal increments (rad, m/s)."""
+    t = j * dt
+    dth, dv = imu.ideal_increments(truth.profile, truth.site, truth.c_n_b, t, dt)
+    return imu.true_c_n_p(truth.profile, truth.c_n_b, t - 0.5 * dt), dth, dv
+
+
 @partial(jax.jit, static_argnames=("cfg",))
 def nominal_covariance(setup: AlignSetup, cfg: RunConfig) -> Covariance:
     """Riccati recursion from the nominal attitude (the truth's profile and body attitude)."""
@@ -221,9 +228,7 @@ def nominal_covariance(setup: AlignSetup, cfg: RunConfig) -> Covariance:
 
     def filter_step(P, s):
         def sample(model, j):
-            t = j * dt
-            dth, dv = imu.ideal_increments(truth.profile, truth.site, truth.c_n_b, t, dt)
-            c = imu.true_c_n_p(truth.profile, truth.c_n_b, t - 0.5 * dt)
+            c, dth, dv = nominal_sample(truth, j, dt)
             F_s, Q_s = _sample_model(fcfg, tuning.spec, truth.site, c, dth, dv, dt)
             return kf.accumulate(model, F_s, Q_s, dt), None
 

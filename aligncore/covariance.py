@@ -1,0 +1,215 @@
+"""Linear covariance analysis of an alignment: the filter's own P, the true error, its
+budget by error source, and observability. Pure and differentiable in the scheme.
+
+The truth error state ``x_t`` has every error term (``FULL_TRUTH``: 33 states); the filter
+state ``x_f`` is what ``cfg.filter`` configures. The filter's gains come from its own
+Riccati recursion on the nominal attitude (exactly the nominal-covariance Monte Carlo).
+Per filter step the augmented state ``z = [x_t; x_f]`` obeys::
+
+    predict   z <- blkdiag(Phi_t, Phi_f) z + [w_t; 0]
+    update    x_f <- x_f + K (H x_t - H x_f)          (the truth velocity has no noise)
+    feedback  x_t <- x_t - M D x_f,  x_f <- (I - D) x_f      (closed loop; D: fed-back states)
+
+with ``M`` embedding filter states into truth states. The estimation error is
+``e = x_t - M x_f`` (after feedback, the INS's residual error), with mean from the fixed
+initial attitude error and covariance from the random constants and the noises. One
+forward pass carries the augmented transition (for the constants), one covariance per
+noise source (ARW, VRW, Markov drive) and the mean, so the budget costs one pass.
+"""
+
+from functools import partial
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from . import align, filter as kf, sensor_errors
+
+FULL_TRUTH = kf.FilterConfig(gyro_sf_axes="xyz", gyro_misalignment=True, gyro_markov=True, accel_sf=True, accel_misalignment=True)
+
+
+class Analysis(NamedTuple):
+    """Covariance analysis at the records (SI, truth-state order of FULL_TRUTH).
+
+    t_s (R,). mean (R, N): mean estimation error (from the initial attitude error).
+    var_const (R, N, N): covariance of the error from each random constant, summed.
+    var_noise (3, R, N): diagonal variance from ARW, VRW and the Markov drift (in that order).
+    const_contrib (N_src, N): final variance of each estimation error from each
+    initial truth state (constants and the Markov start), indexed by truth state.
+    filter_sigma (R, n): the filter's own sigma. p0_filter (n,), pf_filter (n,): diagonal
+    of the filter's P at the start and end (scaled units).
+    """
+
+    t_s: jnp.ndarray
+    mean: jnp.ndarray
+    var_const: jnp.ndarray
+    var_noise: jnp.ndarray
+    const_contrib: jnp.ndarray
+    filter_sigma: jnp.ndarray
+    p0_filter: jnp.ndarray
+    pf_filter: jnp.ndarray
+
+
+def embedding(fcfg, tcfg=FULL_TRUTH):
+    """M (N_t, n_f): filter state j is truth state i."""
+    tn, fn = kf.state_names(tcfg), kf.state_names(fcfg)
+    m = np.zeros((len(tn), len(fn)))
+    for j, name in enumerate(fn):
+        m[tn.index(name), j] = 1.0
+    return m
+
+
+def _truth_noise_parts(spec: sensor_errors.ImuSpec):
+    """Three specs, each keeping one noise source (ARW, VRW, Markov) of ``spec``."""
+    z = jnp.zeros_like
+    arw = spec._replace(accel_vrw_mpsrs=z(spec.accel_vrw_mpsrs), gyro_markov_radps=z(spec.gyro_markov_radps))
+    vrw = spec._replace(gyro_arw_radpsrs=z(spec.gyro_arw_radpsrs), gyro_markov_radps=z(spec.gyro_markov_radps))
+    mk = spec._replace(gyro_arw_radpsrs=z(spec.gyro_arw_radpsrs), accel_vrw_mpsrs=z(spec.accel_vrw_mpsrs))
+    return arw, vrw, mk
+
+
+def _truth_initial(spec, phi0_rad, tcfg=FULL_TRUTH):
+    """(mean (N,), sigma (N,)) of the initial truth state, scaled units."""
+    fixed = spec.fixed
+    const = {
+        "eps": spec.gyro_bias_radps, "nabla": spec.accel_bias_mps2, "dkg": spec.gyro_sf, "gmis": spec.gyro_misalignment_rad,
+        "dka": spec.accel_sf, "amis": spec.accel_misalignment_rad,
+    }
+    mean, sig = [], []
+    for b in kf.layout(tcfg):
+        if b.name == "phi":
+            mean.append(phi0_rad)
+            sig.append(jnp.zeros(3, phi0_rad.dtype))
+        elif b.name == "dv":
+            mean.append(jnp.zeros(3, phi0_rad.dtype))
+            sig.append(jnp.zeros(3, phi0_rad.dtype))
+        elif b.name == "markov":
+            mean.append(jnp.zeros(3, phi0_rad.dtype))
+            sig.append(spec.gyro_markov_radps)
+        else:
+            v = const[b.name]
+            mean.append(jnp.where(fixed, v, 0.0))
+            sig.append(jnp.where(fixed, 0.0, v))
+    s = jnp.asarray(kf.state_scale(tcfg), phi0_rad.dtype)
+    return jnp.concatenate(mean) / s, jnp.concatenate(sig) / s
+
+
+@partial(jax.jit, static_argnames=("cfg", "checkpoint"))
+def analyse(setup: align.AlignSetup, cfg: align.RunConfig, checkpoint: bool = True) -> Analysis:
+    """The covariance analysis of ``setup`` (nominal attitude; truth errors from ``setup.truth_spec``,
+    filter from ``setup.tuning`` and ``cfg.filter``). ``checkpoint`` bounds reverse-mode memory
+    by recomputing each filter step."""
+    fcfg, tcfg = cfg.filter, FULL_TRUTH
+    k, m_rec, n_rec = align.steps(cfg)
+    dt = 1.0 / cfg.fs_hz
+    truth, tuning, spec = setup.truth, setup.tuning, setup.truth_spec
+    dtype = truth.c_n_b.dtype
+    n, N = kf.n_states(fcfg), kf.n_states(tcfg)
+    H_f = kf.measurement_matrix(fcfg, dtype)
+    H_t = kf.measurement_matrix(tcfg, dtype)
+    R = kf.measurement_noise(tuning, fcfg)
+    M = jnp.asarray(embedding(fcfg, tcfg), dtype)
+    D = jnp.diag(jnp.asarray(align._fed_back(fcfg), dtype)) if fcfg.closed_loop else jnp.zeros((n, n), dtype)
+    E = jnp.concatenate([jnp.eye(N, dtype=dtype), -M], 1)  # e = x_t - M x_f
+    noise_specs = _truth_noise_parts(spec)
+    s_t = jnp.asarray(kf.state_scale(tcfg), dtype)
+    s_f = jnp.asarray(kf.state_scale(fcfg), dtype)
+
+    def sample(carry, j):
+        mf, mt, qs = carry
+        c, dth, dv = align.nominal_sample(truth, j, dt)
+        F_f, Q_f = align._sample_model(fcfg, tuning.spec, truth.site, c, dth, dv, dt)
+        mf = kf.accumulate(mf, F_f, Q_f, dt)
+        F_t, _ = align._sample_model(tcfg, spec, truth.site, c, dth, dv, dt)
+        p = kf.transition(F_t, dt)
+        mt = p @ mt
+        qs = tuple(p @ q @ p.T + align._sample_model(tcfg, ns, truth.site, c, dth, dv, dt)[1] * dt for q, ns in zip(qs, noise_specs))
+        return (mf, mt, qs), None
+
+    def filter_step(carry, s):
+        P, psi, mean, covs = carry
+        z0 = (kf.empty_step(n, dtype), jnp.eye(N, dtype=dtype), tuple(jnp.zeros((N, N), dtype) for _ in noise_specs))
+        (mf, mt, qs), _ = jax.lax.scan(sample, z0, s * k + 1 + jnp.arange(k))
+        _, P = kf.predict(jnp.zeros(n, dtype), P, mf)
+        K = kf.gain(P, H_f, R)
+        P = kf.update_covariance(P, K, H_f, R)
+        A = jnp.block([[mt, jnp.zeros((N, n), dtype)], [jnp.zeros((n, N), dtype), mf.phi]])
+        L = jnp.block([[jnp.eye(N, dtype=dtype), jnp.zeros((N, n), dtype)], [K @ H_t, jnp.eye(n, dtype=dtype) - K @ H_f]])
+        Fb = jnp.block([[jnp.eye(N, dtype=dtype), -M @ D], [jnp.zeros((n, N), dtype), jnp.eye(n, dtype=dtype) - D]])
+        G = Fb @ L
+        T = G @ A
+        psi = T @ psi
+        mean = T @ mean
+        covs = tuple(G @ (A @ cv @ A.T + jnp.zeros_like(cv).at[:N, :N].set(q)) @ G.T for cv, q in zip(covs, qs))
+        return (P, psi, mean, covs), None
+
+    fs = jax.checkpoint(filter_step) if checkpoint else filter_step
+    per_rec = m_rec // k
+    m0, sig0 = _truth_initial(spec, setup.phi0_rad, tcfg)
+    S0 = jnp.concatenate([sig0, jnp.zeros(n, dtype)])
+
+    def record(carry, b):
+        carry, _ = jax.lax.scan(fs, carry, b * per_rec + jnp.arange(per_rec))
+        P, psi, mean, covs = carry
+        Epsi = E @ psi
+        var_const = (Epsi * S0) @ (Epsi * S0).T
+        out = (E @ mean * s_t, var_const * s_t[:, None] * s_t[None, :],
+               jnp.stack([jnp.diag(E @ cv @ E.T) for cv in covs]) * s_t**2, align.sigma_si(fcfg, P, s_f))
+        return carry, out
+
+    P0 = kf.initial_covariance(fcfg, tuning)
+    z_mean0 = jnp.concatenate([m0, jnp.zeros(n, dtype)])
+    carry0 = (P0, jnp.eye(N + n, dtype=dtype), z_mean0, tuple(jnp.zeros((N + n, N + n), dtype) for _ in noise_specs))
+    carry, (mean, var_const, var_noise, fsig) = jax.lax.scan(record, carry0, jnp.arange(n_rec))
+    P_end, psi = carry[0], carry[1]
+    Epsi = E @ psi
+    contrib = ((Epsi * S0) ** 2 * s_t[:, None] ** 2).T[:N]  # (N_src, N): source i -> variance of error j
+    t_s = jnp.arange(1, n_rec + 1, dtype=dtype) * m_rec * dt
+    return Analysis(t_s, mean, var_const, jnp.swapaxes(var_noise, 0, 1), contrib, fsig, jnp.diag(P0), jnp.diag(P_end))
+
+
+def rms(a: Analysis):
+    """(R, N) predicted RMS of every estimation error, SI."""
+    var = jnp.diagonal(a.var_const, axis1=1, axis2=2) + jnp.sum(a.var_noise, 0)
+    return jnp.sqrt(a.mean**2 + var)
+
+
+def sigma(a: Analysis):
+    """(R, N) predicted standard deviation (without the mean), SI."""
+    var = jnp.diagonal(a.var_const, axis1=1, axis2=2) + jnp.sum(a.var_noise, 0)
+    return jnp.sqrt(var)
+
+
+SOURCE_GROUPS = {
+    "gyro bias": "eps", "gyro scale factor": "dkg", "gyro misalignment": "gmis", "gyro Markov drift (start)": "markov",
+    "accel bias": "nabla", "accel scale factor": "dka", "accel misalignment": "amis",
+}
+
+
+def error_budget(a: Analysis, state: int = 2, per_axis: bool = True) -> dict:
+    """Final variance (SI^2) of estimation error ``state`` (default phi_U) from each source.
+
+    Constants per truth state (e.g. "gyro bias x"), the noises (ARW, VRW, Markov drive),
+    and the initial attitude error (squared mean). They add up to the predicted RMS^2.
+    """
+    names = kf.state_names(FULL_TRUTH)
+    out = {}
+    c = np.asarray(a.const_contrib[:, state])
+    for label, block in SOURCE_GROUPS.items():
+        sl = kf.block(FULL_TRUTH, block)
+        if per_axis:
+            for i in range(sl.start, sl.stop):
+                out[f"{label} {names[i].split('_', 1)[1]}"] = float(c[i])
+        else:
+            out[label] = float(np.sum(c[sl]))
+    for i, label in enumerate(("gyro ARW", "accel VRW", "gyro Markov drift (noise)")):
+        out[label] = float(a.var_noise[i, -1, state])
+    out["initial attitude error"] = float(a.mean[-1, state] ** 2)
+    return out
+
+
+def observability(a: Analysis, fcfg) -> dict:
+    """P_final / P0 of each filter state's variance (1: nothing learned, 0: fully observed)."""
+    ratio = np.asarray(a.pf_filter) / np.where(np.asarray(a.p0_filter) > 0, np.asarray(a.p0_filter), np.nan)
+    return dict(zip(kf.state_names(fcfg), ratio.tolist()))

@@ -1,0 +1,89 @@
+import math
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from aligncore import align, covariance as cv, filter as kf, montecarlo as mc, scheme, sensor_errors as se, units
+
+PAPER = se.preset("paper")
+SHORT = scheme.make_scheme("short", [scheme.Dwell(40.0), scheme.rotate("z", math.pi, 10.0), scheme.Dwell(70.0)])
+CFG = align.RunConfig(n_samples=12000)
+
+
+@pytest.fixture(scope="module")
+def short_analysis():
+    setup = align.make_setup(SHORT, PAPER)
+    return setup, cv.analyse(setup, CFG)
+
+
+def test_filter_part_is_the_nominal_riccati(short_analysis):
+    setup, a = short_analysis
+    np.testing.assert_allclose(a.filter_sigma, align.nominal_covariance(setup, CFG).sigma, rtol=1e-10)
+
+
+def test_budget_adds_up_to_the_predicted_rms(short_analysis):
+    _, a = short_analysis
+    for state in (0, 1, 2):
+        b = cv.error_budget(a, state=state)
+        assert sum(b.values()) == pytest.approx(float(cv.rms(a)[-1, state]) ** 2, rel=1e-9)
+    grouped = cv.error_budget(a, per_axis=False)
+    assert sum(grouped.values()) == pytest.approx(sum(cv.error_budget(a).values()), rel=1e-12)
+
+
+def test_true_error_prediction_matches_monte_carlo(short_analysis):
+    setup, a = short_analysis
+    stats = mc.simulate(setup, CFG, 400, seed=11)
+    phi = stats.final["phi"]
+    pred = np.asarray(cv.rms(a)[-1, :3])
+    r, lo, hi = mc.rms_ci(phi)
+    for i in range(3):
+        assert lo[i] < pred[i] < hi[i], (i, units.rad_to_arcsec(pred[i]), units.rad_to_arcsec(lo[i]), units.rad_to_arcsec(hi[i]))
+
+
+def test_single_fixed_error_predicts_the_run_exactly():
+    truth = se.make_spec(fixed=True, gyro_bias_dph=[0.01, 0.0, 0.0], gyro_sf_ppm=[0.0, 0.0, 30.0])
+    setup = align.make_setup(SHORT, truth, filter_spec=PAPER, phi0_rad=jnp.zeros(3))
+    a = cv.analyse(setup, CFG)
+    run = align.align(setup, jax.random.PRNGKey(0), CFG)
+    # no noise, no random constants: the analysis is a deterministic prediction of the run
+    np.testing.assert_allclose(units.rad_to_arcsec(np.asarray(a.mean[:, :3])), units.rad_to_arcsec(np.asarray(run.record.phi_rad)), atol=0.05)
+    assert float(jnp.max(cv.sigma(a))) == 0.0
+
+
+def test_z_scale_factor_is_unobservable(short_analysis):
+    _, a = short_analysis
+    obs = cv.observability(a, kf.THIRTEEN_STATE)
+    assert obs["dkg_z"] > 0.9
+    assert obs["nabla_x"] < 0.05 and obs["nabla_y"] < 0.05
+
+
+def test_gradient_of_final_azimuth_sigma_matches_central_differences():
+    s = scheme.make_scheme("g", [scheme.Dwell(20.0), scheme.rotate("z", 2.5, 8.0), scheme.Dwell(32.0)])
+    setup = align.make_setup(s, PAPER)
+    cfg = align.RunConfig(n_samples=6000)
+
+    def f(durations, angles):
+        prof = setup.truth.profile._replace(duration_s=durations, angle_rad=angles)
+        a = cv.analyse(setup._replace(truth=setup.truth._replace(profile=prof)), cfg)
+        return units.rad_to_arcsec(cv.rms(a)[-1, 2])
+
+    d0, a0 = setup.truth.profile.duration_s, setup.truth.profile.angle_rad
+    gd, ga = jax.grad(f, argnums=(0, 1))(d0, a0)
+    # keep the total time fixed: move 1 s of dwell from the first to the last position
+    u = jnp.array([1.0, 0.0, -1.0])
+    h = 1e-4
+    fd = (f(d0 + h * u, a0) - f(d0 - h * u, a0)) / (2 * h)
+    np.testing.assert_allclose(float(gd @ u), float(fd), rtol=1e-4)
+    e = jnp.array([0.0, 1.0, 0.0])
+    fd_a = (f(d0, a0 + h * e) - f(d0, a0 - h * e)) / (2 * h)
+    np.testing.assert_allclose(float(ga[1]), float(fd_a), rtol=1e-4)
+
+
+def test_embedding_maps_filter_states_into_the_truth():
+    m = cv.embedding(kf.THIRTEEN_STATE)
+    assert m.shape == (33, 13)
+    names_t, names_f = kf.state_names(cv.FULL_TRUTH), kf.state_names(kf.THIRTEEN_STATE)
+    for j, i in zip(*np.nonzero(m.T)):
+        assert names_f[j] == names_t[i]
