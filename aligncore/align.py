@@ -213,9 +213,16 @@ def nominal_sample(truth: simulate.Truth, j, dt):
     return imu.true_c_n_p(truth.profile, truth.c_n_b, t - 0.5 * dt), dth, dv
 
 
-@partial(jax.jit, static_argnames=("cfg",))
-def nominal_covariance(setup: AlignSetup, cfg: RunConfig) -> Covariance:
-    """Riccati recursion from the nominal attitude (the truth's profile and body attitude)."""
+@partial(jax.jit, static_argnames=("cfg", "substeps", "checkpoint"))
+def nominal_covariance(setup: AlignSetup, cfg: RunConfig, substeps: int | None = None, checkpoint: bool = False) -> Covariance:
+    """Riccati recursion from the nominal attitude (the truth's profile and body attitude).
+
+    By default the model is evaluated at every IMU sample, as in the runs. ``substeps``
+    (an objective for scheme design) evaluates it instead at that many midpoints per
+    filter step from the closed-form rates, with a fourth-order transition: about
+    k/substeps times cheaper. ``checkpoint`` recomputes each filter step in reverse mode,
+    so gradient memory does not grow with the run length.
+    """
     fcfg = cfg.filter
     k, m, n_rec = steps(cfg)
     dt = 1.0 / cfg.fs_hz
@@ -226,20 +233,33 @@ def nominal_covariance(setup: AlignSetup, cfg: RunConfig) -> Covariance:
     R = kf.measurement_noise(tuning, fcfg)
     scale = jnp.asarray(kf.state_scale(fcfg), dtype)
 
-    def filter_step(P, s):
-        def sample(model, j):
-            c, dth, dv = nominal_sample(truth, j, dt)
-            F_s, Q_s = _sample_model(fcfg, tuning.spec, truth.site, c, dth, dv, dt)
-            return kf.accumulate(model, F_s, Q_s, dt), None
+    def sample(model, j):
+        c, dth, dv = nominal_sample(truth, j, dt)
+        F_s, Q_s = _sample_model(fcfg, tuning.spec, truth.site, c, dth, dv, dt)
+        return kf.accumulate(model, F_s, Q_s, dt), None
 
-        model, _ = jax.lax.scan(sample, kf.empty_step(n, dtype), s * k + 1 + jnp.arange(k))
+    def substep(model, t_mid):
+        h = k * dt / substeps
+        w, f = imu.ideal_rates(truth.profile, truth.site, truth.c_n_b, t_mid)
+        c = imu.true_c_n_p(truth.profile, truth.c_n_b, t_mid)
+        F_s, Q_s = _sample_model(fcfg, tuning.spec, truth.site, c, w * h, f * h, h)
+        return kf.accumulate(model, F_s, Q_s, h, order=4), None
+
+    def filter_step(P, s):
+        if substeps is None:
+            model, _ = jax.lax.scan(sample, kf.empty_step(n, dtype), s * k + 1 + jnp.arange(k))
+        else:
+            t_mid = (s * k + (jnp.arange(substeps) + 0.5) * k / substeps) * dt
+            model, _ = jax.lax.scan(substep, kf.empty_step(n, dtype), t_mid)
         _, P = kf.predict(jnp.zeros(n, dtype), P, model)
         K = kf.gain(P, H, R)
         P = kf.update_covariance(P, K, H, R)
-        return P, (model.phi, K, P)
+        return P, (model.phi, K)
+
+    fs = jax.checkpoint(filter_step) if checkpoint else filter_step
 
     def record(P, b):
-        P, (phis, Ks, Ps) = jax.lax.scan(filter_step, P, b * (m // k) + jnp.arange(m // k))
+        P, (phis, Ks) = jax.lax.scan(fs, P, b * (m // k) + jnp.arange(m // k))
         return P, (phis, Ks, sigma_si(fcfg, P, scale), kf.health(P))
 
     _, (phis, Ks, sig, hl) = jax.lax.scan(record, kf.initial_covariance(fcfg, tuning), jnp.arange(n_rec))

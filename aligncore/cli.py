@@ -124,9 +124,10 @@ def cmd_compare(args):
         raise CliError(f"schemes: expected a comma-separated list, got {args.schemes!r}")
     t_align = None if args.time is None else float(args.time)
     schemes = [scheme.resolve(n, t_align) for n in names]
-    totals = {scheme.total_time_s(s) for s in schemes}
-    if len(totals) != 1:
-        raise CliError(f"schemes: all schemes must last the same time, got {sorted(totals)} s")
+    totals = sorted(scheme.total_time_s(s) for s in schemes)
+    if totals[-1] - totals[0] > 1e-6 * totals[-1]:
+        raise CliError(f"schemes: all schemes must last the same time, got {totals} s")
+    totals = {totals[-1]}
     spec = sensor_errors.resolve(args.imu)
     site = _site(args)
     fcfg = _filter_config(args, args.covariance)
@@ -316,8 +317,9 @@ def build_parser():
     return p
 
 
-def main(argv=None):
-    parser = build_parser()
+def main(argv=None, parser=None):
+    """Run a subcommand; ``parser`` lets a package on top (``optimize``) add its own."""
+    parser = build_parser() if parser is None else parser
     args = parser.parse_args(argv)
     import jax
 

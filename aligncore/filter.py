@@ -315,10 +315,15 @@ def scale_model(cfg: FilterConfig, F, Q):
     return F * s[None, :] / s[:, None], Q / (s[:, None] * s[None, :])
 
 
-def transition(F_s, dt):
-    """Phi = I + F dt + (F dt)^2 / 2 over one IMU sample."""
+def transition(F_s, dt, order=2):
+    """Phi = sum_{i <= order} (F dt)^i / i! (order 2 over one IMU sample; 4 for longer steps)."""
     a = F_s * dt
-    return jnp.eye(a.shape[0], dtype=a.dtype) + a + 0.5 * (a @ a)
+    term = jnp.eye(a.shape[0], dtype=a.dtype)
+    phi = term
+    for i in range(1, order + 1):
+        term = term @ a / i
+        phi = phi + term
+    return phi
 
 
 class StepModel(NamedTuple):
@@ -328,9 +333,9 @@ class StepModel(NamedTuple):
     q: jnp.ndarray
 
 
-def accumulate(model: StepModel, F_s, Q_s, dt) -> StepModel:
-    """Append one IMU sample to a filter step: Phi <- Phi_i Phi, Q <- Phi_i Q Phi_i^T + Q_i dt."""
-    p = transition(F_s, dt)
+def accumulate(model: StepModel, F_s, Q_s, dt, order=2) -> StepModel:
+    """Append one interval to a filter step: Phi <- Phi_i Phi, Q <- Phi_i Q Phi_i^T + Q_i dt."""
+    p = transition(F_s, dt, order)
     return StepModel(p @ model.phi, p @ model.q @ p.T + Q_s * dt)
 
 

@@ -1,0 +1,175 @@
+"""The ``aligncore`` command: aligncore's subcommands plus ``optimize`` (this package sits on
+top of aligncore, which never imports it)."""
+
+import sys
+
+from aligncore import cli as core_cli
+
+
+def _template(args, base):
+    from aligncore import scheme, units
+
+    from . import parametrize
+
+    if args.start is not None:
+        start = scheme.resolve(args.start, args.total_time)
+        axes = tuple(s.axis for s in start.segments if isinstance(s, scheme.Rotate))
+        if not axes:
+            raise core_cli.CliError(f"from: scheme {args.start!r} has no turns to design around")
+    else:
+        k = core_cli._positive_int("positions", args.positions)
+        axes = tuple(a.strip() for a in (args.axes or ",".join(["z"] * (k - 1))).split(","))
+        if len(axes) != k - 1:
+            raise core_cli.CliError(f"axes: {k} positions need {k - 1} axes, got {args.axes!r}")
+        start = None
+    t = parametrize.check_template(parametrize.Template(
+        axes=axes, total_s=args.total_time or 600.0, rate_limit_radps=units.deg_to_rad(args.rate_limit),
+        min_dwell_s=args.min_dwell))
+    if start is not None:
+        p0 = parametrize.from_scheme(t, start)
+    else:
+        import jax.numpy as jnp
+        import numpy as np
+
+        alt = np.pi * (1 - 2 * (np.arange(len(axes)) % 2))  # +180, -180, ... as a start
+        p0 = parametrize.Params(jnp.zeros(t.positions), jnp.arctanh(jnp.asarray(alt) / t.max_angle_rad))
+    return t, p0
+
+
+def cmd_optimize(args):
+    """Design a scheme by the gradient of its azimuth covariance."""
+    import json
+    from pathlib import Path
+
+    import jax
+    import numpy as np
+
+    from aligncore import align, covariance, earth, filter as kf, imu, plots, report, scheme, sensor_errors, units
+    from aligncore._atomic import atomic_write_text
+
+    from . import design, objectives, parametrize
+
+    out = report.check_out_dir(args.out)
+    spec = sensor_errors.resolve(args.imu)
+    site = core_cli._site(args)
+    t, p0 = _template(args, None)
+    iters = core_cli._positive_int("iterations", args.iterations)
+    fcfg = core_cli._filter_config(args, "nominal")
+    cfg = align.RunConfig(filter=fcfg, n_samples=imu.num_samples(t.total_s, 100.0))
+    tuning = kf.make_tuning(spec, velocity_noise_mps=args.velocity_noise)
+    base = align.make_setup(parametrize.to_scheme(t, p0, "start"), spec, site=site, tuning=tuning)
+    prob = objectives.Problem(t, base, cfg)
+    if args.objective == "final":
+        fn = lambda p: objectives.final(prob, p, args.level_weight)  # noqa: E731
+    else:
+        fn = lambda p: objectives.anytime(prob, p, args.t_min, args.anytime_mode, args.level_weight)  # noqa: E731
+
+    def log(it):
+        print(f"  iter {it.iteration:3d}: {it.objective_arcsec:8.3f} arcsec  dwells {it.dwells_s} s  angles {it.angles_deg} deg  "
+              f"({it.elapsed_s:.0f} s)", file=sys.stderr, flush=True)
+
+    best, hist = design.optimize(fn, t, p0, args.method, iters, args.learning_rate, log)
+    best_scheme = parametrize.to_scheme(t, best, args.name)
+    presets = {}
+    for name in ("two-position", "rotation", "three-position"):
+        try:
+            s = scheme.preset(name, t.total_s)
+        except ValueError:
+            continue
+        su = base._replace(truth=base.truth._replace(profile=scheme.to_profile(s)))
+        sig = align.nominal_covariance(su, cfg, substeps=1).sigma
+        if args.objective == "final":
+            v = float(units.rad_to_arcsec(np.sqrt(sig[-1, 2] ** 2 + args.level_weight * (sig[-1, 0] ** 2 + sig[-1, 1] ** 2))))
+        else:
+            tt = np.arange(1, sig.shape[0] + 1) / cfg.record_hz
+            sel = tt >= args.t_min
+            vv = units.rad_to_arcsec(np.asarray(sig[:, 2]))[sel]
+            v = float(np.sqrt(np.mean(vv**2)) if args.anytime_mode == "mean" else np.max(vv))
+        presets[name] = v
+    g = float(earth.gravity(site.lat_rad, site.height_m))
+    settings = {"imu": args.imu, "method": args.method, "iterations": iters, "objective": args.objective,
+                "level_weight": args.level_weight, "t_min_s": args.t_min, "anytime_mode": args.anytime_mode,
+                "noise_limit_arcsec": report.noise_limit_arcsec(spec, site, t.total_s),
+                "filter_states": kf.state_names(fcfg), "site_deg_m": [args.lat, args.lon, args.height]}
+    out.mkdir(parents=True, exist_ok=True)
+    scheme.save(best_scheme, out / "scheme.toml")
+    atomic_write_text(out / "report.json", design.report(t, hist, best_scheme, presets, args.objective, settings))
+    _figures(out, hist, best_scheme, scheme.preset("three-position", t.total_s) if t.total_s > 40 else None)
+    best_v = min(h.objective_arcsec for h in hist)
+    print(f"optimized {args.objective} objective: {best_v:.3f} arcsec (start {hist[0].objective_arcsec:.3f}); presets: "
+          + ", ".join(f"{k} {v:.3f}" for k, v in presets.items()) + f"; noise limit {settings['noise_limit_arcsec']:.2f}")
+    print(f"wrote scheme.toml, report.json, fig_objective_history.png, fig_profile.png to {out}")
+    return 0
+
+
+def _figures(out, hist, best_scheme, paper_scheme):
+    import io
+
+    import numpy as np
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    from aligncore import scheme, units
+    from aligncore._atomic import atomic_write_bytes
+
+    def save(fig, name):
+        FigureCanvasAgg(fig)
+        buf = io.BytesIO()
+        fig.savefig(buf, format="png", dpi=110, bbox_inches="tight")
+        atomic_write_bytes(out / name, buf.getvalue())
+
+    fig = Figure(figsize=(7, 4))
+    ax = fig.subplots()
+    ax.plot([h.iteration for h in hist], [h.objective_arcsec for h in hist], "o-")
+    ax.set_xlabel("iteration")
+    ax.set_ylabel("objective [arcsec]")
+    ax.grid(alpha=0.3)
+    save(fig, "fig_objective_history.png")
+    fig = Figure(figsize=(8, 4))
+    ax = fig.subplots()
+    for s, style in ((best_scheme, "-"), (paper_scheme, "--")):
+        if s is None:
+            continue
+        p = scheme.to_profile(s)
+        tt = np.linspace(0, scheme.total_time_s(s), 6001)
+        ax.plot(tt, units.rad_to_deg(np.asarray(scheme.table_angles(p, tt))).sum(-1), style, label=s.name)
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("turntable angle [deg]")
+    ax.grid(alpha=0.3)
+    ax.legend()
+    save(fig, "fig_profile.png")
+
+
+def build_parser():
+    p = core_cli.build_parser()
+    sub = next(a for a in p._actions if a.dest == "command")
+    o = sub.add_parser("optimize", help="design a scheme by the gradient of its azimuth covariance")
+    g = o.add_mutually_exclusive_group()
+    g.add_argument("--from", dest="start", default=None, help="start from a preset or scheme TOML (its turn axes make the template)")
+    g.add_argument("--positions", default="3", help="number of dwell positions (default 3)")
+    o.add_argument("--axes", default=None, help="turn axes, comma-separated (default z,z,...)")
+    o.add_argument("--objective", default="final", choices=("final", "anytime"))
+    o.add_argument("--t-min", type=float, default=300.0, help="anytime: earliest stop time, s")
+    o.add_argument("--anytime-mode", default="mean", choices=("mean", "max"))
+    o.add_argument("--level-weight", type=float, default=0.0)
+    o.add_argument("--total-time", type=float, default=None, help="s (default: the start scheme's, or 600)")
+    o.add_argument("--rate-limit", type=float, default=36.0, help="peak turn rate, deg/s (default 36: the paper's 180 deg in 10 s)")
+    o.add_argument("--min-dwell", type=float, default=10.0, help="s")
+    o.add_argument("--method", default="lbfgs", choices=("lbfgs", "adam"))
+    o.add_argument("--learning-rate", type=float, default=0.05, help="adam only")
+    o.add_argument("--iterations", default="25")
+    o.add_argument("--imu", default="paper")
+    o.add_argument("--name", default="optimized")
+    o.add_argument("--out", default="out/optimize")
+    core_cli._add_site(o)
+    core_cli._add_filter(o)
+    o.set_defaults(func=cmd_optimize)
+    return p
+
+
+def main(argv=None):
+    return core_cli.main(argv, parser=build_parser())
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,119 @@
+"""Unconstrained variables <-> feasible alignment schemes.
+
+A template fixes the structure: P dwell positions separated by P-1 rotations about given
+IMU axes, the total time T, a minimum dwell, a maximum |angle| and a peak-rate limit.
+Every value of the unconstrained variables is a feasible scheme:
+
+* angle_i = max_angle * tanh(a_i)
+* rotation duration_i = sqrt((2 |angle_i| / rate_limit)^2 + min_rotation^2): the S-curve's
+  peak rate ``2|angle|/duration`` never exceeds the limit, and it is smooth in the angle
+* dwell_j = min_dwell + softmax(w)_j * (T - sum of rotation durations - P min_dwell), so the
+  total is exactly T.
+"""
+
+import math
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from aligncore import scheme, units, validate
+
+
+class Template(NamedTuple):
+    """Static structure of a scheme family (SI)."""
+
+    axes: tuple  # rotation axes, "x" / "y" / "z", one per rotation
+    total_s: float = 600.0
+    rate_limit_radps: float = units.DEG * 36.0
+    min_dwell_s: float = 10.0
+    min_rotation_s: float = 2.0
+    max_angle_rad: float = 1.25 * math.pi
+
+    @property
+    def positions(self):
+        return len(self.axes) + 1
+
+
+class Params(NamedTuple):
+    dwell_logits: jnp.ndarray  # (P,)
+    angle_raw: jnp.ndarray  # (P-1,)
+
+
+def check_template(t: Template) -> Template:
+    if not t.axes:
+        raise ValueError("axes: a template needs at least one rotation")
+    for i, a in enumerate(t.axes):
+        validate.one_of(f"axes[{i}]", a, scheme.AXES)
+    validate.positive("total_time_s", t.total_s)
+    validate.positive("rate_limit_dps", units.rad_to_deg(t.rate_limit_radps))
+    validate.positive("min_dwell_s", t.min_dwell_s)
+    worst = (t.positions - 1) * float(rotation_durations(t, jnp.asarray([t.max_angle_rad]))[0]) + t.positions * t.min_dwell_s
+    if worst >= t.total_s:
+        raise ValueError(
+            f"total_time_s: {t.total_s:g} s cannot hold {t.positions} dwells of {t.min_dwell_s:g} s and "
+            f"{t.positions - 1} turns of up to {units.rad_to_deg(t.max_angle_rad):g} deg at {units.rad_to_deg(t.rate_limit_radps):g} deg/s"
+        )
+    return t
+
+
+def angles(t: Template, p: Params):
+    return t.max_angle_rad * jnp.tanh(p.angle_raw)
+
+
+def rotation_durations(t: Template, ang):
+    return jnp.sqrt((2.0 * ang / t.rate_limit_radps) ** 2 + t.min_rotation_s**2)
+
+
+def dwells(t: Template, p: Params):
+    rot = rotation_durations(t, angles(t, p))
+    free = t.total_s - jnp.sum(rot) - t.positions * t.min_dwell_s
+    return t.min_dwell_s + jax.nn.softmax(p.dwell_logits) * free
+
+
+def to_profile(t: Template, p: Params) -> scheme.Profile:
+    """Profile with segments [dwell, turn, dwell, ..., dwell]."""
+    ang = angles(t, p)
+    rot = rotation_durations(t, ang)
+    dw = dwells(t, p)
+    P = t.positions
+    dur = jnp.zeros(2 * P - 1, dw.dtype).at[0::2].set(dw).at[1::2].set(rot)
+    agl = jnp.zeros(2 * P - 1, dw.dtype).at[1::2].set(ang)
+    axis = np.zeros((2 * P - 1, 3))
+    for i, a in enumerate(t.axes):
+        axis[2 * i + 1, scheme.AXES.index(a)] = 1.0
+    return scheme.Profile(dur, agl, jnp.full(2 * P - 1, 0.5, dw.dtype), jnp.asarray(axis, dw.dtype))
+
+
+def to_scheme(t: Template, p: Params, name="optimized") -> scheme.Scheme:
+    ang = np.asarray(angles(t, p))
+    rot = np.asarray(rotation_durations(t, jnp.asarray(ang)))
+    dw = np.asarray(dwells(t, p))
+    segs = []
+    for j in range(t.positions):
+        segs.append(scheme.Dwell(float(dw[j])))
+        if j < len(t.axes):  # a turn of exactly 0 deg is a dwell of its duration
+            segs.append(scheme.rotate(t.axes[j], float(ang[j]), float(rot[j])) if ang[j] != 0.0 else scheme.Dwell(float(rot[j])))
+    return scheme.make_scheme(name, segs)
+
+
+def from_scheme(t: Template, s: scheme.Scheme) -> Params:
+    """Variables that reproduce a scheme of the template's shape (its turn durations are
+    replaced by the template's rate-limited ones, so the dwells absorb the difference)."""
+    segs = s.segments
+    if len(segs) != 2 * t.positions - 1 or any(isinstance(x, scheme.Rotate) != (i % 2 == 1) for i, x in enumerate(segs)):
+        raise ValueError(f"from: scheme {s.name!r} is not {t.positions} dwells separated by {t.positions - 1} turns")
+    for i, a in enumerate(t.axes):
+        if segs[2 * i + 1].axis != a:
+            raise ValueError(f"axes[{i}]: template turns about {a}, scheme {s.name!r} about {segs[2 * i + 1].axis}")
+    ang = np.asarray([segs[2 * i + 1].angle_rad for i in range(len(t.axes))])
+    if np.any(np.abs(ang) >= t.max_angle_rad):
+        raise ValueError(f"from: a turn of scheme {s.name!r} exceeds the template's maximum angle")
+    raw = np.arctanh(ang / t.max_angle_rad)
+    dw = np.asarray([segs[2 * j].duration_s for j in range(t.positions)])
+    rot = np.asarray(rotation_durations(t, jnp.asarray(ang)))
+    free = t.total_s - rot.sum() - t.positions * t.min_dwell_s
+    share = np.clip(dw - t.min_dwell_s, 1e-6, None)
+    share = share / share.sum()
+    return Params(jnp.asarray(np.log(share)), jnp.asarray(raw))
