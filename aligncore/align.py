@@ -220,8 +220,8 @@ def nominal_covariance(setup: AlignSetup, cfg: RunConfig, substeps: int | None =
     By default the model is evaluated at every IMU sample, as in the runs. ``substeps``
     (an objective for scheme design) evaluates it instead at that many midpoints per
     filter step from the closed-form rates, with a fourth-order transition: about
-    k/substeps times cheaper. ``checkpoint`` recomputes each filter step in reverse mode,
-    so gradient memory does not grow with the run length.
+    k/substeps times cheaper. ``checkpoint`` recomputes each record and each filter step in
+    reverse mode (nested), so gradient memory holds one carry per record.
     """
     fcfg = cfg.filter
     k, m, n_rec = steps(cfg)
@@ -262,7 +262,8 @@ def nominal_covariance(setup: AlignSetup, cfg: RunConfig, substeps: int | None =
         P, (phis, Ks) = jax.lax.scan(fs, P, b * (m // k) + jnp.arange(m // k))
         return P, (phis, Ks, sigma_si(fcfg, P, scale), kf.health(P))
 
-    _, (phis, Ks, sig, hl) = jax.lax.scan(record, kf.initial_covariance(fcfg, tuning), jnp.arange(n_rec))
+    rec = jax.checkpoint(record) if checkpoint else record
+    _, (phis, Ks, sig, hl) = jax.lax.scan(rec, kf.initial_covariance(fcfg, tuning), jnp.arange(n_rec))
     flat = lambda a: a.reshape((-1,) + a.shape[2:])  # noqa: E731
     return Covariance(flat(phis), flat(Ks), sig, hl)
 
