@@ -4,7 +4,7 @@ Nothing here switches JAX to float64: entry points (CLI, tests, notebooks) call
 :func:`enable_x64` explicitly.
 """
 
-from . import align, analysis, coarse, earth, filter, frames, imu, logs, montecarlo, scheme, sensor_errors, simulate, strapdown, units
+from . import align, analysis, coarse, covariance, earth, filter, frames, imu, logs, montecarlo, scheme, sensor_errors, simulate, strapdown, units
 
 
 def enable_x64() -> None:
@@ -14,4 +14,4 @@ def enable_x64() -> None:
     jax.config.update("jax_enable_x64", True)
 
 
-__all__ = ["align", "analysis", "coarse", "earth", "filter", "frames", "imu", "logs", "montecarlo", "scheme", "sensor_errors", "simulate", "strapdown", "units", "enable_x64"]
+__all__ = ["align", "analysis", "coarse", "covariance", "earth", "filter", "frames", "imu", "logs", "montecarlo", "scheme", "sensor_errors", "simulate", "strapdown", "units", "enable_x64"]

@@ -213,3 +213,60 @@ def observability(a: Analysis, fcfg) -> dict:
     """P_final / P0 of each filter state's variance (1: nothing learned, 0: fully observed)."""
     ratio = np.asarray(a.pf_filter) / np.where(np.asarray(a.p0_filter) > 0, np.asarray(a.p0_filter), np.nan)
     return dict(zip(kf.state_names(fcfg), ratio.tolist()))
+
+
+class Smoothed(NamedTuple):
+    """Filter and fixed-interval (RTS) smoothed sigma of every filter state at the filter
+    steps, SI: t_s (S,), filtered (S, n), smoothed (S, n); smoothed_initial (n,) at t = 0."""
+
+    t_s: jnp.ndarray
+    filtered: jnp.ndarray
+    smoothed: jnp.ndarray
+    smoothed_initial: jnp.ndarray
+
+
+@partial(jax.jit, static_argnames=("cfg",))
+def smoothed_sigma(setup: align.AlignSetup, cfg: align.RunConfig) -> Smoothed:
+    """Forward-backward (Rauch-Tung-Striebel) covariance of the filter's model: what an
+    estimator that uses the whole record (backtracking) knows at each time. At the end it
+    equals the filter's; earlier it can only be smaller."""
+    fcfg = cfg.filter
+    k, _, _ = align.steps(cfg)
+    dt = 1.0 / cfg.fs_hz
+    truth, tuning = setup.truth, setup.tuning
+    dtype = truth.c_n_b.dtype
+    n = kf.n_states(fcfg)
+    H = kf.measurement_matrix(fcfg, dtype)
+    R = kf.measurement_noise(tuning, fcfg)
+    scale = jnp.asarray(kf.state_scale(fcfg), dtype)
+    n_steps = cfg.n_samples // k
+
+    def filter_step(P, s):
+        def sample(model, j):
+            c, dth, dv = align.nominal_sample(truth, j, dt)
+            F_s, Q_s = align._sample_model(fcfg, tuning.spec, truth.site, c, dth, dv, dt)
+            return kf.accumulate(model, F_s, Q_s, dt), None
+
+        model, _ = jax.lax.scan(sample, kf.empty_step(n, dtype), s * k + 1 + jnp.arange(k))
+        _, Pp = kf.predict(jnp.zeros(n, dtype), P, model)
+        K = kf.gain(Pp, H, R)
+        Pf = kf.update_covariance(Pp, K, H, R)
+        return Pf, (model.phi, Pp, Pf)
+
+    P0 = kf.initial_covariance(fcfg, tuning)
+    _, (phis, Pps, Pfs) = jax.lax.scan(filter_step, P0, jnp.arange(n_steps))
+
+    def back(Ps_next, xs):
+        phi_next, Pp_next, Pf = xs
+        G = jnp.linalg.solve(Pp_next, phi_next @ Pf).T  # Pf Phi^T Pp^-1 (Pp symmetric)
+        Ps = kf.symmetrize(Pf + G @ (Ps_next - Pp_next) @ G.T)
+        return Ps, Ps
+
+    # smoothed P at steps S-2 .. 0 from step S-1 backwards, then the initial state
+    _, Ps = jax.lax.scan(back, Pfs[-1], (phis[1:], Pps[1:], Pfs[:-1]), reverse=True)
+    Ps = jnp.concatenate([Ps, Pfs[-1:]])
+    G0 = jnp.linalg.solve(Pps[0], phis[0] @ P0).T
+    P_init = kf.symmetrize(P0 + G0 @ (Ps[0] - Pps[0]) @ G0.T)
+    sig = lambda P: jnp.sqrt(jnp.clip(jnp.diagonal(P, axis1=-2, axis2=-1), 0.0)) * scale  # noqa: E731
+    t = jnp.arange(1, n_steps + 1, dtype=dtype) * k * dt
+    return Smoothed(t, sig(Pfs), sig(Ps), sig(P_init))

@@ -87,3 +87,16 @@ def test_embedding_maps_filter_states_into_the_truth():
     names_t, names_f = kf.state_names(cv.FULL_TRUTH), kf.state_names(kf.THIRTEEN_STATE)
     for j, i in zip(*np.nonzero(m.T)):
         assert names_f[j] == names_t[i]
+
+
+def test_whole_record_smoothing_cannot_beat_the_filter_at_the_end(short_analysis):
+    setup, a = short_analysis
+    r = cv.smoothed_sigma(setup, CFG)
+    np.testing.assert_allclose(r.filtered[-1], a.filter_sigma[-1], rtol=1e-9)
+    np.testing.assert_allclose(r.smoothed[-1], r.filtered[-1], rtol=1e-9)
+    assert np.all(np.asarray(r.smoothed) <= np.asarray(r.filtered) * (1 + 1e-9) + 1e-30)
+    # mid-record the smoother knows the azimuth better than the filter did then
+    mid = r.smoothed.shape[0] // 2
+    assert float(r.smoothed[mid, 2]) < 0.8 * float(r.filtered[mid, 2])
+    # and the z-gyro scale factor stays unobservable even from the whole record
+    assert float(r.smoothed_initial[12]) / 30e-6 > 0.9
