@@ -213,25 +213,22 @@ def nominal_sample(truth: simulate.Truth, j, dt):
     return imu.true_c_n_p(truth.profile, truth.c_n_b, t - 0.5 * dt), dth, dv
 
 
-@partial(jax.jit, static_argnames=("cfg", "substeps", "checkpoint"))
-def nominal_covariance(setup: AlignSetup, cfg: RunConfig, substeps: int | None = None, checkpoint: bool = False) -> Covariance:
-    """Riccati recursion from the nominal attitude (the truth's profile and body attitude).
+def riccati_step(setup: AlignSetup, cfg: RunConfig, substeps: int | None = None):
+    """The nominal Riccati recursion's step ``(P, s) -> (P+, (Phi, K, P-))`` for filter step s.
 
     By default the model is evaluated at every IMU sample, as in the runs. ``substeps``
     (an objective for scheme design) evaluates it instead at that many midpoints per
     filter step from the closed-form rates, with a fourth-order transition: about
-    k/substeps times cheaper. ``checkpoint`` recomputes each record and each filter step in
-    reverse mode (nested), so gradient memory holds one carry per record.
+    k/substeps times cheaper.
     """
     fcfg = cfg.filter
-    k, m, n_rec = steps(cfg)
+    k, _, _ = steps(cfg)
     dt = 1.0 / cfg.fs_hz
     truth, tuning = setup.truth, setup.tuning
     dtype = truth.c_n_b.dtype
     n = kf.n_states(fcfg)
     H = kf.measurement_matrix(fcfg, dtype)
     R = kf.measurement_noise(tuning, fcfg)
-    scale = jnp.asarray(kf.state_scale(fcfg), dtype)
 
     def sample(model, j):
         c, dth, dv = nominal_sample(truth, j, dt)
@@ -251,10 +248,27 @@ def nominal_covariance(setup: AlignSetup, cfg: RunConfig, substeps: int | None =
         else:
             t_mid = (s * k + (jnp.arange(substeps) + 0.5) * k / substeps) * dt
             model, _ = jax.lax.scan(substep, kf.empty_step(n, dtype), t_mid)
-        _, P = kf.predict(jnp.zeros(n, dtype), P, model)
-        K = kf.gain(P, H, R)
-        P = kf.update_covariance(P, K, H, R)
-        return P, (model.phi, K)
+        _, Pp = kf.predict(jnp.zeros(n, dtype), P, model)
+        K = kf.gain(Pp, H, R)
+        return kf.update_covariance(Pp, K, H, R), (model.phi, K, Pp)
+
+    return filter_step
+
+
+@partial(jax.jit, static_argnames=("cfg", "substeps", "checkpoint"))
+def nominal_covariance(setup: AlignSetup, cfg: RunConfig, substeps: int | None = None, checkpoint: bool = False) -> Covariance:
+    """Riccati recursion from the nominal attitude (the truth's profile and body attitude);
+    ``substeps``: see :func:`riccati_step`. ``checkpoint`` recomputes each record and each
+    filter step in reverse mode (nested), so gradient memory holds one carry per record.
+    """
+    fcfg = cfg.filter
+    k, m, n_rec = steps(cfg)
+    scale = jnp.asarray(kf.state_scale(fcfg), setup.truth.c_n_b.dtype)
+    step = riccati_step(setup, cfg, substeps)
+
+    def filter_step(P, s):
+        P, (phi, K, _) = step(P, s)
+        return P, (phi, K)
 
     fs = jax.checkpoint(filter_step) if checkpoint else filter_step
 
@@ -263,7 +277,7 @@ def nominal_covariance(setup: AlignSetup, cfg: RunConfig, substeps: int | None =
         return P, (phis, Ks, sigma_si(fcfg, P, scale), kf.health(P))
 
     rec = jax.checkpoint(record) if checkpoint else record
-    _, (phis, Ks, sig, hl) = jax.lax.scan(rec, kf.initial_covariance(fcfg, tuning), jnp.arange(n_rec))
+    _, (phis, Ks, sig, hl) = jax.lax.scan(rec, kf.initial_covariance(fcfg, setup.tuning), jnp.arange(n_rec))
     flat = lambda a: a.reshape((-1,) + a.shape[2:])  # noqa: E731
     return Covariance(flat(phis), flat(Ks), sig, hl)
 

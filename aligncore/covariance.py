@@ -232,28 +232,16 @@ def smoothed_sigma(setup: align.AlignSetup, cfg: align.RunConfig) -> Smoothed:
     equals the filter's; earlier it can only be smaller."""
     fcfg = cfg.filter
     k, _, _ = align.steps(cfg)
-    dt = 1.0 / cfg.fs_hz
-    truth, tuning = setup.truth, setup.tuning
-    dtype = truth.c_n_b.dtype
-    n = kf.n_states(fcfg)
-    H = kf.measurement_matrix(fcfg, dtype)
-    R = kf.measurement_noise(tuning, fcfg)
+    dtype = setup.truth.c_n_b.dtype
     scale = jnp.asarray(kf.state_scale(fcfg), dtype)
     n_steps = cfg.n_samples // k
+    step = align.riccati_step(setup, cfg)
 
     def filter_step(P, s):
-        def sample(model, j):
-            c, dth, dv = align.nominal_sample(truth, j, dt)
-            F_s, Q_s = align._sample_model(fcfg, tuning.spec, truth.site, c, dth, dv, dt)
-            return kf.accumulate(model, F_s, Q_s, dt), None
+        Pf, (phi, _, Pp) = step(P, s)
+        return Pf, (phi, Pp, Pf)
 
-        model, _ = jax.lax.scan(sample, kf.empty_step(n, dtype), s * k + 1 + jnp.arange(k))
-        _, Pp = kf.predict(jnp.zeros(n, dtype), P, model)
-        K = kf.gain(Pp, H, R)
-        Pf = kf.update_covariance(Pp, K, H, R)
-        return Pf, (model.phi, Pp, Pf)
-
-    P0 = kf.initial_covariance(fcfg, tuning)
+    P0 = kf.initial_covariance(fcfg, setup.tuning)
     _, (phis, Pps, Pfs) = jax.lax.scan(filter_step, P0, jnp.arange(n_steps))
 
     def back(Ps_next, xs):
@@ -268,5 +256,5 @@ def smoothed_sigma(setup: align.AlignSetup, cfg: align.RunConfig) -> Smoothed:
     G0 = jnp.linalg.solve(Pps[0], phis[0] @ P0).T
     P_init = kf.symmetrize(P0 + G0 @ (Ps[0] - Pps[0]) @ G0.T)
     sig = lambda P: jnp.sqrt(jnp.clip(jnp.diagonal(P, axis1=-2, axis2=-1), 0.0)) * scale  # noqa: E731
-    t = jnp.arange(1, n_steps + 1, dtype=dtype) * k * dt
+    t = jnp.arange(1, n_steps + 1, dtype=dtype) * k / cfg.fs_hz
     return Smoothed(t, sig(Pfs), sig(Ps), sig(P_init))
