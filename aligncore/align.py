@@ -172,11 +172,7 @@ def _sample_model(fcfg, spec, site, c_n_p, dtheta, dv, dt):
 def _update_and_feedback(fcfg, ins: Ins, K, H, scale):
     z = ins.nav.v_n_mps / kf.STATE_UNITS["dv"]
     x = ins.x + K @ (z - H @ ins.x)
-    return _feedback(fcfg, ins._replace(x=x), scale) if _closed_loop(fcfg) else ins._replace(x=x)
-
-
-def _closed_loop(fcfg):
-    return fcfg.closed_loop
+    return _feedback(fcfg, ins._replace(x=x), scale) if fcfg.closed_loop else ins._replace(x=x)
 
 
 def _feedback(fcfg, ins: Ins, scale):

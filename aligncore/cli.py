@@ -164,8 +164,7 @@ def cmd_align(args):
     spec = sensor_errors.resolve(args.imu)
     site = _site(args)
     fcfg = _filter_config(args, "computed")
-    k_min = 1
-    log = logs.read_imu_csv(args.log, min_rows=k_min)
+    log = logs.read_imu_csv(args.log)
     tuning = kf.make_tuning(spec, velocity_noise_mps=args.velocity_noise)
     cfg = align.RunConfig(filter=fcfg)
     init = None if args.coarse else np.radians(_floats("initial-attitude", args.initial_attitude, 3))

@@ -88,7 +88,7 @@ def _per_run(setup, cfg, cov, key):
     return out
 
 
-def _batched(cfg, n_devices):
+def _batched(cfg):
     f = jax.vmap(lambda setup, cov, key: _per_run(setup, cfg, cov, key), in_axes=(None, None, 0))
     return jax.jit(f)
 
@@ -99,7 +99,7 @@ _COMPILED = {}
 def _chunk_fn(cfg, n_devices):
     k = (cfg, n_devices)
     if k not in _COMPILED:
-        _COMPILED[k] = _batched(cfg, n_devices)
+        _COMPILED[k] = _batched(cfg)
     return _COMPILED[k]
 
 

@@ -99,7 +99,7 @@ def settings_dict(spec, site, tuning: kf.FilterTuning, cfg: align.RunConfig, run
     }
 
 
-def summary_json(results, settings) -> str:
+def summary_json(results, settings, noise_limit_arcsec) -> str:
     schemes = {}
     for r in results:
         schemes[r.scheme.name] = {
@@ -109,7 +109,7 @@ def summary_json(results, settings) -> str:
             "final_arcsec": r.final,
             "filter_sigma_final_arcsec": filter_sigma_final(r.summary),
             "scheme": scheme_mod.to_dict(r.scheme),
-            "distance_from_noise_limit_arcsec": None,
+            "distance_from_noise_limit_arcsec": r.final["yaw"]["std"] - noise_limit_arcsec,
         }
     return json.dumps({"schemes": schemes, "settings": settings}, indent=2, sort_keys=False) + "\n"
 
@@ -179,14 +179,12 @@ def write_outputs(out_dir: Path, results, settings, fcfg, figures=True):
                              earth.site(settings["site"]["latitude_deg"], settings["site"]["longitude_deg"], settings["site"]["height_m"]),
                              settings["alignment_time_s"])
     settings = dict(settings, noise_limit_yaw_sigma_arcsec=lim)
-    text = json.loads(summary_json(results, settings))
-    for r in results:
-        text["schemes"][r.scheme.name]["distance_from_noise_limit_arcsec"] = r.final["yaw"]["std"] - lim
+    text = summary_json(results, settings, lim)
     atomic_write_bytes(out_dir / "curves.npz", curves_npz(results))
     written = ["curves.npz"]
     if figures:
         written += plots.comparison_figures(out_dir, [r.scheme for r in results], [r.summary for r in results], fcfg)
-    atomic_write_text(out_dir / "summary.json", json.dumps(text, indent=2) + "\n")
+    atomic_write_text(out_dir / "summary.json", text)
     return ["summary.json"] + written
 
 

@@ -6,7 +6,7 @@ import sys
 from aligncore import cli as core_cli
 
 
-def _template(args, base):
+def _template(args):
     from aligncore import scheme, units
 
     from . import parametrize
@@ -52,7 +52,7 @@ def cmd_optimize(args):
     out = report.check_out_dir(args.out)
     spec = sensor_errors.resolve(args.imu)
     site = core_cli._site(args)
-    t, p0 = _template(args, None)
+    t, p0 = _template(args)
     iters = core_cli._positive_int("iterations", args.iterations)
     fcfg = core_cli._filter_config(args, "nominal")
     cfg = align.RunConfig(filter=fcfg, n_samples=imu.num_samples(t.total_s, 100.0))
