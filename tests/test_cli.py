@@ -52,6 +52,7 @@ def test_compare_writes_summary_curves_and_figures(tmp_path):
     f = two["final_arcsec"]["yaw"]
     assert f["std_ci95"][0] < f["std"] < f["std_ci95"][1]
     assert s["settings"]["alignment_time_s"] == 60.0
+    assert two["distance_from_noise_limit_arcsec"] == pytest.approx(f["std"] - s["settings"]["noise_limit_yaw_sigma_arcsec"])
     assert len(s["settings"]["filter"]["states"]) == 13
     for name in ["curves.npz", "fig08_z_gyro_input.png", "fig09_level_rms.png", "fig10_azimuth_rms.png",
                  "fig11_eps_estimation_sigma.png", "fig12_nabla_estimation_sigma.png", "fig13_dkg_estimation_sigma.png"]:
