@@ -114,7 +114,9 @@ def cmd_compare(args):
     """Monte Carlo of several schemes with the same IMU; Table-2-like summary and figures."""
     from pathlib import Path
 
-    from . import align, filter as kf, imu, report, scheme, sensor_errors
+    import json
+
+    from . import align, checkpoints, filter as kf, imu, report, scheme, sensor_errors
 
     out = report.check_out_dir(args.out)
     runs = _positive_int("runs", args.runs)
@@ -135,15 +137,25 @@ def cmd_compare(args):
     n = imu.num_samples(totals.pop(), args.rate)
     cfg = align.RunConfig(filter=fcfg, n_samples=n, fs_hz=args.rate)
     align.steps(cfg)
-    out.mkdir(parents=True, exist_ok=True)
-    results = []
-    for s in schemes:
-        print(f"{s.name}: {runs if start is None else stop - start} runs", file=sys.stderr, flush=True)
-        results.append(report.run_study(s, spec, site, tuning, cfg, runs, args.seed, args.chunk, args.devices, start, stop,
-                                        progress=_progress(s.name)))
-    print(report.format_table(results))
     settings = report.settings_dict(spec, site, tuning, cfg, runs, args.seed, args.chunk, args.devices, args.imu)
+    study = {k: v for k, v in settings.items() if k not in ("chunk_size", "devices")}
+    study.update(schemes=[scheme.to_dict(s) for s in schemes], run_range=[start, stop])
+    out.mkdir(parents=True, exist_ok=True)
+    root = checkpoints.start(out, json.loads(json.dumps(study)), args.resume)
+    results = []
+    try:
+        for i, s in enumerate(schemes):
+            done = checkpoints.load(root, i)
+            print(f"{s.name}: {runs if start is None else stop - start} runs"
+                  + (f" ({sum(p['count'] for p in done.values())} resumed)" if done else ""), file=sys.stderr, flush=True)
+            results.append(report.run_study(s, spec, site, tuning, cfg, runs, args.seed, args.chunk, args.devices, start, stop,
+                                            progress=_progress(s.name), on_block=checkpoints.saver(root, i), done_blocks=done))
+    except KeyboardInterrupt:
+        print(f"aligncore compare: interrupted; finished blocks are kept in {root}; run again with --resume", file=sys.stderr)
+        return 130
+    print(report.format_table(results))
     written = report.write_outputs(Path(out), results, settings, fcfg, figures=not args.no_figures)
+    checkpoints.finish(root)
     print(f"wrote {', '.join(written)} to {out}")
     return 0
 
@@ -277,6 +289,7 @@ def build_parser():
     c.add_argument("--devices", type=int, default=1, help="local devices to shard the runs over (CPU: emulated devices)")
     c.add_argument("--run-range", default=None, help="START:STOP subset of run ids (multiples of 100) for split studies")
     c.add_argument("--no-figures", action="store_true")
+    c.add_argument("--resume", action="store_true", help="continue an interrupted study from its finished blocks in OUT/.partial")
     c.add_argument("--out", default="out/compare", help="output directory")
     _add_site(c)
     _add_filter(c)

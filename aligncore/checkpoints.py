@@ -1,0 +1,67 @@
+"""Finished Monte Carlo blocks on disk, so an interrupted study resumes where it stopped.
+
+Layout under the output folder: ``.partial/study.json`` (the settings and schemes the
+blocks belong to) and ``.partial/<k>/block_<id>.npz`` per scheme k; every file is written
+atomically, so a kill at any instant leaves only whole files.
+"""
+
+import io
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+
+from ._atomic import atomic_write_bytes, atomic_write_text
+
+PARTIAL = ".partial"
+
+
+def start(out: Path, study: dict, resume: bool) -> Path:
+    """The checkpoint folder of ``study``; with ``resume`` it must hold the same study."""
+    root = Path(out) / PARTIAL
+    meta = root / "study.json"
+    if resume:
+        if not meta.exists():
+            raise ValueError(f"resume: {str(root)!r} holds no interrupted study")
+        try:
+            old = json.loads(meta.read_text())
+        except (OSError, json.JSONDecodeError) as e:
+            raise ValueError(f"resume: {str(meta)!r} is unreadable ({e})") from None
+        if old != study:
+            diff = sorted(k for k in set(old) | set(study) if old.get(k) != study.get(k))
+            raise ValueError(f"resume: the interrupted study was run with other settings ({', '.join(diff)})")
+    else:
+        if root.exists():
+            shutil.rmtree(root)
+        root.mkdir(parents=True)
+        atomic_write_text(meta, json.dumps(study, indent=1, sort_keys=True) + "\n")
+    return root
+
+
+def saver(root: Path, k: int):
+    """on_block callback writing scheme k's finished blocks."""
+    d = root / str(k)
+    d.mkdir(parents=True, exist_ok=True)
+
+    def save(block_id, partial):
+        buf = io.BytesIO()
+        np.savez(buf, **{key: np.asarray(v) for key, v in partial.items()})
+        atomic_write_bytes(d / f"block_{block_id}.npz", buf.getvalue())
+
+    return save
+
+
+def load(root: Path, k: int) -> dict:
+    """Finished blocks of scheme k: block id -> partial (as montecarlo builds them)."""
+    out = {}
+    for f in sorted((root / str(k)).glob("block_*.npz")):
+        with np.load(f) as z:
+            p = {key: z[key] for key in z.files}
+        p["count"] = int(p["count"])
+        out[int(f.stem.split("_")[1])] = p
+    return out
+
+
+def finish(root: Path) -> None:
+    shutil.rmtree(root, ignore_errors=True)

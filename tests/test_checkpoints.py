@@ -1,0 +1,62 @@
+"""An interrupted compare keeps its finished blocks and earlier results; --resume then equals
+an uninterrupted run bit for bit. The interruption is real: SIGINT to a running process."""
+
+import json
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+
+ARGS = ["compare", "--runs", "400", "--time", "300", "--schemes", "two-position", "--chunk", "100", "--no-figures"]
+
+
+def _cli(args, cwd, **kw):
+    return subprocess.run([sys.executable, "-m", "aligncore.cli", *args], capture_output=True, text=True, cwd=cwd, timeout=600, **kw)
+
+
+def test_interrupted_compare_resumes_to_the_uninterrupted_result(tmp_path):
+    full = _cli(ARGS + ["--out", "full"], tmp_path)
+    assert full.returncode == 0, full.stderr
+
+    part = tmp_path / "part"
+    part.mkdir()
+    (part / "summary.json").write_text("an earlier result\n")
+    proc = subprocess.Popen([sys.executable, "-m", "aligncore.cli", *ARGS, "--out", "part"], cwd=tmp_path,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    first = part / ".partial" / "0" / "block_0.npz"
+    t0 = time.time()
+    while not first.exists() and time.time() - t0 < 300 and proc.poll() is None:
+        time.sleep(0.02)
+    assert first.exists(), proc.communicate()[1]
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=300)
+    assert proc.returncode == 130, err
+    assert "run again with --resume" in err and "Traceback" not in err
+    assert (part / "summary.json").read_text() == "an earlier result\n"
+    done = sorted(p.name for p in (part / ".partial" / "0").iterdir())
+    assert 1 <= len(done) < 4 and all(n.endswith(".npz") for n in done)
+
+    bad = _cli(ARGS + ["--out", "part", "--resume", "--seed", "1"], tmp_path)
+    assert bad.returncode == 2 and "resume: the interrupted study was run with other settings (seed)" in bad.stderr
+
+    res = _cli(ARGS + ["--out", "part", "--resume"], tmp_path)
+    assert res.returncode == 0, res.stderr
+    assert "resumed" in res.stderr
+    a = json.loads((tmp_path / "full" / "summary.json").read_text())
+    b = json.loads((part / "summary.json").read_text())
+    assert a["schemes"] == b["schemes"]
+    za, zb = np.load(tmp_path / "full" / "curves.npz"), np.load(part / "curves.npz")
+    assert sorted(za.files) == sorted(zb.files)
+    for k in za.files:
+        np.testing.assert_array_equal(za[k], zb[k], err_msg=k)
+    assert not (part / ".partial").exists()
+
+
+def test_same_seed_gives_an_identical_summary(tmp_path):
+    args = ["compare", "--runs", "24", "--time", "60", "--schemes", "static", "--no-figures"]
+    for out in ("a", "b"):
+        assert _cli(args + ["--out", out], tmp_path).returncode == 0
+    assert (tmp_path / "a" / "summary.json").read_bytes() == (tmp_path / "b" / "summary.json").read_bytes()
+    assert _cli(["compare", "--resume", "--out", "a", "--runs", "24", "--time", "60", "--schemes", "static"], tmp_path).stderr.count("holds no interrupted study") == 1
