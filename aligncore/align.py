@@ -28,7 +28,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from . import earth, filter as kf, frames, imu, scheme as scheme_mod, sensor_errors, simulate, strapdown
+from . import earth, filter as kf, frames, imu, scheme as scheme_mod, sensor_errors, simulate, strapdown, validate
 
 
 class RunConfig(NamedTuple):
@@ -258,6 +258,7 @@ def nominal_covariance(setup: AlignSetup, cfg: RunConfig, substeps: int | None =
     filter step in reverse mode (nested), so gradient memory holds one carry per record.
     """
     fcfg = cfg.filter
+    validate.require_float64("setup", setup.truth.c_n_b)
     k, m, n_rec = steps(cfg)
     scale = jnp.asarray(kf.state_scale(fcfg), setup.truth.c_n_b.dtype)
     step = riccati_step(setup, cfg, substeps)
@@ -368,6 +369,7 @@ def run(setup: AlignSetup, key, cfg: RunConfig, cov: Covariance | None = None) -
     filter's own: shared from ``cov`` in nominal mode, the run's own in computed mode.
     """
     fcfg = cfg.filter
+    validate.require_float64("setup", setup.truth.c_n_b)
     nominal = fcfg.covariance == "nominal"
     if nominal and cov is None:
         raise ValueError("covariance: nominal mode needs the nominal_covariance() of this setup")
@@ -468,6 +470,8 @@ def align_increments(dtheta, dv, c_n_p0, site, tuning: kf.FilterTuning, cfg: Run
     ``c_p_b`` (S, 3, 3), optional: turntable attitude at the end of each filter step, to
     report the body attitude. Samples after the last whole filter step are not used.
     """
+    validate.require_float64("dtheta", dtheta)
+    validate.require_float64("c_n_p0", c_n_p0)
     fcfg = cfg.filter._replace(covariance="computed")
     cfg = cfg._replace(filter=fcfg)
     k = _ratio("filter.update_hz", cfg.fs_hz, fcfg.update_hz)

@@ -13,7 +13,7 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-from . import frames, imu, scheme as scheme_mod, sensor_errors, strapdown
+from . import frames, imu, scheme as scheme_mod, sensor_errors, strapdown, validate
 
 
 class Truth(NamedTuple):
@@ -66,6 +66,7 @@ def free_run(truth: Truth, spec, key, phi0_rad, *, n_samples, fs_hz=imu.DEFAULT_
 
     ``n_samples`` (static) samples at ``fs_hz``; records every ``fs_hz/record_hz`` samples.
     """
+    validate.require_float64("truth", truth.c_n_b)
     dt = 1.0 / fs_hz
     m = record_period(n_samples, fs_hz, record_hz)
     k_const, k_noise = run_keys(key)

@@ -78,3 +78,13 @@ def known_keys(where, mapping, allowed):
         raise ValueError(
             f"{where}: unknown key {unknown[0]!r} (allowed: {', '.join(sorted(allowed))})"
         )
+
+
+def require_float64(field, array):
+    """ValueError unless ``array`` is float64: navigation-grade runs lose arcseconds in float32."""
+    import numpy as np
+
+    dt = np.dtype(getattr(array, "dtype", np.float64))
+    if dt != np.float64:
+        raise ValueError(f"{field}: navigation-grade runs need float64, got {dt}; call aligncore.enable_x64() at the entry point")
+    return array

@@ -9,7 +9,7 @@ import time
 
 import numpy as np
 
-ARGS = ["compare", "--runs", "400", "--time", "300", "--schemes", "two-position", "--chunk", "100", "--no-figures"]
+ARGS = ["compare", "--runs", "300", "--time", "300", "--schemes", "static", "--chunk", "100", "--no-figures"]
 
 
 def _cli(args, cwd, **kw):
@@ -36,7 +36,7 @@ def test_interrupted_compare_resumes_to_the_uninterrupted_result(tmp_path):
     assert "run again with --resume" in err and "Traceback" not in err
     assert (part / "summary.json").read_text() == "an earlier result\n"
     done = sorted(p.name for p in (part / ".partial" / "0").iterdir())
-    assert 1 <= len(done) < 4 and all(n.endswith(".npz") for n in done)
+    assert 1 <= len(done) < 3 and all(n.endswith(".npz") for n in done)
 
     bad = _cli(ARGS + ["--out", "part", "--resume", "--seed", "1"], tmp_path)
     assert bad.returncode == 2 and "resume: the interrupted study was run with other settings (seed)" in bad.stderr

@@ -90,14 +90,14 @@ def test_parser_lists_the_subcommands():
 
 
 def test_split_run_ranges_merge_into_the_single_study(tmp_path):
-    common = ["compare", "--runs", "150", "--time", "60", "--schemes", "two-position", "--no-figures"]
+    common = ["compare", "--runs", "150", "--time", "60", "--schemes", "static", "--no-figures"]
     for extra, out in [([], "all"), (["--run-range", "0:100"], "a"), (["--run-range", "100:150", "--chunk", "17"], "b")]:
         r = _run(common + extra + ["--out", out], tmp_path)
         assert r.returncode == 0, r.stderr
     r = _run(["merge", "a", "b", "--out", "m", "--no-figures"], tmp_path)
     assert r.returncode == 0, r.stderr
-    whole = json.loads((tmp_path / "all" / "summary.json").read_text())["schemes"]["two-position"]
-    merged = json.loads((tmp_path / "m" / "summary.json").read_text())["schemes"]["two-position"]
+    whole = json.loads((tmp_path / "all" / "summary.json").read_text())["schemes"]["static"]
+    merged = json.loads((tmp_path / "m" / "summary.json").read_text())["schemes"]["static"]
     assert merged["final_arcsec"] == whole["final_arcsec"]
     assert merged["runs"] == 150
     za, zm = np.load(tmp_path / "all" / "curves.npz"), np.load(tmp_path / "m" / "curves.npz")
