@@ -83,7 +83,9 @@ class FilterConfig(NamedTuple):
     gyro_sf_axes: which gyro scale factors are states ("" = 12-state, "z" = the paper's
     13-state, "xyz"); gyro_misalignment, gyro_markov, accel_sf, accel_misalignment: add
     those blocks. update_hz: covariance propagation and velocity update rate (the state
-    transition is accumulated at the IMU rate in between). closed_loop: feed attitude,
+    transition is accumulated at the IMU rate in between). The default 10 Hz gives a final
+    azimuth sigma within 0.13 % of 100 Hz updates (two-position, paper IMU, 600 s: 18.164 vs
+    18.141 arcsec; 1 Hz: 18.258) at a tenth of the covariance work. closed_loop: feed attitude,
     velocity and sensor estimates back into the INS after each update (else estimate
     only). covariance: "nominal" (F from the nominal turntable attitude and ideal
     signals, so P and K are the same for every run) or "computed" (F from each run's
