@@ -14,7 +14,7 @@ with ``M`` embedding filter states into truth states. The estimation error is
 ``e = x_t - M x_f`` (after feedback, the INS's residual error), with mean from the fixed
 initial attitude error and covariance from the random constants and the noises. One
 forward pass carries the augmented transition (for the constants), one covariance per
-noise source (ARW, VRW, Markov drive) and the mean, so the budget costs one pass.
+noise source (ARW, VRW, Markov drive: masked blocks of the truth Q) and the mean, so the budget costs one pass.
 """
 
 from functools import partial
@@ -24,7 +24,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from . import align, filter as kf, sensor_errors
+from . import align, filter as kf
 
 FULL_TRUTH = kf.FilterConfig(gyro_sf_axes="xyz", gyro_misalignment=True, gyro_markov=True, accel_sf=True, accel_misalignment=True)
 
@@ -60,13 +60,16 @@ def embedding(fcfg, tcfg=FULL_TRUTH):
     return m
 
 
-def _truth_noise_parts(spec: sensor_errors.ImuSpec):
-    """Three specs, each keeping one noise source (ARW, VRW, Markov) of ``spec``."""
-    z = jnp.zeros_like
-    arw = spec._replace(accel_vrw_mpsrs=z(spec.accel_vrw_mpsrs), gyro_markov_radps=z(spec.gyro_markov_radps))
-    vrw = spec._replace(gyro_arw_radpsrs=z(spec.gyro_arw_radpsrs), gyro_markov_radps=z(spec.gyro_markov_radps))
-    mk = spec._replace(gyro_arw_radpsrs=z(spec.gyro_arw_radpsrs), accel_vrw_mpsrs=z(spec.accel_vrw_mpsrs))
-    return arw, vrw, mk
+def _noise_masks(tcfg=FULL_TRUTH):
+    """(3, N, N) 0/1 masks of the truth Q's blocks: ARW (phi), VRW (dv), Markov drive.
+
+    The truth Q is block diagonal in exactly these sources (see filter.continuous_model)."""
+    n = kf.n_states(tcfg)
+    out = np.zeros((3, n, n))
+    for i, name in enumerate(("phi", "dv", "markov")):
+        b = kf.block(tcfg, name)
+        out[i, b, b] = 1.0
+    return out
 
 
 def _truth_initial(spec, phi0_rad, tcfg=FULL_TRUTH):
@@ -112,7 +115,7 @@ def analyse(setup: align.AlignSetup, cfg: align.RunConfig, checkpoint: bool = Tr
     M = jnp.asarray(embedding(fcfg, tcfg), dtype)
     D = jnp.diag(jnp.asarray(align._fed_back(fcfg), dtype)) if fcfg.closed_loop else jnp.zeros((n, n), dtype)
     E = jnp.concatenate([jnp.eye(N, dtype=dtype), -M], 1)  # e = x_t - M x_f
-    noise_specs = _truth_noise_parts(spec)
+    masks = jnp.asarray(_noise_masks(tcfg), dtype)
     s_t = jnp.asarray(kf.state_scale(tcfg), dtype)
     s_f = jnp.asarray(kf.state_scale(fcfg), dtype)
 
@@ -121,15 +124,15 @@ def analyse(setup: align.AlignSetup, cfg: align.RunConfig, checkpoint: bool = Tr
         c, dth, dv = align.nominal_sample(truth, j, dt)
         F_f, Q_f = align._sample_model(fcfg, tuning.spec, truth.site, c, dth, dv, dt)
         mf = kf.accumulate(mf, F_f, Q_f, dt)
-        F_t, _ = align._sample_model(tcfg, spec, truth.site, c, dth, dv, dt)
+        F_t, Q_t = align._sample_model(tcfg, spec, truth.site, c, dth, dv, dt)
         p = kf.transition(F_t, dt)
         mt = p @ mt
-        qs = tuple(p @ q @ p.T + align._sample_model(tcfg, ns, truth.site, c, dth, dv, dt)[1] * dt for q, ns in zip(qs, noise_specs))
+        qs = tuple(p @ q @ p.T + Q_t * mask * dt for q, mask in zip(qs, masks))
         return (mf, mt, qs), None
 
     def filter_step(carry, s):
         P, psi, mean, covs = carry
-        z0 = (kf.empty_step(n, dtype), jnp.eye(N, dtype=dtype), tuple(jnp.zeros((N, N), dtype) for _ in noise_specs))
+        z0 = (kf.empty_step(n, dtype), jnp.eye(N, dtype=dtype), tuple(jnp.zeros((N, N), dtype) for _ in masks))
         (mf, mt, qs), _ = jax.lax.scan(sample, z0, s * k + 1 + jnp.arange(k))
         _, P = kf.predict(jnp.zeros(n, dtype), P, mf)
         K = kf.gain(P, H_f, R)
@@ -160,7 +163,7 @@ def analyse(setup: align.AlignSetup, cfg: align.RunConfig, checkpoint: bool = Tr
 
     P0 = kf.initial_covariance(fcfg, tuning)
     z_mean0 = jnp.concatenate([m0, jnp.zeros(n, dtype)])
-    carry0 = (P0, jnp.eye(N + n, dtype=dtype), z_mean0, tuple(jnp.zeros((N + n, N + n), dtype) for _ in noise_specs))
+    carry0 = (P0, jnp.eye(N + n, dtype=dtype), z_mean0, tuple(jnp.zeros((N + n, N + n), dtype) for _ in masks))
     carry, (mean, var_const, var_noise, fsig) = jax.lax.scan(record, carry0, jnp.arange(n_rec))
     P_end, psi = carry[0], carry[1]
     Epsi = E @ psi

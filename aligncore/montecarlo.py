@@ -96,11 +96,11 @@ def _batched(cfg):
 _COMPILED = {}
 
 
-def _chunk_fn(cfg, n_devices):
-    k = (cfg, n_devices)
-    if k not in _COMPILED:
-        _COMPILED[k] = _batched(cfg)
-    return _COMPILED[k]
+def _chunk_fn(cfg):
+    """One jitted function per run configuration; jit itself follows the keys' sharding."""
+    if cfg not in _COMPILED:
+        _COMPILED[cfg] = _batched(cfg)
+    return _COMPILED[cfg]
 
 
 def _place(keys, n_devices):
@@ -117,7 +117,7 @@ def run_chunk(setup, cfg, cov, seed, run_ids, n_devices=1):
     pad = (-len(ids)) % width
     padded = np.concatenate([ids, np.full(pad, ids[-1])]) if pad else ids
     keys = jax.vmap(lambda i: run_key(seed, i))(jnp.asarray(padded, dtype=jnp.uint32))
-    out = _chunk_fn(cfg, n_devices)(setup, cov, _place(keys, n_devices))
+    out = _chunk_fn(cfg)(setup, cov, _place(keys, n_devices))
     return {f: np.asarray(v)[: len(ids)] for f, v in out.items()}
 
 
