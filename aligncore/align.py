@@ -32,13 +32,23 @@ from . import earth, filter as kf, frames, imu, scheme as scheme_mod, sensor_err
 
 
 class RunConfig(NamedTuple):
-    """Static settings of a run (hashable)."""
+    """Static settings of a run (hashable).
+
+    ``random_start``: each run starts from an attitude and velocity error drawn from the
+    filter's P0 (else from ``setup.phi0_rad`` and zero velocity error, the same for all runs).
+    ``measurement_noise``: each velocity measurement carries white noise of the filter's R
+    (else the still base's velocity is measured exactly). Both on, with a truth spec that
+    has only the errors the filter models, the truth matches the filter's model: the
+    setting of the consistency (NEES, NIS) checks.
+    """
 
     filter: kf.FilterConfig = kf.THIRTEEN_STATE
     n_samples: int = 60000
     fs_hz: float = imu.DEFAULT_RATE_HZ
     record_hz: float = 1.0
     strapdown_cfg: strapdown.StrapdownConfig = strapdown.StrapdownConfig()
+    random_start: bool = False
+    measurement_noise: bool = False
 
 
 class AlignSetup(NamedTuple):
@@ -60,12 +70,16 @@ class Covariance(NamedTuple):
 
     phi (S, n, n), gain (S, n, 3): per filter step, scaled units. sigma (R, n): filter
     sigma of each state at the records, SI. health: kf.Health at the records.
+    P (R, n, n): the updated covariance at the records and S (R, 3, 3): the innovation
+    covariance of each record's last update, both in scaled units (for NEES and NIS).
     """
 
     phi: jnp.ndarray
     gain: jnp.ndarray
     sigma: jnp.ndarray
     health: kf.Health
+    P: jnp.ndarray
+    S: jnp.ndarray
 
 
 class Record(NamedTuple):
@@ -76,6 +90,9 @@ class Record(NamedTuple):
     estimate (R, n): the filter's estimate of every state (sensor states: compensation
     plus state). error (R, n): estimate minus the true value of each state (phi, dv: of
     the INS before the correction, so ``error_phi = -phi_rad``).
+    nees (R, 3): normalised errors against the filter's own covariance: the attitude
+    NEES (3 dof), the NEES of all n states (n dof) and the NIS of the record's last
+    update (3 dof). A consistent filter averages them to 3, n and 3.
     """
 
     t_s: jnp.ndarray
@@ -83,6 +100,7 @@ class Record(NamedTuple):
     euler_err_rad: jnp.ndarray
     estimate: jnp.ndarray
     error: jnp.ndarray
+    nees: jnp.ndarray
 
 
 class Result(NamedTuple):
@@ -169,10 +187,18 @@ def _sample_model(fcfg, spec, site, c_n_p, dtheta, dv, dt):
     return kf.scale_model(fcfg, F, Q)
 
 
-def _update_and_feedback(fcfg, ins: Ins, K, H, scale):
-    z = ins.nav.v_n_mps / kf.STATE_UNITS["dv"]
-    x = ins.x + K @ (z - H @ ins.x)
-    return _feedback(fcfg, ins._replace(x=x), scale) if fcfg.closed_loop else ins._replace(x=x)
+def _update_and_feedback(fcfg, ins: Ins, K, H, scale, z_noise):
+    """(ins after the update and feedback, innovation (3,) scaled units)."""
+    z = ins.nav.v_n_mps / kf.STATE_UNITS["dv"] + z_noise
+    nu = z - H @ ins.x
+    x = ins.x + K @ nu
+    return (_feedback(fcfg, ins._replace(x=x), scale) if fcfg.closed_loop else ins._replace(x=x)), nu
+
+
+def normalized_error(P, e):
+    """e^T P^-1 e for a positive definite covariance P (q, q) and error e (q,), same units."""
+    y = jax.scipy.linalg.solve_triangular(jnp.linalg.cholesky(kf.symmetrize(P)), e, lower=True)
+    return jnp.sum(y * y)
 
 
 def _feedback(fcfg, ins: Ins, scale):
@@ -260,33 +286,55 @@ def nominal_covariance(setup: AlignSetup, cfg: RunConfig, substeps: int | None =
     fcfg = cfg.filter
     validate.require_float64("setup", setup.truth.c_n_b)
     k, m, n_rec = steps(cfg)
-    scale = jnp.asarray(kf.state_scale(fcfg), setup.truth.c_n_b.dtype)
+    dtype = setup.truth.c_n_b.dtype
+    scale = jnp.asarray(kf.state_scale(fcfg), dtype)
+    H, R = kf.measurement_matrix(fcfg, dtype), kf.measurement_noise(setup.tuning, fcfg)
     step = riccati_step(setup, cfg, substeps)
 
     def filter_step(P, s):
-        P, (phi, K, _) = step(P, s)
-        return P, (phi, K)
+        P, (phi, K, Pp) = step(P, s)
+        return P, (phi, K, H @ Pp @ H.T + R)
 
     fs = jax.checkpoint(filter_step) if checkpoint else filter_step
 
     def record(P, b):
-        P, (phis, Ks) = jax.lax.scan(fs, P, b * (m // k) + jnp.arange(m // k))
-        return P, (phis, Ks, sigma_si(fcfg, P, scale), kf.health(P))
+        P, (phis, Ks, Ss) = jax.lax.scan(fs, P, b * (m // k) + jnp.arange(m // k))
+        return P, (phis, Ks, sigma_si(fcfg, P, scale), kf.health(P), P, Ss[-1])
 
     rec = jax.checkpoint(record) if checkpoint else record
-    _, (phis, Ks, sig, hl) = jax.lax.scan(rec, kf.initial_covariance(fcfg, setup.tuning), jnp.arange(n_rec))
+    _, (phis, Ks, sig, hl, Ps, Ss) = jax.lax.scan(rec, kf.initial_covariance(fcfg, setup.tuning), jnp.arange(n_rec))
     flat = lambda a: a.reshape((-1,) + a.shape[2:])  # noqa: E731
-    return Covariance(flat(phis), flat(Ks), sig, hl)
+    return Covariance(flat(phis), flat(Ks), sig, hl, Ps, Ss)
 
 
 # ---------------------------------------------------------------- one run
 
 
-def _initial_ins(setup: AlignSetup, fcfg, dtype):
+def initial_errors(setup: AlignSetup, cfg: RunConfig, key):
+    """(attitude error (3,) rad, velocity error (3,) m/s) of the INS start of run ``key``."""
+    if not cfg.random_start:
+        return setup.phi0_rad, jnp.zeros(3, setup.phi0_rad.dtype)
+    z = jax.random.normal(jax.random.fold_in(key, START_STREAM), (2, 3), setup.phi0_rad.dtype)
+    return z[0] * setup.tuning.initial_attitude_sigma_rad, z[1] * setup.tuning.initial_velocity_sigma_mps
+
+
+START_STREAM, MEASUREMENT_STREAM = 2, 3  # fold_in ids of a run key (0, 1: see simulate.run_keys)
+
+
+def _initial_ins(setup: AlignSetup, cfg: RunConfig, key, dtype):
     truth = setup.truth
-    c0 = frames.apply_attitude_error(imu.true_c_n_p(truth.profile, truth.c_n_b, 0.0), setup.phi0_rad)
-    n = kf.n_states(fcfg)
-    return Ins(strapdown.init(c0, truth.site), jnp.zeros(n, dtype), jnp.zeros(n, dtype))
+    phi0, v0 = initial_errors(setup, cfg, key)
+    c0 = frames.apply_attitude_error(imu.true_c_n_p(truth.profile, truth.c_n_b, 0.0), phi0)
+    n = kf.n_states(cfg.filter)
+    return Ins(strapdown.init(c0, truth.site, v0), jnp.zeros(n, dtype), jnp.zeros(n, dtype))
+
+
+def _measurement_noise(tuning, cfg: RunConfig, key, b, n_steps, dtype):
+    """Velocity measurement noise (n_steps, 3), scaled units, of record b (zeros unless enabled)."""
+    if not cfg.measurement_noise:
+        return jnp.zeros((n_steps, 3), dtype)
+    z = jax.random.normal(jax.random.fold_in(jax.random.fold_in(key, MEASUREMENT_STREAM), b), (n_steps, 3), dtype)
+    return z * tuning.velocity_noise_mps / kf.STATE_UNITS["dv"]
 
 
 def _true_state(fcfg, errors: sensor_errors.ImuErrors, markov, phi_nav, v_nav):
@@ -318,11 +366,14 @@ def _consts(fcfg, tuning, fs_hz, dtype):
                   jnp.asarray(kf.state_scale(fcfg), dtype), 1.0 / fs_hz)
 
 
-def ins_filter_step(cfg: RunConfig, tuning, site, c: _Const, ins: Ins, P, dtheta, dv, cov_step=None):
+def ins_filter_step(cfg: RunConfig, tuning, site, c: _Const, ins: Ins, P, dtheta, dv, cov_step=None, z_noise=None):
     """One filter step over k raw samples ``dtheta``, ``dv`` (k, 3): compensate, strapdown,
     (computed mode: accumulate Phi, Q from the INS's own attitude), predict, update, feed back.
 
-    ``cov_step`` = (Phi, K) of this step in nominal mode, else None. Returns (ins, P).
+    ``cov_step`` = (Phi, K) of this step in nominal mode, else None. ``z_noise`` (3,):
+    noise added to the velocity measurement, scaled units (default none). Returns
+    (ins, P, innovation (3,), S (3, 3)) in scaled units; S (computed mode) is the
+    innovation covariance, None in nominal mode (it is in the Covariance).
     """
     fcfg = cfg.filter
     computed = cov_step is None
@@ -339,13 +390,17 @@ def ins_filter_step(cfg: RunConfig, tuning, site, c: _Const, ins: Ins, P, dtheta
 
     model0 = kf.empty_step(n, ins.x.dtype) if computed else None
     (ins, model), _ = jax.lax.scan(sample, (ins, model0), (dtheta, dv))
+    S = None
     if computed:
         x, P = kf.predict(ins.x, P, model)
+        S = c.H @ P @ c.H.T + c.R
         K = kf.gain(P, c.H, c.R)
         P = kf.update_covariance(P, K, c.H, c.R)
     else:
         x, K = cov_step[0] @ ins.x, cov_step[1]
-    return _update_and_feedback(fcfg, ins._replace(x=x), K, c.H, c.scale), P
+    z_noise = jnp.zeros(3, x.dtype) if z_noise is None else z_noise
+    ins, nu = _update_and_feedback(fcfg, ins._replace(x=x), K, c.H, c.scale, z_noise)
+    return ins, P, nu, S
 
 
 def truth_samples(truth: simulate.Truth, model: sensor_errors.SensorModel, markov, j, normals, dt):
@@ -383,34 +438,40 @@ def run(setup: AlignSetup, key, cfg: RunConfig, cov: Covariance | None = None) -
     per_rec = m // k
 
     def filter_step(carry, xs):
-        ins, markov, P = carry
-        s, normals = xs
+        ins, markov, P, _, _ = carry
+        s, normals, z_noise = xs
         dth, dv, markov = truth_samples(truth, model, markov, s * k + 1 + jnp.arange(k), normals, c.dt)
-        ins, P = ins_filter_step(cfg, tuning, truth.site, c, ins, P, dth, dv, (cov.phi[s], cov.gain[s]) if nominal else None)
-        return (ins, markov, P), None
+        ins, P, nu, S = ins_filter_step(cfg, tuning, truth.site, c, ins, P, dth, dv,
+                                        (cov.phi[s], cov.gain[s]) if nominal else None, z_noise)
+        return (ins, markov, P, nu, S if S is not None else carry[4]), None
 
     def record(carry, b):
         normals = sensor_errors.noise_block(k_noise, b, m, dtype).reshape(per_rec, k, -1)
-        carry, _ = jax.lax.scan(filter_step, carry, (b * per_rec + jnp.arange(per_rec), normals))
-        ins, markov, P = carry
+        z_noise = _measurement_noise(tuning, cfg, key, b, per_rec, dtype)
+        carry, _ = jax.lax.scan(filter_step, carry, (b * per_rec + jnp.arange(per_rec), normals, z_noise))
+        ins, markov, P, nu, S = carry
         t = (b + 1) * m * c.dt
         c_true = imu.true_c_n_p(truth.profile, truth.c_n_b, t)
         c_est = estimated_c_n_p(ins, c.scale)
         c_p_b = jnp.swapaxes(scheme_mod.turntable_dcm(truth.profile, t), -1, -2)
         est = estimate_si(fcfg, ins, c.scale)
         tru = _true_state(fcfg, errors, markov, frames.attitude_error(c_true, strapdown.c_n_p(ins.nav)), ins.nav.v_n_mps)
-        out = (t, frames.attitude_error(c_true, c_est), frames.euler_error(truth.c_n_b, c_est @ c_p_b), est, est - tru)
+        P_rec, S_rec = (cov.P[b], cov.S[b]) if nominal else (P, S)
+        e = (est - tru) / c.scale
+        nees = jnp.stack([normalized_error(P_rec[0:3, 0:3], e[0:3]), normalized_error(P_rec, e), normalized_error(S_rec, nu)])
+        out = (t, frames.attitude_error(c_true, c_est), frames.euler_error(truth.c_n_b, c_est @ c_p_b), est, est - tru, nees)
         if not nominal:
             out = out + (sigma_si(fcfg, P, c.scale), kf.health(P))
         return carry, out
 
     P0 = jnp.zeros((), dtype) if nominal else kf.initial_covariance(fcfg, tuning)
-    carry = (_initial_ins(setup, fcfg, dtype), errors.markov0_radps, P0)
+    S0 = jnp.zeros((), dtype) if nominal else jnp.eye(3, dtype=dtype)
+    carry = (_initial_ins(setup, cfg, key, dtype), errors.markov0_radps, P0, jnp.zeros(3, dtype), S0)
     _, out = jax.lax.scan(record, carry, jnp.arange(n_rec))
-    rec = Record(*out[:5])
+    rec = Record(*out[:6])
     if nominal:
         return Result(rec, cov.sigma, cov.health)
-    return Result(rec, out[5], out[6])
+    return Result(rec, out[6], out[7])
 
 
 @partial(jax.jit, static_argnames=("cfg",))
@@ -444,7 +505,9 @@ class LogResult(NamedTuple):
 
     t_s (S,) s; c_n_p (S, 3, 3) estimated IMU attitude; euler_rad (S, 3) pitch, roll, yaw of
     the estimated IMU (or body, with table angles) attitude; euler_sigma_rad (S, 3) their
-    filter sigma; estimate (S, n) and sigma (S, n) of every state, SI; health (kf.Health of (S,)).
+    filter sigma; estimate (S, n) and sigma (S, n) of every state, SI; health (kf.Health of (S,));
+    nis (S,): normalised innovation squared of each update (3 dof: averages 3 when the
+    filter's model fits the log; much larger means the IMU spec or R is too optimistic).
     """
 
     t_s: jnp.ndarray
@@ -454,6 +517,7 @@ class LogResult(NamedTuple):
     estimate: jnp.ndarray
     sigma: jnp.ndarray
     health: kf.Health
+    nis: jnp.ndarray
 
 
 def euler_sigma(c_n_b, P_phi):
@@ -486,11 +550,11 @@ def align_increments(dtheta, dv, c_n_p0, site, tuning: kf.FilterTuning, cfg: Run
     def step(carry, xs):
         ins, P = carry
         dth, dvb, c_pb = xs
-        ins, P = ins_filter_step(cfg, tuning, site, c, ins, P, dth, dvb)
+        ins, P, nu, S = ins_filter_step(cfg, tuning, site, c, ins, P, dth, dvb)
         c_est = estimated_c_n_p(ins, c.scale)
         c_nb = c_est @ c_pb
         out = (c_est, frames.dcm_to_euler(c_nb), euler_sigma(c_nb, P[0:3, 0:3] * c.scale[0] ** 2),
-               estimate_si(fcfg, ins, c.scale), sigma_si(fcfg, P, c.scale), kf.health(P))
+               estimate_si(fcfg, ins, c.scale), sigma_si(fcfg, P, c.scale), kf.health(P), normalized_error(S, nu))
         return (ins, P), out
 
     _, out = jax.lax.scan(step, (ins0, kf.initial_covariance(fcfg, tuning)), (blocks(dtheta), blocks(dv), cpb))

@@ -41,7 +41,7 @@ def cmd_simulate(args):
 
     from . import frames, imu, scheme, sensor_errors, simulate, units
 
-    sch = scheme.resolve(args.scheme)
+    sch = scheme.check_rate_limit(scheme.resolve(args.scheme), args.rate_limit)
     spec = sensor_errors.resolve(args.imu)
     site = _site(args)
     att = np.radians(_floats("attitude", args.attitude, 3))
@@ -59,6 +59,11 @@ def cmd_simulate(args):
     print(f"  max |phi|              [arcsec]: {np.abs(phi).max(0)[0]:10.3f} {np.abs(phi).max(0)[1]:10.3f} {np.abs(phi).max(0)[2]:10.3f}")
     print(f"  final v E, N, U           [m/s]: {v[-1, 0]:10.4f} {v[-1, 1]:10.4f} {v[-1, 2]:10.4f}")
     return 0
+
+
+def _add_rate_limit(p):
+    p.add_argument("--rate-limit", type=float, default=36.0,
+                   help="turntable peak rate limit, deg/s (default 36: the paper's 180 deg in 10 s); faster turns are refused")
 
 
 FILTERS = {"12": "", "13": "z", "full": "xyz"}
@@ -125,7 +130,7 @@ def cmd_compare(args):
     if not names:
         raise CliError(f"schemes: expected a comma-separated list, got {args.schemes!r}")
     t_align = None if args.time is None else float(args.time)
-    schemes = [scheme.resolve(n, t_align) for n in names]
+    schemes = [scheme.check_rate_limit(scheme.resolve(n, t_align), args.rate_limit) for n in names]
     totals = sorted(scheme.total_time_s(s) for s in schemes)
     if totals[-1] - totals[0] > 1e-6 * totals[-1]:
         raise CliError(f"schemes: all schemes must last the same time, got {totals} s")
@@ -291,6 +296,7 @@ def build_parser():
     c.add_argument("--no-figures", action="store_true")
     c.add_argument("--resume", action="store_true", help="continue an interrupted study from its finished blocks in OUT/.partial")
     c.add_argument("--out", default="out/compare", help="output directory")
+    _add_rate_limit(c)
     _add_site(c)
     _add_filter(c)
     c.set_defaults(func=cmd_compare)
@@ -324,6 +330,7 @@ def build_parser():
     s.add_argument("--attitude", default="0,0,0", help="body pitch,roll,yaw in deg")
     s.add_argument("--rate", type=float, default=100.0, help="IMU sample rate, Hz")
     s.add_argument("--seed", type=int, default=0)
+    _add_rate_limit(s)
     _add_site(s)
     s.set_defaults(func=cmd_simulate)
     return p

@@ -27,7 +27,7 @@ from . import align, filter as kf
 
 LANES = 8
 BLOCK = 100
-FIELDS = ("phi", "euler", "error")
+FIELDS = ("phi", "euler", "error", "nees")
 
 
 class Stats(NamedTuple):
@@ -37,7 +37,9 @@ class Stats(NamedTuple):
     block_sum[f], block_sumsq[f] (B, R, q_f) per field f in FIELDS; final_ids (N,) run
     ids; final[f] (N, q_f) each run's final record; filter_sigma (R, n) the filter's own
     sigma (nominal mode: shared; computed mode: RMS over runs, from block sums
-    of sigma^2 in block_sigma2 (B, R, n)).
+    of sigma^2 in block_sigma2 (B, R, n)). health: kf.Health of (R,) arrays, the worst
+    over the runs held (lowest eigenvalue, largest asymmetry, any NaN) of the filter's P;
+    block_health (computed mode): the same per block, kf.Health of (B, R) arrays.
     """
 
     t_s: np.ndarray
@@ -49,6 +51,8 @@ class Stats(NamedTuple):
     final: dict
     filter_sigma: np.ndarray | None
     block_sigma2: np.ndarray | None
+    health: kf.Health
+    block_health: kf.Health | None
 
 
 class Summary(NamedTuple):
@@ -82,9 +86,10 @@ def check_range(n_runs, run_start, run_stop):
 def _per_run(setup, cfg, cov, key):
     res = align.run(setup, key, cfg, cov)
     r = res.record
-    out = {"phi": r.phi_rad, "euler": r.euler_err_rad, "error": r.error}
+    out = {"phi": r.phi_rad, "euler": r.euler_err_rad, "error": r.error, "nees": r.nees}
     if cov is None:
         out["sigma2"] = res.sigma**2
+        out.update(health_min_eig=res.health.min_eig, health_sym_err=res.health.sym_err, health_nan=res.health.nan)
     return out
 
 
@@ -169,7 +174,8 @@ def simulate(setup: align.AlignSetup, cfg: align.RunConfig, n_runs: int, seed: i
     assert not pending or all(len(p[0]) == 0 for p in pending)
     blocks.update(done_blocks)
     t_s = np.arange(1, align.steps(cfg)[2] + 1) / cfg.record_hz
-    return _stats(t_s, blocks, np.asarray(cov.sigma) if nominal else None)
+    shared = (np.asarray(cov.sigma), kf.Health(*(np.asarray(h) for h in cov.health))) if nominal else (None, None)
+    return _stats(t_s, blocks, *shared)
 
 
 def _flush(pending, blocks, stop, on_block):
@@ -198,13 +204,19 @@ def _block_partial(ids, part):
         p[f"final_{f}"] = part[f][:, -1]
     if "sigma2" in part:
         p["sigma2"] = np.sum(part["sigma2"], axis=0)
+        for f, v in worst_health(kf.Health(*(part[f"health_{f}"] for f in kf.Health._fields)))._asdict().items():
+            p[f"health_{f}"] = v
     return p
 
 
-def _stats(t_s, blocks, shared_sigma):
+def _stats(t_s, blocks, shared_sigma, shared_health):
     ids = np.asarray(sorted(blocks))
     bl = [blocks[b] for b in ids]
     sig2 = np.stack([b["sigma2"] for b in bl]) if "sigma2" in bl[0] else None
+    block_health = None
+    if shared_health is None:
+        block_health = kf.Health(*(np.stack([b[f"health_{f}"] for b in bl]) for f in kf.Health._fields))
+        shared_health = worst_health(block_health)
     return Stats(
         t_s,
         ids,
@@ -215,7 +227,14 @@ def _stats(t_s, blocks, shared_sigma):
         {f: np.concatenate([b[f"final_{f}"] for b in bl]) for f in FIELDS},
         shared_sigma,
         sig2,
+        shared_health,
+        block_health,
     )
+
+
+def worst_health(h: kf.Health) -> kf.Health:
+    """Worst over the leading axis: lowest eigenvalue, largest asymmetry, any NaN."""
+    return kf.Health(np.min(h.min_eig, axis=0), np.max(h.sym_err, axis=0), np.any(h.nan, axis=0))
 
 
 def blocks_of(stats: Stats) -> dict:
@@ -230,6 +249,8 @@ def blocks_of(stats: Stats) -> dict:
             p[f"final_{f}"] = stats.final[f][offs[j] : offs[j + 1]]
         if stats.block_sigma2 is not None:
             p["sigma2"] = stats.block_sigma2[j]
+            for f in kf.Health._fields:
+                p[f"health_{f}"] = getattr(stats.block_health, f)[j]
         out[int(b)] = p
     return out
 
@@ -243,7 +264,8 @@ def merge(parts) -> Stats:
             if b in blocks:
                 raise ValueError(f"merge: block {b} (runs {b * BLOCK}..) appears in two parts")
             blocks[b] = p
-    return _stats(parts[0].t_s, blocks, parts[0].filter_sigma)
+    nominal = parts[0].block_health is None
+    return _stats(parts[0].t_s, blocks, parts[0].filter_sigma, parts[0].health if nominal else None)
 
 
 def summarize(stats: Stats) -> Summary:
@@ -275,7 +297,7 @@ def _ordered_sum(a):
 _Z975 = 1.959963984540054
 
 
-def _chi2_quantile(k, z):
+def chi2_quantile(k, z):
     """Wilson-Hilferty approximation of the chi-square quantile with k dof at normal quantile z."""
     a = 2.0 / (9.0 * k)
     return k * (1.0 - a + z * math.sqrt(a)) ** 3
@@ -289,7 +311,7 @@ def sigma_ci(values, axis=0):
     if n < 2:
         return s, np.full_like(s, np.nan), np.full_like(s, np.nan)
     k = n - 1
-    return s, s * math.sqrt(k / _chi2_quantile(k, _Z975)), s * math.sqrt(k / _chi2_quantile(k, -_Z975))
+    return s, s * math.sqrt(k / chi2_quantile(k, _Z975)), s * math.sqrt(k / chi2_quantile(k, -_Z975))
 
 
 def rms_ci(values, axis=0):
@@ -297,7 +319,7 @@ def rms_ci(values, axis=0):
     x = np.asarray(values)
     n = x.shape[axis]
     r = np.sqrt(np.mean(x**2, axis=axis))
-    return r, r * math.sqrt(n / _chi2_quantile(n, _Z975)), r * math.sqrt(n / _chi2_quantile(n, -_Z975))
+    return r, r * math.sqrt(n / chi2_quantile(n, _Z975)), r * math.sqrt(n / chi2_quantile(n, -_Z975))
 
 
 def mean_ci(values, axis=0):

@@ -11,7 +11,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from . import align, earth, filter as kf, montecarlo as mc, scheme as scheme_mod, sensor_errors, units
+from . import align, consistency, earth, filter as kf, montecarlo as mc, scheme as scheme_mod, sensor_errors, units
 from ._atomic import atomic_write_bytes, atomic_write_text
 
 ANGLES = ("pitch", "roll", "yaw")
@@ -67,6 +67,15 @@ def format_table(results) -> str:
             cells.append(f"{f['std']:8.2f} [{f['std_ci95'][0]:6.2f},{f['std_ci95'][1]:7.2f}]  ")
         fs = filter_sigma_final(r.summary)["phi_U"]
         lines.append(f"{r.scheme.name:<18}{r.summary.count:>7}  " + "".join(f"{c:^28}" for c in cells) + f"{fs:12.2f}")
+    lines.append("")
+    lines.append("filter consistency (a consistent filter: mean NEES = dof, inside its 95 % band at ~95 % of records):")
+    for r in results:
+        n = r.summary.mean["error"].shape[-1]
+        c = consistency.report(r.summary, n)
+        h = consistency.health_report(r.stats.health)
+        cells = [f"{k} {v['mean_final']:.2f} (dof {v['dof']}, inside {100 * v['fraction_inside']:.0f} %)" for k, v in c.items()]
+        lines.append(f"  {r.scheme.name}: " + "; ".join(cells)
+                     + f"; P min eigenvalue {h['min_eigenvalue']:.2e}, asymmetry {h['max_asymmetry']:.1e}, NaN {h['nan']}")
     paper = [r for r in results if r.scheme.name in PAPER_TABLE_2]
     if paper:
         lines.append("")
@@ -110,6 +119,8 @@ def summary_json(results, settings, noise_limit_arcsec) -> str:
             "filter_sigma_final_arcsec": filter_sigma_final(r.summary),
             "scheme": scheme_mod.to_dict(r.scheme),
             "distance_from_noise_limit_arcsec": r.final["yaw"]["std"] - noise_limit_arcsec,
+            "consistency": consistency.report(r.summary, len(settings["filter"]["states"])),
+            "covariance_health": consistency.health_report(r.stats.health),
         }
     return json.dumps({"schemes": schemes, "settings": settings}, indent=2, sort_keys=False) + "\n"
 
@@ -134,6 +145,10 @@ def curves_npz(results) -> bytes:
         arrays[p + "final_ids"] = r.stats.final_ids
         if r.stats.block_sigma2 is not None:
             arrays[p + "block_sigma2"] = r.stats.block_sigma2
+        for f in kf.Health._fields:
+            arrays[p + f"health_{f}"] = getattr(r.stats.health, f)
+            if r.stats.block_health is not None:
+                arrays[p + f"block_health_{f}"] = getattr(r.stats.block_health, f)
     buf = io.BytesIO()
     np.savez(buf, **arrays)
     return buf.getvalue()
@@ -149,17 +164,26 @@ def read_curves(path):
     out = {}
     i = 0
     while f"s{i}_name" in z:
-        p = f"s{i}_"
-        sig = z[p + "filter_sigma"]
-        stats = mc.Stats(
-            z[p + "t_s"], z[p + "block_ids"], z[p + "block_count"],
-            {f: z[p + f"block_sum_{f}"] for f in mc.FIELDS}, {f: z[p + f"block_sumsq_{f}"] for f in mc.FIELDS},
-            z[p + "final_ids"], {f: z[p + f"final_{f}"] for f in mc.FIELDS},
-            None if (p + "block_sigma2") in z else sig, z[p + "block_sigma2"] if (p + "block_sigma2") in z else None,
-        )
-        out[str(z[p + "name"])] = stats
+        try:
+            out[str(z[f"s{i}_name"])] = _stats_from_npz(z, f"s{i}_")
+        except KeyError as e:
+            raise ValueError(f"curves file {str(path)!r}: missing array {e} (not written by this version of aligncore?)") from None
         i += 1
+    if not out:
+        raise ValueError(f"curves file {str(path)!r}: holds no scheme")
     return out
+
+
+def _stats_from_npz(z, p):
+    sig = z[p + "filter_sigma"]
+    return mc.Stats(
+        z[p + "t_s"], z[p + "block_ids"], z[p + "block_count"],
+        {f: z[p + f"block_sum_{f}"] for f in mc.FIELDS}, {f: z[p + f"block_sumsq_{f}"] for f in mc.FIELDS},
+        z[p + "final_ids"], {f: z[p + f"final_{f}"] for f in mc.FIELDS},
+        None if (p + "block_sigma2") in z else sig, z[p + "block_sigma2"] if (p + "block_sigma2") in z else None,
+        kf.Health(*(z[p + f"health_{f}"] for f in kf.Health._fields)),
+        kf.Health(*(z[p + f"block_health_{f}"] for f in kf.Health._fields)) if (p + "block_health_nan") in z else None,
+    )
 
 
 def noise_limit_arcsec(spec, site, time_s) -> float:

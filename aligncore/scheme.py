@@ -100,6 +100,27 @@ def total_time_s(scheme: Scheme) -> float:
     return float(sum(s.duration_s for s in scheme.segments))
 
 
+DEFAULT_RATE_LIMIT_DPS = 36.0  # the paper's 180 deg in 10 s as a pure S-curve
+
+
+def peak_rate_radps(segment) -> float:
+    """Peak turntable rate |A| / (d - tau) of a segment (rad/s; 0 for a dwell)."""
+    if isinstance(segment, Dwell):
+        return 0.0
+    return abs(segment.angle_rad) / (segment.duration_s - segment.ramp_s)
+
+
+def check_rate_limit(scheme: Scheme, rate_limit_dps: float = DEFAULT_RATE_LIMIT_DPS) -> Scheme:
+    """``scheme`` if no rotation turns faster than ``rate_limit_dps`` (deg/s), else ValueError."""
+    lim = validate.positive("rate_limit_dps", rate_limit_dps)
+    for i, s in enumerate(scheme.segments):
+        w = units.rad_to_deg(peak_rate_radps(s))
+        if w > lim * (1 + 1e-9):
+            raise ValueError(f"segments[{i}]: peak rate {w:g} deg/s of scheme {scheme.name!r} exceeds the rate limit "
+                             f"{lim:g} deg/s (lengthen the turn or raise the limit)")
+    return scheme
+
+
 def to_profile(scheme: Scheme, dtype=None) -> Profile:
     """Arrays of a scheme; ``dtype`` defaults to JAX's default float (float64 under x64)."""
     d, a, r, ax = [], [], [], []

@@ -153,7 +153,7 @@ def build_parser():
     o.add_argument("--anytime-mode", default="mean", choices=("mean", "max"))
     o.add_argument("--level-weight", type=float, default=0.0)
     o.add_argument("--total-time", type=float, default=None, help="s (default: the start scheme's, or 600)")
-    o.add_argument("--rate-limit", type=float, default=36.0, help="peak turn rate, deg/s (default 36: the paper's 180 deg in 10 s)")
+    core_cli._add_rate_limit(o)
     o.add_argument("--min-dwell", type=float, default=10.0, help="s")
     o.add_argument("--method", default="lbfgs", choices=("lbfgs", "adam"))
     o.add_argument("--learning-rate", type=float, default=0.05, help="adam only")

@@ -26,7 +26,7 @@ class Template(NamedTuple):
 
     axes: tuple  # rotation axes, "x" / "y" / "z", one per rotation
     total_s: float = 600.0
-    rate_limit_radps: float = units.DEG * 36.0
+    rate_limit_radps: float = units.DEG * scheme.DEFAULT_RATE_LIMIT_DPS
     min_dwell_s: float = 10.0
     min_rotation_s: float = 2.0
     max_angle_rad: float = 1.25 * math.pi

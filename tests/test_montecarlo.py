@@ -103,8 +103,8 @@ def test_nominal_mode_keeps_the_covariance_out_of_the_runs(setup):
 
 def test_confidence_intervals():
     # Wilson-Hilferty against tabulated chi-square quantiles (99 dof): 73.361, 128.422
-    assert mc._chi2_quantile(99, -1.959963984540054) == pytest.approx(73.361, rel=1e-3)
-    assert mc._chi2_quantile(99, 1.959963984540054) == pytest.approx(128.422, rel=1e-3)
+    assert mc.chi2_quantile(99, -1.959963984540054) == pytest.approx(73.361, rel=1e-3)
+    assert mc.chi2_quantile(99, 1.959963984540054) == pytest.approx(128.422, rel=1e-3)
     x = np.random.default_rng(0).normal(0, 2.0, size=(4000, 1))
     s, lo, hi = mc.sigma_ci(x)
     assert lo[0] < 2.0 < hi[0] and (hi[0] - lo[0]) / s[0] == pytest.approx(2 * 1.96 / math.sqrt(2 * 3999), rel=0.02)

@@ -1,0 +1,65 @@
+"""Filter consistency: is the filter's own covariance the size of its real errors?
+
+The Monte Carlo averages, at each record, the normalised estimation error squared
+(NEES, ``e^T P^-1 e``) and innovation squared (NIS, ``nu^T S^-1 nu``) over N runs. If the
+filter's model is the truth's, N times that average is chi-square with N*dof degrees of
+freedom, so it lies in :func:`chi2_band` at 95 % of the records. Above the band the filter
+is optimistic (its sigma is too small for its errors), below it is pessimistic.
+"""
+
+import numpy as np
+
+from . import filter as kf, montecarlo as mc, sensor_errors
+
+NEES_LABELS = ("attitude NEES", "full-state NEES", "NIS")
+
+
+def chi2_band(dof: int, n_runs: int, prob: float = 0.95):
+    """(lo, hi) of the mean of ``n_runs`` chi-square(dof) values, two-sided ``prob``."""
+    if not 0.0 < prob < 1.0:
+        raise ValueError(f"prob: must be in (0, 1), got {prob!r}")
+    from statistics import NormalDist
+
+    z = NormalDist().inv_cdf(0.5 + 0.5 * prob)
+    k = dof * n_runs
+    return mc.chi2_quantile(k, -z) / n_runs, mc.chi2_quantile(k, z) / n_runs
+
+
+def dofs(n_states: int):
+    """Degrees of freedom of the three normalised errors of a record (see align.Record)."""
+    return (3, n_states, 3)
+
+
+def report(summary: mc.Summary, n_states: int, prob: float = 0.95) -> dict:
+    """Per normalised error: dof, band, fraction of records inside, above, and the final mean."""
+    out = {}
+    mean = np.asarray(summary.mean["nees"])
+    for i, (label, dof) in enumerate(zip(NEES_LABELS, dofs(n_states))):
+        lo, hi = chi2_band(dof, summary.count, prob)
+        m = mean[:, i]
+        out[label] = {
+            "dof": dof, "band": [lo, hi], "fraction_inside": float(np.mean((m >= lo) & (m <= hi))),
+            "fraction_above": float(np.mean(m > hi)), "mean_final": float(m[-1]), "mean_over_records": float(np.mean(m)),
+        }
+    return out
+
+
+def health_report(health: kf.Health) -> dict:
+    """Worst numerical health of the filter's P over the records (scaled units)."""
+    me = np.asarray(health.min_eig)
+    return {"min_eigenvalue": float(np.min(me)), "positive_definite": bool(np.all(me > 0)),
+            "max_asymmetry": float(np.max(np.asarray(health.sym_err))), "nan": bool(np.any(np.asarray(health.nan)))}
+
+
+def matched_spec(spec: sensor_errors.ImuSpec, fcfg: kf.FilterConfig) -> sensor_errors.ImuSpec:
+    """``spec`` without the error terms that ``fcfg`` does not model: the truth whose
+    errors the filter knows exactly (with RunConfig(random_start=True, measurement_noise=True))."""
+    z = lambda a: a * 0.0  # noqa: E731
+    keep_sf = np.asarray(["xyz"[i] in fcfg.gyro_sf_axes for i in range(3)])
+    return spec._replace(
+        gyro_sf=spec.gyro_sf * keep_sf,
+        gyro_misalignment_rad=spec.gyro_misalignment_rad if fcfg.gyro_misalignment else z(spec.gyro_misalignment_rad),
+        gyro_markov_radps=spec.gyro_markov_radps if fcfg.gyro_markov else z(spec.gyro_markov_radps),
+        accel_sf=spec.accel_sf if fcfg.accel_sf else z(spec.accel_sf),
+        accel_misalignment_rad=spec.accel_misalignment_rad if fcfg.accel_misalignment else z(spec.accel_misalignment_rad),
+    )
