@@ -27,10 +27,12 @@ def _add_site(p):
     p.add_argument("--height", type=float, default=400.0, help="height, m (default 400)")
 
 
-def _site(args):
+def _site(args, alignment=True):
+    """The validated site; for an alignment also checked against the pole distance."""
     from . import earth
 
-    return earth.site(args.lat, args.lon, args.height)
+    s = earth.site(args.lat, args.lon, args.height)
+    return earth.check_alignment_latitude(s) if alignment else s
 
 
 def cmd_simulate(args):
@@ -43,7 +45,7 @@ def cmd_simulate(args):
 
     sch = scheme.check_rate_limit(scheme.resolve(args.scheme), args.rate_limit)
     spec = sensor_errors.resolve(args.imu)
-    site = _site(args)
+    site = _site(args, alignment=False)
     att = np.radians(_floats("attitude", args.attitude, 3))
     n = imu.num_samples(scheme.total_time_s(sch), args.rate)
     truth = simulate.Truth(scheme.to_profile(sch), site, frames.euler_to_dcm(jnp.asarray(att)))
@@ -206,6 +208,8 @@ def cmd_align(args):
         "filter": {"states": kf.state_names(fcfg), "update_hz": fcfg.update_hz, "closed_loop": fcfg.closed_loop},
         "min_eigenvalue_P": float(np.min(np.asarray(res.health.min_eig))),
         "nan": bool(np.any(np.asarray(res.health.nan))),
+        "nis": {"mean": float(np.mean(np.asarray(res.nis))), "consistent_mean": 3.0,
+                "note": "mean over the updates; well above 3: the IMU spec or the velocity noise is too optimistic for this log"},
     }
     atomic_write_text(out / "summary.json", json.dumps(summary, indent=2) + "\n")
     f = summary["final"]
@@ -278,8 +282,15 @@ def cmd_single_errors(args):
     return 0
 
 
+class Parser(argparse.ArgumentParser):
+    """argparse with its refusals on one line (exit code 2), like every other bad input."""
+
+    def error(self, message):
+        self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
+
+
 def build_parser():
-    p = argparse.ArgumentParser(prog="aligncore", description=__doc__.splitlines()[0])
+    p = Parser(prog="aligncore", description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="command", required=True)
 
     c = sub.add_parser("compare", help="Monte Carlo comparison of alignment schemes (the main job)")

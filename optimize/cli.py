@@ -68,7 +68,11 @@ def cmd_optimize(args):
         print(f"  iter {it.iteration:3d}: {it.objective_arcsec:8.3f} arcsec  dwells {it.dwells_s} s  angles {it.angles_deg} deg  "
               f"({it.elapsed_s:.0f} s)", file=sys.stderr, flush=True)
 
-    best, hist = design.optimize(fn, t, p0, args.method, iters, args.learning_rate, log)
+    try:
+        best, hist = design.optimize(fn, t, p0, args.method, iters, args.learning_rate, log)
+    except KeyboardInterrupt:
+        print(f"aligncore optimize: interrupted; nothing written, earlier files in {out} are untouched", file=sys.stderr)
+        return 130
     best_scheme = parametrize.to_scheme(t, best, args.name)
     presets = {}
     for name in ("two-position", "rotation", "three-position"):

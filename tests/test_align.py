@@ -74,6 +74,7 @@ def test_free_strapdown_z_scale_factor_jumps_with_each_turn():
     assert ARCSEC(rot.max() - rot.min()) == pytest.approx(ARCSEC(float(analysis.rotation_scale_factor_swing(30e-6, 2 * math.pi))), rel=0.05)
 
 
+@pytest.mark.slow
 def test_filtered_z_scale_factor_error_is_not_cancelled_by_three_position():
     """The linear-model suspicion holds: the filter re-aligns after the first turn, so the
     second, opposite jump is left uncorrected; three-position ends as far off as two-position."""

@@ -8,6 +8,7 @@ import sys
 import time
 
 import numpy as np
+import pytest
 
 ARGS = ["compare", "--runs", "300", "--time", "300", "--schemes", "static", "--chunk", "100", "--no-figures"]
 
@@ -16,6 +17,7 @@ def _cli(args, cwd, **kw):
     return subprocess.run([sys.executable, "-m", "aligncore.cli", *args], capture_output=True, text=True, cwd=cwd, timeout=600, **kw)
 
 
+@pytest.mark.slow
 def test_interrupted_compare_resumes_to_the_uninterrupted_result(tmp_path):
     full = _cli(ARGS + ["--out", "full"], tmp_path)
     assert full.returncode == 0, full.stderr
@@ -54,6 +56,7 @@ def test_interrupted_compare_resumes_to_the_uninterrupted_result(tmp_path):
     assert not (part / ".partial").exists()
 
 
+@pytest.mark.slow
 def test_same_seed_gives_an_identical_summary(tmp_path):
     args = ["compare", "--runs", "24", "--time", "60", "--schemes", "static", "--no-figures"]
     for out in ("a", "b"):

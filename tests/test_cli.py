@@ -54,6 +54,13 @@ def test_compare_writes_summary_curves_and_figures(tmp_path):
     assert s["settings"]["alignment_time_s"] == 60.0
     assert two["distance_from_noise_limit_arcsec"] == pytest.approx(f["std"] - s["settings"]["noise_limit_yaw_sigma_arcsec"])
     assert len(s["settings"]["filter"]["states"]) == 13
+    h = two["covariance_health"]
+    assert h["positive_definite"] and not h["nan"] and 0 < h["min_eigenvalue"] and h["max_asymmetry"] < 1e-12
+    c = two["consistency"]
+    assert [c[k]["dof"] for k in ("attitude NEES", "full-state NEES", "NIS")] == [3, 13, 3]
+    # the paper IMU has errors the 13-state filter omits: its attitude NEES ends far above the band
+    assert c["attitude NEES"]["mean_final"] > c["attitude NEES"]["band"][1]
+    assert "filter consistency" in r.stdout
     for name in ["curves.npz", "fig08_z_gyro_input.png", "fig09_level_rms.png", "fig10_azimuth_rms.png",
                  "fig11_eps_estimation_sigma.png", "fig12_nabla_estimation_sigma.png", "fig13_dkg_estimation_sigma.png"]:
         assert (out / name).stat().st_size > 1000, name
@@ -72,6 +79,7 @@ def test_align_cli_on_a_simulated_log(tmp_path):
     r = _run(["align", "log.csv", "--coarse", "--coarse-window", "30", "--out", "res"], tmp_path)
     assert r.returncode == 0, r.stderr
     summ = json.loads((tmp_path / "res" / "summary.json").read_text())
+    assert 0.0 < summ["nis"]["mean"] < 3.0  # a still base: exact velocity, so below the 3 of a consistent filter
     assert summ["frame"] == "imu"
     c_true_end = frames.euler_to_dcm(np.array([0.001, -0.002, 0.6])) @ np.asarray(scheme.turntable_dcm(setup.truth.profile, 120.0))
     est = np.radians([summ["final"]["pitch_deg"], summ["final"]["roll_deg"], summ["final"]["yaw_deg"]])
@@ -89,6 +97,7 @@ def test_parser_lists_the_subcommands():
         assert sub in text
 
 
+@pytest.mark.slow
 def test_split_run_ranges_merge_into_the_single_study(tmp_path):
     common = ["compare", "--runs", "150", "--time", "60", "--schemes", "static", "--no-figures"]
     for extra, out in [([], "all"), (["--run-range", "0:100"], "a"), (["--run-range", "100:150", "--chunk", "17"], "b")]:

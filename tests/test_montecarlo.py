@@ -34,6 +34,7 @@ def test_run_i_is_identical_for_any_chunk_size_and_device_count(setup, reference
     np.testing.assert_array_equal(other.final_ids, np.arange(120))
 
 
+@pytest.mark.slow
 def test_run_ranges_merge_into_the_single_process_result(setup, reference):
     parts = [mc.simulate(setup, CFG, 120, seed=3, run_start=100, run_stop=120, chunk_size=9),
              mc.simulate(setup, CFG, 120, seed=3, run_start=0, run_stop=100, chunk_size=64)]

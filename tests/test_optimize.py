@@ -98,6 +98,7 @@ def test_aligncore_never_imports_optimize():
         assert "import optimize" not in text and "from optimize" not in text, f.name
 
 
+@pytest.mark.slow
 def test_optimize_cli_writes_scheme_report_and_figures(tmp_path):
     r = subprocess.run([sys.executable, "-m", "optimize.cli", "optimize", "--positions", "3", "--total-time", "120",
                         "--iterations", "3", "--out", "opt"], capture_output=True, text=True, cwd=tmp_path, timeout=600)
@@ -112,3 +113,34 @@ def test_optimize_cli_writes_scheme_report_and_figures(tmp_path):
     bad = subprocess.run([sys.executable, "-m", "optimize.cli", "optimize", "--positions", "3", "--total-time", "30", "--out", "o2"],
                          capture_output=True, text=True, cwd=tmp_path, timeout=600)
     assert bad.returncode == 2 and "total_time_s: 30 s cannot hold" in bad.stderr and "Traceback" not in bad.stderr
+
+
+@pytest.mark.slow
+def test_interrupted_optimize_leaves_earlier_results_intact(tmp_path):
+    """SIGINT to a running ``aligncore optimize``: exit 130, the files of an earlier design
+    are byte-identical, no temporary file is left."""
+    import signal
+    import time
+
+    out = tmp_path / "opt"
+    out.mkdir()
+    earlier = {"scheme.toml": "name = \"earlier\"\n", "report.json": "{\"earlier\": true}\n"}
+    for name, text in earlier.items():
+        (out / name).write_text(text)
+    proc = subprocess.Popen([sys.executable, "-m", "optimize.cli", "optimize", "--total-time", "120", "--iterations", "500",
+                             "--method", "adam", "--out", str(out)], cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    lines = []
+    t0 = time.time()
+    while time.time() - t0 < 300 and proc.poll() is None:
+        line = proc.stderr.readline()
+        lines.append(line)
+        if "iter   2:" in line:
+            break
+    assert proc.poll() is None, "".join(lines)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert "interrupted; nothing written" in err and "Traceback" not in err
+    for name, text in earlier.items():
+        assert (out / name).read_text() == text
+    assert sorted(p.name for p in out.iterdir()) == sorted(earlier)

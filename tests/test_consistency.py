@@ -1,0 +1,59 @@
+"""Filter consistency: NEES and NIS over 1,000 runs against the chi-square band."""
+
+import numpy as np
+import pytest
+
+from aligncore import align, consistency, covariance as cv, filter as kf, montecarlo as mc, scheme, sensor_errors as se
+
+FCFG = kf.THIRTEEN_STATE
+
+
+def test_chi2_band_of_the_mean():
+    lo, hi = consistency.chi2_band(3, 1000)
+    assert lo == pytest.approx(2.850, abs=2e-3) and hi == pytest.approx(3.154, abs=2e-3)
+    with pytest.raises(ValueError, match="prob"):
+        consistency.chi2_band(3, 10, prob=1.0)
+
+
+def test_matched_spec_keeps_only_the_modelled_terms():
+    full = se.preset("paper")
+    m = consistency.matched_spec(full, FCFG)
+    np.testing.assert_array_equal(m.gyro_sf, [0.0, 0.0, full.gyro_sf[2]])
+    for f in ("gyro_misalignment_rad", "gyro_markov_radps", "accel_sf", "accel_misalignment_rad"):
+        assert not np.any(np.asarray(getattr(m, f))), f
+    for f in ("gyro_bias_radps", "gyro_arw_radpsrs", "accel_bias_mps2", "accel_vrw_mpsrs"):
+        np.testing.assert_array_equal(getattr(m, f), getattr(full, f))
+
+
+@pytest.mark.slow
+def test_matched_truth_is_consistent_over_1000_runs():
+    """Truth = the filter's model (its terms only, random start from P0, noisy velocity
+    measurement). Start errors of a coarse alignment (3', 3', 6'): the linear model holds."""
+    spec = consistency.matched_spec(se.preset("paper"), FCFG)
+    tuning = kf.make_tuning(spec, initial_attitude_sigma_deg=[0.05, 0.05, 0.1])
+    setup = align.make_setup(scheme.preset("three-position", 300.0), spec, tuning=tuning)
+    cfg = align.RunConfig(filter=FCFG, n_samples=30000, random_start=True, measurement_noise=True)
+    stats = mc.simulate(setup, cfg, 1000, seed=1)
+    rep = consistency.report(mc.summarize(stats), kf.n_states(FCFG))
+    for label, r in rep.items():
+        assert r["fraction_inside"] >= 0.90, (label, r)
+    assert consistency.health_report(stats.health)["positive_definite"]
+
+
+@pytest.mark.slow
+def test_paper_truth_inconsistency_matches_the_true_error_covariance():
+    """Full paper truth against the 13-state filter: measured per-axis NEES (RMS / filter
+    sigma)^2 equals the covariance analysis's prediction. Yaw is consistent (the filter
+    models delta K_gz); the level errors from the unmodelled misalignments (2") are some
+    100x the filter's variance (0.2")."""
+    setup = align.make_setup(scheme.preset("three-position"), se.preset("paper"))
+    cfg = align.RunConfig(filter=FCFG)
+    summ = mc.summarize(mc.simulate(setup, cfg, 500, seed=2))
+    a = cv.analyse(setup, cfg)
+    measured = (summ.rms["error"][-1, :3] / summ.filter_sigma[-1, :3]) ** 2  # per-axis NEES, 1 dof
+    predicted = (np.asarray(cv.rms(a))[-1, :3] / np.asarray(a.filter_sigma)[-1, :3]) ** 2
+    # chi-square(500)/500 is within +-13 % at 95 %
+    np.testing.assert_allclose(measured / predicted, 1.0, atol=0.15)
+    assert np.all(predicted[:2] > 50) and predicted[2] == pytest.approx(1.0, abs=0.05)
+    lo, hi = consistency.chi2_band(3, 500)
+    assert summ.mean["nees"][-1, 0] > 50 * hi
