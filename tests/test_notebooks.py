@@ -1,0 +1,36 @@
+"""Every notebook runs top to bottom with small sizes (its first code cell replaced)."""
+
+import ast
+from pathlib import Path
+
+import pytest
+
+nbformat = pytest.importorskip("nbformat")
+nbclient = pytest.importorskip("nbclient")
+
+NOTEBOOKS = Path(__file__).resolve().parents[1] / "notebooks"
+SMALL = {
+    "01_error_terms": {"ALIGNMENT_TIME_S": 120.0, "SAMPLE_RATE_HZ": 100.0},
+    "02_scheme_comparison": {"N_RUNS": 16, "ALIGNMENT_TIME_S": 120.0},
+    "03_scheme_design": {"ALIGNMENT_TIME_S": 120.0, "GRID": 2, "ITERATIONS": 2, "N_RUNS": 8},
+    "04_error_budget": {"ALIGNMENT_TIME_S": 120.0},
+}
+
+
+def test_every_notebook_is_listed():
+    assert sorted(p.stem for p in NOTEBOOKS.glob("*.ipynb")) == sorted(SMALL)
+
+
+@pytest.mark.parametrize("name", sorted(SMALL))
+def test_notebook_runs_with_small_sizes(name, tmp_path):
+    nb = nbformat.read(NOTEBOOKS / f"{name}.ipynb", as_version=4)
+    first = next(c for c in nb.cells if c.cell_type == "code")
+    sizes = {t.id for node in ast.parse(first.source).body if isinstance(node, ast.Assign) for t in node.targets}
+    assert sizes == set(SMALL[name]), f"first code cell of {name} sets {sorted(sizes)}"
+    first.source = "\n".join(f"{k} = {v!r}" for k, v in SMALL[name].items())
+    for c in nb.cells:
+        if c.cell_type == "code":
+            assert c.get("outputs"), f"{name}: committed without outputs"  # full-size outputs are part of the notebook
+    nbclient.NotebookClient(nb, timeout=600, kernel_name="python3", resources={"metadata": {"path": str(tmp_path)}}).execute()
+    errors = [o for c in nb.cells if c.cell_type == "code" for o in c.outputs if o.output_type == "error"]
+    assert not errors
