@@ -174,7 +174,7 @@ def cmd_align(args):
 
     import numpy as np
 
-    from . import align, filter as kf, logs, report, sensor_errors, units
+    from . import align, consistency, filter as kf, logs, report, sensor_errors, units
     from ._atomic import atomic_write_text
 
     out = report.check_out_dir(args.out)
@@ -206,8 +206,7 @@ def cmd_align(args):
         "final_sigma_arcsec": {a: float(units.rad_to_arcsec(sig[-1, i])) for i, a in enumerate(("pitch", "roll", "yaw"))},
         "start": "coarse" if args.coarse else "given",
         "filter": {"states": kf.state_names(fcfg), "update_hz": fcfg.update_hz, "closed_loop": fcfg.closed_loop},
-        "min_eigenvalue_P": float(np.min(np.asarray(res.health.min_eig))),
-        "nan": bool(np.any(np.asarray(res.health.nan))),
+        "covariance_health": consistency.health_report(res.health),
         "nis": {"mean": float(np.mean(np.asarray(res.nis))), "consistent_mean": 3.0,
                 "note": "mean over the updates; well above 3: the IMU spec or the velocity noise is too optimistic for this log"},
     }

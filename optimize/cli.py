@@ -44,7 +44,7 @@ def cmd_optimize(args):
     import jax
     import numpy as np
 
-    from aligncore import align, covariance, earth, filter as kf, imu, plots, report, scheme, sensor_errors, units
+    from aligncore import align, consistency, earth, filter as kf, imu, report, scheme, sensor_errors, units
     from aligncore._atomic import atomic_write_text
 
     from . import design, objectives, parametrize
@@ -91,10 +91,15 @@ def cmd_optimize(args):
             v = float(np.sqrt(np.mean(vv**2)) if args.anytime_mode == "mean" else np.max(vv))
         presets[name] = v
     g = float(earth.gravity(site.lat_rad, site.height_m))
+    best_setup = base._replace(truth=base.truth._replace(profile=scheme.to_profile(best_scheme)))
+    health = consistency.health_report(align.nominal_covariance(best_setup, cfg).health)
+    if not health["positive_definite"] or health["nan"]:
+        raise ValueError(f"optimize: the filter covariance of the designed scheme is unhealthy ({health})")
     settings = {"imu": args.imu, "method": args.method, "iterations": iters, "objective": args.objective,
                 "level_weight": args.level_weight, "t_min_s": args.t_min, "anytime_mode": args.anytime_mode,
                 "noise_limit_arcsec": report.noise_limit_arcsec(spec, site, t.total_s),
-                "filter_states": kf.state_names(fcfg), "site_deg_m": [args.lat, args.lon, args.height]}
+                "filter_states": kf.state_names(fcfg), "site_deg_m": [args.lat, args.lon, args.height],
+                "covariance_health": health}
     out.mkdir(parents=True, exist_ok=True)
     scheme.save(best_scheme, out / "scheme.toml")
     atomic_write_text(out / "report.json", design.report(t, hist, best_scheme, presets, args.objective, settings))

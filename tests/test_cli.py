@@ -81,6 +81,7 @@ def test_align_cli_on_a_simulated_log(tmp_path):
     summ = json.loads((tmp_path / "res" / "summary.json").read_text())
     assert 0.0 < summ["nis"]["mean"] < 3.0  # a still base: exact velocity, so below the 3 of a consistent filter
     assert summ["frame"] == "imu"
+    assert summ["covariance_health"]["positive_definite"] and not summ["covariance_health"]["nan"]
     c_true_end = frames.euler_to_dcm(np.array([0.001, -0.002, 0.6])) @ np.asarray(scheme.turntable_dcm(setup.truth.profile, 120.0))
     est = np.radians([summ["final"]["pitch_deg"], summ["final"]["roll_deg"], summ["final"]["yaw_deg"]])
     err = units.rad_to_arcsec(np.asarray(frames.euler_error(c_true_end, frames.euler_to_dcm(est))))

@@ -27,10 +27,11 @@ def test_notebook_runs_with_small_sizes(name, tmp_path):
     first = next(c for c in nb.cells if c.cell_type == "code")
     sizes = {t.id for node in ast.parse(first.source).body if isinstance(node, ast.Assign) for t in node.targets}
     assert sizes == set(SMALL[name]), f"first code cell of {name} sets {sorted(sizes)}"
+    # committed executed, with its full-size figures (they show on a code host without running)
+    code = [c for c in nb.cells if c.cell_type == "code"]
+    assert all(c.get("execution_count") for c in code), f"{name}: committed with unexecuted cells"
+    assert any("image/png" in o.get("data", {}) for c in code for o in c.get("outputs", [])), f"{name}: committed without figures"
     first.source = "\n".join(f"{k} = {v!r}" for k, v in SMALL[name].items())
-    for c in nb.cells:
-        if c.cell_type == "code":
-            assert c.get("outputs"), f"{name}: committed without outputs"  # full-size outputs are part of the notebook
     nbclient.NotebookClient(nb, timeout=600, kernel_name="python3", resources={"metadata": {"path": str(tmp_path)}}).execute()
     errors = [o for c in nb.cells if c.cell_type == "code" for o in c.outputs if o.output_type == "error"]
     assert not errors

@@ -108,6 +108,8 @@ def test_optimize_cli_writes_scheme_report_and_figures(tmp_path):
     rep = json.loads((tmp_path / "opt" / "report.json").read_text())
     assert rep["best_objective_arcsec"] <= rep["history"][0]["objective_arcsec"]
     assert set(rep["presets_objective_arcsec"]) == {"two-position", "rotation", "three-position"}
+    h = rep["settings"]["covariance_health"]
+    assert h["positive_definite"] and not h["nan"] and h["max_asymmetry"] < 1e-12
     for f in ("fig_objective_history.png", "fig_profile.png"):
         assert (tmp_path / "opt" / f).stat().st_size > 1000
     bad = subprocess.run([sys.executable, "-m", "optimize.cli", "optimize", "--positions", "3", "--total-time", "30", "--out", "o2"],
