@@ -196,8 +196,14 @@ def _update_and_feedback(fcfg, ins: Ins, K, H, scale, z_noise):
 
 
 def normalized_error(P, e):
-    """e^T P^-1 e for a positive definite covariance P (q, q) and error e (q,), same units."""
-    y = jax.scipy.linalg.solve_triangular(jnp.linalg.cholesky(kf.symmetrize(P)), e, lower=True)
+    """e^T P^-1 e for a positive definite covariance P (q, q) and error e (q,), same units.
+
+    Through the whitening matrix L^-1 (P = L L^T) and a product: when P is shared by the
+    vmapped runs (nominal mode), L^-1 is formed once and each run costs one mat-vec (a
+    batched triangular solve per run cost a third of the Monte Carlo's time)."""
+    L = jnp.linalg.cholesky(kf.symmetrize(P))
+    W = jax.scipy.linalg.solve_triangular(L, jnp.eye(P.shape[-1], dtype=P.dtype), lower=True)
+    y = W @ e
     return jnp.sum(y * y)
 
 
