@@ -299,7 +299,7 @@ def nominal_covariance(setup: AlignSetup, cfg: RunConfig, substeps: int | None =
 
     def filter_step(P, s):
         P, (phi, K, Pp) = step(P, s)
-        return P, (phi, K, H @ Pp @ H.T + R)
+        return P, (phi, K, kf.innovation_covariance(Pp, H, R))
 
     fs = jax.checkpoint(filter_step) if checkpoint else filter_step
 
@@ -316,15 +316,15 @@ def nominal_covariance(setup: AlignSetup, cfg: RunConfig, substeps: int | None =
 # ---------------------------------------------------------------- one run
 
 
+START_STREAM, MEASUREMENT_STREAM = 2, 3  # fold_in ids of a run key (0, 1: see simulate.run_keys)
+
+
 def initial_errors(setup: AlignSetup, cfg: RunConfig, key):
     """(attitude error (3,) rad, velocity error (3,) m/s) of the INS start of run ``key``."""
     if not cfg.random_start:
         return setup.phi0_rad, jnp.zeros(3, setup.phi0_rad.dtype)
     z = jax.random.normal(jax.random.fold_in(key, START_STREAM), (2, 3), setup.phi0_rad.dtype)
     return z[0] * setup.tuning.initial_attitude_sigma_rad, z[1] * setup.tuning.initial_velocity_sigma_mps
-
-
-START_STREAM, MEASUREMENT_STREAM = 2, 3  # fold_in ids of a run key (0, 1: see simulate.run_keys)
 
 
 def _initial_ins(setup: AlignSetup, cfg: RunConfig, key, dtype):
@@ -399,7 +399,7 @@ def ins_filter_step(cfg: RunConfig, tuning, site, c: _Const, ins: Ins, P, dtheta
     S = None
     if computed:
         x, P = kf.predict(ins.x, P, model)
-        S = c.H @ P @ c.H.T + c.R
+        S = kf.innovation_covariance(P, c.H, c.R)
         K = kf.gain(P, c.H, c.R)
         P = kf.update_covariance(P, K, c.H, c.R)
     else:

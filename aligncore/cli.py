@@ -64,7 +64,9 @@ def cmd_simulate(args):
 
 
 def _add_rate_limit(p):
-    p.add_argument("--rate-limit", type=float, default=36.0,
+    from .scheme import DEFAULT_RATE_LIMIT_DPS
+
+    p.add_argument("--rate-limit", type=float, default=DEFAULT_RATE_LIMIT_DPS,
                    help="turntable peak rate limit, deg/s (default 36: the paper's 180 deg in 10 s); faster turns are refused")
 
 

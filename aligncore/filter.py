@@ -356,10 +356,14 @@ def predict(x, P, model: StepModel):
     return model.phi @ x, symmetrize(model.phi @ P @ model.phi.T + model.q)
 
 
+def innovation_covariance(P, H, R):
+    """S = H P H^T + R (symmetrised) of a measurement with prior covariance P."""
+    return symmetrize(H @ P @ H.T + R)
+
+
 def gain(P, H, R):
     """K = P H^T (H P H^T + R)^-1 by Cholesky solve (no explicit inverse)."""
-    S = symmetrize(H @ P @ H.T + R)
-    c = jax.scipy.linalg.cho_factor(S)
+    c = jax.scipy.linalg.cho_factor(innovation_covariance(P, H, R))
     return jax.scipy.linalg.cho_solve(c, H @ P).T
 
 
