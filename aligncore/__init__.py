@@ -4,8 +4,6 @@ Nothing here switches JAX to float64: entry points (CLI, tests, notebooks) call
 :func:`enable_x64` explicitly.
 """
 
-from . import align, analysis, coarse, covariance, earth, filter, frames, imu, logs, montecarlo, scheme, sensor_errors, simulate, strapdown, units
-
 
 def enable_x64() -> None:
     """Switch JAX to float64, the precision navigation-grade numbers need."""
@@ -14,4 +12,4 @@ def enable_x64() -> None:
     jax.config.update("jax_enable_x64", True)
 
 
-__all__ = ["align", "analysis", "coarse", "covariance", "earth", "filter", "frames", "imu", "logs", "montecarlo", "scheme", "sensor_errors", "simulate", "strapdown", "units", "enable_x64"]
+__all__ = ["enable_x64"]

@@ -9,14 +9,32 @@ multiplication, so these helpers work on floats, NumPy and JAX arrays alike.
 import math
 
 DEG = math.pi / 180.0  # rad per degree
+
+
 ARCSEC = DEG / 3600.0  # rad per arcsecond
+
+
 ARCMIN = DEG / 60.0  # rad per arcminute
+
+
 HOUR = 3600.0  # s per hour
+
+
 PPM = 1e-6  # ratio per part per million
+
+
 G0 = 9.80665  # m/s^2 per g (standard gravity, the unit of "micro-g" specs)
+
+
 UG = 1e-6 * G0  # m/s^2 per micro-g
+
+
 DPH = DEG / HOUR  # rad/s per deg/h
+
+
 DPSH = DEG / math.sqrt(HOUR)  # rad/sqrt(s) per deg/sqrt(h)
+
+
 UG_RTHZ = UG  # (m/s^2)/sqrt(Hz) == (m/s)/sqrt(s) per micro-g/sqrt(Hz)
 
 

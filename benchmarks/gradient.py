@@ -17,20 +17,23 @@ import time
 
 def measure(what, checkpoint):
     import jax
-    import jax.numpy as jnp
 
     jax.config.update("jax_enable_x64", True)
-    from aligncore import align, scheme, sensor_errors as se, units
-    from optimize import objectives, parametrize as pz
+    from aligncore import filter as kf
+    from aligncore import units
+    from aligncore.physics import scheme
+    from aligncore.physics import sensor_errors as se
+    from optimize import objectives
+    from optimize import parametrize as pz
 
     t = pz.check_template(pz.Template(axes=("z", "z")))
-    prob = objectives.Problem(t, align.make_setup(scheme.preset("three-position"), se.preset("paper")), align.RunConfig())
+    prob = objectives.Problem(t, kf.make_setup(scheme.preset("three-position"), se.preset("paper")), kf.RunConfig())
     p = pz.from_scheme(t, scheme.preset("three-position"))
 
     def f(q):
         prof = pz.to_profile(t, q)
         setup = prob.setup._replace(truth=prob.setup.truth._replace(profile=prof))
-        return units.rad_to_arcsec(align.nominal_covariance(setup, prob.cfg, substeps=1, checkpoint=checkpoint).sigma[-1, 2])
+        return units.rad_to_arcsec(kf.nominal_covariance(setup, prob.cfg, substeps=1, checkpoint=checkpoint).sigma[-1, 2])
 
     fn = jax.jit(f) if what == "value" else jax.jit(jax.value_and_grad(f))
     t0 = time.perf_counter()

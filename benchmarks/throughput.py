@@ -26,10 +26,13 @@ def one(n_runs, mode, devices, seconds, chunk):
     jax.config.update("jax_enable_x64", True)
     if devices > 1:
         jax.config.update("jax_num_cpu_devices", devices)
-    from aligncore import align, filter as kf, montecarlo as mc, scheme, sensor_errors as se
+    from aligncore import filter as kf
+    from aligncore.physics import scheme
+    from aligncore.physics import sensor_errors as se
+    from aligncore.studies import montecarlo as mc
 
-    setup = align.make_setup(scheme.preset("three-position", seconds), se.preset("paper"))
-    cfg = align.RunConfig(filter=kf.FilterConfig(covariance=mode), n_samples=int(seconds * 100))
+    setup = kf.make_setup(scheme.preset("three-position", seconds), se.preset("paper"))
+    cfg = kf.RunConfig(filter=kf.FilterConfig(covariance=mode), n_samples=int(seconds * 100))
     t0 = time.perf_counter()
     mc.simulate(setup, cfg, min(chunk, n_runs), seed=1, chunk_size=chunk, n_devices=devices)
     t_warm = time.perf_counter() - t0
@@ -55,7 +58,10 @@ def numpy_baseline(seconds=20.0):
     sys.path.insert(0, HERE)
     import numpy_baseline as nb
 
-    from aligncore import align, earth, frames, imu, scheme, sensor_errors as se, units, filter as kf
+    from aligncore import filter as kf
+    from aligncore import units
+    from aligncore.physics import earth, frames, scheme
+    from aligncore.physics import sensor_errors as se
 
     site = earth.site()
     g = float(earth.gravity(site.lat_rad, site.height_m))
@@ -73,11 +79,11 @@ def numpy_baseline(seconds=20.0):
     nb.run(prof, n, 100.0, site.lat_rad, site.height_m, g, errs, sig, p0, 1e-4, phi0, rng)
     t_np = time.perf_counter() - t0
     # agreement on identical increments (60 s), against aligncore's log path
-    setup = align.make_setup(scheme.preset("static", 60.0), spec, phi0_rad=jax.numpy.asarray(phi0))
-    cfg = align.RunConfig(n_samples=6000, filter=kf.FilterConfig(covariance="computed"))
-    dth, dv = align.measurements(setup, jax.random.PRNGKey(0), cfg)
+    setup = kf.make_setup(scheme.preset("static", 60.0), spec, phi0_rad=jax.numpy.asarray(phi0))
+    cfg = kf.RunConfig(n_samples=6000, filter=kf.FilterConfig(covariance="computed"))
+    dth, dv = kf.measurements(setup, jax.random.PRNGKey(0), cfg)
     c_np = nb.run(prof, 6000, 100.0, site.lat_rad, site.height_m, g, errs, sig, p0, 1e-4, phi0, rng, measured=(np.asarray(dth), np.asarray(dv)))
-    res = align.align_increments(dth, dv, frames.apply_attitude_error(jax.numpy.eye(3), jax.numpy.asarray(phi0)), site, setup.tuning, cfg)
+    res = kf.align_increments(dth, dv, frames.apply_attitude_error(jax.numpy.eye(3), jax.numpy.asarray(phi0)), site, setup.tuning, cfg)
     diff = units.rad_to_arcsec(np.max(np.abs(np.asarray(frames.attitude_error(np.asarray(res.c_n_p[-1]), c_np)))))
     print(json.dumps({"numpy_run_steps_per_s": n / t_np, "numpy_vs_aligncore_max_arcsec": float(diff)}))
 
@@ -90,11 +96,14 @@ def profile(n_runs=800, seconds=600.0):
     import numpy as np
 
     jax.config.update("jax_enable_x64", True)
-    from aligncore import align, montecarlo as mc, scheme, sensor_errors as se
+    from aligncore import filter as kf
+    from aligncore.physics import scheme
+    from aligncore.physics import sensor_errors as se
+    from aligncore.studies import montecarlo as mc
 
-    setup = align.make_setup(scheme.preset("three-position", seconds), se.preset("paper"))
-    cfg = align.RunConfig(n_samples=int(seconds * 100))
-    cov = align.nominal_covariance(setup, cfg)
+    setup = kf.make_setup(scheme.preset("three-position", seconds), se.preset("paper"))
+    cfg = kf.RunConfig(n_samples=int(seconds * 100))
+    cov = kf.nominal_covariance(setup, cfg)
     ids = np.arange(n_runs)
 
     def timed(fn):

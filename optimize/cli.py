@@ -3,16 +3,18 @@ top of aligncore, which never imports it)."""
 
 import sys
 
-from aligncore import cli as core_cli
+from aligncore.cli import main as core_cli
 
 
 def _template(args):
-    from aligncore import scheme, units
+    from aligncore import units
+    from aligncore.io import scheme_files
+    from aligncore.physics import scheme
 
     from . import parametrize
 
     if args.start is not None:
-        start = scheme.resolve(args.start, args.total_time)
+        start = scheme_files.resolve(args.start, args.total_time)
         axes = tuple(s.axis for s in start.segments if isinstance(s, scheme.Rotate))
         if not axes:
             raise core_cli.CliError(f"from: scheme {args.start!r} has no turns to design around")
@@ -38,26 +40,25 @@ def _template(args):
 
 def cmd_optimize(args):
     """Design a scheme by the gradient of its azimuth covariance."""
-    import json
-    from pathlib import Path
 
-    import jax
-    import numpy as np
 
-    from aligncore import align, consistency, earth, filter as kf, imu, report, scheme, sensor_errors, units
-    from aligncore._atomic import atomic_write_text
+    from aligncore import filter as kf
+    from aligncore.io import imu_files, outputs, scheme_files
+    from aligncore.io.atomic import atomic_write_text
+    from aligncore.physics import scheme, signals
+    from aligncore.studies import comparison, consistency
 
     from . import design, objectives, parametrize
 
-    out = report.check_out_dir(args.out)
-    spec = sensor_errors.resolve(args.imu)
+    out = outputs.check_out_dir(args.out)
+    spec = imu_files.resolve(args.imu)
     site = core_cli._site(args)
     t, p0 = _template(args)
     iters = core_cli._positive_int("iterations", args.iterations)
     fcfg = core_cli._filter_config(args, "nominal")
-    cfg = align.RunConfig(filter=fcfg, n_samples=imu.num_samples(t.total_s, 100.0))
+    cfg = kf.RunConfig(filter=fcfg, n_samples=signals.num_samples(t.total_s, 100.0))
     tuning = core_cli._tuning(args, spec)
-    base = align.make_setup(parametrize.to_scheme(t, p0, "start"), spec, site=site, tuning=tuning)
+    base = kf.make_setup(parametrize.to_scheme(t, p0, "start"), spec, site=site, tuning=tuning)
     prob = objectives.Problem(t, base, cfg)
     if args.objective == "final":
         fn = lambda p: objectives.final(prob, p, args.level_weight)  # noqa: E731
@@ -81,24 +82,24 @@ def cmd_optimize(args):
         except ValueError:
             continue
         su = base._replace(truth=base.truth._replace(profile=scheme.to_profile(s)))
-        sig = align.nominal_covariance(su, cfg, substeps=1).sigma  # as objectives.filter_sigma evaluates it
+        sig = kf.nominal_covariance(su, cfg, substeps=1).sigma  # as objectives.filter_sigma evaluates it
         if args.objective == "final":
             v = objectives.final_of_sigma(sig, args.level_weight)
         else:
             v = objectives.anytime_of_sigma(sig, cfg.record_hz, args.t_min, args.anytime_mode, args.level_weight)
         presets[name] = float(v)
-    g = float(earth.gravity(site.lat_rad, site.height_m))
+
     best_setup = base._replace(truth=base.truth._replace(profile=scheme.to_profile(best_scheme)))
-    health = consistency.health_report(align.nominal_covariance(best_setup, cfg).health)
+    health = consistency.health_report(kf.nominal_covariance(best_setup, cfg).health)
     if not health["positive_definite"] or health["nan"]:
         raise ValueError(f"optimize: the filter covariance of the designed scheme is unhealthy ({health})")
     settings = {"imu": args.imu, "method": args.method, "iterations": iters, "objective": args.objective,
                 "level_weight": args.level_weight, "t_min_s": args.t_min, "anytime_mode": args.anytime_mode,
-                "noise_limit_arcsec": report.noise_limit_arcsec(spec, site, t.total_s),
+                "noise_limit_arcsec": comparison.noise_limit_arcsec(spec, site, t.total_s),
                 "filter_states": kf.state_names(fcfg), "site_deg_m": [args.lat, args.lon, args.height],
                 "covariance_health": health}
     out.mkdir(parents=True, exist_ok=True)
-    scheme.save(best_scheme, out / "scheme.toml")
+    scheme_files.save(best_scheme, out / "scheme.toml")
     atomic_write_text(out / "report.json", design.report(t, hist, best_scheme, presets, args.objective, settings))
     _figures(out, hist, best_scheme, scheme.preset("three-position", t.total_s) if t.total_s > 40 else None)
     best_v = min(h.objective_arcsec for h in hist)
@@ -115,8 +116,9 @@ def _figures(out, hist, best_scheme, paper_scheme):
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    from aligncore import scheme, units
-    from aligncore._atomic import atomic_write_bytes
+    from aligncore import units
+    from aligncore.io.atomic import atomic_write_bytes
+    from aligncore.physics import scheme
 
     def save(fig, name):
         FigureCanvasAgg(fig)

@@ -3,17 +3,16 @@ physical units, best feasible iterate kept."""
 
 import json
 import time
-from functools import partial
 from typing import Callable, NamedTuple
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 import optax
 
-from aligncore import scheme, units
+from aligncore import units
+from aligncore.io import scheme_files
 
-from . import objectives, parametrize
+from . import parametrize
 
 
 class Iterate(NamedTuple):
@@ -87,7 +86,7 @@ def report(template, history, best_scheme, preset_objectives, objective_name, se
         "objective": objective_name,
         "best_objective_arcsec": best.objective_arcsec,
         "best_iteration": best.iteration,
-        "scheme": scheme.to_dict(best_scheme),
+        "scheme": scheme_files.to_dict(best_scheme),
         "template": {"axes": list(template.axes), "total_time_s": template.total_s,
                      "rate_limit_dps": units.rad_to_deg(template.rate_limit_radps), "min_dwell_s": template.min_dwell_s,
                      "max_angle_deg": units.rad_to_deg(template.max_angle_rad)},

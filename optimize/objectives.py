@@ -5,7 +5,9 @@ from typing import NamedTuple
 
 import jax.numpy as jnp
 
-from aligncore import align, covariance, units
+from aligncore import filter as kf
+from aligncore import units
+from aligncore.studies import covariance_analysis
 
 from . import parametrize
 
@@ -14,8 +16,8 @@ class Problem(NamedTuple):
     """Everything an objective needs besides the variables (static template and config)."""
 
     template: parametrize.Template
-    setup: align.AlignSetup  # its profile is replaced by the template's
-    cfg: align.RunConfig
+    setup: kf.AlignSetup  # its profile is replaced by the template's
+    cfg: kf.RunConfig
 
 
 def _setup(problem: Problem, p: parametrize.Params):
@@ -25,7 +27,7 @@ def _setup(problem: Problem, p: parametrize.Params):
 
 def filter_sigma(problem: Problem, p: parametrize.Params, substeps=1):
     """(R, n) filter sigma (SI) of the scheme of ``p`` (one model evaluation per filter step)."""
-    return align.nominal_covariance(_setup(problem, p), problem.cfg, substeps=substeps, checkpoint=True).sigma
+    return kf.nominal_covariance(_setup(problem, p), problem.cfg, substeps=substeps, checkpoint=True).sigma
 
 
 def final_of_sigma(sigma, level_weight=0.0):
@@ -51,7 +53,7 @@ def final(problem: Problem, p, level_weight=0.0, source="filter"):
 
     source "filter": the filter's own sigma; "true": the true-error RMS (covariance analysis)."""
     if source == "true":
-        s = covariance.rms(covariance.analyse(_setup(problem, p), problem.cfg))
+        s = covariance_analysis.rms(covariance_analysis.analyse(_setup(problem, p), problem.cfg))
     else:
         s = filter_sigma(problem, p)
     return final_of_sigma(s, level_weight)

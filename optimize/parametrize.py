@@ -18,7 +18,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from aligncore import scheme, units, validate
+from aligncore import units, validate
+from aligncore.physics import scheme
 
 
 class Template(NamedTuple):
@@ -113,7 +114,6 @@ def from_scheme(t: Template, s: scheme.Scheme) -> Params:
     raw = np.arctanh(ang / t.max_angle_rad)
     dw = np.asarray([segs[2 * j].duration_s for j in range(t.positions)])
     rot = np.asarray(rotation_durations(t, jnp.asarray(ang)))
-    free = t.total_s - rot.sum() - t.positions * t.min_dwell_s
     share = np.clip(dw - t.min_dwell_s, 1e-6, None)
     share = share / share.sum()
     return Params(jnp.asarray(np.log(share)), jnp.asarray(raw))

@@ -11,10 +11,13 @@ samples.
 import math
 
 import jax.numpy as jnp
-import numpy as np
 import pytest
 
-from aligncore import align, cli, earth, filter as kf, imu, logs, montecarlo as mc, scheme, sensor_errors as se
+from aligncore import filter as kf
+from aligncore.io import imu_files, logs, scheme_files
+from aligncore.physics import earth, scheme, signals
+from aligncore.physics import sensor_errors as se
+from aligncore.studies import montecarlo as mc
 from optimize import cli as opt_cli
 
 NAN, INF = float("nan"), float("inf")
@@ -39,38 +42,38 @@ LIBRARY = {
     "zero-angle rotation": (lambda p: scheme.rotate("z", 0.0, 10.0), r"segment\.angle: a rotation needs a non-zero angle"),
     "ramp longer than half the turn": (lambda p: scheme.rotate("z", 1.0, 10.0, 6.0), r"segment\.ramp: must be <= duration/2 = 5 s, got 6"),
     "unknown axis": (lambda p: scheme.rotate("w", 1.0, 10.0), r"segment\.axis: must be one of x, y, z; got 'w'"),
-    "unknown preset": (lambda p: scheme.resolve("four-position"), r"scheme: 'four-position' is neither a preset"),
-    "misspelt scheme key": (lambda p: scheme.load(_scheme_toml(p, '[[segments]]\nkind = "dwell"\ndurration = 5.0\n')),
+    "unknown preset": (lambda p: scheme_files.resolve("four-position"), r"scheme: 'four-position' is neither a preset"),
+    "misspelt scheme key": (lambda p: scheme_files.load(_scheme_toml(p, '[[segments]]\nkind = "dwell"\ndurration = 5.0\n')),
                             r"segments\[0\]: unknown key 'durration'"),
-    "segments do not sum to the requested time": (lambda p: scheme.resolve(_scheme_toml(p, TWO), 500.0),
+    "segments do not sum to the requested time": (lambda p: scheme_files.resolve(_scheme_toml(p, TWO), 500.0),
                                                   r"alignment_time_s: scheme .* lasts 600 s, not the requested 500 s"),
     "turn faster than the rate limit": (lambda p: scheme.check_rate_limit(
         scheme.make_scheme("fast", [scheme.Dwell(10.0), scheme.rotate("z", math.pi, 2.0), scheme.Dwell(10.0)])),
         r"segments\[1\]: peak rate 180 deg/s .* exceeds the rate limit 36 deg/s"),
     "preset too short for its turns": (lambda p: scheme.preset("three-position", 30.0), r"alignment_time_s: must be > 40, got 30"),
     "rotation preset off its 60 s legs": (lambda p: scheme.preset("rotation", 90.0), r"alignment_time_s: the rotation preset needs a multiple of 60 s, got 90"),
-    "scheme file is not TOML": (lambda p: scheme.load(_scheme_toml(p, "segments = [")), r"s\.toml: not valid TOML"),
+    "scheme file is not TOML": (lambda p: scheme_files.load(_scheme_toml(p, "segments = [")), r"s\.toml: not valid TOML"),
     # IMU specs
-    "misspelt IMU key": (lambda p: se.loads('gyro_bias_dhp = 0.01\n'), r"imu: unknown key 'gyro_bias_dhp'"),
+    "misspelt IMU key": (lambda p: imu_files.loads('gyro_bias_dhp = 0.01\n'), r"imu: unknown key 'gyro_bias_dhp'"),
     "negative ARW": (lambda p: se.make_spec(gyro_arw_dpsh=-0.001), r"imu\.gyro_arw_dpsh\[0\]: must be >= 0, got -0.001"),
     "NaN accel bias": (lambda p: se.make_spec(accel_bias_ug=[10.0, NAN, 10.0]), r"imu\.accel_bias_ug\[1\]: .*nan"),
     "Markov drift without its time constant": (lambda p: se.make_spec(gyro_markov_dph=0.001), r"imu\.gyro_markov_tau_s: missing"),
-    "unknown IMU preset": (lambda p: se.resolve("tactical"), r"imu: 'tactical' is neither a preset"),
+    "unknown IMU preset": (lambda p: imu_files.resolve("tactical"), r"imu: 'tactical' is neither a preset"),
     # sites
     "latitude at the pole": (lambda p: earth.site(90.0), r"latitude_deg: must be < 90, got 90"),
     "latitude beyond the pole": (lambda p: earth.site(-95.0), r"latitude_deg: must be > -90, got -95"),
-    "latitude within 2 deg of a pole": (lambda p: align.make_setup(SHORT, se.preset("paper"), site=earth.site(88.5)),
+    "latitude within 2 deg of a pole": (lambda p: kf.make_setup(SHORT, se.preset("paper"), site=earth.site(88.5)),
                                         r"latitude_deg: 88.5 is within 2 deg of a pole"),
     "NaN longitude": (lambda p: earth.site(34.2, NAN), r"longitude_deg: .*nan"),
     # filter configurations
     "unknown scale-factor axis": (lambda p: kf.check_config(kf.FilterConfig(gyro_sf_axes="zw")), r"filter\.gyro_sf_axes: .*'zw'"),
     "unknown covariance mode": (lambda p: kf.check_config(kf.FilterConfig(covariance="exact")), r"filter\.covariance: .*'exact'"),
-    "update rate that does not divide the sample rate": (lambda p: align.steps(align.RunConfig(filter=kf.FilterConfig(update_hz=30.0))),
+    "update rate that does not divide the sample rate": (lambda p: kf.steps(kf.RunConfig(filter=kf.FilterConfig(update_hz=30.0))),
                                                          r"filter\.update_hz: 30 Hz does not divide the sample rate 100 Hz"),
     "zero measurement noise": (lambda p: kf.make_tuning(se.preset("paper"), velocity_noise_mps=0.0), r"filter\.velocity_noise_mps\[0\]: must be > 0"),
-    "float32 state": (lambda p: align.nominal_covariance(align.make_setup(SHORT, se.preset("paper"), dtype=jnp.float32),
-                                                         align.RunConfig(n_samples=3000)), r"setup: navigation-grade runs need float64, got float32"),
-    "run time not a whole number of samples": (lambda p: imu.num_samples(600.005, 100.0), r"sample_rate_hz: total time 600.005 s is not a whole number"),
+    "float32 state": (lambda p: kf.nominal_covariance(kf.make_setup(SHORT, se.preset("paper"), dtype=jnp.float32),
+                                                         kf.RunConfig(n_samples=3000)), r"setup: navigation-grade runs need float64, got float32"),
+    "run time not a whole number of samples": (lambda p: signals.num_samples(600.005, 100.0), r"sample_rate_hz: total time 600.005 s is not a whole number"),
     # Monte Carlo sizes
     "zero runs": (lambda p: mc.check_range(0, None, None), r"runs: must be a whole number >= 1, got 0"),
     "negative runs": (lambda p: mc.check_range(-5, None, None), r"runs: must be a whole number >= 1, got -5"),
@@ -85,9 +88,9 @@ LIBRARY = {
     "NaN in a CSV log": (lambda p: logs.read_imu_csv(_scheme_toml(
         p, "t,dtheta_x,dtheta_y,dtheta_z,dv_x,dv_y,dv_z\n0.01,0,0,0,0,0,0\n0.02,0,nan,0,0,0,0\n", "log.csv")),
         r"log\.csv: line 3.*dtheta_y.*'nan' is not finite"),
-    "CSV log shorter than one filter step": (lambda p: align.align_log(logs.read_imu_csv(_scheme_toml(
+    "CSV log shorter than one filter step": (lambda p: kf.align_log(logs.read_imu_csv(_scheme_toml(
         p, "t,dtheta_x,dtheta_y,dtheta_z,dv_x,dv_y,dv_z\n" + "".join(f"{0.01 * (i + 1):.2f},0,0,0,0,0,9.8e-2\n" for i in range(5)), "log.csv")),
-        earth.site(), kf.make_tuning(se.preset("paper")), align.RunConfig(), initial_euler_rad=[0.0, 0.0, 0.0]),
+        earth.site(), kf.make_tuning(se.preset("paper")), kf.RunConfig(), initial_euler_rad=[0.0, 0.0, 0.0]),
         r"log: 5 rows are fewer than one filter step of 10 samples"),
 }
 
@@ -159,7 +162,7 @@ def test_segment_boundaries_need_not_fall_on_samples():
     boundaries: the z increments sum to the turn plus the earth rate's vertical part."""
     s = scheme.make_scheme("off-grid", [scheme.Dwell(10.005), scheme.rotate("z", math.pi, 5.0), scheme.Dwell(4.995)])
     site = earth.site()
-    n = imu.num_samples(scheme.total_time_s(s), 100.0)
-    dth, _ = imu.ideal_increments(scheme.to_profile(s), site, jnp.eye(3), jnp.arange(1, n + 1) * 0.01, 0.01)
+    n = signals.num_samples(scheme.total_time_s(s), 100.0)
+    dth, _ = signals.ideal_increments(scheme.to_profile(s), site, jnp.eye(3), jnp.arange(1, n + 1) * 0.01, 0.01)
     expected = math.pi + earth.OMEGA_IE_RADPS * math.sin(site.lat_rad) * scheme.total_time_s(s)
     assert float(jnp.sum(dth[:, 2])) == pytest.approx(expected, abs=1e-9)

@@ -7,7 +7,12 @@ import jax
 import numpy as np
 import pytest
 
-from aligncore import align, cli, frames, imu, logs, scheme, sensor_errors as se, units
+from aligncore import filter as kf
+from aligncore import units
+from aligncore.cli import main
+from aligncore.io import log_writers
+from aligncore.physics import frames, scheme, signals
+from aligncore.physics import sensor_errors as se
 
 
 def _run(args, tmp_path):
@@ -71,11 +76,11 @@ def test_compare_writes_summary_curves_and_figures(tmp_path):
 
 def test_align_cli_on_a_simulated_log(tmp_path):
     s = scheme.make_scheme("short", [scheme.Dwell(40.0), scheme.rotate("z", math.pi, 10.0), scheme.Dwell(70.0)])
-    setup = align.make_setup(s, se.preset("paper"), body_euler_rad=(0.001, -0.002, 0.6))
-    cfg = align.RunConfig(n_samples=12000)
-    dth, dv = align.measurements(setup, jax.random.PRNGKey(5), cfg)
+    setup = kf.make_setup(s, se.preset("paper"), body_euler_rad=(0.001, -0.002, 0.6))
+    cfg = kf.RunConfig(n_samples=12000)
+    dth, dv = kf.measurements(setup, jax.random.PRNGKey(5), cfg)
     t = np.arange(1, 12001) * 0.01
-    logs.write_imu_csv(tmp_path / "log.csv", t, np.asarray(dth), np.asarray(dv))
+    log_writers.write_imu_csv(tmp_path / "log.csv", t, np.asarray(dth), np.asarray(dv))
     r = _run(["align", "log.csv", "--coarse", "--coarse-window", "30", "--out", "res"], tmp_path)
     assert r.returncode == 0, r.stderr
     summ = json.loads((tmp_path / "res" / "summary.json").read_text())
@@ -97,13 +102,13 @@ def test_align_cli_auto_tuning_on_a_swaying_base(tmp_path):
     """A base whose velocity is white with 3 mm/s: the given default R draws the NIS warning,
     --tuning auto finds the sway and writes its passes into summary.json."""
     s = scheme.make_scheme("short", [scheme.Dwell(40.0), scheme.rotate("z", math.pi, 10.0), scheme.Dwell(70.0)])
-    setup = align.make_setup(s, se.preset("paper"))
-    dth, dv = align.measurements(setup, jax.random.PRNGKey(5), align.RunConfig(n_samples=12000))
+    setup = kf.make_setup(s, se.preset("paper"))
+    dth, dv = kf.measurements(setup, jax.random.PRNGKey(5), kf.RunConfig(n_samples=12000))
     t = np.arange(1, 12001) * 0.01
     v_base = np.random.default_rng(2).normal(size=(12001, 3)) * 3e-3
-    c = np.asarray(imu.true_c_n_p(setup.truth.profile, setup.truth.c_n_b, t))
+    c = np.asarray(signals.true_c_n_p(setup.truth.profile, setup.truth.c_n_b, t))
     dv = np.asarray(dv) + np.einsum("kji,kj->ki", c, np.diff(v_base, axis=0))
-    logs.write_imu_csv(tmp_path / "log.csv", t, np.asarray(dth), dv)
+    log_writers.write_imu_csv(tmp_path / "log.csv", t, np.asarray(dth), dv)
     given = _run(["align", "log.csv", "--initial-attitude", "0,0,0", "--out", "given"], tmp_path)
     assert given.returncode == 0, given.stderr
     assert "warning: mean NIS" in given.stderr and "too optimistic" in given.stderr
@@ -125,11 +130,11 @@ def test_installed_executable_and_module_find_the_optimize_command():
         r = subprocess.run(argv, capture_output=True, text=True, timeout=120)
         assert r.returncode == 0, (argv, r.stderr)
         assert "--objective" in r.stdout and "--initial-velocity-sigma" in r.stdout
-    assert "optimize" not in cli.build_parser(extra_commands=()).format_help()
+    assert "optimize" not in main.build_parser(extra_commands=()).format_help()
 
 
 def test_parser_lists_the_subcommands():
-    text = cli.build_parser().format_help()
+    text = main.build_parser().format_help()
     for sub in ("compare", "align", "simulate"):
         assert sub in text
 

@@ -3,7 +3,12 @@
 import numpy as np
 import pytest
 
-from aligncore import align, consistency, covariance as cv, filter as kf, montecarlo as mc, scheme, sensor_errors as se
+from aligncore import filter as kf
+from aligncore.physics import scheme
+from aligncore.physics import sensor_errors as se
+from aligncore.studies import consistency
+from aligncore.studies import covariance_analysis as cv
+from aligncore.studies import montecarlo as mc
 
 FCFG = kf.THIRTEEN_STATE
 
@@ -31,8 +36,8 @@ def test_matched_truth_is_consistent_over_1000_runs():
     measurement). Start errors of a coarse alignment (3', 3', 6'): the linear model holds."""
     spec = consistency.matched_spec(se.preset("paper"), FCFG)
     tuning = kf.make_tuning(spec, initial_attitude_sigma_deg=[0.05, 0.05, 0.1])
-    setup = align.make_setup(scheme.preset("three-position", 300.0), spec, tuning=tuning)
-    cfg = align.RunConfig(filter=FCFG, n_samples=30000, random_start=True, measurement_noise=True)
+    setup = kf.make_setup(scheme.preset("three-position", 300.0), spec, tuning=tuning)
+    cfg = kf.RunConfig(filter=FCFG, n_samples=30000, random_start=True, measurement_noise=True)
     stats = mc.simulate(setup, cfg, 1000, seed=1)
     rep = consistency.report(mc.summarize(stats), kf.n_states(FCFG))
     for label, r in rep.items():
@@ -46,8 +51,8 @@ def test_paper_truth_inconsistency_matches_the_true_error_covariance():
     sigma)^2 equals the covariance analysis's prediction. Yaw is consistent (the filter
     models delta K_gz); the level errors from the unmodelled misalignments (2") are some
     100x the filter's variance (0.2")."""
-    setup = align.make_setup(scheme.preset("three-position"), se.preset("paper"))
-    cfg = align.RunConfig(filter=FCFG)
+    setup = kf.make_setup(scheme.preset("three-position"), se.preset("paper"))
+    cfg = kf.RunConfig(filter=FCFG)
     summ = mc.summarize(mc.simulate(setup, cfg, 500, seed=2))
     a = cv.analyse(setup, cfg)
     measured = (summ.rms["error"][-1, :3] / summ.filter_sigma[-1, :3]) ** 2  # per-axis NEES, 1 dof

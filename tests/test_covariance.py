@@ -5,22 +5,27 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from aligncore import align, covariance as cv, filter as kf, montecarlo as mc, scheme, sensor_errors as se, units
+from aligncore import filter as kf
+from aligncore import units
+from aligncore.physics import scheme
+from aligncore.physics import sensor_errors as se
+from aligncore.studies import covariance_analysis as cv
+from aligncore.studies import montecarlo as mc
 
 PAPER = se.preset("paper")
 SHORT = scheme.make_scheme("short", [scheme.Dwell(40.0), scheme.rotate("z", math.pi, 10.0), scheme.Dwell(70.0)])
-CFG = align.RunConfig(n_samples=12000)
+CFG = kf.RunConfig(n_samples=12000)
 
 
 @pytest.fixture(scope="module")
 def short_analysis():
-    setup = align.make_setup(SHORT, PAPER)
+    setup = kf.make_setup(SHORT, PAPER)
     return setup, cv.analyse(setup, CFG)
 
 
 def test_filter_part_is_the_nominal_riccati(short_analysis):
     setup, a = short_analysis
-    np.testing.assert_allclose(a.filter_sigma, align.nominal_covariance(setup, CFG).sigma, rtol=1e-10)
+    np.testing.assert_allclose(a.filter_sigma, kf.nominal_covariance(setup, CFG).sigma, rtol=1e-10)
 
 
 def test_budget_adds_up_to_the_predicted_rms(short_analysis):
@@ -44,9 +49,9 @@ def test_true_error_prediction_matches_monte_carlo(short_analysis):
 
 def test_single_fixed_error_predicts_the_run_exactly():
     truth = se.make_spec(fixed=True, gyro_bias_dph=[0.01, 0.0, 0.0], gyro_sf_ppm=[0.0, 0.0, 30.0])
-    setup = align.make_setup(SHORT, truth, filter_spec=PAPER, phi0_rad=jnp.zeros(3))
+    setup = kf.make_setup(SHORT, truth, filter_spec=PAPER, phi0_rad=jnp.zeros(3))
     a = cv.analyse(setup, CFG)
-    run = align.align(setup, jax.random.PRNGKey(0), CFG)
+    run = kf.align(setup, jax.random.PRNGKey(0), CFG)
     # no noise, no random constants: the analysis is a deterministic prediction of the run
     np.testing.assert_allclose(units.rad_to_arcsec(np.asarray(a.mean[:, :3])), units.rad_to_arcsec(np.asarray(run.record.phi_rad)), atol=0.05)
     assert float(jnp.max(cv.sigma(a))) == 0.0
@@ -61,8 +66,8 @@ def test_z_scale_factor_is_unobservable(short_analysis):
 
 def test_gradient_of_final_azimuth_sigma_matches_central_differences():
     s = scheme.make_scheme("g", [scheme.Dwell(20.0), scheme.rotate("z", 2.5, 8.0), scheme.Dwell(32.0)])
-    setup = align.make_setup(s, PAPER)
-    cfg = align.RunConfig(n_samples=6000)
+    setup = kf.make_setup(s, PAPER)
+    cfg = kf.RunConfig(n_samples=6000)
 
     def f(durations, angles):
         prof = setup.truth.profile._replace(duration_s=durations, angle_rad=angles)

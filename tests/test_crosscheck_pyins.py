@@ -28,7 +28,13 @@ import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
-from aligncore import align, earth, filter as kf, frames, sensor_errors, units  # noqa: E402
+from aligncore import filter as kf  # noqa: E402
+from aligncore import units  # noqa: E402
+from aligncore.physics import (
+    earth,  # noqa: E402
+    frames,  # noqa: E402
+    sensor_errors,  # noqa: E402
+)
 
 
 def _root():
@@ -74,11 +80,11 @@ def _aligncore(case, rate_hz):
     tuning = kf.make_tuning(spec, initial_attitude_sigma_deg=t["initial_attitude_sigma_deg"],
                             initial_velocity_sigma_mps=t["initial_velocity_sigma_mps"],
                             velocity_noise_mps=0.01 * math.sqrt(rate_hz))
-    cfg = align.RunConfig(filter=kf.FilterConfig(gyro_sf_axes="", update_hz=rate_hz, covariance="computed",
+    cfg = kf.RunConfig(filter=kf.FilterConfig(gyro_sf_axes="", update_hz=rate_hz, covariance="computed",
                                                   specific_force="gravity", closed_loop=True), fs_hz=100.0)
     c0 = frames.apply_attitude_error(jnp.asarray(c_truth[0]), jnp.radians(jnp.asarray(t["phi0_enu_deg"], jnp.float64)))
     site = earth.site(s["lat_deg"], s["lon_deg"], s["height_m"])
-    res = align.align_increments(jnp.asarray(dth), jnp.asarray(dv), c0, site, tuning, cfg)
+    res = kf.align_increments(jnp.asarray(dth), jnp.asarray(dv), c0, site, tuning, cfg)
     assert abs(float(res.t_s[-1]) - 600.0) < 1e-9
     phi = units.rad_to_arcsec(np.asarray(frames.attitude_error(jnp.asarray(c_truth[-1]), res.c_n_p[-1])))
     return phi, units.rad_to_arcsec(np.asarray(res.euler_sigma_rad[-1]))
@@ -127,8 +133,8 @@ def test_update_rate_does_not_move_the_attitude_on_a_pyins_log():
     phis = []
     for hz in (1.0, 2.0, 5.0, 10.0, 50.0, 100.0):
         tuning = kf.make_tuning(spec, initial_attitude_sigma_deg=t["initial_attitude_sigma_deg"], velocity_noise_mps=0.01 * math.sqrt(hz))
-        cfg = align.RunConfig(filter=kf.FilterConfig(gyro_sf_axes="", update_hz=hz, covariance="computed"), fs_hz=100.0)
-        res = align.align_increments(jnp.asarray(dth), jnp.asarray(dv), c0, site, tuning, cfg)
+        cfg = kf.RunConfig(filter=kf.FilterConfig(gyro_sf_axes="", update_hz=hz, covariance="computed"), fs_hz=100.0)
+        res = kf.align_increments(jnp.asarray(dth), jnp.asarray(dv), c0, site, tuning, cfg)
         phis.append(units.rad_to_arcsec(np.asarray(frames.attitude_error(jnp.asarray(c_truth[-1]), res.c_n_p[-1]))))
     phis = np.array(phis)
     assert np.ptp(phis[:, 2]) < 0.5, phis

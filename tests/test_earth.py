@@ -3,7 +3,8 @@ import math
 import numpy as np
 import pytest
 
-from aligncore import earth, units
+from aligncore import units
+from aligncore.physics import earth
 
 
 def test_earth_rate_magnitude():

@@ -14,7 +14,11 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from aligncore import align, earth, filter as kf, frames, imu, montecarlo as mc, scheme, sensor_errors as se, units
+from aligncore import filter as kf
+from aligncore import units
+from aligncore.physics import earth, frames, scheme, signals
+from aligncore.physics import sensor_errors as se
+from aligncore.studies import montecarlo as mc
 
 SITE = earth.site()
 PAPER = se.preset("paper")
@@ -26,11 +30,11 @@ START_DEG = kf.PAPER_INITIAL_ATTITUDE_ERROR_DEG
 @functools.lru_cache(maxsize=None)
 def aligncore_log(name, truth="ideal"):
     """(dtheta, dv, start attitude, true final attitude) of an aligncore-generated 600 s log."""
-    setup = align.make_setup(scheme.preset(name), se.preset(truth), filter_spec=PAPER)
-    dth, dv = align.measurements(setup, KEY, align.RunConfig())
+    setup = kf.make_setup(scheme.preset(name), se.preset(truth), filter_spec=PAPER)
+    dth, dv = kf.measurements(setup, KEY, kf.RunConfig())
     prof, c_n_b = setup.truth.profile, setup.truth.c_n_b
-    c0 = frames.apply_attitude_error(imu.true_c_n_p(prof, c_n_b, 0.0), setup.phi0_rad)
-    return dth, dv, c0, imu.true_c_n_p(prof, c_n_b, 600.0)
+    c0 = frames.apply_attitude_error(signals.true_c_n_p(prof, c_n_b, 0.0), setup.phi0_rad)
+    return dth, dv, c0, signals.true_c_n_p(prof, c_n_b, 600.0)
 
 
 def final_error_arcsec(log, update_hz, closed_loop=True, velocity_noise_1hz=0.01, specific_force="gravity"):
@@ -38,7 +42,7 @@ def final_error_arcsec(log, update_hz, closed_loop=True, velocity_noise_1hz=0.01
     tuning = kf.make_tuning(PAPER, velocity_noise_mps=velocity_noise_1hz * math.sqrt(update_hz))
     fcfg = kf.FilterConfig(gyro_sf_axes="", update_hz=update_hz, covariance="computed", closed_loop=closed_loop,
                            specific_force=specific_force)
-    res = align.align_increments(dth, dv, c0, SITE, tuning, align.RunConfig(filter=fcfg))
+    res = kf.align_increments(dth, dv, c0, SITE, tuning, kf.RunConfig(filter=fcfg))
     return ARCSEC(np.asarray(frames.attitude_error(c_end, res.c_n_p[-1])))
 
 
@@ -59,7 +63,7 @@ def test_the_measured_specific_force_form_shows_the_bias_it_had():
     tuning = kf.make_tuning(PAPER, velocity_noise_mps=0.01, initial_velocity_sigma_mps=0.01)
     tuning = tuning._replace(initial_velocity_sigma_mps=jnp.full(3, 1e-3))  # below R: make_tuning refuses it
     fcfg = kf.FilterConfig(gyro_sf_axes="", update_hz=1.0, covariance="computed", specific_force="measured")
-    res = align.align_increments(dth, dv, c0, SITE, tuning, align.RunConfig(filter=fcfg))
+    res = kf.align_increments(dth, dv, c0, SITE, tuning, kf.RunConfig(filter=fcfg))
     assert ARCSEC(float(frames.attitude_error(c_end, res.c_n_p[-1])[2])) > 10.0
     with pytest.raises(ValueError, match=r"filter.initial_velocity_sigma_mps\[0\]: 0.001 m/s is below the per-update velocity noise 0.01"):
         kf.make_tuning(PAPER, velocity_noise_mps=0.01, initial_velocity_sigma_mps=1e-3)
@@ -85,7 +89,7 @@ def test_error_rates_linearise_to_the_filter_model():
     full = kf.FilterConfig(gyro_sf_axes="xyz", gyro_misalignment=True, gyro_markov=True, accel_sf=True, accel_misalignment=True)
     for cfg in (full, full._replace(specific_force="measured")):
         F, _ = kf.continuous_model(cfg, PAPER, c, w, f, site.lat_rad, site.height_m)
-        J = jax.jacfwd(lambda x: align.error_rates(cfg, PAPER, x, c, w, f, site))(jnp.zeros(kf.n_states(cfg)))
+        J = jax.jacfwd(lambda x: kf.error_rates(cfg, PAPER, x, c, w, f, site))(jnp.zeros(kf.n_states(cfg)))
         np.testing.assert_allclose(J, F, rtol=0, atol=1e-13)
 
 
@@ -94,9 +98,9 @@ def test_error_rates_are_the_strapdown_error_at_one_degree():
     off on an error-free still log; its velocity error after 20 s against the integral of
     ``error_rates`` from the same start (the linear model is off by the |phi|^2 terms)."""
     dth, dv, _, _ = aligncore_log("static")
-    c_true = imu.true_c_n_p(scheme.to_profile(scheme.preset("static")), jnp.eye(3), 0.0)
+    c_true = signals.true_c_n_p(scheme.to_profile(scheme.preset("static")), jnp.eye(3), 0.0)
     phi0 = jnp.radians(jnp.array([0.5, 0.5, 1.0]))
-    from aligncore import strapdown
+    from aligncore.physics import strapdown
 
     n = 2000
     cfg = kf.FilterConfig(gyro_sf_axes="")
@@ -105,7 +109,7 @@ def test_error_rates_are_the_strapdown_error_at_one_degree():
         nav, x = carry
         a, b = ys
         c_ins = strapdown.c_n_p(nav)
-        x = x + align.error_rates(cfg, PAPER, x, c_ins, a / 0.01, b / 0.01, SITE) * 0.01
+        x = x + kf.error_rates(cfg, PAPER, x, c_ins, a / 0.01, b / 0.01, SITE) * 0.01
         return (strapdown.step(strapdown.StrapdownConfig(), nav, a, b, 0.01, SITE), x), None
 
     x0 = jnp.zeros(kf.n_states(cfg)).at[0:3].set(phi0)
@@ -114,7 +118,7 @@ def test_error_rates_are_the_strapdown_error_at_one_degree():
     v_ins = np.asarray(nav.v_n_mps)
     assert np.max(np.abs(v_ins)) > 1.0  # 20 s of an uncorrected 0.5 deg tilt
     np.testing.assert_allclose(np.asarray(x[3:6]), v_ins, rtol=0, atol=2e-4 * np.max(np.abs(v_ins)))
-    phi_true = frames.attitude_error(imu.true_c_n_p(scheme.to_profile(scheme.preset("static")), jnp.eye(3), 20.0), strapdown.c_n_p(nav))
+    phi_true = frames.attitude_error(signals.true_c_n_p(scheme.to_profile(scheme.preset("static")), jnp.eye(3), 20.0), strapdown.c_n_p(nav))
     assert ARCSEC(float(jnp.max(jnp.abs(x[0:3] - phi_true)))) < 0.01
 
 
@@ -130,10 +134,10 @@ def test_open_loop_holds_from_a_one_degree_start():
 
 
 def test_open_loop_with_the_nominal_covariance_refuses_a_degree_start():
-    setup = align.make_setup(scheme.preset("two-position"), PAPER)
-    cfg = align.RunConfig(filter=kf.FilterConfig(closed_loop=False))
+    setup = kf.make_setup(scheme.preset("two-position"), PAPER)
+    cfg = kf.RunConfig(filter=kf.FilterConfig(closed_loop=False))
     with pytest.raises(ValueError, match="phi0_deg: an open-loop filter with the nominal covariance holds for start errors up to 0.05 deg, got 1 deg"):
-        align.align(setup, KEY, cfg)
+        kf.align(setup, KEY, cfg)
     with pytest.raises(ValueError, match="phi0_deg"):
         mc.simulate(setup, cfg, 10)
 
@@ -142,8 +146,8 @@ def test_open_loop_with_the_nominal_covariance_refuses_a_degree_start():
 def test_computed_covariance_monte_carlo_has_no_heading_bias():
     """200 two-position runs with per-run covariance at 1 Hz updates (where the old bias was
     largest: +16.8" over 50 runs): the mean final phi_U lies within its 95 % interval of 0."""
-    setup = align.make_setup(scheme.preset("two-position"), PAPER)
-    cfg = align.RunConfig(filter=kf.FilterConfig(covariance="computed", update_hz=1.0))
+    setup = kf.make_setup(scheme.preset("two-position"), PAPER)
+    cfg = kf.RunConfig(filter=kf.FilterConfig(covariance="computed", update_hz=1.0))
     stats = mc.simulate(setup, cfg, 200, seed=3)
     phi_u = ARCSEC(stats.final["phi"][:, 2])
     m, lo, hi = mc.mean_ci(phi_u)
@@ -155,19 +159,19 @@ def test_computed_covariance_monte_carlo_has_no_heading_bias():
 def swaying_log(sigma_mps=3e-3):
     """300 s three-position log of the paper IMU on a base whose velocity is white with
     sigma ``sigma_mps`` per 100 Hz sample (what a velocity measurement of any rate then sees)."""
-    from aligncore import logs
+    from aligncore.io import logs
 
-    setup = align.make_setup(scheme.preset("three-position"), PAPER)
+    setup = kf.make_setup(scheme.preset("three-position"), PAPER)
     n = 30000
-    dth, dv = align.measurements(setup, KEY, align.RunConfig(n_samples=n))
+    dth, dv = kf.measurements(setup, KEY, kf.RunConfig(n_samples=n))
     prof, c_n_b = setup.truth.profile, setup.truth.c_n_b
     t = np.arange(1, n + 1) * 0.01
     v_base = np.random.default_rng(1).normal(size=(n + 1, 3)) * sigma_mps
-    c = np.asarray(imu.true_c_n_p(prof, c_n_b, jnp.asarray(t)))
+    c = np.asarray(signals.true_c_n_p(prof, c_n_b, jnp.asarray(t)))
     dv_sway = np.einsum("kji,kj->ki", c, np.diff(v_base, axis=0))
     log = logs.ImuLog(t, np.asarray(dth), np.asarray(dv) + dv_sway, None, 0.01, 0.0)
-    c0 = frames.apply_attitude_error(imu.true_c_n_p(prof, c_n_b, 0.0), setup.phi0_rad)
-    return log, np.asarray(frames.dcm_to_euler(c0)), imu.true_c_n_p(prof, c_n_b, 300.0)
+    c0 = frames.apply_attitude_error(signals.true_c_n_p(prof, c_n_b, 0.0), setup.phi0_rad)
+    return log, np.asarray(frames.dcm_to_euler(c0)), signals.true_c_n_p(prof, c_n_b, 300.0)
 
 
 def test_auto_tuning_finds_the_base_motion_and_the_nis_flags_the_default():
@@ -175,28 +179,28 @@ def test_auto_tuning_finds_the_base_motion_and_the_nis_flags_the_default():
     31" sigma; auto tuning finds 3.1e-3 m/s in two passes (NIS 2.8) and ends 52" off with a
     42" sigma."""
     log, euler0, c_end = swaying_log()
-    cfg = align.RunConfig(filter=kf.FilterConfig(update_hz=10.0))
+    cfg = kf.RunConfig(filter=kf.FilterConfig(update_hz=10.0))
     tuning = kf.make_tuning(PAPER)
-    given = align.align_log(log, SITE, tuning, cfg, initial_euler_rad=euler0)
-    nis, warning = align.nis_warning(given, tuning)
+    given = kf.align_log(log, SITE, tuning, cfg, initial_euler_rad=euler0)
+    nis, warning = kf.nis_warning(given, tuning)
     assert nis > 100.0 and "too optimistic" in warning
     err = ARCSEC(float(frames.attitude_error(c_end, given.c_n_p[-1])[2]))
     assert abs(err) > 5.0 * ARCSEC(float(given.sigma[-1, 2]))
-    res, tuned, auto = align.align_log_auto(log, SITE, tuning, cfg, initial_euler_rad=euler0)
+    res, tuned, auto = kf.align_log_auto(log, SITE, tuning, cfg, initial_euler_rad=euler0)
     assert auto.converged
     np.testing.assert_allclose(np.asarray(tuned.velocity_noise_mps), 3e-3, rtol=0.15)
-    assert align.nis_warning(res, tuned)[1] is None
+    assert kf.nis_warning(res, tuned)[1] is None
     err = ARCSEC(float(frames.attitude_error(c_end, res.c_n_p[-1])[2]))
     assert abs(err) < 3.0 * ARCSEC(float(res.sigma[-1, 2]))
 
 
 def test_auto_tuning_on_an_exact_log_stays_at_its_floor():
     dth, dv, c0, c_end = aligncore_log("two-position")
-    from aligncore import logs
+    from aligncore.io import logs
 
     log = logs.ImuLog(np.arange(1, dth.shape[0] + 1) * 0.01, np.asarray(dth), np.asarray(dv), None, 0.01, 0.0)
-    cfg = align.RunConfig(filter=kf.FilterConfig(update_hz=10.0))
-    res, tuned, auto = align.align_log_auto(log, SITE, kf.make_tuning(PAPER), cfg, initial_euler_rad=np.asarray(frames.dcm_to_euler(c0)))
+    cfg = kf.RunConfig(filter=kf.FilterConfig(update_hz=10.0))
+    res, tuned, auto = kf.align_log_auto(log, SITE, kf.make_tuning(PAPER), cfg, initial_euler_rad=np.asarray(frames.dcm_to_euler(c0)))
     assert np.all(np.asarray(tuned.velocity_noise_mps) < 1e-4)
     assert abs(ARCSEC(float(frames.attitude_error(c_end, res.c_n_p[-1])[2]))) < 1.0
 

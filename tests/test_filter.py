@@ -3,7 +3,10 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from aligncore import earth, filter as kf, frames, sensor_errors as se, units
+from aligncore import filter as kf
+from aligncore import units
+from aligncore.physics import earth, frames
+from aligncore.physics import sensor_errors as se
 
 SITE = earth.site()
 

@@ -3,7 +3,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from aligncore import frames
+from aligncore.physics import frames
 
 
 def _random_euler(n, seed=0):

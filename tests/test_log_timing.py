@@ -18,7 +18,11 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from aligncore import cli, earth, filter as kf, frames, imu, logs, scheme, units
+from aligncore import filter as kf
+from aligncore import units
+from aligncore.cli import main
+from aligncore.io import log_writers, logs
+from aligncore.physics import earth, frames, scheme, signals
 
 SCHEME = scheme.make_scheme("short", [scheme.Dwell(20.0), scheme.rotate("z", math.pi, 10.0), scheme.Dwell(30.0)])
 BODY = (0.001, -0.002, 0.6)  # rad
@@ -45,7 +49,7 @@ def _start_deg():
 def _ideal(t, dt):
     """Ideal increments and table angles (rad) of SCHEME at the sample ends ``t``."""
     prof = scheme.to_profile(SCHEME)
-    dth, dv = imu.ideal_increments(prof, earth.site(), _c_n_b(), t, dt)
+    dth, dv = signals.ideal_increments(prof, earth.site(), _c_n_b(), t, dt)
     return dth, dv, frames.dcm_to_euler(scheme.turntable_dcm(prof, t))
 
 
@@ -59,7 +63,7 @@ def _log_arrays(fs, jitter_s=JITTER_S, seed=0):
 
 
 def _align(path, out, *extra):
-    rc = cli.main(["align", str(path), f"--initial-attitude={_start_deg()}", "--out", str(out), *extra])
+    rc = main.main(["align", str(path), f"--initial-attitude={_start_deg()}", "--out", str(out), *extra])
     assert rc == 0
     return json.loads((out / "summary.json").read_text())
 
@@ -82,7 +86,7 @@ def rate_logs(tmp_path_factory):
     class Logs(dict):
         def __missing__(self, fs):
             p = self[fs] = d / f"log_{fs:g}hz.csv"
-            logs.write_imu_csv(p, *_log_arrays(fs))
+            log_writers.write_imu_csv(p, *_log_arrays(fs))
             return p
 
     return Logs()
@@ -110,7 +114,7 @@ def test_alignment_does_not_depend_on_the_sample_rate(rate_logs, reference, tmp_
 
 def test_jitter_changes_nothing_but_the_start_time(rate_logs, reference, tmp_path):
     stamps, dth, dv, table = _log_arrays(100.0, jitter_s=0.0)
-    logs.write_imu_csv(tmp_path / "clean.csv", stamps, dth, dv, table)
+    log_writers.write_imu_csv(tmp_path / "clean.csv", stamps, dth, dv, table)
     s = _align(tmp_path / "clean.csv", tmp_path / "out", "--update-hz", str(UPDATE_HZ))
     np.testing.assert_array_equal(_final(s), _final(reference))  # bit-identical attitude
     assert s["final_sigma_arcsec"] == reference["final_sigma_arcsec"]
@@ -123,7 +127,7 @@ def _cli_refuses(argv, tmp_path, capsys, *parts):
     out = tmp_path / "out"
     out.mkdir(exist_ok=True)
     (out / "summary.json").write_text("earlier result")
-    rc = cli.main([*argv, "--out", str(out)])
+    rc = main.main([*argv, "--out", str(out)])
     err = capsys.readouterr().err
     assert rc == 2, err
     lines = err.strip().splitlines()
@@ -141,7 +145,7 @@ def test_update_rate_that_does_not_divide_the_log_rate_is_refused(rate_logs, tmp
 
 def test_update_rate_refused_for_a_stamp_rate_off_a_whole_rate(tmp_path, capsys):
     t = np.arange(1, 1001) * 0.01 * (1 + 300e-6)  # a logger clock 300 ppm off: 99.97 Hz, not taken as 100 Hz
-    logs.write_imu_csv(tmp_path / "log.csv", t, np.zeros((1000, 3)), np.tile([0, 0, 0.098], (1000, 1)))
+    log_writers.write_imu_csv(tmp_path / "log.csv", t, np.zeros((1000, 3)), np.tile([0, 0, 0.098], (1000, 1)))
     _cli_refuses(["align", str(tmp_path / "log.csv"), "--coarse", "--coarse-window", "5"], tmp_path, capsys,
                  "filter.update_hz: 10 Hz does not divide the log's sample rate 99.97", "more than 100 ppm from a whole number of Hz")
 
@@ -160,7 +164,7 @@ def log_60_3s(tmp_path_factory):
     dv = np.concatenate([dv, np.tile(dv[-1], (30, 1))])
     table = np.concatenate([table, np.tile(table[-1], (30, 1))])
     p = d / "log.csv"
-    logs.write_imu_csv(p, stamps[:n], dth[:n], dv[:n], table[:n])
+    log_writers.write_imu_csv(p, stamps[:n], dth[:n], dv[:n], table[:n])
     return p
 
 
@@ -197,12 +201,12 @@ def gap_logs(tmp_path_factory):
     d = tmp_path_factory.mktemp("gaps")
     stamps, dth, dv, table = _log_arrays(100.0)
     keep = np.r_[0:4500, 4503:6000]
-    text = logs._csv_text(["# gap"], list(logs.REQUIRED_COLUMNS + logs.TABLE_COLUMNS),
+    text = log_writers._csv_text(["# gap"], list(logs.REQUIRED_COLUMNS + logs.TABLE_COLUMNS),
                           np.hstack([stamps[keep, None], dth[keep], dv[keep], units.rad_to_deg(table[keep])]))
     gap = d / "gap.csv"
     gap.write_text(text)
     cut = d / "cut.csv"
-    logs.write_imu_csv(cut, stamps[:4500], dth[:4500], dv[:4500], table[:4500])
+    log_writers.write_imu_csv(cut, stamps[:4500], dth[:4500], dv[:4500], table[:4500])
     return gap, cut
 
 

@@ -1,9 +1,9 @@
-import os
 
 import numpy as np
 import pytest
 
-from aligncore import logs, units
+from aligncore import units
+from aligncore.io import log_writers, logs
 
 HEADER = "t,dtheta_x,dtheta_y,dtheta_z,dv_x,dv_y,dv_z"
 TABLE_HEADER = HEADER + ",table_x,table_y,table_z"
@@ -50,7 +50,7 @@ def _snapshot(folder):
 def test_round_trip_bit_identical_without_table(tmp_path):
     t, dth, dv, _ = _random_log(1000)
     p = tmp_path / "imu.csv"
-    logs.write_imu_csv(p, t, dth, dv)
+    log_writers.write_imu_csv(p, t, dth, dv)
     log = logs.read_imu_csv(p)
     assert log.table_rad is None
     assert log.t_s.shape == (1000,) and log.dtheta_rad.shape == (1000, 3) and log.dv_mps.shape == (1000, 3)
@@ -69,7 +69,7 @@ def test_round_trip_bit_identical_without_table(tmp_path):
 def test_round_trip_with_table(tmp_path):
     t, dth, dv, tab = _random_log(1000, seed=1, table=True)
     p = tmp_path / "imu.csv"
-    logs.write_imu_csv(p, t, dth, dv, tab)
+    log_writers.write_imu_csv(p, t, dth, dv, tab)
     header = [ln for ln in p.read_text().splitlines() if not ln.startswith("#")][0]
     assert header == TABLE_HEADER
     log = logs.read_imu_csv(p)
@@ -85,7 +85,7 @@ def test_file_holds_table_in_degrees(tmp_path):
     t = np.array([0.01, 0.02])
     tab = np.array([[np.pi / 2, 0.0, -np.pi], [np.pi / 4, np.pi / 6, 0.0]])
     p = tmp_path / "imu.csv"
-    logs.write_imu_csv(p, t, np.zeros((2, 3)), np.zeros((2, 3)), tab)
+    log_writers.write_imu_csv(p, t, np.zeros((2, 3)), np.zeros((2, 3)), tab)
     data = np.loadtxt(p, delimiter=",", comments="#", skiprows=2)
     np.testing.assert_allclose(data[:, 7:], [[90.0, 0.0, -180.0], [45.0, 30.0, 0.0]], rtol=1e-15, atol=1e-13)
 
@@ -137,7 +137,7 @@ def test_line_numbers_count_comment_lines(tmp_path):
 def test_sixty_thousand_rows_round_trip(tmp_path):
     t, dth, dv, tab = _random_log(60_000, seed=3, table=True)
     p = tmp_path / "big.csv"
-    logs.write_imu_csv(p, t, dth, dv, tab)
+    log_writers.write_imu_csv(p, t, dth, dv, tab)
     log = logs.read_imu_csv(p, min_rows=60_000)
     np.testing.assert_array_equal(_bits(log.dv_mps), _bits(dv))
 
@@ -283,7 +283,7 @@ def test_stamp_clock_offset_snaps_to_the_whole_rate_within_100_ppm(tmp_path, ppm
 
 def test_exact_rate_that_is_not_a_whole_number_of_hz(tmp_path):
     t = np.arange(1, 334) / 33.3
-    logs.write_imu_csv(tmp_path / "log.csv", t, np.zeros((333, 3)), np.zeros((333, 3)))
+    log_writers.write_imu_csv(tmp_path / "log.csv", t, np.zeros((333, 3)), np.zeros((333, 3)))
     log = logs.read_imu_csv(tmp_path / "log.csv")
     assert round(1.0 / log.dt_s, 6) == 33.3
 
@@ -296,11 +296,11 @@ def test_bad_gaps_mode(tmp_path, bad):
 
 def test_writer_accepts_jitter_and_refuses_gaps(tmp_path):
     t = _jittered(500)
-    logs.write_imu_csv(tmp_path / "j.csv", t, np.zeros((500, 3)), np.zeros((500, 3)))
+    log_writers.write_imu_csv(tmp_path / "j.csv", t, np.zeros((500, 3)), np.zeros((500, 3)))
     np.testing.assert_array_equal(logs.read_imu_csv(tmp_path / "j.csv").t_s, t)
     t[300:] += 0.01
     with pytest.raises(ValueError, match=r"t_s\[300\]: interval 0.02\d* s is \+100.\d\d% off the median .* jitter tolerance \+-10%"):
-        logs.write_imu_csv(tmp_path / "j.csv", t, np.zeros((500, 3)), np.zeros((500, 3)))
+        log_writers.write_imu_csv(tmp_path / "j.csv", t, np.zeros((500, 3)), np.zeros((500, 3)))
 
 
 # --------------------------------------------------------------------------- bad files
@@ -429,28 +429,28 @@ def _good_args(n=4):
 def test_failed_write_leaves_existing_file_unchanged(tmp_path, arg, value, part):
     p = tmp_path / "imu.csv"
     t, dth, dv = _good_args()
-    logs.write_imu_csv(p, t, dth, dv)
+    log_writers.write_imu_csv(p, t, dth, dv)
     before = _snapshot(tmp_path)
     kwargs = {"t_s": t, "dtheta_rad": dth, "dv_mps": dv, "table_rad": None}
     kwargs[arg] = value
     with pytest.raises(ValueError) as e:
-        logs.write_imu_csv(p, **kwargs)
+        log_writers.write_imu_csv(p, **kwargs)
     assert part in str(e.value), str(e.value)
     assert _snapshot(tmp_path) == before  # same bytes, no temp file left
 
 
 def test_write_needs_two_samples(tmp_path):
     with pytest.raises(ValueError, match="t_s: expected at least 2 samples, got 1"):
-        logs.write_imu_csv(tmp_path / "x.csv", [0.01], [[0, 0, 0]], [[0, 0, 0]])
+        log_writers.write_imu_csv(tmp_path / "x.csv", [0.01], [[0, 0, 0]], [[0, 0, 0]])
     assert list(tmp_path.iterdir()) == []
 
 
 def test_write_is_atomic_when_rename_fails(tmp_path, monkeypatch):
-    import aligncore._atomic as atomic
+    import aligncore.io.atomic as atomic
 
     p = tmp_path / "imu.csv"
     t, dth, dv = _good_args()
-    logs.write_imu_csv(p, t, dth, dv)
+    log_writers.write_imu_csv(p, t, dth, dv)
     before = _snapshot(tmp_path)
 
     def broken_replace(src, dst):
@@ -458,13 +458,13 @@ def test_write_is_atomic_when_rename_fails(tmp_path, monkeypatch):
 
     monkeypatch.setattr(atomic.os, "replace", broken_replace)
     with pytest.raises(OSError, match="disk gone"):
-        logs.write_imu_csv(p, t, 2 * dth, dv)
+        log_writers.write_imu_csv(p, t, 2 * dth, dv)
     assert _snapshot(tmp_path) == before
 
 
 def test_written_file_layout(tmp_path):
     p = tmp_path / "imu.csv"
-    logs.write_imu_csv(p, [0.1, 0.2], [[0.1, 0, 0], [0, 0, 0]], [[0, 0, 9.8], [0, 0, 9.8]])
+    log_writers.write_imu_csv(p, [0.1, 0.2], [[0.1, 0, 0], [0, 0, 0]], [[0, 0, 9.8], [0, 0, 9.8]])
     lines = p.read_text().splitlines()
     assert lines[0].startswith("#")
     assert lines[1] == HEADER
@@ -479,7 +479,7 @@ def test_attitude_csv_without_sigma(tmp_path):
     p = tmp_path / "att.csv"
     t = np.array([1.0, 2.0, 4.0])  # need not be uniform
     att = np.array([[0.01, -0.02, 3.0], [0.0, 0.0, -3.1], [1e-7, 2e-7, np.pi]])
-    logs.write_attitude_csv(p, t, att)
+    log_writers.write_attitude_csv(p, t, att)
     lines = p.read_text().splitlines()
     assert lines[0].startswith("#")
     assert lines[1] == "t,pitch_deg,roll_deg,yaw_deg"
@@ -493,7 +493,7 @@ def test_attitude_csv_with_sigma(tmp_path):
     t = np.array([10.0, 20.0])
     att = np.array([[0.01, -0.02, 3.0], [0.0, 0.0, -3.1]])
     sig = units.arcsec_to_rad(np.array([[5.0, 6.0, 120.0], [4.0, 5.0, 60.0]]))
-    logs.write_attitude_csv(p, t, att, sig)
+    log_writers.write_attitude_csv(p, t, att, sig)
     lines = p.read_text().splitlines()
     assert lines[1] == "t,pitch_deg,roll_deg,yaw_deg,sigma_pitch_arcsec,sigma_roll_arcsec,sigma_yaw_arcsec"
     data = np.loadtxt(p, delimiter=",", comments="#", skiprows=2)
@@ -515,10 +515,10 @@ def test_attitude_csv_with_sigma(tmp_path):
 def test_failed_attitude_write_leaves_existing_file_unchanged(tmp_path, arg, value, part):
     p = tmp_path / "att.csv"
     kwargs = {"t_s": np.array([1.0, 2.0]), "pitch_roll_yaw_rad": np.zeros((2, 3)), "sigma_rad": np.zeros((2, 3))}
-    logs.write_attitude_csv(p, **kwargs)
+    log_writers.write_attitude_csv(p, **kwargs)
     before = _snapshot(tmp_path)
     kwargs[arg] = value
     with pytest.raises(ValueError) as e:
-        logs.write_attitude_csv(p, **kwargs)
+        log_writers.write_attitude_csv(p, **kwargs)
     assert part in str(e.value), str(e.value)
     assert _snapshot(tmp_path) == before

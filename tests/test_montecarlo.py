@@ -4,16 +4,19 @@ import jax
 import numpy as np
 import pytest
 
-from aligncore import align, filter as kf, montecarlo as mc, scheme, sensor_errors as se, units
+from aligncore import filter as kf
+from aligncore.physics import scheme
+from aligncore.physics import sensor_errors as se
+from aligncore.studies import montecarlo as mc
 
 PAPER = se.preset("paper")
 SHORT = scheme.make_scheme("short", [scheme.Dwell(10.0), scheme.rotate("z", math.pi, 5.0), scheme.Dwell(15.0)])
-CFG = align.RunConfig(n_samples=3000)
+CFG = kf.RunConfig(n_samples=3000)
 
 
 @pytest.fixture(scope="module")
 def setup():
-    return align.make_setup(SHORT, PAPER)
+    return kf.make_setup(SHORT, PAPER)
 
 
 @pytest.fixture(scope="module")
@@ -54,7 +57,7 @@ def test_a_different_seed_gives_different_runs(setup, reference):
 
 
 def test_summary_statistics_equal_direct_numpy(setup, reference):
-    out = mc.run_chunk(setup, CFG, align.nominal_covariance(setup, CFG), 3, np.arange(120))
+    out = mc.run_chunk(setup, CFG, kf.nominal_covariance(setup, CFG), 3, np.arange(120))
     s = mc.summarize(reference)
     for f in mc.FIELDS:
         np.testing.assert_allclose(s.mean[f], out[f].mean(0), rtol=1e-10, atol=1e-18)
@@ -93,7 +96,7 @@ def test_nominal_mode_keeps_the_covariance_out_of_the_runs(setup):
     keys = jax.vmap(lambda i: mc.run_key(0, i))(np.arange(8, dtype=np.uint32))
 
     def per_run_matrices(cfg):
-        cov = align.nominal_covariance(setup, cfg) if cfg.filter.covariance == "nominal" else None
+        cov = kf.nominal_covariance(setup, cfg) if cfg.filter.covariance == "nominal" else None
         f = jax.vmap(lambda k: mc._per_run(setup, cfg, cov, k))
         shapes = _shapes(jax.make_jaxpr(f)(keys).jaxpr, set())
         return {s for s in shapes if len(s) >= 3 and s[0] == 8 and s[-2:] == (n, n)}

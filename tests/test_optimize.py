@@ -8,10 +8,16 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
-from aligncore import align, scheme, sensor_errors as se, units
-from optimize import design, objectives, parametrize as pz
+from aligncore import filter as kf
+from aligncore import units
+from aligncore.io import scheme_files
+from aligncore.physics import scheme
+from aligncore.physics import sensor_errors as se
+from optimize import design, objectives
+from optimize import parametrize as pz
 
 T3 = pz.check_template(pz.Template(axes=("z", "z")))
 
@@ -49,8 +55,8 @@ def test_infeasible_template_is_refused():
 @pytest.fixture(scope="module")
 def short_problem():
     t = pz.check_template(pz.Template(axes=("z", "z"), total_s=120.0))
-    setup = align.make_setup(scheme.preset("three-position", 120.0), se.preset("paper"))
-    return t, objectives.Problem(t, setup, align.RunConfig(n_samples=12000))
+    setup = kf.make_setup(scheme.preset("three-position", 120.0), se.preset("paper"))
+    return t, objectives.Problem(t, setup, kf.RunConfig(n_samples=12000))
 
 
 def test_objective_gradient_matches_central_differences(short_problem):
@@ -70,7 +76,7 @@ def test_one_evaluation_per_filter_step_keeps_the_objective(short_problem):
     t, prob = short_problem
     p = pz.from_scheme(t, scheme.preset("three-position", 120.0))
     fast = float(objectives.final(prob, p))
-    full = units.rad_to_arcsec(float(align.nominal_covariance(objectives._setup(prob, p), prob.cfg).sigma[-1, 2]))
+    full = units.rad_to_arcsec(float(kf.nominal_covariance(objectives._setup(prob, p), prob.cfg).sigma[-1, 2]))
     assert fast == pytest.approx(full, rel=1e-3)
 
 
@@ -103,7 +109,7 @@ def test_optimize_cli_writes_scheme_report_and_figures(tmp_path):
     r = subprocess.run([sys.executable, "-m", "optimize.cli", "optimize", "--positions", "3", "--total-time", "120",
                         "--iterations", "3", "--out", "opt"], capture_output=True, text=True, cwd=tmp_path, timeout=600)
     assert r.returncode == 0, r.stderr
-    s = scheme.load(tmp_path / "opt" / "scheme.toml")
+    s = scheme_files.load(tmp_path / "opt" / "scheme.toml")
     assert scheme.total_time_s(s) == pytest.approx(120.0, abs=1e-9)
     rep = json.loads((tmp_path / "opt" / "report.json").read_text())
     assert rep["best_objective_arcsec"] <= rep["history"][0]["objective_arcsec"]

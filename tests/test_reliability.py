@@ -6,25 +6,30 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
-from aligncore import align, frames, scheme, sensor_errors as se, units
+from aligncore import filter as kf
+from aligncore import units
+from aligncore.io import imu_files, scheme_files
+from aligncore.physics import frames, scheme
+from aligncore.physics import sensor_errors as se
 from aligncore.validate import require_float64
 
 
 def test_float32_state_is_refused_with_a_clear_error():
     with pytest.raises(ValueError, match="setup: navigation-grade runs need float64, got float32; call aligncore.enable_x64"):
-        setup = align.make_setup(scheme.preset("static", 60.0), se.preset("paper"), dtype=jnp.float32)
+        setup = kf.make_setup(scheme.preset("static", 60.0), se.preset("paper"), dtype=jnp.float32)
         setup = setup._replace(truth=setup.truth._replace(c_n_b=setup.truth.c_n_b.astype(jnp.float32)))
-        align.align(setup, jax.random.PRNGKey(0), align.RunConfig(n_samples=6000))
+        kf.align(setup, jax.random.PRNGKey(0), kf.RunConfig(n_samples=6000))
     with pytest.raises(ValueError, match="dtheta: navigation-grade runs need float64"):
         require_float64("dtheta", np.zeros(3, np.float32))
 
 
 def test_an_hour_long_alignment_stays_healthy():
     s = scheme.make_scheme("hour", [scheme.Dwell(1795.0), scheme.rotate("z", math.pi, 10.0), scheme.Dwell(1795.0)])
-    setup = align.make_setup(s, se.preset("paper"))
-    res = align.align(setup, jax.random.PRNGKey(2), align.RunConfig(n_samples=360000))
+    setup = kf.make_setup(s, se.preset("paper"))
+    res = kf.align(setup, jax.random.PRNGKey(2), kf.RunConfig(n_samples=360000))
     assert float(jnp.min(res.health.min_eig)) > 0.0
     assert float(jnp.max(res.health.sym_err)) < 1e-12
     assert not bool(jnp.any(res.health.nan))
@@ -56,7 +61,7 @@ seg = st.one_of(
 @given(st.lists(seg, min_size=1, max_size=6))
 def test_scheme_toml_round_trip_and_exact_profile(segs):
     s = scheme.make_scheme("prop", segs)
-    back = scheme.loads(scheme.dumps(s))  # angles are stored in degrees: equal to the last ulp
+    back = scheme_files.loads(scheme_files.dumps(s))  # angles are stored in degrees: equal to the last ulp
     assert back.name == s.name and [type(x) for x in back.segments] == [type(x) for x in s.segments]
     for a, b in zip(back.segments, s.segments):
         assert getattr(a, "axis", None) == getattr(b, "axis", None)
@@ -74,6 +79,6 @@ def test_imu_toml_round_trip(values):
     if "gyro_markov_dph" in values:
         values = dict(values, gyro_markov_tau_s=300.0)
     spec = se.make_spec(**values)
-    back = se.loads(se.dumps(spec))
+    back = imu_files.loads(imu_files.dumps(spec))
     for a, b in zip(back, spec):
         np.testing.assert_allclose(a, b, rtol=1e-14, atol=0)

@@ -5,7 +5,9 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from aligncore import scheme, units
+from aligncore import units
+from aligncore.io import scheme_files
+from aligncore.physics import scheme
 
 PRESETS = ["static", "two-position", "three-position", "rotation"]
 
@@ -56,7 +58,7 @@ def test_angle_at_every_segment_end_is_exact(sch):
 
 def test_turntable_attitude_composes_segments_on_the_right():
     p = scheme.to_profile(_multi_axis())
-    from aligncore import frames
+    from aligncore.physics import frames
 
     end = float(jnp.sum(p.duration_s))
     expected = frames.rot_x(math.pi / 2) @ frames.rot_z(-math.pi) @ frames.rot_y(0.3)
@@ -108,8 +110,8 @@ def test_gradients_match_central_differences():
 def test_toml_round_trip(tmp_path):
     for s in [scheme.preset("three-position"), _multi_axis()]:
         path = tmp_path / f"{s.name}.toml"
-        scheme.save(s, path)
-        back = scheme.load(path)
+        scheme_files.save(s, path)
+        back = scheme_files.load(path)
         assert back.name == s.name
         for a, b in zip(back.segments, s.segments):
             assert type(a) is type(b)
@@ -118,7 +120,7 @@ def test_toml_round_trip(tmp_path):
 
 
 def test_toml_issue_layout_loads():
-    s = scheme.loads(
+    s = scheme_files.loads(
         'name = "my-scheme"\n[[segments]]\nkind = "dwell"\nduration = 150.0\n'
         '[[segments]]\nkind = "rotate"\naxis = "z"\nangle_deg = 180.0\nduration = 10.0\n'
     )
@@ -144,7 +146,7 @@ BAD_TOML = [
 @pytest.mark.parametrize("text,msg", BAD_TOML)
 def test_bad_scheme_toml_names_field_and_value(text, msg):
     with pytest.raises(ValueError) as e:
-        scheme.loads(text)
+        scheme_files.loads(text)
     assert msg in str(e.value)
 
 

@@ -5,7 +5,9 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from aligncore import sensor_errors as se, units
+from aligncore import units
+from aligncore.io import imu_files
+from aligncore.physics import sensor_errors as se
 
 
 def test_paper_preset_is_table_1_in_si():
@@ -90,12 +92,12 @@ def test_markov_drift_statistics_do_not_depend_on_the_rate(fs):
 
 def test_toml_round_trip_and_units_in_keys(tmp_path):
     spec = se.preset("paper")
-    text = se.dumps(spec)
+    text = imu_files.dumps(spec)
     assert "gyro_bias_dph = 0.002" in text
-    back = se.loads(text)
+    back = imu_files.loads(text)
     for a, b in zip(back, spec):
         np.testing.assert_allclose(a, b, rtol=1e-14)
-    per_axis = se.loads("gyro_bias_dph = [0.01, 0.0, 0.002]\nfixed = true\n")
+    per_axis = imu_files.loads("gyro_bias_dph = [0.01, 0.0, 0.002]\nfixed = true\n")
     np.testing.assert_allclose(per_axis.gyro_bias_radps[0], units.dph_to_radps(0.01))
     assert bool(per_axis.fixed)
 
@@ -115,5 +117,5 @@ def test_toml_round_trip_and_units_in_keys(tmp_path):
 )
 def test_bad_imu_toml_names_field_and_value(text, msg):
     with pytest.raises(ValueError) as e:
-        se.loads(text)
+        imu_files.loads(text)
     assert msg in str(e.value)

@@ -3,19 +3,21 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from aligncore import earth, frames, imu, scheme, sensor_errors as se, simulate, strapdown, units
+from aligncore import units
+from aligncore.physics import earth, frames, motion, scheme, signals, strapdown
+from aligncore.physics import sensor_errors as se
 
 SITE = earth.site()
 N600 = 60000
 
 
 def _truth(name, euler=(0.0, 0.0, 0.0)):
-    return simulate.Truth(scheme.to_profile(scheme.preset(name)), SITE, frames.euler_to_dcm(jnp.asarray(euler)))
+    return motion.Truth(scheme.to_profile(scheme.preset(name)), SITE, frames.euler_to_dcm(jnp.asarray(euler)))
 
 
 @pytest.mark.parametrize("name", ["static", "two-position", "three-position", "rotation"])
 def test_error_free_imu_reproduces_truth(name):
-    rec = simulate.free_run(_truth(name, (0.02, -0.03, 0.7)), se.preset("ideal"), jax.random.PRNGKey(0), jnp.zeros(3), n_samples=N600)
+    rec = motion.free_run(_truth(name, (0.02, -0.03, 0.7)), se.preset("ideal"), jax.random.PRNGKey(0), jnp.zeros(3), n_samples=N600)
     assert rec.t_s.shape == (600,)
     assert float(jnp.max(jnp.abs(units.rad_to_arcsec(rec.phi_rad)))) < 0.01
     assert float(jnp.max(jnp.abs(rec.v_n_mps))) < 1e-3
@@ -24,8 +26,8 @@ def test_error_free_imu_reproduces_truth(name):
 def test_error_free_multi_axis_scheme_reproduces_truth():
     s = scheme.make_scheme("xz", [scheme.Dwell(10.0), scheme.rotate("x", 1.2, 6.0), scheme.Dwell(5.0),
                                   scheme.rotate("y", -2.0, 8.0, 2.0), scheme.rotate("z", 3.0, 6.0), scheme.Dwell(5.0)])
-    truth = simulate.Truth(scheme.to_profile(s), SITE, frames.euler_to_dcm(jnp.array([0.1, 0.2, -1.0])))
-    rec = simulate.free_run(truth, se.preset("ideal"), jax.random.PRNGKey(0), jnp.zeros(3), n_samples=4000)
+    truth = motion.Truth(scheme.to_profile(s), SITE, frames.euler_to_dcm(jnp.array([0.1, 0.2, -1.0])))
+    rec = motion.free_run(truth, se.preset("ideal"), jax.random.PRNGKey(0), jnp.zeros(3), n_samples=4000)
     assert float(jnp.max(jnp.abs(units.rad_to_arcsec(rec.phi_rad)))) < 0.01
     assert float(jnp.max(jnp.abs(rec.v_n_mps))) < 1e-3
 
@@ -33,16 +35,16 @@ def test_error_free_multi_axis_scheme_reproduces_truth():
 def test_ideal_increments_integrate_the_closed_form_rates():
     truth = _truth("two-position")
     t_end, dt = 300.0, 0.01
-    dth, dv = imu.ideal_increments(truth.profile, SITE, truth.c_n_b, t_end, dt)
+    dth, dv = signals.ideal_increments(truth.profile, SITE, truth.c_n_b, t_end, dt)
     ts = jnp.linspace(t_end - dt, t_end, 2001)
-    w, f = imu.ideal_rates(truth.profile, SITE, truth.c_n_b, ts)
+    w, f = signals.ideal_rates(truth.profile, SITE, truth.c_n_b, ts)
     np.testing.assert_allclose(dth, jnp.trapezoid(w, ts, axis=0), rtol=1e-7)
     np.testing.assert_allclose(dv, jnp.trapezoid(f, ts, axis=0), rtol=1e-7)
 
 
 def test_z_gyro_bias_drifts_azimuth_six_arcsec_in_600_s():
     spec = se.make_spec(fixed=True, gyro_bias_dph=[0.0, 0.0, 0.01])
-    rec = simulate.free_run(_truth("static"), spec, jax.random.PRNGKey(0), jnp.zeros(3), n_samples=N600)
+    rec = motion.free_run(_truth("static"), spec, jax.random.PRNGKey(0), jnp.zeros(3), n_samples=N600)
     phi_u = units.rad_to_arcsec(float(rec.phi_rad[-1, 2]))
     assert phi_u == pytest.approx(-6.0, abs=0.01)
 
@@ -58,19 +60,19 @@ def test_feedback_correction_removes_the_error():
 
 def test_compile_once_for_any_parameter_values():
     spec = se.preset("ideal")
-    a = simulate.Truth(scheme.to_profile(scheme.preset("three-position")), SITE, jnp.eye(3))
+    a = motion.Truth(scheme.to_profile(scheme.preset("three-position")), SITE, jnp.eye(3))
     p2 = scheme.to_profile(scheme.make_scheme("3p", [scheme.Dwell(100.0), scheme.rotate("z", 2.0, 20.0), scheme.Dwell(360.0),
                                                      scheme.rotate("x", -1.0, 5.0), scheme.Dwell(115.0)]))
-    b = simulate.Truth(p2, SITE, frames.euler_to_dcm(jnp.array([0.0, 0.0, 1.0])))
-    simulate.free_run(a, spec, jax.random.PRNGKey(0), jnp.zeros(3), n_samples=2000)
-    n0 = simulate.free_run._cache_size()
-    simulate.free_run(b, spec, jax.random.PRNGKey(1), jnp.ones(3) * 1e-3, n_samples=2000)
-    assert simulate.free_run._cache_size() == n0
+    b = motion.Truth(p2, SITE, frames.euler_to_dcm(jnp.array([0.0, 0.0, 1.0])))
+    motion.free_run(a, spec, jax.random.PRNGKey(0), jnp.zeros(3), n_samples=2000)
+    n0 = motion.free_run._cache_size()
+    motion.free_run(b, spec, jax.random.PRNGKey(1), jnp.ones(3) * 1e-3, n_samples=2000)
+    assert motion.free_run._cache_size() == n0
 
 
 def test_sample_rate_must_fit_the_run():
     with pytest.raises(ValueError, match="sample_rate_hz: total time 600.005 s is not a whole number"):
-        imu.num_samples(600.005, 100.0)
+        signals.num_samples(600.005, 100.0)
     with pytest.raises(ValueError, match="sample_rate_hz: must be > 0"):
-        imu.num_samples(600.0, 0.0)
-    assert imu.num_samples(600.0, 100.0) == 60000
+        signals.num_samples(600.0, 0.0)
+    assert signals.num_samples(600.0, 100.0) == 60000

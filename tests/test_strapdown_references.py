@@ -45,7 +45,10 @@ import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 from jax import lax  # noqa: E402
 
-from aligncore import earth, strapdown  # noqa: E402
+from aligncore.physics import (
+    earth,  # noqa: E402
+    strapdown,  # noqa: E402
+)
 
 SITE = earth.site()  # 34.2 N, 108.9 E, 400 m
 LAT = float(SITE.lat_rad)
@@ -373,7 +376,7 @@ def test_tilted_constant_rate_turn_on_still_base(coning_sculling):
     rate is below 1 % of the closed-form residual. Also: the increments agree with ``aligncore.imu.ideal_increments``
     on an equivalent one-segment profile (past its ramp) to 4e-19 rad / 4e-17 m/s.
     """
-    from aligncore import imu, scheme
+    from aligncore.physics import scheme, signals
 
     rate, dt, n = TURN_RATE, 0.01, 60000
     k_n, c0 = TURN_K, TURN_C0
@@ -409,7 +412,7 @@ def test_tilted_constant_rate_turn_on_still_base(coning_sculling):
     a_p = c0.T @ k_n
     prof = scheme.Profile(jnp.array([dur]), jnp.array([rate * (dur - tau)]), jnp.array([tau / dur]), jnp.asarray(a_p)[None])
     c_n_b = c0 @ _rot(a_p, rate * tau / 2.0)
-    dth_g, dv_g = imu.ideal_increments(prof, SITE, jnp.asarray(c_n_b), jnp.asarray(tk[:m]), dt)
+    dth_g, dv_g = signals.ideal_increments(prof, SITE, jnp.asarray(c_n_b), jnp.asarray(tk[:m]), dt)
     ok = tk[:m] > tau + dt
     np.testing.assert_allclose(np.asarray(dth_g)[ok], dth[:m][ok], rtol=0, atol=1e-15)
     np.testing.assert_allclose(np.asarray(dv_g)[ok], dv[:m][ok], rtol=0, atol=1e-13)

@@ -64,7 +64,8 @@ PHI0_DEG = (0.5, 0.5, 1.0)  # start error, E N U
 INITIAL_ATTITUDE_SIGMA_DEG = (0.5, 0.5, 1.0)
 INITIAL_VELOCITY_SIGMA_MPS = 0.1
 VELOCITY_NOISE_1HZ_MPS = 0.01
-from make_logs import ERRORS_EDGE as SPEC_EDGE, ERRORS_SI as SPEC_SI  # noqa: E402  (same folder; the logs' error sizes)
+from make_logs import ERRORS_EDGE as SPEC_EDGE  # noqa: E402  (same folder; the logs' error sizes)
+from make_logs import ERRORS_SI as SPEC_SI
 
 
 def rotvec_to_dcm(rv):

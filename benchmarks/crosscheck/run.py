@@ -38,7 +38,15 @@ jax.config.update("jax_enable_x64", True)
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
-from aligncore import align, earth, filter as kf, frames, imu, scheme, sensor_errors, units  # noqa: E402
+from aligncore import filter as kf  # noqa: E402
+from aligncore import units  # noqa: E402
+from aligncore.physics import (
+    earth,  # noqa: E402
+    frames,  # noqa: E402
+    scheme,  # noqa: E402
+    sensor_errors,  # noqa: E402
+    signals,  # noqa: E402
+)
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parents[1]
@@ -75,7 +83,7 @@ def tuning(rate_hz):
 
 
 def run_config(rate_hz):
-    return align.RunConfig(filter=kf.FilterConfig(gyro_sf_axes="", update_hz=rate_hz, covariance="computed",
+    return kf.RunConfig(filter=kf.FilterConfig(gyro_sf_axes="", update_hz=rate_hz, covariance="computed",
                                                   specific_force="gravity", closed_loop=True), fs_hz=FS_HZ)
 
 
@@ -97,13 +105,13 @@ def load_logs(path):
 
 def make_aligncore_log():
     """The aligncore-made log (arrays in the fixture layout, meta)."""
-    setup = align.make_setup(scheme.preset("two-position"), sensor_errors.preset("ideal"), site=site(),
+    setup = kf.make_setup(scheme.preset("two-position"), sensor_errors.preset("ideal"), site=site(),
                              body_euler_rad=(0.0, 0.0, math.radians(AC_YAW_DEG)))
-    cfg = align.RunConfig(filter=kf.FilterConfig(gyro_sf_axes="", update_hz=10.0, covariance="computed"),
+    cfg = kf.RunConfig(filter=kf.FilterConfig(gyro_sf_axes="", update_hz=10.0, covariance="computed"),
                           n_samples=N_SAMPLES, fs_hz=FS_HZ)
-    dth, dv = align.measurements(setup, jax.random.PRNGKey(0), cfg)
-    c = np.asarray(imu.true_c_n_p(setup.truth.profile, setup.truth.c_n_b, jnp.arange(601, dtype=jnp.float64)))
-    t = np.asarray(imu.sample_times_s(N_SAMPLES, FS_HZ, jnp.float64))
+    dth, dv = kf.measurements(setup, jax.random.PRNGKey(0), cfg)
+    c = np.asarray(signals.true_c_n_p(setup.truth.profile, setup.truth.c_n_b, jnp.arange(601, dtype=jnp.float64)))
+    t = np.asarray(signals.sample_times_s(N_SAMPLES, FS_HZ, jnp.float64))
     arrays = {
         "t_s": t,
         f"{AC_CASE}_dtheta_rad": np.asarray(dth, np.float64),
@@ -148,7 +156,7 @@ def final_errors(c_true, c_est):
 
 def aligncore_align(log, rate_hz, phi0_deg=PHI0_DEG):
     tic = time.perf_counter()
-    res = align.align_increments(jnp.asarray(log["dtheta"]), jnp.asarray(log["dv"]), start_c_n_p(log, phi0_deg), site(),
+    res = kf.align_increments(jnp.asarray(log["dtheta"]), jnp.asarray(log["dv"]), start_c_n_p(log, phi0_deg), site(),
                                  tuning(rate_hz), run_config(rate_hz))
     c_est = np.asarray(res.c_n_p[-1])
     wall = time.perf_counter() - tic

@@ -20,10 +20,15 @@ import math
 import jax.numpy as jnp
 import numpy as np
 
-from . import earth, scheme as scheme_mod, validate
+from .. import validate
+from . import earth
+from . import scheme as scheme_mod
 
 _GL_NODES = np.array([-math.sqrt(3.0 / 5.0), 0.0, math.sqrt(3.0 / 5.0)])
+
+
 _GL_WEIGHTS = np.array([5.0 / 9.0, 8.0 / 9.0, 5.0 / 9.0])
+
 
 DEFAULT_RATE_HZ = 100.0
 

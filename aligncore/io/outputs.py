@@ -1,95 +1,26 @@
-"""Scheme comparison studies: run the Monte Carlo of each scheme, tabulate and write results.
-
-Everything written here goes through atomic writes; nothing is written until the inputs
-have been validated.
-"""
+"""TODO"""
 
 import io
 import json
 from pathlib import Path
-from typing import NamedTuple
 
 import numpy as np
 
-from . import align, consistency, earth, filter as kf, montecarlo as mc, scheme as scheme_mod, sensor_errors, units
-from ._atomic import atomic_write_bytes, atomic_write_text
-
-ANGLES = ("pitch", "roll", "yaw")
-PAPER_TABLE_2 = {  # measured standard deviations, arcsec (the paper's Table 2)
-    "two-position": {"pitch": 4.59, "roll": 1.32, "yaw": 20.32},
-    "rotation": {"pitch": 2.19, "roll": 1.58, "yaw": 14.63},
-    "three-position": {"pitch": 3.51, "roll": 2.03, "yaw": 12.83},
-}
-
-
-class StudyResult(NamedTuple):
-    scheme: scheme_mod.Scheme
-    stats: mc.Stats
-    summary: mc.Summary
-    final: dict  # angle -> dict of arcsec figures with 95 % intervals
+from .. import filter as kf
+from .. import units
+from ..physics import earth, sensor_errors
+from ..studies import consistency
+from ..studies import montecarlo as mc
+from ..studies.comparison import filter_sigma_final, noise_limit_arcsec
+from . import imu_files, scheme_files
+from .atomic import atomic_write_bytes, atomic_write_text
 
 
-def final_figures(stats: mc.Stats) -> dict:
-    """Final pitch, roll, yaw error statistics (arcsec) with 95 % confidence intervals."""
-    e = units.rad_to_arcsec(stats.final["euler"])
-    out = {}
-    m, mlo, mhi = mc.mean_ci(e)
-    s, slo, shi = mc.sigma_ci(e)
-    r, rlo, rhi = mc.rms_ci(e)
-    for i, a in enumerate(ANGLES):
-        out[a] = {"mean": m[i], "mean_ci95": [mlo[i], mhi[i]], "std": s[i], "std_ci95": [slo[i], shi[i]],
-                  "rms": r[i], "rms_ci95": [rlo[i], rhi[i]]}
-    return {a: {k: (float(v) if not isinstance(v, list) else [float(x) for x in v]) for k, v in d.items()} for a, d in out.items()}
-
-
-def run_study(sch, spec, site, tuning, cfg: align.RunConfig, runs, seed, chunk_size=1000, n_devices=1,
-              run_start=None, run_stop=None, progress=None, on_block=None, done_blocks=None) -> StudyResult:
-    setup = align.make_setup(sch, spec, site=site, tuning=tuning)
-    stats = mc.simulate(setup, cfg, runs, seed, chunk_size, run_start, run_stop, n_devices, progress, on_block, done_blocks)
-    return StudyResult(sch, stats, mc.summarize(stats), final_figures(stats))
-
-
-def filter_sigma_final(summary: mc.Summary) -> dict:
-    s = units.rad_to_arcsec(summary.filter_sigma[-1])
-    return {"phi_E": float(s[0]), "phi_N": float(s[1]), "phi_U": float(s[2])}
-
-
-def format_table(results) -> str:
-    """A table like the paper's Table 2: final sigma (arcsec) with 95 % intervals, per scheme."""
-    lines = []
-    head = f"{'scheme':<18}{'runs':>7}  " + "  ".join(f"{a + ' sigma [arcsec]':^26}" for a in ANGLES) + f"  {'filter sigma U':>14}"
-    lines.append(head)
-    lines.append("-" * len(head))
-    for r in results:
-        cells = []
-        for a in ANGLES:
-            f = r.final[a]
-            cells.append(f"{f['std']:8.2f} [{f['std_ci95'][0]:6.2f},{f['std_ci95'][1]:7.2f}]  ")
-        fs = filter_sigma_final(r.summary)["phi_U"]
-        lines.append(f"{r.scheme.name:<18}{r.summary.count:>7}  " + "".join(f"{c:^28}" for c in cells) + f"{fs:12.2f}")
-    lines.append("")
-    lines.append("filter consistency (a consistent filter: mean NEES = dof, inside its 95 % band at ~95 % of records):")
-    for r in results:
-        n = r.summary.mean["error"].shape[-1]
-        c = consistency.report(r.summary, n)
-        h = consistency.health_report(r.stats.health)
-        cells = [f"{k} {v['mean_final']:.2f} (dof {v['dof']}, inside {100 * v['fraction_inside']:.0f} %)" for k, v in c.items()]
-        lines.append(f"  {r.scheme.name}: " + "; ".join(cells)
-                     + f"; P min eigenvalue {h['min_eigenvalue']:.2e}, asymmetry {h['max_asymmetry']:.1e}, NaN {h['nan']}")
-    paper = [r for r in results if r.scheme.name in PAPER_TABLE_2]
-    if paper:
-        lines.append("")
-        lines.append("paper's measured Table 2 (10 runs each): " + "; ".join(
-            f"{r.scheme.name} pitch {PAPER_TABLE_2[r.scheme.name]['pitch']}, roll {PAPER_TABLE_2[r.scheme.name]['roll']}, yaw {PAPER_TABLE_2[r.scheme.name]['yaw']}"
-            for r in paper))
-    return "\n".join(lines)
-
-
-def settings_dict(spec, site, tuning: kf.FilterTuning, cfg: align.RunConfig, runs, seed, chunk_size, n_devices, imu_name):
+def settings_dict(spec, site, tuning: kf.FilterTuning, cfg: kf.RunConfig, runs, seed, chunk_size, n_devices, imu_name):
     f = cfg.filter
     return {
         "imu": imu_name,
-        "imu_spec": sensor_errors.spec_to_dict(spec),
+        "imu_spec": imu_files.spec_to_dict(spec),
         "site": {"latitude_deg": units.rad_to_deg(float(site.lat_rad)), "longitude_deg": units.rad_to_deg(float(site.lon_rad)),
                  "height_m": float(site.height_m)},
         "filter": {"states": kf.state_names(f), "update_hz": f.update_hz, "closed_loop": f.closed_loop, "covariance": f.covariance,
@@ -97,8 +28,8 @@ def settings_dict(spec, site, tuning: kf.FilterTuning, cfg: align.RunConfig, run
                    "initial_attitude_sigma_deg": units.rad_to_deg(np.asarray(tuning.initial_attitude_sigma_rad)).tolist(),
                    "initial_velocity_sigma_mps": np.asarray(tuning.initial_velocity_sigma_mps).tolist(),
                    "velocity_noise_mps": np.asarray(tuning.velocity_noise_mps).tolist(),
-                   "filter_imu_spec": sensor_errors.spec_to_dict(tuning.spec)},
-        "initial_attitude_error_deg": list(align.kf.PAPER_INITIAL_ATTITUDE_ERROR_DEG),
+                   "filter_imu_spec": imu_files.spec_to_dict(tuning.spec)},
+        "initial_attitude_error_deg": list(kf.PAPER_INITIAL_ATTITUDE_ERROR_DEG),
         "sample_rate_hz": cfg.fs_hz,
         "record_rate_hz": cfg.record_hz,
         "alignment_time_s": cfg.n_samples / cfg.fs_hz,
@@ -118,7 +49,7 @@ def summary_json(results, settings, noise_limit_arcsec) -> str:
             "run_ids": [int(r.stats.final_ids.min()), int(r.stats.final_ids.max()) + 1],
             "final_arcsec": r.final,
             "filter_sigma_final_arcsec": filter_sigma_final(r.summary),
-            "scheme": scheme_mod.to_dict(r.scheme),
+            "scheme": scheme_files.to_dict(r.scheme),
             "distance_from_noise_limit_arcsec": r.final["yaw"]["std"] - noise_limit_arcsec,
             "consistency": consistency.report(r.summary, len(settings["filter"]["states"])),
             "covariance_health": consistency.health_report(r.stats.health),
@@ -187,18 +118,9 @@ def _stats_from_npz(z, p):
     )
 
 
-def noise_limit_arcsec(spec, site, time_s) -> float:
-    from . import analysis
-
-    g = float(earth.gravity(site.lat_rad, site.height_m))
-    arw = float(np.sqrt(np.mean(np.asarray(spec.gyro_arw_radpsrs) ** 2)))
-    vrw = float(np.sqrt(np.mean(np.asarray(spec.accel_vrw_mpsrs) ** 2)))
-    return units.rad_to_arcsec(float(analysis.noise_limited_azimuth_sigma(arw, vrw, time_s, site.lat_rad, g)))
-
-
 def write_outputs(out_dir: Path, results, settings, fcfg, figures=True):
     """summary.json, curves.npz and the figures into ``out_dir`` (created), atomically per file."""
-    from . import plots
+    from ..studies import plots
 
     lim = noise_limit_arcsec(sensor_errors.make_spec(**{k: v for k, v in settings["imu_spec"].items() if k != "fixed"}),
                              earth.site(settings["site"]["latitude_deg"], settings["site"]["longitude_deg"], settings["site"]["height_m"]),

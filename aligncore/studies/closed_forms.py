@@ -17,7 +17,7 @@ Functions named after an equation reproduce that equation as printed and say so.
 
 import jax.numpy as jnp
 
-from .earth import OMEGA_IE_RADPS
+from ..physics.earth import OMEGA_IE_RADPS
 
 
 def _sin_over(x):
@@ -32,9 +32,6 @@ def _one_minus_cos_over(x):
 
 def _horizontal_earth_rate(lat_rad):
     return OMEGA_IE_RADPS * jnp.cos(lat_rad)
-
-
-# --- classic limits -------------------------------------------------------------------
 
 
 def level_limit(accel_bias_e_mps2, accel_bias_n_mps2, g_mps2):
@@ -78,9 +75,6 @@ def noise_limited_azimuth_sigma(arw_radpsrs, vrw_mpsrs, time_s, lat_rad, g_mps2)
     gyro = arw_radpsrs / jnp.sqrt(time_s)
     accel = 4.0 * vrw_mpsrs / (g_mps2 * time_s**1.5)
     return jnp.sqrt(gyro**2 + accel**2) / _horizontal_earth_rate(lat_rad)
-
-
-# --- Sec. 3.1.1: constant gyro bias -----------------------------------------------------
 
 
 def equivalent_east_drift_rotation(eps_x_radps, rate_radps, rotation_time_s):
@@ -151,9 +145,6 @@ def rotation_azimuth_error(eps_x_radps, eps_y_radps, rate_radps, time_s, lat_rad
     )
 
 
-# --- Sec. 3.1.2: gyro scale factor ------------------------------------------------------
-
-
 def scale_factor_attitude_error(dkgx, dkgy, dkgz, rate_radps, t_s, lat_rad):
     """Paper Eq. 16 as typeset: attitude error (rad, ENU, shape (..., 3)) from gyro scale-factor errors.
 
@@ -208,9 +199,6 @@ def rotation_scale_factor_swing(dkgz, angle_rad):
     one; 30 ppm over 360 deg gives 38.88 arcsec.
     """
     return dkgz * jnp.abs(angle_rad)
-
-
-# --- Sec. 3.1.3: gyro misalignment ------------------------------------------------------
 
 
 def misalignment_gyro_error_n(gxy, gyx, gxz, gyz, gzx, gzy, rate_radps, t_s, lat_rad):

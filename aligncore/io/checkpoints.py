@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ._atomic import atomic_write_bytes, atomic_write_text
+from .atomic import atomic_write_bytes, atomic_write_text
 
 PARTIAL = ".partial"
 

@@ -19,14 +19,13 @@ differentiable in the durations, angles and ramp fractions held by :class:`Profi
 """
 
 import math
-from pathlib import Path
 from typing import NamedTuple
 
 import jax.numpy as jnp
 import numpy as np
 
-from . import _toml, frames, units, validate
-from ._atomic import atomic_write_text
+from .. import units, validate
+from . import frames
 
 AXES = ("x", "y", "z")
 
@@ -211,8 +210,6 @@ def table_angles(profile: Profile, t):
     return segment_angles(profile, t) @ profile.axis
 
 
-# ---------------------------------------------------------------- presets
-
 PAPER_ROTATION_TIME_S = 10.0
 
 
@@ -256,95 +253,3 @@ def preset(name: str, total_s: float = 600.0) -> Scheme:
         "rotation": lambda: _rotation(t),
     }[name]()
     return make_scheme(name, segs)
-
-
-# ---------------------------------------------------------------- TOML
-
-_DWELL_KEYS = ("kind", "duration")
-_ROTATE_KEYS = ("kind", "axis", "angle_deg", "duration", "ramp")
-
-
-def from_dict(data, where="scheme") -> Scheme:
-    """Scheme from the TOML layout (see README); every key and value is checked."""
-    if not isinstance(data, dict):
-        raise ValueError(f"{where}: expected a table, got {data!r}")
-    validate.known_keys(where, data, ("name", "segments"))
-    name = data.get("name", "scheme")
-    segs = data.get("segments")
-    if not isinstance(segs, list) or not segs:
-        raise ValueError(f"{where}.segments: expected a non-empty array of tables, got {segs!r}")
-    out = []
-    for i, s in enumerate(segs):
-        f = f"segments[{i}]"
-        if not isinstance(s, dict):
-            raise ValueError(f"{f}: expected a table, got {s!r}")
-        kind = s.get("kind")
-        validate.one_of(f"{f}.kind", kind, ("dwell", "rotate"))
-        if kind == "dwell":
-            validate.known_keys(f, s, _DWELL_KEYS)
-            if "duration" not in s:
-                raise ValueError(f"{f}.duration: missing")
-            out.append(dwell(s["duration"], field=f"{f}.duration"))
-        else:
-            validate.known_keys(f, s, _ROTATE_KEYS)
-            for k in ("axis", "angle_deg", "duration"):
-                if k not in s:
-                    raise ValueError(f"{f}.{k}: missing")
-            ang = validate.number(f"{f}.angle_deg", s["angle_deg"])
-            out.append(rotate(s["axis"], units.deg_to_rad(ang), s["duration"], s.get("ramp"), field=f))
-    return make_scheme(name, out)
-
-
-def to_dict(scheme: Scheme) -> dict:
-    segs = []
-    for s in scheme.segments:
-        if isinstance(s, Dwell):
-            segs.append({"kind": "dwell", "duration": s.duration_s})
-        else:
-            segs.append(
-                {"kind": "rotate", "axis": s.axis, "angle_deg": units.rad_to_deg(s.angle_rad),
-                 "duration": s.duration_s, "ramp": s.ramp_s}
-            )
-    return {"name": scheme.name, "segments": segs}
-
-
-def loads(text: str, where="scheme") -> Scheme:
-    return from_dict(_toml.parse(text, where), where)
-
-
-def load(path) -> Scheme:
-    return loads(*_toml.read(path, "scheme"))
-
-
-def dumps(scheme: Scheme) -> str:
-    d = to_dict(scheme)
-    lines = [f"name = {_toml_str(d['name'])}"]
-    units_note = {"duration": "  # s", "ramp": "  # s", "angle_deg": "  # deg"}
-    for seg in d["segments"]:
-        lines += ["", "[[segments]]"]
-        for k, v in seg.items():
-            val = _toml_str(v) if isinstance(v, str) else repr(float(v))
-            lines.append(f"{k} = {val}{units_note.get(k, '')}")
-    return "\n".join(lines) + "\n"
-
-
-def save(scheme: Scheme, path) -> None:
-    """Write ``scheme`` as TOML atomically (never leaves a half-written file)."""
-    atomic_write_text(path, dumps(scheme))
-
-
-def _toml_str(s: str) -> str:
-    return '"' + s.replace("\\", "\\\\").replace('"', '\\"') + '"'
-
-
-def resolve(spec: str, total_s: float | None = None) -> Scheme:
-    """A preset name or a path to a scheme TOML file; with ``total_s`` a preset is scaled to
-    it and a file must sum to it (ValueError otherwise)."""
-    if spec in PRESET_DOCS:
-        return preset(spec) if total_s is None else preset(spec, total_s)
-    if spec.endswith(".toml") or Path(spec).exists():
-        s = load(spec)
-        if total_s is not None and abs(total_time_s(s) - total_s) > 1e-9 * total_s:
-            raise ValueError(f"alignment_time_s: scheme {spec!r} lasts {total_time_s(s):g} s, not the requested {total_s:g} s")
-        return s
-    raise ValueError(f"scheme: {spec!r} is neither a preset ({', '.join(PRESET_DOCS)}) nor a TOML file")

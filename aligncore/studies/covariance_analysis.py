@@ -24,7 +24,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from . import align, filter as kf
+from .. import filter as kf
 
 FULL_TRUTH = kf.FilterConfig(gyro_sf_axes="xyz", gyro_misalignment=True, gyro_markov=True, accel_sf=True, accel_misalignment=True)
 
@@ -95,12 +95,12 @@ def _truth_initial(spec, phi0_rad, tcfg=FULL_TRUTH):
 
 
 @partial(jax.jit, static_argnames=("cfg", "checkpoint"))
-def analyse(setup: align.AlignSetup, cfg: align.RunConfig, checkpoint: bool = True) -> Analysis:
+def analyse(setup: kf.AlignSetup, cfg: kf.RunConfig, checkpoint: bool = True) -> Analysis:
     """The covariance analysis of ``setup`` (nominal attitude; truth errors from ``setup.truth_spec``,
     filter from ``setup.tuning`` and ``cfg.filter``). ``checkpoint`` bounds reverse-mode memory
     by recomputing each filter step."""
     fcfg, tcfg = cfg.filter, FULL_TRUTH
-    k, m_rec, n_rec = align.steps(cfg)
+    k, m_rec, n_rec = kf.steps(cfg)
     dt = 1.0 / cfg.fs_hz
     truth, tuning, spec = setup.truth, setup.tuning, setup.truth_spec
     dtype = truth.c_n_b.dtype
@@ -109,7 +109,7 @@ def analyse(setup: align.AlignSetup, cfg: align.RunConfig, checkpoint: bool = Tr
     H_t = kf.measurement_matrix(tcfg, dtype)
     R = kf.measurement_noise(tuning, fcfg)
     M = jnp.asarray(embedding(fcfg, tcfg), dtype)
-    D = jnp.diag(jnp.asarray(align._fed_back(fcfg), dtype)) if fcfg.closed_loop else jnp.zeros((n, n), dtype)
+    D = jnp.diag(jnp.asarray(kf._fed_back(fcfg), dtype)) if fcfg.closed_loop else jnp.zeros((n, n), dtype)
     E = jnp.concatenate([jnp.eye(N, dtype=dtype), -M], 1)  # e = x_t - M x_f
     masks = jnp.asarray(_noise_masks(tcfg), dtype)
     s_t = jnp.asarray(kf.state_scale(tcfg), dtype)
@@ -117,10 +117,10 @@ def analyse(setup: align.AlignSetup, cfg: align.RunConfig, checkpoint: bool = Tr
 
     def sample(carry, j):
         mf, mt, qs = carry
-        c, dth, dv = align.nominal_sample(truth, j, dt)
-        F_f, Q_f = align._sample_model(fcfg, tuning.spec, truth.site, c, dth, dv, dt)
+        c, dth, dv = kf.nominal_sample(truth, j, dt)
+        F_f, Q_f = kf._sample_model(fcfg, tuning.spec, truth.site, c, dth, dv, dt)
         mf = kf.accumulate(mf, F_f, Q_f, dt)
-        F_t, Q_t = align._sample_model(tcfg, spec, truth.site, c, dth, dv, dt)
+        F_t, Q_t = kf._sample_model(tcfg, spec, truth.site, c, dth, dv, dt)
         p = kf.transition(F_t, dt)
         mt = p @ mt
         qs = tuple(p @ q @ p.T + Q_t * mask * dt for q, mask in zip(qs, masks))
@@ -154,7 +154,7 @@ def analyse(setup: align.AlignSetup, cfg: align.RunConfig, checkpoint: bool = Tr
         Epsi = E @ psi
         var_const = (Epsi * S0) @ (Epsi * S0).T
         out = (E @ mean * s_t, var_const * s_t[:, None] * s_t[None, :],
-               jnp.stack([jnp.diag(E @ cv @ E.T) for cv in covs]) * s_t**2, align.sigma_si(fcfg, P, s_f))
+               jnp.stack([jnp.diag(E @ cv @ E.T) for cv in covs]) * s_t**2, kf.sigma_si(fcfg, P, s_f))
         return carry, out
 
     P0 = kf.initial_covariance(fcfg, tuning)
@@ -225,16 +225,16 @@ class Smoothed(NamedTuple):
 
 
 @partial(jax.jit, static_argnames=("cfg",))
-def smoothed_sigma(setup: align.AlignSetup, cfg: align.RunConfig) -> Smoothed:
+def smoothed_sigma(setup: kf.AlignSetup, cfg: kf.RunConfig) -> Smoothed:
     """Forward-backward (Rauch-Tung-Striebel) covariance of the filter's model: what an
     estimator that uses the whole record (backtracking) knows at each time. At the end it
     equals the filter's; earlier it can only be smaller."""
     fcfg = cfg.filter
-    k, _, _ = align.steps(cfg)
+    k, _, _ = kf.steps(cfg)
     dtype = setup.truth.c_n_b.dtype
     scale = jnp.asarray(kf.state_scale(fcfg), dtype)
     n_steps = cfg.n_samples // k
-    step = align.riccati_step(setup, cfg)
+    step = kf.riccati_step(setup, cfg)
 
     def filter_step(P, s):
         Pf, (phi, _, Pp) = step(P, s)

@@ -10,8 +10,10 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from . import filter as kf, scheme as scheme_mod, units
-from ._atomic import atomic_write_bytes
+from .. import filter as kf
+from .. import units
+from ..io.atomic import atomic_write_bytes
+from ..physics import scheme as scheme_mod
 
 
 def _save(fig, path):

@@ -12,7 +12,8 @@ The IMU must stand still over the window.
 
 import jax.numpy as jnp
 
-from . import earth, validate
+from .. import validate
+from ..physics import earth
 
 
 def _triad(f, w):

@@ -13,7 +13,9 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-from . import frames, imu, scheme as scheme_mod, sensor_errors, strapdown, validate
+from .. import validate
+from . import frames, sensor_errors, signals, strapdown
+from . import scheme as scheme_mod
 
 
 class Truth(NamedTuple):
@@ -53,14 +55,14 @@ def sample_step(truth: Truth, model: sensor_errors.SensorModel, cfg, dt, carry, 
     """One IMU sample k (1-based): ideal increments at t_k, errors, strapdown update."""
     nav, markov = carry
     t = k * dt
-    dth0, dv0 = imu.ideal_increments(truth.profile, truth.site, truth.c_n_b, t, dt)
+    dth0, dv0 = signals.ideal_increments(truth.profile, truth.site, truth.c_n_b, t, dt)
     dth, dv, markov = sensor_errors.corrupt(model, markov, dth0, dv0, dt, normals)
     nav = strapdown.step(cfg, nav, dth, dv, dt, truth.site)
     return nav, markov
 
 
 @partial(jax.jit, static_argnames=("n_samples", "fs_hz", "record_hz", "cfg"))
-def free_run(truth: Truth, spec, key, phi0_rad, *, n_samples, fs_hz=imu.DEFAULT_RATE_HZ, record_hz=1.0,
+def free_run(truth: Truth, spec, key, phi0_rad, *, n_samples, fs_hz=signals.DEFAULT_RATE_HZ, record_hz=1.0,
              cfg=strapdown.StrapdownConfig()) -> FreeRecord:
     """Free inertial attitude of one IMU started with attitude error ``phi0_rad`` (3,).
 
@@ -72,7 +74,7 @@ def free_run(truth: Truth, spec, key, phi0_rad, *, n_samples, fs_hz=imu.DEFAULT_
     k_const, k_noise = run_keys(key)
     errors = sensor_errors.draw_errors(spec, k_const)
     model = sensor_errors.sensor_model(spec, errors, dt)
-    c0 = frames.apply_attitude_error(imu.true_c_n_p(truth.profile, truth.c_n_b, 0.0), phi0_rad)
+    c0 = frames.apply_attitude_error(signals.true_c_n_p(truth.profile, truth.c_n_b, 0.0), phi0_rad)
     nav = strapdown.init(c0, truth.site)
     dtype = nav.v_n_mps.dtype
 
@@ -87,10 +89,23 @@ def free_run(truth: Truth, spec, key, phi0_rad, *, n_samples, fs_hz=imu.DEFAULT_
         carry, _ = jax.lax.scan(inner, carry, (ks, normals))
         nav = carry[0]
         t = (b + 1) * m * dt
-        c_true = imu.true_c_n_p(truth.profile, truth.c_n_b, t)
+        c_true = signals.true_c_n_p(truth.profile, truth.c_n_b, t)
         c_est = strapdown.c_n_p(nav)
         out = (t, frames.attitude_error(c_true, c_est), frames.euler_error(c_true, c_est), nav.v_n_mps)
         return carry, out
 
     _, (t, phi, eul, v) = jax.lax.scan(block, (nav, errors.markov0_radps), jnp.arange(n_samples // m))
     return FreeRecord(t, phi, eul, v)
+
+
+def truth_samples(truth: Truth, model: sensor_errors.SensorModel, markov, j, normals, dt):
+    """Measured increments (k, 3), (k, 3) of samples ``j`` (k,) (1-based) and the next Markov state."""
+    dth0, dv0 = signals.ideal_increments(truth.profile, truth.site, truth.c_n_b, j * dt, dt)
+
+    def one(mk, ys):
+        a, b, z = ys
+        dth, dv, mk = sensor_errors.corrupt(model, mk, a, b, dt, z)
+        return mk, (dth, dv)
+
+    markov, (dth, dv) = jax.lax.scan(one, markov, (dth0, dv0, normals))
+    return dth, dv, markov

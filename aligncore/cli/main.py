@@ -16,7 +16,7 @@ def _floats(field, text, n):
     parts = text.split(",")
     if len(parts) != n:
         raise CliError(f"{field}: expected {n} comma-separated numbers, got {text!r}")
-    from . import validate
+    from .. import validate
 
     return [validate.number(f"{field}[{i}]", p) for i, p in enumerate(parts)]
 
@@ -29,7 +29,7 @@ def _add_site(p):
 
 def _site(args, alignment=True):
     """The validated site; for an alignment also checked against the pole distance."""
-    from . import earth
+    from ..physics import earth
 
     s = earth.site(args.lat, args.lon, args.height)
     return earth.check_alignment_latitude(s) if alignment else s
@@ -41,15 +41,17 @@ def cmd_simulate(args):
     import jax.numpy as jnp
     import numpy as np
 
-    from . import frames, imu, scheme, sensor_errors, simulate, units
+    from .. import units
+    from ..io import imu_files, scheme_files
+    from ..physics import frames, motion, scheme, signals
 
-    sch = scheme.check_rate_limit(scheme.resolve(args.scheme), args.rate_limit)
-    spec = sensor_errors.resolve(args.imu)
+    sch = scheme.check_rate_limit(scheme_files.resolve(args.scheme), args.rate_limit)
+    spec = imu_files.resolve(args.imu)
     site = _site(args, alignment=False)
     att = np.radians(_floats("attitude", args.attitude, 3))
-    n = imu.num_samples(scheme.total_time_s(sch), args.rate)
-    truth = simulate.Truth(scheme.to_profile(sch), site, frames.euler_to_dcm(jnp.asarray(att)))
-    rec = simulate.free_run(truth, spec, jax.random.PRNGKey(args.seed), jnp.zeros(3), n_samples=n, fs_hz=args.rate)
+    n = signals.num_samples(scheme.total_time_s(sch), args.rate)
+    truth = motion.Truth(scheme.to_profile(sch), site, frames.euler_to_dcm(jnp.asarray(att)))
+    rec = motion.free_run(truth, spec, jax.random.PRNGKey(args.seed), jnp.zeros(3), n_samples=n, fs_hz=args.rate)
     phi = units.rad_to_arcsec(np.asarray(rec.phi_rad))
     eul = units.rad_to_arcsec(np.asarray(rec.euler_err_rad))
     v = np.asarray(rec.v_n_mps)
@@ -64,7 +66,7 @@ def cmd_simulate(args):
 
 
 def _add_rate_limit(p):
-    from .scheme import DEFAULT_RATE_LIMIT_DPS
+    from ..physics.scheme import DEFAULT_RATE_LIMIT_DPS
 
     p.add_argument("--rate-limit", type=float, default=DEFAULT_RATE_LIMIT_DPS,
                    help="turntable peak rate limit, deg/s (default 36: the paper's 180 deg in 10 s); faster turns are refused")
@@ -77,7 +79,11 @@ def _add_filter(p):
     p.add_argument("--filter", default="13", choices=tuple(FILTERS),
                    help="12-state, the paper's 13-state (z-gyro scale factor), or full (all gyro scale factors and misalignments)")
     p.add_argument("--update-hz", type=float, default=10.0, help="filter update rate, Hz (default 10)")
-    from .filter import DEFAULT_INITIAL_VELOCITY_SIGMA_MPS, DEFAULT_VELOCITY_NOISE_MPS, SPECIFIC_FORCE_MODELS
+    from ..filter import (
+        DEFAULT_INITIAL_VELOCITY_SIGMA_MPS,
+        DEFAULT_VELOCITY_NOISE_MPS,
+        SPECIFIC_FORCE_MODELS,
+    )
 
     p.add_argument("--velocity-noise", type=float, default=DEFAULT_VELOCITY_NOISE_MPS,
                    help=f"velocity measurement sigma per update, m/s (default {DEFAULT_VELOCITY_NOISE_MPS:g}: a simulated still base; "
@@ -90,7 +96,7 @@ def _add_filter(p):
 
 
 def _filter_config(args, covariance="nominal"):
-    from . import filter as kf
+    from .. import filter as kf
 
     full = args.filter == "full"
     return kf.check_config(kf.FilterConfig(gyro_sf_axes=FILTERS[args.filter], gyro_misalignment=full,
@@ -100,7 +106,7 @@ def _filter_config(args, covariance="nominal"):
 
 def _tuning(args, spec):
     """The filter tuning of the options of :func:`_add_filter` for the IMU spec ``spec``."""
-    from . import filter as kf
+    from .. import filter as kf
 
     return kf.make_tuning(spec, velocity_noise_mps=args.velocity_noise, initial_velocity_sigma_mps=args.initial_velocity_sigma)
 
@@ -137,35 +143,37 @@ def _progress(name):
 
 def cmd_compare(args):
     """Monte Carlo of several schemes with the same IMU; Table-2-like summary and figures."""
+    import json
     from pathlib import Path
 
-    import json
+    from .. import filter as kf
+    from ..io import checkpoints, imu_files, outputs, scheme_files
+    from ..physics import scheme, signals
+    from ..studies import comparison
 
-    from . import align, checkpoints, filter as kf, imu, report, scheme, sensor_errors
-
-    out = report.check_out_dir(args.out)
+    out = outputs.check_out_dir(args.out)
     runs = _positive_int("runs", args.runs)
     start, stop = _run_range(args.run_range, runs)
     names = [n.strip() for n in args.schemes.split(",") if n.strip()]
     if not names:
         raise CliError(f"schemes: expected a comma-separated list, got {args.schemes!r}")
     t_align = None if args.time is None else float(args.time)
-    schemes = [scheme.check_rate_limit(scheme.resolve(n, t_align), args.rate_limit) for n in names]
+    schemes = [scheme.check_rate_limit(scheme_files.resolve(n, t_align), args.rate_limit) for n in names]
     totals = sorted(scheme.total_time_s(s) for s in schemes)
     if totals[-1] - totals[0] > 1e-6 * totals[-1]:
         raise CliError(f"schemes: all schemes must last the same time, got {totals} s")
     totals = {totals[-1]}
-    spec = sensor_errors.resolve(args.imu)
+    spec = imu_files.resolve(args.imu)
     site = _site(args)
     fcfg = _filter_config(args, args.covariance)
     tuning = _tuning(args, spec)
-    n = imu.num_samples(totals.pop(), args.rate)
-    cfg = align.RunConfig(filter=fcfg, n_samples=n, fs_hz=args.rate)
-    align.steps(cfg)
-    align.check_start(align.make_setup(schemes[0], spec, site=site, tuning=tuning), cfg)  # before the output folder is touched
-    settings = report.settings_dict(spec, site, tuning, cfg, runs, args.seed, args.chunk, args.devices, args.imu)
+    n = signals.num_samples(totals.pop(), args.rate)
+    cfg = kf.RunConfig(filter=fcfg, n_samples=n, fs_hz=args.rate)
+    kf.steps(cfg)
+    kf.check_start(kf.make_setup(schemes[0], spec, site=site, tuning=tuning), cfg)  # before the output folder is touched
+    settings = outputs.settings_dict(spec, site, tuning, cfg, runs, args.seed, args.chunk, args.devices, args.imu)
     study = {k: v for k, v in settings.items() if k not in ("chunk_size", "devices")}
-    study.update(schemes=[scheme.to_dict(s) for s in schemes], run_range=[start, stop])
+    study.update(schemes=[scheme_files.to_dict(s) for s in schemes], run_range=[start, stop])
     out.mkdir(parents=True, exist_ok=True)
     root = checkpoints.start(out, json.loads(json.dumps(study)), args.resume)
     results = []
@@ -174,13 +182,13 @@ def cmd_compare(args):
             done = checkpoints.load(root, i)
             print(f"{s.name}: {runs if start is None else stop - start} runs"
                   + (f" ({sum(p['count'] for p in done.values())} resumed)" if done else ""), file=sys.stderr, flush=True)
-            results.append(report.run_study(s, spec, site, tuning, cfg, runs, args.seed, args.chunk, args.devices, start, stop,
+            results.append(comparison.run_study(s, spec, site, tuning, cfg, runs, args.seed, args.chunk, args.devices, start, stop,
                                             progress=_progress(s.name), on_block=checkpoints.saver(root, i), done_blocks=done))
     except KeyboardInterrupt:
         print(f"aligncore compare: interrupted; finished blocks are kept in {root}; run again with --resume", file=sys.stderr)
         return 130
-    print(report.format_table(results))
-    written = report.write_outputs(Path(out), results, settings, fcfg, figures=not args.no_figures)
+    print(comparison.format_table(results))
+    written = outputs.write_outputs(Path(out), results, settings, fcfg, figures=not args.no_figures)
     checkpoints.finish(root)
     print(f"wrote {', '.join(written)} to {out}")
     return 0
@@ -189,36 +197,38 @@ def cmd_compare(args):
 def cmd_align(args):
     """Align a recorded IMU log (CSV) and write its attitude."""
     import json
-    from pathlib import Path
 
     import numpy as np
 
-    from . import align, consistency, filter as kf, logs, report, sensor_errors, units
-    from ._atomic import atomic_write_text
+    from .. import filter as kf
+    from .. import units
+    from ..io import imu_files, log_writers, logs, outputs
+    from ..io.atomic import atomic_write_text
+    from ..studies import consistency
 
-    out = report.check_out_dir(args.out)
+    out = outputs.check_out_dir(args.out)
     if args.coarse == (args.initial_attitude is not None):
         raise CliError("initial-attitude: give exactly one of --initial-attitude pitch,roll,yaw or --coarse")
-    spec = sensor_errors.resolve(args.imu)
+    spec = imu_files.resolve(args.imu)
     site = _site(args)
     fcfg = _filter_config(args, "computed")
-    per_record = align.steps_per_record(fcfg.update_hz, args.record_hz)
+    per_record = kf.steps_per_record(fcfg.update_hz, args.record_hz)
     log = logs.read_imu_csv(args.log, gaps=args.gaps)
     tuning = _tuning(args, spec)
-    cfg = align.RunConfig(filter=fcfg)
+    cfg = kf.RunConfig(filter=fcfg)
     init = None if args.coarse else np.radians(_floats("initial-attitude", args.initial_attitude, 3))
     auto = None
     if args.tuning == "auto":
-        res, tuning, auto = align.align_log_auto(log, site, tuning, cfg, initial_euler_rad=init, coarse_window_s=args.coarse_window)
+        res, tuning, auto = kf.align_log_auto(log, site, tuning, cfg, initial_euler_rad=init, coarse_window_s=args.coarse_window)
     else:
-        res = align.align_log(log, site, tuning, cfg, initial_euler_rad=init, coarse_window_s=args.coarse_window)
-    mean_nis, nis_warning = align.nis_warning(res, tuning)
+        res = kf.align_log(log, site, tuning, cfg, initial_euler_rad=init, coarse_window_s=args.coarse_window)
+    mean_nis, nis_warning = kf.nis_warning(res, tuning)
     t = np.asarray(res.t_s)
     eul = np.asarray(res.euler_rad)
     sig = np.asarray(res.euler_sigma_rad)
-    keep = align.record_rows(len(t), per_record)
+    keep = kf.record_rows(len(t), per_record)
     out.mkdir(parents=True, exist_ok=True)
-    logs.write_attitude_csv(out / "attitude.csv", t[keep], eul[keep], sig[keep])
+    log_writers.write_attitude_csv(out / "attitude.csv", t[keep], eul[keep], sig[keep])
     frame = "body" if log.table_rad is not None else "imu"
     timing = logs.timing_summary(log)
     timing.update(gaps_mode=args.gaps, record_hz=args.record_hz, attitude_rows=int(keep.size))
@@ -236,7 +246,7 @@ def cmd_align(args):
                    "initial_velocity_sigma_mps": np.asarray(tuning.initial_velocity_sigma_mps).tolist()},
         "covariance_health": consistency.health_report(res.health),
         "nis": {"mean": float(np.mean(np.asarray(res.nis))), "mean_after_settling": mean_nis,
-                "settling_s": align.AUTO_TUNING_SETTLE_S, "consistent_mean": 3.0, "warning": nis_warning,
+                "settling_s": kf.AUTO_TUNING_SETTLE_S, "consistent_mean": 3.0, "warning": nis_warning,
                 "note": "mean over the updates; well above 3: the IMU spec or the velocity noise is too optimistic for this log"},
         "tuning": {"mode": args.tuning} if auto is None else {
             "mode": "auto", "velocity_noise_mps_per_pass": auto.velocity_noise_mps, "mean_nis_per_pass": auto.mean_nis,
@@ -265,9 +275,11 @@ def cmd_merge(args):
     import json
     from pathlib import Path
 
-    from . import montecarlo as mc, report, scheme
+    from ..io import outputs, scheme_files
+    from ..studies import comparison
+    from ..studies import montecarlo as mc
 
-    out = report.check_out_dir(args.out)
+    out = outputs.check_out_dir(args.out)
     parts = [Path(d) for d in args.dirs]
     summaries, curves = [], []
     for d in parts:
@@ -276,7 +288,7 @@ def cmd_merge(args):
             summaries.append(json.loads(f.read_text()))
         except (OSError, json.JSONDecodeError) as e:
             raise CliError(f"merge: {str(f)!r}: cannot read ({e})") from None
-        curves.append(report.read_curves(d / "curves.npz"))
+        curves.append(outputs.read_curves(d / "curves.npz"))
     free = ("noise_limit_yaw_sigma_arcsec", "chunk_size", "devices")  # do not change any run
     settings = dict(summaries[0]["settings"])
     for d, s in zip(parts[1:], summaries[1:]):
@@ -290,23 +302,23 @@ def cmd_merge(args):
     results = []
     for name, entry in summaries[0]["schemes"].items():
         stats = mc.merge([c[name] for c in curves])
-        sch = scheme.from_dict(entry["scheme"])
-        results.append(report.StudyResult(sch, stats, mc.summarize(stats), report.final_figures(stats)))
-    from . import filter as kf
+        sch = scheme_files.from_dict(entry["scheme"])
+        results.append(comparison.StudyResult(sch, stats, mc.summarize(stats), comparison.final_figures(stats)))
+    from .. import filter as kf
 
     states = settings["filter"]["states"]
     fcfg = kf.FilterConfig(gyro_sf_axes="".join(n[-1] for n in states if n.startswith("dkg_")),
                            gyro_misalignment=any(n.startswith("gmis") for n in states))
     out.mkdir(parents=True, exist_ok=True)
-    print(report.format_table(results))
-    written = report.write_outputs(out, results, settings, fcfg, figures=not args.no_figures)
+    print(comparison.format_table(results))
+    written = outputs.write_outputs(out, results, settings, fcfg, figures=not args.no_figures)
     print(f"wrote {', '.join(written)} to {out}")
     return 0
 
 
 def cmd_single_errors(args):
     """The paper's Section 3.1: each error term alone, free strapdown and filtered."""
-    from . import single_errors
+    from ..studies import single_errors
 
     cases = None
     if args.case:
@@ -315,7 +327,7 @@ def cmd_single_errors(args):
             raise CliError(f"case: {args.case!r} matches none of: {'; '.join(single_errors.CASES)}")
     schemes = [s.strip() for s in args.schemes.split(",")]
     for s in schemes:
-        from . import scheme
+        from ..physics import scheme
 
         scheme.preset(s)
     print(single_errors.format_rows(single_errors.study(cases, schemes, _site(args))))

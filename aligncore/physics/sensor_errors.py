@@ -19,17 +19,20 @@ N(0, sigma^2) with the run's own PRNG key, or, with ``fixed=True``, take the spe
 values exactly (for single-error studies).
 """
 
-from pathlib import Path
 from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from . import _toml, units, validate
+from .. import units, validate
 
 MIS_ORDER = ("xy", "xz", "yx", "yz", "zx", "zy")
+
+
 _MIS_INDEX = ((0, 1), (0, 2), (1, 0), (1, 2), (2, 0), (2, 1))
+
+
 NOISE_DIM = 9  # standard normals per sample: gyro 3, accelerometer 3, Markov 3
 
 
@@ -81,6 +84,8 @@ SPEC_KEYS = {
     "accel_sf_ppm": ("accel_sf", 3, units.ppm_to_ratio),
     "accel_misalignment_arcsec": ("accel_misalignment_rad", 6, units.arcsec_to_rad),
 }
+
+
 _FROM_SI = {
     "gyro_bias_dph": units.radps_to_dph,
     "gyro_arw_dpsh": units.radpsrs_to_dpsh,
@@ -93,6 +98,7 @@ _FROM_SI = {
     "accel_sf_ppm": units.ratio_to_ppm,
     "accel_misalignment_arcsec": units.rad_to_arcsec,
 }
+
 
 PAPER_TABLE_1 = {
     "gyro_bias_dph": 0.002,
@@ -142,57 +148,12 @@ def make_spec(where="imu", fixed=False, dtype=None, **edge_values) -> ImuSpec:
     return ImuSpec(fixed=jnp.asarray(fixed), **arrs)
 
 
-def spec_to_dict(spec: ImuSpec) -> dict:
-    """Edge-unit dict (the TOML layout) of a spec."""
-    out = {}
-    for key, (field, n, _) in SPEC_KEYS.items():
-        vals = [float(_FROM_SI[key](v)) for v in np.asarray(getattr(spec, field))]
-        out[key] = vals[0] if all(v == vals[0] for v in vals) else vals
-    out["fixed"] = bool(spec.fixed)
-    return out
-
-
 PRESETS = {"paper": PAPER_TABLE_1, "ideal": {}}
 
 
 def preset(name: str, dtype=None) -> ImuSpec:
     validate.one_of("imu", name, tuple(PRESETS))
     return make_spec(where=f"imu preset {name}", dtype=dtype, **PRESETS[name])
-
-
-def loads(text: str, where="imu") -> ImuSpec:
-    data = dict(_toml.parse(text, where))
-    fixed = data.pop("fixed", False)
-    data.pop("name", None)
-    return make_spec(where=where, fixed=fixed, **data)
-
-
-def load(path) -> ImuSpec:
-    return loads(*_toml.read(path, "imu"))
-
-
-def dumps(spec: ImuSpec) -> str:
-    lines = []
-    for k, v in spec_to_dict(spec).items():
-        if isinstance(v, bool):
-            lines.append(f"{k} = {'true' if v else 'false'}")
-        elif isinstance(v, list):
-            lines.append(f"{k} = [{', '.join(repr(x) for x in v)}]")
-        else:
-            lines.append(f"{k} = {v!r}")
-    return "\n".join(lines) + "\n"
-
-
-def resolve(spec: str) -> ImuSpec:
-    """A preset name or a path to an IMU TOML file."""
-    if spec in PRESETS:
-        return preset(spec)
-    if spec.endswith(".toml") or Path(spec).exists():
-        return load(spec)
-    raise ValueError(f"imu: {spec!r} is neither a preset ({', '.join(PRESETS)}) nor a TOML file")
-
-
-# ---------------------------------------------------------------- per-run draws
 
 
 def draw_errors(spec: ImuSpec, key) -> ImuErrors:

@@ -8,18 +8,37 @@ from typing import NamedTuple
 
 import jax.numpy as jnp
 
-from . import units, validate
+from .. import units, validate
 
 A_M = 6378137.0  # semi-major axis, m
+
+
 F = 1.0 / 298.257223563  # flattening
+
+
 E2 = F * (2.0 - F)  # first eccentricity squared
+
+
 B_M = A_M * (1.0 - F)  # semi-minor axis, m
+
+
 OMEGA_IE_RADPS = 7.292115e-5  # earth rotation rate, rad/s
+
+
 GM_M3PS2 = 3.986004418e14  # geocentric gravitational constant, m^3/s^2
+
+
 GAMMA_E_MPS2 = 9.7803253359  # normal gravity at the equator, m/s^2
+
+
 GAMMA_P_MPS2 = 9.8321849378  # normal gravity at the poles, m/s^2
+
+
 _K_SOMIGLIANA = B_M * GAMMA_P_MPS2 / (A_M * GAMMA_E_MPS2) - 1.0
+
+
 _M = OMEGA_IE_RADPS**2 * A_M**2 * B_M / GM_M3PS2
+
 
 # Gyrocompassing resolves azimuth from the horizontal earth rate omega_ie*cos(L):
 # beyond this latitude it is too ill-conditioned to align (20x the equator's noise at 88 deg).

@@ -9,7 +9,9 @@ is optimistic (its sigma is too small for its errors), below it is pessimistic.
 
 import numpy as np
 
-from . import filter as kf, montecarlo as mc, sensor_errors
+from .. import filter as kf
+from ..physics import sensor_errors
+from . import montecarlo as mc
 
 NEES_LABELS = ("attitude NEES", "full-state NEES", "NIS")
 

@@ -23,10 +23,14 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from . import align, filter as kf
+from .. import filter as kf
 
 LANES = 8
+
+
 BLOCK = 100
+
+
 #: Largest chunk per device in the per-run covariance mode. With more runs, jaxlib's batched
 #: LAPACK kernels (eigh of the health check, triangular solves) split their batch over the
 #: XLA:CPU intra-op pool and, two in flight at once, block both pool threads waiting for
@@ -34,6 +38,8 @@ BLOCK = 100
 #: both tf_XLAEigen threads in jax::ParallelBatchMap, one in dsyevd, one in dtrsm). 64 runs
 #: stay below the kernels' parallel split. Run i's bits do not depend on the chunk.
 COMPUTED_MAX_CHUNK_PER_DEVICE = 64
+
+
 FIELDS = ("phi", "euler", "error", "nees")
 
 
@@ -91,7 +97,7 @@ def check_range(n_runs, run_start, run_stop):
 
 
 def _per_run(setup, cfg, cov, key):
-    res = align.run(setup, key, cfg, cov)
+    res = kf.run(setup, key, cfg, cov)
     r = res.record
     out = {"phi": r.phi_rad, "euler": r.euler_err_rad, "error": r.error, "nees": r.nees}
     if cov is None:
@@ -147,7 +153,7 @@ class Progress(NamedTuple):
         return (self.total - self.done) / self.runs_per_s if self.done else float("nan")
 
 
-def simulate(setup: align.AlignSetup, cfg: align.RunConfig, n_runs: int, seed: int = 0, chunk_size: int = 1000,
+def simulate(setup: kf.AlignSetup, cfg: kf.RunConfig, n_runs: int, seed: int = 0, chunk_size: int = 1000,
              run_start=None, run_stop=None, n_devices: int = 1, progress: Callable[[Progress], None] | None = None,
              on_block: Callable | None = None, done_blocks=None) -> Stats:
     """Run ids [run_start, run_stop) of a study of ``n_runs`` (default: all) and their Stats.
@@ -161,12 +167,12 @@ def simulate(setup: align.AlignSetup, cfg: align.RunConfig, n_runs: int, seed: i
         raise ValueError(f"chunk_size: must be a whole number >= 1, got {chunk_size!r}")
     if not isinstance(n_devices, int) or not 1 <= n_devices <= len(jax.devices()):
         raise ValueError(f"devices: must be between 1 and {len(jax.devices())}, got {n_devices!r}")
-    align.steps(cfg)
-    align.check_start(setup, cfg)
+    kf.steps(cfg)
+    kf.check_start(setup, cfg)
     nominal = cfg.filter.covariance == "nominal"
     if not nominal:
         chunk_size = min(chunk_size, COMPUTED_MAX_CHUNK_PER_DEVICE * n_devices)
-    cov = align.nominal_covariance(setup, cfg) if nominal else None
+    cov = kf.nominal_covariance(setup, cfg) if nominal else None
     done_blocks = dict(done_blocks or {})
     blocks = {}
     pending = []
@@ -183,7 +189,7 @@ def simulate(setup: align.AlignSetup, cfg: align.RunConfig, n_runs: int, seed: i
             progress(Progress(c0 + len(ids), total, time.perf_counter() - t0))
     assert not pending or all(len(p[0]) == 0 for p in pending)
     blocks.update(done_blocks)
-    t_s = np.arange(1, align.steps(cfg)[2] + 1) / cfg.record_hz
+    t_s = np.arange(1, kf.steps(cfg)[2] + 1) / cfg.record_hz
     shared = (np.asarray(cov.sigma), kf.Health(*(np.asarray(h) for h in cov.health))) if nominal else (None, None)
     return _stats(t_s, blocks, *shared)
 
@@ -301,8 +307,6 @@ def _ordered_sum(a):
         acc = acc + x
     return acc
 
-
-# ---------------------------------------------------------------- confidence intervals
 
 _Z975 = 1.959963984540054
 

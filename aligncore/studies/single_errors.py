@@ -11,7 +11,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from . import align, earth, filter as kf, scheme, sensor_errors, simulate, units
+from .. import filter as kf
+from .. import units
+from ..physics import earth, motion, scheme, sensor_errors
 
 CASES = {
     "x-gyro bias 0.01 deg/h": {"gyro_bias_dph": [0.01, 0.0, 0.0]},
@@ -21,6 +23,8 @@ CASES = {
     "gyro misalignment Gxz = Gyz = 5 arcsec": {"gyro_misalignment_arcsec": [0.0, 5.0, 0.0, 5.0, 0.0, 0.0]},
     "accel bias 20 ug (x, y)": {"accel_bias_ug": [20.0, 20.0, 0.0]},
 }
+
+
 SCHEMES = ("static", "two-position", "three-position", "rotation")
 
 
@@ -44,13 +48,13 @@ def study(cases=None, schemes=SCHEMES, site=None, key=None):
         for name in schemes:
             sch = scheme.preset(name)
             n = int(round(scheme.total_time_s(sch) * 100))
-            truth = simulate.Truth(scheme.to_profile(sch), site, jnp.eye(3))
-            fr = simulate.free_run(truth, truth_spec, key, jnp.zeros(3), n_samples=n)
+            truth = motion.Truth(scheme.to_profile(sch), site, jnp.eye(3))
+            fr = motion.free_run(truth, truth_spec, key, jnp.zeros(3), n_samples=n)
             phi_free = units.rad_to_arcsec(np.asarray(fr.phi_rad))
             out = []
             for fcfg in (kf.TWELVE_STATE, kf.THIRTEEN_STATE):
-                setup = align.make_setup(sch, truth_spec, filter_spec=paper, site=site)
-                res = align.align(setup, key, align.RunConfig(filter=fcfg, n_samples=n))
+                setup = kf.make_setup(sch, truth_spec, filter_spec=paper, site=site)
+                res = kf.align(setup, key, kf.RunConfig(filter=fcfg, n_samples=n))
                 out.append(res)
             rows.append(Row(case, name, phi_free[-1], float(np.ptp(phi_free[:, 2])),
                             units.rad_to_arcsec(np.asarray(out[0].record.phi_rad[-1])),

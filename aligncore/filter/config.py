@@ -1,0 +1,222 @@
+"""What one alignment run is: the filter's structure and beliefs, the run's static settings, its arrays.
+
+* :class:`FilterConfig` (static): which states, update rate, loop and covariance mode.
+* :class:`FilterTuning` (arrays): the IMU spec the filter believes, P0 and R.
+* :class:`RunConfig` (static): sample, update and record rates and the run length.
+* :class:`AlignSetup` (arrays): truth motion, truth IMU spec, tuning, start error.
+"""
+
+from typing import NamedTuple
+
+import jax.numpy as jnp
+import numpy as np
+
+from .. import validate
+from ..physics import earth, frames, motion, sensor_errors, signals, strapdown
+from ..physics import scheme as scheme_mod
+
+_AXES = ("x", "y", "z")
+
+
+class FilterConfig(NamedTuple):
+    """Static (hashable) structure of the filter.
+
+    gyro_sf_axes: which gyro scale factors are states ("" = 12-state, "z" = the paper's
+    13-state, "xyz"); gyro_misalignment, gyro_markov, accel_sf, accel_misalignment: add
+    those blocks. update_hz: covariance propagation and velocity update rate (the state
+    transition is accumulated at the IMU rate in between). The default 10 Hz gives a final
+    azimuth sigma within 0.13 % of 100 Hz updates (two-position, paper IMU, 600 s: 18.164 vs
+    18.141 arcsec; 1 Hz: 18.258) at a tenth of the covariance work. closed_loop: feed attitude,
+    velocity and sensor estimates back into the INS after each update (else estimate
+    only). covariance: "nominal" (F from the nominal turntable attitude and ideal
+    signals, so P and K are the same for every run) or "computed" (F from each run's
+    computed attitude and measured increments). specific_force: the f^n of
+    ``F[dv, phi] = [f^n x]``: "gravity" (default: a still base, f^n = -g^n of the site) or
+    "measured" (``C_n_p f^p`` with the INS's attitude, for a base that accelerates). The
+    measured form carries the INS's tilt error: a 0.5 deg tilt gives f^n a spurious
+    0.085 m/s^2 horizontal part that couples the azimuth error into horizontal velocity and
+    biased the heading by +17" (two-position, 1 Hz updates, P0 velocity 1 mm/s). It is safe
+    where the true horizontal acceleration is large against g times the tilt, or once the
+    tilt is fine-levelled (a 10" tilt couples 180 times less).
+    """
+
+    gyro_sf_axes: str = "z"
+    gyro_misalignment: bool = False
+    gyro_markov: bool = False
+    accel_sf: bool = False
+    accel_misalignment: bool = False
+    update_hz: float = 10.0
+    closed_loop: bool = True
+    covariance: str = "nominal"
+    specific_force: str = "gravity"
+
+
+SPECIFIC_FORCE_MODELS = ("gravity", "measured")
+
+
+TWELVE_STATE = FilterConfig(gyro_sf_axes="")
+
+
+THIRTEEN_STATE = FilterConfig()
+
+
+def check_config(cfg: FilterConfig) -> FilterConfig:
+    if not isinstance(cfg.gyro_sf_axes, str) or any(a not in _AXES for a in cfg.gyro_sf_axes) or len(set(cfg.gyro_sf_axes)) != len(cfg.gyro_sf_axes):
+        raise ValueError(f"filter.gyro_sf_axes: expected a subset of 'xyz', got {cfg.gyro_sf_axes!r}")
+    if cfg.covariance not in ("nominal", "computed"):
+        raise ValueError(f"filter.covariance: must be one of nominal, computed; got {cfg.covariance!r}")
+    if cfg.specific_force not in SPECIFIC_FORCE_MODELS:
+        raise ValueError(f"filter.specific_force: must be one of {', '.join(SPECIFIC_FORCE_MODELS)}; got {cfg.specific_force!r}")
+    if not (isinstance(cfg.update_hz, (int, float)) and np.isfinite(cfg.update_hz) and cfg.update_hz > 0):
+        raise ValueError(f"filter.update_hz: must be > 0, got {cfg.update_hz!r}")
+    return cfg
+
+
+class FilterTuning(NamedTuple):
+    """Filter priors and noises (a pytree; SI).
+
+    spec: the IMU spec the filter believes (priors of the sensor states = its sigmas;
+    process noise = its ARW, VRW and Markov terms). initial_attitude_sigma_rad (3,) and
+    initial_velocity_sigma_mps (3,): P0 of phi and dv. velocity_noise_mps (3,): sigma of
+    each velocity measurement (one per update).
+    """
+
+    spec: sensor_errors.ImuSpec
+    initial_attitude_sigma_rad: jnp.ndarray
+    initial_velocity_sigma_mps: jnp.ndarray
+    velocity_noise_mps: jnp.ndarray
+
+
+PAPER_INITIAL_ATTITUDE_ERROR_DEG = (0.5, 0.5, 1.0)
+
+
+DEFAULT_VELOCITY_NOISE_MPS = 1e-4
+
+
+DEFAULT_INITIAL_VELOCITY_SIGMA_MPS = 0.1
+
+
+def make_tuning(spec: sensor_errors.ImuSpec, initial_attitude_sigma_deg=PAPER_INITIAL_ATTITUDE_ERROR_DEG,
+                initial_velocity_sigma_mps=DEFAULT_INITIAL_VELOCITY_SIGMA_MPS,
+                velocity_noise_mps=DEFAULT_VELOCITY_NOISE_MPS) -> FilterTuning:
+    """Validated tuning; defaults: P0 attitude = the paper's [0.5, 0.5, 1] deg, P0 velocity 0.1 m/s,
+    R = (0.1 mm/s)^2 per update.
+
+    The default velocity noise fits a simulated, perfectly still base; a real base sways
+    and vibrates (0.01 m/s at 1 Hz is the common convention; see ``align.align_log_auto``).
+    The initial velocity sigma must not be below the per-update velocity noise: the first
+    updates would then read the start's velocity as attitude information. 0.1 m/s (as pyins
+    uses) costs nothing measurable on a simulated base (final azimuth sigma +2e-5 arcsec
+    against 1 mm/s, three-position, 600 s).
+    """
+
+    a = validate.vector("filter.initial_attitude_sigma_deg", initial_attitude_sigma_deg, 3, nonnegative_entries=True)
+    v = validate.vector("filter.initial_velocity_sigma_mps", initial_velocity_sigma_mps, 3, nonnegative_entries=True)
+    r = validate.vector("filter.velocity_noise_mps", velocity_noise_mps, 3)
+    for i, x in enumerate(r):
+        if x <= 0:
+            raise ValueError(f"filter.velocity_noise_mps[{i}]: must be > 0, got {x:g}")
+    for i, (x0, x) in enumerate(zip(v, r)):
+        if x0 < x:
+            raise ValueError(f"filter.initial_velocity_sigma_mps[{i}]: {x0:g} m/s is below the per-update velocity noise "
+                             f"{x:g} m/s (the first updates would read the start's velocity as attitude)")
+    dt = spec.gyro_bias_radps.dtype
+    return FilterTuning(spec, jnp.asarray(np.radians(a), dt), jnp.asarray(v, dt), jnp.asarray(r, dt))
+
+
+class RunConfig(NamedTuple):
+    """Static settings of a run (hashable).
+
+    ``random_start``: each run starts from an attitude and velocity error drawn from the
+    filter's P0 (else from ``setup.phi0_rad`` and zero velocity error, the same for all runs).
+    ``measurement_noise``: each velocity measurement carries white noise of the filter's R
+    (else the still base's velocity is measured exactly). Both on, with a truth spec that
+    has only the errors the filter models, the truth matches the filter's model: the
+    setting of the consistency (NEES, NIS) checks.
+    """
+
+    filter: FilterConfig = THIRTEEN_STATE
+    n_samples: int = 60000
+    fs_hz: float = signals.DEFAULT_RATE_HZ
+    record_hz: float = 1.0
+    strapdown_cfg: strapdown.StrapdownConfig = strapdown.StrapdownConfig()
+    random_start: bool = False
+    measurement_noise: bool = False
+
+
+class AlignSetup(NamedTuple):
+    """Everything of a run that is an array (a pytree).
+
+    truth: turntable profile, site, body attitude. truth_spec: the IMU errors the truth
+    draws from. tuning: what the filter believes. phi0_rad (3,): attitude error of the INS
+    start (rad, E N U).
+    """
+
+    truth: motion.Truth
+    truth_spec: sensor_errors.ImuSpec
+    tuning: FilterTuning
+    phi0_rad: jnp.ndarray
+
+
+def steps(cfg: RunConfig):
+    """(k samples per filter step, m samples per record, records R); ValueError if they do not fit."""
+    k = _ratio("filter.update_hz", cfg.fs_hz, cfg.filter.update_hz)
+    m = _ratio("record_rate_hz", cfg.fs_hz, cfg.record_hz)
+    if m % k:
+        raise ValueError(f"record_rate_hz: {cfg.record_hz:g} Hz must be a whole fraction of the update rate {cfg.filter.update_hz:g} Hz")
+    if cfg.n_samples % m:
+        raise ValueError(f"record_rate_hz: {cfg.n_samples} samples are not a whole number of records of {m} samples")
+    return k, m, cfg.n_samples // m
+
+
+def _whole_ratio(a, b):
+    """a / b as an int >= 1 when it is one (to 1e-9 relative), else None."""
+    r = a / b
+    n = int(round(r))
+    return n if n >= 1 and abs(r - n) <= 1e-9 * r else None
+
+
+def _ratio(field, fs, rate):
+    if not rate > 0:
+        raise ValueError(f"{field}: must be > 0, got {rate!r}")
+    n = _whole_ratio(fs, rate)
+    if n is None:
+        raise ValueError(f"{field}: {rate:g} Hz does not divide the sample rate {fs:g} Hz")
+    return n
+
+
+#: Largest start attitude error (deg, any axis; 3 sigma with a random start) of an open-loop
+#: filter with the shared nominal covariance. It is linear about the truth, so its error grows
+#: as |phi0|^2: 0.12" at 0.02 deg, 2.1" at 0.1 deg, 179" at 1 deg (two-position, 600 s). The
+#: computed mode relinearises about its estimate and holds from degree-level starts.
+OPEN_LOOP_NOMINAL_MAX_START_DEG = 0.05
+
+
+def check_start(setup: AlignSetup, cfg: RunConfig) -> AlignSetup:
+    """ValueError unless the start errors fit the filter's linearisation (see
+    :data:`OPEN_LOOP_NOMINAL_MAX_START_DEG`); returns ``setup``."""
+    if cfg.filter.closed_loop or cfg.filter.covariance != "nominal":
+        return setup
+    if cfg.random_start:
+        field, start = "filter.initial_attitude_sigma_deg (x3)", 3.0 * np.degrees(np.max(np.asarray(setup.tuning.initial_attitude_sigma_rad)))
+    else:
+        field, start = "phi0_deg", np.degrees(np.max(np.abs(np.asarray(setup.phi0_rad))))
+    if start > OPEN_LOOP_NOMINAL_MAX_START_DEG:
+        raise ValueError(f"{field}: an open-loop filter with the nominal covariance holds for start errors up to "
+                         f"{OPEN_LOOP_NOMINAL_MAX_START_DEG:g} deg, got {start:g} deg; use the computed covariance "
+                         "(relinearised about the estimate) or the closed loop")
+    return setup
+
+
+def make_setup(scheme: scheme_mod.Scheme, truth_spec, filter_spec=None, site=None, body_euler_rad=(0.0, 0.0, 0.0),
+               phi0_rad=None, tuning=None, dtype=None) -> AlignSetup:
+    """AlignSetup from library objects; defaults: the paper's site, initial error [0.5, 0.5, 1] deg,
+    the filter believing ``filter_spec`` (default: the truth's spec)."""
+    site = earth.site() if site is None else site
+    earth.check_alignment_latitude(site)
+    prof = scheme_mod.to_profile(scheme, dtype)
+    c_n_b = frames.euler_to_dcm(jnp.asarray(body_euler_rad, dtype=prof.duration_s.dtype))
+    if tuning is None:
+        tuning = make_tuning(truth_spec if filter_spec is None else filter_spec)
+    phi0 = jnp.radians(jnp.asarray(PAPER_INITIAL_ATTITUDE_ERROR_DEG, c_n_b.dtype)) if phi0_rad is None else jnp.asarray(phi0_rad, c_n_b.dtype)
+    return AlignSetup(motion.Truth(prof, site, c_n_b), truth_spec, tuning, phi0)

@@ -1,0 +1,97 @@
+"""Scheme comparison studies: run the Monte Carlo of each scheme, tabulate and write results.
+
+Everything written here goes through atomic writes; nothing is written until the inputs
+have been validated.
+"""
+
+from typing import NamedTuple
+
+import numpy as np
+
+from .. import filter as kf
+from .. import units
+from ..physics import earth
+from ..physics import scheme as scheme_mod
+from . import consistency
+from . import montecarlo as mc
+
+ANGLES = ("pitch", "roll", "yaw")
+
+
+PAPER_TABLE_2 = {  # measured standard deviations, arcsec (the paper's Table 2)
+    "two-position": {"pitch": 4.59, "roll": 1.32, "yaw": 20.32},
+    "rotation": {"pitch": 2.19, "roll": 1.58, "yaw": 14.63},
+    "three-position": {"pitch": 3.51, "roll": 2.03, "yaw": 12.83},
+}
+
+
+class StudyResult(NamedTuple):
+    scheme: scheme_mod.Scheme
+    stats: mc.Stats
+    summary: mc.Summary
+    final: dict  # angle -> dict of arcsec figures with 95 % intervals
+
+
+def final_figures(stats: mc.Stats) -> dict:
+    """Final pitch, roll, yaw error statistics (arcsec) with 95 % confidence intervals."""
+    e = units.rad_to_arcsec(stats.final["euler"])
+    out = {}
+    m, mlo, mhi = mc.mean_ci(e)
+    s, slo, shi = mc.sigma_ci(e)
+    r, rlo, rhi = mc.rms_ci(e)
+    for i, a in enumerate(ANGLES):
+        out[a] = {"mean": m[i], "mean_ci95": [mlo[i], mhi[i]], "std": s[i], "std_ci95": [slo[i], shi[i]],
+                  "rms": r[i], "rms_ci95": [rlo[i], rhi[i]]}
+    return {a: {k: (float(v) if not isinstance(v, list) else [float(x) for x in v]) for k, v in d.items()} for a, d in out.items()}
+
+
+def run_study(sch, spec, site, tuning, cfg: kf.RunConfig, runs, seed, chunk_size=1000, n_devices=1,
+              run_start=None, run_stop=None, progress=None, on_block=None, done_blocks=None) -> StudyResult:
+    setup = kf.make_setup(sch, spec, site=site, tuning=tuning)
+    stats = mc.simulate(setup, cfg, runs, seed, chunk_size, run_start, run_stop, n_devices, progress, on_block, done_blocks)
+    return StudyResult(sch, stats, mc.summarize(stats), final_figures(stats))
+
+
+def filter_sigma_final(summary: mc.Summary) -> dict:
+    s = units.rad_to_arcsec(summary.filter_sigma[-1])
+    return {"phi_E": float(s[0]), "phi_N": float(s[1]), "phi_U": float(s[2])}
+
+
+def format_table(results) -> str:
+    """A table like the paper's Table 2: final sigma (arcsec) with 95 % intervals, per scheme."""
+    lines = []
+    head = f"{'scheme':<18}{'runs':>7}  " + "  ".join(f"{a + ' sigma [arcsec]':^26}" for a in ANGLES) + f"  {'filter sigma U':>14}"
+    lines.append(head)
+    lines.append("-" * len(head))
+    for r in results:
+        cells = []
+        for a in ANGLES:
+            f = r.final[a]
+            cells.append(f"{f['std']:8.2f} [{f['std_ci95'][0]:6.2f},{f['std_ci95'][1]:7.2f}]  ")
+        fs = filter_sigma_final(r.summary)["phi_U"]
+        lines.append(f"{r.scheme.name:<18}{r.summary.count:>7}  " + "".join(f"{c:^28}" for c in cells) + f"{fs:12.2f}")
+    lines.append("")
+    lines.append("filter consistency (a consistent filter: mean NEES = dof, inside its 95 % band at ~95 % of records):")
+    for r in results:
+        n = r.summary.mean["error"].shape[-1]
+        c = consistency.report(r.summary, n)
+        h = consistency.health_report(r.stats.health)
+        cells = [f"{k} {v['mean_final']:.2f} (dof {v['dof']}, inside {100 * v['fraction_inside']:.0f} %)" for k, v in c.items()]
+        lines.append(f"  {r.scheme.name}: " + "; ".join(cells)
+                     + f"; P min eigenvalue {h['min_eigenvalue']:.2e}, asymmetry {h['max_asymmetry']:.1e}, NaN {h['nan']}")
+    paper = [r for r in results if r.scheme.name in PAPER_TABLE_2]
+    if paper:
+        lines.append("")
+        lines.append("paper's measured Table 2 (10 runs each): " + "; ".join(
+            f"{r.scheme.name} pitch {PAPER_TABLE_2[r.scheme.name]['pitch']}, roll {PAPER_TABLE_2[r.scheme.name]['roll']}, yaw {PAPER_TABLE_2[r.scheme.name]['yaw']}"
+            for r in paper))
+    return "\n".join(lines)
+
+
+def noise_limit_arcsec(spec, site, time_s) -> float:
+    from . import closed_forms
+
+    g = float(earth.gravity(site.lat_rad, site.height_m))
+    arw = float(np.sqrt(np.mean(np.asarray(spec.gyro_arw_radpsrs) ** 2)))
+    vrw = float(np.sqrt(np.mean(np.asarray(spec.accel_vrw_mpsrs) ** 2)))
+    return units.rad_to_arcsec(float(closed_forms.noise_limited_azimuth_sigma(arw, vrw, time_s, site.lat_rad, g)))
