@@ -32,12 +32,12 @@ def one(n_runs, mode, devices, seconds, chunk):
     from aligncore.studies import montecarlo as mc
 
     setup = kf.make_setup(scheme.preset("three-position", seconds), se.preset("paper"))
-    cfg = kf.RunConfig(filter=kf.FilterConfig(covariance=mode), n_samples=int(seconds * 100))
+    cfg = kf.RunConfig(filter=kf.FilterConfig(covariance=mode), time_s=float(seconds))
     t0 = time.perf_counter()
-    mc.simulate(setup, cfg, min(chunk, n_runs), seed=1, chunk_size=chunk, n_devices=devices)
+    mc.simulate(setup, cfg, min(chunk, n_runs), seed=1, execution=mc.Execution(chunk, devices))
     t_warm = time.perf_counter() - t0
     t0 = time.perf_counter()
-    stats = mc.simulate(setup, cfg, n_runs, seed=0, chunk_size=chunk, n_devices=devices)
+    stats = mc.simulate(setup, cfg, n_runs, seed=0, execution=mc.Execution(chunk, devices))
     t_run = time.perf_counter() - t0
     steps = n_runs * cfg.n_samples
     compile_s = max(0.0, t_warm - t_run * min(chunk, n_runs) / n_runs)
@@ -80,7 +80,7 @@ def numpy_baseline(seconds=20.0):
     t_np = time.perf_counter() - t0
     # agreement on identical increments (60 s), against aligncore's log path
     setup = kf.make_setup(scheme.preset("static", 60.0), spec, phi0_rad=jax.numpy.asarray(phi0))
-    cfg = kf.RunConfig(n_samples=6000, filter=kf.FilterConfig(covariance="computed"))
+    cfg = kf.RunConfig(time_s=60.0, filter=kf.FilterConfig(covariance="computed"))
     dth, dv = kf.measurements(setup, jax.random.PRNGKey(0), cfg)
     c_np = nb.run(prof, 6000, 100.0, site.lat_rad, site.height_m, g, errs, sig, p0, 1e-4, phi0, rng, measured=(np.asarray(dth), np.asarray(dv)))
     res = kf.align_increments(dth, dv, frames.apply_attitude_error(jax.numpy.eye(3), jax.numpy.asarray(phi0)), site, setup.tuning, cfg)
@@ -102,7 +102,7 @@ def profile(n_runs=800, seconds=600.0):
     from aligncore.studies import montecarlo as mc
 
     setup = kf.make_setup(scheme.preset("three-position", seconds), se.preset("paper"))
-    cfg = kf.RunConfig(n_samples=int(seconds * 100))
+    cfg = kf.RunConfig(time_s=float(seconds))
     cov = kf.nominal_covariance(setup, cfg)
     ids = np.arange(n_runs)
 

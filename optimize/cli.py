@@ -3,7 +3,8 @@ top of aligncore, which never imports it)."""
 
 import sys
 
-from aligncore.cli import main as core_cli
+from aligncore.cli import args as core_cli
+from aligncore.cli import main as core_main
 
 
 def _template(args):
@@ -19,7 +20,7 @@ def _template(args):
         if not axes:
             raise core_cli.CliError(f"from: scheme {args.start!r} has no turns to design around")
     else:
-        k = core_cli._positive_int("positions", args.positions)
+        k = core_cli.positive_int("positions", args.positions)
         axes = tuple(a.strip() for a in (args.axes or ",".join(["z"] * (k - 1))).split(","))
         if len(axes) != k - 1:
             raise core_cli.CliError(f"axes: {k} positions need {k - 1} axes, got {args.axes!r}")
@@ -43,21 +44,21 @@ def cmd_optimize(args):
 
 
     from aligncore import filter as kf
-    from aligncore.io import imu_files, outputs, scheme_files
+    from aligncore.io import imu_files, scheme_files
     from aligncore.io.atomic import atomic_write_text
-    from aligncore.physics import scheme, signals
-    from aligncore.studies import comparison, consistency
+    from aligncore.physics import scheme
+    from aligncore.studies import closed_forms, consistency, outputs
 
     from . import design, objectives, parametrize
 
     out = outputs.check_out_dir(args.out)
     spec = imu_files.resolve(args.imu)
-    site = core_cli._site(args)
+    site = core_cli.site(args)
     t, p0 = _template(args)
-    iters = core_cli._positive_int("iterations", args.iterations)
-    fcfg = core_cli._filter_config(args, "nominal")
-    cfg = kf.RunConfig(filter=fcfg, n_samples=signals.num_samples(t.total_s, 100.0))
-    tuning = core_cli._tuning(args, spec)
+    iters = core_cli.positive_int("iterations", args.iterations)
+    fcfg = core_cli.filter_config(args, "nominal")
+    cfg = kf.RunConfig(filter=fcfg, time_s=t.total_s)
+    tuning = core_cli.tuning(args, spec)
     base = kf.make_setup(parametrize.to_scheme(t, p0, "start"), spec, site=site, tuning=tuning)
     prob = objectives.Problem(t, base, cfg)
     if args.objective == "final":
@@ -95,7 +96,7 @@ def cmd_optimize(args):
         raise ValueError(f"optimize: the filter covariance of the designed scheme is unhealthy ({health})")
     settings = {"imu": args.imu, "method": args.method, "iterations": iters, "objective": args.objective,
                 "level_weight": args.level_weight, "t_min_s": args.t_min, "anytime_mode": args.anytime_mode,
-                "noise_limit_arcsec": comparison.noise_limit_arcsec(spec, site, t.total_s),
+                "noise_limit_arcsec": closed_forms.noise_limit_arcsec(spec, site, t.total_s),
                 "filter_states": kf.state_names(fcfg), "site_deg_m": [args.lat, args.lon, args.height],
                 "covariance_health": health}
     out.mkdir(parents=True, exist_ok=True)
@@ -161,7 +162,7 @@ def add_command(sub):
     o.add_argument("--anytime-mode", default="mean", choices=("mean", "max"))
     o.add_argument("--level-weight", type=float, default=0.0)
     o.add_argument("--total-time", type=float, default=None, help="s (default: the start scheme's, or 600)")
-    core_cli._add_rate_limit(o)
+    core_cli.add_rate_limit(o)
     o.add_argument("--min-dwell", type=float, default=10.0, help="s")
     o.add_argument("--method", default="lbfgs", choices=("lbfgs", "adam"))
     o.add_argument("--learning-rate", type=float, default=0.05, help="adam only")
@@ -169,14 +170,14 @@ def add_command(sub):
     o.add_argument("--imu", default="paper")
     o.add_argument("--name", default="optimized")
     o.add_argument("--out", default="out/optimize")
-    core_cli._add_site(o)
-    core_cli._add_filter(o)
+    core_cli.add_site(o)
+    core_cli.add_filter(o)
     o.set_defaults(func=cmd_optimize)
 
 
 def main(argv=None):
     """aligncore's CLI with this package's command, whether or not its entry point is installed."""
-    return core_cli.main(argv, parser=core_cli.build_parser(extra_commands=(add_command,)))
+    return core_main.main(argv, parser=core_main.build_parser(extra_commands=(add_command,)))
 
 
 if __name__ == "__main__":

@@ -95,8 +95,8 @@ def to_scheme(t: Template, p: Params, name="optimized") -> scheme.Scheme:
     for j in range(t.positions):
         segs.append(scheme.Dwell(float(dw[j])))
         if j < len(t.axes):  # a turn of exactly 0 deg is a dwell of its duration
-            segs.append(scheme.rotate(t.axes[j], float(ang[j]), float(rot[j])) if ang[j] != 0.0 else scheme.Dwell(float(rot[j])))
-    return scheme.make_scheme(name, segs)
+            segs.append(scheme.Rotate(t.axes[j], float(ang[j]), float(rot[j])) if ang[j] != 0.0 else scheme.Dwell(float(rot[j])))
+    return scheme.Scheme(name, segs)
 
 
 def from_scheme(t: Template, s: scheme.Scheme) -> Params:
@@ -113,7 +113,6 @@ def from_scheme(t: Template, s: scheme.Scheme) -> Params:
         raise ValueError(f"from: a turn of scheme {s.name!r} exceeds the template's maximum angle")
     raw = np.arctanh(ang / t.max_angle_rad)
     dw = np.asarray([segs[2 * j].duration_s for j in range(t.positions)])
-    rot = np.asarray(rotation_durations(t, jnp.asarray(ang)))
     share = np.clip(dw - t.min_dwell_s, 1e-6, None)
     share = share / share.sum()
     return Params(jnp.asarray(np.log(share)), jnp.asarray(raw))

@@ -25,6 +25,7 @@ from .auto_tuning import mean_nis_after as mean_nis_after
 from .auto_tuning import nis_warning as nis_warning
 from .coarse import coarse_c_n_p as coarse_c_n_p
 from .coarse import window_samples as window_samples
+from .config import COVARIANCE_MODES as COVARIANCE_MODES
 from .config import (
     DEFAULT_INITIAL_VELOCITY_SIGMA_MPS as DEFAULT_INITIAL_VELOCITY_SIGMA_MPS,
 )
@@ -38,7 +39,6 @@ from .config import AlignSetup as AlignSetup
 from .config import FilterConfig as FilterConfig
 from .config import FilterTuning as FilterTuning
 from .config import RunConfig as RunConfig
-from .config import check_config as check_config
 from .config import check_start as check_start
 from .config import make_setup as make_setup
 from .config import make_tuning as make_tuning
@@ -46,6 +46,7 @@ from .config import steps as steps
 from .ins import Ins as Ins
 from .ins import estimate_si as estimate_si
 from .ins import estimated_c_n_p as estimated_c_n_p
+from .ins import fed_back_mask as fed_back_mask
 from .ins import ins_filter_step as ins_filter_step
 from .ins import sigma_si as sigma_si
 from .kalman import Health as Health
@@ -57,6 +58,7 @@ from .kalman import health as health
 from .kalman import innovation_covariance as innovation_covariance
 from .kalman import normalized_error as normalized_error
 from .kalman import predict as predict
+from .kalman import riccati_update as riccati_update
 from .kalman import symmetrize as symmetrize
 from .kalman import transition as transition
 from .kalman import update as update
@@ -66,6 +68,7 @@ from .model import compensate as compensate
 from .model import compensation as compensation
 from .model import continuous_model as continuous_model
 from .model import error_rates as error_rates
+from .model import sample_model as sample_model
 from .model import scale_model as scale_model
 from .model import specific_force_n as specific_force_n
 from .recorded import LogResult as LogResult
@@ -104,11 +107,11 @@ from .states import state_names as state_names
 from .states import state_scale as state_scale
 
 __all__ = [
-    "FilterConfig",
     "SPECIFIC_FORCE_MODELS",
+    "COVARIANCE_MODES",
+    "FilterConfig",
     "TWELVE_STATE",
     "THIRTEEN_STATE",
-    "check_config",
     "FilterTuning",
     "PAPER_INITIAL_ATTITUDE_ERROR_DEG",
     "DEFAULT_VELOCITY_NOISE_MPS",
@@ -147,14 +150,17 @@ __all__ = [
     "health",
     "normalized_error",
     "transition",
+    "riccati_update",
     "specific_force_n",
     "continuous_model",
     "scale_model",
     "error_rates",
+    "sample_model",
     "Compensation",
     "compensation",
     "compensate",
     "Ins",
+    "fed_back_mask",
     "estimated_c_n_p",
     "estimate_si",
     "sigma_si",

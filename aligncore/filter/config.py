@@ -18,7 +18,23 @@ from ..physics import scheme as scheme_mod
 _AXES = ("x", "y", "z")
 
 
-class FilterConfig(NamedTuple):
+class _FilterFields(NamedTuple):
+    gyro_sf_axes: str
+    gyro_misalignment: bool
+    gyro_markov: bool
+    accel_sf: bool
+    accel_misalignment: bool
+    update_hz: float
+    closed_loop: bool
+    covariance: str
+    specific_force: str
+
+
+SPECIFIC_FORCE_MODELS = ("gravity", "measured")
+COVARIANCE_MODES = ("nominal", "computed")
+
+
+class FilterConfig(_FilterFields):
     """Static (hashable) structure of the filter.
 
     gyro_sf_axes: which gyro scale factors are states ("" = 12-state, "z" = the paper's
@@ -40,36 +56,31 @@ class FilterConfig(NamedTuple):
     tilt is fine-levelled (a 10" tilt couples 180 times less).
     """
 
-    gyro_sf_axes: str = "z"
-    gyro_misalignment: bool = False
-    gyro_markov: bool = False
-    accel_sf: bool = False
-    accel_misalignment: bool = False
-    update_hz: float = 10.0
-    closed_loop: bool = True
-    covariance: str = "nominal"
-    specific_force: str = "gravity"
+    __slots__ = ()
 
-
-SPECIFIC_FORCE_MODELS = ("gravity", "measured")
+    def __new__(cls, gyro_sf_axes: str = "z", gyro_misalignment: bool = False, gyro_markov: bool = False,
+                accel_sf: bool = False, accel_misalignment: bool = False, update_hz: float = 10.0,
+                closed_loop: bool = True, covariance: str = "nominal", specific_force: str = "gravity"):
+        axes = gyro_sf_axes
+        if not isinstance(axes, str) or any(a not in _AXES for a in axes) or len(set(axes)) != len(axes):
+            raise ValueError(f"filter.gyro_sf_axes: expected a subset of 'xyz', got {axes!r}")
+        for name, value in (("gyro_misalignment", gyro_misalignment), ("gyro_markov", gyro_markov), ("accel_sf", accel_sf),
+                            ("accel_misalignment", accel_misalignment), ("closed_loop", closed_loop)):
+            if not isinstance(value, bool):
+                raise ValueError(f"filter.{name}: expected True or False, got {value!r}")
+        if covariance not in COVARIANCE_MODES:
+            raise ValueError(f"filter.covariance: must be one of {', '.join(COVARIANCE_MODES)}; got {covariance!r}")
+        if specific_force not in SPECIFIC_FORCE_MODELS:
+            raise ValueError(f"filter.specific_force: must be one of {', '.join(SPECIFIC_FORCE_MODELS)}; got {specific_force!r}")
+        validate.positive("filter.update_hz", update_hz)
+        return super().__new__(cls, axes, gyro_misalignment, gyro_markov, accel_sf, accel_misalignment, update_hz,
+                               closed_loop, covariance, specific_force)
 
 
 TWELVE_STATE = FilterConfig(gyro_sf_axes="")
 
 
 THIRTEEN_STATE = FilterConfig()
-
-
-def check_config(cfg: FilterConfig) -> FilterConfig:
-    if not isinstance(cfg.gyro_sf_axes, str) or any(a not in _AXES for a in cfg.gyro_sf_axes) or len(set(cfg.gyro_sf_axes)) != len(cfg.gyro_sf_axes):
-        raise ValueError(f"filter.gyro_sf_axes: expected a subset of 'xyz', got {cfg.gyro_sf_axes!r}")
-    if cfg.covariance not in ("nominal", "computed"):
-        raise ValueError(f"filter.covariance: must be one of nominal, computed; got {cfg.covariance!r}")
-    if cfg.specific_force not in SPECIFIC_FORCE_MODELS:
-        raise ValueError(f"filter.specific_force: must be one of {', '.join(SPECIFIC_FORCE_MODELS)}; got {cfg.specific_force!r}")
-    if not (isinstance(cfg.update_hz, (int, float)) and np.isfinite(cfg.update_hz) and cfg.update_hz > 0):
-        raise ValueError(f"filter.update_hz: must be > 0, got {cfg.update_hz!r}")
-    return cfg
 
 
 class FilterTuning(NamedTuple):
@@ -124,24 +135,57 @@ def make_tuning(spec: sensor_errors.ImuSpec, initial_attitude_sigma_deg=PAPER_IN
     return FilterTuning(spec, jnp.asarray(np.radians(a), dt), jnp.asarray(v, dt), jnp.asarray(r, dt))
 
 
-class RunConfig(NamedTuple):
-    """Static settings of a run (hashable).
+class _RunFields(NamedTuple):
+    filter: FilterConfig
+    time_s: float
+    fs_hz: float
+    record_hz: float
+    strapdown_cfg: strapdown.StrapdownConfig
+    random_start: bool
+    measurement_noise: bool
 
-    ``random_start``: each run starts from an attitude and velocity error drawn from the
-    filter's P0 (else from ``setup.phi0_rad`` and zero velocity error, the same for all runs).
-    ``measurement_noise``: each velocity measurement carries white noise of the filter's R
-    (else the still base's velocity is measured exactly). Both on, with a truth spec that
-    has only the errors the filter models, the truth matches the filter's model: the
-    setting of the consistency (NEES, NIS) checks.
+
+class RunConfig(_RunFields):
+    """Static settings of a run (hashable); refused at construction when a value is not valid.
+
+    Args:
+        filter: the filter's structure (:class:`FilterConfig`).
+        time_s: run length, s (> 0; a whole number of samples at ``fs_hz``).
+        fs_hz: IMU sample rate, Hz.
+        record_hz: rate of the records a run returns, Hz.
+        strapdown_cfg: strapdown options.
+        random_start: each run starts from an attitude and velocity error drawn from the
+            filter's P0 (else from ``setup.phi0_rad`` and zero velocity error, the same for all runs).
+        measurement_noise: each velocity measurement carries white noise of the filter's R
+            (else the still base's velocity is measured exactly). Both on, with a truth spec that
+            has only the errors the filter models, the truth matches the filter's model: the
+            setting of the consistency (NEES, NIS) checks.
+
+    Example:
+        >>> RunConfig(time_s=120.0).n_samples
+        12000
+        >>> RunConfig(time_s=-1.0)
+        Traceback (most recent call last):
+        ValueError: time_s: must be > 0, got -1.0
     """
 
-    filter: FilterConfig = THIRTEEN_STATE
-    n_samples: int = 60000
-    fs_hz: float = signals.DEFAULT_RATE_HZ
-    record_hz: float = 1.0
-    strapdown_cfg: strapdown.StrapdownConfig = strapdown.StrapdownConfig()
-    random_start: bool = False
-    measurement_noise: bool = False
+    __slots__ = ()
+
+    def __new__(cls, filter: FilterConfig = THIRTEEN_STATE, time_s: float = 600.0, fs_hz: float = signals.DEFAULT_RATE_HZ,
+                record_hz: float = 1.0, strapdown_cfg: strapdown.StrapdownConfig = strapdown.StrapdownConfig(),
+                random_start: bool = False, measurement_noise: bool = False):
+        if not isinstance(filter, FilterConfig):
+            raise ValueError(f"filter: expected a FilterConfig, got {filter!r}")
+        for name, value in (("random_start", random_start), ("measurement_noise", measurement_noise)):
+            if not isinstance(value, bool):
+                raise ValueError(f"{name}: expected True or False, got {value!r}")
+        return super().__new__(cls, filter, validate.positive("time_s", time_s), validate.positive("fs_hz", fs_hz),
+                               validate.positive("record_hz", record_hz), strapdown_cfg, random_start, measurement_noise)
+
+    @property
+    def n_samples(self) -> int:
+        """IMU samples in the run; ValueError unless ``time_s`` is a whole number of them."""
+        return signals.num_samples(self.time_s, self.fs_hz)
 
 
 class AlignSetup(NamedTuple):

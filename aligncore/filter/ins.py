@@ -16,7 +16,7 @@ from .kalman import (
     predict,
     update_covariance,
 )
-from .model import _sample_model, compensate, compensation, error_rates
+from .model import compensate, compensation, error_rates, sample_model
 from .states import (
     STATE_UNITS,
     block,
@@ -35,7 +35,7 @@ class Ins(NamedTuple):
     fb: jnp.ndarray
 
 
-def _fed_back(fcfg):
+def fed_back_mask(fcfg):
     """Mask (n,) of the states that closed-loop feedback resets (all but Markov)."""
     mask = np.ones(n_states(fcfg), bool)
     if (b := block(fcfg, "markov")) is not None:
@@ -54,7 +54,7 @@ def _update_and_feedback(fcfg, ins: Ins, K, H, scale, z_noise):
 def _feedback(fcfg, ins: Ins, scale):
     xs = ins.x * scale
     nav = strapdown.correct(ins.nav, xs[0:3], xs[3:6])
-    mask = jnp.asarray(_fed_back(fcfg))
+    mask = jnp.asarray(fed_back_mask(fcfg))
     sensor = mask.at[0:6].set(False)
     fb = ins.fb + jnp.where(sensor, xs, 0.0)
     return Ins(nav, jnp.where(mask, 0.0, ins.x), fb)
@@ -111,12 +111,12 @@ def ins_filter_step(cfg: RunConfig, tuning, site, c: _Const, ins: Ins, P, dtheta
         if open_loop and computed:  # the estimate follows the exact error dynamics; F is relinearised about it
             rates = lambda x_si: error_rates(fcfg, tuning.spec, x_si, c_ins, dth / c.dt, dvk / c.dt, site)  # noqa: E731
             x_si = ins.x * c.scale
-            _, Q_s = _sample_model(fcfg, tuning.spec, site, c_ins, dth, dvk, c.dt)
+            _, Q_s = sample_model(fcfg, tuning.spec, site, c_ins, dth, dvk, c.dt)
             F_s = jax.jacfwd(rates)(x_si) * c.scale[None, :] / c.scale[:, None]
             model = accumulate(model, F_s, Q_s, c.dt)
             ins = ins._replace(x=(x_si + rates(x_si) * c.dt) / c.scale)
         elif computed:
-            F_s, Q_s = _sample_model(fcfg, tuning.spec, site, c_ins, dth, dvk, c.dt)
+            F_s, Q_s = sample_model(fcfg, tuning.spec, site, c_ins, dth, dvk, c.dt)
             model = accumulate(model, F_s, Q_s, c.dt)
         return (ins._replace(nav=strapdown.step(cfg.strapdown_cfg, ins.nav, dth, dvk, c.dt, site)), model), None
 

@@ -87,3 +87,13 @@ def transition(F_s, dt, order=2):
         term = term @ a / i
         phi = phi + term
     return phi
+
+
+def riccati_update(P, model: StepModel, H, R):
+    """One step of the Riccati recursion: P through ``model``, the gain, the Joseph update.
+
+    Returns (P+ (n, n), K (n, 3), P- (n, n)), scaled units.
+    """
+    _, Pp = predict(jnp.zeros(P.shape[-1], P.dtype), P, model)
+    K = gain(Pp, H, R)
+    return update_covariance(Pp, K, H, R), K, Pp

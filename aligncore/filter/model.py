@@ -144,7 +144,7 @@ def error_rates(fcfg, spec, x, c_n_p, omega_ip_p, f_p, site):
     return x_dot
 
 
-def _sample_model(fcfg, spec, site, c_n_p, dtheta, dv, dt):
+def sample_model(fcfg, spec, site, c_n_p, dtheta, dv, dt):
     F, Q = continuous_model(fcfg, spec, c_n_p, dtheta / dt, dv / dt, site.lat_rad, site.height_m)
     return scale_model(fcfg, F, Q)
 

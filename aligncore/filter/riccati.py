@@ -14,13 +14,11 @@ from .kalman import (
     Health,
     accumulate,
     empty_step,
-    gain,
     health,
     innovation_covariance,
-    predict,
-    update_covariance,
+    riccati_update,
 )
-from .model import _sample_model
+from .model import sample_model
 from .states import (
     initial_covariance,
     measurement_matrix,
@@ -73,14 +71,14 @@ def riccati_step(setup: AlignSetup, cfg: RunConfig, substeps: int | None = None)
 
     def sample(model, j):
         c, dth, dv = nominal_sample(truth, j, dt)
-        F_s, Q_s = _sample_model(fcfg, tuning.spec, truth.site, c, dth, dv, dt)
+        F_s, Q_s = sample_model(fcfg, tuning.spec, truth.site, c, dth, dv, dt)
         return accumulate(model, F_s, Q_s, dt), None
 
     def substep(model, t_mid):
         h = k * dt / substeps
         w, f = signals.ideal_rates(truth.profile, truth.site, truth.c_n_b, t_mid)
         c = signals.true_c_n_p(truth.profile, truth.c_n_b, t_mid)
-        F_s, Q_s = _sample_model(fcfg, tuning.spec, truth.site, c, w * h, f * h, h)
+        F_s, Q_s = sample_model(fcfg, tuning.spec, truth.site, c, w * h, f * h, h)
         return accumulate(model, F_s, Q_s, h, order=4), None
 
     def filter_step(P, s):
@@ -89,9 +87,8 @@ def riccati_step(setup: AlignSetup, cfg: RunConfig, substeps: int | None = None)
         else:
             t_mid = (s * k + (jnp.arange(substeps) + 0.5) * k / substeps) * dt
             model, _ = jax.lax.scan(substep, empty_step(n, dtype), t_mid)
-        _, Pp = predict(jnp.zeros(n, dtype), P, model)
-        K = gain(Pp, H, R)
-        return update_covariance(Pp, K, H, R), (model.phi, K, Pp)
+        P, K, Pp = riccati_update(P, model, H, R)
+        return P, (model.phi, K, Pp)
 
     return filter_step
 

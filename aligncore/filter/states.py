@@ -21,7 +21,7 @@ import numpy as np
 
 from .. import units
 from ..physics import sensor_errors
-from .config import _AXES, FilterConfig, FilterTuning, check_config
+from .config import _AXES, FilterConfig, FilterTuning
 
 # Scale of each state block (SI per scaled unit): arcmin, mm/s, 0.001 deg/h, 10 ug, 10 ppm, arcsec.
 STATE_UNITS = {
@@ -65,7 +65,6 @@ class Block(NamedTuple):
 @functools.lru_cache(maxsize=None)
 def layout(cfg: FilterConfig) -> tuple:
     """The state blocks of ``cfg`` in order: a tuple of Block(name, start, size)."""
-    check_config(cfg)
     sizes = [("phi", 3), ("dv", 3), ("eps", 3), ("nabla", 3)]
     if cfg.gyro_sf_axes:
         sizes.append(("dkg", len(cfg.gyro_sf_axes)))

@@ -1,4 +1,4 @@
-"""TODO"""
+"""Scheme TOML files: read, write, and resolve a preset name or a file path to a Scheme."""
 
 from pathlib import Path
 
@@ -6,11 +6,9 @@ from .. import units, validate
 from ..physics.scheme import (
     PRESET_DOCS,
     Dwell,
+    Rotate,
     Scheme,
-    dwell,
-    make_scheme,
     preset,
-    rotate,
     total_time_s,
 )
 from . import toml
@@ -42,15 +40,27 @@ def from_dict(data, where="scheme") -> Scheme:
             validate.known_keys(f, s, _DWELL_KEYS)
             if "duration" not in s:
                 raise ValueError(f"{f}.duration: missing")
-            out.append(dwell(s["duration"], field=f"{f}.duration"))
+            out.append(_segment(f, Dwell, s["duration"]))
         else:
             validate.known_keys(f, s, _ROTATE_KEYS)
             for k in ("axis", "angle_deg", "duration"):
                 if k not in s:
                     raise ValueError(f"{f}.{k}: missing")
             ang = validate.number(f"{f}.angle_deg", s["angle_deg"])
-            out.append(rotate(s["axis"], units.deg_to_rad(ang), s["duration"], s.get("ramp"), field=f))
-    return make_scheme(name, out)
+            out.append(_segment(f, Rotate, s["axis"], units.deg_to_rad(ang), s["duration"], s.get("ramp")))
+    return Scheme(name, out)
+
+
+_TOML_KEY = {"duration_s": "duration", "angle_rad": "angle_deg", "ramp_s": "ramp"}
+
+
+def _segment(field, kind, *args):
+    """``kind(*args)``, its ValueError naming the TOML key of ``field`` (``segments[i].duration``)."""
+    try:
+        return kind(*args)
+    except ValueError as e:
+        key, _, why = str(e).partition(": ")
+        raise ValueError(f"{field}.{_TOML_KEY.get(key, key)}: {why}") from None
 
 
 def to_dict(scheme: Scheme) -> dict:

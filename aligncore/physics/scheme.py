@@ -30,20 +30,87 @@ from . import frames
 AXES = ("x", "y", "z")
 
 
-class Dwell(NamedTuple):
+class _DwellFields(NamedTuple):
     duration_s: float
 
 
-class Rotate(NamedTuple):
-    axis: str  # "x", "y" or "z" of the IMU frame
+class Dwell(_DwellFields):
+    """The turntable holds still for ``duration_s`` (> 0) s.
+
+    Example:
+        >>> Dwell(-5.0)
+        Traceback (most recent call last):
+        ValueError: duration_s: must be > 0, got -5
+    """
+
+    __slots__ = ()
+
+    def __new__(cls, duration_s: float):
+        return super().__new__(cls, validate.positive("duration_s", duration_s))
+
+
+class _RotateFields(NamedTuple):
+    axis: str
     angle_rad: float
     duration_s: float
-    ramp_s: float  # acceleration ramp, 0 < ramp_s <= duration_s / 2
+    ramp_s: float
 
 
-class Scheme(NamedTuple):
+class Rotate(_RotateFields):
+    """The IMU turns by ``angle_rad`` (non-zero) about its own ``axis`` ("x", "y" or "z") in ``duration_s`` s.
+
+    ``ramp_s`` (0 < ramp_s <= duration_s / 2, default half the duration: a pure S-curve) is
+    the acceleration ramp of the rate profile (see the module docstring).
+
+    Example:
+        >>> Rotate("z", 3.141592653589793, 10.0).ramp_s
+        5.0
+    """
+
+    __slots__ = ()
+
+    def __new__(cls, axis: str, angle_rad: float, duration_s: float, ramp_s: float | None = None):
+        validate.one_of("axis", axis, AXES)
+        a = validate.number("angle_rad", angle_rad)
+        if a == 0.0:
+            raise ValueError(f"angle_rad: a rotation needs a non-zero angle, got {angle_rad!r} (use a Dwell)")
+        d = validate.positive("duration_s", duration_s)
+        r = 0.5 * d if ramp_s is None else validate.number("ramp_s", ramp_s, lo=0.0, lo_open=True)
+        if r > 0.5 * d * (1 + 1e-12):
+            raise ValueError(f"ramp_s: must be <= half the duration, {0.5 * d:g} s, got {r:g}")
+        return super().__new__(cls, axis, a, d, min(r, 0.5 * d))
+
+
+class _SchemeFields(NamedTuple):
     name: str
-    segments: tuple  # of Dwell | Rotate
+    segments: tuple
+
+
+class Scheme(_SchemeFields):
+    """A named, non-empty sequence of :class:`Dwell` and :class:`Rotate` segments.
+
+    Example:
+        >>> s = Scheme("two-position", [Dwell(295.0), Rotate("z", 3.141592653589793, 10.0), Dwell(295.0)])
+        >>> total_time_s(s)
+        600.0
+    """
+
+    __slots__ = ()
+
+    def __new__(cls, name: str, segments):
+        if not isinstance(name, str) or not name:
+            raise ValueError(f"name: expected a non-empty string, got {name!r}")
+        segments = tuple(segments)
+        if not segments:
+            raise ValueError(f"segments: scheme {name!r} has no segments")
+        for i, seg in enumerate(segments):
+            if not isinstance(seg, (Dwell, Rotate)):
+                raise ValueError(f"segments[{i}]: expected Dwell or Rotate, got {seg!r}")
+            try:
+                type(seg)(*seg)  # a segment built with _make or _replace skipped its checks
+            except ValueError as e:
+                raise ValueError(f"segments[{i}].{e}") from None
+        return super().__new__(cls, name, segments)
 
 
 class Profile(NamedTuple):
@@ -58,41 +125,6 @@ class Profile(NamedTuple):
     angle_rad: jnp.ndarray
     ramp_frac: jnp.ndarray
     axis: jnp.ndarray
-
-
-def dwell(duration_s, *, field="duration"):
-    return Dwell(validate.positive(field, duration_s))
-
-
-def rotate(axis, angle_rad, duration_s, ramp_s=None, *, field="segment"):
-    """Validated :class:`Rotate`; ``ramp_s`` defaults to half the duration (pure S-curve)."""
-    validate.one_of(f"{field}.axis", axis, AXES)
-    a = validate.number(f"{field}.angle", angle_rad)
-    if a == 0.0:
-        raise ValueError(f"{field}.angle: a rotation needs a non-zero angle, got {angle_rad!r} (use a dwell)")
-    d = validate.positive(f"{field}.duration", duration_s)
-    r = 0.5 * d if ramp_s is None else validate.number(f"{field}.ramp", ramp_s, lo=0.0, lo_open=True)
-    if r > 0.5 * d * (1 + 1e-12):
-        raise ValueError(f"{field}.ramp: must be <= duration/2 = {0.5 * d:g} s, got {r:g}")
-    return Rotate(axis, a, d, min(r, 0.5 * d))
-
-
-def make_scheme(name, segments):
-    """Validated :class:`Scheme`: a non-empty sequence of Dwell/Rotate segments."""
-    if not isinstance(name, str) or not name:
-        raise ValueError(f"name: expected a non-empty string, got {name!r}")
-    segments = tuple(segments)
-    if not segments:
-        raise ValueError(f"segments: scheme {name!r} has no segments")
-    for i, s in enumerate(segments):
-        f = f"segments[{i}]"
-        if isinstance(s, Dwell):
-            dwell(s.duration_s, field=f"{f}.duration")
-        elif isinstance(s, Rotate):
-            rotate(s.axis, s.angle_rad, s.duration_s, s.ramp_s, field=f)
-        else:
-            raise ValueError(f"{f}: expected Dwell or Rotate, got {s!r}")
-    return Scheme(name, segments)
 
 
 def total_time_s(scheme: Scheme) -> float:
@@ -215,13 +247,13 @@ PAPER_ROTATION_TIME_S = 10.0
 
 def _two_position(total_s):
     r = PAPER_ROTATION_TIME_S
-    return [Dwell((total_s - r) / 2), rotate("z", math.pi, r), Dwell((total_s - r) / 2)]
+    return [Dwell((total_s - r) / 2), Rotate("z", math.pi, r), Dwell((total_s - r) / 2)]
 
 
 def _three_position(total_s):
     r = PAPER_ROTATION_TIME_S
     t1 = (total_s - 2 * r) / 4
-    return [Dwell(t1), rotate("z", math.pi, r), Dwell(2 * t1), rotate("z", -math.pi, r), Dwell(t1)]
+    return [Dwell(t1), Rotate("z", math.pi, r), Dwell(2 * t1), Rotate("z", -math.pi, r), Dwell(t1)]
 
 
 ROTATION_LEG_S = 60.0
@@ -231,7 +263,7 @@ def _rotation(total_s, ramp_s=1.0):
     n = total_s / ROTATION_LEG_S
     if abs(n - round(n)) > 1e-9 or round(n) < 1:
         raise ValueError(f"alignment_time_s: the rotation preset needs a multiple of {ROTATION_LEG_S:g} s, got {total_s:g}")
-    return [rotate("z", (1 if k % 2 == 0 else -1) * 2 * math.pi, ROTATION_LEG_S, ramp_s) for k in range(int(round(n)))]
+    return [Rotate("z", (1 if k % 2 == 0 else -1) * 2 * math.pi, ROTATION_LEG_S, ramp_s) for k in range(int(round(n)))]
 
 
 PRESET_DOCS = {
@@ -252,4 +284,4 @@ def preset(name: str, total_s: float = 600.0) -> Scheme:
         "three-position": lambda: _three_position(t),
         "rotation": lambda: _rotation(t),
     }[name]()
-    return make_scheme(name, segs)
+    return Scheme(name, segs)

@@ -16,7 +16,10 @@ Functions named after an equation reproduce that equation as printed and say so.
 """
 
 import jax.numpy as jnp
+import numpy as np
 
+from .. import units
+from ..physics import earth
 from ..physics.earth import OMEGA_IE_RADPS
 
 
@@ -245,3 +248,12 @@ def misalignment_level_errors_free(gxz, gyz, angle_rad):
     """
     c, s = jnp.cos(angle_rad), jnp.sin(angle_rad)
     return -(gxz * s + gyz * (c - 1.0)), -(gxz * (1.0 - c) + gyz * s)
+
+
+def noise_limit_arcsec(spec, site, time_s) -> float:
+    """The noise limit of gyrocompassing (:func:`noise_limited_azimuth_sigma`), arcsec, for an
+    IMU spec (RMS of its axes' ARW and VRW), a site and an alignment time (s)."""
+    g = float(earth.gravity(site.lat_rad, site.height_m))
+    arw = float(np.sqrt(np.mean(np.asarray(spec.gyro_arw_radpsrs) ** 2)))
+    vrw = float(np.sqrt(np.mean(np.asarray(spec.accel_vrw_mpsrs) ** 2)))
+    return units.rad_to_arcsec(float(noise_limited_azimuth_sigma(arw, vrw, time_s, site.lat_rad, g)))

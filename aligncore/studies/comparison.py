@@ -1,19 +1,13 @@
-"""Scheme comparison studies: run the Monte Carlo of each scheme, tabulate and write results.
-
-Everything written here goes through atomic writes; nothing is written until the inputs
-have been validated.
-"""
+"""Scheme comparison: the Monte Carlo of each scheme, its final figures and the Table-2-like table."""
 
 from typing import NamedTuple
 
-import numpy as np
-
 from .. import filter as kf
 from .. import units
-from ..physics import earth
 from ..physics import scheme as scheme_mod
 from . import consistency
 from . import montecarlo as mc
+from .outputs import filter_sigma_final
 
 ANGLES = ("pitch", "roll", "yaw")
 
@@ -26,6 +20,8 @@ PAPER_TABLE_2 = {  # measured standard deviations, arcsec (the paper's Table 2)
 
 
 class StudyResult(NamedTuple):
+    """One scheme of a comparison: its exact statistics, their summary and the final figures."""
+
     scheme: scheme_mod.Scheme
     stats: mc.Stats
     summary: mc.Summary
@@ -45,16 +41,11 @@ def final_figures(stats: mc.Stats) -> dict:
     return {a: {k: (float(v) if not isinstance(v, list) else [float(x) for x in v]) for k, v in d.items()} for a, d in out.items()}
 
 
-def run_study(sch, spec, site, tuning, cfg: kf.RunConfig, runs, seed, chunk_size=1000, n_devices=1,
-              run_start=None, run_stop=None, progress=None, on_block=None, done_blocks=None) -> StudyResult:
+def run_scheme(sch: scheme_mod.Scheme, spec, site, tuning, cfg: kf.RunConfig, runs: int, **simulate_options) -> StudyResult:
+    """The Monte Carlo of one scheme (options: those of :func:`aligncore.studies.montecarlo.simulate`)."""
     setup = kf.make_setup(sch, spec, site=site, tuning=tuning)
-    stats = mc.simulate(setup, cfg, runs, seed, chunk_size, run_start, run_stop, n_devices, progress, on_block, done_blocks)
+    stats = mc.simulate(setup, cfg, runs, **simulate_options)
     return StudyResult(sch, stats, mc.summarize(stats), final_figures(stats))
-
-
-def filter_sigma_final(summary: mc.Summary) -> dict:
-    s = units.rad_to_arcsec(summary.filter_sigma[-1])
-    return {"phi_E": float(s[0]), "phi_N": float(s[1]), "phi_U": float(s[2])}
 
 
 def format_table(results) -> str:
@@ -86,12 +77,3 @@ def format_table(results) -> str:
             f"{r.scheme.name} pitch {PAPER_TABLE_2[r.scheme.name]['pitch']}, roll {PAPER_TABLE_2[r.scheme.name]['roll']}, yaw {PAPER_TABLE_2[r.scheme.name]['yaw']}"
             for r in paper))
     return "\n".join(lines)
-
-
-def noise_limit_arcsec(spec, site, time_s) -> float:
-    from . import closed_forms
-
-    g = float(earth.gravity(site.lat_rad, site.height_m))
-    arw = float(np.sqrt(np.mean(np.asarray(spec.gyro_arw_radpsrs) ** 2)))
-    vrw = float(np.sqrt(np.mean(np.asarray(spec.accel_vrw_mpsrs) ** 2)))
-    return units.rad_to_arcsec(float(closed_forms.noise_limited_azimuth_sigma(arw, vrw, time_s, site.lat_rad, g)))

@@ -109,7 +109,7 @@ def analyse(setup: kf.AlignSetup, cfg: kf.RunConfig, checkpoint: bool = True) ->
     H_t = kf.measurement_matrix(tcfg, dtype)
     R = kf.measurement_noise(tuning, fcfg)
     M = jnp.asarray(embedding(fcfg, tcfg), dtype)
-    D = jnp.diag(jnp.asarray(kf._fed_back(fcfg), dtype)) if fcfg.closed_loop else jnp.zeros((n, n), dtype)
+    D = jnp.diag(jnp.asarray(kf.fed_back_mask(fcfg), dtype)) if fcfg.closed_loop else jnp.zeros((n, n), dtype)
     E = jnp.concatenate([jnp.eye(N, dtype=dtype), -M], 1)  # e = x_t - M x_f
     masks = jnp.asarray(_noise_masks(tcfg), dtype)
     s_t = jnp.asarray(kf.state_scale(tcfg), dtype)
@@ -118,9 +118,9 @@ def analyse(setup: kf.AlignSetup, cfg: kf.RunConfig, checkpoint: bool = True) ->
     def sample(carry, j):
         mf, mt, qs = carry
         c, dth, dv = kf.nominal_sample(truth, j, dt)
-        F_f, Q_f = kf._sample_model(fcfg, tuning.spec, truth.site, c, dth, dv, dt)
+        F_f, Q_f = kf.sample_model(fcfg, tuning.spec, truth.site, c, dth, dv, dt)
         mf = kf.accumulate(mf, F_f, Q_f, dt)
-        F_t, Q_t = kf._sample_model(tcfg, spec, truth.site, c, dth, dv, dt)
+        F_t, Q_t = kf.sample_model(tcfg, spec, truth.site, c, dth, dv, dt)
         p = kf.transition(F_t, dt)
         mt = p @ mt
         qs = tuple(p @ q @ p.T + Q_t * mask * dt for q, mask in zip(qs, masks))
@@ -130,9 +130,7 @@ def analyse(setup: kf.AlignSetup, cfg: kf.RunConfig, checkpoint: bool = True) ->
         P, psi, mean, covs = carry
         z0 = (kf.empty_step(n, dtype), jnp.eye(N, dtype=dtype), tuple(jnp.zeros((N, N), dtype) for _ in masks))
         (mf, mt, qs), _ = jax.lax.scan(sample, z0, s * k + 1 + jnp.arange(k))
-        _, P = kf.predict(jnp.zeros(n, dtype), P, mf)
-        K = kf.gain(P, H_f, R)
-        P = kf.update_covariance(P, K, H_f, R)
+        P, K, _ = kf.riccati_update(P, mf, H_f, R)
         A = jnp.block([[mt, jnp.zeros((N, n), dtype)], [jnp.zeros((n, N), dtype), mf.phi]])
         L = jnp.block([[jnp.eye(N, dtype=dtype), jnp.zeros((N, n), dtype)], [K @ H_t, jnp.eye(n, dtype=dtype) - K @ H_f]])
         Fb = jnp.block([[jnp.eye(N, dtype=dtype), -M @ D], [jnp.zeros((n, N), dtype), jnp.eye(n, dtype=dtype) - D]])
@@ -257,3 +255,37 @@ def smoothed_sigma(setup: kf.AlignSetup, cfg: kf.RunConfig) -> Smoothed:
     sig = lambda P: jnp.sqrt(jnp.clip(jnp.diagonal(P, axis1=-2, axis2=-1), 0.0)) * scale  # noqa: E731
     t = jnp.arange(1, n_steps + 1, dtype=dtype) * k / cfg.fs_hz
     return Smoothed(t, sig(Pfs), sig(Ps), sig(P_init))
+
+
+def covariance_analysis(scheme, *, imu="paper", time_s: float | None = None, fs_hz: float = 100.0, site=None,
+                        filter: kf.FilterConfig = kf.THIRTEEN_STATE, filter_imu=None) -> Analysis:
+    """The covariance analysis of one scheme: what a Monte Carlo of it would measure, in one pass.
+
+    Args:
+        scheme: a preset name, a scheme TOML path or a Scheme.
+        imu: the truth IMU (preset name, TOML path or ImuSpec).
+        time_s: alignment time, s (presets are scaled to it; default the scheme's own).
+        fs_hz: IMU sample rate, Hz.
+        site: the site (default the paper's).
+        filter: the filter's structure.
+        filter_imu: the IMU the filter believes (default ``imu``).
+
+    Returns:
+        The :class:`Analysis` (:func:`rms`, :func:`error_budget`, :func:`observability`).
+
+    Example:
+        >>> import aligncore as ac
+        >>> ac.enable_x64()
+        >>> a = ac.covariance_analysis("two-position", time_s=60.0)
+        >>> a.filter_sigma.shape
+        (60, 13)
+    """
+    from ..io import imu_files, scheme_files
+
+    sch = scheme_files.resolve(scheme, time_s) if isinstance(scheme, str) else scheme
+    spec = imu_files.resolve(imu) if isinstance(imu, str) else imu
+    believed = spec if filter_imu is None else (imu_files.resolve(filter_imu) if isinstance(filter_imu, str) else filter_imu)
+    setup = kf.make_setup(sch, spec, filter_spec=believed, site=site)
+    from ..physics import scheme as scheme_mod
+
+    return analyse(setup, kf.RunConfig(filter=filter, time_s=scheme_mod.total_time_s(sch), fs_hz=fs_hz))

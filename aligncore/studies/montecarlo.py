@@ -139,33 +139,77 @@ def run_chunk(setup, cfg, cov, seed, run_ids, n_devices=1):
     return {f: np.asarray(v)[: len(ids)] for f, v in out.items()}
 
 
+class _ExecutionFields(NamedTuple):
+    chunk_size: int
+    n_devices: int
+
+
+class Execution(_ExecutionFields):
+    """How a Monte Carlo runs (never what it computes: run i's bits do not depend on it).
+
+    Args:
+        chunk_size: runs vmapped together (bounds memory; capped at
+            ``COMPUTED_MAX_CHUNK_PER_DEVICE`` per device in the per-run covariance mode).
+            The default, one statistics block, reports progress after every block.
+        n_devices: local devices the runs of a chunk are sharded over.
+
+    Example:
+        >>> Execution(chunk_size=0)
+        Traceback (most recent call last):
+        ValueError: chunk_size: must be a whole number >= 1, got 0
+    """
+
+    __slots__ = ()
+
+    def __new__(cls, chunk_size: int = BLOCK, n_devices: int = 1):
+        for name, v in (("chunk_size", chunk_size), ("n_devices", n_devices)):
+            if not isinstance(v, int) or isinstance(v, bool) or v < 1:
+                raise ValueError(f"{name}: must be a whole number >= 1, got {v!r}")
+        return super().__new__(cls, chunk_size, n_devices)
+
+
 class Progress(NamedTuple):
+    """Where a Monte Carlo stands: ``done`` of ``total`` runs to compute after ``elapsed_s`` s."""
+
     done: int
     total: int
     elapsed_s: float
 
     @property
-    def runs_per_s(self):
+    def runs_per_s(self) -> float:
         return self.done / self.elapsed_s if self.elapsed_s > 0 else float("nan")
 
     @property
-    def remaining_s(self):
+    def remaining_s(self) -> float:
         return (self.total - self.done) / self.runs_per_s if self.done else float("nan")
 
 
-def simulate(setup: kf.AlignSetup, cfg: kf.RunConfig, n_runs: int, seed: int = 0, chunk_size: int = 1000,
-             run_start=None, run_stop=None, n_devices: int = 1, progress: Callable[[Progress], None] | None = None,
-             on_block: Callable | None = None, done_blocks=None) -> Stats:
-    """Run ids [run_start, run_stop) of a study of ``n_runs`` (default: all) and their Stats.
+def simulate(setup: kf.AlignSetup, cfg: kf.RunConfig, n_runs: int, *, seed: int = 0, run_range: tuple | None = None,
+             execution: Execution = Execution(), progress: Callable[[Progress], None] | None = None,
+             on_block: Callable | None = None, done_blocks: dict | None = None) -> Stats:
+    """Monte Carlo of ``n_runs`` alignments of ``setup`` and their exact statistics.
 
-    ``on_block(block_id, partial)`` is called as each statistics block completes (for
-    checkpointing); ``done_blocks`` maps block ids already finished to their partials
-    (a resumed study skips them).
+    Args:
+        setup: what is simulated (:func:`aligncore.filter.make_setup`).
+        cfg: static run settings.
+        n_runs: runs in the study; run i uses the key ``fold_in(PRNGKey(seed), i)``.
+        seed: the study's seed.
+        run_range: ``(start, stop)``: only these run ids (multiples of ``BLOCK``), for studies
+            split over processes (:func:`merge` joins them); default all.
+        execution: chunking and devices (:class:`Execution`).
+        progress: called after every chunk with a :class:`Progress`.
+        on_block: ``on_block(block_id, partial)`` as each statistics block completes (for
+            checkpointing); ``done_blocks`` maps block ids already finished to their partials
+            (a resumed study skips them).
+
+    Returns:
+        The study's :class:`Stats`.
     """
-    start, stop = check_range(n_runs, run_start, run_stop)
-    if not isinstance(chunk_size, int) or chunk_size < 1:
-        raise ValueError(f"chunk_size: must be a whole number >= 1, got {chunk_size!r}")
-    if not isinstance(n_devices, int) or not 1 <= n_devices <= len(jax.devices()):
+    start, stop = check_range(n_runs, *(run_range or (None, None)))
+    if not isinstance(execution, Execution):
+        raise ValueError(f"execution: expected an Execution, got {execution!r}")
+    chunk_size, n_devices = execution
+    if n_devices > len(jax.devices()):
         raise ValueError(f"devices: must be between 1 and {len(jax.devices())}, got {n_devices!r}")
     kf.steps(cfg)
     kf.check_start(setup, cfg)

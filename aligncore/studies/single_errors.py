@@ -54,7 +54,7 @@ def study(cases=None, schemes=SCHEMES, site=None, key=None):
             out = []
             for fcfg in (kf.TWELVE_STATE, kf.THIRTEEN_STATE):
                 setup = kf.make_setup(sch, truth_spec, filter_spec=paper, site=site)
-                res = kf.align(setup, key, kf.RunConfig(filter=fcfg, n_samples=n))
+                res = kf.align(setup, key, kf.RunConfig(filter=fcfg, time_s=scheme.total_time_s(sch)))
                 out.append(res)
             rows.append(Row(case, name, phi_free[-1], float(np.ptp(phi_free[:, 2])),
                             units.rad_to_arcsec(np.asarray(out[0].record.phi_rad[-1])),

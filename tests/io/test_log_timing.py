@@ -24,7 +24,7 @@ from aligncore.cli import main
 from aligncore.io import log_writers, logs
 from aligncore.physics import earth, frames, scheme, signals
 
-SCHEME = scheme.make_scheme("short", [scheme.Dwell(20.0), scheme.rotate("z", math.pi, 10.0), scheme.Dwell(30.0)])
+SCHEME = scheme.Scheme("short", [scheme.Dwell(20.0), scheme.Rotate("z", math.pi, 10.0), scheme.Dwell(30.0)])
 BODY = (0.001, -0.002, 0.6)  # rad
 JITTER_S = 50e-6
 UPDATE_HZ = 5.0  # divides every rate below, so only the sample rate changes

@@ -162,7 +162,7 @@ def test_coarse_alignment_is_exact_without_errors_and_hits_the_limits_with_biase
     c_true = frames.euler_to_dcm(jnp.array([0.01, -0.02, 2.0]))
     truth = motion.Truth(scheme.to_profile(scheme.preset("static")), SITE, c_true)
     setup = kf.AlignSetup(truth, se.preset("ideal"), kf.make_tuning(PAPER), jnp.zeros(3))
-    cfg = kf.RunConfig(n_samples=6000)
+    cfg = kf.RunConfig(time_s=60.0)
     dth, dv = kf.measurements(setup, KEY, cfg)
     c = kf.coarse_c_n_p(dth, dv, 0.01, SITE)
     assert float(jnp.max(jnp.abs(frames.attitude_error(c_true, c)))) < units.arcsec_to_rad(0.01)
@@ -176,9 +176,9 @@ def test_coarse_alignment_is_exact_without_errors_and_hits_the_limits_with_biase
 
 
 def test_simulated_log_through_csv_equals_the_in_memory_run(tmp_path):
-    s = scheme.make_scheme("short", [scheme.Dwell(40.0), scheme.rotate("z", math.pi, 10.0), scheme.Dwell(70.0)])
+    s = scheme.Scheme("short", [scheme.Dwell(40.0), scheme.Rotate("z", math.pi, 10.0), scheme.Dwell(70.0)])
     setup = kf.make_setup(s, PAPER, body_euler_rad=(0.0, 0.0, 0.5))
-    cfg = kf.RunConfig(filter=kf.FilterConfig(covariance="computed"), n_samples=12000)
+    cfg = kf.RunConfig(filter=kf.FilterConfig(covariance="computed"), time_s=120.0)
     mem = kf.align(setup, KEY, cfg)
     dth, dv = kf.measurements(setup, KEY, cfg)
     t = np.arange(1, 12001) * 0.01
@@ -199,9 +199,9 @@ def test_simulated_log_through_csv_equals_the_in_memory_run(tmp_path):
 
 
 def test_log_alignment_with_coarse_start():
-    s = scheme.make_scheme("still", [scheme.Dwell(120.0)])
+    s = scheme.Scheme("still", [scheme.Dwell(120.0)])
     setup = kf.make_setup(s, PAPER, body_euler_rad=(0.0, 0.0, -1.0))
-    cfg = kf.RunConfig(n_samples=12000)
+    cfg = kf.RunConfig(time_s=120.0)
     dth, dv = kf.measurements(setup, KEY, cfg)
     t = np.arange(1, 12001) * 0.01
     log = logs.ImuLog(t, np.asarray(dth), np.asarray(dv), None, 0.01, 0.0)
@@ -217,7 +217,7 @@ def test_run_settings_must_fit():
     with pytest.raises(ValueError, match="filter.update_hz: 30 Hz does not divide the sample rate 100 Hz"):
         kf.steps(kf.RunConfig(filter=kf.FilterConfig(update_hz=30.0)))
     with pytest.raises(ValueError, match="record_rate_hz"):
-        kf.steps(kf.RunConfig(n_samples=60050))
+        kf.steps(kf.RunConfig(time_s=600.5))
     with pytest.raises(ValueError, match="latitude_deg: 89.5 is within 2 deg of a pole"):
         kf.make_setup(scheme.preset("static"), PAPER, site=earth.site(89.5))
 

@@ -79,7 +79,7 @@ def test_still_base_model_takes_f_n_from_gravity_not_from_the_ins_attitude():
     Fm, _ = _model(kf.THIRTEEN_STATE._replace(specific_force="measured"), c_tilted, jnp.zeros(3), jnp.array([0.0, 0.0, g]))
     assert abs(float(Fm[3, 2])) > 0.08  # the measured form carries the 0.5 deg tilt (~0.085 m/s^2)
     with pytest.raises(ValueError, match="filter.specific_force: must be one of gravity, measured; got 'none'"):
-        kf.check_config(kf.FilterConfig(specific_force="none"))
+        kf.FilterConfig(specific_force="none")
 
 
 def test_thirteenth_column_is_eq_27():

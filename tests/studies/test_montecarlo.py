@@ -10,8 +10,8 @@ from aligncore.physics import sensor_errors as se
 from aligncore.studies import montecarlo as mc
 
 PAPER = se.preset("paper")
-SHORT = scheme.make_scheme("short", [scheme.Dwell(10.0), scheme.rotate("z", math.pi, 5.0), scheme.Dwell(15.0)])
-CFG = kf.RunConfig(n_samples=3000)
+SHORT = scheme.Scheme("short", [scheme.Dwell(10.0), scheme.Rotate("z", math.pi, 5.0), scheme.Dwell(15.0)])
+CFG = kf.RunConfig(time_s=30.0)
 
 
 @pytest.fixture(scope="module")
@@ -21,7 +21,7 @@ def setup():
 
 @pytest.fixture(scope="module")
 def reference(setup):
-    return mc.simulate(setup, CFG, 120, seed=3, chunk_size=1000)
+    return mc.simulate(setup, CFG, 120, seed=3, execution=mc.Execution(1000))
 
 
 def _same(a, b):
@@ -32,27 +32,27 @@ def _same(a, b):
 @pytest.mark.parametrize("chunk,devices", [(1, 1), (7, 1), (1000, 2), (7, 2)])
 def test_run_i_is_identical_for_any_chunk_size_and_device_count(setup, reference, chunk, devices):
     assert len(jax.devices()) >= 2
-    other = mc.simulate(setup, CFG, 120, seed=3, chunk_size=chunk, n_devices=devices)
+    other = mc.simulate(setup, CFG, 120, seed=3, execution=mc.Execution(chunk, devices))
     assert _same(reference, other)
     np.testing.assert_array_equal(other.final_ids, np.arange(120))
 
 
 @pytest.mark.slow
 def test_run_ranges_merge_into_the_single_process_result(setup, reference):
-    parts = [mc.simulate(setup, CFG, 120, seed=3, run_start=100, run_stop=120, chunk_size=9),
-             mc.simulate(setup, CFG, 120, seed=3, run_start=0, run_stop=100, chunk_size=64)]
+    parts = [mc.simulate(setup, CFG, 120, seed=3, run_range=(100, 120), execution=mc.Execution(9)),
+             mc.simulate(setup, CFG, 120, seed=3, run_range=(0, 100), execution=mc.Execution(64))]
     merged = mc.merge(parts)
     assert _same(reference, merged)
     for f in mc.FIELDS:
         np.testing.assert_array_equal(mc.summarize(merged).std[f], mc.summarize(reference).std[f])
     with pytest.raises(ValueError, match="run_range: 50:120 must start and end on a multiple of 100"):
-        mc.simulate(setup, CFG, 120, seed=3, run_start=50, run_stop=120)
+        mc.simulate(setup, CFG, 120, seed=3, run_range=(50, 120))
     with pytest.raises(ValueError, match="appears in two parts"):
         mc.merge([parts[0], parts[0]])
 
 
 def test_a_different_seed_gives_different_runs(setup, reference):
-    other = mc.simulate(setup, CFG, 120, seed=4, run_start=100, run_stop=120)
+    other = mc.simulate(setup, CFG, 120, seed=4, run_range=(100, 120))
     assert not np.array_equal(other.final["euler"], reference.final["euler"][100:])
 
 
@@ -118,6 +118,6 @@ def test_bad_study_arguments(setup):
     with pytest.raises(ValueError, match="runs: must be a whole number >= 1, got 0"):
         mc.simulate(setup, CFG, 0)
     with pytest.raises(ValueError, match="chunk_size"):
-        mc.simulate(setup, CFG, 10, chunk_size=0)
+        mc.simulate(setup, CFG, 10, execution=mc.Execution(0))
     with pytest.raises(ValueError, match="devices: must be between 1 and"):
-        mc.simulate(setup, CFG, 10, n_devices=64)
+        mc.simulate(setup, CFG, 10, execution=mc.Execution(n_devices=64))

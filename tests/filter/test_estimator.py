@@ -163,7 +163,7 @@ def swaying_log(sigma_mps=3e-3):
 
     setup = kf.make_setup(scheme.preset("three-position"), PAPER)
     n = 30000
-    dth, dv = kf.measurements(setup, KEY, kf.RunConfig(n_samples=n))
+    dth, dv = kf.measurements(setup, KEY, kf.RunConfig(time_s=n / 100.0))
     prof, c_n_b = setup.truth.profile, setup.truth.c_n_b
     t = np.arange(1, n + 1) * 0.01
     v_base = np.random.default_rng(1).normal(size=(n + 1, 3)) * sigma_mps
@@ -213,10 +213,12 @@ def test_per_run_covariance_study_with_large_chunks_finishes():
     import sys
 
     code = ("import jax; jax.config.update('jax_enable_x64', True)\n"
-            "from aligncore import align, filter as kf, imu, montecarlo as mc, scheme, sensor_errors as se\n"
-            "setup = align.make_setup(scheme.preset('two-position', 60.0), se.preset('paper'))\n"
-            "cfg = align.RunConfig(filter=kf.FilterConfig(covariance='computed', update_hz=1.0), n_samples=imu.num_samples(60.0, 100.0))\n"
-            "st = mc.simulate(setup, cfg, 104, chunk_size=1000)\n"
+            "from aligncore import filter as kf\n"
+            "from aligncore.physics import scheme, sensor_errors as se\n"
+            "from aligncore.studies import montecarlo as mc\n"
+            "setup = kf.make_setup(scheme.preset('two-position', 60.0), se.preset('paper'))\n"
+            "cfg = kf.RunConfig(filter=kf.FilterConfig(covariance='computed', update_hz=1.0), time_s=60.0)\n"
+            "st = mc.simulate(setup, cfg, 104, execution=mc.Execution(1000))\n"
             "print('runs', st.final['phi'].shape[0])\n")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
     assert r.returncode == 0 and "runs 104" in r.stdout, r.stderr[-2000:]

@@ -33,7 +33,7 @@ def test_every_variable_value_is_a_feasible_scheme(w, a):
     peak = 2 * np.abs(np.asarray(prof.angle_rad[1::2])) / d[1::2]
     assert np.all(peak <= T3.rate_limit_radps * (1 + 1e-12))
     assert np.all(np.abs(np.asarray(prof.angle_rad)) < T3.max_angle_rad)
-    s = pz.to_scheme(T3, p)  # validated by make_scheme
+    s = pz.to_scheme(T3, p)  # validated by Scheme
     assert scheme.total_time_s(s) == pytest.approx(600.0, abs=1e-9)
 
 
@@ -56,7 +56,7 @@ def test_infeasible_template_is_refused():
 def short_problem():
     t = pz.check_template(pz.Template(axes=("z", "z"), total_s=120.0))
     setup = kf.make_setup(scheme.preset("three-position", 120.0), se.preset("paper"))
-    return t, objectives.Problem(t, setup, kf.RunConfig(n_samples=12000))
+    return t, objectives.Problem(t, setup, kf.RunConfig(time_s=120.0))
 
 
 def test_objective_gradient_matches_central_differences(short_problem):
@@ -98,8 +98,8 @@ def test_anytime_objective_weights_stop_times(short_problem):
 
 
 def test_aligncore_never_imports_optimize():
-    root = pathlib.Path(__file__).resolve().parents[1] / "aligncore"
-    for f in root.glob("*.py"):
+    root = pathlib.Path(__file__).resolve().parents[2] / "aligncore"
+    for f in root.rglob("*.py"):
         text = f.read_text()
         assert "import optimize" not in text and "from optimize" not in text, f.name
 

@@ -75,9 +75,9 @@ def test_compare_writes_summary_curves_and_figures(tmp_path):
 
 
 def test_align_cli_on_a_simulated_log(tmp_path):
-    s = scheme.make_scheme("short", [scheme.Dwell(40.0), scheme.rotate("z", math.pi, 10.0), scheme.Dwell(70.0)])
+    s = scheme.Scheme("short", [scheme.Dwell(40.0), scheme.Rotate("z", math.pi, 10.0), scheme.Dwell(70.0)])
     setup = kf.make_setup(s, se.preset("paper"), body_euler_rad=(0.001, -0.002, 0.6))
-    cfg = kf.RunConfig(n_samples=12000)
+    cfg = kf.RunConfig(time_s=120.0)
     dth, dv = kf.measurements(setup, jax.random.PRNGKey(5), cfg)
     t = np.arange(1, 12001) * 0.01
     log_writers.write_imu_csv(tmp_path / "log.csv", t, np.asarray(dth), np.asarray(dv))
@@ -101,9 +101,9 @@ def test_align_cli_on_a_simulated_log(tmp_path):
 def test_align_cli_auto_tuning_on_a_swaying_base(tmp_path):
     """A base whose velocity is white with 3 mm/s: the given default R draws the NIS warning,
     --tuning auto finds the sway and writes its passes into summary.json."""
-    s = scheme.make_scheme("short", [scheme.Dwell(40.0), scheme.rotate("z", math.pi, 10.0), scheme.Dwell(70.0)])
+    s = scheme.Scheme("short", [scheme.Dwell(40.0), scheme.Rotate("z", math.pi, 10.0), scheme.Dwell(70.0)])
     setup = kf.make_setup(s, se.preset("paper"))
-    dth, dv = kf.measurements(setup, jax.random.PRNGKey(5), kf.RunConfig(n_samples=12000))
+    dth, dv = kf.measurements(setup, jax.random.PRNGKey(5), kf.RunConfig(time_s=120.0))
     t = np.arange(1, 12001) * 0.01
     v_base = np.random.default_rng(2).normal(size=(12001, 3)) * 3e-3
     c = np.asarray(signals.true_c_n_p(setup.truth.profile, setup.truth.c_n_b, t))

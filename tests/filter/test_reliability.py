@@ -21,15 +21,15 @@ def test_float32_state_is_refused_with_a_clear_error():
     with pytest.raises(ValueError, match="setup: navigation-grade runs need float64, got float32; call aligncore.enable_x64"):
         setup = kf.make_setup(scheme.preset("static", 60.0), se.preset("paper"), dtype=jnp.float32)
         setup = setup._replace(truth=setup.truth._replace(c_n_b=setup.truth.c_n_b.astype(jnp.float32)))
-        kf.align(setup, jax.random.PRNGKey(0), kf.RunConfig(n_samples=6000))
+        kf.align(setup, jax.random.PRNGKey(0), kf.RunConfig(time_s=60.0))
     with pytest.raises(ValueError, match="dtheta: navigation-grade runs need float64"):
         require_float64("dtheta", np.zeros(3, np.float32))
 
 
 def test_an_hour_long_alignment_stays_healthy():
-    s = scheme.make_scheme("hour", [scheme.Dwell(1795.0), scheme.rotate("z", math.pi, 10.0), scheme.Dwell(1795.0)])
+    s = scheme.Scheme("hour", [scheme.Dwell(1795.0), scheme.Rotate("z", math.pi, 10.0), scheme.Dwell(1795.0)])
     setup = kf.make_setup(s, se.preset("paper"))
-    res = kf.align(setup, jax.random.PRNGKey(2), kf.RunConfig(n_samples=360000))
+    res = kf.align(setup, jax.random.PRNGKey(2), kf.RunConfig(time_s=3600.0))
     assert float(jnp.min(res.health.min_eig)) > 0.0
     assert float(jnp.max(res.health.sym_err)) < 1e-12
     assert not bool(jnp.any(res.health.nan))
@@ -52,7 +52,7 @@ def test_euler_and_quaternion_round_trips(p, r, y):
 
 seg = st.one_of(
     st.builds(lambda d: scheme.Dwell(d), st.floats(0.01, 1e4)),
-    st.builds(lambda a, ax, d, f: scheme.rotate(ax, a, d, f * d / 2), st.floats(0.01, 20).map(lambda x: x * (1 if x > 5 else -1)),
+    st.builds(lambda a, ax, d, f: scheme.Rotate(ax, a, d, f * d / 2), st.floats(0.01, 20).map(lambda x: x * (1 if x > 5 else -1)),
               st.sampled_from(scheme.AXES), st.floats(0.5, 500), st.floats(0.05, 1.0)),
 )
 
@@ -60,7 +60,7 @@ seg = st.one_of(
 @settings(max_examples=60, deadline=None)
 @given(st.lists(seg, min_size=1, max_size=6))
 def test_scheme_toml_round_trip_and_exact_profile(segs):
-    s = scheme.make_scheme("prop", segs)
+    s = scheme.Scheme("prop", segs)
     back = scheme_files.loads(scheme_files.dumps(s))  # angles are stored in degrees: equal to the last ulp
     assert back.name == s.name and [type(x) for x in back.segments] == [type(x) for x in s.segments]
     for a, b in zip(back.segments, s.segments):

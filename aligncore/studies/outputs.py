@@ -1,4 +1,4 @@
-"""TODO"""
+"""The files of a scheme comparison: summary.json, curves.npz (exact, mergeable statistics) and figures."""
 
 import io
 import json
@@ -8,12 +8,12 @@ import numpy as np
 
 from .. import filter as kf
 from .. import units
+from ..io import imu_files, scheme_files
+from ..io.atomic import atomic_write_bytes, atomic_write_text
 from ..physics import earth, sensor_errors
-from ..studies import consistency
-from ..studies import montecarlo as mc
-from ..studies.comparison import filter_sigma_final, noise_limit_arcsec
-from . import imu_files, scheme_files
-from .atomic import atomic_write_bytes, atomic_write_text
+from . import consistency, plots
+from . import montecarlo as mc
+from .closed_forms import noise_limit_arcsec
 
 
 def settings_dict(spec, site, tuning: kf.FilterTuning, cfg: kf.RunConfig, runs, seed, chunk_size, n_devices, imu_name):
@@ -120,8 +120,6 @@ def _stats_from_npz(z, p):
 
 def write_outputs(out_dir: Path, results, settings, fcfg, figures=True):
     """summary.json, curves.npz and the figures into ``out_dir`` (created), atomically per file."""
-    from ..studies import plots
-
     lim = noise_limit_arcsec(sensor_errors.make_spec(**{k: v for k, v in settings["imu_spec"].items() if k != "fixed"}),
                              earth.site(settings["site"]["latitude_deg"], settings["site"]["longitude_deg"], settings["site"]["height_m"]),
                              settings["alignment_time_s"])
@@ -140,3 +138,8 @@ def check_out_dir(path) -> Path:
     if p.exists() and not p.is_dir():
         raise ValueError(f"out: {str(p)!r} exists and is not a directory")
     return p
+
+
+def filter_sigma_final(summary: mc.Summary) -> dict:
+    s = units.rad_to_arcsec(summary.filter_sigma[-1])
+    return {"phi_E": float(s[0]), "phi_N": float(s[1]), "phi_U": float(s[2])}

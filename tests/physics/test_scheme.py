@@ -13,14 +13,14 @@ PRESETS = ["static", "two-position", "three-position", "rotation"]
 
 
 def _multi_axis():
-    return scheme.make_scheme(
+    return scheme.Scheme(
         "multi",
         [
             scheme.Dwell(20.0),
-            scheme.rotate("x", math.pi / 2, 8.0, 2.0),
+            scheme.Rotate("x", math.pi / 2, 8.0, 2.0),
             scheme.Dwell(30.0),
-            scheme.rotate("z", -math.pi, 12.0),
-            scheme.rotate("y", 0.3, 5.0, 1.0),
+            scheme.Rotate("z", -math.pi, 12.0),
+            scheme.Rotate("y", 0.3, 5.0, 1.0),
             scheme.Dwell(25.0),
         ],
     )
@@ -137,7 +137,7 @@ BAD_TOML = [
     ('nme = "x"\n[[segments]]\nkind = "dwell"\nduration = 5.0\n', "unknown key 'nme'"),
     ('name = "empty"\nsegments = []\n', "segments: expected a non-empty array"),
     ('[[segments]]\nkind = "spin"\nduration = 5.0\n', "segments[0].kind: must be one of dwell, rotate; got 'spin'"),
-    ('[[segments]]\nkind = "rotate"\naxis = "z"\nangle_deg = 180.0\nduration = 10.0\nramp = 6.0\n', "segments[0].ramp: must be <= duration/2"),
+    ('[[segments]]\nkind = "rotate"\naxis = "z"\nangle_deg = 180.0\nduration = 10.0\nramp = 6.0\n', "segments[0].ramp: must be <= half the duration"),
     ('[[segments]]\nkind = "rotate"\naxis = "z"\nduration = 10.0\n', "segments[0].angle_deg: missing"),
     ("this is not toml", "not valid TOML"),
 ]
@@ -152,10 +152,12 @@ def test_bad_scheme_toml_names_field_and_value(text, msg):
 
 def test_bad_library_arguments():
     with pytest.raises(ValueError, match="segments: scheme 'x' has no segments"):
-        scheme.make_scheme("x", [])
-    with pytest.raises(ValueError, match=r"segments\[1\].duration: must be > 0, got -1"):
-        scheme.make_scheme("x", [scheme.Dwell(1.0), scheme.Dwell(-1.0)])
-    with pytest.raises(ValueError, match="angle: must be finite"):
-        scheme.rotate("z", float("nan"), 10.0)
+        scheme.Scheme("x", [])
+    with pytest.raises(ValueError, match=r"duration_s: must be > 0, got -1"):
+        scheme.Dwell(-1.0)
+    with pytest.raises(ValueError, match=r"segments\[1\].duration_s: must be > 0, got -1"):
+        scheme.Scheme("x", [scheme.Dwell(1.0), scheme.Dwell._make((-1.0,))])  # _make skips the type's checks
+    with pytest.raises(ValueError, match="angle_rad: must be finite"):
+        scheme.Rotate("z", float("nan"), 10.0)
     with pytest.raises(ValueError, match="scheme: must be one of"):
         scheme.preset("four-position")

@@ -21,7 +21,7 @@ from aligncore.studies import montecarlo as mc
 from optimize import cli as opt_cli
 
 NAN, INF = float("nan"), float("inf")
-SHORT = scheme.make_scheme("short", [scheme.Dwell(10.0), scheme.rotate("z", math.pi, 5.0), scheme.Dwell(15.0)])
+SHORT = scheme.Scheme("short", [scheme.Dwell(10.0), scheme.Rotate("z", math.pi, 5.0), scheme.Dwell(15.0)])
 
 
 def _scheme_toml(tmp_path, body, name="s.toml"):
@@ -35,20 +35,20 @@ TWO = '[[segments]]\nkind = "dwell"\nduration = 295.0\n\n[[segments]]\nkind = "r
 
 LIBRARY = {
     # schemes
-    "negative dwell": (lambda p: scheme.dwell(-5.0), r"duration: must be > 0, got -5"),
-    "zero dwell": (lambda p: scheme.make_scheme("z", [scheme.Dwell(0.0)]), r"segments\[0\]\.duration: must be > 0, got 0"),
-    "NaN duration": (lambda p: scheme.dwell(NAN), r"duration: .*nan"),
-    "inf angle": (lambda p: scheme.rotate("z", INF, 10.0), r"segment\.angle: .*inf"),
-    "zero-angle rotation": (lambda p: scheme.rotate("z", 0.0, 10.0), r"segment\.angle: a rotation needs a non-zero angle"),
-    "ramp longer than half the turn": (lambda p: scheme.rotate("z", 1.0, 10.0, 6.0), r"segment\.ramp: must be <= duration/2 = 5 s, got 6"),
-    "unknown axis": (lambda p: scheme.rotate("w", 1.0, 10.0), r"segment\.axis: must be one of x, y, z; got 'w'"),
+    "negative dwell": (lambda p: scheme.Dwell(-5.0), r"duration: must be > 0, got -5"),
+    "zero dwell": (lambda p: scheme.Dwell(0.0), r"duration_s: must be > 0, got 0"),
+    "NaN duration": (lambda p: scheme.Dwell(NAN), r"duration: .*nan"),
+    "inf angle": (lambda p: scheme.Rotate("z", INF, 10.0), r"angle_rad: .*inf"),
+    "zero-angle rotation": (lambda p: scheme.Rotate("z", 0.0, 10.0), r"angle_rad: a rotation needs a non-zero angle"),
+    "ramp longer than half the turn": (lambda p: scheme.Rotate("z", 1.0, 10.0, 6.0), r"ramp_s: must be <= half the duration, 5 s, got 6"),
+    "unknown axis": (lambda p: scheme.Rotate("w", 1.0, 10.0), r"axis: must be one of x, y, z; got 'w'"),
     "unknown preset": (lambda p: scheme_files.resolve("four-position"), r"scheme: 'four-position' is neither a preset"),
     "misspelt scheme key": (lambda p: scheme_files.load(_scheme_toml(p, '[[segments]]\nkind = "dwell"\ndurration = 5.0\n')),
                             r"segments\[0\]: unknown key 'durration'"),
     "segments do not sum to the requested time": (lambda p: scheme_files.resolve(_scheme_toml(p, TWO), 500.0),
                                                   r"alignment_time_s: scheme .* lasts 600 s, not the requested 500 s"),
     "turn faster than the rate limit": (lambda p: scheme.check_rate_limit(
-        scheme.make_scheme("fast", [scheme.Dwell(10.0), scheme.rotate("z", math.pi, 2.0), scheme.Dwell(10.0)])),
+        scheme.Scheme("fast", [scheme.Dwell(10.0), scheme.Rotate("z", math.pi, 2.0), scheme.Dwell(10.0)])),
         r"segments\[1\]: peak rate 180 deg/s .* exceeds the rate limit 36 deg/s"),
     "preset too short for its turns": (lambda p: scheme.preset("three-position", 30.0), r"alignment_time_s: must be > 40, got 30"),
     "rotation preset off its 60 s legs": (lambda p: scheme.preset("rotation", 90.0), r"alignment_time_s: the rotation preset needs a multiple of 60 s, got 90"),
@@ -66,13 +66,13 @@ LIBRARY = {
                                         r"latitude_deg: 88.5 is within 2 deg of a pole"),
     "NaN longitude": (lambda p: earth.site(34.2, NAN), r"longitude_deg: .*nan"),
     # filter configurations
-    "unknown scale-factor axis": (lambda p: kf.check_config(kf.FilterConfig(gyro_sf_axes="zw")), r"filter\.gyro_sf_axes: .*'zw'"),
-    "unknown covariance mode": (lambda p: kf.check_config(kf.FilterConfig(covariance="exact")), r"filter\.covariance: .*'exact'"),
+    "unknown scale-factor axis": (lambda p: kf.FilterConfig(gyro_sf_axes="zw"), r"filter\.gyro_sf_axes: .*'zw'"),
+    "unknown covariance mode": (lambda p: kf.FilterConfig(covariance="exact"), r"filter\.covariance: .*'exact'"),
     "update rate that does not divide the sample rate": (lambda p: kf.steps(kf.RunConfig(filter=kf.FilterConfig(update_hz=30.0))),
                                                          r"filter\.update_hz: 30 Hz does not divide the sample rate 100 Hz"),
     "zero measurement noise": (lambda p: kf.make_tuning(se.preset("paper"), velocity_noise_mps=0.0), r"filter\.velocity_noise_mps\[0\]: must be > 0"),
     "float32 state": (lambda p: kf.nominal_covariance(kf.make_setup(SHORT, se.preset("paper"), dtype=jnp.float32),
-                                                         kf.RunConfig(n_samples=3000)), r"setup: navigation-grade runs need float64, got float32"),
+                                                         kf.RunConfig(time_s=30.0)), r"setup: navigation-grade runs need float64, got float32"),
     "run time not a whole number of samples": (lambda p: signals.num_samples(600.005, 100.0), r"sample_rate_hz: total time 600.005 s is not a whole number"),
     # Monte Carlo sizes
     "zero runs": (lambda p: mc.check_range(0, None, None), r"runs: must be a whole number >= 1, got 0"),
@@ -160,7 +160,7 @@ def test_catalogue_is_complete():
 def test_segment_boundaries_need_not_fall_on_samples():
     """A turn from 10.005 s to 15.005 s (mid-sample at 100 Hz) is integrated across both
     boundaries: the z increments sum to the turn plus the earth rate's vertical part."""
-    s = scheme.make_scheme("off-grid", [scheme.Dwell(10.005), scheme.rotate("z", math.pi, 5.0), scheme.Dwell(4.995)])
+    s = scheme.Scheme("off-grid", [scheme.Dwell(10.005), scheme.Rotate("z", math.pi, 5.0), scheme.Dwell(4.995)])
     site = earth.site()
     n = signals.num_samples(scheme.total_time_s(s), 100.0)
     dth, _ = signals.ideal_increments(scheme.to_profile(s), site, jnp.eye(3), jnp.arange(1, n + 1) * 0.01, 0.01)

@@ -37,7 +37,7 @@ def test_matched_truth_is_consistent_over_1000_runs():
     spec = consistency.matched_spec(se.preset("paper"), FCFG)
     tuning = kf.make_tuning(spec, initial_attitude_sigma_deg=[0.05, 0.05, 0.1])
     setup = kf.make_setup(scheme.preset("three-position", 300.0), spec, tuning=tuning)
-    cfg = kf.RunConfig(filter=FCFG, n_samples=30000, random_start=True, measurement_noise=True)
+    cfg = kf.RunConfig(filter=FCFG, time_s=300.0, random_start=True, measurement_noise=True)
     stats = mc.simulate(setup, cfg, 1000, seed=1)
     rep = consistency.report(mc.summarize(stats), kf.n_states(FCFG))
     for label, r in rep.items():

@@ -13,8 +13,8 @@ from aligncore.studies import covariance_analysis as cv
 from aligncore.studies import montecarlo as mc
 
 PAPER = se.preset("paper")
-SHORT = scheme.make_scheme("short", [scheme.Dwell(40.0), scheme.rotate("z", math.pi, 10.0), scheme.Dwell(70.0)])
-CFG = kf.RunConfig(n_samples=12000)
+SHORT = scheme.Scheme("short", [scheme.Dwell(40.0), scheme.Rotate("z", math.pi, 10.0), scheme.Dwell(70.0)])
+CFG = kf.RunConfig(time_s=120.0)
 
 
 @pytest.fixture(scope="module")
@@ -65,9 +65,9 @@ def test_z_scale_factor_is_unobservable(short_analysis):
 
 
 def test_gradient_of_final_azimuth_sigma_matches_central_differences():
-    s = scheme.make_scheme("g", [scheme.Dwell(20.0), scheme.rotate("z", 2.5, 8.0), scheme.Dwell(32.0)])
+    s = scheme.Scheme("g", [scheme.Dwell(20.0), scheme.Rotate("z", 2.5, 8.0), scheme.Dwell(32.0)])
     setup = kf.make_setup(s, PAPER)
-    cfg = kf.RunConfig(n_samples=6000)
+    cfg = kf.RunConfig(time_s=60.0)
 
     def f(durations, angles):
         prof = setup.truth.profile._replace(duration_s=durations, angle_rad=angles)

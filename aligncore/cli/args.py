@@ -1,0 +1,143 @@
+"""Argument parsing shared by the subcommands (and by packages that add their own).
+
+Units at this edge: degrees, arcseconds, seconds, Hz. Bad input exits with code 2 and a
+one-line message naming the field and the value, never a traceback.
+"""
+
+import argparse
+import sys
+import time
+
+from .. import filter as kf
+from .. import validate
+from ..physics import earth
+from ..physics.scheme import DEFAULT_RATE_LIMIT_DPS
+
+
+class CliError(ValueError):
+    """A bad command-line value; printed as one line, exit code 2."""
+
+
+class Parser(argparse.ArgumentParser):
+    """argparse with its refusals on one line (exit code 2), like every other bad input."""
+
+    def error(self, message):
+        self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
+
+
+def floats(field, text, n):
+    """``n`` comma-separated finite numbers of option ``field``."""
+    parts = text.split(",")
+    if len(parts) != n:
+        raise CliError(f"{field}: expected {n} comma-separated numbers, got {text!r}")
+    return [validate.number(f"{field}[{i}]", p) for i, p in enumerate(parts)]
+
+
+def positive_int(field, value):
+    """A whole number >= 1 written as one (``"10"``, not ``"1e1"`` or ``"10.5"``)."""
+    try:
+        v = int(value)
+    except (TypeError, ValueError):
+        raise CliError(f"{field}: expected a whole number, got {value!r}") from None
+    if v < 1 or str(v) != str(value).strip():
+        raise CliError(f"{field}: must be a whole number >= 1, got {value!r}")
+    return v
+
+
+def run_range(text):
+    """(start, stop) of ``--run-range START:STOP``, or None."""
+    if text is None:
+        return None
+    parts = text.split(":")
+    if len(parts) != 2:
+        raise CliError(f"run-range: expected START:STOP, got {text!r}")
+    try:
+        return int(parts[0]), int(parts[1])
+    except ValueError:
+        raise CliError(f"run-range: expected whole numbers START:STOP, got {text!r}") from None
+
+
+def add_site(p):
+    p.add_argument("--lat", type=float, default=34.2, help="latitude, deg (default 34.2)")
+    p.add_argument("--lon", type=float, default=108.9, help="longitude, deg (default 108.9)")
+    p.add_argument("--height", type=float, default=400.0, help="height, m (default 400)")
+
+
+def site(args, alignment=True):
+    """The validated site; for an alignment also checked against the pole distance."""
+    s = earth.site(args.lat, args.lon, args.height)
+    return earth.check_alignment_latitude(s) if alignment else s
+
+
+def add_rate_limit(p):
+    p.add_argument("--rate-limit", type=float, default=DEFAULT_RATE_LIMIT_DPS,
+                   help=f"turntable peak rate limit, deg/s (default {DEFAULT_RATE_LIMIT_DPS:g}: the paper's 180 deg in 10 s); "
+                        "faster turns are refused")
+
+
+FILTERS = {"12": "", "13": "z", "full": "xyz"}
+
+
+def add_filter(p):
+    p.add_argument("--filter", default="13", choices=tuple(FILTERS),
+                   help="12-state, the paper's 13-state (z-gyro scale factor), or full (all gyro scale factors and misalignments)")
+    p.add_argument("--update-hz", type=float, default=kf.FilterConfig().update_hz, help="filter update rate, Hz (default 10)")
+    p.add_argument("--velocity-noise", type=float, default=kf.DEFAULT_VELOCITY_NOISE_MPS,
+                   help=f"velocity measurement sigma per update, m/s (default {kf.DEFAULT_VELOCITY_NOISE_MPS:g}: a simulated still "
+                        "base; a real base: about 0.01 x sqrt(update rate / 1 Hz))")
+    p.add_argument("--initial-velocity-sigma", type=float, default=kf.DEFAULT_INITIAL_VELOCITY_SIGMA_MPS,
+                   help=f"P0 of the velocity error, m/s (default {kf.DEFAULT_INITIAL_VELOCITY_SIGMA_MPS:g}; not below --velocity-noise)")
+    p.add_argument("--specific-force", default=kf.FilterConfig().specific_force, choices=kf.SPECIFIC_FORCE_MODELS,
+                   help="f^n in the filter's velocity-attitude coupling: gravity (still base, default) or measured (moving base)")
+    p.add_argument("--open-loop", action="store_true", help="estimate only, no feedback into the INS")
+
+
+def filter_config(args, covariance="nominal"):
+    """The FilterConfig of the options of :func:`add_filter`."""
+    full = args.filter == "full"
+    return kf.FilterConfig(gyro_sf_axes=FILTERS[args.filter], gyro_misalignment=full, update_hz=args.update_hz,
+                           closed_loop=not args.open_loop, covariance=covariance, specific_force=args.specific_force)
+
+
+def tuning_options(args):
+    """The tuning keywords of the options of :func:`add_filter` (``velocity_noise_mps``, ...)."""
+    return {"velocity_noise_mps": args.velocity_noise, "initial_velocity_sigma_mps": args.initial_velocity_sigma}
+
+
+def tuning(args, spec):
+    """The filter tuning of the options of :func:`add_filter` for the IMU spec ``spec``."""
+    return kf.make_tuning(spec, **tuning_options(args))
+
+
+class LiveLine:
+    """Progress of a comparison on stderr: one live line on a terminal, else a line per report
+    at most every ``every_s`` seconds (and at each scheme's start and end)."""
+
+    def __init__(self, stream=None, every_s=5.0):
+        self.stream = sys.stderr if stream is None else stream
+        self.tty = getattr(self.stream, "isatty", lambda: False)()
+        self.every_s = every_s
+        self.last = -1e9
+
+    def __call__(self, p):
+        if p.done == 0:
+            self._end()
+            resumed = f" ({p.resumed} resumed)" if p.resumed else ""
+            print(f"{p.scheme}: {p.total + p.resumed} runs{resumed}", file=self.stream, flush=True)
+            return
+        text = (f"  [{p.scheme}] {p.done}/{p.total} runs, {p.runs_per_s:.1f} runs/s, "
+                f"{p.remaining_s:.0f} s left")
+        now = time.monotonic()
+        if self.tty:
+            print("\r" + text + "\x1b[K", end="", file=self.stream, flush=True)
+            self.open = p.done < p.total
+            if not self.open:
+                print(file=self.stream, flush=True)
+        elif p.done == p.total or now - self.last >= self.every_s:
+            print(text, file=self.stream, flush=True)
+            self.last = now
+
+    def _end(self):
+        if getattr(self, "open", False):
+            print(file=self.stream, flush=True)
+            self.open = False

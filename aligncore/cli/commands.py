@@ -1,0 +1,109 @@
+"""The subcommands: each parses its options and makes one call of the public Python API."""
+
+import sys
+
+import numpy as np
+
+from ..io import scheme_files
+from ..physics import scheme
+from ..studies import compare as compare_mod
+from ..studies import free_inertial, log_alignment, merge, outputs, single_errors
+from ..studies import montecarlo as mc
+from .args import (
+    CliError,
+    LiveLine,
+    filter_config,
+    floats,
+    positive_int,
+    run_range,
+    site,
+    tuning_options,
+)
+
+
+def cmd_compare(args):
+    """Monte Carlo of several schemes with the same IMU; Table-2-like summary and figures."""
+    out = outputs.check_out_dir(args.out)
+    runs = positive_int("runs", args.runs)
+    names = [n.strip() for n in args.schemes.split(",") if n.strip()]
+    if not names:
+        raise CliError(f"schemes: expected a comma-separated list, got {args.schemes!r}")
+    try:
+        study = compare_mod.compare(
+            names, imu=args.imu, runs=runs, time_s=args.time, seed=args.seed, fs_hz=args.rate, site=site(args),
+            filter=filter_config(args, args.covariance), rate_limit_dps=args.rate_limit, run_range=run_range(args.run_range),
+            execution=mc.Execution(args.chunk, args.devices), out=out, resume=args.resume, figures=not args.no_figures,
+            progress=LiveLine(), **tuning_options(args))
+    except KeyboardInterrupt:
+        print(f"\naligncore compare: interrupted; finished blocks are kept in {compare_mod.checkpoint_folder(out)}; "
+              "run again with --resume", file=sys.stderr)
+        return 130
+    print(study.table())
+    print(f"wrote {', '.join(study.files)} to {out}")
+    return 0
+
+
+def cmd_align(args):
+    """Align a recorded IMU log (CSV) and write its attitude."""
+    out = outputs.check_out_dir(args.out)
+    if args.coarse == (args.initial_attitude is not None):
+        raise CliError("initial-attitude: give exactly one of --initial-attitude pitch,roll,yaw or --coarse")
+    init = None if args.coarse else floats("initial-attitude", args.initial_attitude, 3)
+    res = log_alignment.align_log(args.log, initial_attitude_deg=init, coarse_window_s=args.coarse_window if args.coarse else None,
+                                  imu=args.imu, site=site(args), filter=filter_config(args, "computed"), tuning=args.tuning,
+                                  gaps=args.gaps, record_hz=args.record_hz, **tuning_options(args))
+    written = res.save(out)
+    s = res.summary
+    if res.warning:
+        print(f"aligncore align: warning: {res.warning}", file=sys.stderr)
+    if res.auto is not None:
+        print(f"tuning auto: velocity noise {', '.join(f'{v:.3g}' for v in np.asarray(res.tuning.velocity_noise_mps))} m/s per update "
+              f"after {len(res.auto.mean_nis)} passes" + ("" if res.auto.converged else " (not converged)"))
+    if res.log.rows_dropped:
+        d = s["timing"]["dropped"]
+        print(f"used the {len(res.log.t_s)} rows before the first timing fault ({d['reason']}); dropped {d['rows']} rows "
+              f"from line {d['from_line']} on")
+    f, sg = s["final"], s["final_sigma_arcsec"]
+    t_end = float(np.asarray(res.result.t_s)[-1]) - float(res.log.t0_s)
+    print(f"{s['frame']} attitude after {t_end:g} s: pitch {f['pitch_deg']:.6f} deg (+-{sg['pitch']:.2f}\"), "
+          f"roll {f['roll_deg']:.6f} deg (+-{sg['roll']:.2f}\"), yaw {f['yaw_deg']:.6f} deg (+-{sg['yaw']:.2f}\")")
+    print(f"wrote {', '.join(written)} to {out}")
+    return 0
+
+
+def cmd_merge(args):
+    """Merge the outputs of split --run-range studies into the single-study result."""
+    out = outputs.check_out_dir(args.out)
+    study = merge.merge_studies(args.dirs)
+    print(study.table())
+    written = study.save(out, figures=not args.no_figures)
+    print(f"wrote {', '.join(written)} to {out}")
+    return 0
+
+
+def cmd_single_errors(args):
+    """The paper's Section 3.1: each error term alone, free strapdown and filtered."""
+    cases = None
+    if args.case:
+        cases = [c for c in single_errors.CASES if args.case.lower() in c.lower()]
+        if not cases:
+            raise CliError(f"case: {args.case!r} matches none of: {'; '.join(single_errors.CASES)}")
+    schemes = [s.strip() for s in args.schemes.split(",")]
+    for s in schemes:
+        scheme.preset(s)
+    print(single_errors.format_rows(single_errors.study(cases, schemes, site(args))))
+    return 0
+
+
+def cmd_simulate(args):
+    """One free-inertial run through a scheme: how far the attitude drifts from the truth."""
+    sch = scheme.check_rate_limit(scheme_files.resolve(args.scheme), args.rate_limit)
+    att = floats("attitude", args.attitude, 3)
+    run = free_inertial.free_inertial(sch, imu=args.imu, site=site(args, alignment=False), body_attitude_deg=att,
+                                      fs_hz=args.rate, seed=args.seed)
+    print(f"scheme {sch.name}: {len(sch.segments)} segments, {scheme.total_time_s(sch):g} s at {args.rate:g} Hz; "
+          f"imu {args.imu}; seed {args.seed}")
+    print(free_inertial.format_summary(run))
+    return 0
+
+

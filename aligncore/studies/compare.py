@@ -1,0 +1,196 @@
+"""The study a navigation engineer runs first: a Monte Carlo comparison of alignment schemes.
+
+:func:`compare` validates everything, runs each scheme's Monte Carlo (resumable from its
+checkpoints when it writes to a folder) and returns a :class:`Study`: its table, figures
+and files. The ``aligncore compare`` command is argument parsing plus one call of it.
+"""
+
+import json
+from pathlib import Path
+from typing import Callable, NamedTuple
+
+from .. import filter as kf
+from ..io import checkpoints, imu_files, scheme_files
+from ..physics import earth, sensor_errors
+from ..physics import scheme as scheme_mod
+from . import montecarlo as mc
+from . import outputs, plots
+from .comparison import StudyResult, format_table, run_scheme
+
+DEFAULT_SCHEMES = ("two-position", "rotation", "three-position")
+
+
+class StudyProgress(NamedTuple):
+    """Where a comparison stands: scheme ``scheme_index`` of ``n_schemes`` (name ``scheme``),
+    ``done`` of ``total`` runs to compute for it after ``elapsed_s`` s (``resumed`` more were
+    read from checkpoints). Reported once as a scheme starts (done = 0) and after every chunk."""
+
+    scheme: str
+    scheme_index: int
+    n_schemes: int
+    resumed: int
+    done: int
+    total: int
+    elapsed_s: float
+
+    @property
+    def runs_per_s(self) -> float:
+        return mc.Progress(self.done, self.total, self.elapsed_s).runs_per_s
+
+    @property
+    def remaining_s(self) -> float:
+        return mc.Progress(self.done, self.total, self.elapsed_s).remaining_s
+
+
+class Study(NamedTuple):
+    """A finished comparison (:func:`compare`).
+
+    Attributes:
+        results: one :class:`~aligncore.studies.comparison.StudyResult` per scheme, in order.
+        settings: the study's settings, JSON-ready (IMU, site, filter, rates, runs, seed).
+        filter: the filter's structure.
+        files: the files :func:`compare` wrote into its ``out`` folder (none without one).
+    """
+
+    results: tuple
+    settings: dict
+    filter: kf.FilterConfig
+    files: tuple = ()
+
+    def table(self) -> str:
+        """The Table-2-like text table: final sigmas with 95 % intervals, filter consistency."""
+        return format_table(self.results)
+
+    def plot(self, out_dir) -> list:
+        """Write the paper's figures 8-13 as PNG files into ``out_dir``; returns their names."""
+        out = outputs.check_out_dir(out_dir)
+        out.mkdir(parents=True, exist_ok=True)
+        return plots.comparison_figures(out, [r.scheme for r in self.results], [r.summary for r in self.results], self.filter)
+
+    def save(self, out_dir, *, figures: bool = True) -> list:
+        """Write summary.json, curves.npz (and the figures) into ``out_dir``; returns the names."""
+        out = outputs.check_out_dir(out_dir)
+        out.mkdir(parents=True, exist_ok=True)
+        return outputs.write_outputs(out, self.results, self.settings, self.filter, figures=figures)
+
+    def result(self, name: str) -> StudyResult:
+        """The result of the scheme called ``name``."""
+        for r in self.results:
+            if r.scheme.name == name:
+                return r
+        raise KeyError(f"scheme: no scheme {name!r} in this study (have {', '.join(r.scheme.name for r in self.results)})")
+
+
+def _schemes(schemes, time_s, rate_limit_dps):
+    if isinstance(schemes, (str, scheme_mod.Scheme)):
+        schemes = [schemes]
+    out = []
+    for s in schemes:
+        if isinstance(s, str):
+            s = scheme_files.resolve(s.strip(), time_s)
+        elif not isinstance(s, scheme_mod.Scheme):
+            raise ValueError(f"schemes: expected preset names, TOML paths or Scheme objects, got {s!r}")
+        elif time_s is not None and abs(scheme_mod.total_time_s(s) - time_s) > 1e-6 * time_s:
+            raise ValueError(f"time_s: scheme {s.name!r} lasts {scheme_mod.total_time_s(s):g} s, not {time_s:g} s")
+        out.append(scheme_mod.check_rate_limit(s, rate_limit_dps))
+    if not out:
+        raise ValueError("schemes: expected at least one scheme")
+    totals = sorted(scheme_mod.total_time_s(s) for s in out)
+    if totals[-1] - totals[0] > 1e-6 * totals[-1]:
+        raise ValueError(f"schemes: all schemes must last the same time, got {totals} s")
+    return out, totals[-1]
+
+
+def compare(schemes=DEFAULT_SCHEMES, *, imu="paper", runs: int = 500, time_s: float | None = None, seed: int = 0,
+            fs_hz: float = 100.0, site: earth.Site | None = None, filter: kf.FilterConfig = kf.THIRTEEN_STATE,
+            velocity_noise_mps: float = kf.DEFAULT_VELOCITY_NOISE_MPS,
+            initial_velocity_sigma_mps: float = kf.DEFAULT_INITIAL_VELOCITY_SIGMA_MPS,
+            rate_limit_dps: float = scheme_mod.DEFAULT_RATE_LIMIT_DPS, run_range: tuple | None = None,
+            execution: mc.Execution = mc.Execution(), out=None, resume: bool = False, figures: bool = True,
+            progress: Callable[[StudyProgress], None] | None = None) -> Study:
+    """Monte Carlo comparison of alignment schemes with one IMU, site and filter.
+
+    Args:
+        schemes: preset names, scheme TOML paths or :class:`~aligncore.physics.scheme.Scheme`
+            objects, all of one length.
+        imu: the IMU (preset name, TOML path or ImuSpec); the truth draws from it and the filter
+            believes it.
+        runs: Monte Carlo runs per scheme.
+        time_s: alignment time, s: presets are scaled to it, files and objects must last it
+            (default: the schemes' own, presets 600 s).
+        seed: the study's seed (run i: ``fold_in(PRNGKey(seed), i)``, the same in every scheme).
+        fs_hz: IMU sample rate, Hz.
+        site: the site (default :func:`aligncore.physics.earth.site`, the paper's).
+        filter: the filter's structure (its ``covariance`` mode included).
+        velocity_noise_mps: velocity measurement sigma per update, m/s.
+        initial_velocity_sigma_mps: P0 of the velocity error, m/s.
+        rate_limit_dps: turntable peak rate limit, deg/s; faster turns are refused.
+        run_range: ``(start, stop)``: only these run ids, for a study split over processes.
+        execution: chunking and devices (never changes a result).
+        out: folder to write summary.json, curves.npz and figures into; finished blocks are
+            checkpointed in ``out/.partial`` as they complete.
+        resume: continue an interrupted study from the checkpoints in ``out/.partial``.
+        figures: with ``out``, also write the figures.
+        progress: called with a :class:`StudyProgress` as each scheme starts and after each chunk.
+
+    Returns:
+        The :class:`Study`. Everything is validated before the first run and before ``out`` is
+        touched; an interrupted study (KeyboardInterrupt) leaves its checkpoints in place.
+
+    Example:
+        >>> import aligncore as ac
+        >>> ac.enable_x64()
+        >>> study = ac.compare(["two-position"], runs=8, time_s=60.0, imu="ideal")
+        >>> study.result("two-position").summary.count
+        8
+    """
+    out_dir = None if out is None else outputs.check_out_dir(out)
+    start, stop = mc.check_range(runs, *(run_range or (None, None)))
+    if resume and out_dir is None:
+        raise ValueError("resume: needs the folder of the interrupted study (out)")
+    if not isinstance(filter, kf.FilterConfig):
+        raise ValueError(f"filter: expected a FilterConfig, got {filter!r}")
+    if not isinstance(execution, mc.Execution):
+        raise ValueError(f"execution: expected an Execution, got {execution!r}")
+    sch, total_s = _schemes(schemes, time_s, rate_limit_dps)
+    imu_name = imu if isinstance(imu, str) else "custom"
+    spec = imu_files.resolve(imu) if isinstance(imu, str) else imu
+    if not isinstance(spec, sensor_errors.ImuSpec):
+        raise ValueError(f"imu: expected a preset name, a TOML path or an ImuSpec, got {imu!r}")
+    site = earth.check_alignment_latitude(earth.site() if site is None else site)
+    tuning = kf.make_tuning(spec, velocity_noise_mps=velocity_noise_mps, initial_velocity_sigma_mps=initial_velocity_sigma_mps)
+    cfg = kf.RunConfig(filter=filter, time_s=total_s, fs_hz=fs_hz)
+    kf.steps(cfg)
+    kf.check_start(kf.make_setup(sch[0], spec, site=site, tuning=tuning), cfg)
+    settings = outputs.settings_dict(spec, site, tuning, cfg, runs, seed, execution.chunk_size, execution.n_devices, imu_name)
+    root = None
+    if out_dir is not None:
+        plan = {k: v for k, v in settings.items() if k not in ("chunk_size", "devices")}
+        plan.update(schemes=[scheme_files.to_dict(s) for s in sch], run_range=[run_range and start, run_range and stop])
+        out_dir.mkdir(parents=True, exist_ok=True)
+        root = checkpoints.start(out_dir, json.loads(json.dumps(plan)), resume)
+    results = []
+    for i, s in enumerate(sch):
+        done = checkpoints.load(root, i) if root is not None else {}
+        resumed = sum(int(p["count"]) for p in done.values())
+        report = None
+        if progress is not None:
+            todo = stop - start - resumed
+
+            def report(p, name=s.name, i=i, resumed=resumed):
+                progress(StudyProgress(name, i, len(sch), resumed, p.done, p.total, p.elapsed_s))
+
+            report(mc.Progress(0, todo, 0.0))
+        results.append(run_scheme(s, spec, site, tuning, cfg, runs, seed=seed, run_range=run_range, execution=execution,
+                                  progress=report, on_block=None if root is None else checkpoints.saver(root, i),
+                                  done_blocks=done))
+    study = Study(tuple(results), settings, filter)
+    if out_dir is not None:
+        study = study._replace(files=tuple(study.save(out_dir, figures=figures)))
+        checkpoints.finish(root)
+    return study
+
+
+def checkpoint_folder(out) -> Path:
+    """Where :func:`compare` keeps the finished blocks of a study writing to ``out``."""
+    return Path(out) / checkpoints.PARTIAL

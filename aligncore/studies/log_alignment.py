@@ -1,0 +1,126 @@
+"""Alignment of a recorded IMU log file: read, tune, align, summarise, write.
+
+:func:`align_log` is what ``aligncore align`` calls; the arrays-level filter is
+:func:`aligncore.filter.align_log`.
+"""
+
+import json
+from typing import NamedTuple
+
+import numpy as np
+
+from .. import filter as kf
+from .. import units, validate
+from ..io import imu_files, log_writers, logs
+from ..io.atomic import atomic_write_text
+from ..physics import earth, sensor_errors
+from . import consistency, outputs
+
+TUNING_MODES = ("given", "auto")
+
+
+class AlignedLog(NamedTuple):
+    """An aligned log (:func:`align_log`).
+
+    Attributes:
+        result: the filter's output per update (:class:`aligncore.filter.LogResult`).
+        log: the log as read.
+        tuning: the tuning of the (last) pass.
+        auto: what the automatic tuning did (:class:`aligncore.filter.AutoTuning`), or None.
+        rows: indices of the updates written to attitude.csv (``record_hz`` plus the last one).
+        summary: summary.json's content.
+        warning: a consistency warning (mean NIS far from 3), or None.
+    """
+
+    result: kf.LogResult
+    log: logs.ImuLog
+    tuning: kf.FilterTuning
+    auto: kf.AutoTuning | None
+    rows: np.ndarray
+    summary: dict
+    warning: str | None
+
+    def save(self, out_dir) -> list:
+        """Write attitude.csv and summary.json into ``out_dir``; returns their names."""
+        out = outputs.check_out_dir(out_dir)
+        out.mkdir(parents=True, exist_ok=True)
+        r, k = self.result, self.rows
+        log_writers.write_attitude_csv(out / "attitude.csv", np.asarray(r.t_s)[k], np.asarray(r.euler_rad)[k],
+                                       np.asarray(r.euler_sigma_rad)[k])
+        atomic_write_text(out / "summary.json", json.dumps(self.summary, indent=2) + "\n")
+        return ["summary.json", "attitude.csv"]
+
+
+def align_log(log, *, initial_attitude_deg=None, coarse_window_s: float | None = None, imu="paper",
+              site: earth.Site | None = None, filter: kf.FilterConfig = kf.THIRTEEN_STATE, tuning: str = "given",
+              velocity_noise_mps: float = kf.DEFAULT_VELOCITY_NOISE_MPS,
+              initial_velocity_sigma_mps: float = kf.DEFAULT_INITIAL_VELOCITY_SIGMA_MPS,
+              gaps: str = "refuse", record_hz: float = 1.0) -> AlignedLog:
+    """Align a recorded log with the computed-covariance filter.
+
+    Args:
+        log: a CSV path (``t,dtheta_x..z,dv_x..z[,table_x..z]``, see :mod:`aligncore.io.logs`)
+            or an :class:`~aligncore.io.logs.ImuLog`.
+        initial_attitude_deg: [pitch, roll, yaw] at the start, deg (of the body when the log has
+            table angles, else of the IMU); give this or ``coarse_window_s``.
+        coarse_window_s: analytic coarse alignment over the first seconds of the log (the IMU
+            must stand still there).
+        imu: the IMU spec the filter believes (preset name, TOML path or ImuSpec).
+        site: the site (default the paper's).
+        filter: the filter's structure (its covariance mode is always "computed" here).
+        tuning: "given" (``velocity_noise_mps``) or "auto" (estimated from the innovations).
+        velocity_noise_mps: velocity measurement sigma per update, m/s.
+        initial_velocity_sigma_mps: P0 of the velocity error, m/s.
+        gaps: a timing fault in the stamps: "refuse" it or align only the "first-segment".
+        record_hz: rows of attitude.csv per second (a whole fraction of the update rate).
+
+    Returns:
+        The :class:`AlignedLog` (nothing is written until :meth:`AlignedLog.save`).
+    """
+    if (initial_attitude_deg is None) == (coarse_window_s is None):
+        raise ValueError("initial-attitude: give exactly one of initial_attitude_deg (pitch, roll, yaw) or coarse_window_s")
+    validate.one_of("tuning", tuning, TUNING_MODES)
+    spec = imu_files.resolve(imu) if isinstance(imu, str) else imu
+    if not isinstance(spec, sensor_errors.ImuSpec):
+        raise ValueError(f"imu: expected a preset name, a TOML path or an ImuSpec, got {imu!r}")
+    site = earth.check_alignment_latitude(earth.site() if site is None else site)
+    fcfg = filter._replace(covariance="computed")
+    per_record = kf.steps_per_record(fcfg.update_hz, record_hz)
+    source = "ImuLog" if isinstance(log, logs.ImuLog) else str(log)
+    if not isinstance(log, logs.ImuLog):
+        log = logs.read_imu_csv(log, gaps=gaps)
+    tun = kf.make_tuning(spec, velocity_noise_mps=velocity_noise_mps, initial_velocity_sigma_mps=initial_velocity_sigma_mps)
+    cfg = kf.RunConfig(filter=fcfg)
+    init = None if initial_attitude_deg is None else np.radians(validate.vector("initial_attitude_deg", initial_attitude_deg, 3))
+    window = 60.0 if coarse_window_s is None else coarse_window_s
+    auto = None
+    if tuning == "auto":
+        res, tun, auto = kf.align_log_auto(log, site, tun, cfg, initial_euler_rad=init, coarse_window_s=window)
+    else:
+        res = kf.align_log(log, site, tun, cfg, initial_euler_rad=init, coarse_window_s=window)
+    mean_nis, warning = kf.nis_warning(res, tun)
+    rows = kf.record_rows(len(res.t_s), per_record)
+    eul, sig = np.asarray(res.euler_rad), np.asarray(res.euler_sigma_rad)
+    timing = logs.timing_summary(log)
+    timing.update(gaps_mode=gaps, record_hz=record_hz, attitude_rows=int(rows.size))
+    summary = {
+        "log": source,
+        "rows": int(len(log.t_s)),
+        "frame": "body" if log.table_rad is not None else "imu",
+        "final": {a: float(np.degrees(eul[-1, i])) for i, a in enumerate(("pitch_deg", "roll_deg", "yaw_deg"))},
+        "final_sigma_arcsec": {a: float(units.rad_to_arcsec(sig[-1, i])) for i, a in enumerate(("pitch", "roll", "yaw"))},
+        "start": "coarse" if init is None else "given",
+        "timing": timing,
+        "filter": {"states": kf.state_names(fcfg), "update_hz": fcfg.update_hz, "closed_loop": fcfg.closed_loop,
+                   "specific_force": fcfg.specific_force,
+                   "velocity_noise_mps": np.asarray(tun.velocity_noise_mps).tolist(),
+                   "initial_velocity_sigma_mps": np.asarray(tun.initial_velocity_sigma_mps).tolist()},
+        "covariance_health": consistency.health_report(res.health),
+        "nis": {"mean": float(np.mean(np.asarray(res.nis))), "mean_after_settling": mean_nis,
+                "settling_s": kf.AUTO_TUNING_SETTLE_S, "consistent_mean": 3.0, "warning": warning,
+                "note": "mean over the updates; well above 3: the IMU spec or the velocity noise is too optimistic for this log"},
+        "tuning": {"mode": tuning} if auto is None else {
+            "mode": "auto", "velocity_noise_mps_per_pass": auto.velocity_noise_mps, "mean_nis_per_pass": auto.mean_nis,
+            "converged": auto.converged, "method": "innovation covariance matching over the updates after the settling time"},
+    }
+    return AlignedLog(res, log, tun, auto, rows, summary, warning)
