@@ -39,18 +39,22 @@ UG_RTHZ = UG  # (m/s^2)/sqrt(Hz) == (m/s)/sqrt(s) per micro-g/sqrt(Hz)
 
 
 def deg_to_rad(x):
+    """Angle deg -> rad."""
     return x * DEG
 
 
 def rad_to_deg(x):
+    """Angle rad -> deg."""
     return x / DEG
 
 
 def arcsec_to_rad(x):
+    """Angle arcsec -> rad."""
     return x * ARCSEC
 
 
 def rad_to_arcsec(x):
+    """Angle rad -> arcsec."""
     return x / ARCSEC
 
 
@@ -75,10 +79,12 @@ def radpsrs_to_dpsh(x):
 
 
 def ppm_to_ratio(x):
+    """Parts per million (ppm) -> dimensionless ratio."""
     return x * PPM
 
 
 def ratio_to_ppm(x):
+    """Dimensionless ratio -> parts per million (ppm)."""
     return x / PPM
 
 

@@ -32,10 +32,12 @@ def number(field, value, *, lo=None, hi=None, lo_open=False, hi_open=False):
 
 
 def positive(field, value):
+    """``value`` as a finite float > 0, else ValueError naming ``field``."""
     return number(field, value, lo=0.0, lo_open=True)
 
 
 def nonnegative(field, value):
+    """``value`` as a finite float >= 0, else ValueError naming ``field``."""
     return number(field, value, lo=0.0)
 
 
@@ -66,6 +68,7 @@ def vector(field, value, n, *, nonnegative_entries=False):
 
 
 def one_of(field, value, choices):
+    """``value`` if it is one of ``choices``, else ValueError naming ``field`` and the choices."""
     if value not in choices:
         raise ValueError(f"{field}: must be one of {', '.join(map(str, choices))}; got {value!r}")
     return value

@@ -17,6 +17,8 @@ import subprocess
 import sys
 import time
 
+from aligncore.studies import statistics
+
 HERE = os.path.dirname(os.path.abspath(__file__))
 
 
@@ -44,7 +46,7 @@ def one(n_runs, mode, devices, seconds, chunk):
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     print(json.dumps({"runs": n_runs, "covariance": mode, "devices": devices, "alignment_s": seconds, "run_s": t_run,
                       "compile_s": compile_s, "run_steps_per_s": steps / t_run, "peak_rss_mb": rss,
-                      "final_yaw_sigma_arcsec": float(mc.sigma_ci(stats.final["euler"])[0][2] * 206264.80624709636)}))
+                      "final_yaw_sigma_arcsec": float(statistics.sigma_ci(stats.final["euler"])[0][2] * 206264.80624709636)}))
 
 
 def numpy_baseline(seconds=20.0):

@@ -17,6 +17,35 @@ SMALL = {
 }
 
 
+PUBLIC = {"aligncore", "optimize"}
+
+
+def test_notebooks_use_only_the_public_api():
+    """Notebooks import the packages, never their modules, and use only the names in ``__all__``."""
+    import aligncore
+    import optimize
+
+    exported = {"aligncore": set(aligncore.__all__), "optimize": set(optimize.__all__)}
+    for path in sorted(NOTEBOOKS.glob("*.ipynb")):
+        nb = nbformat.read(path, as_version=4)
+        aliases = {}
+        for cell in (c for c in nb.cells if c.cell_type == "code"):
+            tree = ast.parse(cell.source)
+            for node in ast.walk(tree):
+                if isinstance(node, ast.Import):
+                    for a in node.names:
+                        if a.name.split(".")[0] in PUBLIC:
+                            assert a.name in PUBLIC, f"{path.name}: imports the module {a.name}"
+                            aliases[a.asname or a.name] = a.name
+                elif isinstance(node, ast.ImportFrom) and node.module and node.module.split(".")[0] in PUBLIC:
+                    assert node.module in PUBLIC, f"{path.name}: imports from the module {node.module}"
+                    bad = [a.name for a in node.names if a.name not in exported[node.module]]
+                    assert not bad, f"{path.name}: {node.module} does not export {bad}"
+            for node in ast.walk(tree):
+                if isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name) and node.value.id in aliases:
+                    assert node.attr in exported[aliases[node.value.id]], f"{path.name}: {node.value.id}.{node.attr} is not public"
+
+
 def test_every_notebook_is_listed():
     assert sorted(p.stem for p in NOTEBOOKS.glob("*.ipynb")) == sorted(SMALL)
 

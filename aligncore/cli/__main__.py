@@ -1,5 +1,8 @@
+"""``python -m aligncore.cli``: the console script's entry point."""
+
 import sys
 
-from .main import main
+from .parser import main
 
-sys.exit(main())
+if __name__ == "__main__":
+    sys.exit(main())

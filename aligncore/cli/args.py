@@ -5,6 +5,7 @@ one-line message naming the field and the value, never a traceback.
 """
 
 import argparse
+import inspect
 import sys
 import time
 
@@ -22,7 +23,13 @@ class Parser(argparse.ArgumentParser):
     """argparse with its refusals on one line (exit code 2), like every other bad input."""
 
     def error(self, message):
+        """Print ``message`` on one line with a pointer to ``--help`` and exit with code 2."""
         self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
+
+
+def api_default(fn, name):
+    """The default of the keyword ``name`` of the API function ``fn``: the CLI keeps no copy of it."""
+    return inspect.signature(fn).parameters[name].default
 
 
 def floats(field, text, n):
@@ -58,6 +65,7 @@ def run_range(text):
 
 
 def add_site(p):
+    """Add the site options to parser ``p``: ``--lat``, ``--lon`` (deg) and ``--height`` (m)."""
     p.add_argument("--lat", type=float, default=34.2, help="latitude, deg (default 34.2)")
     p.add_argument("--lon", type=float, default=108.9, help="longitude, deg (default 108.9)")
     p.add_argument("--height", type=float, default=400.0, help="height, m (default 400)")
@@ -70,6 +78,7 @@ def site(args, alignment=True):
 
 
 def add_rate_limit(p):
+    """Add ``--rate-limit`` (turntable peak rate limit, deg/s) to parser ``p``."""
     p.add_argument("--rate-limit", type=float, default=DEFAULT_RATE_LIMIT_DPS,
                    help=f"turntable peak rate limit, deg/s (default {DEFAULT_RATE_LIMIT_DPS:g}: the paper's 180 deg in 10 s); "
                         "faster turns are refused")
@@ -79,6 +88,7 @@ FILTERS = {"12": "", "13": "z", "full": "xyz"}
 
 
 def add_filter(p):
+    """Add the filter options to parser ``p``: structure, update rate (Hz), noise and P0 (m/s), f^n model, open loop."""
     p.add_argument("--filter", default="13", choices=tuple(FILTERS),
                    help="12-state, the paper's 13-state (z-gyro scale factor), or full (all gyro scale factors and misalignments)")
     p.add_argument("--update-hz", type=float, default=kf.FilterConfig().update_hz, help="filter update rate, Hz (default 10)")
@@ -110,16 +120,26 @@ def tuning(args, spec):
 
 
 class LiveLine:
-    """Progress of a comparison on stderr: one live line on a terminal, else a line per report
-    at most every ``every_s`` seconds (and at each scheme's start and end)."""
+    """Progress of a comparison on stderr: one live line on a terminal, else a line per report.
+
+    Off a terminal a line is printed at most every ``every_s`` seconds (and at each scheme's
+    start and end).
+    """
 
     def __init__(self, stream=None, every_s=5.0):
+        """A progress reporter printing to ``stream``.
+
+        Args:
+            stream: where to print (default ``sys.stderr``).
+            every_s: least time between two lines off a terminal, s.
+        """
         self.stream = sys.stderr if stream is None else stream
         self.tty = getattr(self.stream, "isatty", lambda: False)()
         self.every_s = every_s
         self.last = -1e9
 
     def __call__(self, p):
+        """Report ``p``, a :class:`~aligncore.studies.compare.StudyProgress` (done = 0: a scheme starts)."""
         if p.done == 0:
             self._end()
             resumed = f" ({p.resumed} resumed)" if p.resumed else ""

@@ -26,9 +26,7 @@ from .auto_tuning import nis_warning as nis_warning
 from .coarse import coarse_c_n_p as coarse_c_n_p
 from .coarse import window_samples as window_samples
 from .config import COVARIANCE_MODES as COVARIANCE_MODES
-from .config import (
-    DEFAULT_INITIAL_VELOCITY_SIGMA_MPS as DEFAULT_INITIAL_VELOCITY_SIGMA_MPS,
-)
+from .config import DEFAULT_INITIAL_VELOCITY_SIGMA_MPS as DEFAULT_INITIAL_VELOCITY_SIGMA_MPS
 from .config import DEFAULT_VELOCITY_NOISE_MPS as DEFAULT_VELOCITY_NOISE_MPS
 from .config import OPEN_LOOP_NOMINAL_MAX_START_DEG as OPEN_LOOP_NOMINAL_MAX_START_DEG
 from .config import PAPER_INITIAL_ATTITUDE_ERROR_DEG as PAPER_INITIAL_ATTITUDE_ERROR_DEG
@@ -39,6 +37,7 @@ from .config import AlignSetup as AlignSetup
 from .config import FilterConfig as FilterConfig
 from .config import FilterTuning as FilterTuning
 from .config import RunConfig as RunConfig
+from .config import Steps as Steps
 from .config import check_start as check_start
 from .config import make_setup as make_setup
 from .config import make_tuning as make_tuning
@@ -49,15 +48,18 @@ from .ins import estimated_c_n_p as estimated_c_n_p
 from .ins import fed_back_mask as fed_back_mask
 from .ins import ins_filter_step as ins_filter_step
 from .ins import sigma_si as sigma_si
+from .kalman import FilterFailure as FilterFailure
 from .kalman import Health as Health
 from .kalman import StepModel as StepModel
 from .kalman import accumulate as accumulate
+from .kalman import check_records as check_records
 from .kalman import empty_step as empty_step
 from .kalman import gain as gain
 from .kalman import health as health
 from .kalman import innovation_covariance as innovation_covariance
 from .kalman import normalized_error as normalized_error
 from .kalman import predict as predict
+from .kalman import raise_failure as raise_failure
 from .kalman import riccati_update as riccati_update
 from .kalman import symmetrize as symmetrize
 from .kalman import transition as transition
@@ -80,14 +82,18 @@ from .recorded import record_rows as record_rows
 from .recorded import steps_per_record as steps_per_record
 from .recorded import table_c_b_p as table_c_b_p
 from .riccati import Covariance as Covariance
+from .riccati import NominalStep as NominalStep
 from .riccati import nominal_covariance as nominal_covariance
 from .riccati import nominal_sample as nominal_sample
 from .riccati import riccati_step as riccati_step
 from .runs import MEASUREMENT_STREAM as MEASUREMENT_STREAM
 from .runs import START_STREAM as START_STREAM
+from .runs import Consistency as Consistency
 from .runs import Record as Record
 from .runs import Result as Result
+from .runs import RunCarry as RunCarry
 from .runs import align as align
+from .runs import check_result as check_result
 from .runs import initial_errors as initial_errors
 from .runs import measurements as measurements
 from .runs import run as run
@@ -119,6 +125,7 @@ __all__ = [
     "make_tuning",
     "RunConfig",
     "AlignSetup",
+    "Steps",
     "steps",
     "OPEN_LOOP_NOMINAL_MAX_START_DEG",
     "check_start",
@@ -151,6 +158,9 @@ __all__ = [
     "normalized_error",
     "transition",
     "riccati_update",
+    "FilterFailure",
+    "check_records",
+    "raise_failure",
     "specific_force_n",
     "continuous_model",
     "scale_model",
@@ -166,15 +176,19 @@ __all__ = [
     "sigma_si",
     "ins_filter_step",
     "Covariance",
+    "NominalStep",
     "nominal_sample",
     "riccati_step",
     "nominal_covariance",
+    "Consistency",
     "Record",
     "Result",
+    "RunCarry",
     "START_STREAM",
     "MEASUREMENT_STREAM",
     "initial_errors",
     "run",
+    "check_result",
     "measurements",
     "align",
     "coarse_c_n_p",

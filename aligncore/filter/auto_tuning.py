@@ -1,4 +1,10 @@
-"""TODO"""
+"""Velocity noise of a recorded log estimated from its own innovations (covariance matching).
+
+The default R fits a simulated, perfectly still base; a real base sways and vibrates.
+:func:`align_log_auto` aligns a log, re-estimates R from the innovations after a settling
+time (:func:`estimate_velocity_noise`) and repeats until R settles; :func:`nis_warning`
+flags a log whose mean NIS is far from its 3 degrees of freedom.
+"""
 
 from typing import NamedTuple
 
@@ -24,13 +30,21 @@ def _settled(res: LogResult, settle_s):
 
 
 def mean_nis_after(res: LogResult, settle_s=AUTO_TUNING_SETTLE_S) -> float:
-    """Mean NIS over the updates after ``settle_s`` (all updates if the log is shorter)."""
+    """Mean NIS of ``res`` over the updates after ``settle_s`` s (all updates if the log is shorter)."""
     keep = _settled(res, settle_s)
     return float(np.mean(np.asarray(res.nis)[keep if keep.any() else slice(None)]))
 
 
 def estimate_velocity_noise(res: LogResult, settle_s=AUTO_TUNING_SETTLE_S, floor_mps=AUTO_TUNING_FLOOR_MPS):
     """Velocity noise (3,) m/s per update that the innovations of ``res`` call for.
+
+    Args:
+        res: an aligned log.
+        settle_s: updates in the first ``settle_s`` s are left out.
+        floor_mps: lower bound of the result, m/s.
+
+    Raises:
+        ValueError: fewer than 10 updates after ``settle_s``.
 
     Covariance matching (Mehra 1970) over the updates after ``settle_s``: a consistent
     filter has E[nu^2] = H P- H^T + R per axis, so ``R = mean(nu^2) - mean(H P- H^T)``,
@@ -47,8 +61,13 @@ def estimate_velocity_noise(res: LogResult, settle_s=AUTO_TUNING_SETTLE_S, floor
 
 
 class AutoTuning(NamedTuple):
-    """What :func:`align_log_auto` did: the velocity noise (3,) m/s of each pass, the mean NIS
-    after the settling time of each pass, and whether the last two passes agree."""
+    """What :func:`align_log_auto` did.
+
+    Attributes:
+        velocity_noise_mps: the velocity noise (3,) m/s of each pass.
+        mean_nis: the mean NIS after the settling time of each pass.
+        converged: whether the last two passes agree (to ``rtol``).
+    """
 
     velocity_noise_mps: list
     mean_nis: list
@@ -62,7 +81,11 @@ def align_log_auto(log, site, tuning: FilterTuning, cfg: RunConfig, initial_eule
     Starting from ``tuning``, each pass aligns the whole log, re-estimates R from its
     innovations (:func:`estimate_velocity_noise`) and repeats until R changes by less than
     ``rtol`` (relative, every axis) or ``max_passes`` passes ran. P0 of the velocity is raised
-    to R where R exceeds it. Returns (LogResult of the last pass, its tuning, AutoTuning).
+    to R where R exceeds it. Arguments as :func:`align_log`, plus ``settle_s`` (see
+    :func:`estimate_velocity_noise`), ``max_passes`` and ``rtol``.
+
+    Returns:
+        (:class:`LogResult` of the last pass, its :class:`FilterTuning`, :class:`AutoTuning`).
     """
     noises, nis = [], []
     converged = False
@@ -89,7 +112,8 @@ def nis_warning(res: LogResult, tuning: FilterTuning, settle_s=AUTO_TUNING_SETTL
 
     A mean NIS well above 3 says the filter is too sure (R or the IMU spec too optimistic
     for this base); well below 3 says R is larger than the log's motion (the heading then
-    converges slower than it could)."""
+    converges slower than it could).
+    """
     mean = mean_nis_after(res, settle_s)
     r = float(np.max(np.asarray(tuning.velocity_noise_mps)))
     if mean > 3.0 * NIS_WARN_FACTOR:

@@ -23,8 +23,18 @@ def _triad(f, w):
     return jnp.stack([u1, u2, jnp.cross(u1, u2)], -1)
 
 
-def coarse_c_n_p(dtheta, dv, dt_s, site: earth.Site):
-    """C_n_p from raw increments (W, 3) rad and (W, 3) m/s over a still window of W samples."""
+def coarse_c_n_p(dtheta, dv, dt_s: float, site: earth.Site):
+    """Coarse attitude of a still IMU.
+
+    Args:
+        dtheta: raw angle increments (W, 3) over a still window of W samples, rad.
+        dv: raw velocity increments (W, 3), m/s.
+        dt_s: sample interval, s.
+        site: where the IMU stands.
+
+    Returns:
+        C_n_p (3, 3).
+    """
     w_p = jnp.sum(dtheta, 0) / (dtheta.shape[0] * dt_s)
     f_p = jnp.sum(dv, 0) / (dv.shape[0] * dt_s)
     g = earth.gravity(site.lat_rad, site.height_m)
@@ -33,8 +43,12 @@ def coarse_c_n_p(dtheta, dv, dt_s, site: earth.Site):
     return _triad(f_n, w_n) @ _triad(f_p, w_p).T
 
 
-def window_samples(window_s, dt_s, n_samples) -> int:
-    """Samples in a coarse window of ``window_s`` seconds; ValueError if it is not inside the record."""
+def window_samples(window_s: float, dt_s: float, n_samples: int) -> int:
+    """Samples in a coarse window of ``window_s`` s at interval ``dt_s`` s.
+
+    Raises:
+        ValueError: the window is not inside the record of ``n_samples`` samples.
+    """
     w = validate.positive("coarse_window_s", window_s)
     k = int(round(w / dt_s))
     if k < 1 or k > n_samples:

@@ -35,25 +35,33 @@ COVARIANCE_MODES = ("nominal", "computed")
 
 
 class FilterConfig(_FilterFields):
-    """Static (hashable) structure of the filter.
+    """Static (hashable) structure of the filter; refused at construction when a value is not valid.
 
-    gyro_sf_axes: which gyro scale factors are states ("" = 12-state, "z" = the paper's
-    13-state, "xyz"); gyro_misalignment, gyro_markov, accel_sf, accel_misalignment: add
-    those blocks. update_hz: covariance propagation and velocity update rate (the state
-    transition is accumulated at the IMU rate in between). The default 10 Hz gives a final
-    azimuth sigma within 0.13 % of 100 Hz updates (two-position, paper IMU, 600 s: 18.164 vs
-    18.141 arcsec; 1 Hz: 18.258) at a tenth of the covariance work. closed_loop: feed attitude,
-    velocity and sensor estimates back into the INS after each update (else estimate
-    only). covariance: "nominal" (F from the nominal turntable attitude and ideal
-    signals, so P and K are the same for every run) or "computed" (F from each run's
-    computed attitude and measured increments). specific_force: the f^n of
-    ``F[dv, phi] = [f^n x]``: "gravity" (default: a still base, f^n = -g^n of the site) or
-    "measured" (``C_n_p f^p`` with the INS's attitude, for a base that accelerates). The
-    measured form carries the INS's tilt error: a 0.5 deg tilt gives f^n a spurious
-    0.085 m/s^2 horizontal part that couples the azimuth error into horizontal velocity and
-    biased the heading by +17" (two-position, 1 Hz updates, P0 velocity 1 mm/s). It is safe
-    where the true horizontal acceleration is large against g times the tilt, or once the
-    tilt is fine-levelled (a 10" tilt couples 180 times less).
+    Args:
+        gyro_sf_axes: which gyro scale factors are states ("" = 12-state, "z" = the paper's
+            13-state, "xyz").
+        gyro_misalignment, gyro_markov, accel_sf, accel_misalignment: add those blocks.
+        update_hz: covariance propagation and velocity update rate, Hz (the state
+            transition is accumulated at the IMU rate in between). The default 10 Hz gives a
+            final azimuth sigma within 0.13 % of 100 Hz updates (two-position, paper IMU,
+            600 s: 18.164 vs 18.141 arcsec; 1 Hz: 18.258) at a tenth of the covariance work.
+        closed_loop: feed attitude, velocity and sensor estimates back into the INS after
+            each update (else estimate only).
+        covariance: "nominal" (F from the nominal turntable attitude and ideal signals, so
+            P and K are the same for every run) or "computed" (F from each run's computed
+            attitude and measured increments).
+        specific_force: the f^n of ``F[dv, phi] = [f^n x]``: "gravity" (default: a still
+            base, f^n = -g^n of the site) or "measured" (``C_n_p f^p`` with the INS's
+            attitude, for a base that accelerates). The measured form carries the INS's tilt
+            error: a 0.5 deg tilt gives f^n a spurious 0.085 m/s^2 horizontal part that
+            couples the azimuth error into horizontal velocity and biased the heading by
+            +17" (two-position, 1 Hz updates, P0 velocity 1 mm/s). It is safe where the true
+            horizontal acceleration is large against g times the tilt, or once the tilt is
+            fine-levelled (a 10" tilt couples 180 times less).
+
+    Example:
+        >>> FilterConfig(gyro_sf_axes="xyz", gyro_markov=True).covariance
+        'nominal'
     """
 
     __slots__ = ()
@@ -61,6 +69,7 @@ class FilterConfig(_FilterFields):
     def __new__(cls, gyro_sf_axes: str = "z", gyro_misalignment: bool = False, gyro_markov: bool = False,
                 accel_sf: bool = False, accel_misalignment: bool = False, update_hz: float = 10.0,
                 closed_loop: bool = True, covariance: str = "nominal", specific_force: str = "gravity"):
+        """Validate the fields (see the class docstring)."""
         axes = gyro_sf_axes
         if not isinstance(axes, str) or any(a not in _AXES for a in axes) or len(set(axes)) != len(axes):
             raise ValueError(f"filter.gyro_sf_axes: expected a subset of 'xyz', got {axes!r}")
@@ -78,18 +87,18 @@ class FilterConfig(_FilterFields):
 
 
 TWELVE_STATE = FilterConfig(gyro_sf_axes="")
-
-
 THIRTEEN_STATE = FilterConfig()
 
 
 class FilterTuning(NamedTuple):
-    """Filter priors and noises (a pytree; SI).
+    """Filter priors and noises (a pytree; SI); build it with :func:`make_tuning`.
 
-    spec: the IMU spec the filter believes (priors of the sensor states = its sigmas;
-    process noise = its ARW, VRW and Markov terms). initial_attitude_sigma_rad (3,) and
-    initial_velocity_sigma_mps (3,): P0 of phi and dv. velocity_noise_mps (3,): sigma of
-    each velocity measurement (one per update).
+    Attributes:
+        spec: the IMU spec the filter believes (priors of the sensor states = its sigmas;
+            process noise = its ARW, VRW and Markov terms).
+        initial_attitude_sigma_rad: P0 sigma of phi (3,), rad.
+        initial_velocity_sigma_mps: P0 sigma of dv (3,), m/s.
+        velocity_noise_mps: sigma (3,) of each velocity measurement (one per update), m/s.
     """
 
     spec: sensor_errors.ImuSpec
@@ -99,19 +108,28 @@ class FilterTuning(NamedTuple):
 
 
 PAPER_INITIAL_ATTITUDE_ERROR_DEG = (0.5, 0.5, 1.0)
-
-
 DEFAULT_VELOCITY_NOISE_MPS = 1e-4
-
-
 DEFAULT_INITIAL_VELOCITY_SIGMA_MPS = 0.1
 
 
 def make_tuning(spec: sensor_errors.ImuSpec, initial_attitude_sigma_deg=PAPER_INITIAL_ATTITUDE_ERROR_DEG,
                 initial_velocity_sigma_mps=DEFAULT_INITIAL_VELOCITY_SIGMA_MPS,
                 velocity_noise_mps=DEFAULT_VELOCITY_NOISE_MPS) -> FilterTuning:
-    """Validated tuning; defaults: P0 attitude = the paper's [0.5, 0.5, 1] deg, P0 velocity 0.1 m/s,
-    R = (0.1 mm/s)^2 per update.
+    """Validated :class:`FilterTuning`.
+
+    Args:
+        spec: the IMU spec the filter believes.
+        initial_attitude_sigma_deg: P0 sigma of the attitude (3,) or scalar, deg (default the
+            paper's [0.5, 0.5, 1]).
+        initial_velocity_sigma_mps: P0 sigma of the velocity, m/s (default 0.1).
+        velocity_noise_mps: sigma of each velocity measurement, m/s (> 0; default 1e-4).
+
+    Returns:
+        The tuning, in the dtype of ``spec``.
+
+    Raises:
+        ValueError: a negative sigma, a velocity noise <= 0, or an initial velocity sigma
+            below the velocity noise.
 
     The default velocity noise fits a simulated, perfectly still base; a real base sways
     and vibrates (0.01 m/s at 1 Hz is the common convention; see ``align.align_log_auto``).
@@ -120,7 +138,6 @@ def make_tuning(spec: sensor_errors.ImuSpec, initial_attitude_sigma_deg=PAPER_IN
     uses) costs nothing measurable on a simulated base (final azimuth sigma +2e-5 arcsec
     against 1 mm/s, three-position, 600 s).
     """
-
     a = validate.vector("filter.initial_attitude_sigma_deg", initial_attitude_sigma_deg, 3, nonnegative_entries=True)
     v = validate.vector("filter.initial_velocity_sigma_mps", initial_velocity_sigma_mps, 3, nonnegative_entries=True)
     r = validate.vector("filter.velocity_noise_mps", velocity_noise_mps, 3)
@@ -166,7 +183,7 @@ class RunConfig(_RunFields):
         12000
         >>> RunConfig(time_s=-1.0)
         Traceback (most recent call last):
-        ValueError: time_s: must be > 0, got -1.0
+        ValueError: time_s: must be > 0, got -1
     """
 
     __slots__ = ()
@@ -174,6 +191,7 @@ class RunConfig(_RunFields):
     def __new__(cls, filter: FilterConfig = THIRTEEN_STATE, time_s: float = 600.0, fs_hz: float = signals.DEFAULT_RATE_HZ,
                 record_hz: float = 1.0, strapdown_cfg: strapdown.StrapdownConfig = strapdown.StrapdownConfig(),
                 random_start: bool = False, measurement_noise: bool = False):
+        """Validate the fields (see the class docstring)."""
         if not isinstance(filter, FilterConfig):
             raise ValueError(f"filter: expected a FilterConfig, got {filter!r}")
         for name, value in (("random_start", random_start), ("measurement_noise", measurement_noise)):
@@ -189,11 +207,13 @@ class RunConfig(_RunFields):
 
 
 class AlignSetup(NamedTuple):
-    """Everything of a run that is an array (a pytree).
+    """Everything of a run that is an array (a pytree); build it with :func:`make_setup`.
 
-    truth: turntable profile, site, body attitude. truth_spec: the IMU errors the truth
-    draws from. tuning: what the filter believes. phi0_rad (3,): attitude error of the INS
-    start (rad, E N U).
+    Attributes:
+        truth: turntable profile, site, body attitude.
+        truth_spec: the IMU errors the truth draws from.
+        tuning: what the filter believes.
+        phi0_rad: attitude error (3,) of the INS start, rad, E N U.
     """
 
     truth: motion.Truth
@@ -202,19 +222,49 @@ class AlignSetup(NamedTuple):
     phi0_rad: jnp.ndarray
 
 
-def steps(cfg: RunConfig):
-    """(k samples per filter step, m samples per record, records R); ValueError if they do not fit."""
+class Steps(NamedTuple):
+    """The static time structure of a run (unpacks as ``k, m, n_rec = steps(cfg)``).
+
+    Attributes:
+        samples_per_update: k, IMU samples per filter step (update).
+        samples_per_record: m, IMU samples per record (a multiple of k).
+        n_records: R, records in the run.
+    """
+
+    samples_per_update: int
+    samples_per_record: int
+    n_records: int
+
+
+def steps(cfg: RunConfig) -> Steps:
+    """The run's time structure.
+
+    Args:
+        cfg: the run's settings.
+
+    Returns:
+        :class:`Steps` (k samples per filter step, m samples per record, R records).
+
+    Raises:
+        ValueError: the update or record rate does not divide the sample rate, the record
+            rate is not a whole fraction of the update rate, or the run is not a whole
+            number of records.
+
+    Example:
+        >>> steps(RunConfig(time_s=60.0))
+        Steps(samples_per_update=10, samples_per_record=100, n_records=60)
+    """
     k = _ratio("filter.update_hz", cfg.fs_hz, cfg.filter.update_hz)
     m = _ratio("record_rate_hz", cfg.fs_hz, cfg.record_hz)
     if m % k:
         raise ValueError(f"record_rate_hz: {cfg.record_hz:g} Hz must be a whole fraction of the update rate {cfg.filter.update_hz:g} Hz")
     if cfg.n_samples % m:
         raise ValueError(f"record_rate_hz: {cfg.n_samples} samples are not a whole number of records of {m} samples")
-    return k, m, cfg.n_samples // m
+    return Steps(k, m, cfg.n_samples // m)
 
 
 def _whole_ratio(a, b):
-    """a / b as an int >= 1 when it is one (to 1e-9 relative), else None."""
+    """The ratio a / b as an int >= 1 when it is one (to 1e-9 relative), else None."""
     r = a / b
     n = int(round(r))
     return n if n >= 1 and abs(r - n) <= 1e-9 * r else None
@@ -237,8 +287,12 @@ OPEN_LOOP_NOMINAL_MAX_START_DEG = 0.05
 
 
 def check_start(setup: AlignSetup, cfg: RunConfig) -> AlignSetup:
-    """ValueError unless the start errors fit the filter's linearisation (see
-    :data:`OPEN_LOOP_NOMINAL_MAX_START_DEG`); returns ``setup``."""
+    """``setup``, checked against the filter's linearisation.
+
+    Raises:
+        ValueError: an open-loop filter with the nominal covariance starts from a larger
+            attitude error than :data:`OPEN_LOOP_NOMINAL_MAX_START_DEG`.
+    """
     if cfg.filter.closed_loop or cfg.filter.covariance != "nominal":
         return setup
     if cfg.random_start:
@@ -254,8 +308,34 @@ def check_start(setup: AlignSetup, cfg: RunConfig) -> AlignSetup:
 
 def make_setup(scheme: scheme_mod.Scheme, truth_spec, filter_spec=None, site=None, body_euler_rad=(0.0, 0.0, 0.0),
                phi0_rad=None, tuning=None, dtype=None) -> AlignSetup:
-    """AlignSetup from library objects; defaults: the paper's site, initial error [0.5, 0.5, 1] deg,
-    the filter believing ``filter_spec`` (default: the truth's spec)."""
+    """:class:`AlignSetup` from library objects.
+
+    Args:
+        scheme: the turntable scheme.
+        truth_spec: the IMU errors the truth draws from.
+        filter_spec: the IMU spec the filter believes (default ``truth_spec``); ignored when
+            ``tuning`` is given.
+        site: the still base (default the paper's, :func:`aligncore.physics.earth.site`).
+        body_euler_rad: body attitude [pitch, roll, yaw], rad.
+        phi0_rad: attitude error (3,) of the INS start, rad (default the paper's [0.5, 0.5, 1] deg).
+        tuning: the filter's tuning (default :func:`make_tuning` of the filter spec).
+        dtype: float dtype of the arrays (default JAX's, float64 under x64).
+
+    Returns:
+        The setup.
+
+    Raises:
+        ValueError: the site is too close to a pole for gyrocompassing.
+
+    Example:
+        >>> import aligncore
+        >>> aligncore.enable_x64()
+        >>> from aligncore import filter as kf
+        >>> from aligncore.physics import scheme, sensor_errors
+        >>> setup = kf.make_setup(scheme.preset("two-position", 60.0), sensor_errors.preset("paper"))
+        >>> setup.truth.c_n_b.shape, str(setup.phi0_rad.dtype)
+        ((3, 3), 'float64')
+    """
     site = earth.site() if site is None else site
     earth.check_alignment_latitude(site)
     prof = scheme_mod.to_profile(scheme, dtype)

@@ -1,13 +1,22 @@
-"""TODO"""
+# ruff: noqa: F722  (jaxtyping shape strings such as "n n" are not Python expressions)
+"""The INS with feedback: compensation of the raw increments, one INS + filter step, feedback.
+
+A filter step takes k raw IMU samples: it compensates them with the fed-back sensor
+estimates, runs the strapdown over them (computed mode: accumulating Phi and Q from the
+INS's own attitude), predicts, updates with the INS velocity against a still base, and
+(closed loop) feeds the attitude, velocity and sensor estimates back, resetting those
+states. The filter state is scaled (``x = S x_s``, :func:`aligncore.filter.state_scale`).
+"""
 
 from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
 import numpy as np
+from jaxtyping import Array, Float
 
-from ..physics import frames, strapdown
-from .config import RunConfig
+from ..physics import earth, frames, strapdown
+from .config import FilterConfig, FilterTuning, RunConfig
 from .kalman import (
     accumulate,
     empty_step,
@@ -28,15 +37,21 @@ from .states import (
 
 
 class Ins(NamedTuple):
-    """INS and filter state of one run: nav, scaled filter state x (n,), compensation fb (n,) SI."""
+    """INS and filter state of one run.
+
+    Attributes:
+        nav: the strapdown state.
+        x: the filter state (n,), scaled units.
+        fb: the fed-back estimates (n,), SI (sensor states: the compensation applied).
+    """
 
     nav: strapdown.NavState
-    x: jnp.ndarray
-    fb: jnp.ndarray
+    x: Float[Array, " n"]
+    fb: Float[Array, " n"]
 
 
-def fed_back_mask(fcfg):
-    """Mask (n,) of the states that closed-loop feedback resets (all but Markov)."""
+def fed_back_mask(fcfg: FilterConfig) -> np.ndarray:
+    """Mask (n,) bool of the states that closed-loop feedback resets (all but Markov)."""
     mask = np.ones(n_states(fcfg), bool)
     if (b := block(fcfg, "markov")) is not None:
         mask[b] = False
@@ -60,27 +75,33 @@ def _feedback(fcfg, ins: Ins, scale):
     return Ins(nav, jnp.where(mask, 0.0, ins.x), fb)
 
 
-def estimated_c_n_p(ins: Ins, scale):
-    """The INS attitude corrected by the current attitude estimate."""
+def estimated_c_n_p(ins: Ins, scale: Float[Array, " n"]) -> Float[Array, "3 3"]:
+    """C_n_p (3, 3) of the INS corrected by the current attitude estimate.
+
+    Args:
+        ins: INS and filter state.
+        scale: the state scale S (n,), SI per scaled unit.
+    """
     phi = ins.x[0:3] * scale[0:3]
     return frames.rotvec_to_dcm(phi) @ strapdown.c_n_p(ins.nav)
 
 
-def estimate_si(fcfg, ins: Ins, scale):
-    """Total estimate of every state, SI (sensor states: compensation + filter state)."""
+def estimate_si(fcfg: FilterConfig, ins: Ins, scale: Float[Array, " n"]) -> Float[Array, " n"]:
+    """Total estimate (n,) of every state, SI (sensor states: compensation + filter state)."""
     return ins.fb + ins.x * scale
 
 
-def sigma_si(fcfg, P, scale):
+def sigma_si(fcfg: FilterConfig, P: Float[Array, "n n"], scale: Float[Array, " n"]) -> Float[Array, " n"]:
+    """Filter sigma (n,) of every state, SI, from the scaled covariance P (n, n) (negative variances read 0)."""
     return jnp.sqrt(jnp.clip(jnp.diag(P), 0.0)) * scale
 
 
 class _Const(NamedTuple):
     """Per-call constants of the INS + filter step."""
 
-    H: jnp.ndarray
-    R: jnp.ndarray
-    scale: jnp.ndarray
+    H: Float[Array, "3 n"]
+    R: Float[Array, "3 3"]
+    scale: Float[Array, " n"]
     dt: float
 
 
@@ -89,14 +110,31 @@ def _consts(fcfg, tuning, fs_hz, dtype):
                   jnp.asarray(state_scale(fcfg), dtype), 1.0 / fs_hz)
 
 
-def ins_filter_step(cfg: RunConfig, tuning, site, c: _Const, ins: Ins, P, dtheta, dv, cov_step=None, z_noise=None):
-    """One filter step over k raw samples ``dtheta``, ``dv`` (k, 3): compensate, strapdown,
-    (computed mode: accumulate Phi, Q from the INS's own attitude), predict, update, feed back.
+def ins_filter_step(cfg: RunConfig, tuning: FilterTuning, site: earth.Site, c: _Const, ins: Ins,
+                    P: Float[Array, "n n"] | Float[Array, ""], dtheta: Float[Array, "k 3"], dv: Float[Array, "k 3"],
+                    cov_step: tuple[Float[Array, "n n"], Float[Array, "n 3"]] | None = None,
+                    z_noise: Float[Array, " 3"] | None = None
+                    ) -> tuple[Ins, Float[Array, "n n"] | Float[Array, ""], Float[Array, " 3"], Float[Array, "3 3"] | None]:
+    """One filter step over k raw samples.
 
-    ``cov_step`` = (Phi, K) of this step in nominal mode, else None. ``z_noise`` (3,):
-    noise added to the velocity measurement, scaled units (default none). Returns
-    (ins, P, innovation (3,), S (3, 3)) in scaled units; S (computed mode) is the
-    innovation covariance, None in nominal mode (it is in the Covariance).
+    Compensate, strapdown (computed mode: accumulate Phi, Q from the INS's own attitude),
+    predict, update, feed back.
+
+    Args:
+        cfg: the run's settings (static).
+        tuning: the filter's beliefs.
+        site: the still base.
+        c: per-call constants (H, R, scale, dt).
+        ins: INS and filter state before the step.
+        P: filter covariance (n, n), scaled (computed mode; unused in nominal mode).
+        dtheta: raw angle increments (k, 3), rad, IMU frame.
+        dv: raw velocity increments (k, 3), m/s, IMU frame.
+        cov_step: (Phi (n, n), K (n, 3)) of this step in nominal mode, else None.
+        z_noise: noise (3,) added to the velocity measurement, scaled units (default none).
+
+    Returns:
+        (ins, P, innovation (3,), S (3, 3)) in scaled units; S (computed mode) is the
+        innovation covariance, None in nominal mode (it is in the Covariance).
     """
     fcfg = cfg.filter
     computed = cov_step is None

@@ -1,3 +1,4 @@
+# ruff: noqa: F722  (jaxtyping shape strings such as "n n" are not Python expressions)
 """The continuous INS error model on a still base: F, Q per IMU sample, and its discretisation.
 
 Derivation of F (static base, v = 0, position held). With the IMU error model
@@ -31,13 +32,14 @@ the Joseph form, symmetrised.
 from typing import NamedTuple
 
 import jax.numpy as jnp
+from jaxtyping import Array, ArrayLike, Float
 
 from ..physics import earth, frames, sensor_errors
 from .config import _AXES, FilterConfig
 from .states import block, n_states, state_scale
 
 
-def _mis_jacobian(w):
+def _mis_jacobian(w: Float[Array, " 3"]) -> Float[Array, "3 6"]:
     """M(w) (3, 6): G w = M(w) g6 for misalignments in MIS_ORDER."""
     z = jnp.zeros_like(w[0])
     return jnp.stack(
@@ -49,19 +51,42 @@ def _mis_jacobian(w):
     )
 
 
-def specific_force_n(cfg: FilterConfig, lat_rad, height_m, measured_f_n):
-    """The f^n (3,) m/s^2 of the velocity error's attitude coupling: -g^n of the site on a
-    still base (``specific_force="gravity"``), else ``measured_f_n``."""
+def specific_force_n(cfg: FilterConfig, lat_rad: Float[ArrayLike, ""], height_m: Float[ArrayLike, ""],
+                     measured_f_n: Float[Array, " 3"]) -> Float[Array, " 3"]:
+    """The f^n of the velocity error's attitude coupling ``F[dv, phi] = [f^n x]``.
+
+    Args:
+        cfg: the filter's structure (its ``specific_force``).
+        lat_rad: latitude, rad.
+        height_m: height, m.
+        measured_f_n: the measured specific force in n (3,), m/s^2.
+
+    Returns:
+        f^n (3,) m/s^2: -g^n of the site on a still base (``specific_force="gravity"``),
+        else ``measured_f_n``.
+    """
     if cfg.specific_force == "gravity":
         return -earth.gravity_n(lat_rad, height_m).astype(measured_f_n.dtype)
     return measured_f_n
 
 
-def continuous_model(cfg: FilterConfig, spec: sensor_errors.ImuSpec, c_n_p, omega_ip_p, f_p, lat_rad, height_m):
-    """(F, Qc) in SI units at one instant; see the module docstring for the derivation.
+def continuous_model(cfg: FilterConfig, spec: sensor_errors.ImuSpec, c_n_p: Float[Array, "3 3"],
+                     omega_ip_p: Float[Array, " 3"], f_p: Float[Array, " 3"], lat_rad: Float[ArrayLike, ""],
+                     height_m: Float[ArrayLike, ""]) -> tuple[Float[Array, "n n"], Float[Array, "n n"]]:
+    """The continuous error model at one instant; see the module docstring for the derivation.
 
-    c_n_p (3, 3) IMU attitude; omega_ip_p (3,) rad/s and f_p (3,) m/s^2 sensed by the IMU
-    (f^n of ``F[dv, phi]`` comes from f_p only with ``specific_force="measured"``).
+    Args:
+        cfg: the filter's structure (static).
+        spec: the IMU spec the filter believes (noise and Markov terms).
+        c_n_p: IMU attitude (3, 3).
+        omega_ip_p: angular rate (3,) sensed by the IMU, rad/s.
+        f_p: specific force (3,) sensed by the IMU, m/s^2 (f^n of ``F[dv, phi]`` comes from
+            it only with ``specific_force="measured"``).
+        lat_rad: latitude, rad.
+        height_m: height, m.
+
+    Returns:
+        (F (n, n) 1/s, Qc (n, n) spectral density), SI units.
     """
     n = n_states(cfg)
     dtype = c_n_p.dtype
@@ -99,18 +124,28 @@ def continuous_model(cfg: FilterConfig, spec: sensor_errors.ImuSpec, c_n_p, omeg
     return F, Q
 
 
-def scale_model(cfg: FilterConfig, F, Q):
-    """(F_s, Q_s) of the scaled state x_s = x / S."""
+def scale_model(cfg: FilterConfig, F: Float[Array, "n n"], Q: Float[Array, "n n"]) -> tuple[Float[Array, "n n"], Float[Array, "n n"]]:
+    """(F_s, Q_s) (n, n) of the scaled state ``x_s = x / S`` from SI F and Q (n, n)."""
     s = jnp.asarray(state_scale(cfg), F.dtype)
     return F * s[None, :] / s[:, None], Q / (s[:, None] * s[None, :])
 
 
-def error_rates(fcfg, spec, x, c_n_p, omega_ip_p, f_p, site):
-    """x_dot (n,) SI: the INS error dynamics on a still base, exact in the attitude error.
+def error_rates(fcfg: FilterConfig, spec: sensor_errors.ImuSpec, x: Float[Array, " n"], c_n_p: Float[Array, "3 3"],
+                omega_ip_p: Float[Array, " 3"], f_p: Float[Array, " 3"], site: earth.Site) -> Float[Array, " n"]:
+    """The INS error dynamics on a still base, exact in the attitude error.
 
-    x (n,) SI: errors of the INS that integrates the raw increments, attitude ``c_n_p``,
-    ``C_true = exp([phi x]) C_n_p``; omega_ip_p (3,) rad/s and f_p (3,) m/s^2 measured;
-    spec: the filter's IMU spec (Markov time constants).
+    Args:
+        fcfg: the filter's structure (static).
+        spec: the filter's IMU spec (Markov time constants).
+        x: errors (n,) SI of the INS that integrates the raw increments.
+        c_n_p: that INS's attitude (3, 3); ``C_true = exp([phi x]) C_n_p``.
+        omega_ip_p: measured angular rate (3,), rad/s.
+        f_p: measured specific force (3,), m/s^2.
+        site: the still base.
+
+    Returns:
+        x_dot (n,), SI per second.
+
     With R = exp([phi x]), J_l its left Jacobian, dw, df the sensor errors of the states
     and the true velocity zero (the INS velocity is dv)::
 
@@ -144,23 +179,31 @@ def error_rates(fcfg, spec, x, c_n_p, omega_ip_p, f_p, site):
     return x_dot
 
 
-def sample_model(fcfg, spec, site, c_n_p, dtheta, dv, dt):
+def sample_model(fcfg: FilterConfig, spec: sensor_errors.ImuSpec, site: earth.Site, c_n_p: Float[Array, "3 3"],
+                 dtheta: Float[Array, " 3"], dv: Float[Array, " 3"], dt: Float[ArrayLike, ""]) -> tuple[Float[Array, "n n"], Float[Array, "n n"]]:
+    """Scaled (F_s, Q_s) (n, n) of one IMU sample of increments ``dtheta`` (3,) rad and ``dv`` (3,) m/s over ``dt`` s."""
     F, Q = continuous_model(fcfg, spec, c_n_p, dtheta / dt, dv / dt, site.lat_rad, site.height_m)
     return scale_model(fcfg, F, Q)
 
 
 class Compensation(NamedTuple):
-    """Fed-back sensor estimates as applied to raw increments: gyro and accelerometer
-    matrices (3, 3) (scale factor + misalignment) and biases (3,) SI."""
+    """Fed-back sensor estimates as applied to raw increments.
 
-    gyro_matrix: jnp.ndarray
-    accel_matrix: jnp.ndarray
-    gyro_bias: jnp.ndarray
-    accel_bias: jnp.ndarray
+    Attributes:
+        gyro_matrix: gyro scale factor + misalignment (3, 3).
+        accel_matrix: accelerometer scale factor + misalignment (3, 3).
+        gyro_bias: gyro bias (3,), rad/s.
+        accel_bias: accelerometer bias (3,), m/s^2.
+    """
+
+    gyro_matrix: Float[Array, "3 3"]
+    accel_matrix: Float[Array, "3 3"]
+    gyro_bias: Float[Array, " 3"]
+    accel_bias: Float[Array, " 3"]
 
 
-def compensation(fcfg, fb) -> Compensation:
-    """Compensation of the fed-back estimates ``fb`` (n,) SI."""
+def compensation(fcfg: FilterConfig, fb: Float[Array, " n"]) -> Compensation:
+    """Compensation of the fed-back estimates ``fb`` (n,) SI (or of any state vector, SI)."""
     mg = jnp.zeros((3, 3), fb.dtype)
     ma = jnp.zeros((3, 3), fb.dtype)
     if (b := block(fcfg, "dkg")) is not None:
@@ -175,6 +218,7 @@ def compensation(fcfg, fb) -> Compensation:
     return Compensation(mg, ma, fb[block(fcfg, "eps")], fb[block(fcfg, "nabla")])
 
 
-def compensate(comp: Compensation, dtheta, dv, dt):
-    """Raw increments corrected by the fed-back estimates (first order in the errors)."""
+def compensate(comp: Compensation, dtheta: Float[Array, " 3"], dv: Float[Array, " 3"],
+               dt: Float[ArrayLike, ""]) -> tuple[Float[Array, " 3"], Float[Array, " 3"]]:
+    """Raw increments (3,) rad and (3,) m/s over ``dt`` s corrected by ``comp`` (first order in the errors)."""
     return dtheta - comp.gyro_bias * dt - comp.gyro_matrix @ dtheta, dv - comp.accel_bias * dt - comp.accel_matrix @ dv

@@ -1,4 +1,11 @@
-"""TODO"""
+"""Fine alignment of recorded increments and IMU logs with the computed-covariance filter.
+
+A log has no nominal attitude, so the filter propagates its own P with F from its
+computed attitude and compensated increments (:func:`align_increments`).
+:func:`align_log` adds the start attitude (given, or coarse alignment over a still
+window) and the turntable angles of a log; results come one row per filter step
+(:func:`record_rows` picks the rows of a record rate).
+"""
 
 from functools import partial
 from typing import NamedTuple
@@ -16,15 +23,22 @@ from .states import initial_covariance, n_states
 
 
 class LogResult(NamedTuple):
-    """Alignment of recorded increments, one row per filter step.
+    """Alignment of recorded increments, one row per filter step (S steps).
 
-    t_s (S,) s; c_n_p (S, 3, 3) estimated IMU attitude; euler_rad (S, 3) pitch, roll, yaw of
-    the estimated IMU (or body, with table angles) attitude; euler_sigma_rad (S, 3) their
-    filter sigma; estimate (S, n) and sigma (S, n) of every state, SI; health (kf.Health of (S,));
-    nis (S,): normalised innovation squared of each update (3 dof: averages 3 when the
-    filter's model fits the log; much larger means the IMU spec or R is too optimistic).
-    innovation_mps (S, 3): each update's velocity innovation; predicted_var_mps2 (S, 3):
-    its variance predicted from the state alone (diag H P- H^T, R excluded).
+    Attributes:
+        t_s: time (S,) of each step's end, s.
+        c_n_p: estimated IMU attitude (S, 3, 3).
+        euler_rad: pitch, roll, yaw (S, 3) of the estimated IMU (or body, with table
+            angles) attitude, rad.
+        euler_sigma_rad: their filter sigma (S, 3), rad.
+        estimate: estimate (S, n) of every state, SI.
+        sigma: filter sigma (S, n) of every state, SI.
+        health: :class:`Health` of P, (S,) each.
+        nis: normalised innovation squared (S,) of each update (3 dof: averages 3 when the
+            filter's model fits the log; much larger means the IMU spec or R is too optimistic).
+        innovation_mps: each update's velocity innovation (S, 3), m/s.
+        predicted_var_mps2: its variance (S, 3) predicted from the state alone
+            (diag H P- H^T, R excluded), (m/s)^2.
     """
 
     t_s: jnp.ndarray
@@ -40,18 +54,29 @@ class LogResult(NamedTuple):
 
 
 def euler_sigma(c_n_b, P_phi):
-    """sigma (3,) of [pitch, roll, yaw] for attitude-error covariance P_phi (3, 3) rad^2."""
+    """The sigma (3,) rad of [pitch, roll, yaw] at attitude ``c_n_b`` (3, 3) for the attitude-error covariance ``P_phi`` (3, 3) rad^2."""
     J = jax.jacfwd(lambda phi: frames.dcm_to_euler(frames.apply_attitude_error(c_n_b, phi)))(jnp.zeros(3, c_n_b.dtype))
     return jnp.sqrt(jnp.clip(jnp.diag(J @ P_phi @ J.T), 0.0))
 
 
 @partial(jax.jit, static_argnames=("cfg",))
 def align_increments(dtheta, dv, c_n_p0, site, tuning: FilterTuning, cfg: RunConfig, c_p_b=None, t0_s=0.0) -> LogResult:
-    """Fine alignment of raw increments (N, 3) (rad, m/s; IMU frame) from the start attitude
-    ``c_n_p0`` with the computed-covariance filter (there is no nominal attitude in a log).
+    """Fine alignment of raw increments with the computed-covariance filter.
 
-    ``c_p_b`` (S, 3, 3), optional: turntable attitude at the end of each filter step, to
-    report the body attitude. Samples after the last whole filter step are not used.
+    Args:
+        dtheta: raw angle increments (N, 3), rad, IMU frame; float64.
+        dv: raw velocity increments (N, 3), m/s, IMU frame.
+        c_n_p0: start attitude C_n_p (3, 3); float64.
+        site: the still base.
+        tuning: the filter's beliefs.
+        cfg: the run's settings (static; its ``fs_hz`` is the log's rate, its covariance
+            mode is ignored: there is no nominal attitude in a log).
+        c_p_b: turntable attitude (S, 3, 3) at the end of each filter step, to report the
+            body attitude (default: the IMU's).
+        t0_s: start time of the increments, s.
+
+    Returns:
+        :class:`LogResult`, one row per whole filter step (later samples are not used).
     """
     validate.require_float64("dtheta", dtheta)
     validate.require_float64("c_n_p0", c_n_p0)
@@ -83,15 +108,22 @@ def align_increments(dtheta, dv, c_n_p0, site, tuning: FilterTuning, cfg: RunCon
 
 
 def table_c_b_p(table_rad):
-    """C_b_p from turntable angles [x, y, z] (rad): ``Rz(z) Rx(x) Ry(y)`` (outer azimuth axis,
-    then the x axis, then the inner y axis; the order of the Euler convention)."""
+    """C_b_p (..., 3, 3) from turntable angles [x, y, z] (..., 3) rad.
+
+    ``Rz(z) Rx(x) Ry(y)``: outer azimuth axis, then the x axis, then the inner y axis (the
+    order of the Euler convention).
+    """
     return frames.euler_to_dcm(table_rad)
 
 
 def log_step_samples(log, update_hz) -> int:
-    """Samples of ``log`` per filter step at ``update_hz``; ValueError naming both rates (and
-    the nearest update rates that fit) when the update rate does not divide the log's rate."""
-    from ..io import logs
+    """Samples of ``log`` per filter step at ``update_hz`` Hz.
+
+    Raises:
+        ValueError: naming both rates (and the nearest update rates that fit) when the
+            update rate does not divide the log's rate.
+    """
+    from ..io import log_timing
 
     fs = round(1.0 / float(log.dt_s), 6)
     if (k := _whole_ratio(fs, update_hz)) is not None:
@@ -105,13 +137,17 @@ def log_step_samples(log, update_hz) -> int:
             elif below is None:
                 below = u
     tries = " or ".join(f"{u:g}" for u in (below, above) if u is not None)
-    whole = "" if fs == round(fs) else f", more than {logs.RATE_SNAP_REL_TOL * 1e6:g} ppm from a whole number of Hz"
+    whole = "" if fs == round(fs) else f", more than {log_timing.RATE_SNAP_REL_TOL * 1e6:g} ppm from a whole number of Hz"
     raise ValueError(f"filter.update_hz: {update_hz:g} Hz does not divide the log's sample rate {fs:g} Hz "
                      f"(read from its time stamps{whole})" + (f"; update rates near it that do: {tries} Hz" if tries else ""))
 
 
 def steps_per_record(update_hz, record_hz) -> int:
-    """Filter steps per output record; ValueError unless ``record_hz`` is a whole fraction of ``update_hz``."""
+    """Filter steps per output record.
+
+    Raises:
+        ValueError: ``record_hz`` is not a whole fraction of ``update_hz``.
+    """
     r = _whole_ratio(update_hz, validate.positive("record_hz", record_hz))
     if r is None:
         raise ValueError(f"record_hz: {record_hz:g} Hz is not a whole fraction of the update rate {update_hz:g} Hz "
@@ -120,7 +156,7 @@ def steps_per_record(update_hz, record_hz) -> int:
 
 
 def record_rows(n_steps, per_record) -> np.ndarray:
-    """Indices of the filter steps at t0 + j / record_hz, plus the final step."""
+    """Indices of the rows (filter steps) to report: every ``per_record``-th of ``n_steps``, plus the final one."""
     keep = np.arange(per_record - 1, n_steps, per_record)
     if keep.size == 0 or keep[-1] != n_steps - 1:
         keep = np.append(keep, n_steps - 1)
@@ -128,13 +164,41 @@ def record_rows(n_steps, per_record) -> np.ndarray:
 
 
 def align_log(log, site, tuning: FilterTuning, cfg: RunConfig, initial_euler_rad=None, coarse_window_s=60.0) -> LogResult:
-    """Align a recorded log (:class:`aligncore.logs.ImuLog`).
+    """Align a recorded log: start attitude, then the fine filter over the whole record.
 
-    Start attitude: ``initial_euler_rad`` ([pitch, roll, yaw] of the IMU at the start,
-    or of the body when the log has table angles), else analytic coarse alignment over
-    the first ``coarse_window_s`` seconds (the IMU must stand still there); the fine
-    filter then runs over the whole record from its start. With table angles the
-    reported attitude is the body's, else the IMU frame's.
+    Args:
+        log: the log (:class:`aligncore.io.logs.ImuLog`); its rate sets ``cfg.fs_hz``.
+        site: where it was recorded.
+        tuning: the filter's beliefs.
+        cfg: the run's settings (its ``filter`` and ``strapdown_cfg``).
+        initial_euler_rad: [pitch, roll, yaw] rad of the IMU at the start (of the body when
+            the log has table angles); default: analytic coarse alignment over the first
+            ``coarse_window_s`` seconds (the IMU must stand still there).
+        coarse_window_s: length of the coarse window, s.
+
+    Returns:
+        :class:`LogResult`, one row per filter step; with table angles the reported
+        attitude is the body's, else the IMU frame's.
+
+    Raises:
+        ValueError: the update rate does not divide the log's, the log is shorter than one
+            filter step, the site is too close to a pole, or the coarse window is not inside it.
+
+    Example:
+        >>> import jax, numpy as np, aligncore
+        >>> aligncore.enable_x64()
+        >>> from aligncore import filter as kf
+        >>> from aligncore.io.logs import ImuLog
+        >>> from aligncore.physics import scheme, sensor_errors
+        >>> setup = kf.make_setup(scheme.preset("static", 60.0), sensor_errors.preset("paper"))
+        >>> cfg = kf.RunConfig(filter=kf.FilterConfig(covariance="computed"), time_s=60.0)
+        >>> dth, dv = kf.measurements(setup, jax.random.PRNGKey(0), cfg)   # a simulated log
+        >>> log = ImuLog(np.arange(1, 6001) / 100.0, np.asarray(dth), np.asarray(dv), None, 0.01, 0.0)
+        >>> res = kf.align_log(log, setup.truth.site, setup.tuning, cfg, coarse_window_s=30.0)
+        >>> res.euler_rad.shape                                          # 600 filter steps
+        (600, 3)
+        >>> bool(res.euler_sigma_rad[-1, 2] < res.euler_sigma_rad[0, 2])  # the yaw sigma shrinks
+        True
     """
     import numpy as np
 

@@ -1,10 +1,18 @@
-"""TODO"""
+# ruff: noqa: F722  (jaxtyping shape strings such as "n n" are not Python expressions)
+"""The nominal Riccati pass: P, Phi and K of the filter from the nominal attitude, shared by all runs.
+
+In the nominal covariance mode nothing per-run enters the covariance: F comes from the
+truth's turntable profile and body attitude with ideal increments (:func:`nominal_sample`),
+so one pass of the Riccati recursion (:func:`riccati_step`) gives Phi and K of every
+filter step and P, sigma, health and S at every record for all the runs of a setup.
+"""
 
 from functools import partial
 from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
+from jaxtyping import Array, Float
 
 from .. import validate
 from ..physics import motion, signals
@@ -31,34 +39,69 @@ from .states import (
 class Covariance(NamedTuple):
     """Result of the nominal Riccati pass (shared by all runs).
 
-    phi (S, n, n), gain (S, n, 3): per filter step, scaled units. sigma (R, n): filter
-    sigma of each state at the records, SI. health: kf.Health at the records.
-    P (R, n, n): the updated covariance at the records and S (R, 3, 3): the innovation
-    covariance of each record's last update, both in scaled units (for NEES and NIS).
+    Attributes:
+        phi: Phi (S, n, n) of each filter step, scaled units.
+        gain: K (S, n, 3) of each filter step, scaled units.
+        sigma: filter sigma (R, n) of each state at the records, SI.
+        health: :class:`Health` of P at the records, (R,) each.
+        P: the updated covariance (R, n, n) at the records, scaled units (for the NEES).
+        S: innovation covariance (R, 3, 3) of each record's last update, scaled units (for the NIS).
     """
 
-    phi: jnp.ndarray
-    gain: jnp.ndarray
-    sigma: jnp.ndarray
+    phi: Float[Array, "steps n n"]
+    gain: Float[Array, "steps n 3"]
+    sigma: Float[Array, "records n"]
     health: Health
-    P: jnp.ndarray
-    S: jnp.ndarray
+    P: Float[Array, "records n n"]
+    S: Float[Array, "records 3 3"]
 
 
-def nominal_sample(truth: motion.Truth, j, dt):
-    """Nominal signals of sample j (1-based): mid-sample C_n_p and ideal increments (rad, m/s)."""
+class NominalStep(NamedTuple):
+    """What one step of the nominal Riccati recursion keeps, scaled units.
+
+    Attributes:
+        phi: Phi (n, n) of the step.
+        gain: K (n, 3) of its update.
+        P_prior: P- (n, n), the predicted covariance before the update.
+    """
+
+    phi: Float[Array, "n n"]
+    gain: Float[Array, "n 3"]
+    P_prior: Float[Array, "n n"]
+
+
+def nominal_sample(truth: motion.Truth, j, dt: float):
+    """Nominal signals of IMU sample ``j`` (1-based; an int or an int array).
+
+    Args:
+        truth: the run's truth (turntable profile, site, body attitude).
+        j: sample index, 1-based.
+        dt: sample interval, s.
+
+    Returns:
+        (mid-sample C_n_p (3, 3), ideal dtheta (3,) rad, ideal dv (3,) m/s), batched over ``j``.
+    """
     t = j * dt
     dth, dv = signals.ideal_increments(truth.profile, truth.site, truth.c_n_b, t, dt)
     return signals.true_c_n_p(truth.profile, truth.c_n_b, t - 0.5 * dt), dth, dv
 
 
 def riccati_step(setup: AlignSetup, cfg: RunConfig, substeps: int | None = None):
-    """The nominal Riccati recursion's step ``(P, s) -> (P+, (Phi, K, P-))`` for filter step s.
+    """The nominal Riccati recursion's step ``(P, s) -> (P+, NominalStep(Phi, K, P-))``.
 
     By default the model is evaluated at every IMU sample, as in the runs. ``substeps``
     (an objective for scheme design) evaluates it instead at that many midpoints per
     filter step from the closed-form rates, with a fourth-order transition: about
     k/substeps times cheaper.
+
+    Args:
+        setup: the run's arrays (truth and tuning).
+        cfg: the run's settings (static).
+        substeps: midpoints per filter step, or None for every IMU sample (static).
+
+    Returns:
+        ``step(P (n, n), s) -> (P+ (n, n), NominalStep)`` for filter step index s, scaled
+        units; a function to scan.
     """
     fcfg = cfg.filter
     k, _, _ = steps(cfg)
@@ -88,16 +131,36 @@ def riccati_step(setup: AlignSetup, cfg: RunConfig, substeps: int | None = None)
             t_mid = (s * k + (jnp.arange(substeps) + 0.5) * k / substeps) * dt
             model, _ = jax.lax.scan(substep, empty_step(n, dtype), t_mid)
         P, K, Pp = riccati_update(P, model, H, R)
-        return P, (model.phi, K, Pp)
+        return P, NominalStep(model.phi, K, Pp)
 
     return filter_step
 
 
 @partial(jax.jit, static_argnames=("cfg", "substeps", "checkpoint"))
 def nominal_covariance(setup: AlignSetup, cfg: RunConfig, substeps: int | None = None, checkpoint: bool = False) -> Covariance:
-    """Riccati recursion from the nominal attitude (the truth's profile and body attitude);
-    ``substeps``: see :func:`riccati_step`. ``checkpoint`` recomputes each record and each
-    filter step in reverse mode (nested), so gradient memory holds one carry per record.
+    """Riccati recursion from the nominal attitude (the truth's profile and body attitude).
+
+    Args:
+        setup: the run's arrays; float64.
+        cfg: the run's settings (static).
+        substeps: see :func:`riccati_step` (static).
+        checkpoint: recompute each record and each filter step in reverse mode (nested),
+            so gradient memory holds one carry per record (static).
+
+    Returns:
+        :class:`Covariance`: Phi and K per filter step, sigma, health, P and S per record.
+
+    Example:
+        >>> import aligncore
+        >>> aligncore.enable_x64()
+        >>> from aligncore import filter as kf
+        >>> from aligncore.physics import scheme, sensor_errors
+        >>> setup = kf.make_setup(scheme.preset("two-position", 60.0), sensor_errors.preset("paper"))
+        >>> cov = kf.nominal_covariance(setup, kf.RunConfig(time_s=60.0))
+        >>> cov.gain.shape, cov.sigma.shape        # 600 filter steps, 60 records, 13 states
+        ((600, 13, 3), (60, 13))
+        >>> bool(cov.health.min_eig.min() > 0)     # P stayed positive definite
+        True
     """
     fcfg = cfg.filter
     validate.require_float64("setup", setup.truth.c_n_b)
@@ -107,17 +170,17 @@ def nominal_covariance(setup: AlignSetup, cfg: RunConfig, substeps: int | None =
     H, R = measurement_matrix(fcfg, dtype), measurement_noise(setup.tuning, fcfg)
     step = riccati_step(setup, cfg, substeps)
 
-    def filter_step(P, s):
-        P, (phi, K, Pp) = step(P, s)
-        return P, (phi, K, innovation_covariance(Pp, H, R))
+    def filter_step(P, s):  # per step: Phi, K and S (the per-record fields are None)
+        P, st = step(P, s)
+        return P, Covariance(st.phi, st.gain, None, None, None, innovation_covariance(st.P_prior, H, R))
 
     fs = jax.checkpoint(filter_step) if checkpoint else filter_step
 
     def record(P, b):
-        P, (phis, Ks, Ss) = jax.lax.scan(fs, P, b * (m // k) + jnp.arange(m // k))
-        return P, (phis, Ks, sigma_si(fcfg, P, scale), health(P), P, Ss[-1])
+        P, st = jax.lax.scan(fs, P, b * (m // k) + jnp.arange(m // k))
+        return P, Covariance(st.phi, st.gain, sigma_si(fcfg, P, scale), health(P), P, st.S[-1])
 
     rec = jax.checkpoint(record) if checkpoint else record
-    _, (phis, Ks, sig, hl, Ps, Ss) = jax.lax.scan(rec, initial_covariance(fcfg, setup.tuning), jnp.arange(n_rec))
-    flat = lambda a: a.reshape((-1,) + a.shape[2:])  # noqa: E731
-    return Covariance(flat(phis), flat(Ks), sig, hl, Ps, Ss)
+    _, out = jax.lax.scan(rec, initial_covariance(fcfg, setup.tuning), jnp.arange(n_rec))
+    flat = lambda a: a.reshape((-1,) + a.shape[2:])  # noqa: E731  (records, steps per record) -> steps
+    return out._replace(phi=flat(out.phi), gain=flat(out.gain))

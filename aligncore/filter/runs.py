@@ -1,3 +1,4 @@
+# ruff: noqa: F722  (jaxtyping shape strings such as "n n" are not Python expressions)
 """One fine alignment: truth IMU -> INS (strapdown with feedback) -> Kalman filter.
 
 Time structure (all static): ``k = fs / update_hz`` IMU samples make one filter step,
@@ -33,6 +34,8 @@ from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
+from jax.experimental import checkify
+from jaxtyping import Array, Float
 
 from .. import validate
 from ..physics import frames, motion, sensor_errors, signals, strapdown
@@ -40,45 +43,93 @@ from ..physics import scheme as scheme_mod
 from ..physics.motion import truth_samples
 from .config import AlignSetup, RunConfig, check_start, steps
 from .ins import Ins, _consts, estimate_si, estimated_c_n_p, ins_filter_step, sigma_si
-from .kalman import Health, health, normalized_error
+from .kalman import Health, _non_finite_rows, check_records, health, normalized_error, raise_failure
 from .riccati import Covariance, nominal_covariance
 from .states import STATE_UNITS, initial_covariance, n_states, stack_blocks
 
 
-class Record(NamedTuple):
-    """Per-run records at t_s (R,) s, SI.
+class Consistency(NamedTuple):
+    """Normalised errors against the filter's own covariance, one per record.
 
-    phi_rad (R, 3): true attitude error of the corrected estimate (E, N, U).
-    euler_err_rad (R, 3): body pitch, roll, yaw of the estimate minus truth.
-    estimate (R, n): the filter's estimate of every state (sensor states: compensation
-    plus state). error (R, n): estimate minus the true value of each state (phi, dv: of
-    the INS before the correction, so ``error_phi = -phi_rad``).
-    nees (R, 3): normalised errors against the filter's own covariance: the attitude
-    NEES (3 dof), the NEES of all n states (n dof) and the NIS of the record's last
-    update (3 dof). A consistent filter averages them to 3, n and 3.
+    A consistent filter averages them to 3, n and 3 over runs.
+
+    Attributes:
+        attitude_nees: NEES of the attitude error (R,), 3 dof.
+        state_nees: NEES of all n states (R,), n dof.
+        nis: NIS of the record's last velocity update (R,), 3 dof.
     """
 
-    t_s: jnp.ndarray
-    phi_rad: jnp.ndarray
-    euler_err_rad: jnp.ndarray
-    estimate: jnp.ndarray
-    error: jnp.ndarray
-    nees: jnp.ndarray
+    attitude_nees: Float[Array, " records"]
+    state_nees: Float[Array, " records"]
+    nis: Float[Array, " records"]
+
+
+class Record(NamedTuple):
+    """Per-run records, SI (R records; a vmap over runs adds a leading axis).
+
+    Attributes:
+        t_s: time (R,) of each record, s.
+        phi_rad: true attitude error (R, 3) of the corrected estimate (E, N, U), rad.
+        euler_err_rad: body pitch, roll, yaw (R, 3) of the estimate minus truth, rad.
+        estimate: the filter's estimate (R, n) of every state (sensor states: compensation
+            plus state).
+        error: estimate minus the true value (R, n) of each state (phi, dv: of the INS
+            before the correction, so ``error_phi = -phi_rad``).
+        consistency: :class:`Consistency` (NEES and NIS, (R,) each).
+    """
+
+    t_s: Float[Array, " records"]
+    phi_rad: Float[Array, "records 3"]
+    euler_err_rad: Float[Array, "records 3"]
+    estimate: Float[Array, "records n"]
+    error: Float[Array, "records n"]
+    consistency: Consistency
 
 
 class Result(NamedTuple):
-    """One run: its records plus the filter's own sigma (R, n) SI and health (kf.Health of (R,))."""
+    """One run.
+
+    Attributes:
+        record: its :class:`Record`.
+        sigma: the filter's own sigma (R, n) of each state, SI.
+        health: :class:`Health` of the filter's P at the records, (R,) each.
+    """
 
     record: Record
-    sigma: jnp.ndarray
+    sigma: Float[Array, "records n"]
     health: Health
+
+
+class RunCarry(NamedTuple):
+    """The scan carry of :func:`run`, scaled filter units.
+
+    INS and filter state, the truth's gyro Markov drift (3,) rad/s, the filter's P (n, n), the
+    last innovation nu (3,) and its covariance S (3, 3); P and S are () placeholders in nominal
+    mode, where they come from the Covariance.
+    """
+
+    ins: Ins
+    markov: Float[Array, "3"]
+    P: Float[Array, "n n"] | Float[Array, ""]
+    nu: Float[Array, "3"]
+    S: Float[Array, "3 3"] | Float[Array, ""]
 
 
 START_STREAM, MEASUREMENT_STREAM = 2, 3  # fold_in ids of a run key (0, 1: see simulate.run_keys)
 
 
-def initial_errors(setup: AlignSetup, cfg: RunConfig, key):
-    """(attitude error (3,) rad, velocity error (3,) m/s) of the INS start of run ``key``."""
+def initial_errors(setup: AlignSetup, cfg: RunConfig, key) -> tuple[Float[Array, "3"], Float[Array, "3"]]:
+    """The INS start errors of run ``key``.
+
+    Args:
+        setup: the run's arrays (``phi0_rad`` and the tuning's P0).
+        cfg: with ``random_start``, the errors are drawn from the filter's P0; else
+            ``setup.phi0_rad`` and no velocity error.
+        key: the run's PRNG key.
+
+    Returns:
+        (attitude error (3,) rad, velocity error (3,) m/s).
+    """
     if not cfg.random_start:
         return setup.phi0_rad, jnp.zeros(3, setup.phi0_rad.dtype)
     z = jax.random.normal(jax.random.fold_in(key, START_STREAM), (2, 3), setup.phi0_rad.dtype)
@@ -105,12 +156,22 @@ def _true_state(fcfg, errors: sensor_errors.ImuErrors, markov, phi_nav, v_nav):
     return stack_blocks(fcfg, errors, phi=phi_nav, dv=v_nav, markov=markov)
 
 
-def run(setup: AlignSetup, key, cfg: RunConfig, cov: Covariance | None = None) -> Result:
+def run(setup: AlignSetup, key, cfg: RunConfig, cov: Covariance | None = None, *, checks: bool = False) -> Result:
     """One alignment (pure; jit and vmap over ``key`` or ``setup``).
 
-    With ``covariance == "nominal"``, ``cov`` must be :func:`nominal_covariance` of the same
-    setup (pass it in to share it across runs). The returned sigma and health are the
-    filter's own: shared from ``cov`` in nominal mode, the run's own in computed mode.
+    Args:
+        setup: the run's arrays; float64.
+        key: the run's PRNG key (its sensor errors, noise and random start).
+        cfg: the run's settings (static).
+        cov: with ``covariance == "nominal"``, :func:`nominal_covariance` of the same setup
+            (pass it in to share it across runs); None in computed mode.
+        checks: add the checks of :func:`check_result` (static); the call must then be
+            traced inside ``jax.experimental.checkify.checkify`` (outside any vmap), as
+            :func:`align` does. False adds nothing to the computation.
+
+    Returns:
+        :class:`Result`. Its sigma and health are the filter's own: shared from ``cov`` in
+        nominal mode, the run's own in computed mode.
     """
     fcfg = cfg.filter
     validate.require_float64("setup", setup.truth.c_n_b)
@@ -126,15 +187,14 @@ def run(setup: AlignSetup, key, cfg: RunConfig, cov: Covariance | None = None) -
     model = sensor_errors.sensor_model(spec, errors, c.dt)
     per_rec = m // k
 
-    def filter_step(carry, xs):
-        ins, markov, P, _, _ = carry
+    def filter_step(carry: RunCarry, xs):
         s, normals, z_noise = xs
-        dth, dv, markov = truth_samples(truth, model, markov, s * k + 1 + jnp.arange(k), normals, c.dt)
-        ins, P, nu, S = ins_filter_step(cfg, tuning, truth.site, c, ins, P, dth, dv,
+        dth, dv, markov = truth_samples(truth, model, carry.markov, s * k + 1 + jnp.arange(k), normals, c.dt)
+        ins, P, nu, S = ins_filter_step(cfg, tuning, truth.site, c, carry.ins, carry.P, dth, dv,
                                         (cov.phi[s], cov.gain[s]) if nominal else None, z_noise)
-        return (ins, markov, P, nu, S if S is not None else carry[4]), None
+        return RunCarry(ins, markov, P, nu, S if S is not None else carry.S), None
 
-    def record(carry, b):
+    def record(carry: RunCarry, b):
         normals = sensor_errors.noise_block(k_noise, b, m, dtype).reshape(per_rec, k, -1)
         z_noise = _measurement_noise(tuning, cfg, key, b, per_rec, dtype)
         carry, _ = jax.lax.scan(filter_step, carry, (b * per_rec + jnp.arange(per_rec), normals, z_noise))
@@ -147,25 +207,56 @@ def run(setup: AlignSetup, key, cfg: RunConfig, cov: Covariance | None = None) -
         tru = _true_state(fcfg, errors, markov, frames.attitude_error(c_true, strapdown.c_n_p(ins.nav)), ins.nav.v_n_mps)
         P_rec, S_rec = (cov.P[b], cov.S[b]) if nominal else (P, S)
         e = (est - tru) / c.scale
-        nees = jnp.stack([normalized_error(P_rec[0:3, 0:3], e[0:3]), normalized_error(P_rec, e), normalized_error(S_rec, nu)])
-        out = (t, frames.attitude_error(c_true, c_est), frames.euler_error(truth.c_n_b, c_est @ c_p_b), est, est - tru, nees)
-        if not nominal:
-            out = out + (sigma_si(fcfg, P, c.scale), health(P))
-        return carry, out
+        nees = Consistency(normalized_error(P_rec[0:3, 0:3], e[0:3]), normalized_error(P_rec, e), normalized_error(S_rec, nu))
+        rec = Record(t, frames.attitude_error(c_true, c_est), frames.euler_error(truth.c_n_b, c_est @ c_p_b), est, est - tru, nees)
+        if nominal:  # sigma and health are the shared ones of cov
+            return carry, Result(rec, None, None)
+        return carry, Result(rec, sigma_si(fcfg, P, c.scale), health(P))
 
     P0 = jnp.zeros((), dtype) if nominal else initial_covariance(fcfg, tuning)
     S0 = jnp.zeros((), dtype) if nominal else jnp.eye(3, dtype=dtype)
-    carry = (_initial_ins(setup, cfg, key, dtype), errors.markov0_radps, P0, jnp.zeros(3, dtype), S0)
-    _, out = jax.lax.scan(record, carry, jnp.arange(n_rec))
-    rec = Record(*out[:6])
+    carry = RunCarry(_initial_ins(setup, cfg, key, dtype), errors.markov0_radps, P0, jnp.zeros(3, dtype), S0)
+    _, res = jax.lax.scan(record, carry, jnp.arange(n_rec))
     if nominal:
-        return Result(rec, cov.sigma, cov.health)
-    return Result(rec, out[6], out[7])
+        res = res._replace(sigma=cov.sigma, health=cov.health)
+    if checks:
+        check_result(res)
+    return res
+
+
+def check_result(res: Result) -> None:
+    """Checkify checks (trace inside ``checkify.checkify``) that a run stayed healthy.
+
+    Fails at the earliest record where the filter's covariance P holds a NaN or an
+    infinity, is no longer positive definite (smallest eigenvalue <= 0), or a record
+    (attitude error, Euler error, estimate, error, NEES or NIS) is not finite; the message
+    names which, and the record's index and time. See :func:`kalman.check_records`.
+    """
+    rec, hl = res.record, res.health
+    failures: dict = {
+        "the covariance P is not finite": hl.nan,
+        "the covariance P lost positive definiteness (smallest eigenvalue {min_eig}, scaled units)":
+            (~(hl.min_eig > 0) & ~hl.nan, {"min_eig": hl.min_eig}),
+    }
+    for name in ("phi_rad", "euler_err_rad", "estimate", "error"):
+        failures[f"record.{name} is not finite"] = _non_finite_rows(getattr(rec, name))
+    for name, v in rec.consistency._asdict().items():
+        failures[f"record.consistency.{name} is not finite"] = _non_finite_rows(v)
+    check_records(rec.t_s, failures)
 
 
 @partial(jax.jit, static_argnames=("cfg",))
-def measurements(setup: AlignSetup, key, cfg: RunConfig):
-    """The raw increments (N, 3) rad, (N, 3) m/s that :func:`run` feeds its INS for this key."""
+def measurements(setup: AlignSetup, key, cfg: RunConfig) -> tuple[Float[Array, "N 3"], Float[Array, "N 3"]]:
+    """The raw increments that :func:`run` feeds its INS for this key.
+
+    Args:
+        setup: the run's arrays.
+        key: the run's PRNG key.
+        cfg: the run's settings (static).
+
+    Returns:
+        (dtheta (N, 3) rad, dv (N, 3) m/s), IMU frame, N = ``cfg.n_samples``.
+    """
     k, m, n_rec = steps(cfg)
     truth, spec = setup.truth, setup.truth_spec
     dtype = truth.c_n_b.dtype
@@ -189,12 +280,56 @@ def measurements(setup: AlignSetup, key, cfg: RunConfig):
     return dth.reshape(-1, 3), dv.reshape(-1, 3)
 
 
-def align(setup: AlignSetup, key, cfg: RunConfig) -> Result:
-    """One alignment run, jit-compiled: the nominal covariance (if used) is computed inside."""
-    return _align(check_start(setup, cfg), key, cfg)
+def align(setup: AlignSetup, key, cfg: RunConfig, *, checks: bool = False) -> Result:
+    """One alignment run, jit-compiled; the nominal covariance (if used) is computed inside.
+
+    Args:
+        setup: the run's arrays (:func:`make_setup`); float64.
+        key: the run's PRNG key.
+        cfg: the run's settings.
+        checks: fail loudly: raise :class:`FilterFailure` naming what failed first and at
+            which record (index and time) when the filter's covariance is no longer finite or
+            positive definite or a record turns non-finite (``jax.experimental.checkify``).
+            False (default) runs the unchecked computation, which returns NaN instead; a
+            healthy run gives the same bits either way.
+
+    Returns:
+        :class:`Result`: records (R = ``time_s * record_hz``), sigma and health.
+
+    Raises:
+        ValueError: an open-loop nominal filter from too large a start (:func:`check_start`).
+        FilterFailure: with ``checks=True``, the run failed.
+
+    Example:
+        >>> import jax, aligncore
+        >>> aligncore.enable_x64()
+        >>> from aligncore import filter as kf
+        >>> from aligncore.physics import scheme, sensor_errors
+        >>> setup = kf.make_setup(scheme.preset("two-position", 60.0), sensor_errors.preset("paper"))
+        >>> res = kf.align(setup, jax.random.PRNGKey(0), kf.RunConfig(time_s=60.0), checks=True)
+        >>> res.record.phi_rad.shape, res.sigma.shape         # 60 records of 13 states
+        ((60, 3), (60, 13))
+        >>> bool(res.sigma[-1, 2] < res.sigma[0, 2])          # the azimuth sigma shrinks
+        True
+    """
+    setup = check_start(setup, cfg)
+    if not checks:
+        return _align(setup, key, cfg)
+    err, res = _align_checked(setup, key, cfg)
+    raise_failure(err)
+    return res
 
 
 @partial(jax.jit, static_argnames=("cfg",))
 def _align(setup: AlignSetup, key, cfg: RunConfig) -> Result:
     cov = nominal_covariance(setup, cfg) if cfg.filter.covariance == "nominal" else None
     return run(setup, key, cfg, cov)
+
+
+@partial(jax.jit, static_argnames=("cfg",))
+def _align_checked(setup: AlignSetup, key, cfg: RunConfig) -> tuple[checkify.Error, Result]:
+    def body(setup, key):
+        cov = nominal_covariance(setup, cfg) if cfg.filter.covariance == "nominal" else None
+        return run(setup, key, cfg, cov, checks=True)
+
+    return checkify.checkify(body, errors=checkify.user_checks)(setup, key)

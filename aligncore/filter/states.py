@@ -51,12 +51,18 @@ EDGE_UNITS = {
 }
 
 
-
-
 _ENU = ("E", "N", "U")
 
 
 class Block(NamedTuple):
+    """One block of the state vector.
+
+    Attributes:
+        name: the block's key in :data:`STATE_UNITS` ("phi", "dv", "eps", ...).
+        start: index of its first state.
+        size: number of its states.
+    """
+
     name: str
     start: int
     size: int
@@ -84,12 +90,19 @@ def layout(cfg: FilterConfig) -> tuple:
 
 
 def n_states(cfg: FilterConfig) -> int:
+    """Number n of states of ``cfg`` (12 for the 12-state filter, 13 for the paper's).
+
+    Example:
+        >>> from aligncore.filter import THIRTEEN_STATE
+        >>> n_states(THIRTEEN_STATE)
+        13
+    """
     b = layout(cfg)[-1]
     return b.start + b.size
 
 
-def block(cfg: FilterConfig, name: str):
-    """slice of block ``name``, or None when the configuration lacks it."""
+def block(cfg: FilterConfig, name: str) -> slice | None:
+    """The slice of block ``name`` in the state vector, or None when ``cfg`` lacks it."""
     for b in layout(cfg):
         if b.name == name:
             return slice(b.start, b.start + b.size)
@@ -97,6 +110,7 @@ def block(cfg: FilterConfig, name: str):
 
 
 def state_names(cfg: FilterConfig) -> list:
+    """Names of the n states, e.g. ``["phi_E", "phi_N", "phi_U", "dv_E", ..., "dkg_z"]``."""
     names = []
     for b in layout(cfg):
         if b.name in ("phi", "dv"):
@@ -115,8 +129,8 @@ def state_scale(cfg: FilterConfig) -> np.ndarray:
     return np.concatenate([np.full(b.size, STATE_UNITS[b.name]) for b in layout(cfg)])
 
 
-def edge_units(cfg: FilterConfig):
-    """(unit names, SI per edge unit) per state, for reports."""
+def edge_units(cfg: FilterConfig) -> tuple[list, np.ndarray]:
+    """Report units of the n states: (unit names, SI per edge unit (n,)), from :data:`EDGE_UNITS`."""
     names, factors = [], []
     for b in layout(cfg):
         u, f = EDGE_UNITS[b.name]
@@ -139,8 +153,17 @@ SENSOR_FIELDS = {
 
 
 def stack_blocks(cfg: FilterConfig, source, **given):
-    """(n,) SI: each block of ``cfg`` from ``given[name]`` or else from the field
-    ``SENSOR_FIELDS[name]`` of ``source`` (an ImuSpec or ImuErrors; dkg: the filter's axes)."""
+    """A state vector (n,) SI assembled block by block.
+
+    Args:
+        cfg: the filter's structure.
+        source: an ImuSpec or ImuErrors; each block not given is its field
+            ``SENSOR_FIELDS[name]`` (dkg: the filter's axes).
+        **given: blocks by name (e.g. ``phi=``, ``dv=``), SI.
+
+    Returns:
+        The (n,) vector, SI.
+    """
     parts = []
     for b in layout(cfg):
         if b.name in given:
@@ -152,14 +175,14 @@ def stack_blocks(cfg: FilterConfig, source, **given):
 
 
 def initial_covariance(cfg: FilterConfig, tuning: FilterTuning):
-    """P0 (n, n) in scaled units."""
+    """P0 (n, n), diagonal, scaled units: the tuning's start sigmas and the spec's sensor sigmas."""
     d = stack_blocks(cfg, tuning.spec, phi=tuning.initial_attitude_sigma_rad, dv=tuning.initial_velocity_sigma_mps)
     d = d / jnp.asarray(state_scale(cfg), d.dtype)
     return jnp.diag(d * d)
 
 
 def measurement_noise(tuning: FilterTuning, cfg: FilterConfig):
-    """R (3, 3) in scaled velocity units."""
+    """R (3, 3), diagonal, in scaled velocity units, from ``tuning.velocity_noise_mps``."""
     r = tuning.velocity_noise_mps / STATE_UNITS["dv"]
     return jnp.diag(r * r)
 

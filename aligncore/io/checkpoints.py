@@ -40,28 +40,27 @@ def start(out: Path, study: dict, resume: bool) -> Path:
 
 
 def saver(root: Path, k: int):
-    """on_block callback writing scheme k's finished blocks."""
+    """A callback ``save(block_id, arrays)`` writing scheme k's finished blocks (name -> array)."""
     d = root / str(k)
     d.mkdir(parents=True, exist_ok=True)
 
-    def save(block_id, partial):
+    def save(block_id, arrays: dict):
         buf = io.BytesIO()
-        np.savez(buf, **{key: np.asarray(v) for key, v in partial.items()})
+        np.savez(buf, **{key: np.asarray(v) for key, v in arrays.items()})
         atomic_write_bytes(d / f"block_{block_id}.npz", buf.getvalue())
 
     return save
 
 
 def load(root: Path, k: int) -> dict:
-    """Finished blocks of scheme k: block id -> partial (as montecarlo builds them)."""
+    """Finished blocks of scheme k: block id -> the arrays :func:`saver` wrote."""
     out = {}
     for f in sorted((root / str(k)).glob("block_*.npz")):
         with np.load(f) as z:
-            p = {key: z[key] for key in z.files}
-        p["count"] = int(p["count"])
-        out[int(f.stem.split("_")[1])] = p
+            out[int(f.stem.split("_")[1])] = {key: z[key] for key in z.files}
     return out
 
 
 def finish(root: Path) -> None:
+    """Remove the checkpoint folder ``root`` of a finished study."""
     shutil.rmtree(root, ignore_errors=True)

@@ -1,4 +1,4 @@
-"""TODO"""
+"""IMU spec TOML files (edge units, the keys of ``SPEC_KEYS``): read, write, and resolve a preset or a path."""
 
 from pathlib import Path
 
@@ -26,6 +26,7 @@ def spec_to_dict(spec: ImuSpec) -> dict:
 
 
 def loads(text: str, where="imu") -> ImuSpec:
+    """ImuSpec of IMU TOML ``text`` (``name`` is ignored); errors name ``where``."""
     data = dict(toml.parse(text, where))
     fixed = data.pop("fixed", False)
     data.pop("name", None)
@@ -33,10 +34,12 @@ def loads(text: str, where="imu") -> ImuSpec:
 
 
 def load(path) -> ImuSpec:
+    """ImuSpec of the IMU TOML file ``path``."""
     return loads(*toml.read(path, "imu"))
 
 
 def dumps(spec: ImuSpec) -> str:
+    """TOML text of ``spec`` in edge units (a scalar where all axes agree)."""
     lines = []
     for k, v in spec_to_dict(spec).items():
         if isinstance(v, bool):

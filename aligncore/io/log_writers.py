@@ -1,4 +1,4 @@
-"""TODO"""
+"""Writing IMU logs and attitude results as CSV files (the formats of :mod:`aligncore.io.logs`), atomically."""
 
 import numpy as np
 
@@ -10,7 +10,7 @@ from .logs import (
     REQUIRED_COLUMNS,
     SIGMA_COLUMNS,
     TABLE_COLUMNS,
-    _time_faults,
+    time_faults,
 )
 
 _FLOAT_FMT = "%.17g"  # 17 significant digits: every float64 reads back bit-identical
@@ -110,16 +110,19 @@ def _shape_str(shape):
 
 
 def _time_fault(t, *, uniform):
-    """(index, kind, diffs, median interval) of the first fault of a time column:
-    kind "order" (not strictly increasing), "uniform" (an interval more than
-    JITTER_REL_TOL off the median: a gap or timing fault), or None."""
+    """(index, kind, diffs, median interval) of the first fault of a time column.
+
+    ``kind`` is "order" (not strictly increasing), "uniform" (an interval more than
+    JITTER_REL_TOL off the median: a gap or timing fault; checked only with ``uniform``),
+    or None.
+    """
     d = np.diff(t)
     bad = np.flatnonzero(~(d > 0))
     if bad.size:
         return int(bad[0]) + 1, "order", d, None
     if not uniform:
         return None, None, d, None
-    faults, dt = _time_faults(t, np.arange(t.shape[0]))  # the reader's rule
+    faults, dt = time_faults(t, np.arange(t.shape[0]))  # the reader's rule
     if faults:
         return faults[0].row, "uniform", d, dt
     return None, None, d, dt

@@ -64,6 +64,7 @@ def _segment(field, kind, *args):
 
 
 def to_dict(scheme: Scheme) -> dict:
+    """The TOML layout of ``scheme`` (durations in s, angles in deg)."""
     segs = []
     for s in scheme.segments:
         if isinstance(s, Dwell):
@@ -77,14 +78,17 @@ def to_dict(scheme: Scheme) -> dict:
 
 
 def loads(text: str, where="scheme") -> Scheme:
+    """Scheme of scheme TOML ``text``; errors name ``where``."""
     return from_dict(toml.parse(text, where), where)
 
 
 def load(path) -> Scheme:
+    """Scheme of the scheme TOML file ``path``."""
     return loads(*toml.read(path, "scheme"))
 
 
 def dumps(scheme: Scheme) -> str:
+    """TOML text of ``scheme``, each value commented with its unit (s, deg)."""
     d = to_dict(scheme)
     lines = [f"name = {_toml_str(d['name'])}"]
     units_note = {"duration": "  # s", "ramp": "  # s", "angle_deg": "  # deg"}
@@ -106,8 +110,11 @@ def _toml_str(s: str) -> str:
 
 
 def resolve(spec: str, total_s: float | None = None) -> Scheme:
-    """A preset name or a path to a scheme TOML file; with ``total_s`` a preset is scaled to
-    it and a file must sum to it (ValueError otherwise)."""
+    """A preset name or a path to a scheme TOML file.
+
+    With ``total_s`` (s) a preset is scaled to it and a file must sum to it (ValueError
+    otherwise).
+    """
     if spec in PRESET_DOCS:
         return preset(spec) if total_s is None else preset(spec, total_s)
     if spec.endswith(".toml") or Path(spec).exists():

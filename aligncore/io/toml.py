@@ -5,6 +5,7 @@ from pathlib import Path
 
 
 def parse(text: str, where: str) -> dict:
+    """The table of TOML ``text``; ValueError naming ``where`` if it is not valid TOML."""
     try:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:

@@ -46,19 +46,41 @@ MAX_ALIGNMENT_LATITUDE_DEG = 88.0
 
 
 class Site(NamedTuple):
-    """A static site. ``lat_rad``, ``lon_rad`` geodetic (rad); ``height_m`` above the ellipsoid (m)."""
+    """A static site (a pytree); build it with :func:`site`.
+
+    Attributes:
+        lat_rad: geodetic latitude, rad.
+        lon_rad: longitude, rad.
+        height_m: height above the ellipsoid, m.
+    """
 
     lat_rad: float
     lon_rad: float
     height_m: float
 
 
-def site(lat_deg=34.2, lon_deg=108.9, height_m=400.0):
-    """Validated :class:`Site` from degrees and metres; defaults are the paper's 34.2 N, 108.9 E, 400 m.
+def site(lat_deg: float = 34.2, lon_deg: float = 108.9, height_m: float = 400.0) -> Site:
+    """Validated :class:`Site` from degrees and metres.
 
-    Raises ValueError for a non-finite value, a latitude outside (-90, 90) deg (at the
-    pole the ENU frame and tan(L) are undefined), a longitude outside [-180, 360] or a
-    height outside [-1e4, 1e5] m.
+    Args:
+        lat_deg: latitude, deg, in (-90, 90) (at the pole the ENU frame and tan(L) are
+            undefined); default the paper's 34.2 N.
+        lon_deg: longitude, deg, in [-180, 360]; default 108.9 E.
+        height_m: height above the ellipsoid, m, in [-1e4, 1e5]; default 400.
+
+    Returns:
+        The site, in rad and m.
+
+    Raises:
+        ValueError: a non-finite value or one out of its range.
+
+    Example:
+        >>> s = site(45.0, 10.0, 0.0)
+        >>> round(s.lat_rad, 6), s.height_m
+        (0.785398, 0.0)
+        >>> site(95.0)
+        Traceback (most recent call last):
+        ValueError: latitude_deg: must be < 90, got 95
     """
     lat = validate.number("latitude_deg", lat_deg, lo=-90.0, hi=90.0, lo_open=True, hi_open=True)
     lon = validate.number("longitude_deg", lon_deg, lo=-180.0, hi=360.0)
@@ -66,8 +88,12 @@ def site(lat_deg=34.2, lon_deg=108.9, height_m=400.0):
     return Site(units.deg_to_rad(lat), units.deg_to_rad(lon), h)
 
 
-def check_alignment_latitude(s: Site):
-    """ValueError if ``s`` is too close to a pole for gyrocompassing (see MAX_ALIGNMENT_LATITUDE_DEG)."""
+def check_alignment_latitude(s: Site) -> Site:
+    """``s``, checked for gyrocompassing.
+
+    Raises:
+        ValueError: ``s`` is within 90 - :data:`MAX_ALIGNMENT_LATITUDE_DEG` deg of a pole.
+    """
     lat_deg = units.rad_to_deg(float(s.lat_rad))
     if abs(lat_deg) > MAX_ALIGNMENT_LATITUDE_DEG:
         raise ValueError(
@@ -78,13 +104,13 @@ def check_alignment_latitude(s: Site):
 
 
 def earth_rate_n(lat_rad):
-    """omega_ie^n (rad/s) in ENU: [0, W cos L, W sin L]."""
+    """omega_ie^n (..., 3) rad/s in ENU, ``[0, W cos L, W sin L]``, at latitude (...,) rad."""
     lat = jnp.asarray(lat_rad)
     return OMEGA_IE_RADPS * jnp.stack([jnp.zeros_like(lat), jnp.cos(lat), jnp.sin(lat)], -1)
 
 
 def radii(lat_rad, height_m=0.0):
-    """(R_M + h, R_N + h) in m: meridian and prime-vertical radii plus height."""
+    """(R_M + h, R_N + h), m: meridian and prime-vertical radii plus height, at latitude rad and height m."""
     s2 = jnp.sin(lat_rad) ** 2
     w = 1.0 - E2 * s2
     rn = A_M / jnp.sqrt(w)
@@ -93,7 +119,10 @@ def radii(lat_rad, height_m=0.0):
 
 
 def gravity(lat_rad, height_m=0.0):
-    """Normal gravity magnitude (m/s^2): Somigliana at the ellipsoid with the WGS-84 height series."""
+    """Normal gravity magnitude, m/s^2, at latitude rad and height m.
+
+    Somigliana at the ellipsoid with the WGS-84 height series.
+    """
     s2 = jnp.sin(lat_rad) ** 2
     g0 = GAMMA_E_MPS2 * (1.0 + _K_SOMIGLIANA * s2) / jnp.sqrt(1.0 - E2 * s2)
     h = height_m
@@ -101,14 +130,14 @@ def gravity(lat_rad, height_m=0.0):
 
 
 def gravity_n(lat_rad, height_m=0.0):
-    """Gravity vector g^n (m/s^2) in ENU: [0, 0, -g]."""
+    """Gravity vector g^n (..., 3) m/s^2 in ENU, ``[0, 0, -g]``, at latitude rad and height m."""
     g = jnp.asarray(gravity(lat_rad, height_m))
     z = jnp.zeros_like(g)
     return jnp.stack([z, z, -g], -1)
 
 
 def transport_rate_n(v_enu, lat_rad, height_m=0.0):
-    """omega_en^n (rad/s) for ENU velocity ``v_enu`` (m/s)."""
+    """Transport rate omega_en^n (..., 3) rad/s for ENU velocity ``v_enu`` (..., 3) m/s at latitude rad and height m."""
     rm, rn = radii(lat_rad, height_m)
     ve, vn = v_enu[..., 0], v_enu[..., 1]
     return jnp.stack([-vn / rm, ve / rn, ve * jnp.tan(lat_rad) / rn], -1)

@@ -1,3 +1,4 @@
+# ruff: noqa: F722  (jaxtyping shape strings such as "n n" are not Python expressions)
 """Frames, rotations and the attitude-error convention, written once.
 
 Frames
@@ -25,12 +26,18 @@ b-frame vectors into a, and ``quat_to_dcm(q_a_b) == C_a_b``.
 """
 
 import jax.numpy as jnp
+from jaxtyping import Array, ArrayLike, Float
 
 _SMALL_ANGLE_SQ = 1e-12  # rad^2: below this the series forms are exact in float64
 
 
-def skew(v):
-    """[v x]: the (..., 3, 3) matrix with ``skew(v) @ w == cross(v, w)``."""
+def skew(v: Float[ArrayLike, "*batch 3"]) -> Float[Array, "*batch 3 3"]:
+    """[v x]: the (..., 3, 3) matrix with ``skew(v) @ w == cross(v, w)`` for v (..., 3).
+
+    Example:
+        >>> (skew(jnp.asarray([1.0, 2.0, 3.0])) @ jnp.asarray([0.0, 0.0, 1.0])).tolist()
+        [2.0, -1.0, 0.0]
+    """
     v = jnp.asarray(v)
     x, y, z = v[..., 0], v[..., 1], v[..., 2]
     o = jnp.zeros_like(x)
@@ -39,38 +46,40 @@ def skew(v):
     )
 
 
-def vee(m):
-    """Inverse of :func:`skew` for the antisymmetric part of ``m`` (..., 3, 3)."""
+def vee(m: Float[Array, "*batch 3 3"]) -> Float[Array, "*batch 3"]:
+    """Inverse of :func:`skew`: the vector (..., 3) of the antisymmetric part of ``m`` (..., 3, 3)."""
     a = 0.5 * (m - jnp.swapaxes(m, -1, -2))
     return jnp.stack([a[..., 2, 1], a[..., 0, 2], a[..., 1, 0]], -1)
 
 
-def rot_x(angle):
-    """Active rotation by ``angle`` (rad) about x."""
+def rot_x(angle: Float[ArrayLike, "*batch"]) -> Float[Array, "*batch 3 3"]:
+    """Active rotation (..., 3, 3) by ``angle`` (...,) rad about x."""
     c, s = jnp.cos(angle), jnp.sin(angle)
     o, i = jnp.zeros_like(c), jnp.ones_like(c)
     return jnp.stack([jnp.stack([i, o, o], -1), jnp.stack([o, c, -s], -1), jnp.stack([o, s, c], -1)], -2)
 
 
-def rot_y(angle):
-    """Active rotation by ``angle`` (rad) about y."""
+def rot_y(angle: Float[ArrayLike, "*batch"]) -> Float[Array, "*batch 3 3"]:
+    """Active rotation (..., 3, 3) by ``angle`` (...,) rad about y."""
     c, s = jnp.cos(angle), jnp.sin(angle)
     o, i = jnp.zeros_like(c), jnp.ones_like(c)
     return jnp.stack([jnp.stack([c, o, s], -1), jnp.stack([o, i, o], -1), jnp.stack([-s, o, c], -1)], -2)
 
 
-def rot_z(angle):
-    """Active rotation by ``angle`` (rad) about z."""
+def rot_z(angle: Float[ArrayLike, "*batch"]) -> Float[Array, "*batch 3 3"]:
+    """Active rotation (..., 3, 3) by ``angle`` (...,) rad about z."""
     c, s = jnp.cos(angle), jnp.sin(angle)
     o, i = jnp.zeros_like(c), jnp.ones_like(c)
     return jnp.stack([jnp.stack([c, -s, o], -1), jnp.stack([s, c, o], -1), jnp.stack([o, o, i], -1)], -2)
 
 
-def axis_angle_dcm(axis_unit, angle):
-    """Rodrigues: rotation by ``angle`` (rad) about the unit vector ``axis_unit`` (3,).
+def axis_angle_dcm(axis_unit: Float[Array, "3"], angle: Float[ArrayLike, "*batch"]) -> Float[Array, "*batch 3 3"]:
+    """Rodrigues: the rotation (..., 3, 3) by ``angle`` (...,) rad about ``axis_unit``.
 
-    A zero ``axis_unit`` gives the identity, which lets a dwell segment share the
-    rotate segment's formula.
+    Args:
+        axis_unit: unit rotation axis (3,); zero gives the identity, which lets a dwell
+            segment share the rotate segment's formula.
+        angle: rotation angle (...,), rad.
     """
     k = skew(axis_unit)
     s, c = jnp.sin(angle), jnp.cos(angle)
@@ -88,8 +97,8 @@ def _sinc_terms(theta_sq):
     return a, b
 
 
-def rotvec_to_dcm(rv):
-    """exp([rv x]) for a rotation vector ``rv`` (rad), shape (..., 3)."""
+def rotvec_to_dcm(rv: Float[ArrayLike, "*batch 3"]) -> Float[Array, "*batch 3 3"]:
+    """``exp([rv x])`` (..., 3, 3) of a rotation vector ``rv`` (..., 3) rad (grad-safe at zero)."""
     rv = jnp.asarray(rv)
     a, b = _sinc_terms(jnp.sum(rv * rv, -1))
     k = skew(rv)
@@ -97,13 +106,13 @@ def rotvec_to_dcm(rv):
     return eye + a[..., None, None] * k + b[..., None, None] * (k @ k)
 
 
-def dcm_to_rotvec(c):
-    """Rotation vector (rad) of a DCM, the inverse of :func:`rotvec_to_dcm` for angles < pi."""
+def dcm_to_rotvec(c: Float[ArrayLike, "*batch 3 3"]) -> Float[Array, "*batch 3"]:
+    """Rotation vector (..., 3) rad of a DCM (..., 3, 3): the inverse of :func:`rotvec_to_dcm` for angles < pi."""
     return quat_to_rotvec(dcm_to_quat(c))
 
 
-def quat_mul(p, q):
-    """Hamilton product ``p * q`` of scalar-first quaternions (..., 4)."""
+def quat_mul(p: Float[Array, "*batch 4"], q: Float[Array, "*batch 4"]) -> Float[Array, "*batch 4"]:
+    """Hamilton product ``p * q`` (..., 4) of scalar-first quaternions (..., 4)."""
     pw, px, py, pz = p[..., 0], p[..., 1], p[..., 2], p[..., 3]
     qw, qx, qy, qz = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
     return jnp.stack(
@@ -117,16 +126,18 @@ def quat_mul(p, q):
     )
 
 
-def quat_conj(q):
+def quat_conj(q: Float[Array, "*batch 4"]) -> Float[Array, "*batch 4"]:
+    """Conjugate (the inverse of a unit quaternion) of scalar-first quaternions (..., 4)."""
     return q * jnp.asarray([1.0, -1.0, -1.0, -1.0], dtype=q.dtype)
 
 
-def quat_normalize(q):
+def quat_normalize(q: Float[Array, "*batch 4"]) -> Float[Array, "*batch 4"]:
+    """Quaternions (..., 4) scaled to unit norm."""
     return q / jnp.linalg.norm(q, axis=-1, keepdims=True)
 
 
-def rotvec_to_quat(rv):
-    """Unit quaternion of the rotation vector ``rv`` (rad), grad-safe at zero."""
+def rotvec_to_quat(rv: Float[ArrayLike, "*batch 3"]) -> Float[Array, "*batch 4"]:
+    """Unit quaternion (..., 4) of the rotation vector ``rv`` (..., 3) rad, grad-safe at zero."""
     rv = jnp.asarray(rv)
     theta_sq = jnp.sum(rv * rv, -1)
     small = theta_sq < _SMALL_ANGLE_SQ
@@ -137,18 +148,20 @@ def rotvec_to_quat(rv):
     return jnp.concatenate([w[..., None], half_sinc[..., None] * rv], -1)
 
 
-def small_rotvec_to_quat(rv):
-    """Quaternion of a rotation vector known to be small (|rv| <= 1e-3 rad), by series:
-    the error is below |rv|^6 / 46080 (2e-23 at the bound). For the navigation-frame
-    rotation of one sample (earth and transport rate times dt, ~1e-6 rad)."""
+def small_rotvec_to_quat(rv: Float[Array, "*batch 3"]) -> Float[Array, "*batch 4"]:
+    """Quaternion (..., 4) of a rotation vector (..., 3) known to be small (|rv| <= 1e-3 rad), by series.
+
+    The error is below |rv|^6 / 46080 (2e-23 at the bound). For the navigation-frame
+    rotation of one sample (earth and transport rate times dt, ~1e-6 rad).
+    """
     t2 = jnp.sum(rv * rv, -1)
     w = 1.0 - t2 / 8.0 + t2 * t2 / 384.0
     s = 0.5 - t2 / 48.0 + t2 * t2 / 3840.0
     return jnp.concatenate([w[..., None], s[..., None] * rv], -1)
 
 
-def quat_to_rotvec(q):
-    """Rotation vector (rad) of a unit quaternion; the sign is chosen so the angle is <= pi."""
+def quat_to_rotvec(q: Float[Array, "*batch 4"]) -> Float[Array, "*batch 3"]:
+    """Rotation vector (..., 3) rad of a unit quaternion (..., 4); the sign is chosen so the angle is <= pi."""
     q = jnp.where(q[..., :1] < 0, -q, q)
     v = q[..., 1:]
     s_sq = jnp.sum(v * v, -1)
@@ -158,8 +171,8 @@ def quat_to_rotvec(q):
     return scale[..., None] * v
 
 
-def quat_to_dcm(q):
-    """DCM of a unit quaternion ``q_a_b`` -> ``C_a_b``."""
+def quat_to_dcm(q: Float[Array, "*batch 4"]) -> Float[Array, "*batch 3 3"]:
+    """DCM ``C_a_b`` (..., 3, 3) of a unit quaternion ``q_a_b`` (..., 4)."""
     w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
     return jnp.stack(
         [
@@ -171,8 +184,8 @@ def quat_to_dcm(q):
     )
 
 
-def dcm_to_quat(c):
-    """Unit quaternion (w >= 0) of a DCM, by Shepperd's method (branch-free select)."""
+def dcm_to_quat(c: Float[ArrayLike, "*batch 3 3"]) -> Float[Array, "*batch 4"]:
+    """Unit quaternion (..., 4), w >= 0, of a DCM (..., 3, 3), by Shepperd's method (branch-free select)."""
     c = jnp.asarray(c)
     m00, m11, m22 = c[..., 0, 0], c[..., 1, 1], c[..., 2, 2]
     tr = m00 + m11 + m22
@@ -191,31 +204,39 @@ def dcm_to_quat(c):
     return jnp.where(q[..., :1] < 0, -q, q)
 
 
-def euler_to_dcm(pitch_roll_yaw):
-    """``C_n_b = Rz(yaw) Rx(pitch) Ry(roll)`` from ``[pitch, roll, yaw]`` (rad), shape (..., 3)."""
+def euler_to_dcm(pitch_roll_yaw: Float[ArrayLike, "*batch 3"]) -> Float[Array, "*batch 3 3"]:
+    """``C_n_b = Rz(yaw) Rx(pitch) Ry(roll)`` (..., 3, 3) from ``[pitch, roll, yaw]`` (..., 3) rad."""
     a = jnp.asarray(pitch_roll_yaw)
     return rot_z(a[..., 2]) @ rot_x(a[..., 0]) @ rot_y(a[..., 1])
 
 
-def dcm_to_euler(c_n_b):
-    """``[pitch, roll, yaw]`` (rad) of ``C_n_b``; pitch in [-pi/2, pi/2], roll and yaw in (-pi, pi]."""
+def dcm_to_euler(c_n_b: Float[Array, "*batch 3 3"]) -> Float[Array, "*batch 3"]:
+    """``[pitch, roll, yaw]`` (..., 3) rad of ``C_n_b`` (..., 3, 3); pitch in [-pi/2, pi/2], roll and yaw in (-pi, pi]."""
     pitch = jnp.arcsin(jnp.clip(c_n_b[..., 2, 1], -1.0, 1.0))
     roll = jnp.arctan2(-c_n_b[..., 2, 0], c_n_b[..., 2, 2])
     yaw = jnp.arctan2(-c_n_b[..., 0, 1], c_n_b[..., 1, 1])
     return jnp.stack([pitch, roll, yaw], -1)
 
 
-def attitude_error(c_true, c_est):
-    """phi (rad, n frame) with ``C_true C_est^T = exp([phi x])``; see the module docstring."""
+def attitude_error(c_true: Float[Array, "*batch 3 3"], c_est: Float[Array, "*batch 3 3"]) -> Float[Array, "*batch 3"]:
+    """The attitude error of an estimate (module docstring).
+
+    Args:
+        c_true: true attitude (..., 3, 3), n <- b.
+        c_est: its estimate (..., 3, 3), n <- b.
+
+    Returns:
+        phi (..., 3) rad, n frame, with ``C_true C_est^T = exp([phi x])``.
+    """
     return dcm_to_rotvec(c_true @ jnp.swapaxes(c_est, -1, -2))
 
 
-def apply_attitude_error(c_true, phi):
-    """The estimate ``C_est = exp(-[phi x]) C_true`` that has attitude error ``phi`` (rad)."""
+def apply_attitude_error(c_true: Float[Array, "*batch 3 3"], phi: Float[ArrayLike, "*batch 3"]) -> Float[Array, "*batch 3 3"]:
+    """The estimate ``C_est = exp(-[phi x]) C_true`` (..., 3, 3) that has attitude error ``phi`` (..., 3) rad."""
     return rotvec_to_dcm(-phi) @ c_true
 
 
-def euler_error(c_true, c_est):
-    """Estimated minus true ``[pitch, roll, yaw]`` (rad), yaw wrapped to (-pi, pi]."""
+def euler_error(c_true: Float[Array, "*batch 3 3"], c_est: Float[Array, "*batch 3 3"]) -> Float[Array, "*batch 3"]:
+    """Estimated minus true ``[pitch, roll, yaw]`` (..., 3) rad of two DCMs (..., 3, 3), each wrapped to (-pi, pi]."""
     d = dcm_to_euler(c_est) - dcm_to_euler(c_true)
     return (d + jnp.pi) % (2 * jnp.pi) - jnp.pi

@@ -19,7 +19,13 @@ from . import scheme as scheme_mod
 
 
 class Truth(NamedTuple):
-    """What stays fixed through a run: turntable profile, site, body attitude C_n_b (3, 3)."""
+    """What stays fixed through a run (a pytree).
+
+    Attributes:
+        profile: the turntable profile.
+        site: the still base (:class:`aligncore.physics.earth.Site`).
+        c_n_b: body attitude C_n_b (3, 3).
+    """
 
     profile: scheme_mod.Profile
     site: object
@@ -27,8 +33,14 @@ class Truth(NamedTuple):
 
 
 class FreeRecord(NamedTuple):
-    """Records at t_s (R,) s: attitude error phi_rad (R, 3) (E, N, U), Euler error
-    euler_err_rad (R, 3) (pitch, roll, yaw; estimate minus truth), velocity v_n_mps (R, 3)."""
+    """Records of a free inertial run (R records).
+
+    Attributes:
+        t_s: time (R,) of each record, s.
+        phi_rad: attitude error (R, 3) (E, N, U), rad.
+        euler_err_rad: Euler error (R, 3) (pitch, roll, yaw; estimate minus truth), rad.
+        v_n_mps: velocity (R, 3), ENU, m/s.
+    """
 
     t_s: jnp.ndarray
     phi_rad: jnp.ndarray
@@ -37,12 +49,16 @@ class FreeRecord(NamedTuple):
 
 
 def run_keys(key):
-    """(constants key, noise key) of a run key."""
+    """(constants key, noise key) of a run key: ``fold_in(key, 0)``, ``fold_in(key, 1)``."""
     return jax.random.fold_in(key, 0), jax.random.fold_in(key, 1)
 
 
 def record_period(n_samples: int, fs_hz: float, record_hz: float) -> int:
-    """Samples per record; ValueError unless it divides the run."""
+    """Samples per record.
+
+    Raises:
+        ValueError: ``record_hz`` does not divide ``fs_hz`` or the record does not divide the run.
+    """
     m = int(round(fs_hz / record_hz))
     if m < 1 or abs(fs_hz / record_hz - m) > 1e-9 or n_samples % m:
         raise ValueError(
@@ -52,7 +68,20 @@ def record_period(n_samples: int, fs_hz: float, record_hz: float) -> int:
 
 
 def sample_step(truth: Truth, model: sensor_errors.SensorModel, cfg, dt, carry, k, normals):
-    """One IMU sample k (1-based): ideal increments at t_k, errors, strapdown update."""
+    """One IMU sample k (1-based): ideal increments at t_k, errors, strapdown update.
+
+    Args:
+        truth: the run's truth.
+        model: the run's sensor error model.
+        cfg: strapdown options (static).
+        dt: sample interval, s.
+        carry: (NavState, Markov drift (3,) rad/s) before the sample.
+        k: sample index, 1-based.
+        normals: standard normals (NOISE_DIM,) of the sample.
+
+    Returns:
+        The carry after the sample.
+    """
     nav, markov = carry
     t = k * dt
     dth0, dv0 = signals.ideal_increments(truth.profile, truth.site, truth.c_n_b, t, dt)
@@ -64,9 +93,20 @@ def sample_step(truth: Truth, model: sensor_errors.SensorModel, cfg, dt, carry, 
 @partial(jax.jit, static_argnames=("n_samples", "fs_hz", "record_hz", "cfg"))
 def free_run(truth: Truth, spec, key, phi0_rad, *, n_samples, fs_hz=signals.DEFAULT_RATE_HZ, record_hz=1.0,
              cfg=strapdown.StrapdownConfig()) -> FreeRecord:
-    """Free inertial attitude of one IMU started with attitude error ``phi0_rad`` (3,).
+    """Free inertial attitude of one IMU (no filter).
 
-    ``n_samples`` (static) samples at ``fs_hz``; records every ``fs_hz/record_hz`` samples.
+    Args:
+        truth: the run's truth; float64.
+        spec: the IMU errors to draw.
+        key: the run's PRNG key.
+        phi0_rad: attitude error (3,) of the start, rad.
+        n_samples: samples in the run (static).
+        fs_hz: sample rate, Hz (static).
+        record_hz: record rate, Hz (static).
+        cfg: strapdown options (static).
+
+    Returns:
+        :class:`FreeRecord`, one record every ``fs_hz / record_hz`` samples.
     """
     validate.require_float64("truth", truth.c_n_b)
     dt = 1.0 / fs_hz
@@ -99,7 +139,19 @@ def free_run(truth: Truth, spec, key, phi0_rad, *, n_samples, fs_hz=signals.DEFA
 
 
 def truth_samples(truth: Truth, model: sensor_errors.SensorModel, markov, j, normals, dt):
-    """Measured increments (k, 3), (k, 3) of samples ``j`` (k,) (1-based) and the next Markov state."""
+    """Measured increments of samples ``j`` (k,) (1-based).
+
+    Args:
+        truth: the run's truth.
+        model: the run's sensor error model.
+        markov: the Markov drift (3,) rad/s before the samples.
+        j: sample indices (k,), 1-based.
+        normals: standard normals (k, NOISE_DIM).
+        dt: sample interval, s.
+
+    Returns:
+        (dtheta (k, 3) rad, dv (k, 3) m/s, the next Markov drift (3,) rad/s).
+    """
     dth0, dv0 = signals.ideal_increments(truth.profile, truth.site, truth.c_n_b, j * dt, dt)
 
     def one(mk, ys):

@@ -46,6 +46,7 @@ class Dwell(_DwellFields):
     __slots__ = ()
 
     def __new__(cls, duration_s: float):
+        """Validate the duration."""
         return super().__new__(cls, validate.positive("duration_s", duration_s))
 
 
@@ -70,6 +71,7 @@ class Rotate(_RotateFields):
     __slots__ = ()
 
     def __new__(cls, axis: str, angle_rad: float, duration_s: float, ramp_s: float | None = None):
+        """Validate the fields (see the class docstring)."""
         validate.one_of("axis", axis, AXES)
         a = validate.number("angle_rad", angle_rad)
         if a == 0.0:
@@ -98,6 +100,7 @@ class Scheme(_SchemeFields):
     __slots__ = ()
 
     def __new__(cls, name: str, segments):
+        """Validate the name and every segment."""
         if not isinstance(name, str) or not name:
             raise ValueError(f"name: expected a non-empty string, got {name!r}")
         segments = tuple(segments)
@@ -114,11 +117,13 @@ class Scheme(_SchemeFields):
 
 
 class Profile(NamedTuple):
-    """Array form of a scheme (a pytree; jit, vmap and grad act on its leaves).
+    """Array form of a scheme of K segments (a pytree; jit, vmap and grad act on its leaves).
 
-    duration_s (K,) s; angle_rad (K,) rad (0 for a dwell); ramp_frac (K,) ramp time as a
-    fraction of the duration, in (0, 0.5]; axis (K, 3) unit rotation axis in the IMU frame
-    (zero for a dwell).
+    Attributes:
+        duration_s: duration (K,) of each segment, s.
+        angle_rad: angle (K,), rad (0 for a dwell).
+        ramp_frac: ramp time (K,) as a fraction of the duration, in (0, 0.5].
+        axis: unit rotation axis (K, 3) in the IMU frame (zero for a dwell).
     """
 
     duration_s: jnp.ndarray
@@ -128,6 +133,7 @@ class Profile(NamedTuple):
 
 
 def total_time_s(scheme: Scheme) -> float:
+    """Length of ``scheme``, s: the sum of its segments' durations."""
     return float(sum(s.duration_s for s in scheme.segments))
 
 
@@ -153,7 +159,7 @@ def check_rate_limit(scheme: Scheme, rate_limit_dps: float = DEFAULT_RATE_LIMIT_
 
 
 def to_profile(scheme: Scheme, dtype=None) -> Profile:
-    """Arrays of a scheme; ``dtype`` defaults to JAX's default float (float64 under x64)."""
+    """The :class:`Profile` (arrays) of a scheme; ``dtype`` defaults to JAX's default float (float64 under x64)."""
     d, a, r, ax = [], [], [], []
     for s in scheme.segments:
         d.append(s.duration_s)
@@ -170,10 +176,12 @@ def to_profile(scheme: Scheme, dtype=None) -> Profile:
 
 
 def segment_starts_s(profile: Profile):
+    """Start time (K,) s of each segment."""
     return jnp.cumsum(profile.duration_s) - profile.duration_s
 
 
 def profile_total_time_s(profile: Profile):
+    """Length of the profile, s (differentiable in the durations)."""
     return jnp.sum(profile.duration_s)
 
 
@@ -207,7 +215,7 @@ def segment_angles(profile: Profile, t):
 
 
 def segment_rates(profile: Profile, t):
-    """d theta_j / dt (rad/s), shape (..., K)."""
+    """Rates d theta_j / dt (..., K) rad/s of every segment for t of shape (...)."""
     _, _, rate_c, _, up, down = _terms(profile, t)
     return rate_c * _s(up) * _s(down)
 
@@ -275,7 +283,23 @@ PRESET_DOCS = {
 
 
 def preset(name: str, total_s: float = 600.0) -> Scheme:
-    """The paper's schemes by name (see PRESET_DOCS), scaled to ``total_s`` seconds (default 600)."""
+    """One of the paper's schemes by name.
+
+    Args:
+        name: a key of :data:`PRESET_DOCS` ("static", "two-position", "three-position", "rotation").
+        total_s: length, s (> 40; the rotation preset needs a multiple of 60 s).
+
+    Returns:
+        The scheme, scaled to ``total_s``.
+
+    Raises:
+        ValueError: an unknown name or a length the preset cannot take.
+
+    Example:
+        >>> s = preset("two-position", 60.0)
+        >>> [type(g).__name__ for g in s.segments], total_time_s(s)
+        (['Dwell', 'Rotate', 'Dwell'], 60.0)
+    """
     validate.one_of("scheme", name, tuple(PRESET_DOCS))
     t = validate.number("alignment_time_s", total_s, lo=4 * PAPER_ROTATION_TIME_S, lo_open=True)
     segs = {

@@ -37,13 +37,20 @@ NOISE_DIM = 9  # standard normals per sample: gyro 3, accelerometer 3, Markov 3
 
 
 class ImuSpec(NamedTuple):
-    """Sizes of every error term, SI, per axis (misalignments in MIS_ORDER).
+    """Sizes of every error term, SI, per axis (misalignments in MIS_ORDER); a pytree.
 
-    gyro_bias_radps (3,) rad/s; gyro_arw_radpsrs (3,) rad/sqrt(s); gyro_sf (3,) ratio;
-    gyro_misalignment_rad (6,) rad; gyro_markov_radps (3,) rad/s (stationary sigma);
-    gyro_markov_tau_s (3,) s; accel_bias_mps2 (3,) m/s^2; accel_vrw_mpsrs (3,)
-    (m/s)/sqrt(s); accel_sf (3,) ratio; accel_misalignment_rad (6,) rad; fixed () bool:
-    constant terms equal the sizes instead of being drawn.
+    Attributes:
+        gyro_bias_radps: (3,) rad/s.
+        gyro_arw_radpsrs: (3,) rad/sqrt(s).
+        gyro_sf: (3,) ratio.
+        gyro_misalignment_rad: (6,) rad.
+        gyro_markov_radps: (3,) rad/s (stationary sigma).
+        gyro_markov_tau_s: (3,) s.
+        accel_bias_mps2: (3,) m/s^2.
+        accel_vrw_mpsrs: (3,) (m/s)/sqrt(s).
+        accel_sf: (3,) ratio.
+        accel_misalignment_rad: (6,) rad.
+        fixed: () bool: constant terms equal the sizes instead of being drawn.
     """
 
     gyro_bias_radps: jnp.ndarray
@@ -60,15 +67,21 @@ class ImuSpec(NamedTuple):
 
 
 class ImuErrors(NamedTuple):
-    """One run's constant errors (SI) and the initial Markov drift (rad/s)."""
+    """One run's constant errors (SI) and the initial Markov drift; fields as :class:`ImuSpec`.
 
-    gyro_bias_radps: jnp.ndarray  # (3,)
-    gyro_sf: jnp.ndarray  # (3,)
-    gyro_misalignment_rad: jnp.ndarray  # (6,)
-    accel_bias_mps2: jnp.ndarray  # (3,)
-    accel_sf: jnp.ndarray  # (3,)
-    accel_misalignment_rad: jnp.ndarray  # (6,)
-    markov0_radps: jnp.ndarray  # (3,)
+    Attributes:
+        gyro_bias_radps, gyro_sf, accel_bias_mps2, accel_sf: (3,) each.
+        gyro_misalignment_rad, accel_misalignment_rad: (6,) each.
+        markov0_radps: the Markov drift (3,) at the start, rad/s.
+    """
+
+    gyro_bias_radps: jnp.ndarray
+    gyro_sf: jnp.ndarray
+    gyro_misalignment_rad: jnp.ndarray
+    accel_bias_mps2: jnp.ndarray
+    accel_sf: jnp.ndarray
+    accel_misalignment_rad: jnp.ndarray
+    markov0_radps: jnp.ndarray
 
 
 # TOML key -> (ImuSpec field, length, conversion to SI); the unit is in each key.
@@ -119,13 +132,27 @@ _SIGNED_WHEN_FIXED = ("gyro_bias_dph", "gyro_sf_ppm", "gyro_misalignment_arcsec"
 
 
 def make_spec(where="imu", fixed=False, dtype=None, **edge_values) -> ImuSpec:
-    """ImuSpec from edge units (the TOML keys of SPEC_KEYS; a scalar applies to every axis).
+    """:class:`ImuSpec` from edge units.
 
-    Sizes are sigmas (>= 0); with ``fixed=True`` the constant terms are the run's values
-    and may be signed. Noise terms (ARW, VRW, Markov) are always sigmas.
+    Args:
+        where: the name error messages start with.
+        fixed: the constant terms are the run's values (may be signed) instead of sigmas
+            (>= 0). Noise terms (ARW, VRW, Markov) are always sigmas.
+        dtype: float dtype of the arrays.
+        **edge_values: the TOML keys of SPEC_KEYS (units in the key); a scalar applies to
+            every axis. Keys left out are zero; ``gyro_markov_tau_s`` defaults to 1 s where
+            the Markov sigma is zero and is required (> 0) where it is not.
 
-    Keys left out are zero; ``gyro_markov_tau_s`` defaults to 1 s where the Markov sigma is zero
-    and is required (> 0) where it is not.
+    Returns:
+        The spec, SI.
+
+    Raises:
+        ValueError: an unknown key, a bad value, or a missing Markov time constant.
+
+    Example:
+        >>> spec = make_spec(gyro_bias_dph=0.01, accel_bias_ug=(10.0, 0.0, 0.0))
+        >>> spec.gyro_bias_radps.shape, float(spec.accel_bias_mps2[1])
+        ((3,), 0.0)
     """
     validate.known_keys(where, edge_values, SPEC_KEYS)
     if not isinstance(fixed, bool):
@@ -152,12 +179,16 @@ PRESETS = {"paper": PAPER_TABLE_1, "ideal": {}}
 
 
 def preset(name: str, dtype=None) -> ImuSpec:
+    """The spec of a named IMU: "paper" (the paper's Table 1) or "ideal" (no errors)."""
     validate.one_of("imu", name, tuple(PRESETS))
     return make_spec(where=f"imu preset {name}", dtype=dtype, **PRESETS[name])
 
 
 def draw_errors(spec: ImuSpec, key) -> ImuErrors:
-    """One run's constant errors from its own key (pure; vmap over keys for many runs)."""
+    """One run's constant errors and initial Markov drift, drawn from ``spec`` with its own ``key``.
+
+    Pure: vmap over keys for many runs. With ``spec.fixed`` the constant terms are the sizes.
+    """
     ks = jax.random.split(key, 7)
 
     def term(k, sigma):
@@ -177,7 +208,7 @@ def draw_errors(spec: ImuSpec, key) -> ImuErrors:
 
 
 def misalignment_matrix(mis6):
-    """3x3 matrix with zeros on the diagonal from the six angles in MIS_ORDER."""
+    """The (..., 3, 3) matrix with zeros on the diagonal from the six angles (..., 6) in MIS_ORDER."""
     m = jnp.zeros(mis6.shape[:-1] + (3, 3), dtype=mis6.dtype)
     for k, (i, j) in enumerate(_MIS_INDEX):
         m = m.at[..., i, j].set(mis6[..., k])
@@ -185,21 +216,23 @@ def misalignment_matrix(mis6):
 
 
 def gyro_matrix(errors: ImuErrors):
-    """I + dKg + G."""
+    """``I + dKg + G`` (3, 3) of a run's gyro errors."""
     return jnp.eye(3, dtype=errors.gyro_sf.dtype) + jnp.diag(errors.gyro_sf) + misalignment_matrix(errors.gyro_misalignment_rad)
 
 
 def accel_matrix(errors: ImuErrors):
-    """I + dKa + A."""
+    """``I + dKa + A`` (3, 3) of a run's accelerometer errors."""
     return jnp.eye(3, dtype=errors.accel_sf.dtype) + jnp.diag(errors.accel_sf) + misalignment_matrix(errors.accel_misalignment_rad)
 
 
 class SensorModel(NamedTuple):
     """One run's error model at sample interval dt, built once per run (SI).
 
-    gyro_matrix, accel_matrix (3, 3): I + dK + misalignment; gyro_bias_rad, accel_bias_mps
-    (3,): bias times dt; arw_rad, vrw_mps (3,): noise sigma per sample; markov_phi,
-    markov_drive_radps (3,): exact Markov discretisation.
+    Attributes:
+        gyro_matrix, accel_matrix: ``I + dK + misalignment`` (3, 3).
+        gyro_bias_rad, accel_bias_mps: bias times dt (3,).
+        arw_rad, vrw_mps: noise sigma per sample (3,).
+        markov_phi, markov_drive_radps: the exact Markov discretisation (3,).
     """
 
     gyro_matrix: jnp.ndarray
@@ -213,12 +246,13 @@ class SensorModel(NamedTuple):
 
 
 def markov_coefficients(spec: ImuSpec, dt):
-    """(phi, driving sigma) of the exact discretisation at step ``dt`` (s)."""
+    """(phi (3,), driving sigma (3,) rad/s) of the exact Markov discretisation at step ``dt`` s."""
     phi = jnp.exp(-dt / spec.gyro_markov_tau_s)
     return phi, spec.gyro_markov_radps * jnp.sqrt(1.0 - phi * phi)
 
 
 def sensor_model(spec: ImuSpec, errors: ImuErrors, dt) -> SensorModel:
+    """The :class:`SensorModel` of a run's ``errors`` and the noise of ``spec`` at sample interval ``dt`` s."""
     phi, drive = markov_coefficients(spec, dt)
     sq = jnp.sqrt(dt)
     return SensorModel(gyro_matrix(errors), accel_matrix(errors), errors.gyro_bias_radps * dt, errors.accel_bias_mps2 * dt,
@@ -228,8 +262,16 @@ def sensor_model(spec: ImuSpec, errors: ImuErrors, dt) -> SensorModel:
 def corrupt(model: SensorModel, markov_radps, dtheta, dv, dt, normals):
     """Measured increments of one sample and the next Markov state.
 
-    markov_radps (3,) current drift; dtheta, dv (3,) ideal increments (rad, m/s);
-    normals (NOISE_DIM,) standard normals for this sample. Returns (dtheta~, dv~, markov').
+    Args:
+        model: the run's error model.
+        markov_radps: current drift (3,), rad/s.
+        dtheta: ideal angle increment (3,), rad.
+        dv: ideal velocity increment (3,), m/s.
+        dt: sample interval, s.
+        normals: standard normals (NOISE_DIM,) for this sample.
+
+    Returns:
+        (dtheta~ (3,) rad, dv~ (3,) m/s, markov' (3,) rad/s).
     """
     dth = model.gyro_matrix @ dtheta + model.gyro_bias_rad + markov_radps * dt + model.arw_rad * normals[0:3]
     dvm = model.accel_matrix @ dv + model.accel_bias_mps + model.vrw_mps * normals[3:6]
@@ -237,7 +279,7 @@ def corrupt(model: SensorModel, markov_radps, dtheta, dv, dt, normals):
 
 
 def noise_block(key, block_index, n_steps, dtype=None):
-    """Standard normals (n_steps, NOISE_DIM) for one block of samples.
+    """Standard normals (n_steps, NOISE_DIM) for block ``block_index`` of samples.
 
     Keys derive as fold_in(key, block_index), so sample k of a run gets the same
     numbers whatever the batch, chunk or device split around it. The normals are drawn

@@ -1,3 +1,4 @@
+# ruff: noqa: F722  (jaxtyping shape strings such as "n n" are not Python expressions)
 """Ideal IMU signals of a turntable-mounted IMU on a static body.
 
 For a body at rest on the earth with attitude ``C_n_b`` and a turntable profile
@@ -19,6 +20,7 @@ import math
 
 import jax.numpy as jnp
 import numpy as np
+from jaxtyping import Array, ArrayLike, Float
 
 from .. import validate
 from . import earth
@@ -33,11 +35,21 @@ _GL_WEIGHTS = np.array([5.0 / 9.0, 8.0 / 9.0, 5.0 / 9.0])
 DEFAULT_RATE_HZ = 100.0
 
 
-def num_samples(total_time_s, fs_hz) -> int:
-    """Number of IMU samples in ``total_time_s``; ValueError unless it is a whole number.
+def num_samples(total_time_s: float, fs_hz: float) -> int:
+    """Number of IMU samples in a run.
 
     Segment boundaries inside the run need not fall on samples (see the module docstring),
     but the run itself must end on one.
+
+    Args:
+        total_time_s: run length, s.
+        fs_hz: sample rate, Hz (> 0).
+
+    Returns:
+        ``total_time_s * fs_hz`` as an int.
+
+    Raises:
+        ValueError: it is not a whole number (to 1e-6), or the rate is not positive.
     """
     fs = validate.positive("sample_rate_hz", fs_hz)
     n = total_time_s * fs
@@ -49,8 +61,19 @@ def num_samples(total_time_s, fs_hz) -> int:
     return k
 
 
-def ideal_rates(profile: scheme_mod.Profile, site: earth.Site, c_n_b, t):
-    """(omega_ip^p (..., 3) rad/s, f^p (..., 3) m/s^2) at times ``t`` (...,) s."""
+def ideal_rates(profile: scheme_mod.Profile, site: earth.Site, c_n_b: Float[Array, "3 3"],
+                t: Float[ArrayLike, "*batch"]) -> tuple[Float[Array, "*batch 3"], Float[Array, "*batch 3"]]:
+    """What an ideal IMU senses (module docstring).
+
+    Args:
+        profile: the turntable profile.
+        site: the still base.
+        c_n_b: body attitude (3, 3).
+        t: times (...,), s.
+
+    Returns:
+        (omega_ip^p (..., 3) rad/s, f^p (..., 3) m/s^2), IMU frame.
+    """
     c_b_p = scheme_mod.turntable_dcm(profile, t)
     c_p_n = jnp.swapaxes(c_n_b @ c_b_p, -1, -2)
     w_ie_n = earth.earth_rate_n(site.lat_rad)
@@ -61,8 +84,20 @@ def ideal_rates(profile: scheme_mod.Profile, site: earth.Site, c_n_b, t):
     return omega, f
 
 
-def ideal_increments(profile: scheme_mod.Profile, site: earth.Site, c_n_b, t_end, dt):
-    """Increments over ``(t_end - dt, t_end]``: (dtheta (..., 3) rad, dv (..., 3) m/s)."""
+def ideal_increments(profile: scheme_mod.Profile, site: earth.Site, c_n_b: Float[Array, "3 3"], t_end: Float[ArrayLike, "*batch"],
+                     dt: Float[ArrayLike, ""]) -> tuple[Float[Array, "*batch 3"], Float[Array, "*batch 3"]]:
+    """Ideal increments over ``(t_end - dt, t_end]`` by 3-point Gauss-Legendre quadrature.
+
+    Args:
+        profile: the turntable profile.
+        site: the still base.
+        c_n_b: body attitude (3, 3).
+        t_end: end of each interval (...,), s.
+        dt: interval, s.
+
+    Returns:
+        (dtheta (..., 3) rad, dv (..., 3) m/s), IMU frame.
+    """
     t_end = jnp.asarray(t_end)
     nodes = jnp.asarray(_GL_NODES, dtype=t_end.dtype)
     w = jnp.asarray(_GL_WEIGHTS, dtype=t_end.dtype)
@@ -73,11 +108,11 @@ def ideal_increments(profile: scheme_mod.Profile, site: earth.Site, c_n_b, t_end
     return dtheta, dv
 
 
-def sample_times_s(n_samples, fs_hz, dtype=None):
-    """End times t_k = k/fs, k = 1..n (s)."""
+def sample_times_s(n_samples: int, fs_hz: float, dtype=None) -> Float[Array, " n_samples"]:
+    """End times (n,) s of the samples, ``t_k = k / fs`` for k = 1..n."""
     return jnp.arange(1, n_samples + 1, dtype=dtype) / fs_hz
 
 
-def true_c_n_p(profile: scheme_mod.Profile, c_n_b, t):
-    """True IMU attitude C_n_p(t) = C_n_b C_b_p(t)."""
+def true_c_n_p(profile: scheme_mod.Profile, c_n_b: Float[Array, "3 3"], t: Float[ArrayLike, "*batch"]) -> Float[Array, "*batch 3 3"]:
+    """True IMU attitude ``C_n_p(t) = C_n_b C_b_p(t)`` (..., 3, 3) at times ``t`` (...,) s."""
     return c_n_b @ scheme_mod.turntable_dcm(profile, t)

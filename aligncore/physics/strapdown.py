@@ -1,3 +1,4 @@
+# ruff: noqa: F722  (jaxtyping shape strings such as "n n" are not Python expressions)
 """Nonlinear strapdown in ENU: an (init, step) pair of pure functions.
 
 State: quaternion ``q_n_p`` (IMU frame -> n), velocity ``v_n_mps`` (ENU, m/s), position
@@ -22,24 +23,52 @@ A run is one ``lax.scan`` over steps (see :mod:`aligncore.simulate`).
 from typing import NamedTuple
 
 import jax.numpy as jnp
+from jaxtyping import Array, ArrayLike, Float
 
 from . import earth, frames
 
 
 class NavState(NamedTuple):
-    q_n_p: jnp.ndarray  # (4,)
-    v_n_mps: jnp.ndarray  # (3,)
-    pos: jnp.ndarray  # (3,) lat rad, lon rad, height m
-    dtheta_prev: jnp.ndarray  # (3,) rad
-    dv_prev: jnp.ndarray  # (3,) m/s
+    """The strapdown state (a pytree).
+
+    Attributes:
+        q_n_p: attitude quaternion (4,), IMU frame -> n, scalar first.
+        v_n_mps: velocity (3,), ENU, m/s.
+        pos: position (3,): latitude rad, longitude rad, height m.
+        dtheta_prev: the previous sample's angle increment (3,), rad.
+        dv_prev: the previous sample's velocity increment (3,), m/s.
+    """
+
+    q_n_p: Float[Array, "4"]
+    v_n_mps: Float[Array, "3"]
+    pos: Float[Array, "3"]
+    dtheta_prev: Float[Array, "3"]
+    dv_prev: Float[Array, "3"]
 
 
 class StrapdownConfig(NamedTuple):
+    """Static strapdown options (hashable).
+
+    Attributes:
+        integrate_position: integrate the position (else it stays at the site).
+        coning_sculling: apply the two-sample coning and sculling terms.
+    """
+
     integrate_position: bool = False
     coning_sculling: bool = True
 
 
-def init(c_n_p, site: earth.Site, v_n_mps=None) -> NavState:
+def init(c_n_p: Float[ArrayLike, "3 3"], site: earth.Site, v_n_mps: Float[ArrayLike, "3"] | None = None) -> NavState:
+    """The strapdown state at the start.
+
+    Args:
+        c_n_p: initial attitude C_n_p (3, 3); its dtype is the state's.
+        site: the start position.
+        v_n_mps: initial velocity (3,) ENU, m/s (default zero).
+
+    Returns:
+        :class:`NavState` with no previous increments.
+    """
     c_n_p = jnp.asarray(c_n_p)
     dt = c_n_p.dtype
     v = jnp.zeros(3, dt) if v_n_mps is None else jnp.asarray(v_n_mps, dt)
@@ -48,15 +77,40 @@ def init(c_n_p, site: earth.Site, v_n_mps=None) -> NavState:
     return NavState(frames.dcm_to_quat(c_n_p), v, pos, z, z)
 
 
-def c_n_p(state: NavState):
+def c_n_p(state: NavState) -> Float[Array, "3 3"]:
+    """The attitude C_n_p (3, 3) of ``state``."""
     return frames.quat_to_dcm(state.q_n_p)
 
 
-def step(cfg: StrapdownConfig, state: NavState, dtheta, dv, dt, site: earth.Site | None = None) -> NavState:
-    """One strapdown update; ``cfg`` is static (Python values).
+def step(cfg: StrapdownConfig, state: NavState, dtheta: Float[Array, "3"], dv: Float[Array, "3"],
+         dt: Float[ArrayLike, ""], site: earth.Site | None = None) -> NavState:
+    """One strapdown update (module docstring).
 
-    With the position held and ``site`` given, the earth terms come from the site (the
-    same values as ``state.pos``), so a vmap over runs computes them once.
+    Args:
+        cfg: options (static, Python values).
+        state: the state before the sample.
+        dtheta: angle increment (3,) over the sample, rad, IMU frame.
+        dv: velocity increment (3,) over the sample, m/s, IMU frame.
+        dt: sample interval, s.
+        site: with the position held and ``site`` given, the earth terms come from the site
+            (the same values as ``state.pos``), so a vmap over runs computes them once.
+
+    Returns:
+        The state after the sample.
+
+    Example:
+        >>> import jax.numpy as jnp, aligncore
+        >>> aligncore.enable_x64()
+        >>> from aligncore.physics import earth, strapdown
+        >>> site = earth.site()
+        >>> s = strapdown.init(jnp.eye(3), site)
+        >>> g = earth.gravity(site.lat_rad, site.height_m)
+        >>> w = earth.earth_rate_n(site.lat_rad)            # a level IMU at rest, x East
+        >>> cfg, dv = strapdown.StrapdownConfig(), jnp.stack([0.0, 0.0, g * 0.01])
+        >>> for _ in range(10):                             # 0.1 s at 100 Hz
+        ...     s = strapdown.step(cfg, s, w * 0.01, dv, 0.01, site)
+        >>> bool(jnp.max(jnp.abs(s.v_n_mps)) < 1e-9)        # it stays at rest
+        True
     """
     if cfg.integrate_position or site is None:
         lat, h = state.pos[0], state.pos[2]
@@ -88,10 +142,18 @@ def step(cfg: StrapdownConfig, state: NavState, dtheta, dv, dt, site: earth.Site
     return NavState(q, v_new, pos, dtheta, dv)
 
 
-def correct(state: NavState, phi, dv_n_mps) -> NavState:
-    """Feed back an attitude error ``phi`` (rad) and velocity error (m/s): remove them from the state.
+def correct(state: NavState, phi: Float[Array, "3"], dv_n_mps: Float[Array, "3"]) -> NavState:
+    """Feed back estimated errors: remove them from the state.
 
     With ``C_est = exp(-[phi x]) C_true`` the corrected attitude is ``exp([phi x]) C_est``.
+
+    Args:
+        state: the state.
+        phi: estimated attitude error (3,), rad, n frame.
+        dv_n_mps: estimated velocity error (3,), m/s, ENU.
+
+    Returns:
+        The corrected state.
     """
     q = frames.quat_normalize(frames.quat_mul(frames.rotvec_to_quat(phi), state.q_n_p))
     return state._replace(q_n_p=q, v_n_mps=state.v_n_mps - dv_n_mps)

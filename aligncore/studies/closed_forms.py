@@ -251,8 +251,11 @@ def misalignment_level_errors_free(gxz, gyz, angle_rad):
 
 
 def noise_limit_arcsec(spec, site, time_s) -> float:
-    """The noise limit of gyrocompassing (:func:`noise_limited_azimuth_sigma`), arcsec, for an
-    IMU spec (RMS of its axes' ARW and VRW), a site and an alignment time (s)."""
+    """The noise limit of gyrocompassing (:func:`noise_limited_azimuth_sigma`), arcsec.
+
+    For the IMU spec ``spec`` (RMS of its axes' ARW and VRW), the site ``site`` and the
+    alignment time ``time_s`` (s).
+    """
     g = float(earth.gravity(site.lat_rad, site.height_m))
     arw = float(np.sqrt(np.mean(np.asarray(spec.gyro_arw_radpsrs) ** 2)))
     vrw = float(np.sqrt(np.mean(np.asarray(spec.accel_vrw_mpsrs) ** 2)))

@@ -16,14 +16,17 @@ from ..physics import scheme as scheme_mod
 from . import montecarlo as mc
 from . import outputs, plots
 from .comparison import StudyResult, format_table, run_scheme
+from .statistics import BlockPartial
 
 DEFAULT_SCHEMES = ("two-position", "rotation", "three-position")
 
 
 class StudyProgress(NamedTuple):
-    """Where a comparison stands: scheme ``scheme_index`` of ``n_schemes`` (name ``scheme``),
-    ``done`` of ``total`` runs to compute for it after ``elapsed_s`` s (``resumed`` more were
-    read from checkpoints). Reported once as a scheme starts (done = 0) and after every chunk."""
+    """Where a comparison stands, reported once as a scheme starts (done = 0) and after every chunk.
+
+    Scheme ``scheme_index`` of ``n_schemes`` (name ``scheme``): ``done`` of ``total`` runs to
+    compute for it after ``elapsed_s`` s (``resumed`` more were read from checkpoints).
+    """
 
     scheme: str
     scheme_index: int
@@ -35,10 +38,12 @@ class StudyProgress(NamedTuple):
 
     @property
     def runs_per_s(self) -> float:
+        """Runs of this scheme computed per second so far (NaN before any time has passed)."""
         return mc.Progress(self.done, self.total, self.elapsed_s).runs_per_s
 
     @property
     def remaining_s(self) -> float:
+        """Estimated time to finish this scheme's remaining runs, s (NaN before the first run is done)."""
         return mc.Progress(self.done, self.total, self.elapsed_s).remaining_s
 
 
@@ -171,8 +176,8 @@ def compare(schemes=DEFAULT_SCHEMES, *, imu="paper", runs: int = 500, time_s: fl
         root = checkpoints.start(out_dir, json.loads(json.dumps(plan)), resume)
     results = []
     for i, s in enumerate(sch):
-        done = checkpoints.load(root, i) if root is not None else {}
-        resumed = sum(int(p["count"]) for p in done.values())
+        done = {b: BlockPartial.from_npz(a) for b, a in checkpoints.load(root, i).items()} if root is not None else {}
+        resumed = sum(p.count for p in done.values())
         report = None
         if progress is not None:
             todo = stop - start - resumed
@@ -182,13 +187,18 @@ def compare(schemes=DEFAULT_SCHEMES, *, imu="paper", runs: int = 500, time_s: fl
 
             report(mc.Progress(0, todo, 0.0))
         results.append(run_scheme(s, spec, site, tuning, cfg, runs, seed=seed, run_range=run_range, execution=execution,
-                                  progress=report, on_block=None if root is None else checkpoints.saver(root, i),
+                                  progress=report, on_block=None if root is None else _saver(root, i),
                                   done_blocks=done))
     study = Study(tuple(results), settings, filter)
     if out_dir is not None:
         study = study._replace(files=tuple(study.save(out_dir, figures=figures)))
         checkpoints.finish(root)
     return study
+
+
+def _saver(root, i):
+    save = checkpoints.saver(root, i)
+    return lambda block_id, partial: save(block_id, partial.to_npz())
 
 
 def checkpoint_folder(out) -> Path:

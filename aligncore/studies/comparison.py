@@ -5,7 +5,7 @@ from typing import NamedTuple
 from .. import filter as kf
 from .. import units
 from ..physics import scheme as scheme_mod
-from . import consistency
+from . import consistency, statistics
 from . import montecarlo as mc
 from .outputs import filter_sigma_final
 
@@ -23,18 +23,18 @@ class StudyResult(NamedTuple):
     """One scheme of a comparison: its exact statistics, their summary and the final figures."""
 
     scheme: scheme_mod.Scheme
-    stats: mc.Stats
-    summary: mc.Summary
+    stats: statistics.Stats
+    summary: statistics.Summary
     final: dict  # angle -> dict of arcsec figures with 95 % intervals
 
 
-def final_figures(stats: mc.Stats) -> dict:
+def final_figures(stats: statistics.Stats) -> dict:
     """Final pitch, roll, yaw error statistics (arcsec) with 95 % confidence intervals."""
     e = units.rad_to_arcsec(stats.final["euler"])
     out = {}
-    m, mlo, mhi = mc.mean_ci(e)
-    s, slo, shi = mc.sigma_ci(e)
-    r, rlo, rhi = mc.rms_ci(e)
+    m, mlo, mhi = statistics.mean_ci(e)
+    s, slo, shi = statistics.sigma_ci(e)
+    r, rlo, rhi = statistics.rms_ci(e)
     for i, a in enumerate(ANGLES):
         out[a] = {"mean": m[i], "mean_ci95": [mlo[i], mhi[i]], "std": s[i], "std_ci95": [slo[i], shi[i]],
                   "rms": r[i], "rms_ci95": [rlo[i], rhi[i]]}
@@ -45,7 +45,7 @@ def run_scheme(sch: scheme_mod.Scheme, spec, site, tuning, cfg: kf.RunConfig, ru
     """The Monte Carlo of one scheme (options: those of :func:`aligncore.studies.montecarlo.simulate`)."""
     setup = kf.make_setup(sch, spec, site=site, tuning=tuning)
     stats = mc.simulate(setup, cfg, runs, **simulate_options)
-    return StudyResult(sch, stats, mc.summarize(stats), final_figures(stats))
+    return StudyResult(sch, stats, statistics.summarize(stats), final_figures(stats))
 
 
 def format_table(results) -> str:

@@ -11,7 +11,7 @@ import numpy as np
 
 from .. import filter as kf
 from ..physics import sensor_errors
-from . import montecarlo as mc
+from . import statistics
 
 NEES_LABELS = ("attitude NEES", "full-state NEES", "NIS")
 
@@ -24,7 +24,7 @@ def chi2_band(dof: int, n_runs: int, prob: float = 0.95):
 
     z = NormalDist().inv_cdf(0.5 + 0.5 * prob)
     k = dof * n_runs
-    return mc.chi2_quantile(k, -z) / n_runs, mc.chi2_quantile(k, z) / n_runs
+    return statistics.chi2_quantile(k, -z) / n_runs, statistics.chi2_quantile(k, z) / n_runs
 
 
 def dofs(n_states: int):
@@ -32,7 +32,7 @@ def dofs(n_states: int):
     return (3, n_states, 3)
 
 
-def report(summary: mc.Summary, n_states: int, prob: float = 0.95) -> dict:
+def report(summary: statistics.Summary, n_states: int, prob: float = 0.95) -> dict:
     """Per normalised error: dof, band, fraction of records inside, above, and the final mean."""
     out = {}
     mean = np.asarray(summary.mean["nees"])
@@ -54,8 +54,11 @@ def health_report(health: kf.Health) -> dict:
 
 
 def matched_spec(spec: sensor_errors.ImuSpec, fcfg: kf.FilterConfig) -> sensor_errors.ImuSpec:
-    """``spec`` without the error terms that ``fcfg`` does not model: the truth whose
-    errors the filter knows exactly (with RunConfig(random_start=True, measurement_noise=True))."""
+    """``spec`` without the error terms that ``fcfg`` does not model.
+
+    It is the truth whose errors the filter knows exactly (with
+    RunConfig(random_start=True, measurement_noise=True)).
+    """
     z = lambda a: a * 0.0  # noqa: E731
     keep_sf = np.asarray(["xyz"[i] in fcfg.gyro_sf_axes for i in range(3)])
     return spec._replace(

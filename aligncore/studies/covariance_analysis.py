@@ -1,5 +1,6 @@
-"""Linear covariance analysis of an alignment: the filter's own P, the true error, its
-budget by error source, and observability. Pure and differentiable in the scheme.
+"""Linear covariance analysis of an alignment, pure and differentiable in the scheme.
+
+It gives the filter's own P, the true error, its budget by error source, and observability.
 
 The truth error state ``x_t`` has every error term (``FULL_TRUTH``: 33 states); the filter
 state ``x_f`` is what ``cfg.filter`` configures. The filter's gains come from its own
@@ -63,7 +64,8 @@ def embedding(fcfg, tcfg=FULL_TRUTH):
 def _noise_masks(tcfg=FULL_TRUTH):
     """(3, N, N) 0/1 masks of the truth Q's blocks: ARW (phi), VRW (dv), Markov drive.
 
-    The truth Q is block diagonal in exactly these sources (see filter.continuous_model)."""
+    The truth Q is block diagonal in exactly these sources (see filter.continuous_model).
+    """
     n = kf.n_states(tcfg)
     out = np.zeros((3, n, n))
     for i, name in enumerate(("phi", "dv", "markov")):
@@ -96,9 +98,11 @@ def _truth_initial(spec, phi0_rad, tcfg=FULL_TRUTH):
 
 @partial(jax.jit, static_argnames=("cfg", "checkpoint"))
 def analyse(setup: kf.AlignSetup, cfg: kf.RunConfig, checkpoint: bool = True) -> Analysis:
-    """The covariance analysis of ``setup`` (nominal attitude; truth errors from ``setup.truth_spec``,
-    filter from ``setup.tuning`` and ``cfg.filter``). ``checkpoint`` bounds reverse-mode memory
-    by recomputing each filter step."""
+    """The covariance analysis of ``setup`` on its nominal attitude.
+
+    The truth errors come from ``setup.truth_spec``, the filter from ``setup.tuning`` and
+    ``cfg.filter``. ``checkpoint`` bounds reverse-mode memory by recomputing each filter step.
+    """
     fcfg, tcfg = cfg.filter, FULL_TRUTH
     k, m_rec, n_rec = kf.steps(cfg)
     dt = 1.0 / cfg.fs_hz
@@ -213,8 +217,10 @@ def observability(a: Analysis, fcfg) -> dict:
 
 
 class Smoothed(NamedTuple):
-    """Filter and fixed-interval (RTS) smoothed sigma of every filter state at the filter
-    steps, SI: t_s (S,), filtered (S, n), smoothed (S, n); smoothed_initial (n,) at t = 0."""
+    """Filter and fixed-interval (RTS) smoothed sigma of every filter state at the filter steps.
+
+    SI units: t_s (S,), filtered (S, n), smoothed (S, n); smoothed_initial (n,) at t = 0.
+    """
 
     t_s: jnp.ndarray
     filtered: jnp.ndarray
@@ -224,9 +230,11 @@ class Smoothed(NamedTuple):
 
 @partial(jax.jit, static_argnames=("cfg",))
 def smoothed_sigma(setup: kf.AlignSetup, cfg: kf.RunConfig) -> Smoothed:
-    """Forward-backward (Rauch-Tung-Striebel) covariance of the filter's model: what an
-    estimator that uses the whole record (backtracking) knows at each time. At the end it
-    equals the filter's; earlier it can only be smaller."""
+    """Forward-backward (Rauch-Tung-Striebel) covariance of the filter's model.
+
+    It is what an estimator that uses the whole record (backtracking) knows at each time. At
+    the end it equals the filter's; earlier it can only be smaller.
+    """
     fcfg = cfg.filter
     k, _, _ = kf.steps(cfg)
     dtype = setup.truth.c_n_b.dtype

@@ -24,6 +24,13 @@ def free_inertial(sch, *, imu="paper", site: earth.Site | None = None, body_atti
 
     Returns:
         The :class:`aligncore.physics.motion.FreeRecord`.
+
+    Example:
+        >>> import aligncore as ac
+        >>> ac.enable_x64()
+        >>> rec = ac.free_inertial(ac.load_scheme("two-position", 60.0), imu="paper")
+        >>> rec.phi_rad.shape  # one record per second, phi E, N, U (rad)
+        (60, 3)
     """
     s = scheme_files.resolve(sch) if isinstance(sch, str) else sch
     spec = imu_files.resolve(imu) if isinstance(imu, str) else imu

@@ -17,6 +17,8 @@ from ..physics import earth, sensor_errors
 from . import consistency, outputs
 
 TUNING_MODES = ("given", "auto")
+#: The coarse-alignment window of ``aligncore align --coarse``, s.
+DEFAULT_COARSE_WINDOW_S = 60.0
 
 
 class AlignedLog(NamedTuple):
@@ -76,6 +78,25 @@ def align_log(log, *, initial_attitude_deg=None, coarse_window_s: float | None =
 
     Returns:
         The :class:`AlignedLog` (nothing is written until :meth:`AlignedLog.save`).
+
+    Example:
+        A simulated 60 s two-position log of the paper IMU (100 Hz), aligned from a known start:
+
+        >>> import os, tempfile
+        >>> import jax
+        >>> import numpy as np
+        >>> import aligncore as ac
+        >>> ac.enable_x64()
+        >>> setup = ac.make_setup(ac.load_scheme("two-position", 60.0), ac.load_imu("paper"))
+        >>> dtheta, dv = ac.filter.measurements(setup, jax.random.PRNGKey(0), ac.RunConfig(time_s=60.0))
+        >>> with tempfile.TemporaryDirectory() as d:
+        ...     path = os.path.join(d, "log.csv")
+        ...     ac.write_imu_csv(path, np.arange(1, 6001) / 100.0, dtheta, dv)
+        ...     aligned = ac.align_log(path, initial_attitude_deg=(0.0, 0.0, 0.0))
+        >>> aligned.summary["rows"], aligned.summary["frame"], len(aligned.rows)
+        (6000, 'imu', 60)
+        >>> round(aligned.summary["final"]["yaw_deg"])  # the IMU turned 180 deg
+        180
     """
     if (initial_attitude_deg is None) == (coarse_window_s is None):
         raise ValueError("initial-attitude: give exactly one of initial_attitude_deg (pitch, roll, yaw) or coarse_window_s")
@@ -92,7 +113,7 @@ def align_log(log, *, initial_attitude_deg=None, coarse_window_s: float | None =
     tun = kf.make_tuning(spec, velocity_noise_mps=velocity_noise_mps, initial_velocity_sigma_mps=initial_velocity_sigma_mps)
     cfg = kf.RunConfig(filter=fcfg)
     init = None if initial_attitude_deg is None else np.radians(validate.vector("initial_attitude_deg", initial_attitude_deg, 3))
-    window = 60.0 if coarse_window_s is None else coarse_window_s
+    window = DEFAULT_COARSE_WINDOW_S if coarse_window_s is None else coarse_window_s
     auto = None
     if tuning == "auto":
         res, tun, auto = kf.align_log_auto(log, site, tun, cfg, initial_euler_rad=init, coarse_window_s=window)

@@ -5,8 +5,7 @@ from pathlib import Path
 
 from .. import filter as kf
 from ..io import scheme_files
-from . import montecarlo as mc
-from . import outputs
+from . import outputs, statistics
 from .compare import Study
 from .comparison import StudyResult, final_figures
 
@@ -24,6 +23,25 @@ def merge_studies(dirs) -> Study:
     Returns:
         The merged :class:`~aligncore.studies.compare.Study`; ValueError naming the folder when
         a part is unreadable or was run with other settings.
+
+    Example:
+        A 108-run study in two parts (run ids 0-99 and 100-107), joined, equals the unsplit one
+        (chunks of 8 runs: one compilation for all three studies):
+
+        >>> import tempfile
+        >>> from pathlib import Path
+        >>> import aligncore as ac
+        >>> ac.enable_x64()
+        >>> opts = dict(runs=108, time_s=60.0, imu="ideal", execution=ac.Execution(chunk_size=8))
+        >>> with tempfile.TemporaryDirectory() as d:
+        ...     parts = [Path(d, "part0"), Path(d, "part1")]
+        ...     for out, run_range in zip(parts, [(0, 100), (100, 108)]):
+        ...         _ = ac.compare(["two-position"], run_range=run_range, out=out, figures=False, **opts)
+        ...     study = ac.merge_studies(parts)
+        >>> study.result("two-position").summary.count
+        108
+        >>> study.table() == ac.compare(["two-position"], **opts).table()
+        True
     """
     parts = [Path(d) for d in dirs]
     if not parts:
@@ -47,8 +65,8 @@ def merge_studies(dirs) -> Study:
     settings.update(chunk_size=None, devices=None, merged_from=[str(d) for d in parts])
     results = []
     for name, entry in summaries[0]["schemes"].items():
-        stats = mc.merge([c[name] for c in curves])
-        results.append(StudyResult(scheme_files.from_dict(entry["scheme"]), stats, mc.summarize(stats), final_figures(stats)))
+        stats = statistics.merge([c[name] for c in curves])
+        results.append(StudyResult(scheme_files.from_dict(entry["scheme"]), stats, statistics.summarize(stats), final_figures(stats)))
     states = settings["filter"]["states"]
     fcfg = kf.FilterConfig(gyro_sf_axes="".join(n[-1] for n in states if n.startswith("dkg_")),
                            gyro_misalignment=any(n.startswith("gmis") for n in states))

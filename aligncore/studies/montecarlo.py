@@ -24,11 +24,11 @@ import jax.numpy as jnp
 import numpy as np
 
 from .. import filter as kf
+from .statistics import BLOCK, BlockPartial, Stats, stats_of_blocks
 
 LANES = 8
 
 
-BLOCK = 100
 
 
 #: Largest chunk per device in the per-run covariance mode. With more runs, jaxlib's batched
@@ -40,46 +40,10 @@ BLOCK = 100
 COMPUTED_MAX_CHUNK_PER_DEVICE = 64
 
 
-FIELDS = ("phi", "euler", "error", "nees")
-
-
-class Stats(NamedTuple):
-    """Exact, mergeable statistics of a study (NumPy, SI).
-
-    t_s (R,); block_ids (B,) ids of the blocks held; block_count (B,) runs per block;
-    block_sum[f], block_sumsq[f] (B, R, q_f) per field f in FIELDS; final_ids (N,) run
-    ids; final[f] (N, q_f) each run's final record; filter_sigma (R, n) the filter's own
-    sigma (nominal mode: shared; computed mode: RMS over runs, from block sums
-    of sigma^2 in block_sigma2 (B, R, n)). health: kf.Health of (R,) arrays, the worst
-    over the runs held (lowest eigenvalue, largest asymmetry, any NaN) of the filter's P;
-    block_health (computed mode): the same per block, kf.Health of (B, R) arrays.
-    """
-
-    t_s: np.ndarray
-    block_ids: np.ndarray
-    block_count: np.ndarray
-    block_sum: dict
-    block_sumsq: dict
-    final_ids: np.ndarray
-    final: dict
-    filter_sigma: np.ndarray | None
-    block_sigma2: np.ndarray | None
-    health: kf.Health
-    block_health: kf.Health | None
-
-
-class Summary(NamedTuple):
-    """Per-record mean, std (ddof=1) and RMS of each field, (R, q_f) SI; count N."""
-
-    t_s: np.ndarray
-    count: int
-    mean: dict
-    std: dict
-    rms: dict
-    filter_sigma: np.ndarray
 
 
 def run_key(seed: int, run_id):
+    """The PRNG key of run ``run_id`` of the study seeded ``seed``: ``fold_in(PRNGKey(seed), run_id)``."""
     return jax.random.fold_in(jax.random.PRNGKey(seed), run_id)
 
 
@@ -99,7 +63,7 @@ def check_range(n_runs, run_start, run_stop):
 def _per_run(setup, cfg, cov, key):
     res = kf.run(setup, key, cfg, cov)
     r = res.record
-    out = {"phi": r.phi_rad, "euler": r.euler_err_rad, "error": r.error, "nees": r.nees}
+    out = {"phi": r.phi_rad, "euler": r.euler_err_rad, "error": r.error, "nees": jnp.stack(r.consistency, -1)}
     if cov is None:
         out["sigma2"] = res.sigma**2
         out.update(health_min_eig=res.health.min_eig, health_sym_err=res.health.sym_err, health_nan=res.health.nan)
@@ -162,6 +126,7 @@ class Execution(_ExecutionFields):
     __slots__ = ()
 
     def __new__(cls, chunk_size: int = BLOCK, n_devices: int = 1):
+        """Check both arguments: whole numbers >= 1, else ValueError naming the argument."""
         for name, v in (("chunk_size", chunk_size), ("n_devices", n_devices)):
             if not isinstance(v, int) or isinstance(v, bool) or v < 1:
                 raise ValueError(f"{name}: must be a whole number >= 1, got {v!r}")
@@ -177,10 +142,12 @@ class Progress(NamedTuple):
 
     @property
     def runs_per_s(self) -> float:
+        """Runs computed per second so far (NaN before any time has passed)."""
         return self.done / self.elapsed_s if self.elapsed_s > 0 else float("nan")
 
     @property
     def remaining_s(self) -> float:
+        """Estimated time to finish the remaining runs, s (NaN before the first run is done)."""
         return (self.total - self.done) / self.runs_per_s if self.done else float("nan")
 
 
@@ -199,8 +166,8 @@ def simulate(setup: kf.AlignSetup, cfg: kf.RunConfig, n_runs: int, *, seed: int 
         execution: chunking and devices (:class:`Execution`).
         progress: called after every chunk with a :class:`Progress`.
         on_block: ``on_block(block_id, partial)`` as each statistics block completes (for
-            checkpointing); ``done_blocks`` maps block ids already finished to their partials
-            (a resumed study skips them).
+            checkpointing).
+        done_blocks: block ids already finished -> their partials (a resumed study skips them).
 
     Returns:
         The study's :class:`Stats`.
@@ -233,9 +200,9 @@ def simulate(setup: kf.AlignSetup, cfg: kf.RunConfig, n_runs: int, *, seed: int 
             progress(Progress(c0 + len(ids), total, time.perf_counter() - t0))
     assert not pending or all(len(p[0]) == 0 for p in pending)
     blocks.update(done_blocks)
-    t_s = np.arange(1, kf.steps(cfg)[2] + 1) / cfg.record_hz
+    t_s = np.arange(1, kf.steps(cfg).n_records + 1) / cfg.record_hz
     shared = (np.asarray(cov.sigma), kf.Health(*(np.asarray(h) for h in cov.health))) if nominal else (None, None)
-    return _stats(t_s, blocks, *shared)
+    return stats_of_blocks(t_s, blocks, *shared)
 
 
 def _flush(pending, blocks, stop, on_block):
@@ -249,140 +216,10 @@ def _flush(pending, blocks, stop, on_block):
         if sel.sum() == len(want):
             order = np.argsort(ids[sel])
             part = {f: v[sel][order] for f, v in data.items()}
-            blocks[int(b)] = _block_partial(want, part)
+            blocks[int(b)] = BlockPartial.of_runs(want, part)
             if on_block is not None:
                 on_block(int(b), blocks[int(b)])
             keep &= ~sel
     return [(ids[keep], {f: v[keep] for f, v in data.items()})] if keep.any() else []
 
 
-def _block_partial(ids, part):
-    p = {"ids": ids, "count": len(ids)}
-    for f in FIELDS:
-        p[f"sum_{f}"] = np.sum(part[f], axis=0)
-        p[f"sumsq_{f}"] = np.sum(part[f] ** 2, axis=0)
-        p[f"final_{f}"] = part[f][:, -1]
-    if "sigma2" in part:
-        p["sigma2"] = np.sum(part["sigma2"], axis=0)
-        for f, v in worst_health(kf.Health(*(part[f"health_{f}"] for f in kf.Health._fields)))._asdict().items():
-            p[f"health_{f}"] = v
-    return p
-
-
-def _stats(t_s, blocks, shared_sigma, shared_health):
-    ids = np.asarray(sorted(blocks))
-    bl = [blocks[b] for b in ids]
-    sig2 = np.stack([b["sigma2"] for b in bl]) if "sigma2" in bl[0] else None
-    block_health = None
-    if shared_health is None:
-        block_health = kf.Health(*(np.stack([b[f"health_{f}"] for b in bl]) for f in kf.Health._fields))
-        shared_health = worst_health(block_health)
-    return Stats(
-        t_s,
-        ids,
-        np.asarray([b["count"] for b in bl]),
-        {f: np.stack([b[f"sum_{f}"] for b in bl]) for f in FIELDS},
-        {f: np.stack([b[f"sumsq_{f}"] for b in bl]) for f in FIELDS},
-        np.concatenate([b["ids"] for b in bl]),
-        {f: np.concatenate([b[f"final_{f}"] for b in bl]) for f in FIELDS},
-        shared_sigma,
-        sig2,
-        shared_health,
-        block_health,
-    )
-
-
-def worst_health(h: kf.Health) -> kf.Health:
-    """Worst over the leading axis: lowest eigenvalue, largest asymmetry, any NaN."""
-    return kf.Health(np.min(h.min_eig, axis=0), np.max(h.sym_err, axis=0), np.any(h.nan, axis=0))
-
-
-def blocks_of(stats: Stats) -> dict:
-    """The block partials of ``stats`` (inverse of the assembly in :func:`simulate`)."""
-    out = {}
-    offs = np.concatenate([[0], np.cumsum(stats.block_count)])
-    for j, b in enumerate(stats.block_ids):
-        p = {"ids": stats.final_ids[offs[j] : offs[j + 1]], "count": int(stats.block_count[j])}
-        for f in FIELDS:
-            p[f"sum_{f}"] = stats.block_sum[f][j]
-            p[f"sumsq_{f}"] = stats.block_sumsq[f][j]
-            p[f"final_{f}"] = stats.final[f][offs[j] : offs[j + 1]]
-        if stats.block_sigma2 is not None:
-            p["sigma2"] = stats.block_sigma2[j]
-            for f in kf.Health._fields:
-                p[f"health_{f}"] = getattr(stats.block_health, f)[j]
-        out[int(b)] = p
-    return out
-
-
-def merge(parts) -> Stats:
-    """Exact union of the Stats of disjoint run ranges of one study."""
-    parts = list(parts)
-    blocks = {}
-    for s in parts:
-        for b, p in blocks_of(s).items():
-            if b in blocks:
-                raise ValueError(f"merge: block {b} (runs {b * BLOCK}..) appears in two parts")
-            blocks[b] = p
-    nominal = parts[0].block_health is None
-    return _stats(parts[0].t_s, blocks, parts[0].filter_sigma, parts[0].health if nominal else None)
-
-
-def summarize(stats: Stats) -> Summary:
-    """Per-record mean, std and RMS from the block sums, added in block order."""
-    n = int(np.sum(stats.block_count))
-    mean, std, rms = {}, {}, {}
-    for f in FIELDS:
-        s1 = _ordered_sum(stats.block_sum[f])
-        s2 = _ordered_sum(stats.block_sumsq[f])
-        mean[f] = s1 / n
-        rms[f] = np.sqrt(s2 / n)
-        std[f] = np.sqrt(np.clip((s2 - n * mean[f] ** 2) / max(n - 1, 1), 0.0, None))
-    if stats.filter_sigma is not None:
-        fs = stats.filter_sigma
-    else:
-        fs = np.sqrt(_ordered_sum(stats.block_sigma2) / n)
-    return Summary(stats.t_s, n, mean, std, rms, fs)
-
-
-def _ordered_sum(a):
-    acc = np.zeros_like(a[0])
-    for x in a:
-        acc = acc + x
-    return acc
-
-
-_Z975 = 1.959963984540054
-
-
-def chi2_quantile(k, z):
-    """Wilson-Hilferty approximation of the chi-square quantile with k dof at normal quantile z."""
-    a = 2.0 / (9.0 * k)
-    return k * (1.0 - a + z * math.sqrt(a)) ** 3
-
-
-def sigma_ci(values, axis=0):
-    """(std, lo, hi): sample sigma (ddof=1) with its 95 % chi-square confidence interval."""
-    x = np.asarray(values)
-    n = x.shape[axis]
-    s = np.std(x, axis=axis, ddof=1)
-    if n < 2:
-        return s, np.full_like(s, np.nan), np.full_like(s, np.nan)
-    k = n - 1
-    return s, s * math.sqrt(k / chi2_quantile(k, _Z975)), s * math.sqrt(k / chi2_quantile(k, -_Z975))
-
-
-def rms_ci(values, axis=0):
-    """(rms, lo, hi) with the 95 % interval of a zero-mean normal's RMS (N dof)."""
-    x = np.asarray(values)
-    n = x.shape[axis]
-    r = np.sqrt(np.mean(x**2, axis=axis))
-    return r, r * math.sqrt(n / chi2_quantile(n, _Z975)), r * math.sqrt(n / chi2_quantile(n, -_Z975))
-
-
-def mean_ci(values, axis=0):
-    x = np.asarray(values)
-    n = x.shape[axis]
-    m = np.mean(x, axis=axis)
-    h = _Z975 * np.std(x, axis=axis, ddof=1) / math.sqrt(n) if n > 1 else np.full_like(m, np.nan)
-    return m, m - h, m + h

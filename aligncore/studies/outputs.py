@@ -11,12 +11,12 @@ from .. import units
 from ..io import imu_files, scheme_files
 from ..io.atomic import atomic_write_bytes, atomic_write_text
 from ..physics import earth, sensor_errors
-from . import consistency, plots
-from . import montecarlo as mc
+from . import consistency, plots, statistics
 from .closed_forms import noise_limit_arcsec
 
 
 def settings_dict(spec, site, tuning: kf.FilterTuning, cfg: kf.RunConfig, runs, seed, chunk_size, n_devices, imu_name):
+    """A study's settings as the JSON-ready dict of summary.json, in edge units (IMU, site, filter, rates, runs, seed)."""
     f = cfg.filter
     return {
         "imu": imu_name,
@@ -41,6 +41,11 @@ def settings_dict(spec, site, tuning: kf.FilterTuning, cfg: kf.RunConfig, runs, 
 
 
 def summary_json(results, settings, noise_limit_arcsec) -> str:
+    """The text of summary.json: per scheme its runs, final figures (arcsec), consistency and health, plus ``settings``.
+
+    ``noise_limit_arcsec`` is the gyrocompassing noise limit each scheme's final yaw sigma is
+    compared with.
+    """
     schemes = {}
     for r in results:
         schemes[r.scheme.name] = {
@@ -63,24 +68,10 @@ def curves_npz(results) -> bytes:
     for i, r in enumerate(results):
         p = f"s{i}_"
         arrays[p + "name"] = np.asarray(r.scheme.name)
-        arrays[p + "t_s"] = r.summary.t_s
-        for f in mc.FIELDS:
-            arrays[p + f"mean_{f}"] = r.summary.mean[f]
-            arrays[p + f"std_{f}"] = r.summary.std[f]
-            arrays[p + f"rms_{f}"] = r.summary.rms[f]
-            arrays[p + f"block_sum_{f}"] = r.stats.block_sum[f]
-            arrays[p + f"block_sumsq_{f}"] = r.stats.block_sumsq[f]
-            arrays[p + f"final_{f}"] = r.stats.final[f]
+        for f in statistics.FIELDS:
+            arrays.update({p + f"mean_{f}": r.summary.mean[f], p + f"std_{f}": r.summary.std[f], p + f"rms_{f}": r.summary.rms[f]})
+        arrays.update(r.stats.to_npz(p))
         arrays[p + "filter_sigma"] = r.summary.filter_sigma
-        arrays[p + "block_ids"] = r.stats.block_ids
-        arrays[p + "block_count"] = r.stats.block_count
-        arrays[p + "final_ids"] = r.stats.final_ids
-        if r.stats.block_sigma2 is not None:
-            arrays[p + "block_sigma2"] = r.stats.block_sigma2
-        for f in kf.Health._fields:
-            arrays[p + f"health_{f}"] = getattr(r.stats.health, f)
-            if r.stats.block_health is not None:
-                arrays[p + f"block_health_{f}"] = getattr(r.stats.block_health, f)
     buf = io.BytesIO()
     np.savez(buf, **arrays)
     return buf.getvalue()
@@ -97,25 +88,13 @@ def read_curves(path):
     i = 0
     while f"s{i}_name" in z:
         try:
-            out[str(z[f"s{i}_name"])] = _stats_from_npz(z, f"s{i}_")
+            out[str(z[f"s{i}_name"])] = statistics.Stats.from_npz(z, f"s{i}_")
         except KeyError as e:
             raise ValueError(f"curves file {str(path)!r}: missing array {e} (not written by this version of aligncore?)") from None
         i += 1
     if not out:
         raise ValueError(f"curves file {str(path)!r}: holds no scheme")
     return out
-
-
-def _stats_from_npz(z, p):
-    sig = z[p + "filter_sigma"]
-    return mc.Stats(
-        z[p + "t_s"], z[p + "block_ids"], z[p + "block_count"],
-        {f: z[p + f"block_sum_{f}"] for f in mc.FIELDS}, {f: z[p + f"block_sumsq_{f}"] for f in mc.FIELDS},
-        z[p + "final_ids"], {f: z[p + f"final_{f}"] for f in mc.FIELDS},
-        None if (p + "block_sigma2") in z else sig, z[p + "block_sigma2"] if (p + "block_sigma2") in z else None,
-        kf.Health(*(z[p + f"health_{f}"] for f in kf.Health._fields)),
-        kf.Health(*(z[p + f"block_health_{f}"] for f in kf.Health._fields)) if (p + "block_health_nan") in z else None,
-    )
 
 
 def write_outputs(out_dir: Path, results, settings, fcfg, figures=True):
@@ -134,12 +113,14 @@ def write_outputs(out_dir: Path, results, settings, fcfg, figures=True):
 
 
 def check_out_dir(path) -> Path:
+    """``path`` as a Path; ValueError if it exists and is not a directory."""
     p = Path(path)
     if p.exists() and not p.is_dir():
         raise ValueError(f"out: {str(p)!r} exists and is not a directory")
     return p
 
 
-def filter_sigma_final(summary: mc.Summary) -> dict:
+def filter_sigma_final(summary: statistics.Summary) -> dict:
+    """The filter's final sigma of phi_E, phi_N, phi_U (arcsec) of ``summary``."""
     s = units.rad_to_arcsec(summary.filter_sigma[-1])
     return {"phi_E": float(s[0]), "phi_N": float(s[1]), "phi_U": float(s[2])}

@@ -29,6 +29,11 @@ SCHEMES = ("static", "two-position", "three-position", "rotation")
 
 
 class Row(NamedTuple):
+    """One error term on one scheme: free-strapdown and filtered attitude errors, arcsec.
+
+    ``sigma_13_u_arcsec`` is the 13-state filter's final sigma of phi_U.
+    """
+
     case: str
     scheme: str
     free_final_arcsec: np.ndarray  # phi E, N, U at the end, free strapdown
@@ -39,6 +44,11 @@ class Row(NamedTuple):
 
 
 def study(cases=None, schemes=SCHEMES, site=None, key=None):
+    """One :class:`Row` per case of ``cases`` (names in CASES; default all) and preset of ``schemes``.
+
+    Each preset runs at its own length with 100 Hz samples, at ``site`` (default the paper's),
+    with the key ``key`` (default ``PRNGKey(0)``).
+    """
     site = earth.site() if site is None else site
     key = jax.random.PRNGKey(0) if key is None else key
     paper = sensor_errors.preset("paper")
@@ -64,6 +74,7 @@ def study(cases=None, schemes=SCHEMES, site=None, key=None):
 
 
 def format_rows(rows) -> str:
+    """The :class:`Row` list ``rows`` as a text table (arcsec)."""
     head = (f"{'error term':<40}{'scheme':<16}{'free phi E/N/U end':>26}{'free ptp U':>11}"
             f"{'12-state phi E/N/U':>26}{'13-state phi E/N/U':>26}{'13 sigma U':>11}")
     lines = [head + "   [arcsec]", "-" * len(head)]

@@ -21,7 +21,7 @@ from aligncore.studies import montecarlo as mc
 from optimize import cli as opt_cli
 
 NAN, INF = float("nan"), float("inf")
-SHORT = scheme.Scheme("short", [scheme.Dwell(10.0), scheme.Rotate("z", math.pi, 5.0), scheme.Dwell(15.0)])
+from conftest import SHORT_SCHEME as SHORT  # noqa: E402
 
 
 def _scheme_toml(tmp_path, body, name="s.toml"):
@@ -35,9 +35,9 @@ TWO = '[[segments]]\nkind = "dwell"\nduration = 295.0\n\n[[segments]]\nkind = "r
 
 LIBRARY = {
     # schemes
-    "negative dwell": (lambda p: scheme.Dwell(-5.0), r"duration: must be > 0, got -5"),
+    "negative dwell": (lambda p: scheme.Dwell(-5.0), r"duration_s: must be > 0, got -5"),
     "zero dwell": (lambda p: scheme.Dwell(0.0), r"duration_s: must be > 0, got 0"),
-    "NaN duration": (lambda p: scheme.Dwell(NAN), r"duration: .*nan"),
+    "NaN duration": (lambda p: scheme.Dwell(NAN), r"duration_s: .*nan"),
     "inf angle": (lambda p: scheme.Rotate("z", INF, 10.0), r"angle_rad: .*inf"),
     "zero-angle rotation": (lambda p: scheme.Rotate("z", 0.0, 10.0), r"angle_rad: a rotation needs a non-zero angle"),
     "ramp longer than half the turn": (lambda p: scheme.Rotate("z", 1.0, 10.0, 6.0), r"ramp_s: must be <= half the duration, 5 s, got 6"),

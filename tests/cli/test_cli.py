@@ -1,22 +1,21 @@
 import json
-import math
 import subprocess
 import sys
 
 import jax
 import numpy as np
 import pytest
+from conftest import LOG_SCHEME, run_cli
 
+from aligncore import cli, units
 from aligncore import filter as kf
-from aligncore import units
-from aligncore.cli import main
 from aligncore.io import log_writers
 from aligncore.physics import frames, scheme, signals
 from aligncore.physics import sensor_errors as se
 
 
 def _run(args, tmp_path):
-    return subprocess.run([sys.executable, "-m", "aligncore.cli", *args], capture_output=True, text=True, cwd=tmp_path, timeout=600)
+    return run_cli(args, tmp_path)
 
 
 @pytest.mark.parametrize(
@@ -75,7 +74,7 @@ def test_compare_writes_summary_curves_and_figures(tmp_path):
 
 
 def test_align_cli_on_a_simulated_log(tmp_path):
-    s = scheme.Scheme("short", [scheme.Dwell(40.0), scheme.Rotate("z", math.pi, 10.0), scheme.Dwell(70.0)])
+    s = LOG_SCHEME
     setup = kf.make_setup(s, se.preset("paper"), body_euler_rad=(0.001, -0.002, 0.6))
     cfg = kf.RunConfig(time_s=120.0)
     dth, dv = kf.measurements(setup, jax.random.PRNGKey(5), cfg)
@@ -101,7 +100,7 @@ def test_align_cli_on_a_simulated_log(tmp_path):
 def test_align_cli_auto_tuning_on_a_swaying_base(tmp_path):
     """A base whose velocity is white with 3 mm/s: the given default R draws the NIS warning,
     --tuning auto finds the sway and writes its passes into summary.json."""
-    s = scheme.Scheme("short", [scheme.Dwell(40.0), scheme.Rotate("z", math.pi, 10.0), scheme.Dwell(70.0)])
+    s = LOG_SCHEME
     setup = kf.make_setup(s, se.preset("paper"))
     dth, dv = kf.measurements(setup, jax.random.PRNGKey(5), kf.RunConfig(time_s=120.0))
     t = np.arange(1, 12001) * 0.01
@@ -130,11 +129,11 @@ def test_installed_executable_and_module_find_the_optimize_command():
         r = subprocess.run(argv, capture_output=True, text=True, timeout=120)
         assert r.returncode == 0, (argv, r.stderr)
         assert "--objective" in r.stdout and "--initial-velocity-sigma" in r.stdout
-    assert "optimize" not in main.build_parser(extra_commands=()).format_help()
+    assert "optimize" not in cli.build_parser(extra_commands=()).format_help()
 
 
 def test_parser_lists_the_subcommands():
-    text = main.build_parser().format_help()
+    text = cli.build_parser().format_help()
     for sub in ("compare", "align", "simulate"):
         assert sub in text
 

@@ -30,11 +30,7 @@ import pytest  # noqa: E402
 
 from aligncore import filter as kf  # noqa: E402
 from aligncore import units  # noqa: E402
-from aligncore.physics import (
-    earth,  # noqa: E402
-    frames,  # noqa: E402
-    sensor_errors,  # noqa: E402
-)
+from aligncore.physics import earth, frames, sensor_errors  # noqa: E402
 
 
 def _root():

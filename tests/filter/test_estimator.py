@@ -19,6 +19,7 @@ from aligncore import units
 from aligncore.physics import earth, frames, scheme, signals
 from aligncore.physics import sensor_errors as se
 from aligncore.studies import montecarlo as mc
+from aligncore.studies import statistics
 
 SITE = earth.site()
 PAPER = se.preset("paper")
@@ -150,7 +151,7 @@ def test_computed_covariance_monte_carlo_has_no_heading_bias():
     cfg = kf.RunConfig(filter=kf.FilterConfig(covariance="computed", update_hz=1.0))
     stats = mc.simulate(setup, cfg, 200, seed=3)
     phi_u = ARCSEC(stats.final["phi"][:, 2])
-    m, lo, hi = mc.mean_ci(phi_u)
+    m, lo, hi = statistics.mean_ci(phi_u)
     assert lo < 0.0 < hi, (m, lo, hi)
     assert 10.0 < np.std(phi_u) < 30.0
 

@@ -25,7 +25,7 @@ def test_paper_state_vector_and_augmentations_by_configuration():
     (dict(gyro_sf_axes="zz"), "filter.gyro_sf_axes"),
     (dict(gyro_sf_axes="w"), "filter.gyro_sf_axes"),
     (dict(covariance="shared"), "filter.covariance: must be one of nominal, computed; got 'shared'"),
-    (dict(update_hz=0.0), "filter.update_hz: must be > 0, got 0.0"),
+    (dict(update_hz=0.0), "filter.update_hz: must be > 0, got 0"),
 ])
 def test_bad_filter_config(bad, msg):
     with pytest.raises(ValueError) as e:

@@ -9,12 +9,13 @@ import time
 
 import numpy as np
 import pytest
+from conftest import run_cli
 
 ARGS = ["compare", "--runs", "300", "--time", "300", "--schemes", "static", "--chunk", "100", "--no-figures"]
 
 
 def _cli(args, cwd, **kw):
-    return subprocess.run([sys.executable, "-m", "aligncore.cli", *args], capture_output=True, text=True, cwd=cwd, timeout=600, **kw)
+    return run_cli(args, cwd, **kw)
 
 
 @pytest.mark.slow

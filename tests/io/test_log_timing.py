@@ -18,9 +18,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from aligncore import cli, units
 from aligncore import filter as kf
-from aligncore import units
-from aligncore.cli import main
 from aligncore.io import log_writers, logs
 from aligncore.physics import earth, frames, scheme, signals
 
@@ -63,7 +62,7 @@ def _log_arrays(fs, jitter_s=JITTER_S, seed=0):
 
 
 def _align(path, out, *extra):
-    rc = main.main(["align", str(path), f"--initial-attitude={_start_deg()}", "--out", str(out), *extra])
+    rc = cli.main(["align", str(path), f"--initial-attitude={_start_deg()}", "--out", str(out), *extra])
     assert rc == 0
     return json.loads((out / "summary.json").read_text())
 
@@ -127,7 +126,7 @@ def _cli_refuses(argv, tmp_path, capsys, *parts):
     out = tmp_path / "out"
     out.mkdir(exist_ok=True)
     (out / "summary.json").write_text("earlier result")
-    rc = main.main([*argv, "--out", str(out)])
+    rc = cli.main([*argv, "--out", str(out)])
     err = capsys.readouterr().err
     assert rc == 2, err
     lines = err.strip().splitlines()

@@ -45,10 +45,7 @@ import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 from jax import lax  # noqa: E402
 
-from aligncore.physics import (
-    earth,  # noqa: E402
-    strapdown,  # noqa: E402
-)
+from aligncore.physics import earth, strapdown  # noqa: E402
 
 SITE = earth.site()  # 34.2 N, 108.9 E, 400 m
 LAT = float(SITE.lat_rad)

@@ -6,7 +6,7 @@ import pytest
 from aligncore import filter as kf
 from aligncore.physics import scheme
 from aligncore.physics import sensor_errors as se
-from aligncore.studies import consistency
+from aligncore.studies import consistency, statistics
 from aligncore.studies import covariance_analysis as cv
 from aligncore.studies import montecarlo as mc
 
@@ -39,7 +39,7 @@ def test_matched_truth_is_consistent_over_1000_runs():
     setup = kf.make_setup(scheme.preset("three-position", 300.0), spec, tuning=tuning)
     cfg = kf.RunConfig(filter=FCFG, time_s=300.0, random_start=True, measurement_noise=True)
     stats = mc.simulate(setup, cfg, 1000, seed=1)
-    rep = consistency.report(mc.summarize(stats), kf.n_states(FCFG))
+    rep = consistency.report(statistics.summarize(stats), kf.n_states(FCFG))
     for label, r in rep.items():
         assert r["fraction_inside"] >= 0.90, (label, r)
     assert consistency.health_report(stats.health)["positive_definite"]
@@ -53,7 +53,7 @@ def test_paper_truth_inconsistency_matches_the_true_error_covariance():
     100x the filter's variance (0.2")."""
     setup = kf.make_setup(scheme.preset("three-position"), se.preset("paper"))
     cfg = kf.RunConfig(filter=FCFG)
-    summ = mc.summarize(mc.simulate(setup, cfg, 500, seed=2))
+    summ = statistics.summarize(mc.simulate(setup, cfg, 500, seed=2))
     a = cv.analyse(setup, cfg)
     measured = (summ.rms["error"][-1, :3] / summ.filter_sigma[-1, :3]) ** 2  # per-axis NEES, 1 dof
     predicted = (np.asarray(cv.rms(a))[-1, :3] / np.asarray(a.filter_sigma)[-1, :3]) ** 2

@@ -11,6 +11,7 @@ from aligncore.physics import scheme
 from aligncore.physics import sensor_errors as se
 from aligncore.studies import covariance_analysis as cv
 from aligncore.studies import montecarlo as mc
+from aligncore.studies import statistics
 
 PAPER = se.preset("paper")
 SHORT = scheme.Scheme("short", [scheme.Dwell(40.0), scheme.Rotate("z", math.pi, 10.0), scheme.Dwell(70.0)])
@@ -42,7 +43,7 @@ def test_true_error_prediction_matches_monte_carlo(short_analysis):
     stats = mc.simulate(setup, CFG, 400, seed=11)
     phi = stats.final["phi"]
     pred = np.asarray(cv.rms(a)[-1, :3])
-    r, lo, hi = mc.rms_ci(phi)
+    r, lo, hi = statistics.rms_ci(phi)
     for i in range(3):
         assert lo[i] < pred[i] < hi[i], (i, units.rad_to_arcsec(pred[i]), units.rad_to_arcsec(lo[i]), units.rad_to_arcsec(hi[i]))
 

@@ -5,12 +5,13 @@ import numpy as np
 import pytest
 
 from aligncore import filter as kf
-from aligncore.physics import scheme
 from aligncore.physics import sensor_errors as se
 from aligncore.studies import montecarlo as mc
+from aligncore.studies import statistics
 
 PAPER = se.preset("paper")
-SHORT = scheme.Scheme("short", [scheme.Dwell(10.0), scheme.Rotate("z", math.pi, 5.0), scheme.Dwell(15.0)])
+from conftest import SHORT_SCHEME as SHORT  # noqa: E402
+
 CFG = kf.RunConfig(time_s=30.0)
 
 
@@ -26,7 +27,7 @@ def reference(setup):
 
 def _same(a, b):
     return all(np.array_equal(a.final[f], b.final[f]) and np.array_equal(a.block_sum[f], b.block_sum[f])
-               and np.array_equal(a.block_sumsq[f], b.block_sumsq[f]) for f in mc.FIELDS)
+               and np.array_equal(a.block_sumsq[f], b.block_sumsq[f]) for f in statistics.FIELDS)
 
 
 @pytest.mark.parametrize("chunk,devices", [(1, 1), (7, 1), (1000, 2), (7, 2)])
@@ -41,14 +42,14 @@ def test_run_i_is_identical_for_any_chunk_size_and_device_count(setup, reference
 def test_run_ranges_merge_into_the_single_process_result(setup, reference):
     parts = [mc.simulate(setup, CFG, 120, seed=3, run_range=(100, 120), execution=mc.Execution(9)),
              mc.simulate(setup, CFG, 120, seed=3, run_range=(0, 100), execution=mc.Execution(64))]
-    merged = mc.merge(parts)
+    merged = statistics.merge(parts)
     assert _same(reference, merged)
-    for f in mc.FIELDS:
-        np.testing.assert_array_equal(mc.summarize(merged).std[f], mc.summarize(reference).std[f])
+    for f in statistics.FIELDS:
+        np.testing.assert_array_equal(statistics.summarize(merged).std[f], statistics.summarize(reference).std[f])
     with pytest.raises(ValueError, match="run_range: 50:120 must start and end on a multiple of 100"):
         mc.simulate(setup, CFG, 120, seed=3, run_range=(50, 120))
     with pytest.raises(ValueError, match="appears in two parts"):
-        mc.merge([parts[0], parts[0]])
+        statistics.merge([parts[0], parts[0]])
 
 
 def test_a_different_seed_gives_different_runs(setup, reference):
@@ -58,8 +59,8 @@ def test_a_different_seed_gives_different_runs(setup, reference):
 
 def test_summary_statistics_equal_direct_numpy(setup, reference):
     out = mc.run_chunk(setup, CFG, kf.nominal_covariance(setup, CFG), 3, np.arange(120))
-    s = mc.summarize(reference)
-    for f in mc.FIELDS:
+    s = statistics.summarize(reference)
+    for f in statistics.FIELDS:
         np.testing.assert_allclose(s.mean[f], out[f].mean(0), rtol=1e-10, atol=1e-18)
         np.testing.assert_allclose(s.std[f], out[f].std(0, ddof=1), rtol=1e-6, atol=1e-15)
         np.testing.assert_allclose(s.rms[f], np.sqrt((out[f] ** 2).mean(0)), rtol=1e-10, atol=1e-18)
@@ -70,11 +71,11 @@ def test_shared_and_per_run_covariance_give_the_same_statistics(setup):
     cfg_c = CFG._replace(filter=kf.FilterConfig(covariance="computed"))
     a = mc.simulate(setup, CFG, 200, seed=1)
     b = mc.simulate(setup, cfg_c, 200, seed=1)
-    sa, _, _ = mc.sigma_ci(a.final["euler"])
-    sb, _, _ = mc.sigma_ci(b.final["euler"])
+    sa, _, _ = statistics.sigma_ci(a.final["euler"])
+    sb, _, _ = statistics.sigma_ci(b.final["euler"])
     # same keys, same noise: far closer than the Monte Carlo error (+-10 % at N = 200)
     np.testing.assert_allclose(sa / sb, 1.0, atol=0.05)
-    np.testing.assert_allclose(mc.summarize(a).filter_sigma[-1, :3] / mc.summarize(b).filter_sigma[-1, :3], 1.0, atol=0.05)
+    np.testing.assert_allclose(statistics.summarize(a).filter_sigma[-1, :3] / statistics.summarize(b).filter_sigma[-1, :3], 1.0, atol=0.05)
 
 
 def _shapes(jaxpr, out):
@@ -107,10 +108,10 @@ def test_nominal_mode_keeps_the_covariance_out_of_the_runs(setup):
 
 def test_confidence_intervals():
     # Wilson-Hilferty against tabulated chi-square quantiles (99 dof): 73.361, 128.422
-    assert mc.chi2_quantile(99, -1.959963984540054) == pytest.approx(73.361, rel=1e-3)
-    assert mc.chi2_quantile(99, 1.959963984540054) == pytest.approx(128.422, rel=1e-3)
+    assert statistics.chi2_quantile(99, -1.959963984540054) == pytest.approx(73.361, rel=1e-3)
+    assert statistics.chi2_quantile(99, 1.959963984540054) == pytest.approx(128.422, rel=1e-3)
     x = np.random.default_rng(0).normal(0, 2.0, size=(4000, 1))
-    s, lo, hi = mc.sigma_ci(x)
+    s, lo, hi = statistics.sigma_ci(x)
     assert lo[0] < 2.0 < hi[0] and (hi[0] - lo[0]) / s[0] == pytest.approx(2 * 1.96 / math.sqrt(2 * 3999), rel=0.02)
 
 

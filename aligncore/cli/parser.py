@@ -2,7 +2,12 @@
 
 import sys
 
-from .args import Parser, add_filter, add_rate_limit, add_site
+from .. import filter as kf
+from ..io.logs import GAP_MODES
+from ..studies import compare as compare_mod
+from ..studies import free_inertial, log_alignment, single_errors
+from ..studies import montecarlo as mc
+from .args import Parser, add_filter, add_rate_limit, add_site, api_default
 from .commands import cmd_align, cmd_compare, cmd_merge, cmd_simulate, cmd_single_errors
 
 #: Entry-point group through which packages on top of aligncore add subcommands: each entry
@@ -18,21 +23,25 @@ def installed_commands():
 
 
 def build_parser(extra_commands=None):
-    """The CLI parser: aligncore's subcommands plus ``extra_commands`` (default: the
-    installed entry points, :func:`installed_commands`)."""
+    """The CLI parser: aligncore's subcommands plus ``extra_commands``.
+
+    ``extra_commands`` are ``add_command(subparsers)`` functions; the default is the installed
+    entry points (:func:`installed_commands`).
+    """
+    _runs = api_default(compare_mod.compare, "runs")
     p = Parser(prog="aligncore", description="Command-line front end: ``aligncore SUBCOMMAND``.")
     sub = p.add_subparsers(dest="command", required=True)
 
     c = sub.add_parser("compare", help="Monte Carlo comparison of alignment schemes (the main job)")
-    c.add_argument("--schemes", default="two-position,rotation,three-position", help="comma-separated presets or scheme TOML files")
-    c.add_argument("--runs", default="500", help="Monte Carlo runs per scheme (default 500)")
-    c.add_argument("--seed", type=int, default=0)
-    c.add_argument("--imu", default="paper", help="IMU preset (paper, ideal) or IMU TOML file")
+    c.add_argument("--schemes", default=",".join(compare_mod.DEFAULT_SCHEMES), help="comma-separated presets or scheme TOML files")
+    c.add_argument("--runs", default=str(_runs), help=f"Monte Carlo runs per scheme (default {_runs})")
+    c.add_argument("--seed", type=int, default=api_default(compare_mod.compare, "seed"))
+    c.add_argument("--imu", default=api_default(compare_mod.compare, "imu"), help="IMU preset (paper, ideal) or IMU TOML file")
     c.add_argument("--time", type=float, default=None, help="alignment time, s (presets are scaled; files must match)")
-    c.add_argument("--rate", type=float, default=100.0, help="IMU sample rate, Hz")
-    c.add_argument("--covariance", default="nominal", choices=("nominal", "computed"), help="shared nominal covariance (fast) or per run")
-    c.add_argument("--chunk", type=int, default=1000, help="runs per chunk (bounds memory)")
-    c.add_argument("--devices", type=int, default=1, help="local devices to shard the runs over (CPU: emulated devices)")
+    c.add_argument("--rate", type=float, default=api_default(compare_mod.compare, "fs_hz"), help="IMU sample rate, Hz")
+    c.add_argument("--covariance", default=kf.FilterConfig().covariance, choices=kf.COVARIANCE_MODES, help="shared nominal covariance (fast) or per run")
+    c.add_argument("--chunk", type=int, default=mc.Execution().chunk_size, help="runs per chunk (bounds memory; progress is reported per chunk)")
+    c.add_argument("--devices", type=int, default=mc.Execution().n_devices, help="local devices to shard the runs over (CPU: emulated devices)")
     c.add_argument("--run-range", default=None, help="START:STOP subset of run ids (multiples of 100) for split studies")
     c.add_argument("--no-figures", action="store_true")
     c.add_argument("--resume", action="store_true", help="continue an interrupted study from its finished blocks in OUT/.partial")
@@ -46,15 +55,15 @@ def build_parser(extra_commands=None):
     a.add_argument("log")
     a.add_argument("--initial-attitude", default=None, help="pitch,roll,yaw at the start, deg")
     a.add_argument("--coarse", action="store_true", help="analytic coarse alignment over the first --coarse-window s")
-    a.add_argument("--coarse-window", type=float, default=60.0, help="s (default 60)")
-    a.add_argument("--imu", default="paper", help="the IMU spec the filter assumes")
+    a.add_argument("--coarse-window", type=float, default=log_alignment.DEFAULT_COARSE_WINDOW_S, help=f"s (default {log_alignment.DEFAULT_COARSE_WINDOW_S:g})")
+    a.add_argument("--imu", default=api_default(log_alignment.align_log, "imu"), help="the IMU spec the filter assumes")
     a.add_argument("--out", default="out/align")
-    a.add_argument("--gaps", default="refuse", choices=("refuse", "first-segment"),
+    a.add_argument("--gaps", default=api_default(log_alignment.align_log, "gaps"), choices=GAP_MODES,
                    help="a gap or timing fault in the log's time stamps (beyond 10%% jitter): refuse it (default) "
                         "or align only the rows before the first one (reported in summary.json)")
-    a.add_argument("--tuning", default="given", choices=("given", "auto"),
+    a.add_argument("--tuning", default=api_default(log_alignment.align_log, "tuning"), choices=log_alignment.TUNING_MODES,
                    help="velocity noise as given by --velocity-noise (default) or estimated from the log's innovations")
-    a.add_argument("--record-hz", type=float, default=1.0,
+    a.add_argument("--record-hz", type=float, default=api_default(log_alignment.align_log, "record_hz"),
                    help="rows of attitude.csv per second (default 1; a whole fraction of --update-hz), plus the final step")
     add_site(a)
     add_filter(a)
@@ -62,7 +71,7 @@ def build_parser(extra_commands=None):
 
     se_ = sub.add_parser("single-errors", help="the paper's Section 3.1: one error term at a time, free and filtered")
     se_.add_argument("--case", default=None, help="substring of a case name (default: all)")
-    se_.add_argument("--schemes", default="static,two-position,three-position,rotation")
+    se_.add_argument("--schemes", default=",".join(single_errors.SCHEMES))
     add_site(se_)
     se_.set_defaults(func=cmd_single_errors)
 
@@ -74,10 +83,10 @@ def build_parser(extra_commands=None):
 
     s = sub.add_parser("simulate", help="one free-inertial run through a scheme, with a printed summary")
     s.add_argument("--scheme", default="three-position", help="preset name or scheme TOML file")
-    s.add_argument("--imu", default="paper", help="IMU preset (paper, ideal) or IMU TOML file")
+    s.add_argument("--imu", default=api_default(free_inertial.free_inertial, "imu"), help="IMU preset (paper, ideal) or IMU TOML file")
     s.add_argument("--attitude", default="0,0,0", help="body pitch,roll,yaw in deg")
-    s.add_argument("--rate", type=float, default=100.0, help="IMU sample rate, Hz")
-    s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--rate", type=float, default=api_default(free_inertial.free_inertial, "fs_hz"), help="IMU sample rate, Hz")
+    s.add_argument("--seed", type=int, default=api_default(free_inertial.free_inertial, "seed"))
     add_rate_limit(s)
     add_site(s)
     s.set_defaults(func=cmd_simulate)
