@@ -1,1 +1,72 @@
-"""Gradient-based design of alignment schemes on top of aligncore (aligncore never imports it)."""
+"""Gradient-based design of alignment schemes on top of aligncore (aligncore never imports it).
+
+The public API, re-exported here (``import optimize``; ``optimize.optimize_scheme(...)``):
+
+* :func:`optimize_scheme` designs a scheme and returns a :class:`Design` (``.save(out_dir)``).
+* :class:`Template` and :class:`Params`: a scheme family and its unconstrained variables
+  (:mod:`optimize.parametrize`).
+* :class:`Problem`: what an objective needs besides the variables (:mod:`optimize.objectives`).
+* :class:`Iterate`, :class:`Optimum`, :func:`minimize` and :class:`DesignError`: the optimiser
+  and its failure policy (:mod:`optimize.design`).
+
+Example:
+    >>> import optimize
+    >>> optimize.Template(axes=("z", "z")).positions
+    3
+"""
+
+from .api import FILES as FILES
+from .api import PRESETS as PRESETS
+from .api import Design as Design
+from .api import optimize_scheme as optimize_scheme
+from .design import INTERRUPTED as INTERRUPTED
+from .design import ITERATIONS_EXHAUSTED as ITERATIONS_EXHAUSTED
+from .design import DesignError as DesignError
+from .design import Iterate as Iterate
+from .design import Optimum as Optimum
+from .design import minimize as minimize
+from .design import non_finite_at as non_finite_at
+from .objectives import Problem as Problem
+from .objectives import anytime as anytime
+from .objectives import anytime_of_sigma as anytime_of_sigma
+from .objectives import filter_sigma as filter_sigma
+from .objectives import final as final
+from .objectives import final_of_sigma as final_of_sigma
+from .objectives import sigma_objective as sigma_objective
+from .parametrize import Params as Params
+from .parametrize import Template as Template
+from .parametrize import angles as angles
+from .parametrize import check_template as check_template
+from .parametrize import dwells as dwells
+from .parametrize import from_scheme as from_scheme
+from .parametrize import rotation_durations as rotation_durations
+from .parametrize import to_scheme as to_scheme
+
+__all__ = [
+    "FILES",
+    "INTERRUPTED",
+    "ITERATIONS_EXHAUSTED",
+    "PRESETS",
+    "Design",
+    "DesignError",
+    "Iterate",
+    "Optimum",
+    "Params",
+    "Problem",
+    "Template",
+    "angles",
+    "anytime",
+    "anytime_of_sigma",
+    "dwells",
+    "filter_sigma",
+    "final",
+    "from_scheme",
+    "rotation_durations",
+    "to_scheme",
+    "check_template",
+    "final_of_sigma",
+    "minimize",
+    "non_finite_at",
+    "optimize_scheme",
+    "sigma_objective",
+]

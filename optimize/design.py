@@ -1,21 +1,88 @@
-"""Gradient-based scheme design with optax: jit-compiled steps, every iterate logged in
-physical units, best feasible iterate kept."""
+"""Gradient-based scheme design with optax, and the reason the optimiser stopped.
+
+The steps are jit-compiled, every iterate is logged in physical units and the best finite
+iterate is kept.
+
+:func:`minimize` is the optimiser (it returns an :class:`Optimum` with its stop reason);
+:func:`optimize` is its older two-value form. Stop reasons:
+
+* ``"iterations exhausted"``: every requested iteration ran;
+* ``"non-finite objective at iteration k"``: iterate k's objective was NaN or infinite; it is
+  dropped and the best finite iterate is kept;
+* ``"interrupted"``: a KeyboardInterrupt arrived after the start was evaluated; the best
+  iterate so far is kept.
+
+With ``on_failure="raise"`` the last two raise instead (:class:`DesignError`, or the
+KeyboardInterrupt itself).
+"""
 
 import json
 import time
-from typing import Callable, NamedTuple
+from collections.abc import Callable
+from typing import NamedTuple
 
 import jax
 import numpy as np
 import optax
 
-from aligncore import units
+from aligncore import units, validate
 from aligncore.io import scheme_files
 
 from . import parametrize
 
+METHODS = ("lbfgs", "adam")
+ON_FAILURE = ("stop", "raise")
+ITERATIONS_EXHAUSTED = "iterations exhausted"
+INTERRUPTED = "interrupted"
+
+
+def non_finite_at(iteration: int) -> str:
+    """The stop reason of a non-finite objective at iterate ``iteration``.
+
+    Args:
+        iteration: the iterate whose objective was NaN or infinite (1 = the first step).
+
+    Returns:
+        ``"non-finite objective at iteration k"``.
+
+    Example:
+        >>> non_finite_at(3)
+        'non-finite objective at iteration 3'
+    """
+    return f"non-finite objective at iteration {iteration}"
+
+
+class DesignError(ValueError):
+    """A design that failed.
+
+    Raised for a non-finite objective (at the start, or later with ``on_failure="raise"``) or
+    an unhealthy covariance of the best design (with ``on_failure="raise"``).
+
+    Attributes:
+        stop_reason: the reason, in the words of the stop reasons (e.g. ``"non-finite
+            objective at iteration 4"``).
+        history: the finite iterates (:class:`Iterate`) computed before the failure.
+    """
+
+    def __init__(self, message: str, stop_reason: str = "", history: tuple = ()):
+        """Make the error of ``message``, with its stop reason and the finite iterates so far."""
+        super().__init__(message)
+        self.stop_reason = stop_reason
+        self.history = tuple(history)
+
 
 class Iterate(NamedTuple):
+    """One iterate of a design, in physical units.
+
+    Attributes:
+        iteration: 0 for the start, then 1, 2, ...
+        objective_arcsec: the objective, arcsec.
+        dwells_s: the dwell durations, s (rounded to 1 ms).
+        angles_deg: the turn angles, deg (rounded to 1e-3 deg).
+        turn_durations_s: the turn durations, s (rounded to 1 ms).
+        elapsed_s: wall time since the first step started, s.
+    """
+
     iteration: int
     objective_arcsec: float
     dwells_s: list
@@ -24,27 +91,116 @@ class Iterate(NamedTuple):
     elapsed_s: float
 
 
+class Optimum(NamedTuple):
+    """What :func:`minimize` found.
+
+    Attributes:
+        params: the variables of the best finite iterate (:class:`~optimize.parametrize.Params`).
+        history: every finite iterate (:class:`Iterate`), the start first.
+        stop_reason: why the optimiser stopped (see the module's docstring).
+    """
+
+    params: parametrize.Params
+    history: tuple
+    stop_reason: str
+
+    @property
+    def best(self) -> Iterate:
+        """The iterate of :attr:`params` (the lowest objective; the earliest of equal ones)."""
+        return min(self.history, key=lambda h: h.objective_arcsec)
+
+
 def describe(t: parametrize.Template, p: parametrize.Params, it, value, elapsed) -> Iterate:
+    """The :class:`Iterate` of variables ``p``.
+
+    Args:
+        t: the template.
+        p: the variables.
+        it: the iteration number.
+        value: the objective, arcsec.
+        elapsed: wall time, s.
+
+    Returns:
+        The iterate, with durations and angles in s and deg.
+
+    Example:
+        >>> from optimize import parametrize as pz
+        >>> import jax.numpy as jnp
+        >>> t = pz.Template(axes=("z",), total_s=100.0)
+        >>> describe(t, pz.Params(jnp.zeros(2), jnp.zeros(1)), 0, 12.5, 0.0).dwells_s
+        [49.0, 49.0]
+    """
     ang = parametrize.angles(t, p)
     return Iterate(it, float(value), np.asarray(parametrize.dwells(t, p)).round(3).tolist(),
                    np.asarray(units.rad_to_deg(ang)).round(3).tolist(),
                    np.asarray(parametrize.rotation_durations(t, ang)).round(3).tolist(), elapsed)
 
 
-def optimize(objective: Callable, template: parametrize.Template, params0: parametrize.Params, method="lbfgs",
-             iterations=40, learning_rate=0.05, log: Callable[[Iterate], None] | None = None):
-    """Minimise ``objective(params)`` (arcsec). Returns (best params, list of Iterate).
+def check_options(method, iterations, learning_rate, on_failure):
+    """Validated optimiser options (ValueError naming the field and the value).
+
+    Args:
+        method: ``"lbfgs"`` or ``"adam"``.
+        iterations: whole number >= 1.
+        learning_rate: adam's step size (> 0, finite).
+        on_failure: ``"stop"`` or ``"raise"``.
+
+    Returns:
+        ``(method, iterations, learning_rate, on_failure)``, the learning rate as a float.
+
+    Example:
+        >>> check_options("adam", 0, 0.1, "stop")
+        Traceback (most recent call last):
+        ValueError: iterations: must be a whole number >= 1, got 0
+    """
+    validate.one_of("method", method, METHODS)
+    if isinstance(iterations, bool) or not isinstance(iterations, (int, np.integer)) or iterations < 1:
+        raise ValueError(f"iterations: must be a whole number >= 1, got {iterations!r}")
+    learning_rate = validate.positive("learning_rate", learning_rate)
+    validate.one_of("on_failure", on_failure, ON_FAILURE)
+    return method, int(iterations), learning_rate, on_failure
+
+
+def minimize(objective: Callable, template: parametrize.Template, params0: parametrize.Params, *, method: str = "lbfgs",
+             iterations: int = 40, learning_rate: float = 0.05, log: Callable[[Iterate], None] | None = None,
+             on_failure: str = "stop") -> Optimum:
+    """Minimise ``objective(params)`` (arcsec) from ``params0``.
 
     method "adam": optax.adam on the unconstrained variables (every iterate feasible by the
     parametrisation); "lbfgs": optax.lbfgs with its zoom line search.
+
+    Args:
+        objective: differentiable function of :class:`~optimize.parametrize.Params`, arcsec.
+        template: the template of the variables (to describe the iterates).
+        params0: the start.
+        method: ``"lbfgs"`` or ``"adam"``.
+        iterations: the number of optimiser steps (>= 1).
+        learning_rate: adam's step size (unused by lbfgs).
+        log: called with each finite :class:`Iterate` as it is computed, the start first.
+        on_failure: ``"stop"``: a non-finite objective or a KeyboardInterrupt stops the
+            optimiser, which returns the best finite iterate so far and the stop reason;
+            ``"raise"``: the former raises :class:`DesignError`, the latter propagates.
+
+    Returns:
+        An :class:`Optimum`: the best variables, the history and the stop reason.
+
+    Raises:
+        DesignError: the start's objective is not finite (in either mode), or a later one
+            with ``on_failure="raise"``.
+        ValueError: an option is not valid.
+
+    Example:
+        >>> import jax.numpy as jnp
+        >>> from optimize import parametrize as pz
+        >>> t = pz.Template(axes=("z",), total_s=100.0)
+        >>> bowl = lambda p: jnp.sum((p.dwell_logits - jnp.array([0.5, -0.5])) ** 2) + jnp.sum(p.angle_raw ** 2)
+        >>> res = minimize(bowl, t, pz.Params(jnp.zeros(2), jnp.ones(1)), iterations=3)
+        >>> res.stop_reason, len(res.history), res.best.objective_arcsec < 1e-6
+        ('iterations exhausted', 4, True)
     """
+    method, iterations, learning_rate, on_failure = check_options(method, iterations, learning_rate, on_failure)
     value_and_grad = jax.jit(jax.value_and_grad(objective))
-    if method == "adam":
-        opt = optax.adam(learning_rate)
-    elif method == "lbfgs":
-        opt = optax.lbfgs()
-    else:
-        raise ValueError(f"method: must be one of adam, lbfgs; got {method!r}")
+    opt = optax.adam(learning_rate) if method == "adam" else optax.lbfgs()
     state = opt.init(params0)
 
     @jax.jit
@@ -59,33 +215,65 @@ def optimize(objective: Callable, template: parametrize.Template, params0: param
 
     history = []
     best_p, best_v = params0, float(value_and_grad(params0)[0])
+    if not np.isfinite(best_v):
+        raise DesignError(f"objective: non-finite ({best_v}) at the start (iteration 0); nothing to design from",
+                          non_finite_at(0))
     p = params0
     t0 = time.perf_counter()
     it0 = describe(template, params0, 0, best_v, 0.0)
     history.append(it0)
     if log:
         log(it0)
-    for i in range(1, iterations + 1):
-        p_new, state, v_prev = step(p, state)
-        v = float(value_and_grad(p_new)[0]) if method == "adam" else float(objective(p_new))
-        if not np.isfinite(v):
-            break
-        p = p_new
-        it = describe(template, p, i, v, time.perf_counter() - t0)
-        history.append(it)
-        if log:
-            log(it)
-        if v < best_v:
-            best_p, best_v = p, v
-    return best_p, history
+    reason = ITERATIONS_EXHAUSTED
+    try:
+        for i in range(1, iterations + 1):
+            p_new, state, _ = step(p, state)
+            v = float(value_and_grad(p_new)[0]) if method == "adam" else float(objective(p_new))
+            if not np.isfinite(v):
+                reason = non_finite_at(i)
+                if on_failure == "raise":
+                    b = min(history, key=lambda h: h.objective_arcsec)
+                    raise DesignError(f"objective: non-finite ({v}) at iteration {i}; the best finite iterate was "
+                                      f"iteration {b.iteration} ({b.objective_arcsec:.3f} arcsec)", reason, history)
+                break
+            p = p_new
+            it = describe(template, p, i, v, time.perf_counter() - t0)
+            history.append(it)
+            if v < best_v:
+                best_p, best_v = p, v
+            if log:
+                log(it)
+    except KeyboardInterrupt:
+        if on_failure == "raise":
+            raise
+        reason = INTERRUPTED
+    return Optimum(best_p, tuple(history), reason)
 
 
-def report(template, history, best_scheme, preset_objectives, objective_name, settings) -> str:
+def report(template, history, best_scheme, preset_objectives, objective_name, settings, stop_reason=None) -> str:
+    """The text of report.json.
+
+    It holds the best iterate, its scheme, the template, the presets' objectives, the history
+    and the settings.
+
+    Args:
+        template: the :class:`~optimize.parametrize.Template`.
+        history: the iterates (:class:`Iterate`).
+        best_scheme: the designed :class:`~aligncore.physics.scheme.Scheme`.
+        preset_objectives: preset name -> objective, arcsec.
+        objective_name: ``"final"``, ``"anytime"`` or a custom objective's name.
+        settings: JSON-ready settings.
+        stop_reason: why the optimiser stopped (written after ``best_iteration``; left out when None).
+
+    Returns:
+        The JSON text, indented, with a final newline.
+    """
     best = min(history, key=lambda h: h.objective_arcsec)
+    head = {"objective": objective_name, "best_objective_arcsec": best.objective_arcsec, "best_iteration": best.iteration}
+    if stop_reason is not None:
+        head["stop_reason"] = stop_reason
     return json.dumps({
-        "objective": objective_name,
-        "best_objective_arcsec": best.objective_arcsec,
-        "best_iteration": best.iteration,
+        **head,
         "scheme": scheme_files.to_dict(best_scheme),
         "template": {"axes": list(template.axes), "total_time_s": template.total_s,
                      "rate_limit_dps": units.rad_to_deg(template.rate_limit_radps), "min_dwell_s": template.min_dwell_s,

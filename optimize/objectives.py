@@ -1,19 +1,39 @@
-"""Objectives for scheme design, in arcsec, from the filter's own covariance (fast) or
-the true-error covariance analysis (slow, with every unmodelled error term)."""
+"""Objectives for scheme design, in arcsec.
 
+They come from the filter's own covariance (fast) or the true-error covariance analysis
+(slow, with every unmodelled error term).
+
+An objective is a function of the filter's sigma records (R, n) SI (:func:`final_of_sigma`,
+:func:`anytime_of_sigma`, or one of :func:`sigma_objective`); :func:`params_objective` makes
+it a function of the design variables and :func:`scheme_objective` scores any scheme (a
+preset) with the same function, so that a design and the presets are compared alike.
+"""
+
+from collections.abc import Callable
 from typing import NamedTuple
 
 import jax.numpy as jnp
 
 from aligncore import filter as kf
-from aligncore import units
+from aligncore import units, validate
+from aligncore.physics import scheme as scheme_mod
 from aligncore.studies import covariance_analysis
 
 from . import parametrize
 
+OBJECTIVES = ("final", "anytime")
+ANYTIME_MODES = ("mean", "max")
+
 
 class Problem(NamedTuple):
-    """Everything an objective needs besides the variables (static template and config)."""
+    """Everything an objective needs besides the variables (static template and config).
+
+    Attributes:
+        template: the :class:`~optimize.parametrize.Template` of the variables.
+        setup: the alignment setup (IMU, site, tuning); its turntable profile is replaced by
+            the scheme of the variables.
+        cfg: the run configuration (filter, time, rates); its ``time_s`` is the template's.
+    """
 
     template: parametrize.Template
     setup: kf.AlignSetup  # its profile is replaced by the template's
@@ -26,32 +46,151 @@ def _setup(problem: Problem, p: parametrize.Params):
 
 
 def filter_sigma(problem: Problem, p: parametrize.Params, substeps=1):
-    """(R, n) filter sigma (SI) of the scheme of ``p`` (one model evaluation per filter step)."""
+    """The filter's sigma of the scheme of ``p`` (one model evaluation per filter step).
+
+    Args:
+        problem: the :class:`Problem`.
+        p: the variables.
+        substeps: model evaluations per filter step (see ``kf.riccati_step``).
+
+    Returns:
+        (R, n) filter sigma, SI (rad, m/s, ...), one row per record of ``problem.cfg``.
+    """
     return kf.nominal_covariance(_setup(problem, p), problem.cfg, substeps=substeps, checkpoint=True).sigma
 
 
 def final_of_sigma(sigma, level_weight=0.0):
-    """sqrt(sigma_U^2 + level_weight (sigma_E^2 + sigma_N^2)) of the last record of ``sigma`` (R, n) SI, arcsec."""
+    """The final-time objective of sigma records.
+
+    It is sqrt(sigma_U^2 + level_weight (sigma_E^2 + sigma_N^2)) of the last record.
+
+    Args:
+        sigma: (R, n) sigma records, SI (the attitude errors E, N, U first, rad).
+        level_weight: weight of the level errors' variance (>= 0, dimensionless).
+
+    Returns:
+        The objective, arcsec (a JAX scalar).
+
+    Example:
+        >>> import numpy as np
+        >>> s = np.zeros((2, 3)); s[-1] = [0.0, 0.0, np.radians(10 / 3600)]
+        >>> round(float(final_of_sigma(s)), 3)
+        10.0
+    """
     s = sigma[-1]
     return units.rad_to_arcsec(jnp.sqrt(s[2] ** 2 + level_weight * (s[0] ** 2 + s[1] ** 2)))
 
 
 def anytime_of_sigma(sigma, record_hz, t_min_s=300.0, mode="mean", level_weight=0.0):
-    """Azimuth (plus weighted level) sigma over the stop times t in [t_min, T] of ``sigma`` (R, n)
-    SI, arcsec: their RMS ("mean") or a smooth maximum ("max", log-sum-exp at 0.5 arcsec)."""
+    """The objective of an alignment that may be stopped at any time t in [t_min, T].
+
+    It is the azimuth (plus weighted level) sigma over those stop times: their RMS ("mean")
+    or a smooth maximum ("max", log-sum-exp at 0.5 arcsec).
+
+    Args:
+        sigma: (R, n) sigma records, SI; record k (1-based) is at time k / record_hz.
+        record_hz: the records' rate, Hz.
+        t_min_s: the earliest stop time, s (at most the last record's time).
+        mode: ``"mean"`` or ``"max"``.
+        level_weight: weight of the level errors' variance (>= 0).
+
+    Returns:
+        The objective, arcsec (a JAX scalar).
+
+    Example:
+        >>> import numpy as np
+        >>> s = np.zeros((4, 3)); s[:, 2] = np.radians(np.array([9.0, 6.0, 3.0, 3.0]) / 3600)
+        >>> round(float(anytime_of_sigma(s, 1.0, t_min_s=3.0)), 3)
+        3.0
+    """
     t = jnp.arange(1, sigma.shape[0] + 1) / record_hz
     sel = t >= t_min_s
     v = units.rad_to_arcsec(jnp.sqrt(sigma[:, 2] ** 2 + level_weight * (sigma[:, 0] ** 2 + sigma[:, 1] ** 2)))
     if mode == "max":
         tau = 0.5
-        return tau * jnp.log(jnp.sum(jnp.where(sel, jnp.exp((v - jnp.max(jnp.where(sel, v, 0.0))) / tau), 0.0))) + jnp.max(jnp.where(sel, v, 0.0))
+        vmax = jnp.max(jnp.where(sel, v, 0.0))
+        # exp of -inf outside [t_min, T], not exp(...) masked afterwards: an early record far above
+        # the maximum overflowed exp, and where's gradient of the masked inf was NaN.
+        return tau * jnp.log(jnp.sum(jnp.exp(jnp.where(sel, (v - vmax) / tau, -jnp.inf)))) + vmax
     return jnp.sqrt(jnp.sum(jnp.where(sel, v**2, 0.0)) / jnp.sum(sel))
+
+
+def sigma_objective(objective="final", *, record_hz=1.0, t_min_s=300.0, mode="mean", level_weight=0.0) -> Callable:
+    """The objective called ``objective`` as a function of sigma records, validated.
+
+    Args:
+        objective: ``"final"`` (:func:`final_of_sigma`) or ``"anytime"`` (:func:`anytime_of_sigma`).
+        record_hz: the records' rate, Hz (anytime).
+        t_min_s: the earliest stop time, s (anytime).
+        mode: ``"mean"`` or ``"max"`` (anytime).
+        level_weight: weight of the level errors' variance (>= 0).
+
+    Returns:
+        A function ``sigma (R, n) SI -> arcsec``.
+
+    Example:
+        >>> import numpy as np
+        >>> s = np.zeros((2, 3)); s[-1] = [0.0, 0.0, np.radians(4 / 3600)]
+        >>> round(float(sigma_objective("final")(s)), 3)
+        4.0
+        >>> sigma_objective("best")
+        Traceback (most recent call last):
+        ValueError: objective: must be one of final, anytime; got 'best'
+    """
+    validate.one_of("objective", objective, OBJECTIVES)
+    validate.one_of("anytime_mode", mode, ANYTIME_MODES)
+    level_weight = validate.nonnegative("level_weight", level_weight)
+    t_min_s = validate.number("t_min_s", t_min_s)
+    if objective == "final":
+        return lambda sigma: final_of_sigma(sigma, level_weight)
+    record_hz = validate.positive("record_hz", record_hz)
+    return lambda sigma: anytime_of_sigma(sigma, record_hz, t_min_s, mode, level_weight)
+
+
+def params_objective(problem: Problem, of_sigma: Callable) -> Callable:
+    """``of_sigma`` of the filter's sigma of the variables' scheme (:func:`filter_sigma`).
+
+    Args:
+        problem: the :class:`Problem`.
+        of_sigma: a function ``sigma (R, n) SI -> arcsec`` (e.g. of :func:`sigma_objective`).
+
+    Returns:
+        A differentiable function ``Params -> arcsec``, the objective a design minimises.
+    """
+    return lambda p: of_sigma(filter_sigma(problem, p))
+
+
+def scheme_objective(problem: Problem, s: scheme_mod.Scheme, of_sigma: Callable) -> float:
+    """``of_sigma`` of the filter's sigma of any scheme ``s`` (e.g. a preset) in the problem's setup.
+
+    This is the score the design's objective gives the scheme.
+
+    Args:
+        problem: the :class:`Problem` (its setup and config; its template is not used).
+        s: the scheme, lasting ``problem.cfg.time_s``.
+        of_sigma: a function ``sigma (R, n) SI -> arcsec``.
+
+    Returns:
+        The objective, arcsec.
+    """
+    su = problem.setup._replace(truth=problem.setup.truth._replace(profile=scheme_mod.to_profile(s)))
+    sig = kf.nominal_covariance(su, problem.cfg, substeps=1).sigma  # as filter_sigma evaluates it
+    return float(of_sigma(sig))
 
 
 def final(problem: Problem, p, level_weight=0.0, source="filter"):
     """:func:`final_of_sigma` of the scheme of ``p``.
 
-    source "filter": the filter's own sigma; "true": the true-error RMS (covariance analysis)."""
+    Args:
+        problem: the :class:`Problem`.
+        p: the variables.
+        level_weight: weight of the level errors' variance.
+        source: ``"filter"``: the filter's own sigma; ``"true"``: the true-error RMS
+            (covariance analysis, slow, with every unmodelled error term).
+
+    Returns:
+        The objective, arcsec (a JAX scalar, differentiable in ``p``).
+    """
     if source == "true":
         s = covariance_analysis.rms(covariance_analysis.analyse(_setup(problem, p), problem.cfg))
     else:
@@ -60,5 +199,16 @@ def final(problem: Problem, p, level_weight=0.0, source="filter"):
 
 
 def anytime(problem: Problem, p, t_min_s=300.0, mode="mean", level_weight=0.0):
-    """:func:`anytime_of_sigma` of the scheme of ``p``, for an alignment that may be cut short."""
+    """:func:`anytime_of_sigma` of the scheme of ``p``, for an alignment that may be cut short.
+
+    Args:
+        problem: the :class:`Problem`.
+        p: the variables.
+        t_min_s: the earliest stop time, s.
+        mode: ``"mean"`` or ``"max"``.
+        level_weight: weight of the level errors' variance.
+
+    Returns:
+        The objective, arcsec (a JAX scalar, differentiable in ``p``).
+    """
     return anytime_of_sigma(filter_sigma(problem, p), problem.cfg.record_hz, t_min_s, mode, level_weight)

@@ -23,7 +23,21 @@ from aligncore.physics import scheme
 
 
 class Template(NamedTuple):
-    """Static structure of a scheme family (SI)."""
+    """Static structure of a scheme family (SI); :func:`check_template` validates it.
+
+    Attributes:
+        axes: the turn axes, ``"x"``, ``"y"`` or ``"z"`` (IMU axes), one per turn.
+        total_s: the total alignment time, s.
+        rate_limit_radps: the turntable's peak rate limit, rad/s.
+        min_dwell_s: the shortest dwell, s.
+        min_rotation_s: the shortest turn, s (a turn of angle 0 lasts this long).
+        max_angle_rad: the largest |turn angle|, rad.
+
+    Example:
+        >>> t = Template(axes=("z", "z"), total_s=300.0)
+        >>> t.positions
+        3
+    """
 
     axes: tuple  # rotation axes, "x" / "y" / "z", one per rotation
     total_s: float = 600.0
@@ -33,16 +47,41 @@ class Template(NamedTuple):
     max_angle_rad: float = 1.25 * math.pi
 
     @property
-    def positions(self):
+    def positions(self) -> int:
+        """The number of dwell positions, one more than the turns."""
         return len(self.axes) + 1
 
 
 class Params(NamedTuple):
+    """The unconstrained design variables (a pytree); every value is a feasible scheme.
+
+    Attributes:
+        dwell_logits: (P,) logits of the dwells' shares of the free time.
+        angle_raw: (P-1,) ``arctanh(angle / max_angle)`` of the turns.
+    """
+
     dwell_logits: jnp.ndarray  # (P,)
     angle_raw: jnp.ndarray  # (P-1,)
 
 
 def check_template(t: Template) -> Template:
+    """``t`` if it is valid and every value of its variables is a feasible scheme.
+
+    Args:
+        t: the template.
+
+    Returns:
+        ``t``.
+
+    Raises:
+        ValueError: naming the field and the value: no turns, an unknown axis, a time, rate
+            or dwell that is not positive, or a total time too short for the longest turns.
+
+    Example:
+        >>> check_template(Template(axes=("z", "z"), total_s=50.0))
+        Traceback (most recent call last):
+        ValueError: total_time_s: 50 s cannot hold 3 dwells of 10 s and 2 turns of up to 225 deg at 36 deg/s
+    """
     if not t.axes:
         raise ValueError("axes: a template needs at least one rotation")
     for i, a in enumerate(t.axes):
@@ -60,21 +99,63 @@ def check_template(t: Template) -> Template:
 
 
 def angles(t: Template, p: Params):
+    """The turn angles ``max_angle tanh(angle_raw)``.
+
+    Args:
+        t: the template.
+        p: the variables.
+
+    Returns:
+        (P-1,) angles, rad.
+    """
     return t.max_angle_rad * jnp.tanh(p.angle_raw)
 
 
 def rotation_durations(t: Template, ang):
+    """The rate-limited turn durations ``sqrt((2 |angle| / rate_limit)^2 + min_rotation^2)``.
+
+    Args:
+        t: the template.
+        ang: turn angles, rad.
+
+    Returns:
+        The turn durations, s (the S-curve's peak rate ``2 |angle| / duration`` stays below the limit).
+
+    Example:
+        >>> import math
+        >>> t = Template(axes=("z",), min_rotation_s=0.0)
+        >>> round(float(rotation_durations(t, jnp.asarray([math.pi]))[0]), 3)
+        10.0
+    """
     return jnp.sqrt((2.0 * ang / t.rate_limit_radps) ** 2 + t.min_rotation_s**2)
 
 
 def dwells(t: Template, p: Params):
+    """The dwell durations: the minimum dwell plus a softmax share of the free time.
+
+    Args:
+        t: the template.
+        p: the variables.
+
+    Returns:
+        (P,) dwell durations, s; with the turns they sum to ``t.total_s``.
+    """
     rot = rotation_durations(t, angles(t, p))
     free = t.total_s - jnp.sum(rot) - t.positions * t.min_dwell_s
     return t.min_dwell_s + jax.nn.softmax(p.dwell_logits) * free
 
 
 def to_profile(t: Template, p: Params) -> scheme.Profile:
-    """Profile with segments [dwell, turn, dwell, ..., dwell]."""
+    """The turntable profile of the variables (differentiable in ``p``).
+
+    Args:
+        t: the template.
+        p: the variables.
+
+    Returns:
+        A :class:`~aligncore.physics.scheme.Profile` with segments [dwell, turn, dwell, ..., dwell]
+        (durations s, angles rad, ramps as half the turn).
+    """
     ang = angles(t, p)
     rot = rotation_durations(t, ang)
     dw = dwells(t, p)
@@ -88,6 +169,23 @@ def to_profile(t: Template, p: Params) -> scheme.Profile:
 
 
 def to_scheme(t: Template, p: Params, name="optimized") -> scheme.Scheme:
+    """The scheme of the variables (a turn of exactly 0 deg becomes a dwell of its duration).
+
+    Args:
+        t: the template.
+        p: the variables.
+        name: the scheme's name.
+
+    Returns:
+        A validated :class:`~aligncore.physics.scheme.Scheme` lasting ``t.total_s``.
+
+    Example:
+        >>> from aligncore.physics import scheme
+        >>> t = Template(axes=("z",), total_s=100.0)
+        >>> s = to_scheme(t, Params(jnp.zeros(2), jnp.ones(1)))
+        >>> len(s.segments), round(scheme.total_time_s(s), 3)
+        (3, 100.0)
+    """
     ang = np.asarray(angles(t, p))
     rot = np.asarray(rotation_durations(t, jnp.asarray(ang)))
     dw = np.asarray(dwells(t, p))
@@ -100,17 +198,30 @@ def to_scheme(t: Template, p: Params, name="optimized") -> scheme.Scheme:
 
 
 def from_scheme(t: Template, s: scheme.Scheme) -> Params:
-    """Variables that reproduce a scheme of the template's shape (its turn durations are
-    replaced by the template's rate-limited ones, so the dwells absorb the difference)."""
+    """Variables that reproduce a scheme of the template's shape.
+
+    The scheme's turn durations are replaced by the template's rate-limited ones, so the
+    dwells absorb the difference.
+
+    Args:
+        t: the template.
+        s: a scheme of ``t.positions`` dwells separated by turns about ``t.axes``.
+
+    Returns:
+        The :class:`Params`.
+
+    Raises:
+        ValueError: the scheme is not of the template's shape or axes, or turns too far.
+    """
     segs = s.segments
     if len(segs) != 2 * t.positions - 1 or any(isinstance(x, scheme.Rotate) != (i % 2 == 1) for i, x in enumerate(segs)):
-        raise ValueError(f"from: scheme {s.name!r} is not {t.positions} dwells separated by {t.positions - 1} turns")
+        raise ValueError(f"start: scheme {s.name!r} is not {t.positions} dwells separated by {t.positions - 1} turns")
     for i, a in enumerate(t.axes):
         if segs[2 * i + 1].axis != a:
             raise ValueError(f"axes[{i}]: template turns about {a}, scheme {s.name!r} about {segs[2 * i + 1].axis}")
     ang = np.asarray([segs[2 * i + 1].angle_rad for i in range(len(t.axes))])
     if np.any(np.abs(ang) >= t.max_angle_rad):
-        raise ValueError(f"from: a turn of scheme {s.name!r} exceeds the template's maximum angle")
+        raise ValueError(f"start: a turn of scheme {s.name!r} exceeds the template's maximum angle")
     raw = np.arctanh(ang / t.max_angle_rad)
     dw = np.asarray([segs[2 * j].duration_s for j in range(t.positions)])
     share = np.clip(dw - t.min_dwell_s, 1e-6, None)

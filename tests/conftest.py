@@ -1,8 +1,4 @@
-"""Shared test setup: float64 and two CPU devices, short schemes, and the CLI as a subprocess."""
-
-import math
-import subprocess
-import sys
+"""Shared test setup: float64 and two CPU devices; fixtures of the shared pieces in ``support``."""
 
 import jax
 import pytest
@@ -12,24 +8,22 @@ jax.config.update("jax_enable_x64", True)
 # Two emulated CPU devices, so sharding across devices is tested on any machine.
 jax.config.update("jax_num_cpu_devices", 2)
 
-from aligncore.physics import scheme  # noqa: E402
-
-#: 30 s: dwell, half a turn, dwell (Monte Carlo and bad-input tests).
-SHORT_SCHEME = scheme.Scheme("short", [scheme.Dwell(10.0), scheme.Rotate("z", math.pi, 5.0), scheme.Dwell(15.0)])
-#: 120 s two-position with a 40 s first dwell (coarse alignment over 30 s fits in it).
-LOG_SCHEME = scheme.Scheme("short", [scheme.Dwell(40.0), scheme.Rotate("z", math.pi, 10.0), scheme.Dwell(70.0)])
-
-
-def run_cli(args, cwd, module="aligncore.cli", timeout=600, **kw):
-    """``python -m <module> args...`` in ``cwd``; the CompletedProcess with text stdout and stderr."""
-    return subprocess.run([sys.executable, "-m", module, *args], capture_output=True, text=True, cwd=cwd, timeout=timeout, **kw)
+import support  # noqa: E402
 
 
 @pytest.fixture
 def short_scheme():
-    return SHORT_SCHEME
+    """The 30 s scheme of :data:`support.SHORT_SCHEME`."""
+    return support.SHORT_SCHEME
 
 
 @pytest.fixture
 def log_scheme():
-    return LOG_SCHEME
+    """The 120 s scheme of :data:`support.LOG_SCHEME`."""
+    return support.LOG_SCHEME
+
+
+@pytest.fixture
+def cli():
+    """:func:`support.run_cli`: the CLI as a subprocess."""
+    return support.run_cli

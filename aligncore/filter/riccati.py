@@ -151,12 +151,10 @@ def nominal_covariance(setup: AlignSetup, cfg: RunConfig, substeps: int | None =
         :class:`Covariance`: Phi and K per filter step, sigma, health, P and S per record.
 
     Example:
-        >>> import aligncore
-        >>> aligncore.enable_x64()
-        >>> from aligncore import filter as kf
-        >>> from aligncore.physics import scheme, sensor_errors
-        >>> setup = kf.make_setup(scheme.preset("two-position", 60.0), sensor_errors.preset("paper"))
-        >>> cov = kf.nominal_covariance(setup, kf.RunConfig(time_s=60.0))
+        >>> import aligncore as ac
+        >>> ac.enable_x64()
+        >>> setup = ac.make_setup(ac.load_scheme("two-position", 60.0), ac.load_imu("paper"))
+        >>> cov = ac.nominal_covariance(setup, ac.RunConfig(time_s=60.0))
         >>> cov.gain.shape, cov.sigma.shape        # 600 filter steps, 60 records, 13 states
         ((600, 13, 3), (60, 13))
         >>> bool(cov.health.min_eig.min() > 0)     # P stayed positive definite

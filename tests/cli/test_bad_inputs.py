@@ -21,7 +21,7 @@ from aligncore.studies import montecarlo as mc
 from optimize import cli as opt_cli
 
 NAN, INF = float("nan"), float("inf")
-from conftest import SHORT_SCHEME as SHORT  # noqa: E402
+from support import SHORT_SCHEME as SHORT  # noqa: E402
 
 
 def _scheme_toml(tmp_path, body, name="s.toml"):

@@ -5,7 +5,7 @@ import sys
 import jax
 import numpy as np
 import pytest
-from conftest import LOG_SCHEME, run_cli
+from support import LOG_SCHEME, run_cli
 
 from aligncore import cli, units
 from aligncore import filter as kf

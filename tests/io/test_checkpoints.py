@@ -9,7 +9,7 @@ import time
 
 import numpy as np
 import pytest
-from conftest import run_cli
+from support import run_cli
 
 ARGS = ["compare", "--runs", "300", "--time", "300", "--schemes", "static", "--chunk", "100", "--no-figures"]
 

@@ -10,7 +10,7 @@ from aligncore.studies import montecarlo as mc
 from aligncore.studies import statistics
 
 PAPER = se.preset("paper")
-from conftest import SHORT_SCHEME as SHORT  # noqa: E402
+from support import SHORT_SCHEME as SHORT  # noqa: E402
 
 CFG = kf.RunConfig(time_s=30.0)
 

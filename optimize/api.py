@@ -1,0 +1,317 @@
+"""Design an alignment scheme by the gradient of the filter's azimuth covariance.
+
+:func:`optimize_scheme` validates everything, runs the optimiser from a start scheme (or
+from a number of positions and turn axes), scores the paper's presets with the very
+objective function it minimised, checks the covariance health of the best design and
+returns a :class:`Design`: its scheme, history, stop reason and files. The ``aligncore
+optimize`` command is argument parsing plus one call of it.
+"""
+
+from collections.abc import Callable
+from typing import NamedTuple
+
+import jax.numpy as jnp
+import numpy as np
+
+from aligncore import filter as kf
+from aligncore import units, validate
+from aligncore.io import imu_files, scheme_files
+from aligncore.io.atomic import atomic_write_bytes
+from aligncore.physics import earth, sensor_errors
+from aligncore.physics import scheme as scheme_mod
+from aligncore.studies import closed_forms, consistency, outputs
+
+from . import design, objectives, parametrize, plots
+
+#: The presets every design is compared with (those that exist at its total time).
+PRESETS = ("two-position", "rotation", "three-position")
+#: The files :meth:`Design.save` writes.
+FILES = ("scheme.toml", "report.json", "fig_objective_history.png", "fig_profile.png")
+DEFAULT_TOTAL_TIME_S = 600.0
+DEFAULT_POSITIONS = 3
+
+
+class Design(NamedTuple):
+    """A finished design (:func:`optimize_scheme`).
+
+    Attributes:
+        scheme: the best design's :class:`~aligncore.physics.scheme.Scheme`.
+        params: its variables (:class:`~optimize.parametrize.Params`).
+        template: the :class:`~optimize.parametrize.Template` of the variables.
+        history: every finite iterate (:class:`~optimize.design.Iterate`), the start first.
+        stop_reason: why the optimiser stopped: ``"iterations exhausted"``, ``"non-finite
+            objective at iteration k"`` or ``"interrupted"``.
+        objective: the objective's name (``"final"``, ``"anytime"`` or a custom function's).
+        presets_objective_arcsec: preset name -> its objective, arcsec, computed with the
+            design's objective function (the presets that exist at the total time).
+        noise_limit_arcsec: the noise limit of gyrocompassing at the total time, arcsec.
+        covariance_health: the filter covariance's health over the best design's records
+            (:func:`aligncore.studies.consistency.health_report`).
+        settings: the design's settings, JSON-ready (as report.json writes them).
+    """
+
+    scheme: scheme_mod.Scheme
+    params: parametrize.Params
+    template: parametrize.Template
+    history: tuple
+    stop_reason: str
+    objective: str
+    presets_objective_arcsec: dict
+    noise_limit_arcsec: float
+    covariance_health: dict
+    settings: dict
+
+    @property
+    def best(self) -> design.Iterate:
+        """The best iterate (the lowest objective; the earliest of equal ones)."""
+        return min(self.history, key=lambda h: h.objective_arcsec)
+
+    @property
+    def best_objective_arcsec(self) -> float:
+        """The best design's objective, arcsec."""
+        return self.best.objective_arcsec
+
+    @property
+    def start_objective_arcsec(self) -> float:
+        """The start's objective, arcsec."""
+        return self.history[0].objective_arcsec
+
+    @property
+    def healthy(self) -> bool:
+        """Whether the best design's filter covariance stayed positive definite and free of NaN."""
+        return bool(self.covariance_health["positive_definite"] and not self.covariance_health["nan"])
+
+    def report(self) -> str:
+        """The text of report.json.
+
+        Returns:
+            JSON: the objective, the best iterate and objective (arcsec), the stop reason, the
+            scheme, the template, the presets' objectives, the history and the settings.
+        """
+        return design.report(self.template, self.history, self.scheme, self.presets_objective_arcsec, self.objective,
+                             self.settings, stop_reason=self.stop_reason)
+
+    def render(self) -> dict:
+        """The files :meth:`save` writes, rendered in memory.
+
+        Returns:
+            File name -> contents (bytes), in the order of :data:`FILES`.
+        """
+        paper = scheme_mod.preset("three-position", self.template.total_s) if self.template.total_s > 40 else None
+        return {"scheme.toml": scheme_files.dumps(self.scheme).encode("utf-8"), "report.json": self.report().encode("utf-8"),
+                "fig_objective_history.png": plots.objective_history_png(self.history),
+                "fig_profile.png": plots.profile_png(self.scheme, paper)}
+
+    def save(self, out_dir) -> list:
+        """Write scheme.toml, report.json, fig_objective_history.png and fig_profile.png into ``out_dir``.
+
+        Every file is rendered before the first is written (a failure there leaves the earlier
+        files of ``out_dir`` as they were), and each is replaced atomically
+        (:mod:`aligncore.io.atomic`: never a half-written file).
+
+        Args:
+            out_dir: the folder (created if missing).
+
+        Returns:
+            The names of the files written.
+        """
+        out = outputs.check_out_dir(out_dir)
+        files = self.render()
+        out.mkdir(parents=True, exist_ok=True)
+        for name, data in files.items():
+            atomic_write_bytes(out / name, data)
+        return list(files)
+
+
+def _site(site):
+    """(Site, [lat deg, lon deg, height m] as given) of ``site``."""
+    if site is None:
+        site = earth.site()
+    if isinstance(site, earth.Site):
+        s = site
+        deg_m = [units.rad_to_deg(float(s.lat_rad)), units.rad_to_deg(float(s.lon_rad)), float(s.height_m)]
+    elif isinstance(site, (tuple, list)) and len(site) == 3:
+        s = earth.site(*site)
+        deg_m = list(site)
+    else:
+        raise ValueError(f"site: expected an earth.Site or (latitude deg, longitude deg, height m), got {site!r}")
+    return earth.check_alignment_latitude(s), deg_m
+
+
+def _axes(axes, k):
+    if axes is None:
+        return ("z",) * (k - 1)
+    if isinstance(axes, str):
+        return tuple(a.strip() for a in axes.split(","))
+    if isinstance(axes, (tuple, list)):
+        return tuple(axes)
+    raise ValueError(f"axes: expected turn axes like 'z,z' or ('z', 'z'), got {axes!r}")
+
+
+def _positions(positions):
+    if isinstance(positions, bool) or not isinstance(positions, (int, np.integer)) or positions < 1:
+        raise ValueError(f"positions: must be a whole number >= 1, got {positions!r}")
+    return int(positions)
+
+
+def _start(start, positions, axes, total_time_s):
+    """(start scheme or None, axes, total time) from the options."""
+    if start is not None and positions is not None:
+        raise ValueError(f"positions: give a start scheme or a number of positions, not both (got {positions!r})")
+    if start is None:
+        if positions is None:
+            positions = DEFAULT_POSITIONS if axes is None else len(_axes(axes, 1)) + 1
+        k = _positions(positions)
+        ax = _axes(axes, k)
+        if len(ax) != k - 1:
+            raise ValueError(f"axes: {k} positions need {k - 1} axes, got {axes!r}")
+        return None, ax, DEFAULT_TOTAL_TIME_S if total_time_s is None else total_time_s
+    if isinstance(start, str):
+        s = scheme_files.resolve(start, total_time_s)
+    elif isinstance(start, scheme_mod.Scheme):
+        s = start
+        T = scheme_mod.total_time_s(s)
+        if total_time_s is not None and abs(T - total_time_s) > 1e-9 * total_time_s:
+            raise ValueError(f"total_time_s: scheme {s.name!r} lasts {T:g} s, not {total_time_s:g} s")
+    else:
+        raise ValueError(f"start: expected a preset name, a scheme TOML path or a Scheme, got {start!r}")
+    turns = tuple(x.axis for x in s.segments if isinstance(x, scheme_mod.Rotate))
+    if not turns:
+        raise ValueError(f"start: scheme {start if isinstance(start, str) else s.name!r} has no turns to design around")
+    return s, turns if axes is None else _axes(axes, len(turns) + 1), scheme_mod.total_time_s(s) if total_time_s is None else total_time_s
+
+
+def _objective(objective, record_hz, total_s, t_min_s, anytime_mode, level_weight):
+    """(name, sigma -> arcsec) of the objective options."""
+    if callable(objective):
+        return getattr(objective, "__name__", "custom"), objective
+    of_sigma = objectives.sigma_objective(objective, record_hz=record_hz, t_min_s=t_min_s, mode=anytime_mode,
+                                          level_weight=level_weight)
+    if objective == "anytime" and t_min_s > total_s:
+        raise ValueError(f"t_min_s: the earliest stop time must be <= the total time, {total_s:g} s, got {t_min_s:g}")
+    return objective, of_sigma
+
+
+def optimize_scheme(start=None, *, positions: int | None = None, axes=None, objective="final", t_min_s: float = 300.0,
+                    anytime_mode: str = "mean", level_weight: float = 0.0, total_time_s: float | None = None,
+                    rate_limit_dps: float = scheme_mod.DEFAULT_RATE_LIMIT_DPS, min_dwell_s: float = 10.0,
+                    method: str = "lbfgs", learning_rate: float = 0.05, iterations: int = 25, imu="paper", site=None,
+                    filter: kf.FilterConfig = kf.THIRTEEN_STATE, velocity_noise_mps: float = kf.DEFAULT_VELOCITY_NOISE_MPS,
+                    initial_velocity_sigma_mps: float = kf.DEFAULT_INITIAL_VELOCITY_SIGMA_MPS, name: str = "optimized",
+                    on_failure: str = "stop", log: Callable[[design.Iterate], None] | None = None) -> Design:
+    """Design an alignment scheme by the gradient of the filter's azimuth covariance.
+
+    The variables (:mod:`optimize.parametrize`) are the dwells' shares of the free time and the
+    turn angles; every value of them is a feasible scheme of the template (the total time,
+    the minimum dwell and the rate limit hold by construction).
+
+    Args:
+        start: the start scheme: a preset name, a scheme TOML path or a
+            :class:`~aligncore.physics.scheme.Scheme`; its turn axes make the template. None:
+            start from ``positions`` equal dwells separated by turns of +180, -180, ... deg.
+        positions: the number of dwell positions without a start (default 3, or one more
+            than ``axes``); not with ``start``.
+        axes: the turn axes, ``"z,y"`` or ``("z", "y")`` (IMU axes; default: the start's turns,
+            or z for every turn).
+        objective: ``"final"``: the azimuth sigma at the end (plus the weighted level sigma);
+            ``"anytime"``: over every stop time in [t_min_s, T] (:func:`~optimize.objectives.anytime_of_sigma`);
+            or a differentiable function of the filter's sigma records (R, n) SI at 1 Hz -> arcsec.
+        t_min_s: anytime: the earliest stop time, s (<= the total time).
+        anytime_mode: anytime: ``"mean"`` (RMS over the stop times) or ``"max"`` (smooth maximum).
+        level_weight: weight of the level errors' variance in the objective (>= 0).
+        total_time_s: the alignment time, s (default: the start's, or 600); a preset start is
+            scaled to it, a file or Scheme must last it.
+        rate_limit_dps: the turntable's peak rate limit, deg/s.
+        min_dwell_s: the shortest dwell, s.
+        method: ``"lbfgs"`` (optax L-BFGS with a zoom line search) or ``"adam"``.
+        learning_rate: adam's step size (unused by lbfgs).
+        iterations: the number of optimiser steps (>= 1).
+        imu: the IMU: a preset name (``"paper"``, ``"ideal"``), an IMU TOML path or an
+            :class:`~aligncore.physics.sensor_errors.ImuSpec`; the filter believes it.
+        site: an :class:`~aligncore.physics.earth.Site` or ``(latitude deg, longitude deg,
+            height m)`` (default: the paper's).
+        filter: the filter's structure (its nominal covariance is what the design minimises).
+        velocity_noise_mps: velocity measurement sigma per update, m/s.
+        initial_velocity_sigma_mps: P0 of the velocity error, m/s.
+        name: the designed scheme's name.
+        on_failure: ``"stop"``: a non-finite objective or a KeyboardInterrupt stops the
+            optimiser and the best finite iterate so far is the design (its
+            :attr:`Design.stop_reason` says why); an unhealthy covariance of the best design
+            is reported in :attr:`Design.covariance_health`. ``"raise"``: the first and the
+            last raise :class:`~optimize.design.DesignError`, a KeyboardInterrupt propagates.
+        log: called with each finite :class:`~optimize.design.Iterate` (physical units), the
+            start first.
+
+    Returns:
+        The :class:`Design`. Everything is validated before the optimiser starts.
+
+    Raises:
+        ValueError: an option is not valid (the message names the field and the value).
+        optimize.design.DesignError: the start's objective is not finite; with
+            ``on_failure="raise"``, a non-finite objective or an unhealthy best design.
+
+    Example:
+        >>> import aligncore
+        >>> aligncore.enable_x64()
+        >>> from optimize import optimize_scheme
+        >>> d = optimize_scheme("three-position", total_time_s=120.0, iterations=2, method="adam")
+        >>> d.stop_reason, len(d.history), d.best_objective_arcsec <= d.start_objective_arcsec
+        ('iterations exhausted', 3, True)
+        >>> sorted(d.presets_objective_arcsec), d.healthy
+        (['rotation', 'three-position', 'two-position'], True)
+    """
+    method, iterations, learning_rate, on_failure = design.check_options(method, iterations, learning_rate, on_failure)
+    if log is not None and not callable(log):
+        raise ValueError(f"log: expected a function of an Iterate or None, got {log!r}")
+    if not isinstance(filter, kf.FilterConfig):
+        raise ValueError(f"filter: expected a FilterConfig, got {filter!r}")
+    if total_time_s is not None:
+        total_time_s = validate.positive("total_time_s", total_time_s)
+    rate_limit_dps = validate.positive("rate_limit_dps", rate_limit_dps)
+    level_weight = validate.nonnegative("level_weight", level_weight)
+    t_min_s = validate.number("t_min_s", t_min_s)
+    if not isinstance(name, str) or not name:
+        raise ValueError(f"name: expected a non-empty string, got {name!r}")
+    min_dwell_s = validate.positive("min_dwell_s", min_dwell_s)
+    start_scheme, ax, total_s = _start(start, positions, axes, total_time_s)
+    t = parametrize.check_template(parametrize.Template(
+        axes=ax, total_s=total_s, rate_limit_radps=units.deg_to_rad(rate_limit_dps), min_dwell_s=min_dwell_s))
+    if start_scheme is not None:
+        p0 = parametrize.from_scheme(t, start_scheme)
+    else:
+        alt = np.pi * (1 - 2 * (np.arange(len(ax)) % 2))  # +180, -180, ... as a start
+        p0 = parametrize.Params(jnp.zeros(t.positions), jnp.arctanh(jnp.asarray(alt) / t.max_angle_rad))
+    imu_name = imu if isinstance(imu, str) else "custom"
+    spec = imu_files.resolve(imu) if isinstance(imu, str) else imu
+    if not isinstance(spec, sensor_errors.ImuSpec):
+        raise ValueError(f"imu: expected a preset name, a TOML path or an ImuSpec, got {imu!r}")
+    site, site_deg_m = _site(site)
+    cfg = kf.RunConfig(filter=filter, time_s=t.total_s)
+    kf.steps(cfg)
+    objective_name, of_sigma = _objective(objective, cfg.record_hz, t.total_s, t_min_s, anytime_mode, level_weight)
+    tuning = kf.make_tuning(spec, velocity_noise_mps=velocity_noise_mps, initial_velocity_sigma_mps=initial_velocity_sigma_mps)
+    base = kf.make_setup(parametrize.to_scheme(t, p0, "start"), spec, site=site, tuning=tuning)
+    prob = objectives.Problem(t, base, cfg)
+
+    res = design.minimize(objectives.params_objective(prob, of_sigma), t, p0, method=method, iterations=iterations,
+                          learning_rate=learning_rate, log=log, on_failure=on_failure)
+    best_scheme = parametrize.to_scheme(t, res.params, name)
+    presets = {}
+    for n in PRESETS:
+        try:
+            s = scheme_mod.preset(n, t.total_s)
+        except ValueError:
+            continue
+        presets[n] = objectives.scheme_objective(prob, s, of_sigma)
+    best_setup = base._replace(truth=base.truth._replace(profile=scheme_mod.to_profile(best_scheme)))
+    health = consistency.health_report(kf.nominal_covariance(best_setup, cfg).health)
+    if on_failure == "raise" and (not health["positive_definite"] or health["nan"]):
+        raise design.DesignError(f"covariance: the filter covariance of the designed scheme is unhealthy ({health})",
+                                 "unhealthy covariance", res.history)
+    noise_limit = closed_forms.noise_limit_arcsec(spec, site, t.total_s)
+    settings = {"imu": imu_name, "method": method, "iterations": iterations, "objective": objective_name,
+                "level_weight": level_weight, "t_min_s": t_min_s, "anytime_mode": anytime_mode,
+                "noise_limit_arcsec": noise_limit, "filter_states": kf.state_names(filter), "site_deg_m": site_deg_m,
+                "covariance_health": health}
+    return Design(best_scheme, res.params, t, res.history, res.stop_reason, objective_name, presets, noise_limit, health,
+                  settings)

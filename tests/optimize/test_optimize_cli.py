@@ -1,0 +1,197 @@
+"""``aligncore optimize``: argument parsing plus one call of optimize_scheme, and printing."""
+
+import json
+import pathlib
+import subprocess
+import sys
+
+import pytest
+
+from aligncore.io import scheme_files
+from aligncore.physics import scheme
+from optimize import api, design
+from optimize import cli as opt_cli
+
+EARLIER = {"scheme.toml": "name = \"earlier\"\n", "report.json": "{\"earlier\": true}\n"}
+
+
+def test_aligncore_never_imports_optimize():
+    root = pathlib.Path(__file__).resolve().parents[2] / "aligncore"
+    for f in root.rglob("*.py"):
+        text = f.read_text()
+        assert "import optimize" not in text and "from optimize" not in text, f.name
+
+
+@pytest.fixture
+def fake_design(monkeypatch, designed):
+    """Replace optimize_scheme by one that records its keywords and returns ``designed``
+    (changed by ``fake.change``)."""
+    class Fake:
+        calls = []
+        change = {}
+        error = None
+
+        def __call__(self, start=None, **kwargs):
+            self.calls.append(dict(kwargs, start=start))
+            if self.error is not None:
+                raise self.error
+            return designed._replace(**self.change)
+
+    fake = Fake()
+    monkeypatch.setattr(api, "optimize_scheme", fake)
+    return fake
+
+
+def _earlier(out):
+    out.mkdir()
+    for name, text in EARLIER.items():
+        (out / name).write_text(text)
+
+
+def _untouched(out):
+    return {p.name: p.read_text() for p in out.iterdir()} == EARLIER
+
+
+def test_the_command_passes_its_options_and_prints_the_stop_reason_last(fake_design, designed, design_argv, design_options,
+                                                                         tmp_path, capsys):
+    out = tmp_path / "opt"
+    assert opt_cli.main(["optimize", *design_argv, "--out", str(out)]) == 0
+    (kw,) = fake_design.calls
+    assert kw["start"] == "three-position" and kw["positions"] is None and kw["axes"] is None
+    assert {k: kw[k] for k in design_options} == design_options
+    assert kw["site"] == (34.2, 108.9, 400.0) and kw["imu"] == "paper" and kw["name"] == "optimized"
+    assert kw["filter"].gyro_sf_axes == "z" and kw["filter"].covariance == "nominal" and kw["on_failure"] == "stop"
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[0].startswith(f"optimized anytime objective: {designed.best_objective_arcsec:.3f} arcsec (start "
+                               f"{designed.start_objective_arcsec:.3f}); presets: two-position ")
+    assert lines[1] == f"wrote scheme.toml, report.json, fig_objective_history.png, fig_profile.png to {out}"
+    assert lines[-1] == "stop reason: iterations exhausted"
+    for name, data in designed.render().items():
+        assert (out / name).read_bytes() == data
+
+
+def test_a_design_stopped_by_a_non_finite_objective_is_written_with_its_reason(fake_design, tmp_path, capsys):
+    fake_design.change = {"stop_reason": design.non_finite_at(2)}
+    assert opt_cli.main(["optimize", "--positions", "4", "--axes", "z,y,z", "--out", str(tmp_path / "o")]) == 0
+    assert fake_design.calls[0]["positions"] == 4 and fake_design.calls[0]["axes"] == "z,y,z"
+    assert capsys.readouterr().out.splitlines()[-1] == "stop reason: non-finite objective at iteration 2"
+    assert json.loads((tmp_path / "o" / "report.json").read_text())["stop_reason"] == "non-finite objective at iteration 2"
+
+
+@pytest.mark.parametrize("how", ["design", "exception"])
+def test_an_interrupted_design_exits_130_and_writes_nothing(fake_design, tmp_path, capsys, how):
+    out = tmp_path / "opt"
+    _earlier(out)
+    if how == "design":
+        fake_design.change = {"stop_reason": design.INTERRUPTED}
+    else:
+        fake_design.error = KeyboardInterrupt()
+    assert opt_cli.main(["optimize", "--out", str(out)]) == 130
+    err = capsys.readouterr().err
+    assert f"aligncore optimize: interrupted; nothing written, earlier files in {out} are untouched" in err
+    assert _untouched(out)
+
+
+def test_an_unhealthy_design_is_refused_and_writes_nothing(fake_design, tmp_path, capsys):
+    out = tmp_path / "opt"
+    _earlier(out)
+    fake_design.change = {"covariance_health": {"min_eigenvalue": -1.0, "positive_definite": False, "max_asymmetry": 0.0,
+                                                "nan": False}}
+    assert opt_cli.main(["optimize", "--out", str(out)]) == 2
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 1 and "optimize: the filter covariance of the designed scheme is unhealthy" in lines[0]
+    assert _untouched(out)
+
+
+def test_options_are_refused_on_one_line_before_the_design(fake_design, tmp_path, capsys):
+    for argv, msg in ((["--positions", "2.5"], "positions: expected a whole number, got '2.5'"),
+                      (["--iterations", "0"], "iterations: must be a whole number >= 1, got '0'"),
+                      (["--from", "three-position", "--positions", "3"], "not allowed with argument")):
+        try:
+            rc = opt_cli.main(["optimize", *argv, "--out", str(tmp_path / "o")])
+        except SystemExit as e:  # argparse's own refusals
+            rc = e.code
+        err = capsys.readouterr().err.strip().splitlines()
+        assert rc == 2 and len(err) == 1 and msg in err[0], err
+    assert fake_design.calls == [] and not (tmp_path / "o").exists()
+
+
+def _run(args, cwd, **kw):
+    return subprocess.run([sys.executable, "-m", "optimize.cli", "optimize", *args], capture_output=True, text=True, cwd=cwd,
+                          check=False, **kw)
+
+
+@pytest.mark.slow
+def test_the_command_writes_what_the_api_returns(designed, design_argv, tmp_path):
+    r = _run([*design_argv, "--out", "opt"], tmp_path, timeout=600)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.splitlines()[-1] == "stop reason: iterations exhausted"
+    rep = json.loads((tmp_path / "opt" / "report.json").read_text())
+    want = json.loads(designed.report())
+    for h in rep["history"] + want["history"]:
+        h.pop("elapsed_s")
+    assert rep == want
+    assert (tmp_path / "opt" / "scheme.toml").read_bytes() == designed.render()["scheme.toml"]
+
+
+@pytest.mark.slow
+def test_optimize_cli_writes_scheme_report_and_figures(tmp_path):
+    r = _run(["--positions", "3", "--total-time", "120", "--iterations", "3", "--out", "opt"], tmp_path, timeout=600)
+    assert r.returncode == 0, r.stderr
+    s = scheme_files.load(tmp_path / "opt" / "scheme.toml")
+    assert scheme.total_time_s(s) == pytest.approx(120.0, abs=1e-9)
+    rep = json.loads((tmp_path / "opt" / "report.json").read_text())
+    assert rep["best_objective_arcsec"] <= rep["history"][0]["objective_arcsec"]
+    assert set(rep["presets_objective_arcsec"]) == {"two-position", "rotation", "three-position"}
+    h = rep["settings"]["covariance_health"]
+    assert h["positive_definite"] and not h["nan"] and h["max_asymmetry"] < 1e-12
+    for f in ("fig_objective_history.png", "fig_profile.png"):
+        assert (tmp_path / "opt" / f).stat().st_size > 1000
+    bad = _run(["--positions", "3", "--total-time", "30", "--out", "o2"], tmp_path, timeout=600)
+    assert bad.returncode == 2 and "total_time_s: 30 s cannot hold" in bad.stderr and "Traceback" not in bad.stderr
+
+
+@pytest.mark.slow
+def test_interrupted_optimize_leaves_earlier_results_intact(tmp_path):
+    """SIGINT to a running ``aligncore optimize``: exit 130, the files of an earlier design
+    are byte-identical, no temporary file is left."""
+    import signal
+    import time
+
+    out = tmp_path / "opt"
+    out.mkdir()
+    earlier = {"scheme.toml": "name = \"earlier\"\n", "report.json": "{\"earlier\": true}\n"}
+    for name, text in earlier.items():
+        (out / name).write_text(text)
+    proc = subprocess.Popen([sys.executable, "-m", "optimize.cli", "optimize", "--total-time", "120", "--iterations", "500",
+                             "--method", "adam", "--out", str(out)], cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    lines = []
+    t0 = time.time()
+    while time.time() - t0 < 300 and proc.poll() is None:
+        line = proc.stderr.readline()
+        lines.append(line)
+        if "iter   2:" in line:
+            break
+    assert proc.poll() is None, "".join(lines)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert "interrupted; nothing written" in err and "Traceback" not in err
+    for name, text in earlier.items():
+        assert (out / name).read_text() == text
+    assert sorted(p.name for p in out.iterdir()) == sorted(earlier)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("objective", [["--objective", "final"], ["--objective", "anytime", "--t-min", "60", "--anytime-mode", "max"]])
+def test_presets_are_scored_by_the_objective_the_design_minimises(tmp_path, objective):
+    """report.json compared the design and the presets with different objectives (anytime
+    dropped level_weight, max used a hard maximum). Starting the design from the
+    three-position preset (durations round-trip to 1e-4 s), its first objective must be the
+    preset's score (the old anytime score, without the level weight and with a hard maximum,
+    was 1.9 % lower here)."""
+    r = _run(["--from", "three-position", "--total-time", "120", "--iterations", "1", "--level-weight", "1e4", *objective,
+              "--out", "opt"], tmp_path, timeout=600)
+    assert r.returncode == 0, r.stderr
+    rep = json.loads((tmp_path / "opt" / "report.json").read_text())
+    assert rep["presets_objective_arcsec"]["three-position"] == pytest.approx(rep["history"][0]["objective_arcsec"], rel=1e-3)

@@ -1,0 +1,52 @@
+"""Unconstrained variables <-> feasible schemes (optimize.parametrize)."""
+
+import math
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from aligncore.physics import scheme
+from optimize import parametrize as pz
+
+T3 = pz.check_template(pz.Template(axes=("z", "z")))
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.floats(-8, 8), min_size=3, max_size=3), st.lists(st.floats(-4, 4), min_size=2, max_size=2))
+def test_every_variable_value_is_a_feasible_scheme(w, a):
+    p = pz.Params(jnp.asarray(w), jnp.asarray(a))
+    prof = pz.to_profile(T3, p)
+    d = np.asarray(prof.duration_s)
+    assert float(np.sum(d)) == pytest.approx(600.0, abs=1e-9)
+    assert np.all(d[0::2] >= T3.min_dwell_s - 1e-9)
+    peak = 2 * np.abs(np.asarray(prof.angle_rad[1::2])) / d[1::2]
+    assert np.all(peak <= T3.rate_limit_radps * (1 + 1e-12))
+    assert np.all(np.abs(np.asarray(prof.angle_rad)) < T3.max_angle_rad)
+    s = pz.to_scheme(T3, p)  # validated by Scheme
+    assert scheme.total_time_s(s) == pytest.approx(600.0, abs=1e-9)
+
+
+def test_three_position_round_trips_through_the_variables():
+    t = pz.check_template(pz.Template(axes=("z", "z"), min_rotation_s=1e-3))  # 180 deg at 36 deg/s: 10 s
+    p = pz.from_scheme(t, scheme.preset("three-position"))
+    s = pz.to_scheme(t, p)
+    np.testing.assert_allclose([x.duration_s for x in s.segments], [145.0, 10.0, 290.0, 10.0, 145.0], atol=1e-4)
+    np.testing.assert_allclose([s.segments[1].angle_rad, s.segments[3].angle_rad], [math.pi, -math.pi], atol=1e-12)
+
+
+def test_infeasible_template_is_refused():
+    with pytest.raises(ValueError, match="total_time_s: 50 s cannot hold 3 dwells"):
+        pz.check_template(pz.Template(axes=("z", "z"), total_s=50.0))
+    with pytest.raises(ValueError, match=r"axes\[1\]: must be one of x, y, z; got 'w'"):
+        pz.check_template(pz.Template(axes=("z", "w")))
+
+
+def test_a_scheme_of_another_shape_is_refused():
+    t = pz.check_template(pz.Template(axes=("z", "z")))
+    with pytest.raises(ValueError, match="start: scheme 'two-position' is not 3 dwells separated by 2 turns"):
+        pz.from_scheme(t, scheme.preset("two-position"))
+    with pytest.raises(ValueError, match=r"axes\[0\]: template turns about y, scheme 'three-position' about z"):
+        pz.from_scheme(pz.check_template(pz.Template(axes=("y", "z"))), scheme.preset("three-position"))

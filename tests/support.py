@@ -1,0 +1,17 @@
+"""What the tests share besides fixtures: short schemes and the CLI as a subprocess."""
+
+import math
+import subprocess
+import sys
+
+from aligncore.physics import scheme
+
+#: 30 s: dwell, half a turn, dwell (Monte Carlo and bad-input tests).
+SHORT_SCHEME = scheme.Scheme("short", [scheme.Dwell(10.0), scheme.Rotate("z", math.pi, 5.0), scheme.Dwell(15.0)])
+#: 120 s two-position with a 40 s first dwell (coarse alignment over 30 s fits in it).
+LOG_SCHEME = scheme.Scheme("short", [scheme.Dwell(40.0), scheme.Rotate("z", math.pi, 10.0), scheme.Dwell(70.0)])
+
+
+def run_cli(args, cwd, module="aligncore.cli", timeout=600, **kw):
+    """``python -m <module> args...`` in ``cwd``; the CompletedProcess with text stdout and stderr."""
+    return subprocess.run([sys.executable, "-m", module, *args], capture_output=True, text=True, cwd=cwd, timeout=timeout, **kw)
