@@ -55,7 +55,7 @@ def build_parser(extra_commands=None):
     a.add_argument("log")
     a.add_argument("--initial-attitude", default=None, help="pitch,roll,yaw at the start, deg")
     a.add_argument("--coarse", action="store_true", help="analytic coarse alignment over the first --coarse-window s")
-    a.add_argument("--coarse-window", type=float, default=log_alignment.DEFAULT_COARSE_WINDOW_S, help=f"s (default {log_alignment.DEFAULT_COARSE_WINDOW_S:g})")
+    a.add_argument("--coarse-window", type=float, default=kf.DEFAULT_COARSE_WINDOW_S, help=f"s (default {kf.DEFAULT_COARSE_WINDOW_S:g})")
     a.add_argument("--imu", default=api_default(log_alignment.align_log, "imu"), help="the IMU spec the filter assumes")
     a.add_argument("--out", default="out/align")
     a.add_argument("--gaps", default=api_default(log_alignment.align_log, "gaps"), choices=GAP_MODES,

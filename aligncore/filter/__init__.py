@@ -23,6 +23,7 @@ from .auto_tuning import align_log_auto as align_log_auto
 from .auto_tuning import estimate_velocity_noise as estimate_velocity_noise
 from .auto_tuning import mean_nis_after as mean_nis_after
 from .auto_tuning import nis_warning as nis_warning
+from .coarse import DEFAULT_COARSE_WINDOW_S as DEFAULT_COARSE_WINDOW_S
 from .coarse import coarse_c_n_p as coarse_c_n_p
 from .coarse import window_samples as window_samples
 from .config import COVARIANCE_MODES as COVARIANCE_MODES
@@ -191,6 +192,7 @@ __all__ = [
     "check_result",
     "measurements",
     "align",
+    "DEFAULT_COARSE_WINDOW_S",
     "coarse_c_n_p",
     "window_samples",
     "LogResult",

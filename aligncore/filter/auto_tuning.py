@@ -11,6 +11,7 @@ from typing import NamedTuple
 import jax.numpy as jnp
 import numpy as np
 
+from .coarse import DEFAULT_COARSE_WINDOW_S
 from .config import FilterTuning, RunConfig
 from .recorded import LogResult, align_log
 
@@ -74,7 +75,7 @@ class AutoTuning(NamedTuple):
     converged: bool
 
 
-def align_log_auto(log, site, tuning: FilterTuning, cfg: RunConfig, initial_euler_rad=None, coarse_window_s=60.0,
+def align_log_auto(log, site, tuning: FilterTuning, cfg: RunConfig, initial_euler_rad=None, coarse_window_s=DEFAULT_COARSE_WINDOW_S,
                    settle_s=AUTO_TUNING_SETTLE_S, max_passes=6, rtol=0.05):
     """:func:`align_log` with the velocity noise estimated from the log itself.
 

@@ -15,6 +15,9 @@ import jax.numpy as jnp
 from .. import validate
 from ..physics import earth
 
+#: The default coarse-alignment window at the start of a log, s (the IMU must stand still in it).
+DEFAULT_COARSE_WINDOW_S = 60.0
+
 
 def _triad(f, w):
     u1 = f / jnp.linalg.norm(f)

@@ -15,7 +15,9 @@ import jax.numpy as jnp
 import numpy as np
 
 from .. import validate
+from ..io import log_timing
 from ..physics import earth, frames, strapdown
+from .coarse import DEFAULT_COARSE_WINDOW_S
 from .config import FilterTuning, RunConfig, _ratio, _whole_ratio
 from .ins import Ins, _consts, estimate_si, estimated_c_n_p, ins_filter_step, sigma_si
 from .kalman import Health, health, normalized_error
@@ -123,8 +125,6 @@ def log_step_samples(log, update_hz) -> int:
         ValueError: naming both rates (and the nearest update rates that fit) when the
             update rate does not divide the log's rate.
     """
-    from ..io import log_timing
-
     fs = round(1.0 / float(log.dt_s), 6)
     if (k := _whole_ratio(fs, update_hz)) is not None:
         return k
@@ -163,7 +163,7 @@ def record_rows(n_steps, per_record) -> np.ndarray:
     return keep
 
 
-def align_log(log, site, tuning: FilterTuning, cfg: RunConfig, initial_euler_rad=None, coarse_window_s=60.0) -> LogResult:
+def align_log(log, site, tuning: FilterTuning, cfg: RunConfig, initial_euler_rad=None, coarse_window_s=DEFAULT_COARSE_WINDOW_S) -> LogResult:
     """Align a recorded log: start attitude, then the fine filter over the whole record.
 
     Args:

@@ -11,7 +11,7 @@ from typing import Callable, NamedTuple
 
 from .. import filter as kf
 from ..io import checkpoints, imu_files, scheme_files
-from ..physics import earth, sensor_errors
+from ..physics import earth, sensor_errors, signals
 from ..physics import scheme as scheme_mod
 from . import montecarlo as mc
 from . import outputs, plots
@@ -107,7 +107,7 @@ def _schemes(schemes, time_s, rate_limit_dps):
 
 
 def compare(schemes=DEFAULT_SCHEMES, *, imu="paper", runs: int = 500, time_s: float | None = None, seed: int = 0,
-            fs_hz: float = 100.0, site: earth.Site | None = None, filter: kf.FilterConfig = kf.THIRTEEN_STATE,
+            fs_hz: float = signals.DEFAULT_RATE_HZ, site: earth.Site | None = None, filter: kf.FilterConfig = kf.THIRTEEN_STATE,
             velocity_noise_mps: float = kf.DEFAULT_VELOCITY_NOISE_MPS,
             initial_velocity_sigma_mps: float = kf.DEFAULT_INITIAL_VELOCITY_SIGMA_MPS,
             rate_limit_dps: float = scheme_mod.DEFAULT_RATE_LIMIT_DPS, run_range: tuple | None = None,

@@ -26,6 +26,9 @@ import jax.numpy as jnp
 import numpy as np
 
 from .. import filter as kf
+from ..io import imu_files, scheme_files
+from ..physics import scheme as scheme_mod
+from ..physics import signals
 
 FULL_TRUTH = kf.FilterConfig(gyro_sf_axes="xyz", gyro_misalignment=True, gyro_markov=True, accel_sf=True, accel_misalignment=True)
 
@@ -265,7 +268,7 @@ def smoothed_sigma(setup: kf.AlignSetup, cfg: kf.RunConfig) -> Smoothed:
     return Smoothed(t, sig(Pfs), sig(Ps), sig(P_init))
 
 
-def covariance_analysis(scheme, *, imu="paper", time_s: float | None = None, fs_hz: float = 100.0, site=None,
+def covariance_analysis(scheme, *, imu="paper", time_s: float | None = None, fs_hz: float = signals.DEFAULT_RATE_HZ, site=None,
                         filter: kf.FilterConfig = kf.THIRTEEN_STATE, filter_imu=None) -> Analysis:
     """The covariance analysis of one scheme: what a Monte Carlo of it would measure, in one pass.
 
@@ -288,12 +291,8 @@ def covariance_analysis(scheme, *, imu="paper", time_s: float | None = None, fs_
         >>> a.filter_sigma.shape
         (60, 13)
     """
-    from ..io import imu_files, scheme_files
-
     sch = scheme_files.resolve(scheme, time_s) if isinstance(scheme, str) else scheme
     spec = imu_files.resolve(imu) if isinstance(imu, str) else imu
     believed = spec if filter_imu is None else (imu_files.resolve(filter_imu) if isinstance(filter_imu, str) else filter_imu)
     setup = kf.make_setup(sch, spec, filter_spec=believed, site=site)
-    from ..physics import scheme as scheme_mod
-
     return analyse(setup, kf.RunConfig(filter=filter, time_s=scheme_mod.total_time_s(sch), fs_hz=fs_hz))

@@ -17,8 +17,6 @@ from ..physics import earth, sensor_errors
 from . import consistency, outputs
 
 TUNING_MODES = ("given", "auto")
-#: The coarse-alignment window of ``aligncore align --coarse``, s.
-DEFAULT_COARSE_WINDOW_S = 60.0
 
 
 class AlignedLog(NamedTuple):
@@ -113,7 +111,7 @@ def align_log(log, *, initial_attitude_deg=None, coarse_window_s: float | None =
     tun = kf.make_tuning(spec, velocity_noise_mps=velocity_noise_mps, initial_velocity_sigma_mps=initial_velocity_sigma_mps)
     cfg = kf.RunConfig(filter=fcfg)
     init = None if initial_attitude_deg is None else np.radians(validate.vector("initial_attitude_deg", initial_attitude_deg, 3))
-    window = DEFAULT_COARSE_WINDOW_S if coarse_window_s is None else coarse_window_s
+    window = kf.DEFAULT_COARSE_WINDOW_S if coarse_window_s is None else coarse_window_s
     auto = None
     if tuning == "auto":
         res, tun, auto = kf.align_log_auto(log, site, tun, cfg, initial_euler_rad=init, coarse_window_s=window)
