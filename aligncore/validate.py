@@ -8,7 +8,9 @@ import math
 
 
 def _as_float(field, value):
-    if isinstance(value, bool):
+    # A string is not a number here, even one that float() reads ("60", "6_0" from a TOML file);
+    # the command line converts its text itself.
+    if isinstance(value, (bool, str, bytes)):
         raise ValueError(f"{field}: expected a number, got {value!r}")
     try:
         x = float(value)

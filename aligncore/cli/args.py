@@ -37,7 +37,14 @@ def floats(field, text, n):
     parts = text.split(",")
     if len(parts) != n:
         raise CliError(f"{field}: expected {n} comma-separated numbers, got {text!r}")
-    return [validate.number(f"{field}[{i}]", p) for i, p in enumerate(parts)]
+    out = []
+    for i, p in enumerate(parts):
+        try:
+            x = float(p)
+        except ValueError:
+            raise CliError(f"{field}[{i}]: expected a number, got {p!r}") from None
+        out.append(validate.number(f"{field}[{i}]", x))
+    return out
 
 
 def positive_int(field, value):

@@ -8,6 +8,7 @@ atomically, so a kill at any instant leaves only whole files.
 import io
 import json
 import shutil
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -56,8 +57,12 @@ def load(root: Path, k: int) -> dict:
     """Finished blocks of scheme k: block id -> the arrays :func:`saver` wrote."""
     out = {}
     for f in sorted((root / str(k)).glob("block_*.npz")):
-        with np.load(f) as z:
-            out[int(f.stem.split("_")[1])] = {key: z[key] for key in z.files}
+        try:
+            with np.load(f) as z:
+                out[int(f.stem.split("_")[1])] = {key: z[key] for key in z.files}
+        except (OSError, ValueError, EOFError, zipfile.BadZipFile) as e:
+            raise ValueError(f"resume: checkpoint {str(f)!r} is unreadable ({type(e).__name__}: {e}); delete that file to "
+                             "recompute its block, or run the study again without --resume") from None
     return out
 
 

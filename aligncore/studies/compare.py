@@ -9,6 +9,8 @@ import json
 from pathlib import Path
 from typing import Callable, NamedTuple
 
+import jax
+
 from .. import filter as kf
 from ..io import checkpoints, imu_files, scheme_files
 from ..physics import earth, sensor_errors, signals
@@ -157,6 +159,8 @@ def compare(schemes=DEFAULT_SCHEMES, *, imu="paper", runs: int = 500, time_s: fl
         raise ValueError(f"filter: expected a FilterConfig, got {filter!r}")
     if not isinstance(execution, mc.Execution):
         raise ValueError(f"execution: expected an Execution, got {execution!r}")
+    if execution.n_devices > len(jax.devices()):
+        raise ValueError(f"devices: must be between 1 and {len(jax.devices())}, got {execution.n_devices!r}")
     sch, total_s = _schemes(schemes, time_s, rate_limit_dps)
     imu_name = imu if isinstance(imu, str) else "custom"
     spec = imu_files.resolve(imu) if isinstance(imu, str) else imu
@@ -176,7 +180,7 @@ def compare(schemes=DEFAULT_SCHEMES, *, imu="paper", runs: int = 500, time_s: fl
         root = checkpoints.start(out_dir, json.loads(json.dumps(plan)), resume)
     results = []
     for i, s in enumerate(sch):
-        done = {b: BlockPartial.from_npz(a) for b, a in checkpoints.load(root, i).items()} if root is not None else {}
+        done = _resumed_blocks(root, i) if root is not None else {}
         resumed = sum(p.count for p in done.values())
         report = None
         if progress is not None:
@@ -194,6 +198,18 @@ def compare(schemes=DEFAULT_SCHEMES, *, imu="paper", runs: int = 500, time_s: fl
         study = study._replace(files=tuple(study.save(out_dir, figures=figures)))
         checkpoints.finish(root)
     return study
+
+
+def _resumed_blocks(root, i) -> dict:
+    """Scheme i's finished blocks in the checkpoint folder ``root``; ValueError naming a bad file."""
+    out = {}
+    for b, arrays in checkpoints.load(root, i).items():
+        try:
+            out[b] = BlockPartial.from_npz(arrays)
+        except (KeyError, ValueError, TypeError) as e:
+            raise ValueError(f"resume: checkpoint {str(root / str(i) / f'block_{b}.npz')!r} does not hold a block of this study "
+                             f"({type(e).__name__}: {e}); delete that file to recompute it") from None
+    return out
 
 
 def _saver(root, i):

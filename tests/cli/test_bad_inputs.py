@@ -55,6 +55,14 @@ LIBRARY = {
     "scheme file is not TOML": (lambda p: scheme_files.load(_scheme_toml(p, "segments = [")), r"s\.toml: not valid TOML"),
     # IMU specs
     "misspelt IMU key": (lambda p: imu_files.loads('gyro_bias_dhp = 0.01\n'), r"imu: unknown key 'gyro_bias_dhp'"),
+    "a number written as a TOML string": (lambda p: imu_files.loads('gyro_bias_dph = "0.002"\n'),
+                                          r"imu\.gyro_bias_dph: expected a number, got '0\.002'"),
+    "a duration written as a TOML string": (lambda p: scheme_files.loads('[[segments]]\nkind = "dwell"\nduration = "60"\n'),
+                                            r"segments\[0\]\.duration: expected a number, got '60'"),
+    "a duration with an underscore, as a string": (lambda p: scheme_files.loads('[[segments]]\nkind = "dwell"\nduration = "6_0"\n'),
+                                                   r"segments\[0\]\.duration: expected a number, got '6_0'"),
+    "an angle written as a TOML string": (lambda p: scheme_files.loads(
+        '[[segments]]\nkind = "rotate"\naxis = "z"\nangle_deg = "180"\nduration = 10.0\n'), r"segments\[0\]\.angle_deg: expected a number"),
     "negative ARW": (lambda p: se.make_spec(gyro_arw_dpsh=-0.001), r"imu\.gyro_arw_dpsh\[0\]: must be >= 0, got -0.001"),
     "NaN accel bias": (lambda p: se.make_spec(accel_bias_ug=[10.0, NAN, 10.0]), r"imu\.accel_bias_ug\[1\]: .*nan"),
     "Markov drift without its time constant": (lambda p: se.make_spec(gyro_markov_dph=0.001), r"imu\.gyro_markov_tau_s: missing"),
@@ -126,6 +134,12 @@ CLI = {
     "misspelt IMU key": (["compare", "--imu", "bad_imu.toml"], "unknown key 'gyro_bias_dhp'"),
     "missing log": (["align", "missing.csv", "--coarse"], "missing.csv: cannot read IMU log"),
     "zero iterations": (["optimize", "--iterations", "0"], "iterations: must be a whole number >= 1, got '0'"),
+    "zero chunk": (["compare", "--chunk", "0"], "chunk_size: must be a whole number >= 1, got 0"),
+    "negative chunk": (["compare", "--chunk", "-1"], "chunk_size: must be a whole number >= 1, got -1"),
+    "zero devices": (["compare", "--devices", "0"], "n_devices: must be a whole number >= 1, got 0"),
+    "run range beyond the runs": (["compare", "--run-range", "0:100", "--runs", "8"],
+                                  "run_range: must satisfy 0 <= start < stop <= runs (8), got 0:100"),
+    "initial attitude that is not a number": (["align", "log.csv", "--initial-attitude", "0,x,0"], "initial-attitude[1]: expected a number, got 'x'"),
     "unknown option": (["compare", "--runz", "5"], "unrecognized arguments: --runz 5"),
 }
 
@@ -137,20 +151,27 @@ def test_cli_exits_2_with_one_line(case, tmp_path, monkeypatch, capsys):
     (tmp_path / "s.toml").write_text(TWO)
     (tmp_path / "bad_imu.toml").write_text("gyro_bias_dhp = 0.01\n")
     out = tmp_path / "out" / "compare"
-    out.mkdir(parents=True)
+    (out / ".partial" / "0").mkdir(parents=True)
     (out / "summary.json").write_text("earlier result")
+    interrupted = {".partial/study.json": "{}\n", ".partial/0/block_0.npz": "an interrupted study's finished block"}
+    for name, text in interrupted.items():
+        (out / name).write_text(text)
     argv, msg = CLI[case]
     try:
         rc = opt_cli.main(argv)
     except SystemExit as e:  # argparse's own refusals
         rc = e.code
-    err = capsys.readouterr().err
+    captured = capsys.readouterr()
+    err = captured.err
     assert rc == 2, err
     lines = err.strip().splitlines()
     assert len(lines) == 1 and "Traceback" not in err, err
     assert msg in lines[0], lines[0]
     assert (out / "summary.json").read_text() == "earlier result"  # a refused command never touches earlier results
-    assert sorted(p.name for p in out.iterdir()) == ["summary.json"]  # nor creates anything
+    assert sorted(p.name for p in out.iterdir()) == [".partial", "summary.json"]  # nor creates anything
+    assert all((out / name).read_text() == text for name, text in interrupted.items())  # nor deletes checkpoints
+    assert sorted(str(p.relative_to(out)) for p in out.rglob("*")) == [".partial", ".partial/0", *sorted(interrupted), "summary.json"]
+    assert captured.out == ""  # not even the first scheme's line
 
 
 def test_catalogue_is_complete():

@@ -64,3 +64,27 @@ def test_same_seed_gives_an_identical_summary(tmp_path):
         assert _cli(args + ["--out", out], tmp_path).returncode == 0
     assert (tmp_path / "a" / "summary.json").read_bytes() == (tmp_path / "b" / "summary.json").read_bytes()
     assert _cli(["compare", "--resume", "--out", "a", "--runs", "24", "--time", "60", "--schemes", "static"], tmp_path).stderr.count("holds no interrupted study") == 1
+
+
+@pytest.mark.parametrize("content", [b"", b"garbage, not a zip file", None])
+def test_a_corrupt_checkpoint_is_named_with_what_to_do(tmp_path, content):
+    """An empty, garbage or truncated block file: --resume names the file and says what to do."""
+    import aligncore as ac
+
+    def stop_after_first_block(p):
+        if p.done >= 100:
+            raise KeyboardInterrupt
+
+    out = tmp_path / "out"
+    with pytest.raises(KeyboardInterrupt):
+        ac.compare(["static"], runs=200, time_s=60.0, execution=ac.Execution(100), out=out, figures=False,
+                   progress=stop_after_first_block)
+    block = out / ".partial" / "0" / "block_0.npz"
+    good = block.read_bytes()
+    block.write_bytes(good[: len(good) // 2] if content is None else content)
+    with pytest.raises(ValueError, match=r"resume: checkpoint '.*block_0\.npz' is unreadable .*delete that file") as e:
+        ac.compare(["static"], runs=200, time_s=60.0, execution=ac.Execution(100), out=out, figures=False, resume=True)
+    assert "\n" not in str(e.value)
+    block.unlink()  # what the message says to do: the block is recomputed, the study finishes
+    study = ac.compare(["static"], runs=200, time_s=60.0, execution=ac.Execution(100), out=out, figures=False, resume=True)
+    assert study.result("static").summary.count == 200 and not (out / ".partial").exists()
