@@ -16,7 +16,6 @@ With ``on_failure="raise"`` the last two raise instead (:class:`DesignError`, or
 KeyboardInterrupt itself).
 """
 
-import json
 import time
 from collections.abc import Callable
 from typing import NamedTuple
@@ -26,7 +25,7 @@ import numpy as np
 import optax
 
 from aligncore import units, validate
-from aligncore.io import scheme_files
+from aligncore.io import json_files, scheme_files
 
 from . import parametrize
 
@@ -272,7 +271,7 @@ def report(template, history, best_scheme, preset_objectives, objective_name, se
     head = {"objective": objective_name, "best_objective_arcsec": best.objective_arcsec, "best_iteration": best.iteration}
     if stop_reason is not None:
         head["stop_reason"] = stop_reason
-    return json.dumps({
+    return json_files.dumps({
         **head,
         "scheme": scheme_files.to_dict(best_scheme),
         "template": {"axes": list(template.axes), "total_time_s": template.total_s,

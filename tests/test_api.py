@@ -57,3 +57,15 @@ def test_compare_in_a_few_lines(tmp_path):
     written = study.save(tmp_path / "out", figures=False)
     assert sorted(written) == ["curves.npz", "summary.json"]
     assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["curves.npz", "summary.json"]
+
+
+def test_result_json_stays_strict_when_a_figure_is_not_finite(tmp_path):
+    """The ideal IMU (a singular P0 of the sensor states) has no full-state NEES: null, and the file says so."""
+    import json
+
+    ac.compare(["two-position"], imu="ideal", runs=8, time_s=60.0, out=tmp_path / "out", figures=False)
+    text = (tmp_path / "out" / "summary.json").read_text()
+    data = json.loads(text, parse_constant=lambda c: (_ for _ in ()).throw(ValueError(f"non-strict JSON: {c}")))
+    paths = [v["path"] for v in data["non_finite_values"]]
+    assert paths and all(p.startswith("/schemes/two-position/") for p in paths)
+    assert any("full-state NEES" in p for p in paths), paths

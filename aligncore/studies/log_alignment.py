@@ -4,14 +4,13 @@
 :func:`aligncore.filter.align_log`.
 """
 
-import json
 from typing import NamedTuple
 
 import numpy as np
 
 from .. import filter as kf
 from .. import units, validate
-from ..io import imu_files, log_writers, logs
+from ..io import imu_files, json_files, log_writers, logs
 from ..io.atomic import atomic_write_text
 from ..physics import earth, sensor_errors
 from . import consistency, outputs
@@ -47,7 +46,7 @@ class AlignedLog(NamedTuple):
         r, k = self.result, self.rows
         log_writers.write_attitude_csv(out / "attitude.csv", np.asarray(r.t_s)[k], np.asarray(r.euler_rad)[k],
                                        np.asarray(r.euler_sigma_rad)[k])
-        atomic_write_text(out / "summary.json", json.dumps(self.summary, indent=2) + "\n")
+        atomic_write_text(out / "summary.json", json_files.dumps(self.summary, indent=2) + "\n")
         return ["summary.json", "attitude.csv"]
 
 

@@ -1,14 +1,14 @@
 """The files of a scheme comparison: summary.json, curves.npz (exact, mergeable statistics) and figures."""
 
 import io
-import json
+import os
 from pathlib import Path
 
 import numpy as np
 
 from .. import filter as kf
 from .. import units
-from ..io import imu_files, scheme_files
+from ..io import imu_files, json_files, scheme_files
 from ..io.atomic import atomic_write_bytes, atomic_write_text
 from ..physics import earth, sensor_errors
 from . import consistency, plots, statistics
@@ -59,7 +59,7 @@ def summary_json(results, settings, noise_limit_arcsec) -> str:
             "consistency": consistency.report(r.summary, len(settings["filter"]["states"])),
             "covariance_health": consistency.health_report(r.stats.health),
         }
-    return json.dumps({"schemes": schemes, "settings": settings}, indent=2, sort_keys=False) + "\n"
+    return json_files.dumps({"schemes": schemes, "settings": settings}, indent=2, sort_keys=False) + "\n"
 
 
 def curves_npz(results) -> bytes:
@@ -113,10 +113,21 @@ def write_outputs(out_dir: Path, results, settings, fcfg, figures=True):
 
 
 def check_out_dir(path) -> Path:
-    """``path`` as a Path; ValueError if it exists and is not a directory."""
+    """``path`` as a Path, checked before any work: a folder that exists or can be made, and written to.
+
+    ValueError if it exists and is not a directory, lies under a file, or is not writable (the
+    nearest existing folder, for one still to be made).
+    """
     p = Path(path)
     if p.exists() and not p.is_dir():
         raise ValueError(f"out: {str(p)!r} exists and is not a directory")
+    q = p
+    while not q.exists():
+        q = q.parent
+    if not q.is_dir():
+        raise ValueError(f"out: {str(p)!r} lies under {str(q)!r}, which is a file, not a directory")
+    if not os.access(q, os.W_OK | os.X_OK):
+        raise ValueError(f"out: {str(q)!r} is not writable" + ("" if q == p else f" (the output folder {str(p)!r} would be made in it)"))
     return p
 
 

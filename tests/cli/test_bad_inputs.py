@@ -114,6 +114,8 @@ CLI = {
     "zero runs": (["compare", "--runs", "0"], "runs: must be a whole number >= 1, got '0'"),
     "negative runs": (["compare", "--runs", "-3"], "runs: must be a whole number >= 1, got '-3'"),
     "output directory is a file": (["compare", "--out", "afile"], "out: 'afile' exists and is not a directory"),
+    "output directory under a file": (["compare", "--out", "afile/sub"], "out: 'afile/sub' lies under 'afile', which is a file"),
+    "align output under a file": (["align", "missing.csv", "--coarse", "--out", "afile/res"], "out: 'afile/res' lies under 'afile'"),
     "latitude at the pole": (["compare", "--lat", "90"], "latitude_deg: must be < 90, got 90"),
     "latitude near the pole": (["compare", "--lat", "-89"], "latitude_deg: -89 is within 2 deg of a pole"),
     "NaN height": (["compare", "--height", "nan"], "height_m:"),

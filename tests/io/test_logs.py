@@ -522,3 +522,19 @@ def test_failed_attitude_write_leaves_existing_file_unchanged(tmp_path, arg, val
         log_writers.write_attitude_csv(p, **kwargs)
     assert part in str(e.value), str(e.value)
     assert _snapshot(tmp_path) == before
+
+
+def test_written_files_get_the_users_umask_not_the_temporary_files_0600(tmp_path):
+    import os
+
+    from aligncore.io.atomic import atomic_write_text
+
+    old = os.umask(0o022)
+    try:
+        atomic_write_text(tmp_path / "a.txt", "x")
+        os.umask(0o077)
+        atomic_write_text(tmp_path / "b.txt", "x")
+    finally:
+        os.umask(old)
+    assert (tmp_path / "a.txt").stat().st_mode & 0o777 == 0o644
+    assert (tmp_path / "b.txt").stat().st_mode & 0o777 == 0o600
