@@ -69,6 +69,13 @@ def vector(field, value, n, *, nonnegative_entries=False):
     return tuple(items)
 
 
+def seed(field, value) -> int:
+    """A PRNG seed: a whole number in [0, 2**32), else ValueError naming ``field``."""
+    if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value < 2**32:
+        raise ValueError(f"{field}: must be a whole number in [0, 2**32), got {value!r}")
+    return value
+
+
 def one_of(field, value, choices):
     """``value`` if it is one of ``choices``, else ValueError naming ``field`` and the choices."""
     if value not in choices:

@@ -52,7 +52,7 @@ def window_samples(window_s: float, dt_s: float, n_samples: int) -> int:
     Raises:
         ValueError: the window is not inside the record of ``n_samples`` samples.
     """
-    w = validate.positive("coarse_window_s", window_s)
+    w = validate.number("coarse_window_s", window_s, lo=0.0, lo_open=True, hi=n_samples * dt_s)
     k = int(round(w / dt_s))
     if k < 1 or k > n_samples:
         raise ValueError(f"coarse_window_s: {w:g} s is not inside the record of {n_samples * dt_s:g} s")

@@ -6,6 +6,7 @@
 * :class:`AlignSetup` (arrays): truth motion, truth IMU spec, tuning, start error.
 """
 
+import math
 from typing import NamedTuple
 
 import jax.numpy as jnp
@@ -197,7 +198,9 @@ class RunConfig(_RunFields):
         for name, value in (("random_start", random_start), ("measurement_noise", measurement_noise)):
             if not isinstance(value, bool):
                 raise ValueError(f"{name}: expected True or False, got {value!r}")
-        return super().__new__(cls, filter, validate.positive("time_s", time_s), validate.positive("fs_hz", fs_hz),
+        time_s = validate.number("time_s", time_s, lo=0.0, lo_open=True, hi=signals.MAX_RUN_TIME_S)
+        fs_hz = validate.number("fs_hz", fs_hz, lo=0.0, lo_open=True, hi=signals.MAX_SAMPLE_RATE_HZ)
+        return super().__new__(cls, filter, time_s, fs_hz,
                                validate.positive("record_hz", record_hz), strapdown_cfg, random_start, measurement_noise)
 
     @property
@@ -266,6 +269,8 @@ def steps(cfg: RunConfig) -> Steps:
 def _whole_ratio(a, b):
     """The ratio a / b as an int >= 1 when it is one (to 1e-9 relative), else None."""
     r = a / b
+    if not math.isfinite(r) or r > 2**53:  # 1e-320 Hz updates: no whole number of samples
+        return None
     n = int(round(r))
     return n if n >= 1 and abs(r - n) <= 1e-9 * r else None
 

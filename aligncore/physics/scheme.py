@@ -28,6 +28,8 @@ from .. import units, validate
 from . import frames
 
 AXES = ("x", "y", "z")
+#: Longest run or scheme, s (a day; alignments last minutes).
+MAX_RUN_TIME_S = 86400.0
 
 
 class _DwellFields(NamedTuple):
@@ -113,6 +115,9 @@ class Scheme(_SchemeFields):
                 type(seg)(*seg)  # a segment built with _make or _replace skipped its checks
             except ValueError as e:
                 raise ValueError(f"segments[{i}].{e}") from None
+        total = math.fsum(seg.duration_s for seg in segments)
+        if total > MAX_RUN_TIME_S:
+            raise ValueError(f"segments: scheme {name!r} lasts {total:g} s, more than the {MAX_RUN_TIME_S:g} s a run may last")
         return super().__new__(cls, name, segments)
 
 
@@ -301,7 +306,7 @@ def preset(name: str, total_s: float = 600.0) -> Scheme:
         (['Dwell', 'Rotate', 'Dwell'], 60.0)
     """
     validate.one_of("scheme", name, tuple(PRESET_DOCS))
-    t = validate.number("alignment_time_s", total_s, lo=4 * PAPER_ROTATION_TIME_S, lo_open=True)
+    t = validate.number("alignment_time_s", total_s, lo=4 * PAPER_ROTATION_TIME_S, lo_open=True, hi=MAX_RUN_TIME_S)
     segs = {
         "static": lambda: [Dwell(t)],
         "two-position": lambda: _two_position(t),

@@ -33,6 +33,9 @@ _GL_WEIGHTS = np.array([5.0 / 9.0, 8.0 / 9.0, 5.0 / 9.0])
 
 
 DEFAULT_RATE_HZ = 100.0
+#: Largest IMU sample rate, Hz (navigation IMUs sample at 100 Hz to 2 kHz).
+MAX_SAMPLE_RATE_HZ = 1e4
+MAX_RUN_TIME_S = scheme_mod.MAX_RUN_TIME_S
 
 
 def num_samples(total_time_s: float, fs_hz: float) -> int:
@@ -51,8 +54,9 @@ def num_samples(total_time_s: float, fs_hz: float) -> int:
     Raises:
         ValueError: it is not a whole number (to 1e-6), or the rate is not positive.
     """
-    fs = validate.positive("sample_rate_hz", fs_hz)
-    n = total_time_s * fs
+    fs = validate.number("sample_rate_hz", fs_hz, lo=0.0, lo_open=True, hi=MAX_SAMPLE_RATE_HZ)
+    t = validate.number("total_time_s", total_time_s, lo=0.0, lo_open=True, hi=MAX_RUN_TIME_S)
+    n = t * fs
     k = int(round(n))
     if k < 1 or abs(n - k) > 1e-6 * max(1.0, n):
         raise ValueError(

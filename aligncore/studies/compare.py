@@ -12,6 +12,7 @@ from typing import Callable, NamedTuple
 import jax
 
 from .. import filter as kf
+from .. import validate
 from ..io import checkpoints, imu_files, scheme_files
 from ..physics import earth, sensor_errors, signals
 from ..physics import scheme as scheme_mod
@@ -153,6 +154,7 @@ def compare(schemes=DEFAULT_SCHEMES, *, imu="paper", runs: int = 500, time_s: fl
     """
     out_dir = None if out is None else outputs.check_out_dir(out)
     start, stop = mc.check_range(runs, *(run_range or (None, None)))
+    validate.seed("seed", seed)
     if resume and out_dir is None:
         raise ValueError("resume: needs the folder of the interrupted study (out)")
     if not isinstance(filter, kf.FilterConfig):

@@ -4,7 +4,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .. import units
+from .. import units, validate
 from ..io import imu_files, scheme_files
 from ..physics import earth, frames, motion, scheme, signals
 
@@ -32,6 +32,7 @@ def free_inertial(sch, *, imu="paper", site: earth.Site | None = None, body_atti
         >>> rec.phi_rad.shape  # one record per second, phi E, N, U (rad)
         (60, 3)
     """
+    validate.seed("seed", seed)
     s = scheme_files.resolve(sch) if isinstance(sch, str) else sch
     spec = imu_files.resolve(imu) if isinstance(imu, str) else imu
     site = earth.site() if site is None else site

@@ -24,9 +24,12 @@ import jax.numpy as jnp
 import numpy as np
 
 from .. import filter as kf
+from .. import validate
 from .statistics import BLOCK, BlockPartial, Stats, stats_of_blocks
 
 LANES = 8
+#: Most runs in one study (the final records of 10^7 runs take about 2 GB).
+MAX_RUNS = 10_000_000
 
 
 
@@ -51,6 +54,9 @@ def check_range(n_runs, run_start, run_stop):
     """(start, stop) of a run range, validated against the block rule."""
     if not isinstance(n_runs, int) or isinstance(n_runs, bool) or n_runs < 1:
         raise ValueError(f"runs: must be a whole number >= 1, got {n_runs!r}")
+    if n_runs > MAX_RUNS:
+        raise ValueError(f"runs: at most {MAX_RUNS:,} per study (each keeps its final records: about "
+                         f"{n_runs * 200 / 1e9:.3g} GB for {n_runs:,}); split it with run_range and merge the parts, got {n_runs}")
     start = 0 if run_start is None else run_start
     stop = n_runs if run_stop is None else run_stop
     if not (0 <= start < stop <= n_runs):
@@ -173,6 +179,7 @@ def simulate(setup: kf.AlignSetup, cfg: kf.RunConfig, n_runs: int, *, seed: int 
         The study's :class:`Stats`.
     """
     start, stop = check_range(n_runs, *(run_range or (None, None)))
+    validate.seed("seed", seed)
     if not isinstance(execution, Execution):
         raise ValueError(f"execution: expected an Execution, got {execution!r}")
     chunk_size, n_devices = execution
