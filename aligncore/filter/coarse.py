@@ -52,8 +52,8 @@ def window_samples(window_s: float, dt_s: float, n_samples: int) -> int:
     Raises:
         ValueError: the window is not inside the record of ``n_samples`` samples.
     """
-    w = validate.number("coarse_window_s", window_s, lo=0.0, lo_open=True, hi=n_samples * dt_s)
-    k = int(round(w / dt_s))
+    w = validate.positive("coarse_window_s", window_s)
+    k = int(round(w / dt_s)) if w <= n_samples * dt_s else n_samples + 1  # 1e308 s: no int() of an overflow
     if k < 1 or k > n_samples:
         raise ValueError(f"coarse_window_s: {w:g} s is not inside the record of {n_samples * dt_s:g} s")
     return k

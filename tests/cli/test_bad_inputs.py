@@ -85,7 +85,7 @@ LIBRARY = {
     # Monte Carlo sizes
     "zero runs": (lambda p: mc.check_range(0, None, None), r"runs: must be a whole number >= 1, got 0"),
     "a scheme longer than a day": (lambda p: scheme.Scheme("long", [scheme.Dwell(1e7)]), r"segments: scheme 'long' lasts 1e\+07 s, more than"),
-    "a coarse window longer than the log": (lambda p: kf.window_samples(1e308, 0.01, 100), r"coarse_window_s: must be <= 1, got 1e\+308"),
+    "a coarse window longer than the log": (lambda p: kf.window_samples(1e308, 0.01, 100), r"coarse_window_s: 1e\+308 s is not inside the record of 1 s"),
     "a negative seed": (lambda p: mc.simulate(kf.make_setup(SHORT, se.preset("paper")), kf.RunConfig(time_s=30.0), 8, seed=-1),
                         r"seed: must be a whole number in \[0, 2\*\*32\), got -1"),
     "negative runs": (lambda p: mc.check_range(-5, None, None), r"runs: must be a whole number >= 1, got -5"),
