@@ -9,8 +9,6 @@ import json
 from pathlib import Path
 from typing import Callable, NamedTuple
 
-import jax
-
 from .. import filter as kf
 from .. import validate
 from ..io import checkpoints, imu_files, scheme_files
@@ -159,10 +157,7 @@ def compare(schemes=DEFAULT_SCHEMES, *, imu="paper", runs: int = 500, time_s: fl
         raise ValueError("resume: needs the folder of the interrupted study (out)")
     if not isinstance(filter, kf.FilterConfig):
         raise ValueError(f"filter: expected a FilterConfig, got {filter!r}")
-    if not isinstance(execution, mc.Execution):
-        raise ValueError(f"execution: expected an Execution, got {execution!r}")
-    if execution.n_devices > len(jax.devices()):
-        raise ValueError(f"devices: must be between 1 and {len(jax.devices())}, got {execution.n_devices!r}")
+    mc.check_execution(execution)
     sch, total_s = _schemes(schemes, time_s, rate_limit_dps)
     imu_name = imu if isinstance(imu, str) else "custom"
     spec = imu_files.resolve(imu) if isinstance(imu, str) else imu

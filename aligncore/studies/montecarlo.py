@@ -157,6 +157,15 @@ class Progress(NamedTuple):
         return (self.total - self.done) / self.runs_per_s if self.done else float("nan")
 
 
+def check_execution(execution: Execution) -> Execution:
+    """``execution`` if it is an Execution whose devices this process has, else ValueError."""
+    if not isinstance(execution, Execution):
+        raise ValueError(f"execution: expected an Execution, got {execution!r}")
+    if execution.n_devices > len(jax.devices()):
+        raise ValueError(f"devices: must be between 1 and {len(jax.devices())}, got {execution.n_devices!r}")
+    return execution
+
+
 def simulate(setup: kf.AlignSetup, cfg: kf.RunConfig, n_runs: int, *, seed: int = 0, run_range: tuple | None = None,
              execution: Execution = Execution(), progress: Callable[[Progress], None] | None = None,
              on_block: Callable | None = None, done_blocks: dict | None = None) -> Stats:
@@ -180,11 +189,7 @@ def simulate(setup: kf.AlignSetup, cfg: kf.RunConfig, n_runs: int, *, seed: int 
     """
     start, stop = check_range(n_runs, *(run_range or (None, None)))
     validate.seed("seed", seed)
-    if not isinstance(execution, Execution):
-        raise ValueError(f"execution: expected an Execution, got {execution!r}")
-    chunk_size, n_devices = execution
-    if n_devices > len(jax.devices()):
-        raise ValueError(f"devices: must be between 1 and {len(jax.devices())}, got {n_devices!r}")
+    chunk_size, n_devices = check_execution(execution)
     kf.steps(cfg)
     kf.check_start(setup, cfg)
     nominal = cfg.filter.covariance == "nominal"
