@@ -55,6 +55,40 @@ integration (``t_s`` is returned as read).
   are kept as fitted (a clean log at, say, 33.3 Hz reads as 33.3 Hz); the filter update
   rate must divide the rate, which a jittered or drifting log at a non-whole rate does
   not allow (``aligncore align`` refuses it naming both rates).
+* **Large stamps.** Unix-epoch stamps (t = 1700000000.01, .02, ...) are judged like any
+  others: the jitter, the faults and the rate are measured on each stamp's offset from
+  the first one, computed exactly from the file's text (float64 resolves only 2.4e-7 s
+  at 1.7e9 s; :func:`aligncore.io.log_timing.precise_stamps`), so such a log at 100 Hz
+  reads as exactly 100 Hz with no jitter. ``t_s`` and ``t0_s`` keep the log's own time
+  base (as read, float64), and so do the results: attitude.csv's t and summary.json's
+  ``t_first_s``/``t_last_s`` are epoch times for an epoch-stamped log (to 2.4e-7 s).
+
+Sensor ranges and the still base
+--------------------------------
+
+A sample beyond any sensor's range is refused when the log is read (ValueError naming
+the file, the line, the column and the value): per axis, ``|dtheta| / dt`` up to
+``MAX_ANGULAR_RATE_DPS`` = 10000 deg/s and ``|dv| / dt`` up to
+``MAX_SPECIFIC_FORCE_MPS2`` = 1000 m/s^2 (about 100 g), with dt the log's sample
+interval. Navigation gyros measure a few 100 deg/s and MEMS ones up to about 4000 deg/s;
+navigation accelerometers 10 to 50 g: beyond the bounds a value is not a measurement
+(wrong units, a corrupt file).
+
+The alignment assumes a still base: a turntable may turn the IMU about its axes, the
+base does not move. :func:`still_base_check` (called by ``aligncore align`` before it
+aligns) measures it against local gravity g: the specific force is averaged over
+``FORCE_BLOCK_S`` = 0.1 s blocks (noise and vibration average out; an IMU turning at
+100 deg/s across gravity loses 0.13 % of the magnitude), and the magnitudes of the blocks that
+turn slower than ``DWELL_RATE_DPS`` = 2 deg/s (the dwells; all blocks if there are none)
+are averaged. Refused (ValueError naming the file, the columns and the lines) when that
+mean, or the mean specific force over the coarse window, is more than
+``GRAVITY_REFUSE_REL_TOL`` = 50 % off g (an all-zero log, dv in m/s^2 or in g instead
+of m/s per sample), or when the coarse window's angular rate has no part across its
+specific force (no heading: a log without gyro data). A warning (summary.json's
+``still_base``, printed by ``aligncore align``) when the mean is more than
+``GRAVITY_WARN_REL_TOL`` = 1 % off g (a moving base or a bad accelerometer scale
+factor), or when the angular rate, averaged over any ``RATE_WINDOW_S`` = 1 s, exceeds
+``MAX_TURNTABLE_RATE_DPS`` = 100 deg/s (faster than a turntable turns).
 
 Inside the library everything is SI (rad); degrees appear only in the file.
 """
@@ -66,7 +100,7 @@ from typing import NamedTuple, Optional
 import numpy as np
 
 from .. import units
-from .log_timing import JITTER_REL_TOL, fault_message, fitted_interval, nominal_interval, time_faults
+from .log_timing import JITTER_REL_TOL, fault_message, fitted_interval, nominal_interval, precise_stamps, time_faults
 
 REQUIRED_COLUMNS = ("t", "dtheta_x", "dtheta_y", "dtheta_z", "dv_x", "dv_y", "dv_z")
 
@@ -82,6 +116,38 @@ SIGMA_COLUMNS = ("sigma_pitch_arcsec", "sigma_roll_arcsec", "sigma_yaw_arcsec")
 
 #: What :func:`read_imu_csv` does at a gap: raise, or keep the rows before the first one.
 GAP_MODES = ("refuse", "first-segment")
+
+
+#: Largest angular rate of a sample, deg/s per axis (``|dtheta| / dt``): beyond any gyro's range.
+MAX_ANGULAR_RATE_DPS = 10000.0
+
+
+#: Largest specific force of a sample, m/s^2 per axis (``|dv| / dt``, about 100 g): beyond any accelerometer's range.
+MAX_SPECIFIC_FORCE_MPS2 = 1000.0
+
+
+#: Largest relative offset of a still base's mean specific force from local gravity without a warning.
+GRAVITY_WARN_REL_TOL = 0.01
+
+
+#: Relative offset of the mean specific force from local gravity beyond which a log is refused (no still base on earth).
+GRAVITY_REFUSE_REL_TOL = 0.5
+
+
+#: Fastest sustained angular rate of a turntable on a still base, deg/s; faster draws a warning.
+MAX_TURNTABLE_RATE_DPS = 100.0
+
+
+#: Window over which the angular rate must exceed ``MAX_TURNTABLE_RATE_DPS`` to count as sustained, s.
+RATE_WINDOW_S = 1.0
+
+
+#: Blocks over which the specific force is averaged before its magnitude is taken, s.
+FORCE_BLOCK_S = 0.1
+
+
+#: Blocks that turn slower than this (net rotation over the block) are dwells, deg/s.
+DWELL_RATE_DPS = 2.0
 
 
 # A plain decimal number (no nan/inf, hex, underscores); whitespace around it is allowed.
@@ -109,6 +175,8 @@ class ImuLog(NamedTuple):
             from the first one on are not in the log).
         rows_dropped: data rows of the file left out (from the first gap on).
         median_dt_s: median interval of the whole file (s), or None; gaps are measured in it.
+        path: the file it was read from (str), or None; messages name it.
+        lines: (N,) int, the 1-based file line of each row, or None; messages name them.
     """
 
     t_s: np.ndarray
@@ -122,6 +190,8 @@ class ImuLog(NamedTuple):
     gaps: tuple = ()
     rows_dropped: int = 0
     median_dt_s: Optional[float] = None
+    path: Optional[str] = None
+    lines: Optional[np.ndarray] = None
 
 
 def read_imu_csv(path, min_rows=1, gaps="refuse") -> ImuLog:
@@ -147,7 +217,12 @@ def read_imu_csv(path, min_rows=1, gaps="refuse") -> ImuLog:
         is not a decimal number, a NaN or inf value (also from overflow such as 1e999),
         fewer than ``max(min_rows, 2)`` (kept) data rows, or (``gaps="refuse"``) t not
         strictly increasing or an interval more than ``JITTER_REL_TOL`` off the median
-        (a gap: the message gives its time, length and about how many samples are missing).
+        (a gap: the message gives its time, length and about how many samples are missing),
+        or a (kept) sample beyond a sensor's range (``MAX_ANGULAR_RATE_DPS``,
+        ``MAX_SPECIFIC_FORCE_MPS2``; :func:`check_sensor_ranges`).
+
+    The timing is judged on the stamps' offsets from the first one, exact also for Unix
+    epoch stamps; ``t_s`` and ``t0_s`` keep the file's time base (module docstring).
     """
     name = str(path)
     if isinstance(min_rows, bool) or not isinstance(min_rows, (int, np.integer)) or min_rows < 1:
@@ -192,7 +267,7 @@ def read_imu_csv(path, min_rows=1, gaps="refuse") -> ImuLog:
     if not rows:
         raise ValueError(f"{name}: line {header_line}: header only, no data rows")
 
-    data = _parse_rows(name, names, rows, row_lines)
+    data, t_text = _parse_rows(name, names, rows, row_lines)
 
     nrows = data.shape[0]
     if nrows < need:
@@ -200,7 +275,8 @@ def read_imu_csv(path, min_rows=1, gaps="refuse") -> ImuLog:
 
     col = {c: j for j, c in enumerate(names)}
     t = np.ascontiguousarray(data[:, col["t"]])
-    found, med = time_faults(t, row_lines)
+    t_timing = precise_stamps(t, t_text)  # exact offsets for epoch stamps
+    found, med = time_faults(t, row_lines, t_timing)
     keep = nrows
     if found:
         first = found[0]
@@ -213,17 +289,170 @@ def read_imu_csv(path, min_rows=1, gaps="refuse") -> ImuLog:
                 f"need at least {need}{_why_need(min_rows, keep)}; first fault: {fault_message(name, first, med, row_lines, t, hint=False)}"
             )
     t = t[:keep]
+    t_timing = t_timing[:keep]
     data = data[:keep]
-    fitted = fitted_interval(t)
+    lines_kept = np.asarray(row_lines[:keep], dtype=np.int64)
+    fitted = fitted_interval(t_timing)
     dt = nominal_interval(fitted)
-    jitter = float(np.max(np.abs(np.diff(t) - med)) / med)
+    jitter = float(np.max(np.abs(np.diff(t_timing) - med)) / med)
 
     dtheta = data[:, [col[c] for c in REQUIRED_COLUMNS[1:4]]]
     dv = data[:, [col[c] for c in REQUIRED_COLUMNS[4:7]]]
+    check_sensor_ranges(name, dtheta, dv, dt, lines_kept)
     table = None
     if "table_x" in col:
         table = units.deg_to_rad(data[:, [col[c] for c in TABLE_COLUMNS]])
-    return ImuLog(t, dtheta, dv, table, dt, float(t[0] - dt), fitted, jitter, tuple(found), nrows - keep, med)
+    return ImuLog(t, dtheta, dv, table, dt, float(t[0] - dt), fitted, jitter, tuple(found), nrows - keep, med,
+                  name, lines_kept)
+
+
+def check_sensor_ranges(name, dtheta_rad, dv_mps, dt_s, lines=None) -> None:
+    """Refuse a sample beyond any sensor's range (``MAX_ANGULAR_RATE_DPS``, ``MAX_SPECIFIC_FORCE_MPS2``).
+
+    Args:
+        name: what the message names first (the file, or ``"ImuLog"``).
+        dtheta_rad: (N, 3) angle increments, rad.
+        dv_mps: (N, 3) velocity increments, m/s.
+        dt_s: the sample interval, s: the bounds per sample are the rates times it.
+        lines: (N,) 1-based file lines of the rows, or None (the message then gives array indices).
+
+    Raises:
+        ValueError: for the first row (then column) beyond its bound, naming the line, the
+        column and the value (NaN counts as beyond).
+    """
+    dt = float(dt_s)
+    checks = ((np.asarray(dtheta_rad, dtype=np.float64), REQUIRED_COLUMNS[1:4], "dtheta_rad",
+               MAX_ANGULAR_RATE_DPS * np.pi / 180.0 * dt),
+              (np.asarray(dv_mps, dtype=np.float64), REQUIRED_COLUMNS[4:7], "dv_mps", MAX_SPECIFIC_FORCE_MPS2 * dt))
+    first = None  # (row, check index, column)
+    for i, (a, _, _, bound) in enumerate(checks):
+        bad = np.argwhere(~(np.abs(a) <= bound))
+        if bad.size:
+            k, j = (int(v) for v in bad[0])
+            if first is None or k < first[0]:
+                first = (k, i, j)
+    if first is None:
+        return
+    k, i, j = first
+    a, cols, array, bound = checks[i]
+    v = float(a[k, j])
+    where = f"{name}: line {int(lines[k])}, column {cols[j]!r}" if lines is not None else f"{name}: {array}[{k}, {j}] (column {cols[j]!r})"
+    if i == 0:
+        raise ValueError(f"{where}: {v:g} rad in one sample exceeds any gyro's range (|dtheta| / dt <= {MAX_ANGULAR_RATE_DPS:g} deg/s "
+                         f"per axis: |dtheta| <= {bound:.4g} rad at the {dt:g} s sample interval); is dtheta in rad per sample?")
+    raise ValueError(f"{where}: {v:g} m/s in one sample exceeds any accelerometer's range (|dv| / dt <= {MAX_SPECIFIC_FORCE_MPS2:g} m/s^2 "
+                     f"per axis: |dv| <= {bound:.4g} m/s at the {dt:g} s sample interval); is dv in m/s per sample?")
+
+
+class StillBase(NamedTuple):
+    """What :func:`still_base_check` measured (``summary`` is summary.json's ``still_base``).
+
+    Attributes:
+        summary: JSON-ready dict: local gravity, the mean specific force over the dwells,
+            its offset, the dwell time, the fastest sustained angular rate, the limits and
+            the warnings.
+        warnings: the warnings (str), empty when the base looks still.
+    """
+
+    summary: dict
+    warnings: tuple
+
+
+def _span(log, a, b):
+    """The rows ``a..b`` (inclusive) of ``log`` for a message: file lines, or array rows."""
+    if log.lines is not None:
+        return f"lines {int(log.lines[a])}-{int(log.lines[b])}"
+    return f"rows {a}-{b}"
+
+
+def still_base_check(log: ImuLog, gravity_mps2: float, coarse_samples: Optional[int] = None) -> StillBase:
+    """Check ``log`` against a still base (module docstring): refuse what no still base reads, warn on the doubtful.
+
+    Args:
+        log: the log (a file's, or an :class:`ImuLog` made in memory).
+        gravity_mps2: local gravity magnitude, m/s^2 (:func:`aligncore.physics.earth.gravity`).
+        coarse_samples: samples of the coarse window at the start of the log, or None
+            (the start attitude is given).
+
+    Returns:
+        :class:`StillBase`.
+
+    Raises:
+        ValueError: one line naming the file (``log.path``, or "ImuLog"), the columns and
+        the lines, when the mean specific force over the coarse window or over the dwells
+        is more than ``GRAVITY_REFUSE_REL_TOL`` off ``gravity_mps2``, or the coarse
+        window's angular rate has no part across its specific force; or a sample beyond
+        a sensor's range (:func:`check_sensor_ranges`).
+    """
+    name = "ImuLog" if log.path is None else log.path
+    dt = float(log.dt_s)
+    dth = np.asarray(log.dtheta_rad, dtype=np.float64)
+    dv = np.asarray(log.dv_mps, dtype=np.float64)
+    check_sensor_ranges(name, dth, dv, dt, log.lines)
+    n = dv.shape[0]
+    g = float(gravity_mps2)
+    lo, hi = g * (1.0 - GRAVITY_REFUSE_REL_TOL), g * (1.0 + GRAVITY_REFUSE_REL_TOL)
+    hint = (f"a still base on earth reads about {g:.4g} m/s^2 (local gravity; refused beyond +-{GRAVITY_REFUSE_REL_TOL:.0%}): "
+            "is dv in m/s per sample?")
+
+    if coarse_samples is not None:
+        w = int(coarse_samples)
+        f = dv[:w].sum(0) / (w * dt)
+        fm = float(np.linalg.norm(f))
+        where = f"{name}: {_span(log, 0, w - 1)}"
+        if not lo <= fm <= hi:
+            raise ValueError(f"{where}, columns dv_x,dv_y,dv_z: the specific force averages {fm:.4g} m/s^2 over the coarse window "
+                             f"({w * dt:g} s); {hint}")
+        rate = dth[:w].sum(0) / (w * dt)
+        if not float(np.linalg.norm(np.cross(f, rate))) > 0.0:
+            raise ValueError(f"{where}, columns dtheta_x,dtheta_y,dtheta_z: the angular rate over the coarse window ({w * dt:g} s) "
+                             f"has no part across the specific force ({np.degrees(float(np.linalg.norm(rate))) * 3600:.4g} deg/h "
+                             "in all); the coarse alignment finds the heading from the earth rate: are the gyro columns recorded?")
+
+    b = max(1, int(round(FORCE_BLOCK_S / dt)))
+    nb = max(1, n // b)
+    b = min(b, n)
+    f_blocks = np.linalg.norm(dv[: nb * b].reshape(nb, b, 3).sum(1), axis=1) / (b * dt)
+    turn = np.linalg.norm(dth[: nb * b].reshape(nb, b, 3).sum(1), axis=1) / (b * dt)
+    dwell = turn < np.radians(DWELL_RATE_DPS)
+    used = f_blocks[dwell] if dwell.any() else f_blocks
+    fm = float(np.mean(used))
+    over = f"its dwells ({int(dwell.sum()) * b * dt:g} s of {n * dt:g} s)" if dwell.any() else f"the log ({n * dt:g} s, it never dwells)"
+    span = _span(log, 0, n - 1)
+    if not lo <= fm <= hi:
+        raise ValueError(f"{name}: {span}, columns dv_x,dv_y,dv_z: the specific force averages {fm:.4g} m/s^2 over {over}; {hint}")
+
+    m = max(1, min(n, int(round(RATE_WINDOW_S / dt))))
+    path = np.concatenate([[0.0], np.cumsum(np.linalg.norm(dth, axis=1))])
+    sustained = (path[m:] - path[:-m]) / (m * dt)  # mean rate over each window of m samples, rad/s
+    rate_dps = float(np.degrees(np.max(sustained)))
+    fast = np.flatnonzero(sustained > np.radians(MAX_TURNTABLE_RATE_DPS))
+
+    warnings = []
+    offset = fm / g - 1.0
+    if abs(offset) > GRAVITY_WARN_REL_TOL:
+        warnings.append(f"{name}: {span}, columns dv_x,dv_y,dv_z: the specific force averages {fm:.6g} m/s^2 over {over}, "
+                        f"{offset:+.2%} off local gravity {g:.6g} m/s^2 (tolerance +-{GRAVITY_WARN_REL_TOL:.0%}): the alignment "
+                        "assumes a still base; is the base moving, or the accelerometer scale factor off?")
+    if fast.size:
+        k = int(fast[0])  # the first window beyond the limit
+        warnings.append(f"{name}: {_span(log, k, k + m - 1)}, columns dtheta_x,dtheta_y,dtheta_z: the angular rate averages "
+                        f"{np.degrees(sustained[k]):.4g} deg/s over {m * dt:g} s (at most {rate_dps:.4g} deg/s in the log), faster "
+                        f"than a turntable turns ({MAX_TURNTABLE_RATE_DPS:g} deg/s): the alignment assumes a still base; is the base "
+                        "moving, is dtheta in rad per sample?")
+    summary = {
+        "gravity_mps2": g,
+        "mean_specific_force_mps2": fm,
+        "specific_force_offset_pct": 100.0 * offset,
+        "dwell_s": float(dwell.sum()) * b * dt,
+        "max_sustained_rate_dps": rate_dps,
+        "rate_window_s": m * dt,
+        "limits": {"specific_force_warn_pct": 100.0 * GRAVITY_WARN_REL_TOL, "specific_force_refuse_pct": 100.0 * GRAVITY_REFUSE_REL_TOL,
+                   "turntable_max_rate_dps": MAX_TURNTABLE_RATE_DPS, "dwell_rate_dps": DWELL_RATE_DPS,
+                   "sensor_max_rate_dps": MAX_ANGULAR_RATE_DPS, "sensor_max_specific_force_mps2": MAX_SPECIFIC_FORCE_MPS2},
+        "warnings": list(warnings),
+    }
+    return StillBase(summary, tuple(warnings))
 
 
 def _why_need(min_rows, nrows):
@@ -295,7 +524,7 @@ def _parse_header(name, line, header):
 
 
 def _parse_rows(name, names, rows, row_lines):
-    """(len(rows), len(names)) float64 array of the data lines, validated."""
+    """((len(rows), len(names)) float64 array of the data lines, validated; the t column's texts)."""
     ncol = len(names)
     counts = [r.count(",") for r in rows]
     if counts.count(ncol - 1) != len(counts):
@@ -310,16 +539,17 @@ def _parse_rows(name, names, rows, row_lines):
         )
 
     body = "\n".join(rows)
+    fields = body.replace("\n", ",").split(",")
     flat = None
     if _BAD_CHAR.search(body) is None:
         try:
-            flat = np.array(body.replace("\n", ",").split(","), dtype=np.float64)
+            flat = np.array(fields, dtype=np.float64)
         except ValueError:
             flat = None
     if flat is None:
         _raise_first_bad_field(name, names, rows, row_lines)
         # Every field matched _NUMBER but NumPy refused one: parse with Python instead.
-        flat = np.array([float(f) for r in rows for f in r.split(",")], dtype=np.float64)
+        flat = np.array([float(f) for f in fields], dtype=np.float64)
     data = flat.reshape(len(rows), ncol)
 
     bad = np.flatnonzero(~np.isfinite(flat))
@@ -330,7 +560,7 @@ def _parse_rows(name, names, rows, row_lines):
             f"{name}: line {row_lines[k]}, column {names[j]!r}: value {raw!r} is not finite "
             f"(NaN or inf not allowed)"
         )
-    return data
+    return data, fields[names.index("t")::ncol]
 
 
 def _raise_first_bad_field(name, names, rows, row_lines):

@@ -225,3 +225,74 @@ def test_first_segment_aligns_the_rows_before_the_gap(gap_logs, tmp_path, capsys
     assert tm["dropped"]["from_line"] == 4503 and tm["dropped"]["from_t_s"] == pytest.approx(45.04, abs=1e-4)
     assert [(g["kind"], g["missing"], g["line"]) for g in tm["gaps"]] == [("gap", 3, 4503)]
     assert s["rows"] == 4500 and ref["timing"]["gaps"] == [] and ref["timing"]["rows_dropped"] == 0
+
+
+# --------------------------------------------------------------------------- Unix-epoch stamps
+
+
+EPOCH_S = 1700000000.0
+
+
+def test_epoch_stamps_align_as_the_log_from_zero_and_keep_the_epoch(reference, tmp_path):
+    stamps, dth, dv, table = _log_arrays(100.0, jitter_s=0.0)
+    log_writers.write_imu_csv(tmp_path / "clean.csv", stamps, dth, dv, table)
+    lines = (tmp_path / "clean.csv").read_text().splitlines()
+    # the stamps as a logger writes them: 1700000000.01, .02, ... (exact decimals)
+    rows = [f"{1700000000 + k // 100}.{k % 100:02d}," + r.split(",", 1)[1] for k, r in enumerate(lines[2:], 1)]
+    (tmp_path / "epoch.csv").write_text("\n".join(lines[:2] + rows) + "\n")
+    s = _align(tmp_path / "epoch.csv", tmp_path / "out", "--update-hz", str(UPDATE_HZ))
+    np.testing.assert_array_equal(_final(s), _final(reference))  # bit-identical attitude
+    assert s["final_sigma_arcsec"] == reference["final_sigma_arcsec"]
+    tm = s["timing"]
+    assert tm["sample_rate_hz"] == 100.0 and tm["max_jitter_pct"] < 1e-6  # float64 stamps at 1.7e9 s: 0.0024 %
+    assert tm["t_first_s"] == EPOCH_S + 0.01
+    a = np.loadtxt(tmp_path / "out" / "attitude.csv", delimiter=",", comments="#", skiprows=2)
+    np.testing.assert_allclose(a[:, 0], EPOCH_S + np.arange(1, 61), rtol=0, atol=1e-6)  # the log's time base
+
+
+# --------------------------------------------------------------------------- the still base
+
+
+def test_turntable_log_passes_the_still_base_check(reference):
+    sb = reference["still_base"]
+    assert sb["warnings"] == [] and abs(sb["specific_force_offset_pct"]) < 1e-3
+    assert 0.0 < sb["max_sustained_rate_dps"] < 100.0 and 0.0 < sb["dwell_s"] < 60.0
+
+
+def _spinning_log(path, spin_dps, f_scale=1.0, n=1000):
+    """A level still IMU at 100 Hz on the default site turning about z at ``spin_dps``, specific force g * ``f_scale``."""
+    site = earth.site()
+    g = float(earth.gravity(site.lat_rad, site.height_m))
+    w = earth.OMEGA_IE_RADPS * np.array([0.0, np.cos(site.lat_rad), np.sin(site.lat_rad)]) + [0.0, 0.0, np.radians(spin_dps)]
+    log_writers.write_imu_csv(path, np.arange(1, n + 1) * 0.01, np.tile(w * 0.01, (n, 1)), np.tile([0.0, 0.0, g * f_scale * 0.01], (n, 1)))
+    return path
+
+
+def test_align_warns_of_a_turn_faster_than_a_turntable(tmp_path, capsys):
+    p = _spinning_log(tmp_path / "spin.csv", 1000.0)
+    s = _align(p, tmp_path / "out")
+    err = capsys.readouterr().err
+    assert "aligncore align: warning: " in err and "angular rate averages 1000 deg/s over 1 s" in err, err
+    assert "faster than a turntable turns (100 deg/s)" in err and "lines 3-102" in err, err
+    assert len(s["still_base"]["warnings"]) == 1 and s["still_base"]["warnings"][0] in err
+
+
+def test_align_refuses_an_all_zero_log(tmp_path, capsys):
+    p = tmp_path / "zero.csv"
+    log_writers.write_imu_csv(p, np.arange(1, 1001) * 0.01, np.zeros((1000, 3)), np.zeros((1000, 3)))
+    _cli_refuses(["align", str(p), "--coarse", "--coarse-window", "5"], tmp_path, capsys,
+                 f"{p}: lines 3-502, columns dv_x,dv_y,dv_z: the specific force averages 0 m/s^2 over the coarse window (5 s)",
+                 "a still base on earth reads about 9.795 m/s^2", "is dv in m/s per sample?")
+    _cli_refuses(["align", str(p), "--initial-attitude", "0,0,0"], tmp_path, capsys,
+                 f"{p}: lines 3-1002, columns dv_x,dv_y,dv_z: the specific force averages 0 m/s^2 over its dwells (10 s of 10 s)")
+
+
+def test_align_refuses_a_sample_beyond_the_accelerometer_range(tmp_path, capsys):
+    p = _spinning_log(tmp_path / "big.csv", 0.0)
+    lines = p.read_text().splitlines()
+    fields = lines[4].split(",")
+    fields[6] = "1e308"
+    lines[4] = ",".join(fields)
+    p.write_text("\n".join(lines) + "\n")
+    _cli_refuses(["align", str(p), "--coarse", "--coarse-window", "5"], tmp_path, capsys,
+                 f"{p}: line 5, column 'dv_z': 1e+308 m/s in one sample exceeds any accelerometer's range (|dv| / dt <= 1000 m/s^2")

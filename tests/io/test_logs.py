@@ -15,8 +15,9 @@ def _random_log(n, seed=0, table=False):
     t = 100.0 + dt * np.arange(1, n + 1)
     dtheta = rng.normal(scale=1e-4, size=(n, 3))
     dv = rng.normal(scale=0.1, size=(n, 3))
-    # values %.17g must not lose: signed zero, subnormal, huge, many digits
-    dtheta[0] = [-0.0, 5e-324, 1e300]
+    # values %.17g must not lose: signed zero, subnormal, many digits (large ones beyond the
+    # sensor ranges are refused: test_sample_beyond_a_sensor_range_is_refused)
+    dtheta[0] = [-0.0, 5e-324, -1.2345678901234567]
     dv[1] = [np.nextafter(0.1, 1.0), -1.0 / 3.0, 2.0**-1074 * 3]
     tab = rng.uniform(-np.pi, np.pi, size=(n, 3)) if table else None
     return t, dtheta, dv, tab
@@ -303,6 +304,173 @@ def test_writer_accepts_jitter_and_refuses_gaps(tmp_path):
         log_writers.write_imu_csv(tmp_path / "j.csv", t, np.zeros((500, 3)), np.zeros((500, 3)))
 
 
+# --------------------------------------------------------------------------- Unix-epoch stamps
+
+
+EPOCH = 1700000000
+
+
+def _epoch_text(n, fs=100, late_row=None, late="0", drop=()):
+    """A still log stamped EPOCH + k/fs, written exactly in decimal; row ``late_row`` (0-based) ``late`` s late."""
+    from decimal import Decimal
+
+    lines = [HEADER]
+    for k in range(1, n + 1):
+        if k - 1 in drop:
+            continue
+        t = Decimal(EPOCH) + Decimal(k) / Decimal(fs)
+        if k - 1 == late_row:
+            t += Decimal(late)
+        lines.append(f"{t},1e-7,2e-7,3e-7,0,0,{9.8 / fs!r}")
+    return "\n".join(lines) + "\n"
+
+
+@pytest.mark.parametrize("fs", [100, 1000])
+def test_epoch_stamps_read_as_exactly_the_whole_rate_without_jitter(tmp_path, fs):
+    p = _write(tmp_path, _epoch_text(6000, fs))
+    log = logs.read_imu_csv(p)
+    assert log.dt_s == 1.0 / fs and logs.timing_summary(log)["sample_rate_hz"] == fs
+    assert log.max_jitter < 1e-9  # float64 stamps at 1.7e9 s: 2.4e-7 s steps, 2.4e-5 (100 Hz) of an interval
+    assert log.fitted_dt_s == pytest.approx(1.0 / fs, rel=1e-12)
+    # the log's time base is kept: t as read, t0 one interval before the first stamp
+    assert log.t_s[0] == float(f"{EPOCH}.{'01' if fs == 100 else '001'}") and log.t0_s == pytest.approx(EPOCH, abs=1e-6)
+    s = logs.timing_summary(log)
+    assert s["t_first_s"] == log.t_s[0] and s["max_jitter_pct"] < 1e-7
+
+
+def test_epoch_stamp_inside_the_jitter_band_is_jitter(tmp_path):
+    # 9.9999 % late: inside the +-10 % band; float64 stamps at 1.7e9 s made it +10.0017 % (refused)
+    p = _write(tmp_path, _epoch_text(100, late_row=5, late="0.00099999"))
+    log = logs.read_imu_csv(p)
+    assert log.dt_s == 0.01 and log.max_jitter == pytest.approx(0.099999, rel=1e-9)
+    p = _write(tmp_path, _epoch_text(100, late_row=5, late="0.00100001"), "late.csv")
+    with pytest.raises(ValueError, match=r"late\.csv: line 7, column 't': sample interval 0\.011 s \(from t = 1700000000\.05 s at line 6\) "
+                                         r"is \+10\.00% off"):
+        logs.read_imu_csv(p)  # 10.0001 %: outside
+
+
+def test_epoch_gap_message_gives_the_stamps_with_their_fraction(tmp_path):
+    p = _write(tmp_path, _epoch_text(1000, drop={405}))
+    with pytest.raises(ValueError) as e:
+        logs.read_imu_csv(p)
+    msg = str(e.value)
+    assert (f"line 407, column 't': gap of 0.02 s from t = {EPOCH + 4}.05 s (line 406) to t = {EPOCH + 4}.07 s: "
+            "2 x the median sample interval 0.01 s, about 1 missing sample(s)") in msg, msg
+    log = logs.read_imu_csv(p, gaps="first-segment")
+    assert log.t_s.shape == (405,) and log.gaps[0].interval_s == pytest.approx(0.02, rel=1e-12)
+
+
+# --------------------------------------------------------------------------- sensor ranges and the still base
+
+
+def _still_log(tmp_path, n=1000, fs=100.0, f_scale=1.0, spin_dps=0.0, name="log.csv"):
+    """A level IMU (yaw 0) on the paper's site at ``fs`` Hz: gravity times ``f_scale``, earth rate plus a z spin."""
+    from aligncore.physics import earth
+
+    site = earth.site()
+    g = float(earth.gravity(site.lat_rad, site.height_m))
+    w = earth.OMEGA_IE_RADPS * np.array([0.0, np.cos(site.lat_rad), np.sin(site.lat_rad)]) + [0.0, 0.0, np.radians(spin_dps)]
+    dt = 1.0 / fs
+    p = tmp_path / name
+    log_writers.write_imu_csv(p, np.arange(1, n + 1) * dt, np.tile(w * dt, (n, 1)), np.tile([0.0, 0.0, g * f_scale * dt], (n, 1)))
+    return p
+
+
+def _align(p, **kw):
+    from aligncore.studies import log_alignment
+
+    kw = kw or {"initial_attitude_deg": (0.0, 0.0, 0.0)}
+    return log_alignment.align_log(p, **kw)
+
+
+@pytest.mark.parametrize("col, value, line, part", [
+    ("dv_z", "1e308", 3, "column 'dv_z': 1e+308 m/s in one sample exceeds any accelerometer's range (|dv| / dt <= 1000 m/s^2 "
+                         "per axis: |dv| <= 10 m/s at the 0.01 s sample interval); is dv in m/s per sample?"),
+    ("dv_x", "-10.5", 5, "column 'dv_x': -10.5 m/s in one sample exceeds any accelerometer's range"),
+    ("dtheta_y", "2.0", 4, "column 'dtheta_y': 2 rad in one sample exceeds any gyro's range (|dtheta| / dt <= 10000 deg/s "
+                           "per axis: |dtheta| <= 1.745 rad at the 0.01 s sample interval); is dtheta in rad per sample?"),
+])
+def test_sample_beyond_a_sensor_range_is_refused(tmp_path, col, value, line, part):
+    p = _write(tmp_path, _set_field(line - 2, col, value, n=50))
+    with pytest.raises(ValueError) as e:
+        logs.read_imu_csv(p)
+    assert str(e.value) == f"{p}: line {line}, {part}" or (str(e.value).startswith(f"{p}: line {line}, ") and part in str(e.value)), str(e.value)
+
+
+def test_sensor_range_bounds_themselves_are_accepted(tmp_path):
+    text = _set_field(1, "dv_z", "9.999", n=50)  # 999.9 m/s^2
+    p = _write(tmp_path, text.replace("1e-6,2e-6", "1.745,-1.745", 1))  # 9998 deg/s on row 0
+    log = logs.read_imu_csv(p)
+    assert log.dv_mps[1, 2] == 9.999 and log.dtheta_rad[0, 0] == 1.745
+
+
+def test_sample_beyond_a_range_in_an_imulog_is_refused_before_alignment(tmp_path):
+    log = logs.read_imu_csv(_still_log(tmp_path))
+    dv = log.dv_mps.copy()
+    dv[2, 2] = 1e308
+    with pytest.raises(ValueError, match=r"^ImuLog: dv_mps\[2, 2\] \(column 'dv_z'\): 1e\+308 m/s in one sample exceeds"):
+        _align(log._replace(dv_mps=dv, path=None, lines=None))
+
+
+@pytest.mark.parametrize("start", ["coarse", "given"])
+def test_all_zero_log_is_refused_naming_the_file_columns_and_lines(tmp_path, start):
+    p = tmp_path / "log.csv"
+    log_writers.write_imu_csv(p, np.arange(1, 1001) * 0.01, np.zeros((1000, 3)), np.zeros((1000, 3)))
+    kw = {"coarse_window_s": 5.0} if start == "coarse" else {"initial_attitude_deg": (0.0, 0.0, 0.0)}
+    where = "over the coarse window (5 s)" if start == "coarse" else "over its dwells (10 s of 10 s)"
+    lines = "lines 3-502" if start == "coarse" else "lines 3-1002"  # line 1 is the writer's comment
+    with pytest.raises(ValueError) as e:
+        _align(p, **kw)
+    assert str(e.value) == (f"{p}: {lines}, columns dv_x,dv_y,dv_z: the specific force averages 0 m/s^2 {where}; a still base "
+                            "on earth reads about 9.795 m/s^2 (local gravity; refused beyond +-50%): is dv in m/s per sample?")
+
+
+def test_specific_force_in_g_is_refused(tmp_path):
+    p = _still_log(tmp_path, f_scale=1.0 / 9.795425776)  # dv in g per sample
+    with pytest.raises(ValueError, match=r"lines 3-1002, columns dv_x,dv_y,dv_z: the specific force averages 1 m/s\^2 over its dwells"):
+        _align(p)
+
+
+def test_coarse_window_without_gyro_data_is_refused(tmp_path):
+    p = _still_log(tmp_path)
+    text = p.read_text().splitlines()
+    rows = [",".join([r.split(",")[0], "0", "0", "0", *r.split(",")[4:]]) for r in text[2:]]
+    p.write_text("\n".join(text[:2] + rows) + "\n")
+    with pytest.raises(ValueError, match=r"log\.csv: lines 3-502, columns dtheta_x,dtheta_y,dtheta_z: the angular rate over the "
+                                         r"coarse window \(5 s\) has no part across the specific force"):
+        _align(p, coarse_window_s=5.0)
+
+
+def test_still_log_draws_no_still_base_warning(tmp_path):
+    a = _align(_still_log(tmp_path))
+    sb = a.summary["still_base"]
+    assert sb["warnings"] == [] and abs(sb["specific_force_offset_pct"]) < 1e-9 and sb["dwell_s"] == 10.0
+    assert sb["max_sustained_rate_dps"] == pytest.approx(np.degrees(7.292115e-5), rel=1e-4)
+    assert a.warning is None or "still base" not in a.warning
+
+
+def test_fast_turn_on_a_still_base_draws_a_warning(tmp_path):
+    a = _align(_still_log(tmp_path, spin_dps=1000.0))
+    w = a.summary["still_base"]["warnings"]
+    assert len(w) == 1 and a.summary["still_base"]["max_sustained_rate_dps"] == pytest.approx(1000.0, rel=1e-5)
+    assert w[0].startswith(f"{tmp_path / 'log.csv'}: lines 3-102, columns dtheta_x,dtheta_y,dtheta_z: the angular rate averages "
+                           "1000 deg/s over 1 s (at most 1000 deg/s in the log), faster than a turntable turns (100 deg/s): "
+                           "the alignment assumes a still base"), w[0]
+    assert a.warning.startswith(w[0])  # printed by aligncore align
+    assert _align(_still_log(tmp_path, spin_dps=90.0, name="slow.csv")).summary["still_base"]["warnings"] == []
+
+
+@pytest.mark.parametrize("scale, pct", [(1.03, "+3.00%"), (0.98, "-2.00%")])
+def test_specific_force_off_gravity_draws_a_warning(tmp_path, scale, pct):
+    a = _align(_still_log(tmp_path, f_scale=scale))
+    sb = a.summary["still_base"]
+    assert sb["specific_force_offset_pct"] == pytest.approx(100 * (scale - 1), rel=1e-9)
+    assert len(sb["warnings"]) == 1 and a.warning.startswith(sb["warnings"][0])
+    assert (f"lines 3-1002, columns dv_x,dv_y,dv_z: the specific force averages {9.795425776 * scale:.6g} m/s^2 over its dwells "
+            f"(10 s of 10 s), {pct} off local gravity 9.79543 m/s^2 (tolerance +-1%)") in sb["warnings"][0], sb["warnings"][0]
+    assert not _align(_still_log(tmp_path, f_scale=1.009, name="ok.csv")).summary["still_base"]["warnings"]
+
+
 # --------------------------------------------------------------------------- bad files
 
 
@@ -346,6 +514,8 @@ BAD_FILES = {
     "inf": (_set_field(3, "dtheta_y", "inf"), 1, ["line 5", "'dtheta_y'", "not finite"]),
     "minus_infinity": (_set_field(0, "dv_x", "-Infinity"), 1, ["line 2", "'dv_x'", "not finite"]),
     "overflow_to_inf": (_set_field(4, "dv_y", "1e999"), 1, ["line 6", "'dv_y'", "'1e999'", "not finite"]),
+    "dv_beyond_range": (_set_field(1, "dv_z", "1e308"), 1, ["line 3", "column 'dv_z'", "1e+308 m/s", "accelerometer's range"]),
+    "dtheta_beyond_range": (_set_field(2, "dtheta_x", "-3"), 1, ["line 4", "column 'dtheta_x'", "-3 rad", "gyro's range"]),
     "t_repeated": (_set_field(3, "t", repr(0.03)), 1, ["line 5", "'t'", "strictly increasing", "line 4"]),
     "t_decreasing": (_set_field(2, "t", "0.005"), 1, ["line 4", "'t'", "strictly increasing"]),
     "non_uniform": (_set_field(3, "t", repr(0.04 + 0.01 * 0.15)), 1,
