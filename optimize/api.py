@@ -15,7 +15,7 @@ import numpy as np
 
 from aligncore import filter as kf
 from aligncore import units, validate
-from aligncore.io import imu_files, scheme_files
+from aligncore.io import imu_files, output_sets, scheme_files
 from aligncore.io.atomic import atomic_write_bytes
 from aligncore.physics import earth, sensor_errors
 from aligncore.physics import scheme as scheme_mod
@@ -106,21 +106,23 @@ class Design(NamedTuple):
         """Write scheme.toml, report.json, fig_objective_history.png and fig_profile.png into ``out_dir``.
 
         Every file is rendered before the first is written (a failure there leaves the earlier
-        files of ``out_dir`` as they were), and each is replaced atomically
-        (:mod:`aligncore.io.atomic`: never a half-written file).
+        files of ``out_dir`` as they were), each is replaced atomically, and ``manifest.json``
+        is written last (:mod:`aligncore.io.output_sets`), under the folder's lock.
 
         Args:
             out_dir: the folder (created if missing).
 
         Returns:
-            The names of the files written.
+            The names of the files written, manifest.json last.
         """
         out = outputs.check_out_dir(out_dir)
         files = self.render()
         out.mkdir(parents=True, exist_ok=True)
-        for name, data in files.items():
-            atomic_write_bytes(out / name, data)
-        return list(files)
+        with output_sets.locked(out, wait_s=outputs.SAVE_WAIT_S), output_sets.writing(out) as written:
+            for name, data in files.items():
+                atomic_write_bytes(out / name, data)
+                written.append(name)
+        return written
 
 
 def _site(site):

@@ -11,7 +11,7 @@ from typing import Callable, NamedTuple
 
 from .. import filter as kf
 from .. import validate
-from ..io import checkpoints, imu_files, scheme_files
+from ..io import checkpoints, imu_files, output_sets, scheme_files
 from ..physics import earth, sensor_errors, signals
 from ..physics import scheme as scheme_mod
 from . import montecarlo as mc
@@ -74,10 +74,14 @@ class Study(NamedTuple):
         return plots.comparison_figures(out, [r.scheme for r in self.results], [r.summary for r in self.results], self.filter)
 
     def save(self, out_dir, *, figures: bool = True) -> list:
-        """Write summary.json, curves.npz (and the figures) into ``out_dir``; returns the names."""
+        """Write summary.json, curves.npz (and the figures) into ``out_dir`` as one set; returns the names.
+
+        Under the folder's lock, with ``manifest.json`` last (:mod:`aligncore.io.output_sets`).
+        """
         out = outputs.check_out_dir(out_dir)
         out.mkdir(parents=True, exist_ok=True)
-        return outputs.write_outputs(out, self.results, self.settings, self.filter, figures=figures)
+        with output_sets.locked(out, wait_s=outputs.SAVE_WAIT_S):
+            return outputs.write_outputs(out, self.results, self.settings, self.filter, figures=figures)
 
     def result(self, name: str) -> StudyResult:
         """The result of the scheme called ``name``."""
@@ -101,6 +105,14 @@ def _schemes(schemes, time_s, rate_limit_dps):
         out.append(scheme_mod.check_rate_limit(s, rate_limit_dps))
     if not out:
         raise ValueError("schemes: expected at least one scheme")
+    seen = {}
+    for s in out:
+        if s.name in seen:
+            same = scheme_files.to_dict(seen[s.name]) == scheme_files.to_dict(s)
+            raise ValueError(f"schemes: {s.name!r} is listed twice" if same else
+                             f"schemes: two different schemes are both named {s.name!r}; results are kept by name, "
+                             "so rename one (the TOML key 'name', or the file)")
+        seen[s.name] = s
     totals = sorted(scheme_mod.total_time_s(s) for s in out)
     if totals[-1] - totals[0] > 1e-6 * totals[-1]:
         raise ValueError(f"schemes: all schemes must last the same time, got {totals} s")
@@ -167,14 +179,26 @@ def compare(schemes=DEFAULT_SCHEMES, *, imu="paper", runs: int = 500, time_s: fl
     tuning = kf.make_tuning(spec, velocity_noise_mps=velocity_noise_mps, initial_velocity_sigma_mps=initial_velocity_sigma_mps)
     cfg = kf.RunConfig(filter=filter, time_s=total_s, fs_hz=fs_hz)
     kf.steps(cfg)
+    for s in sch:
+        scheme_mod.check_sampling(s, cfg.fs_hz)
     kf.check_start(kf.make_setup(sch[0], spec, site=site, tuning=tuning), cfg)
     settings = outputs.settings_dict(spec, site, tuning, cfg, runs, seed, execution.chunk_size, execution.n_devices, imu_name)
-    root = None
-    if out_dir is not None:
-        plan = {k: v for k, v in settings.items() if k not in ("chunk_size", "devices")}
-        plan.update(schemes=[scheme_files.to_dict(s) for s in sch], run_range=[run_range and start, run_range and stop])
-        out_dir.mkdir(parents=True, exist_ok=True)
+    if out_dir is None:
+        return _run(sch, spec, site, tuning, cfg, runs, seed, run_range, start, stop, execution, progress, settings, filter)
+    plan = {k: v for k, v in settings.items() if k not in ("chunk_size", "devices")}
+    plan.update(schemes=[scheme_files.to_dict(s) for s in sch], run_range=[run_range and start, run_range and stop])
+    out_dir.mkdir(parents=True, exist_ok=True)
+    with output_sets.locked(out_dir):
         root = checkpoints.start(out_dir, json.loads(json.dumps(plan)), resume)
+        study = _run(sch, spec, site, tuning, cfg, runs, seed, run_range, start, stop, execution, progress, settings, filter,
+                     root)
+        study = study._replace(files=tuple(outputs.write_outputs(out_dir, study.results, settings, filter, figures=figures)))
+        checkpoints.finish(root)
+    return study
+
+
+def _run(sch, spec, site, tuning, cfg, runs, seed, run_range, start, stop, execution, progress, settings, fcfg, root=None):
+    """Every scheme's Monte Carlo (resuming and checkpointing its blocks in ``root``), as a Study."""
     results = []
     for i, s in enumerate(sch):
         done = _resumed_blocks(root, i) if root is not None else {}
@@ -190,11 +214,7 @@ def compare(schemes=DEFAULT_SCHEMES, *, imu="paper", runs: int = 500, time_s: fl
         results.append(run_scheme(s, spec, site, tuning, cfg, runs, seed=seed, run_range=run_range, execution=execution,
                                   progress=report, on_block=None if root is None else _saver(root, i),
                                   done_blocks=done))
-    study = Study(tuple(results), settings, filter)
-    if out_dir is not None:
-        study = study._replace(files=tuple(study.save(out_dir, figures=figures)))
-        checkpoints.finish(root)
-    return study
+    return Study(tuple(results), settings, fcfg)
 
 
 def _resumed_blocks(root, i) -> dict:

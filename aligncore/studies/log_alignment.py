@@ -10,7 +10,7 @@ import numpy as np
 
 from .. import filter as kf
 from .. import units, validate
-from ..io import imu_files, json_files, log_writers, logs
+from ..io import imu_files, json_files, log_writers, logs, output_sets
 from ..io.atomic import atomic_write_text
 from ..physics import earth, sensor_errors
 from . import consistency, outputs
@@ -28,7 +28,10 @@ class AlignedLog(NamedTuple):
         auto: what the automatic tuning did (:class:`aligncore.filter.AutoTuning`), or None.
         rows: indices of the updates written to attitude.csv (``record_hz`` plus the last one).
         summary: summary.json's content.
-        warning: a consistency warning (mean NIS far from 3), or None.
+        warning: the warnings in one line ("; " between them), or None: the still-base ones
+            (summary.json's ``still_base.warnings``: mean specific force more than 1 % off
+            local gravity, an angular rate faster than a turntable's) and the consistency
+            one (``nis.warning``: mean NIS far from 3).
     """
 
     result: kf.LogResult
@@ -40,14 +43,16 @@ class AlignedLog(NamedTuple):
     warning: str | None
 
     def save(self, out_dir) -> list:
-        """Write attitude.csv and summary.json into ``out_dir``; returns their names."""
+        """Write attitude.csv, summary.json and manifest.json into ``out_dir`` as one set; returns their names."""
         out = outputs.check_out_dir(out_dir)
         out.mkdir(parents=True, exist_ok=True)
         r, k = self.result, self.rows
-        log_writers.write_attitude_csv(out / "attitude.csv", np.asarray(r.t_s)[k], np.asarray(r.euler_rad)[k],
-                                       np.asarray(r.euler_sigma_rad)[k])
-        atomic_write_text(out / "summary.json", json_files.dumps(self.summary, indent=2) + "\n")
-        return ["summary.json", "attitude.csv"]
+        with output_sets.locked(out, wait_s=outputs.SAVE_WAIT_S), output_sets.writing(out) as written:
+            log_writers.write_attitude_csv(out / "attitude.csv", np.asarray(r.t_s)[k], np.asarray(r.euler_rad)[k],
+                                           np.asarray(r.euler_sigma_rad)[k])
+            atomic_write_text(out / "summary.json", json_files.dumps(self.summary, indent=2) + "\n")
+            written += ["summary.json", "attitude.csv"]
+        return written
 
 
 def align_log(log, *, initial_attitude_deg=None, coarse_window_s: float | None = None, imu="paper",
@@ -74,7 +79,16 @@ def align_log(log, *, initial_attitude_deg=None, coarse_window_s: float | None =
         record_hz: rows of attitude.csv per second (a whole fraction of the update rate).
 
     Returns:
-        The :class:`AlignedLog` (nothing is written until :meth:`AlignedLog.save`).
+        The :class:`AlignedLog` (nothing is written until :meth:`AlignedLog.save`). Its
+        times (attitude.csv's t) keep the log's time base: ``t0_s`` plus whole filter steps,
+        epoch times for an epoch-stamped log.
+
+    Raises:
+        ValueError: a bad option; a log the reader refuses (:func:`aligncore.io.logs.read_imu_csv`),
+        or one no still base records (:func:`aligncore.io.logs.still_base_check`: a sample
+        beyond a sensor's range, a mean specific force more than 50 % off local gravity,
+        no gyro data in the coarse window), each naming the file, the column and the line;
+        or what :func:`aligncore.filter.align_log` refuses.
 
     Example:
         A simulated 60 s two-position log of the paper IMU (100 Hz), aligned from a known start:
@@ -109,14 +123,19 @@ def align_log(log, *, initial_attitude_deg=None, coarse_window_s: float | None =
         log = logs.read_imu_csv(log, gaps=gaps)
     tun = kf.make_tuning(spec, velocity_noise_mps=velocity_noise_mps, initial_velocity_sigma_mps=initial_velocity_sigma_mps)
     cfg = kf.RunConfig(filter=fcfg)
-    init = None if initial_attitude_deg is None else np.radians(validate.vector("initial_attitude_deg", initial_attitude_deg, 3))
+    init = None if initial_attitude_deg is None else np.radians(validate.attitude_deg("initial_attitude_deg", initial_attitude_deg))
     window = kf.DEFAULT_COARSE_WINDOW_S if coarse_window_s is None else coarse_window_s
+    # the log's content, after the rates (a configuration error first); kf.align_log refuses a log shorter than one step
+    if log.t_s.shape[0] >= kf.log_step_samples(log, fcfg.update_hz):
+        coarse = None if init is not None else kf.window_samples(window, float(log.dt_s), log.t_s.shape[0])
+        still = logs.still_base_check(log, float(earth.gravity(site.lat_rad, site.height_m)), coarse)
     auto = None
     if tuning == "auto":
         res, tun, auto = kf.align_log_auto(log, site, tun, cfg, initial_euler_rad=init, coarse_window_s=window)
     else:
         res = kf.align_log(log, site, tun, cfg, initial_euler_rad=init, coarse_window_s=window)
-    mean_nis, warning = kf.nis_warning(res, tun)
+    mean_nis, nis_warning = kf.nis_warning(res, tun)
+    warning = "; ".join([*still.warnings, *([nis_warning] if nis_warning else [])]) or None
     rows = kf.record_rows(len(res.t_s), per_record)
     eul, sig = np.asarray(res.euler_rad), np.asarray(res.euler_sigma_rad)
     timing = logs.timing_summary(log)
@@ -129,13 +148,14 @@ def align_log(log, *, initial_attitude_deg=None, coarse_window_s: float | None =
         "final_sigma_arcsec": {a: float(units.rad_to_arcsec(sig[-1, i])) for i, a in enumerate(("pitch", "roll", "yaw"))},
         "start": "coarse" if init is None else "given",
         "timing": timing,
+        "still_base": still.summary,
         "filter": {"states": kf.state_names(fcfg), "update_hz": fcfg.update_hz, "closed_loop": fcfg.closed_loop,
                    "specific_force": fcfg.specific_force,
                    "velocity_noise_mps": np.asarray(tun.velocity_noise_mps).tolist(),
                    "initial_velocity_sigma_mps": np.asarray(tun.initial_velocity_sigma_mps).tolist()},
         "covariance_health": consistency.health_report(res.health),
         "nis": {"mean": float(np.mean(np.asarray(res.nis))), "mean_after_settling": mean_nis,
-                "settling_s": kf.AUTO_TUNING_SETTLE_S, "consistent_mean": 3.0, "warning": warning,
+                "settling_s": kf.AUTO_TUNING_SETTLE_S, "consistent_mean": 3.0, "warning": nis_warning,
                 "note": "mean over the updates; well above 3: the IMU spec or the velocity noise is too optimistic for this log"},
         "tuning": {"mode": tuning} if auto is None else {
             "mode": "auto", "velocity_noise_mps_per_pass": auto.velocity_noise_mps, "mean_nis_per_pass": auto.mean_nis,

@@ -3,14 +3,24 @@
 import json
 from pathlib import Path
 
+import numpy as np
+
 from .. import filter as kf
-from ..io import scheme_files
+from ..io import output_sets, scheme_files
 from . import outputs, statistics
 from .compare import Study
 from .comparison import StudyResult, final_figures
 
 #: Settings that may differ between the parts: they change no run.
-FREE_SETTINGS = ("noise_limit_yaw_sigma_arcsec", "chunk_size", "devices")
+FREE_SETTINGS = ("noise_limit_yaw_sigma_arcsec", "chunk_size", "devices", "merged_from", "missing_runs")
+
+
+def _schemes_of(d, summary) -> dict:
+    """Name -> the scheme's TOML layout (its content: segments, angles, durations, ramps) of one part."""
+    try:
+        return {name: entry["scheme"] for name, entry in summary["schemes"].items()}
+    except (KeyError, TypeError, AttributeError):
+        raise ValueError(f"merge: {str(d / 'summary.json')!r} is not an aligncore compare summary (no schemes)") from None
 
 
 def merge_studies(dirs) -> Study:
@@ -22,7 +32,10 @@ def merge_studies(dirs) -> Study:
 
     Returns:
         The merged :class:`~aligncore.studies.compare.Study`; ValueError naming the folder when
-        a part is unreadable or was run with other settings.
+        a part is unreadable, was run with other settings, or holds other schemes (a scheme is
+        identified by its segments, not only by its name). A merged study is a part like any
+        other. Runs of the study that no part holds are listed in ``settings["missing_runs"]``
+        (``[start, stop)`` ranges; empty when the study is complete).
 
     Example:
         A 108-run study in two parts (run ids 0-99 and 100-107), joined, equals the unsplit one
@@ -50,6 +63,10 @@ def merge_studies(dirs) -> Study:
     for d in parts:
         f = d / "summary.json"
         try:
+            output_sets.check(d, ("summary.json", "curves.npz"))
+        except ValueError as e:
+            raise ValueError(f"merge: {e}") from None
+        try:
             summaries.append(json.loads(f.read_text()))
         except (OSError, json.JSONDecodeError) as e:
             raise ValueError(f"merge: {str(f)!r}: cannot read ({e})") from None
@@ -61,12 +78,28 @@ def merge_studies(dirs) -> Study:
         if a != b:
             diff = sorted(k for k in set(a) | set(b) if a.get(k) != b.get(k))
             raise ValueError(f"merge: {str(d)!r} was run with other settings ({', '.join(diff)})")
+    schemes = _schemes_of(parts[0], summaries[0])
+    for d, s in zip(parts[1:], summaries[1:]):
+        other = _schemes_of(d, s)
+        if set(other) != set(schemes):
+            raise ValueError(f"merge: {str(d)!r} holds the schemes {sorted(other)}, {str(parts[0])!r} holds {sorted(schemes)}: "
+                             "parts of one study hold the same schemes")
+        for name in schemes:
+            if other[name] != schemes[name]:
+                raise ValueError(f"merge: scheme {name!r} of {str(d)!r} has other segments than in {str(parts[0])!r}: "
+                                 "they are two different schemes under one name")
+    sources = []
+    for d, s in zip(parts, summaries):
+        sources += s["settings"].get("merged_from") or [str(d)]
     settings.pop("noise_limit_yaw_sigma_arcsec", None)
-    settings.update(chunk_size=None, devices=None, merged_from=[str(d) for d in parts])
+    settings.update(chunk_size=None, devices=None, merged_from=sources)
     results = []
-    for name, entry in summaries[0]["schemes"].items():
+    for name, layout in schemes.items():
         stats = statistics.merge([c[name] for c in curves])
-        results.append(StudyResult(scheme_files.from_dict(entry["scheme"]), stats, statistics.summarize(stats), final_figures(stats)))
+        results.append(StudyResult(scheme_files.from_dict(layout), stats, statistics.summarize(stats), final_figures(stats)))
+    have = set(np.asarray(results[0].stats.final_ids).tolist())
+    missing = outputs.run_ranges(sorted(set(range(int(settings["runs"]))) - have))
+    settings["missing_runs"] = missing
     states = settings["filter"]["states"]
     fcfg = kf.FilterConfig(gyro_sf_axes="".join(n[-1] for n in states if n.startswith("dkg_")),
                            gyro_misalignment=any(n.startswith("gmis") for n in states))

@@ -8,7 +8,7 @@ import numpy as np
 
 from .. import filter as kf
 from .. import units
-from ..io import imu_files, json_files, scheme_files
+from ..io import imu_files, json_files, output_sets, scheme_files
 from ..io.atomic import atomic_write_bytes, atomic_write_text
 from ..physics import earth, sensor_errors
 from . import consistency, plots, statistics
@@ -40,6 +40,15 @@ def settings_dict(spec, site, tuning: kf.FilterTuning, cfg: kf.RunConfig, runs, 
     }
 
 
+def run_ranges(ids) -> list:
+    """Run ids as sorted ``[start, stop)`` ranges: ``[[0, 100], [200, 300]]``."""
+    ids = np.unique(np.asarray(ids, dtype=np.int64))
+    if ids.size == 0:
+        return []
+    cuts = np.flatnonzero(np.diff(ids) != 1) + 1
+    return [[int(g[0]), int(g[-1]) + 1] for g in np.split(ids, cuts)]
+
+
 def summary_json(results, settings, noise_limit_arcsec) -> str:
     """The text of summary.json: per scheme its runs, final figures (arcsec), consistency and health, plus ``settings``.
 
@@ -51,12 +60,12 @@ def summary_json(results, settings, noise_limit_arcsec) -> str:
         schemes[r.scheme.name] = {
             "runs": r.summary.count,
             "seed": settings["seed"],
-            "run_ids": [int(r.stats.final_ids.min()), int(r.stats.final_ids.max()) + 1],
+            "run_ids": run_ranges(r.stats.final_ids),
             "final_arcsec": r.final,
             "filter_sigma_final_arcsec": filter_sigma_final(r.summary),
             "scheme": scheme_files.to_dict(r.scheme),
             "distance_from_noise_limit_arcsec": r.final["yaw"]["std"] - noise_limit_arcsec,
-            "consistency": consistency.report(r.summary, len(settings["filter"]["states"])),
+            "consistency": consistency.report(r.summary),
             "covariance_health": consistency.health_report(r.stats.health),
         }
     return json_files.dumps({"schemes": schemes, "settings": settings}, indent=2, sort_keys=False) + "\n"
@@ -97,19 +106,30 @@ def read_curves(path):
     return out
 
 
+#: How long a save waits for another process that holds its folder, s.
+SAVE_WAIT_S = 30.0
+
+
 def write_outputs(out_dir: Path, results, settings, fcfg, figures=True):
-    """summary.json, curves.npz and the figures into ``out_dir`` (created), atomically per file."""
+    """summary.json, curves.npz and the figures into the existing ``out_dir`` as one set.
+
+    Atomically per file, and ``manifest.json`` last (:func:`aligncore.io.output_sets.writing`);
+    the caller holds the folder's lock.
+    """
     lim = noise_limit_arcsec(sensor_errors.make_spec(**{k: v for k, v in settings["imu_spec"].items() if k != "fixed"}),
                              earth.site(settings["site"]["latitude_deg"], settings["site"]["longitude_deg"], settings["site"]["height_m"]),
                              settings["alignment_time_s"])
     settings = dict(settings, noise_limit_yaw_sigma_arcsec=lim)
     text = summary_json(results, settings, lim)
-    atomic_write_bytes(out_dir / "curves.npz", curves_npz(results))
-    written = ["curves.npz"]
-    if figures:
-        written += plots.comparison_figures(out_dir, [r.scheme for r in results], [r.summary for r in results], fcfg)
-    atomic_write_text(out_dir / "summary.json", text)
-    return ["summary.json"] + written
+    curves = curves_npz(results)
+    with output_sets.writing(out_dir) as written:
+        atomic_write_bytes(out_dir / "curves.npz", curves)
+        written.append("curves.npz")
+        if figures:
+            written += plots.comparison_figures(out_dir, [r.scheme for r in results], [r.summary for r in results], fcfg)
+        atomic_write_text(out_dir / "summary.json", text)
+        written.insert(0, "summary.json")
+    return written
 
 
 def check_out_dir(path) -> Path:

@@ -158,8 +158,8 @@ def test_bad_options_are_refused_before_any_work(monkeypatch, kwargs, msg):
 
 def test_save_writes_the_files_and_a_failure_leaves_earlier_ones(designed, tmp_path, monkeypatch):
     out = tmp_path / "opt"
-    assert designed.save(out) == list(optimize.FILES)
-    assert sorted(p.name for p in out.iterdir()) == sorted(optimize.FILES)
+    assert designed.save(out) == [*optimize.FILES, "manifest.json"]
+    assert sorted(p.name for p in out.iterdir()) == sorted(optimize.FILES + ("manifest.json",))
     for name, data in designed.render().items():
         assert (out / name).read_bytes() == data
     rep = json.loads((out / "report.json").read_text())

@@ -64,7 +64,7 @@ def test_the_command_passes_its_options_and_prints_the_stop_reason_last(fake_des
     lines = capsys.readouterr().out.splitlines()
     assert lines[0].startswith(f"optimized anytime objective: {designed.best_objective_arcsec:.3f} arcsec (start "
                                f"{designed.start_objective_arcsec:.3f}); presets: two-position ")
-    assert lines[1] == f"wrote scheme.toml, report.json, fig_objective_history.png, fig_profile.png to {out}"
+    assert lines[1] == f"wrote scheme.toml, report.json, fig_objective_history.png, fig_profile.png, manifest.json to {out}"
     assert lines[-1] == "stop reason: iterations exhausted"
     for name, data in designed.render().items():
         assert (out / name).read_bytes() == data

@@ -1,0 +1,110 @@
+"""A result folder as one unit: a lock against a second writer, and a manifest written last.
+
+Each file is written atomically (:mod:`aligncore.io.atomic`), but a study writes several:
+a kill between ``curves.npz`` and ``summary.json`` would leave halves of two studies side by
+side. :func:`writing` first removes ``manifest.json``, then lets the caller write its files,
+and writes the manifest (every file's size and SHA-256) only when all are in place; a reader
+(:func:`check`) trusts a folder only when the manifest is there and every file matches it.
+
+The lock (:func:`locked`) is an advisory ``flock`` on the folder itself (nothing is left
+behind; the kernel releases it when the process dies, even by SIGKILL). A study holds it from
+its first checkpoint to its last file, so two runs on one folder cannot mix their blocks.
+"""
+
+import contextlib
+import hashlib
+import json
+import os
+import time
+from pathlib import Path
+
+from .atomic import atomic_write_text
+
+MANIFEST = "manifest.json"
+
+try:
+    import fcntl
+except ImportError:  # not POSIX: no advisory locks; the manifest still guards readers
+    fcntl = None
+
+
+@contextlib.contextmanager
+def locked(out_dir, wait_s: float = 0.0):
+    """Hold the exclusive lock of the existing folder ``out_dir`` inside the ``with`` block.
+
+    Args:
+        out_dir: the result folder (must exist).
+        wait_s: how long to wait for another holder, s (0: refuse at once).
+
+    Raises:
+        ValueError: another process holds the folder for longer than ``wait_s``.
+    """
+    out = Path(out_dir)
+    if fcntl is None:
+        yield out
+        return
+    fd = os.open(out, os.O_RDONLY)
+    try:
+        deadline = time.monotonic() + wait_s
+        while True:
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                break
+            except BlockingIOError:
+                if time.monotonic() >= deadline:
+                    raise ValueError(f"out: {str(out)!r} is in use by another aligncore run; wait for it to finish or "
+                                     "choose another --out") from None
+                time.sleep(0.05)
+        yield out
+    finally:
+        os.close(fd)
+
+
+def _digest(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+@contextlib.contextmanager
+def writing(out_dir):
+    """Write a set of result files into ``out_dir`` as one; the block yields a list to append their names to.
+
+    The old manifest goes first; the new one, naming every appended file, is written when
+    the block ends without an exception (and its name appended to the list last).
+    """
+    out = Path(out_dir)
+    with contextlib.suppress(FileNotFoundError):
+        os.unlink(out / MANIFEST)
+    names = []
+    yield names
+    files = {n: {"bytes": (out / n).stat().st_size, "sha256": _digest(out / n)} for n in names}
+    atomic_write_text(out / MANIFEST, json.dumps({"files": files}, indent=1, sort_keys=True) + "\n")
+    names.append(MANIFEST)
+
+
+def check(out_dir, names) -> Path:
+    """``out_dir`` if its manifest lists each of ``names`` and every listed file matches; else ValueError.
+
+    The message says which file is missing or changed, or that the set was never completed.
+    """
+    out = Path(out_dir)
+    if not out.is_dir():
+        raise ValueError(f"{str(out)!r}: no such folder" if not out.exists() else f"{str(out)!r}: not a folder")
+    try:
+        files = json.loads((out / MANIFEST).read_text())["files"]
+    except FileNotFoundError:
+        raise ValueError(f"{str(out)!r}: no {MANIFEST}: its results were never completed (interrupted while being "
+                         "written?); run that study again") from None
+    except (OSError, ValueError, KeyError, TypeError) as e:
+        raise ValueError(f"{str(out / MANIFEST)!r}: unreadable ({type(e).__name__}: {e}); run that study again") from None
+    for n in names:
+        if n not in files:
+            raise ValueError(f"{str(out)!r}: {n} is not in its {MANIFEST}")
+    for n, meta in files.items():
+        p = out / n
+        if not p.is_file() or p.stat().st_size != meta.get("bytes") or _digest(p) != meta.get("sha256"):
+            raise ValueError(f"{str(p)!r} does not match {MANIFEST} (changed or replaced after the study wrote it)")
+    return out
