@@ -100,3 +100,11 @@ def require_float64(field, array):
     if dt != np.float64:
         raise ValueError(f"{field}: navigation-grade runs need float64, got {dt}; call aligncore.enable_x64() at the entry point")
     return array
+
+
+def attitude_deg(field, value) -> tuple:
+    """[pitch, roll, yaw] in deg as floats: pitch within +-90, roll and yaw within +-360, else ValueError."""
+    att = vector(field, value, 3)
+    for i, (name, hi) in enumerate((("pitch", 90.0), ("roll", 360.0), ("yaw", 360.0))):
+        number(f"{field}[{i}] ({name})", att[i], lo=-hi, hi=hi)
+    return att

@@ -3,6 +3,8 @@
 import re
 from pathlib import Path
 
+import pytest
+
 import aligncore as ac
 import optimize
 
@@ -55,17 +57,31 @@ def test_compare_in_a_few_lines(tmp_path):
     assert [(p.scheme, p.done) for p in seen] == [("two-position", 0), ("two-position", 8), ("static", 0), ("static", 8)]
     assert seen[1].runs_per_s > 0 and seen[1].remaining_s == 0
     written = study.save(tmp_path / "out", figures=False)
-    assert sorted(written) == ["curves.npz", "summary.json"]
-    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["curves.npz", "summary.json"]
+    assert written == ["summary.json", "curves.npz", "manifest.json"]
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["curves.npz", "manifest.json", "summary.json"]
 
 
-def test_result_json_stays_strict_when_a_figure_is_not_finite(tmp_path):
-    """The ideal IMU (a singular P0 of the sensor states) has no full-state NEES: null, and the file says so."""
+def test_an_ideal_imu_has_a_full_state_nees_over_the_states_it_has(tmp_path):
+    """The ideal IMU has no sensor errors (zero P0 of 7 states): the NEES counts the other 6, finite, strict JSON."""
     import json
 
-    ac.compare(["two-position"], imu="ideal", runs=8, time_s=60.0, out=tmp_path / "out", figures=False)
+    study = ac.compare(["two-position"], imu="ideal", runs=8, time_s=60.0, out=tmp_path / "out", figures=False)
     text = (tmp_path / "out" / "summary.json").read_text()
     data = json.loads(text, parse_constant=lambda c: (_ for _ in ()).throw(ValueError(f"non-strict JSON: {c}")))
-    paths = [v["path"] for v in data["non_finite_values"]]
-    assert paths and all(p.startswith("/schemes/two-position/") for p in paths)
-    assert any("full-state NEES" in p for p in paths), paths
+    assert "non_finite_values" not in data
+    nees = data["schemes"]["two-position"]["consistency"]["full-state NEES"]
+    assert nees["dof"] == 6 and 0 < nees["mean_final"] < 100
+    assert "full-state NEES" in study.table()
+
+
+def test_a_study_whose_figures_are_not_finite_is_refused():
+    from aligncore.studies import comparison
+
+    r = ac.compare(["two-position"], imu="paper", runs=8, time_s=60.0).result("two-position")
+    bad = r._replace(final={**r.final, "yaw": {**r.final["yaw"], "rms": float("nan")}})
+    with pytest.raises(ValueError, match=r"scheme 'two-position': the final yaw error rms is nan over 8 runs: the alignment diverged"):
+        comparison.check_finite(bad)
+    sigma = r.summary.filter_sigma.copy()
+    sigma[-1, 2] = float("inf")
+    with pytest.raises(ValueError, match=r"scheme 'two-position': the filter's final phi_U sigma is inf"):
+        comparison.check_finite(r._replace(summary=r.summary._replace(filter_sigma=sigma)))

@@ -82,7 +82,7 @@ class FilterConfig(_FilterFields):
             raise ValueError(f"filter.covariance: must be one of {', '.join(COVARIANCE_MODES)}; got {covariance!r}")
         if specific_force not in SPECIFIC_FORCE_MODELS:
             raise ValueError(f"filter.specific_force: must be one of {', '.join(SPECIFIC_FORCE_MODELS)}; got {specific_force!r}")
-        validate.positive("filter.update_hz", update_hz)
+        validate.number("filter.update_hz", update_hz, lo=0.0, lo_open=True, hi=signals.MAX_SAMPLE_RATE_HZ)
         return super().__new__(cls, axes, gyro_misalignment, gyro_markov, accel_sf, accel_misalignment, update_hz,
                                closed_loop, covariance, specific_force)
 
@@ -111,6 +111,12 @@ class FilterTuning(NamedTuple):
 PAPER_INITIAL_ATTITUDE_ERROR_DEG = (0.5, 0.5, 1.0)
 DEFAULT_VELOCITY_NOISE_MPS = 1e-4
 DEFAULT_INITIAL_VELOCITY_SIGMA_MPS = 0.1
+
+
+#: Largest P0 attitude sigma, deg (a small-angle error state means nothing beyond).
+MAX_INITIAL_ATTITUDE_SIGMA_DEG = 180.0
+#: Largest velocity sigma (P0 and measurement noise), m/s: a "still" base moving faster is not one.
+MAX_VELOCITY_SIGMA_MPS = 100.0
 
 
 def make_tuning(spec: sensor_errors.ImuSpec, initial_attitude_sigma_deg=PAPER_INITIAL_ATTITUDE_ERROR_DEG,
@@ -145,6 +151,12 @@ def make_tuning(spec: sensor_errors.ImuSpec, initial_attitude_sigma_deg=PAPER_IN
     for i, x in enumerate(r):
         if x <= 0:
             raise ValueError(f"filter.velocity_noise_mps[{i}]: must be > 0, got {x:g}")
+    for field, values, hi in (("initial_attitude_sigma_deg", a, MAX_INITIAL_ATTITUDE_SIGMA_DEG),
+                              ("initial_velocity_sigma_mps", v, MAX_VELOCITY_SIGMA_MPS),
+                              ("velocity_noise_mps", r, MAX_VELOCITY_SIGMA_MPS)):
+        for i, x in enumerate(values):
+            if x > hi:
+                raise ValueError(f"filter.{field}[{i}]: must be <= {hi:g}, got {x:g}")
     for i, (x0, x) in enumerate(zip(v, r)):
         if x0 < x:
             raise ValueError(f"filter.initial_velocity_sigma_mps[{i}]: {x0:g} m/s is below the per-update velocity noise "
@@ -292,12 +304,15 @@ OPEN_LOOP_NOMINAL_MAX_START_DEG = 0.05
 
 
 def check_start(setup: AlignSetup, cfg: RunConfig) -> AlignSetup:
-    """``setup``, checked against the filter's linearisation.
+    """``setup``, checked against the run's sampling and the filter's linearisation.
 
     Raises:
-        ValueError: an open-loop filter with the nominal covariance starts from a larger
-            attitude error than :data:`OPEN_LOOP_NOMINAL_MAX_START_DEG`.
+        ValueError: a turntable ramp shorter than the sampling integrates
+            (:func:`aligncore.physics.scheme.check_sampling`), or an open-loop filter with the
+            nominal covariance starts from a larger attitude error than
+            :data:`OPEN_LOOP_NOMINAL_MAX_START_DEG`.
     """
+    scheme_mod.check_sampling(setup.truth.profile, cfg.fs_hz)
     if cfg.filter.closed_loop or cfg.filter.covariance != "nominal":
         return setup
     if cfg.random_start:

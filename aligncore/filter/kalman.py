@@ -117,15 +117,21 @@ def health(P: Float[Array, "n n"]) -> Health:
 
 
 def normalized_error(P: Float[Array, "q q"], e: Float[Array, " q"]) -> Float[Array, ""]:
-    """``e^T P^-1 e`` for a positive definite covariance P (q, q) and error e (q,), same units.
+    """``e^T P^-1 e`` for a covariance P (q, q) and error e (q,), same units.
 
     Through the whitening matrix L^-1 (P = L L^T) and a product: when P is shared by the
     vmapped runs (nominal mode), L^-1 is formed once and each run costs one mat-vec (a
     batched triangular solve per run cost a third of the Monte Carlo's time).
+
+    A state whose variance is exactly zero (an error term the IMU does not have: P0 = 0 and
+    no process noise keep its row and column zero) is left out, so the value has one degree
+    of freedom less per such state (:func:`aligncore.studies.consistency.report` counts them).
+    P positive definite otherwise is unchanged bit for bit.
     """
-    L = jnp.linalg.cholesky(symmetrize(P))
+    absent = jnp.diagonal(P) == 0
+    L = jnp.linalg.cholesky(symmetrize(P) + jnp.diag(absent.astype(P.dtype)))
     W = jax.scipy.linalg.solve_triangular(L, jnp.eye(P.shape[-1], dtype=P.dtype), lower=True)
-    y = W @ e
+    y = W @ jnp.where(absent, 0.0, e)
     return jnp.sum(y * y)
 
 

@@ -4,6 +4,7 @@ from pathlib import Path
 
 from .. import units, validate
 from ..physics.scheme import (
+    MAX_TURN_RAD,
     PRESET_DOCS,
     Dwell,
     Rotate,
@@ -20,12 +21,17 @@ _DWELL_KEYS = ("kind", "duration")
 _ROTATE_KEYS = ("kind", "axis", "angle_deg", "duration", "ramp")
 
 
-def from_dict(data, where="scheme") -> Scheme:
-    """Scheme from the TOML layout (see README); every key and value is checked."""
+def from_dict(data, where="scheme", default_name="scheme") -> Scheme:
+    """Scheme from the TOML layout (see README); every key and value is checked.
+
+    Without a ``name`` key the scheme is called ``default_name`` (a file's stem, see :func:`load`).
+    """
     if not isinstance(data, dict):
         raise ValueError(f"{where}: expected a table, got {data!r}")
     validate.known_keys(where, data, ("name", "segments"))
-    name = data.get("name", "scheme")
+    name = data.get("name", default_name)
+    if not isinstance(name, str) or not name.strip():
+        raise ValueError(f"{where}.name: expected a non-empty string, got {name!r}")
     segs = data.get("segments")
     if not isinstance(segs, list) or not segs:
         raise ValueError(f"{where}.segments: expected a non-empty array of tables, got {segs!r}")
@@ -46,7 +52,8 @@ def from_dict(data, where="scheme") -> Scheme:
             for k in ("axis", "angle_deg", "duration"):
                 if k not in s:
                     raise ValueError(f"{f}.{k}: missing")
-            ang = validate.number(f"{f}.angle_deg", s["angle_deg"])
+            max_deg = units.rad_to_deg(MAX_TURN_RAD)
+            ang = validate.number(f"{f}.angle_deg", s["angle_deg"], lo=-max_deg, hi=max_deg)
             out.append(_segment(f, Rotate, s["axis"], units.deg_to_rad(ang), s["duration"], s.get("ramp")))
     return Scheme(name, out)
 
@@ -77,14 +84,14 @@ def to_dict(scheme: Scheme) -> dict:
     return {"name": scheme.name, "segments": segs}
 
 
-def loads(text: str, where="scheme") -> Scheme:
+def loads(text: str, where="scheme", default_name="scheme") -> Scheme:
     """Scheme of scheme TOML ``text``; errors name ``where``."""
-    return from_dict(toml.parse(text, where), where)
+    return from_dict(toml.parse(text, where), where, default_name)
 
 
 def load(path) -> Scheme:
-    """Scheme of the scheme TOML file ``path``."""
-    return loads(*toml.read(path, "scheme"))
+    """Scheme of the scheme TOML file ``path``; without a ``name`` key it is called by the file's stem."""
+    return loads(*toml.read(path, "scheme"), default_name=Path(path).stem)
 
 
 def dumps(scheme: Scheme) -> str:

@@ -75,7 +75,7 @@ class Rotate(_RotateFields):
     def __new__(cls, axis: str, angle_rad: float, duration_s: float, ramp_s: float | None = None):
         """Validate the fields (see the class docstring)."""
         validate.one_of("axis", axis, AXES)
-        a = validate.number("angle_rad", angle_rad)
+        a = validate.number("angle_rad", angle_rad, lo=-MAX_TURN_RAD, hi=MAX_TURN_RAD)
         if a == 0.0:
             raise ValueError(f"angle_rad: a rotation needs a non-zero angle, got {angle_rad!r} (use a Dwell)")
         d = validate.positive("duration_s", duration_s)
@@ -83,6 +83,40 @@ class Rotate(_RotateFields):
         if r > 0.5 * d * (1 + 1e-12):
             raise ValueError(f"ramp_s: must be <= half the duration, {0.5 * d:g} s, got {r:g}")
         return super().__new__(cls, axis, a, d, min(r, 0.5 * d))
+
+
+#: Largest angle of one rotate segment, rad (100 turns; a turntable's cable wrap allows a few).
+MAX_TURN_RAD = 200.0 * math.pi
+#: Shortest acceleration ramp, in IMU samples: the quadrature of a sample that holds a ramp's
+#: start or end errs by about dt^3 times the jump in the rate's second derivative, 6 A/(d tau^2);
+#: a 180 deg turn in 10 s at 100 Hz has a worst transient z-angle error of 0.66" with 1-sample
+#: ramps, 0.083" with 2, 0.0053" with 5, 6.7e-4" with 10, and the ends cancel. Shorter ramps
+#: (0.1 sample: 223") are refused by :func:`check_sampling`.
+MIN_RAMP_SAMPLES = 5
+
+
+def check_sampling(profile, fs_hz: float, name: str | None = None):
+    """``profile`` (a :class:`Profile` or :class:`Scheme`) if every ramp lasts >= MIN_RAMP_SAMPLES samples at ``fs_hz``.
+
+    Traced profiles (under ``jit``/``grad``) are not checked.
+    """
+    if isinstance(profile, Scheme):
+        name, prof = profile.name, to_profile(profile)
+    else:
+        prof = profile
+    try:
+        d = np.asarray(prof.duration_s, dtype=float)
+        ramp = np.asarray(prof.ramp_frac, dtype=float) * d
+        turns = np.asarray(prof.angle_rad, dtype=float) != 0.0
+    except Exception:  # a tracer has no concrete value
+        return profile
+    dt = 1.0 / float(fs_hz)
+    for i in np.flatnonzero(turns & (ramp < MIN_RAMP_SAMPLES * dt * (1 - 1e-9))):
+        of = "" if name is None else f" of scheme {name!r}"
+        raise ValueError(f"segments[{i}].ramp: {ramp[i]:g} s{of} is shorter than {MIN_RAMP_SAMPLES} samples "
+                         f"({MIN_RAMP_SAMPLES * dt:g} s at {float(fs_hz):g} Hz): the increments of a sample that holds a ramp's "
+                         "start or end would not integrate it; lengthen the ramp or raise the sample rate")
+    return profile
 
 
 class _SchemeFields(NamedTuple):
@@ -143,6 +177,8 @@ def total_time_s(scheme: Scheme) -> float:
 
 
 DEFAULT_RATE_LIMIT_DPS = 36.0  # the paper's 180 deg in 10 s as a pure S-curve
+#: Largest rate limit, deg/s (navigation gyros measure up to a few thousand deg/s).
+MAX_RATE_LIMIT_DPS = 1e4
 
 
 def peak_rate_radps(segment) -> float:
@@ -154,7 +190,7 @@ def peak_rate_radps(segment) -> float:
 
 def check_rate_limit(scheme: Scheme, rate_limit_dps: float = DEFAULT_RATE_LIMIT_DPS) -> Scheme:
     """``scheme`` if no rotation turns faster than ``rate_limit_dps`` (deg/s), else ValueError."""
-    lim = validate.positive("rate_limit_dps", rate_limit_dps)
+    lim = validate.number("rate_limit_dps", rate_limit_dps, lo=0.0, lo_open=True, hi=MAX_RATE_LIMIT_DPS)
     for i, s in enumerate(scheme.segments):
         w = units.rad_to_deg(peak_rate_radps(s))
         if w > lim * (1 + 1e-9):

@@ -127,6 +127,22 @@ PAPER_TABLE_1 = {
 }
 
 
+#: Largest magnitude of each term, edge units: beyond the worst consumer MEMS (a bias of
+#: 1e4 deg/h is 2.8 deg/s), so that every study stays far from float64's overflow.
+SPEC_MAX = {
+    "gyro_bias_dph": 1e4,
+    "gyro_arw_dpsh": 1e2,
+    "gyro_sf_ppm": 1e5,
+    "gyro_misalignment_arcsec": 3.6e4,
+    "gyro_markov_dph": 1e4,
+    "gyro_markov_tau_s": 1e8,
+    "accel_bias_ug": 1e5,
+    "accel_vrw_ug_rthz": 1e4,
+    "accel_sf_ppm": 1e5,
+    "accel_misalignment_arcsec": 3.6e4,
+}
+
+
 # With fixed=True these terms are values, not sigmas, and may be negative.
 _SIGNED_WHEN_FIXED = ("gyro_bias_dph", "gyro_sf_ppm", "gyro_misalignment_arcsec", "accel_bias_ug", "accel_sf_ppm", "accel_misalignment_arcsec")
 
@@ -162,6 +178,9 @@ def make_spec(where="imu", fixed=False, dtype=None, **edge_values) -> ImuSpec:
         if key in edge_values:
             signed = fixed and key in _SIGNED_WHEN_FIXED
             vals = validate.vector(f"{where}.{key}", edge_values[key], n, nonnegative_entries=not signed)
+            for i, v in enumerate(vals):
+                if abs(v) > SPEC_MAX[key]:
+                    raise ValueError(f"{where}.{key}[{i}]: must be within +-{SPEC_MAX[key]:g}, got {v:g}")
         else:
             vals = (1.0,) * n if key == "gyro_markov_tau_s" else (0.0,) * n
         fields[field] = np.asarray([to_si(v) for v in vals], dtype=float)

@@ -1,5 +1,6 @@
 """Scheme comparison: the Monte Carlo of each scheme, its final figures and the Table-2-like table."""
 
+import math
 from typing import NamedTuple
 
 from .. import filter as kf
@@ -45,7 +46,29 @@ def run_scheme(sch: scheme_mod.Scheme, spec, site, tuning, cfg: kf.RunConfig, ru
     """The Monte Carlo of one scheme (options: those of :func:`aligncore.studies.montecarlo.simulate`)."""
     setup = kf.make_setup(sch, spec, site=site, tuning=tuning)
     stats = mc.simulate(setup, cfg, runs, **simulate_options)
-    return StudyResult(sch, stats, statistics.summarize(stats), final_figures(stats))
+    return check_finite(StudyResult(sch, stats, statistics.summarize(stats), final_figures(stats)))
+
+
+def check_finite(result: StudyResult) -> StudyResult:
+    """``result`` if its filter sigma and final error figures are finite, else ValueError naming the first that is not.
+
+    Finite inputs can still overflow float64 inside the filter (IMU errors or a velocity noise
+    far beyond any instrument's); such a study must not be reported. A sigma from one run is
+    undefined and not checked.
+    """
+    name = result.scheme.name
+    sigma = filter_sigma_final(result.summary)
+    for k, v in sigma.items():
+        if not math.isfinite(v):
+            raise ValueError(f"scheme {name!r}: the filter's final {k} sigma is {v!r}: its covariance overflowed float64; "
+                             "check the IMU error sizes and the velocity noise")
+    keys = ("mean", "rms", "std") if result.summary.count > 1 else ("mean", "rms")
+    for a, figures in result.final.items():
+        for k in keys:
+            if not math.isfinite(figures[k]):
+                raise ValueError(f"scheme {name!r}: the final {a} error {k} is {figures[k]!r} over {result.summary.count} "
+                                 "runs: the alignment diverged; check the IMU error sizes and the velocity noise")
+    return result
 
 
 def format_table(results) -> str:
@@ -64,8 +87,7 @@ def format_table(results) -> str:
     lines.append("")
     lines.append("filter consistency (a consistent filter: mean NEES = dof, inside its 95 % band at ~95 % of records):")
     for r in results:
-        n = r.summary.mean["error"].shape[-1]
-        c = consistency.report(r.summary, n)
+        c = consistency.report(r.summary)
         h = consistency.health_report(r.stats.health)
         cells = [f"{k} {v['mean_final']:.2f} (dof {v['dof']}, inside {100 * v['fraction_inside']:.0f} %)" for k, v in c.items()]
         lines.append(f"  {r.scheme.name}: " + "; ".join(cells)

@@ -28,15 +28,24 @@ def chi2_band(dof: int, n_runs: int, prob: float = 0.95):
 
 
 def dofs(n_states: int):
-    """Degrees of freedom of the three normalised errors of a record (see align.Record)."""
+    """Degrees of freedom of the three normalised errors of a record (see :class:`aligncore.filter.Record`)."""
     return (3, n_states, 3)
 
 
-def report(summary: statistics.Summary, n_states: int, prob: float = 0.95) -> dict:
+def modelled_states(summary: statistics.Summary) -> int:
+    """States with a non-zero filter sigma at some record: the full-state NEES's degrees of freedom.
+
+    A state whose sigma is zero throughout (the ideal IMU's biases) has no error to normalise
+    and is left out of the NEES (:func:`aligncore.filter.normalized_error`).
+    """
+    return int(np.sum(np.any(np.asarray(summary.filter_sigma) > 0, axis=0)))
+
+
+def report(summary: statistics.Summary, prob: float = 0.95) -> dict:
     """Per normalised error: dof, band, fraction of records inside, above, and the final mean."""
     out = {}
     mean = np.asarray(summary.mean["nees"])
-    for i, (label, dof) in enumerate(zip(NEES_LABELS, dofs(n_states))):
+    for i, (label, dof) in enumerate(zip(NEES_LABELS, dofs(modelled_states(summary)))):
         lo, hi = chi2_band(dof, summary.count, prob)
         m = mean[:, i]
         out[label] = {

@@ -108,6 +108,7 @@ def analyse(setup: kf.AlignSetup, cfg: kf.RunConfig, checkpoint: bool = True) ->
     """
     fcfg, tcfg = cfg.filter, FULL_TRUTH
     k, m_rec, n_rec = kf.steps(cfg)
+    scheme_mod.check_sampling(setup.truth.profile, cfg.fs_hz)
     dt = 1.0 / cfg.fs_hz
     truth, tuning, spec = setup.truth, setup.tuning, setup.truth_spec
     dtype = truth.c_n_b.dtype

@@ -224,19 +224,75 @@ def _ordered_sum(a):
 _Z975 = 1.959963984540054
 
 
+#: Below this many degrees of freedom the chi-square quantile is solved exactly; above, the
+#: Wilson-Hilferty approximation is good to 1e-4 relative (and it goes negative near k = 1).
+EXACT_CHI2_BELOW_DOF = 100
+
+
+def _gamma_p(a, x):
+    """Regularised lower incomplete gamma P(a, x): series below a + 1, Lentz's continued fraction above."""
+    if x <= 0.0:
+        return 0.0
+    log_front = -x + a * math.log(x) - math.lgamma(a)
+    if x < a + 1.0:
+        term = total = 1.0 / a
+        n = 0
+        while abs(term) > 1e-16 * abs(total) and n < 10_000:
+            n += 1
+            term *= x / (a + n)
+            total += term
+        return total * math.exp(log_front)
+    tiny = 1e-300
+    b = x + 1.0 - a
+    c, d = 1.0 / tiny, 1.0 / b
+    h = d
+    for i in range(1, 10_000):
+        an = -i * (i - a)
+        b += 2.0
+        d = an * d + b
+        d = tiny if abs(d) < tiny else d
+        c = b + an / c
+        c = tiny if abs(c) < tiny else c
+        d = 1.0 / d
+        h *= d * c
+        if abs(d * c - 1.0) < 1e-16:
+            break
+    return 1.0 - math.exp(log_front) * h
+
+
 def chi2_quantile(k, z):
-    """Wilson-Hilferty approximation of the chi-square quantile with k dof at normal quantile z."""
-    a = 2.0 / (9.0 * k)
-    return k * (1.0 - a + z * math.sqrt(a)) ** 3
+    """The chi-square quantile with k dof at the probability of the normal quantile z.
+
+    Exact (bisection on the CDF) below :data:`EXACT_CHI2_BELOW_DOF` dof, Wilson-Hilferty above.
+
+    Example:
+        >>> round(chi2_quantile(1, -1.959963984540054), 6)  # 2.5 % point of chi-square(1)
+        0.000982
+    """
+    if k >= EXACT_CHI2_BELOW_DOF:
+        a = 2.0 / (9.0 * k)
+        return k * (1.0 - a + z * math.sqrt(a)) ** 3
+    p = 0.5 * math.erfc(-z / math.sqrt(2.0))
+    lo, hi = 0.0, k + 20.0 * math.sqrt(2.0 * k) + 50.0
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        if _gamma_p(0.5 * k, 0.5 * mid) < p:
+            lo = mid
+        else:
+            hi = mid
+        if hi - lo <= 1e-13 * hi:
+            break
+    return 0.5 * (lo + hi)
 
 
 def sigma_ci(values, axis=0):
     """(std, lo, hi): sample sigma (ddof=1) with its 95 % chi-square confidence interval."""
     x = np.asarray(values)
     n = x.shape[axis]
-    s = np.std(x, axis=axis, ddof=1)
     if n < 2:
-        return s, np.full_like(s, np.nan), np.full_like(s, np.nan)
+        nan = np.full_like(np.mean(x, axis=axis), np.nan)
+        return nan, nan, nan
+    s = np.std(x, axis=axis, ddof=1)
     k = n - 1
     return s, s * math.sqrt(k / chi2_quantile(k, _Z975)), s * math.sqrt(k / chi2_quantile(k, -_Z975))
 

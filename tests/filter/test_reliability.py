@@ -74,7 +74,7 @@ def test_scheme_toml_round_trip_and_exact_profile(segs):
 
 
 @settings(max_examples=60, deadline=None)
-@given(st.dictionaries(st.sampled_from(sorted(k for k in se.SPEC_KEYS if k != "gyro_markov_tau_s")), st.floats(0.0, 1e3), min_size=1))
+@given(st.dictionaries(st.sampled_from(sorted(k for k in se.SPEC_KEYS if k != "gyro_markov_tau_s")), st.floats(0.0, 1e2), min_size=1))
 def test_imu_toml_round_trip(values):
     if "gyro_markov_dph" in values:
         values = dict(values, gyro_markov_tau_s=300.0)

@@ -161,3 +161,17 @@ def test_bad_library_arguments():
         scheme.Rotate("z", float("nan"), 10.0)
     with pytest.raises(ValueError, match="scheme: must be one of"):
         scheme.preset("four-position")
+
+
+@pytest.mark.parametrize("ramp_s, worst_arcsec", [(0.05, 0.006), (0.1, 0.001)])
+def test_the_shortest_ramps_accepted_are_integrated(ramp_s, worst_arcsec):
+    """An ideal IMU from a perfect start through a turn whose ramps start mid-sample: 0.001 s ramps
+    (refused now) ended 64.8" off; 5 samples (the shortest accepted) keep the error below 0.006"."""
+    import aligncore as ac
+
+    ac.enable_x64()
+    s = scheme.Scheme("j", [scheme.Dwell(25.005), scheme.Rotate("z", math.pi, 10.0, ramp_s), scheme.Dwell(24.995)])
+    rec = ac.free_inertial(s, imu="ideal")
+    assert float(abs(rec.phi_rad).max()) * 206264.806 < worst_arcsec
+    with pytest.raises(ValueError, match=r"segments\[1\]\.ramp: .* of scheme 'j' is shorter than 5 samples"):
+        ac.free_inertial(s, imu="ideal", fs_hz=40.0)  # 2 and 4 samples

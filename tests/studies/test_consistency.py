@@ -39,7 +39,7 @@ def test_matched_truth_is_consistent_over_1000_runs():
     setup = kf.make_setup(scheme.preset("three-position", 300.0), spec, tuning=tuning)
     cfg = kf.RunConfig(filter=FCFG, time_s=300.0, random_start=True, measurement_noise=True)
     stats = mc.simulate(setup, cfg, 1000, seed=1)
-    rep = consistency.report(statistics.summarize(stats), kf.n_states(FCFG))
+    rep = consistency.report(statistics.summarize(stats))
     for label, r in rep.items():
         assert r["fraction_inside"] >= 0.90, (label, r)
     assert consistency.health_report(stats.health)["positive_definite"]
