@@ -18,43 +18,46 @@ Nothing here switches JAX to float64: entry points (CLI, tests, notebooks) call
 :func:`enable_x64` explicitly.
 """
 
-from . import filter as filter
-from . import io as io
-from . import physics as physics
-from . import studies as studies
-from . import units as units
-from .filter import AlignSetup as AlignSetup
-from .filter import FilterConfig as FilterConfig
-from .filter import FilterTuning as FilterTuning
-from .filter import RunConfig as RunConfig
-from .filter import align as align
-from .filter import make_setup as make_setup
-from .filter import make_tuning as make_tuning
-from .filter import nominal_covariance as nominal_covariance
-from .io.imu_files import resolve as load_imu
-from .io.log_writers import write_imu_csv as write_imu_csv
-from .io.logs import ImuLog as ImuLog
-from .io.logs import read_imu_csv as read_imu_csv
-from .io.scheme_files import resolve as load_scheme
-from .physics.earth import Site as Site
-from .physics.earth import site as site
-from .physics.scheme import Dwell as Dwell
-from .physics.scheme import Rotate as Rotate
-from .physics.scheme import Scheme as Scheme
-from .physics.sensor_errors import ImuSpec as ImuSpec
-from .physics.sensor_errors import make_spec as make_spec
-from .studies.closed_forms import noise_limit_arcsec as noise_limit_arcsec
-from .studies.compare import Study as Study
-from .studies.compare import StudyProgress as StudyProgress
-from .studies.compare import compare as compare
-from .studies.covariance_analysis import Analysis as Analysis
-from .studies.covariance_analysis import covariance_analysis as covariance_analysis
-from .studies.free_inertial import free_inertial as free_inertial
-from .studies.log_alignment import AlignedLog as AlignedLog
-from .studies.log_alignment import align_log as align_log
-from .studies.merge import merge_studies as merge_studies
-from .studies.montecarlo import Execution as Execution
-from .studies.montecarlo import simulate as simulate
+import importlib
+
+#: Public name -> (module, attribute). All are imported at the first use of any (as an eager import
+#: would), so that ``import aligncore`` alone (and the command line, which takes over Ctrl-C
+#: first) starts without loading JAX.
+_EXPORTS = {
+    "AlignSetup": ("filter", "AlignSetup"),
+    "FilterConfig": ("filter", "FilterConfig"),
+    "FilterTuning": ("filter", "FilterTuning"),
+    "RunConfig": ("filter", "RunConfig"),
+    "align": ("filter", "align"),
+    "make_setup": ("filter", "make_setup"),
+    "make_tuning": ("filter", "make_tuning"),
+    "nominal_covariance": ("filter", "nominal_covariance"),
+    "load_imu": ("io.imu_files", "resolve"),
+    "write_imu_csv": ("io.log_writers", "write_imu_csv"),
+    "ImuLog": ("io.logs", "ImuLog"),
+    "read_imu_csv": ("io.logs", "read_imu_csv"),
+    "load_scheme": ("io.scheme_files", "resolve"),
+    "Site": ("physics.earth", "Site"),
+    "site": ("physics.earth", "site"),
+    "Dwell": ("physics.scheme", "Dwell"),
+    "Rotate": ("physics.scheme", "Rotate"),
+    "Scheme": ("physics.scheme", "Scheme"),
+    "ImuSpec": ("physics.sensor_errors", "ImuSpec"),
+    "make_spec": ("physics.sensor_errors", "make_spec"),
+    "noise_limit_arcsec": ("studies.closed_forms", "noise_limit_arcsec"),
+    "Study": ("studies.compare", "Study"),
+    "StudyProgress": ("studies.compare", "StudyProgress"),
+    "compare": ("studies.compare", "compare"),
+    "Analysis": ("studies.covariance_analysis", "Analysis"),
+    "covariance_analysis": ("studies.covariance_analysis", "covariance_analysis"),
+    "free_inertial": ("studies.free_inertial", "free_inertial"),
+    "AlignedLog": ("studies.log_alignment", "AlignedLog"),
+    "align_log": ("studies.log_alignment", "align_log"),
+    "merge_studies": ("studies.merge", "merge_studies"),
+    "Execution": ("studies.montecarlo", "Execution"),
+    "simulate": ("studies.montecarlo", "simulate"),
+}
+_SUBPACKAGES = ("filter", "io", "physics", "studies", "units",)
 
 
 def enable_x64() -> None:
@@ -83,3 +86,23 @@ __all__ = [
     # subpackages and the rest
     "physics", "filter", "studies", "io", "units", "enable_x64",
 ]
+
+
+def _load():
+    """Import every exported name (and with them the modules a user reaches as attributes)."""
+    g = globals()
+    for name, (module, attr) in _EXPORTS.items():
+        g.setdefault(name, getattr(importlib.import_module(f".{module}", __name__), attr))
+    for name in _SUBPACKAGES:
+        g[name] = importlib.import_module(f".{name}", __name__)
+
+
+def __getattr__(name):
+    if name in _EXPORTS or name in _SUBPACKAGES:
+        _load()
+        return globals()[name]
+    raise AttributeError(f"module 'aligncore' has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(set(globals()) | set(__all__))

@@ -1,4 +1,85 @@
-"""The ``aligncore`` command line: argument parsing on top of the public Python API."""
+"""The ``aligncore`` command line: argument parsing on top of the public Python API.
 
-from .parser import build_parser as build_parser
-from .parser import main as main
+:func:`main` runs a command in-process (tests, other programs); :func:`console` is the
+installed ``aligncore`` executable: it takes over Ctrl-C before JAX is loaded.
+"""
+
+import importlib
+import os
+import signal
+import sys
+import threading
+
+#: Exit status of an interrupted command (128 + SIGINT), as shells report it.
+INTERRUPTED = 130
+
+
+def main(argv=None, parser=None) -> int:
+    """Run a subcommand in this process and return its exit status (see :func:`aligncore.cli.parser.main`)."""
+    from .parser import main as run
+
+    return run(argv, parser)
+
+
+def build_parser(extra_commands=None):
+    """The argument parser of every command (see :func:`aligncore.cli.parser.build_parser`)."""
+    from .parser import build_parser as build
+
+    return build(extra_commands)
+
+
+#: Functions that Python calls with any exception they raise ignored ("Exception ignored in ..."):
+#: an interrupt raised inside one would be lost, so it is delivered again a moment later.
+_SWALLOWING = ("_xla_gc_callback", "__del__")
+
+
+def _inside_swallowing_call(frame) -> bool:
+    while frame is not None:
+        if frame.f_code.co_name in _SWALLOWING:
+            return True
+        frame = frame.f_back
+    return False
+
+
+def _on_sigint(signum, frame):
+    if _inside_swallowing_call(frame):
+        threading.Timer(0.05, os.kill, (os.getpid(), signal.SIGINT)).start()
+        return
+    if _on_sigint.seen:
+        # A second Ctrl-C: the first was swallowed by code that ignores exceptions (JAX's
+        # garbage-collection callback does), or the user does not want to wait. Every file is
+        # written atomically, and an unfinished result set has no manifest.
+        os.write(2, b"\naligncore: interrupted\n")
+        os._exit(INTERRUPTED)
+    _on_sigint.seen = True
+    raise KeyboardInterrupt
+
+
+_on_sigint.seen = False
+
+
+def console(argv=None, parser=None) -> int:
+    """The ``aligncore`` executable: :func:`main` with Ctrl-C ending in exit status 130, never a crash.
+
+    An interrupt at any moment (while Python imports JAX, while XLA compiles, during a run)
+    ends the process with 130 and the command's own message, without the interpreter's
+    shutdown: XLA's compiler threads can still be running then, and tearing the interpreter
+    down under them crashed it with SIGSEGV in one of four tries.
+    """
+    signal.signal(signal.SIGINT, _on_sigint)
+    try:
+        rc = main(argv, parser)
+    except KeyboardInterrupt:
+        print("\naligncore: interrupted", file=sys.stderr)
+        rc = INTERRUPTED
+    if rc == INTERRUPTED or _on_sigint.seen:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(rc)
+    return rc
+
+
+def __getattr__(name):
+    if name in ("args", "commands", "parser"):
+        return importlib.import_module(f".{name}", __name__)
+    raise AttributeError(f"module 'aligncore.cli' has no attribute {name!r}")

@@ -96,7 +96,7 @@ def build_parser(extra_commands=None):
 
 
 def main(argv=None, parser=None):
-    """Run a subcommand (the ``aligncore`` console script); ``parser``: default :func:`build_parser`."""
+    """Run a subcommand in this process (tests, other programs; the executable is :func:`aligncore.cli.console`)."""
     parser = build_parser() if parser is None else parser
     args = parser.parse_args(argv)
     import jax

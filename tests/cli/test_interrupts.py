@@ -1,0 +1,33 @@
+"""Ctrl-C at any moment of a command: exit 130 with one message, never a traceback or a crash."""
+
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+COMPARE = ["compare", "--runs", "200", "--time", "60", "--no-figures", "--out", "out"]
+
+
+def _interrupt(argv, cwd, delay_s):
+    proc = subprocess.Popen([sys.executable, "-m", "aligncore.cli", *argv], cwd=cwd, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    time.sleep(delay_s)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=300)
+    return proc.returncode, err
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("delay_s", [0.3, 1.0, 2.0, 2.5, 3.0, 3.5])
+def test_ctrl_c_while_importing_compiling_or_running_exits_130(tmp_path, delay_s):
+    """Before the console took over Ctrl-C, 1-3.5 s in (imports, XLA compiling) gave a KeyboardInterrupt
+    traceback, a lost interrupt (the study ran on; JAX's gc callback swallowed it) or SIGSEGV at
+    interpreter shutdown (5 of 12 tries)."""
+    (tmp_path / "out").mkdir()
+    (tmp_path / "out" / "summary.json").write_text("earlier")
+    rc, err = _interrupt(COMPARE, tmp_path, delay_s)
+    assert rc == 130, err[-2000:]
+    assert "Traceback" not in err and "interrupted" in err.strip().splitlines()[-1], err[-2000:]
+    assert (tmp_path / "out" / "summary.json").read_text() == "earlier"
