@@ -16,6 +16,7 @@ state propagation runs per run (about 30x cheaper than a per-run covariance).
 """
 
 import math
+import os
 import time
 from typing import Callable, NamedTuple
 
@@ -32,8 +33,6 @@ LANES = 8
 MAX_RUNS = 10_000_000
 
 
-
-
 #: Largest chunk per device in the per-run covariance mode. With more runs, jaxlib's batched
 #: LAPACK kernels (eigh of the health check, triangular solves) split their batch over the
 #: XLA:CPU intra-op pool and, two in flight at once, block both pool threads waiting for
@@ -42,7 +41,42 @@ MAX_RUNS = 10_000_000
 #: stay below the kernels' parallel split. Run i's bits do not depend on the chunk.
 COMPUTED_MAX_CHUNK_PER_DEVICE = 64
 
+#: Share of the machine's available memory the records of one chunk may take.
+CHUNK_MEMORY_SHARE = 0.25
+#: Copies of a chunk's records alive at once (device output, host array, block assembly), with margin.
+RECORD_COPIES = 4
 
+
+def available_memory_bytes() -> int:
+    """Memory available to this process, bytes (Linux MemAvailable; else physical memory; 8 GiB if unknown)."""
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        return int(os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"))
+    except (OSError, ValueError, AttributeError):
+        return 8 << 30
+
+
+def record_bytes_per_run(cfg: kf.RunConfig) -> int:
+    """Bytes of one run's records in a chunk, all copies counted (``RECORD_COPIES``)."""
+    n = kf.n_states(cfg.filter)
+    per_record = 1 + 3 + 3 + 2 * n + 3 + (0 if cfg.filter.covariance == "nominal" else n + 8)  # t, phi, euler, est, error, nees
+    return RECORD_COPIES * 8 * per_record * kf.steps(cfg).n_records
+
+
+def memory_chunk_limit(cfg: kf.RunConfig, available_bytes: int | None = None) -> int:
+    """Most runs per chunk whose records fit ``CHUNK_MEMORY_SHARE`` of the available memory (>= LANES).
+
+    :func:`simulate` caps its chunk to it: a chunk never changes a run's bits, so a study too
+    large for one chunk (10^6 runs asked as one) runs in several instead of running out of memory.
+    """
+    avail = available_memory_bytes() if available_bytes is None else available_bytes
+    return max(LANES, int(CHUNK_MEMORY_SHARE * avail // record_bytes_per_run(cfg)) // LANES * LANES)
 
 
 def run_key(seed: int, run_id):
@@ -119,7 +153,8 @@ class Execution(_ExecutionFields):
 
     Args:
         chunk_size: runs vmapped together (bounds memory; capped at
-            ``COMPUTED_MAX_CHUNK_PER_DEVICE`` per device in the per-run covariance mode).
+            ``COMPUTED_MAX_CHUNK_PER_DEVICE`` per device in the per-run covariance mode, and at
+            what fits the machine's memory, :func:`memory_chunk_limit`).
             The default, one statistics block, reports progress after every block.
         n_devices: local devices the runs of a chunk are sharded over.
 
@@ -195,6 +230,7 @@ def simulate(setup: kf.AlignSetup, cfg: kf.RunConfig, n_runs: int, *, seed: int 
     nominal = cfg.filter.covariance == "nominal"
     if not nominal:
         chunk_size = min(chunk_size, COMPUTED_MAX_CHUNK_PER_DEVICE * n_devices)
+    chunk_size = min(chunk_size, memory_chunk_limit(cfg))
     cov = kf.nominal_covariance(setup, cfg) if nominal else None
     done_blocks = dict(done_blocks or {})
     blocks = {}

@@ -38,6 +38,17 @@ def test_run_i_is_identical_for_any_chunk_size_and_device_count(setup, reference
     np.testing.assert_array_equal(other.final_ids, np.arange(120))
 
 
+def test_a_chunk_too_large_for_the_memory_is_split_and_changes_nothing(setup, reference, monkeypatch):
+    per_run = mc.record_bytes_per_run(CFG)
+    assert mc.memory_chunk_limit(CFG, available_bytes=per_run * 1000) == 248  # a quarter, in whole lanes
+    assert mc.memory_chunk_limit(CFG, available_bytes=1) == mc.LANES
+    monkeypatch.setattr(mc, "available_memory_bytes", lambda: 4 * per_run * 7 * mc.LANES)  # room for 7 lanes
+    chunks = []
+    other = mc.simulate(setup, CFG, 120, seed=3, execution=mc.Execution(1000), progress=chunks.append)
+    assert [p.done for p in chunks] == [56, 112, 120]
+    assert _same(reference, other)
+
+
 @pytest.mark.slow
 def test_run_ranges_merge_into_the_single_process_result(setup, reference):
     parts = [mc.simulate(setup, CFG, 120, seed=3, run_range=(100, 120), execution=mc.Execution(9)),
