@@ -115,6 +115,9 @@ def main(argv=None, parser=None):
     except ValueError as e:  # includes CliError
         print(f"aligncore {args.command}: error: {e}", file=sys.stderr)
         return 2
+    except OSError as e:  # the machine, not the input: a full disk, a folder removed under a study
+        print(f"aligncore {args.command}: error: {e.strerror or e}" + (f": {e.filename!r}" if e.filename else ""), file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":

@@ -155,3 +155,31 @@ def test_split_run_ranges_merge_into_the_single_study(tmp_path):
         np.testing.assert_array_equal(za[k], zm[k])
     r = _run(["merge", "a", "a", "--out", "m2"], tmp_path)
     assert r.returncode == 2 and "appears in two parts" in r.stderr
+
+
+def test_a_full_disk_while_writing_results_is_one_line_and_keeps_the_earlier_set(tmp_path, monkeypatch, capsys):
+    import errno
+
+    from aligncore.io import output_sets
+    from aligncore.studies import outputs
+
+    out = tmp_path / "out"
+    argv = ["compare", "--schemes", "two-position", "--runs", "8", "--time", "60", "--no-figures", "--out", str(out)]
+    assert cli.main(argv) == 0
+    earlier = {p.name: p.read_bytes() for p in out.iterdir()}
+
+    def full(path, data):
+        raise OSError(errno.ENOSPC, "No space left on device", str(path))
+
+    monkeypatch.setattr(outputs, "atomic_write_bytes", full)
+    capsys.readouterr()
+    assert cli.main(argv + ["--seed", "1"]) == 1
+    err = capsys.readouterr().err
+    assert "Traceback" not in err
+    last = err.strip().splitlines()[-1]
+    assert last.startswith("aligncore compare: error: No space left on device: ") and "curves.npz" in last
+    assert {p.name: p.read_bytes() for p in out.iterdir() if p.is_file() and p.name != "manifest.json"} == {
+        k: v for k, v in earlier.items() if k != "manifest.json"}
+    assert (out / ".partial" / "0" / "block_0.npz").exists()  # the finished runs are kept for --resume
+    with pytest.raises(ValueError, match="no manifest.json"):  # the set is marked as not completed
+        output_sets.check(out, ["summary.json"])
