@@ -85,6 +85,8 @@ class Rotate(_RotateFields):
         return super().__new__(cls, axis, a, d, min(r, 0.5 * d))
 
 
+#: Most segments of one scheme (the rotation preset has 20; every sample evaluates each segment's rate).
+MAX_SEGMENTS = 256
 #: Largest angle of one rotate segment, rad (100 turns; a turntable's cable wrap allows a few).
 MAX_TURN_RAD = 200.0 * math.pi
 #: Shortest acceleration ramp, in IMU samples: the quadrature of a sample that holds a ramp's
@@ -142,6 +144,9 @@ class Scheme(_SchemeFields):
         segments = tuple(segments)
         if not segments:
             raise ValueError(f"segments: scheme {name!r} has no segments")
+        if len(segments) > MAX_SEGMENTS:
+            raise ValueError(f"segments: scheme {name!r} has {len(segments)} segments, more than {MAX_SEGMENTS} "
+                             "(every IMU sample evaluates every segment's rate)")
         for i, seg in enumerate(segments):
             if not isinstance(seg, (Dwell, Rotate)):
                 raise ValueError(f"segments[{i}]: expected Dwell or Rotate, got {seg!r}")

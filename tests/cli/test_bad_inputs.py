@@ -13,6 +13,7 @@ import math
 import jax.numpy as jnp
 import pytest
 
+import aligncore as ac
 from aligncore import filter as kf
 from aligncore.io import imu_files, logs, scheme_files
 from aligncore.physics import earth, scheme, signals
@@ -21,6 +22,7 @@ from aligncore.studies import montecarlo as mc
 from optimize import cli as opt_cli
 
 NAN, INF = float("nan"), float("inf")
+H = "t,dtheta_x,dtheta_y,dtheta_z,dv_x,dv_y,dv_z\n"
 from support import SHORT_SCHEME as SHORT  # noqa: E402
 
 
@@ -32,6 +34,10 @@ def _scheme_toml(tmp_path, body, name="s.toml"):
 
 TWO = '[[segments]]\nkind = "dwell"\nduration = 295.0\n\n[[segments]]\nkind = "rotate"\naxis = "z"\nangle_deg = 180.0\nduration = 10.0\n\n' \
       '[[segments]]\nkind = "dwell"\nduration = 295.0\n'
+
+STILL_LOG = H + "".join(f"{0.01 * (i + 1):.2f},0,5e-7,4e-7,0,0,0.0979\n" for i in range(1000))
+JERK = '[[segments]]\nkind = "dwell"\nduration = 25.0\n\n[[segments]]\nkind = "rotate"\naxis = "z"\nangle_deg = 180.0\nduration = 10.0\nramp = 0.001\n\n' \
+       '[[segments]]\nkind = "dwell"\nduration = 25.0\n'
 
 LIBRARY = {
     # schemes
@@ -84,6 +90,8 @@ LIBRARY = {
     "run time not a whole number of samples": (lambda p: signals.num_samples(600.005, 100.0), r"sample_rate_hz: total time 600.005 s is not a whole number"),
     # Monte Carlo sizes
     "zero runs": (lambda p: mc.check_range(0, None, None), r"runs: must be a whole number >= 1, got 0"),
+    "a scheme of a thousand segments": (lambda p: scheme.Scheme("busy", [scheme.Dwell(0.5)] * 1000),
+                                        r"segments: scheme 'busy' has 1000 segments, more than 256"),
     "a scheme longer than a day": (lambda p: scheme.Scheme("long", [scheme.Dwell(1e7)]), r"segments: scheme 'long' lasts 1e\+07 s, more than"),
     "a coarse window longer than the log": (lambda p: kf.window_samples(1e308, 0.01, 100), r"coarse_window_s: 1e\+308 s is not inside the record of 1 s"),
     "a negative seed": (lambda p: mc.simulate(kf.make_setup(SHORT, se.preset("paper")), kf.RunConfig(time_s=30.0), 8, seed=-1),
@@ -104,6 +112,43 @@ LIBRARY = {
         p, "t,dtheta_x,dtheta_y,dtheta_z,dv_x,dv_y,dv_z\n" + "".join(f"{0.01 * (i + 1):.2f},0,0,0,0,0,9.8e-2\n" for i in range(5)), "log.csv")),
         earth.site(), kf.make_tuning(se.preset("paper")), kf.RunConfig(), initial_euler_rad=[0.0, 0.0, 0.0]),
         r"log: 5 rows are fewer than one filter step of 10 samples"),
+    "CSV log sample beyond the accelerometer range": (lambda p: logs.read_imu_csv(_scheme_toml(
+        p, H + "0.01,0,0,0,0,0,0.098\n0.02,0,0,0,0,0,1e308\n", "log.csv")),
+        r"log\.csv: line 3, column 'dv_z': 1e\+308 m/s in one sample exceeds any accelerometer's range"),
+    "CSV log sample beyond the gyro range": (lambda p: logs.read_imu_csv(_scheme_toml(p, H + "0.01,2.0,0,0,0,0,0.098\n0.02,0,0,0,0,0,0.098\n", "log.csv")),
+                                             r"log\.csv: line 2, column 'dtheta_x': 2 rad in one sample exceeds any gyro's range"),
+    "all-zero CSV log": (lambda p: ac.align_log(_scheme_toml(p, H + "".join(f"{0.01 * (i + 1):.2f},0,0,0,0,0,0\n" for i in range(1000)), "log.csv"),
+                                                coarse_window_s=5.0),
+                         r"log\.csv: lines 2-501, columns dv_x,dv_y,dv_z: the specific force averages 0 m/s\^2 over the coarse window \(5 s\)"),
+    "CSV log with dv in g": (lambda p: ac.align_log(_scheme_toml(p, H + "".join(f"{0.01 * (i + 1):.2f},0,5e-7,4e-7,0,0,0.01\n" for i in range(1000)),
+                                                                 "log.csv"), initial_attitude_deg=(0, 0, 0)),
+                             r"log\.csv: lines 2-1001, columns dv_x,dv_y,dv_z: the specific force averages 1 m/s\^2 over its dwells"),
+    "CSV log without gyro data in the coarse window": (lambda p: ac.align_log(_scheme_toml(
+        p, H + "".join(f"{0.01 * (i + 1):.2f},0,0,0,0,0,0.098\n" for i in range(1000)), "log.csv"), coarse_window_s=5.0),
+        r"log\.csv: lines 2-501, columns dtheta_x,dtheta_y,dtheta_z: the angular rate over the coarse window \(5 s\) has no part"),
+    "a pitch beyond 90 deg at the start of a log": (lambda p: ac.align_log(_scheme_toml(p, STILL_LOG, "log.csv"), initial_attitude_deg=(1e308, 0, 0)),
+                                                     r"initial_attitude_deg\[0\] \(pitch\): must be <= 90, got 1e\+308"),
+    "a body roll beyond 360 deg": (lambda p: ac.free_inertial("two-position", body_attitude_deg=(0, 400, 0)),
+                                   r"body_attitude_deg\[1\] \(roll\): must be <= 360, got 400"),
+    "an update rate beyond any IMU rate": (lambda p: kf.FilterConfig(update_hz=1e308), r"filter\.update_hz: must be <= 10000, got 1e\+308"),
+    # sizes beyond any instrument (finite, but they overflowed the filter)
+    "absurd gyro bias": (lambda p: se.make_spec(gyro_bias_dph=1e300), r"imu\.gyro_bias_dph\[0\]: must be within \+-10000, got 1e\+300"),
+    "absurd velocity noise": (lambda p: kf.make_tuning(se.preset("paper"), velocity_noise_mps=1e200, initial_velocity_sigma_mps=1e201),
+                              r"filter\.initial_velocity_sigma_mps\[0\]: must be <= 100, got 1e\+201"),
+    "a turn of more than 100 revolutions": (lambda p: scheme.Rotate("z", 1e308, 10.0), r"angle_rad: must be <= 628\.319, got 1e\+308"),
+    "a file's turn of 1e308 deg": (lambda p: scheme_files.loads('[[segments]]\nkind = "rotate"\naxis = "z"\nangle_deg = 1e308\nduration = 60.0\n'),
+                                   r"segments\[0\]\.angle_deg: must be <= 36000, got 1e\+308"),
+    "a rate limit beyond any gyro": (lambda p: scheme.check_rate_limit(SHORT, 1e308), r"rate_limit_dps: must be <= 10000, got 1e\+308"),
+    # what the sampling cannot integrate
+    "a ramp shorter than 5 samples": (lambda p: kf.check_start(kf.make_setup(scheme.Scheme(
+        "jerk", [scheme.Dwell(10.0), scheme.Rotate("z", math.pi, 10.0, 0.001), scheme.Dwell(10.0)]), se.preset("paper")), kf.RunConfig(time_s=30.0)),
+        r"segments\[1\]\.ramp: 0\.001 s is shorter than 5 samples \(0\.05 s at 100 Hz\)"),
+    # names
+    "two different schemes under one name": (lambda p: ac.compare([scheme.preset("two-position", 60.0), scheme.Scheme(
+        "two-position", [scheme.Dwell(25.0), scheme.Rotate("z", -math.pi, 10.0), scheme.Dwell(25.0)])], runs=8),
+        r"schemes: two different schemes are both named 'two-position'"),
+    "a scheme name that is not a string": (lambda p: scheme_files.loads('name = 5\n[[segments]]\nkind = "dwell"\nduration = 60.0\n'),
+                                           r"scheme\.name: expected a non-empty string, got 5"),
 }
 
 
@@ -154,6 +199,14 @@ CLI = {
                                   "run_range: must satisfy 0 <= start < stop <= runs (8), got 0:100"),
     "initial attitude that is not a number": (["align", "log.csv", "--initial-attitude", "0,x,0"], "initial-attitude[1]: expected a number, got 'x'"),
     "unknown option": (["compare", "--runz", "5"], "unrecognized arguments: --runz 5"),
+    "absurd velocity noise": (["compare", "--velocity-noise", "1e200", "--initial-velocity-sigma", "1e201"],
+                              "filter.initial_velocity_sigma_mps[0]: must be <= 100, got 1e+201"),
+    "absurd IMU bias in a file": (["compare", "--imu", "big_imu.toml"], "big_imu.toml.gyro_bias_dph[0]: must be within +-10000, got 1e+300"),
+    "absurd rate limit": (["compare", "--rate-limit", "1e308"], "rate_limit_dps: must be <= 10000, got 1e+308"),
+    "a ramp shorter than 5 samples": (["compare", "--schemes", "jerk.toml", "--time", "60"],
+                                      "segments[1].ramp: 0.001 s of scheme 'jerk' is shorter than 5 samples"),
+    "a scheme listed twice": (["compare", "--schemes", "two-position,two-position"], "schemes: 'two-position' is listed twice"),
+    "NaN level weight": (["optimize", "--level-weight", "nan"], "level_weight: must be finite, got nan"),
 }
 
 
@@ -163,6 +216,8 @@ def test_cli_exits_2_with_one_line(case, tmp_path, monkeypatch, capsys):
     (tmp_path / "afile").write_text("x")
     (tmp_path / "s.toml").write_text(TWO)
     (tmp_path / "bad_imu.toml").write_text("gyro_bias_dhp = 0.01\n")
+    (tmp_path / "big_imu.toml").write_text("gyro_bias_dph = 1e300\n")
+    (tmp_path / "jerk.toml").write_text(JERK)
     out = tmp_path / "out" / "compare"
     (out / ".partial" / "0").mkdir(parents=True)
     (out / "summary.json").write_text("earlier result")
@@ -187,8 +242,84 @@ def test_cli_exits_2_with_one_line(case, tmp_path, monkeypatch, capsys):
     assert captured.out == ""  # not even the first scheme's line
 
 
-def test_catalogue_is_complete():
-    assert len(LIBRARY) + len(CLI) >= 25
+#: What the catalogue and the reliability tests check, by the kind of fault (issue 16's list and the
+#: brief): each kind names its cases, ``LIBRARY:``/``CLI:`` entries above or ``path::test`` elsewhere.
+#: Every CLI entry also asserts that the refusal wrote, deleted and printed nothing.
+KINDS = {
+    "a refused command touches nothing (earlier results, checkpoints, stdout)": [
+        "CLI:zero chunk", "CLI:negative chunk", "CLI:zero devices", "CLI:run range beyond the runs",
+        "tests/optimize/test_optimize_cli.py::test_options_are_refused_on_one_line_before_the_design"],
+    "finite but absurd numbers get a range": [
+        "CLI:absurd sample rate", "CLI:absurd sample rate of a free run", "CLI:absurd update rate", "CLI:absurd alignment time",
+        "CLI:a seed beyond 32 bits", "CLI:a billion runs", "LIBRARY:a scheme longer than a day", "LIBRARY:a scheme of a thousand segments", "LIBRARY:absurd gyro bias",
+        "CLI:absurd IMU bias in a file", "LIBRARY:absurd velocity noise", "CLI:absurd velocity noise",
+        "LIBRARY:a turn of more than 100 revolutions", "LIBRARY:a file's turn of 1e308 deg", "CLI:absurd rate limit",
+        "LIBRARY:a coarse window longer than the log", "LIBRARY:a pitch beyond 90 deg at the start of a log",
+        "LIBRARY:an update rate beyond any IMU rate", "LIBRARY:a body roll beyond 360 deg",
+        "tests/studies/test_montecarlo.py::test_a_chunk_too_large_for_the_memory_is_split_and_changes_nothing"],
+    "NaN and non-finite values are refused or reported, JSON stays strict": [
+        "LIBRARY:NaN duration", "LIBRARY:NaN accel bias", "LIBRARY:NaN longitude", "CLI:NaN height", "CLI:NaN level weight",
+        "LIBRARY:NaN in a CSV log", "tests/test_api.py::test_a_study_whose_figures_are_not_finite_is_refused",
+        "tests/test_api.py::test_an_ideal_imu_has_a_full_state_nees_over_the_states_it_has",
+        "tests/studies/test_merge.py::test_a_one_run_part_has_finite_intervals"],
+    "a string is not a number": [
+        "LIBRARY:a number written as a TOML string", "LIBRARY:a duration written as a TOML string",
+        "LIBRARY:a duration with an underscore, as a string", "LIBRARY:an angle written as a TOML string",
+        "CLI:initial attitude that is not a number", "LIBRARY:a scheme name that is not a string"],
+    "physics the sampling cannot integrate is refused": [
+        "LIBRARY:a ramp shorter than 5 samples", "CLI:a ramp shorter than 5 samples", "LIBRARY:run time not a whole number of samples",
+        "tests/physics/test_scheme.py::test_the_shortest_ramps_accepted_are_integrated"],
+    "schemes are identified by their segments, not their names": [
+        "LIBRARY:two different schemes under one name", "CLI:a scheme listed twice",
+        "tests/studies/test_merge.py::test_two_schemes_under_one_name_are_not_merged",
+        "tests/studies/test_merge.py::test_parts_with_other_schemes_are_refused_by_name",
+        "tests/studies/test_merge.py::test_a_merged_study_is_a_part_like_any_other",
+        "tests/studies/test_merge.py::test_a_merge_of_some_parts_names_the_missing_runs"],
+    "output folders: checked first, locked, written as one set": [
+        "CLI:output directory is a file", "CLI:output directory under a file", "CLI:align output under a file",
+        "tests/studies/test_merge.py::test_a_study_on_a_folder_in_use_is_refused_before_it_runs",
+        "tests/studies/test_merge.py::test_a_part_whose_outputs_were_not_completed_is_refused",
+        "tests/io/test_output_sets.py::test_the_lock_of_a_killed_process_is_released",
+        "tests/io/test_output_sets.py::test_a_set_interrupted_while_written_has_no_manifest",
+        "tests/io/test_logs.py::test_written_files_get_the_users_umask_not_the_temporary_files_0600",
+        "tests/cli/test_cli.py::test_a_full_disk_while_writing_results_is_one_line_and_keeps_the_earlier_set"],
+    "corrupt checkpoints are named with what to do": ["tests/io/test_checkpoints.py::test_a_corrupt_checkpoint_is_named_with_what_to_do"],
+    "logs: stamps, ranges, a still base": [
+        "tests/io/test_logs.py::test_epoch_stamps_read_as_exactly_the_whole_rate_without_jitter",
+        "tests/io/test_log_timing.py::test_epoch_stamps_align_as_the_log_from_zero_and_keep_the_epoch",
+        "LIBRARY:CSV log sample beyond the accelerometer range", "LIBRARY:CSV log sample beyond the gyro range",
+        "LIBRARY:all-zero CSV log", "LIBRARY:CSV log with dv in g", "LIBRARY:CSV log without gyro data in the coarse window",
+        "tests/io/test_logs.py::test_fast_turn_on_a_still_base_draws_a_warning",
+        "tests/io/test_logs.py::test_specific_force_off_gravity_draws_a_warning"],
+    "signals: Ctrl-C at any moment exits 130, kills leave whole files": [
+        "tests/cli/test_interrupts.py::test_ctrl_c_while_importing_compiling_or_running_exits_130",
+        "tests/io/test_checkpoints.py::test_interrupted_compare_resumes_to_the_uninterrupted_result",
+        "tests/optimize/test_optimize_cli.py::test_interrupted_optimize_leaves_earlier_results_intact"],
+    "a hang fails the suite": ["tests/filter/test_estimator.py::test_per_run_covariance_study_with_large_chunks_finishes"],
+}
+
+
+def _test_names(path):
+    import ast
+    from pathlib import Path
+
+    tree = ast.parse((Path(__file__).parents[2] / path).read_text())
+    return {n.name for n in tree.body if isinstance(n, ast.FunctionDef)}
+
+
+@pytest.mark.parametrize("kind", sorted(KINDS))
+def test_every_kind_of_fault_is_checked(kind):
+    cases = KINDS[kind]
+    assert cases, kind
+    for case in cases:
+        where, _, name = case.partition(":") if not case.startswith("tests/") else ("", "", case)
+        if where == "LIBRARY":
+            assert name in LIBRARY, case
+        elif where == "CLI":
+            assert name in CLI, case
+        else:
+            path, _, test = case.partition("::")
+            assert test in _test_names(path), case
 
 
 def test_segment_boundaries_need_not_fall_on_samples():
