@@ -1,7 +1,20 @@
 """Shared test setup: float64 and two CPU devices; fixtures of the shared pieces in ``support``."""
 
+import atexit
+import os
+import shutil
+import tempfile
+
 import jax
 import pytest
+
+from aligncore.cli import compile_cache
+
+# The CLI's persistent compilation cache: one folder for the whole session (its subprocesses
+# read what earlier ones compiled), never the user's own.
+if not os.environ.get(compile_cache.CACHE_DIR_ENV):
+    os.environ[compile_cache.CACHE_DIR_ENV] = tempfile.mkdtemp(prefix="aligncore-test-cache-")
+    atexit.register(shutil.rmtree, os.environ[compile_cache.CACHE_DIR_ENV], True)
 
 # Entry point: float64 is switched on here, never as an import side effect of aligncore.
 jax.config.update("jax_enable_x64", True)

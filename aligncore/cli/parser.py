@@ -7,6 +7,7 @@ from ..io.logs import GAP_MODES
 from ..studies import compare as compare_mod
 from ..studies import free_inertial, log_alignment, single_errors
 from ..studies import montecarlo as mc
+from . import compile_cache
 from .args import Parser, add_filter, add_rate_limit, add_site, api_default
 from .commands import cmd_align, cmd_compare, cmd_merge, cmd_simulate, cmd_single_errors
 
@@ -92,6 +93,9 @@ def build_parser(extra_commands=None):
     s.set_defaults(func=cmd_simulate)
     for add in installed_commands() if extra_commands is None else extra_commands:
         add(sub)
+    for command in sub.choices.values():
+        command.add_argument("--no-cache", action="store_true",
+                             help="do not use the persistent compilation cache (compile_cache: ~/.cache/aligncore)")
     return p
 
 
@@ -111,7 +115,8 @@ def main(argv=None, parser=None):
         except RuntimeError:
             pass  # backend already started (e.g. called from a test); use what is there
     try:
-        return args.func(args)
+        with compile_cache.watched(compile_cache.enable(args.no_cache)):
+            return args.func(args)
     except ValueError as e:  # includes CliError
         print(f"aligncore {args.command}: error: {e}", file=sys.stderr)
         return 2

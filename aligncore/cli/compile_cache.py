@@ -1,0 +1,98 @@
+"""JAX's persistent compilation cache for the command line: compile once per machine.
+
+A command's programs are compiled by XLA in every new process (6-10 s for ``compare``);
+with the cache a second process reads them back. The cache lives in the user's cache
+folder, one subfolder per JAX/jaxlib version (a cache of another version is never read):
+``$ALIGNCORE_CACHE_DIR``, else ``$XDG_CACHE_HOME/aligncore``, else ``~/.cache/aligncore``.
+``--no-cache`` (or ``ALIGNCORE_NO_CACHE=1``) turns it off.
+
+A cache that cannot be used is never an error: a folder that cannot be made or written is
+skipped with a one-line warning, and an unreadable entry (a truncated or foreign file; JAX
+then recompiles, but keeps the bad entry and warns on every later run) clears the cache
+once the command ends, with a one-line note.
+"""
+
+import contextlib
+import os
+import shutil
+import sys
+import warnings
+from pathlib import Path
+
+#: Environment variables: the cache's root folder, and a switch that turns the cache off.
+CACHE_DIR_ENV, NO_CACHE_ENV = "ALIGNCORE_CACHE_DIR", "ALIGNCORE_NO_CACHE"
+
+_READ_ERROR = "Error reading persistent compilation cache entry"
+
+
+def cache_root() -> Path:
+    """The root folder of aligncore's caches (see the module docstring)."""
+    if os.environ.get(CACHE_DIR_ENV):
+        return Path(os.environ[CACHE_DIR_ENV])
+    base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
+    return Path(base) / "aligncore"
+
+
+def cache_dir() -> Path:
+    """The folder of this JAX and jaxlib version's compiled programs."""
+    import jax
+    import jaxlib
+
+    return cache_root() / f"jax-{jax.__version__}-jaxlib-{jaxlib.__version__}"
+
+
+def disabled(no_cache: bool = False) -> bool:
+    """Whether the cache is off: ``--no-cache`` or ``ALIGNCORE_NO_CACHE`` set to anything but ``0`` or empty."""
+    return no_cache or os.environ.get(NO_CACHE_ENV, "") not in ("", "0")
+
+
+def enable(no_cache: bool = False) -> Path | None:
+    """Point JAX's persistent cache at :func:`cache_dir`; the folder, or None when off or unusable."""
+    if disabled(no_cache):
+        return None
+    path = cache_dir()
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        if not os.access(path, os.W_OK | os.X_OK):
+            raise PermissionError(13, "not writable", str(path))
+    except OSError as e:
+        print(f"aligncore: warning: compilation cache off ({e.strerror or e}: {str(path)!r}); every run compiles",
+              file=sys.stderr)
+        return None
+    import jax
+
+    jax.config.update("jax_compilation_cache_dir", str(path))
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
+    jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
+    return path
+
+
+@contextlib.contextmanager
+def watched(path: Path | None):
+    """Run the block; if JAX could not read an entry of the cache ``path``, clear it afterwards, with a note.
+
+    JAX's own warning for each unreadable entry is replaced by that one note.
+    """
+    if path is None:
+        yield
+        return
+    seen = []
+    shown = warnings.showwarning
+
+    def show(message, category, filename, lineno, file=None, line=None):
+        if _READ_ERROR in str(message):
+            seen.append(str(message))
+        else:
+            shown(message, category, filename, lineno, file, line)
+
+    try:
+        with warnings.catch_warnings():
+            warnings.filterwarnings("always", message=_READ_ERROR)
+            warnings.showwarning = show
+            yield
+    finally:
+        warnings.showwarning = shown
+        if seen:
+            shutil.rmtree(path, ignore_errors=True)
+            print(f"aligncore: note: {len(seen)} entries of the compilation cache {str(path)!r} were unreadable "
+                  "(recompiled); the cache was cleared and fills again on the next run", file=sys.stderr)
