@@ -72,12 +72,17 @@ def _digest(path: Path) -> str:
 def writing(out_dir):
     """Write a set of result files into ``out_dir`` as one; the block yields a list to append their names to.
 
-    The old manifest goes first; the new one, naming every appended file, is written when
-    the block ends without an exception (and its name appended to the list last).
+    The old manifest goes first, with the temporary files a killed writer left behind
+    (``.NAME.*.tmp``; the caller holds the folder's lock); the new manifest, naming every
+    appended file, is written when the block ends without an exception (and its name
+    appended to the list last).
     """
     out = Path(out_dir)
     with contextlib.suppress(FileNotFoundError):
         os.unlink(out / MANIFEST)
+    for stale in out.glob(".*.tmp"):
+        with contextlib.suppress(OSError):
+            stale.unlink()
     names = []
     yield names
     files = {n: {"bytes": (out / n).stat().st_size, "sha256": _digest(out / n)} for n in names}

@@ -60,7 +60,9 @@ def test_the_manifest_is_written_last_and_checked_on_read(tmp_path):
 
 
 def test_a_set_interrupted_while_written_has_no_manifest(tmp_path):
+    (tmp_path / ".curves.npz.x1y2.tmp").write_text("left by a killed writer")
     _write(tmp_path, {"summary.json": "old"})
+    assert not (tmp_path / ".curves.npz.x1y2.tmp").exists()
     with pytest.raises(KeyboardInterrupt):
         with output_sets.writing(tmp_path) as written:
             (tmp_path / "curves.npz").write_text("new")
