@@ -6,6 +6,7 @@ one-line message naming the field and the value, never a traceback.
 
 import argparse
 import inspect
+import os
 import sys
 import time
 
@@ -56,6 +57,50 @@ def positive_int(field, value):
     if v < 1 or str(v) != str(value).strip():
         raise CliError(f"{field}: must be a whole number >= 1, got {value!r}")
     return v
+
+
+def devices_requested(text) -> int | str:
+    """``--devices``: ``"auto"`` or the number as an int (the Execution checks its range)."""
+    if str(text).strip() == "auto":
+        return "auto"
+    try:
+        return int(text)
+    except (TypeError, ValueError):
+        raise CliError(f"devices: expected a whole number or 'auto', got {text!r}") from None
+
+
+def cpu_cores() -> int:
+    """The CPU cores this process may run on."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        return os.cpu_count() or 1
+
+
+def start_devices(text) -> None:
+    """Before JAX's backend starts: emulate one CPU device per core for ``auto`` (or the number asked).
+
+    A backend that has started already (a test, a notebook) keeps its devices.
+    """
+    want = devices_requested(text)
+    n = cpu_cores() if want == "auto" else want
+    if isinstance(n, int) and n > 1:
+        import jax
+
+        try:
+            jax.config.update("jax_num_cpu_devices", n)
+        except RuntimeError:
+            pass
+
+
+def n_devices(text) -> int:
+    """The devices a study shards over: all local ones for ``auto`` (the cores on a CPU, the GPUs), else the number."""
+    want = devices_requested(text)
+    if want == "auto":
+        import jax
+
+        return len(jax.local_devices())
+    return want
 
 
 def run_range(text):

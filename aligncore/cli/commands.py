@@ -14,6 +14,7 @@ from .args import (
     LiveLine,
     filter_config,
     floats,
+    n_devices,
     positive_int,
     run_range,
     site,
@@ -32,7 +33,7 @@ def cmd_compare(args):
         study = compare_mod.compare(
             names, imu=args.imu, runs=runs, time_s=args.time, seed=args.seed, fs_hz=args.rate, site=site(args),
             filter=filter_config(args, args.covariance), rate_limit_dps=args.rate_limit, run_range=run_range(args.run_range),
-            execution=mc.Execution(args.chunk, args.devices), out=out, resume=args.resume, figures=not args.no_figures,
+            execution=mc.Execution(args.chunk, n_devices(args.devices)), out=out, resume=args.resume, figures=not args.no_figures,
             progress=LiveLine(), **tuning_options(args))
     except KeyboardInterrupt:
         print(f"\naligncore compare: interrupted; finished blocks are kept in {compare_mod.checkpoint_folder(out)}; "

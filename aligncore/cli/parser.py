@@ -8,7 +8,7 @@ from ..studies import compare as compare_mod
 from ..studies import free_inertial, log_alignment, single_errors
 from ..studies import montecarlo as mc
 from . import compile_cache
-from .args import Parser, add_filter, add_rate_limit, add_site, api_default
+from .args import Parser, add_filter, add_rate_limit, add_site, api_default, start_devices
 from .commands import cmd_align, cmd_compare, cmd_merge, cmd_simulate, cmd_single_errors
 
 #: Entry-point group through which packages on top of aligncore add subcommands: each entry
@@ -42,7 +42,8 @@ def build_parser(extra_commands=None):
     c.add_argument("--rate", type=float, default=api_default(compare_mod.compare, "fs_hz"), help="IMU sample rate, Hz")
     c.add_argument("--covariance", default=kf.FilterConfig().covariance, choices=kf.COVARIANCE_MODES, help="shared nominal covariance (fast) or per run")
     c.add_argument("--chunk", type=int, default=mc.Execution().chunk_size, help="runs per chunk (bounds memory; progress is reported per chunk)")
-    c.add_argument("--devices", type=int, default=mc.Execution().n_devices, help="local devices to shard the runs over (CPU: emulated devices)")
+    c.add_argument("--devices", default="auto",
+                   help="local devices to shard the runs over, or auto (default): every core on a CPU, every GPU")
     c.add_argument("--run-range", default=None, help="START:STOP subset of run ids (multiples of 100) for split studies")
     c.add_argument("--no-figures", action="store_true")
     c.add_argument("--resume", action="store_true", help="continue an interrupted study from its finished blocks in OUT/.partial")
@@ -103,18 +104,12 @@ def main(argv=None, parser=None):
     """Run a subcommand in this process (tests, other programs; the executable is :func:`aligncore.cli.console`)."""
     parser = build_parser() if parser is None else parser
     args = parser.parse_args(argv)
-    import jax
-
     from .. import enable_x64
 
     enable_x64()
-    devices = getattr(args, "devices", 1)
-    if devices > 1:
-        try:
-            jax.config.update("jax_num_cpu_devices", devices)
-        except RuntimeError:
-            pass  # backend already started (e.g. called from a test); use what is there
     try:
+        if hasattr(args, "devices"):
+            start_devices(args.devices)
         with compile_cache.watched(compile_cache.enable(args.no_cache)):
             return args.func(args)
     except ValueError as e:  # includes CliError

@@ -195,6 +195,7 @@ CLI = {
     "zero chunk": (["compare", "--chunk", "0"], "chunk_size: must be a whole number >= 1, got 0"),
     "negative chunk": (["compare", "--chunk", "-1"], "chunk_size: must be a whole number >= 1, got -1"),
     "zero devices": (["compare", "--devices", "0"], "n_devices: must be a whole number >= 1, got 0"),
+    "devices that are not a number": (["compare", "--devices", "two"], "devices: expected a whole number or 'auto', got 'two'"),
     "run range beyond the runs": (["compare", "--run-range", "0:100", "--runs", "8"],
                                   "run_range: must satisfy 0 <= start < stop <= runs (8), got 0:100"),
     "initial attitude that is not a number": (["align", "log.csv", "--initial-attitude", "0,x,0"], "initial-attitude[1]: expected a number, got 'x'"),
@@ -247,7 +248,7 @@ def test_cli_exits_2_with_one_line(case, tmp_path, monkeypatch, capsys):
 #: Every CLI entry also asserts that the refusal wrote, deleted and printed nothing.
 KINDS = {
     "a refused command touches nothing (earlier results, checkpoints, stdout)": [
-        "CLI:zero chunk", "CLI:negative chunk", "CLI:zero devices", "CLI:run range beyond the runs",
+        "CLI:zero chunk", "CLI:negative chunk", "CLI:zero devices", "CLI:devices that are not a number", "CLI:run range beyond the runs",
         "tests/optimize/test_optimize_cli.py::test_options_are_refused_on_one_line_before_the_design"],
     "finite but absurd numbers get a range": [
         "CLI:absurd sample rate", "CLI:absurd sample rate of a free run", "CLI:absurd update rate", "CLI:absurd alignment time",

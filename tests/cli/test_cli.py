@@ -183,3 +183,16 @@ def test_a_full_disk_while_writing_results_is_one_line_and_keeps_the_earlier_set
     assert (out / ".partial" / "0" / "block_0.npz").exists()  # the finished runs are kept for --resume
     with pytest.raises(ValueError, match="no manifest.json"):  # the set is marked as not completed
         output_sets.check(out, ["summary.json"])
+
+
+def test_devices_auto_is_every_local_device_and_changes_no_result(tmp_path):
+    from aligncore.cli import args as cli_args
+
+    assert cli_args.n_devices("auto") == len(jax.local_devices()) >= 2  # tests run on two emulated CPU devices
+    assert cli_args.n_devices("1") == 1 and cli_args.cpu_cores() >= 1
+    argv = ["compare", "--schemes", "two-position", "--runs", "8", "--time", "60", "--no-figures"]
+    assert cli.main([*argv, "--out", str(tmp_path / "auto")]) == 0
+    assert cli.main([*argv, "--devices", "1", "--out", str(tmp_path / "one")]) == 0
+    auto, one = (json.loads((tmp_path / d / "summary.json").read_text()) for d in ("auto", "one"))
+    assert auto["settings"]["devices"] == len(jax.local_devices()) and one["settings"]["devices"] == 1
+    assert auto["schemes"] == one["schemes"]
