@@ -41,6 +41,15 @@ MAX_RUNS = 10_000_000
 #: stay below the kernels' parallel split. Run i's bits do not depend on the chunk.
 COMPUTED_MAX_CHUNK_PER_DEVICE = 64
 
+def computed_mode_devices(n_devices: int) -> int:
+    """Devices the per-run covariance mode shards over: one on a CPU, ``n_devices`` elsewhere.
+
+    Two emulated CPU devices deadlock in the same batched LAPACK kernels even at 32 runs each
+    (200 runs at 1 Hz updates hung; measured 2026-12-14); a run's bits do not depend on it.
+    """
+    return 1 if jax.devices()[0].platform == "cpu" else n_devices
+
+
 #: Share of the machine's available memory the records of one chunk may take.
 CHUNK_MEMORY_SHARE = 0.25
 #: Copies of a chunk's records alive at once (device output, host array, block assembly), with margin.
@@ -229,6 +238,7 @@ def simulate(setup: kf.AlignSetup, cfg: kf.RunConfig, n_runs: int, *, seed: int 
     kf.check_start(setup, cfg)
     nominal = cfg.filter.covariance == "nominal"
     if not nominal:
+        n_devices = computed_mode_devices(n_devices)
         chunk_size = min(chunk_size, COMPUTED_MAX_CHUNK_PER_DEVICE * n_devices)
     chunk_size = min(chunk_size, memory_chunk_limit(cfg))
     cov = kf.nominal_covariance(setup, cfg) if nominal else None
