@@ -183,15 +183,18 @@ def compare(schemes=DEFAULT_SCHEMES, *, imu="paper", runs: int = 500, time_s: fl
         scheme_mod.check_sampling(s, cfg.fs_hz)
     kf.check_start(kf.make_setup(sch[0], spec, site=site, tuning=tuning), cfg)
     settings = outputs.settings_dict(spec, site, tuning, cfg, runs, seed, execution.chunk_size, execution.n_devices, imu_name)
+
+    def run(root=None):
+        return _run(sch, spec, site, tuning, cfg, runs, seed, run_range, start, stop, execution, progress, settings, filter, root)
+
     if out_dir is None:
-        return _run(sch, spec, site, tuning, cfg, runs, seed, run_range, start, stop, execution, progress, settings, filter)
+        return run()
     plan = {k: v for k, v in settings.items() if k not in ("chunk_size", "devices")}
     plan.update(schemes=[scheme_files.to_dict(s) for s in sch], run_range=[run_range and start, run_range and stop])
     out_dir.mkdir(parents=True, exist_ok=True)
     with output_sets.locked(out_dir):
         root = checkpoints.start(out_dir, json.loads(json.dumps(plan)), resume)
-        study = _run(sch, spec, site, tuning, cfg, runs, seed, run_range, start, stop, execution, progress, settings, filter,
-                     root)
+        study = run(root)
         study = study._replace(files=tuple(outputs.write_outputs(out_dir, study.results, settings, filter, figures=figures)))
         checkpoints.finish(root)
     return study

@@ -41,6 +41,7 @@ MAX_RUNS = 10_000_000
 #: stay below the kernels' parallel split. Run i's bits do not depend on the chunk.
 COMPUTED_MAX_CHUNK_PER_DEVICE = 64
 
+
 def computed_mode_devices(n_devices: int) -> int:
     """Devices the per-run covariance mode shards over: one on a CPU, ``n_devices`` elsewhere.
 
