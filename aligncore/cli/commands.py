@@ -32,7 +32,7 @@ def cmd_compare(args):
     try:
         study = compare_mod.compare(
             names, imu=args.imu, runs=runs, time_s=args.time, seed=args.seed, fs_hz=args.rate, site=site(args),
-            filter=filter_config(args, args.covariance), rate_limit_dps=args.rate_limit, run_range=run_range(args.run_range),
+            filter=filter_config(args, args.covariance), rate_limit_dps=args.rate_limit, noise=args.noise, run_range=run_range(args.run_range),
             execution=mc.Execution(args.chunk, n_devices(args.devices)), out=out, resume=args.resume, figures=not args.no_figures,
             progress=LiveLine(), **tuning_options(args))
     except KeyboardInterrupt:

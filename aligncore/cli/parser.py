@@ -4,6 +4,7 @@ import sys
 
 from .. import filter as kf
 from ..io.logs import GAP_MODES
+from ..physics import sensor_errors
 from ..studies import compare as compare_mod
 from ..studies import free_inertial, log_alignment, single_errors
 from ..studies import montecarlo as mc
@@ -41,7 +42,11 @@ def build_parser(extra_commands=None):
     c.add_argument("--time", type=float, default=None, help="alignment time, s (presets are scaled; files must match)")
     c.add_argument("--rate", type=float, default=api_default(compare_mod.compare, "fs_hz"), help="IMU sample rate, Hz")
     c.add_argument("--covariance", default=kf.FilterConfig().covariance, choices=kf.COVARIANCE_MODES, help="shared nominal covariance (fast) or per run")
-    c.add_argument("--chunk", type=int, default=mc.Execution().chunk_size, help="runs per chunk (bounds memory; progress is reported per chunk)")
+    c.add_argument("--noise", default=api_default(compare_mod.compare, "noise"), choices=sensor_errors.NOISE_MODES,
+                   help="the truth's sensor noise: drawn as each filter step's statistics (per-step) or every sample (per-sample)")
+    c.add_argument("--chunk", type=int, default=mc.Execution().chunk_size,
+                   help="runs per chunk (default: the most that fit: 512 per CPU device, 64 per device with --covariance computed, "
+                        "a quarter of the memory); bounds memory; progress is reported per chunk")
     c.add_argument("--devices", default="auto",
                    help="local devices to shard the runs over, or auto (default): every core on a CPU, every GPU")
     c.add_argument("--run-range", default=None, help="START:STOP subset of run ids (multiples of 100) for split studies")

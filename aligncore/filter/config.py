@@ -173,6 +173,7 @@ class _RunFields(NamedTuple):
     strapdown_cfg: strapdown.StrapdownConfig
     random_start: bool
     measurement_noise: bool
+    noise: str
 
 
 class RunConfig(_RunFields):
@@ -190,6 +191,10 @@ class RunConfig(_RunFields):
             (else the still base's velocity is measured exactly). Both on, with a truth spec that
             has only the errors the filter models, the truth matches the filter's model: the
             setting of the consistency (NEES, NIS) checks.
+        noise: how the truth draws its sensor noise: ``"per-step"`` draws the sum and first
+            moment of each filter step (15 normals per step, the same law at every filter step;
+            :func:`aligncore.physics.sensor_errors.corrupt_step` bounds what it leaves out),
+            ``"per-sample"`` every sample (9 normals per sample).
 
     Example:
         >>> RunConfig(time_s=120.0).n_samples
@@ -203,7 +208,7 @@ class RunConfig(_RunFields):
 
     def __new__(cls, filter: FilterConfig = THIRTEEN_STATE, time_s: float = 600.0, fs_hz: float = signals.DEFAULT_RATE_HZ,
                 record_hz: float = 1.0, strapdown_cfg: strapdown.StrapdownConfig = strapdown.StrapdownConfig(),
-                random_start: bool = False, measurement_noise: bool = False):
+                random_start: bool = False, measurement_noise: bool = False, noise: str = "per-step"):
         """Validate the fields (see the class docstring)."""
         if not isinstance(filter, FilterConfig):
             raise ValueError(f"filter: expected a FilterConfig, got {filter!r}")
@@ -212,8 +217,9 @@ class RunConfig(_RunFields):
                 raise ValueError(f"{name}: expected True or False, got {value!r}")
         time_s = validate.number("time_s", time_s, lo=0.0, lo_open=True, hi=signals.MAX_RUN_TIME_S)
         fs_hz = validate.number("fs_hz", fs_hz, lo=0.0, lo_open=True, hi=signals.MAX_SAMPLE_RATE_HZ)
-        return super().__new__(cls, filter, time_s, fs_hz,
-                               validate.positive("record_hz", record_hz), strapdown_cfg, random_start, measurement_noise)
+        validate.one_of("noise", noise, sensor_errors.NOISE_MODES)
+        return super().__new__(cls, filter, time_s, fs_hz, validate.positive("record_hz", record_hz), strapdown_cfg,
+                               random_start, measurement_noise, noise)
 
     @property
     def n_samples(self) -> int:

@@ -191,7 +191,7 @@ def align_log(log, site, tuning: FilterTuning, cfg: RunConfig, initial_euler_rad
         >>> from aligncore.io.logs import ImuLog
         >>> from aligncore.physics import scheme, sensor_errors
         >>> setup = kf.make_setup(scheme.preset("static", 60.0), sensor_errors.preset("paper"))
-        >>> cfg = kf.RunConfig(filter=kf.FilterConfig(covariance="computed"), time_s=60.0)
+        >>> cfg = kf.RunConfig(filter=kf.FilterConfig(covariance="computed"), time_s=60.0, noise="per-sample")
         >>> dth, dv = kf.measurements(setup, jax.random.PRNGKey(0), cfg)   # a simulated log
         >>> log = ImuLog(np.arange(1, 6001) / 100.0, np.asarray(dth), np.asarray(dv), None, 0.01, 0.0)
         >>> res = kf.align_log(log, setup.truth.site, setup.tuning, cfg, coarse_window_s=30.0)

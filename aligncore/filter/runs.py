@@ -5,7 +5,8 @@ Time structure (all static): ``k = fs / update_hz`` IMU samples make one filter 
 ``m = fs / record_hz`` samples one record (k divides m). A run is a scan over records of
 a scan over filter steps of a scan over samples; its cost and compile time do not grow
 with the run length, and its noise is drawn per record block from
-``fold_in(noise_key, block)``.
+``fold_in(noise_key, block)``: 9 normals per sample, or 15 per filter step in the
+per-step mode (``RunConfig.noise``), whose shares the truth spreads over the step's samples.
 
 Covariance modes (``FilterConfig.covariance``):
 
@@ -152,6 +153,22 @@ def _measurement_noise(tuning, cfg: RunConfig, key, b, n_steps, dtype):
     return z * tuning.velocity_noise_mps / STATE_UNITS["dv"]
 
 
+def _noise_block(cfg: RunConfig, k_noise, b, n_steps, k, dtype):
+    """The truth's standard normals of record b: (n_steps, k, NOISE_DIM) per sample or (n_steps, STEP_NOISE_DIM) per step."""
+    if cfg.noise == "per-step":
+        return sensor_errors.step_noise_block(k_noise, b, n_steps, dtype)
+    return sensor_errors.noise_block(k_noise, b, n_steps * k, dtype).reshape(n_steps, k, -1)
+
+
+def _truth_step(cfg: RunConfig, truth, spec, model, k):
+    """``(markov, j, normals) -> (dtheta (k, 3), dv (k, 3), markov')``: one filter step of the truth in ``cfg.noise`` mode."""
+    dt = 1.0 / cfg.fs_hz
+    if cfg.noise == "per-step":
+        noise = sensor_errors.step_noise(spec, dt, k)
+        return lambda markov, j, z: motion.truth_step(truth, model, noise, markov, j, z, dt)
+    return lambda markov, j, z: truth_samples(truth, model, markov, j, z, dt)
+
+
 def _true_state(fcfg, errors: sensor_errors.ImuErrors, markov, phi_nav, v_nav):
     return stack_blocks(fcfg, errors, phi=phi_nav, dv=v_nav, markov=markov)
 
@@ -186,16 +203,17 @@ def run(setup: AlignSetup, key, cfg: RunConfig, cov: Covariance | None = None, *
     errors = sensor_errors.draw_errors(spec, k_const)
     model = sensor_errors.sensor_model(spec, errors, c.dt)
     per_rec = m // k
+    truth_step = _truth_step(cfg, truth, spec, model, k)
 
     def filter_step(carry: RunCarry, xs):
         s, normals, z_noise = xs
-        dth, dv, markov = truth_samples(truth, model, carry.markov, s * k + 1 + jnp.arange(k), normals, c.dt)
+        dth, dv, markov = truth_step(carry.markov, s * k + 1 + jnp.arange(k), normals)
         ins, P, nu, S = ins_filter_step(cfg, tuning, truth.site, c, carry.ins, carry.P, dth, dv,
                                         (cov.phi[s], cov.gain[s]) if nominal else None, z_noise)
         return RunCarry(ins, markov, P, nu, S if S is not None else carry.S), None
 
     def record(carry: RunCarry, b):
-        normals = sensor_errors.noise_block(k_noise, b, m, dtype).reshape(per_rec, k, -1)
+        normals = _noise_block(cfg, k_noise, b, per_rec, k, dtype)
         z_noise = _measurement_noise(tuning, cfg, key, b, per_rec, dtype)
         carry, _ = jax.lax.scan(filter_step, carry, (b * per_rec + jnp.arange(per_rec), normals, z_noise))
         ins, markov, P, nu, S = carry
@@ -247,7 +265,10 @@ def check_result(res: Result) -> None:
 
 @partial(jax.jit, static_argnames=("cfg",))
 def measurements(setup: AlignSetup, key, cfg: RunConfig) -> tuple[Float[Array, "N 3"], Float[Array, "N 3"]]:
-    """The raw increments that :func:`run` feeds its INS for this key.
+    """The raw increments that :func:`run` feeds its INS for this key (in ``cfg.noise`` mode).
+
+    To write a log that looks like a real IMU's, use ``noise="per-sample"``: the per-step mode
+    keeps each filter step's noise statistics, not each sample's.
 
     Args:
         setup: the run's arrays.
@@ -264,13 +285,14 @@ def measurements(setup: AlignSetup, key, cfg: RunConfig) -> tuple[Float[Array, "
     errors = sensor_errors.draw_errors(spec, k_const)
     dt = 1.0 / cfg.fs_hz
     model = sensor_errors.sensor_model(spec, errors, dt)
+    truth_step = _truth_step(cfg, truth, spec, model, k)
 
     def record(markov, b):
-        normals = sensor_errors.noise_block(k_noise, b, m, dtype).reshape(m // k, k, -1)
+        normals = _noise_block(cfg, k_noise, b, m // k, k, dtype)
 
         def step(mk, xs):
             s, z = xs
-            dth, dv, mk = truth_samples(truth, model, mk, s * k + 1 + jnp.arange(k), z, dt)
+            dth, dv, mk = truth_step(mk, s * k + 1 + jnp.arange(k), z)
             return mk, (dth, dv)
 
         markov, out = jax.lax.scan(step, markov, (b * (m // k) + jnp.arange(m // k), normals))

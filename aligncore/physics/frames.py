@@ -111,6 +111,21 @@ def dcm_to_rotvec(c: Float[ArrayLike, "*batch 3 3"]) -> Float[Array, "*batch 3"]
     return quat_to_rotvec(dcm_to_quat(c))
 
 
+def mat_vec(m: Float[Array, "*b r c"], v: Float[Array, "*b c"]) -> Float[Array, "*b r"]:
+    """``m @ v`` written out as a sum of column times entry, in column order.
+
+    Under vmap a dot becomes a batched matrix product, whose bits on XLA:CPU can depend on
+    the batch (measured 2026-12-17: the per-step noise's ``dtheta @ M.T`` over a step's (k, 3)
+    increments gave other bits on two devices than on one; the NEES whitening ``W @ e`` gave
+    other bits for 512 runs than for 104). Written out elementwise, every run gets the same bits
+    in any full SIMD lane (the Monte Carlo's determinism rule).
+    """
+    out = m[..., :, 0] * v[..., 0:1]
+    for j in range(1, m.shape[-1]):
+        out = out + m[..., :, j] * v[..., j : j + 1]
+    return out
+
+
 def quat_mul(p: Float[Array, "*batch 4"], q: Float[Array, "*batch 4"]) -> Float[Array, "*batch 4"]:
     """Hamilton product ``p * q`` (..., 4) of scalar-first quaternions (..., 4)."""
     pw, px, py, pz = p[..., 0], p[..., 1], p[..., 2], p[..., 3]

@@ -161,3 +161,13 @@ def truth_samples(truth: Truth, model: sensor_errors.SensorModel, markov, j, nor
 
     markov, (dth, dv) = jax.lax.scan(one, markov, (dth0, dv0, normals))
     return dth, dv, markov
+
+
+def truth_step(truth: Truth, model: sensor_errors.SensorModel, noise: sensor_errors.StepNoise, markov, j, normals, dt):
+    """Measured increments of one filter step of samples ``j`` (k,) (1-based) from its drawn statistics.
+
+    As :func:`truth_samples`, with ``normals`` the step's (STEP_NOISE_DIM,) normals of the
+    per-step mode (:func:`aligncore.physics.sensor_errors.corrupt_step`).
+    """
+    dth0, dv0 = signals.ideal_increments(truth.profile, truth.site, truth.c_n_b, j * dt, dt)
+    return sensor_errors.corrupt_step(model, noise, markov, dth0, dv0, dt, normals)

@@ -14,11 +14,16 @@ and correlation time ``tau``, discretised exactly: ``eps_m <- phi eps_m + markov
 sqrt(1 - phi^2) w`` with ``phi = exp(-dt/tau)``, started from its stationary law, so
 its statistics do not depend on the sample rate.
 
+A filter run may instead draw its noise per filter step (:func:`corrupt_step`, the default
+``RunConfig.noise``): the sum and first moment of each axis's white noise over the step and
+the Markov drive at the step rate, which give the same law at every filter step.
+
 The constant terms (bias, scale factor, misalignment) of each run are drawn from
 N(0, sigma^2) with the run's own PRNG key, or, with ``fixed=True``, take the spec's
 values exactly (for single-error studies).
 """
 
+import math
 from typing import NamedTuple
 
 import jax
@@ -26,6 +31,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .. import units, validate
+from . import frames
 
 MIS_ORDER = ("xy", "xz", "yx", "yz", "zx", "zy")
 
@@ -306,4 +312,110 @@ def noise_block(key, block_index, n_steps, dtype=None):
     draws 1.4x faster than float64 on a CPU (the draws dominate a Monte Carlo).
     """
     z = jax.random.normal(jax.random.fold_in(key, block_index), (n_steps, NOISE_DIM), dtype=jnp.float32)
+    return z.astype(jnp.float64 if dtype is None and jax.config.jax_enable_x64 else dtype or jnp.float32)
+
+
+#: How the truth draws its noise: every sample, or the statistics of each filter step.
+NOISE_MODES = ("per-step", "per-sample")
+#: Standard normals per filter step in the per-step mode: the sum and the first moment of the
+#: white noise of 6 axes (gyro 3, accelerometer 3), and the Markov drive 3.
+STEP_NOISE_DIM = 15
+
+
+class StepNoise(NamedTuple):
+    """How one filter step of k samples spreads its drawn statistics over its samples (one run).
+
+    Attributes:
+        white_share: (k, 2): sample j's standard normal is ``white_share[j] @ (u, w)``, with u
+            and w the step's normalised sum and centred first moment of that axis.
+        markov_from_start, markov_from_end: (k, 3) each: the drift that sample j integrates is
+            ``from_start[j] m_0 + from_end[j] m_k``, the mean of the Gauss-Markov bridge
+            between the step's end points.
+        markov_phi: (3,) the exact discretisation over the step, ``exp(-k dt / tau)``.
+        markov_drive_radps: (3,) its driving sigma, rad/s.
+    """
+
+    white_share: jnp.ndarray
+    markov_from_start: jnp.ndarray
+    markov_from_end: jnp.ndarray
+    markov_phi: jnp.ndarray
+    markov_drive_radps: jnp.ndarray
+
+
+def white_shares(k: int) -> np.ndarray:
+    """(k, 2) shares of a step's sum and first-moment normals per sample (:func:`step_noise`).
+
+    With ``c_j = j - (k - 1) / 2``, u the sum over sqrt(k) and w the centred first moment over
+    its sigma, sample j gets ``u / sqrt(k) + c_j w / sqrt(sum c^2)``: the conditional mean of the
+    samples given both statistics, which reproduces both exactly.
+    """
+    c = np.arange(k) - 0.5 * (k - 1)
+    s = math.sqrt(float(np.sum(c * c)))
+    return np.stack([np.full(k, 1.0 / math.sqrt(k)), c / s if s > 0 else np.zeros(k)], axis=1)
+
+
+def step_noise(spec: ImuSpec, dt, k: int) -> StepNoise:
+    """The :class:`StepNoise` of steps of ``k`` samples of ``dt`` s for the noise of ``spec``.
+
+    The bridge mean of the drift between m_0 and m_k, with ``a = exp(-dt / tau)``, is
+    ``m_j = (a^j - a^(2k-j)) / (1 - a^(2k)) m_0 + (a^(k-j) - a^(k+j)) / (1 - a^(2k)) m_k``,
+    written with ``expm1`` so that it holds for tau up to 1e8 s.
+    """
+    j = jnp.arange(k, dtype=spec.gyro_markov_tau_s.dtype)[:, None]
+    r = dt / spec.gyro_markov_tau_s
+    den = jnp.expm1(-2.0 * k * r)
+    from_start = jnp.exp(-j * r) * jnp.expm1(-2.0 * (k - j) * r) / den
+    from_end = jnp.exp(-(k - j) * r) * jnp.expm1(-2.0 * j * r) / den
+    phi, drive = markov_coefficients(spec, k * dt)
+    return StepNoise(jnp.asarray(white_shares(k), spec.gyro_markov_tau_s.dtype), from_start, from_end, phi, drive)
+
+
+def corrupt_step(model: SensorModel, noise: StepNoise, markov_radps, dtheta, dv, dt, normals):
+    """Measured increments of one filter step from its drawn statistics, and the next Markov state.
+
+    The per-sample mode (:func:`corrupt`) draws 9 normals per sample; this draws 15 per step
+    (:data:`STEP_NOISE_DIM`) and gives each sample a deterministic share (:class:`StepNoise`).
+    Both give the same law to every quantity that is linear in the noise with weights affine in
+    the sample index within a step: the step's sums, the attitude error it leaves, the velocity
+    error it integrates (weight ``t_end - t_j``), the rotation compensation at a steady rate.
+
+    Neglected part: with ``r_j`` the samples minus their shares (independent of the drawn
+    statistics, orthogonal to every affine weight), a boundary response ``sum_j W(t_j) n_j``
+    misses ``sum_j (W(t_j) - affine fit) r_j``, bounded by ``|W''| T^2 / 8`` relative to the
+    step's own noise response (T the step, ``W'' = d^2W/dt^2``). For the attitude error,
+    ``W = C_n_p(t)`` and ``|W''| <= |omega|^2 + |alpha|``: 6.5e-4 at the paper's 180 deg in 10 s
+    S-curve (0.63 rad/s peak, 0.13 rad/s^2) with 0.1 s steps, nothing on a dwell. The coning and
+    sculling products of noise with the true increments act only at the step's ends
+    (``|omega dt| / 12``: 5e-4 of one sample's noise), products of two noises are of order
+    sigma^2 (1e-16 rad). The Markov bridge leaves out the drive's fluctuation within the step:
+    an integrated drift of sigma ``markov sqrt(T^3 / (6 tau))`` (a Brownian bridge's integral):
+    3e-13 rad per step for the paper's IMU, 1e-5 of its ARW over the step. The per-sample increments themselves are not those
+    of a real IMU (each sample carries its step's trend), so logs are written per sample.
+
+    Args:
+        model: the run's error model at sample interval ``dt``.
+        noise: its :class:`StepNoise` for this step length.
+        markov_radps: drift (3,) at the step's start, rad/s.
+        dtheta: ideal angle increments (k, 3), rad.
+        dv: ideal velocity increments (k, 3), m/s.
+        dt: sample interval, s.
+        normals: the step's standard normals (STEP_NOISE_DIM,).
+
+    Returns:
+        (dtheta~ (k, 3) rad, dv~ (k, 3) m/s, Markov drift (3,) at the step's end, rad/s).
+    """
+    white = noise.white_share[:, 0:1] * normals[0:6] + noise.white_share[:, 1:2] * normals[6:12]  # (k, 6)
+    m_end = noise.markov_phi * markov_radps + noise.markov_drive_radps * normals[12:15]
+    drift = noise.markov_from_start * markov_radps + noise.markov_from_end * m_end
+    dth = frames.mat_vec(model.gyro_matrix, dtheta) + model.gyro_bias_rad + drift * dt + model.arw_rad * white[:, 0:3]
+    dvm = frames.mat_vec(model.accel_matrix, dv) + model.accel_bias_mps + model.vrw_mps * white[:, 3:6]
+    return dth, dvm, m_end
+
+
+def step_noise_block(key, block_index, n_steps, dtype=None):
+    """Standard normals (n_steps, STEP_NOISE_DIM) of record block ``block_index`` in the per-step mode.
+
+    Keys as :func:`noise_block` (``fold_in(key, block_index)``), drawn in float32.
+    """
+    z = jax.random.normal(jax.random.fold_in(key, block_index), (n_steps, STEP_NOISE_DIM), dtype=jnp.float32)
     return z.astype(jnp.float64 if dtype is None and jax.config.jax_enable_x64 else dtype or jnp.float32)

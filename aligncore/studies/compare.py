@@ -123,8 +123,8 @@ def compare(schemes=DEFAULT_SCHEMES, *, imu="paper", runs: int = 500, time_s: fl
             fs_hz: float = signals.DEFAULT_RATE_HZ, site: earth.Site | None = None, filter: kf.FilterConfig = kf.THIRTEEN_STATE,
             velocity_noise_mps: float = kf.DEFAULT_VELOCITY_NOISE_MPS,
             initial_velocity_sigma_mps: float = kf.DEFAULT_INITIAL_VELOCITY_SIGMA_MPS,
-            rate_limit_dps: float = scheme_mod.DEFAULT_RATE_LIMIT_DPS, run_range: tuple | None = None,
-            execution: mc.Execution = mc.Execution(), out=None, resume: bool = False, figures: bool = True,
+            rate_limit_dps: float = scheme_mod.DEFAULT_RATE_LIMIT_DPS, noise: str = kf.RunConfig().noise,
+            run_range: tuple | None = None, execution: mc.Execution = mc.Execution(), out=None, resume: bool = False, figures: bool = True,
             progress: Callable[[StudyProgress], None] | None = None) -> Study:
     """Monte Carlo comparison of alignment schemes with one IMU, site and filter.
 
@@ -143,6 +143,8 @@ def compare(schemes=DEFAULT_SCHEMES, *, imu="paper", runs: int = 500, time_s: fl
         velocity_noise_mps: velocity measurement sigma per update, m/s.
         initial_velocity_sigma_mps: P0 of the velocity error, m/s.
         rate_limit_dps: turntable peak rate limit, deg/s; faster turns are refused.
+        noise: how the truth draws its sensor noise, ``"per-step"`` or ``"per-sample"``
+            (:class:`~aligncore.filter.RunConfig`; the same law at every filter step).
         run_range: ``(start, stop)``: only these run ids, for a study split over processes.
         execution: chunking and devices (never changes a result).
         out: folder to write summary.json, curves.npz and figures into; finished blocks are
@@ -177,7 +179,7 @@ def compare(schemes=DEFAULT_SCHEMES, *, imu="paper", runs: int = 500, time_s: fl
         raise ValueError(f"imu: expected a preset name, a TOML path or an ImuSpec, got {imu!r}")
     site = earth.check_alignment_latitude(earth.site() if site is None else site)
     tuning = kf.make_tuning(spec, velocity_noise_mps=velocity_noise_mps, initial_velocity_sigma_mps=initial_velocity_sigma_mps)
-    cfg = kf.RunConfig(filter=filter, time_s=total_s, fs_hz=fs_hz)
+    cfg = kf.RunConfig(filter=filter, time_s=total_s, fs_hz=fs_hz, noise=noise)
     kf.steps(cfg)
     for s in sch:
         scheme_mod.check_sampling(s, cfg.fs_hz)

@@ -99,7 +99,7 @@ def align_log(log, *, initial_attitude_deg=None, coarse_window_s: float | None =
         >>> import aligncore as ac
         >>> ac.enable_x64()
         >>> setup = ac.make_setup(ac.load_scheme("two-position", 60.0), ac.load_imu("paper"))
-        >>> dtheta, dv = ac.filter.measurements(setup, jax.random.PRNGKey(0), ac.RunConfig(time_s=60.0))
+        >>> dtheta, dv = ac.filter.measurements(setup, jax.random.PRNGKey(0), ac.RunConfig(time_s=60.0, noise="per-sample"))
         >>> with tempfile.TemporaryDirectory() as d:
         ...     path = os.path.join(d, "log.csv")
         ...     ac.write_imu_csv(path, np.arange(1, 6001) / 100.0, dtheta, dv)

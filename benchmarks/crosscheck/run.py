@@ -108,7 +108,7 @@ def make_aligncore_log():
     setup = kf.make_setup(scheme.preset("two-position"), sensor_errors.preset("ideal"), site=site(),
                              body_euler_rad=(0.0, 0.0, math.radians(AC_YAW_DEG)))
     cfg = kf.RunConfig(filter=kf.FilterConfig(gyro_sf_axes="", update_hz=10.0, covariance="computed"),
-                          time_s=N_SAMPLES / FS_HZ, fs_hz=FS_HZ)
+                          time_s=N_SAMPLES / FS_HZ, fs_hz=FS_HZ, noise="per-sample")
     dth, dv = kf.measurements(setup, jax.random.PRNGKey(0), cfg)
     c = np.asarray(signals.true_c_n_p(setup.truth.profile, setup.truth.c_n_b, jnp.arange(601, dtype=jnp.float64)))
     t = np.asarray(signals.sample_times_s(N_SAMPLES, FS_HZ, jnp.float64))

@@ -220,6 +220,16 @@ def test_run_settings_must_fit():
         kf.steps(kf.RunConfig(time_s=600.5))
     with pytest.raises(ValueError, match="latitude_deg: 89.5 is within 2 deg of a pole"):
         kf.make_setup(scheme.preset("static"), PAPER, site=earth.site(89.5))
+    with pytest.raises(ValueError, match="noise: must be one of per-step, per-sample; got 'per-run'"):
+        kf.RunConfig(noise="per-run")
+
+
+def test_without_noise_terms_both_noise_modes_feed_the_same_increments():
+    s = scheme.Scheme("turn", [scheme.Dwell(2.0), scheme.Rotate("z", math.pi, 10.0), scheme.Dwell(8.0)])
+    setup = kf.make_setup(s, se.make_spec(gyro_bias_dph=1.0, gyro_sf_ppm=100.0, accel_bias_ug=100.0))
+    (a, b), (c, d) = (kf.measurements(setup, KEY, kf.RunConfig(time_s=20.0, noise=n)) for n in se.NOISE_MODES)
+    np.testing.assert_allclose(a, c, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(b, d, rtol=0, atol=1e-13)
 
 
 def test_z_scale_factor_explains_the_scheme_ordering():
