@@ -18,6 +18,8 @@ import jax.numpy as jnp
 from jax.experimental import checkify
 from jaxtyping import Array, ArrayLike, Bool, Float
 
+from ..physics import frames
+
 
 class StepModel(NamedTuple):
     """The discrete model of one filter step, scaled units.
@@ -131,8 +133,11 @@ def normalized_error(P: Float[Array, "q q"], e: Float[Array, " q"]) -> Float[Arr
     absent = jnp.diagonal(P) == 0
     L = jnp.linalg.cholesky(symmetrize(P) + jnp.diag(absent.astype(P.dtype)))
     W = jax.scipy.linalg.solve_triangular(L, jnp.eye(P.shape[-1], dtype=P.dtype), lower=True)
-    y = W @ jnp.where(absent, 0.0, e)
-    return jnp.sum(y * y)
+    y = frames.mat_vec(W, jnp.where(absent, 0.0, e))  # elementwise: the same bits for any batch
+    total = y[..., 0] * y[..., 0]
+    for i in range(1, y.shape[-1]):
+        total = total + y[..., i] * y[..., i]
+    return total
 
 
 def transition(F_s: Float[Array, "n n"], dt: Float[ArrayLike, ""], order: int = 2) -> Float[Array, "n n"]:

@@ -33,6 +33,12 @@ LANES = 8
 MAX_RUNS = 10_000_000
 
 
+#: Largest chunk per CPU device. From 1,024 runs on, XLA:CPU compiles the chunk into code whose
+#: bits differ (3e-16 rad in the first record of every run, measured 2026-12-17 with jaxlib
+#: 0.10.2, the same in either noise mode; 104 to 512 runs agree bit for bit, with one or two
+#: emulated devices), so a chunk keeps below it and run i stays the same for any chunk size. 512 runs reach 98 % of the throughput
+#: of 1,024 (4.81e6 against 4.92e6 run-steps/s, 60 s three-position runs, one device).
+MAX_CHUNK_PER_DEVICE = 512
 #: Largest chunk per device in the per-run covariance mode. With more runs, jaxlib's batched
 #: LAPACK kernels (eigh of the health check, triangular solves) split their batch over the
 #: XLA:CPU intra-op pool and, two in flight at once, block both pool threads waiting for
@@ -51,14 +57,33 @@ def computed_mode_devices(n_devices: int) -> int:
     return 1 if jax.devices()[0].platform == "cpu" else n_devices
 
 
+def chunk_cap(nominal: bool, n_devices: int) -> int:
+    """Most runs per chunk on ``n_devices`` before the memory limit: 512 per CPU device
+    (``MAX_CHUNK_PER_DEVICE``), 64 per device in the per-run covariance mode, no cap on an
+    accelerator in the shared mode (there only the memory bounds a chunk)."""
+    if not nominal:
+        return COMPUTED_MAX_CHUNK_PER_DEVICE * n_devices
+    return MAX_CHUNK_PER_DEVICE * n_devices if jax.devices()[0].platform == "cpu" else MAX_RUNS
+
+
 #: Share of the machine's available memory the records of one chunk may take.
 CHUNK_MEMORY_SHARE = 0.25
-#: Copies of a chunk's records alive at once (device output, host array, block assembly), with margin.
+#: Copies of a chunk's records alive at once (the next chunk's device output, this one's device
+#: output, host array, block assembly).
 RECORD_COPIES = 4
 
 
 def available_memory_bytes() -> int:
-    """Memory available to this process, bytes (Linux MemAvailable; else physical memory; 8 GiB if unknown)."""
+    """Memory available for a chunk's records, bytes.
+
+    On an accelerator: the first device's free memory (``bytes_limit - bytes_in_use`` of its
+    memory stats). On a CPU: Linux MemAvailable, else physical memory, 8 GiB if unknown.
+    """
+    dev = jax.devices()[0]
+    if dev.platform != "cpu":
+        stats = dev.memory_stats() or {}
+        if "bytes_limit" in stats:
+            return int(stats["bytes_limit"] - stats.get("bytes_in_use", 0))
     try:
         with open("/proc/meminfo") as f:
             for line in f:
@@ -142,19 +167,29 @@ def _place(keys, n_devices):
     return jax.device_put(keys, jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec("runs")))
 
 
-def run_chunk(setup, cfg, cov, seed, run_ids, n_devices=1):
-    """Per-run records of ``run_ids`` (NumPy dict of (C, R, q)), padded internally to full lanes."""
+def dispatch_chunk(setup, cfg, cov, seed, run_ids, n_devices=1):
+    """Start the runs ``run_ids`` (padded to full lanes) and return at once: (ids, device records)."""
     ids = np.asarray(run_ids, dtype=np.int64)
     width = LANES * n_devices
     pad = (-len(ids)) % width
     padded = np.concatenate([ids, np.full(pad, ids[-1])]) if pad else ids
     keys = jax.vmap(lambda i: run_key(seed, i))(jnp.asarray(padded, dtype=jnp.uint32))
-    out = _chunk_fn(cfg)(setup, cov, _place(keys, n_devices))
-    return {f: np.asarray(v)[: len(ids)] for f, v in out.items()}
+    return ids, _chunk_fn(cfg)(setup, cov, _place(keys, n_devices))
+
+
+def collect_chunk(dispatched) -> tuple[np.ndarray, dict]:
+    """Wait for a :func:`dispatch_chunk` and return (ids, NumPy dict of (C, R, q) records)."""
+    ids, out = dispatched
+    return ids, {f: np.asarray(v)[: len(ids)] for f, v in out.items()}
+
+
+def run_chunk(setup, cfg, cov, seed, run_ids, n_devices=1):
+    """Per-run records of ``run_ids`` (NumPy dict of (C, R, q)), padded internally to full lanes."""
+    return collect_chunk(dispatch_chunk(setup, cfg, cov, seed, run_ids, n_devices))[1]
 
 
 class _ExecutionFields(NamedTuple):
-    chunk_size: int
+    chunk_size: int | None
     n_devices: int
 
 
@@ -162,10 +197,9 @@ class Execution(_ExecutionFields):
     """How a Monte Carlo runs (never what it computes: run i's bits do not depend on it).
 
     Args:
-        chunk_size: runs vmapped together (bounds memory; capped at
-            ``COMPUTED_MAX_CHUNK_PER_DEVICE`` per device in the per-run covariance mode, and at
-            what fits the machine's memory, :func:`memory_chunk_limit`).
-            The default, one statistics block, reports progress after every block.
+        chunk_size: runs vmapped together, or None (default): as many as allowed. A chunk is
+            always capped by :func:`chunk_cap` and by what fits the machine's memory
+            (:func:`memory_chunk_limit`); progress is reported after each chunk.
         n_devices: local devices the runs of a chunk are sharded over.
 
     Example:
@@ -176,9 +210,9 @@ class Execution(_ExecutionFields):
 
     __slots__ = ()
 
-    def __new__(cls, chunk_size: int = BLOCK, n_devices: int = 1):
-        """Check both arguments: whole numbers >= 1, else ValueError naming the argument."""
-        for name, v in (("chunk_size", chunk_size), ("n_devices", n_devices)):
+    def __new__(cls, chunk_size: int | None = None, n_devices: int = 1):
+        """Check both arguments: whole numbers >= 1 (chunk_size also None), else ValueError naming the argument."""
+        for name, v in (("chunk_size", 1 if chunk_size is None else chunk_size), ("n_devices", n_devices)):
             if not isinstance(v, int) or isinstance(v, bool) or v < 1:
                 raise ValueError(f"{name}: must be a whole number >= 1, got {v!r}")
         return super().__new__(cls, chunk_size, n_devices)
@@ -240,7 +274,7 @@ def simulate(setup: kf.AlignSetup, cfg: kf.RunConfig, n_runs: int, *, seed: int 
     nominal = cfg.filter.covariance == "nominal"
     if not nominal:
         n_devices = computed_mode_devices(n_devices)
-        chunk_size = min(chunk_size, COMPUTED_MAX_CHUNK_PER_DEVICE * n_devices)
+    chunk_size = min(chunk_size or MAX_RUNS, chunk_cap(nominal, n_devices))
     chunk_size = min(chunk_size, memory_chunk_limit(cfg))
     cov = kf.nominal_covariance(setup, cfg) if nominal else None
     done_blocks = dict(done_blocks or {})
@@ -250,13 +284,17 @@ def simulate(setup: kf.AlignSetup, cfg: kf.RunConfig, n_runs: int, *, seed: int 
     todo = [b for b in range(start // BLOCK, math.ceil(stop / BLOCK)) if b not in done_blocks]
     run_ids = [i for b in todo for i in range(max(b * BLOCK, start), min((b + 1) * BLOCK, stop))]
     total = len(run_ids)
-    for c0 in range(0, total, chunk_size):
-        ids = run_ids[c0 : c0 + chunk_size]
-        out = run_chunk(setup, cfg, cov, seed, ids, n_devices)
-        pending.append((np.asarray(ids), out))
+    starts = range(0, total, chunk_size)
+    # one chunk in flight while the previous one is collected: the devices never wait for the host
+    inflight = dispatch_chunk(setup, cfg, cov, seed, run_ids[0:chunk_size], n_devices) if total else None
+    for c0 in starts:
+        done = inflight
+        nxt = c0 + chunk_size
+        inflight = dispatch_chunk(setup, cfg, cov, seed, run_ids[nxt : nxt + chunk_size], n_devices) if nxt < total else None
+        pending.append(collect_chunk(done))
         pending = _flush(pending, blocks, stop, on_block)
         if progress is not None:
-            progress(Progress(c0 + len(ids), total, time.perf_counter() - t0))
+            progress(Progress(min(nxt, total), total, time.perf_counter() - t0))
     assert not pending or all(len(p[0]) == 0 for p in pending)
     blocks.update(done_blocks)
     t_s = np.arange(1, kf.steps(cfg).n_records + 1) / cfg.record_hz

@@ -49,6 +49,17 @@ def test_a_chunk_too_large_for_the_memory_is_split_and_changes_nothing(setup, re
     assert _same(reference, other)
 
 
+def test_the_largest_chunk_per_device_gives_the_bits_of_small_chunks(setup):
+    cov = kf.nominal_covariance(setup, CFG)
+    big = mc.run_chunk(setup, CFG, cov, 3, np.arange(mc.MAX_CHUNK_PER_DEVICE))
+    small = mc.run_chunk(setup, CFG, cov, 3, np.arange(104))
+    for f in small:
+        np.testing.assert_array_equal(big[f][:104], small[f], err_msg=f)
+    chunks = []
+    mc.simulate(setup, CFG, 1100, seed=3, execution=mc.Execution(5000), progress=chunks.append)
+    assert [p.done for p in chunks] == [512, 1024, 1100]  # a larger chunk is cut to the cap
+
+
 @pytest.mark.slow
 def test_run_ranges_merge_into_the_single_process_result(setup, reference):
     parts = [mc.simulate(setup, CFG, 120, seed=3, run_range=(100, 120), execution=mc.Execution(9)),
