@@ -58,9 +58,11 @@ def computed_mode_devices(n_devices: int) -> int:
 
 
 def chunk_cap(nominal: bool, n_devices: int) -> int:
-    """Most runs per chunk on ``n_devices`` before the memory limit: 512 per CPU device
-    (``MAX_CHUNK_PER_DEVICE``), 64 per device in the per-run covariance mode, no cap on an
-    accelerator in the shared mode (there only the memory bounds a chunk)."""
+    """Most runs per chunk on ``n_devices`` devices, before the memory limit.
+
+    512 per CPU device (``MAX_CHUNK_PER_DEVICE``), 64 per device in the per-run covariance
+    mode, no cap on an accelerator in the shared mode (there only the memory bounds a chunk).
+    """
     if not nominal:
         return COMPUTED_MAX_CHUNK_PER_DEVICE * n_devices
     return MAX_CHUNK_PER_DEVICE * n_devices if jax.devices()[0].platform == "cpu" else MAX_RUNS
