@@ -98,7 +98,9 @@ def _load():
 
 
 def __getattr__(name):
-    if name in _EXPORTS or name in _SUBPACKAGES:
+    if name in _SUBPACKAGES:  # a subpackage alone: ``from .. import filter`` inside a half-imported module
+        return importlib.import_module(f".{name}", __name__)
+    if name in _EXPORTS:
         _load()
         return globals()[name]
     raise AttributeError(f"module 'aligncore' has no attribute {name!r}")

@@ -85,3 +85,20 @@ def test_a_study_whose_figures_are_not_finite_is_refused():
     sigma[-1, 2] = float("inf")
     with pytest.raises(ValueError, match=r"scheme 'two-position': the filter's final phi_U sigma is inf"):
         comparison.check_finite(r._replace(summary=r.summary._replace(filter_sigma=sigma)))
+
+
+@pytest.mark.slow
+def test_every_module_imports_first_in_a_new_process():
+    """``from aligncore.studies import statistics`` as a script's first import failed (a circular
+    import through the package's lazy exports); each module is imported first in its own process."""
+    import pkgutil
+    import subprocess
+    import sys
+
+    names = ["aligncore"] + [m.name for m in pkgutil.walk_packages(ac.__path__, "aligncore.")]
+    script = ("import subprocess, sys\n"
+              "bad = [n for n in sys.argv[1:] if subprocess.run([sys.executable, '-c', 'import ' + n]).returncode]\n"
+              "sys.exit(', '.join(bad) or None)")
+    r = subprocess.run([sys.executable, "-c", script, *names], capture_output=True, text=True)
+    assert r.returncode == 0, f"modules that fail as the first import: {r.stderr[-3000:]}"
+    assert len(names) > 40
