@@ -7,6 +7,9 @@ and prints one JSON line; the parent prints the table. Usage::
     python benchmarks/throughput.py            # the full matrix (about 15 min on 2 cores)
     python benchmarks/throughput.py --quick    # N = 1000 only
     python benchmarks/throughput.py --profile  # where the time goes
+    python benchmarks/throughput.py --cli      # also 10,000 x 600 s through `aligncore compare` with its defaults
+
+Rows run in the default per-step noise mode unless NOISE says per-sample.
 """
 
 import argparse
@@ -22,6 +25,25 @@ from aligncore.studies import statistics
 HERE = os.path.dirname(os.path.abspath(__file__))
 
 
+def cli_row(runs=10_000, seconds=600.0):
+    """Wall time of `aligncore compare --schemes three-position --runs N` with every other default,
+    in a new process with an empty compilation cache (so the compile is included), and its peak RSS."""
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as d:
+        env = dict(os.environ, ALIGNCORE_CACHE_DIR=os.path.join(d, "cache"))
+        cmd = [sys.executable, "-c", "from aligncore.cli import console; console()", "compare", "--schemes", "three-position",
+               "--runs", str(runs), "--time", f"{seconds:g}", "--out", os.path.join(d, "out"), "--no-figures"]
+        before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+        t0 = time.perf_counter()
+        r = subprocess.run(cmd, capture_output=True, text=True, env=env)
+        wall = time.perf_counter() - t0
+        if r.returncode:
+            raise RuntimeError(r.stderr[-2000:])
+        rss = max(before, resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss) / 1024.0
+    return {"runs": runs, "alignment_s": seconds, "wall_s": wall, "run_steps_per_s": runs * seconds * 100 / wall, "peak_rss_mb": rss}
+
+
 def one(n_runs, mode, devices, seconds, chunk):
     import jax
 
@@ -34,7 +56,7 @@ def one(n_runs, mode, devices, seconds, chunk):
     from aligncore.studies import montecarlo as mc
 
     setup = kf.make_setup(scheme.preset("three-position", seconds), se.preset("paper"))
-    cfg = kf.RunConfig(filter=kf.FilterConfig(covariance=mode), time_s=float(seconds))
+    cfg = kf.RunConfig(filter=kf.FilterConfig(covariance=mode), time_s=float(seconds), noise=os.environ.get("NOISE", "per-step"))
     t0 = time.perf_counter()
     mc.simulate(setup, cfg, min(chunk, n_runs), seed=1, execution=mc.Execution(chunk, devices))
     t_warm = time.perf_counter() - t0
@@ -82,7 +104,7 @@ def numpy_baseline(seconds=20.0):
     t_np = time.perf_counter() - t0
     # agreement on identical increments (60 s), against aligncore's log path
     setup = kf.make_setup(scheme.preset("static", 60.0), spec, phi0_rad=jax.numpy.asarray(phi0))
-    cfg = kf.RunConfig(time_s=60.0, filter=kf.FilterConfig(covariance="computed"))
+    cfg = kf.RunConfig(time_s=60.0, filter=kf.FilterConfig(covariance="computed"), noise="per-sample")
     dth, dv = kf.measurements(setup, jax.random.PRNGKey(0), cfg)
     c_np = nb.run(prof, 6000, 100.0, site.lat_rad, site.height_m, g, errs, sig, p0, 1e-4, phi0, rng, measured=(np.asarray(dth), np.asarray(dv)))
     res = kf.align_increments(dth, dv, frames.apply_attitude_error(jax.numpy.eye(3), jax.numpy.asarray(phi0)), site, setup.tuning, cfg)
@@ -104,7 +126,7 @@ def profile(n_runs=800, seconds=600.0):
     from aligncore.studies import montecarlo as mc
 
     setup = kf.make_setup(scheme.preset("three-position", seconds), se.preset("paper"))
-    cfg = kf.RunConfig(time_s=float(seconds))
+    cfg = kf.RunConfig(time_s=float(seconds), noise=os.environ.get("NOISE", "per-step"))
     cov = kf.nominal_covariance(setup, cfg)
     ids = np.arange(n_runs)
 
@@ -115,20 +137,23 @@ def profile(n_runs=800, seconds=600.0):
         return time.perf_counter() - t0
 
     full = timed(lambda: mc.run_chunk(setup, cfg, cov, 0, ids))
-    real_block = se.noise_block
+    real_block, real_step = se.noise_block, se.step_noise_block
     se.noise_block = lambda key, b, n, dtype=None: jnp.zeros((n, se.NOISE_DIM), dtype or jnp.float64)
+    se.step_noise_block = lambda key, b, n, dtype=None: jnp.zeros((n, se.STEP_NOISE_DIM), dtype or jnp.float64)
     mc._COMPILED.clear()
     try:
         no_noise = timed(lambda: mc.run_chunk(setup, cfg, cov, 0, ids))
     finally:
-        se.noise_block = real_block
+        se.noise_block, se.step_noise_block = real_block, real_step
         mc._COMPILED.clear()
-    m, n_rec = 100, cfg.n_samples // 100
+    per_step = cfg.noise == "per-step"
+    m, n_rec = (10, se.STEP_NOISE_DIM) if per_step else (100, se.NOISE_DIM), cfg.n_samples // 100
+    block = se.step_noise_block if per_step else se.noise_block
 
     @jax.jit
     def draws(keys):
         def one(k):
-            return jax.lax.scan(lambda c, b: (c + jnp.sum(se.noise_block(k, b, m)), None), 0.0, jnp.arange(n_rec))[0]
+            return jax.lax.scan(lambda c, b: (c + jnp.sum(block(k, b, m[0])), None), 0.0, jnp.arange(n_rec))[0]
         return jax.vmap(one)(keys)
 
     keys = jax.vmap(lambda i: mc.run_key(0, i))(jnp.asarray(ids, dtype=jnp.uint32))
@@ -136,7 +161,7 @@ def profile(n_runs=800, seconds=600.0):
     steps = n_runs * cfg.n_samples
     print(json.dumps({"runs": n_runs, "full_s": full, "without_noise_draws_s": no_noise, "noise_draws_alone_s": rng,
                       "full_run_steps_per_s": steps / full, "without_noise_run_steps_per_s": steps / no_noise,
-                      "normals_per_s": steps * se.NOISE_DIM / rng}))
+                      "noise": cfg.noise, "normals_per_s": len(ids) * n_rec * m[0] * m[1] / rng}))
 
 
 def main():
@@ -145,6 +170,7 @@ def main():
     ap.add_argument("--numpy", action="store_true")
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--profile", action="store_true", help="split the time: noise draws vs the rest")
+    ap.add_argument("--cli", action="store_true", help="add the 10,000-run `aligncore compare` row")
     a = ap.parse_args()
     if a.profile:
         profile()
@@ -175,6 +201,12 @@ def main():
     for r in rows:
         print(f"{r['runs']:>6} {r['covariance']:>10} {r['devices']:>3} {r['alignment_s']:>7g} {r['run_steps_per_s']:>12.3g} "
               f"{r['run_steps_per_s'] / base['numpy_run_steps_per_s']:>8.0f} {r['compile_s']:>9.1f} {r['run_s']:>7.1f} {r['peak_rss_mb']:>11.0f}")
+    if a.cli:
+        c = cli_row()
+        print(json.dumps(c), file=sys.stderr, flush=True)
+        print(f"aligncore compare, three-position, {c['runs']} runs x {c['alignment_s']:g} s, defaults, cold compile cache: "
+              f"{c['wall_s']:.1f} s wall, {c['run_steps_per_s']:.3g} run-steps/s, "
+              f"{c['run_steps_per_s'] / base['numpy_run_steps_per_s']:.0f}x NumPy, peak RSS {c['peak_rss_mb']:.0f} MB")
 
 
 if __name__ == "__main__":
