@@ -97,9 +97,22 @@ def _load():
         g[name] = importlib.import_module(f".{name}", __name__)
 
 
+def _load_subpackage(name):
+    """Subpackage ``name`` with the modules of its exports (what a user reaches as its attributes), nothing else.
+
+    Not every export: ``from .. import filter`` inside a half-imported ``studies.statistics``
+    would otherwise import ``studies.compare`` and with it the half-imported module.
+    """
+    for module, _ in _EXPORTS.values():
+        if module == name or module.startswith(name + "."):
+            importlib.import_module(f".{module}", __name__)
+    globals()[name] = importlib.import_module(f".{name}", __name__)
+    return globals()[name]
+
+
 def __getattr__(name):
-    if name in _SUBPACKAGES:  # a subpackage alone: ``from .. import filter`` inside a half-imported module
-        return importlib.import_module(f".{name}", __name__)
+    if name in _SUBPACKAGES:
+        return _load_subpackage(name)
     if name in _EXPORTS:
         _load()
         return globals()[name]
