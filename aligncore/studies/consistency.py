@@ -3,8 +3,13 @@
 The Monte Carlo averages, at each record, the normalised estimation error squared
 (NEES, ``e^T P^-1 e``) and innovation squared (NIS, ``nu^T S^-1 nu``) over N runs. If the
 filter's model is the truth's, N times that average is chi-square with N*dof degrees of
-freedom, so it lies in :func:`chi2_band` at 95 % of the records. Above the band the filter
-is optimistic (its sigma is too small for its errors), below it is pessimistic.
+freedom, so at any one record it lies in :func:`chi2_band` with probability 95 %. Above the
+band the filter is optimistic (its sigma is too small for its errors), below it is pessimistic.
+
+The records of one run are strongly correlated (an attitude error lasts tens of seconds), so
+the fraction of records inside the band is a description, not a test: a consistent filter
+with 1,000 runs can have 80 % of its 300 records inside one band. :func:`window_scores` tests
+the mean over windows of records with the spread of the independent runs themselves.
 """
 
 import numpy as np
@@ -53,6 +58,35 @@ def report(summary: statistics.Summary, prob: float = 0.95) -> dict:
             "fraction_above": float(np.mean(m > hi)), "mean_final": float(m[-1]), "mean_over_records": float(np.mean(m)),
         }
     return out
+
+
+def window_scores(per_run, dof: float, n_windows: int = 10) -> np.ndarray:
+    """z-scores of the mean normalised error in ``n_windows`` equal windows of records.
+
+    Each run's average over a window is one independent value (runs are independent, the
+    records within a run are not), so ``(mean over runs - dof) / (std over runs / sqrt(N))``
+    is close to a standard normal per window for a consistent filter with N >= a few hundred
+    runs; positive means optimistic.
+
+    Args:
+        per_run: (N, R) one normalised error (NEES or NIS) of N runs at R records, e.g. one
+            column of ``montecarlo.run_chunk(...)["nees"]``.
+        dof: its degrees of freedom (:func:`dofs`).
+        n_windows: windows; must divide R.
+
+    Returns:
+        (n_windows,) z-scores.
+
+    Raises:
+        ValueError: fewer than 2 runs, or ``n_windows`` does not divide the records.
+    """
+    v = np.asarray(per_run, dtype=float)
+    if v.ndim != 2 or v.shape[0] < 2:
+        raise ValueError(f"per_run: expected (N >= 2 runs, R records), got shape {v.shape}")
+    if n_windows < 1 or v.shape[1] % n_windows:
+        raise ValueError(f"n_windows: must divide the {v.shape[1]} records, got {n_windows}")
+    w = v.reshape(v.shape[0], n_windows, -1).mean(axis=2)
+    return (w.mean(axis=0) - dof) / (w.std(axis=0, ddof=1) / np.sqrt(v.shape[0]))
 
 
 def health_report(health: kf.Health) -> dict:

@@ -30,19 +30,44 @@ def test_matched_spec_keeps_only_the_modelled_terms():
         np.testing.assert_array_equal(getattr(m, f), getattr(full, f))
 
 
+def _matched_setup(truth_arw_factor=1.0):
+    spec = consistency.matched_spec(se.preset("paper"), FCFG)
+    tuning = kf.make_tuning(spec, initial_attitude_sigma_deg=[0.05, 0.05, 0.1])
+    truth = spec._replace(gyro_arw_radpsrs=spec.gyro_arw_radpsrs * truth_arw_factor)
+    return kf.make_setup(scheme.preset("three-position", 300.0), truth, tuning=tuning)
+
+
+def _window_scores(setup, cfg, n_runs, seed):
+    cov = kf.nominal_covariance(setup, cfg)
+    assert np.all(np.asarray(cov.health.min_eig) > 0) and not np.any(np.asarray(cov.health.nan))
+    nees = np.concatenate([mc.run_chunk(setup, cfg, cov, seed, np.arange(a, min(a + 500, n_runs)))["nees"]
+                           for a in range(0, n_runs, 500)])
+    return np.stack([consistency.window_scores(nees[:, :, i], dof) for i, dof in enumerate((3, 13, 3))])
+
+
+def test_window_scores_refuse_bad_shapes():
+    with pytest.raises(ValueError, match="n_windows"):
+        consistency.window_scores(np.ones((5, 12)), 3, n_windows=5)
+    with pytest.raises(ValueError, match="per_run"):
+        consistency.window_scores(np.ones((1, 10)), 3)
+    rng = np.random.default_rng(0)
+    z = consistency.window_scores(rng.chisquare(3, (4000, 50)), 3, n_windows=5)
+    assert np.all(np.abs(z) < 4) and z.shape == (5,)
+
+
 @pytest.mark.slow
 def test_matched_truth_is_consistent_over_1000_runs():
     """Truth = the filter's model (its terms only, random start from P0, noisy velocity
-    measurement). Start errors of a coarse alignment (3', 3', 6'): the linear model holds."""
-    spec = consistency.matched_spec(se.preset("paper"), FCFG)
-    tuning = kf.make_tuning(spec, initial_attitude_sigma_deg=[0.05, 0.05, 0.1])
-    setup = kf.make_setup(scheme.preset("three-position", 300.0), spec, tuning=tuning)
+    measurement), in the default noise mode. Start errors of a coarse alignment (3', 3', 6'):
+    the linear model holds. Attitude NEES, full-state NEES and NIS, each averaged over ten 30 s
+    windows, are within 3.5 standard errors of their dof in every window (30 scores: a
+    consistent filter fails about 1.4 % of seeds); a truth whose ARW is 1.3x the filter's
+    fails (the test can tell)."""
     cfg = kf.RunConfig(filter=FCFG, time_s=300.0, random_start=True, measurement_noise=True)
-    stats = mc.simulate(setup, cfg, 1000, seed=1)
-    rep = consistency.report(statistics.summarize(stats))
-    for label, r in rep.items():
-        assert r["fraction_inside"] >= 0.90, (label, r)
-    assert consistency.health_report(stats.health)["positive_definite"]
+    z = _window_scores(_matched_setup(), cfg, 1000, seed=1)
+    assert np.all(np.abs(z) < 3.5), np.round(z, 2)
+    z_bad = _window_scores(_matched_setup(truth_arw_factor=1.3), cfg, 1000, seed=1)
+    assert np.max(z_bad[0]) > 3.5, np.round(z_bad, 2)
 
 
 @pytest.mark.slow
