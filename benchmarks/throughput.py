@@ -9,7 +9,7 @@ and prints one JSON line; the parent prints the table. Usage::
     python benchmarks/throughput.py --profile  # where the time goes
     python benchmarks/throughput.py --cli      # also 10,000 x 600 s through `aligncore compare` with its defaults
 
-Rows run in the per-step noise mode unless NOISE says per-sample.
+Rows run in the default per-step noise mode unless NOISE says per-sample.
 """
 
 import argparse

@@ -194,7 +194,7 @@ class RunConfig(_RunFields):
         noise: how the truth draws its sensor noise: ``"per-step"`` draws the sum and first
             moment of each filter step (15 normals per step, the same law at every filter step;
             :func:`aligncore.physics.sensor_errors.corrupt_step` bounds what it leaves out),
-            ``"per-sample"`` (default) every sample (9 normals per sample).
+            ``"per-sample"`` every sample (9 normals per sample).
 
     Example:
         >>> RunConfig(time_s=120.0).n_samples
@@ -208,7 +208,7 @@ class RunConfig(_RunFields):
 
     def __new__(cls, filter: FilterConfig = THIRTEEN_STATE, time_s: float = 600.0, fs_hz: float = signals.DEFAULT_RATE_HZ,
                 record_hz: float = 1.0, strapdown_cfg: strapdown.StrapdownConfig = strapdown.StrapdownConfig(),
-                random_start: bool = False, measurement_noise: bool = False, noise: str = "per-sample"):
+                random_start: bool = False, measurement_noise: bool = False, noise: str = "per-step"):
         """Validate the fields (see the class docstring)."""
         if not isinstance(filter, FilterConfig):
             raise ValueError(f"filter: expected a FilterConfig, got {filter!r}")

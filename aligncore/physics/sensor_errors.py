@@ -14,8 +14,8 @@ and correlation time ``tau``, discretised exactly: ``eps_m <- phi eps_m + markov
 sqrt(1 - phi^2) w`` with ``phi = exp(-dt/tau)``, started from its stationary law, so
 its statistics do not depend on the sample rate.
 
-A filter run may instead draw its noise per filter step (:func:`corrupt_step`,
-``RunConfig(noise="per-step")``): the sum and first moment of each axis's white noise over the step and
+A filter run may instead draw its noise per filter step (:func:`corrupt_step`, the default
+``RunConfig.noise``): the sum and first moment of each axis's white noise over the step and
 the Markov drive at the step rate, which give the same law at every filter step.
 
 The constant terms (bias, scale factor, misalignment) of each run are drawn from
