@@ -138,7 +138,7 @@ def run(profile, n_samples, fs, lat, height, g, errs, sig, p0, r_vel, phi0, rng,
         F[1, 3] = 1 / rn
         F[2, 3] = math.tan(lat) / rn
         F[0:3, 6:9] = -c
-        F[3:6, 0:3] = skew(c @ (dv / dt))
+        F[3:6, 0:3] = skew(f_n)  # still base: f^n from gravity, as aligncore's default specific_force
         F[3:6, 3:6] = -skew(2 * w_ie)
         F[3:6, 9:12] = c
         F[0:3, 12] = -c[:, 2] * w[2]

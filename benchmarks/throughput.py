@@ -97,7 +97,7 @@ def numpy_baseline(seconds=20.0):
     errs = {"gb": rng.normal(0, 9.7e-9, 3), "gsf": rng.normal(0, 3e-5, 3), "gmis": np.zeros((3, 3)), "ab": rng.normal(0, 1.96e-4, 3),
             "asf": rng.normal(0, 3e-5, 3), "amis": np.zeros((3, 3)), "markov0": np.zeros(3)}
     sig = {"arw": float(spec.gyro_arw_radpsrs[0]), "vrw": float(spec.accel_vrw_mpsrs[0]), "mphi": math.exp(-0.01 / 3000.0), "mdrive": 0.0}
-    p0 = np.array([math.radians(0.5), math.radians(0.5), math.radians(1.0), 1e-3, 1e-3, 1e-3] + [9.696e-9] * 3 + [1.96e-4] * 3 + [3e-5])
+    p0 = np.array([math.radians(0.5), math.radians(0.5), math.radians(1.0), 0.1, 0.1, 0.1] + [9.696e-9] * 3 + [1.96e-4] * 3 + [3e-5])
     phi0 = np.radians([0.5, 0.5, 1.0])
     t0 = time.perf_counter()
     nb.run(prof, n, 100.0, site.lat_rad, site.height_m, g, errs, sig, p0, 1e-4, phi0, rng)
