@@ -25,23 +25,33 @@ from aligncore.studies import statistics
 HERE = os.path.dirname(os.path.abspath(__file__))
 
 
+def _compare(runs, seconds, cache, out):
+    """(wall s, peak RSS MB) of `aligncore compare --schemes three-position` in a new process with the cache folder ``cache``."""
+    env = dict(os.environ, ALIGNCORE_CACHE_DIR=cache)
+    cmd = [sys.executable, "-c", "from aligncore.cli import console; console()", "compare", "--schemes", "three-position",
+           "--runs", str(runs), "--time", f"{seconds:g}", "--out", out, "--no-figures"]
+    before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+    t0 = time.perf_counter()
+    r = subprocess.run(cmd, capture_output=True, text=True, env=env)
+    wall = time.perf_counter() - t0
+    if r.returncode:
+        raise RuntimeError(r.stderr[-2000:])
+    return wall, max(before, resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss) / 1024.0
+
+
 def cli_row(runs=10_000, seconds=600.0):
     """Wall time of `aligncore compare --schemes three-position --runs N` with every other default,
-    in a new process with an empty compilation cache (so the compile is included), and its peak RSS."""
+    in a new process with an empty compilation cache (so the compile is included), and its peak RSS;
+    then the compile a cached second process saves: a 64-run compare with an empty and then a warm cache."""
     import tempfile
 
     with tempfile.TemporaryDirectory() as d:
-        env = dict(os.environ, ALIGNCORE_CACHE_DIR=os.path.join(d, "cache"))
-        cmd = [sys.executable, "-c", "from aligncore.cli import console; console()", "compare", "--schemes", "three-position",
-               "--runs", str(runs), "--time", f"{seconds:g}", "--out", os.path.join(d, "out"), "--no-figures"]
-        before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
-        t0 = time.perf_counter()
-        r = subprocess.run(cmd, capture_output=True, text=True, env=env)
-        wall = time.perf_counter() - t0
-        if r.returncode:
-            raise RuntimeError(r.stderr[-2000:])
-        rss = max(before, resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss) / 1024.0
-    return {"runs": runs, "alignment_s": seconds, "wall_s": wall, "run_steps_per_s": runs * seconds * 100 / wall, "peak_rss_mb": rss}
+        wall, rss = _compare(runs, seconds, os.path.join(d, "cache"), os.path.join(d, "out"))
+        small = os.path.join(d, "small")
+        cold, _ = _compare(64, seconds, small, os.path.join(d, "o1"))
+        warm, _ = _compare(64, seconds, small, os.path.join(d, "o2"))
+    return {"runs": runs, "alignment_s": seconds, "wall_s": wall, "run_steps_per_s": runs * seconds * 100 / wall, "peak_rss_mb": rss,
+            "small_cold_wall_s": cold, "small_warm_wall_s": warm}
 
 
 def one(n_runs, mode, devices, seconds, chunk):
@@ -207,6 +217,8 @@ def main():
         print(f"aligncore compare, three-position, {c['runs']} runs x {c['alignment_s']:g} s, defaults, cold compile cache: "
               f"{c['wall_s']:.1f} s wall, {c['run_steps_per_s']:.3g} run-steps/s, "
               f"{c['run_steps_per_s'] / base['numpy_run_steps_per_s']:.0f}x NumPy, peak RSS {c['peak_rss_mb']:.0f} MB")
+        print(f"64 runs x {c['alignment_s']:g} s, new process: {c['small_cold_wall_s']:.1f} s with an empty cache, "
+              f"{c['small_warm_wall_s']:.1f} s with the cache the first one wrote")
 
 
 if __name__ == "__main__":
