@@ -53,6 +53,7 @@ def test_window_scores_refuse_bad_shapes():
     rng = np.random.default_rng(0)
     z = consistency.window_scores(rng.chisquare(3, (4000, 50)), 3, n_windows=5)
     assert np.all(np.abs(z) < 4) and z.shape == (5,)
+    assert np.all(consistency.window_scores(1.1 * rng.chisquare(3, (4000, 50)), 3, n_windows=5) > 4)  # 10 % optimistic
 
 
 @pytest.mark.slow
