@@ -63,11 +63,11 @@ def test_matched_truth_is_consistent_over_1000_runs():
     the linear model holds. Attitude NEES, full-state NEES and NIS, each averaged over ten 30 s
     windows, are within 3.5 standard errors of their dof in every window (30 scores: a
     consistent filter fails about 1.4 % of seeds); a truth whose ARW is 1.3x the filter's
-    fails (the test can tell)."""
+    fails with 500 runs (the test can tell)."""
     cfg = kf.RunConfig(filter=FCFG, time_s=300.0, random_start=True, measurement_noise=True)
     z = _window_scores(_matched_setup(), cfg, 1000, seed=1)
     assert np.all(np.abs(z) < 3.5), np.round(z, 2)
-    z_bad = _window_scores(_matched_setup(truth_arw_factor=1.3), cfg, 1000, seed=1)
+    z_bad = _window_scores(_matched_setup(truth_arw_factor=1.3), cfg, 500, seed=1)
     assert np.max(z_bad[0]) > 3.5, np.round(z_bad, 2)
 
 
