@@ -26,7 +26,11 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 
 
 def _compare(runs, seconds, cache, out):
-    """(wall s, peak RSS MB) of `aligncore compare --schemes three-position` in a new process with the cache folder ``cache``."""
+    """(wall s, peak RSS MB) of `aligncore compare --schemes three-position` in a new process with the cache folder ``cache``.
+
+    The RSS is the largest of this process's children so far (``RUSAGE_CHILDREN``): that command's own only
+    in the first call, which is why :func:`cli_row` reads it there alone.
+    """
     env = dict(os.environ, ALIGNCORE_CACHE_DIR=cache)
     cmd = [sys.executable, "-c", "from aligncore.cli import console; console()", "compare", "--schemes", "three-position",
            "--runs", str(runs), "--time", f"{seconds:g}", "--out", out, "--no-figures"]
