@@ -103,6 +103,40 @@ def n_devices(text) -> int:
     return want
 
 
+def add_distributed(p):
+    """Add the options of a study over several processes to parser ``p`` (:mod:`aligncore.studies.distributed`)."""
+    from ..studies import distributed
+
+    g = p.add_argument_group("more than one process (JAX's distributed runtime; every process runs the same command)")
+    g.add_argument("--distributed", action="store_true",
+                   help="join a study of several processes: from SLURM, Open MPI, or JAX_COORDINATOR_ADDRESS, "
+                        "JAX_NUM_PROCESSES and JAX_PROCESS_ID (implied by the three options below)")
+    g.add_argument("--coordinator", default=None, help="HOST:PORT of process 0's coordinator")
+    g.add_argument("--num-processes", default=None, help="processes in the study")
+    g.add_argument("--process-id", default=None, help="this process's id, 0 .. num-processes - 1 (0 writes the files)")
+    g.add_argument("--distributed-timeout", type=float, default=distributed.DEFAULT_TIMEOUT_S,
+                   help=f"s to wait for every process to join, and before a silent process counts as dead "
+                        f"(default {distributed.DEFAULT_TIMEOUT_S:g})")
+
+
+def start_distributed(args) -> None:
+    """Before JAX computes: join the study of the options of :func:`add_distributed`, if asked."""
+    from ..studies import distributed
+
+    explicit = (args.coordinator, args.num_processes, args.process_id)
+    if not args.distributed and all(v is None for v in explicit):
+        return
+    c = distributed.cluster(*explicit)
+    distributed.initialize(c, timeout_s=args.distributed_timeout, command=f"aligncore {args.command}")
+
+
+def is_writer() -> bool:
+    """Whether this process prints and writes: process 0 of a study of several, else always."""
+    from ..studies import distributed
+
+    return distributed.is_writer()
+
+
 def run_range(text):
     """(start, stop) of ``--run-range START:STOP``, or None."""
     if text is None:

@@ -14,6 +14,7 @@ from .args import (
     LiveLine,
     filter_config,
     floats,
+    is_writer,
     n_devices,
     positive_int,
     run_range,
@@ -34,11 +35,13 @@ def cmd_compare(args):
             names, imu=args.imu, runs=runs, time_s=args.time, seed=args.seed, fs_hz=args.rate, site=site(args),
             filter=filter_config(args, args.covariance), rate_limit_dps=args.rate_limit, noise=args.noise, run_range=run_range(args.run_range),
             execution=mc.Execution(args.chunk, n_devices(args.devices)), out=out, resume=args.resume, figures=not args.no_figures,
-            progress=LiveLine(), **tuning_options(args))
+            progress=LiveLine() if is_writer() else None, **tuning_options(args))
     except KeyboardInterrupt:
         print(f"\naligncore compare: interrupted; finished blocks are kept in {compare_mod.checkpoint_folder(out)}; "
               "run again with --resume", file=sys.stderr)
         return 130
+    if not is_writer():
+        return 0
     print(study.table())
     print(f"wrote {', '.join(study.files)} to {out}")
     return 0

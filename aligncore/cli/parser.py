@@ -1,5 +1,6 @@
 """``aligncore SUBCOMMAND``: the parser and the entry point of the console script."""
 
+import os
 import sys
 
 from .. import filter as kf
@@ -8,8 +9,9 @@ from ..physics import sensor_errors
 from ..studies import compare as compare_mod
 from ..studies import free_inertial, log_alignment, single_errors
 from ..studies import montecarlo as mc
+from ..studies.distributed import ProcessLost, joined
 from . import compile_cache
-from .args import Parser, add_filter, add_rate_limit, add_site, api_default, start_devices
+from .args import Parser, add_distributed, add_filter, add_rate_limit, add_site, api_default, start_devices, start_distributed
 from .commands import cmd_align, cmd_compare, cmd_merge, cmd_simulate, cmd_single_errors
 
 #: Entry-point group through which packages on top of aligncore add subcommands: each entry
@@ -56,6 +58,7 @@ def build_parser(extra_commands=None):
     add_rate_limit(c)
     add_site(c)
     add_filter(c)
+    add_distributed(c)
     c.set_defaults(func=cmd_compare)
 
     a = sub.add_parser("align", help="align a recorded IMU log (CSV: t,dtheta_x..z,dv_x..z[,table_x..z])")
@@ -115,14 +118,34 @@ def main(argv=None, parser=None):
     try:
         if hasattr(args, "devices"):
             start_devices(args.devices)
+        if hasattr(args, "distributed"):
+            start_distributed(args)
         with compile_cache.watched(compile_cache.enable(args.no_cache)):
             return args.func(args)
     except ValueError as e:  # includes CliError
         print(f"aligncore {args.command}: error: {e}", file=sys.stderr)
-        return 2
+        return _end(2)
+    except ProcessLost as e:
+        print(f"aligncore {args.command}: error: {e}; finished blocks are checkpointed in the output folder's .partial: "
+              "start every process again with --resume", file=sys.stderr)
+        return _end(1)
     except OSError as e:  # the machine, not the input: a full disk, a folder removed under a study
         print(f"aligncore {args.command}: error: {e.strerror or e}" + (f": {e.filename!r}" if e.filename else ""), file=sys.stderr)
         return 1
+
+
+
+def _end(rc: int) -> int:
+    """``rc``, or in a study of several processes the end of this one with ``rc`` at once.
+
+    Once a process of a study fails, JAX's runtime would wait at exit for the others and then
+    abort (SIGABRT); the message is out, so the process ends here.
+    """
+    if joined():
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(rc)
+    return rc
 
 
 if __name__ == "__main__":

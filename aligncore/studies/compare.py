@@ -14,8 +14,8 @@ from .. import validate
 from ..io import checkpoints, imu_files, output_sets, scheme_files
 from ..physics import earth, sensor_errors, signals
 from ..physics import scheme as scheme_mod
+from . import distributed, outputs, plots
 from . import montecarlo as mc
-from . import outputs, plots
 from .comparison import StudyResult, format_table, run_scheme
 from .statistics import BlockPartial
 
@@ -148,7 +148,9 @@ def compare(schemes=DEFAULT_SCHEMES, *, imu="paper", runs: int = 500, time_s: fl
         run_range: ``(start, stop)``: only these run ids, for a study split over processes.
         execution: chunking and devices (never changes a result).
         out: folder to write summary.json, curves.npz and figures into; finished blocks are
-            checkpointed in ``out/.partial`` as they complete.
+            checkpointed in ``out/.partial`` as they complete. In a study of several processes
+            (:func:`aligncore.studies.distributed.initialize`) only process 0 writes (and
+            resumes from its checkpoints); every process returns the same Study.
         resume: continue an interrupted study from the checkpoints in ``out/.partial``.
         figures: with ``out``, also write the figures.
         progress: called with a :class:`StudyProgress` as each scheme starts and after each chunk.
@@ -184,15 +186,18 @@ def compare(schemes=DEFAULT_SCHEMES, *, imu="paper", runs: int = 500, time_s: fl
     for s in sch:
         scheme_mod.check_sampling(s, cfg.fs_hz)
     kf.check_start(kf.make_setup(sch[0], spec, site=site, tuning=tuning), cfg)
-    settings = outputs.settings_dict(spec, site, tuning, cfg, runs, seed, execution.chunk_size, execution.n_devices, imu_name)
+    # devices: of the whole study, so that processes x devices each give the summary of one process with them all
+    settings = outputs.settings_dict(spec, site, tuning, cfg, runs, seed, execution.chunk_size,
+                                     execution.n_devices * distributed.process_count(), imu_name)
 
     def run(root=None):
         return _run(sch, spec, site, tuning, cfg, runs, seed, run_range, start, stop, execution, progress, settings, filter, root)
 
-    if out_dir is None:
-        return run()
     plan = {k: v for k, v in settings.items() if k not in ("chunk_size", "devices")}
     plan.update(schemes=[scheme_files.to_dict(s) for s in sch], run_range=[run_range and start, run_range and stop])
+    distributed.check_same({**json.loads(json.dumps(plan)), "devices": execution.n_devices, "resume": resume})
+    if out_dir is None or not distributed.is_writer():
+        return run()
     out_dir.mkdir(parents=True, exist_ok=True)
     with output_sets.locked(out_dir):
         root = checkpoints.start(out_dir, json.loads(json.dumps(plan)), resume)

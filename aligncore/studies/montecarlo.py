@@ -15,6 +15,7 @@ In the default nominal-covariance mode the Riccati pass runs once per scheme and
 state propagation runs per run (about 30x cheaper than a per-run covariance).
 """
 
+import hashlib
 import math
 import os
 import time
@@ -26,6 +27,7 @@ import numpy as np
 
 from .. import filter as kf
 from .. import validate
+from . import distributed
 from .statistics import BLOCK, BlockPartial, Stats, stats_of_blocks
 
 LANES = 8
@@ -148,8 +150,13 @@ def _per_run(setup, cfg, cov, key):
 
 
 def _batched(cfg):
-    f = jax.vmap(lambda setup, cov, key: _per_run(setup, cfg, cov, key), in_axes=(None, None, 0))
-    return jax.jit(f)
+    """The chunk program: (setup, cov, seed, run ids (C,) uint32) -> per-run records; each run's key is made inside."""
+
+    def chunk(setup, cov, seed, run_ids):
+        keys = jax.vmap(lambda i: run_key(seed, i))(run_ids)
+        return jax.vmap(lambda key: _per_run(setup, cfg, cov, key))(keys)
+
+    return jax.jit(chunk)
 
 
 _COMPILED = {}
@@ -169,14 +176,26 @@ def _place(keys, n_devices):
     return jax.device_put(keys, jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec("runs")))
 
 
-def dispatch_chunk(setup, cfg, cov, seed, run_ids, n_devices=1):
-    """Start the runs ``run_ids`` (padded to full lanes) and return at once: (ids, device records)."""
+def balanced_chunk(total: int, chunk_size: int, width: int) -> int:
+    """Runs per chunk for ``total`` runs in chunks of at most ``chunk_size``, all chunks as equal as they can be.
+
+    As few chunks as ``chunk_size`` allows, each a multiple of ``width`` (lanes x devices) where
+    that stays within ``chunk_size``: every chunk is then padded to one shape, so a study
+    compiles one chunk program, not a second one for a short last chunk.
+    """
+    n_chunks = max(1, math.ceil(total / chunk_size))
+    even = math.ceil(total / n_chunks)
+    return min(chunk_size, math.ceil(even / width) * width)
+
+
+def dispatch_chunk(setup, cfg, cov, seed, run_ids, n_devices=1, pad_to=0):
+    """Start the runs ``run_ids`` (padded to at least ``pad_to`` runs and to full lanes) and return at once: (ids, device records)."""
     ids = np.asarray(run_ids, dtype=np.int64)
     width = LANES * n_devices
-    pad = (-len(ids)) % width
+    pad = max(pad_to - len(ids), 0)
+    pad += (-(len(ids) + pad)) % width
     padded = np.concatenate([ids, np.full(pad, ids[-1])]) if pad else ids
-    keys = jax.vmap(lambda i: run_key(seed, i))(jnp.asarray(padded, dtype=jnp.uint32))
-    return ids, _chunk_fn(cfg)(setup, cov, _place(keys, n_devices))
+    return ids, _chunk_fn(cfg)(setup, cov, np.int64(seed), _place(jnp.asarray(padded, dtype=jnp.uint32), n_devices))
 
 
 def collect_chunk(dispatched) -> tuple[np.ndarray, dict]:
@@ -280,28 +299,126 @@ def simulate(setup: kf.AlignSetup, cfg: kf.RunConfig, n_runs: int, *, seed: int 
     chunk_size = min(chunk_size, memory_chunk_limit(cfg))
     cov = kf.nominal_covariance(setup, cfg) if nominal else None
     done_blocks = dict(done_blocks or {})
+    if distributed.is_multiprocess():
+        blocks = _run_processes(setup, cfg, cov, seed, n_runs, start, stop, chunk_size, n_devices, progress, on_block, done_blocks)
+    else:
+        blocks = _run_local(setup, cfg, cov, seed, start, stop, chunk_size, n_devices, progress, on_block, done_blocks)
+    t_s = np.arange(1, kf.steps(cfg).n_records + 1) / cfg.record_hz
+    shared = (np.asarray(cov.sigma), kf.Health(*(np.asarray(h) for h in cov.health))) if nominal else (None, None)
+    return stats_of_blocks(t_s, blocks, *shared)
+
+
+def _run_local(setup, cfg, cov, seed, start, stop, chunk_size, n_devices, progress, on_block, done_blocks) -> dict:
+    """Every block of the range in this process: block id -> BlockPartial (``done_blocks`` included)."""
     blocks = {}
     pending = []
     t0 = time.perf_counter()
     todo = [b for b in range(start // BLOCK, math.ceil(stop / BLOCK)) if b not in done_blocks]
     run_ids = [i for b in todo for i in range(max(b * BLOCK, start), min((b + 1) * BLOCK, stop))]
     total = len(run_ids)
+    chunk_size = balanced_chunk(total, chunk_size, LANES * n_devices)
     starts = range(0, total, chunk_size)
+
+    def dispatch(c0):
+        return dispatch_chunk(setup, cfg, cov, seed, run_ids[c0 : c0 + chunk_size], n_devices, pad_to=chunk_size)
+
     # one chunk in flight while the previous one is collected: the devices never wait for the host
-    inflight = dispatch_chunk(setup, cfg, cov, seed, run_ids[0:chunk_size], n_devices) if total else None
+    inflight = dispatch(0) if total else None
     for c0 in starts:
         done = inflight
         nxt = c0 + chunk_size
-        inflight = dispatch_chunk(setup, cfg, cov, seed, run_ids[nxt : nxt + chunk_size], n_devices) if nxt < total else None
+        inflight = dispatch(nxt) if nxt < total else None
         pending.append(collect_chunk(done))
         pending = _flush(pending, blocks, stop, on_block)
         if progress is not None:
             progress(Progress(min(nxt, total), total, time.perf_counter() - t0))
     assert not pending or all(len(p[0]) == 0 for p in pending)
     blocks.update(done_blocks)
-    t_s = np.arange(1, kf.steps(cfg).n_records + 1) / cfg.record_hz
-    shared = (np.asarray(cov.sigma), kf.Health(*(np.asarray(h) for h in cov.health))) if nominal else (None, None)
-    return stats_of_blocks(t_s, blocks, *shared)
+    return blocks
+
+
+def _study_mesh(n_devices):
+    """The first ``n_devices`` local devices of every process, process by process: one mesh over the study."""
+    by_process = {}
+    for d in jax.devices():
+        by_process.setdefault(d.process_index, []).append(d)
+    devices = [d for p in sorted(by_process) for d in sorted(by_process[p], key=lambda d: d.id)[:n_devices]]
+    return jax.sharding.Mesh(np.asarray(devices), ("runs",))
+
+
+def _dispatch_global(setup, cfg, cov, seed, run_ids, width, mesh):
+    """This process's ``run_ids`` (padded to ``width``) as its rows of one chunk over the study's ``mesh``; returns at once."""
+    ids = np.asarray(run_ids, dtype=np.int64)
+    padded = np.concatenate([ids, np.full(width - len(ids), ids[-1] if len(ids) else 0)]).astype(np.uint32)
+    sharding = jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec("runs"))
+    padded = jax.make_array_from_process_local_data(sharding, padded, (width * jax.process_count(),))
+    return ids, _chunk_fn(cfg)(setup, cov, np.int64(seed), padded)
+
+
+def _local_rows(x) -> np.ndarray:
+    """This process's rows of a chunk's output, in order."""
+    shards = sorted(x.addressable_shards, key=lambda s: s.index[0].start or 0)
+    return np.concatenate([np.asarray(s.data) for s in shards])
+
+
+def _arrays_digest(tree) -> list:
+    return [hashlib.sha256(np.ascontiguousarray(np.asarray(x)).tobytes()).hexdigest()[:16] for x in jax.tree.leaves(tree)]
+
+
+def _run_processes(setup, cfg, cov, seed, n_runs, start, stop, chunk_size, n_devices, progress, on_block, done_blocks) -> dict:
+    """Every block of the range, computed by all processes of a study together: block id -> BlockPartial, on each process.
+
+    Each process takes an equal share of the blocks to do and runs them on its devices of one
+    mesh over the study, chunk by chunk in step with the others (every chunk has the same
+    shape everywhere); after each chunk the blocks finished anywhere go to every process.
+    Process 0's ``done_blocks`` (a resumed study) are shared first; the others' are ignored.
+    """
+    n_proc, me = jax.process_count(), jax.process_index()
+    distributed.check_same({"runs": n_runs, "seed": seed, "run_range": [start, stop], "devices": n_devices,
+                            "run_config": repr(cfg), "setup": _arrays_digest(setup)})
+    width = LANES * n_devices
+    chunk = int(np.min(distributed.gather(np.asarray(chunk_size, np.int64))))  # memory limits differ a little per process
+    setup, cov = jax.tree.map(np.asarray, (setup, cov))  # host values: the same on every process, replicated by jit
+    shapes = jax.eval_shape(_chunk_fn(cfg), setup, cov, np.int64(seed), jax.ShapeDtypeStruct((width,), jnp.uint32))
+    template = distributed.template_partial(shapes)
+    blocks = distributed.share_blocks(done_blocks if me == 0 else {}, template)
+    todo = [b for b in range(start // BLOCK, math.ceil(stop / BLOCK)) if b not in blocks]
+
+    def runs_of(part):
+        return [i for b in part for i in range(max(int(b) * BLOCK, start), min((int(b) + 1) * BLOCK, stop))]
+
+    parts = np.array_split(np.asarray(todo, np.int64), n_proc)
+    counts = [sum(min((int(b) + 1) * BLOCK, stop) - max(int(b) * BLOCK, start) for b in p) for p in parts]
+    mine = runs_of(parts[me])
+    chunk = balanced_chunk(max(max(counts), 1), max(chunk, width), width)
+    total, n_chunks = sum(counts), max(math.ceil(n / chunk) for n in counts)
+    slots = (chunk + BLOCK - 1) // BLOCK + 1  # most blocks one chunk can finish on one process
+    mesh = _study_mesh(n_devices)
+    pending = []
+    t0 = time.perf_counter()
+
+    def dispatch(c0):
+        return _dispatch_global(setup, cfg, cov, seed, mine[c0 : c0 + chunk], chunk, mesh)
+
+    inflight = dispatch(0) if n_chunks else None
+    for c in range(n_chunks):
+        ids, out = inflight
+        nxt = (c + 1) * chunk
+        inflight = dispatch(nxt) if c + 1 < n_chunks else None
+        new = {}
+        if len(ids):
+            pending.append((ids, {f: _local_rows(v)[: len(ids)] for f, v in out.items()}))
+            pending = _flush(pending, new, stop, None)
+        assert len(new) <= slots
+        got = distributed.exchange_blocks(new, template, slots)
+        for b in sorted(got):
+            blocks[b] = got[b]
+            if on_block is not None:
+                on_block(b, got[b])
+        if progress is not None:
+            progress(Progress(sum(min(nxt, n) for n in counts), total, time.perf_counter() - t0))
+    assert not pending
+    return blocks
 
 
 def _flush(pending, blocks, stop, on_block):

@@ -296,6 +296,11 @@ KINDS = {
         "tests/cli/test_interrupts.py::test_ctrl_c_while_importing_compiling_or_running_exits_130",
         "tests/io/test_checkpoints.py::test_interrupted_compare_resumes_to_the_uninterrupted_result",
         "tests/optimize/test_optimize_cli.py::test_interrupted_optimize_leaves_earlier_results_intact"],
+    "a study over several processes ends in bounded time, naming the setting": [
+        "tests/studies/test_distributed.py::test_bad_distributed_options_exit_2_before_joining",
+        "tests/studies/test_distributed.py::test_an_unreachable_coordinator_exits_2_within_the_timeout",
+        "tests/studies/test_distributed.py::test_processes_started_with_other_settings_exit_2_naming_the_setting",
+        "tests/studies/test_distributed.py::test_a_killed_process_stops_the_other_and_a_resume_gives_the_same_bits"],
     "a hang fails the suite": ["tests/filter/test_estimator.py::test_per_run_covariance_study_with_large_chunks_finishes"],
 }
 

@@ -45,7 +45,7 @@ def test_a_chunk_too_large_for_the_memory_is_split_and_changes_nothing(setup, re
     monkeypatch.setattr(mc, "available_memory_bytes", lambda: 4 * per_run * 7 * mc.LANES)  # room for 7 lanes
     chunks = []
     other = mc.simulate(setup, CFG, 120, seed=3, execution=mc.Execution(1000), progress=chunks.append)
-    assert [p.done for p in chunks] == [56, 112, 120]
+    assert [p.done for p in chunks] == [40, 80, 120]  # at most 7 lanes each, evened out: three chunks of 40
     assert _same(reference, other)
 
 
@@ -57,7 +57,7 @@ def test_the_largest_chunk_per_device_gives_the_bits_of_small_chunks(setup):
         np.testing.assert_array_equal(big[f][:104], small[f], err_msg=f)
     chunks = []
     mc.simulate(setup, CFG, 1100, seed=3, execution=mc.Execution(5000), progress=chunks.append)
-    assert [p.done for p in chunks] == [512, 1024, 1100]  # a larger chunk is cut to the cap
+    assert [p.done for p in chunks] == [368, 736, 1100]  # cut to the cap (512), evened out over the three chunks
 
 
 @pytest.mark.slow
@@ -72,6 +72,13 @@ def test_run_ranges_merge_into_the_single_process_result(setup, reference):
         mc.simulate(setup, CFG, 120, seed=3, run_range=(50, 120))
     with pytest.raises(ValueError, match="appears in two parts"):
         statistics.merge([parts[0], parts[0]])
+
+
+def test_chunks_are_evened_out_so_that_a_study_compiles_one_chunk_shape():
+    assert mc.balanced_chunk(10_000, 1024, 16) == 1008  # 10 chunks, not 9 of 1024 and one of 784
+    assert mc.balanced_chunk(1100, 512, 8) == 368
+    assert mc.balanced_chunk(120, 7, 8) == 7  # rounding to full lanes never exceeds the chunk asked for
+    assert mc.balanced_chunk(100, 512, 8) == 104
 
 
 def test_a_different_seed_gives_different_runs(setup, reference):
