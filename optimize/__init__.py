@@ -18,6 +18,8 @@ Example:
 from .api import FILES as FILES
 from .api import PRESETS as PRESETS
 from .api import Design as Design
+from .api import StartResult as StartResult
+from .api import drawn_starts as drawn_starts
 from .api import optimize_scheme as optimize_scheme
 from .design import INTERRUPTED as INTERRUPTED
 from .design import ITERATIONS_EXHAUSTED as ITERATIONS_EXHAUSTED
@@ -25,6 +27,7 @@ from .design import DesignError as DesignError
 from .design import Iterate as Iterate
 from .design import Optimum as Optimum
 from .design import minimize as minimize
+from .design import minimize_starts as minimize_starts
 from .design import non_finite_at as non_finite_at
 from .objectives import Problem as Problem
 from .objectives import anytime as anytime
@@ -66,6 +69,9 @@ __all__ = [
     "check_template",
     "final_of_sigma",
     "minimize",
+    "minimize_starts",
+    "StartResult",
+    "drawn_starts",
     "non_finite_at",
     "optimize_scheme",
     "sigma_objective",

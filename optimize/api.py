@@ -7,19 +7,21 @@ returns a :class:`Design`: its scheme, history, stop reason and files. The ``ali
 optimize`` command is argument parsing plus one call of it.
 """
 
+import json
 from collections.abc import Callable
 from typing import NamedTuple
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 
 from aligncore import filter as kf
 from aligncore import units, validate
-from aligncore.io import imu_files, output_sets, scheme_files
+from aligncore.io import imu_files, json_files, output_sets, scheme_files
 from aligncore.io.atomic import atomic_write_bytes
 from aligncore.physics import earth, sensor_errors
 from aligncore.physics import scheme as scheme_mod
-from aligncore.studies import closed_forms, consistency, outputs
+from aligncore.studies import closed_forms, consistency, distributed, outputs
 
 from . import design, objectives, parametrize, plots
 
@@ -28,6 +30,8 @@ PRESETS = ("two-position", "rotation", "three-position")
 #: The files :meth:`Design.save` writes.
 FILES = ("scheme.toml", "report.json", "fig_objective_history.png", "fig_profile.png")
 DEFAULT_TOTAL_TIME_S = 600.0
+#: Most starts of one multi-start design (each costs one covariance pass per optimiser evaluation).
+MAX_STARTS = 1024
 DEFAULT_POSITIONS = 3
 
 
@@ -48,6 +52,8 @@ class Design(NamedTuple):
         covariance_health: the filter covariance's health over the best design's records
             (:func:`aligncore.studies.consistency.health_report`).
         settings: the design's settings, JSON-ready (as report.json writes them).
+        starts: with several starts, one :class:`StartResult` per start (this design is the
+            best of them); empty for a single start.
     """
 
     scheme: scheme_mod.Scheme
@@ -60,6 +66,7 @@ class Design(NamedTuple):
     noise_limit_arcsec: float
     covariance_health: dict
     settings: dict
+    starts: tuple = ()
 
     @property
     def best(self) -> design.Iterate:
@@ -88,8 +95,13 @@ class Design(NamedTuple):
             JSON: the objective, the best iterate and objective (arcsec), the stop reason, the
             scheme, the template, the presets' objectives, the history and the settings.
         """
-        return design.report(self.template, self.history, self.scheme, self.presets_objective_arcsec, self.objective,
+        text = design.report(self.template, self.history, self.scheme, self.presets_objective_arcsec, self.objective,
                              self.settings, stop_reason=self.stop_reason)
+        if not self.starts:
+            return text
+        doc = json.loads(text)
+        doc["starts"] = [r.to_dict() for r in self.starts]
+        return json_files.dumps(doc, indent=2) + "\n"
 
     def render(self) -> dict:
         """The files :meth:`save` writes, rendered in memory.
@@ -123,6 +135,71 @@ class Design(NamedTuple):
                 atomic_write_bytes(out / name, data)
                 written.append(name)
         return written
+
+
+class StartResult(NamedTuple):
+    """Where one start of a multi-start design went.
+
+    Attributes:
+        index: the start's number (0: the given start; then the drawn ones).
+        start: the start's :class:`~optimize.design.Iterate` (iteration 0).
+        best: its best :class:`~optimize.design.Iterate`.
+        stop_reason: why its optimiser stopped.
+        iterations: its finite iterates after the start.
+    """
+
+    index: int
+    start: design.Iterate
+    best: design.Iterate
+    stop_reason: str
+    iterations: int
+
+    def to_dict(self) -> dict:
+        """JSON-ready: the start's and the best iterate's figures (arcsec, s, deg)."""
+        return {"index": self.index, "start": self.start._asdict(), "best": self.best._asdict(), "stop_reason": self.stop_reason,
+                "iterations": self.iterations}
+
+
+def drawn_starts(t: parametrize.Template, p0: parametrize.Params, starts: int, seed: int) -> parametrize.Params:
+    """``p0`` and ``starts - 1`` drawn starts, stacked on a leading axis.
+
+    A drawn start has normal dwell logits (sigma 1) and turns of random sign and a size uniform
+    in [90, 270] deg (at most 95 % of the template's largest), so that the starts reach the
+    minima of either turn direction.
+
+    Example:
+        >>> t = parametrize.Template(axes=("z", "z"))
+        >>> ps = drawn_starts(t, parametrize.Params(jnp.zeros(3), jnp.zeros(2)), 4, seed=0)
+        >>> ps.dwell_logits.shape, ps.angle_raw.shape
+        ((4, 3), (4, 2))
+    """
+    rng = np.random.default_rng(seed)
+    n = starts - 1
+    logits = rng.normal(0.0, 1.0, (n, t.positions))
+    size = np.minimum(rng.uniform(0.5 * np.pi, 1.5 * np.pi, (n, t.positions - 1)), 0.95 * t.max_angle_rad)
+    ang = rng.choice([-1.0, 1.0], (n, t.positions - 1)) * size
+    drawn = parametrize.Params(jnp.asarray(logits), jnp.arctanh(jnp.asarray(ang) / t.max_angle_rad))
+    return jax.tree.map(lambda a, b: jnp.concatenate([jnp.asarray(a)[None], b]), p0, drawn)
+
+
+def _minimize_shared(fn, t, starts, log, **options) -> tuple:
+    """Every start's Optimum of :func:`~optimize.design.minimize_starts`, in order, on every process.
+
+    In a study of several processes each optimises its share of ``starts`` on its devices, and
+    the results are gathered (exactly: JSON floats round-trip).
+    """
+    k = int(np.shape(starts.dwell_logits)[0])
+    mine = np.array_split(np.arange(k), distributed.process_count())[distributed.process_index()]
+    local = ()
+    if len(mine):
+        share = jax.tree.map(lambda x: x[mine], starts)
+        local = design.minimize_starts(fn, t, share, log=None if log is None else (lambda j, it: log(int(mine[j]), it)), **options)
+    if not distributed.is_multiprocess():
+        return local
+    rows = [[np.asarray(r.params.dwell_logits).tolist(), np.asarray(r.params.angle_raw).tolist(), [h._asdict() for h in r.history],
+             r.stop_reason] for r in local]
+    return tuple(design.Optimum(parametrize.Params(jnp.asarray(d), jnp.asarray(a)), tuple(design.Iterate(**h) for h in hist), why)
+                 for part in distributed.gather_json(rows) for d, a, hist, why in part)
 
 
 def _site(site):
@@ -200,7 +277,8 @@ def optimize_scheme(start=None, *, positions: int | None = None, axes=None, obje
                     method: str = "lbfgs", learning_rate: float = 0.05, iterations: int = 25, imu="paper", site=None,
                     filter: kf.FilterConfig = kf.THIRTEEN_STATE, velocity_noise_mps: float = kf.DEFAULT_VELOCITY_NOISE_MPS,
                     initial_velocity_sigma_mps: float = kf.DEFAULT_INITIAL_VELOCITY_SIGMA_MPS, name: str = "optimized",
-                    on_failure: str = "stop", log: Callable[[design.Iterate], None] | None = None) -> Design:
+                    on_failure: str = "stop", log: Callable[[design.Iterate], None] | None = None, starts: int = 1,
+                    starts_seed: int = 0, n_devices: int = 1) -> Design:
     """Design an alignment scheme by the gradient of the filter's azimuth covariance.
 
     The variables (:mod:`optimize.parametrize`) are the dwells' shares of the free time and the
@@ -242,7 +320,13 @@ def optimize_scheme(start=None, *, positions: int | None = None, axes=None, obje
             is reported in :attr:`Design.covariance_health`. ``"raise"``: the first and the
             last raise :class:`~optimize.design.DesignError`, a KeyboardInterrupt propagates.
         log: called with each finite :class:`~optimize.design.Iterate` (physical units), the
-            start first.
+            start first; with several starts as ``log(k, iterate)`` for start k.
+        starts: the number of starts: the given (or default) start and ``starts - 1`` drawn by
+            :func:`drawn_starts`, optimised together as one vmapped batch
+            (:func:`~optimize.design.minimize_starts`); the best is the design, every start's
+            result is in :attr:`Design.starts`.
+        starts_seed: the seed of the drawn starts.
+        n_devices: local devices the starts are sharded over.
 
     Returns:
         The :class:`Design`. Everything is validated before the optimiser starts.
@@ -275,6 +359,9 @@ def optimize_scheme(start=None, *, positions: int | None = None, axes=None, obje
     if not isinstance(name, str) or not name:
         raise ValueError(f"name: expected a non-empty string, got {name!r}")
     min_dwell_s = validate.positive("min_dwell_s", min_dwell_s)
+    if isinstance(starts, bool) or not isinstance(starts, (int, np.integer)) or not 1 <= starts <= MAX_STARTS:
+        raise ValueError(f"starts: must be a whole number in 1..{MAX_STARTS}, got {starts!r}")
+    starts_seed = validate.seed("starts_seed", starts_seed)
     start_scheme, ax, total_s = _start(start, positions, axes, total_time_s)
     t = parametrize.check_template(parametrize.Template(
         axes=ax, total_s=total_s, rate_limit_radps=units.deg_to_rad(rate_limit_dps), min_dwell_s=min_dwell_s))
@@ -295,8 +382,20 @@ def optimize_scheme(start=None, *, positions: int | None = None, axes=None, obje
     base = kf.make_setup(parametrize.to_scheme(t, p0, "start"), spec, site=site, tuning=tuning)
     prob = objectives.Problem(t, base, cfg)
 
-    res = design.minimize(objectives.params_objective(prob, of_sigma), t, p0, method=method, iterations=iterations,
-                          learning_rate=learning_rate, log=log, on_failure=on_failure)
+    fn = objectives.params_objective(prob, of_sigma)
+    results = ()
+    if starts == 1:
+        res = design.minimize(fn, t, p0, method=method, iterations=iterations, learning_rate=learning_rate, log=log,
+                              on_failure=on_failure)
+    else:
+        distributed.check_same({"start": repr(p0), "template": repr(t), "imu": imu_files.spec_to_dict(spec), "site": site_deg_m, "run_config": repr(cfg), "objective": objective_name,
+            "level_weight": level_weight, "t_min_s": t_min_s, "anytime_mode": anytime_mode, "method": method,
+            "iterations": iterations, "learning_rate": learning_rate, "starts": int(starts), "starts_seed": starts_seed,
+            "devices": n_devices, "tuning": repr(tuning)})
+        each = _minimize_shared(fn, t, drawn_starts(t, p0, int(starts), starts_seed), log, method=method, iterations=iterations,
+                                learning_rate=learning_rate, on_failure=on_failure, n_devices=n_devices)
+        results = tuple(StartResult(j, r.history[0], r.best, r.stop_reason, len(r.history) - 1) for j, r in enumerate(each))
+        res = min(each, key=lambda r: r.best.objective_arcsec)
     best_scheme = parametrize.to_scheme(t, res.params, name)
     presets = {}
     for n in PRESETS:
@@ -314,6 +413,6 @@ def optimize_scheme(start=None, *, positions: int | None = None, axes=None, obje
     settings = {"imu": imu_name, "method": method, "iterations": iterations, "objective": objective_name,
                 "level_weight": level_weight, "t_min_s": t_min_s, "anytime_mode": anytime_mode,
                 "noise_limit_arcsec": noise_limit, "filter_states": kf.state_names(filter), "site_deg_m": site_deg_m,
-                "covariance_health": health}
+                "covariance_health": health, "starts": int(starts), "starts_seed": starts_seed}
     return Design(best_scheme, res.params, t, res.history, res.stop_reason, objective_name, presets, noise_limit, health,
-                  settings)
+                  settings, results)

@@ -21,6 +21,7 @@ from collections.abc import Callable
 from typing import NamedTuple
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 import optax
 
@@ -247,6 +248,121 @@ def minimize(objective: Callable, template: parametrize.Template, params0: param
             raise
         reason = INTERRUPTED
     return Optimum(best_p, tuple(history), reason)
+
+
+def _where(mask, new, old):
+    """Per start (leading axis): ``new`` where ``mask``, else ``old``, leaf by leaf."""
+    def pick(a, b):
+        m = jnp.reshape(mask, mask.shape + (1,) * (jnp.ndim(a) - 1))
+        return jnp.where(m, a, b)
+
+    return jax.tree.map(pick, new, old)
+
+
+def _row(tree, k):
+    return jax.tree.map(lambda x: x[k], tree)
+
+
+def minimize_starts(objective: Callable, template: parametrize.Template, starts: parametrize.Params, *, method: str = "lbfgs",
+                    iterations: int = 40, learning_rate: float = 0.05, log: Callable[[int, Iterate], None] | None = None,
+                    on_failure: str = "stop", n_devices: int = 1) -> tuple:
+    """Minimise ``objective(params)`` (arcsec) from K starts at once: one vmapped optimiser, sharded over devices.
+
+    The same optimiser as :func:`minimize`, its steps vmapped over the starts (the leading axis
+    of every leaf of ``starts``) and the batch sharded over the first ``n_devices`` local
+    devices. A start whose objective turns non-finite is frozen at its best iterate (its stop
+    reason says where); the others go on. A landscape with several local minima (turn signs
+    left free) is why: one start finds one minimum.
+
+    Args:
+        objective: differentiable function of :class:`~optimize.parametrize.Params`, arcsec.
+        template: the template of the variables.
+        starts: K starts, every leaf with a leading axis of K.
+        method: ``"lbfgs"`` or ``"adam"`` (as in :func:`minimize`).
+        iterations: the number of optimiser steps (>= 1).
+        learning_rate: adam's step size (unused by lbfgs).
+        on_failure: ``"stop"`` or ``"raise"`` (as in :func:`minimize`, per start).
+        log: called as ``log(k, iterate)`` with each finite :class:`Iterate` of start k.
+        n_devices: local devices the starts are sharded over (K is padded to a multiple).
+
+    Returns:
+        One :class:`Optimum` per start, in order.
+
+    Raises:
+        DesignError: a start's objective is not finite, or a later one with ``on_failure="raise"``.
+        ValueError: an option is not valid.
+
+    Example:
+        >>> import jax.numpy as jnp
+        >>> from optimize import parametrize as pz
+        >>> t = pz.Template(axes=("z",), total_s=100.0)
+        >>> bowl = lambda p: jnp.sum((p.dwell_logits - 0.5) ** 2) + jnp.sum(p.angle_raw ** 2)
+        >>> res = minimize_starts(bowl, t, pz.Params(jnp.zeros((2, 2)), jnp.asarray([[1.0], [-2.0]])), iterations=3)
+        >>> [r.best.objective_arcsec < 1e-6 for r in res]
+        [True, True]
+    """
+    method, iterations, learning_rate, on_failure = check_options(method, iterations, learning_rate, on_failure)
+    if isinstance(n_devices, bool) or not isinstance(n_devices, int) or not 1 <= n_devices <= len(jax.local_devices()):
+        raise ValueError(f"devices: must be between 1 and {len(jax.local_devices())}, got {n_devices!r}")
+    k = int(np.shape(jax.tree.leaves(starts)[0])[0])
+    pad = (-k) % n_devices
+    p = jax.tree.map(lambda x: jnp.concatenate([jnp.asarray(x), jnp.repeat(jnp.asarray(x)[-1:], pad, axis=0)]), starts)
+    if n_devices > 1:
+        mesh = jax.sharding.Mesh(np.asarray(jax.local_devices()[:n_devices]), ("starts",))
+        p = jax.device_put(p, jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec("starts")))
+    opt = optax.adam(learning_rate) if method == "adam" else optax.lbfgs()
+    values = jax.jit(jax.vmap(objective))
+
+    def one_step(p, state):
+        if method == "lbfgs":
+            v, g = optax.value_and_grad_from_state(objective)(p, state=state)
+            upd, state = opt.update(g, state, p, value=v, grad=g, value_fn=objective)
+        else:
+            v, g = jax.value_and_grad(objective)(p)
+            upd, state = opt.update(g, state, p)
+        return optax.apply_updates(p, upd), state
+
+    step = jax.jit(jax.vmap(one_step))
+    state = jax.jit(jax.vmap(opt.init))(p)
+    v0 = np.asarray(values(p))[:k]
+    if not np.all(np.isfinite(v0)):
+        bad = int(np.flatnonzero(~np.isfinite(v0))[0])
+        raise DesignError(f"objective: non-finite ({v0[bad]}) at start {bad} (iteration 0); nothing to design from", non_finite_at(0))
+    t0 = time.perf_counter()
+    history = [[describe(template, _row(p, j), 0, v0[j], 0.0)] for j in range(k)]
+    best_p, best_v = [_row(p, j) for j in range(k)], v0.copy()
+    reasons = [ITERATIONS_EXHAUSTED] * k
+    active = np.ones(k + pad, bool)
+    if log:
+        for j in range(k):
+            log(j, history[j][0])
+    try:
+        for i in range(1, iterations + 1):
+            p_new, s_new = step(p, state)
+            v = np.asarray(values(p_new))
+            for j in np.flatnonzero(active[:k] & ~np.isfinite(v[:k])):
+                reasons[j] = non_finite_at(i)
+                if on_failure == "raise":
+                    b = min(history[j], key=lambda h: h.objective_arcsec)
+                    raise DesignError(f"objective: non-finite ({v[j]}) at iteration {i} of start {j}; its best finite iterate was "
+                                      f"iteration {b.iteration} ({b.objective_arcsec:.3f} arcsec)", reasons[j], tuple(history[j]))
+            active &= np.isfinite(v)
+            mask = jnp.asarray(active)
+            p, state = _where(mask, p_new, p), _where(mask, s_new, state)
+            for j in np.flatnonzero(active[:k]):
+                it = describe(template, _row(p, j), i, v[j], time.perf_counter() - t0)
+                history[j].append(it)
+                if v[j] < best_v[j]:
+                    best_p[j], best_v[j] = _row(p, j), v[j]
+                if log:
+                    log(int(j), it)
+            if not active[:k].any():
+                break
+    except KeyboardInterrupt:
+        if on_failure == "raise":
+            raise
+        reasons = [INTERRUPTED if r == ITERATIONS_EXHAUSTED else r for r in reasons]
+    return tuple(Optimum(best_p[j], tuple(history[j]), reasons[j]) for j in range(k))
 
 
 def report(template, history, best_scheme, preset_objectives, objective_name, settings, stop_reason=None) -> str:

@@ -171,6 +171,13 @@ def process_count() -> int:
     return jax.process_count()
 
 
+def process_index() -> int:
+    """This process's id in the study (0 unless :func:`initialize` joined several)."""
+    import jax
+
+    return jax.process_index()
+
+
 def is_multiprocess() -> bool:
     """Whether this process is one of several in a study (:func:`initialize` joined more than one)."""
     import jax
@@ -205,6 +212,18 @@ def broadcast(tree):
     from jax.experimental import multihost_utils
 
     return _collective(multihost_utils.broadcast_one_to_all, tree)
+
+
+def gather_json(value) -> list:
+    """Every process's JSON-ready ``value``, in process order (one value in a single process)."""
+    if not is_multiprocess():
+        return [value]
+    data = np.frombuffer(json.dumps(value).encode(), np.uint8)
+    n = gather(np.asarray(len(data), np.int64))
+    padded = np.zeros(int(np.max(n)), np.uint8)
+    padded[: len(data)] = data
+    rows = gather(padded)
+    return [json.loads(bytes(rows[p][: int(n[p])]).decode()) for p in range(len(n))]
 
 
 def _digest(value) -> int:

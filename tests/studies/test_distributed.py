@@ -1,5 +1,6 @@
 """Studies over several processes: two local CPU processes (gloo) give one process's bits; failures end in bounded time."""
 
+import json
 import os
 import socket
 import subprocess
@@ -144,3 +145,21 @@ def test_a_single_process_is_its_own_writer_and_checks_nothing():
     assert distributed.process_count() == 1 and distributed.is_writer() and not distributed.is_multiprocess()
     distributed.check_same({"seed": 0})
     assert os.environ.get(distributed.ENV_PROCESS_ID) is None
+
+
+@pytest.mark.slow
+def test_a_multi_start_design_shares_its_starts_over_two_processes(tmp_path):
+    argv = ["optimize", "--from", "three-position", "--total-time", "120", "--iterations", "2", "--method", "adam", "--starts", "4"]
+    port = _free_port()
+    procs = [subprocess.Popen([sys.executable, "-m", "aligncore.cli", *argv, "--devices", "1", "--out", str(tmp_path / f"p{p}"),
+                               "--coordinator", f"127.0.0.1:{port}", "--num-processes", "2", "--process-id", str(p)],
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for p in range(2)]
+    assert cli.main([*argv, "--devices", "1", "--out", str(tmp_path / "one")]) == 0
+    (rc0, out0, err0), (rc1, out1, err1) = _finish(procs)
+    assert (rc0, rc1) == (0, 0), err0 + err1
+    one, two = (json.loads((tmp_path / d / "report.json").read_text()) for d in ("one", "p0"))
+    assert not (tmp_path / "p1").exists() and "start  3:" in out0 and "start" not in out1
+    assert [s["index"] for s in two["starts"]] == [0, 1, 2, 3]
+    for a, b in zip(one["starts"], two["starts"]):  # the same starts, optimised in batches of 4 and of 2
+        assert a["start"]["angles_deg"] == b["start"]["angles_deg"]
+        assert b["best"]["objective_arcsec"] == pytest.approx(a["best"]["objective_arcsec"], rel=1e-9)
