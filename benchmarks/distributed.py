@@ -2,7 +2,8 @@
 
 One study (three-position, `paper` IMU, default noise mode) runs in each layout on this machine,
 alternating A B C A B C, each in fresh processes (C: two plain single-device processes side by
-side, half the runs each, no runtime: what splitting the machine into two processes costs alone): one warm-up study (compiles), then the timed one
+side, half the runs each, no runtime and not pinned to cores: what the study's own split of the
+host's cores saves, see ``distributed.share_host_cores``): one warm-up study (compiles), then the timed one
 (after a barrier when there are two processes). Prints the run-steps/s of each and the ratio,
 and checks that the two layouts give the same final yaw sigma bit for bit. Usage::
 
@@ -74,7 +75,7 @@ def layout(processes, devices, runs, seconds):
 
 
 def independent(runs, seconds):
-    """Two single-device processes side by side, half the runs each, no distributed runtime: what the split alone costs."""
+    """Two single-device processes side by side, half the runs each, no distributed runtime and no pinning to cores."""
     base = [sys.executable, os.path.abspath(__file__), "--worker", "--runs", str(runs // 2), "--seconds", str(seconds),
             "--processes", "1", "--devices", "1"]
     procs = [subprocess.Popen(base, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for _ in range(2)]
@@ -115,7 +116,7 @@ def main():
         print(f"  {name:<24} " + "  ".join(f"{r['run_steps_per_s']:.3g}" for r in rs) + f"  run-steps/s (best {best[name]:.3g})")
     a_rate, b_rate, c_rate = best.values()
     print(f"  ratio 2 processes / 1 process (best of each): {b_rate / a_rate:.3f}; two independent single-device processes "
-          f"(half the study each, no runtime) / 1 process: {c_rate / a_rate:.3f}")
+          f"(half the study each, no runtime, not pinned) / 1 process: {c_rate / a_rate:.3f}")
     yaws = {r["yaw_sigma_rad"] for name, rs in rows.items() if "independent" not in name for r in rs}
     print(f"  final yaw sigma identical in every run of both layouts: {len(yaws) == 1} ({float.fromhex(yaws.pop()) * 206264.806:.4f} arcsec)")
 

@@ -116,10 +116,10 @@ def main(argv=None, parser=None):
 
     enable_x64()
     try:
+        if hasattr(args, "distributed"):
+            start_distributed(args)  # first: it may pin this process to its share of the host's cores
         if hasattr(args, "devices"):
             start_devices(args.devices)
-        if hasattr(args, "distributed"):
-            start_distributed(args)
         with compile_cache.watched(compile_cache.enable(args.no_cache)):
             return args.func(args)
     except ValueError as e:  # includes CliError

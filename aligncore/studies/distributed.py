@@ -126,8 +126,12 @@ def _give_up(c: Cluster, timeout_s: float, command: str):
     os._exit(JOIN_FAILED)
 
 
-def initialize(c: Cluster = Cluster(), *, timeout_s: float = DEFAULT_TIMEOUT_S, command: str = "aligncore") -> Cluster:
+def initialize(c: Cluster = Cluster(), *, timeout_s: float = DEFAULT_TIMEOUT_S, command: str = "aligncore",
+               share_cores: bool = True) -> Cluster:
     """Join the study of :class:`Cluster` ``c`` (before JAX computes anything); the cluster as joined.
+
+    With ``share_cores``, processes of the study on one host then split its cores
+    (:func:`share_host_cores`).
 
     On a CPU, JAX's gloo collectives carry the exchanges. A study that cannot be joined within
     ``timeout_s`` seconds ends this process with exit status 2 and a message on stderr prefixed
@@ -138,7 +142,7 @@ def initialize(c: Cluster = Cluster(), *, timeout_s: float = DEFAULT_TIMEOUT_S, 
 
     timeout_s = validate.positive("distributed-timeout", timeout_s)
     if jax.distributed.is_initialized():
-        return Cluster(c.coordinator, jax.process_count(), jax.process_index())
+        return Cluster(c.coordinator, *_joined_state())
     jax.config.update("jax_cpu_collectives_implementation", "gloo")
     watchdog = threading.Timer(timeout_s, _give_up, (c, timeout_s, command))
     watchdog.daemon = True
@@ -151,10 +155,56 @@ def initialize(c: Cluster = Cluster(), *, timeout_s: float = DEFAULT_TIMEOUT_S, 
                          f"or set {ENV_COORDINATOR}, {ENV_NUM_PROCESSES} and {ENV_PROCESS_ID}") from None
     finally:
         watchdog.cancel()
-    if c.num_processes is not None and jax.process_count() != c.num_processes:
+    n, me = _joined_state()
+    if c.num_processes is not None and n != c.num_processes:
         raise ValueError(f"num-processes: this process was started with {c.num_processes}, but the study's coordinator "
-                         f"expects {jax.process_count()}; start every process with the same --num-processes")
-    return Cluster(c.coordinator, jax.process_count(), jax.process_index())
+                         f"expects {n}; start every process with the same --num-processes")
+    if share_cores:
+        share_host_cores(timeout_s)
+    return Cluster(c.coordinator, n, me)
+
+
+def _joined_state():
+    """(processes, this process's id) of the joined runtime, without starting JAX's backend."""
+    from jax._src import distributed as jax_distributed
+
+    state = jax_distributed.global_state
+    return int(state.num_processes), int(state.process_id)
+
+
+def share_host_cores(timeout_s: float = DEFAULT_TIMEOUT_S) -> list | None:
+    """Pin this process to its share of the cores it shares with other processes of the study on its host.
+
+    Call it after joining and before JAX's backend starts (:func:`initialize` does): XLA sizes its
+    thread pools by the cores a process may run on, and two processes of two threads each on
+    two cores ran 0.82x one process with two devices, two pinned processes 0.92x
+    (benchmarks/distributed.py). Processes on one host whose CPU sets overlap (two local
+    launches; not SLURM's bound tasks, which are disjoint already) split the union of their
+    cores into equal consecutive parts in process order; every thread moves to its part, and
+    threads started later inherit it. The host names and CPU sets go through the runtime's
+    key-value store. Returns this process's cores, or None where nothing changed (alone on the
+    host, already disjoint, fewer cores than processes, not Linux).
+    """
+    from jax._src import distributed as jax_distributed
+
+    n, me = _joined_state()
+    client = jax_distributed.global_state.client
+    if n < 2 or client is None or not hasattr(os, "sched_setaffinity"):
+        return None
+    host = socket.gethostname()
+    client.key_value_set(f"aligncore/cores/{me}", json.dumps([host, sorted(os.sched_getaffinity(0))]))
+    rows = [json.loads(client.blocking_key_value_get(f"aligncore/cores/{p}", int(1000 * timeout_s))) for p in range(n)]
+    peers = [(p, cpus) for p, (h, cpus) in enumerate(rows) if h == host]
+    union = sorted(set().union(*(set(c) for _, c in peers)))
+    if len(peers) < 2 or sum(len(c) for _, c in peers) == len(union) or len(union) < len(peers):
+        return None
+    mine = [int(x) for x in np.array_split(np.asarray(union), len(peers))[[p for p, _ in peers].index(me)]]
+    for tid in os.listdir("/proc/self/task"):
+        try:
+            os.sched_setaffinity(int(tid), mine)
+        except OSError:
+            pass  # a thread that ended meanwhile
+    return mine
 
 
 def joined() -> bool:

@@ -59,6 +59,27 @@ def test_two_processes_give_the_single_process_files_bit_for_bit(tmp_path):
     assert "two-position" in out0 and "two-position" not in out1  # (gloo itself prints a line on connecting)
 
 
+PROBE = """
+import json, os, sys
+from aligncore.studies import distributed
+distributed.initialize(distributed.Cluster(sys.argv[1], 2, int(sys.argv[2])), timeout_s=30)
+import jax
+print(json.dumps([sorted(os.sched_getaffinity(0)), len(jax.local_devices())]))
+"""
+
+
+@pytest.mark.skipif(len(os.sched_getaffinity(0)) < 2, reason="needs two cores")
+def test_two_processes_on_one_host_split_its_cores_before_the_backend_starts():
+    port = _free_port()
+    procs = [subprocess.Popen([sys.executable, "-c", PROBE, f"127.0.0.1:{port}", str(p)], stdout=subprocess.PIPE,
+                              stderr=subprocess.PIPE, text=True) for p in range(2)]
+    results = _finish(procs, timeout=120)
+    assert [r[0] for r in results] == [0, 0], results[0][2] + results[1][2]
+    (cores0, dev0), (cores1, dev1) = (json.loads(r[1].strip().splitlines()[-1]) for r in results)
+    assert not set(cores0) & set(cores1) and sorted(cores0 + cores1) == sorted(os.sched_getaffinity(0))
+    assert cores0 < cores1 and dev0 == dev1 == 1
+
+
 def test_processes_started_with_other_settings_exit_2_naming_the_setting(tmp_path):
     results = _finish(_launch([*STUDY, "--runs", "200"], [tmp_path / "p0", tmp_path / "p1"], extra={1: ["--seed", "3"]}))
     for rc, _, err in results:
