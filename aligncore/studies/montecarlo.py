@@ -1,9 +1,12 @@
 """Monte Carlo engine: many alignment runs in parallel, in chunks, with exact statistics.
 
-Run i of a study uses the key ``fold_in(PRNGKey(seed), i)``: it is bit-identical whatever
-the chunk size, device count or process split, because every chunk is padded to a
-multiple of ``LANES`` runs per device (XLA's vectorised loops give identical bits in
-every lane of a full SIMD width, but not in a remainder loop).
+Run i of a study uses the key ``fold_in(PRNGKey(seed), i)`` (made inside the chunk program
+from the run id): it is bit-identical whatever the chunk size, device count or process split,
+because every chunk is padded to a multiple of ``LANES`` runs per device (XLA's vectorised
+loops give identical bits in every lane of a full SIMD width, but not in a remainder loop).
+The chunks of a study are evened out and padded to one shape (:func:`balanced_chunk`), so a
+study compiles one chunk program. Over several processes (:mod:`.distributed`) the chunks run
+on one mesh of every process's devices.
 
 Statistics are exact under any split as well: per-record sums are formed over fixed
 blocks of ``BLOCK`` consecutive run ids (one ``np.sum`` per block), and block partials
