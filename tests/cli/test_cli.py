@@ -33,15 +33,18 @@ def _run(args, tmp_path):
         (["align", "log.csv", "--initial-attitude", "1,2"], "initial-attitude: expected 3 comma-separated numbers"),
     ],
 )
-def test_bad_cli_input_exits_2_with_one_line(tmp_path, args, msg):
+def test_bad_cli_input_exits_2_with_one_line(tmp_path, monkeypatch, capsys, args, msg):
+    # in this process through the entry point's main (the executable itself: test_installed_executable_...)
     (tmp_path / "bad.toml").write_text('[[segments]]\nkind = "dwell"\nduration = -3.0\n')
     (tmp_path / "afile").write_text("keep me")
     (tmp_path / "log.csv").write_text("t,dtheta_x,dtheta_y,dtheta_z,dv_x,dv_y,dv_z\n0.01,0,0,0,0,0,0.098\n0.02,0,0,0,0,0,0.098\n")
-    r = _run(args, tmp_path)
-    assert r.returncode == 2, r.stderr
-    assert msg in r.stderr
-    assert "Traceback" not in r.stderr
-    assert len(r.stderr.strip().splitlines()) == 1
+    monkeypatch.chdir(tmp_path)
+    rc = cli.main(args)
+    err = capsys.readouterr().err
+    assert rc == 2, err
+    assert msg in err
+    assert "Traceback" not in err
+    assert len(err.strip().splitlines()) == 1
     assert (tmp_path / "afile").read_text() == "keep me"
 
 
