@@ -102,3 +102,16 @@ def test_every_module_imports_first_in_a_new_process():
     r = subprocess.run([sys.executable, "-c", script, *names], capture_output=True, text=True)
     assert r.returncode == 0, f"modules that fail as the first import: {r.stderr[-3000:]}"
     assert len(names) > 40
+
+
+def test_the_papers_table_2_is_shown_with_the_interval_of_a_sigma_from_its_10_samples():
+    import numpy as np
+
+    from aligncore.studies import comparison
+
+    lo, hi = comparison.sigma_interval_of(1.0, comparison.PAPER_TABLE_2_SAMPLES)
+    assert (round(lo, 4), round(hi, 4)) == (0.6878, 1.8256)  # sqrt(9 / chi2(9) quantiles 19.023 and 2.700)
+    rng = np.random.default_rng(0)  # the interval covers the true sigma in 95 % of 10-sample estimates
+    s = np.std(rng.standard_normal((20000, 10)), axis=1, ddof=1)
+    cover = np.mean((s * lo <= 1.0) & (1.0 <= s * hi))  # the interval scales with the estimate
+    assert 0.94 < cover < 0.96

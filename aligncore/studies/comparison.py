@@ -18,6 +18,20 @@ PAPER_TABLE_2 = {  # measured standard deviations, arcsec (the paper's Table 2)
     "rotation": {"pitch": 2.19, "roll": 1.58, "yaw": 14.63},
     "three-position": {"pitch": 3.51, "roll": 2.03, "yaw": 12.83},
 }
+#: Measurements behind each figure of the paper's Table 2.
+PAPER_TABLE_2_SAMPLES = 10
+
+
+def sigma_interval_of(sigma: float, n: int) -> tuple:
+    """The 95 % chi-square interval of a standard deviation ``sigma`` estimated from ``n`` samples (ddof=1).
+
+    Example:
+        >>> [round(x, 2) for x in sigma_interval_of(12.83, PAPER_TABLE_2_SAMPLES)]  # three-position yaw, Table 2
+        [8.82, 23.42]
+    """
+    k = n - 1
+    z = statistics.Z975
+    return sigma * math.sqrt(k / statistics.chi2_quantile(k, z)), sigma * math.sqrt(k / statistics.chi2_quantile(k, -z))
 
 
 class StudyResult(NamedTuple):
@@ -94,8 +108,14 @@ def format_table(results) -> str:
                      + f"; P min eigenvalue {h['min_eigenvalue']:.2e}, asymmetry {h['max_asymmetry']:.1e}, NaN {h['nan']}")
     paper = [r for r in results if r.scheme.name in PAPER_TABLE_2]
     if paper:
+        n = PAPER_TABLE_2_SAMPLES
+
+        def cell(name, a):
+            sigma = PAPER_TABLE_2[name][a]
+            lo, hi = sigma_interval_of(sigma, n)
+            return f"{a} {sigma} [{lo:.2f}, {hi:.2f}]"
+
         lines.append("")
-        lines.append("paper's measured Table 2 (10 runs each): " + "; ".join(
-            f"{r.scheme.name} pitch {PAPER_TABLE_2[r.scheme.name]['pitch']}, roll {PAPER_TABLE_2[r.scheme.name]['roll']}, yaw {PAPER_TABLE_2[r.scheme.name]['yaw']}"
-            for r in paper))
+        lines.append(f"paper's measured Table 2 ({n} runs each; 95 % interval of a sigma from {n} samples): " + "; ".join(
+            f"{r.scheme.name} " + ", ".join(cell(r.scheme.name, a) for a in ANGLES) for r in paper))
     return "\n".join(lines)

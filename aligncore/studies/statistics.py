@@ -221,7 +221,8 @@ def _ordered_sum(a):
     return acc
 
 
-_Z975 = 1.959963984540054
+#: The standard normal's 97.5 % quantile: the half-width of a 95 % interval in sigmas.
+Z975 = 1.959963984540054
 
 
 #: Below this many degrees of freedom the chi-square quantile is solved exactly; above, the
@@ -294,7 +295,7 @@ def sigma_ci(values, axis=0):
         return nan, nan, nan
     s = np.std(x, axis=axis, ddof=1)
     k = n - 1
-    return s, s * math.sqrt(k / chi2_quantile(k, _Z975)), s * math.sqrt(k / chi2_quantile(k, -_Z975))
+    return s, s * math.sqrt(k / chi2_quantile(k, Z975)), s * math.sqrt(k / chi2_quantile(k, -Z975))
 
 
 def rms_ci(values, axis=0):
@@ -302,7 +303,7 @@ def rms_ci(values, axis=0):
     x = np.asarray(values)
     n = x.shape[axis]
     r = np.sqrt(np.mean(x**2, axis=axis))
-    return r, r * math.sqrt(n / chi2_quantile(n, _Z975)), r * math.sqrt(n / chi2_quantile(n, -_Z975))
+    return r, r * math.sqrt(n / chi2_quantile(n, Z975)), r * math.sqrt(n / chi2_quantile(n, -Z975))
 
 
 def mean_ci(values, axis=0):
@@ -310,5 +311,5 @@ def mean_ci(values, axis=0):
     x = np.asarray(values)
     n = x.shape[axis]
     m = np.mean(x, axis=axis)
-    h = _Z975 * np.std(x, axis=axis, ddof=1) / math.sqrt(n) if n > 1 else np.full_like(m, np.nan)
+    h = Z975 * np.std(x, axis=axis, ddof=1) / math.sqrt(n) if n > 1 else np.full_like(m, np.nan)
     return m, m - h, m + h
