@@ -311,13 +311,18 @@ def simulate(setup: kf.AlignSetup, cfg: kf.RunConfig, n_runs: int, *, seed: int 
     return stats_of_blocks(t_s, blocks, *shared)
 
 
+def _runs_of(block_ids, start, stop) -> list:
+    """The run ids of the blocks ``block_ids`` within the range [start, stop), in order."""
+    return [i for b in block_ids for i in range(max(b * BLOCK, start), min((b + 1) * BLOCK, stop))]
+
+
 def _run_local(setup, cfg, cov, seed, start, stop, chunk_size, n_devices, progress, on_block, done_blocks) -> dict:
     """Every block of the range in this process: block id -> BlockPartial (``done_blocks`` included)."""
     blocks = {}
     pending = []
     t0 = time.perf_counter()
     todo = [b for b in range(start // BLOCK, math.ceil(stop / BLOCK)) if b not in done_blocks]
-    run_ids = [i for b in todo for i in range(max(b * BLOCK, start), min((b + 1) * BLOCK, stop))]
+    run_ids = _runs_of(todo, start, stop)
     total = len(run_ids)
     chunk_size = balanced_chunk(total, chunk_size, LANES * n_devices)
     starts = range(0, total, chunk_size)
@@ -386,13 +391,8 @@ def _run_processes(setup, cfg, cov, seed, n_runs, start, stop, chunk_size, n_dev
     template = distributed.template_partial(shapes)
     blocks = distributed.share_blocks(done_blocks if me == 0 else {}, template)
     todo = [b for b in range(start // BLOCK, math.ceil(stop / BLOCK)) if b not in blocks]
-
-    def runs_of(part):
-        return [i for b in part for i in range(max(int(b) * BLOCK, start), min((int(b) + 1) * BLOCK, stop))]
-
-    parts = np.array_split(np.asarray(todo, np.int64), n_proc)
-    counts = [sum(min((int(b) + 1) * BLOCK, stop) - max(int(b) * BLOCK, start) for b in p) for p in parts]
-    mine = runs_of(parts[me])
+    shares = [_runs_of(p.tolist(), start, stop) for p in np.array_split(np.asarray(todo, np.int64), n_proc)]
+    counts, mine = [len(r) for r in shares], shares[me]
     chunk = balanced_chunk(max(max(counts), 1), max(chunk, width), width)
     total, n_chunks = sum(counts), max(math.ceil(n / chunk) for n in counts)
     slots = (chunk + BLOCK - 1) // BLOCK + 1  # most blocks one chunk can finish on one process
