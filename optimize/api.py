@@ -7,7 +7,6 @@ returns a :class:`Design`: its scheme, history, stop reason and files. The ``ali
 optimize`` command is argument parsing plus one call of it.
 """
 
-import json
 from collections.abc import Callable
 from typing import NamedTuple
 
@@ -17,7 +16,7 @@ import numpy as np
 
 from aligncore import filter as kf
 from aligncore import units, validate
-from aligncore.io import imu_files, json_files, output_sets, scheme_files
+from aligncore.io import imu_files, output_sets, scheme_files
 from aligncore.io.atomic import atomic_write_bytes
 from aligncore.physics import earth, sensor_errors
 from aligncore.physics import scheme as scheme_mod
@@ -95,13 +94,8 @@ class Design(NamedTuple):
             JSON: the objective, the best iterate and objective (arcsec), the stop reason, the
             scheme, the template, the presets' objectives, the history and the settings.
         """
-        text = design.report(self.template, self.history, self.scheme, self.presets_objective_arcsec, self.objective,
-                             self.settings, stop_reason=self.stop_reason)
-        if not self.starts:
-            return text
-        doc = json.loads(text)
-        doc["starts"] = [r.to_dict() for r in self.starts]
-        return json_files.dumps(doc, indent=2) + "\n"
+        return design.report(self.template, self.history, self.scheme, self.presets_objective_arcsec, self.objective,
+                             self.settings, stop_reason=self.stop_reason, starts=[r.to_dict() for r in self.starts] or None)
 
     def render(self) -> dict:
         """The files :meth:`save` writes, rendered in memory.
@@ -388,10 +382,11 @@ def optimize_scheme(start=None, *, positions: int | None = None, axes=None, obje
         res = design.minimize(fn, t, p0, method=method, iterations=iterations, learning_rate=learning_rate, log=log,
                               on_failure=on_failure)
     else:
-        distributed.check_same({"start": repr(p0), "template": repr(t), "imu": imu_files.spec_to_dict(spec), "site": site_deg_m, "run_config": repr(cfg), "objective": objective_name,
-            "level_weight": level_weight, "t_min_s": t_min_s, "anytime_mode": anytime_mode, "method": method,
-            "iterations": iterations, "learning_rate": learning_rate, "starts": int(starts), "starts_seed": starts_seed,
-            "devices": n_devices, "tuning": repr(tuning)})
+        distributed.check_same({
+            "start": repr(p0), "template": repr(t), "imu": imu_files.spec_to_dict(spec), "site": site_deg_m, "run_config": repr(cfg),
+            "tuning": repr(tuning), "objective": objective_name, "level_weight": level_weight, "t_min_s": t_min_s,
+            "anytime_mode": anytime_mode, "method": method, "iterations": iterations, "learning_rate": learning_rate,
+            "starts": int(starts), "starts_seed": starts_seed, "devices": n_devices})
         each = _minimize_shared(fn, t, drawn_starts(t, p0, int(starts), starts_seed), log, method=method, iterations=iterations,
                                 learning_rate=learning_rate, on_failure=on_failure, n_devices=n_devices)
         results = tuple(StartResult(j, r.history[0], r.best, r.stop_reason, len(r.history) - 1) for j, r in enumerate(each))

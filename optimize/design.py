@@ -365,7 +365,7 @@ def minimize_starts(objective: Callable, template: parametrize.Template, starts:
     return tuple(Optimum(best_p[j], tuple(history[j]), reasons[j]) for j in range(k))
 
 
-def report(template, history, best_scheme, preset_objectives, objective_name, settings, stop_reason=None) -> str:
+def report(template, history, best_scheme, preset_objectives, objective_name, settings, stop_reason=None, starts=None) -> str:
     """The text of report.json.
 
     It holds the best iterate, its scheme, the template, the presets' objectives, the history
@@ -379,6 +379,7 @@ def report(template, history, best_scheme, preset_objectives, objective_name, se
         objective_name: ``"final"``, ``"anytime"`` or a custom objective's name.
         settings: JSON-ready settings.
         stop_reason: why the optimiser stopped (written after ``best_iteration``; left out when None).
+        starts: JSON-ready results of every start of a multi-start design (written last; left out when None).
 
     Returns:
         The JSON text, indented, with a final newline.
@@ -387,7 +388,7 @@ def report(template, history, best_scheme, preset_objectives, objective_name, se
     head = {"objective": objective_name, "best_objective_arcsec": best.objective_arcsec, "best_iteration": best.iteration}
     if stop_reason is not None:
         head["stop_reason"] = stop_reason
-    return json_files.dumps({
+    doc = {
         **head,
         "scheme": scheme_files.to_dict(best_scheme),
         "template": {"axes": list(template.axes), "total_time_s": template.total_s,
@@ -396,4 +397,7 @@ def report(template, history, best_scheme, preset_objectives, objective_name, se
         "presets_objective_arcsec": preset_objectives,
         "history": [h._asdict() for h in history],
         "settings": settings,
-    }, indent=2) + "\n"
+    }
+    if starts is not None:
+        doc["starts"] = starts
+    return json_files.dumps(doc, indent=2) + "\n"

@@ -134,7 +134,6 @@ def main(argv=None, parser=None):
         return 1
 
 
-
 def _end(rc: int) -> int:
     """``rc``, or in a study of several processes the end of this one with ``rc`` at once.
 

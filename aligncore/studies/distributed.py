@@ -176,9 +176,8 @@ def share_host_cores(timeout_s: float = DEFAULT_TIMEOUT_S) -> list | None:
     """Pin this process to its share of the cores it shares with other processes of the study on its host.
 
     Call it after joining and before JAX's backend starts (:func:`initialize` does): XLA sizes its
-    thread pools by the cores a process may run on, and two processes of two threads each on
-    two cores ran 0.82x one process with two devices, two pinned processes 0.92x
-    (benchmarks/distributed.py). Processes on one host whose CPU sets overlap (two local
+    thread pools by the cores a process may run on: two processes x one device on two cores ran
+    at 0.82x one process with two devices unpinned and at 0.98x pinned (benchmarks/distributed.py). Processes on one host whose CPU sets overlap (two local
     launches; not SLURM's bound tasks, which are disjoint already) split the union of their
     cores into equal consecutive parts in process order; every thread moves to its part, and
     threads started later inherit it. The host names and CPU sets go through the runtime's
@@ -230,16 +229,12 @@ def process_index() -> int:
 
 def is_multiprocess() -> bool:
     """Whether this process is one of several in a study (:func:`initialize` joined more than one)."""
-    import jax
-
-    return jax.process_count() > 1
+    return process_count() > 1
 
 
 def is_writer() -> bool:
     """Whether this process writes the study's files: process 0 (the only process without a study of several)."""
-    import jax
-
-    return jax.process_index() == 0
+    return process_index() == 0
 
 
 def _collective(fn, *args, **kw):
