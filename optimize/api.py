@@ -399,7 +399,7 @@ def optimize_scheme(start=None, *, positions: int | None = None, axes=None, obje
         except ValueError:
             continue
         presets[n] = objectives.scheme_objective(prob, s, of_sigma)
-    best_setup = base._replace(truth=base.truth._replace(profile=scheme_mod.to_profile(best_scheme)))
+    best_setup = base._replace(truth=base.truth._replace(profile=scheme_mod.run_profile(best_scheme)))
     health = consistency.health_report(kf.nominal_covariance(best_setup, cfg).health)
     if on_failure == "raise" and (not health["positive_definite"] or health["nan"]):
         raise design.DesignError(f"covariance: the filter covariance of the designed scheme is unhealthy ({health})",

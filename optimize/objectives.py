@@ -173,7 +173,7 @@ def scheme_objective(problem: Problem, s: scheme_mod.Scheme, of_sigma: Callable)
     Returns:
         The objective, arcsec.
     """
-    su = problem.setup._replace(truth=problem.setup.truth._replace(profile=scheme_mod.to_profile(s)))
+    su = problem.setup._replace(truth=problem.setup.truth._replace(profile=scheme_mod.run_profile(s)))
     sig = kf.nominal_covariance(su, problem.cfg, substeps=1).sigma  # as filter_sigma evaluates it
     return float(of_sigma(sig))
 

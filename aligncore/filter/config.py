@@ -364,7 +364,7 @@ def make_setup(scheme: scheme_mod.Scheme, truth_spec, filter_spec=None, site=Non
     """
     site = earth.site() if site is None else site
     earth.check_alignment_latitude(site)
-    prof = scheme_mod.to_profile(scheme, dtype)
+    prof = scheme_mod.run_profile(scheme, dtype)
     c_n_b = frames.euler_to_dcm(jnp.asarray(body_euler_rad, dtype=prof.duration_s.dtype))
     if tuning is None:
         tuning = make_tuning(truth_spec if filter_spec is None else filter_spec)

@@ -221,14 +221,46 @@ def to_profile(scheme: Scheme, dtype=None) -> Profile:
     return Profile(arr(d), arr(a), arr(r), arr(np.stack(ax)))
 
 
+#: A run's profile (:func:`run_profile`) has a multiple of this many segments, so that schemes
+#: of 1-8 segments (every preset up to 480 s of rotation) share one compiled program per run
+#: length; the still segments it adds change no bit of a run.
+SEGMENT_BUCKET = 8
+#: Duration of each still segment :func:`run_profile` adds after the scheme's end, s.
+PAD_DURATION_S = 1.0
+
+
+def run_profile(scheme: Scheme, dtype=None) -> Profile:
+    """:func:`to_profile`, padded with still segments after the end to a multiple of :data:`SEGMENT_BUCKET`.
+
+    The padding segments (``PAD_DURATION_S`` long, zero angle and axis) start after the
+    scheme ends, so the turntable's angle, rate and attitude are those of the scheme
+    bit for bit (each contributes an exact identity factor and exact zeros). Runs, their
+    covariance and the Monte Carlo use it, so that schemes that differ only in their
+    number of segments compile one program. Durations summed over a run profile include
+    the padding: take a scheme's length from :func:`total_time_s`.
+
+    Example:
+        >>> s = preset("two-position", 60.0)
+        >>> to_profile(s).duration_s.shape, run_profile(s).duration_s.shape
+        ((3,), (8,))
+        >>> bool(turntable_dcm(run_profile(s), 32.0)[0, 1] == turntable_dcm(to_profile(s), 32.0)[0, 1])
+        True
+    """
+    prof = to_profile(scheme, dtype)
+    k = prof.duration_s.shape[0]
+    n = -k % SEGMENT_BUCKET
+    if n == 0:
+        return prof
+    dt = prof.duration_s.dtype
+    return Profile(jnp.concatenate([prof.duration_s, jnp.full(n, PAD_DURATION_S, dt)]),
+                   jnp.concatenate([prof.angle_rad, jnp.zeros(n, dt)]),
+                   jnp.concatenate([prof.ramp_frac, jnp.full(n, 0.5, dt)]),
+                   jnp.concatenate([prof.axis, jnp.zeros((n, 3), dt)]))
+
+
 def segment_starts_s(profile: Profile):
     """Start time (K,) s of each segment."""
     return jnp.cumsum(profile.duration_s) - profile.duration_s
-
-
-def profile_total_time_s(profile: Profile):
-    """Length of the profile, s (differentiable in the durations)."""
-    return jnp.sum(profile.duration_s)
 
 
 def _s(x):

@@ -37,7 +37,7 @@ def free_inertial(sch, *, imu="paper", site: earth.Site | None = None, body_atti
     spec = imu_files.resolve(imu) if isinstance(imu, str) else imu
     site = earth.site() if site is None else site
     att = jnp.radians(jnp.asarray(validate.attitude_deg("body_attitude_deg", body_attitude_deg), dtype=float))
-    truth = motion.Truth(scheme.to_profile(s), site, frames.euler_to_dcm(att))
+    truth = motion.Truth(scheme.run_profile(s), site, frames.euler_to_dcm(att))
     n = signals.num_samples(scheme.total_time_s(s), fs_hz)
     scheme.check_sampling(s, fs_hz)
     return motion.free_run(truth, spec, jax.random.PRNGKey(seed), jnp.zeros(3), n_samples=n, fs_hz=fs_hz, record_hz=record_hz)

@@ -58,7 +58,7 @@ def study(cases=None, schemes=SCHEMES, site=None, key=None):
         for name in schemes:
             sch = scheme.preset(name)
             n = int(round(scheme.total_time_s(sch) * 100))
-            truth = motion.Truth(scheme.to_profile(sch), site, jnp.eye(3))
+            truth = motion.Truth(scheme.run_profile(sch), site, jnp.eye(3))
             fr = motion.free_run(truth, truth_spec, key, jnp.zeros(3), n_samples=n)
             phi_free = units.rad_to_arcsec(np.asarray(fr.phi_rad))
             out = []

@@ -78,11 +78,11 @@ def test_gradient_of_final_azimuth_sigma_matches_central_differences():
     d0, a0 = setup.truth.profile.duration_s, setup.truth.profile.angle_rad
     gd, ga = jax.grad(f, argnums=(0, 1))(d0, a0)
     # keep the total time fixed: move 1 s of dwell from the first to the last position
-    u = jnp.array([1.0, 0.0, -1.0])
+    u = jnp.zeros_like(d0).at[0].set(1.0).at[2].set(-1.0)  # the run profile's padding after the end stays
     h = 1e-4
     fd = (f(d0 + h * u, a0) - f(d0 - h * u, a0)) / (2 * h)
     np.testing.assert_allclose(float(gd @ u), float(fd), rtol=1e-4)
-    e = jnp.array([0.0, 1.0, 0.0])
+    e = jnp.zeros_like(a0).at[1].set(1.0)
     fd_a = (f(d0, a0 + h * e) - f(d0, a0 - h * e)) / (2 * h)
     np.testing.assert_allclose(float(ga[1]), float(fd_a), rtol=1e-4)
 
