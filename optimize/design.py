@@ -201,7 +201,7 @@ def minimize(objective: Callable, template: parametrize.Template, params0: param
     method, iterations, learning_rate, on_failure = check_options(method, iterations, learning_rate, on_failure)
     value_and_grad = jax.jit(jax.value_and_grad(objective))
     opt = optax.adam(learning_rate) if method == "adam" else optax.lbfgs()
-    state = opt.init(params0)
+    state = _strongly_typed(opt.init(params0))
 
     @jax.jit
     def step(p, state):
@@ -248,6 +248,12 @@ def minimize(objective: Callable, template: parametrize.Template, params0: param
             raise
         reason = INTERRUPTED
     return Optimum(best_p, tuple(history), reason)
+
+
+def _strongly_typed(state):
+    """``state`` with no weakly typed leaf: the step returns strong types, and a weak one in the
+    first state would compile the step a second time."""
+    return jax.tree.map(lambda x: jnp.asarray(x, dtype=jnp.result_type(x)), state)
 
 
 def _where(mask, new, old):
@@ -323,7 +329,7 @@ def minimize_starts(objective: Callable, template: parametrize.Template, starts:
         return optax.apply_updates(p, upd), state
 
     step = jax.jit(jax.vmap(one_step))
-    state = jax.jit(jax.vmap(opt.init))(p)
+    state = _strongly_typed(jax.jit(jax.vmap(opt.init))(p))
     v0 = np.asarray(values(p))[:k]
     if not np.all(np.isfinite(v0)):
         bad = int(np.flatnonzero(~np.isfinite(v0))[0])
