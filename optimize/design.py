@@ -199,6 +199,7 @@ def minimize(objective: Callable, template: parametrize.Template, params0: param
         ('iterations exhausted', 4, True)
     """
     method, iterations, learning_rate, on_failure = check_options(method, iterations, learning_rate, on_failure)
+    params0 = _strongly_typed(params0)
     value_and_grad = jax.jit(jax.value_and_grad(objective))
     opt = optax.adam(learning_rate) if method == "adam" else optax.lbfgs()
     state = _strongly_typed(opt.init(params0))
@@ -251,8 +252,10 @@ def minimize(objective: Callable, template: parametrize.Template, params0: param
 
 
 def _strongly_typed(state):
-    """``state`` with no weakly typed leaf: the step returns strong types, and a weak one in the
-    first state would compile the step a second time."""
+    """``state`` (parameters or optimiser state) with no weakly typed leaf.
+
+    The step returns strong types; a weak leaf in the first call would compile it a second time.
+    """
     return jax.tree.map(lambda x: jnp.asarray(x, dtype=jnp.result_type(x)), state)
 
 
@@ -312,7 +315,7 @@ def minimize_starts(objective: Callable, template: parametrize.Template, starts:
         raise ValueError(f"devices: must be between 1 and {len(jax.local_devices())}, got {n_devices!r}")
     k = int(np.shape(jax.tree.leaves(starts)[0])[0])
     pad = (-k) % n_devices
-    p = jax.tree.map(lambda x: jnp.concatenate([jnp.asarray(x), jnp.repeat(jnp.asarray(x)[-1:], pad, axis=0)]), starts)
+    p = _strongly_typed(jax.tree.map(lambda x: jnp.concatenate([jnp.asarray(x), jnp.repeat(jnp.asarray(x)[-1:], pad, axis=0)]), starts))
     if n_devices > 1:
         mesh = jax.sharding.Mesh(np.asarray(jax.local_devices()[:n_devices]), ("starts",))
         p = jax.device_put(p, jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec("starts")))

@@ -27,13 +27,13 @@ CFG = kf.RunConfig(filter=kf.FilterConfig(covariance="computed", gyro_markov=Tru
 
 def _nan_setup(setup=SETUP):
     """A velocity noise of NaN (``_replace`` skips make_tuning's checks): R, K and P turn NaN."""
-    return setup._replace(tuning=setup.tuning._replace(velocity_noise_mps=jnp.full(3, jnp.nan)))
+    return setup._replace(tuning=setup.tuning._replace(velocity_noise_mps=jnp.full_like(setup.tuning.velocity_noise_mps, jnp.nan)))
 
 
 def _indefinite_setup():
     """A negative Markov time constant: unstable drift states with negative process noise, so
     the Markov variances fall through zero within seconds while P stays finite for a while."""
-    spec = SETUP.tuning.spec._replace(gyro_markov_tau_s=jnp.full(3, -0.2))
+    spec = SETUP.tuning.spec._replace(gyro_markov_tau_s=jnp.full_like(SETUP.tuning.spec.gyro_markov_tau_s, -0.2))
     return SETUP._replace(tuning=SETUP.tuning._replace(spec=spec))
 
 

@@ -33,7 +33,7 @@ def single_error(name, truth_items, fcfg=kf.THIRTEEN_STATE, phi0=None):
 @functools.lru_cache(maxsize=None)
 def free(name, truth_items):
     truth = se.make_spec(fixed=True, **dict(truth_items))
-    t = motion.Truth(scheme.to_profile(scheme.preset(name)), SITE, jnp.eye(3))
+    t = motion.Truth(scheme.run_profile(scheme.preset(name)), SITE, jnp.eye(3))
     return motion.free_run(t, truth, KEY, jnp.zeros(3), n_samples=60000)
 
 
@@ -160,7 +160,7 @@ def test_full_scale_factor_and_misalignment_augmentation_runs():
 
 def test_coarse_alignment_is_exact_without_errors_and_hits_the_limits_with_biases():
     c_true = frames.euler_to_dcm(jnp.array([0.01, -0.02, 2.0]))
-    truth = motion.Truth(scheme.to_profile(scheme.preset("static")), SITE, c_true)
+    truth = motion.Truth(scheme.run_profile(scheme.preset("static")), SITE, c_true)
     setup = kf.AlignSetup(truth, se.preset("ideal"), kf.make_tuning(PAPER), jnp.zeros(3))
     cfg = kf.RunConfig(time_s=60.0)
     dth, dv = kf.measurements(setup, KEY, cfg)

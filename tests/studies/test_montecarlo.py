@@ -30,7 +30,8 @@ def _same(a, b):
                and np.array_equal(a.block_sumsq[f], b.block_sumsq[f]) for f in statistics.FIELDS)
 
 
-@pytest.mark.parametrize("chunk,devices", [(1, 1), (7, 1), (1000, 2), (7, 2)])
+# (40, 1) is the chunk of the memory test below and (1000, 1) the reference: each program compiles once.
+@pytest.mark.parametrize("chunk,devices", [(1, 1), (40, 1), (1000, 2), (7, 2)])
 def test_run_i_is_identical_for_any_chunk_size_and_device_count(setup, reference, chunk, devices):
     assert len(jax.devices()) >= 2
     other = mc.simulate(setup, CFG, 120, seed=3, execution=mc.Execution(chunk, devices))
@@ -52,12 +53,12 @@ def test_a_chunk_too_large_for_the_memory_is_split_and_changes_nothing(setup, re
 def test_the_largest_chunk_per_device_gives_the_bits_of_small_chunks(setup):
     cov = kf.nominal_covariance(setup, CFG)
     big = mc.run_chunk(setup, CFG, cov, 3, np.arange(mc.MAX_CHUNK_PER_DEVICE))
-    small = mc.run_chunk(setup, CFG, cov, 3, np.arange(104))
+    small = mc.run_chunk(setup, CFG, cov, 3, np.arange(120))  # the reference's chunk program
     for f in small:
-        np.testing.assert_array_equal(big[f][:104], small[f], err_msg=f)
+        np.testing.assert_array_equal(big[f][:120], small[f], err_msg=f)
     chunks = []
-    mc.simulate(setup, CFG, 1100, seed=3, execution=mc.Execution(5000), progress=chunks.append)
-    assert [p.done for p in chunks] == [368, 736, 1100]  # cut to the cap (512), evened out over the three chunks
+    mc.simulate(setup, CFG, 1024, seed=3, execution=mc.Execution(5000), progress=chunks.append)
+    assert [p.done for p in chunks] == [512, 1024]  # cut to the cap (512): big's program
 
 
 @pytest.mark.slow
@@ -82,8 +83,8 @@ def test_chunks_are_evened_out_so_that_a_study_compiles_one_chunk_shape():
 
 
 def test_a_different_seed_gives_different_runs(setup, reference):
-    other = mc.simulate(setup, CFG, 120, seed=4, run_range=(100, 120))
-    assert not np.array_equal(other.final["euler"], reference.final["euler"][100:])
+    other = mc.simulate(setup, CFG, 120, seed=4, execution=mc.Execution(1000))
+    assert not np.any(np.all(other.final["euler"] == reference.final["euler"], axis=-1))
 
 
 def test_summary_statistics_equal_direct_numpy(setup, reference):
@@ -98,11 +99,11 @@ def test_summary_statistics_equal_direct_numpy(setup, reference):
 
 def test_shared_and_per_run_covariance_give_the_same_statistics(setup):
     cfg_c = CFG._replace(filter=kf.FilterConfig(covariance="computed"))
-    a = mc.simulate(setup, CFG, 200, seed=1)
-    b = mc.simulate(setup, cfg_c, 200, seed=1)
+    a = mc.simulate(setup, CFG, 120, seed=1, execution=mc.Execution(1000))  # the reference's chunk program
+    b = mc.simulate(setup, cfg_c, 120, seed=1, execution=mc.Execution(1000))
     sa, _, _ = statistics.sigma_ci(a.final["euler"])
     sb, _, _ = statistics.sigma_ci(b.final["euler"])
-    # same keys, same noise: far closer than the Monte Carlo error (+-10 % at N = 200)
+    # same keys, same noise: far closer than the Monte Carlo error (+-13 % at N = 120)
     np.testing.assert_allclose(sa / sb, 1.0, atol=0.05)
     np.testing.assert_allclose(statistics.summarize(a).filter_sigma[-1, :3] / statistics.summarize(b).filter_sigma[-1, :3], 1.0, atol=0.05)
 
