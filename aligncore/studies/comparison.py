@@ -20,18 +20,8 @@ PAPER_TABLE_2 = {  # measured standard deviations, arcsec (the paper's Table 2)
 }
 #: Measurements behind each figure of the paper's Table 2.
 PAPER_TABLE_2_SAMPLES = 10
-
-
-def sigma_interval_of(sigma: float, n: int) -> tuple:
-    """The 95 % chi-square interval of a standard deviation ``sigma`` estimated from ``n`` samples (ddof=1).
-
-    Example:
-        >>> [round(x, 2) for x in sigma_interval_of(12.83, PAPER_TABLE_2_SAMPLES)]  # three-position yaw, Table 2
-        [8.82, 23.42]
-    """
-    k = n - 1
-    z = statistics.Z975
-    return sigma * math.sqrt(k / statistics.chi2_quantile(k, z)), sigma * math.sqrt(k / statistics.chi2_quantile(k, -z))
+#: The 95 % interval of a sigma from n samples (the Table 2 intervals); defined in :mod:`.statistics`.
+sigma_interval_of = statistics.sigma_interval_of
 
 
 class StudyResult(NamedTuple):

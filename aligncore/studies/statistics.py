@@ -286,6 +286,17 @@ def chi2_quantile(k, z):
     return 0.5 * (lo + hi)
 
 
+def sigma_interval_of(sigma, n: int) -> tuple:
+    """The 95 % chi-square interval (lo, hi) of a standard deviation ``sigma`` estimated from ``n`` >= 2 samples (ddof=1).
+
+    Example:
+        >>> [round(x, 2) for x in sigma_interval_of(12.83, 10)]  # three-position yaw of the paper's Table 2
+        [8.82, 23.42]
+    """
+    k = n - 1
+    return sigma * math.sqrt(k / chi2_quantile(k, Z975)), sigma * math.sqrt(k / chi2_quantile(k, -Z975))
+
+
 def sigma_ci(values, axis=0):
     """(std, lo, hi): sample sigma (ddof=1) with its 95 % chi-square confidence interval."""
     x = np.asarray(values)
@@ -294,8 +305,7 @@ def sigma_ci(values, axis=0):
         nan = np.full_like(np.mean(x, axis=axis), np.nan)
         return nan, nan, nan
     s = np.std(x, axis=axis, ddof=1)
-    k = n - 1
-    return s, s * math.sqrt(k / chi2_quantile(k, Z975)), s * math.sqrt(k / chi2_quantile(k, -Z975))
+    return (s, *sigma_interval_of(s, n))
 
 
 def rms_ci(values, axis=0):
