@@ -10,7 +10,9 @@ iterate is kept.
 * ``"non-finite objective at iteration k"``: iterate k's objective was NaN or infinite; it is
   dropped and the best finite iterate is kept;
 * ``"interrupted"``: a KeyboardInterrupt arrived after the start was evaluated; the best
-  iterate so far is kept.
+  iterate so far is kept;
+* ``"converged"``: with ``tol_arcsec > 0``, the best objective improved by less than
+  ``tol_arcsec`` over the last :data:`PATIENCE` iterations.
 
 With ``on_failure="raise"`` the last two raise instead (:class:`DesignError`, or the
 KeyboardInterrupt itself).
@@ -34,6 +36,27 @@ METHODS = ("lbfgs", "adam")
 ON_FAILURE = ("stop", "raise")
 ITERATIONS_EXHAUSTED = "iterations exhausted"
 INTERRUPTED = "interrupted"
+CONVERGED = "converged"
+#: Iterations over which the best objective must improve by ``tol_arcsec`` to go on.
+PATIENCE = 3
+
+
+def converged(values, tol_arcsec: float) -> bool:
+    """Whether the best of ``values`` (the start first) improved by less than ``tol_arcsec`` over the last :data:`PATIENCE`.
+
+    Args:
+        values: the objectives so far, arcsec, iteration 0 first.
+        tol_arcsec: the tolerance, arcsec (0: never converged).
+
+    Example:
+        >>> converged([17.0, 14.5, 14.2, 14.1999, 14.1999, 14.1998], 1e-3)
+        True
+        >>> converged([17.0, 14.5, 14.2, 14.1999, 14.1999, 14.1998], 0.0)
+        False
+    """
+    if tol_arcsec <= 0 or len(values) <= PATIENCE:
+        return False
+    return min(values[:-PATIENCE]) - min(values) < tol_arcsec
 
 
 def non_finite_at(iteration: int) -> str:
@@ -136,7 +159,7 @@ def describe(t: parametrize.Template, p: parametrize.Params, it, value, elapsed)
                    np.asarray(parametrize.rotation_durations(t, ang)).round(3).tolist(), elapsed)
 
 
-def check_options(method, iterations, learning_rate, on_failure):
+def check_options(method, iterations, learning_rate, on_failure, tol_arcsec=0.0):
     """Validated optimiser options (ValueError naming the field and the value).
 
     Args:
@@ -144,9 +167,10 @@ def check_options(method, iterations, learning_rate, on_failure):
         iterations: whole number >= 1.
         learning_rate: adam's step size (> 0, finite).
         on_failure: ``"stop"`` or ``"raise"``.
+        tol_arcsec: the convergence tolerance, arcsec (>= 0; 0 runs every iteration).
 
     Returns:
-        ``(method, iterations, learning_rate, on_failure)``, the learning rate as a float.
+        ``(method, iterations, learning_rate, on_failure, tol_arcsec)``, the rate and tolerance as floats.
 
     Example:
         >>> check_options("adam", 0, 0.1, "stop")
@@ -158,12 +182,12 @@ def check_options(method, iterations, learning_rate, on_failure):
         raise ValueError(f"iterations: must be a whole number >= 1, got {iterations!r}")
     learning_rate = validate.positive("learning_rate", learning_rate)
     validate.one_of("on_failure", on_failure, ON_FAILURE)
-    return method, int(iterations), learning_rate, on_failure
+    return method, int(iterations), learning_rate, on_failure, validate.nonnegative("tol_arcsec", tol_arcsec)
 
 
 def minimize(objective: Callable, template: parametrize.Template, params0: parametrize.Params, *, method: str = "lbfgs",
              iterations: int = 40, learning_rate: float = 0.05, log: Callable[[Iterate], None] | None = None,
-             on_failure: str = "stop") -> Optimum:
+             on_failure: str = "stop", tol_arcsec: float = 0.0) -> Optimum:
     """Minimise ``objective(params)`` (arcsec) from ``params0``.
 
     method "adam": optax.adam on the unconstrained variables (every iterate feasible by the
@@ -180,6 +204,8 @@ def minimize(objective: Callable, template: parametrize.Template, params0: param
         on_failure: ``"stop"``: a non-finite objective or a KeyboardInterrupt stops the
             optimiser, which returns the best finite iterate so far and the stop reason;
             ``"raise"``: the former raises :class:`DesignError`, the latter propagates.
+        tol_arcsec: stop (``"converged"``) once the best objective improved by less than this
+            over the last :data:`PATIENCE` iterations, arcsec (0: run every iteration).
 
     Returns:
         An :class:`Optimum`: the best variables, the history and the stop reason.
@@ -198,7 +224,8 @@ def minimize(objective: Callable, template: parametrize.Template, params0: param
         >>> res.stop_reason, len(res.history), res.best.objective_arcsec < 1e-6
         ('iterations exhausted', 4, True)
     """
-    method, iterations, learning_rate, on_failure = check_options(method, iterations, learning_rate, on_failure)
+    method, iterations, learning_rate, on_failure, tol_arcsec = check_options(method, iterations, learning_rate, on_failure,
+                                                                              tol_arcsec)
     params0 = _strongly_typed(params0)
     value_and_grad = jax.jit(jax.value_and_grad(objective))
     opt = optax.adam(learning_rate) if method == "adam" else optax.lbfgs()
@@ -244,6 +271,9 @@ def minimize(objective: Callable, template: parametrize.Template, params0: param
                 best_p, best_v = p, v
             if log:
                 log(it)
+            if converged([h.objective_arcsec for h in history], tol_arcsec):
+                reason = CONVERGED
+                break
     except KeyboardInterrupt:
         if on_failure == "raise":
             raise
@@ -274,7 +304,7 @@ def _row(tree, k):
 
 def minimize_starts(objective: Callable, template: parametrize.Template, starts: parametrize.Params, *, method: str = "lbfgs",
                     iterations: int = 40, learning_rate: float = 0.05, log: Callable[[int, Iterate], None] | None = None,
-                    on_failure: str = "stop", n_devices: int = 1) -> tuple:
+                    on_failure: str = "stop", n_devices: int = 1, tol_arcsec: float = 0.0) -> tuple:
     """Minimise ``objective(params)`` (arcsec) from K starts at once: one vmapped optimiser, sharded over devices.
 
     The same optimiser as :func:`minimize`, its steps vmapped over the starts (the leading axis
@@ -293,6 +323,8 @@ def minimize_starts(objective: Callable, template: parametrize.Template, starts:
         on_failure: ``"stop"`` or ``"raise"`` (as in :func:`minimize`, per start).
         log: called as ``log(k, iterate)`` with each finite :class:`Iterate` of start k.
         n_devices: local devices the starts are sharded over (K is padded to a multiple).
+        tol_arcsec: a start whose best objective improved by less than this over the last
+            :data:`PATIENCE` iterations is frozen as ``"converged"``, arcsec (0: never).
 
     Returns:
         One :class:`Optimum` per start, in order.
@@ -310,7 +342,8 @@ def minimize_starts(objective: Callable, template: parametrize.Template, starts:
         >>> [r.best.objective_arcsec < 1e-6 for r in res]
         [True, True]
     """
-    method, iterations, learning_rate, on_failure = check_options(method, iterations, learning_rate, on_failure)
+    method, iterations, learning_rate, on_failure, tol_arcsec = check_options(method, iterations, learning_rate, on_failure,
+                                                                              tol_arcsec)
     if isinstance(n_devices, bool) or not isinstance(n_devices, int) or not 1 <= n_devices <= len(jax.local_devices()):
         raise ValueError(f"devices: must be between 1 and {len(jax.local_devices())}, got {n_devices!r}")
     k = int(np.shape(jax.tree.leaves(starts)[0])[0])
@@ -365,6 +398,9 @@ def minimize_starts(objective: Callable, template: parametrize.Template, starts:
                     best_p[j], best_v[j] = _row(p, j), v[j]
                 if log:
                     log(int(j), it)
+                if converged([h.objective_arcsec for h in history[j]], tol_arcsec):
+                    reasons[j] = CONVERGED
+                    active[j] = False
             if not active[:k].any():
                 break
     except KeyboardInterrupt:

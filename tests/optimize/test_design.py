@@ -42,6 +42,19 @@ def test_every_iteration_run_is_reported_as_iterations_exhausted():
     assert res.best.iteration == 4 and float(res.params.angle_raw[0]) == pytest.approx(1.95, abs=0.05)
 
 
+def test_a_tolerance_stops_once_the_best_improves_by_less_over_the_patience():
+    res = design.minimize(_toy(), TOY, P0, method="lbfgs", iterations=60, tol_arcsec=1e-6)
+    v = [h.objective_arcsec for h in res.history]
+    assert res.stop_reason == design.CONVERGED == "converged" and len(v) < 61
+    assert min(v[:-design.PATIENCE]) - min(v) < 1e-6 and not design.converged(v[:-1], 1e-6)
+    assert design.minimize(_toy(), TOY, P0, method="lbfgs", iterations=6).stop_reason == design.ITERATIONS_EXHAUSTED
+    (a, b) = design.minimize_starts(_toy(), TOY, pz.Params(jnp.zeros((2, 2)), jnp.asarray([[1.0], [-2.0]])), iterations=60,
+                                    tol_arcsec=1e-6)
+    assert a.stop_reason == b.stop_reason == design.CONVERGED and a.best.objective_arcsec < 1e-6 > b.best.objective_arcsec
+    with pytest.raises(ValueError, match="tol_arcsec: must be >= 0, got -1"):
+        design.minimize(_toy(), TOY, P0, tol_arcsec=-1.0)
+
+
 def test_a_non_finite_objective_stops_and_keeps_the_best_finite_iterate():
     res = _adam(_toy(nan_above=1.25), iterations=6)
     assert res.stop_reason == "non-finite objective at iteration 3" == design.non_finite_at(3)
