@@ -160,21 +160,30 @@ def params_objective(problem: Problem, of_sigma: Callable) -> Callable:
     return lambda p: of_sigma(filter_sigma(problem, p))
 
 
-def scheme_objective(problem: Problem, s: scheme_mod.Scheme, of_sigma: Callable) -> float:
+def scheme_objective(problem: Problem, s: scheme_mod.Scheme, of_sigma: Callable, time_s: float | None = None) -> float:
     """``of_sigma`` of the filter's sigma of any scheme ``s`` (e.g. a preset) in the problem's setup.
 
     This is the score the design's objective gives the scheme.
 
     Args:
         problem: the :class:`Problem` (its setup and config; its template is not used).
-        s: the scheme, lasting ``problem.cfg.time_s``.
+        s: the scheme, lasting ``problem.cfg.time_s`` (or ``time_s``).
         of_sigma: a function ``sigma (R, n) SI -> arcsec``.
+        time_s: score the records up to this time only, s (on the record grid, at most
+            ``problem.cfg.time_s``; default: all). The filter is causal, so the records up to
+            ``time_s`` of a longer run of a scheme that ends at ``time_s`` are those of a run of
+            ``time_s``, bit for bit: runs of one length serve schemes of many lengths.
 
     Returns:
         The objective, arcsec.
     """
     su = problem.setup._replace(truth=problem.setup.truth._replace(profile=scheme_mod.run_profile(s)))
     sig = kf.nominal_covariance(su, problem.cfg, substeps=1).sigma  # as filter_sigma evaluates it
+    if time_s is not None:
+        n = time_s * problem.cfg.record_hz
+        if abs(n - round(n)) > 1e-9 or not 1 <= round(n) <= sig.shape[0]:
+            raise ValueError(f"time_s: must be a whole number of records within the run's {problem.cfg.time_s:g} s, got {time_s!r}")
+        sig = sig[: int(round(n))]
     return float(of_sigma(sig))
 
 
