@@ -8,6 +8,9 @@ The public API, re-exported here (``import optimize``; ``optimize.optimize_schem
 * :class:`Problem`: what an objective needs besides the variables (:mod:`optimize.objectives`).
 * :class:`Iterate`, :class:`Optimum`, :func:`minimize` and :class:`DesignError`: the optimiser
   and its failure policy (:mod:`optimize.design`).
+* :func:`sweep_time` and :func:`shortest_time`: a design per alignment time beside the presets
+  (a :class:`Front`), and the shortest alignment for a target sigma (a :class:`Target`)
+  (:mod:`optimize.front`).
 
 Example:
     >>> import optimize
@@ -21,6 +24,7 @@ from .api import Design as Design
 from .api import StartResult as StartResult
 from .api import drawn_starts as drawn_starts
 from .api import optimize_scheme as optimize_scheme
+from .design import CONVERGED as CONVERGED
 from .design import INTERRUPTED as INTERRUPTED
 from .design import ITERATIONS_EXHAUSTED as ITERATIONS_EXHAUSTED
 from .design import DesignError as DesignError
@@ -29,6 +33,12 @@ from .design import Optimum as Optimum
 from .design import minimize as minimize
 from .design import minimize_starts as minimize_starts
 from .design import non_finite_at as non_finite_at
+from .front import Front as Front
+from .front import FrontPoint as FrontPoint
+from .front import Target as Target
+from .front import parse_times as parse_times
+from .front import shortest_time as shortest_time
+from .front import sweep_time as sweep_time
 from .objectives import Problem as Problem
 from .objectives import anytime as anytime
 from .objectives import anytime_of_sigma as anytime_of_sigma
@@ -46,7 +56,14 @@ from .parametrize import rotation_durations as rotation_durations
 from .parametrize import to_scheme as to_scheme
 
 __all__ = [
+    "CONVERGED",
     "FILES",
+    "Front",
+    "FrontPoint",
+    "Target",
+    "parse_times",
+    "shortest_time",
+    "sweep_time",
     "INTERRUPTED",
     "ITERATIONS_EXHAUSTED",
     "PRESETS",

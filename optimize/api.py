@@ -272,7 +272,7 @@ def optimize_scheme(start=None, *, positions: int | None = None, axes=None, obje
                     filter: kf.FilterConfig = kf.THIRTEEN_STATE, velocity_noise_mps: float = kf.DEFAULT_VELOCITY_NOISE_MPS,
                     initial_velocity_sigma_mps: float = kf.DEFAULT_INITIAL_VELOCITY_SIGMA_MPS, name: str = "optimized",
                     on_failure: str = "stop", log: Callable[[design.Iterate], None] | None = None, starts: int = 1,
-                    starts_seed: int = 0, n_devices: int = 1) -> Design:
+                    starts_seed: int = 0, n_devices: int = 1, tol_arcsec: float = 0.0) -> Design:
     """Design an alignment scheme by the gradient of the filter's azimuth covariance.
 
     The variables (:mod:`optimize.parametrize`) are the dwells' shares of the free time and the
@@ -299,7 +299,9 @@ def optimize_scheme(start=None, *, positions: int | None = None, axes=None, obje
         min_dwell_s: the shortest dwell, s.
         method: ``"lbfgs"`` (optax L-BFGS with a zoom line search) or ``"adam"``.
         learning_rate: adam's step size (unused by lbfgs).
-        iterations: the number of optimiser steps (>= 1).
+        iterations: the most optimiser steps (>= 1).
+        tol_arcsec: stop early (``"converged"``) once the best objective improved by less than
+            this over the last :data:`~optimize.design.PATIENCE` iterations, arcsec (0: never).
         imu: the IMU: a preset name (``"paper"``, ``"ideal"``), an IMU TOML path or an
             :class:`~aligncore.physics.sensor_errors.ImuSpec`; the filter believes it.
         site: an :class:`~aligncore.physics.earth.Site` or ``(latitude deg, longitude deg,
@@ -340,7 +342,8 @@ def optimize_scheme(start=None, *, positions: int | None = None, axes=None, obje
         >>> sorted(d.presets_objective_arcsec), d.healthy
         (['rotation', 'three-position', 'two-position'], True)
     """
-    method, iterations, learning_rate, on_failure = design.check_options(method, iterations, learning_rate, on_failure)
+    method, iterations, learning_rate, on_failure, tol_arcsec = design.check_options(method, iterations, learning_rate, on_failure,
+                                                                                     tol_arcsec)
     if log is not None and not callable(log):
         raise ValueError(f"log: expected a function of an Iterate or None, got {log!r}")
     if not isinstance(filter, kf.FilterConfig):
@@ -380,15 +383,16 @@ def optimize_scheme(start=None, *, positions: int | None = None, axes=None, obje
     results = ()
     if starts == 1:
         res = design.minimize(fn, t, p0, method=method, iterations=iterations, learning_rate=learning_rate, log=log,
-                              on_failure=on_failure)
+                              on_failure=on_failure, tol_arcsec=tol_arcsec)
     else:
         distributed.check_same({
             "start": repr(p0), "template": repr(t), "imu": imu_files.spec_to_dict(spec), "site": site_deg_m, "run_config": repr(cfg),
             "tuning": repr(tuning), "objective": objective_name, "level_weight": level_weight, "t_min_s": t_min_s,
             "anytime_mode": anytime_mode, "method": method, "iterations": iterations, "learning_rate": learning_rate,
-            "starts": int(starts), "starts_seed": starts_seed, "devices": n_devices})
+            "tol_arcsec": tol_arcsec, "starts": int(starts), "starts_seed": starts_seed, "devices": n_devices})
         each = _minimize_shared(fn, t, drawn_starts(t, p0, int(starts), starts_seed), log, method=method, iterations=iterations,
-                                learning_rate=learning_rate, on_failure=on_failure, n_devices=n_devices)
+                                learning_rate=learning_rate, on_failure=on_failure, n_devices=n_devices,
+                                tol_arcsec=tol_arcsec)
         results = tuple(StartResult(j, r.history[0], r.best, r.stop_reason, len(r.history) - 1) for j, r in enumerate(each))
         res = min(each, key=lambda r: r.best.objective_arcsec)
     best_scheme = parametrize.to_scheme(t, res.params, name)
@@ -405,7 +409,7 @@ def optimize_scheme(start=None, *, positions: int | None = None, axes=None, obje
         raise design.DesignError(f"covariance: the filter covariance of the designed scheme is unhealthy ({health})",
                                  "unhealthy covariance", res.history)
     noise_limit = closed_forms.noise_limit_arcsec(spec, site, t.total_s)
-    settings = {"imu": imu_name, "method": method, "iterations": iterations, "objective": objective_name,
+    settings = {"imu": imu_name, "method": method, "iterations": iterations, "tol_arcsec": tol_arcsec, "objective": objective_name,
                 "level_weight": level_weight, "t_min_s": t_min_s, "anytime_mode": anytime_mode,
                 "noise_limit_arcsec": noise_limit, "filter_states": kf.state_names(filter), "site_deg_m": site_deg_m,
                 "covariance_health": health, "starts": int(starts), "starts_seed": starts_seed}

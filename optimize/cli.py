@@ -10,7 +10,7 @@ import sys
 import aligncore.cli as aligncore_cli
 from aligncore.cli import args as core_cli
 
-from . import api, design, objectives
+from . import api, design, front, objectives
 
 #: The defaults of :func:`optimize.optimize_scheme`'s keywords: the CLI keeps no copy of them.
 _API_DEFAULTS = {k: p.default for k, p in inspect.signature(api.optimize_scheme).parameters.items()}
@@ -30,8 +30,51 @@ def _log_start(k, it):
           f"angles {it.angles_deg} deg", file=sys.stderr, flush=True)
 
 
+def _log_time(time_s, it):
+    print(f"  {time_s:6g} s iter {it.iteration:3d}: {it.objective_arcsec:8.3f} arcsec  dwells {it.dwells_s} s  angles {it.angles_deg} deg",
+          file=sys.stderr, flush=True)
+
+
+def _sweep_options(args) -> dict:
+    """The options :func:`optimize.front.sweep_time` and :func:`~optimize.front.shortest_time` share, refused where they do not apply."""
+    from aligncore.studies import montecarlo as mc
+
+    mode = "--sweep-time" if args.sweep_time is not None else "--target-arcsec"
+    for flag, given in (("--total-time", args.total_time is not None), ("--starts", args.starts != str(_default("starts"))),
+                        ("--objective", args.objective != "final")):
+        if given:
+            raise ValueError(f"{flag.lstrip('-').replace('-', '_')}: not with {mode} (it designs one start per time for the final sigma)")
+    start = args.start if args.start is not None or args.positions is not None or args.axes is not None else "three-position"
+    positions = None if args.positions is None else core_cli.positive_int("positions", args.positions)
+    return dict(start=start, positions=positions, axes=args.axes, level_weight=args.level_weight, rate_limit_dps=args.rate_limit,
+                min_dwell_s=args.min_dwell, method=args.method, learning_rate=args.learning_rate,
+                iterations=core_cli.positive_int("iterations", args.iterations) if args.iterations is not None else front.DEFAULT_ITERATIONS,
+                tol_arcsec=front.DEFAULT_TOL_ARCSEC if args.tol is None else args.tol, imu=args.imu, site=(args.lat, args.lon, args.height),
+                filter=core_cli.filter_config(args, "nominal"), check_runs=int(args.check_runs), check_seed=args.check_seed,
+                execution=mc.Execution(None, core_cli.n_devices(args.devices)),
+                log=_log_time if core_cli.is_writer() else None, **core_cli.tuning_options(args))
+
+
+def cmd_front(args, out):
+    """``--sweep-time`` / ``--target-arcsec``: one call of :func:`optimize.front.sweep_time` or :func:`~optimize.front.shortest_time`."""
+    opts = _sweep_options(args)
+    if args.sweep_time is not None:
+        result = front.sweep_time(args.sweep_time, **opts)
+    else:
+        result = front.shortest_time(args.target_arcsec, resolution_s=args.resolution, max_time_s=args.max_time, **opts)
+    if not core_cli.is_writer():
+        return 0
+    written = result.save(out)
+    print(result.table(), end="")
+    print(f"wrote {', '.join(written)} to {out}")
+    return 0
+
+
 def cmd_optimize(args):
     """Design a scheme by the gradient of its azimuth covariance (:func:`optimize.optimize_scheme`).
+
+    With ``--sweep-time`` a scheme per alignment time (:func:`optimize.front.sweep_time`), with
+    ``--target-arcsec`` the shortest alignment for a target sigma (:func:`optimize.front.shortest_time`).
 
     Args:
         args: the parsed options of :func:`add_command`.
@@ -43,10 +86,16 @@ def cmd_optimize(args):
     from aligncore.studies import outputs
 
     out = outputs.check_out_dir(args.out)
-    iters = core_cli.positive_int("iterations", args.iterations)
+    interrupted = f"aligncore optimize: interrupted; nothing written, earlier files in {out} are untouched"
+    if args.sweep_time is not None or args.target_arcsec is not None:
+        try:
+            return cmd_front(args, out)
+        except KeyboardInterrupt:
+            print(interrupted, file=sys.stderr)
+            return 130
+    iters = core_cli.positive_int("iterations", str(_default("iterations")) if args.iterations is None else args.iterations)
     positions = None if args.positions is None else core_cli.positive_int("positions", args.positions)
     starts = core_cli.positive_int("starts", args.starts)
-    interrupted = f"aligncore optimize: interrupted; nothing written, earlier files in {out} are untouched"
     try:
         d = api.optimize_scheme(
             args.start, positions=positions, axes=args.axes, objective=args.objective, t_min_s=args.t_min,
@@ -55,7 +104,8 @@ def cmd_optimize(args):
             iterations=iters, imu=args.imu, site=(args.lat, args.lon, args.height), filter=core_cli.filter_config(args, "nominal"),
             name=args.name, on_failure="stop", log=None if not core_cli.is_writer() else _log if starts == 1 else _log_start,
             starts=starts, starts_seed=args.starts_seed,
-            n_devices=core_cli.n_devices(args.devices), **core_cli.tuning_options(args))
+            n_devices=core_cli.n_devices(args.devices), tol_arcsec=_default("tol_arcsec") if args.tol is None else args.tol,
+            **core_cli.tuning_options(args))
         if d.stop_reason == design.INTERRUPTED:
             print(interrupted, file=sys.stderr)
             return 130
@@ -100,7 +150,25 @@ def add_command(sub):
     o.add_argument("--min-dwell", type=float, default=_default("min_dwell_s"), help="s")
     o.add_argument("--method", default=_default("method"), choices=design.METHODS)
     o.add_argument("--learning-rate", type=float, default=_default("learning_rate"), help="adam only")
-    o.add_argument("--iterations", default=str(_default("iterations")))
+    o.add_argument("--iterations", default=None,
+                   help=f"most optimiser steps (default {_default('iterations')}; {front.DEFAULT_ITERATIONS} per time with "
+                        "--sweep-time or --target-arcsec)")
+    o.add_argument("--tol", type=float, default=None,
+                   help="stop once the best objective improved by less than this over 3 iterations, arcsec (default "
+                        f"{_default('tol_arcsec'):g}: every iteration; {front.DEFAULT_TOL_ARCSEC:g} with --sweep-time or --target-arcsec)")
+    f = o.add_mutually_exclusive_group()
+    f.add_argument("--sweep-time", default=None, metavar="START:STOP:N",
+                   help="design a scheme for each of N alignment times (or T1,T2,...; s) and write front.json, front.txt "
+                        "and fig_front.png: the designed sigma, every preset at that time and the noise limit")
+    f.add_argument("--target-arcsec", type=float, default=None,
+                   help="find the shortest alignment whose designed scheme meets this final azimuth sigma, and how long "
+                        "each preset needs (target.json, target.txt, scheme.toml)")
+    o.add_argument("--check-runs", type=int, default=front.DEFAULT_CHECK_RUNS,
+                   help="with --sweep-time / --target-arcsec: Monte Carlo runs per scheme and time checking the designs "
+                        f"against the presets (0: none; default {front.DEFAULT_CHECK_RUNS})")
+    o.add_argument("--check-seed", type=int, default=0, help="seed of the check's Monte Carlo")
+    o.add_argument("--resolution", type=float, default=5.0, help="--target-arcsec: the time grid of the search, s")
+    o.add_argument("--max-time", type=float, default=3600.0, help="--target-arcsec: the longest alignment considered, s")
     o.add_argument("--starts", default=str(_default("starts")),
                    help="starts optimised together as one vmapped batch: the given one and drawn ones (random turn signs "
                         "and dwells); the best is the design, every start is reported (default 1); with --distributed "

@@ -1,0 +1,237 @@
+"""optimize.front: the time-accuracy front and the shortest alignment for a target sigma."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from aligncore import filter as kf
+from aligncore.io import imu_files
+from aligncore.physics import earth
+from aligncore.physics import scheme as scheme_mod
+from aligncore.studies import closed_forms, statistics
+from optimize import api, front, objectives
+from optimize import cli as opt_cli
+from optimize import parametrize as pz
+
+
+def test_parse_times_reads_both_forms_and_names_the_field_of_bad_ones():
+    assert front.parse_times("120:900:3") == (120.0, 510.0, 900.0)
+    assert front.parse_times("120:200:3") == (120.0, 160.0, 200.0)
+    assert front.parse_times("300, 600") == (300.0, 600.0)
+    assert front.parse_times([60, 120.5]) == (60.0, 120.5)
+    for bad in ("120:900", "120:900:1", "900:120:4", "a:b:3", "120,x", "", 600):
+        with pytest.raises(ValueError, match="sweep_time"):
+            front.parse_times(bad)
+    with pytest.raises(ValueError, match=r"sweep_time\[1\]: must be > 0, got -5"):
+        front.parse_times("60,-5")
+    with pytest.raises(ValueError, match="sweep_time: the times must increase"):
+        front.parse_times("60,60")
+
+
+def test_shortest_on_grid_is_the_first_grid_time_that_meets_in_logarithmic_calls():
+    for threshold in np.linspace(300.0, 900.0, 97):
+        calls = []
+        got = front.shortest_on_grid(lambda t: calls.append(t) or t >= threshold, 300.0, 900.0, 5.0)
+        grid = np.arange(300.0, 900.0 + 1e-9, 5.0)
+        assert got == grid[grid >= threshold][0], threshold
+        assert len(calls) <= 1 + math.ceil(math.log2(len(grid))), (threshold, len(calls))
+    assert front.shortest_on_grid(lambda t: t >= 0.0, 300.0, 900.0, 5.0) == 300.0
+    assert front.shortest_on_grid(lambda t: t >= 897.0, 300.0, 897.0, 5.0) == 897.0  # hi off the grid
+
+
+def test_noise_limit_time_inverts_the_closed_form():
+    spec, site = imu_files.resolve("paper"), earth.site()
+    for target in (8.0, 13.04, 25.0, 60.0):
+        t = front.noise_limit_time_s(spec, site, target)
+        assert closed_forms.noise_limit_arcsec(spec, site, t) <= target < closed_forms.noise_limit_arcsec(spec, site, t - 0.02)
+
+
+def test_the_records_of_a_longer_run_score_a_shorter_scheme_bit_for_bit():
+    spec = imu_files.resolve("paper")
+    s = scheme_mod.preset("three-position", 60.0)
+    of = objectives.sigma_objective("final", level_weight=2.0)
+    prob = lambda T: objectives.Problem(None, kf.make_setup(s, spec), kf.RunConfig(time_s=T))  # noqa: E731
+    own = objectives.scheme_objective(prob(60.0), s, of)
+    assert objectives.scheme_objective(prob(120.0), s, of, time_s=60.0) == own
+    assert objectives.scheme_objective(prob(60.0), s, of, time_s=60.0) == own
+    assert objectives.scheme_objective(prob(120.0), s, of) != own  # the filter goes on aligning after the scheme
+    for bad in (0.5, 121.0, 60.25):
+        with pytest.raises(ValueError, match="time_s: must be a whole number of records within the run's 120 s"):
+            objectives.scheme_objective(prob(120.0), s, of, time_s=bad)
+
+
+@pytest.fixture
+def no_design(monkeypatch):
+    def refuse(*a, **k):
+        raise AssertionError("a design ran before the options were refused")
+
+    monkeypatch.setattr(api, "optimize_scheme", refuse)
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    (dict(times_s="30,120"), r"sweep_time\[0\] = 30 s: alignment_time_s: must be > 40, got 30"),
+    (dict(times_s="120,200", min_dwell_s=60.0), r"sweep_time\[0\] = 120 s: total_time_s: 120 s cannot hold 3 dwells of 60 s"),
+    (dict(times_s="120", check_runs=1), "check_runs: must be 0 .* or a whole number >= 2, got 1"),
+    (dict(times_s="120", warm_start="yes"), "warm_start: expected True or False, got 'yes'"),
+    (dict(times_s="120", imu=3), "imu: expected a preset name"),
+    (dict(times_s="120", site=(90.0, 0.0, 0.0)), "latitude"),
+    (dict(times_s="120", check_seed=-1), "check_seed"),
+])
+def test_the_sweep_refuses_bad_input_before_any_design(no_design, kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        front.sweep_time(**kwargs)
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    (dict(target_arcsec=-1.0), "target_arcsec: must be > 0, got -1"),
+    (dict(target_arcsec=float("nan")), "target_arcsec"),
+    (dict(target_arcsec=5.0, max_time_s=600.0), r"target_arcsec: 5 arcsec is below the noise limit .* max_time_s = 600 s \(13.04"),
+    (dict(target_arcsec=20.0, resolution_s=0.0), "resolution_s: must be > 0"),
+])
+def test_the_target_search_refuses_bad_input_before_any_design(no_design, kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        front.shortest_time(**kwargs)
+
+
+@pytest.fixture
+def fake_designs(monkeypatch, designed):
+    """optimize_scheme replaced by one that records its start and returns ``designed`` at the asked time."""
+    calls = []
+
+    def fake(start=None, **kw):
+        calls.append((start, kw))
+        T = kw["total_time_s"]
+        return designed._replace(template=designed.template._replace(total_s=T), scheme=pz.to_scheme(
+            pz.check_template(designed.template._replace(total_s=T)), designed.params))
+
+    monkeypatch.setattr(api, "optimize_scheme", fake)
+    return calls
+
+
+def test_the_sweep_warm_starts_each_time_from_the_design_before_and_writes_one_set(fake_designs, designed, tmp_path):
+    f = front.sweep_time("120,180,240", check_runs=0, tol_arcsec=0.01, iterations=3)
+    assert f.times_s == (120.0, 180.0, 240.0)
+    starts = [c[0] for c in fake_designs]
+    assert starts[0] == "three-position"
+    for (start, kw), T in zip(fake_designs[1:], (180.0, 240.0)):
+        assert kw["total_time_s"] == T and kw["tol_arcsec"] == 0.01 and kw["iterations"] == 3
+        t = designed.template._replace(total_s=T)
+        got = pz.from_scheme(t, start)  # the design's dwell shares of the free time and its turn angles, at T
+        np.testing.assert_allclose(pz.dwells(t, got), pz.dwells(t, designed.params), rtol=1e-9)
+        np.testing.assert_allclose(pz.angles(t, got), pz.angles(designed.template, designed.params), rtol=1e-12)
+    doc = json.loads(f.render()["front.json"])
+    assert [p["time_s"] for p in doc["points"]] == [120.0, 180.0, 240.0] and doc["settings"]["warm_start"] is True
+    assert doc["points"][0]["presets_arcsec"] == designed.presets_objective_arcsec and doc["points"][0]["check_yaw_arcsec"] == {}
+    lines = f.table().splitlines()
+    assert lines[0].split()[:3] == ["time", "s", "optimized"] and len(lines) == 4 and "MC" not in lines[0]
+    assert lines[1].split()[1] == f"{designed.best_objective_arcsec:.2f}"
+    written = f.save(tmp_path / "front")
+    assert written == [*front.FRONT_FILES, "manifest.json"]
+    assert (tmp_path / "front" / "front.txt").read_text() == f.table()
+    cold = front.sweep_time("120,180", check_runs=0, warm_start=False)
+    assert all(p.design.scheme.name for p in cold.points) and [c[0] for c in fake_designs[-2:]] == ["three-position"] * 2
+
+
+def test_the_paired_comparison_resolves_what_two_intervals_cannot():
+    rng = np.random.default_rng(1)
+    common = rng.normal(0.0, 1e-4, 2000)
+    ours, theirs = 0.97 * common + rng.normal(0.0, 1e-6, 2000), common  # 3 % better in every run
+    c = front.paired_comparison(ours, theirs)
+    assert c["ms_diff_ci95"][1] < 0 and c["rms_ratio"] == pytest.approx(0.97, abs=2e-3)
+    lo_o, hi_o = statistics.sigma_interval_of(np.std(ours, ddof=1), 2000)
+    lo_t, hi_t = statistics.sigma_interval_of(np.std(theirs, ddof=1), 2000)
+    assert hi_o > lo_t  # the separate 95 % intervals overlap
+    same = front.paired_comparison(common, common[::-1])
+    assert same["ms_diff_ci95"][0] < 0 < same["ms_diff_ci95"][1]
+
+
+def test_a_point_says_where_the_monte_carlo_separates_the_schemes(designed):
+    check = {"optimized": {"rms": 10.0}, "two-position": {"paired": {"ms_diff_ci95": [-30.0, -10.0]}},
+             "rotation": {"paired": {"ms_diff_ci95": [-3.0, 2.0]}}, "three-position": {"paired": {"ms_diff_ci95": [1.0, 4.0]}}}
+    p = front.FrontPoint(120.0, designed, check, 2000)
+    assert p.beats_presets_by_mc == {"two-position": True, "rotation": None, "three-position": False}
+    assert front.FrontPoint(120.0, designed, {}, 0).beats_presets_by_mc == {}
+    assert p.gap_to_noise_limit_pct == pytest.approx(100 * (designed.best_objective_arcsec / designed.noise_limit_arcsec - 1))
+
+
+def test_the_command_sweeps_and_targets_through_the_api(monkeypatch, tmp_path, capsys):
+    seen = {}
+
+    class Done:
+        def save(self, out):
+            return ["front.json", "manifest.json"]
+
+        def table(self):
+            return "the table\n"
+
+    def sweep(times, **kw):
+        seen["sweep"] = (times, kw)
+        return Done()
+
+    def target(x, **kw):
+        seen["target"] = (x, kw)
+        return Done()
+
+    monkeypatch.setattr(front, "sweep_time", sweep)
+    monkeypatch.setattr(front, "shortest_time", target)
+    out = str(tmp_path / "f")
+    assert opt_cli.main(["optimize", "--sweep-time", "120:900:4", "--check-runs", "0", "--out", out]) == 0
+    times, kw = seen["sweep"]
+    assert times == "120:900:4" and kw["check_runs"] == 0 and kw["start"] == "three-position"
+    assert kw["iterations"] == front.DEFAULT_ITERATIONS and kw["tol_arcsec"] == front.DEFAULT_TOL_ARCSEC
+    assert kw["site"] == (34.2, 108.9, 400.0) and kw["filter"].gyro_sf_axes == "z"
+    assert capsys.readouterr().out == f"the table\nwrote front.json, manifest.json to {out}\n"
+    assert opt_cli.main(["optimize", "--target-arcsec", "20", "--positions", "4", "--resolution", "10", "--max-time", "1200",
+                         "--iterations", "5", "--tol", "0.1", "--out", out]) == 0
+    x, kw = seen["target"]
+    assert (x, kw["start"], kw["positions"], kw["resolution_s"], kw["max_time_s"], kw["iterations"], kw["tol_arcsec"]) == (
+        20.0, None, 4, 10.0, 1200.0, 5, 0.1)
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--sweep-time", "120,240", "--total-time", "600"], "total_time: not with --sweep-time"),
+    (["--target-arcsec", "20", "--starts", "4"], "starts: not with --target-arcsec"),
+    (["--sweep-time", "120,240", "--objective", "anytime"], "objective: not with --sweep-time"),
+])
+def test_the_command_refuses_options_that_do_not_apply_to_a_sweep(no_design, argv, message, tmp_path, capsys):
+    assert opt_cli.main(["optimize", *argv, "--out", str(tmp_path / "o")]) == 2
+    assert message in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_every_designed_time_beats_every_preset_and_is_checked_by_monte_carlo(tmp_path):
+    f = front.sweep_time("120,180", check_runs=16)
+    for p in f.points:
+        assert p.optimized_arcsec <= min(p.design.presets_objective_arcsec.values())
+        assert set(p.check) == {"optimized", *p.design.presets_objective_arcsec}
+        assert all(c["rms_ci95"][0] < c["rms"] < c["rms_ci95"][1] for c in p.check.values())
+        assert set(p.beats_presets_by_mc) == set(p.design.presets_objective_arcsec)
+        # the ratio of RMS of the paired comparison is the ratio of the two RMS figures
+        for n in p.design.presets_objective_arcsec:
+            assert p.check[n]["paired"]["rms_ratio"] == pytest.approx(p.check["optimized"]["rms"] / p.check[n]["rms"], rel=1e-12)
+        assert p.design_s > 0 and p.check_s > 0 and p.design.stop_reason in ("converged", "iterations exhausted")
+    assert set(f.points[0].design.presets_objective_arcsec) == {"two-position", "rotation", "three-position"}
+    assert "MC optimized" in f.table().splitlines()[0]
+    assert f.points[1].design.history[0].objective_arcsec < f.points[1].design.presets_objective_arcsec["three-position"]
+    f.save(tmp_path)
+    assert json.loads((tmp_path / "front.json").read_text())["points"][1]["check_runs"] == 16
+
+
+@pytest.mark.slow
+def test_the_shortest_time_is_the_first_grid_time_whose_design_meets_the_target():
+    tg = front.shortest_time(40.0, resolution_s=20.0, check_runs=0)
+    assert tg.design.best_objective_arcsec <= 40.0 and tg.design.template.total_s == tg.time_s
+    assert all(v > 40.0 for t, v in tg.tried if t < tg.time_s) and (tg.time_s - 20.0) in dict(tg.tried)
+    assert tg.noise_limit_time_s <= tg.time_s <= min(t for t in tg.presets_time_s.values() if t is not None)
+    spec = imu_files.resolve("paper")
+    of = objectives.sigma_objective("final")
+    for name, t in tg.presets_time_s.items():
+        grid = 60.0 if name == "rotation" else 20.0
+
+        def sigma(T, name=name):
+            s = scheme_mod.preset(name, T)
+            return objectives.scheme_objective(objectives.Problem(None, kf.make_setup(s, spec), kf.RunConfig(time_s=T)), s, of)
+
+        assert sigma(t) <= 40.0 < sigma(t - grid), name
