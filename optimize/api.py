@@ -42,8 +42,8 @@ class Design(NamedTuple):
         params: its variables (:class:`~optimize.parametrize.Params`).
         template: the :class:`~optimize.parametrize.Template` of the variables.
         history: every finite iterate (:class:`~optimize.design.Iterate`), the start first.
-        stop_reason: why the optimiser stopped: ``"iterations exhausted"``, ``"non-finite
-            objective at iteration k"`` or ``"interrupted"``.
+        stop_reason: why the optimiser stopped: ``"iterations exhausted"``, ``"converged"``
+            (with ``tol_arcsec``), ``"non-finite objective at iteration k"`` or ``"interrupted"``.
         objective: the objective's name (``"final"``, ``"anytime"`` or a custom function's).
         presets_objective_arcsec: preset name -> its objective, arcsec, computed with the
             design's objective function (the presets that exist at the total time).
