@@ -121,14 +121,24 @@ class Design(NamedTuple):
         Returns:
             The names of the files written, manifest.json last.
         """
-        out = outputs.check_out_dir(out_dir)
-        files = self.render()
-        out.mkdir(parents=True, exist_ok=True)
-        with output_sets.locked(out, wait_s=outputs.SAVE_WAIT_S), output_sets.writing(out) as written:
-            for name, data in files.items():
-                atomic_write_bytes(out / name, data)
-                written.append(name)
-        return written
+        return save_set(out_dir, self.render)
+
+
+def save_set(out_dir, render: Callable[[], dict]) -> list:
+    """Write the files of ``render()`` (name -> bytes) into ``out_dir`` as one set: each atomically, ``manifest.json`` last.
+
+    ``out_dir`` is checked first, then every file is rendered, then they are written under the
+    folder's lock (:mod:`aligncore.io.output_sets`): a failure before the writing leaves the
+    folder as it was. Returns the names written, manifest.json last.
+    """
+    out = outputs.check_out_dir(out_dir)
+    files = render()
+    out.mkdir(parents=True, exist_ok=True)
+    with output_sets.locked(out, wait_s=outputs.SAVE_WAIT_S), output_sets.writing(out) as written:
+        for name, data in files.items():
+            atomic_write_bytes(out / name, data)
+            written.append(name)
+    return written
 
 
 class StartResult(NamedTuple):

@@ -22,11 +22,10 @@ import numpy as np
 import aligncore
 from aligncore import filter as kf
 from aligncore import units, validate
-from aligncore.io import imu_files, json_files, output_sets, scheme_files
-from aligncore.io.atomic import atomic_write_bytes
+from aligncore.io import imu_files, json_files, scheme_files
 from aligncore.physics import scheme as scheme_mod
 from aligncore.physics import sensor_errors
-from aligncore.studies import closed_forms, comparison, outputs, statistics
+from aligncore.studies import closed_forms, comparison, statistics
 from aligncore.studies import montecarlo as mc
 
 from . import api, objectives, parametrize, plots
@@ -222,17 +221,7 @@ class Front(NamedTuple):
         Every file is rendered before the first is written; earlier files stay as they were if
         rendering fails. Returns the names written.
         """
-        return _save(out_dir, self.render())
-
-
-def _save(out_dir, files: dict) -> list:
-    out = outputs.check_out_dir(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    with output_sets.locked(out, wait_s=outputs.SAVE_WAIT_S), output_sets.writing(out) as written:
-        for name, data in files.items():
-            atomic_write_bytes(out / name, data)
-            written.append(name)
-    return written
+        return api.save_set(out_dir, self.render)
 
 
 class _Context(NamedTuple):
@@ -270,12 +259,16 @@ def _context(imu, site, filter, rate_limit_dps, min_dwell_s, level_weight, metho
     return _Context(spec, site_obj, design_options, compare_options, settings)
 
 
-def _design_at(ctx: _Context, time_s, start, warm, log):
-    """The :class:`~optimize.api.Design` at ``time_s``: from ``start`` scaled to it, or warm-started from design ``warm``."""
+def _design_at(ctx: _Context, time_s, start, positions, axes, warm, log):
+    """The :class:`~optimize.api.Design` at ``time_s``: warm-started from design ``warm``, else from ``start`` scaled to it.
+
+    Without a start or a warm design, from ``positions`` equal dwells turning about ``axes``.
+    """
     if warm is not None:
         t = warm.template._replace(total_s=float(time_s))
-        start = parametrize.to_scheme(parametrize.check_template(t), warm.params, "warm start")
-    return api.optimize_scheme(start, total_time_s=float(time_s), log=log, on_failure="stop", **ctx.design_options)
+        start, positions, axes = parametrize.to_scheme(parametrize.check_template(t), warm.params, "warm start"), None, None
+    return api.optimize_scheme(start, positions=positions, axes=axes, total_time_s=float(time_s), log=log, on_failure="stop",
+                               **ctx.design_options)
 
 
 def paired_comparison(ours_rad, theirs_rad) -> dict:
@@ -405,11 +398,7 @@ def sweep_time(times_s, *, start="three-position", positions: int | None = None,
     for T in times:
         tlog = None if log is None else (lambda it, T=T: log(T, it))
         t0 = time.perf_counter()
-        if warm is None and start is None:
-            d = api.optimize_scheme(None, positions=positions, axes=axes, total_time_s=T, log=tlog, on_failure="stop",
-                                    **ctx.design_options)
-        else:
-            d = _design_at(ctx, T, start, warm, tlog)
+        d = _design_at(ctx, T, start, positions, axes, warm, tlog)
         t1 = time.perf_counter()
         check = _check(ctx, d, check_runs)
         points.append(FrontPoint(T, d, check, int(check_runs), t1 - t0, time.perf_counter() - t1))
@@ -520,7 +509,7 @@ class Target(NamedTuple):
 
     def save(self, out_dir) -> list:
         """Write target.json, target.txt and scheme.toml into ``out_dir`` as one set; returns the names written."""
-        return _save(out_dir, self.render())
+        return api.save_set(out_dir, self.render)
 
 
 def _preset_times(ctx: _Context, target_arcsec, max_time_s, step_s) -> dict:
@@ -633,11 +622,7 @@ def shortest_time(target_arcsec: float, *, start="three-position", positions: in
         if T not in designs:
             warm = designs[min(designs, key=lambda t: abs(t - T))] if designs else None
             tlog = None if log is None else (lambda it: log(T, it))
-            if warm is None and start is None:
-                designs[T] = api.optimize_scheme(None, positions=positions, axes=axes, total_time_s=T, log=tlog, on_failure="stop",
-                                                 **ctx.design_options)
-            else:
-                designs[T] = _design_at(ctx, T, start, warm, tlog)
+            designs[T] = _design_at(ctx, T, start, positions, axes, warm, tlog)
         return designs[T]
 
     meets = lambda T: design(T).best_objective_arcsec <= target_arcsec  # noqa: E731
