@@ -112,7 +112,9 @@ class FrontPoint(NamedTuple):
             the noise limit included).
         check: scheme name -> the Monte Carlo's final yaw figures, arcsec (``rms``,
             ``rms_ci95``, ``std``, ``std_ci95``, ``mean``, ``mean_ci95``; see
-            :func:`aligncore.studies.comparison.final_figures`); empty without a check.
+            :func:`aligncore.studies.comparison.final_figures`), each preset's with ``paired``,
+            the designed scheme against it run by run (:func:`paired_comparison`); empty
+            without a check.
         check_runs: the Monte Carlo's runs per scheme (0: no check).
         design_s: wall time of the design, s (compile included).
         check_s: wall time of the Monte Carlo check, s (compile included).
