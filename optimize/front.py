@@ -28,7 +28,7 @@ from aligncore.physics import sensor_errors
 from aligncore.studies import closed_forms, comparison, statistics
 from aligncore.studies import montecarlo as mc
 
-from . import api, objectives, parametrize, plots
+from . import api, design, objectives, parametrize, plots
 
 #: The files :meth:`Front.save` writes.
 FRONT_FILES = ("front.json", "front.txt", "fig_front.png")
@@ -269,8 +269,11 @@ def _design_at(ctx: _Context, time_s, start, positions, axes, warm, log):
     if warm is not None:
         t = warm.template._replace(total_s=float(time_s))
         start, positions, axes = parametrize.to_scheme(parametrize.check_template(t), warm.params, "warm start"), None, None
-    return api.optimize_scheme(start, positions=positions, axes=axes, total_time_s=float(time_s), log=log, on_failure="stop",
-                               **ctx.design_options)
+    d = api.optimize_scheme(start, positions=positions, axes=axes, total_time_s=float(time_s), log=log, on_failure="stop",
+                            **ctx.design_options)
+    if d.stop_reason == design.INTERRUPTED:  # a Ctrl-C ends the whole sweep or search, not one design
+        raise KeyboardInterrupt
+    return d
 
 
 def paired_comparison(ours_rad, theirs_rad) -> dict:
@@ -620,14 +623,14 @@ def shortest_time(target_arcsec: float, *, start="three-position", positions: in
     hi = max(min(met) if met else cap, floor_s)
     designs = {}
 
-    def design(T):
+    def designed_at(T):
         if T not in designs:
             warm = designs[min(designs, key=lambda t: abs(t - T))] if designs else None
             tlog = None if log is None else (lambda it: log(T, it))
             designs[T] = _design_at(ctx, T, start, positions, axes, warm, tlog)
         return designs[T]
 
-    meets = lambda T: design(T).best_objective_arcsec <= target_arcsec  # noqa: E731
+    meets = lambda T: designed_at(T).best_objective_arcsec <= target_arcsec  # noqa: E731
     while not meets(hi):
         if hi >= cap:
             raise ValueError(f"target_arcsec: no design within max_time_s = {max_time_s:g} s meets {target_arcsec:g} arcsec "

@@ -11,7 +11,7 @@ from aligncore.io import imu_files
 from aligncore.physics import earth
 from aligncore.physics import scheme as scheme_mod
 from aligncore.studies import closed_forms, statistics
-from optimize import api, front, objectives
+from optimize import api, design, front, objectives
 from optimize import cli as opt_cli
 from optimize import parametrize as pz
 
@@ -145,6 +145,22 @@ def test_the_paired_comparison_resolves_what_two_intervals_cannot():
     assert hi_o > lo_t  # the separate 95 % intervals overlap
     same = front.paired_comparison(common, common[::-1])
     assert same["ms_diff_ci95"][0] < 0 < same["ms_diff_ci95"][1]
+
+
+def test_a_ctrl_c_in_one_design_ends_the_sweep_and_writes_nothing(monkeypatch, designed, tmp_path, capsys):
+    calls = []
+
+    def interrupted(start=None, **kw):
+        calls.append(kw["total_time_s"])
+        return designed._replace(stop_reason=design.INTERRUPTED)
+
+    monkeypatch.setattr(api, "optimize_scheme", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        front.sweep_time("120,180", check_runs=0)
+    assert calls == [120.0]
+    out = tmp_path / "f"
+    assert opt_cli.main(["optimize", "--sweep-time", "120,180", "--check-runs", "0", "--out", str(out)]) == 130
+    assert "interrupted; nothing written" in capsys.readouterr().err and not out.exists()
 
 
 def test_a_point_says_where_the_monte_carlo_separates_the_schemes(designed):
