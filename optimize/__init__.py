@@ -45,7 +45,9 @@ from .objectives import anytime_of_sigma as anytime_of_sigma
 from .objectives import filter_sigma as filter_sigma
 from .objectives import final as final
 from .objectives import final_of_sigma as final_of_sigma
+from .objectives import robust_of_sigma as robust_of_sigma
 from .objectives import sigma_objective as sigma_objective
+from .objectives import stack_setups as stack_setups
 from .parametrize import Params as Params
 from .parametrize import Template as Template
 from .parametrize import angles as angles
@@ -92,4 +94,6 @@ __all__ = [
     "non_finite_at",
     "optimize_scheme",
     "sigma_objective",
+    "robust_of_sigma",
+    "stack_setups",
 ]

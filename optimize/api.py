@@ -20,7 +20,7 @@ from aligncore.io import imu_files, output_sets, scheme_files
 from aligncore.io.atomic import atomic_write_bytes
 from aligncore.physics import earth, sensor_errors
 from aligncore.physics import scheme as scheme_mod
-from aligncore.studies import closed_forms, consistency, distributed, outputs
+from aligncore.studies import closed_forms, consistency, distributed, outputs, statistics
 
 from . import design, objectives, parametrize, plots
 
@@ -221,6 +221,23 @@ def _site(site):
     return earth.check_alignment_latitude(s), deg_m
 
 
+def _latitude_sites(latitudes_deg, site_deg_m) -> list:
+    """The sites of a robust design's latitudes (the given site's longitude and height), or [] for None."""
+    if latitudes_deg is None:
+        return []
+    lats = np.atleast_1d(np.asarray(latitudes_deg, dtype=float)) if not isinstance(latitudes_deg, str) else None
+    if lats is None or lats.ndim != 1 or lats.size < 2:
+        raise ValueError(f"latitudes_deg: expected two or more latitudes, deg, got {latitudes_deg!r}")
+    out = []
+    for i, lat in enumerate(lats):
+        validate.number(f"latitudes_deg[{i}]", lat, lo=-90.0, hi=90.0)
+        try:
+            out.append(earth.check_alignment_latitude(earth.site(float(lat), site_deg_m[1], site_deg_m[2])))
+        except ValueError as e:
+            raise ValueError(f"latitudes_deg[{i}] = {lat:g}: {e}") from None
+    return out
+
+
 def _axes(axes, k):
     if axes is None:
         return ("z",) * (k - 1)
@@ -282,7 +299,8 @@ def optimize_scheme(start=None, *, positions: int | None = None, axes=None, obje
                     filter: kf.FilterConfig = kf.THIRTEEN_STATE, velocity_noise_mps: float = kf.DEFAULT_VELOCITY_NOISE_MPS,
                     initial_velocity_sigma_mps: float = kf.DEFAULT_INITIAL_VELOCITY_SIGMA_MPS, name: str = "optimized",
                     on_failure: str = "stop", log: Callable[[design.Iterate], None] | None = None, starts: int = 1,
-                    starts_seed: int = 0, n_devices: int = 1, tol_arcsec: float = 0.0) -> Design:
+                    starts_seed: int = 0, n_devices: int = 1, tol_arcsec: float = 0.0, latitudes_deg=None,
+                    robust: str = "max") -> Design:
     """Design an alignment scheme by the gradient of the filter's azimuth covariance.
 
     The variables (:mod:`optimize.parametrize`) are the dwells' shares of the free time and the
@@ -312,6 +330,12 @@ def optimize_scheme(start=None, *, positions: int | None = None, axes=None, obje
         iterations: the most optimiser steps (>= 1).
         tol_arcsec: stop early (``"converged"``) once the best objective improved by less than
             this over the last :data:`~optimize.design.PATIENCE` iterations, arcsec (0: never).
+        latitudes_deg: a robust design over these latitudes, deg (the site's longitude and
+            height): the objective of every latitude is evaluated in one vmapped pass and joined
+            by ``robust``; the presets and the noise limit are joined the same way. None: the
+            site alone.
+        robust: how the latitudes' objectives are joined: ``"max"`` (a smooth maximum) or
+            ``"mean"`` (their RMS) (:func:`~optimize.objectives.robust_of_sigma`).
         imu: the IMU: a preset name (``"paper"``, ``"ideal"``), an IMU TOML path or an
             :class:`~aligncore.physics.sensor_errors.ImuSpec`; the filter believes it.
         site: an :class:`~aligncore.physics.earth.Site` or ``(latitude deg, longitude deg,
@@ -382,12 +406,21 @@ def optimize_scheme(start=None, *, positions: int | None = None, axes=None, obje
     if not isinstance(spec, sensor_errors.ImuSpec):
         raise ValueError(f"imu: expected a preset name, a TOML path or an ImuSpec, got {imu!r}")
     site, site_deg_m = _site(site)
+    sites = _latitude_sites(latitudes_deg, site_deg_m)
+    validate.one_of("robust", robust, objectives.ROBUST_MODES)
     cfg = kf.RunConfig(filter=filter, time_s=t.total_s)
     kf.steps(cfg)
     objective_name, of_sigma = _objective(objective, cfg.record_hz, t.total_s, t_min_s, anytime_mode, level_weight)
     tuning = kf.make_tuning(spec, velocity_noise_mps=velocity_noise_mps, initial_velocity_sigma_mps=initial_velocity_sigma_mps)
-    base = kf.make_setup(parametrize.to_scheme(t, p0, "start"), spec, site=site, tuning=tuning)
-    prob = objectives.Problem(t, base, cfg)
+    start_scheme_of_p0 = parametrize.to_scheme(t, p0, "start")
+    if sites:
+        base = objectives.stack_setups([kf.make_setup(start_scheme_of_p0, spec, site=x, tuning=tuning) for x in sites])
+        prob = objectives.Problem(t, base, cfg, scenarios=len(sites))
+        per_site_of_sigma, of_sigma = of_sigma, objectives.robust_of_sigma(of_sigma, robust)
+        objective_name = f"{robust} over latitudes of {objective_name}"
+    else:
+        base = kf.make_setup(start_scheme_of_p0, spec, site=site, tuning=tuning)
+        prob = objectives.Problem(t, base, cfg)
 
     fn = objectives.params_objective(prob, of_sigma)
     results = ()
@@ -413,15 +446,22 @@ def optimize_scheme(start=None, *, positions: int | None = None, axes=None, obje
         except ValueError:
             continue
         presets[n] = objectives.scheme_objective(prob, s, of_sigma)
-    best_setup = base._replace(truth=base.truth._replace(profile=scheme_mod.run_profile(best_scheme)))
-    health = consistency.health_report(kf.nominal_covariance(best_setup, cfg).health)
+    best_profile = scheme_mod.run_profile(best_scheme)
+    health_of = lambda su: kf.nominal_covariance(su._replace(truth=su.truth._replace(profile=best_profile)), cfg).health  # noqa: E731
+    health = consistency.health_report(statistics.worst_health(jax.vmap(health_of)(base)) if sites else health_of(base))
     if on_failure == "raise" and (not health["positive_definite"] or health["nan"]):
         raise design.DesignError(f"covariance: the filter covariance of the designed scheme is unhealthy ({health})",
                                  "unhealthy covariance", res.history)
-    noise_limit = closed_forms.noise_limit_arcsec(spec, site, t.total_s)
+    limits = [closed_forms.noise_limit_arcsec(spec, x, t.total_s) for x in (sites or [site])]
+    noise_limit = max(limits) if robust == "max" else float(np.sqrt(np.mean(np.square(limits))))
     settings = {"imu": imu_name, "method": method, "iterations": iterations, "tol_arcsec": tol_arcsec, "objective": objective_name,
                 "level_weight": level_weight, "t_min_s": t_min_s, "anytime_mode": anytime_mode,
                 "noise_limit_arcsec": noise_limit, "filter_states": kf.state_names(filter), "site_deg_m": site_deg_m,
                 "covariance_health": health, "starts": int(starts), "starts_seed": starts_seed}
+    if sites:
+        sig = objectives._sigma_of_profile(prob, best_profile)
+        settings.update(robust=robust, latitudes={"latitude_deg": [float(x) for x in np.atleast_1d(latitudes_deg)],
+                                                  "objective_arcsec": [float(per_site_of_sigma(x)) for x in sig],
+                                                  "noise_limit_arcsec": limits})
     return Design(best_scheme, res.params, t, res.history, res.stop_reason, objective_name, presets, noise_limit, health,
                   settings, results)

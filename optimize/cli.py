@@ -7,6 +7,8 @@ its options and makes one call of :func:`optimize.optimize_scheme`.
 import inspect
 import sys
 
+import numpy as np
+
 import aligncore.cli as aligncore_cli
 from aligncore.cli import args as core_cli
 
@@ -35,13 +37,28 @@ def _log_time(time_s, it):
           file=sys.stderr, flush=True)
 
 
+def _latitudes(text):
+    """``--latitudes``: ``START:STOP:N`` (N evenly spaced, deg) or ``L1,L2,...`` (deg), or None."""
+    if text is None:
+        return None
+    try:
+        if ":" in text:
+            a, b, n = text.split(":")
+            if int(n) < 2:
+                raise ValueError
+            return [float(x) for x in np.linspace(float(a), float(b), int(n))]
+        return [float(x) for x in text.split(",")]
+    except ValueError:
+        raise core_cli.CliError(f"latitudes: expected START:STOP:N (deg, deg, count >= 2) or L1,L2,... (deg), got {text!r}") from None
+
+
 def _sweep_options(args) -> dict:
     """The options :func:`optimize.front.sweep_time` and :func:`~optimize.front.shortest_time` share, refused where they do not apply."""
     from aligncore.studies import montecarlo as mc
 
     mode = "--sweep-time" if args.sweep_time is not None else "--target-arcsec"
     for flag, given in (("--total-time", args.total_time is not None), ("--starts", args.starts != str(_default("starts"))),
-                        ("--objective", args.objective != "final")):
+                        ("--objective", args.objective != "final"), ("--latitudes", args.latitudes is not None)):
         if given:
             raise ValueError(f"{flag.lstrip('-').replace('-', '_')}: not with {mode} (it designs one start per time for the final sigma)")
     start = args.start if args.start is not None or args.positions is not None or args.axes is not None else "three-position"
@@ -105,7 +122,7 @@ def cmd_optimize(args):
             name=args.name, on_failure="stop", log=None if not core_cli.is_writer() else _log if starts == 1 else _log_start,
             starts=starts, starts_seed=args.starts_seed,
             n_devices=core_cli.n_devices(args.devices), tol_arcsec=_default("tol_arcsec") if args.tol is None else args.tol,
-            **core_cli.tuning_options(args))
+            latitudes_deg=_latitudes(args.latitudes), robust=args.robust, **core_cli.tuning_options(args))
         if d.stop_reason == design.INTERRUPTED:
             print(interrupted, file=sys.stderr)
             return 130
@@ -163,6 +180,11 @@ def add_command(sub):
     f.add_argument("--target-arcsec", type=float, default=None,
                    help="find the shortest alignment whose designed scheme meets this final azimuth sigma, and how long "
                         "each preset needs (target.json, target.txt, scheme.toml)")
+    o.add_argument("--latitudes", default=None, metavar="START:STOP:N",
+                   help="a robust design over these latitudes (or L1,L2,...; deg; the site's longitude and height), "
+                        "each evaluated in one vmapped pass")
+    o.add_argument("--robust", default=_default("robust"), choices=objectives.ROBUST_MODES,
+                   help="with --latitudes: minimise the (smooth) maximum or the RMS over them")
     o.add_argument("--check-runs", type=int, default=front.DEFAULT_CHECK_RUNS,
                    help="with --sweep-time / --target-arcsec: Monte Carlo runs per scheme and time checking the designs "
                         f"against the presets (0: none; default {front.DEFAULT_CHECK_RUNS})")

@@ -12,6 +12,7 @@ preset) with the same function, so that a design and the presets are compared al
 from collections.abc import Callable
 from typing import NamedTuple
 
+import jax
 import jax.numpy as jnp
 
 from aligncore import filter as kf
@@ -23,6 +24,10 @@ from . import parametrize
 
 OBJECTIVES = ("final", "anytime")
 ANYTIME_MODES = ("mean", "max")
+#: How a robust objective joins its scenarios' objectives (:func:`robust_of_sigma`).
+ROBUST_MODES = ("max", "mean")
+#: Temperature of the smooth maximum over scenarios, arcsec (it exceeds the maximum by at most this times ln S).
+SMOOTH_MAX_TAU_ARCSEC = 0.5
 
 
 class Problem(NamedTuple):
@@ -33,16 +38,43 @@ class Problem(NamedTuple):
         setup: the alignment setup (IMU, site, tuning); its turntable profile is replaced by
             the scheme of the variables.
         cfg: the run configuration (filter, time, rates); its ``time_s`` is the template's.
+        scenarios: 0 for one setup; S when every leaf of ``setup`` has a leading axis of S
+            scenarios (:func:`stack_setups`: sites, IMUs), evaluated in one vmapped pass.
     """
 
     template: parametrize.Template
     setup: kf.AlignSetup  # its profile is replaced by the template's
     cfg: kf.RunConfig
+    scenarios: int = 0
+
+
+def stack_setups(setups) -> kf.AlignSetup:
+    """One setup whose every leaf stacks those of ``setups`` on a leading scenario axis (same structure and shapes).
+
+    Example:
+        >>> import aligncore
+        >>> aligncore.enable_x64()
+        >>> from aligncore.physics import earth, sensor_errors
+        >>> s = scheme_mod.preset("two-position", 60.0)
+        >>> su = stack_setups([kf.make_setup(s, sensor_errors.preset("paper"), site=earth.site(lat, 0.0, 0.0)) for lat in (0.0, 45.0)])
+        >>> su.truth.c_n_b.shape
+        (2, 3, 3)
+    """
+    return jax.tree.map(lambda *x: jnp.stack(x), *setups)
 
 
 def _setup(problem: Problem, p: parametrize.Params):
     prof = parametrize.to_profile(problem.template, p)
     return problem.setup._replace(truth=problem.setup.truth._replace(profile=prof))
+
+
+def _sigma_of_profile(problem: Problem, profile, substeps=1, checkpoint=False):
+    """The filter's sigma records of ``profile`` in the problem's setup: (R, n), or (S, R, n) over its scenarios."""
+    def one(setup):
+        su = setup._replace(truth=setup.truth._replace(profile=profile))
+        return kf.nominal_covariance(su, problem.cfg, substeps=substeps, checkpoint=checkpoint).sigma
+
+    return jax.vmap(one)(problem.setup) if problem.scenarios else one(problem.setup)
 
 
 def filter_sigma(problem: Problem, p: parametrize.Params, substeps=1):
@@ -54,9 +86,41 @@ def filter_sigma(problem: Problem, p: parametrize.Params, substeps=1):
         substeps: model evaluations per filter step (see ``kf.riccati_step``).
 
     Returns:
-        (R, n) filter sigma, SI (rad, m/s, ...), one row per record of ``problem.cfg``.
+        (R, n) filter sigma, SI (rad, m/s, ...), one row per record of ``problem.cfg``; (S, R, n)
+        over a problem's S scenarios.
     """
-    return kf.nominal_covariance(_setup(problem, p), problem.cfg, substeps=substeps, checkpoint=True).sigma
+    return _sigma_of_profile(problem, parametrize.to_profile(problem.template, p), substeps, checkpoint=True)
+
+
+def robust_of_sigma(of_sigma: Callable, mode: str = "max") -> Callable:
+    """An objective of the sigma records of S scenarios: ``of_sigma`` of each, joined by ``mode``.
+
+    Args:
+        of_sigma: a function ``sigma (R, n) SI -> arcsec``.
+        mode: ``"max"``: a smooth maximum (log-sum-exp at :data:`SMOOTH_MAX_TAU_ARCSEC`, above
+            the largest by at most tau ln S, and by nothing once one scenario leads by a few tau);
+            ``"mean"``: the RMS over the scenarios.
+
+    Returns:
+        A function ``sigma (S, R, n) SI -> arcsec``.
+
+    Example:
+        >>> import numpy as np
+        >>> s = np.zeros((2, 1, 3)); s[:, 0, 2] = np.radians(np.array([10.0, 30.0]) / 3600)
+        >>> round(float(robust_of_sigma(final_of_sigma, "max")(s)), 3), round(float(robust_of_sigma(final_of_sigma, "mean")(s)), 3)
+        (30.0, 22.361)
+    """
+    validate.one_of("robust", mode, ROBUST_MODES)
+
+    def joined(sigma):
+        v = jax.vmap(of_sigma)(sigma)
+        if mode == "mean":
+            return jnp.sqrt(jnp.mean(v**2))
+        tau = SMOOTH_MAX_TAU_ARCSEC
+        m = jax.lax.stop_gradient(jnp.max(v))
+        return tau * jnp.log(jnp.sum(jnp.exp((v - m) / tau))) + m
+
+    return joined
 
 
 def final_of_sigma(sigma, level_weight=0.0):
@@ -177,13 +241,12 @@ def scheme_objective(problem: Problem, s: scheme_mod.Scheme, of_sigma: Callable,
     Returns:
         The objective, arcsec.
     """
-    su = problem.setup._replace(truth=problem.setup.truth._replace(profile=scheme_mod.run_profile(s)))
-    sig = kf.nominal_covariance(su, problem.cfg, substeps=1).sigma  # as filter_sigma evaluates it
+    sig = _sigma_of_profile(problem, scheme_mod.run_profile(s))  # as filter_sigma evaluates it
     if time_s is not None:
         n = time_s * problem.cfg.record_hz
-        if abs(n - round(n)) > 1e-9 or not 1 <= round(n) <= sig.shape[0]:
+        if abs(n - round(n)) > 1e-9 or not 1 <= round(n) <= sig.shape[-2]:
             raise ValueError(f"time_s: must be a whole number of records within the run's {problem.cfg.time_s:g} s, got {time_s!r}")
-        sig = sig[: int(round(n))]
+        sig = sig[..., : int(round(n)), :]
     return float(of_sigma(sig))
 
 

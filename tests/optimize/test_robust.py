@@ -1,0 +1,88 @@
+"""Robust designs: one objective over several latitudes, evaluated in one vmapped pass."""
+
+import math
+
+import numpy as np
+import pytest
+
+from aligncore import filter as kf
+from aligncore.io import imu_files
+from aligncore.physics import earth
+from aligncore.physics import scheme as scheme_mod
+from optimize import api, objectives
+from optimize import cli as opt_cli
+
+
+def test_the_robust_objective_of_stacked_sites_is_the_max_or_rms_of_each_site_alone():
+    spec = imu_files.resolve("paper")
+    s = scheme_mod.preset("three-position", 60.0)
+    cfg = kf.RunConfig(time_s=60.0)
+    lats = (0.0, 45.0, 70.0)
+    setups = [kf.make_setup(s, spec, site=earth.site(lat, 108.9, 400.0)) for lat in lats]
+    alone = [objectives.scheme_objective(objectives.Problem(None, su, cfg), s, objectives.final_of_sigma) for su in setups]
+    assert alone[0] < alone[1] < alone[2]  # the azimuth sigma grows with the latitude, about as 1 / cos(latitude)
+    prob = objectives.Problem(None, objectives.stack_setups(setups), cfg, scenarios=3)
+    worst = objectives.scheme_objective(prob, s, objectives.robust_of_sigma(objectives.final_of_sigma, "max"))
+    tau = objectives.SMOOTH_MAX_TAU_ARCSEC
+    assert max(alone) <= worst <= max(alone) + tau * math.log(3)
+    assert worst == pytest.approx(tau * math.log(sum(math.exp((a - max(alone)) / tau) for a in alone)) + max(alone), rel=1e-12)
+    rms = objectives.scheme_objective(prob, s, objectives.robust_of_sigma(objectives.final_of_sigma, "mean"))
+    assert rms == pytest.approx(math.sqrt(np.mean(np.square(alone))), rel=1e-12)
+    with pytest.raises(ValueError, match="robust: must be one of max, mean; got 'worst'"):
+        objectives.robust_of_sigma(objectives.final_of_sigma, "worst")
+
+
+@pytest.fixture
+def no_minimize(monkeypatch):
+    def refuse(*a, **k):
+        raise AssertionError("the optimiser ran before the options were refused")
+
+    monkeypatch.setattr(api.design, "minimize", refuse)
+
+
+@pytest.mark.parametrize("latitudes, message", [
+    ([30.0], r"latitudes_deg: expected two or more latitudes, deg, got \[30.0\]"),
+    ("0,70", "latitudes_deg: expected two or more latitudes"),
+    ([0.0, 95.0], r"latitudes_deg\[1\]: must be <= 90, got 95"),
+    ([0.0, 89.0], r"latitudes_deg\[1\] = 89: latitude_deg: 89 is within"),
+    ([0.0, float("nan")], r"latitudes_deg\[1\]"),
+])
+def test_a_robust_design_refuses_bad_latitudes_before_it_optimises(no_minimize, latitudes, message):
+    with pytest.raises(ValueError, match=message):
+        api.optimize_scheme("three-position", total_time_s=120.0, latitudes_deg=latitudes)
+
+
+def test_the_command_passes_the_latitudes_and_the_mode(fake_design, tmp_path):
+    assert opt_cli.main(["optimize", "--from", "three-position", "--latitudes", "0:70:3", "--robust", "mean",
+                         "--out", str(tmp_path / "o")]) == 0
+    (kw,) = fake_design.calls
+    assert kw["latitudes_deg"] == [0.0, 35.0, 70.0] and kw["robust"] == "mean"
+    assert opt_cli.main(["optimize", "--latitudes", "0:70", "--out", str(tmp_path / "o")]) == 2
+
+
+@pytest.fixture
+def fake_design(monkeypatch, designed):
+    calls = []
+
+    class Fake:
+        def __init__(self):
+            self.calls = calls
+
+        def __call__(self, start=None, **kw):
+            calls.append(dict(kw, start=start))
+            return designed
+
+    fake = Fake()
+    monkeypatch.setattr(api, "optimize_scheme", fake)
+    return fake
+
+
+@pytest.mark.slow
+def test_a_robust_design_lowers_its_worst_latitude_and_reports_every_one():
+    lats = [0.0, 70.0]
+    d = api.optimize_scheme("three-position", total_time_s=120.0, iterations=3, latitudes_deg=lats)
+    per = d.settings["latitudes"]
+    assert per["latitude_deg"] == lats and len(per["objective_arcsec"]) == 2 and d.healthy
+    assert d.best_objective_arcsec >= max(per["objective_arcsec"]) and d.best_objective_arcsec < d.start_objective_arcsec
+    assert d.best_objective_arcsec <= d.presets_objective_arcsec["three-position"]
+    assert d.noise_limit_arcsec == max(per["noise_limit_arcsec"]) and d.objective == "max over latitudes of final"
