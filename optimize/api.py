@@ -432,7 +432,8 @@ def optimize_scheme(start=None, *, positions: int | None = None, axes=None, obje
             "start": repr(p0), "template": repr(t), "imu": imu_files.spec_to_dict(spec), "site": site_deg_m, "run_config": repr(cfg),
             "tuning": repr(tuning), "objective": objective_name, "level_weight": level_weight, "t_min_s": t_min_s,
             "anytime_mode": anytime_mode, "method": method, "iterations": iterations, "learning_rate": learning_rate,
-            "tol_arcsec": tol_arcsec, "starts": int(starts), "starts_seed": starts_seed, "devices": n_devices})
+            "tol_arcsec": tol_arcsec, "latitudes_deg": None if latitudes_deg is None else [float(x) for x in np.atleast_1d(latitudes_deg)],
+            "robust": robust, "starts": int(starts), "starts_seed": starts_seed, "devices": n_devices})
         each = _minimize_shared(fn, t, drawn_starts(t, p0, int(starts), starts_seed), log, method=method, iterations=iterations,
                                 learning_rate=learning_rate, on_failure=on_failure, n_devices=n_devices,
                                 tol_arcsec=tol_arcsec)
