@@ -221,10 +221,10 @@ def _site(site):
     return earth.check_alignment_latitude(s), deg_m
 
 
-def _latitude_sites(latitudes_deg, site_deg_m) -> list:
-    """The sites of a robust design's latitudes (the given site's longitude and height), or [] for None."""
+def _latitude_sites(latitudes_deg, site_deg_m) -> tuple:
+    """(sites, latitudes deg as floats) of a robust design (the given site's longitude and height), or ([], None) for None."""
     if latitudes_deg is None:
-        return []
+        return [], None
     lats = np.atleast_1d(np.asarray(latitudes_deg, dtype=float)) if not isinstance(latitudes_deg, str) else None
     if lats is None or lats.ndim != 1 or lats.size < 2:
         raise ValueError(f"latitudes_deg: expected two or more latitudes, deg, got {latitudes_deg!r}")
@@ -235,7 +235,7 @@ def _latitude_sites(latitudes_deg, site_deg_m) -> list:
             out.append(earth.check_alignment_latitude(earth.site(float(lat), site_deg_m[1], site_deg_m[2])))
         except ValueError as e:
             raise ValueError(f"latitudes_deg[{i}] = {lat:g}: {e}") from None
-    return out
+    return out, [float(x) for x in lats]
 
 
 def _axes(axes, k):
@@ -406,7 +406,7 @@ def optimize_scheme(start=None, *, positions: int | None = None, axes=None, obje
     if not isinstance(spec, sensor_errors.ImuSpec):
         raise ValueError(f"imu: expected a preset name, a TOML path or an ImuSpec, got {imu!r}")
     site, site_deg_m = _site(site)
-    sites = _latitude_sites(latitudes_deg, site_deg_m)
+    sites, lats = _latitude_sites(latitudes_deg, site_deg_m)
     validate.one_of("robust", robust, objectives.ROBUST_MODES)
     cfg = kf.RunConfig(filter=filter, time_s=t.total_s)
     kf.steps(cfg)
@@ -432,7 +432,7 @@ def optimize_scheme(start=None, *, positions: int | None = None, axes=None, obje
             "start": repr(p0), "template": repr(t), "imu": imu_files.spec_to_dict(spec), "site": site_deg_m, "run_config": repr(cfg),
             "tuning": repr(tuning), "objective": objective_name, "level_weight": level_weight, "t_min_s": t_min_s,
             "anytime_mode": anytime_mode, "method": method, "iterations": iterations, "learning_rate": learning_rate,
-            "tol_arcsec": tol_arcsec, "latitudes_deg": None if latitudes_deg is None else [float(x) for x in np.atleast_1d(latitudes_deg)],
+            "tol_arcsec": tol_arcsec, "latitudes_deg": lats,
             "robust": robust, "starts": int(starts), "starts_seed": starts_seed, "devices": n_devices})
         each = _minimize_shared(fn, t, drawn_starts(t, p0, int(starts), starts_seed), log, method=method, iterations=iterations,
                                 learning_rate=learning_rate, on_failure=on_failure, n_devices=n_devices,
@@ -461,7 +461,7 @@ def optimize_scheme(start=None, *, positions: int | None = None, axes=None, obje
                 "covariance_health": health, "starts": int(starts), "starts_seed": starts_seed}
     if sites:
         sig = objectives._sigma_of_profile(prob, best_profile)
-        settings.update(robust=robust, latitudes={"latitude_deg": [float(x) for x in np.atleast_1d(latitudes_deg)],
+        settings.update(robust=robust, latitudes={"latitude_deg": lats,
                                                   "objective_arcsec": [float(per_site_of_sigma(x)) for x in sig],
                                                   "noise_limit_arcsec": limits})
     return Design(best_scheme, res.params, t, res.history, res.stop_reason, objective_name, presets, noise_limit, health,

@@ -61,7 +61,7 @@ def _sweep_options(args) -> dict:
                         ("--objective", args.objective != "final"), ("--latitudes", args.latitudes is not None)):
         if given:
             raise ValueError(f"{flag.lstrip('-').replace('-', '_')}: not with {mode} (it designs one start per time for the final sigma)")
-    start = args.start if args.start is not None or args.positions is not None or args.axes is not None else "three-position"
+    start = args.start if args.start is not None or args.positions is not None or args.axes is not None else front.DEFAULT_START
     positions = None if args.positions is None else core_cli.positive_int("positions", args.positions)
     return dict(start=start, positions=positions, axes=args.axes, level_weight=args.level_weight, rate_limit_dps=args.rate_limit,
                 min_dwell_s=args.min_dwell, method=args.method, learning_rate=args.learning_rate,

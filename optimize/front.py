@@ -37,6 +37,8 @@ TARGET_FILES = ("target.json", "target.txt", "scheme.toml")
 DEFAULT_CHECK_RUNS = 2000
 DEFAULT_TOL_ARCSEC = 1e-3
 DEFAULT_ITERATIONS = 40
+#: The first design's start of a sweep or a search (scaled to its time).
+DEFAULT_START = "three-position"
 #: The rotation preset exists at multiples of this time, s.
 ROTATION_GRID_S = scheme_mod.ROTATION_LEG_S
 #: The two- and three-position presets need more than this total time, s (two 10 s turns and their dwells).
@@ -336,7 +338,7 @@ def _check_times(times, start, positions, axes, rate_limit_dps, min_dwell_s):
             raise ValueError(f"sweep_time[{i}] = {T:g} s: {e}") from None
 
 
-def sweep_time(times_s, *, start="three-position", positions: int | None = None, axes=None, level_weight: float = 0.0,
+def sweep_time(times_s, *, start=DEFAULT_START, positions: int | None = None, axes=None, level_weight: float = 0.0,
                rate_limit_dps: float = scheme_mod.DEFAULT_RATE_LIMIT_DPS, min_dwell_s: float = 10.0, method: str = "lbfgs",
                learning_rate: float = 0.05, iterations: int = DEFAULT_ITERATIONS, tol_arcsec: float = DEFAULT_TOL_ARCSEC,
                imu="paper", site=None, filter: kf.FilterConfig = kf.THIRTEEN_STATE,
@@ -548,7 +550,7 @@ def _preset_times(ctx: _Context, target_arcsec, max_time_s, step_s) -> dict:
     return out
 
 
-def shortest_time(target_arcsec: float, *, start="three-position", positions: int | None = None, axes=None,
+def shortest_time(target_arcsec: float, *, start=DEFAULT_START, positions: int | None = None, axes=None,
                   resolution_s: float = 5.0, max_time_s: float = 3600.0, level_weight: float = 0.0,
                   rate_limit_dps: float = scheme_mod.DEFAULT_RATE_LIMIT_DPS, min_dwell_s: float = 10.0, method: str = "lbfgs",
                   learning_rate: float = 0.05, iterations: int = DEFAULT_ITERATIONS, tol_arcsec: float = DEFAULT_TOL_ARCSEC,
