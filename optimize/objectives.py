@@ -241,13 +241,14 @@ def scheme_objective(problem: Problem, s: scheme_mod.Scheme, of_sigma: Callable,
     Returns:
         The objective, arcsec.
     """
-    sig = _sigma_of_profile(problem, scheme_mod.run_profile(s))  # as filter_sigma evaluates it
+    n_records = kf.steps(problem.cfg).n_records
     if time_s is not None:
         n = time_s * problem.cfg.record_hz
-        if abs(n - round(n)) > 1e-9 or not 1 <= round(n) <= sig.shape[-2]:
+        if abs(n - round(n)) > 1e-9 or not 1 <= round(n) <= n_records:
             raise ValueError(f"time_s: must be a whole number of records within the run's {problem.cfg.time_s:g} s, got {time_s!r}")
-        sig = sig[..., : int(round(n)), :]
-    return float(of_sigma(sig))
+        n_records = int(round(n))
+    sig = _sigma_of_profile(problem, scheme_mod.run_profile(s))  # as filter_sigma evaluates it
+    return float(of_sigma(sig[..., :n_records, :]))
 
 
 def final(problem: Problem, p, level_weight=0.0, source="filter"):
