@@ -84,9 +84,11 @@ from .recorded import steps_per_record as steps_per_record
 from .recorded import table_c_b_p as table_c_b_p
 from .riccati import Covariance as Covariance
 from .riccati import NominalStep as NominalStep
+from .riccati import StepIntervals as StepIntervals
 from .riccati import nominal_covariance as nominal_covariance
 from .riccati import nominal_sample as nominal_sample
 from .riccati import riccati_step as riccati_step
+from .riccati import step_intervals as step_intervals
 from .runs import MEASUREMENT_STREAM as MEASUREMENT_STREAM
 from .runs import START_STREAM as START_STREAM
 from .runs import Consistency as Consistency
@@ -180,6 +182,8 @@ __all__ = [
     "NominalStep",
     "nominal_sample",
     "riccati_step",
+    "step_intervals",
+    "StepIntervals",
     "nominal_covariance",
     "Consistency",
     "Record",

@@ -7,6 +7,7 @@ so one pass of the Riccati recursion (:func:`riccati_step`) gives Phi and K of e
 filter step and P, sigma, health and S at every record for all the runs of a setup.
 """
 
+from collections.abc import Callable
 from functools import partial
 from typing import NamedTuple
 
@@ -86,13 +87,56 @@ def nominal_sample(truth: motion.Truth, j, dt: float):
     return signals.true_c_n_p(truth.profile, truth.c_n_b, t - 0.5 * dt), dth, dv
 
 
+class StepIntervals(NamedTuple):
+    """How one filter step is cut into intervals for the error model (:func:`step_intervals`).
+
+    Attributes:
+        points: ``points(s)`` (m,): the interval points of filter step ``s`` (sample indices or times, s).
+        interval: ``interval(x)``: ``(C_n_p (3, 3), dtheta (3,) rad, dv (3,) m/s, h s)`` of point ``x``.
+        order: the order of each interval's transition series (see ``kalman.transition``).
+    """
+
+    points: Callable
+    interval: Callable
+    order: int
+
+
+def step_intervals(truth: motion.Truth, cfg: RunConfig, substeps: int | None = None) -> StepIntervals:
+    """The intervals of a filter step, on the truth's nominal attitude.
+
+    Args:
+        truth: the run's truth (turntable profile, site, body attitude).
+        cfg: the run's settings (static).
+        substeps: None: every IMU sample, with its ideal increments (as in the runs; order 2);
+            m: m midpoints of equal length h = step / m, with the closed-form rates times h
+            (an objective for scheme design: about k/m times cheaper; order 4).
+
+    Returns:
+        :class:`StepIntervals`.
+    """
+    k, _, _ = steps(cfg)
+    dt = 1.0 / cfg.fs_hz
+    if substeps is None:
+        def sample(j):
+            c, dth, dv = nominal_sample(truth, j, dt)
+            return c, dth, dv, dt
+
+        return StepIntervals(lambda s: s * k + 1 + jnp.arange(k), sample, 2)
+    h = k * dt / substeps
+
+    def midpoint(t_mid):
+        w, f = signals.ideal_rates(truth.profile, truth.site, truth.c_n_b, t_mid)
+        return signals.true_c_n_p(truth.profile, truth.c_n_b, t_mid), w * h, f * h, h
+
+    return StepIntervals(lambda s: (s * k + (jnp.arange(substeps) + 0.5) * k / substeps) * dt, midpoint, 4)
+
+
 def riccati_step(setup: AlignSetup, cfg: RunConfig, substeps: int | None = None):
     """The nominal Riccati recursion's step ``(P, s) -> (P+, NominalStep(Phi, K, P-))``.
 
-    By default the model is evaluated at every IMU sample, as in the runs. ``substeps``
-    (an objective for scheme design) evaluates it instead at that many midpoints per
-    filter step from the closed-form rates, with a fourth-order transition: about
-    k/substeps times cheaper.
+    The model is evaluated on the intervals of :func:`step_intervals`: by default every IMU
+    sample, as in the runs; ``substeps`` (an objective for scheme design) evaluates it at
+    that many midpoints per filter step, about k/substeps times cheaper.
 
     Args:
         setup: the run's arrays (truth and tuning).
@@ -104,32 +148,20 @@ def riccati_step(setup: AlignSetup, cfg: RunConfig, substeps: int | None = None)
         units; a function to scan.
     """
     fcfg = cfg.filter
-    k, _, _ = steps(cfg)
-    dt = 1.0 / cfg.fs_hz
     truth, tuning = setup.truth, setup.tuning
     dtype = truth.c_n_b.dtype
     n = n_states(fcfg)
     H = measurement_matrix(fcfg, dtype)
     R = measurement_noise(tuning, fcfg)
+    iv = step_intervals(truth, cfg, substeps)
 
-    def sample(model, j):
-        c, dth, dv = nominal_sample(truth, j, dt)
-        F_s, Q_s = sample_model(fcfg, tuning.spec, truth.site, c, dth, dv, dt)
-        return accumulate(model, F_s, Q_s, dt), None
-
-    def substep(model, t_mid):
-        h = k * dt / substeps
-        w, f = signals.ideal_rates(truth.profile, truth.site, truth.c_n_b, t_mid)
-        c = signals.true_c_n_p(truth.profile, truth.c_n_b, t_mid)
-        F_s, Q_s = sample_model(fcfg, tuning.spec, truth.site, c, w * h, f * h, h)
-        return accumulate(model, F_s, Q_s, h, order=4), None
+    def one(model, x):
+        c, dth, dv, h = iv.interval(x)
+        F_s, Q_s = sample_model(fcfg, tuning.spec, truth.site, c, dth, dv, h)
+        return accumulate(model, F_s, Q_s, h, order=iv.order), None
 
     def filter_step(P, s):
-        if substeps is None:
-            model, _ = jax.lax.scan(sample, empty_step(n, dtype), s * k + 1 + jnp.arange(k))
-        else:
-            t_mid = (s * k + (jnp.arange(substeps) + 0.5) * k / substeps) * dt
-            model, _ = jax.lax.scan(substep, empty_step(n, dtype), t_mid)
+        model, _ = jax.lax.scan(one, empty_step(n, dtype), iv.points(s))
         P, K, Pp = riccati_update(P, model, H, R)
         return P, NominalStep(model.phi, K, Pp)
 

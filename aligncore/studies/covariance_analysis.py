@@ -38,7 +38,8 @@ class Analysis(NamedTuple):
 
     t_s (R,). mean (R, N): mean estimation error (from the initial attitude error).
     var_const (R, N, N): covariance of the error from each random constant, summed.
-    var_noise (3, R, N): diagonal variance from ARW, VRW and the Markov drift (in that order).
+    var_noise (3, R, N): diagonal variance from ARW, VRW and the Markov drift (in that order);
+    (1, R, N), their sum, from ``analyse(..., split_noise=False)``.
     const_contrib (N_src, N): final variance of each estimation error from each
     initial truth state (constants and the Markov start), indexed by truth state.
     filter_sigma (R, n): the filter's own sigma. p0_filter (n,), pf_filter (n,): diagonal
@@ -99,12 +100,27 @@ def _truth_initial(spec, phi0_rad, tcfg=FULL_TRUTH):
     return jnp.concatenate(mean) / s, jnp.concatenate(sig) / s
 
 
-@partial(jax.jit, static_argnames=("cfg", "checkpoint"))
-def analyse(setup: kf.AlignSetup, cfg: kf.RunConfig, checkpoint: bool = True) -> Analysis:
+@partial(jax.jit, static_argnames=("cfg", "checkpoint", "substeps", "split_noise"))
+def analyse(setup: kf.AlignSetup, cfg: kf.RunConfig, checkpoint: bool = True, substeps: int | None = None,
+            split_noise: bool = True) -> Analysis:
     """The covariance analysis of ``setup`` on its nominal attitude.
 
     The truth errors come from ``setup.truth_spec``, the filter from ``setup.tuning`` and
-    ``cfg.filter``. ``checkpoint`` bounds reverse-mode memory by recomputing each filter step.
+    ``cfg.filter``.
+
+    Args:
+        setup: the run's arrays; float64.
+        cfg: the run's settings (static).
+        checkpoint: recompute each record and each filter step in reverse mode (nested), so
+            gradient memory holds one carry per record (static).
+        substeps: the models' intervals per filter step (``kf.step_intervals``): None for every
+            IMU sample (the runs' model); m for m midpoints (a design objective, about k/m
+            times cheaper) (static).
+        split_noise: carry one covariance per noise source (for :func:`error_budget`), or one
+            for all of them (the same :func:`rms`, about half the cost) (static).
+
+    Returns:
+        :class:`Analysis`.
     """
     fcfg, tcfg = cfg.filter, FULL_TRUTH
     k, m_rec, n_rec = kf.steps(cfg)
@@ -119,25 +135,26 @@ def analyse(setup: kf.AlignSetup, cfg: kf.RunConfig, checkpoint: bool = True) ->
     M = jnp.asarray(embedding(fcfg, tcfg), dtype)
     D = jnp.diag(jnp.asarray(kf.fed_back_mask(fcfg), dtype)) if fcfg.closed_loop else jnp.zeros((n, n), dtype)
     E = jnp.concatenate([jnp.eye(N, dtype=dtype), -M], 1)  # e = x_t - M x_f
-    masks = jnp.asarray(_noise_masks(tcfg), dtype)
+    masks = jnp.asarray(_noise_masks(tcfg) if split_noise else np.ones((1, N, N)), dtype)
     s_t = jnp.asarray(kf.state_scale(tcfg), dtype)
     s_f = jnp.asarray(kf.state_scale(fcfg), dtype)
+    iv = kf.step_intervals(truth, cfg, substeps)
 
-    def sample(carry, j):
+    def sample(carry, x):
         mf, mt, qs = carry
-        c, dth, dv = kf.nominal_sample(truth, j, dt)
-        F_f, Q_f = kf.sample_model(fcfg, tuning.spec, truth.site, c, dth, dv, dt)
-        mf = kf.accumulate(mf, F_f, Q_f, dt)
-        F_t, Q_t = kf.sample_model(tcfg, spec, truth.site, c, dth, dv, dt)
-        p = kf.transition(F_t, dt)
+        c, dth, dv, h = iv.interval(x)
+        F_f, Q_f = kf.sample_model(fcfg, tuning.spec, truth.site, c, dth, dv, h)
+        mf = kf.accumulate(mf, F_f, Q_f, h, order=iv.order)
+        F_t, Q_t = kf.sample_model(tcfg, spec, truth.site, c, dth, dv, h)
+        p = kf.transition(F_t, h, iv.order)
         mt = p @ mt
-        qs = tuple(p @ q @ p.T + Q_t * mask * dt for q, mask in zip(qs, masks))
+        qs = tuple(p @ q @ p.T + Q_t * mask * h for q, mask in zip(qs, masks))
         return (mf, mt, qs), None
 
     def filter_step(carry, s):
         P, psi, mean, covs = carry
         z0 = (kf.empty_step(n, dtype), jnp.eye(N, dtype=dtype), tuple(jnp.zeros((N, N), dtype) for _ in masks))
-        (mf, mt, qs), _ = jax.lax.scan(sample, z0, s * k + 1 + jnp.arange(k))
+        (mf, mt, qs), _ = jax.lax.scan(sample, z0, iv.points(s))
         P, K, _ = kf.riccati_update(P, mf, H_f, R)
         A = jnp.block([[mt, jnp.zeros((N, n), dtype)], [jnp.zeros((n, N), dtype), mf.phi]])
         L = jnp.block([[jnp.eye(N, dtype=dtype), jnp.zeros((N, n), dtype)], [K @ H_t, jnp.eye(n, dtype=dtype) - K @ H_f]])
@@ -163,10 +180,11 @@ def analyse(setup: kf.AlignSetup, cfg: kf.RunConfig, checkpoint: bool = True) ->
                jnp.stack([jnp.diag(E @ cv @ E.T) for cv in covs]) * s_t**2, kf.sigma_si(fcfg, P, s_f))
         return carry, out
 
+    rec = jax.checkpoint(record) if checkpoint else record
     P0 = kf.initial_covariance(fcfg, tuning)
     z_mean0 = jnp.concatenate([m0, jnp.zeros(n, dtype)])
     carry0 = (P0, jnp.eye(N + n, dtype=dtype), z_mean0, tuple(jnp.zeros((N + n, N + n), dtype) for _ in masks))
-    carry, (mean, var_const, var_noise, fsig) = jax.lax.scan(record, carry0, jnp.arange(n_rec))
+    carry, (mean, var_const, var_noise, fsig) = jax.lax.scan(rec, carry0, jnp.arange(n_rec))
     P_end, psi = carry[0], carry[1]
     Epsi = E @ psi
     contrib = ((Epsi * S0) ** 2 * s_t[:, None] ** 2).T[:N]  # (N_src, N): source i -> variance of error j
@@ -197,7 +215,10 @@ def error_budget(a: Analysis, state: int = 2, per_axis: bool = True) -> dict:
 
     Constants per truth state (e.g. "gyro bias x"), the noises (ARW, VRW, Markov drive),
     and the initial attitude error (squared mean). They add up to the predicted RMS^2.
+    ``a`` needs the noises split (``analyse(..., split_noise=True)``, the default).
     """
+    if a.var_noise.shape[0] != 3:
+        raise ValueError(f"analysis: error_budget needs the noises split (analyse(..., split_noise=True)); got {a.var_noise.shape[0]} noise source(s)")
     names = kf.state_names(FULL_TRUTH)
     out = {}
     c = np.asarray(a.const_contrib[:, state])

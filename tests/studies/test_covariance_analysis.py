@@ -38,6 +38,19 @@ def test_budget_adds_up_to_the_predicted_rms(short_analysis):
     assert sum(grouped.values()) == pytest.approx(sum(cv.error_budget(a).values()), rel=1e-12)
 
 
+def test_one_midpoint_per_filter_step_keeps_the_true_rms_within_a_milliarcsecond_of_every_sample(short_analysis):
+    setup, a = short_analysis
+    fast = cv.analyse(setup, CFG, substeps=1, split_noise=False)
+    assert fast.var_noise.shape[0] == 1
+    # the 10 s turn changes the model fastest; 1 mas = 4.8e-9 rad, about 1e-4 of the 120 s azimuth RMS
+    np.testing.assert_allclose(cv.rms(fast)[:, :3], cv.rms(a)[:, :3], rtol=1e-4, atol=units.arcsec_to_rad(1e-3))
+    np.testing.assert_allclose(fast.filter_sigma, kf.nominal_covariance(setup, CFG, substeps=1).sigma, rtol=1e-10)
+    one = cv.analyse(setup, CFG, split_noise=False)
+    np.testing.assert_allclose(cv.rms(one), cv.rms(a), rtol=1e-10, atol=1e-15)  # the noises' sum is their sum
+    with pytest.raises(ValueError, match="error_budget needs the noises split"):
+        cv.error_budget(one)
+
+
 def test_true_error_prediction_matches_monte_carlo(short_analysis):
     setup, a = short_analysis
     stats = mc.simulate(setup, CFG, 400, seed=11)
