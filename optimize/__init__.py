@@ -45,6 +45,7 @@ from .objectives import anytime_of_sigma as anytime_of_sigma
 from .objectives import filter_sigma as filter_sigma
 from .objectives import final as final
 from .objectives import final_of_sigma as final_of_sigma
+from .objectives import records as records
 from .objectives import robust_of_sigma as robust_of_sigma
 from .objectives import sigma_objective as sigma_objective
 from .objectives import stack_setups as stack_setups
@@ -81,6 +82,7 @@ __all__ = [
     "anytime_of_sigma",
     "dwells",
     "filter_sigma",
+    "records",
     "final",
     "from_scheme",
     "rotation_durations",

@@ -238,6 +238,22 @@ def _latitude_sites(latitudes_deg, site_deg_m) -> tuple:
     return out, [float(x) for x in lats]
 
 
+def _imu_scales(imu_scales, source) -> list | None:
+    """The factors of a robust design over IMU error sizes, as floats, or None for None."""
+    if imu_scales is None:
+        return None
+    if source != "true":
+        raise ValueError(f"imu_scales: the filter's own sigma does not depend on the true IMU's error sizes; "
+                         f"use source='true' (got source={source!r}, imu_scales={imu_scales!r})")
+    try:
+        c = np.atleast_1d(np.asarray(imu_scales, dtype=float)) if not isinstance(imu_scales, str) else None
+    except (TypeError, ValueError):
+        c = None
+    if c is None or c.ndim != 1 or c.size < 1:
+        raise ValueError(f"imu_scales: expected one or more factors (>= 0), got {imu_scales!r}")
+    return [validate.nonnegative(f"imu_scales[{i}]", float(x)) for i, x in enumerate(c)]
+
+
 def _axes(axes, k):
     if axes is None:
         return ("z",) * (k - 1)
@@ -300,8 +316,8 @@ def optimize_scheme(start=None, *, positions: int | None = None, axes=None, obje
                     initial_velocity_sigma_mps: float = kf.DEFAULT_INITIAL_VELOCITY_SIGMA_MPS, name: str = "optimized",
                     on_failure: str = "stop", log: Callable[[design.Iterate], None] | None = None, starts: int = 1,
                     starts_seed: int = 0, n_devices: int = 1, tol_arcsec: float = 0.0, latitudes_deg=None,
-                    robust: str = "max") -> Design:
-    """Design an alignment scheme by the gradient of the filter's azimuth covariance.
+                    robust: str = "max", source: str = "filter", imu_scales=None) -> Design:
+    """Design an alignment scheme by the gradient of the filter's (or the true error's) azimuth covariance.
 
     The variables (:mod:`optimize.parametrize`) are the dwells' shares of the free time and the
     turn angles; every value of them is a feasible scheme of the template (the total time,
@@ -317,7 +333,12 @@ def optimize_scheme(start=None, *, positions: int | None = None, axes=None, obje
             or z for every turn).
         objective: ``"final"``: the azimuth sigma at the end (plus the weighted level sigma);
             ``"anytime"``: over every stop time in [t_min_s, T] (:func:`~optimize.objectives.anytime_of_sigma`);
-            or a differentiable function of the filter's sigma records (R, n) SI at 1 Hz -> arcsec.
+            or a differentiable function of the records (R, n) SI at 1 Hz -> arcsec (the
+            attitude errors E, N, U first).
+        source: what the objective scores: ``"filter"``, the filter's own sigma; ``"true"``,
+            the true error's RMS from the covariance analysis (every unmodelled term:
+            misalignments, Markov drift, scale factors the filter lacks; about 6x the cost).
+            The presets are scored the same way.
         t_min_s: anytime: the earliest stop time, s (<= the total time).
         anytime_mode: anytime: ``"mean"`` (RMS over the stop times) or ``"max"`` (smooth maximum).
         level_weight: weight of the level errors' variance in the objective (>= 0).
@@ -334,7 +355,11 @@ def optimize_scheme(start=None, *, positions: int | None = None, axes=None, obje
             height): the objective of every latitude is evaluated in one vmapped pass and joined
             by ``robust``; the presets and the noise limit are joined the same way. None: the
             site alone.
-        robust: how the latitudes' objectives are joined: ``"max"`` (a smooth maximum) or
+        imu_scales: a robust design over true IMUs whose constant-error sizes are the IMU's
+            times each of these factors (:func:`~aligncore.physics.sensor_errors.scaled_constants`;
+            the filter still believes the IMU); needs ``source="true"`` (the filter's sigma does
+            not depend on them). With ``latitudes_deg``, every pair is a scenario. None: the IMU.
+        robust: how the scenarios' objectives are joined: ``"max"`` (a smooth maximum) or
             ``"mean"`` (their RMS) (:func:`~optimize.objectives.robust_of_sigma`).
         imu: the IMU: a preset name (``"paper"``, ``"ideal"``), an IMU TOML path or an
             :class:`~aligncore.physics.sensor_errors.ImuSpec`; the filter believes it.
@@ -408,19 +433,26 @@ def optimize_scheme(start=None, *, positions: int | None = None, axes=None, obje
     site, site_deg_m = _site(site)
     sites, lats = _latitude_sites(latitudes_deg, site_deg_m)
     validate.one_of("robust", robust, objectives.ROBUST_MODES)
+    validate.one_of("source", source, objectives.SOURCES)
+    scales = _imu_scales(imu_scales, source)
     cfg = kf.RunConfig(filter=filter, time_s=t.total_s)
     kf.steps(cfg)
     objective_name, of_sigma = _objective(objective, cfg.record_hz, t.total_s, t_min_s, anytime_mode, level_weight)
+    if source == "true":
+        objective_name = f"true-error {objective_name}"
     tuning = kf.make_tuning(spec, velocity_noise_mps=velocity_noise_mps, initial_velocity_sigma_mps=initial_velocity_sigma_mps)
     start_scheme_of_p0 = parametrize.to_scheme(t, p0, "start")
-    if sites:
-        base = objectives.stack_setups([kf.make_setup(start_scheme_of_p0, spec, site=x, tuning=tuning) for x in sites])
-        prob = objectives.Problem(t, base, cfg, scenarios=len(sites))
-        per_site_of_sigma, of_sigma = of_sigma, objectives.robust_of_sigma(of_sigma, robust)
-        objective_name = f"{robust} over latitudes of {objective_name}"
+    scenarios = [(x, lat, c) for x, lat in zip(sites or [site], lats or [site_deg_m[0]]) for c in scales or [1.0]]
+    if sites or scales:
+        base = objectives.stack_setups([kf.make_setup(start_scheme_of_p0, sensor_errors.scaled_constants(spec, c), site=x, tuning=tuning)
+                                        for x, _, c in scenarios])
+        prob = objectives.Problem(t, base, cfg, scenarios=len(scenarios), source=source)
+        per_scenario_of_sigma, of_sigma = of_sigma, objectives.robust_of_sigma(of_sigma, robust)
+        over = " and ".join(w for w, on in (("latitudes", sites), ("IMU scales", scales)) if on)
+        objective_name = f"{robust} over {over} of {objective_name}"
     else:
         base = kf.make_setup(start_scheme_of_p0, spec, site=site, tuning=tuning)
-        prob = objectives.Problem(t, base, cfg)
+        prob = objectives.Problem(t, base, cfg, source=source)
 
     fn = objectives.params_objective(prob, of_sigma)
     results = ()
@@ -432,7 +464,7 @@ def optimize_scheme(start=None, *, positions: int | None = None, axes=None, obje
             "start": repr(p0), "template": repr(t), "imu": imu_files.spec_to_dict(spec), "site": site_deg_m, "run_config": repr(cfg),
             "tuning": repr(tuning), "objective": objective_name, "level_weight": level_weight, "t_min_s": t_min_s,
             "anytime_mode": anytime_mode, "method": method, "iterations": iterations, "learning_rate": learning_rate,
-            "tol_arcsec": tol_arcsec, "latitudes_deg": lats,
+            "tol_arcsec": tol_arcsec, "latitudes_deg": lats, "imu_scales": scales, "source": source,
             "robust": robust, "starts": int(starts), "starts_seed": starts_seed, "devices": n_devices})
         each = _minimize_shared(fn, t, drawn_starts(t, p0, int(starts), starts_seed), log, method=method, iterations=iterations,
                                 learning_rate=learning_rate, on_failure=on_failure, n_devices=n_devices,
@@ -449,20 +481,20 @@ def optimize_scheme(start=None, *, positions: int | None = None, axes=None, obje
         presets[n] = objectives.scheme_objective(prob, s, of_sigma)
     best_profile = scheme_mod.run_profile(best_scheme)
     health_of = lambda su: kf.nominal_covariance(su._replace(truth=su.truth._replace(profile=best_profile)), cfg).health  # noqa: E731
-    health = consistency.health_report(statistics.worst_health(jax.vmap(health_of)(base)) if sites else health_of(base))
+    health = consistency.health_report(statistics.worst_health(jax.vmap(health_of)(base)) if prob.scenarios else health_of(base))
     if on_failure == "raise" and (not health["positive_definite"] or health["nan"]):
         raise design.DesignError(f"covariance: the filter covariance of the designed scheme is unhealthy ({health})",
                                  "unhealthy covariance", res.history)
-    limits = [closed_forms.noise_limit_arcsec(spec, x, t.total_s) for x in (sites or [site])]
+    limits = [closed_forms.noise_limit_arcsec(spec, x, t.total_s) for x, _, _ in scenarios]
     noise_limit = max(limits) if robust == "max" else float(np.sqrt(np.mean(np.square(limits))))
     settings = {"imu": imu_name, "method": method, "iterations": iterations, "tol_arcsec": tol_arcsec, "objective": objective_name,
-                "level_weight": level_weight, "t_min_s": t_min_s, "anytime_mode": anytime_mode,
+                "source": source, "level_weight": level_weight, "t_min_s": t_min_s, "anytime_mode": anytime_mode,
                 "noise_limit_arcsec": noise_limit, "filter_states": kf.state_names(filter), "site_deg_m": site_deg_m,
                 "covariance_health": health, "starts": int(starts), "starts_seed": starts_seed}
-    if sites:
+    if prob.scenarios:
         sig = objectives._sigma_of_profile(prob, best_profile)
-        settings.update(robust=robust, latitudes={"latitude_deg": lats,
-                                                  "objective_arcsec": [float(per_site_of_sigma(x)) for x in sig],
+        settings.update(robust=robust, scenarios={"latitude_deg": [lat for _, lat, _ in scenarios], "imu_scale": [c for _, _, c in scenarios],
+                                                  "objective_arcsec": [float(per_scenario_of_sigma(x)) for x in sig],
                                                   "noise_limit_arcsec": limits})
     return Design(best_scheme, res.params, t, res.history, res.stop_reason, objective_name, presets, noise_limit, health,
                   settings, results)

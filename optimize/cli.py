@@ -52,13 +52,24 @@ def _latitudes(text):
         raise core_cli.CliError(f"latitudes: expected START:STOP:N (deg, deg, count >= 2) or L1,L2,... (deg), got {text!r}") from None
 
 
+def _imu_scales(text):
+    """``--imu-scales``: ``F1,F2,...`` (factors of the IMU's constant-error sizes), or None."""
+    if text is None:
+        return None
+    try:
+        return [float(x) for x in text.split(",")]
+    except ValueError:
+        raise core_cli.CliError(f"imu_scales: expected F1,F2,... (factors >= 0), got {text!r}") from None
+
+
 def _sweep_options(args) -> dict:
     """The options :func:`optimize.front.sweep_time` and :func:`~optimize.front.shortest_time` share, refused where they do not apply."""
     from aligncore.studies import montecarlo as mc
 
     mode = "--sweep-time" if args.sweep_time is not None else "--target-arcsec"
     for flag, given in (("--total-time", args.total_time is not None), ("--starts", args.starts != str(_default("starts"))),
-                        ("--objective", args.objective != "final"), ("--latitudes", args.latitudes is not None)):
+                        ("--objective", args.objective != "final"), ("--latitudes", args.latitudes is not None),
+                        ("--source", args.source != "filter"), ("--imu-scales", args.imu_scales is not None)):
         if given:
             raise ValueError(f"{flag.lstrip('-').replace('-', '_')}: not with {mode} (it designs one start per time for the final sigma)")
     start = args.start if args.start is not None or args.positions is not None or args.axes is not None else front.DEFAULT_START
@@ -122,7 +133,8 @@ def cmd_optimize(args):
             name=args.name, on_failure="stop", log=None if not core_cli.is_writer() else _log if starts == 1 else _log_start,
             starts=starts, starts_seed=args.starts_seed,
             n_devices=core_cli.n_devices(args.devices), tol_arcsec=_default("tol_arcsec") if args.tol is None else args.tol,
-            latitudes_deg=_latitudes(args.latitudes), robust=args.robust, **core_cli.tuning_options(args))
+            latitudes_deg=_latitudes(args.latitudes), robust=args.robust, source=args.source,
+            imu_scales=_imu_scales(args.imu_scales), **core_cli.tuning_options(args))
         if d.stop_reason == design.INTERRUPTED:
             print(interrupted, file=sys.stderr)
             return 130
@@ -183,8 +195,14 @@ def add_command(sub):
     o.add_argument("--latitudes", default=None, metavar="START:STOP:N",
                    help="a robust design over these latitudes (or L1,L2,...; deg; the site's longitude and height), "
                         "each evaluated in one vmapped pass")
+    o.add_argument("--imu-scales", default=None, metavar="F1,F2,...",
+                   help="with --source true: a robust design over true IMUs whose constant errors are the IMU's times "
+                        "each factor (the filter still believes the IMU); with --latitudes, every pair")
     o.add_argument("--robust", default=_default("robust"), choices=objectives.ROBUST_MODES,
-                   help="with --latitudes: minimise the (smooth) maximum or the RMS over them")
+                   help="with --latitudes / --imu-scales: minimise the (smooth) maximum or the RMS over the scenarios")
+    o.add_argument("--source", default=_default("source"), choices=objectives.SOURCES,
+                   help="the objective's records: the filter's own sigma (default) or the true error's RMS from the "
+                        "covariance analysis (every unmodelled term; about 6x slower)")
     o.add_argument("--check-runs", type=int, default=front.DEFAULT_CHECK_RUNS,
                    help="with --sweep-time / --target-arcsec: Monte Carlo runs per scheme and time checking the designs "
                         f"against the presets (0: none; default {front.DEFAULT_CHECK_RUNS})")

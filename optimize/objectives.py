@@ -23,6 +23,8 @@ from aligncore.studies import covariance_analysis
 from . import parametrize
 
 OBJECTIVES = ("final", "anytime")
+#: What an objective's records are: the filter's own sigma, or the true error's RMS (covariance analysis).
+SOURCES = ("filter", "true")
 ANYTIME_MODES = ("mean", "max")
 #: How a robust objective joins its scenarios' objectives (:func:`robust_of_sigma`).
 ROBUST_MODES = ("max", "mean")
@@ -40,12 +42,18 @@ class Problem(NamedTuple):
         cfg: the run configuration (filter, time, rates); its ``time_s`` is the template's.
         scenarios: 0 for one setup; S when every leaf of ``setup`` has a leading axis of S
             scenarios (:func:`stack_setups`: sites, IMUs), evaluated in one vmapped pass.
+        source: the records an objective scores (:data:`SOURCES`): ``"filter"``, the filter's
+            own sigma (R, n); ``"true"``, the true error's RMS (R, N) from the covariance
+            analysis against ``setup.truth_spec``, with every unmodelled term (misalignments,
+            Markov drift, scale factors the filter lacks), about 4x the cost. Both start
+            with the attitude errors E, N, U, rad.
     """
 
     template: parametrize.Template
     setup: kf.AlignSetup  # its profile is replaced by the template's
     cfg: kf.RunConfig
     scenarios: int = 0
+    source: str = "filter"
 
 
 def stack_setups(setups) -> kf.AlignSetup:
@@ -69,27 +77,37 @@ def _setup(problem: Problem, p: parametrize.Params):
 
 
 def _sigma_of_profile(problem: Problem, profile, substeps=1, checkpoint=False):
-    """The filter's sigma records of ``profile`` in the problem's setup: (R, n), or (S, R, n) over its scenarios."""
+    """The records of ``problem.source`` for ``profile`` in the problem's setup: (R, n|N), or (S, R, n|N) over its scenarios."""
+    validate.one_of("source", problem.source, SOURCES)
+
     def one(setup):
         su = setup._replace(truth=setup.truth._replace(profile=profile))
+        if problem.source == "true":
+            return covariance_analysis.rms(covariance_analysis.analyse(su, problem.cfg, checkpoint=checkpoint, substeps=substeps,
+                                                                                  split_noise=False))
         return kf.nominal_covariance(su, problem.cfg, substeps=substeps, checkpoint=checkpoint).sigma
 
     return jax.vmap(one)(problem.setup) if problem.scenarios else one(problem.setup)
 
 
-def filter_sigma(problem: Problem, p: parametrize.Params, substeps=1):
-    """The filter's sigma of the scheme of ``p`` (one model evaluation per filter step).
+def records(problem: Problem, p: parametrize.Params, substeps=1):
+    """The records of ``problem.source`` for the scheme of ``p`` (one model evaluation per filter step).
 
     Args:
         problem: the :class:`Problem`.
         p: the variables.
-        substeps: model evaluations per filter step (see ``kf.riccati_step``).
+        substeps: model evaluations per filter step (see ``kf.step_intervals``).
 
     Returns:
-        (R, n) filter sigma, SI (rad, m/s, ...), one row per record of ``problem.cfg``; (S, R, n)
-        over a problem's S scenarios.
+        (R, n) filter sigma or (R, N) true-error RMS, SI (rad, m/s, ...), one row per record of
+        ``problem.cfg``; (S, R, .) over a problem's S scenarios.
     """
     return _sigma_of_profile(problem, parametrize.to_profile(problem.template, p), substeps, checkpoint=True)
+
+
+def filter_sigma(problem: Problem, p: parametrize.Params, substeps=1):
+    """The filter's own sigma (R, n) SI of the scheme of ``p``, whatever ``problem.source`` (:func:`records`)."""
+    return records(problem._replace(source="filter"), p, substeps)
 
 
 def robust_of_sigma(of_sigma: Callable, mode: str = "max") -> Callable:
@@ -212,7 +230,7 @@ def sigma_objective(objective="final", *, record_hz=1.0, t_min_s=300.0, mode="me
 
 
 def params_objective(problem: Problem, of_sigma: Callable) -> Callable:
-    """``of_sigma`` of the filter's sigma of the variables' scheme (:func:`filter_sigma`).
+    """``of_sigma`` of the records of the variables' scheme (:func:`records`: the filter's sigma or the true RMS).
 
     Args:
         problem: the :class:`Problem`.
@@ -221,11 +239,11 @@ def params_objective(problem: Problem, of_sigma: Callable) -> Callable:
     Returns:
         A differentiable function ``Params -> arcsec``, the objective a design minimises.
     """
-    return lambda p: of_sigma(filter_sigma(problem, p))
+    return lambda p: of_sigma(records(problem, p))
 
 
 def scheme_objective(problem: Problem, s: scheme_mod.Scheme, of_sigma: Callable, time_s: float | None = None) -> float:
-    """``of_sigma`` of the filter's sigma of any scheme ``s`` (e.g. a preset) in the problem's setup.
+    """``of_sigma`` of the records of any scheme ``s`` (e.g. a preset) in the problem's setup and source.
 
     This is the score the design's objective gives the scheme.
 
@@ -247,11 +265,11 @@ def scheme_objective(problem: Problem, s: scheme_mod.Scheme, of_sigma: Callable,
         if abs(n - round(n)) > 1e-9 or not 1 <= round(n) <= n_records:
             raise ValueError(f"time_s: must be a whole number of records within the run's {problem.cfg.time_s:g} s, got {time_s!r}")
         n_records = int(round(n))
-    sig = _sigma_of_profile(problem, scheme_mod.run_profile(s))  # as filter_sigma evaluates it
+    sig = _sigma_of_profile(problem, scheme_mod.run_profile(s))  # as records evaluates it
     return float(of_sigma(sig[..., :n_records, :]))
 
 
-def final(problem: Problem, p, level_weight=0.0, source="filter"):
+def final(problem: Problem, p, level_weight=0.0, source=None):
     """:func:`final_of_sigma` of the scheme of ``p``.
 
     Args:
@@ -259,16 +277,13 @@ def final(problem: Problem, p, level_weight=0.0, source="filter"):
         p: the variables.
         level_weight: weight of the level errors' variance.
         source: ``"filter"``: the filter's own sigma; ``"true"``: the true-error RMS
-            (covariance analysis, slow, with every unmodelled error term).
+            (covariance analysis, about 4x slower, with every unmodelled error term);
+            None: ``problem.source``.
 
     Returns:
         The objective, arcsec (a JAX scalar, differentiable in ``p``).
     """
-    if source == "true":
-        s = covariance_analysis.rms(covariance_analysis.analyse(_setup(problem, p), problem.cfg))
-    else:
-        s = filter_sigma(problem, p)
-    return final_of_sigma(s, level_weight)
+    return final_of_sigma(records(problem if source is None else problem._replace(source=source), p), level_weight)
 
 
 def anytime(problem: Problem, p, t_min_s=300.0, mode="mean", level_weight=0.0):
@@ -284,4 +299,4 @@ def anytime(problem: Problem, p, t_min_s=300.0, mode="mean", level_weight=0.0):
     Returns:
         The objective, arcsec (a JAX scalar, differentiable in ``p``).
     """
-    return anytime_of_sigma(filter_sigma(problem, p), problem.cfg.record_hz, t_min_s, mode, level_weight)
+    return anytime_of_sigma(records(problem, p), problem.cfg.record_hz, t_min_s, mode, level_weight)

@@ -209,6 +209,29 @@ def preset(name: str, dtype=None) -> ImuSpec:
     return make_spec(where=f"imu preset {name}", dtype=dtype, **PRESETS[name])
 
 
+#: The constant-error sizes of an :class:`ImuSpec` (the unit as built), as opposed to its noise densities.
+CONSTANT_FIELDS = ("gyro_bias_radps", "gyro_sf", "gyro_misalignment_rad", "gyro_markov_radps", "accel_bias_mps2", "accel_sf",
+                   "accel_misalignment_rad")
+
+
+def scaled_constants(spec: ImuSpec, factor) -> ImuSpec:
+    """``spec`` with every constant-error size (:data:`CONSTANT_FIELDS`) times ``factor``.
+
+    The constant errors are the biases, scale factors, misalignments and the Markov drift's
+    sigma (the unit as built); the noise densities (ARW, VRW) and time constants are kept.
+
+    Args:
+        spec: the spec.
+        factor: the factor (>= 0, dimensionless; a JAX scalar is traced).
+
+    Example:
+        >>> s = scaled_constants(preset("paper"), 2.0)
+        >>> bool(jnp.allclose(s.gyro_bias_radps, 2 * preset("paper").gyro_bias_radps)), bool(jnp.all(s.gyro_arw_radpsrs == preset("paper").gyro_arw_radpsrs))
+        (True, True)
+    """
+    return spec._replace(**{f: getattr(spec, f) * factor for f in CONSTANT_FIELDS})
+
+
 def draw_errors(spec: ImuSpec, key) -> ImuErrors:
     """One run's constant errors and initial Markov drift, drawn from ``spec`` with its own ``key``.
 

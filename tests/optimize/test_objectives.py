@@ -33,6 +33,25 @@ def test_one_evaluation_per_filter_step_keeps_the_objective(short_problem):
     assert fast == pytest.approx(full, rel=1e-3)
 
 
+def test_the_true_source_scores_the_covariance_analysis_rms_and_presets_alike(short_problem):
+    from aligncore.studies import covariance_analysis as cv
+
+    t, prob = short_problem
+    s = scheme.preset("three-position", 120.0)
+    p = pz.from_scheme(t, s)
+    true = float(objectives.final(prob, p, source="true"))
+    per_sample = units.rad_to_arcsec(float(cv.rms(cv.analyse(objectives._setup(prob, p), prob.cfg))[-1, 2]))
+    assert true == pytest.approx(per_sample, rel=1e-4)
+    assert abs(true - float(objectives.final(prob, p))) > 0.1  # 57.28 against the filter's 57.61: its belief, not the truth
+    as_preset = objectives.scheme_objective(prob._replace(source="true"), s, objectives.final_of_sigma)
+    preset_rms = units.rad_to_arcsec(float(cv.rms(cv.analyse(prob.setup._replace(truth=prob.setup.truth._replace(profile=scheme.run_profile(s))),
+                                                             prob.cfg))[-1, 2]))
+    assert as_preset == pytest.approx(preset_rms, rel=1e-4)  # the template's turns are not quite the preset's
+    assert float(objectives.final(prob._replace(source="true"), p)) == true
+    with pytest.raises(ValueError, match="source: must be one of filter, true; got 'truth'"):
+        objectives.final(prob, p, source="truth")
+
+
 def test_anytime_objective_weights_stop_times(short_problem):
     t, prob = short_problem
     p = pz.from_scheme(t, scheme.preset("three-position", 120.0))

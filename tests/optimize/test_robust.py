@@ -1,4 +1,4 @@
-"""Robust designs: one objective over several latitudes, evaluated in one vmapped pass."""
+"""Robust designs: one objective over several latitudes or true IMUs, evaluated in one vmapped pass; the true-error source."""
 
 import math
 
@@ -52,6 +52,38 @@ def test_a_robust_design_refuses_bad_latitudes_before_it_optimises(no_minimize, 
         api.optimize_scheme("three-position", total_time_s=120.0, latitudes_deg=latitudes)
 
 
+@pytest.mark.parametrize("options, message", [
+    (dict(imu_scales=[1.0, 2.0]), "imu_scales: the filter's own sigma does not depend on the true IMU's error sizes; use source='true'"),
+    (dict(source="true", imu_scales=[1.0, -2.0]), r"imu_scales\[1\]: must be >= 0, got -2"),
+    (dict(source="true", imu_scales=[1.0, float("nan")]), r"imu_scales\[1\]"),
+    (dict(source="true", imu_scales="1,2"), "imu_scales: expected one or more factors"),
+    (dict(source="true", imu_scales=[]), "imu_scales: expected one or more factors"),
+    (dict(source="truth"), "source: must be one of filter, true; got 'truth'"),
+])
+def test_a_design_refuses_bad_sources_and_imu_scales_before_it_optimises(no_minimize, options, message):
+    with pytest.raises(ValueError, match=message):
+        api.optimize_scheme("three-position", total_time_s=120.0, **options)
+
+
+def test_scaled_constants_scale_the_unit_as_built_and_keep_its_noise():
+    from aligncore.physics import sensor_errors
+
+    spec = imu_files.resolve("paper")
+    s = sensor_errors.scaled_constants(spec, 3.0)
+    for f in spec._fields:
+        factor = 3.0 if f in sensor_errors.CONSTANT_FIELDS else 1.0
+        np.testing.assert_array_equal(getattr(s, f), getattr(spec, f) * factor if f != "fixed" else spec.fixed)
+    assert {"gyro_arw_radpsrs", "accel_vrw_mpsrs", "gyro_markov_tau_s", "fixed"} == set(spec._fields) - set(sensor_errors.CONSTANT_FIELDS)
+
+
+def test_the_command_passes_the_source_and_the_imu_scales(fake_design, tmp_path):
+    assert opt_cli.main(["optimize", "--source", "true", "--imu-scales", "0.5,1,2", "--out", str(tmp_path / "o")]) == 0
+    (kw,) = fake_design.calls
+    assert kw["source"] == "true" and kw["imu_scales"] == [0.5, 1.0, 2.0]
+    assert opt_cli.main(["optimize", "--source", "true", "--imu-scales", "1,x", "--out", str(tmp_path / "o")]) == 2
+    assert opt_cli.main(["optimize", "--sweep-time", "120,240", "--source", "true", "--out", str(tmp_path / "f")]) == 2
+
+
 def test_the_command_passes_the_latitudes_and_the_mode(fake_design, tmp_path):
     assert opt_cli.main(["optimize", "--from", "three-position", "--latitudes", "0:70:3", "--robust", "mean",
                          "--out", str(tmp_path / "o")]) == 0
@@ -81,8 +113,20 @@ def fake_design(monkeypatch, designed):
 def test_a_robust_design_lowers_its_worst_latitude_and_reports_every_one():
     lats = [0.0, 70.0]
     d = api.optimize_scheme("three-position", total_time_s=120.0, iterations=3, latitudes_deg=lats)
-    per = d.settings["latitudes"]
-    assert per["latitude_deg"] == lats and len(per["objective_arcsec"]) == 2 and d.healthy
+    per = d.settings["scenarios"]
+    assert per["latitude_deg"] == lats and per["imu_scale"] == [1.0, 1.0] and len(per["objective_arcsec"]) == 2 and d.healthy
     assert d.best_objective_arcsec >= max(per["objective_arcsec"]) and d.best_objective_arcsec < d.start_objective_arcsec
     assert d.best_objective_arcsec <= d.presets_objective_arcsec["three-position"]
     assert d.noise_limit_arcsec == max(per["noise_limit_arcsec"]) and d.objective == "max over latitudes of final"
+
+
+@pytest.mark.slow
+def test_a_true_error_design_over_imu_scales_scores_the_presets_on_the_true_error_too():
+    d = api.optimize_scheme("three-position", total_time_s=120.0, iterations=1, method="adam", source="true", imu_scales=[1.0, 3.0])
+    per = d.settings["scenarios"]
+    assert d.objective == "max over IMU scales of true-error final" and d.settings["source"] == "true"
+    assert per["imu_scale"] == [1.0, 3.0] and per["latitude_deg"] == [34.2, 34.2] and d.healthy
+    assert per["objective_arcsec"][1] > per["objective_arcsec"][0]  # a worse unit as built aligns worse
+    filter_only = api.optimize_scheme("three-position", total_time_s=120.0, iterations=1, method="adam")
+    # the same preset scored on the true error of its worst unit is above the filter's own sigma of it
+    assert d.presets_objective_arcsec["three-position"] > filter_only.presets_objective_arcsec["three-position"] + 1.0
