@@ -238,6 +238,22 @@ def _latitude_sites(latitudes_deg, site_deg_m) -> tuple:
     return out, [float(x) for x in lats]
 
 
+def _outside_limits(s: scheme_mod.Scheme, rate_limit_dps, accel_limit_dps2, angle_range_deg) -> str:
+    """Why scheme ``s`` does not fit the turntable's limits, or ``""`` where it does."""
+    checks = [lambda: scheme_mod.check_rate_limit(s, rate_limit_dps)]
+    if accel_limit_dps2 is not None:
+        checks.append(lambda: scheme_mod.check_accel_limit(s, accel_limit_dps2))
+    if angle_range_deg is not None:
+        checks.append(lambda: scheme_mod.check_angle_range(s, angle_range_deg))
+    why = []
+    for check in checks:
+        try:
+            check()
+        except ValueError as e:
+            why.append(str(e))
+    return "; ".join(why)
+
+
 def _imu_scales(imu_scales, source) -> list | None:
     """The factors of a robust design over IMU error sizes, as floats, or None for None."""
     if imu_scales is None:
@@ -316,7 +332,8 @@ def optimize_scheme(start=None, *, positions: int | None = None, axes=None, obje
                     initial_velocity_sigma_mps: float = kf.DEFAULT_INITIAL_VELOCITY_SIGMA_MPS, name: str = "optimized",
                     on_failure: str = "stop", log: Callable[[design.Iterate], None] | None = None, starts: int = 1,
                     starts_seed: int = 0, n_devices: int = 1, tol_arcsec: float = 0.0, latitudes_deg=None,
-                    robust: str = "max", source: str = "filter", imu_scales=None) -> Design:
+                    robust: str = "max", source: str = "filter", imu_scales=None, accel_limit_dps2: float | None = None,
+                    angle_range_deg: float | None = None) -> Design:
     """Design an alignment scheme by the gradient of the filter's (or the true error's) azimuth covariance.
 
     The variables (:mod:`optimize.parametrize`) are the dwells' shares of the free time and the
@@ -345,6 +362,10 @@ def optimize_scheme(start=None, *, positions: int | None = None, axes=None, obje
         total_time_s: the alignment time, s (default: the start's, or 600); a preset start is
             scaled to it, a file or Scheme must last it.
         rate_limit_dps: the turntable's peak rate limit, deg/s.
+        accel_limit_dps2: the turntable's peak acceleration limit, deg/s^2 (None: none); the
+            turns lengthen to keep it (:func:`~optimize.parametrize.rotation_durations`).
+        angle_range_deg: the turntable's angle range about each axis, +-deg from the start
+            (cable wrap; None: none): every design keeps the table within it.
         min_dwell_s: the shortest dwell, s.
         method: ``"lbfgs"`` (optax L-BFGS with a zoom line search) or ``"adam"``.
         learning_rate: adam's step size (unused by lbfgs).
@@ -410,6 +431,8 @@ def optimize_scheme(start=None, *, positions: int | None = None, axes=None, obje
     if total_time_s is not None:
         total_time_s = validate.positive("total_time_s", total_time_s)
     rate_limit_dps = validate.positive("rate_limit_dps", rate_limit_dps)
+    accel_limit_dps2 = None if accel_limit_dps2 is None else validate.positive("accel_limit_dps2", accel_limit_dps2)
+    angle_range_deg = None if angle_range_deg is None else validate.positive("angle_range_deg", angle_range_deg)
     level_weight = validate.nonnegative("level_weight", level_weight)
     t_min_s = validate.number("t_min_s", t_min_s)
     if not isinstance(name, str) or not name:
@@ -420,12 +443,16 @@ def optimize_scheme(start=None, *, positions: int | None = None, axes=None, obje
     starts_seed = validate.seed("starts_seed", starts_seed)
     start_scheme, ax, total_s = _start(start, positions, axes, total_time_s)
     t = parametrize.check_template(parametrize.Template(
-        axes=ax, total_s=total_s, rate_limit_radps=units.deg_to_rad(rate_limit_dps), min_dwell_s=min_dwell_s))
+        axes=ax, total_s=total_s, rate_limit_radps=units.deg_to_rad(rate_limit_dps), min_dwell_s=min_dwell_s,
+        accel_limit_radps2=None if accel_limit_dps2 is None else units.deg_to_rad(accel_limit_dps2),
+        angle_range_rad=None if angle_range_deg is None else units.deg_to_rad(angle_range_deg)))
     if start_scheme is not None:
         p0 = parametrize.from_scheme(t, start_scheme)
-    else:
+    elif t.angle_range_rad is None:
         alt = np.pi * (1 - 2 * (np.arange(len(ax)) % 2))  # +180, -180, ... as a start
         p0 = parametrize.Params(jnp.zeros(t.positions), jnp.arctanh(jnp.asarray(alt) / t.max_angle_rad))
+    else:  # half the range and back, ... as a start
+        p0 = parametrize.Params(jnp.zeros(t.positions), jnp.arctanh(0.5 * (1 - 2 * (jnp.arange(len(ax)) % 2))))
     imu_name = imu if isinstance(imu, str) else "custom"
     spec = imu_files.resolve(imu) if isinstance(imu, str) else imu
     if not isinstance(spec, sensor_errors.ImuSpec):
@@ -465,6 +492,7 @@ def optimize_scheme(start=None, *, positions: int | None = None, axes=None, obje
             "tuning": repr(tuning), "objective": objective_name, "level_weight": level_weight, "t_min_s": t_min_s,
             "anytime_mode": anytime_mode, "method": method, "iterations": iterations, "learning_rate": learning_rate,
             "tol_arcsec": tol_arcsec, "latitudes_deg": lats, "imu_scales": scales, "source": source,
+            "accel_limit_dps2": accel_limit_dps2, "angle_range_deg": angle_range_deg,
             "robust": robust, "starts": int(starts), "starts_seed": starts_seed, "devices": n_devices})
         each = _minimize_shared(fn, t, drawn_starts(t, p0, int(starts), starts_seed), log, method=method, iterations=iterations,
                                 learning_rate=learning_rate, on_failure=on_failure, n_devices=n_devices,
@@ -472,13 +500,16 @@ def optimize_scheme(start=None, *, positions: int | None = None, axes=None, obje
         results = tuple(StartResult(j, r.history[0], r.best, r.stop_reason, len(r.history) - 1) for j, r in enumerate(each))
         res = min(each, key=lambda r: r.best.objective_arcsec)
     best_scheme = parametrize.to_scheme(t, res.params, name)
-    presets = {}
+    presets, outside = {}, {}
     for n in PRESETS:
         try:
             s = scheme_mod.preset(n, t.total_s)
         except ValueError:
             continue
         presets[n] = objectives.scheme_objective(prob, s, of_sigma)
+        why = _outside_limits(s, rate_limit_dps, accel_limit_dps2, angle_range_deg)
+        if why:
+            outside[n] = why
     best_profile = scheme_mod.run_profile(best_scheme)
     health_of = lambda su: kf.nominal_covariance(su._replace(truth=su.truth._replace(profile=best_profile)), cfg).health  # noqa: E731
     health = consistency.health_report(statistics.worst_health(jax.vmap(health_of)(base)) if prob.scenarios else health_of(base))
@@ -490,7 +521,9 @@ def optimize_scheme(start=None, *, positions: int | None = None, axes=None, obje
     settings = {"imu": imu_name, "method": method, "iterations": iterations, "tol_arcsec": tol_arcsec, "objective": objective_name,
                 "source": source, "level_weight": level_weight, "t_min_s": t_min_s, "anytime_mode": anytime_mode,
                 "noise_limit_arcsec": noise_limit, "filter_states": kf.state_names(filter), "site_deg_m": site_deg_m,
-                "covariance_health": health, "starts": int(starts), "starts_seed": starts_seed}
+                "covariance_health": health, "starts": int(starts), "starts_seed": starts_seed,
+                "turntable": {"rate_limit_dps": rate_limit_dps, "accel_limit_dps2": accel_limit_dps2, "angle_range_deg": angle_range_deg},
+                "presets_outside_limits": outside}
     if prob.scenarios:
         sig = objectives._sigma_of_profile(prob, best_profile)
         settings.update(robust=robust, scenarios={"latitude_deg": [lat for _, lat, _ in scenarios], "imu_scale": [c for _, _, c in scenarios],

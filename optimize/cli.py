@@ -69,7 +69,8 @@ def _sweep_options(args) -> dict:
     mode = "--sweep-time" if args.sweep_time is not None else "--target-arcsec"
     for flag, given in (("--total-time", args.total_time is not None), ("--starts", args.starts != str(_default("starts"))),
                         ("--objective", args.objective != "final"), ("--latitudes", args.latitudes is not None),
-                        ("--source", args.source != "filter"), ("--imu-scales", args.imu_scales is not None)):
+                        ("--source", args.source != "filter"), ("--imu-scales", args.imu_scales is not None),
+                        ("--accel-limit", args.accel_limit is not None), ("--angle-range", args.angle_range is not None)):
         if given:
             raise ValueError(f"{flag.lstrip('-').replace('-', '_')}: not with {mode} (it designs one start per time for the final sigma)")
     start = args.start if args.start is not None or args.positions is not None or args.axes is not None else front.DEFAULT_START
@@ -134,7 +135,8 @@ def cmd_optimize(args):
             starts=starts, starts_seed=args.starts_seed,
             n_devices=core_cli.n_devices(args.devices), tol_arcsec=_default("tol_arcsec") if args.tol is None else args.tol,
             latitudes_deg=_latitudes(args.latitudes), robust=args.robust, source=args.source,
-            imu_scales=_imu_scales(args.imu_scales), **core_cli.tuning_options(args))
+            imu_scales=_imu_scales(args.imu_scales), accel_limit_dps2=args.accel_limit, angle_range_deg=args.angle_range,
+            **core_cli.tuning_options(args))
         if d.stop_reason == design.INTERRUPTED:
             print(interrupted, file=sys.stderr)
             return 130
@@ -149,6 +151,8 @@ def cmd_optimize(args):
     print(f"optimized {d.objective} objective: {d.best_objective_arcsec:.3f} arcsec (start {d.start_objective_arcsec:.3f}); "
           "presets: " + ", ".join(f"{k} {v:.3f}" for k, v in d.presets_objective_arcsec.items())
           + f"; noise limit {d.noise_limit_arcsec:.2f}")
+    for n, why in d.settings["presets_outside_limits"].items():
+        print(f"  preset {n} does not fit the turntable: {why}")
     for r in d.starts:
         print(f"  start {r.index:2d}: {r.start.objective_arcsec:8.3f} -> {r.best.objective_arcsec:8.3f} arcsec  dwells "
               f"{r.best.dwells_s} s  angles {r.best.angles_deg} deg  ({r.stop_reason})" + ("  <- best" if r.best == d.best else ""))
@@ -176,6 +180,9 @@ def add_command(sub):
     o.add_argument("--level-weight", type=float, default=_default("level_weight"))
     o.add_argument("--total-time", type=float, default=None, help="s (default: the start scheme's, or 600)")
     core_cli.add_rate_limit(o)
+    o.add_argument("--accel-limit", type=float, default=None, help="the turntable's peak acceleration limit, deg/s^2 (default: none)")
+    o.add_argument("--angle-range", type=float, default=None,
+                   help="the turntable's angle range about each axis, +-deg from the start (cable wrap; default: none)")
     o.add_argument("--min-dwell", type=float, default=_default("min_dwell_s"), help="s")
     o.add_argument("--method", default=_default("method"), choices=design.METHODS)
     o.add_argument("--learning-rate", type=float, default=_default("learning_rate"), help="adam only")

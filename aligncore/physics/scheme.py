@@ -204,6 +204,59 @@ def check_rate_limit(scheme: Scheme, rate_limit_dps: float = DEFAULT_RATE_LIMIT_
     return scheme
 
 
+def peak_accel_radps2(segment) -> float:
+    """Peak turntable acceleration 1.5 |A| / ((d - tau) tau) of a segment (rad/s^2; 0 for a dwell; 6 |A| / d^2 for a pure S-curve)."""
+    if isinstance(segment, Dwell):
+        return 0.0
+    return 1.5 * abs(segment.angle_rad) / ((segment.duration_s - segment.ramp_s) * segment.ramp_s)
+
+
+def check_accel_limit(scheme: Scheme, accel_limit_dps2: float) -> Scheme:
+    """``scheme`` if no rotation accelerates faster than ``accel_limit_dps2`` (deg/s^2), else ValueError.
+
+    Example:
+        >>> check_accel_limit(preset("two-position", 120.0), 5.0)
+        Traceback (most recent call last):
+        ValueError: segments[1]: peak acceleration 10.8 deg/s^2 of scheme 'two-position' exceeds the acceleration limit 5 deg/s^2 (lengthen the turn or raise the limit)
+    """
+    lim = validate.positive("accel_limit_dps2", accel_limit_dps2)
+    for i, s in enumerate(scheme.segments):
+        a = units.rad_to_deg(peak_accel_radps2(s))
+        if a > lim * (1 + 1e-9):
+            raise ValueError(f"segments[{i}]: peak acceleration {a:.3g} deg/s^2 of scheme {scheme.name!r} exceeds the acceleration "
+                             f"limit {lim:g} deg/s^2 (lengthen the turn or raise the limit)")
+    return scheme
+
+
+def table_angle_extremes_rad(scheme: Scheme) -> np.ndarray:
+    """(3,) the largest |accumulated turntable angle| about each IMU axis over the scheme, rad.
+
+    Each turn runs monotonically from 0 to its angle, so the extremes are at the turns' ends.
+    """
+    pos, worst = np.zeros(3), np.zeros(3)
+    for s in scheme.segments:
+        if isinstance(s, Rotate):
+            pos[AXES.index(s.axis)] += s.angle_rad
+            worst = np.maximum(worst, np.abs(pos))
+    return worst
+
+
+def check_angle_range(scheme: Scheme, angle_range_deg: float) -> Scheme:
+    """``scheme`` if its accumulated angle about every axis stays within +-``angle_range_deg`` of the start (cable wrap), else ValueError.
+
+    Example:
+        >>> check_angle_range(preset("three-position", 120.0), 90.0)
+        Traceback (most recent call last):
+        ValueError: scheme 'three-position': the turntable reaches 180 deg about z, outside the angle range +-90 deg
+    """
+    lim = validate.positive("angle_range_deg", angle_range_deg)
+    worst = units.rad_to_deg(table_angle_extremes_rad(scheme))
+    for i, a in enumerate(AXES):
+        if worst[i] > lim * (1 + 1e-9):
+            raise ValueError(f"scheme {scheme.name!r}: the turntable reaches {worst[i]:g} deg about {a}, outside the angle range +-{lim:g} deg")
+    return scheme
+
+
 def to_profile(scheme: Scheme, dtype=None) -> Profile:
     """The :class:`Profile` (arrays) of a scheme; ``dtype`` defaults to JAX's default float (float64 under x64)."""
     d, a, r, ax = [], [], [], []

@@ -50,3 +50,35 @@ def test_a_scheme_of_another_shape_is_refused():
         pz.from_scheme(t, scheme.preset("two-position"))
     with pytest.raises(ValueError, match=r"axes\[0\]: template turns about y, scheme 'three-position' about z"):
         pz.from_scheme(pz.check_template(pz.Template(axes=("y", "z"))), scheme.preset("three-position"))
+
+
+LIMITED = pz.check_template(pz.Template(axes=("z", "y", "z", "z"), total_s=600.0, accel_limit_radps2=math.radians(3.0),
+                                        angle_range_rad=math.radians(120.0)))
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.floats(-8, 8), min_size=5, max_size=5), st.lists(st.floats(-4, 4), min_size=4, max_size=4))
+def test_every_variable_value_keeps_the_acceleration_limit_and_the_angle_range(w, a):
+    p = pz.Params(jnp.asarray(w), jnp.asarray(a))
+    s = pz.to_scheme(LIMITED, p)
+    assert scheme.total_time_s(s) == pytest.approx(600.0, abs=1e-9)
+    # checked by the scheme module's own closed forms of the S-curve, not by the parametrisation's
+    scheme.check_accel_limit(s, 3.0)
+    scheme.check_rate_limit(s, math.degrees(LIMITED.rate_limit_radps))
+    scheme.check_angle_range(s, 120.0)
+    prof = scheme.to_profile(s)
+    t = jnp.linspace(0.0, 600.0, 60001)
+    assert float(jnp.max(jnp.abs(scheme.segment_accels(prof, t)))) <= math.radians(3.0) * (1 + 1e-6)
+    assert float(jnp.max(jnp.abs(scheme.table_angles(prof, t)))) <= math.radians(120.0) * (1 + 1e-9)
+
+
+def test_a_start_outside_the_angle_range_is_refused_and_one_inside_round_trips():
+    t = pz.check_template(pz.Template(axes=("z", "z"), angle_range_rad=math.radians(90.0)))
+    with pytest.raises(ValueError, match=r"start: scheme 'three-position' turns the table to 180 deg about z, not within the angle range \+-90 deg"):
+        pz.from_scheme(t, scheme.preset("three-position"))
+    s = scheme.Scheme("s", [scheme.Dwell(200.0), scheme.Rotate("z", math.radians(80.0), 10.0), scheme.Dwell(200.0),
+                            scheme.Rotate("z", math.radians(-150.0), 10.0), scheme.Dwell(180.0)])
+    back = pz.to_scheme(t, pz.from_scheme(t, s))
+    np.testing.assert_allclose([back.segments[1].angle_rad, back.segments[3].angle_rad], np.radians([80.0, -150.0]), atol=1e-12)
+    with pytest.raises(ValueError, match="accel_limit_dps2: must be > 0"):
+        pz.check_template(pz.Template(axes=("z",), accel_limit_radps2=-1.0))

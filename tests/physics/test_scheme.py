@@ -175,3 +175,22 @@ def test_the_shortest_ramps_accepted_are_integrated(ramp_s, worst_arcsec):
     assert float(abs(rec.phi_rad).max()) * 206264.806 < worst_arcsec
     with pytest.raises(ValueError, match=r"segments\[1\]\.ramp: .* of scheme 'j' is shorter than 5 samples"):
         ac.free_inertial(s, imu="ideal", fs_hz=40.0)  # 2 and 4 samples
+
+
+def test_peak_acceleration_and_table_angles_match_the_sampled_profile():
+    s = scheme.Scheme("s", [scheme.Dwell(5.0), scheme.Rotate("z", math.pi, 10.0, ramp_s=3.0), scheme.Dwell(5.0),
+                            scheme.Rotate("y", -math.pi / 2, 8.0), scheme.Rotate("z", -1.5 * math.pi, 12.0), scheme.Dwell(5.0)])
+    prof = scheme.to_profile(s)
+    t = jnp.linspace(0.0, scheme.total_time_s(s), 450001)
+    acc = np.asarray(scheme.segment_accels(prof, t))
+    for i, seg in enumerate(s.segments):
+        assert np.max(np.abs(acc[:, i])) == pytest.approx(scheme.peak_accel_radps2(seg), rel=1e-6, abs=1e-12)
+    ang = np.max(np.abs(np.asarray(scheme.table_angles(prof, t))), axis=0)
+    np.testing.assert_allclose(scheme.table_angle_extremes_rad(s), ang, rtol=1e-9)
+    np.testing.assert_allclose(scheme.table_angle_extremes_rad(s), [0.0, math.pi / 2, math.pi])
+    with pytest.raises(ValueError, match=r"scheme 's': the turntable reaches 180 deg about z, outside the angle range \+-170 deg"):
+        scheme.check_angle_range(s, 170.0)
+    with pytest.raises(ValueError, match=r"segments\[1\]: peak acceleration"):
+        scheme.check_accel_limit(s, 5.0)
+    with pytest.raises(ValueError, match="accel_limit_dps2: must be > 0"):
+        scheme.check_accel_limit(s, 0.0)
