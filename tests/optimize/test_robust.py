@@ -1,4 +1,4 @@
-"""Robust designs: one objective over several latitudes or true IMUs, evaluated in one vmapped pass; the true-error source."""
+"""Robust designs (one objective over several latitudes or true IMUs, in one vmapped pass), the true-error source, turntable limits."""
 
 import math
 
@@ -130,3 +130,22 @@ def test_a_true_error_design_over_imu_scales_scores_the_presets_on_the_true_erro
     filter_only = api.optimize_scheme("three-position", total_time_s=120.0, iterations=1, method="adam")
     # the same preset scored on the true error of its worst unit is above the filter's own sigma of it
     assert d.presets_objective_arcsec["three-position"] > filter_only.presets_objective_arcsec["three-position"] + 1.0
+
+
+def test_the_command_passes_the_turntable_limits(fake_design, tmp_path):
+    assert opt_cli.main(["optimize", "--accel-limit", "2", "--angle-range", "200", "--out", str(tmp_path / "o")]) == 0
+    (kw,) = fake_design.calls
+    assert kw["accel_limit_dps2"] == 2.0 and kw["angle_range_deg"] == 200.0
+    assert opt_cli.main(["optimize", "--target-arcsec", "20", "--accel-limit", "2", "--out", str(tmp_path / "t")]) == 2
+
+
+@pytest.mark.slow
+def test_a_design_keeps_the_turntable_limits_and_names_the_presets_that_break_them():
+    from aligncore.physics import scheme
+
+    d = api.optimize_scheme("three-position", total_time_s=120.0, iterations=1, method="adam", accel_limit_dps2=2.0, angle_range_deg=200.0)
+    scheme.check_accel_limit(d.scheme, 2.0)
+    scheme.check_angle_range(d.scheme, 200.0)
+    out = d.settings["presets_outside_limits"]
+    assert sorted(out) == ["rotation", "three-position", "two-position"] and "exceeds the acceleration limit 2 deg/s^2" in out["two-position"]
+    assert "outside the angle range +-200 deg" in out["rotation"] and d.settings["turntable"]["accel_limit_dps2"] == 2.0
