@@ -36,6 +36,7 @@ from .design import non_finite_at as non_finite_at
 from .front import Front as Front
 from .front import FrontPoint as FrontPoint
 from .front import Target as Target
+from .front import paired_comparison as paired_comparison
 from .front import parse_times as parse_times
 from .front import shortest_time as shortest_time
 from .front import sweep_time as sweep_time
@@ -67,6 +68,7 @@ __all__ = [
     "parse_times",
     "shortest_time",
     "sweep_time",
+    "paired_comparison",
     "INTERRUPTED",
     "ITERATIONS_EXHAUSTED",
     "PRESETS",

@@ -14,7 +14,10 @@ SMALL = {
     "02_scheme_comparison": {"N_RUNS": 16, "ALIGNMENT_TIME_S": 120.0},
     "03_scheme_design": {"ALIGNMENT_TIME_S": 120.0, "GRID": 2, "ITERATIONS": 2, "N_RUNS": 8},
     "04_error_budget": {"ALIGNMENT_TIME_S": 120.0},
+    "05_design_for_practice": {"ALIGNMENT_TIME_S": 120.0, "TIMES": "120,180", "ITERATIONS": 1, "N_RUNS": 8},
 }
+#: Notebooks whose small run still takes minutes (a dozen designs): the slow tier runs them.
+SLOW = {"05_design_for_practice"}
 
 
 PUBLIC = {"aligncore", "optimize"}
@@ -50,7 +53,7 @@ def test_every_notebook_is_listed():
     assert sorted(p.stem for p in NOTEBOOKS.glob("*.ipynb")) == sorted(SMALL)
 
 
-@pytest.mark.parametrize("name", sorted(SMALL))
+@pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.slow) if n in SLOW else n for n in sorted(SMALL)])
 def test_notebook_runs_with_small_sizes(name, tmp_path):
     nb = nbformat.read(NOTEBOOKS / f"{name}.ipynb", as_version=4)
     first = next(c for c in nb.cells if c.cell_type == "code")

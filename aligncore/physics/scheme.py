@@ -196,11 +196,16 @@ def peak_rate_radps(segment) -> float:
 def check_rate_limit(scheme: Scheme, rate_limit_dps: float = DEFAULT_RATE_LIMIT_DPS) -> Scheme:
     """``scheme`` if no rotation turns faster than ``rate_limit_dps`` (deg/s), else ValueError."""
     lim = validate.number("rate_limit_dps", rate_limit_dps, lo=0.0, lo_open=True, hi=MAX_RATE_LIMIT_DPS)
+    return _check_peaks(scheme, peak_rate_radps, lim, "rate", "deg/s")
+
+
+def _check_peaks(scheme: Scheme, peak_of, limit: float, what: str, unit: str) -> Scheme:
+    """``scheme`` if ``peak_of(segment)`` (rad-based) of no segment exceeds ``limit`` (deg-based ``unit``), else ValueError naming it."""
     for i, s in enumerate(scheme.segments):
-        w = units.rad_to_deg(peak_rate_radps(s))
-        if w > lim * (1 + 1e-9):
-            raise ValueError(f"segments[{i}]: peak rate {w:g} deg/s of scheme {scheme.name!r} exceeds the rate limit "
-                             f"{lim:g} deg/s (lengthen the turn or raise the limit)")
+        v = units.rad_to_deg(peak_of(s))
+        if v > limit * (1 + 1e-9):
+            raise ValueError(f"segments[{i}]: peak {what} {v:g} {unit} of scheme {scheme.name!r} exceeds the {what} limit "
+                             f"{limit:g} {unit} (lengthen the turn or raise the limit)")
     return scheme
 
 
@@ -219,13 +224,7 @@ def check_accel_limit(scheme: Scheme, accel_limit_dps2: float) -> Scheme:
         Traceback (most recent call last):
         ValueError: segments[1]: peak acceleration 10.8 deg/s^2 of scheme 'two-position' exceeds the acceleration limit 5 deg/s^2 (lengthen the turn or raise the limit)
     """
-    lim = validate.positive("accel_limit_dps2", accel_limit_dps2)
-    for i, s in enumerate(scheme.segments):
-        a = units.rad_to_deg(peak_accel_radps2(s))
-        if a > lim * (1 + 1e-9):
-            raise ValueError(f"segments[{i}]: peak acceleration {a:.3g} deg/s^2 of scheme {scheme.name!r} exceeds the acceleration "
-                             f"limit {lim:g} deg/s^2 (lengthen the turn or raise the limit)")
-    return scheme
+    return _check_peaks(scheme, peak_accel_radps2, validate.positive("accel_limit_dps2", accel_limit_dps2), "acceleration", "deg/s^2")
 
 
 def table_angle_extremes_rad(scheme: Scheme) -> np.ndarray:
