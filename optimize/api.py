@@ -238,6 +238,24 @@ def _latitude_sites(latitudes_deg, site_deg_m) -> tuple:
     return out, [float(x) for x in lats]
 
 
+def turntable(rate_limit_dps, min_dwell_s, accel_limit_dps2=None, angle_range_deg=None) -> dict:
+    """The :class:`~optimize.parametrize.Template` fields (SI) of a turntable's limits in edge units, validated.
+
+    Args:
+        rate_limit_dps: peak rate, deg/s (> 0).
+        min_dwell_s: shortest dwell, s (> 0).
+        accel_limit_dps2: peak acceleration, deg/s^2 (> 0), or None.
+        angle_range_deg: angle range about each axis, +-deg (> 0), or None.
+
+    Example:
+        >>> sorted(turntable(36.0, 10.0, accel_limit_dps2=2.0))
+        ['accel_limit_radps2', 'angle_range_rad', 'min_dwell_s', 'rate_limit_radps']
+    """
+    rad = lambda field, v: None if v is None else units.deg_to_rad(validate.positive(field, v))  # noqa: E731
+    return {"rate_limit_radps": rad("rate_limit_dps", rate_limit_dps), "min_dwell_s": validate.positive("min_dwell_s", min_dwell_s),
+            "accel_limit_radps2": rad("accel_limit_dps2", accel_limit_dps2), "angle_range_rad": rad("angle_range_deg", angle_range_deg)}
+
+
 def _outside_limits(s: scheme_mod.Scheme, rate_limit_dps, accel_limit_dps2, angle_range_deg) -> str:
     """Why scheme ``s`` does not fit the turntable's limits, or ``""`` where it does."""
     checks = [lambda: scheme_mod.check_rate_limit(s, rate_limit_dps)]
@@ -430,22 +448,19 @@ def optimize_scheme(start=None, *, positions: int | None = None, axes=None, obje
         raise ValueError(f"filter: expected a FilterConfig, got {filter!r}")
     if total_time_s is not None:
         total_time_s = validate.positive("total_time_s", total_time_s)
-    rate_limit_dps = validate.positive("rate_limit_dps", rate_limit_dps)
-    accel_limit_dps2 = None if accel_limit_dps2 is None else validate.positive("accel_limit_dps2", accel_limit_dps2)
-    angle_range_deg = None if angle_range_deg is None else validate.positive("angle_range_deg", angle_range_deg)
+    limits = turntable(rate_limit_dps, min_dwell_s, accel_limit_dps2, angle_range_deg)  # validated: the edge values are floats
+    rate_limit_dps, min_dwell_s = float(rate_limit_dps), float(min_dwell_s)
+    accel_limit_dps2 = None if accel_limit_dps2 is None else float(accel_limit_dps2)
+    angle_range_deg = None if angle_range_deg is None else float(angle_range_deg)
     level_weight = validate.nonnegative("level_weight", level_weight)
     t_min_s = validate.number("t_min_s", t_min_s)
     if not isinstance(name, str) or not name:
         raise ValueError(f"name: expected a non-empty string, got {name!r}")
-    min_dwell_s = validate.positive("min_dwell_s", min_dwell_s)
     if isinstance(starts, bool) or not isinstance(starts, (int, np.integer)) or not 1 <= starts <= MAX_STARTS:
         raise ValueError(f"starts: must be a whole number in 1..{MAX_STARTS}, got {starts!r}")
     starts_seed = validate.seed("starts_seed", starts_seed)
     start_scheme, ax, total_s = _start(start, positions, axes, total_time_s)
-    t = parametrize.check_template(parametrize.Template(
-        axes=ax, total_s=total_s, rate_limit_radps=units.deg_to_rad(rate_limit_dps), min_dwell_s=min_dwell_s,
-        accel_limit_radps2=None if accel_limit_dps2 is None else units.deg_to_rad(accel_limit_dps2),
-        angle_range_rad=None if angle_range_deg is None else units.deg_to_rad(angle_range_deg)))
+    t = parametrize.check_template(parametrize.Template(axes=ax, total_s=total_s, **limits))
     if start_scheme is not None:
         p0 = parametrize.from_scheme(t, start_scheme)
     elif t.angle_range_rad is None:

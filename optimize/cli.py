@@ -69,14 +69,13 @@ def _sweep_options(args) -> dict:
     mode = "--sweep-time" if args.sweep_time is not None else "--target-arcsec"
     for flag, given in (("--total-time", args.total_time is not None), ("--starts", args.starts != str(_default("starts"))),
                         ("--objective", args.objective != "final"), ("--latitudes", args.latitudes is not None),
-                        ("--source", args.source != "filter"), ("--imu-scales", args.imu_scales is not None),
-                        ("--accel-limit", args.accel_limit is not None), ("--angle-range", args.angle_range is not None)):
+                        ("--source", args.source != "filter"), ("--imu-scales", args.imu_scales is not None)):
         if given:
             raise ValueError(f"{flag.lstrip('-').replace('-', '_')}: not with {mode} (it designs one start per time for the final sigma)")
     start = args.start if args.start is not None or args.positions is not None or args.axes is not None else front.DEFAULT_START
     positions = None if args.positions is None else core_cli.positive_int("positions", args.positions)
     return dict(start=start, positions=positions, axes=args.axes, level_weight=args.level_weight, rate_limit_dps=args.rate_limit,
-                min_dwell_s=args.min_dwell, method=args.method, learning_rate=args.learning_rate,
+                accel_limit_dps2=args.accel_limit, angle_range_deg=args.angle_range, min_dwell_s=args.min_dwell, method=args.method, learning_rate=args.learning_rate,
                 iterations=core_cli.positive_int("iterations", args.iterations) if args.iterations is not None else front.DEFAULT_ITERATIONS,
                 tol_arcsec=front.DEFAULT_TOL_ARCSEC if args.tol is None else args.tol, imu=args.imu, site=(args.lat, args.lon, args.height),
                 filter=core_cli.filter_config(args, "nominal"), check_runs=int(args.check_runs), check_seed=args.check_seed,

@@ -153,7 +153,7 @@ class FrontPoint(NamedTuple):
         """JSON-ready: the figures of this time (arcsec, s, deg), the designed scheme and the check."""
         d = self.design
         return {"time_s": self.time_s, "optimized_arcsec": self.optimized_arcsec, "presets_arcsec": d.presets_objective_arcsec,
-                "noise_limit_arcsec": d.noise_limit_arcsec, "gap_to_noise_limit_pct": self.gap_to_noise_limit_pct,
+                "presets_outside_limits": d.settings.get("presets_outside_limits", {}), "noise_limit_arcsec": d.noise_limit_arcsec, "gap_to_noise_limit_pct": self.gap_to_noise_limit_pct,
                 "stop_reason": d.stop_reason, "iterations": len(d.history) - 1, "best": d.best._asdict(),
                 "scheme": scheme_files.to_dict(d.scheme), "check_runs": self.check_runs, "check_yaw_arcsec": self.check,
                 "beats_presets_by_mc": self.beats_presets_by_mc, "design_s": self.design_s, "check_s": self.check_s}
@@ -190,16 +190,20 @@ class Front(NamedTuple):
         that does not exist at a time (rotation off its 60 s grid) shows as ``-``. The check columns
         are the Monte Carlo's final yaw RMS with its 95 % interval, and whether the designed
         scheme beats every preset by the paired comparison (:attr:`FrontPoint.beats_presets_by_mc`).
+        A preset marked ``*`` breaks the turntable's limits (acceleration, angle range).
         """
         names = list(api.PRESETS)
         head = ["time s", "optimized"] + names + ["noise limit", "gap %"]
         checked = any(p.check for p in self.points)
         if checked:
             head += ["MC optimized", "MC best preset", "MC beats all"]
-        rows = []
+        rows, marked = [], False
         for p in self.points:
             pre = p.design.presets_objective_arcsec
-            row = [f"{p.time_s:g}", f"{p.optimized_arcsec:.2f}"] + [f"{pre[n]:.2f}" if n in pre else "-" for n in names]
+            unfit = p.design.settings.get("presets_outside_limits", {})
+            marked |= any(n in unfit for n in pre)
+            row = [f"{p.time_s:g}", f"{p.optimized_arcsec:.2f}"] + [
+                (f"{pre[n]:.2f}" + ("*" if n in unfit else "")) if n in pre else "-" for n in names]
             row += [f"{p.design.noise_limit_arcsec:.2f}", f"{p.gap_to_noise_limit_pct:.1f}"]
             if checked:
                 own = p.check.get(p.design.scheme.name)
@@ -212,7 +216,8 @@ class Front(NamedTuple):
             rows.append(row)
         width = [max(len(r[i]) for r in [head] + rows) for i in range(len(head))]
         line = lambda r: "  ".join(x.rjust(w) for x, w in zip(r, width))  # noqa: E731
-        return "\n".join([line(head)] + [line(r) for r in rows]) + "\n"
+        note = ["* this preset does not fit the turntable's limits (report: presets_outside_limits)"] if marked else []
+        return "\n".join([line(head)] + [line(r) for r in rows] + note) + "\n"
 
     def render(self) -> dict:
         """The files :meth:`save` writes, rendered in memory: name -> bytes, in the order of :data:`FRONT_FILES`."""
@@ -236,10 +241,12 @@ class _Context(NamedTuple):
     design_options: dict
     compare_options: dict
     settings: dict
+    limits: dict  # the template's turntable fields (api.turntable)
 
 
 def _context(imu, site, filter, rate_limit_dps, min_dwell_s, level_weight, method, learning_rate, iterations, tol_arcsec,
-             velocity_noise_mps, initial_velocity_sigma_mps, check_runs, check_seed, execution) -> _Context:
+             velocity_noise_mps, initial_velocity_sigma_mps, check_runs, check_seed, execution, accel_limit_dps2=None,
+             angle_range_deg=None) -> _Context:
     spec = imu_files.resolve(imu) if isinstance(imu, str) else imu
     if not isinstance(spec, sensor_errors.ImuSpec):
         raise ValueError(f"imu: expected a preset name, a TOML path or an ImuSpec, got {imu!r}")
@@ -250,17 +257,19 @@ def _context(imu, site, filter, rate_limit_dps, min_dwell_s, level_weight, metho
         raise ValueError(f"check_runs: must be 0 (no Monte Carlo check) or a whole number >= 2, got {check_runs!r}")
     check_seed = validate.seed("check_seed", check_seed)
     mc.check_execution(execution)
+    limits = api.turntable(rate_limit_dps, min_dwell_s, accel_limit_dps2, angle_range_deg)
     tuning = {"velocity_noise_mps": velocity_noise_mps, "initial_velocity_sigma_mps": initial_velocity_sigma_mps}
     design_options = dict(imu=spec, site=site_obj, filter=filter, rate_limit_dps=rate_limit_dps, min_dwell_s=min_dwell_s,
                           level_weight=level_weight, method=method, learning_rate=learning_rate, iterations=iterations,
-                          tol_arcsec=tol_arcsec, n_devices=execution.n_devices, **tuning)
+                          tol_arcsec=tol_arcsec, n_devices=execution.n_devices, accel_limit_dps2=accel_limit_dps2,
+                          angle_range_deg=angle_range_deg, **tuning)
     compare_options = dict(imu=spec, site=site_obj, filter=filter, rate_limit_dps=rate_limit_dps, seed=check_seed,
                            execution=execution, figures=False, **tuning)
     settings = {"imu": imu if isinstance(imu, str) else "custom", "site_deg_m": site_deg_m, "filter_states": kf.state_names(filter),
                 "rate_limit_dps": rate_limit_dps, "min_dwell_s": min_dwell_s, "level_weight": level_weight, "method": method,
                 "iterations": iterations, "tol_arcsec": tol_arcsec, "check_runs": int(check_runs), "check_seed": check_seed,
-                "objective": "final", **tuning}
-    return _Context(spec, site_obj, design_options, compare_options, settings)
+                "objective": "final", "accel_limit_dps2": accel_limit_dps2, "angle_range_deg": angle_range_deg, **tuning}
+    return _Context(spec, site_obj, design_options, compare_options, settings, limits)
 
 
 def _design_at(ctx: _Context, time_s, start, positions, axes, warm, log):
@@ -327,19 +336,21 @@ def _check(ctx: _Context, d: api.Design, runs: int) -> dict:
     return out
 
 
-def _check_times(times, start, positions, axes, rate_limit_dps, min_dwell_s):
-    """Refuse, before any design, a time that the start or the template cannot take."""
+def _check_times(times, start, positions, axes, limits):
+    """Refuse, before any design, a time that the start or the template (turntable ``limits``) cannot take."""
     for i, T in enumerate(times):
         try:
-            _, ax, total = api._start(start, positions, axes, T)
-            parametrize.check_template(parametrize.Template(axes=ax, total_s=total, rate_limit_radps=units.deg_to_rad(rate_limit_dps),
-                                                            min_dwell_s=min_dwell_s))
+            s, ax, total = api._start(start, positions, axes, T)
+            t = parametrize.check_template(parametrize.Template(axes=ax, total_s=total, **limits))
+            if s is not None:
+                parametrize.from_scheme(t, s)  # a start outside the angle range
         except ValueError as e:
             raise ValueError(f"sweep_time[{i}] = {T:g} s: {e}") from None
 
 
 def sweep_time(times_s, *, start=DEFAULT_START, positions: int | None = None, axes=None, level_weight: float = 0.0,
-               rate_limit_dps: float = scheme_mod.DEFAULT_RATE_LIMIT_DPS, min_dwell_s: float = 10.0, method: str = "lbfgs",
+               rate_limit_dps: float = scheme_mod.DEFAULT_RATE_LIMIT_DPS, accel_limit_dps2: float | None = None,
+               angle_range_deg: float | None = None, min_dwell_s: float = 10.0, method: str = "lbfgs",
                learning_rate: float = 0.05, iterations: int = DEFAULT_ITERATIONS, tol_arcsec: float = DEFAULT_TOL_ARCSEC,
                imu="paper", site=None, filter: kf.FilterConfig = kf.THIRTEEN_STATE,
                velocity_noise_mps: float = kf.DEFAULT_VELOCITY_NOISE_MPS,
@@ -359,6 +370,8 @@ def sweep_time(times_s, *, start=DEFAULT_START, positions: int | None = None, ax
         axes: the turn axes (default: the start's, or z for every turn).
         level_weight: weight of the level errors' variance in the objective (>= 0).
         rate_limit_dps: the turntable's peak rate limit, deg/s.
+        accel_limit_dps2: the turntable's peak acceleration limit, deg/s^2 (None: none).
+        angle_range_deg: the turntable's angle range about each axis, +-deg (None: none).
         min_dwell_s: the shortest dwell, s.
         method: the optimiser, ``"lbfgs"`` or ``"adam"``.
         learning_rate: adam's step size.
@@ -399,8 +412,8 @@ def sweep_time(times_s, *, start=DEFAULT_START, positions: int | None = None, ax
     if log is not None and not callable(log):
         raise ValueError(f"log: expected a function of (time_s, iterate) or None, got {log!r}")
     ctx = _context(imu, site, filter, rate_limit_dps, min_dwell_s, level_weight, method, learning_rate, iterations, tol_arcsec,
-                   velocity_noise_mps, initial_velocity_sigma_mps, check_runs, check_seed, execution)
-    _check_times(times, start, positions, axes, rate_limit_dps, min_dwell_s)
+                   velocity_noise_mps, initial_velocity_sigma_mps, check_runs, check_seed, execution, accel_limit_dps2, angle_range_deg)
+    _check_times(times, start, positions, axes, ctx.limits)
     points, warm = [], None
     for T in times:
         tlog = None if log is None else (lambda it, T=T: log(T, it))
@@ -552,7 +565,8 @@ def _preset_times(ctx: _Context, target_arcsec, max_time_s, step_s) -> dict:
 
 def shortest_time(target_arcsec: float, *, start=DEFAULT_START, positions: int | None = None, axes=None,
                   resolution_s: float = 5.0, max_time_s: float = 3600.0, level_weight: float = 0.0,
-                  rate_limit_dps: float = scheme_mod.DEFAULT_RATE_LIMIT_DPS, min_dwell_s: float = 10.0, method: str = "lbfgs",
+                  rate_limit_dps: float = scheme_mod.DEFAULT_RATE_LIMIT_DPS, accel_limit_dps2: float | None = None,
+                  angle_range_deg: float | None = None, min_dwell_s: float = 10.0, method: str = "lbfgs",
                   learning_rate: float = 0.05, iterations: int = DEFAULT_ITERATIONS, tol_arcsec: float = DEFAULT_TOL_ARCSEC,
                   imu="paper", site=None, filter: kf.FilterConfig = kf.THIRTEEN_STATE,
                   velocity_noise_mps: float = kf.DEFAULT_VELOCITY_NOISE_MPS,
@@ -578,6 +592,8 @@ def shortest_time(target_arcsec: float, *, start=DEFAULT_START, positions: int |
         max_time_s: the longest alignment considered, s.
         level_weight: weight of the level errors' variance in the objective (>= 0).
         rate_limit_dps: the turntable's peak rate limit, deg/s.
+        accel_limit_dps2: the turntable's peak acceleration limit, deg/s^2 (None: none).
+        angle_range_deg: the turntable's angle range about each axis, +-deg (None: none).
         min_dwell_s: the shortest dwell, s.
         method: the optimiser, ``"lbfgs"`` or ``"adam"``.
         learning_rate: adam's step size.
@@ -607,7 +623,7 @@ def shortest_time(target_arcsec: float, *, start=DEFAULT_START, positions: int |
     if log is not None and not callable(log):
         raise ValueError(f"log: expected a function of (time_s, iterate) or None, got {log!r}")
     ctx = _context(imu, site, filter, rate_limit_dps, min_dwell_s, level_weight, method, learning_rate, iterations, tol_arcsec,
-                   velocity_noise_mps, initial_velocity_sigma_mps, check_runs, check_seed, execution)
+                   velocity_noise_mps, initial_velocity_sigma_mps, check_runs, check_seed, execution, accel_limit_dps2, angle_range_deg)
     limit_at_max = closed_forms.noise_limit_arcsec(ctx.spec, ctx.site, max_time_s)
     if limit_at_max > target_arcsec:
         raise ValueError(f"target_arcsec: {target_arcsec:g} arcsec is below the noise limit of gyrocompassing even at "
@@ -615,10 +631,10 @@ def shortest_time(target_arcsec: float, *, start=DEFAULT_START, positions: int |
     t_nl = noise_limit_time_s(ctx.spec, ctx.site, target_arcsec)
     cap = resolution_s * math.floor(max_time_s / resolution_s + 1e-9)
     try:
-        _check_times((cap,), start, positions, axes, rate_limit_dps, min_dwell_s)
+        _check_times((cap,), start, positions, axes, ctx.limits)
     except ValueError as e:
         raise ValueError(f"max_time_s: {max_time_s:g} s ({e})") from None
-    feasible = lambda T: not _too_short(T, start, positions, axes, rate_limit_dps, min_dwell_s)  # noqa: E731
+    feasible = lambda T: not _too_short(T, start, positions, axes, ctx.limits)  # noqa: E731
     floor_s = shortest_on_grid(feasible, resolution_s, cap, resolution_s)
     presets = _preset_times(ctx, target_arcsec, max_time_s, resolution_s)
     met = [t for t in presets.values() if t is not None]
@@ -649,10 +665,10 @@ def shortest_time(target_arcsec: float, *, start=DEFAULT_START, positions: int |
     return Target(target_arcsec, best_T, d, tried, presets, t_nl, _check(ctx, d, check_runs), settings)
 
 
-def _too_short(T, start, positions, axes, rate_limit_dps, min_dwell_s) -> bool:
+def _too_short(T, start, positions, axes, limits) -> bool:
     """Whether the start or the template cannot take the total time ``T``."""
     try:
-        _check_times((T,), start, positions, axes, rate_limit_dps, min_dwell_s)
+        _check_times((T,), start, positions, axes, limits)
         return False
     except ValueError:
         return True

@@ -78,6 +78,10 @@ def no_design(monkeypatch):
     (dict(times_s="120", imu=3), "imu: expected a preset name"),
     (dict(times_s="120", site=(90.0, 0.0, 0.0)), "latitude"),
     (dict(times_s="120", check_seed=-1), "check_seed"),
+    (dict(times_s="120", accel_limit_dps2=-2.0), "accel_limit_dps2: must be > 0, got -2"),
+    (dict(times_s="120,240", accel_limit_dps2=0.1), r"sweep_time\[0\] = 120 s: total_time_s: 120 s cannot hold 3 dwells of 10 s and 2 turns "
+                                                  r"of up to 225 deg at 36 deg/s and 0.1 deg/s\^2"),
+    (dict(times_s="240", angle_range_deg=90.0), r"sweep_time\[0\] = 240 s: start: scheme 'three-position' turns the table to 180 deg"),
 ])
 def test_the_sweep_refuses_bad_input_before_any_design(no_design, kwargs, message):
     with pytest.raises(ValueError, match=message):
@@ -198,10 +202,13 @@ def test_the_command_sweeps_and_targets_through_the_api(monkeypatch, tmp_path, c
     assert times == "120:900:4" and kw["check_runs"] == 0 and kw["start"] == "three-position"
     assert kw["iterations"] == front.DEFAULT_ITERATIONS and kw["tol_arcsec"] == front.DEFAULT_TOL_ARCSEC
     assert kw["site"] == (34.2, 108.9, 400.0) and kw["filter"].gyro_sf_axes == "z"
+    assert kw["accel_limit_dps2"] is None and kw["angle_range_deg"] is None
     assert capsys.readouterr().out == f"the table\nwrote front.json, manifest.json to {out}\n"
     assert opt_cli.main(["optimize", "--target-arcsec", "20", "--positions", "4", "--resolution", "10", "--max-time", "1200",
                          "--iterations", "5", "--tol", "0.1", "--out", out]) == 0
     x, kw = seen["target"]
+    assert opt_cli.main(["optimize", "--sweep-time", "240", "--accel-limit", "2", "--angle-range", "200", "--out", out]) == 0
+    assert (seen["sweep"][1]["accel_limit_dps2"], seen["sweep"][1]["angle_range_deg"]) == (2.0, 200.0)
     assert (x, kw["start"], kw["positions"], kw["resolution_s"], kw["max_time_s"], kw["iterations"], kw["tol_arcsec"]) == (
         20.0, None, 4, 10.0, 1200.0, 5, 0.1)
 
@@ -251,3 +258,17 @@ def test_the_shortest_time_is_the_first_grid_time_whose_design_meets_the_target(
             return objectives.scheme_objective(objectives.Problem(None, kf.make_setup(s, spec), kf.RunConfig(time_s=T)), s, of)
 
         assert sigma(t) <= 40.0 < sigma(t - grid), name
+
+
+def test_the_sweep_hands_the_turntable_limits_to_every_design(fake_designs):
+    front.sweep_time("120,180", check_runs=0, accel_limit_dps2=2.0, angle_range_deg=200.0)
+    assert [(kw["accel_limit_dps2"], kw["angle_range_deg"]) for _, kw in fake_designs] == [(2.0, 200.0)] * 2
+
+
+def test_the_table_marks_the_presets_that_break_the_turntable_limits(designed):
+    unfit = designed._replace(settings={**designed.settings, "presets_outside_limits": {"two-position": "segments[1]: peak acceleration"}})
+    f = front.Front((front.FrontPoint(120.0, unfit, {}, 0, 1.0, 0.0),), {})
+    lines = f.table().splitlines()
+    assert lines[1].split()[2] == f"{designed.presets_objective_arcsec['two-position']:.2f}*" and lines[-1].startswith("* this preset")
+    assert json.loads(f.render()["front.json"])["points"][0]["presets_outside_limits"] == {"two-position": "segments[1]: peak acceleration"}
+    assert "*" not in front.Front((front.FrontPoint(120.0, designed, {}, 0, 1.0, 0.0),), {}).table()

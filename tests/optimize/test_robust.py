@@ -136,7 +136,6 @@ def test_the_command_passes_the_turntable_limits(fake_design, tmp_path):
     assert opt_cli.main(["optimize", "--accel-limit", "2", "--angle-range", "200", "--out", str(tmp_path / "o")]) == 0
     (kw,) = fake_design.calls
     assert kw["accel_limit_dps2"] == 2.0 and kw["angle_range_deg"] == 200.0
-    assert opt_cli.main(["optimize", "--target-arcsec", "20", "--accel-limit", "2", "--out", str(tmp_path / "t")]) == 2
 
 
 @pytest.mark.slow
