@@ -40,6 +40,7 @@ from .front import paired_comparison as paired_comparison
 from .front import parse_times as parse_times
 from .front import shortest_time as shortest_time
 from .front import sweep_time as sweep_time
+from .objectives import SOURCES as SOURCES
 from .objectives import Problem as Problem
 from .objectives import anytime as anytime
 from .objectives import anytime_of_sigma as anytime_of_sigma
@@ -85,6 +86,7 @@ __all__ = [
     "dwells",
     "filter_sigma",
     "records",
+    "SOURCES",
     "final",
     "from_scheme",
     "rotation_durations",
