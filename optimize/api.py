@@ -448,7 +448,7 @@ def optimize_scheme(start=None, *, positions: int | None = None, axes=None, obje
         raise ValueError(f"filter: expected a FilterConfig, got {filter!r}")
     if total_time_s is not None:
         total_time_s = validate.positive("total_time_s", total_time_s)
-    limits = turntable(rate_limit_dps, min_dwell_s, accel_limit_dps2, angle_range_deg)  # validated: the edge values are floats
+    table_limits = turntable(rate_limit_dps, min_dwell_s, accel_limit_dps2, angle_range_deg)  # validated: the edge values are floats
     rate_limit_dps, min_dwell_s = float(rate_limit_dps), float(min_dwell_s)
     accel_limit_dps2 = None if accel_limit_dps2 is None else float(accel_limit_dps2)
     angle_range_deg = None if angle_range_deg is None else float(angle_range_deg)
@@ -460,7 +460,7 @@ def optimize_scheme(start=None, *, positions: int | None = None, axes=None, obje
         raise ValueError(f"starts: must be a whole number in 1..{MAX_STARTS}, got {starts!r}")
     starts_seed = validate.seed("starts_seed", starts_seed)
     start_scheme, ax, total_s = _start(start, positions, axes, total_time_s)
-    t = parametrize.check_template(parametrize.Template(axes=ax, total_s=total_s, **limits))
+    t = parametrize.check_template(parametrize.Template(axes=ax, total_s=total_s, **table_limits))
     if start_scheme is not None:
         p0 = parametrize.from_scheme(t, start_scheme)
     elif t.angle_range_rad is None:
