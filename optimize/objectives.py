@@ -45,7 +45,7 @@ class Problem(NamedTuple):
         source: the records an objective scores (:data:`SOURCES`): ``"filter"``, the filter's
             own sigma (R, n); ``"true"``, the true error's RMS (R, N) from the covariance
             analysis against ``setup.truth_spec``, with every unmodelled term (misalignments,
-            Markov drift, scale factors the filter lacks), about 4x the cost. Both start
+            Markov drift, scale factors the filter lacks), about 6x the cost. Both start
             with the attitude errors E, N, U, rad.
     """
 
