@@ -73,12 +73,13 @@ def rot_z(angle: Float[ArrayLike, "*batch"]) -> Float[Array, "*batch 3 3"]:
     return jnp.stack([jnp.stack([c, -s, o], -1), jnp.stack([s, c, o], -1), jnp.stack([o, o, i], -1)], -2)
 
 
-def axis_angle_dcm(axis_unit: Float[Array, "3"], angle: Float[ArrayLike, "*batch"]) -> Float[Array, "*batch 3 3"]:
+def axis_angle_dcm(axis_unit: Float[Array, "*axes 3"], angle: Float[ArrayLike, "*batch"]) -> Float[Array, "*batch 3 3"]:
     """Rodrigues: the rotation (..., 3, 3) by ``angle`` (...,) rad about ``axis_unit``.
 
     Args:
-        axis_unit: unit rotation axis (3,); zero gives the identity, which lets a dwell
-            segment share the rotate segment's formula.
+        axis_unit: unit rotation axis (3,), or one per angle (..., 3) broadcast against
+            ``angle``; zero gives the identity, which lets a dwell segment share the rotate
+            segment's formula.
         angle: rotation angle (...,), rad.
     """
     k = skew(axis_unit)

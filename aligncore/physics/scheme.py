@@ -358,11 +358,10 @@ def segment_accels(profile: Profile, t):
 
 def turntable_dcm(profile: Profile, t):
     """C_b_p(t): IMU frame -> body frame, shape (..., 3, 3)."""
-    theta = segment_angles(profile, t)
-    c = None
-    for j in range(profile.duration_s.shape[0]):
-        r = frames.axis_angle_dcm(profile.axis[j], theta[..., j])
-        c = r if c is None else c @ r
+    r = frames.axis_angle_dcm(profile.axis, segment_angles(profile, t))  # (..., K, 3, 3), one Rodrigues for all segments
+    c = r[..., 0, :, :]
+    for j in range(1, profile.duration_s.shape[0]):
+        c = c @ r[..., j, :, :]
     return c
 
 
