@@ -227,7 +227,7 @@ def minimize(objective: Callable, template: parametrize.Template, params0: param
     method, iterations, learning_rate, on_failure, tol_arcsec = check_options(method, iterations, learning_rate, on_failure,
                                                                               tol_arcsec)
     params0 = _strongly_typed(params0)
-    value_and_grad = jax.jit(jax.value_and_grad(objective))
+    value = jax.jit(objective)  # every value the loop reads: one program, no gradient
     opt = optax.adam(learning_rate) if method == "adam" else optax.lbfgs()
     state = _strongly_typed(opt.init(params0))
 
@@ -237,12 +237,12 @@ def minimize(objective: Callable, template: parametrize.Template, params0: param
             v, g = optax.value_and_grad_from_state(objective)(p, state=state)
             upd, state = opt.update(g, state, p, value=v, grad=g, value_fn=objective)
         else:
-            v, g = value_and_grad(p)
+            v, g = jax.value_and_grad(objective)(p)
             upd, state = opt.update(g, state, p)
         return optax.apply_updates(p, upd), state, v
 
     history = []
-    best_p, best_v = params0, float(value_and_grad(params0)[0])
+    best_p, best_v = params0, float(value(params0))
     if not np.isfinite(best_v):
         raise DesignError(f"objective: non-finite ({best_v}) at the start (iteration 0); nothing to design from",
                           non_finite_at(0))
@@ -256,7 +256,7 @@ def minimize(objective: Callable, template: parametrize.Template, params0: param
     try:
         for i in range(1, iterations + 1):
             p_new, state, _ = step(p, state)
-            v = float(value_and_grad(p_new)[0]) if method == "adam" else float(objective(p_new))
+            v = float(value(p_new))
             if not np.isfinite(v):
                 reason = non_finite_at(i)
                 if on_failure == "raise":
