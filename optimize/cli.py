@@ -78,7 +78,8 @@ def _sweep_options(args) -> dict:
                 accel_limit_dps2=args.accel_limit, angle_range_deg=args.angle_range, min_dwell_s=args.min_dwell, method=args.method, learning_rate=args.learning_rate,
                 iterations=core_cli.positive_int("iterations", args.iterations) if args.iterations is not None else front.DEFAULT_ITERATIONS,
                 tol_arcsec=front.DEFAULT_TOL_ARCSEC if args.tol is None else args.tol, imu=args.imu, site=(args.lat, args.lon, args.height),
-                filter=core_cli.filter_config(args, "nominal"), check_runs=int(args.check_runs), check_seed=args.check_seed,
+                filter=core_cli.filter_config(args, "nominal"), check_runs=int(args.check_runs),
+                preset_check_runs=int(args.preset_check_runs), check_seed=args.check_seed,
                 execution=mc.Execution(None, core_cli.n_devices(args.devices)),
                 log=_log_time if core_cli.is_writer() else None, **core_cli.tuning_options(args))
 
@@ -210,8 +211,12 @@ def add_command(sub):
                    help="the objective's records: the filter's own sigma (default) or the true error's RMS from the "
                         "covariance analysis (every unmodelled term; about 6x slower)")
     o.add_argument("--check-runs", type=int, default=front.DEFAULT_CHECK_RUNS,
-                   help="with --sweep-time / --target-arcsec: Monte Carlo runs per scheme and time checking the designs "
-                        f"against the presets (0: none; default {front.DEFAULT_CHECK_RUNS})")
+                   help="with --sweep-time / --target-arcsec: Monte Carlo runs of the designed scheme at each time, checking "
+                        f"it against the presets (0: none; default {front.DEFAULT_CHECK_RUNS})")
+    o.add_argument("--preset-check-runs", type=int, default=front.DEFAULT_PRESET_CHECK_RUNS,
+                   help="runs of each preset's first look in that check; a preset the paired comparison cannot tell from the "
+                        f"design by then runs --check-runs (default {front.DEFAULT_PRESET_CHECK_RUNS}; give --check-runs's value "
+                        "to run every preset with it)")
     o.add_argument("--check-seed", type=int, default=0, help="seed of the check's Monte Carlo")
     o.add_argument("--resolution", type=float, default=5.0, help="--target-arcsec: the time grid of the search, s")
     o.add_argument("--max-time", type=float, default=3600.0, help="--target-arcsec: the longest alignment considered, s")

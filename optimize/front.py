@@ -35,6 +35,9 @@ FRONT_FILES = ("front.json", "front.txt", "fig_front.png")
 #: The files :meth:`Target.save` writes.
 TARGET_FILES = ("target.json", "target.txt", "scheme.toml")
 DEFAULT_CHECK_RUNS = 2000
+#: Runs of each preset's first look in a check: a preset that the paired comparison tells from the
+#: designed scheme within them stops there; the others run ``check_runs`` like the designed scheme.
+DEFAULT_PRESET_CHECK_RUNS = 500
 DEFAULT_TOL_ARCSEC = 1e-3
 DEFAULT_ITERATIONS = 40
 #: The first design's start of a sweep or a search (scaled to its time).
@@ -114,10 +117,10 @@ class FrontPoint(NamedTuple):
             the noise limit included).
         check: scheme name -> the Monte Carlo's final yaw figures, arcsec (``rms``,
             ``rms_ci95``, ``std``, ``std_ci95``, ``mean``, ``mean_ci95``; see
-            :func:`aligncore.studies.comparison.final_figures`), each preset's with ``paired``,
-            the designed scheme against it run by run (:func:`paired_comparison`); empty
-            without a check.
-        check_runs: the Monte Carlo's runs per scheme (0: no check).
+            :func:`aligncore.studies.comparison.final_figures`) and its ``runs``; each preset's
+            with ``paired``, the designed scheme against it run by run over the preset's runs
+            (:func:`paired_comparison`); empty without a check.
+        check_runs: the Monte Carlo's runs of the designed scheme (0: no check).
         design_s: wall time of the design, s (compile included).
         check_s: wall time of the Monte Carlo check, s (compile included).
     """
@@ -189,8 +192,8 @@ class Front(NamedTuple):
         Every figure is the filter's final azimuth sigma (the design's objective), arcsec; a preset
         that does not exist at a time (rotation off its 60 s grid) shows as ``-``. The check columns
         are the Monte Carlo's final yaw RMS with its 95 % interval, and whether the designed
-        scheme beats every preset by the paired comparison (:attr:`FrontPoint.beats_presets_by_mc`).
-        A preset marked ``*`` breaks the turntable's limits (acceleration, angle range).
+        scheme beats every preset by the paired comparison (:attr:`FrontPoint.beats_presets_by_mc`),
+        with the best preset's runs where they are fewer than the designed scheme's. A preset marked ``*`` breaks the turntable's limits (acceleration, angle range).
         """
         names = list(api.PRESETS)
         head = ["time s", "optimized"] + names + ["noise limit", "gap %"]
@@ -210,7 +213,9 @@ class Front(NamedTuple):
                 others = {n: c for n, c in p.check.items() if n != p.design.scheme.name}
                 best = min(others, key=lambda n: others[n]["rms"]) if others else None
                 verdicts = list(p.beats_presets_by_mc.values())
-                row += [_fmt_check(own) if own else "-", f"{best} {_fmt_check(others[best])}" if best else "-",
+                fewer = best and others[best].get("runs", p.check_runs) < p.check_runs
+                row += [_fmt_check(own) if own else "-",
+                        f"{best} {_fmt_check(others[best])}" + (f" ({others[best]['runs']} runs)" if fewer else "") if best else "-",
                         "-" if not verdicts else "yes" if all(v is True for v in verdicts) else
                         "no" if any(v is False for v in verdicts) else "unresolved"]
             rows.append(row)
@@ -246,7 +251,7 @@ class _Context(NamedTuple):
 
 def _context(imu, site, filter, rate_limit_dps, min_dwell_s, level_weight, method, learning_rate, iterations, tol_arcsec,
              velocity_noise_mps, initial_velocity_sigma_mps, check_runs, check_seed, execution, accel_limit_dps2=None,
-             angle_range_deg=None) -> _Context:
+             angle_range_deg=None, preset_check_runs=None) -> _Context:
     spec = imu_files.resolve(imu) if isinstance(imu, str) else imu
     if not isinstance(spec, sensor_errors.ImuSpec):
         raise ValueError(f"imu: expected a preset name, a TOML path or an ImuSpec, got {imu!r}")
@@ -255,6 +260,10 @@ def _context(imu, site, filter, rate_limit_dps, min_dwell_s, level_weight, metho
         raise ValueError(f"filter: expected a FilterConfig, got {filter!r}")
     if isinstance(check_runs, bool) or not isinstance(check_runs, (int, np.integer)) or check_runs < 0 or check_runs == 1:
         raise ValueError(f"check_runs: must be 0 (no Monte Carlo check) or a whole number >= 2, got {check_runs!r}")
+    if preset_check_runs is not None and (isinstance(preset_check_runs, bool) or not isinstance(preset_check_runs, (int, np.integer))
+                                          or preset_check_runs < 2):
+        raise ValueError(f"preset_check_runs: must be a whole number >= 2 or None (every preset runs check_runs), got {preset_check_runs!r}")
+    preset_check_runs = int(check_runs) if preset_check_runs is None else min(int(preset_check_runs), int(check_runs))
     check_seed = validate.seed("check_seed", check_seed)
     mc.check_execution(execution)
     limits = api.turntable(rate_limit_dps, min_dwell_s, accel_limit_dps2, angle_range_deg)
@@ -267,8 +276,8 @@ def _context(imu, site, filter, rate_limit_dps, min_dwell_s, level_weight, metho
                            execution=execution, figures=False, **tuning)
     settings = {"imu": imu if isinstance(imu, str) else "custom", "site_deg_m": site_deg_m, "filter_states": kf.state_names(filter),
                 "rate_limit_dps": rate_limit_dps, "min_dwell_s": min_dwell_s, "level_weight": level_weight, "method": method,
-                "iterations": iterations, "tol_arcsec": tol_arcsec, "check_runs": int(check_runs), "check_seed": check_seed,
-                "objective": "final", "accel_limit_dps2": accel_limit_dps2, "angle_range_deg": angle_range_deg, **tuning}
+                "iterations": iterations, "tol_arcsec": tol_arcsec, "check_runs": int(check_runs),
+                "preset_check_runs": preset_check_runs, "check_seed": check_seed, "objective": "final", "accel_limit_dps2": accel_limit_dps2, "angle_range_deg": angle_range_deg, **tuning}
     return _Context(spec, site_obj, design_options, compare_options, settings, limits)
 
 
@@ -318,22 +327,42 @@ def paired_comparison(ours_rad, theirs_rad) -> dict:
 def _check(ctx: _Context, d: api.Design, runs: int) -> dict:
     """Scheme name -> final yaw figures (arcsec) of a Monte Carlo of ``d``'s scheme and the presets at its time.
 
-    Each preset's entry also holds ``paired``: :func:`paired_comparison` of the designed
-    scheme against it over the same runs.
+    The designed scheme runs ``runs`` runs. Each preset first runs the first
+    ``ctx.settings["preset_check_runs"]`` of the same run ids; its entry holds ``paired``
+    (:func:`paired_comparison` of the designed scheme against it over those runs) and ``runs``.
+    A preset whose paired interval still holds zero runs all ``runs`` and is compared over them,
+    so a verdict is final at the first look that decides it (two looks at 95 % each). Without
+    a chunk size of its own (``execution``), every chunk of the check has the first look's size,
+    so the check compiles one chunk program per time.
     """
     if runs == 0:
         return {}
     T = d.template.total_s
-    schemes = [d.scheme] + [scheme_mod.preset(n, T) for n in api.PRESETS if n in d.presets_objective_arcsec]
-    study = aligncore.compare(schemes, runs=int(runs), time_s=T, **ctx.compare_options)
+    presets = [scheme_mod.preset(n, T) for n in api.PRESETS if n in d.presets_objective_arcsec]
+    first = ctx.settings["preset_check_runs"]
+    options = dict(ctx.compare_options)
+    if first < runs and options["execution"].chunk_size is None:
+        options["execution"] = options["execution"]._replace(chunk_size=first)
     yaw = comparison.ANGLES.index("yaw")
+    study = aligncore.compare([d.scheme] + (presets if first == runs else []), runs=int(runs), time_s=T, **options)
     ours = study.results[0].stats
-    out = {d.scheme.name: study.results[0].final["yaw"]}
-    for r in study.results[1:]:
-        if not np.array_equal(r.stats.final_ids, ours.final_ids):
-            raise AssertionError("the check's schemes ran different run ids")
-        out[r.scheme.name] = {**r.final["yaw"], "paired": paired_comparison(ours.final["euler"][:, yaw], r.stats.final["euler"][:, yaw])}
-    return out
+    out = {d.scheme.name: {**study.results[0].final["yaw"], "runs": int(runs)}}
+
+    def compared(results, n):
+        for r in results:
+            if not np.array_equal(r.stats.final_ids, ours.final_ids[:n]):
+                raise AssertionError("the check's schemes ran different run ids")
+            out[r.scheme.name] = {**r.final["yaw"], "runs": int(n),
+                                  "paired": paired_comparison(ours.final["euler"][:n, yaw], r.stats.final["euler"][:, yaw])}
+
+    if first == runs:
+        compared(study.results[1:], runs)
+        return out
+    compared(aligncore.compare(presets, runs=first, time_s=T, **options).results, first)
+    undecided = [s for s in presets if _interval_verdict(out[s.name]["paired"]["ms_diff_ci95"], (0.0, 0.0)) is None]
+    if undecided:
+        compared(aligncore.compare(undecided, runs=int(runs), time_s=T, **options).results, runs)
+    return {n: out[n] for n in [d.scheme.name] + [s.name for s in presets]}
 
 
 def _check_times(times, start, positions, axes, limits):
@@ -355,8 +384,8 @@ def sweep_time(times_s, *, start=DEFAULT_START, positions: int | None = None, ax
                imu="paper", site=None, filter: kf.FilterConfig = kf.THIRTEEN_STATE,
                velocity_noise_mps: float = kf.DEFAULT_VELOCITY_NOISE_MPS,
                initial_velocity_sigma_mps: float = kf.DEFAULT_INITIAL_VELOCITY_SIGMA_MPS, warm_start: bool = True,
-               check_runs: int = DEFAULT_CHECK_RUNS, check_seed: int = 0, execution: mc.Execution = mc.Execution(),
-               log: Callable | None = None) -> Front:
+               check_runs: int = DEFAULT_CHECK_RUNS, preset_check_runs: int | None = DEFAULT_PRESET_CHECK_RUNS,
+               check_seed: int = 0, execution: mc.Execution = mc.Execution(), log: Callable | None = None) -> Front:
     """Design a scheme at each alignment time, beside every preset at that time and the noise limit.
 
     The objective is the filter's final azimuth sigma (plus ``level_weight`` times the level
@@ -385,8 +414,11 @@ def sweep_time(times_s, *, start=DEFAULT_START, positions: int | None = None, ax
         initial_velocity_sigma_mps: P0 of the velocity error, m/s.
         warm_start: start each later time from the design before it (its dwell shares and
             angles); else every time from ``start``.
-        check_runs: Monte Carlo runs per scheme and time (0: no check; else >= 2). The check
-            runs the designed scheme and every preset at each time (:func:`aligncore.compare`).
+        check_runs: Monte Carlo runs of the designed scheme at each time (0: no check; else
+            >= 2). The check runs it and every preset at that time (:func:`aligncore.compare`).
+        preset_check_runs: runs of each preset's first look (>= 2; None: every preset runs
+            ``check_runs``). A preset that the paired comparison tells from the designed scheme
+            within them stops there; the others run ``check_runs`` (:func:`_check`).
         check_seed: the Monte Carlo's seed (the same runs for every scheme).
         execution: the Monte Carlo's chunking and devices; its ``n_devices`` also shards the
             designs.
@@ -412,7 +444,8 @@ def sweep_time(times_s, *, start=DEFAULT_START, positions: int | None = None, ax
     if log is not None and not callable(log):
         raise ValueError(f"log: expected a function of (time_s, iterate) or None, got {log!r}")
     ctx = _context(imu, site, filter, rate_limit_dps, min_dwell_s, level_weight, method, learning_rate, iterations, tol_arcsec,
-                   velocity_noise_mps, initial_velocity_sigma_mps, check_runs, check_seed, execution, accel_limit_dps2, angle_range_deg)
+                   velocity_noise_mps, initial_velocity_sigma_mps, check_runs, check_seed, execution, accel_limit_dps2, angle_range_deg,
+                   preset_check_runs)
     _check_times(times, start, positions, axes, ctx.limits)
     points, warm = [], None
     for T in times:
@@ -519,7 +552,7 @@ class Target(NamedTuple):
                                      f"not within {self.settings['max_time_s']:g} s"))
         lines.append(f"noise limit reaches it at {self.noise_limit_time_s:.1f} s")
         for n, c in self.check.items():
-            lines.append(f"Monte Carlo at {self.time_s:g} s, {self.settings['check_runs']} runs, {n}: yaw RMS {_fmt_check(c)} arcsec")
+            lines.append(f"Monte Carlo at {self.time_s:g} s, {c['runs']} runs, {n}: yaw RMS {_fmt_check(c)} arcsec")
         return "\n".join(lines) + "\n"
 
     def render(self) -> dict:
@@ -571,8 +604,8 @@ def shortest_time(target_arcsec: float, *, start=DEFAULT_START, positions: int |
                   imu="paper", site=None, filter: kf.FilterConfig = kf.THIRTEEN_STATE,
                   velocity_noise_mps: float = kf.DEFAULT_VELOCITY_NOISE_MPS,
                   initial_velocity_sigma_mps: float = kf.DEFAULT_INITIAL_VELOCITY_SIGMA_MPS,
-                  check_runs: int = DEFAULT_CHECK_RUNS, check_seed: int = 0, execution: mc.Execution = mc.Execution(),
-                  log: Callable | None = None) -> Target:
+                  check_runs: int = DEFAULT_CHECK_RUNS, preset_check_runs: int | None = DEFAULT_PRESET_CHECK_RUNS,
+                  check_seed: int = 0, execution: mc.Execution = mc.Execution(), log: Callable | None = None) -> Target:
     """The shortest alignment whose designed scheme meets ``target_arcsec``, and how long each preset needs.
 
     The search brackets the time between the noise limit's time and the shortest preset's,
@@ -604,8 +637,8 @@ def shortest_time(target_arcsec: float, *, start=DEFAULT_START, positions: int |
         filter: the filter's structure.
         velocity_noise_mps: velocity measurement sigma per update, m/s.
         initial_velocity_sigma_mps: P0 of the velocity error, m/s.
-        check_runs: Monte Carlo runs of the designed scheme and the presets at the time found
-            (0: no check).
+        check_runs: Monte Carlo runs of the designed scheme at the time found (0: no check).
+        preset_check_runs: runs of each preset's first look (as in :func:`sweep_time`).
         check_seed: the Monte Carlo's seed.
         execution: the Monte Carlo's chunking and devices.
         log: called as ``log(time_s, iterate)`` with each finite iterate of every design.
@@ -623,7 +656,8 @@ def shortest_time(target_arcsec: float, *, start=DEFAULT_START, positions: int |
     if log is not None and not callable(log):
         raise ValueError(f"log: expected a function of (time_s, iterate) or None, got {log!r}")
     ctx = _context(imu, site, filter, rate_limit_dps, min_dwell_s, level_weight, method, learning_rate, iterations, tol_arcsec,
-                   velocity_noise_mps, initial_velocity_sigma_mps, check_runs, check_seed, execution, accel_limit_dps2, angle_range_deg)
+                   velocity_noise_mps, initial_velocity_sigma_mps, check_runs, check_seed, execution, accel_limit_dps2, angle_range_deg,
+                   preset_check_runs)
     limit_at_max = closed_forms.noise_limit_arcsec(ctx.spec, ctx.site, max_time_s)
     if limit_at_max > target_arcsec:
         raise ValueError(f"target_arcsec: {target_arcsec:g} arcsec is below the noise limit of gyrocompassing even at "

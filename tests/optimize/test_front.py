@@ -176,6 +176,24 @@ def test_a_point_says_where_the_monte_carlo_separates_the_schemes(designed):
     assert p.gap_to_noise_limit_pct == pytest.approx(100 * (designed.best_objective_arcsec / designed.noise_limit_arcsec - 1))
 
 
+def test_a_preset_told_apart_at_its_first_look_stops_there_and_the_others_run_every_run(fake_designs):
+    from aligncore.studies import montecarlo as mc
+
+    one = mc.Execution(chunk_size=8)  # one chunk program for every call of the three checks
+    check = lambda n, first: front.sweep_time("120", check_runs=n, preset_check_runs=first, execution=one).points[0]  # noqa: E731
+    full, looks, p = check(48, None).check, check(24, None), check(48, 24)
+    assert list(p.check) == list(full) and p.check["optimized"] == full["optimized"] and full["optimized"]["runs"] == 48
+    runs = {n: c["runs"] for n, c in p.check.items() if n != "optimized"}
+    assert set(runs.values()) == {24, 48}, runs  # both branches: this case has a preset of each kind
+    for n, r in runs.items():
+        if r == 48:  # undecided at its first look: compared over every run, the bits of the one-look check
+            assert looks.beats_presets_by_mc[n] is None and p.check[n] == full[n]
+        else:  # decided at 24 runs: the figures of a check of 24 runs
+            assert looks.beats_presets_by_mc[n] is not None and p.check[n] == looks.check[n]
+    with pytest.raises(ValueError, match="preset_check_runs: must be a whole number >= 2 or None .*, got 1"):
+        front.sweep_time("120", preset_check_runs=1)
+
+
 def test_the_command_sweeps_and_targets_through_the_api(monkeypatch, tmp_path, capsys):
     seen = {}
 
@@ -203,12 +221,15 @@ def test_the_command_sweeps_and_targets_through_the_api(monkeypatch, tmp_path, c
     assert kw["iterations"] == front.DEFAULT_ITERATIONS and kw["tol_arcsec"] == front.DEFAULT_TOL_ARCSEC
     assert kw["site"] == (34.2, 108.9, 400.0) and kw["filter"].gyro_sf_axes == "z"
     assert kw["accel_limit_dps2"] is None and kw["angle_range_deg"] is None
+    assert kw["preset_check_runs"] == front.DEFAULT_PRESET_CHECK_RUNS
     assert capsys.readouterr().out == f"the table\nwrote front.json, manifest.json to {out}\n"
     assert opt_cli.main(["optimize", "--target-arcsec", "20", "--positions", "4", "--resolution", "10", "--max-time", "1200",
                          "--iterations", "5", "--tol", "0.1", "--out", out]) == 0
     x, kw = seen["target"]
-    assert opt_cli.main(["optimize", "--sweep-time", "240", "--accel-limit", "2", "--angle-range", "200", "--out", out]) == 0
+    assert opt_cli.main(["optimize", "--sweep-time", "240", "--accel-limit", "2", "--angle-range", "200", "--preset-check-runs", "2000",
+                         "--out", out]) == 0
     assert (seen["sweep"][1]["accel_limit_dps2"], seen["sweep"][1]["angle_range_deg"]) == (2.0, 200.0)
+    assert seen["sweep"][1]["preset_check_runs"] == 2000
     assert (x, kw["start"], kw["positions"], kw["resolution_s"], kw["max_time_s"], kw["iterations"], kw["tol_arcsec"]) == (
         20.0, None, 4, 10.0, 1200.0, 5, 0.1)
 
