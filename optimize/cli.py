@@ -37,29 +37,32 @@ def _log_time(time_s, it):
           file=sys.stderr, flush=True)
 
 
-def _latitudes(text):
-    """``--latitudes``: ``START:STOP:N`` (N evenly spaced, deg) or ``L1,L2,...`` (deg), or None."""
+def _float_list(field, text, expected, ranges=False):
+    """A comma list ``V1,V2,...`` of floats (with ``ranges``, also ``START:STOP:N``, N >= 2, evenly spaced), or None.
+
+    A text that is neither is a :class:`CliError` naming ``field``, ``expected`` and the text.
+    """
     if text is None:
         return None
     try:
-        if ":" in text:
+        if ranges and ":" in text:
             a, b, n = text.split(":")
             if int(n) < 2:
                 raise ValueError
             return [float(x) for x in np.linspace(float(a), float(b), int(n))]
         return [float(x) for x in text.split(",")]
     except ValueError:
-        raise core_cli.CliError(f"latitudes: expected START:STOP:N (deg, deg, count >= 2) or L1,L2,... (deg), got {text!r}") from None
+        raise core_cli.CliError(f"{field}: expected {expected}, got {text!r}") from None
+
+
+def _latitudes(text):
+    """``--latitudes``: ``START:STOP:N`` (N evenly spaced, deg) or ``L1,L2,...`` (deg), or None."""
+    return _float_list("latitudes", text, "START:STOP:N (deg, deg, count >= 2) or L1,L2,... (deg)", ranges=True)
 
 
 def _imu_scales(text):
     """``--imu-scales``: ``F1,F2,...`` (factors of the IMU's constant-error sizes), or None."""
-    if text is None:
-        return None
-    try:
-        return [float(x) for x in text.split(",")]
-    except ValueError:
-        raise core_cli.CliError(f"imu_scales: expected F1,F2,... (factors >= 0), got {text!r}") from None
+    return _float_list("imu_scales", text, "F1,F2,... (factors >= 0)")
 
 
 def _sweep_options(args) -> dict:
