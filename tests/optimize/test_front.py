@@ -194,6 +194,17 @@ def test_a_preset_told_apart_at_its_first_look_stops_there_and_the_others_run_ev
         front.sweep_time("120", preset_check_runs=1)
 
 
+def test_the_target_table_gives_each_checked_scheme_its_own_runs(designed):
+    fig = {"rms": 20.0, "rms_ci95": [19.0, 21.0]}
+    check = {"optimized": {**fig, "runs": 2000}, "three-position": {**fig, "runs": 500, "paired": {"ms_diff_ci95": [-9.0, -1.0]}}}
+    tg = front.Target(20.0, 370.0, designed, ((370.0, 19.8),), {"three-position": 450.0, "rotation": None}, 330.0, check,
+                      {"max_time_s": 3600.0})
+    lines = tg.table().splitlines()
+    assert "Monte Carlo at 370 s, 2000 runs, optimized: yaw RMS 20.00 [19.00, 21.00] arcsec" in lines
+    assert "Monte Carlo at 370 s, 500 runs, three-position: yaw RMS 20.00 [19.00, 21.00] arcsec" in lines
+    assert "three-position: 450 s (1.22x)" in lines and "rotation: not within 3600 s" in lines
+
+
 def test_the_command_sweeps_and_targets_through_the_api(monkeypatch, tmp_path, capsys):
     seen = {}
 
