@@ -193,7 +193,8 @@ class Front(NamedTuple):
         that does not exist at a time (rotation off its 60 s grid) shows as ``-``. The check columns
         are the Monte Carlo's final yaw RMS with its 95 % interval, and whether the designed
         scheme beats every preset by the paired comparison (:attr:`FrontPoint.beats_presets_by_mc`),
-        with the best preset's runs where they are fewer than the designed scheme's. A preset marked ``*`` breaks the turntable's limits (acceleration, angle range).
+        with the best preset's runs where they are fewer than the designed scheme's. A preset
+        marked ``*`` breaks the turntable's limits (acceleration, angle range).
         """
         names = list(api.PRESETS)
         head = ["time s", "optimized"] + names + ["noise limit", "gap %"]
@@ -262,7 +263,8 @@ def _context(imu, site, filter, rate_limit_dps, min_dwell_s, level_weight, metho
         raise ValueError(f"check_runs: must be 0 (no Monte Carlo check) or a whole number >= 2, got {check_runs!r}")
     if preset_check_runs is not None and (isinstance(preset_check_runs, bool) or not isinstance(preset_check_runs, (int, np.integer))
                                           or preset_check_runs < 2):
-        raise ValueError(f"preset_check_runs: must be a whole number >= 2 or None (every preset runs check_runs), got {preset_check_runs!r}")
+        raise ValueError("preset_check_runs: must be a whole number >= 2 or None (every preset runs check_runs), "
+                         f"got {preset_check_runs!r}")
     preset_check_runs = int(check_runs) if preset_check_runs is None else min(int(preset_check_runs), int(check_runs))
     check_seed = validate.seed("check_seed", check_seed)
     mc.check_execution(execution)
@@ -277,7 +279,8 @@ def _context(imu, site, filter, rate_limit_dps, min_dwell_s, level_weight, metho
     settings = {"imu": imu if isinstance(imu, str) else "custom", "site_deg_m": site_deg_m, "filter_states": kf.state_names(filter),
                 "rate_limit_dps": rate_limit_dps, "min_dwell_s": min_dwell_s, "level_weight": level_weight, "method": method,
                 "iterations": iterations, "tol_arcsec": tol_arcsec, "check_runs": int(check_runs),
-                "preset_check_runs": preset_check_runs, "check_seed": check_seed, "objective": "final", "accel_limit_dps2": accel_limit_dps2, "angle_range_deg": angle_range_deg, **tuning}
+                "preset_check_runs": preset_check_runs, "check_seed": check_seed, "objective": "final",
+                "accel_limit_dps2": accel_limit_dps2, "angle_range_deg": angle_range_deg, **tuning}
     return _Context(spec, site_obj, design_options, compare_options, settings, limits)
 
 
