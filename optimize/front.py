@@ -363,9 +363,9 @@ def _check(ctx: _Context, d: api.Design, runs: int) -> dict:
         return out
     compared(aligncore.compare(presets, runs=first, time_s=T, **options).results, first)
     undecided = [s for s in presets if _interval_verdict(out[s.name]["paired"]["ms_diff_ci95"], (0.0, 0.0)) is None]
-    if undecided:
+    if undecided:  # their entries are replaced in place, so the order stays the design's, then the presets'
         compared(aligncore.compare(undecided, runs=int(runs), time_s=T, **options).results, runs)
-    return {n: out[n] for n in [d.scheme.name] + [s.name for s in presets]}
+    return out
 
 
 def _check_times(times, start, positions, axes, limits):
