@@ -23,7 +23,8 @@ class BlockPartial(NamedTuple):
         ids: (B,) run ids of the block, ascending.
         count: B.
         sum, sumsq: field f of FIELDS -> (R, q_f) sum and sum of squares over the block's runs.
-        final: field f -> (B, q_f) each run's final record.
+        final: field f -> (B, q_f) each run's final record (a copy: a view would keep the block's
+            whole (B, R, q_f) records alive, 1 GB at 10,000 runs x 600 s).
         sigma2: (R, n) sum of the runs' filter variances (per-run covariance mode; else None).
         health: the worst filter health over the block (kf.Health of (R,) arrays; per-run
             covariance mode, else None).
@@ -49,7 +50,7 @@ class BlockPartial(NamedTuple):
             sigma2 = np.sum(runs["sigma2"], axis=0)
             health = worst_health(kf.Health(*(runs[f"health_{h}"] for h in kf.Health._fields)))
         return cls(ids, len(ids), {f: np.sum(runs[f], axis=0) for f in FIELDS}, {f: np.sum(runs[f] ** 2, axis=0) for f in FIELDS},
-                   {f: runs[f][:, -1] for f in FIELDS}, sigma2, health)
+                   {f: runs[f][:, -1].copy() for f in FIELDS}, sigma2, health)
 
     def to_npz(self) -> dict:
         """Flat named arrays (for ``np.savez``); :meth:`from_npz` reads them back bit for bit."""
