@@ -6,6 +6,8 @@ value, so that a bad input never turns into a silent NaN further down.
 
 import math
 
+import numpy as np
+
 
 def _as_float(field, value):
     # A string is not a number here, even one that float() reads ("60", "6_0" from a TOML file);
@@ -67,6 +69,11 @@ def vector(field, value, n, *, nonnegative_entries=False):
             if v < 0:
                 raise ValueError(f"{field}[{i}]: must be >= 0, got {v:g}")
     return tuple(items)
+
+
+def is_whole(value) -> bool:
+    """Whether ``value`` is a whole number: a Python or NumPy integer, and not a bool."""
+    return isinstance(value, (int, np.integer)) and not isinstance(value, bool)
 
 
 def seed(field, value) -> int:

@@ -299,7 +299,7 @@ def _axes(axes, k):
 
 
 def _positions(positions):
-    if isinstance(positions, bool) or not isinstance(positions, (int, np.integer)) or positions < 1:
+    if not validate.is_whole(positions) or positions < 1:
         raise ValueError(f"positions: must be a whole number >= 1, got {positions!r}")
     return int(positions)
 
@@ -456,7 +456,7 @@ def optimize_scheme(start=None, *, positions: int | None = None, axes=None, obje
     t_min_s = validate.number("t_min_s", t_min_s)
     if not isinstance(name, str) or not name:
         raise ValueError(f"name: expected a non-empty string, got {name!r}")
-    if isinstance(starts, bool) or not isinstance(starts, (int, np.integer)) or not 1 <= starts <= MAX_STARTS:
+    if not validate.is_whole(starts) or not 1 <= starts <= MAX_STARTS:
         raise ValueError(f"starts: must be a whole number in 1..{MAX_STARTS}, got {starts!r}")
     starts_seed = validate.seed("starts_seed", starts_seed)
     start_scheme, ax, total_s = _start(start, positions, axes, total_time_s)

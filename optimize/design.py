@@ -178,7 +178,7 @@ def check_options(method, iterations, learning_rate, on_failure, tol_arcsec=0.0)
         ValueError: iterations: must be a whole number >= 1, got 0
     """
     validate.one_of("method", method, METHODS)
-    if isinstance(iterations, bool) or not isinstance(iterations, (int, np.integer)) or iterations < 1:
+    if not validate.is_whole(iterations) or iterations < 1:
         raise ValueError(f"iterations: must be a whole number >= 1, got {iterations!r}")
     learning_rate = validate.positive("learning_rate", learning_rate)
     validate.one_of("on_failure", on_failure, ON_FAILURE)

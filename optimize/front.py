@@ -259,10 +259,9 @@ def _context(imu, site, filter, rate_limit_dps, min_dwell_s, level_weight, metho
     site_obj, site_deg_m = api._site(site)
     if not isinstance(filter, kf.FilterConfig):
         raise ValueError(f"filter: expected a FilterConfig, got {filter!r}")
-    if isinstance(check_runs, bool) or not isinstance(check_runs, (int, np.integer)) or check_runs < 0 or check_runs == 1:
+    if not validate.is_whole(check_runs) or check_runs < 0 or check_runs == 1:
         raise ValueError(f"check_runs: must be 0 (no Monte Carlo check) or a whole number >= 2, got {check_runs!r}")
-    if preset_check_runs is not None and (isinstance(preset_check_runs, bool) or not isinstance(preset_check_runs, (int, np.integer))
-                                          or preset_check_runs < 2):
+    if preset_check_runs is not None and (not validate.is_whole(preset_check_runs) or preset_check_runs < 2):
         raise ValueError("preset_check_runs: must be a whole number >= 2 or None (every preset runs check_runs), "
                          f"got {preset_check_runs!r}")
     preset_check_runs = int(check_runs) if preset_check_runs is None else min(int(preset_check_runs), int(check_runs))

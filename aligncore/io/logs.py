@@ -99,7 +99,7 @@ from typing import NamedTuple, Optional
 
 import numpy as np
 
-from .. import units
+from .. import units, validate
 from .log_timing import JITTER_REL_TOL, fault_message, fitted_interval, nominal_interval, precise_stamps, time_faults
 
 REQUIRED_COLUMNS = ("t", "dtheta_x", "dtheta_y", "dtheta_z", "dv_x", "dv_y", "dv_z")
@@ -225,7 +225,7 @@ def read_imu_csv(path, min_rows=1, gaps="refuse") -> ImuLog:
     epoch stamps; ``t_s`` and ``t0_s`` keep the file's time base (module docstring).
     """
     name = str(path)
-    if isinstance(min_rows, bool) or not isinstance(min_rows, (int, np.integer)) or min_rows < 1:
+    if not validate.is_whole(min_rows) or min_rows < 1:
         raise ValueError(f"min_rows: expected an integer >= 1, got {min_rows!r}")
     if not isinstance(gaps, str) or gaps not in GAP_MODES:
         raise ValueError(f"gaps: expected one of {', '.join(repr(g) for g in GAP_MODES)}, got {gaps!r}")
