@@ -90,14 +90,34 @@ def test_a_study_whose_figures_are_not_finite_is_refused():
 @pytest.mark.slow
 def test_every_module_imports_first_in_a_new_process():
     """``from aligncore.studies import statistics`` as a script's first import failed (a circular
-    import through the package's lazy exports); each module is imported first in its own process."""
+    import through the package's lazy exports); each module is imported first in its own process.
+
+    The processes fork from one that imported the third-party packages once and nothing of
+    aligncore, so each still imports aligncore from nothing (one new interpreter per module took
+    69 s of the slow tier, nearly all of it importing JAX again).
+    """
     import pkgutil
     import subprocess
     import sys
 
     names = ["aligncore"] + [m.name for m in pkgutil.walk_packages(ac.__path__, "aligncore.")]
-    script = ("import subprocess, sys\n"
-              "bad = [n for n in sys.argv[1:] if subprocess.run([sys.executable, '-c', 'import ' + n]).returncode]\n"
+    script = ("import importlib, os, sys, traceback\n"
+              "import jax, jax.numpy, jaxtyping, numpy, matplotlib.figure, matplotlib.backends.backend_agg\n"
+              "assert not [m for m in sys.modules if m.split('.')[0] in ('aligncore', 'optimize')]\n"
+              "bad = []\n"
+              "for name in sys.argv[1:]:\n"
+              "    pid = os.fork()\n"
+              "    if pid == 0:\n"
+              "        code = 0\n"
+              "        try:\n"
+              "            importlib.import_module(name)\n"
+              "        except BaseException:\n"
+              "            traceback.print_exc()\n"
+              "            code = 1\n"
+              "        sys.stdout.flush(); sys.stderr.flush()\n"
+              "        os._exit(code)\n"
+              "    if os.waitstatus_to_exitcode(os.waitpid(pid, 0)[1]):\n"
+              "        bad.append(name)\n"
               "sys.exit(', '.join(bad) or None)")
     r = subprocess.run([sys.executable, "-c", script, *names], capture_output=True, text=True)
     assert r.returncode == 0, f"modules that fail as the first import: {r.stderr[-3000:]}"
