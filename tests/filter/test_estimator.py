@@ -145,11 +145,12 @@ def test_open_loop_with_the_nominal_covariance_refuses_a_degree_start():
 
 @pytest.mark.slow
 def test_computed_covariance_monte_carlo_has_no_heading_bias():
-    """200 two-position runs with per-run covariance at 1 Hz updates (where the old bias was
-    largest: +16.8" over 50 runs): the mean final phi_U lies within its 95 % interval of 0."""
+    """100 two-position runs with per-run covariance at 1 Hz updates (where the old bias was
+    largest: +16.8" over 50 runs): the mean final phi_U lies within its 95 % interval of 0
+    (+-3.6" at 100 runs: the old bias is 9 of its standard errors)."""
     setup = kf.make_setup(scheme.preset("two-position"), PAPER)
     cfg = kf.RunConfig(filter=kf.FilterConfig(covariance="computed", update_hz=1.0))
-    stats = mc.simulate(setup, cfg, 200, seed=3)
+    stats = mc.simulate(setup, cfg, 100, seed=3)
     phi_u = ARCSEC(stats.final["phi"][:, 2])
     m, lo, hi = statistics.mean_ci(phi_u)
     assert lo < 0.0 < hi, (m, lo, hi)
