@@ -276,20 +276,21 @@ def test_every_designed_time_beats_every_preset_and_is_checked_by_monte_carlo(tm
 
 @pytest.mark.slow
 def test_the_shortest_time_is_the_first_grid_time_whose_design_meets_the_target():
-    tg = front.shortest_time(40.0, resolution_s=20.0, check_runs=0)
+    # a 60 s grid (the rotation preset's own): each time tried is a program of its own to compile,
+    # and a 20 s grid tried five times and took twice as long (115 s against 52 s, cold)
+    tg = front.shortest_time(40.0, resolution_s=60.0, check_runs=0)
     assert tg.design.best_objective_arcsec <= 40.0 and tg.design.template.total_s == tg.time_s
-    assert all(v > 40.0 for t, v in tg.tried if t < tg.time_s) and (tg.time_s - 20.0) in dict(tg.tried)
+    assert all(v > 40.0 for t, v in tg.tried if t < tg.time_s) and (tg.time_s - 60.0) in dict(tg.tried)
     assert tg.noise_limit_time_s <= tg.time_s <= min(t for t in tg.presets_time_s.values() if t is not None)
     spec = imu_files.resolve("paper")
     of = objectives.sigma_objective("final")
     for name, t in tg.presets_time_s.items():
-        grid = 60.0 if name == "rotation" else 20.0
 
         def sigma(T, name=name):
             s = scheme_mod.preset(name, T)
             return objectives.scheme_objective(objectives.Problem(None, kf.make_setup(s, spec), kf.RunConfig(time_s=T)), s, of)
 
-        assert sigma(t) <= 40.0 < sigma(t - grid), name
+        assert sigma(t) <= 40.0 < sigma(t - 60.0), name
 
 
 def test_the_sweep_hands_the_turntable_limits_to_every_design(fake_designs):
