@@ -5,7 +5,7 @@ import sys
 import jax
 import numpy as np
 import pytest
-from support import LOG_SCHEME, run_cli
+from support import LOG_SCHEME
 
 from aligncore import cli, units
 from aligncore import filter as kf
@@ -14,8 +14,12 @@ from aligncore.physics import frames, scheme, signals
 from aligncore.physics import sensor_errors as se
 
 
-def _run(args, tmp_path):
-    return run_cli(args, tmp_path)
+def _main(args, capsys):
+    """The command in this process through the entry point's main: (exit code, stdout, stderr)."""
+    capsys.readouterr()
+    code = cli.main(args)
+    out = capsys.readouterr()
+    return code, out.out, out.err
 
 
 @pytest.mark.parametrize(
@@ -48,11 +52,11 @@ def test_bad_cli_input_exits_2_with_one_line(tmp_path, monkeypatch, capsys, args
     assert (tmp_path / "afile").read_text() == "keep me"
 
 
-def test_compare_writes_summary_curves_and_figures(tmp_path):
+def test_compare_writes_summary_curves_and_figures(tmp_path, capsys):
     out = tmp_path / "cmp"
-    r = _run(["compare", "--runs", "16", "--time", "60", "--schemes", "static,two-position", "--out", str(out)], tmp_path)
-    assert r.returncode == 0, r.stderr
-    assert "yaw sigma" in r.stdout
+    code, stdout, stderr = _main(["compare", "--runs", "16", "--time", "60", "--schemes", "static,two-position", "--out", str(out)], capsys)
+    assert code == 0, stderr
+    assert "yaw sigma" in stdout
     s = json.loads((out / "summary.json").read_text())
     two = s["schemes"]["two-position"]
     assert two["runs"] == 16 and two["seed"] == 0
@@ -67,7 +71,7 @@ def test_compare_writes_summary_curves_and_figures(tmp_path):
     assert [c[k]["dof"] for k in ("attitude NEES", "full-state NEES", "NIS")] == [3, 13, 3]
     # the paper IMU has errors the 13-state filter omits: its attitude NEES ends far above the band
     assert c["attitude NEES"]["mean_final"] > c["attitude NEES"]["band"][1]
-    assert "filter consistency" in r.stdout
+    assert "filter consistency" in stdout
     for name in ["curves.npz", "fig08_z_gyro_input.png", "fig09_level_rms.png", "fig10_azimuth_rms.png",
                  "fig11_eps_estimation_sigma.png", "fig12_nabla_estimation_sigma.png", "fig13_dkg_estimation_sigma.png"]:
         assert (out / name).stat().st_size > 1000, name
@@ -76,15 +80,16 @@ def test_compare_writes_summary_curves_and_figures(tmp_path):
     assert not [p.name for p in out.iterdir() if p.name.endswith(".tmp")]
 
 
-def test_align_cli_on_a_simulated_log(tmp_path):
+def test_align_cli_on_a_simulated_log(tmp_path, monkeypatch, capsys):
     s = LOG_SCHEME
     setup = kf.make_setup(s, se.preset("paper"), body_euler_rad=(0.001, -0.002, 0.6))
     cfg = kf.RunConfig(time_s=120.0)
     dth, dv = kf.measurements(setup, jax.random.PRNGKey(5), cfg)
     t = np.arange(1, 12001) * 0.01
     log_writers.write_imu_csv(tmp_path / "log.csv", t, np.asarray(dth), np.asarray(dv))
-    r = _run(["align", "log.csv", "--coarse", "--coarse-window", "30", "--out", "res"], tmp_path)
-    assert r.returncode == 0, r.stderr
+    monkeypatch.chdir(tmp_path)
+    code, _, stderr = _main(["align", "log.csv", "--coarse", "--coarse-window", "30", "--out", "res"], capsys)
+    assert code == 0, stderr
     summ = json.loads((tmp_path / "res" / "summary.json").read_text())
     assert 0.0 < summ["nis"]["mean"] < 3.0  # a still base: exact velocity, so below the 3 of a consistent filter
     assert summ["frame"] == "imu"
@@ -100,7 +105,7 @@ def test_align_cli_on_a_simulated_log(tmp_path):
 
 
 @pytest.mark.slow
-def test_align_cli_auto_tuning_on_a_swaying_base(tmp_path):
+def test_align_cli_auto_tuning_on_a_swaying_base(tmp_path, monkeypatch, capsys):
     """A base whose velocity is white with 3 mm/s: the given default R draws the NIS warning,
     --tuning auto finds the sway and writes its passes into summary.json."""
     s = LOG_SCHEME
@@ -111,12 +116,13 @@ def test_align_cli_auto_tuning_on_a_swaying_base(tmp_path):
     c = np.asarray(signals.true_c_n_p(setup.truth.profile, setup.truth.c_n_b, t))
     dv = np.asarray(dv) + np.einsum("kji,kj->ki", c, np.diff(v_base, axis=0))
     log_writers.write_imu_csv(tmp_path / "log.csv", t, np.asarray(dth), dv)
-    given = _run(["align", "log.csv", "--initial-attitude", "0,0,0", "--out", "given"], tmp_path)
-    assert given.returncode == 0, given.stderr
-    assert "warning: mean NIS" in given.stderr and "too optimistic" in given.stderr
-    auto = _run(["align", "log.csv", "--initial-attitude", "0,0,0", "--tuning", "auto", "--out", "auto"], tmp_path)
-    assert auto.returncode == 0, auto.stderr
-    assert "warning" not in auto.stderr
+    monkeypatch.chdir(tmp_path)
+    code, _, given = _main(["align", "log.csv", "--initial-attitude", "0,0,0", "--out", "given"], capsys)
+    assert code == 0, given
+    assert "warning: mean NIS" in given and "too optimistic" in given
+    code, _, auto = _main(["align", "log.csv", "--initial-attitude", "0,0,0", "--tuning", "auto", "--out", "auto"], capsys)
+    assert code == 0, auto
+    assert "warning" not in auto
     summ = json.loads((tmp_path / "auto" / "summary.json").read_text())
     assert summ["tuning"]["mode"] == "auto" and summ["tuning"]["converged"]
     np.testing.assert_allclose(summ["filter"]["velocity_noise_mps"], 3e-3, rtol=0.25)
@@ -142,13 +148,13 @@ def test_parser_lists_the_subcommands():
 
 
 @pytest.mark.slow
-def test_split_run_ranges_merge_into_the_single_study(tmp_path):
+def test_split_run_ranges_merge_into_the_single_study(tmp_path, monkeypatch, capsys):
+    # in this process through the entry point's main: no new interpreter and JAX import per command
+    monkeypatch.chdir(tmp_path)
     common = ["compare", "--runs", "150", "--time", "60", "--schemes", "static", "--no-figures"]
     for extra, out in [([], "all"), (["--run-range", "0:100"], "a"), (["--run-range", "100:150", "--chunk", "17"], "b")]:
-        r = _run(common + extra + ["--out", out], tmp_path)
-        assert r.returncode == 0, r.stderr
-    r = _run(["merge", "a", "b", "--out", "m", "--no-figures"], tmp_path)
-    assert r.returncode == 0, r.stderr
+        assert cli.main(common + extra + ["--out", out]) == 0, capsys.readouterr().err
+    assert cli.main(["merge", "a", "b", "--out", "m", "--no-figures"]) == 0, capsys.readouterr().err
     whole = json.loads((tmp_path / "all" / "summary.json").read_text())["schemes"]["static"]
     merged = json.loads((tmp_path / "m" / "summary.json").read_text())["schemes"]["static"]
     assert merged["final_arcsec"] == whole["final_arcsec"]
@@ -156,8 +162,9 @@ def test_split_run_ranges_merge_into_the_single_study(tmp_path):
     za, zm = np.load(tmp_path / "all" / "curves.npz"), np.load(tmp_path / "m" / "curves.npz")
     for k in ("s0_std_euler", "s0_rms_error", "s0_final_euler"):
         np.testing.assert_array_equal(za[k], zm[k])
-    r = _run(["merge", "a", "a", "--out", "m2"], tmp_path)
-    assert r.returncode == 2 and "appears in two parts" in r.stderr
+    capsys.readouterr()
+    assert cli.main(["merge", "a", "a", "--out", "m2"]) == 2
+    assert "appears in two parts" in capsys.readouterr().err
 
 
 def test_a_full_disk_while_writing_results_is_one_line_and_keeps_the_earlier_set(tmp_path, monkeypatch, capsys):
