@@ -11,6 +11,8 @@ import numpy as np
 import pytest
 from support import run_cli
 
+from aligncore import cli
+
 ARGS = ["compare", "--runs", "300", "--time", "300", "--schemes", "static", "--chunk", "100", "--no-figures"]
 
 
@@ -19,9 +21,10 @@ def _cli(args, cwd, **kw):
 
 
 @pytest.mark.slow
-def test_interrupted_compare_resumes_to_the_uninterrupted_result(tmp_path):
-    full = _cli(ARGS + ["--out", "full"], tmp_path)
-    assert full.returncode == 0, full.stderr
+def test_interrupted_compare_resumes_to_the_uninterrupted_result(tmp_path, monkeypatch, capsys):
+    # the interrupted run is a process of its own; the others run here through the entry point's main
+    monkeypatch.chdir(tmp_path)
+    assert cli.main(ARGS + ["--out", "full"]) == 0, capsys.readouterr().err
 
     part = tmp_path / "part"
     part.mkdir()
@@ -41,12 +44,12 @@ def test_interrupted_compare_resumes_to_the_uninterrupted_result(tmp_path):
     done = sorted(p.name for p in (part / ".partial" / "0").iterdir())
     assert 1 <= len(done) < 3 and all(n.endswith(".npz") for n in done)
 
-    bad = _cli(ARGS + ["--out", "part", "--resume", "--seed", "1"], tmp_path)
-    assert bad.returncode == 2 and "resume: the interrupted study was run with other settings (seed)" in bad.stderr
+    capsys.readouterr()
+    assert cli.main(ARGS + ["--out", "part", "--resume", "--seed", "1"]) == 2
+    assert "resume: the interrupted study was run with other settings (seed)" in capsys.readouterr().err
 
-    res = _cli(ARGS + ["--out", "part", "--resume"], tmp_path)
-    assert res.returncode == 0, res.stderr
-    assert "resumed" in res.stderr
+    assert cli.main(ARGS + ["--out", "part", "--resume"]) == 0
+    assert "resumed" in capsys.readouterr().err
     a = json.loads((tmp_path / "full" / "summary.json").read_text())
     b = json.loads((part / "summary.json").read_text())
     assert a["schemes"] == b["schemes"]
