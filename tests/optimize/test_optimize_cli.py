@@ -118,16 +118,20 @@ def test_options_are_refused_on_one_line_before_the_design(fake_design, tmp_path
     assert fake_design.calls == [] and not (tmp_path / "o").exists()
 
 
-def _run(args, cwd, **kw):
-    return subprocess.run([sys.executable, "-m", "optimize.cli", "optimize", *args], capture_output=True, text=True, cwd=cwd,
-                          check=False, **kw)
+def _main(args, capsys):
+    """``aligncore optimize args...`` in this process through the command's main: (exit code, stdout, stderr)."""
+    capsys.readouterr()
+    code = opt_cli.main(["optimize", *args])
+    out = capsys.readouterr()
+    return code, out.out, out.err
 
 
 @pytest.mark.slow
-def test_the_command_writes_what_the_api_returns(designed, design_argv, tmp_path):
-    r = _run([*design_argv, "--out", "opt"], tmp_path, timeout=600)
-    assert r.returncode == 0, r.stderr
-    assert r.stdout.splitlines()[-1] == "stop reason: iterations exhausted"
+def test_the_command_writes_what_the_api_returns(designed, design_argv, tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    code, stdout, stderr = _main([*design_argv, "--out", "opt"], capsys)
+    assert code == 0, stderr
+    assert stdout.splitlines()[-1] == "stop reason: iterations exhausted"
     rep = json.loads((tmp_path / "opt" / "report.json").read_text())
     want = json.loads(designed.report())
     for h in rep["history"] + want["history"]:
@@ -137,9 +141,10 @@ def test_the_command_writes_what_the_api_returns(designed, design_argv, tmp_path
 
 
 @pytest.mark.slow
-def test_optimize_cli_writes_scheme_report_and_figures(tmp_path):
-    r = _run(["--positions", "3", "--total-time", "120", "--iterations", "3", "--out", "opt"], tmp_path, timeout=600)
-    assert r.returncode == 0, r.stderr
+def test_optimize_cli_writes_scheme_report_and_figures(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    code, _, stderr = _main(["--positions", "3", "--total-time", "120", "--iterations", "3", "--out", "opt"], capsys)
+    assert code == 0, stderr
     s = scheme_files.load(tmp_path / "opt" / "scheme.toml")
     assert scheme.total_time_s(s) == pytest.approx(120.0, abs=1e-9)
     rep = json.loads((tmp_path / "opt" / "report.json").read_text())
@@ -149,8 +154,8 @@ def test_optimize_cli_writes_scheme_report_and_figures(tmp_path):
     assert h["positive_definite"] and not h["nan"] and h["max_asymmetry"] < 1e-12
     for f in ("fig_objective_history.png", "fig_profile.png"):
         assert (tmp_path / "opt" / f).stat().st_size > 1000
-    bad = _run(["--positions", "3", "--total-time", "30", "--out", "o2"], tmp_path, timeout=600)
-    assert bad.returncode == 2 and "total_time_s: 30 s cannot hold" in bad.stderr and "Traceback" not in bad.stderr
+    code, _, stderr = _main(["--positions", "3", "--total-time", "30", "--out", "o2"], capsys)
+    assert code == 2 and "total_time_s: 30 s cannot hold" in stderr and "Traceback" not in stderr
 
 
 @pytest.mark.slow
@@ -186,14 +191,15 @@ def test_interrupted_optimize_leaves_earlier_results_intact(tmp_path):
 
 @pytest.mark.slow
 @pytest.mark.parametrize("objective", [["--objective", "final"], ["--objective", "anytime", "--t-min", "60", "--anytime-mode", "max"]])
-def test_presets_are_scored_by_the_objective_the_design_minimises(tmp_path, objective):
+def test_presets_are_scored_by_the_objective_the_design_minimises(tmp_path, monkeypatch, capsys, objective):
     """report.json compared the design and the presets with different objectives (anytime
     dropped level_weight, max used a hard maximum). Starting the design from the
     three-position preset (durations round-trip to 1e-4 s), its first objective must be the
     preset's score (the old anytime score, without the level weight and with a hard maximum,
     was 1.9 % lower here)."""
-    r = _run(["--from", "three-position", "--total-time", "120", "--iterations", "1", "--level-weight", "1e4", *objective,
-              "--out", "opt"], tmp_path, timeout=600)
-    assert r.returncode == 0, r.stderr
+    monkeypatch.chdir(tmp_path)
+    code, _, stderr = _main(["--from", "three-position", "--total-time", "120", "--iterations", "1", "--level-weight", "1e4",
+                             *objective, "--out", "opt"], capsys)
+    assert code == 0, stderr
     rep = json.loads((tmp_path / "opt" / "report.json").read_text())
     assert rep["presets_objective_arcsec"]["three-position"] == pytest.approx(rep["history"][0]["objective_arcsec"], rel=1e-3)
