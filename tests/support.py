@@ -1,4 +1,4 @@
-"""What the tests share besides fixtures: short schemes and the CLI as a subprocess."""
+"""What the tests share besides fixtures: short schemes, and the CLI in this process or as a subprocess."""
 
 import math
 import subprocess
@@ -15,3 +15,11 @@ LOG_SCHEME = scheme.Scheme("short", [scheme.Dwell(40.0), scheme.Rotate("z", math
 def run_cli(args, cwd, module="aligncore.cli", timeout=600, **kw):
     """``python -m <module> args...`` in ``cwd``; the CompletedProcess with text stdout and stderr."""
     return subprocess.run([sys.executable, "-m", module, *args], capture_output=True, text=True, cwd=cwd, timeout=timeout, **kw)
+
+
+def run_main(main, args, capsys):
+    """A command's entry point ``main(args)`` in this process: (exit code, stdout, stderr) as ``capsys`` caught them."""
+    capsys.readouterr()
+    code = main(args)
+    out = capsys.readouterr()
+    return code, out.out, out.err

@@ -5,7 +5,7 @@ import sys
 import jax
 import numpy as np
 import pytest
-from support import LOG_SCHEME
+from support import LOG_SCHEME, run_main
 
 from aligncore import cli, units
 from aligncore import filter as kf
@@ -16,10 +16,7 @@ from aligncore.physics import sensor_errors as se
 
 def _main(args, capsys):
     """The command in this process through the entry point's main: (exit code, stdout, stderr)."""
-    capsys.readouterr()
-    code = cli.main(args)
-    out = capsys.readouterr()
-    return code, out.out, out.err
+    return run_main(cli.main, args, capsys)
 
 
 @pytest.mark.parametrize(
@@ -162,9 +159,8 @@ def test_split_run_ranges_merge_into_the_single_study(tmp_path, monkeypatch, cap
     za, zm = np.load(tmp_path / "all" / "curves.npz"), np.load(tmp_path / "m" / "curves.npz")
     for k in ("s0_std_euler", "s0_rms_error", "s0_final_euler"):
         np.testing.assert_array_equal(za[k], zm[k])
-    capsys.readouterr()
-    assert cli.main(["merge", "a", "a", "--out", "m2"]) == 2
-    assert "appears in two parts" in capsys.readouterr().err
+    code, _, err = _main(["merge", "a", "a", "--out", "m2"], capsys)
+    assert code == 2 and "appears in two parts" in err
 
 
 def test_a_full_disk_while_writing_results_is_one_line_and_keeps_the_earlier_set(tmp_path, monkeypatch, capsys):

@@ -9,7 +9,7 @@ import time
 
 import numpy as np
 import pytest
-from support import run_cli
+from support import run_cli, run_main
 
 from aligncore import cli
 
@@ -44,12 +44,11 @@ def test_interrupted_compare_resumes_to_the_uninterrupted_result(tmp_path, monke
     done = sorted(p.name for p in (part / ".partial" / "0").iterdir())
     assert 1 <= len(done) < 3 and all(n.endswith(".npz") for n in done)
 
-    capsys.readouterr()
-    assert cli.main(ARGS + ["--out", "part", "--resume", "--seed", "1"]) == 2
-    assert "resume: the interrupted study was run with other settings (seed)" in capsys.readouterr().err
+    code, _, err = run_main(cli.main, ARGS + ["--out", "part", "--resume", "--seed", "1"], capsys)
+    assert code == 2 and "resume: the interrupted study was run with other settings (seed)" in err
 
-    assert cli.main(ARGS + ["--out", "part", "--resume"]) == 0
-    assert "resumed" in capsys.readouterr().err
+    code, _, err = run_main(cli.main, ARGS + ["--out", "part", "--resume"], capsys)
+    assert code == 0 and "resumed" in err, err
     a = json.loads((tmp_path / "full" / "summary.json").read_text())
     b = json.loads((part / "summary.json").read_text())
     assert a["schemes"] == b["schemes"]

@@ -6,6 +6,7 @@ import subprocess
 import sys
 
 import pytest
+from support import run_main
 
 from aligncore.io import scheme_files
 from aligncore.physics import scheme
@@ -120,10 +121,7 @@ def test_options_are_refused_on_one_line_before_the_design(fake_design, tmp_path
 
 def _main(args, capsys):
     """``aligncore optimize args...`` in this process through the command's main: (exit code, stdout, stderr)."""
-    capsys.readouterr()
-    code = opt_cli.main(["optimize", *args])
-    out = capsys.readouterr()
-    return code, out.out, out.err
+    return run_main(opt_cli.main, ["optimize", *args], capsys)
 
 
 @pytest.mark.slow
