@@ -16,10 +16,6 @@ from aligncore import cli
 ARGS = ["compare", "--runs", "300", "--time", "300", "--schemes", "static", "--chunk", "100", "--no-figures"]
 
 
-def _cli(args, cwd, **kw):
-    return run_cli(args, cwd, **kw)
-
-
 @pytest.mark.slow
 def test_interrupted_compare_resumes_to_the_uninterrupted_result(tmp_path, monkeypatch, capsys):
     # the interrupted run is a process of its own; the others run here through the entry point's main
@@ -63,9 +59,9 @@ def test_interrupted_compare_resumes_to_the_uninterrupted_result(tmp_path, monke
 def test_same_seed_gives_an_identical_summary(tmp_path):
     args = ["compare", "--runs", "24", "--time", "60", "--schemes", "static", "--no-figures"]
     for out in ("a", "b"):
-        assert _cli(args + ["--out", out], tmp_path).returncode == 0
+        assert run_cli(args + ["--out", out], tmp_path).returncode == 0
     assert (tmp_path / "a" / "summary.json").read_bytes() == (tmp_path / "b" / "summary.json").read_bytes()
-    assert _cli(["compare", "--resume", "--out", "a", "--runs", "24", "--time", "60", "--schemes", "static"], tmp_path).stderr.count("holds no interrupted study") == 1
+    assert run_cli(["compare", "--resume", "--out", "a", "--runs", "24", "--time", "60", "--schemes", "static"], tmp_path).stderr.count("holds no interrupted study") == 1
 
 
 @pytest.mark.parametrize("content", [b"", b"garbage, not a zip file", None])
