@@ -33,24 +33,41 @@ def build_parser(extra_commands=None):
 _SWALLOWING = ("_xla_gc_callback", "__del__")
 
 
-def _inside_swallowing_call(frame) -> bool:
+def _in_stack(frame, matches) -> bool:
     while frame is not None:
-        if frame.f_code.co_name in _SWALLOWING:
+        if matches(frame.f_code):
             return True
         frame = frame.f_back
     return False
 
 
+def _in_swallowing_call(code) -> bool:
+    return code.co_name in _SWALLOWING
+
+
+def _in_import(code) -> bool:
+    return code.co_filename.startswith("<frozen importlib")
+
+
+def _exit_interrupted():
+    os.write(2, b"\naligncore: interrupted\n")
+    os._exit(INTERRUPTED)
+
+
 def _on_sigint(signum, frame):
-    if _inside_swallowing_call(frame):
+    if _in_stack(frame, _in_import):
+        # An exception raised into a C extension's initialisation (jaxlib's) aborts the process
+        # (SIGABRT) or becomes an ImportError traceback. Files are written atomically, so ending
+        # here loses nothing already written.
+        _exit_interrupted()
+    if _in_stack(frame, _in_swallowing_call):
         threading.Timer(0.05, os.kill, (os.getpid(), signal.SIGINT)).start()
         return
     if _on_sigint.seen:
         # A second Ctrl-C: the first was swallowed by code that ignores exceptions (JAX's
         # garbage-collection callback does), or the user does not want to wait. Every file is
         # written atomically, and an unfinished result set has no manifest.
-        os.write(2, b"\naligncore: interrupted\n")
-        os._exit(INTERRUPTED)
+        _exit_interrupted()
     _on_sigint.seen = True
     raise KeyboardInterrupt
 

@@ -20,14 +20,28 @@ def _interrupt(argv, cwd, delay_s):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("delay_s", [0.3, 1.0, 2.0, 2.5, 3.0, 3.5])
+@pytest.mark.parametrize("delay_s", [0.15, 0.3, 1.0, 2.0, 2.5, 3.0, 3.5])
 def test_ctrl_c_while_importing_compiling_or_running_exits_130(tmp_path, delay_s):
     """Before the console took over Ctrl-C, 1-3.5 s in (imports, XLA compiling) gave a KeyboardInterrupt
     traceback, a lost interrupt (the study ran on; JAX's gc callback swallowed it) or SIGSEGV at
-    interpreter shutdown (5 of 12 tries)."""
+    interpreter shutdown (5 of 12 tries); 0.15-0.3 s in (jaxlib loading) SIGABRT or an ImportError
+    traceback until an interrupt inside an import ended the process there."""
     (tmp_path / "out").mkdir()
     (tmp_path / "out" / "summary.json").write_text("earlier")
     rc, err = _interrupt(COMPARE, tmp_path, delay_s)
     assert rc == 130, err[-2000:]
     assert "Traceback" not in err and "interrupted" in err.strip().splitlines()[-1], err[-2000:]
     assert (tmp_path / "out" / "summary.json").read_text() == "earlier"
+
+
+def test_ctrl_c_inside_an_import_exits_130_without_raising_into_it(tmp_path):
+    """An exception raised into a C extension's initialisation aborts the process or turns into an
+    ImportError traceback: Ctrl-C 0.15-0.3 s into ``aligncore compare`` (jaxlib loading) did so in 6 of
+    30 tries, once in CI. So an interrupt inside any import ends the process there, raising nothing."""
+    (tmp_path / "interrupted_module.py").write_text(
+        "import os, signal, time\nos.kill(os.getpid(), signal.SIGINT)\ntime.sleep(2)\nprint('import went on')\n")
+    script = ("import signal, aligncore.cli as cli\nsignal.signal(signal.SIGINT, cli._on_sigint)\n"
+              "try:\n    import interrupted_module\nexcept KeyboardInterrupt:\n    print('raised into the import')\n")
+    proc = subprocess.run([sys.executable, "-c", script], cwd=tmp_path, capture_output=True, text=True, timeout=60)
+    assert (proc.returncode, proc.stdout) == (130, ""), (proc.returncode, proc.stdout, proc.stderr)
+    assert proc.stderr.strip() == "aligncore: interrupted"
