@@ -20,12 +20,13 @@ def _interrupt(argv, cwd, delay_s):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("delay_s", [0.15, 0.3, 1.0, 2.0, 2.5, 3.0, 3.5])
+@pytest.mark.parametrize("delay_s", [0.3, 1.0, 2.0, 2.5, 3.0, 3.5])
 def test_ctrl_c_while_importing_compiling_or_running_exits_130(tmp_path, delay_s):
     """Before the console took over Ctrl-C, 1-3.5 s in (imports, XLA compiling) gave a KeyboardInterrupt
     traceback, a lost interrupt (the study ran on; JAX's gc callback swallowed it) or SIGSEGV at
-    interpreter shutdown (5 of 12 tries); 0.15-0.3 s in (jaxlib loading) SIGABRT or an ImportError
-    traceback until an interrupt inside an import ended the process there."""
+    interpreter shutdown (5 of 12 tries); 0.3 s in (jaxlib loading) once SIGABRT, until an interrupt
+    inside an import ended the process there. Not earlier: before the console's first line runs,
+    Python's own handler would print a traceback, and a busy machine can take that long to get there."""
     (tmp_path / "out").mkdir()
     (tmp_path / "out" / "summary.json").write_text("earlier")
     rc, err = _interrupt(COMPARE, tmp_path, delay_s)
