@@ -31,13 +31,13 @@ jax.monitoring.register_event_time_span_listener(lambda event, start, end, **kw:
 jax.monitoring.register_event_listener(lambda event, **kw: hits.append(event) if event.endswith("cache_hits") else None)
 opts = dict(runs=int(sys.argv[2]), time_s=float(sys.argv[3]))
 walls = []
-for _ in range(2):
+for call in range(2):
     t = time.perf_counter()
     ac.compare(["two-position", "three-position"], **opts)
     walls.append(time.perf_counter() - t)
-    if not _:
-        first = list(spans)
-print(json.dumps({"first_s": walls[0], "second_s": walls[1], "spans": first, "cache_hits": len(hits)}))
+    if call == 0:
+        first_spans, first_hits = list(spans), len(hits)
+print(json.dumps({"first_s": walls[0], "second_s": walls[1], "spans": first_spans, "cache_hits": first_hits}))
 """
 
 #: jax.monitoring's time-span events of the compile path (jax._src.dispatch).
