@@ -12,6 +12,7 @@ import threading
 
 #: Exit status of an interrupted command (128 + SIGINT), as shells report it.
 INTERRUPTED = 130
+_INTERRUPTED_LINE = "\naligncore: interrupted\n"
 
 
 def main(argv=None, parser=None) -> int:
@@ -50,7 +51,7 @@ def _in_import(code) -> bool:
 
 
 def _exit_interrupted():
-    os.write(2, b"\naligncore: interrupted\n")
+    os.write(2, _INTERRUPTED_LINE.encode())
     os._exit(INTERRUPTED)
 
 
@@ -87,7 +88,7 @@ def console(argv=None, parser=None) -> int:
     try:
         rc = main(argv, parser)
     except KeyboardInterrupt:
-        print("\naligncore: interrupted", file=sys.stderr)
+        sys.stderr.write(_INTERRUPTED_LINE)
         rc = INTERRUPTED
     if rc == INTERRUPTED or _on_sigint.seen:
         sys.stdout.flush()
