@@ -4,7 +4,9 @@ A command's programs are compiled by XLA in every new process (6-10 s for ``comp
 with the cache a second process reads them back. The cache lives in the user's cache
 folder, one subfolder per JAX/jaxlib version (a cache of another version is never read):
 ``$ALIGNCORE_CACHE_DIR``, else ``$XDG_CACHE_HOME/aligncore``, else ``~/.cache/aligncore``.
-``--no-cache`` (or ``ALIGNCORE_NO_CACHE=1``) turns it off.
+``--no-cache`` (or ``ALIGNCORE_NO_CACHE=1``) turns it off. With it on, the Monte Carlo's
+traced programs are kept in the same folder (:mod:`aligncore.io.programs`), so a second
+process does not trace or lower them either.
 
 A cache that cannot be used is never an error: a folder that cannot be made or written is
 skipped with a one-line warning, and an unreadable entry (a truncated or foreign file; JAX

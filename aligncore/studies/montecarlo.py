@@ -30,6 +30,7 @@ import numpy as np
 
 from .. import filter as kf
 from .. import validate
+from ..io import programs
 from . import distributed
 from .statistics import BLOCK, BlockPartial, Stats, stats_of_blocks
 
@@ -159,7 +160,7 @@ def _batched(cfg):
         keys = jax.vmap(lambda i: run_key(seed, i))(run_ids)
         return jax.vmap(lambda key: _per_run(setup, cfg, cov, key))(keys)
 
-    return jax.jit(chunk)
+    return programs.jit_on_disk("chunk", chunk, cfg)
 
 
 _COMPILED = {}
@@ -167,16 +168,29 @@ _COMPILED = {}
 
 def _chunk_fn(cfg):
     """One jitted function per run configuration; jit itself follows the keys' sharding."""
-    if cfg not in _COMPILED:
-        _COMPILED[cfg] = _batched(cfg)
-    return _COMPILED[cfg]
+    if ("chunk", cfg) not in _COMPILED:
+        _COMPILED["chunk", cfg] = _batched(cfg)
+    return _COMPILED["chunk", cfg]
 
 
-def _place(keys, n_devices):
+def _nominal_covariance(setup, cfg):
+    """:func:`aligncore.filter.nominal_covariance`, its traced program kept on disk with the chunk's."""
+    if ("covariance", cfg) not in _COMPILED:
+        _COMPILED["covariance", cfg] = programs.jit_on_disk("nominal_covariance", lambda su: kf.nominal_covariance(su, cfg), cfg)
+    return _COMPILED["covariance", cfg](setup)
+
+
+def _place(run_ids, shared, n_devices):
+    """The run ids split over the first ``n_devices`` devices and the ``shared`` arrays copied onto each of them.
+
+    Shared arrays that are already on one device (outputs of a kept program are) would otherwise
+    not go with run ids on several.
+    """
     if n_devices <= 1:
-        return keys
+        return run_ids, shared
     mesh = jax.sharding.Mesh(np.asarray(jax.devices()[:n_devices]), ("runs",))
-    return jax.device_put(keys, jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec("runs")))
+    split, copied = (jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec(*p)) for p in (("runs",), ()))
+    return jax.device_put(run_ids, split), jax.device_put(shared, copied)
 
 
 def balanced_chunk(total: int, chunk_size: int, width: int) -> int:
@@ -198,7 +212,8 @@ def dispatch_chunk(setup, cfg, cov, seed, run_ids, n_devices=1, pad_to=0):
     pad = max(pad_to - len(ids), 0)
     pad += (-(len(ids) + pad)) % width
     padded = np.concatenate([ids, np.full(pad, ids[-1])]) if pad else ids
-    return ids, _chunk_fn(cfg)(setup, cov, np.int64(seed), _place(jnp.asarray(padded, dtype=jnp.uint32), n_devices))
+    run_ids, (setup, cov) = _place(jnp.asarray(padded, dtype=jnp.uint32), (setup, cov), n_devices)
+    return ids, _chunk_fn(cfg)(setup, cov, np.int64(seed), run_ids)
 
 
 def collect_chunk(dispatched) -> tuple[np.ndarray, dict]:
@@ -300,7 +315,7 @@ def simulate(setup: kf.AlignSetup, cfg: kf.RunConfig, n_runs: int, *, seed: int 
         n_devices = computed_mode_devices(n_devices)
     chunk_size = min(chunk_size or MAX_RUNS, chunk_cap(nominal, n_devices))
     chunk_size = min(chunk_size, memory_chunk_limit(cfg))
-    cov = kf.nominal_covariance(setup, cfg) if nominal else None
+    cov = _nominal_covariance(setup, cfg) if nominal else None
     done_blocks = dict(done_blocks or {})
     if distributed.is_multiprocess():
         blocks = _run_processes(setup, cfg, cov, seed, n_runs, start, stop, chunk_size, n_devices, progress, on_block, done_blocks)

@@ -59,8 +59,14 @@ def test_a_second_process_reads_what_the_first_compiled(tmp_path, cli):
     first = cli([*argv, "--out", "a"], tmp_path, env=env)
     assert first.returncode == 0, first.stderr
     entries = sorted(p.name for p in (tmp_path / "cache").rglob("*-cache"))
+    kept = {p.name: p.stat().st_mtime_ns for p in (tmp_path / "cache").rglob("*.exported")}
     assert entries, "nothing was cached"
+    assert sorted(n.split("-")[0] for n in kept) == ["chunk", "nominal_covariance"], kept  # traced programs kept too
     second = cli([*argv, "--out", "b"], tmp_path, env=env)
     assert second.returncode == 0 and "compilation cache" not in second.stderr, second.stderr
     assert sorted(p.name for p in (tmp_path / "cache").rglob("*-cache")) == entries  # read back, nothing new compiled
-    assert (tmp_path / "a" / "summary.json").read_text() == (tmp_path / "b" / "summary.json").read_text()
+    assert {p.name: p.stat().st_mtime_ns for p in (tmp_path / "cache").rglob("*.exported")} == kept  # nothing traced
+    off = cli([*argv, "--out", "c", "--no-cache"], tmp_path, env=env)  # plain jit: the same bits
+    assert off.returncode == 0, off.stderr
+    for name in ("summary.json", "curves.npz"):
+        assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes() == (tmp_path / "c" / name).read_bytes()
