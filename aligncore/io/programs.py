@@ -44,11 +44,15 @@ _SUFFIX = ".exported"
 
 
 def folder() -> Path | None:
-    """Where programs are kept now: ``programs/`` in JAX's persistent cache folder, or None when that is off."""
+    """Where programs are kept now: ``programs/`` in JAX's persistent cache folder.
+
+    None when that cache is off, or when this JAX lacks what the key or the files need.
+    """
     root = jax.config.jax_compilation_cache_dir
     if not root:
         return None
     try:
+        from jax._src.config import trace_context  # noqa: F401  (the thread-local settings of the key)
         from jax._src.export import serialization  # noqa: F401  (needs flatbuffers)
     except ImportError:
         return None
