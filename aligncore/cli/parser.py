@@ -104,7 +104,7 @@ def build_parser(extra_commands=None):
         add(sub)
     for command in sub.choices.values():
         command.add_argument("--no-cache", action="store_true",
-                             help="do not use the persistent compilation cache (compile_cache: ~/.cache/aligncore)")
+                             help="do not use the persistent caches of compiled and traced programs (compile_cache: ~/.cache/aligncore)")
     return p
 
 
