@@ -130,6 +130,19 @@ def _write(path: Path, want_key: str, exported, out_tree) -> None:
                       "again", stacklevel=4)
 
 
+def _export(fun: Callable, treedef, leaves):
+    """(Exported, output structure) of ``fun`` on the arguments ``unflatten(treedef, leaves)``, taking flat leaves."""
+    out_tree = []
+
+    def flat(*xs):
+        out, tree = jax.tree.flatten(fun(*jax.tree.unflatten(treedef, xs)))
+        out_tree.append(tree)
+        return tuple(out)
+
+    exported = jax.export.export(jax.jit(flat))(*leaves)
+    return exported, out_tree[0]
+
+
 def jit_on_disk(name: str, fun: Callable, static: Hashable) -> Callable:
     """``jax.jit(fun)``, with its traced program kept on disk while JAX's persistent cache is on.
 
@@ -144,7 +157,7 @@ def jit_on_disk(name: str, fun: Callable, static: Hashable) -> Callable:
         lowered program, so its results are the same bits.
     """
     jitted = jax.jit(fun)
-    loaded = {}
+    loaded = {}  # key -> (jitted call of the Exported, output structure), or None: plain jit
 
     def call(*args):
         where = folder()
@@ -156,22 +169,14 @@ def jit_on_disk(name: str, fun: Callable, static: Hashable) -> Callable:
             path = where / f"{name}-{k[:40]}{_SUFFIX}"
             entry = _read(path, k)
             if entry is None:
-                out_tree = []
-
-                def flat(*xs):
-                    out, tree = jax.tree.flatten(fun(*jax.tree.unflatten(treedef, xs)))
-                    out_tree.append(tree)
-                    return tuple(out)
-
                 try:
-                    exported = jax.export.export(jax.jit(flat))(*leaves)
+                    entry = _export(fun, treedef, leaves)
                 except Exception as e:  # noqa: BLE001  (what export cannot keep runs as plain jit)
                     out = jitted(*args)  # an error of fun's own is raised here again
                     warnings.warn(f"aligncore: program {name!r} is not kept on disk ({type(e).__name__}: {e})",
                                   stacklevel=2)
                     loaded[k] = None
                     return out
-                entry = exported, out_tree[0]
                 _write(path, k, *entry)
             loaded[k] = jax.jit(entry[0].call), entry[1]
         if loaded[k] is None:
