@@ -24,6 +24,11 @@ jax.config.update("jax_num_cpu_devices", 2)
 import support  # noqa: E402
 
 
+def pytest_xdist_auto_num_workers(config):
+    """``-n auto`` (the default): one worker per usable core, at most 8 (each holds its own JAX, about 1 GB)."""
+    return max(1, min(len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1, 8))
+
+
 @pytest.fixture
 def short_scheme():
     """The 30 s scheme of :data:`support.SHORT_SCHEME`."""
