@@ -53,6 +53,7 @@ def test_unreadable_entries_clear_the_cache_once_with_a_note(tmp_path, capsys):
     assert tmp_path.exists() and capsys.readouterr().err == ""
 
 
+@pytest.mark.slow  # three processes, two of them compiling from nothing (in the default suite: tests/io/test_programs.py)
 def test_a_second_process_reads_what_the_first_compiled(tmp_path, cli):
     env = {**os.environ, compile_cache.CACHE_DIR_ENV: str(tmp_path / "cache")}
     argv = ["compare", "--schemes", "two-position", "--runs", "8", "--time", "60", "--no-figures"]
