@@ -7,6 +7,8 @@ import pytest
 
 from aligncore.cli import compile_cache
 
+SMALL_COMPARE = ["compare", "--schemes", "two-position", "--runs", "8", "--time", "60", "--no-figures"]
+
 
 def test_the_cache_folder_is_per_version_under_the_users_cache(monkeypatch, tmp_path):
     import jax
@@ -53,21 +55,27 @@ def test_unreadable_entries_clear_the_cache_once_with_a_note(tmp_path, capsys):
     assert tmp_path.exists() and capsys.readouterr().err == ""
 
 
-@pytest.mark.slow  # three processes, two of them compiling from nothing (in the default suite: tests/io/test_programs.py)
 def test_a_second_process_reads_what_the_first_compiled(tmp_path, cli):
     env = {**os.environ, compile_cache.CACHE_DIR_ENV: str(tmp_path / "cache")}
-    argv = ["compare", "--schemes", "two-position", "--runs", "8", "--time", "60", "--no-figures"]
-    first = cli([*argv, "--out", "a"], tmp_path, env=env)
+    first = cli([*SMALL_COMPARE, "--out", "a"], tmp_path, env=env)
     assert first.returncode == 0, first.stderr
     entries = sorted(p.name for p in (tmp_path / "cache").rglob("*-cache"))
     kept = {p.name: p.stat().st_mtime_ns for p in (tmp_path / "cache").rglob("*.exported")}
     assert entries, "nothing was cached"
     assert sorted(n.split("-")[0] for n in kept) == ["chunk", "nominal_covariance"], kept  # traced programs kept too
-    second = cli([*argv, "--out", "b"], tmp_path, env=env)
+    second = cli([*SMALL_COMPARE, "--out", "b"], tmp_path, env=env)
     assert second.returncode == 0 and "compilation cache" not in second.stderr, second.stderr
     assert sorted(p.name for p in (tmp_path / "cache").rglob("*-cache")) == entries  # read back, nothing new compiled
     assert {p.name: p.stat().st_mtime_ns for p in (tmp_path / "cache").rglob("*.exported")} == kept  # nothing traced
-    off = cli([*argv, "--out", "c", "--no-cache"], tmp_path, env=env)  # plain jit: the same bits
+    for name in ("summary.json", "curves.npz"):
+        assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes()
+
+
+@pytest.mark.slow  # compiles a compare from nothing
+def test_without_the_caches_a_compare_writes_the_same_bits(tmp_path, cli):
+    cached = cli([*SMALL_COMPARE, "--out", "on"], tmp_path)  # the test session's cache (through the environment)
+    assert cached.returncode == 0, cached.stderr
+    off = cli([*SMALL_COMPARE, "--out", "off", "--no-cache"], tmp_path)  # plain jit, compiled here
     assert off.returncode == 0, off.stderr
     for name in ("summary.json", "curves.npz"):
-        assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes() == (tmp_path / "c" / name).read_bytes()
+        assert (tmp_path / "on" / name).read_bytes() == (tmp_path / "off" / name).read_bytes()
