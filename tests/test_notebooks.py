@@ -16,8 +16,6 @@ SMALL = {
     "04_error_budget": {"ALIGNMENT_TIME_S": 120.0},
     "05_design_for_practice": {"ALIGNMENT_TIME_S": 120.0, "TIMES": "120,180", "ITERATIONS": 1, "N_RUNS": 8},
 }
-#: Notebooks whose small run still takes minutes (a dozen designs): the slow tier runs them.
-SLOW = {"05_design_for_practice"}
 
 
 PUBLIC = {"aligncore", "optimize"}
@@ -53,7 +51,8 @@ def test_every_notebook_is_listed():
     assert sorted(p.stem for p in NOTEBOOKS.glob("*.ipynb")) == sorted(SMALL)
 
 
-@pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.slow) if n in SLOW else n for n in sorted(SMALL)])
+@pytest.mark.slow  # a kernel process each, 8-12 s for 01-04 and 1.5 min for 05 with a warm cache
+@pytest.mark.parametrize("name", sorted(SMALL))
 def test_notebook_runs_with_small_sizes(name, tmp_path):
     nb = nbformat.read(NOTEBOOKS / f"{name}.ipynb", as_version=4)
     first = next(c for c in nb.cells if c.cell_type == "code")
