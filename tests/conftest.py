@@ -26,7 +26,8 @@ import support  # noqa: E402
 
 def pytest_xdist_auto_num_workers(config):
     """``-n auto`` (the default): one worker per usable core, at most 8 (each holds its own JAX, about 1 GB)."""
-    return max(1, min(len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1, 8))
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+    return min(cores, 8)
 
 
 @pytest.fixture
