@@ -1,27 +1,9 @@
-"""Shared test setup: float64 and two CPU devices; fixtures of the shared pieces in ``support``."""
+"""Fixtures of the shared pieces in ``support`` and the worker count (the cache, float64 and devices: ../conftest.py)."""
 
 import os
-from pathlib import Path
 
-import jax
 import pytest
-
-from aligncore.cli import compile_cache
-
-# JAX's persistent compilation cache for the tests and their CLI subprocesses: kept in the
-# checkout's pytest cache between runs (a rerun reads back what the last one compiled; three
-# quarters of a cold run is compiling), never the user's own. `pytest --cache-clear` empties it,
-# ALIGNCORE_CACHE_DIR points it elsewhere, ALIGNCORE_NO_CACHE=1 turns it off.
-if not os.environ.get(compile_cache.CACHE_DIR_ENV):
-    os.environ[compile_cache.CACHE_DIR_ENV] = str(Path(__file__).resolve().parents[1] / ".pytest_cache" / "d" / "aligncore")
-compile_cache.enable()
-
-# Entry point: float64 is switched on here, never as an import side effect of aligncore.
-jax.config.update("jax_enable_x64", True)
-# Two emulated CPU devices, so sharding across devices is tested on any machine.
-jax.config.update("jax_num_cpu_devices", 2)
-
-import support  # noqa: E402
+import support
 
 
 def pytest_xdist_auto_num_workers(config):

@@ -1,4 +1,4 @@
-"""Shared fixtures of the optimize tests (float64 and two CPU devices: tests/conftest.py)."""
+"""Shared fixtures of the optimize tests (float64 and two CPU devices: the top conftest.py)."""
 
 import pytest
 

@@ -38,7 +38,7 @@ import functools
 
 import jax
 
-jax.config.update("jax_enable_x64", True)  # also done by tests/conftest.py; this module needs it
+jax.config.update("jax_enable_x64", True)  # also done by the top conftest.py; this module needs it
 
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
