@@ -38,7 +38,7 @@ import jax.numpy as jnp
 from jax.experimental import checkify
 from jaxtyping import Array, Float
 
-from .. import validate
+from .. import prng, validate
 from ..physics import frames, motion, sensor_errors, signals, strapdown
 from ..physics import scheme as scheme_mod
 from ..physics.motion import truth_samples
@@ -133,7 +133,7 @@ def initial_errors(setup: AlignSetup, cfg: RunConfig, key) -> tuple[Float[Array,
     """
     if not cfg.random_start:
         return setup.phi0_rad, jnp.zeros(3, setup.phi0_rad.dtype)
-    z = jax.random.normal(jax.random.fold_in(key, START_STREAM), (2, 3), setup.phi0_rad.dtype)
+    z = prng.normal(prng.fold_in(key, START_STREAM), (2, 3), setup.phi0_rad.dtype)
     return z[0] * setup.tuning.initial_attitude_sigma_rad, z[1] * setup.tuning.initial_velocity_sigma_mps
 
 
@@ -149,7 +149,7 @@ def _measurement_noise(tuning, cfg: RunConfig, key, b, n_steps, dtype):
     """Velocity measurement noise (n_steps, 3), scaled units, of record b (zeros unless enabled)."""
     if not cfg.measurement_noise:
         return jnp.zeros((n_steps, 3), dtype)
-    z = jax.random.normal(jax.random.fold_in(jax.random.fold_in(key, MEASUREMENT_STREAM), b), (n_steps, 3), dtype)
+    z = prng.normal(prng.fold_in(prng.fold_in(key, MEASUREMENT_STREAM), b), (n_steps, 3), dtype)
     return z * tuning.velocity_noise_mps / STATE_UNITS["dv"]
 
 

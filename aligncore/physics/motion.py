@@ -13,7 +13,7 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-from .. import validate
+from .. import prng, validate
 from . import frames, sensor_errors, signals, strapdown
 from . import scheme as scheme_mod
 
@@ -50,7 +50,7 @@ class FreeRecord(NamedTuple):
 
 def run_keys(key):
     """(constants key, noise key) of a run key: ``fold_in(key, 0)``, ``fold_in(key, 1)``."""
-    return jax.random.fold_in(key, 0), jax.random.fold_in(key, 1)
+    return prng.fold_in(key, 0), prng.fold_in(key, 1)
 
 
 def record_period(n_samples: int, fs_hz: float, record_hz: float) -> int:

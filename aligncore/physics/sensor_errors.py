@@ -30,7 +30,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .. import units, validate
+from .. import prng, units, validate
 from . import frames
 
 MIS_ORDER = ("xy", "xz", "yx", "yz", "zx", "zy")
@@ -237,13 +237,13 @@ def draw_errors(spec: ImuSpec, key) -> ImuErrors:
 
     Pure: vmap over keys for many runs. With ``spec.fixed`` the constant terms are the sizes.
     """
-    ks = jax.random.split(key, 7)
+    ks = prng.split(key, 7)
 
     def term(k, sigma):
-        z = jax.random.normal(k, sigma.shape, dtype=sigma.dtype)
+        z = prng.normal(k, sigma.shape, sigma.dtype)
         return jnp.where(spec.fixed, sigma, sigma * z)
 
-    markov0 = spec.gyro_markov_radps * jax.random.normal(ks[6], (3,), dtype=spec.gyro_markov_radps.dtype)
+    markov0 = spec.gyro_markov_radps * prng.normal(ks[6], (3,), spec.gyro_markov_radps.dtype)
     return ImuErrors(
         term(ks[0], spec.gyro_bias_radps),
         term(ks[1], spec.gyro_sf),
@@ -334,7 +334,7 @@ def noise_block(key, block_index, n_steps, dtype=None):
     in float32 and cast to ``dtype``: seven digits are plenty for a noise sample, and it
     draws 1.4x faster than float64 on a CPU (the draws dominate a Monte Carlo).
     """
-    z = jax.random.normal(jax.random.fold_in(key, block_index), (n_steps, NOISE_DIM), dtype=jnp.float32)
+    z = prng.normal(prng.fold_in(key, block_index), (n_steps, NOISE_DIM), jnp.float32)
     return z.astype(jnp.float64 if dtype is None and jax.config.jax_enable_x64 else dtype or jnp.float32)
 
 
@@ -440,5 +440,5 @@ def step_noise_block(key, block_index, n_steps, dtype=None):
 
     Keys as :func:`noise_block` (``fold_in(key, block_index)``), drawn in float32.
     """
-    z = jax.random.normal(jax.random.fold_in(key, block_index), (n_steps, STEP_NOISE_DIM), dtype=jnp.float32)
+    z = prng.normal(prng.fold_in(key, block_index), (n_steps, STEP_NOISE_DIM), jnp.float32)
     return z.astype(jnp.float64 if dtype is None and jax.config.jax_enable_x64 else dtype or jnp.float32)

@@ -29,7 +29,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .. import filter as kf
-from .. import validate
+from .. import prng, validate
 from ..io import programs
 from . import distributed
 from .statistics import BLOCK, BlockPartial, Stats, stats_of_blocks
@@ -124,7 +124,7 @@ def memory_chunk_limit(cfg: kf.RunConfig, available_bytes: int | None = None) ->
 
 def run_key(seed: int, run_id):
     """The PRNG key of run ``run_id`` of the study seeded ``seed``: ``fold_in(PRNGKey(seed), run_id)``."""
-    return jax.random.fold_in(jax.random.PRNGKey(seed), run_id)
+    return prng.fold_in(jax.random.PRNGKey(seed), run_id)
 
 
 def check_range(n_runs, run_start, run_stop):

@@ -1,0 +1,89 @@
+"""The draws of every run: JAX's threefry2x32 bits, written out so that they compile fast.
+
+On a CPU, JAX lowers threefry as a rolled loop of its 20 rounds with the rotation counts as
+loop data, and XLA compiles each draw into kernels of 0.1-0.6 MB of LLVM IR: one (8, 10, 15)
+draw of 8 runs compiled for 1.1 s, and the draws were a third of the chunk program's IR. The
+same rounds written out with constant rotations compile into one small kernel (0.14 s) and
+give the same bits.
+
+:func:`fold_in`, :func:`split` and :func:`normal` return the bits of ``jax.random``'s with its
+default implementation (threefry2x32, ``jax_threefry_partitionable``, the default since JAX
+0.5) for a raw key (uint32 (2,), as ``jax.random.PRNGKey`` makes) or a typed threefry key;
+``tests/test_prng.py`` holds them to ``jax.random`` bit for bit. A run's numbers therefore do not
+depend on ``jax_threefry_partitionable``.
+"""
+
+import math
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax import lax
+
+_U32 = jnp.uint32
+_ROTATIONS = ((13, 15, 26, 6), (17, 29, 16, 24))  # Threefry-2x32, Salmon et al. (2011)
+_PARITY = 0x1BD11BDA
+
+
+def key_data(key) -> jnp.ndarray:
+    """The uint32 (2,) data of a threefry2x32 key, raw or typed; ValueError for any other key."""
+    if jnp.issubdtype(key.dtype, jax.dtypes.prng_key):
+        impl = str(jax.random.key_impl(key))
+        if "threefry2x32" not in impl:
+            raise ValueError(f"key: aligncore draws with threefry2x32, got a {impl} key")
+        key = jax.random.key_data(key)
+    if key.shape != (2,) or key.dtype != jnp.uint32:
+        raise ValueError(f"key: expected a threefry2x32 key (uint32 (2,), jax.random.PRNGKey), got {key.dtype} {key.shape}")
+    return key
+
+
+@jax.jit
+def threefry2x32(key, x0, x1):
+    """Threefry-2x32 (20 rounds) of the counter words ``x0``, ``x1`` (uint32, one shape) under ``key``."""
+    k0, k1 = key[0], key[1]
+    ks = (k0, k1, k0 ^ k1 ^ _U32(_PARITY))
+    x0, x1 = x0 + ks[0], x1 + ks[1]
+    for g in range(5):
+        for r in _ROTATIONS[g % 2]:
+            x0 = x0 + x1
+            x1 = ((x1 << _U32(r)) | (x1 >> _U32(32 - r))) ^ x0
+        x0, x1 = x0 + ks[(g + 1) % 3], x1 + ks[(g + 2) % 3] + _U32(g + 1)
+    return x0, x1
+
+
+def fold_in(key, data):
+    """``jax.random.fold_in(key, data)``: a new raw key from ``key`` and an integer ``data`` (taken modulo 2^32)."""
+    y0, y1 = threefry2x32(key_data(key), _U32(0), jnp.asarray(data).astype(_U32))
+    return jnp.stack([y0, y1])
+
+
+def _counters(shape):
+    n = math.prod(shape)
+    if n >= 2**32:
+        raise ValueError(f"shape: at most 2^32 - 1 draws at once, got {shape}")
+    return jnp.zeros(shape, _U32), jnp.arange(n, dtype=_U32).reshape(shape)
+
+
+def split(key, num: int = 2):
+    """``jax.random.split(key, num)``: ``num`` raw keys (num, 2)."""
+    y0, y1 = threefry2x32(key_data(key), *_counters((num,)))
+    return jnp.stack([y0, y1], axis=1)
+
+
+def normal(key, shape, dtype):
+    """``jax.random.normal(key, shape, dtype)``: standard normals of ``shape``, float32 or float64."""
+    dtype = np.dtype(dtype)
+    if dtype not in (np.float32, np.float64):
+        raise ValueError(f"dtype: float32 or float64, got {dtype}")
+    shape = tuple(shape)
+    y0, y1 = threefry2x32(key_data(key), *_counters(shape))
+    nbits, nmant = (32, 23) if dtype == np.float32 else (64, 52)
+    if nbits == 32:
+        bits, uint = y0 ^ y1, jnp.uint32
+    else:
+        bits, uint = (y0.astype(jnp.uint64) << jnp.uint64(32)) | y1.astype(jnp.uint64), jnp.uint64
+    mantissa = (bits >> uint(nbits - nmant)) | uint(np.array(1.0, dtype).view(uint))
+    unit = lax.bitcast_convert_type(mantissa, dtype) - dtype.type(1.0)  # [0, 1)
+    lo = np.nextafter(dtype.type(-1.0), dtype.type(0.0))
+    u = lax.max(dtype.type(lo), unit * (dtype.type(1.0) - lo) + lo)  # (-1, 1)
+    return dtype.type(np.sqrt(2)) * lax.erf_inv(u)
