@@ -70,20 +70,43 @@ def split(key, num: int = 2):
     return jnp.stack([y0, y1], axis=1)
 
 
-def normal(key, shape, dtype):
-    """``jax.random.normal(key, shape, dtype)``: standard normals of ``shape``, float32 or float64."""
-    dtype = np.dtype(dtype)
-    if dtype not in (np.float32, np.float64):
-        raise ValueError(f"dtype: float32 or float64, got {dtype}")
-    shape = tuple(shape)
+def _bits(key, shape, width: int):
     y0, y1 = threefry2x32(key_data(key), *_counters(shape))
-    nbits, nmant = (32, 23) if dtype == np.float32 else (64, 52)
-    if nbits == 32:
-        bits, uint = y0 ^ y1, jnp.uint32
-    else:
-        bits, uint = (y0.astype(jnp.uint64) << jnp.uint64(32)) | y1.astype(jnp.uint64), jnp.uint64
+    if width == 32:
+        return y0 ^ y1
+    return (y0.astype(jnp.uint64) << jnp.uint64(32)) | y1.astype(jnp.uint64)
+
+
+def _normal_of_bits(bits, dtype):
+    nbits, nmant, uint = (32, 23, jnp.uint32) if dtype == np.float32 else (64, 52, jnp.uint64)
     mantissa = (bits >> uint(nbits - nmant)) | uint(np.array(1.0, dtype).view(uint))
     unit = lax.bitcast_convert_type(mantissa, dtype) - dtype.type(1.0)  # [0, 1)
     lo = np.nextafter(dtype.type(-1.0), dtype.type(0.0))
     u = lax.max(dtype.type(lo), unit * (dtype.type(1.0) - lo) + lo)  # (-1, 1)
     return dtype.type(np.sqrt(2)) * lax.erf_inv(u)
+
+
+def _float_dtype(dtype):
+    dtype = np.dtype(dtype)
+    if dtype not in (np.float32, np.float64):
+        raise ValueError(f"dtype: float32 or float64, got {dtype}")
+    return dtype
+
+
+def normal(key, shape, dtype):
+    """``jax.random.normal(key, shape, dtype)``: standard normals of ``shape``, float32 or float64."""
+    dtype = _float_dtype(dtype)
+    return _normal_of_bits(_bits(key, tuple(shape), np.dtype(dtype).itemsize * 8), dtype)
+
+
+def normals(keys, sizes, dtype):
+    """``[normal(keys[i], (sizes[i],), dtype) for i]`` concatenated, (sum(sizes),): one transform for every key.
+
+    Args:
+        keys: raw keys (len(sizes), 2).
+        sizes: how many normals each key draws (static).
+        dtype: float32 or float64.
+    """
+    dtype = _float_dtype(dtype)
+    width = dtype.itemsize * 8
+    return _normal_of_bits(jnp.concatenate([_bits(keys[i], (n,), width) for i, n in enumerate(sizes)]), dtype)

@@ -54,3 +54,12 @@ def test_typed_threefry_keys_are_taken_and_other_keys_are_refused():
         prng.split(jnp.zeros(4, jnp.uint32))
     with pytest.raises(ValueError, match="dtype"):
         prng.normal(KEYS[0], (3,), jnp.float16)
+
+
+@pytest.mark.parametrize("dtype", [jnp.float32, jnp.float64])
+def test_normals_of_many_keys_are_each_keys_jax_normals_in_a_row(dtype):
+    sizes = (3, 3, 6, 1, 3)
+    keys = jax.random.split(KEYS[3], len(sizes))
+    theirs = jnp.concatenate([jax.random.normal(k, (n,), dtype) for k, n in zip(keys, sizes)])
+    np.testing.assert_array_equal(prng.normals(keys, sizes, dtype), theirs)
+    np.testing.assert_array_equal(jax.jit(lambda k: prng.normals(k, sizes, dtype))(keys), theirs)

@@ -237,22 +237,14 @@ def draw_errors(spec: ImuSpec, key) -> ImuErrors:
 
     Pure: vmap over keys for many runs. With ``spec.fixed`` the constant terms are the sizes.
     """
-    ks = prng.split(key, 7)
-
-    def term(k, sigma):
-        z = prng.normal(k, sigma.shape, sigma.dtype)
-        return jnp.where(spec.fixed, sigma, sigma * z)
-
-    markov0 = spec.gyro_markov_radps * prng.normal(ks[6], (3,), spec.gyro_markov_radps.dtype)
-    return ImuErrors(
-        term(ks[0], spec.gyro_bias_radps),
-        term(ks[1], spec.gyro_sf),
-        term(ks[2], spec.gyro_misalignment_rad),
-        term(ks[3], spec.accel_bias_mps2),
-        term(ks[4], spec.accel_sf),
-        term(ks[5], spec.accel_misalignment_rad),
-        markov0,
-    )
+    sigmas = (spec.gyro_bias_radps, spec.gyro_sf, spec.gyro_misalignment_rad, spec.accel_bias_mps2, spec.accel_sf,
+              spec.accel_misalignment_rad, spec.gyro_markov_radps)
+    sizes = tuple(s.shape[0] for s in sigmas)
+    z = prng.normals(prng.split(key, len(sigmas)), sizes, spec.gyro_sf.dtype)
+    ends = np.cumsum(sizes)
+    terms = [sigma * z[end - n:end] for sigma, n, end in zip(sigmas, sizes, ends)]
+    constants = [jnp.where(spec.fixed, sigma, term) for sigma, term in zip(sigmas[:6], terms[:6])]
+    return ImuErrors(*constants, terms[6])
 
 
 def misalignment_matrix(mis6):
