@@ -39,7 +39,7 @@ def key_data(key) -> jnp.ndarray:
 
 @jax.jit
 def threefry2x32(key, x0, x1):
-    """Threefry-2x32 (20 rounds) of the counter words ``x0``, ``x1`` (uint32, one shape) under ``key``."""
+    """Threefry-2x32 (20 rounds) of the counter words ``x0``, ``x1`` (uint32, broadcastable) under ``key`` (uint32 (2,))."""
     k0, k1 = key[0], key[1]
     ks = (k0, k1, k0 ^ k1 ^ _U32(_PARITY))
     x0, x1 = x0 + ks[0], x1 + ks[1]
@@ -53,7 +53,7 @@ def threefry2x32(key, x0, x1):
 
 def fold_in(key, data):
     """``jax.random.fold_in(key, data)``: a new raw key from ``key`` and an integer ``data`` (taken modulo 2^32)."""
-    y0, y1 = threefry2x32(key_data(key), _U32(0), jnp.asarray(data).astype(_U32))
+    y0, y1 = threefry2x32(key_data(key), _U32(0), jnp.asarray(data, dtype=_U32))
     return jnp.stack([y0, y1])
 
 
@@ -70,9 +70,10 @@ def split(key, num: int = 2):
     return jnp.stack([y0, y1], axis=1)
 
 
-def _bits(key, shape, width: int):
+def _bits(key, shape, dtype):
+    """Random bits (shape) of the width of ``dtype``, as jax.random draws them for it."""
     y0, y1 = threefry2x32(key_data(key), *_counters(shape))
-    if width == 32:
+    if dtype == np.float32:
         return y0 ^ y1
     return (y0.astype(jnp.uint64) << jnp.uint64(32)) | y1.astype(jnp.uint64)
 
@@ -96,7 +97,7 @@ def _float_dtype(dtype):
 def normal(key, shape, dtype):
     """``jax.random.normal(key, shape, dtype)``: standard normals of ``shape``, float32 or float64."""
     dtype = _float_dtype(dtype)
-    return _normal_of_bits(_bits(key, tuple(shape), np.dtype(dtype).itemsize * 8), dtype)
+    return _normal_of_bits(_bits(key, tuple(shape), dtype), dtype)
 
 
 def normals(keys, sizes, dtype):
@@ -108,5 +109,4 @@ def normals(keys, sizes, dtype):
         dtype: float32 or float64.
     """
     dtype = _float_dtype(dtype)
-    width = dtype.itemsize * 8
-    return _normal_of_bits(jnp.concatenate([_bits(keys[i], (n,), width) for i, n in enumerate(sizes)]), dtype)
+    return _normal_of_bits(jnp.concatenate([_bits(keys[i], (n,), dtype) for i, n in enumerate(sizes)]), dtype)
