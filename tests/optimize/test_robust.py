@@ -24,7 +24,7 @@ def test_the_robust_objective_of_stacked_sites_is_the_max_or_rms_of_each_site_al
     prob = objectives.Problem(None, objectives.stack_setups(setups), cfg, scenarios=3)
     worst = objectives.scheme_objective(prob, s, objectives.robust_of_sigma(objectives.final_of_sigma, "max"))
     tau = objectives.SMOOTH_MAX_TAU_ARCSEC
-    assert max(alone) <= worst <= max(alone) + tau * math.log(3)
+    assert max(alone) * (1 - 1e-12) <= worst <= max(alone) + tau * math.log(3)  # stacked and alone: two programs, last bits apart
     assert worst == pytest.approx(tau * math.log(sum(math.exp((a - max(alone)) / tau) for a in alone)) + max(alone), rel=1e-12)
     rms = objectives.scheme_objective(prob, s, objectives.robust_of_sigma(objectives.final_of_sigma, "mean"))
     assert rms == pytest.approx(math.sqrt(np.mean(np.square(alone))), rel=1e-12)
@@ -115,7 +115,9 @@ def test_a_robust_design_lowers_its_worst_latitude_and_reports_every_one():
     d = api.optimize_scheme("three-position", total_time_s=120.0, iterations=3, latitudes_deg=lats)
     per = d.settings["scenarios"]
     assert per["latitude_deg"] == lats and per["imu_scale"] == [1.0, 1.0] and len(per["objective_arcsec"]) == 2 and d.healthy
-    assert d.best_objective_arcsec >= max(per["objective_arcsec"]) and d.best_objective_arcsec < d.start_objective_arcsec
+    # The smooth maximum is >= the largest scenario, here equal to it: the design's figure (its value-and-gradient
+    # program) and the report's (a sigma program) are two compiled programs that may round apart in the last bits.
+    assert d.best_objective_arcsec >= max(per["objective_arcsec"]) * (1 - 1e-12) and d.best_objective_arcsec < d.start_objective_arcsec
     assert d.best_objective_arcsec <= d.presets_objective_arcsec["three-position"]
     assert d.noise_limit_arcsec == max(per["noise_limit_arcsec"]) and d.objective == "max over latitudes of final"
 
