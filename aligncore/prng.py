@@ -14,6 +14,7 @@ depend on ``jax_threefry_partitionable``.
 """
 
 import math
+from functools import partial
 
 import jax
 import jax.numpy as jnp
@@ -37,7 +38,6 @@ def key_data(key) -> jnp.ndarray:
     return key
 
 
-@jax.jit
 def threefry2x32(key, x0, x1):
     """Threefry-2x32 (20 rounds) of the counter words ``x0``, ``x1`` (uint32, broadcastable) under ``key`` (uint32 (2,))."""
     k0, k1 = key[0], key[1]
@@ -53,7 +53,12 @@ def threefry2x32(key, x0, x1):
 
 def fold_in(key, data):
     """``jax.random.fold_in(key, data)``: a new raw key from ``key`` and an integer ``data`` (taken modulo 2^32)."""
-    y0, y1 = threefry2x32(key_data(key), _U32(0), jnp.asarray(data, dtype=_U32))
+    return _fold_in(key, jnp.asarray(data, dtype=_U32))
+
+
+@jax.jit
+def _fold_in(key, data):
+    y0, y1 = threefry2x32(key_data(key), _U32(0), data)
     return jnp.stack([y0, y1])
 
 
@@ -64,6 +69,7 @@ def _counters(shape):
     return jnp.zeros(shape, _U32), jnp.arange(n, dtype=_U32).reshape(shape)
 
 
+@partial(jax.jit, static_argnums=1)
 def split(key, num: int = 2):
     """``jax.random.split(key, num)``: ``num`` raw keys (num, 2)."""
     y0, y1 = threefry2x32(key_data(key), *_counters((num,)))
@@ -96,8 +102,12 @@ def _float_dtype(dtype):
 
 def normal(key, shape, dtype):
     """``jax.random.normal(key, shape, dtype)``: standard normals of ``shape``, float32 or float64."""
-    dtype = _float_dtype(dtype)
-    return _normal_of_bits(_bits(key, tuple(shape), dtype), dtype)
+    return _normal(key, tuple(shape), _float_dtype(dtype))
+
+
+@partial(jax.jit, static_argnums=(1, 2))
+def _normal(key, shape, dtype):
+    return _normal_of_bits(_bits(key, shape, dtype), dtype)
 
 
 def normals(keys, sizes, dtype):
@@ -108,5 +118,9 @@ def normals(keys, sizes, dtype):
         sizes: how many normals each key draws (static).
         dtype: float32 or float64.
     """
-    dtype = _float_dtype(dtype)
+    return _normals(keys, tuple(sizes), _float_dtype(dtype))
+
+
+@partial(jax.jit, static_argnums=(1, 2))
+def _normals(keys, sizes, dtype):
     return _normal_of_bits(jnp.concatenate([_bits(keys[i], (n,), dtype) for i, n in enumerate(sizes)]), dtype)
