@@ -38,9 +38,8 @@ def key_data(key) -> jnp.ndarray:
     return key
 
 
-def threefry2x32(key, x0, x1):
-    """Threefry-2x32 (20 rounds) of the counter words ``x0``, ``x1`` (uint32, broadcastable) under ``key`` (uint32 (2,))."""
-    k0, k1 = key[0], key[1]
+def threefry2x32(k0, k1, x0, x1):
+    """Threefry-2x32 (20 rounds) of the counter words ``x0``, ``x1`` under the key words ``k0``, ``k1`` (uint32, broadcastable)."""
     ks = (k0, k1, k0 ^ k1 ^ _U32(_PARITY))
     x0, x1 = x0 + ks[0], x1 + ks[1]
     for g in range(5):
@@ -58,7 +57,8 @@ def fold_in(key, data):
 
 @jax.jit
 def _fold_in(key, data):
-    y0, y1 = threefry2x32(key_data(key), _U32(0), data)
+    key = key_data(key)
+    y0, y1 = threefry2x32(key[0], key[1], _U32(0), data)
     return jnp.stack([y0, y1])
 
 
@@ -72,13 +72,14 @@ def _counters(shape):
 @partial(jax.jit, static_argnums=1)
 def split(key, num: int = 2):
     """``jax.random.split(key, num)``: ``num`` raw keys (num, 2)."""
-    y0, y1 = threefry2x32(key_data(key), *_counters((num,)))
+    key = key_data(key)
+    y0, y1 = threefry2x32(key[0], key[1], *_counters((num,)))
     return jnp.stack([y0, y1], axis=1)
 
 
-def _bits(key, shape, dtype):
-    """Random bits (shape) of the width of ``dtype``, as jax.random draws them for it."""
-    y0, y1 = threefry2x32(key_data(key), *_counters(shape))
+def _bits(k0, k1, x0, x1, dtype):
+    """Random bits of the width of ``dtype`` at the counters ``(x0, x1)``, as jax.random draws them for it."""
+    y0, y1 = threefry2x32(k0, k1, x0, x1)
     if dtype == np.float32:
         return y0 ^ y1
     return (y0.astype(jnp.uint64) << jnp.uint64(32)) | y1.astype(jnp.uint64)
@@ -107,11 +108,12 @@ def normal(key, shape, dtype):
 
 @partial(jax.jit, static_argnums=(1, 2))
 def _normal(key, shape, dtype):
-    return _normal_of_bits(_bits(key, shape, dtype), dtype)
+    key = key_data(key)
+    return _normal_of_bits(_bits(key[0], key[1], *_counters(shape), dtype), dtype)
 
 
 def normals(keys, sizes, dtype):
-    """``[normal(keys[i], (sizes[i],), dtype) for i]`` concatenated, (sum(sizes),): one transform for every key.
+    """``[normal(keys[i], (sizes[i],), dtype) for i]`` concatenated, (sum(sizes),), in one threefry and one transform.
 
     Args:
         keys: raw keys (len(sizes), 2).
@@ -123,4 +125,9 @@ def normals(keys, sizes, dtype):
 
 @partial(jax.jit, static_argnums=(1, 2))
 def _normals(keys, sizes, dtype):
-    return _normal_of_bits(jnp.concatenate([_bits(keys[i], (n,), dtype) for i, n in enumerate(sizes)]), dtype)
+    if keys.shape != (len(sizes), 2) or keys.dtype != jnp.uint32:
+        raise ValueError(f"keys: expected raw threefry2x32 keys (uint32 ({len(sizes)}, 2)), got {keys.dtype} {keys.shape}")
+    total = sum(sizes)
+    k0, k1 = (jnp.repeat(keys[:, i], np.asarray(sizes), total_repeat_length=total) for i in (0, 1))
+    counters = np.concatenate([np.arange(n, dtype=np.uint32) for n in sizes])
+    return _normal_of_bits(_bits(k0, k1, _U32(0), jnp.asarray(counters), dtype), dtype)
