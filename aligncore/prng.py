@@ -6,7 +6,7 @@ draw of 8 runs compiled for 1.1 s, and the draws were a third of the chunk progr
 same rounds written out with constant rotations compile into one small kernel (0.14 s) and
 give the same bits.
 
-:func:`fold_in`, :func:`split` and :func:`normal` return the bits of ``jax.random``'s with its
+:func:`fold_in`, :func:`split`, :func:`normal` and :func:`normals` return the bits of ``jax.random``'s with its
 default implementation (threefry2x32, ``jax_threefry_partitionable``, the default since JAX
 0.5) for a raw key (uint32 (2,), as ``jax.random.PRNGKey`` makes) or a typed threefry key;
 ``tests/test_prng.py`` holds them to ``jax.random`` bit for bit. A run's numbers therefore do not

@@ -54,6 +54,8 @@ def test_typed_threefry_keys_are_taken_and_other_keys_are_refused():
         prng.split(jnp.zeros(4, jnp.uint32))
     with pytest.raises(ValueError, match="dtype"):
         prng.normal(KEYS[0], (3,), jnp.float16)
+    with pytest.raises(ValueError, match=r"keys: .*\(2, 2\)"):
+        prng.normals(jnp.zeros((2, 2), jnp.uint32), (3,), jnp.float64)
 
 
 @pytest.mark.parametrize("dtype", [jnp.float32, jnp.float64])
