@@ -241,8 +241,7 @@ def draw_errors(spec: ImuSpec, key) -> ImuErrors:
               spec.accel_misalignment_rad, spec.gyro_markov_radps)
     sizes = tuple(s.shape[0] for s in sigmas)
     z = prng.normals(prng.split(key, len(sigmas)), sizes, spec.gyro_sf.dtype)
-    ends = np.cumsum(sizes)
-    terms = [sigma * z[end - n:end] for sigma, n, end in zip(sigmas, sizes, ends)]
+    terms = [sigma * zi for sigma, zi in zip(sigmas, jnp.split(z, np.cumsum(sizes)[:-1]))]
     constants = [jnp.where(spec.fixed, sigma, term) for sigma, term in zip(sigmas[:6], terms[:6])]
     return ImuErrors(*constants, terms[6])
 
