@@ -1,26 +1,11 @@
 """The figures of a design, rendered to PNG bytes (written by :meth:`optimize.Design.save`)."""
 
-import io
-
 import numpy as np
 
 from aligncore import units
 from aligncore.physics import scheme
-
-
-def _figure(**kw):
-    from matplotlib.figure import Figure  # imported when drawn: the CLI starts without matplotlib
-
-    return Figure(**kw)
-
-
-def _png(fig) -> bytes:
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-
-    FigureCanvasAgg(fig)
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110, bbox_inches="tight")
-    return buf.getvalue()
+from aligncore.studies.plots import figure as _figure
+from aligncore.studies.plots import png_bytes as _png
 
 
 def objective_history_png(history) -> bytes:

@@ -1,14 +1,14 @@
 """Figures of a scheme comparison (the paper's Figures 8-13), written as PNG.
 
 Uses matplotlib's object API (no pyplot global state); every file is written atomically.
-Units at this edge: arcsec, deg/s, deg/h, micro-g, ppm.
+Units at this edge: arcsec, deg/s, deg/h, micro-g, ppm. matplotlib is imported when the first
+figure is drawn, not with this module: a study that writes no figure does without its import
+(about 1 s on the 2-core CPU).
 """
 
 import io
 
 import numpy as np
-from matplotlib.backends.backend_agg import FigureCanvasAgg
-from matplotlib.figure import Figure
 
 from .. import filter as kf
 from .. import units
@@ -16,16 +16,30 @@ from ..io.atomic import atomic_write_bytes
 from ..physics import scheme as scheme_mod
 
 
-def _save(fig, path):
+def figure(**kw):
+    """A matplotlib ``Figure(**kw)`` (imported here, on first use), drawn with the Agg canvas."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(**kw)
     FigureCanvasAgg(fig)
+    return fig
+
+
+def png_bytes(fig) -> bytes:
+    """The PNG file of a :func:`figure` (110 dpi, tight bounding box)."""
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=110, bbox_inches="tight")
-    atomic_write_bytes(path, buf.getvalue())
+    return buf.getvalue()
+
+
+def _save(fig, path):
+    atomic_write_bytes(path, png_bytes(fig))
 
 
 def z_gyro_input(path, schemes):
     """Figure 8: z-axis turntable rate of each scheme (deg/s) against time."""
-    fig = Figure(figsize=(8, 2.2 * len(schemes)))
+    fig = figure(figsize=(8, 2.2 * len(schemes)))
     axes = fig.subplots(len(schemes), 1, sharex=True, squeeze=False)[:, 0]
     for ax, s in zip(axes, schemes):
         p = scheme_mod.to_profile(s)
@@ -44,7 +58,7 @@ def z_gyro_input(path, schemes):
 
 def _curves(path, title, ylabel, series, logy=False):
     """series: list of (label, t, y, style)."""
-    fig = Figure(figsize=(8, 4.5))
+    fig = figure(figsize=(8, 4.5))
     ax = fig.subplots()
     for label, t, y, style in series:
         ax.plot(t, y, style, label=label, lw=1.2)
