@@ -9,10 +9,12 @@
 import math
 from typing import NamedTuple
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 
 from .. import validate
+from ..arrays import host_array
 from ..physics import earth, frames, motion, sensor_errors, signals, strapdown
 from ..physics import scheme as scheme_mod
 
@@ -162,7 +164,7 @@ def make_tuning(spec: sensor_errors.ImuSpec, initial_attitude_sigma_deg=PAPER_IN
             raise ValueError(f"filter.initial_velocity_sigma_mps[{i}]: {x0:g} m/s is below the per-update velocity noise "
                              f"{x:g} m/s (the first updates would read the start's velocity as attitude)")
     dt = spec.gyro_bias_radps.dtype
-    return FilterTuning(spec, jnp.asarray(np.radians(a), dt), jnp.asarray(v, dt), jnp.asarray(r, dt))
+    return FilterTuning(spec, host_array(np.radians(a), dt), host_array(v, dt), host_array(r, dt))
 
 
 class _RunFields(NamedTuple):
@@ -365,8 +367,14 @@ def make_setup(scheme: scheme_mod.Scheme, truth_spec, filter_spec=None, site=Non
     site = earth.site() if site is None else site
     earth.check_alignment_latitude(site)
     prof = scheme_mod.run_profile(scheme, dtype)
-    c_n_b = frames.euler_to_dcm(jnp.asarray(body_euler_rad, dtype=prof.duration_s.dtype))
+    dt = prof.duration_s.dtype
+    c_n_b = _body_dcm(host_array(body_euler_rad, dt))
     if tuning is None:
         tuning = make_tuning(truth_spec if filter_spec is None else filter_spec)
-    phi0 = jnp.radians(jnp.asarray(PAPER_INITIAL_ATTITUDE_ERROR_DEG, c_n_b.dtype)) if phi0_rad is None else jnp.asarray(phi0_rad, c_n_b.dtype)
+    phi0 = _radians(host_array(PAPER_INITIAL_ATTITUDE_ERROR_DEG, dt)) if phi0_rad is None else host_array(phi0_rad, dt)
     return AlignSetup(motion.Truth(prof, site, c_n_b), truth_spec, tuning, phi0)
+
+
+# One program each (not one per operation) when a setup is made outside jit.
+_body_dcm = jax.jit(frames.euler_to_dcm)
+_radians = jax.jit(jnp.radians)

@@ -25,6 +25,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .. import units, validate
+from ..arrays import host_array
 from . import frames
 
 AXES = ("x", "y", "z")
@@ -256,8 +257,8 @@ def check_angle_range(scheme: Scheme, angle_range_deg: float) -> Scheme:
     return scheme
 
 
-def to_profile(scheme: Scheme, dtype=None) -> Profile:
-    """The :class:`Profile` (arrays) of a scheme; ``dtype`` defaults to JAX's default float (float64 under x64)."""
+def _segment_columns(scheme: Scheme, n_pad: int = 0) -> tuple:
+    """Duration (K,), angle (K,), ramp fraction (K,) and axis (K, 3) of the segments, then ``n_pad`` still ones (NumPy)."""
     d, a, r, ax = [], [], [], []
     for s in scheme.segments:
         d.append(s.duration_s)
@@ -269,8 +270,16 @@ def to_profile(scheme: Scheme, dtype=None) -> Profile:
             a.append(0.0)
             r.append(0.5)
             ax.append(np.zeros(3))
-    arr = lambda x: jnp.asarray(np.asarray(x), dtype=dtype)  # noqa: E731
-    return Profile(arr(d), arr(a), arr(r), arr(np.stack(ax)))
+    d += [PAD_DURATION_S] * n_pad
+    a += [0.0] * n_pad
+    r += [0.5] * n_pad
+    ax += [np.zeros(3)] * n_pad
+    return d, a, r, np.stack(ax)
+
+
+def to_profile(scheme: Scheme, dtype=None) -> Profile:
+    """The :class:`Profile` (arrays) of a scheme; ``dtype`` defaults to JAX's default float (float64 under x64)."""
+    return Profile(*(host_array(x, dtype) for x in _segment_columns(scheme)))
 
 
 #: A run's profile (:func:`run_profile`) has a multiple of this many segments, so that schemes
@@ -298,16 +307,8 @@ def run_profile(scheme: Scheme, dtype=None) -> Profile:
         >>> bool(turntable_dcm(run_profile(s), 32.0)[0, 1] == turntable_dcm(to_profile(s), 32.0)[0, 1])
         True
     """
-    prof = to_profile(scheme, dtype)
-    k = prof.duration_s.shape[0]
-    n = -k % SEGMENT_BUCKET
-    if n == 0:
-        return prof
-    dt = prof.duration_s.dtype
-    return Profile(jnp.concatenate([prof.duration_s, jnp.full(n, PAD_DURATION_S, dt)]),
-                   jnp.concatenate([prof.angle_rad, jnp.zeros(n, dt)]),
-                   jnp.concatenate([prof.ramp_frac, jnp.full(n, 0.5, dt)]),
-                   jnp.concatenate([prof.axis, jnp.zeros((n, 3), dt)]))
+    n_pad = -len(scheme.segments) % SEGMENT_BUCKET
+    return Profile(*(host_array(x, dtype) for x in _segment_columns(scheme, n_pad)))
 
 
 def segment_starts_s(profile: Profile):

@@ -31,6 +31,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .. import prng, units, validate
+from ..arrays import host_array
 from . import frames
 
 MIS_ORDER = ("xy", "xz", "yx", "yz", "zx", "zy")
@@ -196,8 +197,8 @@ def make_spec(where="imu", fixed=False, dtype=None, **edge_values) -> ImuSpec:
             raise ValueError(f"{where}.gyro_markov_tau_s[{i}]: must be > 0, got {tau[i]:g}")
     if np.any(sig > 0) and "gyro_markov_tau_s" not in edge_values:
         raise ValueError(f"{where}.gyro_markov_tau_s: missing (needed with gyro_markov_dph)")
-    arrs = {k: jnp.asarray(v, dtype=dtype) for k, v in fields.items()}
-    return ImuSpec(fixed=jnp.asarray(fixed), **arrs)
+    arrs = {k: host_array(v, dtype) for k, v in fields.items()}
+    return ImuSpec(fixed=host_array(fixed, bool), **arrs)
 
 
 PRESETS = {"paper": PAPER_TABLE_1, "ideal": {}}

@@ -30,6 +30,7 @@ import numpy as np
 
 from .. import filter as kf
 from .. import prng, validate
+from ..arrays import host_array
 from ..io import programs
 from . import distributed
 from .statistics import BLOCK, BlockPartial, Stats, stats_of_blocks
@@ -212,7 +213,7 @@ def dispatch_chunk(setup, cfg, cov, seed, run_ids, n_devices=1, pad_to=0):
     pad = max(pad_to - len(ids), 0)
     pad += (-(len(ids) + pad)) % width
     padded = np.concatenate([ids, np.full(pad, ids[-1])]) if pad else ids
-    run_ids, (setup, cov) = _place(jnp.asarray(padded, dtype=jnp.uint32), (setup, cov), n_devices)
+    run_ids, (setup, cov) = _place(host_array(padded, np.uint32), (setup, cov), n_devices)
     return ids, _chunk_fn(cfg)(setup, cov, np.int64(seed), run_ids)
 
 
