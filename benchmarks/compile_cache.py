@@ -1,9 +1,10 @@
 """Compile time of ``aligncore compare`` in a new process, without and with the persistent cache.
 
 Each measurement is a fresh Python process that enables the cache as the CLI does
-(``aligncore.cli.compile_cache``), then runs the same small study twice: the first call
-compiles (or reads the cache), the second does not, so their difference is the compile
-time. Cold: an empty cache folder; warm: the folder the cold process filled; off: no cache.
+(``aligncore.cli.compile_cache``), then runs the same small study three times: the first call
+compiles (or reads the cache), the later two do not, so the first call's time less the faster
+of the later two is the compile time (the faster one, because the machine's speed moves
+between calls; with one later call a warm figure moved by +-0.5 s). Cold: an empty cache folder; warm: the folder the cold process filled; off: no cache.
 A ``jax.monitoring`` listener splits the first call's compile path into tracing (Python to
 jaxpr), lowering (jaxpr to StableHLO) and XLA (compiling, or reading the cache), each the union
 of its time spans (a trace nested in another counts once), and counts the programs. The
@@ -23,6 +24,7 @@ CHILD = r"""
 import json, sys, time
 import jax
 import aligncore as ac
+import aligncore.studies.compare  # imported before the timed calls: the first call's extra time is compiling only
 from aligncore.cli import compile_cache
 ac.enable_x64()
 compile_cache.enable(no_cache=sys.argv[1] == "off")
@@ -31,13 +33,13 @@ jax.monitoring.register_event_time_span_listener(lambda event, start, end, **kw:
 jax.monitoring.register_event_listener(lambda event, **kw: hits.append(event) if event.endswith("cache_hits") else None)
 opts = dict(runs=int(sys.argv[2]), time_s=float(sys.argv[3]))
 walls = []
-for call in range(2):
+for call in range(3):
     t = time.perf_counter()
     ac.compare(["two-position", "three-position"], **opts)
     walls.append(time.perf_counter() - t)
     if call == 0:
         first_spans, first_hits = list(spans), len(hits)
-print(json.dumps({"first_s": walls[0], "second_s": walls[1], "spans": first_spans, "cache_hits": first_hits}))
+print(json.dumps({"first_s": walls[0], "second_s": min(walls[1:]), "spans": first_spans, "cache_hits": first_hits}))
 """
 
 #: jax.monitoring's time-span events of the compile path (jax._src.dispatch).
