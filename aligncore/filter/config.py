@@ -368,13 +368,12 @@ def make_setup(scheme: scheme_mod.Scheme, truth_spec, filter_spec=None, site=Non
     earth.check_alignment_latitude(site)
     prof = scheme_mod.run_profile(scheme, dtype)
     dt = prof.duration_s.dtype
-    c_n_b = _body_dcm(host_array(body_euler_rad, dt))
+    c_n_b = frames.euler_to_dcm(host_array(body_euler_rad, dt))
     if tuning is None:
         tuning = make_tuning(truth_spec if filter_spec is None else filter_spec)
     phi0 = _radians(host_array(PAPER_INITIAL_ATTITUDE_ERROR_DEG, dt)) if phi0_rad is None else host_array(phi0_rad, dt)
     return AlignSetup(motion.Truth(prof, site, c_n_b), truth_spec, tuning, phi0)
 
 
-# One program each (not one per operation) when a setup is made outside jit.
-_body_dcm = jax.jit(frames.euler_to_dcm)
+# One program (not one per operation) when a setup is made outside jit.
 _radians = jax.jit(jnp.radians)

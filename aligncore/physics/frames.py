@@ -25,6 +25,7 @@ Quaternions are ``[w, x, y, z]`` (scalar first), Hamilton product; ``q_a_b`` rot
 b-frame vectors into a, and ``quat_to_dcm(q_a_b) == C_a_b``.
 """
 
+import jax
 import jax.numpy as jnp
 from jaxtyping import Array, ArrayLike, Float
 
@@ -220,6 +221,7 @@ def dcm_to_quat(c: Float[ArrayLike, "*batch 3 3"]) -> Float[Array, "*batch 4"]:
     return jnp.where(q[..., :1] < 0, -q, q)
 
 
+@jax.jit  # one program, not one per operation, when a setup or a log's start is made outside jit
 def euler_to_dcm(pitch_roll_yaw: Float[ArrayLike, "*batch 3"]) -> Float[Array, "*batch 3 3"]:
     """``C_n_b = Rz(yaw) Rx(pitch) Ry(roll)`` (..., 3, 3) from ``[pitch, roll, yaw]`` (..., 3) rad."""
     a = jnp.asarray(pitch_roll_yaw)

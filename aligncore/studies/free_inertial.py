@@ -5,6 +5,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .. import units, validate
+from ..arrays import host_array
 from ..io import imu_files, scheme_files
 from ..physics import earth, frames, motion, scheme, signals
 
@@ -36,7 +37,7 @@ def free_inertial(sch, *, imu="paper", site: earth.Site | None = None, body_atti
     s = scheme_files.resolve(sch) if isinstance(sch, str) else sch
     spec = imu_files.resolve(imu) if isinstance(imu, str) else imu
     site = earth.site() if site is None else site
-    att = jnp.radians(jnp.asarray(validate.attitude_deg("body_attitude_deg", body_attitude_deg), dtype=float))
+    att = jnp.radians(host_array(validate.attitude_deg("body_attitude_deg", body_attitude_deg), float))
     truth = motion.Truth(scheme.run_profile(s), site, frames.euler_to_dcm(att))
     n = signals.num_samples(scheme.total_time_s(s), fs_hz)
     scheme.check_sampling(s, fs_hz)
