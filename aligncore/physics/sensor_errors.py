@@ -326,7 +326,12 @@ def noise_block(key, block_index, n_steps, dtype=None):
     in float32 and cast to ``dtype``: seven digits are plenty for a noise sample, and it
     draws 1.4x faster than float64 on a CPU (the draws dominate a Monte Carlo).
     """
-    z = prng.normal(prng.fold_in(key, block_index), (n_steps, NOISE_DIM), jnp.float32)
+    return _block_normals(key, block_index, (n_steps, NOISE_DIM), dtype)
+
+
+def _block_normals(key, block_index, shape, dtype):
+    """float32 normals of ``shape`` under ``fold_in(key, block_index)``, cast to ``dtype`` (default float64 under x64)."""
+    z = prng.normal(prng.fold_in(key, block_index), shape, jnp.float32)
     return z.astype(jnp.float64 if dtype is None and jax.config.jax_enable_x64 else dtype or jnp.float32)
 
 
@@ -432,5 +437,4 @@ def step_noise_block(key, block_index, n_steps, dtype=None):
 
     Keys as :func:`noise_block` (``fold_in(key, block_index)``), drawn in float32.
     """
-    z = prng.normal(prng.fold_in(key, block_index), (n_steps, STEP_NOISE_DIM), jnp.float32)
-    return z.astype(jnp.float64 if dtype is None and jax.config.jax_enable_x64 else dtype or jnp.float32)
+    return _block_normals(key, block_index, (n_steps, STEP_NOISE_DIM), dtype)
