@@ -7,6 +7,7 @@ one-line message naming the field and the value, never a traceback.
 import argparse
 import inspect
 import os
+import re
 import sys
 import time
 
@@ -20,8 +21,22 @@ class CliError(ValueError):
     """A bad command-line value; printed as one line, exit code 2."""
 
 
+#: A value that starts with '-' but is a number or a comma list of numbers (``-2,3.5,-99``, ``-1e-3``):
+#: an option's value, not an option.
+NEGATIVE_NUMBERS = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?(,\s*[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?)*$")
+
+
 class Parser(argparse.ArgumentParser):
-    """argparse with its refusals on one line (exit code 2), like every other bad input."""
+    """argparse with its refusals on one line (exit code 2), like every other bad input.
+
+    A value such as ``-2,3.5,-99`` (a comma list that starts with a negative number) is taken as
+    the value of the option before it, as a single negative number is (:data:`NEGATIVE_NUMBERS`).
+    """
+
+    def __init__(self, *args, **kwargs):
+        """An ``argparse.ArgumentParser`` that reads negative comma lists as values."""
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = NEGATIVE_NUMBERS
 
     def error(self, message):
         """Print ``message`` on one line with a pointer to ``--help`` and exit with code 2."""

@@ -47,19 +47,35 @@ def cmd_compare(args):
     return 0
 
 
+#: ``aligncore align``'s exit code when it wrote a result that the filter cannot stand behind
+#: (summary.json's ``consistent`` is false; ``--accept-inconsistent`` exits 0 instead).
+EXIT_INCONSISTENT = 3
+
+
 def cmd_align(args):
     """Align a recorded IMU log (CSV) and write its attitude."""
     out = outputs.check_out_dir(args.out)
     if args.coarse == (args.initial_attitude is not None):
         raise CliError("initial-attitude: give exactly one of --initial-attitude pitch,roll,yaw or --coarse")
     init = None if args.coarse else floats("initial-attitude", args.initial_attitude, 3)
+    extra = {}
+    if args.initial_attitude_sigma is not None:
+        if args.coarse:
+            raise CliError("initial-attitude-sigma: a coarse start brings its own covariance; give it with --initial-attitude")
+        extra["initial_attitude_sigma_deg"] = floats("initial-attitude-sigma", args.initial_attitude_sigma, 3)
     res = log_alignment.align_log(args.log, initial_attitude_deg=init, coarse_window_s=args.coarse_window if args.coarse else None,
-                                  imu=args.imu, site=site(args), filter=filter_config(args, "computed"), tuning=args.tuning,
-                                  gaps=args.gaps, record_hz=args.record_hz, **tuning_options(args))
+                                  coarse_method=args.coarse_method, imu=args.imu, site=site(args),
+                                  filter=filter_config(args, "computed"), tuning=args.tuning, gaps=args.gaps,
+                                  record_hz=args.record_hz, **tuning_options(args), **extra)
     written = res.save(out)
     s = res.summary
-    if res.warning:
-        print(f"aligncore align: warning: {res.warning}", file=sys.stderr)
+    for w in res.summary["still_base"].get("warnings", []):
+        print(f"aligncore align: warning: {w}", file=sys.stderr)
+    if not res.consistent:
+        accepted = " (accepted with --accept-inconsistent)" if args.accept_inconsistent else f"; exit {EXIT_INCONSISTENT}"
+        print(f"aligncore align: not consistent: the filter cannot stand behind this result{accepted}:", file=sys.stderr)
+        for r in res.verdict.reasons:
+            print(f"  - {r}", file=sys.stderr)
     if res.auto is not None:
         print(f"tuning auto: velocity noise {', '.join(f'{v:.3g}' for v in np.asarray(res.tuning.velocity_noise_mps))} m/s per update "
               f"after {len(res.auto.mean_nis)} passes" + ("" if res.auto.converged else " (not converged)"))
@@ -69,10 +85,14 @@ def cmd_align(args):
               f"from line {d['from_line']} on")
     f, sg = s["final"], s["final_sigma_arcsec"]
     t_end = float(np.asarray(res.result.t_s)[-1]) - float(res.log.t0_s)
+    if s["coarse"] is not None:
+        c, cs = s["coarse"]["attitude_at_window_end"], s["coarse"]["sigma_arcsec"]
+        print(f"coarse ({s['coarse']['method']}, {s['coarse']['window_s']:g} s): pitch {c['pitch_deg']:.4f} deg (+-{cs['pitch']:.1f}\"), "
+              f"roll {c['roll_deg']:.4f} deg (+-{cs['roll']:.1f}\"), yaw {c['yaw_deg']:.4f} deg (+-{cs['yaw']:.1f}\")")
     print(f"{s['frame']} attitude after {t_end:g} s: pitch {f['pitch_deg']:.6f} deg (+-{sg['pitch']:.2f}\"), "
           f"roll {f['roll_deg']:.6f} deg (+-{sg['roll']:.2f}\"), yaw {f['yaw_deg']:.6f} deg (+-{sg['yaw']:.2f}\")")
     print(f"wrote {', '.join(written)} to {out}")
-    return 0
+    return 0 if res.consistent or args.accept_inconsistent else EXIT_INCONSISTENT
 
 
 def cmd_merge(args):

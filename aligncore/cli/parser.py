@@ -12,7 +12,7 @@ from ..studies import montecarlo as mc
 from ..studies.distributed import ProcessLost, joined
 from . import compile_cache
 from .args import Parser, add_distributed, add_filter, add_rate_limit, add_site, api_default, start_devices, start_distributed
-from .commands import cmd_align, cmd_compare, cmd_merge, cmd_simulate, cmd_single_errors
+from .commands import EXIT_INCONSISTENT, cmd_align, cmd_compare, cmd_merge, cmd_simulate, cmd_single_errors
 
 #: Entry-point group through which packages on top of aligncore add subcommands: each entry
 #: is a function ``add_command(subparsers)``. The core never imports them by name.
@@ -63,9 +63,20 @@ def build_parser(extra_commands=None):
 
     a = sub.add_parser("align", help="align a recorded IMU log (CSV: t,dtheta_x..z,dv_x..z[,table_x..z])")
     a.add_argument("log")
-    a.add_argument("--initial-attitude", default=None, help="pitch,roll,yaw at the start, deg")
-    a.add_argument("--coarse", action="store_true", help="analytic coarse alignment over the first --coarse-window s")
+    a.add_argument("--initial-attitude", default=None, help="pitch,roll,yaw at the start, deg (e.g. -2,3.5,-99)")
+    a.add_argument("--initial-attitude-sigma", default=None,
+                   help="P0 sigma of the given start's attitude error, E,N,U in deg (default "
+                        + ",".join(f"{x:g}" for x in kf.PAPER_INITIAL_ATTITUDE_ERROR_DEG) + "); a coarse start brings its own")
+    a.add_argument("--coarse", action="store_true",
+                   help="coarse alignment over the first --coarse-window s, then the fine filter from the window's end "
+                        "with the coarse covariance as P0")
     a.add_argument("--coarse-window", type=float, default=kf.DEFAULT_COARSE_WINDOW_S, help=f"s (default {kf.DEFAULT_COARSE_WINDOW_S:g})")
+    a.add_argument("--coarse-method", default=api_default(log_alignment.align_log, "coarse_method"), choices=kf.COARSE_METHODS,
+                   help="inertial (default: the IMU may turn or sway in the window) or triad (a still IMU only: about "
+                        "three times less heading noise there)")
+    a.add_argument("--accept-inconsistent", action="store_true",
+                   help=f"exit 0 even when the filter cannot stand behind the result (summary.json's consistent: false; "
+                        f"else exit {EXIT_INCONSISTENT})")
     a.add_argument("--imu", default=api_default(log_alignment.align_log, "imu"), help="the IMU spec the filter assumes")
     a.add_argument("--out", default="out/align")
     a.add_argument("--gaps", default=api_default(log_alignment.align_log, "gaps"), choices=GAP_MODES,

@@ -10,21 +10,26 @@ Every public name of the modules below is re-exported here (``from aligncore imp
 * :mod:`.ins`: compensation, feedback and one INS + filter step.
 * :mod:`.riccati`: the nominal Riccati pass shared by all runs.
 * :mod:`.runs`: one simulated alignment, truth against filter.
-* :mod:`.coarse`: analytic coarse alignment.
+* :mod:`.coarse`: coarse alignment (inertial frame, TRIAD) with its error model.
 * :mod:`.recorded`: alignment of recorded increments and logs.
 * :mod:`.auto_tuning`: velocity noise estimated from a log's innovations.
+* :mod:`.innovations`: whether the filter can stand behind a log's result, and why not.
 """
 
 from .auto_tuning import AUTO_TUNING_FLOOR_MPS as AUTO_TUNING_FLOOR_MPS
 from .auto_tuning import AUTO_TUNING_SETTLE_S as AUTO_TUNING_SETTLE_S
-from .auto_tuning import NIS_WARN_FACTOR as NIS_WARN_FACTOR
 from .auto_tuning import AutoTuning as AutoTuning
 from .auto_tuning import align_log_auto as align_log_auto
 from .auto_tuning import estimate_velocity_noise as estimate_velocity_noise
 from .auto_tuning import mean_nis_after as mean_nis_after
-from .auto_tuning import nis_warning as nis_warning
+from .coarse import COARSE_METHODS as COARSE_METHODS
 from .coarse import DEFAULT_COARSE_WINDOW_S as DEFAULT_COARSE_WINDOW_S
+from .coarse import CoarseAlignment as CoarseAlignment
+from .coarse import Sensitivity as Sensitivity
+from .coarse import coarse_align as coarse_align
 from .coarse import coarse_c_n_p as coarse_c_n_p
+from .coarse import noise_limit_rad as coarse_noise_limit_rad
+from .coarse import term_covariances as coarse_term_covariances
 from .coarse import window_samples as window_samples
 from .config import COVARIANCE_MODES as COVARIANCE_MODES
 from .config import DEFAULT_INITIAL_VELOCITY_SIGMA_MPS as DEFAULT_INITIAL_VELOCITY_SIGMA_MPS
@@ -43,6 +48,9 @@ from .config import check_start as check_start
 from .config import make_setup as make_setup
 from .config import make_tuning as make_tuning
 from .config import steps as steps
+from .innovations import Verdict as Verdict
+from .innovations import assess as assess
+from .innovations import nis_band as nis_band
 from .ins import Ins as Ins
 from .ins import estimate_si as estimate_si
 from .ins import estimated_c_n_p as estimated_c_n_p
@@ -74,7 +82,10 @@ from .model import error_rates as error_rates
 from .model import sample_model as sample_model
 from .model import scale_model as scale_model
 from .model import specific_force_n as specific_force_n
+from .recorded import MAX_START_PASSES as MAX_START_PASSES
+from .recorded import START_TOLERANCE_DEG as START_TOLERANCE_DEG
 from .recorded import LogResult as LogResult
+from .recorded import StartPasses as StartPasses
 from .recorded import align_increments as align_increments
 from .recorded import align_log as align_log
 from .recorded import euler_sigma as euler_sigma
@@ -197,9 +208,18 @@ __all__ = [
     "measurements",
     "align",
     "DEFAULT_COARSE_WINDOW_S",
+    "COARSE_METHODS",
+    "CoarseAlignment",
+    "Sensitivity",
+    "coarse_align",
     "coarse_c_n_p",
+    "coarse_noise_limit_rad",
+    "coarse_term_covariances",
     "window_samples",
     "LogResult",
+    "StartPasses",
+    "START_TOLERANCE_DEG",
+    "MAX_START_PASSES",
     "euler_sigma",
     "align_increments",
     "table_c_b_p",
@@ -213,6 +233,7 @@ __all__ = [
     "estimate_velocity_noise",
     "AutoTuning",
     "align_log_auto",
-    "NIS_WARN_FACTOR",
-    "nis_warning",
+    "Verdict",
+    "assess",
+    "nis_band",
 ]

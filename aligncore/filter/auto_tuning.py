@@ -2,8 +2,7 @@
 
 The default R fits a simulated, perfectly still base; a real base sways and vibrates.
 :func:`align_log_auto` aligns a log, re-estimates R from the innovations after a settling
-time (:func:`estimate_velocity_noise`) and repeats until R settles; :func:`nis_warning`
-flags a log whose mean NIS is far from its 3 degrees of freedom.
+time (:func:`estimate_velocity_noise`) and repeats until R settles.
 """
 
 from typing import NamedTuple
@@ -76,14 +75,15 @@ class AutoTuning(NamedTuple):
 
 
 def align_log_auto(log, site, tuning: FilterTuning, cfg: RunConfig, initial_euler_rad=None, coarse_window_s=DEFAULT_COARSE_WINDOW_S,
-                   settle_s=AUTO_TUNING_SETTLE_S, max_passes=6, rtol=0.05):
+                   settle_s=AUTO_TUNING_SETTLE_S, max_passes=6, rtol=0.05, coarse_method="inertial"):
     """:func:`align_log` with the velocity noise estimated from the log itself.
 
     Starting from ``tuning``, each pass aligns the whole log, re-estimates R from its
     innovations (:func:`estimate_velocity_noise`) and repeats until R changes by less than
     ``rtol`` (relative, every axis) or ``max_passes`` passes ran. P0 of the velocity is raised
     to R where R exceeds it. Arguments as :func:`align_log`, plus ``settle_s`` (see
-    :func:`estimate_velocity_noise`), ``max_passes`` and ``rtol``.
+    :func:`estimate_velocity_noise`), ``max_passes`` and ``rtol``. Whether the result can be
+    trusted (converged, no start error absorbed into R) is :func:`aligncore.filter.innovations.assess`'s.
 
     Returns:
         (:class:`LogResult` of the last pass, its :class:`FilterTuning`, :class:`AutoTuning`).
@@ -91,7 +91,7 @@ def align_log_auto(log, site, tuning: FilterTuning, cfg: RunConfig, initial_eule
     noises, nis = [], []
     converged = False
     for _ in range(max_passes):
-        res = align_log(log, site, tuning, cfg, initial_euler_rad, coarse_window_s)
+        res = align_log(log, site, tuning, cfg, initial_euler_rad, coarse_window_s, coarse_method)
         r_new = estimate_velocity_noise(res, settle_s)
         noises.append(np.asarray(tuning.velocity_noise_mps).tolist())
         nis.append(mean_nis_after(res, settle_s))
@@ -102,25 +102,3 @@ def align_log_auto(log, site, tuning: FilterTuning, cfg: RunConfig, initial_eule
         v0 = np.maximum(np.asarray(tuning.initial_velocity_sigma_mps), r_new)
         tuning = tuning._replace(velocity_noise_mps=jnp.asarray(r_new, r_old.dtype), initial_velocity_sigma_mps=jnp.asarray(v0, r_old.dtype))
     return res, tuning, AutoTuning(noises, nis, converged)
-
-
-#: A mean NIS more than this factor away from its 3 degrees of freedom draws a warning.
-NIS_WARN_FACTOR = 2.0
-
-
-def nis_warning(res: LogResult, tuning: FilterTuning, settle_s=AUTO_TUNING_SETTLE_S):
-    """(mean NIS after ``settle_s``, a warning text or None) for an aligned log.
-
-    A mean NIS well above 3 says the filter is too sure (R or the IMU spec too optimistic
-    for this base); well below 3 says R is larger than the log's motion (the heading then
-    converges slower than it could).
-    """
-    mean = mean_nis_after(res, settle_s)
-    r = float(np.max(np.asarray(tuning.velocity_noise_mps)))
-    if mean > 3.0 * NIS_WARN_FACTOR:
-        return mean, (f"mean NIS {mean:.3g} after {settle_s:g} s, expected 3: the velocity noise {r:g} m/s (or the IMU spec) "
-                      "is too optimistic for this log; try --tuning auto")
-    if mean < 3.0 / NIS_WARN_FACTOR:
-        return mean, (f"mean NIS {mean:.3g} after {settle_s:g} s, expected 3: the velocity noise {r:g} m/s is larger than "
-                      "this log's velocity disturbances; try --tuning auto")
-    return mean, None

@@ -2,8 +2,8 @@
 
 A log has no nominal attitude, so the filter propagates its own P with F from its
 computed attitude and compensated increments (:func:`align_increments`).
-:func:`align_log` adds the start attitude (given, or coarse alignment over a still
-window) and the turntable angles of a log; results come one row per filter step
+:func:`align_log` adds the start attitude (given, or a coarse alignment over a window
+at its start) and the turntable angles of a log; results come one row per filter step
 (:func:`record_rows` picks the rows of a record rate).
 """
 
@@ -17,10 +17,12 @@ import numpy as np
 from .. import validate
 from ..io import log_timing
 from ..physics import earth, frames, strapdown
-from .coarse import DEFAULT_COARSE_WINDOW_S
+from . import coarse as coarse_mod
+from .coarse import DEFAULT_COARSE_WINDOW_S, CoarseAlignment
 from .config import FilterTuning, RunConfig, _ratio, _whole_ratio
 from .ins import Ins, _consts, estimate_si, estimated_c_n_p, ins_filter_step, sigma_si
 from .kalman import Health, health, normalized_error
+from .model import compensate, compensation
 from .states import initial_covariance, n_states
 
 
@@ -41,6 +43,9 @@ class LogResult(NamedTuple):
         innovation_mps: each update's velocity innovation (S, 3), m/s.
         predicted_var_mps2: its variance (S, 3) predicted from the state alone
             (diag H P- H^T, R excluded), (m/s)^2.
+        coarse: the coarse alignment the filter started from (:class:`~aligncore.filter.coarse.CoarseAlignment`),
+            or None for a given start.
+        passes: the filter's passes over the log (:class:`StartPasses`), or None.
     """
 
     t_s: jnp.ndarray
@@ -53,6 +58,31 @@ class LogResult(NamedTuple):
     nis: jnp.ndarray
     innovation_mps: jnp.ndarray
     predicted_var_mps2: jnp.ndarray
+    coarse: CoarseAlignment | None = None
+    passes: "StartPasses | None" = None
+
+
+class StartPasses(NamedTuple):
+    """The passes of :func:`align_log` over a log, each from the start attitude the previous one implies.
+
+    Attributes:
+        corrections_rad: per pass, the rotation vector (3,) rad (E N U) from the pass's start
+            attitude to the start attitude its result implies (:func:`implied_start`).
+        converged: the last pass's correction is below ``tolerance_rad`` on every axis, so its
+            answer is that of a start within the filter's linear range.
+        tolerance_rad: the largest correction, rad, at which a pass is taken as final.
+    """
+
+    corrections_rad: list
+    converged: bool
+    tolerance_rad: float
+
+
+#: A pass of the fine filter is final when the start its result implies is within this of its own
+#: start on every axis, deg: its answer is then that of a start inside the linear range.
+START_TOLERANCE_DEG = 0.05
+#: Most passes of the fine filter over a log (each from the start the previous one implies).
+MAX_START_PASSES = 4
 
 
 def euler_sigma(c_n_b, P_phi):
@@ -62,7 +92,7 @@ def euler_sigma(c_n_b, P_phi):
 
 
 @partial(jax.jit, static_argnames=("cfg",))
-def align_increments(dtheta, dv, c_n_p0, site, tuning: FilterTuning, cfg: RunConfig, c_p_b=None, t0_s=0.0) -> LogResult:
+def align_increments(dtheta, dv, c_n_p0, site, tuning: FilterTuning, cfg: RunConfig, c_p_b=None, t0_s=0.0, P0=None) -> LogResult:
     """Fine alignment of raw increments with the computed-covariance filter.
 
     Args:
@@ -76,6 +106,9 @@ def align_increments(dtheta, dv, c_n_p0, site, tuning: FilterTuning, cfg: RunCon
         c_p_b: turntable attitude (S, 3, 3) at the end of each filter step, to report the
             body attitude (default: the IMU's).
         t0_s: start time of the increments, s.
+        P0: the filter's initial covariance (n, n), scaled units (default
+            :func:`aligncore.filter.states.initial_covariance` of ``tuning``; a coarse start's is
+            :func:`aligncore.filter.coarse.initial_covariance`).
 
     Returns:
         :class:`LogResult`, one row per whole filter step (later samples are not used).
@@ -104,7 +137,8 @@ def align_increments(dtheta, dv, c_n_p0, site, tuning: FilterTuning, cfg: RunCon
                nu * c.scale[3:6], jnp.diag(S - c.R) * c.scale[3:6] ** 2)
         return (ins, P), out
 
-    _, out = jax.lax.scan(step, (ins0, initial_covariance(fcfg, tuning)), (blocks(dtheta), blocks(dv), cpb))
+    P0 = initial_covariance(fcfg, tuning) if P0 is None else P0
+    _, out = jax.lax.scan(step, (ins0, P0), (blocks(dtheta), blocks(dv), cpb))
     t = t0_s + (jnp.arange(1, n_steps + 1, dtype=dtype) * k) * c.dt
     return LogResult(t, *out)
 
@@ -163,26 +197,43 @@ def record_rows(n_steps, per_record) -> np.ndarray:
     return keep
 
 
-def align_log(log, site, tuning: FilterTuning, cfg: RunConfig, initial_euler_rad=None, coarse_window_s=DEFAULT_COARSE_WINDOW_S) -> LogResult:
-    """Align a recorded log: start attitude, then the fine filter over the whole record.
+@partial(jax.jit, static_argnames=("fcfg",))
+def compensated_gyros(fcfg, estimate_si, dtheta, dt_s):
+    """Angle increments (N, 3) rad corrected by the sensor estimates ``estimate_si`` (n,) SI of a pass."""
+    comp = compensation(fcfg, estimate_si)
+    return jax.vmap(lambda d: compensate(comp, d, jnp.zeros_like(d), dt_s)[0])(dtheta)
+
+
+def align_log(log, site, tuning: FilterTuning, cfg: RunConfig, initial_euler_rad=None, coarse_window_s=DEFAULT_COARSE_WINDOW_S,
+              coarse_method: str = "inertial", max_passes: int = MAX_START_PASSES) -> LogResult:
+    """Align a recorded log: start attitude, then the fine filter, in passes until the start is inside its range.
 
     Args:
         log: the log (:class:`aligncore.io.logs.ImuLog`); its rate sets ``cfg.fs_hz``.
-        site: where it was recorded.
-        tuning: the filter's beliefs.
+        site: where it was recorded (earth-fixed).
+        tuning: the filter's beliefs (its P0 of the attitude serves a given start).
         cfg: the run's settings (its ``filter`` and ``strapdown_cfg``).
         initial_euler_rad: [pitch, roll, yaw] rad of the IMU at the start (of the body when
-            the log has table angles); default: analytic coarse alignment over the first
-            ``coarse_window_s`` seconds (the IMU must stand still there).
+            the log has table angles); default: coarse alignment over the first
+            ``coarse_window_s`` seconds (:func:`aligncore.filter.coarse.coarse_align`), after
+            which the fine filter starts from the coarse attitude, with the coarse stage's
+            covariance (and its correlation with the sensor states) as P0.
         coarse_window_s: length of the coarse window, s.
+        coarse_method: "inertial" (any angular motion of the IMU) or "triad" (a still IMU).
+        max_passes: most passes of the fine filter. Each pass after the first starts from the
+            start attitude the previous pass implies (:func:`implied_start`), with the same P0;
+            passes stop once that start is within :data:`START_TOLERANCE_DEG` of the pass's own.
 
     Returns:
-        :class:`LogResult`, one row per filter step; with table angles the reported
-        attitude is the body's, else the IMU frame's.
+        :class:`LogResult` of the last pass, one row per filter step from the start (the
+        coarse window's end, or the log's first sample); with table angles the reported
+        attitude is the body's, else the IMU frame's. Its ``passes`` says whether the start
+        was inside the filter's range (``converged``).
 
     Raises:
         ValueError: the update rate does not divide the log's, the log is shorter than one
-            filter step, the site is too close to a pole, or the coarse window is not inside it.
+            filter step after the start, the site is too close to a pole, or the coarse window is
+            not inside it.
 
     Example:
         >>> import jax, numpy as np, aligncore
@@ -195,33 +246,53 @@ def align_log(log, site, tuning: FilterTuning, cfg: RunConfig, initial_euler_rad
         >>> dth, dv = kf.measurements(setup, jax.random.PRNGKey(0), cfg)   # a simulated log
         >>> log = ImuLog(np.arange(1, 6001) / 100.0, np.asarray(dth), np.asarray(dv), None, 0.01, 0.0)
         >>> res = kf.align_log(log, setup.truth.site, setup.tuning, cfg, coarse_window_s=30.0)
-        >>> res.euler_rad.shape                                          # 600 filter steps
-        (600, 3)
-        >>> bool(res.euler_sigma_rad[-1, 2] < res.euler_sigma_rad[0, 2])  # the yaw sigma shrinks
-        True
+        >>> res.euler_rad.shape                                          # 300 filter steps after the window
+        (300, 3)
+        >>> bool(res.euler_sigma_rad[-1, 2] < res.euler_sigma_rad[0, 2]), res.passes.converged
+        (True, True)
     """
-    import numpy as np
-
     dt = float(log.dt_s)
     cfg = cfg._replace(fs_hz=round(1.0 / dt, 6))
     k = log_step_samples(log, cfg.filter.update_hz)
-    n_steps = log.t_s.shape[0] // k
-    if n_steps < 1:
-        raise ValueError(f"log: {log.t_s.shape[0]} rows are fewer than one filter step of {k} samples")
+    n_rows = log.t_s.shape[0]
+    if n_rows // k < 1:
+        raise ValueError(f"log: {n_rows} rows are fewer than one filter step of {k} samples")
     earth.check_alignment_latitude(site)
+    validate.one_of("coarse_method", coarse_method, coarse_mod.COARSE_METHODS)
     dtheta = jnp.asarray(log.dtheta_rad)
     dv = jnp.asarray(log.dv_mps)
-    c_b_p0 = None if log.table_rad is None else table_c_b_p(jnp.asarray(log.table_rad[0]))
+    table = None if log.table_rad is None else jnp.asarray(log.table_rad)
+    coarse, P0 = None, None
     if initial_euler_rad is not None:
+        start = 0
         c0 = frames.euler_to_dcm(jnp.asarray(initial_euler_rad, dtype=dtheta.dtype))
-        c_n_p0 = c0 if c_b_p0 is None else c0 @ c_b_p0
+        c_n_p0 = c0 if table is None else c0 @ table_c_b_p(table[0])
     else:
-        from .coarse import coarse_c_n_p, window_samples
-
-        w = window_samples(coarse_window_s, dt, log.t_s.shape[0])
-        c_n_p0 = coarse_c_n_p(dtheta[:w], dv[:w], dt, site)
+        start = coarse_mod.window_samples(coarse_window_s, dt, n_rows)
+        if (n_rows - start) // k < 1:
+            raise ValueError(f"coarse_window_s: the log has {n_rows - start} rows after the coarse window of "
+                             f"{start * dt:g} s, fewer than one filter step of {k} samples")
+        coarse = coarse_mod.coarse_align(dtheta[:start], dv[:start], dt, site, tuning.spec, coarse_method)
+        c_n_p0 = coarse.c_n_p
+        P0 = coarse_mod.initial_covariance(cfg.filter, tuning, coarse)
+    n_steps = (n_rows - start) // k
+    dth, dvs = dtheta[start:], dv[start:]
     c_p_b = None
-    if log.table_rad is not None:
-        ends = np.arange(1, n_steps + 1) * k - 1
-        c_p_b = jnp.swapaxes(table_c_b_p(jnp.asarray(log.table_rad[ends])), -1, -2)
-    return align_increments(dtheta, dv, c_n_p0, site, tuning, cfg, c_p_b, float(log.t0_s))
+    if table is not None:
+        ends = start + np.arange(1, n_steps + 1) * k - 1
+        c_p_b = jnp.swapaxes(table_c_b_p(table[ends]), -1, -2)
+    t0 = float(log.t0_s) + start * dt
+    used = dth[: n_steps * k]
+    tol = float(np.radians(START_TOLERANCE_DEG))
+    corrections = []
+    if not validate.is_whole(max_passes) or max_passes < 1:
+        raise ValueError(f"max_passes: must be a whole number >= 1, got {max_passes!r}")
+    for _ in range(max_passes):
+        res = align_increments(dth, dvs, c_n_p0, site, tuning, cfg, c_p_b, t0, P0)
+        c_back = coarse_mod.carried_back(res.c_n_p[-1], compensated_gyros(cfg.filter, res.estimate[-1], used, dt), dt, site)
+        corr = np.asarray(frames.dcm_to_rotvec(c_back @ c_n_p0.T))
+        corrections.append(corr)
+        if np.all(np.abs(corr) < tol):
+            break
+        c_n_p0 = c_back
+    return res._replace(coarse=coarse, passes=StartPasses(corrections, bool(np.all(np.abs(corrections[-1]) < tol)), tol))

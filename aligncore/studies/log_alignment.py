@@ -6,13 +6,14 @@
 
 from typing import NamedTuple
 
+import jax.numpy as jnp
 import numpy as np
 
 from .. import filter as kf
 from .. import units, validate
 from ..io import imu_files, json_files, log_writers, logs, output_sets
 from ..io.atomic import atomic_write_text
-from ..physics import earth, sensor_errors
+from ..physics import earth, frames, sensor_errors
 from . import consistency, outputs
 
 TUNING_MODES = ("given", "auto")
@@ -30,8 +31,11 @@ class AlignedLog(NamedTuple):
         summary: summary.json's content.
         warning: the warnings in one line ("; " between them), or None: the still-base ones
             (summary.json's ``still_base.warnings``: mean specific force more than 1 % off
-            local gravity, an angular rate faster than a turntable's) and the consistency
-            one (``nis.warning``: mean NIS far from 3).
+            local gravity, an angular rate faster than a turntable's) and the reasons the
+            result is not consistent (``verdict.reasons``).
+        verdict: whether the filter can stand behind the result
+            (:class:`aligncore.filter.innovations.Verdict`; summary.json's ``consistent`` and
+            ``consistency``).
     """
 
     result: kf.LogResult
@@ -41,6 +45,12 @@ class AlignedLog(NamedTuple):
     rows: np.ndarray
     summary: dict
     warning: str | None
+    verdict: kf.Verdict
+
+    @property
+    def consistent(self) -> bool:
+        """Whether the filter can stand behind the result (no reason in ``verdict.reasons``)."""
+        return self.verdict.consistent
 
     def save(self, out_dir) -> list:
         """Write attitude.csv, summary.json and manifest.json into ``out_dir`` as one set; returns their names."""
@@ -55,10 +65,11 @@ class AlignedLog(NamedTuple):
         return written
 
 
-def align_log(log, *, initial_attitude_deg=None, coarse_window_s: float | None = None, imu="paper",
-              site: earth.Site | None = None, filter: kf.FilterConfig = kf.THIRTEEN_STATE, tuning: str = "given",
+def align_log(log, *, initial_attitude_deg=None, coarse_window_s: float | None = None, coarse_method: str = "inertial",
+              imu="paper", site: earth.Site | None = None, filter: kf.FilterConfig = kf.THIRTEEN_STATE, tuning: str = "given",
               velocity_noise_mps: float = kf.DEFAULT_VELOCITY_NOISE_MPS,
               initial_velocity_sigma_mps: float = kf.DEFAULT_INITIAL_VELOCITY_SIGMA_MPS,
+              initial_attitude_sigma_deg=kf.PAPER_INITIAL_ATTITUDE_ERROR_DEG,
               gaps: str = "refuse", record_hz: float = 1.0) -> AlignedLog:
     """Align a recorded log with the computed-covariance filter.
 
@@ -67,21 +78,28 @@ def align_log(log, *, initial_attitude_deg=None, coarse_window_s: float | None =
             or an :class:`~aligncore.io.logs.ImuLog`.
         initial_attitude_deg: [pitch, roll, yaw] at the start, deg (of the body when the log has
             table angles, else of the IMU); give this or ``coarse_window_s``.
-        coarse_window_s: analytic coarse alignment over the first seconds of the log (the IMU
-            must stand still there).
+        coarse_window_s: coarse alignment over the first seconds of the log
+            (:func:`aligncore.filter.coarse.coarse_align`); the fine filter then starts at the
+            window's end from the coarse attitude, with the coarse covariance as P0.
+        coarse_method: "inertial" (the IMU may turn or sway; the default) or "triad" (a still IMU:
+            about three times less heading noise there, wrong once it turns).
         imu: the IMU spec the filter believes (preset name, TOML path or ImuSpec).
         site: the site (default the paper's).
         filter: the filter's structure (its covariance mode is always "computed" here).
         tuning: "given" (``velocity_noise_mps``) or "auto" (estimated from the innovations).
         velocity_noise_mps: velocity measurement sigma per update, m/s.
         initial_velocity_sigma_mps: P0 of the velocity error, m/s.
+        initial_attitude_sigma_deg: P0 sigma (3,) deg of the attitude error (E, N, U) of a given
+            start (a coarse start brings its own).
         gaps: a timing fault in the stamps: "refuse" it or align only the "first-segment".
         record_hz: rows of attitude.csv per second (a whole fraction of the update rate).
 
     Returns:
         The :class:`AlignedLog` (nothing is written until :meth:`AlignedLog.save`). Its
         times (attitude.csv's t) keep the log's time base: ``t0_s`` plus whole filter steps,
-        epoch times for an epoch-stamped log.
+        epoch times for an epoch-stamped log. Its ``consistent`` is False when the filter
+        cannot stand behind the result (:func:`aligncore.filter.innovations.assess`); the
+        result is returned all the same, with the reasons.
 
     Raises:
         ValueError: a bad option; a log the reader refuses (:func:`aligncore.io.logs.read_imu_csv`),
@@ -121,21 +139,25 @@ def align_log(log, *, initial_attitude_deg=None, coarse_window_s: float | None =
     source = "ImuLog" if isinstance(log, logs.ImuLog) else str(log)
     if not isinstance(log, logs.ImuLog):
         log = logs.read_imu_csv(log, gaps=gaps)
-    tun = kf.make_tuning(spec, velocity_noise_mps=velocity_noise_mps, initial_velocity_sigma_mps=initial_velocity_sigma_mps)
+    tun = kf.make_tuning(spec, initial_attitude_sigma_deg=initial_attitude_sigma_deg, velocity_noise_mps=velocity_noise_mps,
+                         initial_velocity_sigma_mps=initial_velocity_sigma_mps)
+    validate.one_of("coarse_method", coarse_method, kf.COARSE_METHODS)
     cfg = kf.RunConfig(filter=fcfg)
     init = None if initial_attitude_deg is None else np.radians(validate.attitude_deg("initial_attitude_deg", initial_attitude_deg))
     window = kf.DEFAULT_COARSE_WINDOW_S if coarse_window_s is None else coarse_window_s
     # the log's content, after the rates (a configuration error first); kf.align_log refuses a log shorter than one step
+    coarse_samples = None if init is not None else kf.window_samples(window, float(log.dt_s), log.t_s.shape[0])
     if log.t_s.shape[0] >= kf.log_step_samples(log, fcfg.update_hz):
-        coarse = None if init is not None else kf.window_samples(window, float(log.dt_s), log.t_s.shape[0])
-        still = logs.still_base_check(log, float(earth.gravity(site.lat_rad, site.height_m)), coarse)
+        still = logs.still_base_check(log, float(earth.gravity(site.lat_rad, site.height_m)), coarse_samples)
     auto = None
     if tuning == "auto":
-        res, tun, auto = kf.align_log_auto(log, site, tun, cfg, initial_euler_rad=init, coarse_window_s=window)
+        res, tun, auto = kf.align_log_auto(log, site, tun, cfg, initial_euler_rad=init, coarse_window_s=window,
+                                           coarse_method=coarse_method)
     else:
-        res = kf.align_log(log, site, tun, cfg, initial_euler_rad=init, coarse_window_s=window)
-    mean_nis, nis_warning = kf.nis_warning(res, tun)
-    warning = "; ".join([*still.warnings, *([nis_warning] if nis_warning else [])]) or None
+        res = kf.align_log(log, site, tun, cfg, initial_euler_rad=init, coarse_window_s=window, coarse_method=coarse_method)
+    verdict = kf.assess(res.nis, res.innovation_mps, res.t_s, kf.AUTO_TUNING_SETTLE_S, res.passes, auto)
+    mean_nis = verdict.mean_nis
+    warning = "; ".join([*still.warnings, *verdict.reasons]) or None
     rows = kf.record_rows(len(res.t_s), per_record)
     eul, sig = np.asarray(res.euler_rad), np.asarray(res.euler_sigma_rad)
     timing = logs.timing_summary(log)
@@ -147,6 +169,16 @@ def align_log(log, *, initial_attitude_deg=None, coarse_window_s: float | None =
         "final": {a: float(np.degrees(eul[-1, i])) for i, a in enumerate(("pitch_deg", "roll_deg", "yaw_deg"))},
         "final_sigma_arcsec": {a: float(units.rad_to_arcsec(sig[-1, i])) for i, a in enumerate(("pitch", "roll", "yaw"))},
         "start": "coarse" if init is None else "given",
+        "fine_start_s": 0.0 if coarse_samples is None else coarse_samples * float(log.dt_s),
+        "coarse": None if res.coarse is None else coarse_summary(res.coarse, tun.spec, site, coarse_method,
+                                                                    None if log.table_rad is None else log.table_rad[coarse_samples - 1]),
+        "passes": passes_summary(res.passes),
+        "consistent": verdict.consistent,
+        "consistency": {"reasons": verdict.reasons, "likely_cause": verdict.cause, "mean_nis_after_settling": mean_nis,
+                        "nis_band_99_9": list(verdict.nis_band), "effective_updates": verdict.effective_updates,
+                        "note": "consistent: the NIS after the settling time is not above its 99.9 % band, the passes "
+                                "converged and the automatic tuning (if any) converged without absorbing a start error; "
+                                "a NIS below the band means a conservative sigma"},
         "timing": timing,
         "still_base": still.summary,
         "filter": {"states": kf.state_names(fcfg), "update_hz": fcfg.update_hz, "closed_loop": fcfg.closed_loop,
@@ -155,10 +187,42 @@ def align_log(log, *, initial_attitude_deg=None, coarse_window_s: float | None =
                    "initial_velocity_sigma_mps": np.asarray(tun.initial_velocity_sigma_mps).tolist()},
         "covariance_health": consistency.health_report(res.health),
         "nis": {"mean": float(np.mean(np.asarray(res.nis))), "mean_after_settling": mean_nis,
-                "settling_s": kf.AUTO_TUNING_SETTLE_S, "consistent_mean": 3.0, "warning": nis_warning,
-                "note": "mean over the updates; well above 3: the IMU spec or the velocity noise is too optimistic for this log"},
+                "settling_s": kf.AUTO_TUNING_SETTLE_S, "consistent_mean": 3.0,
+                "note": "mean over the updates; above its band: the IMU spec or the velocity noise is too optimistic for this log"},
         "tuning": {"mode": tuning} if auto is None else {
             "mode": "auto", "velocity_noise_mps_per_pass": auto.velocity_noise_mps, "mean_nis_per_pass": auto.mean_nis,
             "converged": auto.converged, "method": "innovation covariance matching over the updates after the settling time"},
     }
-    return AlignedLog(res, log, tun, auto, rows, summary, warning)
+    return AlignedLog(res, log, tun, auto, rows, summary, warning, verdict)
+
+
+def _euler_deg(c):
+    return dict(zip(("pitch_deg", "roll_deg", "yaw_deg"), np.degrees(np.asarray(frames.dcm_to_euler(c))).tolist()))
+
+
+def coarse_summary(coarse: kf.CoarseAlignment, spec, site, method: str, table_rad=None) -> dict:
+    """summary.json's ``coarse``: the coarse attitude at the window's end, its sigma and its error terms (arcsec)."""
+    c_n_p = jnp.asarray(coarse.c_n_p)
+    c = c_n_p if table_rad is None else c_n_p @ jnp.swapaxes(kf.table_c_b_p(jnp.asarray(table_rad)), -1, -2)
+    sig = np.asarray(kf.euler_sigma(c, coarse.cov_phi_rad2))
+    level, heading = kf.coarse_noise_limit_rad(spec, site, float(coarse.window_s))
+    terms = kf.coarse_term_covariances(coarse, spec)
+    arcsec = lambda x: [float(units.rad_to_arcsec(v)) for v in np.asarray(x)]  # noqa: E731
+    return {"method": method, "window_s": float(coarse.window_s), "attitude_at_window_end": _euler_deg(c),
+            "sigma_arcsec": dict(zip(("pitch", "roll", "yaw"), arcsec(sig))),
+            "phi_sigma_arcsec": arcsec(np.sqrt(np.diag(np.asarray(coarse.cov_phi_rad2)))),
+            "terms_phi_sigma_arcsec": {k: arcsec(np.sqrt(np.clip(np.diag(np.asarray(v)), 0.0, None))) for k, v in terms.items()},
+            "still_noise_limit_arcsec": {"level": float(units.rad_to_arcsec(level)), "heading": float(units.rad_to_arcsec(heading))},
+            "note": "phi: E, N, U attitude error at the window's end; terms: each error term's share of its sigma; the fine "
+                    "filter starts there with this covariance (and its correlation with the sensor states) as P0"}
+
+
+def passes_summary(passes) -> dict | None:
+    """summary.json's ``passes``: each pass's correction of its start (deg, E N U) and whether they converged."""
+    if passes is None:
+        return None
+    return {"count": len(passes.corrections_rad), "converged": passes.converged,
+            "start_corrections_deg": [np.degrees(np.asarray(c)).tolist() for c in passes.corrections_rad],
+            "tolerance_deg": float(np.degrees(passes.tolerance_rad)),
+            "note": "each pass after the first starts from the start attitude the previous one implies (carried back "
+                    "through the gyros); converged: the last correction is within the tolerance on every axis"}

@@ -98,13 +98,15 @@ def test_align_cli_on_a_simulated_log(tmp_path, monkeypatch, capsys):
     assert abs(err[2]) < 4 * sig["yaw"], (err, sig)
     assert abs(err[0]) < 30 and abs(err[1]) < 30
     att = np.loadtxt(tmp_path / "res" / "attitude.csv", delimiter=",", comments="#", skiprows=2)
-    assert att.shape == (120, 7)
+    assert att.shape == (90, 7)  # the fine filter starts at the coarse window's end (30 s)
+    assert att[0, 0] == 31.0 and summ["fine_start_s"] == 30.0 and summ["consistent"]
+    assert summ["coarse"]["method"] == "inertial" and summ["passes"]["converged"]
 
 
 @pytest.mark.slow
 def test_align_cli_auto_tuning_on_a_swaying_base(tmp_path, monkeypatch, capsys):
-    """A base whose velocity is white with 3 mm/s: the given default R draws the NIS warning,
-    --tuning auto finds the sway and writes its passes into summary.json."""
+    """A base whose velocity is white with 3 mm/s: the given default R is not consistent (exit 3,
+    excess white noise), --tuning auto finds the sway and writes its passes into summary.json."""
     s = LOG_SCHEME
     setup = kf.make_setup(s, se.preset("paper"))
     dth, dv = kf.measurements(setup, jax.random.PRNGKey(5), kf.RunConfig(time_s=120.0))
@@ -115,11 +117,14 @@ def test_align_cli_auto_tuning_on_a_swaying_base(tmp_path, monkeypatch, capsys):
     log_writers.write_imu_csv(tmp_path / "log.csv", t, np.asarray(dth), dv)
     monkeypatch.chdir(tmp_path)
     code, _, given = _main(["align", "log.csv", "--initial-attitude", "0,0,0", "--out", "given"], capsys)
-    assert code == 0, given
-    assert "warning: mean NIS" in given and "too optimistic" in given
+    assert code == 3, given
+    assert "not consistent" in given and "above its 99.9 % band" in given and "excess white noise" in given
+    assert not json.loads((tmp_path / "given" / "summary.json").read_text())["consistent"]
+    code, _, accepted = _main(["align", "log.csv", "--initial-attitude", "0,0,0", "--out", "given", "--accept-inconsistent"], capsys)
+    assert code == 0 and "accepted with --accept-inconsistent" in accepted
     code, _, auto = _main(["align", "log.csv", "--initial-attitude", "0,0,0", "--tuning", "auto", "--out", "auto"], capsys)
     assert code == 0, auto
-    assert "warning" not in auto
+    assert "warning" not in auto and "not consistent" not in auto
     summ = json.loads((tmp_path / "auto" / "summary.json").read_text())
     assert summ["tuning"]["mode"] == "auto" and summ["tuning"]["converged"]
     np.testing.assert_allclose(summ["filter"]["velocity_noise_mps"], 3e-3, rtol=0.25)

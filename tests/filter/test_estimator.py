@@ -184,14 +184,15 @@ def test_auto_tuning_finds_the_base_motion_and_the_nis_flags_the_default():
     cfg = kf.RunConfig(filter=kf.FilterConfig(update_hz=10.0))
     tuning = kf.make_tuning(PAPER)
     given = kf.align_log(log, SITE, tuning, cfg, initial_euler_rad=euler0)
-    nis, warning = kf.nis_warning(given, tuning)
-    assert nis > 100.0 and "too optimistic" in warning
+    verdict = kf.assess(given.nis, given.innovation_mps, given.t_s, kf.AUTO_TUNING_SETTLE_S, given.passes)
+    assert verdict.mean_nis > 100.0 and not verdict.consistent and verdict.cause == "white"
+    assert "above its 99.9 % band" in verdict.reasons[0]
     err = ARCSEC(float(frames.attitude_error(c_end, given.c_n_p[-1])[2]))
     assert abs(err) > 5.0 * ARCSEC(float(given.sigma[-1, 2]))
     res, tuned, auto = kf.align_log_auto(log, SITE, tuning, cfg, initial_euler_rad=euler0)
     assert auto.converged
     np.testing.assert_allclose(np.asarray(tuned.velocity_noise_mps), 3e-3, rtol=0.15)
-    assert kf.nis_warning(res, tuned)[1] is None
+    assert kf.assess(res.nis, res.innovation_mps, res.t_s, kf.AUTO_TUNING_SETTLE_S, res.passes, auto).consistent
     err = ARCSEC(float(frames.attitude_error(c_end, res.c_n_p[-1])[2]))
     assert abs(err) < 3.0 * ARCSEC(float(res.sigma[-1, 2]))
 
