@@ -123,7 +123,7 @@ def dcm_to_rph_pyins(c_enu_rfu):
 def check_frames(lat_deg, lon_deg, height_m):
     """make_logs.check_frames plus tilted attitudes and pyins's readings of a still tilted IMU.
 
-    Raises AssertionError. (1) For random [pitch, roll, yaw] (all three nonzero) aligncore's
+    Returns the residuals of (2) (a dict for meta_json); raises AssertionError. (1) For random [pitch, roll, yaw] (all three nonzero) aligncore's
     C = Rz(yaw) Rx(pitch) Ry(roll) equals M mat_from_rph([roll, pitch, -yaw]) M. (2) A still
     IMU at pitch 2, roll -1.5, yaw -40 deg simulated by pyins: the mean dv/dt in RFU is
     C^T (0, 0, g) (gravity direction) and the mean dtheta/dt is C^T (0, W cos L, W sin L)
@@ -147,12 +147,16 @@ def check_frames(lat_deg, lon_deg, height_m):
     g = pyins.earth.gravity(lat_deg, height_m)
     lat = np.radians(lat_deg)
     w_ie = pyins.earth.RATE * np.array([0.0, np.cos(lat), np.sin(lat)])
+    res = {"lat_deg": lat_deg, "still_tilted_imu_pitch_roll_yaw_deg": [2.0, -1.5, -40.0],
+           "max_abs_f_minus_CT_g_mps2": float(np.max(np.abs(f - c.T @ [0.0, 0.0, g]))),
+           "max_abs_w_minus_CT_w_ie_radps": float(np.max(np.abs(w - c.T @ w_ie)))}
     print("check_frames at %g N: still tilted IMU, |f - C^T g| %.2e m/s^2, |w - C^T w_ie| %.2e rad/s"
-          % (lat_deg, np.max(np.abs(f - c.T @ [0.0, 0.0, g])), np.max(np.abs(w - c.T @ w_ie))), file=sys.stderr)
+          % (lat_deg, res["max_abs_f_minus_CT_g_mps2"], res["max_abs_w_minus_CT_w_ie_radps"]), file=sys.stderr)
     # a wrong axis or sign moves f by ~g sin(2 deg) = 0.34 m/s^2 and w by ~W = 7e-5 rad/s; the
     # tolerances are the spline's round-off (pyins differentiates ECEF positions of ~6e6 m)
     assert np.allclose(f, c.T @ [0.0, 0.0, g], rtol=0, atol=1e-6), (f, c.T @ [0, 0, g])
     assert np.allclose(w, c.T @ w_ie, rtol=0, atol=1e-10), (w, c.T @ w_ie)
+    return res
 
 
 # --- motions --------------------------------------------------------------------------------------
@@ -275,8 +279,7 @@ def main(argv=None):
     p.add_argument("--out", default=str(OUT))
     p.add_argument("--csv-dir", default=None, help="also write <case>.csv there")
     args = p.parse_args(argv)
-    for s in (TURNING, SWAY):
-        check_frames(s["lat_deg"], s["lon_deg"], s["height_m"])
+    frames_checks = [check_frames(s["lat_deg"], s["lon_deg"], s["height_m"]) for s in (TURNING, SWAY)]
 
     step = int(round(FS_HZ))
     arrays = {}
@@ -291,7 +294,11 @@ def main(argv=None):
                      "<case>_v_n_truth_mps: the IMU point's ENU velocity, analytic (dC_n_b/dt r^b), same times",
             "site": "<case>_lat_deg/_lon_deg/_height_m: the IMU point (sway: at the mean attitude)",
             "pyins_earth_rate_radps": float(pyins.earth.RATE),
-            "errors_edge": ERRORS_EDGE, "errors_si": ERRORS_SI, "cases": {}}
+            "errors_edge": ERRORS_EDGE, "errors_si": ERRORS_SI,
+            "check_frames": {"euler_round_trip_max_abs_dcm_below": 1e-13, "random_attitudes_max_abs_dcm_below": 1e-14,
+                             "still_tilted_imu": frames_checks,
+                             "what": "asserted by make_moving_logs.check_frames (make_logs.check_frames included)"},
+            "cases": {}}
     for case in CASES:
         traj, imu, v, site, desc, extra, bias = make_case(case)
         t, dth, dv, c = to_aligncore(traj, imu)
