@@ -208,14 +208,36 @@ def _fit_weights(times_s, spec, g, dtype):
     return jnp.linalg.cholesky(cov + 1e-12 * jnp.max(jnp.diag(cov)) * jnp.eye(cov.shape[0], dtype=dtype))
 
 
-def _inertial_end_attitude(dtheta, dv, dt_s, site, times_idx, times_s, chol, bias_sigma):
+def rates_at_sample_ends(dtheta, dt_s):
+    """Angular rate (W + 1, 3) rad/s at t = 0 and at each sample's end, from the increments (W, 3) rad (second order in dt)."""
+    mid = dtheta / dt_s
+    inner = 0.5 * (mid[:-1] + mid[1:])
+    return jnp.concatenate([1.5 * mid[:1] - 0.5 * mid[1:2], inner, 1.5 * mid[-1:] - 0.5 * mid[-2:-1]])
+
+
+def lever_arm_velocity_p0(c_p0_p, rates, lever_arm_m):
+    """Velocity (W, 3) m/s in p0 of an IMU at ``lever_arm_m`` (3,) m (IMU frame) from an earth-fixed centre, less its value at t = 0.
+
+    ``v = omega x r`` with the gyros' rate ``rates`` (W + 1, 3) rad/s at t = 0 and the sample ends
+    (:func:`rates_at_sample_ends`; the earth's rate in it moves the point by ``omega_ie |r|`` times
+    the IMU's turn, micrometres per second), carried into p0 by ``c_p0_p`` (W, 3, 3).
+    """
+    v = jnp.cross(rates, lever_arm_m)
+    return jnp.einsum("kij,kj->ki", c_p0_p, v[1:]) - v[0]
+
+
+def _inertial_end_attitude(dtheta, dv, dt_s, site, times_idx, times_s, chol, bias_sigma, lever_arm_m):
     """C_n_p (3, 3) at the window's end, inertial-frame method (module docstring).
 
     The fit's unknowns are the attitude correction delta (3,) and, with priors of ``bias_sigma``
     ((3,) rad/s, (3,) m/s^2; in units of those sigmas), the IMU-frame gyro and accelerometer biases.
+    With ``lever_arm_m`` (3,) m (IMU frame, from the earth-fixed rotation centre) the IMU's own
+    velocity ``omega x r`` is taken out of V^p0.
     """
     dtype = dtheta.dtype
     c_p0_p, v_p0, b, e = _relative_attitude(dtheta, dv, dt_s)
+    if lever_arm_m is not None:
+        v_p0 = v_p0 - lever_arm_velocity_p0(c_p0_p, rates_at_sample_ends(dtheta, dt_s), lever_arm_m)
     f_n, w = _site_vectors(site, dtype)
     _, integral = _earth_turn(w, jnp.asarray(times_s, dtype))
     v_i0 = integral @ f_n  # (M, 3)
@@ -277,7 +299,7 @@ def term_covariances(coarse: CoarseAlignment, spec: sensor_errors.ImuSpec) -> di
 
 
 def coarse_align(dtheta, dv, dt_s: float, site: earth.Site, spec: sensor_errors.ImuSpec,
-                 method: str = "inertial") -> CoarseAlignment:
+                 method: str = "inertial", lever_arm_m=None) -> CoarseAlignment:
     """Coarse attitude at the end of a window of raw increments, with its error model.
 
     Args:
@@ -287,12 +309,14 @@ def coarse_align(dtheta, dv, dt_s: float, site: earth.Site, spec: sensor_errors.
         site: the earth-fixed site.
         spec: the IMU spec whose error terms the covariance covers.
         method: "inertial" (any angular motion, the default) or "triad" (a still IMU).
+        lever_arm_m: the IMU's position (3,) m, IMU frame, from the earth-fixed centre its base
+            turns about (a swaying base), or None (the IMU is at the centre). Inertial method only.
 
     Returns:
         :class:`CoarseAlignment`.
 
     Raises:
-        ValueError: an unknown method or fewer than 2 samples.
+        ValueError: an unknown method, fewer than 2 samples, or a lever arm with TRIAD.
 
     Example:
         A rotation-scheme log (turning at 6 deg/s from t = 0) of the paper's IMU, 60 s:
@@ -313,11 +337,15 @@ def coarse_align(dtheta, dv, dt_s: float, site: earth.Site, spec: sensor_errors.
     n = dtheta.shape[0]
     if n < 2:
         raise ValueError(f"coarse_window_s: the window holds {n} sample(s); the coarse alignment needs at least 2")
-    return _coarse_align(method, float(dt_s), dtheta, dv, site, spec)
+    if lever_arm_m is not None:
+        if method == "triad":
+            raise ValueError("lever_arm_m: TRIAD takes the IMU as still; a lever arm needs the inertial method")
+        lever_arm_m = jnp.asarray(validate.vector("lever_arm_m", lever_arm_m, 3), dtheta.dtype)
+    return _coarse_align(method, float(dt_s), dtheta, dv, site, spec, lever_arm_m)
 
 
 @partial(jax.jit, static_argnums=(0, 1))
-def _coarse_align(method, dt_s, dtheta, dv, site, spec):
+def _coarse_align(method, dt_s, dtheta, dv, site, spec, lever_arm_m=None):
     n = dtheta.shape[0]
     if method == "triad":
         def est(dth, dvk):
@@ -328,7 +356,7 @@ def _coarse_align(method, dt_s, dtheta, dv, site, spec):
         bias_sigma = effective_bias_sigma(spec, dtheta, dv, dt_s)
 
         def est(dth, dvk):
-            return _inertial_end_attitude(dth, dvk, dt_s, site, idx, ts, chol, bias_sigma)
+            return _inertial_end_attitude(dth, dvk, dt_s, site, idx, ts, chol, bias_sigma, lever_arm_m)
     c, sens, noise = sensitivities(est, dtheta, dv, dt_s, spec)
     cov = jnp.sum(noise, 0)
     for f, s in zip(CONSTANT_TERMS, sens):
