@@ -99,11 +99,13 @@ def likely_cause(nis: np.ndarray, innovation: np.ndarray, dt_s: float) -> tuple:
     for axis in range(nu.shape[1]):
         if total[axis] <= 0:
             continue
-        line = np.convolve(power[:, axis], np.ones(3), mode="same")  # a line spread over neighbouring bins
+        p = power[:, axis]
+        line = np.convolve(p, np.ones(3), mode="same")  # a line falls between bins: count its neighbours
         j = int(np.argmax(line[2:])) + 2
+        bins = np.arange(j - 1, min(j + 2, p.size))
         share = line[j] / total[axis]
         if best is None or share > best[0]:
-            best = (share, nu.shape[0] * dt_s / j)
+            best = (share, nu.shape[0] * dt_s / (np.sum(p[bins] * bins) / np.sum(p[bins])))
     if best is not None and best[0] >= PERIODIC_POWER_SHARE:
         return "periodic", CAUSES["periodic"].format(period=best[1], share=best[0])
     return "white", CAUSES["white"]

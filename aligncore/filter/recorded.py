@@ -67,7 +67,7 @@ class StartPasses(NamedTuple):
 
     Attributes:
         corrections_rad: per pass, the rotation vector (3,) rad (E N U) from the pass's start
-            attitude to the start attitude its result implies (:func:`implied_start`).
+            attitude to the start attitude its result implies (:func:`aligncore.filter.coarse.carried_back`).
         converged: the last pass's correction is below ``tolerance_rad`` on every axis, so its
             answer is that of a start within the filter's linear range.
         tolerance_rad: the largest correction, rad, at which a pass is taken as final.
@@ -79,8 +79,10 @@ class StartPasses(NamedTuple):
 
 
 #: A pass of the fine filter is final when the start its result implies is within this of its own
-#: start on every axis, deg: its answer is then that of a start inside the linear range.
-START_TOLERANCE_DEG = 0.05
+#: start on every axis, deg: its answer is then that of a start inside the linear range. Measured
+#: (13-state, 10 Hz, 300 s three-position and rotation logs of the paper's IMU): a 0.5 deg start
+#: error moves the final attitude by at most 0.005 sigma from a 0.001 deg start's, 1 deg by 0.011.
+START_TOLERANCE_DEG = 0.5
 #: Most passes of the fine filter over a log (each from the start the previous one implies).
 MAX_START_PASSES = 4
 
@@ -220,9 +222,13 @@ def align_log(log, site, tuning: FilterTuning, cfg: RunConfig, initial_euler_rad
             covariance (and its correlation with the sensor states) as P0.
         coarse_window_s: length of the coarse window, s.
         coarse_method: "inertial" (any angular motion of the IMU) or "triad" (a still IMU).
-        max_passes: most passes of the fine filter. Each pass after the first starts from the
-            start attitude the previous pass implies (:func:`implied_start`), with the same P0;
-            passes stop once that start is within :data:`START_TOLERANCE_DEG` of the pass's own.
+        max_passes: most passes of the fine filter. Each pass after the first starts at the start
+            attitude the previous pass implies (carried back through the gyros,
+            :func:`aligncore.filter.coarse.carried_back`), with the same P0; passes stop once that
+            start is within :data:`START_TOLERANCE_DEG` of the pass's own. (A later pass's start
+            comes from the log itself, so its P0 counts some of the log twice; the weight of that
+            is (final sigma / P0 sigma)^2, 5e-5 for a 25" heading from a 1 deg P0. A coarse start
+            is within the tolerance, so it takes one pass.)
 
     Returns:
         :class:`LogResult` of the last pass, one row per filter step from the start (the

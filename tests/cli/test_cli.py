@@ -32,6 +32,10 @@ def _main(args, capsys):
         (["align", "missing.csv", "--coarse"], "missing.csv"),
         (["align", "log.csv"], "initial-attitude: give exactly one of"),
         (["align", "log.csv", "--initial-attitude", "1,2"], "initial-attitude: expected 3 comma-separated numbers"),
+        (["align", "log.csv", "--initial-attitude", "-1,2"], "initial-attitude: expected 3 comma-separated numbers"),
+        (["align", "log.csv", "--coarse", "--initial-attitude-sigma", "1,1,5"], "initial-attitude-sigma: a coarse start brings its own"),
+        (["align", "log.csv", "--initial-attitude", "0,0,0", "--initial-attitude-sigma", "-1,1,5"],
+         "filter.initial_attitude_sigma_deg[0]: must be >= 0, got -1"),
     ],
 )
 def test_bad_cli_input_exits_2_with_one_line(tmp_path, monkeypatch, capsys, args, msg):
@@ -47,6 +51,18 @@ def test_bad_cli_input_exits_2_with_one_line(tmp_path, monkeypatch, capsys, args
     assert "Traceback" not in err
     assert len(err.strip().splitlines()) == 1
     assert (tmp_path / "afile").read_text() == "keep me"
+
+
+@pytest.mark.parametrize("text,values", [("-2,3.5,-99", [-2.0, 3.5, -99.0]), ("-2.0,3.5,-99", [-2.0, 3.5, -99.0]),
+                                         ("-.5,1e-3,-2E+1", [-0.5, 1e-3, -20.0]), ("-1, 2, 3", [-1.0, 2.0, 3.0])])
+def test_a_comma_list_that_starts_negative_is_a_value_not_an_option(text, values):
+    args = cli.build_parser().parse_args(["align", "log.csv", "--initial-attitude", text])
+    assert args.initial_attitude == text
+    from aligncore.cli.args import floats
+
+    assert floats("initial-attitude", text, 3) == values
+    args = cli.build_parser().parse_args(["simulate", "--attitude", text])
+    assert args.attitude == text
 
 
 def test_compare_writes_summary_curves_and_figures(tmp_path, capsys):
