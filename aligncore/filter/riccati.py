@@ -5,6 +5,12 @@ In the nominal covariance mode nothing per-run enters the covariance: F comes fr
 truth's turntable profile and body attitude with ideal increments (:func:`nominal_sample`),
 so one pass of the Riccati recursion (:func:`riccati_step`) gives Phi and K of every
 filter step and P, sigma, health and S at every record for all the runs of a setup.
+
+On a swaying base (``truth.sway``) the nominal attitude and ideal signals are those of the
+nominal swaying motion, so the shared covariance follows the sway's C_n_p(t) and rates. Its
+``F[dv, phi]`` follows the swaying specific force only with ``specific_force="measured"``;
+with the default ``"gravity"`` it is ``[-g^n x]`` whatever the base does, as in the
+computed mode.
 """
 
 from collections.abc import Callable
@@ -83,8 +89,8 @@ def nominal_sample(truth: motion.Truth, j, dt: float):
         (mid-sample C_n_p (3, 3), ideal dtheta (3,) rad, ideal dv (3,) m/s), batched over ``j``.
     """
     t = j * dt
-    dth, dv = signals.ideal_increments(truth.profile, truth.site, truth.c_n_b, t, dt)
-    return signals.true_c_n_p(truth.profile, truth.c_n_b, t - 0.5 * dt), dth, dv
+    dth, dv = signals.ideal_increments(truth.profile, truth.site, truth.c_n_b, t, dt, truth.sway)
+    return signals.true_c_n_p(truth.profile, truth.c_n_b, t - 0.5 * dt, truth.sway), dth, dv
 
 
 class StepIntervals(NamedTuple):
@@ -125,8 +131,8 @@ def step_intervals(truth: motion.Truth, cfg: RunConfig, substeps: int | None = N
     h = k * dt / substeps
 
     def midpoint(t_mid):
-        w, f = signals.ideal_rates(truth.profile, truth.site, truth.c_n_b, t_mid)
-        return signals.true_c_n_p(truth.profile, truth.c_n_b, t_mid), w * h, f * h, h
+        w, f = signals.ideal_rates(truth.profile, truth.site, truth.c_n_b, t_mid, truth.sway)
+        return signals.true_c_n_p(truth.profile, truth.c_n_b, t_mid, truth.sway), w * h, f * h, h
 
     return StepIntervals(lambda s: (s * k + (jnp.arange(substeps) + 0.5) * k / substeps) * dt, midpoint, 4)
 

@@ -41,6 +41,7 @@ from jaxtyping import Array, Float
 from .. import prng, validate
 from ..physics import frames, motion, sensor_errors, signals, strapdown
 from ..physics import scheme as scheme_mod
+from ..physics import sway as sway_mod
 from ..physics.motion import truth_samples
 from .config import AlignSetup, RunConfig, check_start, steps
 from .ins import Ins, _consts, estimate_si, estimated_c_n_p, ins_filter_step, sigma_si
@@ -71,11 +72,13 @@ class Record(NamedTuple):
     Attributes:
         t_s: time (R,) of each record, s.
         phi_rad: true attitude error (R, 3) of the corrected estimate (E, N, U), rad.
-        euler_err_rad: body pitch, roll, yaw (R, 3) of the estimate minus truth, rad.
+        euler_err_rad: body pitch, roll, yaw (R, 3) of the estimate minus truth (on a swaying
+            base: minus the body's attitude at the record), rad.
         estimate: the filter's estimate (R, n) of every state (sensor states: compensation
             plus state).
         error: estimate minus the true value (R, n) of each state (phi, dv: of the INS
-            before the correction, so ``error_phi = -phi_rad``).
+            before the correction, so ``error_phi = -phi_rad``; dv against the IMU's true
+            velocity, which a swaying base's lever arm makes non-zero).
         consistency: :class:`Consistency` (NEES and NIS, (R,) each).
     """
 
@@ -140,8 +143,10 @@ def initial_errors(setup: AlignSetup, cfg: RunConfig, key) -> tuple[Float[Array,
 def _initial_ins(setup: AlignSetup, cfg: RunConfig, key, dtype):
     truth = setup.truth
     phi0, v0 = initial_errors(setup, cfg, key)
-    c0 = frames.apply_attitude_error(signals.true_c_n_p(truth.profile, truth.c_n_b, 0.0), phi0)
+    c0 = frames.apply_attitude_error(signals.true_c_n_p(truth.profile, truth.c_n_b, 0.0, truth.sway), phi0)
     n = n_states(cfg.filter)
+    if truth.sway is not None:  # the velocity error is against the swaying IMU's true velocity
+        v0 = v0 + sway_mod.imu_velocity_n(truth.sway, truth.c_n_b, 0.0)
     return Ins(strapdown.init(c0, truth.site, v0), jnp.zeros(n, dtype), jnp.zeros(n, dtype))
 
 
@@ -218,15 +223,16 @@ def run(setup: AlignSetup, key, cfg: RunConfig, cov: Covariance | None = None, *
         carry, _ = jax.lax.scan(filter_step, carry, (b * per_rec + jnp.arange(per_rec), normals, z_noise))
         ins, markov, P, nu, S = carry
         t = (b + 1) * m * c.dt
-        c_true = signals.true_c_n_p(truth.profile, truth.c_n_b, t)
+        c_true = signals.true_c_n_p(truth.profile, truth.c_n_b, t, truth.sway)
         c_est = estimated_c_n_p(ins, c.scale)
         c_p_b = jnp.swapaxes(scheme_mod.turntable_dcm(truth.profile, t), -1, -2)
         est = estimate_si(fcfg, ins, c.scale)
-        tru = _true_state(fcfg, errors, markov, frames.attitude_error(c_true, strapdown.c_n_p(ins.nav)), ins.nav.v_n_mps)
+        v_err = ins.nav.v_n_mps if truth.sway is None else ins.nav.v_n_mps - sway_mod.imu_velocity_n(truth.sway, truth.c_n_b, t)
+        tru = _true_state(fcfg, errors, markov, frames.attitude_error(c_true, strapdown.c_n_p(ins.nav)), v_err)
         P_rec, S_rec = (cov.P[b], cov.S[b]) if nominal else (P, S)
         e = (est - tru) / c.scale
         nees = Consistency(normalized_error(P_rec[0:3, 0:3], e[0:3]), normalized_error(P_rec, e), normalized_error(S_rec, nu))
-        rec = Record(t, frames.attitude_error(c_true, c_est), frames.euler_error(truth.c_n_b, c_est @ c_p_b), est, est - tru, nees)
+        rec = Record(t, frames.attitude_error(c_true, c_est), frames.euler_error(signals.true_c_n_b(truth.c_n_b, t, truth.sway), c_est @ c_p_b), est, est - tru, nees)
         if nominal:  # sigma and health are the shared ones of cov
             return carry, Result(rec, None, None)
         return carry, Result(rec, sigma_si(fcfg, P, c.scale), health(P))

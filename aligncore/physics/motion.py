@@ -16,6 +16,7 @@ import jax.numpy as jnp
 from .. import prng, validate
 from . import frames, sensor_errors, signals, strapdown
 from . import scheme as scheme_mod
+from . import sway as sway_mod
 
 
 class Truth(NamedTuple):
@@ -23,13 +24,16 @@ class Truth(NamedTuple):
 
     Attributes:
         profile: the turntable profile.
-        site: the still base (:class:`aligncore.physics.earth.Site`).
-        c_n_b: body attitude C_n_b (3, 3).
+        site: the base's site (:class:`aligncore.physics.earth.Site`).
+        c_n_b: body attitude C_n_b (3, 3); of a swaying body its mean attitude.
+        sway: the body's sway (:class:`aligncore.physics.sway.Sway`), or None (default): a still
+            body, whose runs are those of a Truth without the field, bit for bit.
     """
 
     profile: scheme_mod.Profile
     site: object
     c_n_b: jnp.ndarray
+    sway: sway_mod.Sway | None = None
 
 
 class FreeRecord(NamedTuple):
@@ -39,7 +43,8 @@ class FreeRecord(NamedTuple):
         t_s: time (R,) of each record, s.
         phi_rad: attitude error (R, 3) (E, N, U), rad.
         euler_err_rad: Euler error (R, 3) (pitch, roll, yaw; estimate minus truth), rad.
-        v_n_mps: velocity (R, 3), ENU, m/s.
+        v_n_mps: velocity (R, 3) of the INS, ENU, m/s (on a swaying body, the truth's is
+            :func:`aligncore.physics.sway.imu_velocity_n`).
     """
 
     t_s: jnp.ndarray
@@ -84,7 +89,7 @@ def sample_step(truth: Truth, model: sensor_errors.SensorModel, cfg, dt, carry, 
     """
     nav, markov = carry
     t = k * dt
-    dth0, dv0 = signals.ideal_increments(truth.profile, truth.site, truth.c_n_b, t, dt)
+    dth0, dv0 = signals.ideal_increments(truth.profile, truth.site, truth.c_n_b, t, dt, truth.sway)
     dth, dv, markov = sensor_errors.corrupt(model, markov, dth0, dv0, dt, normals)
     nav = strapdown.step(cfg, nav, dth, dv, dt, truth.site)
     return nav, markov
@@ -99,7 +104,7 @@ def free_run(truth: Truth, spec, key, phi0_rad, *, n_samples, fs_hz=signals.DEFA
         truth: the run's truth; float64.
         spec: the IMU errors to draw.
         key: the run's PRNG key.
-        phi0_rad: attitude error (3,) of the start, rad.
+        phi0_rad: attitude error (3,) of the start, rad (the start velocity is the truth's).
         n_samples: samples in the run (static).
         fs_hz: sample rate, Hz (static).
         record_hz: record rate, Hz (static).
@@ -114,8 +119,11 @@ def free_run(truth: Truth, spec, key, phi0_rad, *, n_samples, fs_hz=signals.DEFA
     k_const, k_noise = run_keys(key)
     errors = sensor_errors.draw_errors(spec, k_const)
     model = sensor_errors.sensor_model(spec, errors, dt)
-    c0 = frames.apply_attitude_error(signals.true_c_n_p(truth.profile, truth.c_n_b, 0.0), phi0_rad)
-    nav = strapdown.init(c0, truth.site)
+    c0 = frames.apply_attitude_error(signals.true_c_n_p(truth.profile, truth.c_n_b, 0.0, truth.sway), phi0_rad)
+    if truth.sway is None:
+        nav = strapdown.init(c0, truth.site)
+    else:  # a swaying IMU starts with its true velocity about the rotation centre
+        nav = strapdown.init(c0, truth.site, sway_mod.imu_velocity_n(truth.sway, truth.c_n_b, 0.0))
     dtype = nav.v_n_mps.dtype
 
     def block(carry, b):
@@ -129,7 +137,7 @@ def free_run(truth: Truth, spec, key, phi0_rad, *, n_samples, fs_hz=signals.DEFA
         carry, _ = jax.lax.scan(inner, carry, (ks, normals))
         nav = carry[0]
         t = (b + 1) * m * dt
-        c_true = signals.true_c_n_p(truth.profile, truth.c_n_b, t)
+        c_true = signals.true_c_n_p(truth.profile, truth.c_n_b, t, truth.sway)
         c_est = strapdown.c_n_p(nav)
         out = (t, frames.attitude_error(c_true, c_est), frames.euler_error(c_true, c_est), nav.v_n_mps)
         return carry, out
@@ -152,7 +160,7 @@ def truth_samples(truth: Truth, model: sensor_errors.SensorModel, markov, j, nor
     Returns:
         (dtheta (k, 3) rad, dv (k, 3) m/s, the next Markov drift (3,) rad/s).
     """
-    dth0, dv0 = signals.ideal_increments(truth.profile, truth.site, truth.c_n_b, j * dt, dt)
+    dth0, dv0 = signals.ideal_increments(truth.profile, truth.site, truth.c_n_b, j * dt, dt, truth.sway)
 
     def one(mk, ys):
         a, b, z = ys
@@ -169,5 +177,5 @@ def truth_step(truth: Truth, model: sensor_errors.SensorModel, noise: sensor_err
     As :func:`truth_samples`, with ``normals`` the step's (STEP_NOISE_DIM,) normals of the
     per-step mode (:func:`aligncore.physics.sensor_errors.corrupt_step`).
     """
-    dth0, dv0 = signals.ideal_increments(truth.profile, truth.site, truth.c_n_b, j * dt, dt)
+    dth0, dv0 = signals.ideal_increments(truth.profile, truth.site, truth.c_n_b, j * dt, dt, truth.sway)
     return sensor_errors.corrupt_step(model, noise, markov, dth0, dv0, dt, normals)

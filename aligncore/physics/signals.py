@@ -1,11 +1,22 @@
 # ruff: noqa: F722  (jaxtyping shape strings such as "n n" are not Python expressions)
-"""Ideal IMU signals of a turntable-mounted IMU on a static body.
+"""Ideal IMU signals of a turntable-mounted IMU on a static or swaying body.
 
 For a body at rest on the earth with attitude ``C_n_b`` and a turntable profile
 ``C_b_p(t)``, the IMU (p frame) senses::
 
     omega_ip^p(t) = C_p_b(t) C_b_n omega_ie^n + omega_bp^p(t)       (rad/s)
     f^p(t)        = C_p_b(t) C_b_n [0, 0, g]                         (m/s^2)
+
+On a swaying body (``sway``: :mod:`aligncore.physics.sway`, mean attitude ``C_n_b``) with
+``C_n_p(t) = C_n_b(t) C_b_p(t)``, the body rate ``omega_nb^b`` and the IMU's velocity
+``v^n`` and acceleration ``a^n`` about the earth-fixed rotation centre::
+
+    omega_ip^p(t) = C_p_n omega_ie^n + C_p_b omega_nb^b + omega_bp^p            (rad/s)
+    f^p(t)        = C_p_n (a^n + 2 omega_ie^n x v^n + [0, 0, g])                 (m/s^2)
+
+(the strapdown's ``v_dot = C_n_p f^p - 2 omega_ie x v + g^n`` solved for f; the transport
+rate of v, ``|v| / R`` ~ 1e-8 rad/s, and the gravity change over the IMU's excursion are left
+out). The still path (``sway=None``) is the first pair, evaluated as before.
 
 Sample k holds the increments over (t_{k-1}, t_k], ``t_k = k / fs``:
 ``dtheta_k = int omega_ip^p dt`` (rad) and ``dv_k = int f^p dt`` (m/s), both in the
@@ -25,6 +36,7 @@ from jaxtyping import Array, ArrayLike, Float
 from .. import validate
 from . import earth
 from . import scheme as scheme_mod
+from . import sway as sway_mod
 
 _GL_NODES = np.array([-math.sqrt(3.0 / 5.0), 0.0, math.sqrt(3.0 / 5.0)])
 
@@ -66,18 +78,22 @@ def num_samples(total_time_s: float, fs_hz: float) -> int:
 
 
 def ideal_rates(profile: scheme_mod.Profile, site: earth.Site, c_n_b: Float[Array, "3 3"],
-                t: Float[ArrayLike, "*batch"]) -> tuple[Float[Array, "*batch 3"], Float[Array, "*batch 3"]]:
+                t: Float[ArrayLike, "*batch"], sway: sway_mod.Sway | None = None
+                ) -> tuple[Float[Array, "*batch 3"], Float[Array, "*batch 3"]]:
     """What an ideal IMU senses (module docstring).
 
     Args:
         profile: the turntable profile.
-        site: the still base.
-        c_n_b: body attitude (3, 3).
+        site: the base's site.
+        c_n_b: body attitude (3, 3) (the mean attitude of a swaying body).
         t: times (...,), s.
+        sway: the body's sway, or None (default) for a still body.
 
     Returns:
         (omega_ip^p (..., 3) rad/s, f^p (..., 3) m/s^2), IMU frame.
     """
+    if sway is not None:
+        return _swaying_rates(profile, site, c_n_b, t, sway)
     c_b_p = scheme_mod.turntable_dcm(profile, t)
     c_p_n = jnp.swapaxes(c_n_b @ c_b_p, -1, -2)
     w_ie_n = earth.earth_rate_n(site.lat_rad)
@@ -88,16 +104,31 @@ def ideal_rates(profile: scheme_mod.Profile, site: earth.Site, c_n_b: Float[Arra
     return omega, f
 
 
+def _swaying_rates(profile, site, c_n_b, t, sway):
+    """:func:`ideal_rates` of a swaying body (module docstring)."""
+    c_b_p = scheme_mod.turntable_dcm(profile, t)
+    c_n_b_t, w_nb_b, v_n, a_n = sway_mod.motion_n(sway, c_n_b, t)
+    c_p_b = jnp.swapaxes(c_b_p, -1, -2)
+    c_p_n = c_p_b @ jnp.swapaxes(c_n_b_t, -1, -2)
+    w_ie_n = earth.earth_rate_n(site.lat_rad)
+    g = earth.gravity(site.lat_rad, site.height_m)
+    f_n = a_n + 2.0 * jnp.cross(jnp.broadcast_to(w_ie_n, v_n.shape), v_n) + jnp.stack([jnp.zeros_like(g), jnp.zeros_like(g), g])
+    omega = c_p_n @ w_ie_n + jnp.einsum("...ij,...j->...i", c_p_b, w_nb_b) + scheme_mod.turntable_rate_p(profile, t)
+    f = jnp.einsum("...ij,...j->...i", c_p_n, f_n)
+    return omega, f
+
+
 def ideal_increments(profile: scheme_mod.Profile, site: earth.Site, c_n_b: Float[Array, "3 3"], t_end: Float[ArrayLike, "*batch"],
-                     dt: Float[ArrayLike, ""]) -> tuple[Float[Array, "*batch 3"], Float[Array, "*batch 3"]]:
+                     dt: Float[ArrayLike, ""], sway: sway_mod.Sway | None = None) -> tuple[Float[Array, "*batch 3"], Float[Array, "*batch 3"]]:
     """Ideal increments over ``(t_end - dt, t_end]`` by 3-point Gauss-Legendre quadrature.
 
     Args:
         profile: the turntable profile.
-        site: the still base.
-        c_n_b: body attitude (3, 3).
+        site: the base's site.
+        c_n_b: body attitude (3, 3) (the mean attitude of a swaying body).
         t_end: end of each interval (...,), s.
         dt: interval, s.
+        sway: the body's sway, or None (default) for a still body.
 
     Returns:
         (dtheta (..., 3) rad, dv (..., 3) m/s), IMU frame.
@@ -106,7 +137,7 @@ def ideal_increments(profile: scheme_mod.Profile, site: earth.Site, c_n_b: Float
     nodes = jnp.asarray(_GL_NODES, dtype=t_end.dtype)
     w = jnp.asarray(_GL_WEIGHTS, dtype=t_end.dtype)
     t = (t_end - 0.5 * dt)[..., None] + 0.5 * dt * nodes  # (..., 3)
-    omega, f = ideal_rates(profile, site, c_n_b, t)
+    omega, f = ideal_rates(profile, site, c_n_b, t, sway)
     dtheta = 0.5 * dt * jnp.einsum("...q,...qi->...i", w, omega)
     dv = 0.5 * dt * jnp.einsum("...q,...qi->...i", w, f)
     return dtheta, dv
@@ -117,6 +148,19 @@ def sample_times_s(n_samples: int, fs_hz: float, dtype=None) -> Float[Array, " n
     return jnp.arange(1, n_samples + 1, dtype=dtype) / fs_hz
 
 
-def true_c_n_p(profile: scheme_mod.Profile, c_n_b: Float[Array, "3 3"], t: Float[ArrayLike, "*batch"]) -> Float[Array, "*batch 3 3"]:
-    """True IMU attitude ``C_n_p(t) = C_n_b C_b_p(t)`` (..., 3, 3) at times ``t`` (...,) s."""
+def true_c_n_p(profile: scheme_mod.Profile, c_n_b: Float[Array, "3 3"], t: Float[ArrayLike, "*batch"],
+               sway: sway_mod.Sway | None = None) -> Float[Array, "*batch 3 3"]:
+    """True IMU attitude ``C_n_p(t) = C_n_b C_b_p(t)`` (..., 3, 3) at times ``t`` (...,) s.
+
+    With ``sway``, ``C_n_b`` is the mean body attitude and ``C_n_p(t) = C_n_b(t) C_b_p(t)``
+    (:func:`aligncore.physics.sway.body_dcm`).
+    """
+    if sway is not None:
+        return sway_mod.body_dcm(sway, c_n_b, t) @ scheme_mod.turntable_dcm(profile, t)
     return c_n_b @ scheme_mod.turntable_dcm(profile, t)
+
+
+def true_c_n_b(c_n_b: Float[Array, "3 3"], t: Float[ArrayLike, "*batch"], sway: sway_mod.Sway | None = None) -> Float[Array, "*batch 3 3"]:
+    """True body attitude (3, 3) on a still body (``c_n_b`` itself), or C_n_b(t) (..., 3, 3) of a swaying one."""
+    return c_n_b if sway is None else sway_mod.body_dcm(sway, c_n_b, t)
+
