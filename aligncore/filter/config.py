@@ -17,6 +17,7 @@ from .. import validate
 from ..arrays import host_array
 from ..physics import earth, frames, motion, sensor_errors, signals, strapdown
 from ..physics import scheme as scheme_mod
+from ..physics import sway as sway_mod
 
 _AXES = ("x", "y", "z")
 
@@ -102,12 +103,16 @@ class FilterTuning(NamedTuple):
         initial_attitude_sigma_rad: P0 sigma of phi (3,), rad.
         initial_velocity_sigma_mps: P0 sigma of dv (3,), m/s.
         velocity_noise_mps: sigma (3,) of each velocity measurement (one per update), m/s.
+        lever_arm_m: the IMU's position (3,) from the base's rotation centre, body frame, m,
+            that the zero-velocity measurement compensates (:func:`aligncore.filter.ins.lever_arm_velocity`),
+            or None (default): the IMU is taken to be still, the measurement is the INS velocity.
     """
 
     spec: sensor_errors.ImuSpec
     initial_attitude_sigma_rad: jnp.ndarray
     initial_velocity_sigma_mps: jnp.ndarray
     velocity_noise_mps: jnp.ndarray
+    lever_arm_m: jnp.ndarray | None = None
 
 
 PAPER_INITIAL_ATTITUDE_ERROR_DEG = (0.5, 0.5, 1.0)
@@ -123,7 +128,7 @@ MAX_VELOCITY_SIGMA_MPS = 100.0
 
 def make_tuning(spec: sensor_errors.ImuSpec, initial_attitude_sigma_deg=PAPER_INITIAL_ATTITUDE_ERROR_DEG,
                 initial_velocity_sigma_mps=DEFAULT_INITIAL_VELOCITY_SIGMA_MPS,
-                velocity_noise_mps=DEFAULT_VELOCITY_NOISE_MPS) -> FilterTuning:
+                velocity_noise_mps=DEFAULT_VELOCITY_NOISE_MPS, lever_arm_m=None) -> FilterTuning:
     """Validated :class:`FilterTuning`.
 
     Args:
@@ -132,13 +137,17 @@ def make_tuning(spec: sensor_errors.ImuSpec, initial_attitude_sigma_deg=PAPER_IN
             paper's [0.5, 0.5, 1]).
         initial_velocity_sigma_mps: P0 sigma of the velocity, m/s (default 0.1).
         velocity_noise_mps: sigma of each velocity measurement, m/s (> 0; default 1e-4).
+        lever_arm_m: the IMU's position (3,) from the rotation centre of a swaying base, body
+            frame (x right, y forward, z up), m, whose velocity the zero-velocity measurement
+            removes; None (default): no compensation (the filter's arithmetic of before, bit
+            for bit).
 
     Returns:
         The tuning, in the dtype of ``spec``.
 
     Raises:
-        ValueError: a negative sigma, a velocity noise <= 0, or an initial velocity sigma
-            below the velocity noise.
+        ValueError: a negative sigma, a velocity noise <= 0, an initial velocity sigma
+            below the velocity noise, or a non-finite or too long lever arm.
 
     The default velocity noise fits a simulated, perfectly still base; a real base sways
     and vibrates (0.01 m/s at 1 Hz is the common convention; see ``align.align_log_auto``).
@@ -164,7 +173,13 @@ def make_tuning(spec: sensor_errors.ImuSpec, initial_attitude_sigma_deg=PAPER_IN
             raise ValueError(f"filter.initial_velocity_sigma_mps[{i}]: {x0:g} m/s is below the per-update velocity noise "
                              f"{x:g} m/s (the first updates would read the start's velocity as attitude)")
     dt = spec.gyro_bias_radps.dtype
-    return FilterTuning(spec, host_array(np.radians(a), dt), host_array(v, dt), host_array(r, dt))
+    lever = None
+    if lever_arm_m is not None:
+        lev = validate.vector("filter.lever_arm_m", lever_arm_m, 3)
+        if float(np.linalg.norm(lev)) > sway_mod.MAX_LEVER_ARM_M:
+            raise ValueError(f"filter.lever_arm_m: its length must be <= {sway_mod.MAX_LEVER_ARM_M:g} m, got {float(np.linalg.norm(lev)):g} m")
+        lever = host_array(lev, dt)
+    return FilterTuning(spec, host_array(np.radians(a), dt), host_array(v, dt), host_array(r, dt), lever)
 
 
 class _RunFields(NamedTuple):
@@ -316,11 +331,20 @@ def check_start(setup: AlignSetup, cfg: RunConfig) -> AlignSetup:
 
     Raises:
         ValueError: a turntable ramp shorter than the sampling integrates
-            (:func:`aligncore.physics.scheme.check_sampling`), or an open-loop filter with the
-            nominal covariance starts from a larger attitude error than
-            :data:`OPEN_LOOP_NOMINAL_MAX_START_DEG`.
+            (:func:`aligncore.physics.scheme.check_sampling`), a lever-arm compensation with
+            ``specific_force="gravity"``, or an open-loop filter with the nominal covariance
+            starts from a larger attitude error than :data:`OPEN_LOOP_NOMINAL_MAX_START_DEG`.
+
+    The lever-arm compensation needs the measured specific force: its H reads the heading
+    error through the lever-arm velocity, which the INS's own velocity shares only through
+    ``F[dv, phi] = [f^n x]`` with the sway's acceleration in f^n. With the gravity model the
+    filter believes it sees the heading (two-position, 60 s, paper IMU, sway 2/3/1 deg, lever
+    arm [0.3, 0.5, 1] m: heading error -1900" at a filter sigma of 44"; measured: -205" at 255").
     """
     scheme_mod.check_sampling(setup.truth.profile, cfg.fs_hz)
+    if setup.tuning.lever_arm_m is not None and cfg.filter.specific_force != "measured":
+        raise ValueError("filter.specific_force: the lever-arm compensation (filter.lever_arm_m) needs specific_force='measured' "
+                         f"(the sway's acceleration in F[dv, phi]), got {cfg.filter.specific_force!r}")
     if cfg.filter.closed_loop or cfg.filter.covariance != "nominal":
         return setup
     if cfg.random_start:
@@ -335,7 +359,7 @@ def check_start(setup: AlignSetup, cfg: RunConfig) -> AlignSetup:
 
 
 def make_setup(scheme: scheme_mod.Scheme, truth_spec, filter_spec=None, site=None, body_euler_rad=(0.0, 0.0, 0.0),
-               phi0_rad=None, tuning=None, dtype=None) -> AlignSetup:
+               phi0_rad=None, tuning=None, dtype=None, sway=None) -> AlignSetup:
     """:class:`AlignSetup` from library objects.
 
     Args:
@@ -348,12 +372,16 @@ def make_setup(scheme: scheme_mod.Scheme, truth_spec, filter_spec=None, site=Non
         phi0_rad: attitude error (3,) of the INS start, rad (default the paper's [0.5, 0.5, 1] deg).
         tuning: the filter's tuning (default :func:`make_tuning` of the filter spec).
         dtype: float dtype of the arrays (default JAX's, float64 under x64).
+        sway: the base's sway (:func:`aligncore.physics.sway.make_sway`) about the mean body
+            attitude ``body_euler_rad``, or None (default): a still base. The tuning's lever
+            arm (what the filter compensates) is set apart, by :func:`make_tuning`.
 
     Returns:
         The setup.
 
     Raises:
-        ValueError: the site is too close to a pole for gyrocompassing.
+        ValueError: the site is too close to a pole for gyrocompassing, or the sway takes the
+            pitch to +-90 deg.
 
     Example:
         >>> import aligncore
@@ -372,7 +400,13 @@ def make_setup(scheme: scheme_mod.Scheme, truth_spec, filter_spec=None, site=Non
     if tuning is None:
         tuning = make_tuning(truth_spec if filter_spec is None else filter_spec)
     phi0 = _radians(host_array(PAPER_INITIAL_ATTITUDE_ERROR_DEG, dt)) if phi0_rad is None else host_array(phi0_rad, dt)
-    return AlignSetup(motion.Truth(prof, site, c_n_b), truth_spec, tuning, phi0)
+    if sway is None:
+        return AlignSetup(motion.Truth(prof, site, c_n_b), truth_spec, tuning, phi0)
+    if not isinstance(sway, sway_mod.Sway):
+        raise ValueError(f"sway: expected a Sway (aligncore.physics.sway.make_sway), got {sway!r}")
+    sway_mod.check_attitude(sway, body_euler_rad)
+    sway = sway_mod.Sway(*(host_array(x, dt) for x in sway))
+    return AlignSetup(motion.Truth(prof, site, c_n_b, sway), truth_spec, tuning, phi0)
 
 
 # One program (not one per operation) when a setup is made outside jit.

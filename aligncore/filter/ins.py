@@ -6,6 +6,25 @@ estimates, runs the strapdown over them (computed mode: accumulating Phi and Q f
 INS's own attitude), predicts, updates with the INS velocity against a still base, and
 (closed loop) feeds the attitude, velocity and sensor estimates back, resetting those
 states. The filter state is scaled (``x = S x_s``, :func:`aligncore.filter.state_scale`).
+
+Lever arm (``tuning.lever_arm_m``, r^b): on a base that sways about an earth-fixed centre,
+the IMU at r^b from the centre is not still. With ``d/dt C_n_b = C_n_b [omega_nb^b x]`` its
+position ``C_n_b r^b`` moves with ``v_lever = C_n_b (omega_nb^b x r^b)``, and the INS velocity
+is ``v_ins = v_lever + dv``. The measurement is therefore ``z = v_ins - v_lever`` (to first order
+``dv``), with v_lever from the INS's own quantities (:func:`lever_arm_velocity`)::
+
+    omega_nb^p = omega_ip^p - omega_bp^p - C_p_n omega_ie^n     (gyros minus turntable and earth rate)
+    omega_nb^b = C_b_p omega_nb^p,   C_n_b = C_n_p C_p_b
+
+omega_ip^p is the compensated rate of the step's last sample, extrapolated to the step's end
+(``1.5 w_k - 0.5 w_{k-1}``, second order; one sample per step: ``w_k``, first order), C_b_p and
+omega_bp^p the turntable's at the step's end. The INS's attitude error enters v_lever:
+with ``C_est = exp(-[phi x]) C_true``, ``v_lever_est = v_lever - phi x v_lever``, so
+``z = dv + phi x v_lever = [-[v_lever x], I, 0] x`` and H gets the attitude columns
+``-[v_lever x]`` (:func:`lever_arm_matrix`). They matter: a heading error of 1 deg on
+0.06 m/s of sway velocity reads as 1e-3 m/s, far above the gyrocompass's own signal, and
+without them the filter diverged from a zero start (lever arm [1, 1, 1] m). The gyro errors
+in omega (a 0.01 deg/h bias: 5e-8 m/s per m) and the transport rate (1e-8 rad/s) are left out.
 """
 
 from typing import NamedTuple
@@ -16,6 +35,7 @@ import numpy as np
 from jaxtyping import Array, Float
 
 from ..physics import earth, frames, strapdown
+from ..physics import sway as sway_mod
 from .config import FilterConfig, FilterTuning, RunConfig
 from .kalman import (
     accumulate,
@@ -58,9 +78,42 @@ def fed_back_mask(fcfg: FilterConfig) -> np.ndarray:
     return mask
 
 
-def _update_and_feedback(fcfg, ins: Ins, K, H, scale, z_noise):
+def lever_arm_velocity(r_b: Float[Array, " 3"], c_n_p: Float[Array, "3 3"], omega_ip_p: Float[Array, " 3"],
+                       site: earth.Site, table: tuple[Float[Array, "3 3"], Float[Array, " 3"]] | None = None) -> Float[Array, " 3"]:
+    """The velocity v_lever (3,) m/s, n frame, of an IMU at ``r_b`` from a swaying base's rotation centre (module docstring).
+
+    Args:
+        r_b: the lever arm (3,), body frame, m.
+        c_n_p: the IMU attitude C_n_p (3, 3).
+        omega_ip_p: the IMU's angular rate (3,), rad/s, IMU frame.
+        site: the base's site (its earth rate).
+        table: (C_b_p (3, 3), omega_bp^p (3,) rad/s) of the turntable, or None: p = b (no turntable).
+
+    Returns:
+        ``C_n_b (omega_nb^b x r^b)`` by :func:`aligncore.physics.sway.lever_arm_velocity_n`.
+    """
+    w_ie_p = c_n_p.T @ earth.earth_rate_n(site.lat_rad).astype(c_n_p.dtype)
+    if table is None:
+        return sway_mod.lever_arm_velocity_n(c_n_p, omega_ip_p - w_ie_p, r_b)
+    c_b_p, w_bp_p = table
+    return sway_mod.lever_arm_velocity_n(c_n_p @ c_b_p.T, c_b_p @ (omega_ip_p - w_bp_p - w_ie_p), r_b)
+
+
+def lever_arm_matrix(H: Float[Array, "3 n"], v_lever_n: Float[Array, " 3"], scale: Float[Array, " n"]) -> Float[Array, "3 n"]:
+    """H (3, n), scaled units, of the lever-arm-compensated measurement: attitude columns ``-[v_lever x]`` (module docstring).
+
+    Args:
+        H: the still base's H (3, n), scaled units.
+        v_lever_n: the lever-arm velocity (3,), m/s, n frame.
+        scale: the state scale S (n,), SI per scaled unit.
+    """
+    return H.at[:, 0:3].add(-frames.skew(v_lever_n) * scale[0:3][None, :] / STATE_UNITS["dv"])
+
+
+def _update_and_feedback(fcfg, ins: Ins, K, H, scale, z_noise, v_lever=None):
     """(ins after the update and feedback, innovation (3,) scaled units)."""
-    z = ins.nav.v_n_mps / STATE_UNITS["dv"] + z_noise
+    v = ins.nav.v_n_mps if v_lever is None else ins.nav.v_n_mps - v_lever
+    z = v / STATE_UNITS["dv"] + z_noise
     nu = z - H @ ins.x
     x = ins.x + K @ nu
     return (_feedback(fcfg, ins._replace(x=x), scale) if fcfg.closed_loop else ins._replace(x=x)), nu
@@ -113,7 +166,8 @@ def _consts(fcfg, tuning, fs_hz, dtype):
 def ins_filter_step(cfg: RunConfig, tuning: FilterTuning, site: earth.Site, c: _Const, ins: Ins,
                     P: Float[Array, "n n"] | Float[Array, ""], dtheta: Float[Array, "k 3"], dv: Float[Array, "k 3"],
                     cov_step: tuple[Float[Array, "n n"], Float[Array, "n 3"]] | None = None,
-                    z_noise: Float[Array, " 3"] | None = None
+                    z_noise: Float[Array, " 3"] | None = None,
+                    table: tuple[Float[Array, "3 3"], Float[Array, " 3"]] | None = None
                     ) -> tuple[Ins, Float[Array, "n n"] | Float[Array, ""], Float[Array, " 3"], Float[Array, "3 3"] | None]:
     """One filter step over k raw samples.
 
@@ -131,6 +185,9 @@ def ins_filter_step(cfg: RunConfig, tuning: FilterTuning, site: earth.Site, c: _
         dv: raw velocity increments (k, 3), m/s, IMU frame.
         cov_step: (Phi (n, n), K (n, 3)) of this step in nominal mode, else None.
         z_noise: noise (3,) added to the velocity measurement, scaled units (default none).
+        table: (C_b_p (3, 3), omega_bp^p (3,) rad/s) of the turntable at the step's end, for
+            the lever-arm compensation (``tuning.lever_arm_m``); None: p = b (a log without
+            table angles). Unused without a lever arm.
 
     Returns:
         (ins, P, innovation (3,), S (3, 3)) in scaled units; S (computed mode) is the
@@ -160,15 +217,21 @@ def ins_filter_step(cfg: RunConfig, tuning: FilterTuning, site: earth.Site, c: _
 
     model0 = empty_step(n, ins.x.dtype) if computed else None
     (ins, model), _ = jax.lax.scan(sample, (ins, model0), (dtheta, dv))
+    v_lever, H = None, c.H
+    if tuning.lever_arm_m is not None:
+        w_k = compensate(comp, dtheta[-1], dv[-1], c.dt)[0] / c.dt
+        w = w_k if dtheta.shape[0] < 2 else 1.5 * w_k - 0.5 * compensate(comp, dtheta[-2], dv[-2], c.dt)[0] / c.dt
+        v_lever = lever_arm_velocity(tuning.lever_arm_m, strapdown.c_n_p(ins.nav), w, site, table)
+        H = lever_arm_matrix(c.H, v_lever, c.scale)
     S = None
     if computed:
         x, P = predict(ins.x, P, model)
         x = ins.x if open_loop else x
-        S = innovation_covariance(P, c.H, c.R)
-        K = gain(P, c.H, c.R)
-        P = update_covariance(P, K, c.H, c.R)
+        S = innovation_covariance(P, H, c.R)
+        K = gain(P, H, c.R)
+        P = update_covariance(P, K, H, c.R)
     else:
         x, K = cov_step[0] @ ins.x, cov_step[1]
     z_noise = jnp.zeros(3, x.dtype) if z_noise is None else z_noise
-    ins, nu = _update_and_feedback(fcfg, ins._replace(x=x), K, c.H, c.scale, z_noise)
+    ins, nu = _update_and_feedback(fcfg, ins._replace(x=x), K, H, c.scale, z_noise, v_lever)
     return ins, P, nu, S

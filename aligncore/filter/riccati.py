@@ -23,8 +23,9 @@ from jaxtyping import Array, Float
 
 from .. import validate
 from ..physics import motion, signals
+from ..physics import sway as sway_mod
 from .config import AlignSetup, RunConfig, steps
-from .ins import sigma_si
+from .ins import lever_arm_matrix, sigma_si
 from .kalman import (
     Health,
     accumulate,
@@ -137,6 +138,32 @@ def step_intervals(truth: motion.Truth, cfg: RunConfig, substeps: int | None = N
     return StepIntervals(lambda s: (s * k + (jnp.arange(substeps) + 0.5) * k / substeps) * dt, midpoint, 4)
 
 
+def step_measurement_matrix(setup: AlignSetup, cfg: RunConfig):
+    """``H(s)`` (3, n), scaled units, of filter step s on the nominal motion.
+
+    The still base's H, or with a lever arm in the tuning and a swaying truth, H with the
+    attitude columns of the nominal lever-arm velocity at the step's end
+    (:func:`aligncore.filter.ins.lever_arm_matrix`): the filter's lever arm on the truth's
+    nominal C_n_b(t) and omega_nb^b(t).
+    """
+    truth, tuning = setup.truth, setup.tuning
+    dtype = truth.c_n_b.dtype
+    H = measurement_matrix(cfg.filter, dtype)
+    if tuning.lever_arm_m is None or truth.sway is None:
+        return lambda s: H
+    k, _, _ = steps(cfg)
+    dt = 1.0 / cfg.fs_hz
+    scale = jnp.asarray(state_scale(cfg.filter), dtype)
+
+    def h(s):
+        t = (s + 1) * k * dt
+        v = sway_mod.lever_arm_velocity_n(sway_mod.body_dcm(truth.sway, truth.c_n_b, t),
+                                          sway_mod.body_rate(truth.sway, truth.c_n_b, t), tuning.lever_arm_m)
+        return lever_arm_matrix(H, v, scale)
+
+    return h
+
+
 def riccati_step(setup: AlignSetup, cfg: RunConfig, substeps: int | None = None):
     """The nominal Riccati recursion's step ``(P, s) -> (P+, NominalStep(Phi, K, P-))``.
 
@@ -157,7 +184,7 @@ def riccati_step(setup: AlignSetup, cfg: RunConfig, substeps: int | None = None)
     truth, tuning = setup.truth, setup.tuning
     dtype = truth.c_n_b.dtype
     n = n_states(fcfg)
-    H = measurement_matrix(fcfg, dtype)
+    H = step_measurement_matrix(setup, cfg)
     R = measurement_noise(tuning, fcfg)
     iv = step_intervals(truth, cfg, substeps)
 
@@ -168,7 +195,7 @@ def riccati_step(setup: AlignSetup, cfg: RunConfig, substeps: int | None = None)
 
     def filter_step(P, s):
         model, _ = jax.lax.scan(one, empty_step(n, dtype), iv.points(s))
-        P, K, Pp = riccati_update(P, model, H, R)
+        P, K, Pp = riccati_update(P, model, H(s), R)
         return P, NominalStep(model.phi, K, Pp)
 
     return filter_step
@@ -203,12 +230,12 @@ def nominal_covariance(setup: AlignSetup, cfg: RunConfig, substeps: int | None =
     k, m, n_rec = steps(cfg)
     dtype = setup.truth.c_n_b.dtype
     scale = jnp.asarray(state_scale(fcfg), dtype)
-    H, R = measurement_matrix(fcfg, dtype), measurement_noise(setup.tuning, fcfg)
+    H, R = step_measurement_matrix(setup, cfg), measurement_noise(setup.tuning, fcfg)
     step = riccati_step(setup, cfg, substeps)
 
     def filter_step(P, s):  # per step: Phi, K and S (the per-record fields are None)
         P, st = step(P, s)
-        return P, Covariance(st.phi, st.gain, None, None, None, innovation_covariance(st.P_prior, H, R))
+        return P, Covariance(st.phi, st.gain, None, None, None, innovation_covariance(st.P_prior, H(s), R))
 
     fs = jax.checkpoint(filter_step) if checkpoint else filter_step
 

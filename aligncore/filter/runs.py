@@ -213,8 +213,12 @@ def run(setup: AlignSetup, key, cfg: RunConfig, cov: Covariance | None = None, *
     def filter_step(carry: RunCarry, xs):
         s, normals, z_noise = xs
         dth, dv, markov = truth_step(carry.markov, s * k + 1 + jnp.arange(k), normals)
+        table = None
+        if tuning.lever_arm_m is not None:  # the nominal turntable at the step's end, for the lever-arm velocity
+            t_end = (s + 1) * k * c.dt
+            table = (scheme_mod.turntable_dcm(truth.profile, t_end), scheme_mod.turntable_rate_p(truth.profile, t_end))
         ins, P, nu, S = ins_filter_step(cfg, tuning, truth.site, c, carry.ins, carry.P, dth, dv,
-                                        (cov.phi[s], cov.gain[s]) if nominal else None, z_noise)
+                                        (cov.phi[s], cov.gain[s]) if nominal else None, z_noise, table)
         return RunCarry(ins, markov, P, nu, S if S is not None else carry.S), None
 
     def record(carry: RunCarry, b):
