@@ -35,7 +35,7 @@ def cmd_compare(args):
             names, imu=args.imu, runs=runs, time_s=args.time, seed=args.seed, fs_hz=args.rate, site=site(args),
             filter=filter_config(args, args.covariance), rate_limit_dps=args.rate_limit, noise=args.noise, run_range=run_range(args.run_range),
             execution=mc.Execution(args.chunk, n_devices(args.devices)), out=out, resume=args.resume, figures=not args.no_figures,
-            progress=LiveLine() if is_writer() else None, **tuning_options(args))
+            progress=LiveLine() if is_writer() else None, base=args.base, **tuning_options(args))
     except KeyboardInterrupt:
         print(f"\naligncore compare: interrupted; finished blocks are kept in {compare_mod.checkpoint_folder(out)}; "
               "run again with --resume", file=sys.stderr)

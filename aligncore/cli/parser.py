@@ -55,6 +55,9 @@ def build_parser(extra_commands=None):
     c.add_argument("--no-figures", action="store_true")
     c.add_argument("--resume", action="store_true", help="continue an interrupted study from its finished blocks in OUT/.partial")
     c.add_argument("--out", default="out/compare", help="output directory")
+    c.add_argument("--base", default=None,
+                   help="base TOML file of a swaying base ([sway]: amplitude_deg, period_s, phase_deg, lever_arm_m); "
+                        "a lever arm needs --specific-force measured (default: a still base)")
     add_rate_limit(c)
     add_site(c)
     add_filter(c)

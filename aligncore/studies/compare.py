@@ -11,9 +11,10 @@ from typing import Callable, NamedTuple
 
 from .. import filter as kf
 from .. import validate
-from ..io import checkpoints, imu_files, output_sets, scheme_files
+from ..io import base_files, checkpoints, imu_files, output_sets, scheme_files
 from ..physics import earth, sensor_errors, signals
 from ..physics import scheme as scheme_mod
+from ..physics import sway as sway_mod
 from . import distributed, outputs, plots
 from . import montecarlo as mc
 from .comparison import StudyResult, format_table, run_scheme
@@ -125,7 +126,7 @@ def compare(schemes=DEFAULT_SCHEMES, *, imu="paper", runs: int = 500, time_s: fl
             initial_velocity_sigma_mps: float = kf.DEFAULT_INITIAL_VELOCITY_SIGMA_MPS,
             rate_limit_dps: float = scheme_mod.DEFAULT_RATE_LIMIT_DPS, noise: str = kf.RunConfig().noise,
             run_range: tuple | None = None, execution: mc.Execution = mc.Execution(), out=None, resume: bool = False, figures: bool = True,
-            progress: Callable[[StudyProgress], None] | None = None) -> Study:
+            progress: Callable[[StudyProgress], None] | None = None, base=None) -> Study:
     """Monte Carlo comparison of alignment schemes with one IMU, site and filter.
 
     Args:
@@ -154,6 +155,11 @@ def compare(schemes=DEFAULT_SCHEMES, *, imu="paper", runs: int = 500, time_s: fl
         resume: continue an interrupted study from the checkpoints in ``out/.partial``.
         figures: with ``out``, also write the figures.
         progress: called with a :class:`StudyProgress` as each scheme starts and after each chunk.
+        base: the base: None (default) a still one, or one that sways: a base TOML path
+            (:mod:`aligncore.io.base_files`) or a :class:`~aligncore.physics.sway.Sway`. Its lever
+            arm is also the filter's (the zero-velocity measurement refers to the rotation
+            centre), which needs ``filter.specific_force="measured"``; the shared nominal
+            covariance follows the nominal swaying attitude.
 
     Returns:
         The :class:`Study`. Everything is validated before the first run and before ``out`` is
@@ -180,18 +186,23 @@ def compare(schemes=DEFAULT_SCHEMES, *, imu="paper", runs: int = 500, time_s: fl
     if not isinstance(spec, sensor_errors.ImuSpec):
         raise ValueError(f"imu: expected a preset name, a TOML path or an ImuSpec, got {imu!r}")
     site = earth.check_alignment_latitude(earth.site() if site is None else site)
-    tuning = kf.make_tuning(spec, velocity_noise_mps=velocity_noise_mps, initial_velocity_sigma_mps=initial_velocity_sigma_mps)
+    sway = base_files.resolve(base)
+    lever = None if sway is None or not any(float(x) for x in sway.lever_arm_m) else sway.lever_arm_m.tolist()
+    tuning = kf.make_tuning(spec, velocity_noise_mps=velocity_noise_mps, initial_velocity_sigma_mps=initial_velocity_sigma_mps,
+                            lever_arm_m=lever)
     cfg = kf.RunConfig(filter=filter, time_s=total_s, fs_hz=fs_hz, noise=noise)
     kf.steps(cfg)
     for s in sch:
         scheme_mod.check_sampling(s, cfg.fs_hz)
-    kf.check_start(kf.make_setup(sch[0], spec, site=site, tuning=tuning), cfg)
+    kf.check_start(kf.make_setup(sch[0], spec, site=site, tuning=tuning, sway=sway), cfg)
     # devices: of the whole study, so that processes x devices each give the summary of one process with them all
     settings = outputs.settings_dict(spec, site, tuning, cfg, runs, seed, execution.chunk_size,
                                      execution.n_devices * distributed.process_count(), imu_name)
+    if sway is not None:  # a still base's settings keep their keys
+        settings["base"] = {"sway": sway_mod.to_dict(sway)}
 
     def run(root=None):
-        return _run(sch, spec, site, tuning, cfg, runs, seed, run_range, start, stop, execution, progress, settings, filter, root)
+        return _run(sch, spec, site, tuning, cfg, runs, seed, run_range, start, stop, execution, progress, settings, filter, root, sway)
 
     plan = {k: v for k, v in settings.items() if k not in ("chunk_size", "devices")}
     plan.update(schemes=[scheme_files.to_dict(s) for s in sch], run_range=[run_range and start, run_range and stop])
@@ -207,7 +218,7 @@ def compare(schemes=DEFAULT_SCHEMES, *, imu="paper", runs: int = 500, time_s: fl
     return study
 
 
-def _run(sch, spec, site, tuning, cfg, runs, seed, run_range, start, stop, execution, progress, settings, fcfg, root=None):
+def _run(sch, spec, site, tuning, cfg, runs, seed, run_range, start, stop, execution, progress, settings, fcfg, root=None, sway=None):
     """Every scheme's Monte Carlo (resuming and checkpointing its blocks in ``root``), as a Study."""
     results = []
     for i, s in enumerate(sch):
@@ -223,7 +234,7 @@ def _run(sch, spec, site, tuning, cfg, runs, seed, run_range, start, stop, execu
             report(mc.Progress(0, todo, 0.0))
         results.append(run_scheme(s, spec, site, tuning, cfg, runs, seed=seed, run_range=run_range, execution=execution,
                                   progress=report, on_block=None if root is None else _saver(root, i),
-                                  done_blocks=done))
+                                  done_blocks=done, sway=sway))
     return Study(tuple(results), settings, fcfg)
 
 

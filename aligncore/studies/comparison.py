@@ -46,9 +46,12 @@ def final_figures(stats: statistics.Stats) -> dict:
     return {a: {k: (float(v) if not isinstance(v, list) else [float(x) for x in v]) for k, v in d.items()} for a, d in out.items()}
 
 
-def run_scheme(sch: scheme_mod.Scheme, spec, site, tuning, cfg: kf.RunConfig, runs: int, **simulate_options) -> StudyResult:
-    """The Monte Carlo of one scheme (options: those of :func:`aligncore.studies.montecarlo.simulate`)."""
-    setup = kf.make_setup(sch, spec, site=site, tuning=tuning)
+def run_scheme(sch: scheme_mod.Scheme, spec, site, tuning, cfg: kf.RunConfig, runs: int, sway=None, **simulate_options) -> StudyResult:
+    """The Monte Carlo of one scheme on a still base or one that sways (``sway``).
+
+    The other options are those of :func:`aligncore.studies.montecarlo.simulate`.
+    """
+    setup = kf.make_setup(sch, spec, site=site, tuning=tuning, sway=sway)
     stats = mc.simulate(setup, cfg, runs, **simulate_options)
     return check_finite(StudyResult(sch, stats, statistics.summarize(stats), final_figures(stats)))
 
