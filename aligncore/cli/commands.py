@@ -63,6 +63,8 @@ def cmd_align(args):
         if args.coarse:
             raise CliError("initial-attitude-sigma: a coarse start brings its own covariance; give it with --initial-attitude")
         extra["initial_attitude_sigma_deg"] = floats("initial-attitude-sigma", args.initial_attitude_sigma, 3)
+    if args.lever_arm is not None:
+        extra["lever_arm_m"] = floats("lever-arm", args.lever_arm, 3)
     res = log_alignment.align_log(args.log, initial_attitude_deg=init, coarse_window_s=args.coarse_window if args.coarse else None,
                                   coarse_method=args.coarse_method, imu=args.imu, site=site(args),
                                   filter=filter_config(args, "computed"), tuning=args.tuning, gaps=args.gaps,

@@ -77,6 +77,10 @@ def build_parser(extra_commands=None):
     a.add_argument("--coarse-method", default=api_default(log_alignment.align_log, "coarse_method"), choices=kf.COARSE_METHODS,
                    help="inertial (default: the IMU may turn or sway in the window) or triad (a still IMU only: about "
                         "three times less heading noise there)")
+    a.add_argument("--lever-arm", default=None,
+                   help="x,y,z, m: the IMU's position in the body (= IMU) frame from the centre a swaying base turns "
+                        "about; its velocity is taken out of the coarse fit and the zero-velocity measurement "
+                        "(needs --specific-force measured)")
     a.add_argument("--accept-inconsistent", action="store_true",
                    help=f"exit 0 even when the filter cannot stand behind the result (summary.json's consistent: false; "
                         f"else exit {EXIT_INCONSISTENT})")

@@ -340,7 +340,8 @@ def coarse_align(dtheta, dv, dt_s: float, site: earth.Site, spec: sensor_errors.
     if lever_arm_m is not None:
         if method == "triad":
             raise ValueError("lever_arm_m: TRIAD takes the IMU as still; a lever arm needs the inertial method")
-        lever_arm_m = jnp.asarray(validate.vector("lever_arm_m", lever_arm_m, 3), dtheta.dtype)
+        lever_arm_m = jnp.asarray(lever_arm_m if isinstance(lever_arm_m, jax.Array) else validate.vector("lever_arm_m", lever_arm_m, 3),
+                                  dtheta.dtype)
     return _coarse_align(method, float(dt_s), dtheta, dv, site, spec, lever_arm_m)
 
 

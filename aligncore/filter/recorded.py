@@ -269,6 +269,13 @@ def align_log(log, site, tuning: FilterTuning, cfg: RunConfig, initial_euler_rad
     dv = jnp.asarray(log.dv_mps)
     table = None if log.table_rad is None else jnp.asarray(log.table_rad)
     coarse, P0 = None, None
+    if tuning.lever_arm_m is not None:
+        if table is not None:
+            raise ValueError("filter.lever_arm_m: a log with table angles and a lever arm is not supported (the IMU frame "
+                             "turns against the body; give the lever arm of a log without table columns)")
+        if cfg.filter.specific_force != "measured":
+            raise ValueError("filter.specific_force: the lever-arm compensation needs specific_force='measured' "
+                             f"(the sway's acceleration in F[dv, phi]; --specific-force measured), got {cfg.filter.specific_force!r}")
     if initial_euler_rad is not None:
         start = 0
         c0 = frames.euler_to_dcm(jnp.asarray(initial_euler_rad, dtype=dtheta.dtype))
@@ -278,7 +285,8 @@ def align_log(log, site, tuning: FilterTuning, cfg: RunConfig, initial_euler_rad
         if (n_rows - start) // k < 1:
             raise ValueError(f"coarse_window_s: the log has {n_rows - start} rows after the coarse window of "
                              f"{start * dt:g} s, fewer than one filter step of {k} samples")
-        coarse = coarse_mod.coarse_align(dtheta[:start], dv[:start], dt, site, tuning.spec, coarse_method)
+        coarse = coarse_mod.coarse_align(dtheta[:start], dv[:start], dt, site, tuning.spec, coarse_method,
+                                         lever_arm_m=tuning.lever_arm_m)
         c_n_p0 = coarse.c_n_p
         P0 = coarse_mod.initial_covariance(cfg.filter, tuning, coarse)
     n_steps = (n_rows - start) // k

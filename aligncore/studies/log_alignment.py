@@ -69,7 +69,7 @@ def align_log(log, *, initial_attitude_deg=None, coarse_window_s: float | None =
               imu="paper", site: earth.Site | None = None, filter: kf.FilterConfig = kf.THIRTEEN_STATE, tuning: str = "given",
               velocity_noise_mps: float = kf.DEFAULT_VELOCITY_NOISE_MPS,
               initial_velocity_sigma_mps: float = kf.DEFAULT_INITIAL_VELOCITY_SIGMA_MPS,
-              initial_attitude_sigma_deg=kf.PAPER_INITIAL_ATTITUDE_ERROR_DEG,
+              initial_attitude_sigma_deg=kf.PAPER_INITIAL_ATTITUDE_ERROR_DEG, lever_arm_m=None,
               gaps: str = "refuse", record_hz: float = 1.0) -> AlignedLog:
     """Align a recorded log with the computed-covariance filter.
 
@@ -91,6 +91,10 @@ def align_log(log, *, initial_attitude_deg=None, coarse_window_s: float | None =
         initial_velocity_sigma_mps: P0 of the velocity error, m/s.
         initial_attitude_sigma_deg: P0 sigma (3,) deg of the attitude error (E, N, U) of a given
             start (a coarse start brings its own).
+        lever_arm_m: the IMU's position (3,) m (body = IMU frame: a log without table angles)
+            from the earth-fixed centre a swaying base turns about; the coarse stage and the
+            zero-velocity measurement take its velocity out (needs ``filter.specific_force =
+            "measured"``). None (default): the IMU sits at the centre.
         gaps: a timing fault in the stamps: "refuse" it or align only the "first-segment".
         record_hz: rows of attitude.csv per second (a whole fraction of the update rate).
 
@@ -140,7 +144,7 @@ def align_log(log, *, initial_attitude_deg=None, coarse_window_s: float | None =
     if not isinstance(log, logs.ImuLog):
         log = logs.read_imu_csv(log, gaps=gaps)
     tun = kf.make_tuning(spec, initial_attitude_sigma_deg=initial_attitude_sigma_deg, velocity_noise_mps=velocity_noise_mps,
-                         initial_velocity_sigma_mps=initial_velocity_sigma_mps)
+                         initial_velocity_sigma_mps=initial_velocity_sigma_mps, lever_arm_m=lever_arm_m)
     validate.one_of("coarse_method", coarse_method, kf.COARSE_METHODS)
     cfg = kf.RunConfig(filter=fcfg)
     init = None if initial_attitude_deg is None else np.radians(validate.attitude_deg("initial_attitude_deg", initial_attitude_deg))
@@ -183,6 +187,7 @@ def align_log(log, *, initial_attitude_deg=None, coarse_window_s: float | None =
         "still_base": still.summary,
         "filter": {"states": kf.state_names(fcfg), "update_hz": fcfg.update_hz, "closed_loop": fcfg.closed_loop,
                    "specific_force": fcfg.specific_force,
+                "lever_arm_m": None if tun.lever_arm_m is None else np.asarray(tun.lever_arm_m).tolist(),
                    "velocity_noise_mps": np.asarray(tun.velocity_noise_mps).tolist(),
                    "initial_velocity_sigma_mps": np.asarray(tun.initial_velocity_sigma_mps).tolist()},
         "covariance_health": consistency.health_report(res.health),

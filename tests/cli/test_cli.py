@@ -1,6 +1,7 @@
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import jax
 import numpy as np
@@ -223,3 +224,30 @@ def test_devices_auto_is_every_local_device_and_changes_no_result(tmp_path):
     auto, one = (json.loads((tmp_path / d / "summary.json").read_text()) for d in ("auto", "one"))
     assert auto["settings"]["devices"] == len(jax.local_devices()) and one["settings"]["devices"] == 1
     assert auto["schemes"] == one["schemes"]
+
+
+def test_align_cli_on_pyins_swaying_log_with_and_without_its_lever_arm(tmp_path, monkeypatch, capsys):
+    """pyins's sway log (IMU 1.1 m from the centre): with --lever-arm the coarse start and the fine filter end
+    within 3 sigma and consistent (exit 0); without it the result is refused as not consistent (exit 3), a
+    periodic base motion named as the likely cause."""
+    d = np.load(Path(__file__).resolve().parents[1] / "data" / "crosscheck_logs_moving.npz")
+    n = d["sway_dtheta_rad"].shape[0]
+    log_writers.write_imu_csv(tmp_path / "sway.csv", np.arange(1, n + 1) / 100.0, d["sway_dtheta_rad"], d["sway_dv_mps"])
+    (tmp_path / "imu.toml").write_text("gyro_bias_dph = 0.002\ngyro_arw_dpsh = 0.0003\naccel_bias_ug = 20.0\naccel_vrw_ug_rthz = 5.0\n"
+                                       "gyro_sf_ppm = 0.0\ngyro_misalignment_arcsec = 0.0\ngyro_markov_dph = 0.0\naccel_sf_ppm = 0.0\n"
+                                       "accel_misalignment_arcsec = 0.0\n")
+    monkeypatch.chdir(tmp_path)
+    site = ["--lat", repr(float(d["sway_lat_deg"])), "--lon", repr(float(d["sway_lon_deg"])), "--height", repr(float(d["sway_height_m"]))]
+    base = ["align", "sway.csv", "--coarse", "--imu", "imu.toml", "--filter", "12", "--velocity-noise", "0.0316", *site]
+    code, out, err = _main([*base, "--lever-arm", "0,0.5,1", "--specific-force", "measured", "--out", "lever"], capsys)
+    assert code == 0, err
+    summ = json.loads((tmp_path / "lever" / "summary.json").read_text())
+    assert summ["consistent"] and summ["filter"]["lever_arm_m"] == [0.0, 0.5, 1.0] and "coarse (inertial, 60 s)" in out
+    est = np.radians([summ["final"]["pitch_deg"], summ["final"]["roll_deg"], summ["final"]["yaw_deg"]])
+    err_arcsec = units.rad_to_arcsec(np.asarray(frames.euler_error(d["sway_c_n_p_truth"][-1], frames.euler_to_dcm(est))))
+    sig = summ["final_sigma_arcsec"]
+    assert all(abs(e) < 3 * sig[k] for e, k in zip(err_arcsec, ("pitch", "roll", "yaw"))), (err_arcsec, sig)
+    code, _, err = _main([*base, "--out", "nolever"], capsys)
+    assert code == 3, err
+    assert "not consistent" in err and "periodic base motion" in err
+    assert not json.loads((tmp_path / "nolever" / "summary.json").read_text())["consistent"]
