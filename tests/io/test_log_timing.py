@@ -61,9 +61,8 @@ def _log_arrays(fs, jitter_s=JITTER_S, seed=0):
     return stamps, dth, dv, table
 
 
-def _align(path, out, *extra):
-    rc = cli.main(["align", str(path), f"--initial-attitude={_start_deg()}", "--out", str(out), *extra])
-    assert rc == 0
+def _align(path, out, *extra, rc=0):
+    assert cli.main(["align", str(path), f"--initial-attitude={_start_deg()}", "--out", str(out), *extra]) == rc
     return json.loads((out / "summary.json").read_text())
 
 
@@ -270,8 +269,9 @@ def _spinning_log(path, spin_dps, f_scale=1.0, n=1000):
 
 def test_align_warns_of_a_turn_faster_than_a_turntable(tmp_path, capsys):
     p = _spinning_log(tmp_path / "spin.csv", 1000.0)
-    s = _align(p, tmp_path / "out")
+    s = _align(p, tmp_path / "out", rc=3)  # its constant increments are no real turn: the filter cannot stand behind it
     err = capsys.readouterr().err
+    assert not s["consistent"] and "not consistent" in err
     assert "aligncore align: warning: " in err and "angular rate averages 1000 deg/s over 1 s" in err, err
     assert "faster than a turntable turns (100 deg/s)" in err and "lines 3-102" in err, err
     assert len(s["still_base"]["warnings"]) == 1 and s["still_base"]["warnings"][0] in err
