@@ -64,7 +64,7 @@ import scipy
 from pyins import inertial_sensor, sim, transform
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from make_logs import DEG, ERRORS_EDGE, ERRORS_SI, G0, M, euler_aligncore, ned_to_enu_dcm, write_csv  # noqa: E402
+from make_logs import DEG, ERRORS_EDGE, ERRORS_SI, G0, M, euler_aligncore, ned_to_enu_dcm, to_aligncore, write_csv  # noqa: E402
 from make_logs import check_frames as check_frames_static  # noqa: E402
 
 FS_HZ = 100.0
@@ -263,15 +263,6 @@ def make_case(case):
     else:
         desc += "; error-free"
     return traj, imu, v, site, desc, extra, bias
-
-
-def to_aligncore(traj, imu):
-    """(t_s (N,), dtheta (N, 3), dv (N, 3) RFU; C_enu_rfu at every sample 0..N (N+1, 3, 3))."""
-    gyro = imu[["gyro_x", "gyro_y", "gyro_z"]].to_numpy()[1:]
-    accel = imu[["accel_x", "accel_y", "accel_z"]].to_numpy()[1:]
-    t = np.asarray(imu.index, dtype=float)[1:]
-    c = ned_to_enu_dcm(transform.mat_from_rph(traj[["roll", "pitch", "heading"]].to_numpy()))
-    return t, gyro @ M.T, accel @ M.T, c
 
 
 def main(argv=None):
