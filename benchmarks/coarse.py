@@ -11,7 +11,8 @@ Prints (and with ``--out`` writes) three tables:
 2. Monte Carlo (``--runs`` runs of the paper's IMU, 60 s, rotation and static schemes, body
    pitch 1, roll -2, yaw 40 deg): RMS error over the derived sigma per axis, inertial and TRIAD.
 3. Cost, as ratios measured in this run: the coarse stage (value and covariance; compile and
-   run) against one pass of the fine filter over the same 600 s log (13-state, 10 Hz).
+   run) against one pass of the fine filter over the same 600 s log (13-state, 10 Hz). It is
+   measured first, so that each program's compile is its first call's.
 """
 
 import argparse
@@ -132,8 +133,9 @@ def main():
     p.add_argument("--runs", type=int, default=200)
     p.add_argument("--out", default=None, help="also write the tables (Markdown) to this file")
     args = p.parse_args()
+    cost = cost_table()  # first: each window's compile is then its first call's
     parts = [("pyins's moving-base logs", pyins_table()), (f"Monte Carlo, {args.runs} runs", monte_carlo_table(args.runs)),
-             ("Cost (this machine, this run)", cost_table())]
+             ("Cost (this machine, this run; compile = first call less the faster of two later ones)", cost)]
     text = "\n\n".join(f"### {title}\n\n" + "\n".join(rows) for title, rows in parts) + "\n"
     print(text)
     if args.out:

@@ -87,6 +87,10 @@ def cmd_align(args):
               f"from line {d['from_line']} on")
     f, sg = s["final"], s["final_sigma_arcsec"]
     t_end = float(np.asarray(res.result.t_s)[-1]) - float(res.log.t0_s)
+    if s["filter"]["unestimated_terms"]:
+        print(f"aligncore align: note: the sigma does not cover the IMU spec's {', '.join(s['filter']['unestimated_terms'])}, "
+              "which this filter does not estimate (--filter full estimates the gyro scale factors and misalignments)",
+              file=sys.stderr)
     if s["coarse"] is not None:
         c, cs = s["coarse"]["attitude_at_window_end"], s["coarse"]["sigma_arcsec"]
         print(f"coarse ({s['coarse']['method']}, {s['coarse']['window_s']:g} s): pitch {c['pitch_deg']:.4f} deg (+-{cs['pitch']:.1f}\"), "

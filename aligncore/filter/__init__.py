@@ -125,6 +125,7 @@ from .states import n_states as n_states
 from .states import stack_blocks as stack_blocks
 from .states import state_names as state_names
 from .states import state_scale as state_scale
+from .states import unestimated_terms as unestimated_terms
 
 __all__ = [
     "SPECIFIC_FORCE_MODELS",
@@ -152,6 +153,7 @@ __all__ = [
     "block",
     "state_names",
     "state_scale",
+    "unestimated_terms",
     "edge_units",
     "SENSOR_FIELDS",
     "stack_blocks",

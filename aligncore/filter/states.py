@@ -152,6 +152,24 @@ SENSOR_FIELDS = {
 }
 
 
+def unestimated_terms(cfg: FilterConfig, spec) -> list:
+    """The error terms of ``spec`` with a nonzero size that ``cfg`` does not estimate: ``["gyro_sf[x]", "gyro_misalignment_rad", ...]``.
+
+    The filter's sigma does not cover them: a term it leaves out moves its estimate without
+    moving its covariance (a 2" gyro misalignment under rotation leaves about 2" in level
+    against a 13-state sigma of 0.2").
+    """
+    have = {b.name for b in layout(cfg)}
+    out = []
+    for name, field in SENSOR_FIELDS.items():
+        size = np.asarray(getattr(spec, field))
+        if name == "dkg":
+            out += [f"{field}[{a}]" for i, a in enumerate(_AXES) if a not in cfg.gyro_sf_axes and size[i] != 0]
+        elif name not in have and np.any(size != 0):
+            out.append(field)
+    return out
+
+
 def stack_blocks(cfg: FilterConfig, source, **given):
     """A state vector (n,) SI assembled block by block.
 

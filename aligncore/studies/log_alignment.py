@@ -188,6 +188,9 @@ def align_log(log, *, initial_attitude_deg=None, coarse_window_s: float | None =
         "filter": {"states": kf.state_names(fcfg), "update_hz": fcfg.update_hz, "closed_loop": fcfg.closed_loop,
                    "specific_force": fcfg.specific_force,
                 "lever_arm_m": None if tun.lever_arm_m is None else np.asarray(tun.lever_arm_m).tolist(),
+                "unestimated_terms": kf.unestimated_terms(fcfg, tun.spec),
+                "unestimated_note": "error terms of the IMU spec that this filter does not estimate: its sigma does not cover "
+                                    "them (--filter full estimates the gyro scale factors and misalignments)",
                    "velocity_noise_mps": np.asarray(tun.velocity_noise_mps).tolist(),
                    "initial_velocity_sigma_mps": np.asarray(tun.initial_velocity_sigma_mps).tolist()},
         "covariance_health": consistency.health_report(res.health),
