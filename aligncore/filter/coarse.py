@@ -1,8 +1,8 @@
 # ruff: noqa: F722  (jaxtyping shape strings such as "n n" are not Python expressions)
 """Coarse alignment over a window at the start of a log: inertial-frame (any angular motion) or TRIAD (still).
 
-**Inertial frame** (:func:`inertial_coarse`, the default; the family of PSINS ``aligni0`` and of the
-optimisation-based alignment). Frames: ``i0`` is the navigation frame n (ENU) at the window's start,
+**Inertial frame** (:func:`coarse_align` with ``method="inertial"``, the default; the family of PSINS
+``aligni0`` and of the optimisation-based alignment). Frames: ``i0`` is the navigation frame n (ENU) at the window's start,
 frozen in inertial space; ``p0`` is the IMU frame at the window's start, frozen likewise. The site is
 earth-fixed; the IMU may turn in any way (turntable, sway). Then::
 
@@ -13,11 +13,15 @@ earth-fixed; the IMU may turn in any way (turntable, sway). Then::
     C_i0_p0 V^p0(t) = V^i0(t)           for every t in the window.
 
 C_i0_p0 is found by TRIAD on V(T) and V(T/2), then three Gauss-Newton steps of the generalised
-least-squares fit of ``V^i0(t_j) - C V^p0(t_j) = -[V^i0(t_j) x] delta`` on a grid of M <= 120 times,
-weighted by the covariance of the integrated-velocity noise: ``VRW^2 min(t_i, t_j)`` on every axis
-(velocity random walk) plus ``ARW^2 g^2 (t_i^2 t_j / 2 - t_i^3 / 6)`` (t_i <= t_j) on the horizontal
-axes (the attitude random walk of C_p0_p tilting gravity). The attitude is reported at the window's
-end, where the fine filter starts, so no sample serves both stages.
+least-squares fit of ``V^i0(t_j) - C V^p0(t_j) = -[V^i0(t_j) x] delta - C B nabla - C E eps`` on a
+grid of M <= 120 times, weighted by the covariance of the integrated-velocity noise:
+``VRW^2 min(t_i, t_j)`` on every axis (velocity random walk) plus ``ARW^2 g^2 (t_i^2 t_j / 2 -
+t_i^3 / 6)`` (t_i <= t_j) on the horizontal axes (the attitude random walk of C_p0_p tilting
+gravity). The IMU-frame biases nabla and eps (what B and E carry into V^p0) are nuisance unknowns
+with priors (:func:`effective_bias_sigma`: a turning IMU's misalignment acts as a bias). A lever arm
+from the rotation centre of a swaying base is taken out of V^p0 (:func:`lever_arm_velocity_p0`).
+The attitude is reported at the window's end, where the fine filter starts, so no sample serves
+both stages.
 
 Error (derived for a still, level IMU; :func:`noise_limit_rad` evaluates it). In i0 the fit reads
 the north residual ``r_N/g = -phi_E t + phi_U (w_ie cos L / 2) t^2 + int theta_E dt``: twice
@@ -35,7 +39,7 @@ increments, for white noise, and their sums against the sample's signals, for bi
 misalignment and Markov drift, which the window takes as constant). It holds for any motion in the
 window.
 
-**TRIAD** (:func:`triad_coarse`, still IMU only): the mean rate and specific force over the window
+**TRIAD** (``method="triad"``, :func:`coarse_c_n_p`; a still IMU only): the mean rate and specific force over the window
 against ``w_ie^n`` and ``[0, 0, g]``. On a still IMU it reads the earth rate directly, so its
 heading noise is ``ARW / (w_ie cos L sqrt T)`` alone (38" at 60 s for the paper's IMU, against the
 inertial frame's 150"). It assumes the IMU does not turn in the window; its covariance is the same
@@ -199,8 +203,8 @@ def _fit_weights(times_s, spec, g, dtype):
     lo, hi = jnp.minimum(t[:, None], t[None, :]), jnp.maximum(t[:, None], t[None, :])
     walk = lo
     integrated = lo**2 * hi / 2.0 - lo**3 / 6.0
-    vrw = jnp.mean(spec.accel_vrw_mpsrs) if spec is not None else jnp.asarray(0.0, dtype)
-    arw = jnp.mean(spec.gyro_arw_radpsrs) if spec is not None else jnp.asarray(0.0, dtype)
+    vrw = jnp.mean(spec.accel_vrw_mpsrs)
+    arw = jnp.mean(spec.gyro_arw_radpsrs)
     vrw = jnp.where(vrw > 0, vrw, 1e-6)  # an ideal IMU: still a well-posed weighting
     arw = jnp.where(arw > 0, arw, 1e-9)
     horiz = jnp.diag(jnp.asarray([1.0, 1.0, 0.0], dtype))
@@ -331,7 +335,7 @@ def coarse_align(dtheta, dv, dt_s: float, site: earth.Site, spec: sensor_errors.
         >>> phi = ac.physics.frames.attitude_error(truth, ca.c_n_p)
         >>> sigma = np.sqrt(np.diag(ca.cov_phi_rad2))
         >>> bool(np.all(np.abs(phi) < 4 * sigma)), [round(float(s)) for s in ac.units.rad_to_arcsec(sigma)]
-        (True, [12, 12, 146])
+        (True, [2, 2, 178])
     """
     validate.one_of("coarse_method", method, COARSE_METHODS)
     n = dtheta.shape[0]
