@@ -68,7 +68,7 @@ def cmd_align(args):
     res = log_alignment.align_log(args.log, initial_attitude_deg=init, coarse_window_s=args.coarse_window if args.coarse else None,
                                   coarse_method=args.coarse_method, imu=args.imu, site=site(args),
                                   filter=filter_config(args, "computed"), tuning=args.tuning, gaps=args.gaps,
-                                  record_hz=args.record_hz, **tuning_options(args), **extra)
+                                  record_hz=args.record_hz, consider=not args.no_consider, **tuning_options(args), **extra)
     written = res.save(out)
     s = res.summary
     for w in res.summary["still_base"].get("warnings", []):
@@ -87,9 +87,9 @@ def cmd_align(args):
               f"from line {d['from_line']} on")
     f, sg = s["final"], s["final_sigma_arcsec"]
     t_end = float(np.asarray(res.result.t_s)[-1]) - float(res.log.t0_s)
-    if s["filter"]["unestimated_terms"]:
+    if not s["filter"]["sigma_covers_unestimated"]:
         print(f"aligncore align: note: the sigma does not cover the IMU spec's {', '.join(s['filter']['unestimated_terms'])}, "
-              "which this filter does not estimate (--filter full estimates the gyro scale factors and misalignments)",
+              "which this filter does not estimate (--no-consider)",
               file=sys.stderr)
     if s["coarse"] is not None:
         c, cs = s["coarse"]["attitude_at_window_end"], s["coarse"]["sigma_arcsec"]

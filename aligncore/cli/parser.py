@@ -81,6 +81,9 @@ def build_parser(extra_commands=None):
                    help="x,y,z, m: the IMU's position in the body (= IMU) frame from the centre a swaying base turns "
                         "about; its velocity is taken out of the coarse fit and the zero-velocity measurement "
                         "(needs --specific-force measured)")
+    a.add_argument("--no-consider", action="store_true",
+                   help="report the filter's own sigma; by default every sigma also covers the IMU spec's error terms "
+                        "that the filter does not estimate (a Schmidt consider covariance; about 3x the time)")
     a.add_argument("--accept-inconsistent", action="store_true",
                    help=f"exit 0 even when the filter cannot stand behind the result (summary.json's consistent: false; "
                         f"else exit {EXIT_INCONSISTENT})")

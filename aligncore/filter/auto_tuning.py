@@ -75,7 +75,7 @@ class AutoTuning(NamedTuple):
 
 
 def align_log_auto(log, site, tuning: FilterTuning, cfg: RunConfig, initial_euler_rad=None, coarse_window_s=DEFAULT_COARSE_WINDOW_S,
-                   settle_s=AUTO_TUNING_SETTLE_S, max_passes=6, rtol=0.05, coarse_method="inertial"):
+                   settle_s=AUTO_TUNING_SETTLE_S, max_passes=6, rtol=0.05, coarse_method="inertial", consider=False):
     """:func:`align_log` with the velocity noise estimated from the log itself.
 
     Starting from ``tuning``, each pass aligns the whole log, re-estimates R from its
@@ -91,7 +91,7 @@ def align_log_auto(log, site, tuning: FilterTuning, cfg: RunConfig, initial_eule
     noises, nis = [], []
     converged = False
     for _ in range(max_passes):
-        res = align_log(log, site, tuning, cfg, initial_euler_rad, coarse_window_s, coarse_method)
+        res = align_log(log, site, tuning, cfg, initial_euler_rad, coarse_window_s, coarse_method, consider=consider)
         r_new = estimate_velocity_noise(res, settle_s)
         noises.append(np.asarray(tuning.velocity_noise_mps).tolist())
         nis.append(mean_nis_after(res, settle_s))

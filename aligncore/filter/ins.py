@@ -52,6 +52,7 @@ from .states import (
     measurement_matrix,
     measurement_noise,
     n_states,
+    state_names,
     state_scale,
 )
 
@@ -168,7 +169,7 @@ def ins_filter_step(cfg: RunConfig, tuning: FilterTuning, site: earth.Site, c: _
                     cov_step: tuple[Float[Array, "n n"], Float[Array, "n 3"]] | None = None,
                     z_noise: Float[Array, " 3"] | None = None,
                     table: tuple[Float[Array, "3 3"], Float[Array, " 3"]] | None = None
-                    ) -> tuple[Ins, Float[Array, "n n"] | Float[Array, ""], Float[Array, " 3"], Float[Array, "3 3"] | None]:
+                    ) -> tuple[Ins, Float[Array, "n n"] | Float[Array, ""] | tuple, Float[Array, " 3"], Float[Array, "3 3"] | None]:
     """One filter step over k raw samples.
 
     Compensate, strapdown (computed mode: accumulate Phi, Q from the INS's own attitude),
@@ -189,6 +190,12 @@ def ins_filter_step(cfg: RunConfig, tuning: FilterTuning, site: earth.Site, c: _
             the lever-arm compensation (``tuning.lever_arm_m``); None: p = b (a log without
             table angles). Unused without a lever arm.
 
+    With ``P = (P, P_consider)`` (computed mode) the step also carries the Schmidt consider
+    covariance (m, m) of :func:`consider_config`: the covariance of this filter's error under the
+    whole error model of ``tuning.spec``, propagated with the full F and Q and updated in Joseph
+    form with the filter's own gain (zero rows for the states it does not estimate); S is then
+    the innovation covariance that covariance predicts.
+
     Returns:
         (ins, P, innovation (3,), S (3, 3)) in scaled units; S (computed mode) is the
         innovation covariance, None in nominal mode (it is in the Covariance).
@@ -198,9 +205,11 @@ def ins_filter_step(cfg: RunConfig, tuning: FilterTuning, site: earth.Site, c: _
     open_loop = not fcfg.closed_loop
     n = ins.x.shape[0]
     comp = compensation(fcfg, ins.fb)
+    P, P_c = P if isinstance(P, tuple) else (P, None)
+    ccfg = consider_config(fcfg) if P_c is not None else None
 
     def sample(carry, ys):
-        ins, model = carry
+        ins, (model, model_c) = carry
         dth, dvk = compensate(comp, ys[0], ys[1], c.dt)
         c_ins = strapdown.c_n_p(ins.nav)
         if open_loop and computed:  # the estimate follows the exact error dynamics; F is relinearised about it
@@ -213,10 +222,13 @@ def ins_filter_step(cfg: RunConfig, tuning: FilterTuning, site: earth.Site, c: _
         elif computed:
             F_s, Q_s = sample_model(fcfg, tuning.spec, site, c_ins, dth, dvk, c.dt)
             model = accumulate(model, F_s, Q_s, c.dt)
-        return (ins._replace(nav=strapdown.step(cfg.strapdown_cfg, ins.nav, dth, dvk, c.dt, site)), model), None
+        if ccfg is not None:
+            model_c = accumulate(model_c, *sample_model(ccfg, tuning.spec, site, c_ins, dth, dvk, c.dt), c.dt)
+        return (ins._replace(nav=strapdown.step(cfg.strapdown_cfg, ins.nav, dth, dvk, c.dt, site)), (model, model_c)), None
 
     model0 = empty_step(n, ins.x.dtype) if computed else None
-    (ins, model), _ = jax.lax.scan(sample, (ins, model0), (dtheta, dv))
+    model_c0 = None if ccfg is None else empty_step(P_c.shape[0], ins.x.dtype)
+    (ins, (model, model_c)), _ = jax.lax.scan(sample, (ins, (model0, model_c0)), (dtheta, dv))
     v_lever, H = None, c.H
     if tuning.lever_arm_m is not None:
         w_k = compensate(comp, dtheta[-1], dv[-1], c.dt)[0] / c.dt
@@ -230,8 +242,35 @@ def ins_filter_step(cfg: RunConfig, tuning: FilterTuning, site: earth.Site, c: _
         S = innovation_covariance(P, H, c.R)
         K = gain(P, H, c.R)
         P = update_covariance(P, K, H, c.R)
+        if ccfg is not None:
+            idx = jnp.asarray(consider_index(fcfg))
+            _, P_c = predict(jnp.zeros(P_c.shape[0], P_c.dtype), P_c, model_c)
+            H_c = jnp.zeros((3, P_c.shape[0]), P_c.dtype).at[:, idx].set(H)
+            S = innovation_covariance(P_c, H_c, c.R)
+            P_c = update_covariance(P_c, jnp.zeros((P_c.shape[0], 3), P_c.dtype).at[idx].set(K), H_c, c.R)
+            P = (P, P_c)
     else:
         x, K = cov_step[0] @ ins.x, cov_step[1]
     z_noise = jnp.zeros(3, x.dtype) if z_noise is None else z_noise
     ins, nu = _update_and_feedback(fcfg, ins._replace(x=x), K, H, c.scale, z_noise, v_lever)
     return ins, P, nu, S
+
+
+def consider_config(fcfg: FilterConfig) -> FilterConfig:
+    """The structure of a Schmidt consider covariance for ``fcfg``: every error block of the IMU model.
+
+    The filter estimates only its own states (:func:`consider_index` places them); the others
+    (the gyro scale factors it leaves out, the misalignments, the Markov drift, the accelerometer
+    scale factors) enter its error covariance through their correlations and get no gain, so the
+    covariance covers them while the estimate stays the filter's. Cost: the covariance grows from
+    n to 33 states (measured: 2.7x the time of the 13-state filter alone on a 600 s log).
+    """
+    return FilterConfig(gyro_sf_axes="xyz", gyro_misalignment=True, gyro_markov=True, accel_sf=True, accel_misalignment=True,
+                        update_hz=fcfg.update_hz, closed_loop=fcfg.closed_loop, covariance="computed",
+                        specific_force=fcfg.specific_force)
+
+
+def consider_index(fcfg: FilterConfig) -> np.ndarray:
+    """Positions (n,) of ``fcfg``'s states in the state vector of :func:`consider_config`."""
+    full = state_names(consider_config(fcfg))
+    return np.asarray([full.index(name) for name in state_names(fcfg)])

@@ -20,7 +20,7 @@ from ..physics import earth, frames, strapdown
 from . import coarse as coarse_mod
 from .coarse import DEFAULT_COARSE_WINDOW_S, CoarseAlignment
 from .config import FilterTuning, RunConfig, _ratio, _whole_ratio
-from .ins import Ins, _consts, estimate_si, estimated_c_n_p, ins_filter_step, sigma_si
+from .ins import Ins, _consts, consider_config, consider_index, estimate_si, estimated_c_n_p, ins_filter_step, sigma_si
 from .kalman import Health, health, normalized_error
 from .model import compensate, compensation
 from .states import initial_covariance, n_states
@@ -94,7 +94,8 @@ def euler_sigma(c_n_b, P_phi):
 
 
 @partial(jax.jit, static_argnames=("cfg",))
-def align_increments(dtheta, dv, c_n_p0, site, tuning: FilterTuning, cfg: RunConfig, c_p_b=None, t0_s=0.0, P0=None) -> LogResult:
+def align_increments(dtheta, dv, c_n_p0, site, tuning: FilterTuning, cfg: RunConfig, c_p_b=None, t0_s=0.0, P0=None,
+                     P0_consider=None) -> LogResult:
     """Fine alignment of raw increments with the computed-covariance filter.
 
     Args:
@@ -111,6 +112,10 @@ def align_increments(dtheta, dv, c_n_p0, site, tuning: FilterTuning, cfg: RunCon
         P0: the filter's initial covariance (n, n), scaled units (default
             :func:`aligncore.filter.states.initial_covariance` of ``tuning``; a coarse start's is
             :func:`aligncore.filter.coarse.initial_covariance`).
+        P0_consider: with it, the Schmidt consider covariance (m, m), scaled, of
+            :func:`aligncore.filter.ins.consider_config` is carried too and gives every reported
+            sigma, the NIS and the predicted innovation variance: they then cover the error terms
+            of ``tuning.spec`` that the filter does not estimate (the estimate is unchanged).
 
     Returns:
         :class:`LogResult`, one row per whole filter step (later samples are not used).
@@ -128,19 +133,23 @@ def align_increments(dtheta, dv, c_n_p0, site, tuning: FilterTuning, cfg: RunCon
     blocks = lambda a: a[: n_steps * k].reshape(n_steps, k, 3)  # noqa: E731
     cpb = jnp.broadcast_to(jnp.eye(3, dtype=dtype), (n_steps, 3, 3)) if c_p_b is None else c_p_b
 
+    idx = consider_index(fcfg)
+
     def step(carry, xs):
         ins, P = carry
         dth, dvb, c_pb = xs
         ins, P, nu, S = ins_filter_step(cfg, tuning, site, c, ins, P, dth, dvb)
         c_est = estimated_c_n_p(ins, c.scale)
         c_nb = c_est @ c_pb
-        out = (c_est, frames.dcm_to_euler(c_nb), euler_sigma(c_nb, P[0:3, 0:3] * c.scale[0] ** 2),
-               estimate_si(fcfg, ins, c.scale), sigma_si(fcfg, P, c.scale), health(P), normalized_error(S, nu),
+        P_own = P if P0_consider is None else P[0]
+        P_rep = P_own if P0_consider is None else P[1][np.ix_(idx, idx)]  # what the sigmas cover
+        out = (c_est, frames.dcm_to_euler(c_nb), euler_sigma(c_nb, P_rep[0:3, 0:3] * c.scale[0] ** 2),
+               estimate_si(fcfg, ins, c.scale), sigma_si(fcfg, P_rep, c.scale), health(P_own), normalized_error(S, nu),
                nu * c.scale[3:6], jnp.diag(S - c.R) * c.scale[3:6] ** 2)
         return (ins, P), out
 
     P0 = initial_covariance(fcfg, tuning) if P0 is None else P0
-    _, out = jax.lax.scan(step, (ins0, P0), (blocks(dtheta), blocks(dv), cpb))
+    _, out = jax.lax.scan(step, (ins0, P0 if P0_consider is None else (P0, P0_consider)), (blocks(dtheta), blocks(dv), cpb))
     t = t0_s + (jnp.arange(1, n_steps + 1, dtype=dtype) * k) * c.dt
     return LogResult(t, *out)
 
@@ -207,7 +216,7 @@ def compensated_gyros(fcfg, estimate_si, dtheta, dt_s):
 
 
 def align_log(log, site, tuning: FilterTuning, cfg: RunConfig, initial_euler_rad=None, coarse_window_s=DEFAULT_COARSE_WINDOW_S,
-              coarse_method: str = "inertial", max_passes: int = MAX_START_PASSES) -> LogResult:
+              coarse_method: str = "inertial", max_passes: int = MAX_START_PASSES, consider: bool = False) -> LogResult:
     """Align a recorded log: start attitude, then the fine filter, in passes until the start is inside its range.
 
     Args:
@@ -229,6 +238,9 @@ def align_log(log, site, tuning: FilterTuning, cfg: RunConfig, initial_euler_rad
             comes from the log itself, so its P0 counts some of the log twice; the weight of that
             is (final sigma / P0 sigma)^2, 5e-5 for a 25" heading from a 1 deg P0. A coarse start
             is within the tolerance, so it takes one pass.)
+        consider: carry the Schmidt consider covariance (:func:`align_increments`'s
+            ``P0_consider``), so that every sigma covers the spec's error terms the filter does not
+            estimate.
 
     Returns:
         :class:`LogResult` of the last pass, one row per filter step from the start (the
@@ -289,6 +301,13 @@ def align_log(log, site, tuning: FilterTuning, cfg: RunConfig, initial_euler_rad
                                          lever_arm_m=tuning.lever_arm_m)
         c_n_p0 = coarse.c_n_p
         P0 = coarse_mod.initial_covariance(cfg.filter, tuning, coarse)
+    P0_consider = None
+    if consider:
+        ccfg = consider_config(cfg.filter)
+        P0_consider = initial_covariance(ccfg, tuning) if coarse is None else coarse_mod.initial_covariance(ccfg, tuning, coarse)
+        if P0 is not None or initial_euler_rad is not None:  # the filter's own states start as the filter's P0 says
+            own = np.ix_(consider_index(cfg.filter), consider_index(cfg.filter))
+            P0_consider = P0_consider.at[own].set(initial_covariance(cfg.filter, tuning) if P0 is None else P0)
     n_steps = (n_rows - start) // k
     dth, dvs = dtheta[start:], dv[start:]
     c_p_b = None
@@ -302,7 +321,7 @@ def align_log(log, site, tuning: FilterTuning, cfg: RunConfig, initial_euler_rad
     if not validate.is_whole(max_passes) or max_passes < 1:
         raise ValueError(f"max_passes: must be a whole number >= 1, got {max_passes!r}")
     for _ in range(max_passes):
-        res = align_increments(dth, dvs, c_n_p0, site, tuning, cfg, c_p_b, t0, P0)
+        res = align_increments(dth, dvs, c_n_p0, site, tuning, cfg, c_p_b, t0, P0, P0_consider)
         c_back = coarse_mod.carried_back(res.c_n_p[-1], compensated_gyros(cfg.filter, res.estimate[-1], used, dt), dt, site)
         corr = np.asarray(frames.dcm_to_rotvec(c_back @ c_n_p0.T))
         corrections.append(corr)

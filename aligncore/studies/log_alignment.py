@@ -69,7 +69,7 @@ def align_log(log, *, initial_attitude_deg=None, coarse_window_s: float | None =
               imu="paper", site: earth.Site | None = None, filter: kf.FilterConfig = kf.THIRTEEN_STATE, tuning: str = "given",
               velocity_noise_mps: float = kf.DEFAULT_VELOCITY_NOISE_MPS,
               initial_velocity_sigma_mps: float = kf.DEFAULT_INITIAL_VELOCITY_SIGMA_MPS,
-              initial_attitude_sigma_deg=kf.PAPER_INITIAL_ATTITUDE_ERROR_DEG, lever_arm_m=None,
+              initial_attitude_sigma_deg=kf.PAPER_INITIAL_ATTITUDE_ERROR_DEG, lever_arm_m=None, consider: bool = True,
               gaps: str = "refuse", record_hz: float = 1.0) -> AlignedLog:
     """Align a recorded log with the computed-covariance filter.
 
@@ -95,6 +95,12 @@ def align_log(log, *, initial_attitude_deg=None, coarse_window_s: float | None =
             from the earth-fixed centre a swaying base turns about; the coarse stage and the
             zero-velocity measurement take its velocity out (needs ``filter.specific_force =
             "measured"``). None (default): the IMU sits at the centre.
+        consider: every sigma covers the error terms of the IMU spec that the filter does not
+            estimate (a Schmidt consider covariance, :func:`aligncore.filter.align_log`; the estimate
+            is the same). Measured on aligncore's rotation-scheme log of the paper's IMU (600 s): the
+            13-state level sigma 0.15" without it against errors of 2" (the gyro misalignments), 2.0"
+            with it; the heading sigma 23.7" and 23.7"; 2.7x the time (three-position: 1.9 s
+            against 0.7 s). Off, or a spec with no such term: the filter's own covariance.
         gaps: a timing fault in the stamps: "refuse" it or align only the "first-segment".
         record_hz: rows of attitude.csv per second (a whole fraction of the update rate).
 
@@ -154,11 +160,16 @@ def align_log(log, *, initial_attitude_deg=None, coarse_window_s: float | None =
     if log.t_s.shape[0] >= kf.log_step_samples(log, fcfg.update_hz):
         still = logs.still_base_check(log, float(earth.gravity(site.lat_rad, site.height_m)), coarse_samples)
     auto = None
+    unestimated = kf.unestimated_terms(fcfg, tun.spec)
+    if not isinstance(consider, bool):
+        raise ValueError(f"consider: expected True or False, got {consider!r}")
+    covered = consider and bool(unestimated)
     if tuning == "auto":
         res, tun, auto = kf.align_log_auto(log, site, tun, cfg, initial_euler_rad=init, coarse_window_s=window,
-                                           coarse_method=coarse_method)
+                                           coarse_method=coarse_method, consider=covered)
     else:
-        res = kf.align_log(log, site, tun, cfg, initial_euler_rad=init, coarse_window_s=window, coarse_method=coarse_method)
+        res = kf.align_log(log, site, tun, cfg, initial_euler_rad=init, coarse_window_s=window, coarse_method=coarse_method,
+                           consider=covered)
     verdict = kf.assess(res.nis, res.innovation_mps, res.t_s, kf.AUTO_TUNING_SETTLE_S, res.passes, auto)
     mean_nis = verdict.mean_nis
     warning = "; ".join([*still.warnings, *verdict.reasons]) or None
@@ -188,9 +199,9 @@ def align_log(log, *, initial_attitude_deg=None, coarse_window_s: float | None =
         "filter": {"states": kf.state_names(fcfg), "update_hz": fcfg.update_hz, "closed_loop": fcfg.closed_loop,
                    "specific_force": fcfg.specific_force,
                 "lever_arm_m": None if tun.lever_arm_m is None else np.asarray(tun.lever_arm_m).tolist(),
-                "unestimated_terms": kf.unestimated_terms(fcfg, tun.spec),
-                "unestimated_note": "error terms of the IMU spec that this filter does not estimate: its sigma does not cover "
-                                    "them (--filter full estimates the gyro scale factors and misalignments)",
+                "unestimated_terms": unestimated, "sigma_covers_unestimated": covered or not unestimated,
+                "unestimated_note": "error terms of the IMU spec that this filter does not estimate; with consider (the "
+                                    "default) every sigma covers them through a Schmidt consider covariance, else it does not",
                    "velocity_noise_mps": np.asarray(tun.velocity_noise_mps).tolist(),
                    "initial_velocity_sigma_mps": np.asarray(tun.initial_velocity_sigma_mps).tolist()},
         "covariance_health": consistency.health_report(res.health),

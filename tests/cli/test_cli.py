@@ -118,10 +118,15 @@ def test_align_cli_on_a_simulated_log(tmp_path, monkeypatch, capsys):
     assert att.shape == (90, 7)  # the fine filter starts at the coarse window's end (30 s)
     assert att[0, 0] == 31.0 and summ["fine_start_s"] == 30.0 and summ["consistent"]
     assert summ["coarse"]["method"] == "inertial" and summ["passes"]["converged"]
-    # the paper IMU's terms that the 13-state filter does not estimate are named, on the console and in the summary
+    # the paper IMU's terms that the 13-state filter does not estimate are named; its sigma covers them by default
     assert summ["filter"]["unestimated_terms"] == ["gyro_sf[x]", "gyro_sf[y]", "gyro_misalignment_rad", "gyro_markov_radps",
                                                    "accel_sf", "accel_misalignment_rad"]
-    assert "note: the sigma does not cover the IMU spec's gyro_sf[x]" in stderr
+    assert summ["filter"]["sigma_covers_unestimated"] and "does not cover" not in stderr
+    code, _, stderr = _main(["align", "log.csv", "--coarse", "--coarse-window", "30", "--no-consider", "--out", "own"], capsys)
+    assert code == 0 and "note: the sigma does not cover the IMU spec's gyro_sf[x]" in stderr
+    own = json.loads((tmp_path / "own" / "summary.json").read_text())
+    assert own["final"] == summ["final"]  # the same estimate, bit for bit
+    assert own["final_sigma_arcsec"]["pitch"] < summ["final_sigma_arcsec"]["pitch"]
 
 
 @pytest.mark.slow

@@ -1,0 +1,38 @@
+"""The Schmidt consider covariance: the sigma covers the error terms the filter does not estimate; the estimate stays."""
+
+import aligncore
+
+aligncore.enable_x64()
+
+import jax  # noqa: E402
+import numpy as np  # noqa: E402
+
+import aligncore as ac  # noqa: E402
+from aligncore import filter as kf  # noqa: E402
+from aligncore.io.logs import ImuLog  # noqa: E402
+from aligncore.physics import frames, signals  # noqa: E402
+
+
+def test_consider_covers_the_gyro_misalignments_of_a_rotating_log_and_keeps_the_estimate():
+    """aligncore's rotation-scheme log of the paper's IMU (300 s, coarse start): the 13-state level error is
+    about 2" (its 2" gyro misalignments, which it does not estimate); its own sigma says 0.2", the consider
+    sigma 2" (measured at 600 s: z = -14.0, 7.6 plain; -1.0, 0.5 with consider)."""
+    setup = ac.make_setup(ac.load_scheme("rotation", 300.0), ac.load_imu("paper"), body_euler_rad=np.radians([0.0, 0.0, 40.0]))
+    dth, dv = kf.measurements(setup, jax.random.PRNGKey(2), kf.RunConfig(time_s=300.0, noise="per-sample"))
+    log = ImuLog(np.arange(1, 30001) / 100.0, np.asarray(dth), np.asarray(dv), None, 0.01, 0.0)
+    cfg = kf.RunConfig(filter=kf.FilterConfig(covariance="computed"), time_s=300.0)
+    c_end = signals.true_c_n_p(setup.truth.profile, setup.truth.c_n_b, 300.0)
+    plain, cons = (kf.align_log(log, setup.truth.site, setup.tuning, cfg, coarse_window_s=60.0, consider=c) for c in (False, True))
+    np.testing.assert_array_equal(np.asarray(plain.c_n_p), np.asarray(cons.c_n_p))
+    phi = np.asarray(frames.attitude_error(c_end, cons.c_n_p[-1]))
+    z_plain, z_cons = phi / np.asarray(plain.sigma[-1, :3]), phi / np.asarray(cons.sigma[-1, :3])
+    assert np.max(np.abs(z_plain[:2])) > 5.0, z_plain
+    assert np.all(np.abs(z_cons) < 3.0), z_cons
+    assert np.all(np.asarray(cons.sigma[-1, :2]) > 5.0 * np.asarray(plain.sigma[-1, :2]))  # the level's unestimated part
+
+
+def test_the_consider_structure_holds_every_filters_states():
+    for fcfg in (kf.TWELVE_STATE, kf.THIRTEEN_STATE, kf.FilterConfig(gyro_sf_axes="xyz", gyro_misalignment=True)):
+        idx = kf.ins.consider_index(fcfg)
+        full = kf.state_names(kf.ins.consider_config(fcfg))
+        assert [full[i] for i in idx] == kf.state_names(fcfg) and len(full) == 33
