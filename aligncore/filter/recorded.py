@@ -302,12 +302,9 @@ def align_log(log, site, tuning: FilterTuning, cfg: RunConfig, initial_euler_rad
         c_n_p0 = coarse.c_n_p
         P0 = coarse_mod.initial_covariance(cfg.filter, tuning, coarse)
     P0_consider = None
-    if consider:
+    if consider:  # its block of the filter's own states is the filter's P0 (the same tuning, the same coarse stage)
         ccfg = consider_config(cfg.filter)
         P0_consider = initial_covariance(ccfg, tuning) if coarse is None else coarse_mod.initial_covariance(ccfg, tuning, coarse)
-        if P0 is not None or initial_euler_rad is not None:  # the filter's own states start as the filter's P0 says
-            own = np.ix_(consider_index(cfg.filter), consider_index(cfg.filter))
-            P0_consider = P0_consider.at[own].set(initial_covariance(cfg.filter, tuning) if P0 is None else P0)
     n_steps = (n_rows - start) // k
     dth, dvs = dtheta[start:], dv[start:]
     c_p_b = None

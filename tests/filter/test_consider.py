@@ -36,3 +36,14 @@ def test_the_consider_structure_holds_every_filters_states():
         idx = kf.ins.consider_index(fcfg)
         full = kf.state_names(kf.ins.consider_config(fcfg))
         assert [full[i] for i in idx] == kf.state_names(fcfg) and len(full) == 33
+
+
+def test_the_consider_p0_holds_the_filters_own_p0():
+    setup = ac.make_setup(ac.load_scheme("rotation", 60.0), ac.load_imu("paper"))
+    dth, dv = kf.measurements(setup, jax.random.PRNGKey(0), kf.RunConfig(time_s=60.0))
+    ca = kf.coarse_align(dth, dv, 0.01, setup.truth.site, setup.truth_spec)
+    for fcfg in (kf.TWELVE_STATE, kf.THIRTEEN_STATE):
+        full, own = kf.ins.consider_config(fcfg), np.ix_(kf.ins.consider_index(fcfg), kf.ins.consider_index(fcfg))
+        np.testing.assert_array_equal(np.asarray(kf.coarse.initial_covariance(full, setup.tuning, ca))[own],
+                                      np.asarray(kf.coarse.initial_covariance(fcfg, setup.tuning, ca)))
+        np.testing.assert_array_equal(np.asarray(kf.initial_covariance(full, setup.tuning))[own], np.asarray(kf.initial_covariance(fcfg, setup.tuning)))
