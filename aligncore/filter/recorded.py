@@ -81,7 +81,8 @@ class StartPasses(NamedTuple):
 #: A pass of the fine filter is final when the start its result implies is within this of its own
 #: start on every axis, deg: its answer is then that of a start inside the linear range. Measured
 #: (13-state, 10 Hz, 300 s three-position and rotation logs of the paper's IMU): a 0.5 deg start
-#: error moves the final attitude by at most 0.005 sigma from a 0.001 deg start's, 1 deg by 0.011.
+#: error moves the final attitude by at most 0.005 sigma from a 0.001 deg start's, 1 deg by 0.011
+#: (``python benchmarks/start_linearity.py``).
 START_TOLERANCE_DEG = 0.5
 #: Most passes of the fine filter over a log (each from the start the previous one implies).
 MAX_START_PASSES = 4
