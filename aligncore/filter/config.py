@@ -342,9 +342,7 @@ def check_start(setup: AlignSetup, cfg: RunConfig) -> AlignSetup:
     arm [0.3, 0.5, 1] m: heading error -1900" at a filter sigma of 44"; measured: -205" at 255").
     """
     scheme_mod.check_sampling(setup.truth.profile, cfg.fs_hz)
-    if setup.tuning.lever_arm_m is not None and cfg.filter.specific_force != "measured":
-        raise ValueError("filter.specific_force: the lever-arm compensation (filter.lever_arm_m) needs specific_force='measured' "
-                         f"(the sway's acceleration in F[dv, phi]), got {cfg.filter.specific_force!r}")
+    check_lever_arm(setup.tuning, cfg.filter)
     if cfg.filter.closed_loop or cfg.filter.covariance != "nominal":
         return setup
     if cfg.random_start:
@@ -356,6 +354,13 @@ def check_start(setup: AlignSetup, cfg: RunConfig) -> AlignSetup:
                          f"{OPEN_LOOP_NOMINAL_MAX_START_DEG:g} deg, got {start:g} deg; use the computed covariance "
                          "(relinearised about the estimate) or the closed loop")
     return setup
+
+
+def check_lever_arm(tuning: FilterTuning, fcfg: FilterConfig) -> None:
+    """Refuse a lever-arm compensation (``tuning.lever_arm_m``) without ``fcfg.specific_force == "measured"`` (:func:`check_start`)."""
+    if tuning.lever_arm_m is not None and fcfg.specific_force != "measured":
+        raise ValueError("filter.specific_force: the lever-arm compensation (filter.lever_arm_m) needs specific_force='measured' "
+                         f"(the sway's acceleration in F[dv, phi]; --specific-force measured), got {fcfg.specific_force!r}")
 
 
 def make_setup(scheme: scheme_mod.Scheme, truth_spec, filter_spec=None, site=None, body_euler_rad=(0.0, 0.0, 0.0),

@@ -19,7 +19,7 @@ from ..io import log_timing
 from ..physics import earth, frames, strapdown
 from . import coarse as coarse_mod
 from .coarse import DEFAULT_COARSE_WINDOW_S, CoarseAlignment
-from .config import FilterTuning, RunConfig, _ratio, _whole_ratio
+from .config import FilterTuning, RunConfig, _ratio, _whole_ratio, check_lever_arm
 from .ins import Ins, _consts, consider_config, consider_index, estimate_si, estimated_c_n_p, ins_filter_step, sigma_si
 from .kalman import Health, health, normalized_error
 from .model import compensate, compensation
@@ -282,13 +282,10 @@ def align_log(log, site, tuning: FilterTuning, cfg: RunConfig, initial_euler_rad
     dv = jnp.asarray(log.dv_mps)
     table = None if log.table_rad is None else jnp.asarray(log.table_rad)
     coarse, P0 = None, None
-    if tuning.lever_arm_m is not None:
-        if table is not None:
-            raise ValueError("filter.lever_arm_m: a log with table angles and a lever arm is not supported (the IMU frame "
-                             "turns against the body; give the lever arm of a log without table columns)")
-        if cfg.filter.specific_force != "measured":
-            raise ValueError("filter.specific_force: the lever-arm compensation needs specific_force='measured' "
-                             f"(the sway's acceleration in F[dv, phi]; --specific-force measured), got {cfg.filter.specific_force!r}")
+    if tuning.lever_arm_m is not None and table is not None:
+        raise ValueError("filter.lever_arm_m: a log with table angles and a lever arm is not supported (the IMU frame "
+                         "turns against the body; give the lever arm of a log without table columns)")
+    check_lever_arm(tuning, cfg.filter)
     if initial_euler_rad is not None:
         start = 0
         c0 = frames.euler_to_dcm(jnp.asarray(initial_euler_rad, dtype=dtheta.dtype))
