@@ -55,7 +55,7 @@ import jax.numpy as jnp
 from jaxtyping import Array, Float
 
 from .. import validate
-from ..physics import earth, frames, sensor_errors
+from ..physics import earth, frames, sensor_errors, strapdown
 from . import states
 
 #: The default coarse-alignment window at the start of a log, s.
@@ -144,12 +144,11 @@ def _relative_attitude(dtheta, dv, dt_s):
         q, v, b, e, dth_prev, dv_prev = carry
         dth, dvk = xs
         c = frames.quat_to_dcm(q)
-        coning = jnp.cross(dth_prev, dth) / 12.0
-        scul = (jnp.cross(dth_prev, dvk) + jnp.cross(dv_prev, dth)) / 12.0 + jnp.cross(dth, jnp.cross(dth, dvk)) / 6.0
-        dv_p0 = c @ (dvk + 0.5 * jnp.cross(dth, dvk) + scul)
+        rot, dv_rot = strapdown.compensated_increments(dth_prev, dv_prev, dth, dvk)
+        dv_p0 = c @ dv_rot
         b_mid = b + 0.5 * dt_s * c
         e = e - frames.skew(dv_p0) @ b_mid
-        q = frames.quat_normalize(frames.quat_mul(q, frames.rotvec_to_quat(dth + coning)))
+        q = frames.quat_normalize(frames.quat_mul(q, frames.rotvec_to_quat(rot)))
         b = b + 0.5 * dt_s * (c + frames.quat_to_dcm(q))
         return (q, v + dv_p0, b, e, dth, dvk), (q, v + dv_p0, b, e)
 
@@ -400,7 +399,8 @@ def carried_back(c_n_p_end, dtheta, dt_s, site):
     """
     def step(carry, dth):
         q, prev = carry
-        return (frames.quat_normalize(frames.quat_mul(q, frames.rotvec_to_quat(dth + jnp.cross(prev, dth) / 12.0))), dth), None
+        rot, _ = strapdown.compensated_increments(prev, jnp.zeros_like(dth), dth, jnp.zeros_like(dth))
+        return (frames.quat_normalize(frames.quat_mul(q, frames.rotvec_to_quat(rot))), dth), None
 
     dtype = dtheta.dtype
     (q, _), _ = jax.lax.scan(step, (jnp.asarray([1.0, 0.0, 0.0, 0.0], dtype), jnp.zeros(3, dtype)), dtheta)

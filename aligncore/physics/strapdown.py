@@ -82,6 +82,23 @@ def c_n_p(state: NavState) -> Float[Array, "3 3"]:
     return frames.quat_to_dcm(state.q_n_p)
 
 
+def compensated_increments(dtheta_prev: Float[Array, "3"], dv_prev: Float[Array, "3"], dtheta: Float[Array, "3"],
+                           dv: Float[Array, "3"], coning_sculling: bool = True) -> tuple[Float[Array, "3"], Float[Array, "3"]]:
+    """One sample's rotation (3,) rad and velocity increment (3,) m/s in the frame at its start (module docstring).
+
+    ``(dtheta + coning, dv + dtheta x dv / 2 + sculling)`` with the two-sample terms of the
+    previous sample's increments ``dtheta_prev``, ``dv_prev`` (zero when ``coning_sculling`` is off).
+    """
+    if coning_sculling:
+        coning = jnp.cross(dtheta_prev, dtheta) / 12.0
+        scul = (jnp.cross(dtheta_prev, dv) + jnp.cross(dv_prev, dtheta)) / 12.0
+        scul = scul + jnp.cross(dtheta, jnp.cross(dtheta, dv)) / 6.0  # second-order rotation term
+    else:
+        coning = jnp.zeros_like(dtheta)
+        scul = jnp.zeros_like(dv)
+    return dtheta + coning, dv + 0.5 * jnp.cross(dtheta, dv) + scul
+
+
 def step(cfg: StrapdownConfig, state: NavState, dtheta: Float[Array, "3"], dv: Float[Array, "3"],
          dt: Float[ArrayLike, ""], site: earth.Site | None = None) -> NavState:
     """One strapdown update (module docstring).
@@ -119,19 +136,12 @@ def step(cfg: StrapdownConfig, state: NavState, dtheta: Float[Array, "3"], dv: F
     w_ie = earth.earth_rate_n(lat)
     w_en = earth.transport_rate_n(state.v_n_mps, lat, h)
     w_in = w_ie + w_en
-    if cfg.coning_sculling:
-        coning = jnp.cross(state.dtheta_prev, dtheta) / 12.0
-        scul = (jnp.cross(state.dtheta_prev, dv) + jnp.cross(state.dv_prev, dtheta)) / 12.0
-        scul = scul + jnp.cross(dtheta, jnp.cross(dtheta, dv)) / 6.0  # second-order rotation term
-    else:
-        coning = jnp.zeros_like(dtheta)
-        scul = jnp.zeros_like(dv)
+    rot, dv_body = compensated_increments(state.dtheta_prev, state.dv_prev, dtheta, dv, cfg.coning_sculling)
     c = frames.quat_to_dcm(state.q_n_p)
-    dv_body = dv + 0.5 * jnp.cross(dtheta, dv) + scul
     dv_n = c @ dv_body - 0.5 * jnp.cross(w_in * dt, c @ dv_body)
     g_n = earth.gravity_n(lat, h)
     v_new = state.v_n_mps + dv_n + (g_n - jnp.cross(2.0 * w_ie + w_en, state.v_n_mps)) * dt
-    q = frames.quat_mul(frames.small_rotvec_to_quat(-w_in * dt), frames.quat_mul(state.q_n_p, frames.rotvec_to_quat(dtheta + coning)))
+    q = frames.quat_mul(frames.small_rotvec_to_quat(-w_in * dt), frames.quat_mul(state.q_n_p, frames.rotvec_to_quat(rot)))
     q = frames.quat_normalize(q)
     if cfg.integrate_position:
         rm, rn = earth.radii(lat, h)
