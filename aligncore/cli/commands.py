@@ -4,6 +4,7 @@ import sys
 
 import numpy as np
 
+from .. import filter as kf
 from ..io import scheme_files
 from ..physics import scheme
 from ..studies import compare as compare_mod
@@ -35,7 +36,11 @@ def cmd_compare(args):
             names, imu=args.imu, runs=runs, time_s=args.time, seed=args.seed, fs_hz=args.rate, site=site(args),
             filter=filter_config(args, args.covariance), rate_limit_dps=args.rate_limit, noise=args.noise, run_range=run_range(args.run_range),
             execution=mc.Execution(args.chunk, n_devices(args.devices)), out=out, resume=args.resume, figures=not args.no_figures,
-            progress=LiveLine() if is_writer() else None, base=args.base, **tuning_options(args))
+            progress=LiveLine() if is_writer() else None, base=args.base, coarse_window_s=start_window(args.start), **tuning_options(args))
+    except ValueError as e:
+        if str(e).startswith("coarse_window_s:"):  # the API's name for what --start gave
+            raise CliError(f"start: {str(e).partition(':')[2].strip()} (--start {args.start})") from None
+        raise
     except KeyboardInterrupt:
         print(f"\naligncore compare: interrupted; finished blocks are kept in {compare_mod.checkpoint_folder(out)}; "
               "run again with --resume", file=sys.stderr)
@@ -45,6 +50,24 @@ def cmd_compare(args):
     print(study.table())
     print(f"wrote {', '.join(study.files)} to {out}")
     return 0
+
+
+def start_window(text: str) -> float | None:
+    """``--start``: None for ``drawn``, the coarse window (s) for ``coarse`` or ``coarse:WINDOW_S``."""
+    mode, _, window = text.strip().partition(":")
+    if mode == "drawn" and not window:
+        return None
+    if mode != "coarse":
+        raise CliError(f"start: expected drawn, coarse or coarse:WINDOW_S, got {text!r}")
+    if not window:
+        return kf.DEFAULT_COARSE_WINDOW_S
+    try:
+        value = float(window)
+    except ValueError:
+        raise CliError(f"start: the coarse window must be a number of seconds (coarse:60), got {text!r}") from None
+    if not (value > 0 and value < float("inf")):
+        raise CliError(f"start: the coarse window must be a finite number of seconds > 0, got {text!r}")
+    return value
 
 
 #: ``aligncore align``'s exit code when it wrote a result that the filter cannot stand behind

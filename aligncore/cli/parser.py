@@ -58,6 +58,10 @@ def build_parser(extra_commands=None):
     c.add_argument("--base", default=None,
                    help="base TOML file of a swaying base ([sway]: amplitude_deg, period_s, phase_deg, lever_arm_m); "
                         "a lever arm needs --specific-force measured (default: a still base)")
+    c.add_argument("--start", default="drawn", metavar="drawn|coarse[:WINDOW_S]",
+                   help="how each run's fine filter starts: drawn (default: at t = 0 from the paper's start error) or coarse "
+                        f"(the inertial-frame coarse stage on the run's first WINDOW_S s, default {kf.DEFAULT_COARSE_WINDOW_S:g} s; "
+                        "--time is then the whole alignment, window included)")
     add_rate_limit(c)
     add_site(c)
     add_filter(c)

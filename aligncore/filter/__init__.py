@@ -25,6 +25,7 @@ from .auto_tuning import mean_nis_after as mean_nis_after
 from .coarse import COARSE_METHODS as COARSE_METHODS
 from .coarse import DEFAULT_COARSE_WINDOW_S as DEFAULT_COARSE_WINDOW_S
 from .coarse import CoarseAlignment as CoarseAlignment
+from .coarse import CoarseStart as CoarseStart
 from .coarse import Sensitivity as Sensitivity
 from .coarse import coarse_align as coarse_align
 from .coarse import coarse_c_n_p as coarse_c_n_p
@@ -45,6 +46,7 @@ from .config import FilterTuning as FilterTuning
 from .config import RunConfig as RunConfig
 from .config import Steps as Steps
 from .config import check_start as check_start
+from .config import coarse_records as coarse_records
 from .config import make_setup as make_setup
 from .config import make_tuning as make_tuning
 from .config import steps as steps
@@ -108,6 +110,8 @@ from .runs import Result as Result
 from .runs import RunCarry as RunCarry
 from .runs import align as align
 from .runs import check_result as check_result
+from .runs import coarse_start as coarse_start
+from .runs import coarse_window as coarse_window
 from .runs import initial_errors as initial_errors
 from .runs import measurements as measurements
 from .runs import run as run

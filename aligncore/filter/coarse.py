@@ -128,6 +128,28 @@ def coarse_c_n_p(dtheta, dv, dt_s: float, site: earth.Site):
     return _triad(f_n, w_n) @ _triad(f_p, w_p).T
 
 
+RelativeCarry = tuple  # (q (4,), V^p0 (3,) m/s, B (3, 3) s, E (3, 3) m, previous dtheta (3,) rad, previous dv (3,) m/s)
+
+
+def relative_start(dtype) -> RelativeCarry:
+    """The carry of :func:`relative_step` at the window's start (p0 = p, nothing integrated)."""
+    z, z3 = jnp.zeros(3, dtype), jnp.zeros((3, 3), dtype)
+    return jnp.asarray([1.0, 0.0, 0.0, 0.0], dtype), z, z3, z3, z, z
+
+
+def relative_step(carry: RelativeCarry, dtheta, dv, dt_s) -> RelativeCarry:
+    """One sample (dtheta (3,) rad, dv (3,) m/s) of :func:`_relative_attitude`'s integration."""
+    q, v, b, e, dth_prev, dv_prev = carry
+    c = frames.quat_to_dcm(q)
+    rot, dv_rot = strapdown.compensated_increments(dth_prev, dv_prev, dtheta, dv)
+    dv_p0 = c @ dv_rot
+    b_mid = b + 0.5 * dt_s * c
+    e = e - frames.skew(dv_p0) @ b_mid
+    q = frames.quat_normalize(frames.quat_mul(q, frames.rotvec_to_quat(rot)))
+    b = b + 0.5 * dt_s * (c + frames.quat_to_dcm(q))
+    return q, v + dv_p0, b, e, dtheta, dv
+
+
 def _relative_attitude(dtheta, dv, dt_s):
     """The gyro-propagated frame p0 of the window's start: arrays per sample end (W, ...).
 
@@ -136,24 +158,11 @@ def _relative_attitude(dtheta, dv, dt_s):
     IMU-frame accelerometer bias into V^p0 and, as ``B eps``, a gyro bias into the attitude error
     of C_p0_p; ``E = -int [f^p0 x] B dt`` maps that gyro bias into V^p0.
     """
-    dtype = dtheta.dtype
-    z = jnp.zeros(3, dtype)
-    z3 = jnp.zeros((3, 3), dtype)
-
     def step(carry, xs):
-        q, v, b, e, dth_prev, dv_prev = carry
-        dth, dvk = xs
-        c = frames.quat_to_dcm(q)
-        rot, dv_rot = strapdown.compensated_increments(dth_prev, dv_prev, dth, dvk)
-        dv_p0 = c @ dv_rot
-        b_mid = b + 0.5 * dt_s * c
-        e = e - frames.skew(dv_p0) @ b_mid
-        q = frames.quat_normalize(frames.quat_mul(q, frames.rotvec_to_quat(rot)))
-        b = b + 0.5 * dt_s * (c + frames.quat_to_dcm(q))
-        return (q, v + dv_p0, b, e, dth, dvk), (q, v + dv_p0, b, e)
+        carry = relative_step(carry, *xs, dt_s)
+        return carry, carry[:4]
 
-    q0 = jnp.asarray([1.0, 0.0, 0.0, 0.0], dtype)
-    _, (q, v, b, e) = jax.lax.scan(step, (q0, z, z3, z3, z, z), (dtheta, dv))
+    _, (q, v, b, e) = jax.lax.scan(step, relative_start(dtheta.dtype), (dtheta, dv))
     return frames.quat_to_dcm(q), v, b, e
 
 
@@ -164,9 +173,11 @@ def effective_bias_sigma(spec: sensor_errors.ImuSpec, dtheta, dv, dt_s: float):
     factor and misalignment times the window's RMS rate (gyro) and specific force (accelerometer) on
     each axis (a turning IMU's misalignment acts as a bias while it turns one way).
     """
-    w2 = jnp.mean((dtheta / dt_s) ** 2, 0)
-    f2 = jnp.mean((dv / dt_s) ** 2, 0)
+    return _bias_sigma(spec, jnp.mean((dtheta / dt_s) ** 2, 0), jnp.mean((dv / dt_s) ** 2, 0))
 
+
+def _bias_sigma(spec, w2, f2):
+    """:func:`effective_bias_sigma` from the window's mean squared rate w2 (3,) (rad/s)^2 and specific force f2 (3,) (m/s^2)^2."""
     def total(bias2, sf, mis, x2):
         m2 = jnp.zeros(3, x2.dtype)
         for (r, c), s in zip(sensor_errors._MIS_INDEX, range(6)):
@@ -219,17 +230,30 @@ def rates_at_sample_ends(dtheta, dt_s):
 
 
 def lever_arm_velocity_p0(c_p0_p, rates, lever_arm_m):
-    """Velocity (W, 3) m/s in p0 of an IMU at ``lever_arm_m`` (3,) m (IMU frame) from an earth-fixed centre, less its value at t = 0.
+    """Velocity (W, 3) m/s in p0 of an IMU at ``lever_arm_m`` from an earth-fixed centre, less its value at t = 0.
 
     ``v = omega x r`` with the gyros' rate ``rates`` (W + 1, 3) rad/s at t = 0 and the sample ends
     (:func:`rates_at_sample_ends`; the earth's rate in it moves the point by ``omega_ie |r|`` times
-    the IMU's turn, micrometres per second), carried into p0 by ``c_p0_p`` (W, 3, 3).
+    the IMU's turn, micrometres per second), carried into p0 by ``c_p0_p`` (W, 3, 3). ``lever_arm_m``
+    is (3,) m in the IMU frame, or (W + 1, 3) at the same times (:func:`lever_arm_in_imu`).
     """
     v = jnp.cross(rates, lever_arm_m)
     return jnp.einsum("kij,kj->ki", c_p0_p, v[1:]) - v[0]
 
 
-def _inertial_end_attitude(dtheta, dv, dt_s, site, times_idx, times_s, chol, bias_sigma, lever_arm_m):
+def lever_arm_in_imu(rates, lever_arm_b, table):
+    """(rates (K, 3) rad/s, lever arm (K, 3) m), IMU frame, of an IMU on a turntable at ``lever_arm_b`` (3,) m (body frame) from the centre.
+
+    The point moves with the body, not with the table: ``v^p = (omega_ip^p - omega_bp^p) x (C_p_b r^b)``.
+    ``table`` is (C_b_p (K, 3, 3), omega_bp^p (K, 3) rad/s) at the times of ``rates``; None: p = b.
+    """
+    if table is None:
+        return rates, lever_arm_b
+    c_b_p, w_bp_p = table
+    return rates - w_bp_p, jnp.einsum("kji,j->ki", c_b_p, lever_arm_b)
+
+
+def _inertial_end_attitude(dtheta, dv, dt_s, site, times_idx, times_s, chol, bias_sigma, lever_arm_m, table=None):
     """C_n_p (3, 3) at the window's end, inertial-frame method (module docstring).
 
     The fit's unknowns are the attitude correction delta (3,) and, with priors of ``bias_sigma``
@@ -237,29 +261,49 @@ def _inertial_end_attitude(dtheta, dv, dt_s, site, times_idx, times_s, chol, bia
     With ``lever_arm_m`` (3,) m (IMU frame, from the earth-fixed rotation centre) the IMU's own
     velocity ``omega x r`` is taken out of V^p0.
     """
-    dtype = dtheta.dtype
     c_p0_p, v_p0, b, e = _relative_attitude(dtheta, dv, dt_s)
     if lever_arm_m is not None:
-        v_p0 = v_p0 - lever_arm_velocity_p0(c_p0_p, rates_at_sample_ends(dtheta, dt_s), lever_arm_m)
+        rates, r_p = lever_arm_in_imu(rates_at_sample_ends(dtheta, dt_s), lever_arm_m, table)
+        v_p0 = v_p0 - lever_arm_velocity_p0(c_p0_p, rates, r_p)
+    sel = jnp.asarray(times_idx)
+    whiten = lambda x: jax.scipy.linalg.solve_triangular(chol, x, lower=True)  # noqa: E731
+    return fit_end_attitude(c_p0_p[sel], v_p0[sel], b[sel], e[sel], c_p0_p[-1], dtheta.shape[0] * dt_s, site, times_s,
+                            whiten, bias_sigma, jnp.linalg.solve)
+
+
+def fit_end_attitude(c_p0_p, v_p0, b, e, c_p0_p_end, window_s, site, times_s, whiten, bias_sigma, solve):
+    """The inertial-frame fit: C_n_p (3, 3) at the window's end from the integrated arrays at the M fit times.
+
+    Args:
+        c_p0_p: C_p0_p (M, 3, 3) at the fit times; v_p0 (M, 3) m/s, b (M, 3, 3) s, e (M, 3, 3) m the
+            same (:func:`_relative_attitude`, lever-arm velocity already taken out of v_p0).
+        c_p0_p_end: C_p0_p (3, 3) at the window's end.
+        window_s: the window's length, s.
+        site: the earth-fixed site.
+        times_s: the fit times (M,), s.
+        whiten: ``x -> L^-1 x`` for the fit's noise covariance ``L L^T`` (:func:`_fit_weights`).
+        bias_sigma: ((3,) rad/s, (3,) m/s^2) priors of the IMU-frame biases.
+        solve: ``(A (9, 9), y (9,)) -> A^-1 y`` for the symmetric positive definite normal equations.
+    """
+    del c_p0_p  # the fit reads the attitude through V^p0, B and E only
+    dtype = v_p0.dtype
     f_n, w = _site_vectors(site, dtype)
     _, integral = _earth_turn(w, jnp.asarray(times_s, dtype))
     v_i0 = integral @ f_n  # (M, 3)
-    sel = jnp.asarray(times_idx)
-    v_p0, b, e = v_p0[sel], b[sel], e[sel]
-    half = len(times_idx) // 2 - 1 if len(times_idx) > 1 else 0
+    m = len(times_s)
+    half = m // 2 - 1 if m > 1 else 0
     c = _triad(v_i0[-1], v_i0[half]) @ _triad(v_p0[-1], v_p0[half]).T
     sig_g, sig_a = bias_sigma
     prior = jnp.diag(jnp.concatenate([jnp.zeros(3, dtype), jnp.ones(6, dtype)]))
     for _ in range(_GAUSS_NEWTON_STEPS):
         # r = V^i0 - C V^p0 = -[V^i0 x] delta - C B nabla - C E eps + noise
         a = jnp.concatenate([-frames.skew(v_i0), -(c @ b) * sig_a, -(c @ e) * sig_g], -1).reshape(-1, 9)
-        wa = jax.scipy.linalg.solve_triangular(chol, a, lower=True)
-        r = (v_i0 - v_p0 @ c.T).reshape(-1)
-        wr = jax.scipy.linalg.solve_triangular(chol, r, lower=True)
-        x = jnp.linalg.solve(wa.T @ wa + prior, wa.T @ wr)
+        wa = whiten(a)
+        wr = whiten((v_i0 - v_p0 @ c.T).reshape(-1))
+        x = solve(wa.T @ wa + prior, wa.T @ wr)
         c = frames.rotvec_to_dcm(x[:3]) @ c
-    rot_end, _ = _earth_turn(w, jnp.asarray(dtheta.shape[0] * dt_s, dtype))
-    return rot_end.T @ c @ c_p0_p[-1]
+    rot_end, _ = _earth_turn(w, jnp.asarray(window_s, dtype))
+    return rot_end.T @ c @ c_p0_p_end
 
 
 def sensitivities(estimate, dtheta, dv, dt_s: float, spec: sensor_errors.ImuSpec):
@@ -302,7 +346,7 @@ def term_covariances(coarse: CoarseAlignment, spec: sensor_errors.ImuSpec) -> di
 
 
 def coarse_align(dtheta, dv, dt_s: float, site: earth.Site, spec: sensor_errors.ImuSpec,
-                 method: str = "inertial", lever_arm_m=None) -> CoarseAlignment:
+                 method: str = "inertial", lever_arm_m=None, table=None) -> CoarseAlignment:
     """Coarse attitude at the end of a window of raw increments, with its error model.
 
     Args:
@@ -314,6 +358,9 @@ def coarse_align(dtheta, dv, dt_s: float, site: earth.Site, spec: sensor_errors.
         method: "inertial" (any angular motion, the default) or "triad" (a still IMU).
         lever_arm_m: the IMU's position (3,) m, IMU frame, from the earth-fixed centre its base
             turns about (a swaying base), or None (the IMU is at the centre). Inertial method only.
+        table: with a lever arm on a turntable: (C_b_p (W + 1, 3, 3), omega_bp^p (W + 1, 3)
+            rad/s) at t = 0 and each sample's end; ``lever_arm_m`` is then in the body frame,
+            which the point moves with (:func:`lever_arm_in_imu`). None: p = b.
 
     Returns:
         :class:`CoarseAlignment`.
@@ -345,11 +392,13 @@ def coarse_align(dtheta, dv, dt_s: float, site: earth.Site, spec: sensor_errors.
             raise ValueError("lever_arm_m: TRIAD takes the IMU as still; a lever arm needs the inertial method")
         lever_arm_m = jnp.asarray(lever_arm_m if isinstance(lever_arm_m, jax.Array) else validate.vector("lever_arm_m", lever_arm_m, 3),
                                   dtheta.dtype)
-    return _coarse_align(method, float(dt_s), dtheta, dv, site, spec, lever_arm_m)
+    if table is not None and lever_arm_m is None:
+        raise ValueError("table: the turntable's motion is needed only with a lever arm (lever_arm_m)")
+    return _coarse_align(method, float(dt_s), dtheta, dv, site, spec, lever_arm_m, table)
 
 
 @partial(jax.jit, static_argnums=(0, 1))
-def _coarse_align(method, dt_s, dtheta, dv, site, spec, lever_arm_m=None):
+def _coarse_align(method, dt_s, dtheta, dv, site, spec, lever_arm_m=None, table=None):
     n = dtheta.shape[0]
     if method == "triad":
         def est(dth, dvk):
@@ -360,12 +409,109 @@ def _coarse_align(method, dt_s, dtheta, dv, site, spec, lever_arm_m=None):
         bias_sigma = effective_bias_sigma(spec, dtheta, dv, dt_s)
 
         def est(dth, dvk):
-            return _inertial_end_attitude(dth, dvk, dt_s, site, idx, ts, chol, bias_sigma, lever_arm_m)
+            return _inertial_end_attitude(dth, dvk, dt_s, site, idx, ts, chol, bias_sigma, lever_arm_m, table)
     c, sens, noise = sensitivities(est, dtheta, dv, dt_s, spec)
     cov = jnp.sum(noise, 0)
     for f, s in zip(CONSTANT_TERMS, sens):
         cov = cov + s @ jnp.diag(getattr(spec, f) ** 2) @ s.T
     return CoarseAlignment(c, jnp.asarray(n * dt_s, dtheta.dtype), 0.5 * (cov + cov.T), sens, noise)
+
+
+class CoarseStart(NamedTuple):
+    """What a simulated coarse start shares across runs (a pytree; :func:`aligncore.filter.coarse_start` builds it).
+
+    Attributes:
+        nominal: the coarse stage on the window's noise-free increments: its covariance and
+            sensitivities (first order, so the same for every run of the setup) give the fine
+            filter's P0 (:func:`initial_covariance`).
+        whiten: ``L^-1`` (3M, 3M) of the fit's noise covariance ``L L^T`` (:func:`_fit_weights`),
+            so that a run's fit is matrix products only (no triangular solve per run).
+    """
+
+    nominal: CoarseAlignment
+    whiten: Float[Array, "m3 m3"]
+
+
+def whitening(times_s, spec: sensor_errors.ImuSpec, site: earth.Site, dtype):
+    """``L^-1`` (3M, 3M) of the inertial-frame fit's noise covariance at ``times_s`` (M,) s (:class:`CoarseStart`)."""
+    chol = _fit_weights(times_s, spec, earth.gravity(site.lat_rad, site.height_m), dtype)
+    return jax.scipy.linalg.solve_triangular(chol, jnp.eye(chol.shape[0], dtype=dtype), lower=True)
+
+
+def spd_solve(a, y):
+    """``a^-1 y`` for a small symmetric positive definite ``a`` (n, n), by a Cholesky factor written out.
+
+    Scalar operations only (n^3 / 6 multiply-adds), so that a batch of them fuses into one XLA
+    loop instead of a batched LAPACK call per run.
+    """
+    n = a.shape[0]
+    low = [[None] * n for _ in range(n)]
+    for j in range(n):
+        d = a[j, j] - sum(low[j][k] ** 2 for k in range(j))
+        low[j][j] = jnp.sqrt(d)
+        for i in range(j + 1, n):
+            low[i][j] = (a[i, j] - sum(low[i][k] * low[j][k] for k in range(j))) / low[j][j]
+    z = [None] * n
+    for i in range(n):
+        z[i] = (y[i] - sum(low[i][k] * z[k] for k in range(i))) / low[i][i]
+    x = [None] * n
+    for i in reversed(range(n)):
+        x[i] = (z[i] - sum(low[k][i] * x[k] for k in range(i + 1, n))) / low[i][i]
+    return jnp.stack(x)
+
+
+def step_fit_indices(window_samples: int, dt_s: float, samples_per_step: int) -> tuple:
+    """Filter-step indices (M,) whose ends are the inertial-frame fit times of a window (:func:`fit_times`).
+
+    Raises:
+        ValueError: a fit time does not fall on a filter step's end (the window then cannot be fitted
+            from per-step sums; choose a window of a whole number of seconds up to
+            ``MAX_FIT_TIMES`` s, or one whose ``MAX_FIT_TIMES`` intervals are whole filter steps).
+    """
+    idx, _ = fit_times(window_samples, dt_s)
+    bad = [i for i in idx if (i + 1) % samples_per_step]
+    if bad:
+        raise ValueError(f"coarse_window_s: {window_samples * dt_s:g} s puts the coarse fit's time {(bad[0] + 1) * dt_s:g} s "
+                         f"inside a filter step of {samples_per_step * dt_s:g} s; use a whole number of seconds up to "
+                         f"{MAX_FIT_TIMES} s")
+    return tuple((i + 1) // samples_per_step - 1 for i in idx)
+
+
+def window_estimate(rel_steps, rate_ends, mean_squares, start: CoarseStart, spec: sensor_errors.ImuSpec, site: earth.Site,
+                    dt_s: float, window_samples: int, step_idx: tuple, lever_arm_m=None, table=None):
+    """A run's coarse attitude C_n_p (3, 3) at the window's end from its per-step integration.
+
+    The same estimator as :func:`coarse_align` on the same samples (to rounding), with the fit's
+    whitening from ``start`` and the normal equations solved by :func:`spd_solve`.
+
+    Args:
+        rel_steps: :func:`relative_step`'s (q (S, 4), V^p0 (S, 3), B (S, 3, 3), E (S, 3, 3)) at each
+            filter step's end.
+        rate_ends: the gyro rates (M + 1, 3) rad/s at t = 0 and at the fit times
+            (:func:`rates_at_sample_ends`), or None without a lever arm.
+        mean_squares: (mean (dtheta / dt)^2 (3,), mean (dv / dt)^2 (3,)) over the window.
+        start: the shared :class:`CoarseStart`.
+        spec: the IMU spec the fit's bias priors come from (the filter's).
+        site: the earth-fixed site.
+        dt_s: sample interval, s.
+        window_samples: samples in the window.
+        step_idx: :func:`step_fit_indices` (static).
+        lever_arm_m: the IMU's lever arm (3,) m, or None.
+        table: (C_b_p (M + 1, 3, 3), omega_bp^p (M + 1, 3)) at the times of ``rate_ends``, or None
+            (:func:`lever_arm_in_imu`).
+    """
+    q, v, b, e = rel_steps
+    sel = jnp.asarray(step_idx)
+    c_p0_p = frames.quat_to_dcm(q[sel])
+    v_p0 = v[sel]
+    if lever_arm_m is not None:
+        rates, r_p = lever_arm_in_imu(rate_ends, lever_arm_m, table)
+        v_p0 = v_p0 - lever_arm_velocity_p0(c_p0_p, rates, r_p)
+    _, times_s = fit_times(window_samples, dt_s)
+    bias_sigma = _bias_sigma(spec, *mean_squares)
+    whiten = lambda x: start.whiten @ x  # noqa: E731
+    return fit_end_attitude(c_p0_p, v_p0, b[sel], e[sel], frames.quat_to_dcm(q[-1]), window_samples * dt_s, site, times_s,
+                            whiten, bias_sigma, spd_solve)
 
 
 def initial_covariance(fcfg, tuning, coarse: CoarseAlignment):

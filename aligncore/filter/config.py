@@ -7,7 +7,7 @@
 """
 
 import math
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -18,6 +18,9 @@ from ..arrays import host_array
 from ..physics import earth, frames, motion, sensor_errors, signals, strapdown
 from ..physics import scheme as scheme_mod
 from ..physics import sway as sway_mod
+
+if TYPE_CHECKING:
+    from .coarse import CoarseStart
 
 _AXES = ("x", "y", "z")
 
@@ -191,6 +194,7 @@ class _RunFields(NamedTuple):
     random_start: bool
     measurement_noise: bool
     noise: str
+    coarse_window_s: float
 
 
 class RunConfig(_RunFields):
@@ -212,6 +216,14 @@ class RunConfig(_RunFields):
             moment of each filter step (15 normals per step, the same law at every filter step;
             :func:`aligncore.physics.sensor_errors.corrupt_step` bounds what it leaves out),
             ``"per-sample"`` every sample (9 normals per sample).
+        coarse_window_s: 0 (default): the fine filter starts at t = 0 from the start error
+            above. > 0: a coarse start: the first ``coarse_window_s`` s of each run's own
+            samples go through the inertial-frame coarse stage
+            (:func:`aligncore.filter.coarse.coarse_align`), and the fine filter starts at the
+            window's end from its answer, with the coarse covariance of the setup
+            (:func:`aligncore.filter.coarse_start`) as P0. ``time_s`` is the whole alignment,
+            window included; records start after the window. A whole number of records,
+            shorter than the run; not with ``random_start``.
 
     Example:
         >>> RunConfig(time_s=120.0).n_samples
@@ -225,7 +237,7 @@ class RunConfig(_RunFields):
 
     def __new__(cls, filter: FilterConfig = THIRTEEN_STATE, time_s: float = 600.0, fs_hz: float = signals.DEFAULT_RATE_HZ,
                 record_hz: float = 1.0, strapdown_cfg: strapdown.StrapdownConfig = strapdown.StrapdownConfig(),
-                random_start: bool = False, measurement_noise: bool = False, noise: str = "per-step"):
+                random_start: bool = False, measurement_noise: bool = False, noise: str = "per-step", coarse_window_s: float = 0.0):
         """Validate the fields (see the class docstring)."""
         if not isinstance(filter, FilterConfig):
             raise ValueError(f"filter: expected a FilterConfig, got {filter!r}")
@@ -235,8 +247,14 @@ class RunConfig(_RunFields):
         time_s = validate.number("time_s", time_s, lo=0.0, lo_open=True, hi=signals.MAX_RUN_TIME_S)
         fs_hz = validate.number("fs_hz", fs_hz, lo=0.0, lo_open=True, hi=signals.MAX_SAMPLE_RATE_HZ)
         validate.one_of("noise", noise, sensor_errors.NOISE_MODES)
+        coarse_window_s = validate.nonnegative("coarse_window_s", coarse_window_s)
+        if coarse_window_s >= time_s:
+            raise ValueError(f"coarse_window_s: the coarse window must be shorter than the run ({time_s:g} s), got {coarse_window_s:g}")
+        if coarse_window_s and random_start:
+            raise ValueError("coarse_window_s: a coarse start takes the start error from the coarse stage; "
+                             "it cannot be drawn as well (random_start=True)")
         return super().__new__(cls, filter, time_s, fs_hz, validate.positive("record_hz", record_hz), strapdown_cfg,
-                               random_start, measurement_noise, noise)
+                               random_start, measurement_noise, noise, coarse_window_s)
 
     @property
     def n_samples(self) -> int:
@@ -252,12 +270,15 @@ class AlignSetup(NamedTuple):
         truth_spec: the IMU errors the truth draws from.
         tuning: what the filter believes.
         phi0_rad: attitude error (3,) of the INS start, rad, E N U.
+        coarse: None, or for a coarse start (``RunConfig.coarse_window_s``) what its runs share
+            (:class:`aligncore.filter.coarse.CoarseStart`, from :func:`aligncore.filter.coarse_start`).
     """
 
     truth: motion.Truth
     truth_spec: sensor_errors.ImuSpec
     tuning: FilterTuning
     phi0_rad: jnp.ndarray
+    coarse: "CoarseStart | None" = None
 
 
 class Steps(NamedTuple):
@@ -301,6 +322,26 @@ def steps(cfg: RunConfig) -> Steps:
     return Steps(k, m, cfg.n_samples // m)
 
 
+def coarse_records(cfg: RunConfig) -> int:
+    """Records inside the coarse window of ``cfg`` (0 without a coarse start); the fine stage records the rest.
+
+    Raises:
+        ValueError: the window is not a whole number of records.
+
+    Example:
+        >>> coarse_records(RunConfig(time_s=120.0, coarse_window_s=60.0))
+        60
+    """
+    if not cfg.coarse_window_s:
+        return 0
+    _, m, n_rec = steps(cfg)
+    b0 = _whole_ratio(cfg.coarse_window_s * cfg.fs_hz, m)
+    if b0 is None or b0 >= n_rec:
+        raise ValueError(f"coarse_window_s: {cfg.coarse_window_s:g} s must be a whole number of records of "
+                         f"{m / cfg.fs_hz:g} s, shorter than the run ({cfg.time_s:g} s)")
+    return b0
+
+
 def _whole_ratio(a, b):
     """The ratio a / b as an int >= 1 when it is one (to 1e-9 relative), else None."""
     r = a / b
@@ -331,7 +372,8 @@ def check_start(setup: AlignSetup, cfg: RunConfig) -> AlignSetup:
 
     Raises:
         ValueError: a turntable ramp shorter than the sampling integrates
-            (:func:`aligncore.physics.scheme.check_sampling`), a lever-arm compensation with
+            (:func:`aligncore.physics.scheme.check_sampling`), a coarse start without the setup's
+            coarse stage for its window (:func:`aligncore.filter.coarse_start`), a lever-arm compensation with
             ``specific_force="gravity"``, or an open-loop filter with the nominal covariance
             starts from a larger attitude error than :data:`OPEN_LOOP_NOMINAL_MAX_START_DEG`.
 
@@ -343,9 +385,12 @@ def check_start(setup: AlignSetup, cfg: RunConfig) -> AlignSetup:
     """
     scheme_mod.check_sampling(setup.truth.profile, cfg.fs_hz)
     check_lever_arm(setup.tuning, cfg.filter)
+    coarse_sigma_deg = _check_coarse(setup, cfg)
     if cfg.filter.closed_loop or cfg.filter.covariance != "nominal":
         return setup
-    if cfg.random_start:
+    if coarse_sigma_deg is not None:
+        field, start = "coarse_window_s (the coarse stage's 3 sigma)", 3.0 * coarse_sigma_deg
+    elif cfg.random_start:
         field, start = "filter.initial_attitude_sigma_deg (x3)", 3.0 * np.degrees(np.max(np.asarray(setup.tuning.initial_attitude_sigma_rad)))
     else:
         field, start = "phi0_deg", np.degrees(np.max(np.abs(np.asarray(setup.phi0_rad))))
@@ -354,6 +399,21 @@ def check_start(setup: AlignSetup, cfg: RunConfig) -> AlignSetup:
                          f"{OPEN_LOOP_NOMINAL_MAX_START_DEG:g} deg, got {start:g} deg; use the computed covariance "
                          "(relinearised about the estimate) or the closed loop")
     return setup
+
+
+def _check_coarse(setup: AlignSetup, cfg: RunConfig):
+    """The coarse start's largest attitude sigma, deg (None without one), after checking that the setup holds its window's stage."""
+    b0 = coarse_records(cfg)
+    if not b0:
+        return None
+    if setup.coarse is None:
+        raise ValueError("setup.coarse: a coarse start (coarse_window_s > 0) needs the shared coarse stage of the setup; "
+                         "build it with aligncore.filter.coarse_start(setup, cfg)")
+    window = float(setup.coarse.nominal.window_s)
+    if abs(window - cfg.coarse_window_s) > 1e-9 * cfg.coarse_window_s:
+        raise ValueError(f"setup.coarse: built for a window of {window:g} s, the run's is {cfg.coarse_window_s:g} s; "
+                         "build it again with aligncore.filter.coarse_start(setup, cfg)")
+    return float(np.degrees(np.sqrt(np.max(np.diag(np.asarray(setup.coarse.nominal.cov_phi_rad2))))))
 
 
 def check_lever_arm(tuning: FilterTuning, fcfg: FilterConfig) -> None:

@@ -24,7 +24,8 @@ from jaxtyping import Array, Float
 from .. import validate
 from ..physics import motion, signals
 from ..physics import sway as sway_mod
-from .config import AlignSetup, RunConfig, steps
+from .coarse import initial_covariance as coarse_initial_covariance
+from .config import AlignSetup, RunConfig, coarse_records, steps
 from .ins import lever_arm_matrix, sigma_si
 from .kalman import (
     Health,
@@ -244,6 +245,14 @@ def nominal_covariance(setup: AlignSetup, cfg: RunConfig, substeps: int | None =
         return P, Covariance(st.phi, st.gain, sigma_si(fcfg, P, scale), health(P), P, st.S[-1])
 
     rec = jax.checkpoint(record) if checkpoint else record
-    _, out = jax.lax.scan(rec, initial_covariance(fcfg, setup.tuning), jnp.arange(n_rec))
+    b0 = coarse_records(cfg)
+    if b0:  # a coarse start: from the window's end, with the shared coarse stage's covariance
+        if setup.coarse is None:
+            raise ValueError("setup.coarse: a coarse start (coarse_window_s > 0) needs the shared coarse stage of the setup; "
+                             "build it with aligncore.filter.coarse_start(setup, cfg)")
+        P0 = coarse_initial_covariance(fcfg, setup.tuning, setup.coarse.nominal)
+    else:
+        P0 = initial_covariance(fcfg, setup.tuning)
+    _, out = jax.lax.scan(rec, P0, jnp.arange(b0, n_rec))
     flat = lambda a: a.reshape((-1,) + a.shape[2:])  # noqa: E731  (records, steps per record) -> steps
     return out._replace(phi=flat(out.phi), gain=flat(out.gain))

@@ -43,7 +43,8 @@ from ..physics import frames, motion, sensor_errors, signals, strapdown
 from ..physics import scheme as scheme_mod
 from ..physics import sway as sway_mod
 from ..physics.motion import truth_samples
-from .config import AlignSetup, RunConfig, check_start, steps
+from . import coarse as coarse_mod
+from .config import AlignSetup, RunConfig, check_start, coarse_records, steps
 from .ins import Ins, _consts, estimate_si, estimated_c_n_p, ins_filter_step, sigma_si
 from .kalman import Health, _non_finite_rows, check_records, health, normalized_error, raise_failure
 from .riccati import Covariance, nominal_covariance
@@ -210,6 +211,9 @@ def run(setup: AlignSetup, key, cfg: RunConfig, cov: Covariance | None = None, *
     per_rec = m // k
     truth_step = _truth_step(cfg, truth, spec, model, k)
 
+    b0 = coarse_records(cfg)
+    s0 = b0 * per_rec
+
     def filter_step(carry: RunCarry, xs):
         s, normals, z_noise = xs
         dth, dv, markov = truth_step(carry.markov, s * k + 1 + jnp.arange(k), normals)
@@ -218,7 +222,7 @@ def run(setup: AlignSetup, key, cfg: RunConfig, cov: Covariance | None = None, *
             t_end = (s + 1) * k * c.dt
             table = (scheme_mod.turntable_dcm(truth.profile, t_end), scheme_mod.turntable_rate_p(truth.profile, t_end))
         ins, P, nu, S = ins_filter_step(cfg, tuning, truth.site, c, carry.ins, carry.P, dth, dv,
-                                        (cov.phi[s], cov.gain[s]) if nominal else None, z_noise, table)
+                                        (cov.phi[s - s0], cov.gain[s - s0]) if nominal else None, z_noise, table)
         return RunCarry(ins, markov, P, nu, S if S is not None else carry.S), None
 
     def record(carry: RunCarry, b):
@@ -233,7 +237,7 @@ def run(setup: AlignSetup, key, cfg: RunConfig, cov: Covariance | None = None, *
         est = estimate_si(fcfg, ins, c.scale)
         v_err = ins.nav.v_n_mps if truth.sway is None else ins.nav.v_n_mps - sway_mod.imu_velocity_n(truth.sway, truth.c_n_b, t)
         tru = _true_state(fcfg, errors, markov, frames.attitude_error(c_true, strapdown.c_n_p(ins.nav)), v_err)
-        P_rec, S_rec = (cov.P[b], cov.S[b]) if nominal else (P, S)
+        P_rec, S_rec = (cov.P[b - b0], cov.S[b - b0]) if nominal else (P, S)
         e = (est - tru) / c.scale
         nees = Consistency(normalized_error(P_rec[0:3, 0:3], e[0:3]), normalized_error(P_rec, e), normalized_error(S_rec, nu))
         rec = Record(t, frames.attitude_error(c_true, c_est), frames.euler_error(signals.true_c_n_b(truth.c_n_b, t, truth.sway), c_est @ c_p_b), est, est - tru, nees)
@@ -241,15 +245,125 @@ def run(setup: AlignSetup, key, cfg: RunConfig, cov: Covariance | None = None, *
             return carry, Result(rec, None, None)
         return carry, Result(rec, sigma_si(fcfg, P, c.scale), health(P))
 
-    P0 = jnp.zeros((), dtype) if nominal else initial_covariance(fcfg, tuning)
     S0 = jnp.zeros((), dtype) if nominal else jnp.eye(3, dtype=dtype)
-    carry = RunCarry(_initial_ins(setup, cfg, key, dtype), errors.markov0_radps, P0, jnp.zeros(3, dtype), S0)
-    _, res = jax.lax.scan(record, carry, jnp.arange(n_rec))
+    if b0:  # the coarse stage on the window's own samples, then the fine filter from its answer
+        c_coarse, markov = _coarse_window(setup, cfg, k_noise, truth_step, errors.markov0_radps)
+        n = n_states(fcfg)
+        ins0 = Ins(strapdown.init(c_coarse, truth.site, jnp.zeros(3, dtype)), jnp.zeros(n, dtype), jnp.zeros(n, dtype))
+        P0 = jnp.zeros((), dtype) if nominal else coarse_mod.initial_covariance(fcfg, tuning, setup.coarse.nominal)
+    else:
+        ins0, markov = _initial_ins(setup, cfg, key, dtype), errors.markov0_radps
+        P0 = jnp.zeros((), dtype) if nominal else initial_covariance(fcfg, tuning)
+    carry = RunCarry(ins0, markov, P0, jnp.zeros(3, dtype), S0)
+    _, res = jax.lax.scan(record, carry, jnp.arange(b0, n_rec))
     if nominal:
         res = res._replace(sigma=cov.sigma, health=cov.health)
     if checks:
         check_result(res)
     return res
+
+
+def _coarse_window(setup: AlignSetup, cfg: RunConfig, k_noise, truth_step, markov0):
+    """A run's truth over its coarse window and the coarse stage on it: (C_n_p (3, 3) at the window's end, Markov drift there).
+
+    The samples are the ones :func:`run` would feed its INS over the window (the same noise
+    blocks), integrated step by step (:func:`aligncore.filter.coarse.relative_step`) without being
+    kept; the fit reads each filter step's end (:func:`aligncore.filter.coarse.window_estimate`).
+    """
+    if setup.coarse is None:
+        raise ValueError("setup.coarse: a coarse start (coarse_window_s > 0) needs the shared coarse stage of the setup; "
+                         "build it with aligncore.filter.coarse_start(setup, cfg)")
+    k, m, _ = steps(cfg)
+    per_rec, b0 = m // k, coarse_records(cfg)
+    dt = 1.0 / cfg.fs_hz
+    dtype = setup.truth.c_n_b.dtype
+    lever = setup.tuning.lever_arm_m
+    n_win = b0 * m
+    step_idx = coarse_mod.step_fit_indices(n_win, dt, k)
+
+    def step(carry, xs):
+        markov, rel, w2, f2 = carry
+        s, normals = xs
+        dth, dv, markov = truth_step(markov, s * k + 1 + jnp.arange(k), normals)
+        rel, _ = jax.lax.scan(lambda c, x: (coarse_mod.relative_step(c, *x, dt), None), rel, (dth, dv))
+        ends = (dth[0], dth[min(1, k - 1)], dth[max(k - 2, 0)], dth[-1]) if lever is not None else None
+        carry = (markov, rel, w2 + jnp.sum((dth / dt) ** 2, 0), f2 + jnp.sum((dv / dt) ** 2, 0))
+        return carry, (rel[:4], ends)
+
+    def record(carry, b):
+        normals = _noise_block(cfg, k_noise, b, per_rec, k, dtype)
+        return jax.lax.scan(step, carry, (b * per_rec + jnp.arange(per_rec), normals))
+
+    z = jnp.zeros(3, dtype)
+    (markov, _, w2, f2), (rel, ends) = jax.lax.scan(record, (markov0, coarse_mod.relative_start(dtype), z, z), jnp.arange(b0))
+    flat = lambda a: a.reshape((-1,) + a.shape[2:])  # noqa: E731  (records, steps per record) -> steps
+    rel = tuple(flat(a) for a in rel)
+    rates = None
+    if lever is not None:
+        first, second, second_last, last = (flat(a) for a in ends)
+        if k == 1:
+            second, second_last = jnp.roll(first, -1, 0), jnp.roll(last, 1, 0)
+        rate_ends = 0.5 * (last + jnp.concatenate([first[1:], first[-1:]])) / dt
+        rate_ends = rate_ends.at[-1].set((1.5 * last[-1] - 0.5 * second_last[-1]) / dt)
+        rate0 = (1.5 * first[0] - 0.5 * second[0]) / dt
+        rates = jnp.concatenate([rate0[None], rate_ends[jnp.asarray(step_idx)]])
+    table = None
+    if lever is not None:
+        t = jnp.asarray((0,) + tuple((j + 1) * k for j in step_idx), dtype) * dt
+        table = _table_at(setup.truth.profile, t)
+    c = coarse_mod.window_estimate(rel, rates, (w2 / n_win, f2 / n_win), setup.coarse, setup.tuning.spec, setup.truth.site,
+                                   dt, n_win, step_idx, lever, table)
+    return c, markov
+
+
+def _table_at(profile, t_s):
+    """(C_b_p (K, 3, 3), omega_bp^p (K, 3) rad/s) of the nominal turntable at times ``t_s`` (K,) s."""
+    return scheme_mod.turntable_dcm(profile, t_s), scheme_mod.turntable_rate_p(profile, t_s)
+
+
+@partial(jax.jit, static_argnames=("cfg",))
+def coarse_window(setup: AlignSetup, key, cfg: RunConfig) -> Float[Array, "3 3"]:
+    """The coarse attitude C_n_p (3, 3) that run ``key`` starts its fine filter from (``cfg.coarse_window_s`` > 0).
+
+    :func:`run`'s own coarse stage, on the run's samples over the window: to rounding, the same as
+    :func:`aligncore.filter.coarse_align` on ``measurements(setup, key, cfg)`` cut to the window.
+    """
+    k, _, _ = steps(cfg)
+    spec = setup.truth_spec
+    k_const, k_noise = motion.run_keys(key)
+    errors = sensor_errors.draw_errors(spec, k_const)
+    model = sensor_errors.sensor_model(spec, errors, 1.0 / cfg.fs_hz)
+    return _coarse_window(setup, cfg, k_noise, _truth_step(cfg, setup.truth, spec, model, k), errors.markov0_radps)[0]
+
+
+def coarse_start(setup: AlignSetup, cfg: RunConfig) -> AlignSetup:
+    """``setup`` with the coarse stage that the runs of a coarse start share (``cfg.coarse_window_s`` > 0).
+
+    The inertial-frame coarse stage (:func:`aligncore.filter.coarse_align`, with the filter's IMU
+    spec and lever arm) on the noise-free increments of the setup's motion over the window. Its
+    covariance and sensitivities are first order in the errors, so those of one run's samples differ
+    from them only at second order: the fine filter's P0 (with its cross terms,
+    :func:`aligncore.filter.coarse.initial_covariance`) is one for all runs, which keeps the shared
+    nominal covariance exact. Each run's coarse attitude is its own (:func:`coarse_window`).
+
+    Raises:
+        ValueError: no coarse window in ``cfg``, or a fit time inside a filter step
+            (:func:`aligncore.filter.coarse.step_fit_indices`).
+    """
+    if not cfg.coarse_window_s:
+        raise ValueError("coarse_window_s: a coarse start needs a window > 0 s")
+    k, m, _ = steps(cfg)
+    n_win = coarse_records(cfg) * m
+    dt = 1.0 / cfg.fs_hz
+    coarse_mod.step_fit_indices(n_win, dt, k)
+    window_cfg = RunConfig(time_s=n_win * dt, fs_hz=cfg.fs_hz, record_hz=cfg.record_hz, noise="per-sample")
+    exact = setup._replace(truth_spec=sensor_errors.preset("ideal", setup.truth.c_n_b.dtype), coarse=None)
+    dth, dv = measurements(exact, jax.random.PRNGKey(0), window_cfg)
+    tuning = setup.tuning
+    table = None if tuning.lever_arm_m is None else _table_at(setup.truth.profile, jnp.arange(n_win + 1, dtype=dth.dtype) * dt)
+    nominal = coarse_mod.coarse_align(dth, dv, dt, setup.truth.site, tuning.spec, lever_arm_m=tuning.lever_arm_m, table=table)
+    _, times_s = coarse_mod.fit_times(n_win, dt)
+    return setup._replace(coarse=coarse_mod.CoarseStart(nominal, coarse_mod.whitening(times_s, tuning.spec, setup.truth.site, dth.dtype)))
 
 
 def check_result(res: Result) -> None:

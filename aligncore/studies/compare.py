@@ -17,7 +17,7 @@ from ..physics import scheme as scheme_mod
 from ..physics import sway as sway_mod
 from . import distributed, outputs, plots
 from . import montecarlo as mc
-from .comparison import StudyResult, format_table, run_scheme
+from .comparison import StudyResult, format_table, make_scheme_setup, run_scheme
 from .statistics import BlockPartial
 
 DEFAULT_SCHEMES = ("two-position", "rotation", "three-position")
@@ -126,7 +126,7 @@ def compare(schemes=DEFAULT_SCHEMES, *, imu="paper", runs: int = 500, time_s: fl
             initial_velocity_sigma_mps: float = kf.DEFAULT_INITIAL_VELOCITY_SIGMA_MPS,
             rate_limit_dps: float = scheme_mod.DEFAULT_RATE_LIMIT_DPS, noise: str = kf.RunConfig().noise,
             run_range: tuple | None = None, execution: mc.Execution = mc.Execution(), out=None, resume: bool = False, figures: bool = True,
-            progress: Callable[[StudyProgress], None] | None = None, base=None) -> Study:
+            progress: Callable[[StudyProgress], None] | None = None, base=None, coarse_window_s: float | None = None) -> Study:
     """Monte Carlo comparison of alignment schemes with one IMU, site and filter.
 
     Args:
@@ -160,6 +160,12 @@ def compare(schemes=DEFAULT_SCHEMES, *, imu="paper", runs: int = 500, time_s: fl
             arm is also the filter's (the zero-velocity measurement refers to the rotation
             centre), which needs ``filter.specific_force="measured"``; the shared nominal
             covariance follows the nominal swaying attitude.
+        coarse_window_s: None (default): the drawn start (the fine filter starts at t = 0 from the
+            paper's start error). A window, s: a coarse start: each run's first ``coarse_window_s``
+            s of samples go through the inertial-frame coarse stage, and the fine filter starts at
+            the window's end from its answer, with the coarse covariance as P0
+            (:attr:`aligncore.filter.RunConfig.coarse_window_s`). ``time_s`` is then the whole
+            alignment, window included, and the records start after the window.
 
     Returns:
         The :class:`Study`. Everything is validated before the first run and before ``out`` is
@@ -190,16 +196,20 @@ def compare(schemes=DEFAULT_SCHEMES, *, imu="paper", runs: int = 500, time_s: fl
     lever = None if sway is None or not any(float(x) for x in sway.lever_arm_m) else sway.lever_arm_m.tolist()
     tuning = kf.make_tuning(spec, velocity_noise_mps=velocity_noise_mps, initial_velocity_sigma_mps=initial_velocity_sigma_mps,
                             lever_arm_m=lever)
-    cfg = kf.RunConfig(filter=filter, time_s=total_s, fs_hz=fs_hz, noise=noise)
+    window = 0.0 if coarse_window_s is None else validate.positive("coarse_window_s", coarse_window_s)
+    cfg = kf.RunConfig(filter=filter, time_s=total_s, fs_hz=fs_hz, noise=noise, coarse_window_s=window)
     kf.steps(cfg)
+    kf.coarse_records(cfg)
     for s in sch:
         scheme_mod.check_sampling(s, cfg.fs_hz)
-    kf.check_start(kf.make_setup(sch[0], spec, site=site, tuning=tuning, sway=sway), cfg)
+    kf.check_start(make_scheme_setup(sch[0], spec, site, tuning, cfg, sway), cfg)
     # devices: of the whole study, so that processes x devices each give the summary of one process with them all
     settings = outputs.settings_dict(spec, site, tuning, cfg, runs, seed, execution.chunk_size,
                                      execution.n_devices * distributed.process_count(), imu_name)
     if sway is not None:  # a still base's settings keep their keys
         settings["base"] = {"sway": sway_mod.to_dict(sway)}
+    if window:  # so do the drawn start's
+        settings["start"] = {"mode": "coarse", "coarse_method": "inertial", "coarse_window_s": window}
 
     def run(root=None):
         return _run(sch, spec, site, tuning, cfg, runs, seed, run_range, start, stop, execution, progress, settings, filter, root, sway)

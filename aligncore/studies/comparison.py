@@ -51,9 +51,14 @@ def run_scheme(sch: scheme_mod.Scheme, spec, site, tuning, cfg: kf.RunConfig, ru
 
     The other options are those of :func:`aligncore.studies.montecarlo.simulate`.
     """
-    setup = kf.make_setup(sch, spec, site=site, tuning=tuning, sway=sway)
-    stats = mc.simulate(setup, cfg, runs, **simulate_options)
+    stats = mc.simulate(make_scheme_setup(sch, spec, site, tuning, cfg, sway), cfg, runs, **simulate_options)
     return check_finite(StudyResult(sch, stats, statistics.summarize(stats), final_figures(stats)))
+
+
+def make_scheme_setup(sch: scheme_mod.Scheme, spec, site, tuning, cfg: kf.RunConfig, sway=None) -> kf.AlignSetup:
+    """The setup of one scheme's runs: :func:`aligncore.filter.make_setup`, and with a coarse start (``cfg.coarse_window_s``) its shared coarse stage."""
+    setup = kf.make_setup(sch, spec, site=site, tuning=tuning, sway=sway)
+    return kf.coarse_start(setup, cfg) if cfg.coarse_window_s else setup
 
 
 def check_finite(result: StudyResult) -> StudyResult:
