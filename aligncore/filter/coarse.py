@@ -275,8 +275,10 @@ def fit_end_attitude(c_p0_p, v_p0, b, e, c_p0_p_end, window_s, site, times_s, wh
     """The inertial-frame fit: C_n_p (3, 3) at the window's end from the integrated arrays at the M fit times.
 
     Args:
-        c_p0_p: C_p0_p (M, 3, 3) at the fit times; v_p0 (M, 3) m/s, b (M, 3, 3) s, e (M, 3, 3) m the
-            same (:func:`_relative_attitude`, lever-arm velocity already taken out of v_p0).
+        c_p0_p: C_p0_p (M, 3, 3) at the fit times (:func:`_relative_attitude`).
+        v_p0: V^p0 (M, 3) m/s at the fit times, the lever-arm velocity already taken out.
+        b: B (M, 3, 3) s at the fit times.
+        e: E (M, 3, 3) m at the fit times.
         c_p0_p_end: C_p0_p (3, 3) at the window's end.
         window_s: the window's length, s.
         site: the earth-fixed site.
