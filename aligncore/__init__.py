@@ -48,6 +48,8 @@ _EXPORTS = {
     "Study": ("studies.compare", "Study"),
     "StudyProgress": ("studies.compare", "StudyProgress"),
     "compare": ("studies.compare", "compare"),
+    "Characterization": ("studies.characterize", "Characterization"),
+    "characterize": ("studies.characterize", "characterize"),
     "Analysis": ("studies.covariance_analysis", "Analysis"),
     "covariance_analysis": ("studies.covariance_analysis", "covariance_analysis"),
     "free_inertial": ("studies.free_inertial", "free_inertial"),

@@ -10,6 +10,7 @@ from ..studies import compare as compare_mod
 from ..studies import free_inertial, log_alignment, single_errors
 from ..studies import montecarlo as mc
 from ..studies.distributed import ProcessLost, joined
+from . import characterize as characterize_cli
 from . import compile_cache
 from .args import Parser, add_distributed, add_filter, add_rate_limit, add_site, api_default, start_devices, start_distributed
 from .commands import EXIT_INCONSISTENT, cmd_align, cmd_compare, cmd_merge, cmd_simulate, cmd_single_errors
@@ -121,6 +122,8 @@ def build_parser(extra_commands=None):
     add_rate_limit(s)
     add_site(s)
     s.set_defaults(func=cmd_simulate)
+
+    characterize_cli.add_command(sub)
     for add in installed_commands() if extra_commands is None else extra_commands:
         add(sub)
     for command in sub.choices.values():
