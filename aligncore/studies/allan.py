@@ -29,8 +29,8 @@ Std 952 Allan variance::
 
 ``g(u) = (2u - 3 + 4 exp(-u) - exp(-2u)) / u^2`` (the Allan variance of a first-order
 Gauss-Markov process, from its structure function; 2u/3 for u << 1: a rate random walk,
-2/u for u >> 1: white noise). Its deviation peaks at 0.6182 s near u = 1.89. The bias
-instability ``B`` is read where the fitted deviation is least: ``B = sigma(tau_B) / 0.6643``
+2/u for u >> 1: white noise). Its deviation peaks at 0.6174 s near u = 1.89. The bias
+instability ``B`` is read at the flat bottom of the fitted deviation: ``B = sigma(tau_B) / 0.6643``
 (the flat floor of flicker noise, ``sqrt(2 ln 2 / pi)``).
 
 **The fit** (:func:`fit_terms`): the four coefficients (Q^2, N^2, s^2, K^2), all >= 0, by least
@@ -63,7 +63,7 @@ FLICKER_FLOOR = math.sqrt(2.0 * math.log(2.0) / math.pi)
 
 #: The Gauss-Markov deviation's peak: u = tau / T where it is highest, and its height over s.
 MARKOV_PEAK_U = 1.8926
-MARKOV_PEAK_HEIGHT = 0.6182
+MARKOV_PEAK_HEIGHT = 0.6174
 
 #: The confidence level of every interval.
 CONFIDENCE = 0.95
@@ -307,10 +307,12 @@ class AxisFit(NamedTuple):
         coefficients: (4,) the fitted variance coefficients (Q^2, N^2, s^2, K^2).
         markov_tau_s: the fitted T, s.
         model_sigma: (t,) the fitted deviation at the curve's taus.
-        bias_instability: (value, lo, hi): B = sigma(tau_B) / 0.6643 at the tau of the least fitted
-            deviation, with the 95 % interval of that tau's estimate.
+        bias_instability: (value, lo, hi): B = sigma(tau_B) / 0.6643 at the flat bottom
+            (:func:`bottom_index`), with that tau's simultaneous (Bonferroni) interval: tau_B is
+            chosen from the data.
         bias_instability_tau_s: tau_B, s.
         consistent: the fitted model lies inside every tau's Bonferroni interval.
+        bias_instability_note: why the bias instability is not resolved (value NaN), or None.
     """
 
     curve: AllanCurve
@@ -321,6 +323,7 @@ class AxisFit(NamedTuple):
     bias_instability: tuple
     bias_instability_tau_s: float
     consistent: bool
+    bias_instability_note: str | None = None
 
 
 def curve(increments, dt_s: float, factors=None) -> AllanCurve:
@@ -428,9 +431,30 @@ def fit_terms(increments, dt_s: float, factors=None, iterations: int = 3) -> Axi
     for k, name in enumerate(TERMS):
         terms[name] = _term(k, name, tau, y, w, grid, coef, T, lo, hi, consistent)
     sig = np.sqrt(model)
-    i = int(np.argmin(sig))
-    b = (float(c.sigma[i] / FLICKER_FLOOR), float(c.lo[i] / FLICKER_FLOOR), float(c.hi[i] / FLICKER_FLOOR))
-    return AxisFit(c, terms, coef, T, sig, b, float(tau[i]), consistent)
+    i = bottom_index(tau, coef, T)
+    b = (float(c.sigma[i] / FLICKER_FLOOR), float(math.sqrt(lo[i]) / FLICKER_FLOOR), float(math.sqrt(hi[i]) / FLICKER_FLOOR))
+    note = None
+    if i < 0:
+        i = int(np.argmin(model))
+        b = (float("nan"), 0.0, float(math.sqrt(hi[i]) / FLICKER_FLOOR))
+        note = (f"not resolved by this log: the fitted deviation has no flat bottom up to tau = {tau[-1]:g} s (a tenth of the "
+                f"log); at most {b[2]:.4g}")
+    return AxisFit(c, terms, coef, T, sig, b, float(tau[i]), consistent, note)
+
+
+def bottom_index(tau, coef, markov_tau_s) -> int:
+    """The index of the tau nearest the flat bottom of the fitted deviation: its first local minimum.
+
+    Past a Gauss-Markov drift's peak the deviation falls again (as white noise), so the least
+    value over the taus may lie at the end of the log, not on the bottom; with no local minimum
+    (a curve that only falls or only rises) -1: the log shows no bottom.
+    """
+    tt = np.geomspace(tau[0], tau[-1], 64 * len(tau))
+    s = basis(tt, markov_tau_s if math.isfinite(markov_tau_s) else 1.0) @ coef
+    k = np.flatnonzero((s[1:-1] < s[:-2]) & (s[1:-1] <= s[2:]))
+    if k.size == 0:
+        return -1
+    return int(np.argmin(np.abs(np.log(tau / tt[k[0] + 1]))))
 
 
 def _feasible(tau, y, w, grid, lo, hi, fixed):

@@ -253,10 +253,12 @@ def _summary(source, log, fits, spec, sources, notes, base_name) -> dict:
             "edf": c.edf.tolist(), "noise_type_alpha": c.alpha.tolist(),
             "model_sigma": [float(conv(v)) for v in fit.model_sigma],
             "terms": {name: _term_dict(sensor, t) for name, t in fit.terms.items()},
-            "bias_instability": {"value": float(b_conv(fit.bias_instability[0])), "lo": float(b_conv(fit.bias_instability[1])),
-                                 "hi": float(b_conv(fit.bias_instability[2])), "unit": b_unit, "tau_s": fit.bias_instability_tau_s,
-                                 "note": "sigma at the tau of the least fitted deviation over sqrt(2 ln 2 / pi); its interval "
-                                         "is that tau's 95 % interval"},
+            "bias_instability": {"value": None if fit.bias_instability_note else float(b_conv(fit.bias_instability[0])),
+                                 "lo": float(b_conv(fit.bias_instability[1])), "hi": float(b_conv(fit.bias_instability[2])),
+                                 "unit": b_unit, "tau_s": None if fit.bias_instability_note else fit.bias_instability_tau_s,
+                                 "resolved": fit.bias_instability_note is None, "not_resolved": fit.bias_instability_note,
+                                 "note": "sigma at the flat bottom (the fitted deviation's first local minimum) over "
+                                         "sqrt(2 ln 2 / pi); its interval is that tau's simultaneous (Bonferroni) one"},
             "model_consistent": fit.consistent,
         }
     return {
@@ -298,7 +300,8 @@ def imu_toml(c: Characterization) -> str:
         sensor = axis.split("_")[0]
         q, k = f.terms["quantization"], f.terms["rate_random_walk"]
         bu, bc = _UNITS[sensor]["bias_instability"]
-        parts = [f"bias instability {bc(f.bias_instability[0]):.4g} {bu} at tau {f.bias_instability_tau_s:g} s"]
+        parts = [f"bias instability {bc(f.bias_instability[0]):.4g} {bu} at tau {f.bias_instability_tau_s:g} s"
+                 if f.bias_instability_note is None else f"bias instability not resolved (<= {bc(f.bias_instability[2]):.4g} {bu})"]
         for t in (q, k):
             u, cv = _UNITS[sensor][t.name]
             parts.append(f"{t.name.replace('_', ' ')} {cv(t.value):.4g} {u}" if t.resolved else
