@@ -124,6 +124,20 @@ def test_every_module_imports_first_in_a_new_process():
     assert len(names) > 40
 
 
+def test_characterize_is_exported_and_usable_in_a_few_lines(tmp_path):
+    """``ac.characterize`` (not yet in __all__: it joins the README's table with its row)."""
+    import numpy as np
+
+    rng = np.random.default_rng(0)
+    n, dt = 2000, 0.01
+    dv = np.tile([0.0, 0.0, 9.79 * dt], (n, 1)) + 1e-5 * rng.standard_normal((n, 3))
+    log = ac.ImuLog(np.arange(1, n + 1) * dt, 1e-6 * rng.standard_normal((n, 3)), dv, None, dt, 0.0)
+    c = ac.characterize(log, base_spec="paper")
+    assert isinstance(c, ac.Characterization) and c.sources["gyro_arw_dpsh"] == "measured"
+    assert c.save(tmp_path / "c", figure=False) == ["imu.toml", "allan.json", "manifest.json"]
+    assert ac.load_imu(str(tmp_path / "c" / "imu.toml")).gyro_bias_radps.shape == (3,)
+
+
 def test_the_papers_table_2_is_shown_with_the_interval_of_a_sigma_from_its_10_samples():
     import numpy as np
 
