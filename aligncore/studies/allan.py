@@ -108,13 +108,19 @@ def overlapping_avar(increments, dt_s: float, factors) -> np.ndarray:
         raise ValueError(f"factors: each averaging factor must be in 1..{n // 2} for {n} increments, got {ms}")
     out = np.empty((len(ms), d.shape[1]))
     x = np.empty(n + 1)
+    buf = np.empty(n)  # two arrays of the log's length per axis, whatever the taus
     for j in range(d.shape[1]):
         x[0] = 0.0
-        np.cumsum(d[:, j] - np.mean(d[:, j]), out=x[1:])
+        col = np.ascontiguousarray(d[:, j])
+        np.subtract(col, np.mean(col), out=buf)
+        np.cumsum(buf, out=x[1:])
         for i, m in enumerate(ms):
-            v = x[2 * m:] - 2.0 * x[m:-m]
-            v += x[: n + 1 - 2 * m]
-            out[i, j] = np.dot(v, v) / (2.0 * (m * dt_s) ** 2 * v.shape[0])
+            k = n + 1 - 2 * m
+            v = buf[:k]
+            np.subtract(x[2 * m:], x[m:-m], out=v)
+            v -= x[m:-m]
+            v += x[:k]
+            out[i, j] = np.dot(v, v) / (2.0 * (m * dt_s) ** 2 * k)
     return out[:, 0] if flat else out
 
 
