@@ -124,6 +124,7 @@ def test_a_log_too_short_for_the_white_noise_says_what_it_needs():
         ch.characterize(_log(n=500))
 
 
+@pytest.mark.slow
 def test_round_trip_the_written_spec_aligns_a_log_of_the_same_unit_with_a_mean_nis_in_its_band(measured, tmp_path):
     """Characterize the unit on the bench, then align a two-position log of the same unit with the spec it wrote."""
     spec, c = measured
