@@ -40,7 +40,7 @@ def _log_time(time_s, it):
 def _float_list(field, text, expected, ranges=False):
     """A comma list ``V1,V2,...`` of floats (with ``ranges``, also ``START:STOP:N``, N >= 2, evenly spaced), or None.
 
-    A text that is neither is a :class:`CliError` naming ``field``, ``expected`` and the text.
+    A text that is neither is a :class:`aligncore.cli.args.CliError` naming ``field``, ``expected`` and the text.
     """
     if text is None:
         return None

@@ -3,8 +3,8 @@
 The steps are jit-compiled, every iterate is logged in physical units and the best finite
 iterate is kept.
 
-:func:`minimize` is the optimiser (it returns an :class:`Optimum` with its stop reason);
-:func:`optimize` is its older two-value form. Stop reasons:
+:func:`minimize` is the optimiser (it returns an :class:`Optimum` with its stop reason). Stop
+reasons:
 
 * ``"iterations exhausted"``: every requested iteration ran;
 * ``"non-finite objective at iteration k"``: iterate k's objective was NaN or infinite; it is

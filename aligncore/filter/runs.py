@@ -119,7 +119,7 @@ class RunCarry(NamedTuple):
     S: Float[Array, "3 3"] | Float[Array, ""]
 
 
-START_STREAM, MEASUREMENT_STREAM = 2, 3  # fold_in ids of a run key (0, 1: see simulate.run_keys)
+START_STREAM, MEASUREMENT_STREAM = 2, 3  # fold_in ids of a run key (0, 1: see physics.motion.run_keys)
 
 
 def initial_errors(setup: AlignSetup, cfg: RunConfig, key) -> tuple[Float[Array, "3"], Float[Array, "3"]]:

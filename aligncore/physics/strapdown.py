@@ -15,9 +15,9 @@ with ``coning = dtheta_prev x dtheta / 12`` and
 enabled. The last term is the rotation compensation's second order: without it a steady
 turn about a tilted axis leaves a velocity error growing at ``(|dtheta|^2 / 6) g_perp``
 (2.5e-6 m/s^2 at 10 deg/s, 100 Hz; g_perp: gravity normal to the axis); with it the
-600 s error is 4e-7 m/s (``tests/test_strapdown_references.py``). Position stays at
+600 s error is 4e-7 m/s (``tests/physics/test_strapdown_references.py``). Position stays at
 the site unless ``integrate_position`` is set (a static-base alignment holds it fixed).
-A run is one ``lax.scan`` over steps (see :mod:`aligncore.simulate`).
+A run is one ``lax.scan`` over steps (see :mod:`aligncore.physics.motion`).
 """
 
 from typing import NamedTuple

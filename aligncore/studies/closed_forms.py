@@ -4,7 +4,7 @@ Pure functions of SI inputs (rad, rad/s, m/s^2, s, dimensionless ratios) built o
 ``jax.numpy``: they accept Python floats, NumPy and JAX arrays (broadcasting), and
 work under ``jit``, ``vmap`` and ``grad``.
 
-Conventions (those of :mod:`aligncore.frames`): n = ENU, the IMU frame p turns about
+Conventions (those of :mod:`aligncore.physics.frames`): n = ENU, the IMU frame p turns about
 its z axis from p == b == n, so ``C_n_p = Rz(theta)`` with ``theta = w t`` (paper
 Eq. 15), and the attitude error obeys the paper's Eq. 5,
 ``phi_dot = phi x w_in + dw_in - C_n_p dw_ip``: a gyro error enters with a minus sign.
