@@ -19,6 +19,13 @@ Nothing here switches JAX to float64: entry points (CLI, tests, notebooks) call
 """
 
 import importlib
+from importlib import metadata as _metadata
+
+try:
+    #: The installed distribution's version (``pyproject.toml``'s ``version``).
+    __version__ = _metadata.version("aligncore")
+except _metadata.PackageNotFoundError:  # imported from a source tree that was never installed
+    __version__ = "0+unknown"
 
 #: Public name -> (module, attribute). All are imported at the first use of any (as an eager import
 #: would), so that ``import aligncore`` alone (and the command line, which takes over Ctrl-C

@@ -135,3 +135,12 @@ def test_the_papers_table_2_is_shown_with_the_interval_of_a_sigma_from_its_10_sa
     s = np.std(rng.standard_normal((20000, 10)), axis=1, ddof=1)
     cover = np.mean((s * lo <= 1.0) & (1.0 <= s * hi))  # the interval scales with the estimate
     assert 0.94 < cover < 0.96
+
+
+def test_the_version_is_the_installed_distributions():
+    import importlib.metadata
+    import tomllib
+
+    pyproject = tomllib.loads((Path(__file__).resolve().parents[1] / "pyproject.toml").read_text())
+    assert ac.__version__ == importlib.metadata.version("aligncore") == pyproject["project"]["version"]
+    assert "__version__" not in ac.__all__  # not an API name of the README's tables
