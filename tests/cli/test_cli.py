@@ -169,10 +169,25 @@ def test_installed_executable_and_module_find_the_optimize_command():
     assert "optimize" not in cli.build_parser(extra_commands=()).format_help()
 
 
-def test_parser_lists_the_subcommands():
-    text = cli.build_parser().format_help()
-    for sub in ("compare", "align", "simulate"):
-        assert sub in text
+def test_parser_has_every_subcommand():
+    """Each of the six commands parses its least arguments into its own function, and --help lists it."""
+    from aligncore.cli import commands
+    from optimize import cli as optimize_cli
+
+    parser = cli.build_parser()
+    least = {"compare": ([], commands.cmd_compare),
+             "align": (["log.csv", "--coarse"], commands.cmd_align),
+             "optimize": (["--from", "three-position"], optimize_cli.cmd_optimize),
+             "merge": (["a", "b", "--out", "c"], commands.cmd_merge),
+             "single-errors": ([], commands.cmd_single_errors),
+             "simulate": ([], commands.cmd_simulate)}
+    text = parser.format_help()
+    for name, (rest, func) in least.items():
+        args = parser.parse_args([name, *rest])
+        assert (args.command, args.func) == (name, func)
+        assert name in text
+    with pytest.raises(SystemExit):
+        parser.parse_args(["no-such-command"])
 
 
 @pytest.mark.slow
