@@ -3,6 +3,8 @@
 site_name: aligncore
 site_description: Differentiable JAX simulator for the initial alignment of rotating inertial navigation systems
 docs_dir: docs
+exclude_docs: |
+  _ext/
 site_dir: site
 theme:
   name: material
@@ -15,6 +17,25 @@ markdown_extensions:
       permalink: true
   - admonition
   - pymdownx.superfences
+plugins:
+  - search
+  # the API reference (docs/api/) from the Google docstrings, read statically (griffe: nothing is imported)
+  - mkdocstrings:
+      handlers:
+        python:
+          paths: [.]
+          options:
+            extensions:
+              - docs/_ext/example_sections.py:ExampleSections
+            docstring_style: google
+            docstring_options:
+              warn_missing_types: false  # the units and shapes are in the prose; not every argument is annotated
+              warn_unknown_params: false  # a NamedTuple's Args are its fields
+            show_source: false
+            show_root_heading: true
+            show_root_full_path: false
+            heading_level: 3
+            members_order: source
 validation:
   omitted_files: info  # a page left out of the nav is still built and found by search
   absolute_links: warn
@@ -34,3 +55,6 @@ nav:
   - Reliability: reliability.md
   - Performance: performance.md
   - Tests and CI: tests_and_ci.md
+  - API reference:
+      - aligncore: api/aligncore.md
+      - optimize: api/optimize.md

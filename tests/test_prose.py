@@ -20,7 +20,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 TOP = ("aligncore", "optimize", "tests", "benchmarks", "docs", "notebooks", ".ci")
 
-DOTTED = re.compile(r"(?<![\w.])(?:aligncore|optimize)(?:\.[A-Za-z_]\w*)+")
+DOTTED = re.compile(r"(?<![\w./-])(?:aligncore|optimize)(?:\.[A-Za-z_]\w*)+")  # not docs/api/optimize.md
 PATH = re.compile(r"(?<![\w./-])(?:" + "|".join(re.escape(t) for t in TOP) + r")/[\w./-]*\w")
 LINK = re.compile(r"\]\(([^)\s#]+)(?:#[^)\s]*)?\)")
 
@@ -131,8 +131,7 @@ def stale_names(text, where, base=ROOT, module=None):
         if _role_target(role, target, module) is None:
             bad.append(f"{where}: :{role}:`{target}`")
     for name in sorted(set(DOTTED.findall(text))):
-        name = name.rstrip(".")
-        if name not in NOT_PYTHON and not resolves(name):
+        if name not in NOT_PYTHON and name.rpartition(".")[2] not in FILE_SUFFIXES and not resolves(name):
             bad.append(f"{where}: {name}")
     for match in PATH.finditer(text):
         path = match.group().rstrip(".")

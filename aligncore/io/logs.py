@@ -211,15 +211,15 @@ def read_imu_csv(path, min_rows=1, gaps="refuse") -> ImuLog:
 
     Raises:
         ValueError: naming the file and, where it applies, the 1-based line number and the
-        column, if the file is missing or unreadable, not UTF-8, empty, has no data rows,
-        has a missing, unknown, duplicate or empty-named column, only some table columns,
-        a blank line before the end, a row with the wrong number of fields, a value that
-        is not a decimal number, a NaN or inf value (also from overflow such as 1e999),
-        fewer than ``max(min_rows, 2)`` (kept) data rows, or (``gaps="refuse"``) t not
-        strictly increasing or an interval more than ``JITTER_REL_TOL`` off the median
-        (a gap: the message gives its time, length and about how many samples are missing),
-        or a (kept) sample beyond a sensor's range (``MAX_ANGULAR_RATE_DPS``,
-        ``MAX_SPECIFIC_FORCE_MPS2``; :func:`check_sensor_ranges`).
+            column, if the file is missing or unreadable, not UTF-8, empty, has no data rows,
+            has a missing, unknown, duplicate or empty-named column, only some table columns,
+            a blank line before the end, a row with the wrong number of fields, a value that
+            is not a decimal number, a NaN or inf value (also from overflow such as 1e999),
+            fewer than ``max(min_rows, 2)`` (kept) data rows, or (``gaps="refuse"``) t not
+            strictly increasing or an interval more than ``JITTER_REL_TOL`` off the median
+            (a gap: the message gives its time, length and about how many samples are missing),
+            or a (kept) sample beyond a sensor's range (``MAX_ANGULAR_RATE_DPS``,
+            ``MAX_SPECIFIC_FORCE_MPS2``; :func:`check_sensor_ranges`).
 
     The timing is judged on the stamps' offsets from the first one, exact also for Unix
     epoch stamps; ``t_s`` and ``t0_s`` keep the file's time base (module docstring).

@@ -113,10 +113,10 @@ def align_log(log, *, initial_attitude_deg=None, coarse_window_s: float | None =
 
     Raises:
         ValueError: a bad option; a log the reader refuses (:func:`aligncore.io.logs.read_imu_csv`),
-        or one no still base records (:func:`aligncore.io.logs.still_base_check`: a sample
-        beyond a sensor's range, a mean specific force more than 50 % off local gravity,
-        no gyro data in the coarse window), each naming the file, the column and the line;
-        or what :func:`aligncore.filter.align_log` refuses.
+            or one no still base records (:func:`aligncore.io.logs.still_base_check`: a sample
+            beyond a sensor's range, a mean specific force more than 50 % off local gravity,
+            no gyro data in the coarse window), each naming the file, the column and the line;
+            or what :func:`aligncore.filter.align_log` refuses.
 
     Example:
         A simulated 60 s two-position log of the paper IMU (100 Hz), aligned from a known start:
