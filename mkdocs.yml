@@ -19,6 +19,11 @@ markdown_extensions:
   - pymdownx.superfences
 plugins:
   - search
+  # the five notebooks (docs/notebooks links to ../notebooks) as pages, with their committed outputs; never run here
+  - mkdocs-jupyter:
+      execute: false
+      include: ["notebooks/*.ipynb"]
+      ignore_h1_titles: true
   # the API reference (docs/api/) from the Google docstrings, read statically (griffe: nothing is imported)
   - mkdocstrings:
       handlers:
@@ -52,6 +57,12 @@ nav:
       - Simulation and the estimator: results.md
       - Coarse alignment tables: coarse_tables.md
       - Consistency of the log path: log_consistency.md
+  - Notebooks:
+      - Error terms one at a time: notebooks/01_error_terms.ipynb
+      - Scheme comparison: notebooks/02_scheme_comparison.ipynb
+      - Scheme design: notebooks/03_scheme_design.ipynb
+      - Error budget and observability: notebooks/04_error_budget.ipynb
+      - Design for practice: notebooks/05_design_for_practice.ipynb
   - Reliability: reliability.md
   - Performance: performance.md
   - Tests and CI: tests_and_ci.md
