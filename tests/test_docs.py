@@ -37,3 +37,17 @@ def test_a_name_left_out_of_the_reference_is_found(tmp_path, monkeypatch):
     monkeypatch.setattr(sys.modules[__name__], "DOCS", tmp_path)
     with pytest.raises(AssertionError, match="minimize"):
         test_the_api_reference_is_the_packages_all(optimize, "optimize.md")
+
+
+def test_the_guides_file_examples_are_what_the_readers_take():
+    import numpy as np
+
+    from aligncore.io import imu_files, scheme_files
+    from aligncore.physics import scheme, sensor_errors
+
+    blocks = re.findall(r"```toml\n(.*?)```", (DOCS / "guide.md").read_text(), flags=re.DOTALL)
+    assert len(blocks) == 2
+    assert scheme_files.dumps(scheme_files.loads(blocks[0])) == scheme_files.dumps(scheme.preset("two-position"))
+    shown, paper = imu_files.loads(blocks[1]), sensor_errors.preset("paper")
+    for a, b in zip(shown, paper):
+        np.testing.assert_allclose(np.asarray(a, float), np.asarray(b, float), rtol=1e-6)

@@ -1,5 +1,5 @@
 """Prose cannot go stale: every ``aligncore.…``/``optimize.…`` dotted name and every repository path that
-the docstrings, notebooks, README, CONTRIBUTING and docs name resolves.
+the docstrings, notebooks, README, CONTRIBUTING, docs, benchmarks and tests name resolves.
 
 A dotted name resolves when its longest importable module prefix imports and the rest are attributes
 (``getattr`` one after the other). The short forms resolve too: a quoted ``module.name`` whose first part
@@ -102,14 +102,16 @@ def _role_target(role, target, module):
     return None
 
 
-def stale_names(text, where, base=ROOT, module=None):
+def stale_names(text, where, base=ROOT, module=None, markdown=True):
     """The dotted names and repository paths in ``text`` that do not resolve, each as ``'where: name'``.
 
     Args:
         text: prose or source text.
         where: what to call the text in the report (a file, a notebook cell).
         base: the folder a Markdown link's relative target is read from.
-        module: the module whose source ``text`` is, for its globals and its Sphinx roles; None: prose.
+        module: the module whose source ``text`` is, for its globals and its Sphinx roles; None: prose
+            or a script.
+        markdown: whether ``text`` is Markdown, whose links are checked (not Python source).
     """
     bad = []
     heads = _HEADS or _HEADS.update(_short_heads()) or _HEADS
@@ -127,40 +129,50 @@ def stale_names(text, where, base=ROOT, module=None):
         starts += [resolves(h, value=True) for h in heads.get(first, [])] if first not in own else []
         if starts and all(_attrs(s, rest.split(".")) is None for s in starts if s is not None):
             bad.append(f"{where}: {name}")
-    for role, target in sorted(set(ROLE.findall(text))):
+    for role, target in sorted(set(ROLE.findall(text))) if module is not None else ():
         if _role_target(role, target, module) is None:
             bad.append(f"{where}: :{role}:`{target}`")
     for name in sorted(set(DOTTED.findall(text))):
         if name not in NOT_PYTHON and name.rpartition(".")[2] not in FILE_SUFFIXES and not resolves(name):
             bad.append(f"{where}: {name}")
     for match in PATH.finditer(text):
-        path = match.group().rstrip(".")
-        if text[match.end():match.end() + 2] not in ("/{", "{") and not (ROOT / path).exists():
-            bad.append(f"{where}: {path}")  # not a template (``f"aligncore/cores/{p}"``)
-    for target in sorted(set(LINK.findall(text))) if module is None else ():
+        path, after = match.group().rstrip("."), text[match.end():match.end() + 1]
+        looks_like_one = "." in path.rpartition("/")[2] or after == "/"  # a file, or a folder named as one
+        template = after in ("{", "*") or text[match.end():match.end() + 2] in ("/{", "/*")
+        if looks_like_one and not template and not (ROOT / path).exists():
+            bad.append(f"{where}: {path}")  # not a template (``f"aligncore/cores/{p}"``, ``logs_*.npz``)
+    for target in sorted(set(LINK.findall(text))) if markdown else ():
         if "://" not in target and not target.startswith("mailto:") and not (base / target).exists():
             bad.append(f"{where}: link {target}")
     return bad
 
 
 def _sources():
+    """(where, text, folder, module, markdown) of every module, script, page and notebook cell."""
     for package in ("aligncore", "optimize"):
         for path in sorted((ROOT / package).rglob("*.py")):
             name = ".".join(path.relative_to(ROOT).with_suffix("").parts).removesuffix(".__init__")
             module = None if path.stem == "__main__" else importlib.import_module(name)  # __main__ runs the CLI
-            yield path.relative_to(ROOT).as_posix(), path.read_text(), path.parent, module
-    for path in [ROOT / "README.md", ROOT / "CONTRIBUTING.md", *sorted((ROOT / "docs").rglob("*.md"))]:
+            yield path.relative_to(ROOT).as_posix(), path.read_text(), path.parent, module, False
+    scripts = [*sorted((ROOT / "benchmarks").rglob("*.py")), *sorted((ROOT / "tests").rglob("*.py"))]
+    for path in scripts:  # read, never imported; this file plants stale names on purpose
+        if path != Path(__file__).resolve():
+            yield path.relative_to(ROOT).as_posix(), path.read_text(), path.parent, None, False
+    pages = [ROOT / "README.md", ROOT / "CONTRIBUTING.md", *sorted((ROOT / "docs").rglob("*.md")),
+             *sorted((ROOT / "benchmarks").rglob("*.md"))]
+    for path in pages:
         if path.exists():
-            yield path.relative_to(ROOT).as_posix(), path.read_text(), path.parent, None
+            yield path.relative_to(ROOT).as_posix(), path.read_text(), path.parent, None, True
     for path in sorted((ROOT / "notebooks").glob("*.ipynb")):
         for i, cell in enumerate(json.loads(path.read_text())["cells"]):
-            yield f"{path.relative_to(ROOT).as_posix()} cell {i}", "".join(cell["source"]), path.parent, None
+            where = f"{path.relative_to(ROOT).as_posix()} cell {i}"
+            yield where, "".join(cell["source"]), path.parent, None, cell["cell_type"] == "markdown"
 
 
 def test_every_name_and_path_in_the_prose_resolves():
     checked = list(_sources())
     assert len(checked) > 100  # the sources are found: every module, page and notebook cell
-    bad = sorted({b for where, text, base, module in checked for b in stale_names(text, where, base, module)})
+    bad = sorted({b for where, text, base, module, md in checked for b in stale_names(text, where, base, module, md)})
     assert not bad, "stale names in the prose:\n" + "\n".join(bad)
 
 

@@ -22,7 +22,7 @@ _ROTATE_KEYS = ("kind", "axis", "angle_deg", "duration", "ramp")
 
 
 def from_dict(data, where="scheme", default_name="scheme") -> Scheme:
-    """Scheme from the TOML layout (see README); every key and value is checked.
+    """Scheme from the TOML layout (docs/guide.md, "Scheme and IMU files"); every key and value is checked.
 
     Without a ``name`` key the scheme is called ``default_name`` (a file's stem, see :func:`load`).
     """

@@ -78,7 +78,7 @@ def ned_to_enu_dcm(c_ned_frd):
 
 
 def euler_aligncore(c_n_p):
-    """[pitch, roll, yaw] (rad) with C = Rz(yaw) Rx(pitch) Ry(roll) (aligncore.frames.dcm_to_euler)."""
+    """[pitch, roll, yaw] (rad) with C = Rz(yaw) Rx(pitch) Ry(roll) (aligncore.physics.frames.dcm_to_euler)."""
     pitch = np.arcsin(np.clip(c_n_p[..., 2, 1], -1.0, 1.0))
     roll = np.arctan2(-c_n_p[..., 2, 0], c_n_p[..., 2, 2])
     yaw = np.arctan2(-c_n_p[..., 0, 1], c_n_p[..., 1, 1])

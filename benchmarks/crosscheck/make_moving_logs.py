@@ -104,7 +104,7 @@ def _rz(a):
 
 
 def euler_to_dcm(pry):
-    """C = Rz(yaw) Rx(pitch) Ry(roll) (..., 3, 3) from [pitch, roll, yaw] (..., 3) rad (aligncore.frames)."""
+    """C = Rz(yaw) Rx(pitch) Ry(roll) (..., 3, 3) from [pitch, roll, yaw] (..., 3) rad (aligncore.physics.frames)."""
     pry = np.asarray(pry, dtype=float)
     return _rz(pry[..., 2]) @ _rx(pry[..., 0]) @ _ry(pry[..., 1])
 

@@ -73,7 +73,7 @@ def rotvec_to_dcm(rv):
 
 
 def attitude_error(c_true, c_est):
-    """phi (rad) with C_true C_est^T = exp([phi x]) (aligncore.frames.attitude_error)."""
+    """phi (rad) with C_true C_est^T = exp([phi x]) (aligncore.physics.frames.attitude_error)."""
     return Rotation.from_matrix(c_true @ c_est.T).as_rotvec()
 
 

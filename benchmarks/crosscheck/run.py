@@ -7,12 +7,12 @@
 Logs: the pyins-made fixtures ``tests/data/crosscheck_logs_errorfree.npz`` (static,
 two_position) and ``tests/data/crosscheck_logs_errors.npz`` (three_position; see
 ``make_logs.py``), and one aligncore-made log, ``aligncore_two_position``
-(``align.measurements`` of ``scheme.preset("two-position")`` with
+(``aligncore.filter.measurements`` of ``scheme.preset("two-position")`` with
 ``sensor_errors.preset("ideal")``, yaw -30 deg), written here in the same .npz layout
 (and as CSV) under ``--scratch``.
 
 Each log is aligned at every rate by aligncore's 12-state filter in computed-covariance mode
-(``align.align_increments``; for one case also by the CLI ``aligncore align`` on the CSV)
+(``aligncore.filter.align_increments``; for one case also by the CLI ``aligncore align`` on the CSV)
 and by ``pyins_align.py`` (run with ``--pyins-python``, or read from ``--pyins-json``), with
 the same start error phi0 = (0.5, 0.5, 1) deg (E, N, U), P0 (0.5, 0.5, 1 deg; 0.1 m/s;
 0.002 deg/h; 20 ug), process noise (ARW 0.0003 deg/sqrt(h), VRW 5 ug/sqrt(Hz)) and

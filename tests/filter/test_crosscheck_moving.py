@@ -15,13 +15,13 @@ acceleration; the negative controls below show the error a wrong frame makes.
 
 Error-free logs must stay within 0.001" of the truth attitude over 300 s and within 2e-6 m/s of
 the truth velocity. The velocity is compared after removing the known drift of the two gravity
-models: pyins's normal gravity is dg = 0.57 ug above aligncore's at 34.2 N (README.md), so the
+models: pyins's normal gravity is dg = 0.57 ug above aligncore's at 34.2 N (benchmarks/crosscheck/README.md), so the
 up velocity drifts by dg t (1.7 mm/s at 300 s) and, through the Coriolis term, the east
 velocity by -W cos(L) dg t^2 (-3.1e-5 m/s at 300 s); without this the error-free residual
 would be 3e-5 m/s. Logs with errors are integrated with their drawn biases removed from the
 increments, so what is left is pyins's noise (ARW 0.0003 deg/sqrt(h), VRW 5 ug/sqrt(Hz));
-their tolerances are several sigma of that noise. The measured values (README.md, "Moving-base
-logs") are printed by ``PYTHONPATH=. .venv/bin/python tests/filter/test_crosscheck_moving.py``.
+their tolerances are several sigma of that noise. The measured values (benchmarks/crosscheck/README.md,
+"Moving-base logs") are printed by ``PYTHONPATH=. .venv/bin/python tests/filter/test_crosscheck_moving.py``.
 """
 
 import json
@@ -53,7 +53,7 @@ FS_HZ = 100
 DT_S = 0.01
 
 # Tolerances: the measured maxima over 300 s (``python tests/filter/test_crosscheck_moving.py``,
-# README.md) times about 3 (noisy logs) to 10 (error-free attitude).
+# benchmarks/crosscheck/README.md) times about 3 (noisy logs) to 10 (error-free attitude).
 ERRORFREE_ATT_ARCSEC = 0.001      # measured: turning 5e-6", sway_centre 1.0e-4"
 ERRORFREE_VEL_MPS = 2e-6          # measured: turning 7.1e-8, sway_centre 4.1e-7 m/s (gravity drift removed)
 NOISY_ATT_ARCSEC = 2.0            # ARW over 300 s: sigma ~0.3" per axis; measured 0.36" (turning_errors), 0.54" (sway)
@@ -132,7 +132,7 @@ def test_the_file_holds_the_cases_and_layout():
 
 def test_the_stored_truth_is_the_prescribed_motion_in_aligncore_s_euler_convention():
     """pyins's trajectory, mapped to ENU/RFU, is the motion make_moving_logs.py prescribes in
-    aligncore's C = Rz(yaw) Rx(pitch) Ry(roll), built here with aligncore.frames."""
+    aligncore's C = Rz(yaw) Rx(pitch) Ry(roll), built here with aligncore.physics.frames."""
     arr, meta = _data()
     t = np.arange(301) * 1.0
     m = meta["cases"]["turning"]["motion"]
@@ -207,7 +207,7 @@ def _fmt(x):
     return np.array2string(np.asarray(x), formatter={"float_kind": lambda v: f"{v:.2e}"})
 
 
-if __name__ == "__main__":  # the measured agreement quoted in README.md
+if __name__ == "__main__":  # the measured agreement quoted in benchmarks/crosscheck/README.md
     for case in ERRORFREE + NOISY:
         att, dvel, g = run(case)
         print(f"{case:15s} max|att err| E N U {_fmt(np.max(np.abs(att), 0))} arcsec; "

@@ -1,6 +1,6 @@
 """aligncore's 12-state alignment against pyins's answers on the cross-check fixtures (no pyins needed).
 
-    .venv/bin/python -m pytest tests/test_crosscheck_pyins.py [-m "slow or not slow"]
+    .venv/bin/python -m pytest tests/filter/test_crosscheck_pyins.py [-m "slow or not slow"]
 
 Reads ``tests/data/crosscheck_logs_*.npz``
 (logs made by pyins) and ``tests/data/crosscheck_answers.npz`` (pyins's final attitude errors
@@ -118,7 +118,7 @@ def test_final_attitude_is_within_the_aim_of_stock_pyins_at_10_hz(case):
 
 @pytest.mark.slow
 def test_update_rate_does_not_move_the_attitude_on_a_pyins_log():
-    """The update-rate sweep of tests/test_estimator.py on a log aligncore did not make
+    """The update-rate sweep of tests/filter/test_estimator.py on a log aligncore did not make
     (pyins's turntable, two-position): 1 to 100 Hz with information-equivalent R."""
     dth, dv, c_truth, s = _log("two_position")
     _, meta = _answers()

@@ -137,7 +137,7 @@ def test_nominal_and_computed_covariance_agree_for_one_run():
 def test_open_loop_estimates_what_closed_loop_feeds_back():
     """With the nominal covariance they differ only by the linearisation error of the open
     loop, which grows as |phi0|^2 (measured: 2.1, 0.12, 0.014 arcsec for 0.1, 0.02, 0.005 deg
-    of initial azimuth error); starts above 0.05 deg are refused (tests/test_estimator.py)."""
+    of initial azimuth error); starts above 0.05 deg are refused (tests/filter/test_estimator.py)."""
     diffs = []
     for d in (0.05, 0.01):
         setup = kf.make_setup(scheme.preset("two-position"), PAPER, phi0_rad=jnp.radians(jnp.array([d / 2, d / 2, d])))

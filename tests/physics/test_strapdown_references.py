@@ -1,7 +1,7 @@
 """Closed-form strapdown benchmarks: classic coning, classic sculling, a tilted constant-rate turn.
 
 The truths here are written out from the motion (numpy, float64), not produced by
-``aligncore.imu``. The strapdown is ``aligncore.strapdown.step`` run in one ``lax.scan``.
+``aligncore.physics.signals``. The strapdown is ``aligncore.physics.strapdown.step`` run in one ``lax.scan``.
 
 Two facts of ``step`` that the set-ups rely on:
 
@@ -370,7 +370,7 @@ def test_tilted_constant_rate_turn_on_still_base(coning_sculling):
     arcsec (asserted below 1e-2 m/s, 0.15 arcsec). With them, before ``step`` gained the
     second-order rotation term ``dth x (dth x dv) / 6``, 8.8e-4 m/s and 0.0133 arcsec; with
     it 4.4e-7 m/s and 7e-6 arcsec (asserted below 5e-6 m/s, 1e-4 arcsec), and the secular
-    rate is below 1 % of the closed-form residual. Also: the increments agree with ``aligncore.imu.ideal_increments``
+    rate is below 1 % of the closed-form residual. Also: the increments agree with ``aligncore.physics.signals.ideal_increments``
     on an equivalent one-segment profile (past its ramp) to 4e-19 rad / 4e-17 m/s.
     """
     from aligncore.physics import scheme, signals

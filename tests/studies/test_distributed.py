@@ -48,7 +48,7 @@ def _same_files(a, b, names=("summary.json", "curves.npz")):
         assert (a / n).read_bytes() == (b / n).read_bytes(), n
 
 
-@pytest.mark.slow  # process 1 compiles every program (JAX writes its cache from process 0 only; README, More than one machine)
+@pytest.mark.slow  # process 1 compiles every program (JAX writes its cache from process 0 only; docs/distributed.md)
 def test_two_processes_give_the_single_process_files_bit_for_bit(tmp_path):
     argv = [*STUDY, "--runs", "300"]
     procs = _launch(argv, [tmp_path / "p0", tmp_path / "p1"])
