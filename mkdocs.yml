@@ -51,12 +51,16 @@ nav:
   - User guide:
       - Commands: guide.md
       - Aligning a log that starts moving: coarse_alignment.md
+      - An IMU's noise from a still log: characterize.md
       - More than one machine: distributed.md
       - Scheme design: design.md
   - Results:
       - Simulation and the estimator: results.md
       - Coarse alignment tables: coarse_tables.md
       - Consistency of the log path: log_consistency.md
+      - The coarse start in studies: coarse_start_tables.md
+      - Allan fit coverage: allan_coverage.md
+      - A 10-hour log characterized: characterize_10h.md
   - Notebooks:
       - Error terms one at a time: notebooks/01_error_terms.ipynb
       - Scheme comparison: notebooks/02_scheme_comparison.ipynb

@@ -87,7 +87,7 @@ def enable_x64() -> None:
 __all__ = [
     # studies: what a user runs
     "compare", "Study", "StudyProgress", "align_log", "AlignedLog", "covariance_analysis", "Analysis",
-    "merge_studies", "free_inertial", "noise_limit_arcsec",
+    "merge_studies", "free_inertial", "noise_limit_arcsec", "characterize", "Characterization",
     # building blocks
     "Scheme", "Dwell", "Rotate", "load_scheme", "ImuSpec", "make_spec", "load_imu", "Site", "site",
     "FilterConfig", "FilterTuning", "make_tuning", "RunConfig", "AlignSetup", "make_setup", "align",

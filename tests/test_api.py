@@ -125,7 +125,7 @@ def test_every_module_imports_first_in_a_new_process():
 
 
 def test_characterize_is_exported_and_usable_in_a_few_lines(tmp_path):
-    """``ac.characterize`` (not yet in __all__: it joins the README's table with its row)."""
+    """``ac.characterize``, in __all__ and the README table."""
     import numpy as np
 
     rng = np.random.default_rng(0)

@@ -170,7 +170,8 @@ def test_installed_executable_and_module_find_the_optimize_command():
 
 
 def test_parser_has_every_subcommand():
-    """Each of the six commands parses its least arguments into its own function, and --help lists it."""
+    """Each of the seven commands parses its least arguments into its own function, and --help lists it."""
+    from aligncore.cli import characterize as characterize_cli
     from aligncore.cli import commands
     from optimize import cli as optimize_cli
 
@@ -180,7 +181,8 @@ def test_parser_has_every_subcommand():
              "optimize": (["--from", "three-position"], optimize_cli.cmd_optimize),
              "merge": (["a", "b", "--out", "c"], commands.cmd_merge),
              "single-errors": ([], commands.cmd_single_errors),
-             "simulate": ([], commands.cmd_simulate)}
+             "simulate": ([], commands.cmd_simulate),
+             "characterize": (["log.csv"], characterize_cli.cmd_characterize)}
     text = parser.format_help()
     for name, (rest, func) in least.items():
         args = parser.parse_args([name, *rest])
