@@ -36,7 +36,8 @@ def cmd_compare(args):
             names, imu=args.imu, runs=runs, time_s=args.time, seed=args.seed, fs_hz=args.rate, site=site(args),
             filter=filter_config(args, args.covariance), rate_limit_dps=args.rate_limit, noise=args.noise, run_range=run_range(args.run_range),
             execution=mc.Execution(args.chunk, n_devices(args.devices)), out=out, resume=args.resume, figures=not args.no_figures,
-            progress=LiveLine() if is_writer() else None, base=args.base, coarse_window_s=start_window(args.start), **tuning_options(args))
+            progress=LiveLine() if is_writer() else None, base=args.base, coarse_window_s=start_window(args.start),
+            consider=not args.no_consider, measurement_noise=not args.no_measurement_noise, **tuning_options(args))
     except ValueError as e:
         if str(e).startswith("coarse_window_s:"):  # the API's name for what --start gave
             raise CliError(f"start: {str(e).partition(':')[2].strip()} (--start {args.start})") from None

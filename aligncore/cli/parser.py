@@ -59,6 +59,11 @@ def build_parser(extra_commands=None):
     c.add_argument("--base", default=None,
                    help="base TOML file of a swaying base ([sway]: amplitude_deg, period_s, phase_deg, lever_arm_m); "
                         "a lever arm needs --specific-force measured (default: a still base)")
+    c.add_argument("--no-consider", action="store_true",
+                   help="report the filter's own sigma, NEES and NIS, not the consider covariance's that covers the error terms "
+                        "the filter does not estimate (default: covered)")
+    c.add_argument("--no-measurement-noise", action="store_true",
+                   help="measure each run's velocity exactly (default: with white noise of the filter's R, --velocity-noise m/s)")
     c.add_argument("--start", default="drawn", metavar="drawn|coarse[:WINDOW_S]",
                    help="how each run's fine filter starts: drawn (default: at t = 0 from the paper's start error) or coarse "
                         f"(the inertial-frame coarse stage on the run's first WINDOW_S s, default {kf.DEFAULT_COARSE_WINDOW_S:g} s; "

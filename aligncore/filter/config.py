@@ -35,6 +35,7 @@ class _FilterFields(NamedTuple):
     closed_loop: bool
     covariance: str
     specific_force: str
+    consider: bool
 
 
 SPECIFIC_FORCE_MODELS = ("gravity", "measured")
@@ -65,6 +66,12 @@ class FilterConfig(_FilterFields):
             +17" (two-position, 1 Hz updates, P0 velocity 1 mm/s). It is safe where the true
             horizontal acceleration is large against g times the tilt, or once the tilt is
             fine-levelled (a 10" tilt couples 180 times less).
+        consider: also carry the Schmidt consider covariance of every error term of the IMU
+            model (:func:`aligncore.filter.ins.consider_config`, 33 states): the terms this
+            filter does not estimate (misalignments, the other scale factors, the Markov drift)
+            get no gain, the estimate stays this filter's, and every sigma, NEES and NIS is
+            then the consider covariance's, which covers them. In nominal mode the shared pass
+            carries it (one 33-state Riccati pass per study); in computed mode every run does.
 
     Example:
         >>> FilterConfig(gyro_sf_axes="xyz", gyro_markov=True).covariance
@@ -75,13 +82,13 @@ class FilterConfig(_FilterFields):
 
     def __new__(cls, gyro_sf_axes: str = "z", gyro_misalignment: bool = False, gyro_markov: bool = False,
                 accel_sf: bool = False, accel_misalignment: bool = False, update_hz: float = 10.0,
-                closed_loop: bool = True, covariance: str = "nominal", specific_force: str = "gravity"):
+                closed_loop: bool = True, covariance: str = "nominal", specific_force: str = "gravity", consider: bool = False):
         """Validate the fields (see the class docstring)."""
         axes = gyro_sf_axes
         if not isinstance(axes, str) or any(a not in _AXES for a in axes) or len(set(axes)) != len(axes):
             raise ValueError(f"filter.gyro_sf_axes: expected a subset of 'xyz', got {axes!r}")
         for name, value in (("gyro_misalignment", gyro_misalignment), ("gyro_markov", gyro_markov), ("accel_sf", accel_sf),
-                            ("accel_misalignment", accel_misalignment), ("closed_loop", closed_loop)):
+                            ("accel_misalignment", accel_misalignment), ("closed_loop", closed_loop), ("consider", consider)):
             if not isinstance(value, bool):
                 raise ValueError(f"filter.{name}: expected True or False, got {value!r}")
         if covariance not in COVARIANCE_MODES:
@@ -90,7 +97,7 @@ class FilterConfig(_FilterFields):
             raise ValueError(f"filter.specific_force: must be one of {', '.join(SPECIFIC_FORCE_MODELS)}; got {specific_force!r}")
         validate.number("filter.update_hz", update_hz, lo=0.0, lo_open=True, hi=signals.MAX_SAMPLE_RATE_HZ)
         return super().__new__(cls, axes, gyro_misalignment, gyro_markov, accel_sf, accel_misalignment, update_hz,
-                               closed_loop, covariance, specific_force)
+                               closed_loop, covariance, specific_force, consider)
 
 
 TWELVE_STATE = FilterConfig(gyro_sf_axes="")

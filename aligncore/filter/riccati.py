@@ -19,6 +19,7 @@ from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 from jaxtyping import Array, Float
 
 from .. import validate
@@ -26,14 +27,16 @@ from ..physics import motion, signals
 from ..physics import sway as sway_mod
 from .coarse import initial_covariance as coarse_initial_covariance
 from .config import AlignSetup, RunConfig, coarse_records, steps
-from .ins import lever_arm_matrix, sigma_si
+from .ins import consider_config, consider_index, lever_arm_matrix, sigma_si
 from .kalman import (
     Health,
     accumulate,
     empty_step,
     health,
     innovation_covariance,
+    predict,
     riccati_update,
+    update_covariance,
 )
 from .model import sample_model
 from .states import (
@@ -202,6 +205,47 @@ def riccati_step(setup: AlignSetup, cfg: RunConfig, substeps: int | None = None)
     return filter_step
 
 
+def consider_step(setup: AlignSetup, cfg: RunConfig, substeps: int | None = None):
+    """The nominal Schmidt consider recursion's step ``(P_c, s, K) -> (P_c+, S_c)`` (``cfg.filter.consider``).
+
+    P_c (m, m), scaled units, is the covariance of the filter's error under every error term of
+    the IMU model (:func:`aligncore.filter.ins.consider_config`), propagated with the full model
+    on the same intervals as :func:`riccati_step` and updated in Joseph form with the filter's own
+    gain K (n, 3) (zero rows for the states it does not estimate); S_c (3, 3) is the innovation
+    covariance it predicts. Same cost structure as the filter's own pass, with m = 33 states.
+    """
+    ccfg = consider_config(cfg.filter)
+    truth, tuning = setup.truth, setup.tuning
+    dtype = truth.c_n_b.dtype
+    m = n_states(ccfg)
+    idx = jnp.asarray(consider_index(cfg.filter))
+    H = step_measurement_matrix(setup, cfg)
+    R = measurement_noise(tuning, cfg.filter)
+    iv = step_intervals(truth, cfg, substeps)
+
+    def one(model, x):
+        c, dth, dv, h = iv.interval(x)
+        F_s, Q_s = sample_model(ccfg, tuning.spec, truth.site, c, dth, dv, h)
+        return accumulate(model, F_s, Q_s, h, order=iv.order), None
+
+    def step(P_c, s, K):
+        model, _ = jax.lax.scan(one, empty_step(m, dtype), iv.points(s))
+        _, P_c = predict(jnp.zeros(m, dtype), P_c, model)
+        H_c = jnp.zeros((3, m), dtype).at[:, idx].set(H(s))
+        S_c = innovation_covariance(P_c, H_c, R)
+        return update_covariance(P_c, jnp.zeros((m, 3), dtype).at[idx].set(K), H_c, R), S_c
+
+    return step
+
+
+def initial_consider_covariance(setup: AlignSetup, cfg: RunConfig):
+    """P_c0 (m, m), scaled, of :func:`consider_step`: the tuning's P0 of every error term, or the coarse start's."""
+    ccfg = consider_config(cfg.filter)
+    if coarse_records(cfg):
+        return coarse_initial_covariance(ccfg, setup.tuning, setup.coarse.nominal)
+    return initial_covariance(ccfg, setup.tuning)
+
+
 @partial(jax.jit, static_argnames=("cfg", "substeps", "checkpoint"))
 def nominal_covariance(setup: AlignSetup, cfg: RunConfig, substeps: int | None = None, checkpoint: bool = False) -> Covariance:
     """Riccati recursion from the nominal attitude (the truth's profile and body attitude).
@@ -234,15 +278,23 @@ def nominal_covariance(setup: AlignSetup, cfg: RunConfig, substeps: int | None =
     H, R = step_measurement_matrix(setup, cfg), measurement_noise(setup.tuning, fcfg)
     step = riccati_step(setup, cfg, substeps)
 
-    def filter_step(P, s):  # per step: Phi, K and S (the per-record fields are None)
+    consider = consider_step(setup, cfg, substeps) if fcfg.consider else None
+    idx = consider_index(fcfg)
+
+    def filter_step(carry, s):  # per step: Phi, K and S (the per-record fields are None)
+        P, P_c = carry if consider is not None else (carry, None)
         P, st = step(P, s)
-        return P, Covariance(st.phi, st.gain, None, None, None, innovation_covariance(st.P_prior, H(s), R))
+        if consider is None:
+            return P, Covariance(st.phi, st.gain, None, None, None, innovation_covariance(st.P_prior, H(s), R))
+        P_c, S_c = consider(P_c, s, st.gain)
+        return (P, P_c), Covariance(st.phi, st.gain, None, None, None, S_c)
 
     fs = jax.checkpoint(filter_step) if checkpoint else filter_step
 
-    def record(P, b):
-        P, st = jax.lax.scan(fs, P, b * (m // k) + jnp.arange(m // k))
-        return P, Covariance(st.phi, st.gain, sigma_si(fcfg, P, scale), health(P), P, st.S[-1])
+    def record(carry, b):
+        carry, st = jax.lax.scan(fs, carry, b * (m // k) + jnp.arange(m // k))
+        P, P_rep = (carry, carry) if consider is None else (carry[0], carry[1][np.ix_(idx, idx)])  # what the sigmas cover
+        return carry, Covariance(st.phi, st.gain, sigma_si(fcfg, P_rep, scale), health(P), P_rep, st.S[-1])
 
     rec = jax.checkpoint(record) if checkpoint else record
     b0 = coarse_records(cfg)
@@ -253,6 +305,8 @@ def nominal_covariance(setup: AlignSetup, cfg: RunConfig, substeps: int | None =
         P0 = coarse_initial_covariance(fcfg, setup.tuning, setup.coarse.nominal)
     else:
         P0 = initial_covariance(fcfg, setup.tuning)
+    if fcfg.consider:
+        P0 = (P0, initial_consider_covariance(setup, cfg))
     _, out = jax.lax.scan(rec, P0, jnp.arange(b0, n_rec))
     flat = lambda a: a.reshape((-1,) + a.shape[2:])  # noqa: E731  (records, steps per record) -> steps
     return out._replace(phi=flat(out.phi), gain=flat(out.gain))

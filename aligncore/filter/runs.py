@@ -35,6 +35,7 @@ from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 from jax.experimental import checkify
 from jaxtyping import Array, Float
 
@@ -45,9 +46,9 @@ from ..physics import sway as sway_mod
 from ..physics.motion import truth_samples
 from . import coarse as coarse_mod
 from .config import AlignSetup, RunConfig, check_start, coarse_records, steps
-from .ins import Ins, _consts, estimate_si, estimated_c_n_p, ins_filter_step, sigma_si
+from .ins import Ins, _consts, consider_index, estimate_si, estimated_c_n_p, ins_filter_step, sigma_si
 from .kalman import Health, _non_finite_rows, check_records, health, normalized_error, raise_failure
-from .riccati import Covariance, nominal_covariance
+from .riccati import Covariance, initial_consider_covariance, nominal_covariance
 from .states import STATE_UNITS, initial_covariance, n_states, stack_blocks
 
 
@@ -115,7 +116,7 @@ class RunCarry(NamedTuple):
 
     ins: Ins
     markov: Float[Array, "3"]
-    P: Float[Array, "n n"] | Float[Array, ""]
+    P: Float[Array, "n n"] | Float[Array, ""] | tuple
     nu: Float[Array, "3"]
     S: Float[Array, "3 3"] | Float[Array, ""]
 
@@ -213,6 +214,7 @@ def run(setup: AlignSetup, key, cfg: RunConfig, cov: Covariance | None = None, *
 
     b0 = coarse_records(cfg)
     s0 = b0 * per_rec
+    c_idx = consider_index(fcfg)
 
     def filter_step(carry: RunCarry, xs):
         s, normals, z_noise = xs
@@ -237,13 +239,14 @@ def run(setup: AlignSetup, key, cfg: RunConfig, cov: Covariance | None = None, *
         est = estimate_si(fcfg, ins, c.scale)
         v_err = ins.nav.v_n_mps if truth.sway is None else ins.nav.v_n_mps - sway_mod.imu_velocity_n(truth.sway, truth.c_n_b, t)
         tru = _true_state(fcfg, errors, markov, frames.attitude_error(c_true, strapdown.c_n_p(ins.nav)), v_err)
-        P_rec, S_rec = (cov.P[b - b0], cov.S[b - b0]) if nominal else (P, S)
+        P_own, P_rep = (P[0], P[1][np.ix_(c_idx, c_idx)]) if isinstance(P, tuple) else (P, P)  # the sigmas cover P_rep
+        P_rec, S_rec = (cov.P[b - b0], cov.S[b - b0]) if nominal else (P_rep, S)
         e = (est - tru) / c.scale
         nees = Consistency(normalized_error(P_rec[0:3, 0:3], e[0:3]), normalized_error(P_rec, e), normalized_error(S_rec, nu))
         rec = Record(t, frames.attitude_error(c_true, c_est), frames.euler_error(signals.true_c_n_b(truth.c_n_b, t, truth.sway), c_est @ c_p_b), est, est - tru, nees)
         if nominal:  # sigma and health are the shared ones of cov
             return carry, Result(rec, None, None)
-        return carry, Result(rec, sigma_si(fcfg, P, c.scale), health(P))
+        return carry, Result(rec, sigma_si(fcfg, P_rep, c.scale), health(P_own))
 
     S0 = jnp.zeros((), dtype) if nominal else jnp.eye(3, dtype=dtype)
     if b0:  # the coarse stage on the window's own samples, then the fine filter from its answer
@@ -254,6 +257,8 @@ def run(setup: AlignSetup, key, cfg: RunConfig, cov: Covariance | None = None, *
     else:
         ins0, markov = _initial_ins(setup, cfg, key, dtype), errors.markov0_radps
         P0 = jnp.zeros((), dtype) if nominal else initial_covariance(fcfg, tuning)
+    if fcfg.consider and not nominal:
+        P0 = (P0, initial_consider_covariance(setup, cfg))
     carry = RunCarry(ins0, markov, P0, jnp.zeros(3, dtype), S0)
     _, res = jax.lax.scan(record, carry, jnp.arange(b0, n_rec))
     if nominal:

@@ -126,7 +126,8 @@ def compare(schemes=DEFAULT_SCHEMES, *, imu="paper", runs: int = 500, time_s: fl
             initial_velocity_sigma_mps: float = kf.DEFAULT_INITIAL_VELOCITY_SIGMA_MPS,
             rate_limit_dps: float = scheme_mod.DEFAULT_RATE_LIMIT_DPS, noise: str = kf.RunConfig().noise,
             run_range: tuple | None = None, execution: mc.Execution = mc.Execution(), out=None, resume: bool = False, figures: bool = True,
-            progress: Callable[[StudyProgress], None] | None = None, base=None, coarse_window_s: float | None = None) -> Study:
+            progress: Callable[[StudyProgress], None] | None = None, base=None, coarse_window_s: float | None = None,
+            consider: bool = True, measurement_noise: bool = True) -> Study:
     """Monte Carlo comparison of alignment schemes with one IMU, site and filter.
 
     Args:
@@ -166,6 +167,14 @@ def compare(schemes=DEFAULT_SCHEMES, *, imu="paper", runs: int = 500, time_s: fl
             the window's end from its answer, with the coarse covariance as P0
             (:attr:`aligncore.filter.RunConfig.coarse_window_s`). ``time_s`` is then the whole
             alignment, window included, and the records start after the window.
+        consider: every sigma, NEES and NIS from the Schmidt consider covariance of every error
+            term of the IMU model (``filter.consider``; default True): the terms this filter
+            does not estimate (misalignments, x/y scale factors, Markov drift) are then covered,
+            and the estimate is unchanged. False: the filter's own covariance, which believes
+            0.2" in level where the paper's IMU leaves 2".
+        measurement_noise: each run's velocity measurement carries white noise of the filter's
+            R (``RunConfig.measurement_noise``; default True: the still base's disturbance that
+            R describes, so that the NIS is in its band). False: measured exactly.
 
     Returns:
         The :class:`Study`. Everything is validated before the first run and before ``out`` is
@@ -185,6 +194,12 @@ def compare(schemes=DEFAULT_SCHEMES, *, imu="paper", runs: int = 500, time_s: fl
         raise ValueError("resume: needs the folder of the interrupted study (out)")
     if not isinstance(filter, kf.FilterConfig):
         raise ValueError(f"filter: expected a FilterConfig, got {filter!r}")
+    for name, value in (("consider", consider), ("measurement_noise", measurement_noise)):
+        if not isinstance(value, bool):
+            raise ValueError(f"{name}: expected True or False, got {value!r}")
+    if filter.consider and not consider:
+        raise ValueError("consider: False, but filter.consider is True; give one of them")
+    filter = filter._replace(consider=consider)
     mc.check_execution(execution)
     sch, total_s = _schemes(schemes, time_s, rate_limit_dps)
     imu_name = imu if isinstance(imu, str) else "custom"
@@ -197,7 +212,8 @@ def compare(schemes=DEFAULT_SCHEMES, *, imu="paper", runs: int = 500, time_s: fl
     tuning = kf.make_tuning(spec, velocity_noise_mps=velocity_noise_mps, initial_velocity_sigma_mps=initial_velocity_sigma_mps,
                             lever_arm_m=lever)
     window = 0.0 if coarse_window_s is None else validate.positive("coarse_window_s", coarse_window_s)
-    cfg = kf.RunConfig(filter=filter, time_s=total_s, fs_hz=fs_hz, noise=noise, coarse_window_s=window)
+    cfg = kf.RunConfig(filter=filter, time_s=total_s, fs_hz=fs_hz, noise=noise, coarse_window_s=window,
+                       measurement_noise=measurement_noise)
     kf.steps(cfg)
     kf.coarse_records(cfg)
     for s in sch:

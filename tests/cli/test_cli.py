@@ -83,8 +83,9 @@ def test_compare_writes_summary_curves_and_figures(tmp_path, capsys):
     assert h["positive_definite"] and not h["nan"] and 0 < h["min_eigenvalue"] and h["max_asymmetry"] < 1e-12
     c = two["consistency"]
     assert [c[k]["dof"] for k in ("attitude NEES", "full-state NEES", "NIS")] == [3, 13, 3]
-    # the paper IMU has errors the 13-state filter omits: its attitude NEES ends far above the band
-    assert c["attitude NEES"]["mean_final"] > c["attitude NEES"]["band"][1]
+    # the paper IMU has errors the 13-state filter omits; the consider covariance (the default) covers them
+    assert s["settings"]["filter"]["consider"] and s["settings"]["measurement_noise"]
+    assert c["attitude NEES"]["mean_final"] < c["attitude NEES"]["band"][1]
     assert "filter consistency" in stdout
     for name in ["curves.npz", "fig08_z_gyro_input.png", "fig09_level_rms.png", "fig10_azimuth_rms.png",
                  "fig11_eps_estimation_sigma.png", "fig12_nabla_estimation_sigma.png", "fig13_dkg_estimation_sigma.png"]:
