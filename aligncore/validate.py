@@ -78,9 +78,9 @@ def is_whole(value) -> bool:
 
 def seed(field, value) -> int:
     """A PRNG seed: a whole number in [0, 2**32), else ValueError naming ``field``."""
-    if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value < 2**32:
+    if not is_whole(value) or not 0 <= value < 2**32:
         raise ValueError(f"{field}: must be a whole number in [0, 2**32), got {value!r}")
-    return value
+    return int(value)
 
 
 def one_of(field, value, choices):
@@ -115,3 +115,16 @@ def attitude_deg(field, value) -> tuple:
     for i, (name, hi) in enumerate((("pitch", 90.0), ("roll", 360.0), ("yaw", 360.0))):
         number(f"{field}[{i}] ({name})", att[i], lo=-hi, hi=hi)
     return att
+
+
+#: The most characters of a value that a message echoes (a file of NUL bytes is one "field" of 262,000).
+SHOWN_CHARS = 60
+
+
+def shown(value, limit: int = SHOWN_CHARS) -> str:
+    """``repr(value)``, cut to ``limit`` characters with the full length named when longer."""
+    text = repr(value)
+    if len(text) <= limit:
+        return text
+    n = len(value) if isinstance(value, (str, bytes)) else len(text)
+    return f"{text[:limit]}... ({n:,} characters)"

@@ -301,6 +301,8 @@ def _axes(axes, k):
 def _positions(positions):
     if not validate.is_whole(positions) or positions < 1:
         raise ValueError(f"positions: must be a whole number >= 1, got {positions!r}")
+    if positions < 2:
+        raise ValueError(f"positions: a design needs at least 2 positions (a turn between two dwells), got {positions!r}")
     return int(positions)
 
 

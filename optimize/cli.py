@@ -65,6 +65,13 @@ def _imu_scales(text):
     return _float_list("imu_scales", text, "F1,F2,... (factors >= 0)")
 
 
+def _anytime_only(args) -> None:
+    """Refuse ``--t-min`` and ``--anytime-mode`` unless the objective is anytime: given and silently ignored, a user trusts them."""
+    for flag, given in (("--t-min", args.t_min), ("--anytime-mode", args.anytime_mode)):
+        if given is not None and args.objective != "anytime":
+            raise core_cli.CliError(f"{flag}: applies to --objective anytime only, not --objective {args.objective} (got {given!r})")
+
+
 def _sweep_options(args) -> dict:
     """The options :func:`optimize.front.sweep_time` and :func:`~optimize.front.shortest_time` share, refused where they do not apply."""
     from aligncore.studies import montecarlo as mc
@@ -72,7 +79,8 @@ def _sweep_options(args) -> dict:
     mode = "--sweep-time" if args.sweep_time is not None else "--target-arcsec"
     for flag, given in (("--total-time", args.total_time is not None), ("--starts", args.starts != str(_default("starts"))),
                         ("--objective", args.objective != "final"), ("--latitudes", args.latitudes is not None),
-                        ("--source", args.source != "filter"), ("--imu-scales", args.imu_scales is not None)):
+                        ("--source", args.source != "filter"), ("--imu-scales", args.imu_scales is not None),
+                        ("--t-min", args.t_min is not None), ("--anytime-mode", args.anytime_mode is not None)):
         if given:
             raise ValueError(f"{flag.lstrip('-').replace('-', '_')}: not with {mode} (it designs one start per time for the final sigma)")
     start = args.start if args.start is not None or args.positions is not None or args.axes is not None else front.DEFAULT_START
@@ -125,13 +133,15 @@ def cmd_optimize(args):
         except KeyboardInterrupt:
             print(interrupted, file=sys.stderr)
             return 130
+    _anytime_only(args)
     iters = core_cli.positive_int("iterations", str(_default("iterations")) if args.iterations is None else args.iterations)
     positions = None if args.positions is None else core_cli.positive_int("positions", args.positions)
     starts = core_cli.positive_int("starts", args.starts)
     try:
         d = api.optimize_scheme(
-            args.start, positions=positions, axes=args.axes, objective=args.objective, t_min_s=args.t_min,
-            anytime_mode=args.anytime_mode, level_weight=args.level_weight, total_time_s=args.total_time,
+            args.start, positions=positions, axes=args.axes, objective=args.objective,
+            t_min_s=_default("t_min_s") if args.t_min is None else args.t_min,
+            anytime_mode=_default("anytime_mode") if args.anytime_mode is None else args.anytime_mode, level_weight=args.level_weight, total_time_s=args.total_time,
             rate_limit_dps=args.rate_limit, min_dwell_s=args.min_dwell, method=args.method, learning_rate=args.learning_rate,
             iterations=iters, imu=args.imu, site=(args.lat, args.lon, args.height), filter=core_cli.filter_config(args, "nominal"),
             name=args.name, on_failure="stop", log=None if not core_cli.is_writer() else _log if starts == 1 else _log_start,
@@ -178,8 +188,10 @@ def add_command(sub):
     g.add_argument("--positions", default=None, help="number of dwell positions (default 3, or one more than --axes)")
     o.add_argument("--axes", default=None, help="turn axes, comma-separated (default z,z,...)")
     o.add_argument("--objective", default=_default("objective"), choices=objectives.OBJECTIVES)
-    o.add_argument("--t-min", type=float, default=_default("t_min_s"), help="anytime: earliest stop time, s")
-    o.add_argument("--anytime-mode", default=_default("anytime_mode"), choices=objectives.ANYTIME_MODES)
+    o.add_argument("--t-min", type=float, default=None,
+                   help=f"with --objective anytime only: earliest stop time, s (default {_default('t_min_s'):g})")
+    o.add_argument("--anytime-mode", default=None, choices=objectives.ANYTIME_MODES,
+                   help=f"with --objective anytime only: how the stop times are combined (default {_default('anytime_mode')})")
     o.add_argument("--level-weight", type=float, default=_default("level_weight"))
     o.add_argument("--total-time", type=float, default=None, help="s (default: the start scheme's, or 600)")
     core_cli.add_rate_limit(o)

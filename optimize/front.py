@@ -654,7 +654,7 @@ def shortest_time(target_arcsec: float, *, start=DEFAULT_START, positions: int |
     """
     target_arcsec = validate.positive("target_arcsec", target_arcsec)
     resolution_s = validate.positive("resolution_s", resolution_s)
-    max_time_s = validate.positive("max_time_s", max_time_s)
+    max_time_s = validate.number("max_time_s", max_time_s, lo=0.0, lo_open=True, hi=scheme_mod.MAX_RUN_TIME_S)
     if log is not None and not callable(log):
         raise ValueError(f"log: expected a function of (time_s, iterate) or None, got {log!r}")
     ctx = _context(imu, site, filter, rate_limit_dps, min_dwell_s, level_weight, method, learning_rate, iterations, tol_arcsec,

@@ -255,7 +255,8 @@ def from_scheme(t: Template, s: scheme.Scheme) -> Params:
     """
     segs = s.segments
     if len(segs) != 2 * t.positions - 1 or any(isinstance(x, scheme.Rotate) != (i % 2 == 1) for i, x in enumerate(segs)):
-        raise ValueError(f"start: scheme {s.name!r} is not {t.positions} dwells separated by {t.positions - 1} turns")
+        raise ValueError(f"start: scheme {s.name!r} is not {t.positions} dwells separated by {t.positions - 1} turns, one turn "
+                         "between two dwells (the shape a design varies)")
     for i, a in enumerate(t.axes):
         if segs[2 * i + 1].axis != a:
             raise ValueError(f"axes[{i}]: template turns about {a}, scheme {s.name!r} about {segs[2 * i + 1].axis}")

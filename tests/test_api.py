@@ -135,3 +135,13 @@ def test_the_papers_table_2_is_shown_with_the_interval_of_a_sigma_from_its_10_sa
     s = np.std(rng.standard_normal((20000, 10)), axis=1, ddof=1)
     cover = np.mean((s * lo <= 1.0) & (1.0 <= s * hi))  # the interval scales with the estimate
     assert 0.94 < cover < 0.96
+
+
+def test_compare_takes_a_site_tuple_and_numpy_integers():
+    """Issue 39: a site as (lat deg, lon deg, height m), runs and seed as NumPy integers, as a user passes them."""
+    import numpy as np
+
+    study = ac.compare(["two-position"], imu="ideal", runs=np.int64(8), seed=np.int64(3), time_s=60.0, site=(30.0, 100.0, 50.0))
+    assert study.result("two-position").summary.count == 8
+    assert study.settings["runs"] == 8 and type(study.settings["runs"]) is int and study.settings["seed"] == 3
+    assert study.settings["site"]["latitude_deg"] == pytest.approx(30.0) and study.settings["site"]["height_m"] == 50.0

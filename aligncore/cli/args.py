@@ -31,16 +31,74 @@ class Parser(argparse.ArgumentParser):
 
     A value such as ``-2,3.5,-99`` (a comma list that starts with a negative number) is taken as
     the value of the option before it, as a single negative number is (:data:`NEGATIVE_NUMBERS`).
+    Options are matched by their exact names only: argparse's abbreviations would take
+    ``optimize --rate 200`` silently as ``--rate-limit 200``. Every subparser is one of these.
     """
 
     def __init__(self, *args, **kwargs):
-        """An ``argparse.ArgumentParser`` that reads negative comma lists as values."""
+        """An ``argparse.ArgumentParser`` that reads negative comma lists as values and takes no abbreviations."""
+        kwargs.setdefault("allow_abbrev", False)
         super().__init__(*args, **kwargs)
         self._negative_number_matcher = NEGATIVE_NUMBERS
 
     def error(self, message):
         """Print ``message`` on one line with a pointer to ``--help`` and exit with code 2."""
         self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
+
+
+#: The command-line option behind each field that the library names in its messages: a refusal
+#: names what the user typed (``--rate``), not the keyword it became (``fs_hz``). A field maps
+#: only where the subcommand has that option; an entry with a pattern maps only messages whose
+#: text after the field matches it (``sample_rate_hz: total time ...`` is about ``--time`` too).
+OPTION_OF_FIELD = {
+    "fs_hz": ("--rate", "rate", None), "sample_rate_hz": ("--rate", "rate", r"must be"),
+    "time_s": ("--time", "time", None), "alignment_time_s": ("--time", "time", None),
+    "latitude_deg": ("--lat", "lat", None), "longitude_deg": ("--lon", "lon", None), "height_m": ("--height", "height", None),
+    "rate_limit_dps": ("--rate-limit", "rate_limit", None), "chunk_size": ("--chunk", "chunk", None),
+    "n_devices": ("--devices", "devices", None), "run_range": ("--run-range", "run_range", None), "runs": ("--runs", "runs", None),
+    "seed": ("--seed", "seed", None), "out": ("--out", "out", None), "schemes": ("--schemes", "schemes", None),
+    "filter.update_hz": ("--update-hz", "update_hz", None), "filter.velocity_noise_mps": ("--velocity-noise", "velocity_noise", None),
+    "filter.initial_velocity_sigma_mps": ("--initial-velocity-sigma", "initial_velocity_sigma", None),
+    "coarse_window_s": ("--coarse-window", "coarse_window", None), "record_hz": ("--record-hz", "record_hz", None),
+    "lever_arm_m": ("--lever-arm", "lever_arm", None), "initial_attitude_deg": ("--initial-attitude", "initial_attitude", None),
+    "initial_attitude_sigma_deg": ("--initial-attitude-sigma", "initial_attitude_sigma", None),
+    "body_attitude_deg": ("--attitude", "attitude", None),
+    # optimize
+    "start": ("--from", "start", None), "positions": ("--positions", "positions", None), "axes": ("--axes", "axes", None),
+    "total_time_s": ("--total-time", "total_time", None), "t_min_s": ("--t-min", "t_min", None),
+    "max_time_s": ("--max-time", "max_time", None), "resolution_s": ("--resolution", "resolution", None),
+    "target_arcsec": ("--target-arcsec", "target_arcsec", None), "level_weight": ("--level-weight", "level_weight", None),
+    "min_dwell_s": ("--min-dwell", "min_dwell", None), "accel_limit_dps2": ("--accel-limit", "accel_limit", None),
+    "angle_range_deg": ("--angle-range", "angle_range", None), "learning_rate": ("--learning-rate", "learning_rate", None),
+    "tol_arcsec": ("--tol", "tol", None), "starts": ("--starts", "starts", None), "starts_seed": ("--starts-seed", "starts_seed", None),
+    "iterations": ("--iterations", "iterations", None), "latitudes_deg": ("--latitudes", "latitudes", None),
+    "imu_scales": ("--imu-scales", "imu_scales", None), "check_runs": ("--check-runs", "check_runs", None),
+}
+
+#: Attributes of the parsed options that are not options: the positionals and the parser's own.
+_NOT_OPTIONS = frozenset({"command", "func", "log", "dirs"})
+
+_FIELD = re.compile(r"^([A-Za-z_][\w.-]*?)((?:\[\d+\])?(?: \([^)]*\))?): (.*)$", re.DOTALL)
+
+
+def option_message(message: str, args) -> str:
+    """``message`` with its leading field (``fs_hz: ...``) replaced by the option of ``args`` it came from (``--rate: ...``).
+
+    A message whose field is no option of the subcommand (a file's key, a column) is kept as it is.
+    """
+    m = _FIELD.match(message)
+    if m is None:
+        return message
+    field = m.group(1)
+    if field not in OPTION_OF_FIELD:  # the option's own name ("runs", "initial-attitude"): written as typed
+        dest = field.replace("-", "_")
+        if dest in _NOT_OPTIONS or not hasattr(args, dest):
+            return message
+        return f"--{dest.replace('_', '-')}{m.group(2)}: {m.group(3)}"
+    option, dest, pattern = OPTION_OF_FIELD[field]
+    if not hasattr(args, dest) or (pattern is not None and re.match(pattern, m.group(3)) is None):
+        return message
+    return f"{option}{m.group(2)}: {m.group(3)}"
 
 
 def api_default(fn, name):

@@ -11,7 +11,17 @@ from ..studies import free_inertial, log_alignment, single_errors
 from ..studies import montecarlo as mc
 from ..studies.distributed import ProcessLost, joined
 from . import compile_cache
-from .args import Parser, add_distributed, add_filter, add_rate_limit, add_site, api_default, start_devices, start_distributed
+from .args import (
+    Parser,
+    add_distributed,
+    add_filter,
+    add_rate_limit,
+    add_site,
+    api_default,
+    option_message,
+    start_devices,
+    start_distributed,
+)
 from .commands import EXIT_INCONSISTENT, cmd_align, cmd_compare, cmd_merge, cmd_simulate, cmd_single_errors
 
 #: Entry-point group through which packages on top of aligncore add subcommands: each entry
@@ -144,7 +154,7 @@ def main(argv=None, parser=None):
         with compile_cache.watched(compile_cache.enable(args.no_cache)):
             return args.func(args)
     except ValueError as e:  # includes CliError
-        print(f"aligncore {args.command}: error: {e}", file=sys.stderr)
+        print(f"aligncore {args.command}: error: {option_message(str(e), args)}", file=sys.stderr)
         return _end(2)
     except ProcessLost as e:
         print(f"aligncore {args.command}: error: {e}; finished blocks are checkpointed in the output folder's .partial: "

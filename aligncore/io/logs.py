@@ -100,6 +100,7 @@ from typing import NamedTuple, Optional
 import numpy as np
 
 from .. import units, validate
+from ..validate import shown
 from .log_timing import JITTER_REL_TOL, fault_message, fitted_interval, nominal_interval, precise_stamps, time_faults
 
 REQUIRED_COLUMNS = ("t", "dtheta_x", "dtheta_y", "dtheta_z", "dv_x", "dv_y", "dv_z")
@@ -501,11 +502,11 @@ def _parse_header(name, line, header):
     for j, c in enumerate(names):
         where = f"{name}: line {line}, column {j + 1}"
         if not c:
-            raise ValueError(f"{where}: empty column name in header {header!r}")
+            raise ValueError(f"{where}: empty column name in header {shown(header)}")
         if c in seen:
-            raise ValueError(f"{where}: duplicate column {c!r} (also column {seen[c] + 1})")
+            raise ValueError(f"{where}: duplicate column {shown(c)} (also column {seen[c] + 1})")
         if c not in allowed:
-            raise ValueError(f"{where}: unknown column {c!r} (allowed: {','.join(allowed)})")
+            raise ValueError(f"{where}: unknown column {shown(c)} (allowed: {','.join(allowed)})")
         seen[c] = j
     missing = [c for c in REQUIRED_COLUMNS if c not in seen]
     if missing:
@@ -557,7 +558,7 @@ def _parse_rows(name, names, rows, row_lines):
         k, j = divmod(int(bad[0]), ncol)
         raw = rows[k].split(",")[j].strip()
         raise ValueError(
-            f"{name}: line {row_lines[k]}, column {names[j]!r}: value {raw!r} is not finite "
+            f"{name}: line {row_lines[k]}, column {names[j]!r}: value {shown(raw)} is not finite "
             f"(NaN or inf not allowed)"
         )
     return data, fields[names.index("t")::ncol]
@@ -573,5 +574,5 @@ def _raise_first_bad_field(name, names, rows, row_lines):
                 if not v:
                     raise ValueError(f"{where}: empty value")
                 if v.lower().lstrip("+-") in ("nan", "inf", "infinity"):
-                    raise ValueError(f"{where}: value {v!r} is not finite (NaN or inf not allowed)")
-                raise ValueError(f"{where}: not a decimal number: {v!r}")
+                    raise ValueError(f"{where}: value {shown(v)} is not finite (NaN or inf not allowed)")
+                raise ValueError(f"{where}: not a decimal number: {shown(v)}")

@@ -122,6 +122,8 @@ def resolve(spec: str, total_s: float | None = None) -> Scheme:
     With ``total_s`` (s) a preset is scaled to it and a file must sum to it (ValueError
     otherwise).
     """
+    if total_s is not None:
+        total_s = validate.positive("alignment_time_s", total_s)  # NaN would pass a file's comparison unseen
     if spec in PRESET_DOCS:
         return preset(spec) if total_s is None else preset(spec, total_s)
     if spec.endswith(".toml") or Path(spec).exists():

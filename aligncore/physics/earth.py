@@ -88,6 +88,21 @@ def site(lat_deg: float = 34.2, lon_deg: float = 108.9, height_m: float = 400.0)
     return Site(units.deg_to_rad(lat), units.deg_to_rad(lon), h)
 
 
+def as_site(value, field: str = "site") -> Site:
+    """A :class:`Site` from ``value``: a Site, ``None`` (the paper's site) or (latitude deg, longitude deg[, height m]).
+
+    Raises:
+        ValueError: naming ``field``, for anything else (or a value :func:`site` refuses).
+    """
+    if value is None:
+        return site()
+    if isinstance(value, Site):
+        return value
+    if isinstance(value, (tuple, list)) and len(value) in (2, 3) and not any(isinstance(x, (str, bytes)) for x in value):
+        return site(*value)
+    raise ValueError(f"{field}: expected an earth.Site or (latitude deg, longitude deg, height m), got {validate.shown(value)}")
+
+
 def check_alignment_latitude(s: Site) -> Site:
     """``s``, checked for gyrocompassing.
 

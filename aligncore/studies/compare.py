@@ -121,7 +121,7 @@ def _schemes(schemes, time_s, rate_limit_dps):
 
 
 def compare(schemes=DEFAULT_SCHEMES, *, imu="paper", runs: int = 500, time_s: float | None = None, seed: int = 0,
-            fs_hz: float = signals.DEFAULT_RATE_HZ, site: earth.Site | None = None, filter: kf.FilterConfig = kf.THIRTEEN_STATE,
+            fs_hz: float = signals.DEFAULT_RATE_HZ, site: earth.Site | tuple | None = None, filter: kf.FilterConfig = kf.THIRTEEN_STATE,
             velocity_noise_mps: float = kf.DEFAULT_VELOCITY_NOISE_MPS,
             initial_velocity_sigma_mps: float = kf.DEFAULT_INITIAL_VELOCITY_SIGMA_MPS,
             rate_limit_dps: float = scheme_mod.DEFAULT_RATE_LIMIT_DPS, noise: str = kf.RunConfig().noise,
@@ -139,7 +139,8 @@ def compare(schemes=DEFAULT_SCHEMES, *, imu="paper", runs: int = 500, time_s: fl
             (default: the schemes' own, presets 600 s).
         seed: the study's seed (run i: ``fold_in(PRNGKey(seed), i)``, the same in every scheme).
         fs_hz: IMU sample rate, Hz.
-        site: the site (default :func:`aligncore.physics.earth.site`, the paper's).
+        site: the site: an earth.Site or (latitude deg, longitude deg, height m) (default
+            :func:`aligncore.physics.earth.site`, the paper's).
         filter: the filter's structure (its ``covariance`` mode included).
         velocity_noise_mps: velocity measurement sigma per update, m/s.
         initial_velocity_sigma_mps: P0 of the velocity error, m/s.
@@ -174,7 +175,10 @@ def compare(schemes=DEFAULT_SCHEMES, *, imu="paper", runs: int = 500, time_s: fl
     """
     out_dir = None if out is None else outputs.check_out_dir(out)
     start, stop = mc.check_range(runs, *(run_range or (None, None)))
-    validate.seed("seed", seed)
+    runs = int(runs)
+    seed = validate.seed("seed", seed)
+    if time_s is not None:
+        time_s = validate.positive("time_s", time_s)  # NaN never passes, whether or not it applies
     if resume and out_dir is None:
         raise ValueError("resume: needs the folder of the interrupted study (out)")
     if not isinstance(filter, kf.FilterConfig):
@@ -185,7 +189,7 @@ def compare(schemes=DEFAULT_SCHEMES, *, imu="paper", runs: int = 500, time_s: fl
     spec = imu_files.resolve(imu) if isinstance(imu, str) else imu
     if not isinstance(spec, sensor_errors.ImuSpec):
         raise ValueError(f"imu: expected a preset name, a TOML path or an ImuSpec, got {imu!r}")
-    site = earth.check_alignment_latitude(earth.site() if site is None else site)
+    site = earth.check_alignment_latitude(earth.as_site(site))
     sway = base_files.resolve(base)
     lever = None if sway is None or not any(float(x) for x in sway.lever_arm_m) else sway.lever_arm_m.tolist()
     tuning = kf.make_tuning(spec, velocity_noise_mps=velocity_noise_mps, initial_velocity_sigma_mps=initial_velocity_sigma_mps,

@@ -10,14 +10,14 @@ from ..io import imu_files, scheme_files
 from ..physics import earth, frames, motion, scheme, signals
 
 
-def free_inertial(sch, *, imu="paper", site: earth.Site | None = None, body_attitude_deg=(0.0, 0.0, 0.0),
+def free_inertial(sch, *, imu="paper", site: earth.Site | tuple | None = None, body_attitude_deg=(0.0, 0.0, 0.0),
                   fs_hz: float = signals.DEFAULT_RATE_HZ, seed: int = 0, record_hz: float = 1.0) -> motion.FreeRecord:
     """Free strapdown from a perfect start through scheme ``sch`` (preset name, TOML path or Scheme).
 
     Args:
         sch: the scheme.
         imu: the IMU (preset name, TOML path or ImuSpec); its errors are drawn with ``seed``.
-        site: the site (default the paper's).
+        site: the site: an earth.Site or (latitude deg, longitude deg, height m) (default the paper's).
         body_attitude_deg: body pitch, roll, yaw, deg.
         fs_hz: IMU sample rate, Hz.
         seed: the run's seed.
@@ -36,7 +36,7 @@ def free_inertial(sch, *, imu="paper", site: earth.Site | None = None, body_atti
     validate.seed("seed", seed)
     s = scheme_files.resolve(sch) if isinstance(sch, str) else sch
     spec = imu_files.resolve(imu) if isinstance(imu, str) else imu
-    site = earth.site() if site is None else site
+    site = earth.as_site(site)
     att = jnp.radians(host_array(validate.attitude_deg("body_attitude_deg", body_attitude_deg), float))
     truth = motion.Truth(scheme.run_profile(s), site, frames.euler_to_dcm(att))
     n = signals.num_samples(scheme.total_time_s(s), fs_hz)

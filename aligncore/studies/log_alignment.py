@@ -66,7 +66,7 @@ class AlignedLog(NamedTuple):
 
 
 def align_log(log, *, initial_attitude_deg=None, coarse_window_s: float | None = None, coarse_method: str = "inertial",
-              imu="paper", site: earth.Site | None = None, filter: kf.FilterConfig = kf.THIRTEEN_STATE, tuning: str = "given",
+              imu="paper", site: earth.Site | tuple | None = None, filter: kf.FilterConfig = kf.THIRTEEN_STATE, tuning: str = "given",
               velocity_noise_mps: float = kf.DEFAULT_VELOCITY_NOISE_MPS,
               initial_velocity_sigma_mps: float = kf.DEFAULT_INITIAL_VELOCITY_SIGMA_MPS,
               initial_attitude_sigma_deg=kf.PAPER_INITIAL_ATTITUDE_ERROR_DEG, lever_arm_m=None, consider: bool = True,
@@ -84,7 +84,7 @@ def align_log(log, *, initial_attitude_deg=None, coarse_window_s: float | None =
         coarse_method: "inertial" (the IMU may turn or sway; the default) or "triad" (a still IMU:
             about three times less heading noise there, wrong once it turns).
         imu: the IMU spec the filter believes (preset name, TOML path or ImuSpec).
-        site: the site (default the paper's).
+        site: the site: an earth.Site or (latitude deg, longitude deg, height m) (default the paper's).
         filter: the filter's structure (its covariance mode is always "computed" here).
         tuning: "given" (``velocity_noise_mps``) or "auto" (estimated from the innovations).
         velocity_noise_mps: velocity measurement sigma per update, m/s.
@@ -143,7 +143,7 @@ def align_log(log, *, initial_attitude_deg=None, coarse_window_s: float | None =
     spec = imu_files.resolve(imu) if isinstance(imu, str) else imu
     if not isinstance(spec, sensor_errors.ImuSpec):
         raise ValueError(f"imu: expected a preset name, a TOML path or an ImuSpec, got {imu!r}")
-    site = earth.check_alignment_latitude(earth.site() if site is None else site)
+    site = earth.check_alignment_latitude(earth.as_site(site))
     fcfg = filter._replace(covariance="computed")
     per_record = kf.steps_per_record(fcfg.update_hz, record_hz)
     source = "ImuLog" if isinstance(log, logs.ImuLog) else str(log)

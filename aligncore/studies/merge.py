@@ -65,6 +65,12 @@ def merge_studies(dirs) -> Study:
         try:
             output_sets.check(d, ("summary.json", "curves.npz"))
         except ValueError as e:
+            c = d / "curves.npz"
+            if c.is_file():  # name the damaged file itself, not only the folder's missing manifest
+                try:
+                    outputs.read_curves(c)
+                except ValueError as bad:
+                    raise ValueError(f"merge: {bad}; {e}") from None
             raise ValueError(f"merge: {e}") from None
         try:
             summaries.append(json.loads(f.read_text()))

@@ -130,8 +130,9 @@ def run_key(seed: int, run_id):
 
 def check_range(n_runs, run_start, run_stop):
     """(start, stop) of a run range, validated against the block rule."""
-    if not isinstance(n_runs, int) or isinstance(n_runs, bool) or n_runs < 1:
+    if not validate.is_whole(n_runs) or n_runs < 1:
         raise ValueError(f"runs: must be a whole number >= 1, got {n_runs!r}")
+    n_runs = int(n_runs)  # a NumPy integer (np.int64(10)) is a whole number too
     if n_runs > MAX_RUNS:
         raise ValueError(f"runs: at most {MAX_RUNS:,} per study (each keeps its final records: about "
                          f"{n_runs * 200 / 1e9:.3g} GB for {n_runs:,}); split it with run_range and merge the parts, got {n_runs}")

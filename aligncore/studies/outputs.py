@@ -2,6 +2,7 @@
 
 import io
 import os
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -11,6 +12,7 @@ from .. import units
 from ..io import imu_files, json_files, output_sets, scheme_files
 from ..io.atomic import atomic_write_bytes, atomic_write_text
 from ..physics import earth, sensor_errors
+from ..validate import shown
 from . import consistency, plots, statistics
 from .closed_forms import noise_limit_arcsec
 
@@ -92,7 +94,7 @@ def read_curves(path):
     path = Path(path)
     try:
         z = np.load(path)
-    except (OSError, ValueError) as e:
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as e:  # truncated: "File is not a zip file"
         raise ValueError(f"curves file {str(path)!r}: cannot read ({e})") from None
     out = {}
     i = 0
@@ -136,19 +138,53 @@ def write_outputs(out_dir: Path, results, settings, fcfg, figures=True):
 def check_out_dir(path) -> Path:
     """``path`` as a Path, checked before any work: a folder that exists or can be made, and written to.
 
-    ValueError if it exists and is not a directory, lies under a file, or is not writable (the
+    ValueError naming ``out`` if the path is empty (an unset shell variable: the study would land in
+    the current folder) or not a path, exists and is not a directory, is a symbolic link to nothing,
+    lies under a file, has a name or a length the file system refuses, or is not writable (the
     nearest existing folder, for one still to be made).
     """
-    p = Path(path)
+    if isinstance(path, (str, bytes)) and not path.strip():
+        raise ValueError(f"out: an empty path ({path!r}; an unset shell variable?): give the output folder")
+    try:
+        p = Path(os.fsdecode(path) if isinstance(path, bytes) else path)
+    except TypeError:
+        raise ValueError(f"out: expected a folder path (str or os.PathLike), got {type(path).__name__} {shown(path)}") from None
+    try:
+        return _check_out_dir(p)
+    except OSError as e:  # ENAMETOOLONG, ELOOP, EACCES on a parent: the OS's word, named with the option
+        raise ValueError(f"out: {shown(str(p))}: {e.strerror or e}") from None
+
+
+def _name_limits(folder: Path) -> tuple:
+    try:
+        return os.pathconf(folder, "PC_NAME_MAX"), os.pathconf(folder, "PC_PATH_MAX")
+    except (AttributeError, OSError, ValueError):
+        return 255, 4096
+
+
+def _check_out_dir(p: Path) -> Path:
+    if p.is_symlink() and not p.exists():
+        raise ValueError(f"out: {shown(str(p))} is a symbolic link to {shown(os.readlink(p))}, which does not exist")
     if p.exists() and not p.is_dir():
-        raise ValueError(f"out: {str(p)!r} exists and is not a directory")
+        raise ValueError(f"out: {shown(str(p))} exists and is not a directory")
     q = p
     while not q.exists():
+        if q.is_symlink():
+            raise ValueError(f"out: {shown(str(p))} lies under {shown(str(q))}, a symbolic link to {shown(os.readlink(q))}, "
+                             "which does not exist")
         q = q.parent
     if not q.is_dir():
-        raise ValueError(f"out: {str(p)!r} lies under {str(q)!r}, which is a file, not a directory")
+        raise ValueError(f"out: {shown(str(p))} lies under {shown(str(q))}, which is a file, not a directory")
+    name_max, path_max = _name_limits(q)
+    long = next((part for part in p.parts if len(os.fsencode(part)) > name_max), None)
+    if long is not None:
+        raise ValueError(f"out: {shown(str(p))}: the name {shown(long)} has {len(os.fsencode(long))} bytes, more than the "
+                         f"file system's {name_max}")
+    full = len(os.fsencode(os.path.abspath(p)))
+    if full >= path_max:
+        raise ValueError(f"out: {shown(str(p))}: the path has {full} bytes, more than the file system's {path_max - 1}")
     if not os.access(q, os.W_OK | os.X_OK):
-        raise ValueError(f"out: {str(q)!r} is not writable" + ("" if q == p else f" (the output folder {str(p)!r} would be made in it)"))
+        raise ValueError(f"out: {shown(str(q))} is not writable" + ("" if q == p else f" (the output folder {shown(str(p))} would be made in it)"))
     return p
 
 

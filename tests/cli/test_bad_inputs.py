@@ -143,6 +143,14 @@ LIBRARY = {
     "a ramp shorter than 5 samples": (lambda p: kf.check_start(kf.make_setup(scheme.Scheme(
         "jerk", [scheme.Dwell(10.0), scheme.Rotate("z", math.pi, 10.0, 0.001), scheme.Dwell(10.0)]), se.preset("paper")), kf.RunConfig(time_s=30.0)),
         r"segments\[1\]\.ramp: 0\.001 s is shorter than 5 samples \(0\.05 s at 100 Hz\)"),
+    # the API as a user calls it (issue 39)
+    "an output folder that is not a path": (lambda p: ac.compare(["two-position"], runs=8, time_s=60.0, out=123),
+                                            r"out: expected a folder path \(str or os\.PathLike\), got int 123"),
+    "a site that is neither a Site nor a tuple": (lambda p: ac.compare(["two-position"], runs=8, time_s=60.0, site="Xi'an"),
+                                                  r"site: expected an earth\.Site or \(latitude deg, longitude deg, height m\)"),
+    "a site tuple beyond the pole": (lambda p: ac.compare(["two-position"], runs=8, time_s=60.0, site=(95.0, 0.0, 0.0)),
+                                     r"latitude_deg: must be < 90, got 95"),
+    "NaN alignment time of a scheme file": (lambda p: ac.compare([_scheme_toml(p, TWO)], runs=8, time_s=NAN), r"time_s: must be finite"),
     # names
     "two different schemes under one name": (lambda p: ac.compare([scheme.preset("two-position", 60.0), scheme.Scheme(
         "two-position", [scheme.Dwell(25.0), scheme.Rotate("z", -math.pi, 10.0), scheme.Dwell(25.0)])], runs=8),
@@ -165,49 +173,66 @@ CLI = {
     "output directory is a file": (["compare", "--out", "afile"], "out: 'afile' exists and is not a directory"),
     "output directory under a file": (["compare", "--out", "afile/sub"], "out: 'afile/sub' lies under 'afile', which is a file"),
     "align output under a file": (["align", "missing.csv", "--coarse", "--out", "afile/res"], "out: 'afile/res' lies under 'afile'"),
-    "latitude at the pole": (["compare", "--lat", "90"], "latitude_deg: must be < 90, got 90"),
-    "latitude near the pole": (["compare", "--lat", "-89"], "latitude_deg: -89 is within 2 deg of a pole"),
-    "NaN height": (["compare", "--height", "nan"], "height_m:"),
+    "latitude at the pole": (["compare", "--lat", "90"], "--lat: must be < 90, got 90"),
+    "latitude near the pole": (["compare", "--lat", "-89"], "--lat: -89 is within 2 deg of a pole"),
+    "NaN height": (["compare", "--height", "nan"], "--height: must be finite, got nan"),
     "unknown scheme": (["compare", "--schemes", "two-position,bogus"], "scheme: 'bogus' is neither a preset"),
     "turn faster than the rate limit": (["compare", "--rate-limit", "20"], "segments[1]: peak rate 36 deg/s of scheme 'two-position' exceeds the rate limit 20 deg/s"),
-    "negative rate limit": (["compare", "--rate-limit", "-1"], "rate_limit_dps: must be > 0, got -1"),
+    "negative rate limit": (["compare", "--rate-limit", "-1"], "--rate-limit: must be > 0, got -1"),
     "time the file does not last": (["compare", "--schemes", "s.toml", "--time", "500"], "lasts 600 s, not the requested 500 s"),
     "run time off the samples": (["compare", "--schemes", "two-position", "--time", "600.005"],
                                  "sample_rate_hz: total time 600.005 s is not a whole number of samples at 100 Hz"),
-    "update rate off the sample rate": (["compare", "--rate", "33.3"], "filter.update_hz: 10 Hz does not divide the sample rate 33.3 Hz"),
+    "update rate off the sample rate": (["compare", "--rate", "33.3"], "--update-hz: 10 Hz does not divide the sample rate 33.3 Hz"),
     "unknown filter": (["compare", "--filter", "14"], "argument --filter: invalid choice: '14'"),
     "open loop with the shared covariance from a degree start": (["compare", "--open-loop"],
         "phi0_deg: an open-loop filter with the nominal covariance holds for start errors up to 0.05 deg, got 1 deg"),
     "initial velocity sigma below the velocity noise": (["compare", "--initial-velocity-sigma", "1e-5"],
-        "filter.initial_velocity_sigma_mps[0]: 1e-05 m/s is below the per-update velocity noise 0.0001 m/s"),
+        "--initial-velocity-sigma[0]: 1e-05 m/s is below the per-update velocity noise 0.0001 m/s"),
     "unknown specific-force model": (["compare", "--specific-force", "none"], "argument --specific-force: invalid choice: 'none'"),
     "unknown tuning mode": (["align", "missing.csv", "--coarse", "--tuning", "guess"], "argument --tuning: invalid choice: 'guess'"),
     "misspelt IMU key": (["compare", "--imu", "bad_imu.toml"], "unknown key 'gyro_bias_dhp'"),
     "missing log": (["align", "missing.csv", "--coarse"], "missing.csv: cannot read IMU log"),
     "zero iterations": (["optimize", "--iterations", "0"], "iterations: must be a whole number >= 1, got '0'"),
-    "absurd sample rate": (["compare", "--rate", "1e308"], "fs_hz: must be <= 10000, got 1e+308"),
-    "absurd sample rate of a free run": (["simulate", "--rate", "1e308"], "sample_rate_hz: must be <= 10000, got 1e+308"),
+    "absurd sample rate": (["compare", "--rate", "1e308"], "--rate: must be <= 10000, got 1e+308"),
+    "absurd sample rate of a free run": (["simulate", "--rate", "1e308"], "--rate: must be <= 10000, got 1e+308"),
     "absurd update rate": (["compare", "--update-hz", "1e-320"], "Hz does not divide the sample rate 100 Hz"),
-    "absurd alignment time": (["compare", "--time", "1e308"], "alignment_time_s: must be <= 86400, got 1e+308"),
+    "absurd alignment time": (["compare", "--time", "1e308"], "--time: must be <= 86400, got 1e+308"),
     "a seed beyond 32 bits": (["compare", "--seed", str(2**63)], "seed: must be a whole number in [0, 2**32)"),
     "a seed beyond 32 bits for a free run": (["simulate", "--seed", str(2**63)], "seed: must be a whole number in [0, 2**32)"),
     "a billion runs": (["compare", "--runs", "1000000000"], "runs: at most 10,000,000 per study"),
-    "zero chunk": (["compare", "--chunk", "0"], "chunk_size: must be a whole number >= 1, got 0"),
-    "negative chunk": (["compare", "--chunk", "-1"], "chunk_size: must be a whole number >= 1, got -1"),
-    "zero devices": (["compare", "--devices", "0"], "n_devices: must be a whole number >= 1, got 0"),
+    "zero chunk": (["compare", "--chunk", "0"], "--chunk: must be a whole number >= 1, got 0"),
+    "negative chunk": (["compare", "--chunk", "-1"], "--chunk: must be a whole number >= 1, got -1"),
+    "zero devices": (["compare", "--devices", "0"], "--devices: must be a whole number >= 1, got 0"),
     "devices that are not a number": (["compare", "--devices", "two"], "devices: expected a whole number or 'auto', got 'two'"),
     "run range beyond the runs": (["compare", "--run-range", "0:100", "--runs", "8"],
-                                  "run_range: must satisfy 0 <= start < stop <= runs (8), got 0:100"),
+                                  "--run-range: must satisfy 0 <= start < stop <= runs (8), got 0:100"),
     "initial attitude that is not a number": (["align", "log.csv", "--initial-attitude", "0,x,0"], "initial-attitude[1]: expected a number, got 'x'"),
     "unknown option": (["compare", "--runz", "5"], "unrecognized arguments: --runz 5"),
     "absurd velocity noise": (["compare", "--velocity-noise", "1e200", "--initial-velocity-sigma", "1e201"],
-                              "filter.initial_velocity_sigma_mps[0]: must be <= 100, got 1e+201"),
+                              "--initial-velocity-sigma[0]: must be <= 100, got 1e+201"),
     "absurd IMU bias in a file": (["compare", "--imu", "big_imu.toml"], "big_imu.toml.gyro_bias_dph[0]: must be within +-10000, got 1e+300"),
-    "absurd rate limit": (["compare", "--rate-limit", "1e308"], "rate_limit_dps: must be <= 10000, got 1e+308"),
+    "absurd rate limit": (["compare", "--rate-limit", "1e308"], "--rate-limit: must be <= 10000, got 1e+308"),
     "a ramp shorter than 5 samples": (["compare", "--schemes", "jerk.toml", "--time", "60"],
                                       "segments[1].ramp: 0.001 s of scheme 'jerk' is shorter than 5 samples"),
     "a scheme listed twice": (["compare", "--schemes", "two-position,two-position"], "schemes: 'two-position' is listed twice"),
-    "NaN level weight": (["optimize", "--level-weight", "nan"], "level_weight: must be finite, got nan"),
+    "NaN level weight": (["optimize", "--level-weight", "nan"], "--level-weight: must be finite, got nan"),
+    # round three (issue 39)
+    "an abbreviated option": (["optimize", "--rate", "200"], "unrecognized arguments: --rate 200"),
+    "an abbreviated option of compare": (["compare", "--run", "5"], "unrecognized arguments: --run 5"),
+    "an empty output folder": (["compare", "--out", ""], "--out: an empty path (''; an unset shell variable?)"),
+    "an output folder that is a dangling symlink": (["compare", "--out", "dangling"], "--out: 'dangling' is a symbolic link to"),
+    "an output folder name of 300 bytes": (["compare", "--out", "n" * 300], "--out: 'nnnnnnnn"),
+    "an output path of 4,221 bytes": (["compare", "--out", "/".join(["abcdefgh"] * 469)], "(4,220 characters)"),
+    "an absurd longest time of a target search": (["optimize", "--target-arcsec", "20", "--max-time", "1e308"],
+                                                  "--max-time: must be <= 86400, got 1e+308"),
+    "NaN time with a scheme file": (["compare", "--schemes", "s.toml", "--time", "nan"], "--time: must be finite, got nan"),
+    "NaN time with presets": (["compare", "--time", "nan"], "--time: must be finite, got nan"),
+    "an earliest stop time with the final objective": (["optimize", "--t-min", "100"],
+                                                       "--t-min: applies to --objective anytime only, not --objective final"),
+    "an anytime mode with the final objective": (["optimize", "--anytime-mode", "max"], "--anytime-mode: applies to --objective anytime only"),
+    "a design of one position": (["optimize", "--positions", "1"], "--positions: a design needs at least 2 positions"),
+    "a design from the rotation preset": (["optimize", "--from", "rotation"], "--from: scheme 'rotation' is not 11 dwells"),
+    "a log file of NUL bytes": (["align", "nul.csv", "--coarse"], "nul.csv: line 1, column 1: unknown column '\\x00"),
 }
 
 
@@ -219,6 +244,8 @@ def test_cli_exits_2_with_one_line(case, tmp_path, monkeypatch, capsys):
     (tmp_path / "bad_imu.toml").write_text("gyro_bias_dhp = 0.01\n")
     (tmp_path / "big_imu.toml").write_text("gyro_bias_dph = 1e300\n")
     (tmp_path / "jerk.toml").write_text(JERK)
+    (tmp_path / "dangling").symlink_to(tmp_path / "nowhere")
+    (tmp_path / "nul.csv").write_bytes(b"\0" * 262_000)
     out = tmp_path / "out" / "compare"
     (out / ".partial" / "0").mkdir(parents=True)
     (out / "summary.json").write_text("earlier result")
@@ -236,6 +263,7 @@ def test_cli_exits_2_with_one_line(case, tmp_path, monkeypatch, capsys):
     lines = err.strip().splitlines()
     assert len(lines) == 1 and "Traceback" not in err, err
     assert msg in lines[0], lines[0]
+    assert len(lines[0]) < 400, len(lines[0])  # an echoed value is cut to a readable length
     assert (out / "summary.json").read_text() == "earlier result"  # a refused command never touches earlier results
     assert sorted(p.name for p in out.iterdir()) == [".partial", "summary.json"]  # nor creates anything
     assert all((out / name).read_text() == text for name, text in interrupted.items())  # nor deletes checkpoints
@@ -301,6 +329,16 @@ KINDS = {
         "tests/studies/test_distributed.py::test_an_unreachable_coordinator_exits_2_within_the_timeout",
         "tests/studies/test_distributed.py::test_processes_started_with_other_settings_exit_2_naming_the_setting",
         "tests/studies/test_distributed.py::test_a_killed_process_stops_the_other_and_a_resume_gives_the_same_bits"],
+    "round three (issue 39): options as typed, echoes cut, the API as users call it": [
+        "CLI:an abbreviated option", "CLI:an abbreviated option of compare", "CLI:an empty output folder",
+        "CLI:an output folder that is a dangling symlink", "CLI:an output folder name of 300 bytes", "CLI:an output path of 4,221 bytes",
+        "CLI:an absurd longest time of a target search", "CLI:NaN time with a scheme file", "CLI:NaN time with presets",
+        "CLI:an earliest stop time with the final objective", "CLI:an anytime mode with the final objective",
+        "CLI:a design of one position", "CLI:a design from the rotation preset", "CLI:absurd sample rate", "CLI:a log file of NUL bytes",
+        "LIBRARY:an output folder that is not a path", "LIBRARY:a site that is neither a Site nor a tuple",
+        "LIBRARY:a site tuple beyond the pole", "LIBRARY:NaN alignment time of a scheme file",
+        "tests/test_api.py::test_compare_takes_a_site_tuple_and_numpy_integers",
+        "tests/studies/test_merge.py::test_a_truncated_curves_file_in_a_part_is_named"],
     "a hang fails the suite": ["tests/filter/test_estimator.py::test_per_run_covariance_study_with_large_chunks_finishes"],
 }
 

@@ -109,7 +109,7 @@ def test_options_are_refused_on_one_line_before_the_design(fake_design, tmp_path
                       (["--iterations", "0"], "iterations: must be a whole number >= 1, got '0'"),
                       (["--from", "three-position", "--positions", "3"], "not allowed with argument"),
                       (["--latitudes", "0:70:1"], "latitudes: expected START:STOP:N (deg, deg, count >= 2) or L1,L2,... (deg), got '0:70:1'"),
-                      (["--source", "true", "--imu-scales", "1,x"], "imu_scales: expected F1,F2,... (factors >= 0), got '1,x'")):
+                      (["--source", "true", "--imu-scales", "1,x"], "--imu-scales: expected F1,F2,... (factors >= 0), got '1,x'")):
         try:
             rc = opt_cli.main(["optimize", *argv, "--out", str(tmp_path / "o")])
         except SystemExit as e:  # argparse's own refusals

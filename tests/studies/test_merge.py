@@ -70,6 +70,18 @@ def test_a_part_whose_outputs_were_not_completed_is_refused(parts, tmp_path):
         ac.merge_studies([parts / "a", tmp_path / "b"])
 
 
+def test_a_truncated_curves_file_in_a_part_is_named(parts, tmp_path):
+    """Issue 39: a part killed while writing curves.npz names that file, not only the folder's missing manifest."""
+    import shutil
+
+    shutil.copytree(parts / "b", tmp_path / "b")
+    (tmp_path / "b" / "manifest.json").unlink()
+    curves = tmp_path / "b" / "curves.npz"
+    curves.write_bytes(curves.read_bytes()[:1000])
+    with pytest.raises(ValueError, match=r"merge: curves file '.*b/curves\.npz': cannot read .*; .*b': no manifest\.json"):
+        ac.merge_studies([parts / "a", tmp_path / "b"])
+
+
 def test_a_one_run_part_has_finite_intervals(tmp_path):
     study = ac.compare(["two-position"], run_range=(100, 101), **{**OPTS, "runs": 101, "figures": True})
     f = study.result("two-position").final["yaw"]
