@@ -6,6 +6,15 @@ side. :func:`writing` first removes ``manifest.json``, then lets the caller writ
 and writes the manifest (every file's size and SHA-256) only when all are in place; a reader
 (:func:`check`) trusts a folder only when the manifest is there and every file matches it.
 
+Why not a sibling folder renamed into place: the folder is also the user's (their own files
+and the ``.partial`` checkpoints live in it), ``rename(2)`` cannot replace a folder that is
+not empty, and moving the user's files across would itself be a step a kill can interrupt;
+the lock is held on the folder's own inode, which a rename would swap under a waiting
+writer. So a set is one by its manifest, and **a reader must check it**: read
+``summary.json``/``curves.npz`` only from a folder whose ``manifest.json`` exists and lists
+them with matching size and SHA-256 (:func:`check`; ``aligncore merge`` does). Without the
+manifest, the folder may hold halves of two studies.
+
 The lock (:func:`locked`) is an advisory ``flock`` on the folder itself (nothing is left
 behind; the kernel releases it when the process dies, even by SIGKILL). A study holds it from
 its first checkpoint to its last file, so two runs on one folder cannot mix their blocks.
@@ -68,6 +77,26 @@ def _digest(path: Path) -> str:
     return h.hexdigest()
 
 
+#: The previous set's manifest while a new set is written: which files a kill left as stale results.
+PREVIOUS = ".manifest.previous.json"
+
+
+def _listed(path: Path) -> dict:
+    """The ``files`` of a manifest at ``path`` (name -> bytes, sha256), or {} when it is missing or unreadable."""
+    try:
+        files = json.loads(path.read_text())["files"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return {}
+    return files if isinstance(files, dict) else {}
+
+
+def _unchanged(path: Path, meta) -> bool:
+    try:
+        return path.is_file() and path.stat().st_size == meta.get("bytes") and _digest(path) == meta.get("sha256")
+    except (OSError, AttributeError):
+        return False
+
+
 @contextlib.contextmanager
 def writing(out_dir):
     """Write a set of result files into ``out_dir`` as one; the block yields a list to append their names to.
@@ -76,8 +105,17 @@ def writing(out_dir):
     (``.NAME.*.tmp``; the caller holds the folder's lock); the new manifest, naming every
     appended file, is written when the block ends without an exception (and its name
     appended to the list last).
+
+    Files of the previous set that the new one does not write again (the figures of an earlier
+    study beside a new ``figures=False`` one) are stale results: they are removed before the new
+    manifest is written, but only where they still match the previous manifest; any other file
+    in the folder is the user's and stays. The previous manifest is kept as ``PREVIOUS`` until the
+    new set is complete, so a set whose writing was killed is cleaned up by the next one.
     """
     out = Path(out_dir)
+    previous = _listed(out / MANIFEST) or _listed(out / PREVIOUS)
+    if previous:
+        atomic_write_text(out / PREVIOUS, json.dumps({"files": previous}, indent=1, sort_keys=True) + "\n")
     with contextlib.suppress(FileNotFoundError):
         os.unlink(out / MANIFEST)
     for stale in out.glob(".*.tmp"):
@@ -85,8 +123,14 @@ def writing(out_dir):
             stale.unlink()
     names = []
     yield names
+    for n, meta in previous.items():
+        if n not in names and n != MANIFEST and Path(n).name == n and _unchanged(out / n, meta):
+            with contextlib.suppress(FileNotFoundError):
+                os.unlink(out / n)
     files = {n: {"bytes": (out / n).stat().st_size, "sha256": _digest(out / n)} for n in names}
     atomic_write_text(out / MANIFEST, json.dumps({"files": files}, indent=1, sort_keys=True) + "\n")
+    with contextlib.suppress(FileNotFoundError):
+        os.unlink(out / PREVIOUS)
     names.append(MANIFEST)
 
 

@@ -342,7 +342,7 @@ def _run_local(setup, cfg, cov, seed, start, stop, chunk_size, n_devices, progre
     run_ids = _runs_of(todo, start, stop)
     total = len(run_ids)
     chunk_size = balanced_chunk(total, chunk_size, LANES * n_devices)
-    starts = range(0, total, chunk_size)
+    starts = range(0, total, chunk_size) if total else ()  # every block resumed: nothing to run (chunk_size is 0)
 
     def dispatch(c0):
         return dispatch_chunk(setup, cfg, cov, seed, run_ids[c0 : c0 + chunk_size], n_devices, pad_to=chunk_size)

@@ -84,8 +84,20 @@ def curves_npz(results) -> bytes:
             arrays.update({p + f"mean_{f}": r.summary.mean[f], p + f"std_{f}": r.summary.std[f], p + f"rms_{f}": r.summary.rms[f]})
         arrays.update(r.stats.to_npz(p))
         arrays[p + "filter_sigma"] = r.summary.filter_sigma
+    return npz_bytes(arrays)
+
+
+def npz_bytes(arrays: dict) -> bytes:
+    """``np.savez`` of ``arrays`` with fixed zip time stamps: the same arrays give the same bytes.
+
+    ``np.savez`` stamps each member with the time of writing, so a resumed study's curves.npz
+    would differ from an uninterrupted one's in its bytes, not its numbers.
+    """
     buf = io.BytesIO()
-    np.savez(buf, **arrays)
+    with zipfile.ZipFile(buf, "w", compression=zipfile.ZIP_STORED, allowZip64=True) as z:
+        for name, value in arrays.items():
+            with z.open(zipfile.ZipInfo(f"{name}.npy", date_time=(1980, 1, 1, 0, 0, 0)), "w", force_zip64=True) as f:
+                np.lib.format.write_array(f, np.asanyarray(value), allow_pickle=False)
     return buf.getvalue()
 
 

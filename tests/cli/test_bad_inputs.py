@@ -338,7 +338,10 @@ KINDS = {
         "LIBRARY:an output folder that is not a path", "LIBRARY:a site that is neither a Site nor a tuple",
         "LIBRARY:a site tuple beyond the pole", "LIBRARY:NaN alignment time of a scheme file",
         "tests/test_api.py::test_compare_takes_a_site_tuple_and_numpy_integers",
-        "tests/studies/test_merge.py::test_a_truncated_curves_file_in_a_part_is_named"],
+        "tests/studies/test_merge.py::test_a_truncated_curves_file_in_a_part_is_named",
+        "tests/io/test_output_sets.py::test_files_of_the_previous_set_that_the_new_one_does_not_write_are_removed",
+        "tests/io/test_output_sets.py::test_a_set_killed_while_written_is_cleaned_up_by_the_next",
+        "tests/io/test_checkpoints.py::test_resume_after_an_interrupt_in_the_final_write_gives_the_same_bytes"],
     "a hang fails the suite": ["tests/filter/test_estimator.py::test_per_run_covariance_study_with_large_chunks_finishes"],
 }
 

@@ -86,3 +86,32 @@ def test_a_corrupt_checkpoint_is_named_with_what_to_do(tmp_path, content):
     block.unlink()  # what the message says to do: the block is recomputed, the study finishes
     study = ac.compare(["static"], runs=200, time_s=60.0, execution=ac.Execution(100), out=out, figures=False, resume=True)
     assert study.result("static").summary.count == 200 and not (out / ".partial").exists()
+
+
+def test_resume_after_an_interrupt_in_the_final_write_gives_the_same_bytes(tmp_path, monkeypatch):
+    """Issue 39: every block checkpointed, Ctrl-C while the results are written; --resume has nothing left to
+    run ('range() arg 3 must not be zero' before) and writes the files byte-identical to an uninterrupted run."""
+    import aligncore as ac
+    from aligncore.studies import outputs
+
+    opts = dict(runs=8, time_s=60.0, imu="ideal", figures=False)
+    ac.compare(["static"], out=tmp_path / "full", **opts)
+    write_text = outputs.atomic_write_text
+
+    def interrupted(path, text):
+        if path.name == "summary.json":
+            raise KeyboardInterrupt
+        write_text(path, text)
+
+    monkeypatch.setattr(outputs, "atomic_write_text", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        ac.compare(["static"], out=tmp_path / "part", **opts)
+    monkeypatch.setattr(outputs, "atomic_write_text", write_text)
+    part = tmp_path / "part"
+    assert (part / ".partial" / "0" / "block_0.npz").exists() and not (part / "manifest.json").exists()
+    seen = []
+    study = ac.compare(["static"], out=part, resume=True, progress=seen.append, **opts)
+    assert study.result("static").summary.count == 8 and seen[0].resumed == 8
+    for name in ("summary.json", "curves.npz", "manifest.json"):
+        assert (part / name).read_bytes() == (tmp_path / "full" / name).read_bytes(), name
+    assert not (part / ".partial").exists()

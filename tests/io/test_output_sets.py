@@ -71,3 +71,25 @@ def test_a_set_interrupted_while_written_has_no_manifest(tmp_path):
     assert not (tmp_path / "manifest.json").exists()
     with pytest.raises(ValueError, match=r"no manifest\.json: its results were never completed"):
         output_sets.check(tmp_path, ["summary.json"])
+
+
+def test_files_of_the_previous_set_that_the_new_one_does_not_write_are_removed(tmp_path):
+    """Issue 39: an earlier study's figures do not stay beside a new figure-less one; the user's files stay."""
+    _write(tmp_path, {"summary.json": "old", "curves.npz": "old", "fig_a.png": "old figure", "fig_b.png": "old figure"})
+    (tmp_path / "notes.txt").write_text("the user's own")
+    (tmp_path / "fig_b.png").write_text("edited by the user after the study")  # no longer the study's file
+    assert _write(tmp_path, {"summary.json": "new", "curves.npz": "new"}) == ["summary.json", "curves.npz", "manifest.json"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["curves.npz", "fig_b.png", "manifest.json", "notes.txt", "summary.json"]
+    assert output_sets.check(tmp_path, ["summary.json", "curves.npz"]) == tmp_path
+
+
+def test_a_set_killed_while_written_is_cleaned_up_by_the_next(tmp_path):
+    _write(tmp_path, {"summary.json": "old", "fig_a.png": "old figure"})
+    with pytest.raises(KeyboardInterrupt):
+        with output_sets.writing(tmp_path) as written:
+            (tmp_path / "summary.json").write_text("half")
+            written.append("summary.json")
+            raise KeyboardInterrupt
+    assert (tmp_path / output_sets.PREVIOUS).exists()  # the killed writer's record of the old set
+    _write(tmp_path, {"summary.json": "new"})
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["manifest.json", "summary.json"]
