@@ -105,13 +105,13 @@ def cmd_merge(args):
     """Merge the outputs of split --run-range studies into the single-study result."""
     out = outputs.check_out_dir(args.out)
     study = merge.merge_studies(args.dirs)
+    written = study.save(out, figures=not args.no_figures)  # first: what is printed then is safe on disk
     print(study.table())
     missing = study.settings["missing_runs"]
     if missing:
         n = sum(b - a for a, b in missing)
         print(f"note: {n} of the study's {study.settings['runs']} runs are in none of the parts (run ids "
               + ", ".join(f"{a}:{b}" for a, b in missing) + "); the merged figures hold the others only")
-    written = study.save(out, figures=not args.no_figures)
     print(f"wrote {', '.join(written)} to {out}")
     return 0
 

@@ -25,6 +25,8 @@ from pathlib import Path
 CACHE_DIR_ENV, NO_CACHE_ENV = "ALIGNCORE_CACHE_DIR", "ALIGNCORE_NO_CACHE"
 
 _READ_ERROR = "Error reading persistent compilation cache entry"
+_WRITE_ERROR = "Error writing persistent compilation cache entry"
+_KEPT, _NOT_WRITTEN = "aligncore: warning: kept program", "could not be written"
 
 
 def cache_root() -> Path:
@@ -69,31 +71,53 @@ def enable(no_cache: bool = False) -> Path | None:
     return path
 
 
+def _why(text: str) -> str:
+    """The cause in a warning of an entry not written (``OSError: [Errno 28] No space left on device``), cut short."""
+    if _WRITE_ERROR in text:
+        why = text.split("': ", 1)[-1]
+    else:
+        why = text.split(f"{_NOT_WRITTEN} (", 1)[-1].rsplit(")", 1)[0]
+    return why if len(why) <= 160 else why[:160] + "..."
+
+
 @contextlib.contextmanager
 def watched(path: Path | None):
     """Run the block; if JAX could not read an entry of the cache ``path``, clear it afterwards, with a note.
 
-    JAX's own warning for each unreadable entry is replaced by that one note.
+    JAX's own warning for each unreadable entry is replaced by that one note; its warnings for
+    each entry it could not write (a full disk), and the kept programs' own, by one warning line
+    at the end. Every other warning of aligncore's (``aligncore: ...``) is printed as its one line,
+    without Python's source line.
     """
     if path is None:
         yield
         return
-    seen = []
+    seen, unwritten = [], []
     shown = warnings.showwarning
 
     def show(message, category, filename, lineno, file=None, line=None):
-        if _READ_ERROR in str(message):
-            seen.append(str(message))
+        text = str(message)
+        if _READ_ERROR in text:
+            seen.append(text)
+        elif _WRITE_ERROR in text or (text.startswith(_KEPT) and _NOT_WRITTEN in text):
+            unwritten.append(text)
+        elif text.startswith("aligncore:"):
+            print(text, file=sys.stderr)
         else:
             shown(message, category, filename, lineno, file, line)
 
     try:
         with warnings.catch_warnings():
             warnings.filterwarnings("always", message=_READ_ERROR)
+            warnings.filterwarnings("always", message=_WRITE_ERROR)
             warnings.showwarning = show
             yield
     finally:
         warnings.showwarning = shown
+        if unwritten:
+            print(f"aligncore: warning: {len(unwritten)} programs could not be written to the compilation cache "
+                  f"{str(path)!r} ({_why(unwritten[0])}); this run compiled them, and the next one compiles them again",
+                  file=sys.stderr)
         if seen:
             shutil.rmtree(path, ignore_errors=True)
             print(f"aligncore: note: {len(seen)} entries of the compilation cache {str(path)!r} were unreadable "

@@ -152,7 +152,11 @@ def main(argv=None, parser=None):
         if hasattr(args, "devices"):
             start_devices(args.devices)
         with compile_cache.watched(compile_cache.enable(args.no_cache)):
-            return args.func(args)
+            rc = args.func(args)
+            sys.stdout.flush()  # a closed stdout shows here, inside the handlers below
+            return rc
+    except BrokenPipeError:  # stdout's reader went away (``| head``)
+        return _stdout_closed(args)
     except ValueError as e:  # includes CliError
         print(f"aligncore {args.command}: error: {option_message(str(e), args)}", file=sys.stderr)
         return _end(2)
@@ -163,6 +167,24 @@ def main(argv=None, parser=None):
     except OSError as e:  # the machine, not the input: a full disk, a folder removed under a study
         print(f"aligncore {args.command}: error: {e.strerror or e}" + (f": {e.filename!r}" if e.filename else ""), file=sys.stderr)
         return 1
+
+
+def _stdout_closed(args) -> int:
+    """The exit status once stdout's reader has gone: 0 for a command whose results are on disk, else 1.
+
+    Every command that writes an output folder writes it before it prints, so a closed stdout
+    there has lost only the printed copy of what is safe in ``--out``.
+    """
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())  # nothing more to write, not even at the interpreter's exit
+        os.close(devnull)
+    except (OSError, ValueError, AttributeError):  # a stdout without a file descriptor (a test's)
+        pass
+    if getattr(args, "out", None) is not None:
+        return 0
+    print(f"aligncore {args.command}: error: standard output was closed before the results were printed", file=sys.stderr)
+    return 1
 
 
 def _end(rc: int) -> int:

@@ -11,9 +11,11 @@ from Python), so ``--no-cache`` turns off both.
 A kept program is used only for a key that fixes its trace: the function's name and static
 settings, the structure, shapes, dtypes and shardings of its arguments, the source of every
 module of ``aligncore``, the versions of Python, JAX, jaxlib and NumPy, every JAX setting
-and the devices. An edit to any module therefore traces again. A program is written
-atomically; one that cannot be read (a truncated or foreign file) is traced again and
-replaced, with a warning, never an error. Arguments that are tracers (the function called
+and the devices. An edit to any module therefore traces again. The key holds nothing of where the folder is (JAX's cache settings are left out), so a
+cache folder moved with ``ALIGNCORE_CACHE_DIR`` is used as it is. A program is written
+atomically, with the SHA-256 of its payload checked on reading; one that cannot be read or
+does not match (a truncated, foreign or changed file: a flipped bit would otherwise change
+results silently) is traced again and replaced, with a one-line warning, never an error. Arguments that are tracers (the function called
 inside ``jit``, ``grad`` or ``vmap``) and studies of several processes skip the disk: the
 call is then plain ``jax.jit``, as it is for a program that ``jax.export`` cannot serialise (with a
 warning).
@@ -39,7 +41,7 @@ from .atomic import atomic_write_bytes
 
 #: The folder of kept programs inside JAX's persistent cache folder.
 FOLDER = "programs"
-_FORMAT = 1
+_FORMAT = 2  # 2: the payload carries its SHA-256
 _SUFFIX = ".exported"
 
 
@@ -69,8 +71,17 @@ def _source_digest() -> str:
     return h.hexdigest()
 
 
+#: JAX settings of its persistent cache: where it is and what it keeps, never what a trace is. The
+#: folder's own path in the key would trace every program again once the folder moves.
+CACHE_SETTINGS = frozenset({
+    "jax_compilation_cache_dir", "jax_enable_compilation_cache", "jax_compilation_cache_max_size",
+    "jax_persistent_cache_min_compile_time_secs", "jax_persistent_cache_min_entry_size_bytes",
+    "jax_raise_persistent_cache_errors", "jax_explain_cache_misses",
+})
+
+
 def _settings() -> str:
-    """Every JAX setting, global and thread-local (objects printed with an address only by type)."""
+    """Every JAX setting but :data:`CACHE_SETTINGS`, global and thread-local (objects printed with an address only by type)."""
     from jax._src import config as jax_config
 
     def show(v):
@@ -78,7 +89,7 @@ def _settings() -> str:
         return type(v).__name__ if " at 0x" in r else r
 
     local = tuple(show(v) for v in jax_config.trace_context())
-    return repr((sorted((k, show(v)) for k, v in jax.config.values.items()), local))
+    return repr((sorted((k, show(v)) for k, v in jax.config.values.items() if k not in CACHE_SETTINGS), local))
 
 
 def _leaf_signature(x) -> str:
@@ -107,27 +118,32 @@ def _read(path: Path, want_key: str):
     except (FileNotFoundError, NotADirectoryError):
         return None
     except OSError as e:
-        warnings.warn(f"aligncore: kept program {str(path)!r} could not be read ({e}); traced again", stacklevel=4)
+        warnings.warn(f"aligncore: warning: kept program {str(path)!r} could not be read ({e}); traced again", stacklevel=4)
         return None
     try:
         entry = pickle.loads(data)
         if entry["format"] != _FORMAT or entry["key"] != want_key:
             raise ValueError("it holds another program")
-        return jax.export.deserialize(bytearray(entry["exported"])), entry["out_tree"]
+        payload = entry["payload"]
+        if hashlib.sha256(payload).hexdigest() != entry["sha256"]:
+            raise ValueError("its SHA-256 does not match: changed on disk")
+        out_tree, exported = pickle.loads(payload)
+        return jax.export.deserialize(bytearray(exported)), out_tree
     except Exception as e:  # noqa: BLE001  (any unreadable entry is traced again, never an error)
-        warnings.warn(f"aligncore: kept program {str(path)!r} is unreadable ({type(e).__name__}: {e}); traced again "
-                      "and replaced", stacklevel=4)
+        warnings.warn(f"aligncore: warning: kept program {str(path)!r} is unreadable ({type(e).__name__}: {e}); "
+                      "traced again and replaced", stacklevel=4)
         return None
 
 
 def _write(path: Path, want_key: str, exported, out_tree) -> None:
-    entry = {"format": _FORMAT, "key": want_key, "out_tree": out_tree, "exported": bytes(exported.serialize())}
+    payload = pickle.dumps((out_tree, bytes(exported.serialize())))
+    entry = {"format": _FORMAT, "key": want_key, "sha256": hashlib.sha256(payload).hexdigest(), "payload": payload}
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         atomic_write_bytes(path, pickle.dumps(entry))
     except OSError as e:
-        warnings.warn(f"aligncore: kept program {str(path)!r} could not be written ({e}); the next process traces "
-                      "again", stacklevel=4)
+        warnings.warn(f"aligncore: warning: kept program {str(path)!r} could not be written ({e}); the next process "
+                      "traces again", stacklevel=4)
 
 
 def _export(fun: Callable, treedef, leaves):

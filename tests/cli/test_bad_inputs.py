@@ -342,6 +342,11 @@ KINDS = {
         "tests/io/test_output_sets.py::test_files_of_the_previous_set_that_the_new_one_does_not_write_are_removed",
         "tests/io/test_output_sets.py::test_a_set_killed_while_written_is_cleaned_up_by_the_next",
         "tests/io/test_checkpoints.py::test_resume_after_an_interrupt_in_the_final_write_gives_the_same_bytes"],
+    "round three (issue 39): caches checked, quiet, and movable; a closed stdout after the results": [
+        "tests/io/test_programs.py::test_a_kept_program_with_a_flipped_bit_is_traced_again_with_one_warning",
+        "tests/io/test_programs.py::test_the_key_does_not_hold_the_cache_folder",
+        "tests/cli/test_compile_cache.py::test_entries_that_cannot_be_written_are_one_warning_line",
+        "tests/cli/test_cli.py::test_a_closed_stdout_after_the_results_are_written_exits_0"],
     "a hang fails the suite": ["tests/filter/test_estimator.py::test_per_run_covariance_study_with_large_chunks_finishes"],
 }
 

@@ -215,11 +215,33 @@ def test_a_full_disk_while_writing_results_is_one_line_and_keeps_the_earlier_set
     assert "Traceback" not in err
     last = err.strip().splitlines()[-1]
     assert last.startswith("aligncore compare: error: No space left on device: ") and "curves.npz" in last
-    assert {p.name: p.read_bytes() for p in out.iterdir() if p.is_file() and p.name != "manifest.json"} == {
+    assert {p.name: p.read_bytes() for p in out.iterdir() if p.is_file() and p.name not in ("manifest.json", output_sets.PREVIOUS)} == {
         k: v for k, v in earlier.items() if k != "manifest.json"}
     assert (out / ".partial" / "0" / "block_0.npz").exists()  # the finished runs are kept for --resume
     with pytest.raises(ValueError, match="no manifest.json"):  # the set is marked as not completed
         output_sets.check(out, ["summary.json"])
+
+
+def test_a_closed_stdout_after_the_results_are_written_exits_0(tmp_path, monkeypatch, capsys):
+    """Issue 39: ``aligncore compare ... | head -0``: the results are safe in --out, so the lost table is no failure."""
+    import io
+
+    from aligncore.io import output_sets
+
+    class Closed(io.TextIOBase):
+        def write(self, text):
+            raise BrokenPipeError(32, "Broken pipe")
+
+        def flush(self):
+            raise BrokenPipeError(32, "Broken pipe")
+
+    out = tmp_path / "out"
+    monkeypatch.setattr(sys, "stdout", Closed())
+    rc = cli.main(["compare", "--schemes", "two-position", "--runs", "8", "--time", "60", "--no-figures", "--out", str(out)])
+    monkeypatch.undo()
+    assert rc == 0, capsys.readouterr().err
+    assert "Broken pipe" not in capsys.readouterr().err
+    assert output_sets.check(out, ["summary.json", "curves.npz"]) == out
 
 
 def test_devices_auto_is_every_local_device_and_changes_no_result(tmp_path):

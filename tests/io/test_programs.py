@@ -135,3 +135,38 @@ def test_an_error_of_the_function_is_raised_and_what_export_cannot_keep_runs_as_
     with pytest.warns(UserWarning, match="'f' is not kept on disk.*cannot serialise this"):
         out = g(*_args())
     assert _same_bits(out, jax.jit(f)(*_args())) and _same_bits(g(*_args()), out) and not kept.exists()
+
+
+def test_a_kept_program_with_a_flipped_bit_is_traced_again_with_one_warning(kept):
+    """Issue 39: a changed payload (the earth rate altered inside it gave other results, exit 0) fails its digest."""
+    import pickle
+
+    f, traces = _counted()
+    ref = programs.jit_on_disk("f", f, "static")(*_args())
+    (path,) = kept.glob("f-*.exported")
+    entry = pickle.loads(path.read_bytes())
+    payload = bytearray(entry["payload"])
+    payload[len(payload) // 2] ^= 0x01  # one bit, deep inside the serialised program
+    damaged = pickle.dumps({**entry, "payload": bytes(payload)})
+    path.write_bytes(damaged)
+    with pytest.warns(UserWarning, match=r"kept program .* is unreadable \(ValueError: its SHA-256 does not match") as w:
+        out = programs.jit_on_disk("f", f, "static")(*_args())
+    assert len(w) == 1 and "\n" not in str(w[0].message)
+    assert _same_bits(out, ref) and path.read_bytes() != damaged  # traced again, and replaced:
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        programs.jit_on_disk("f", f, "static")(*_args())
+
+
+def test_the_key_does_not_hold_the_cache_folder(tmp_path):
+    """Issue 39: a cache folder moved (ALIGNCORE_CACHE_DIR following it) keeps its programs' keys."""
+    root = jax.config.jax_compilation_cache_dir
+    leaves, treedef = jax.tree.flatten(_args())
+    keys = []
+    try:
+        for where in ("a", "moved/b"):
+            jax.config.update("jax_compilation_cache_dir", str(tmp_path / where))
+            keys.append(programs.key("f", "static", leaves, treedef))
+    finally:
+        jax.config.update("jax_compilation_cache_dir", root)
+    assert keys[0] == keys[1]
