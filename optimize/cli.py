@@ -187,20 +187,23 @@ def add_command(sub):
     g.add_argument("--from", dest="start", default=None, help="start from a preset or scheme TOML (its turn axes make the template)")
     g.add_argument("--positions", default=None, help="number of dwell positions (default 3, or one more than --axes)")
     o.add_argument("--axes", default=None, help="turn axes, comma-separated (default z,z,...)")
-    o.add_argument("--objective", default=_default("objective"), choices=objectives.OBJECTIVES)
+    o.add_argument("--objective", default=_default("objective"), choices=objectives.OBJECTIVES,
+                   help="final: the azimuth sigma at the end, arcsec (default); anytime: over every stop time from --t-min on")
     o.add_argument("--t-min", type=float, default=None,
                    help=f"with --objective anytime only: earliest stop time, s (default {_default('t_min_s'):g})")
     o.add_argument("--anytime-mode", default=None, choices=objectives.ANYTIME_MODES,
                    help=f"with --objective anytime only: how the stop times are combined (default {_default('anytime_mode')})")
-    o.add_argument("--level-weight", type=float, default=_default("level_weight"))
-    o.add_argument("--total-time", type=float, default=None, help="s (default: the start scheme's, or 600)")
+    o.add_argument("--level-weight", type=float, default=_default("level_weight"),
+                   help="weight of the level errors' variance in the objective, no unit, >= 0 (default %(default)g)")
+    o.add_argument("--total-time", type=float, default=None, help="alignment time, s (default: the start scheme's, or 600)")
     core_cli.add_rate_limit(o)
     o.add_argument("--accel-limit", type=float, default=None, help="the turntable's peak acceleration limit, deg/s^2 (default: none)")
     o.add_argument("--angle-range", type=float, default=None,
                    help="the turntable's angle range about each axis, +-deg from the start (cable wrap; default: none)")
-    o.add_argument("--min-dwell", type=float, default=_default("min_dwell_s"), help="s")
-    o.add_argument("--method", default=_default("method"), choices=design.METHODS)
-    o.add_argument("--learning-rate", type=float, default=_default("learning_rate"), help="adam only")
+    o.add_argument("--min-dwell", type=float, default=_default("min_dwell_s"), help="the shortest dwell, s (default %(default)g)")
+    o.add_argument("--method", default=_default("method"), choices=design.METHODS,
+                   help="lbfgs (optax L-BFGS with a line search; default) or adam")
+    o.add_argument("--learning-rate", type=float, default=_default("learning_rate"), help="adam only: the step size, no unit (default %(default)g)")
     o.add_argument("--iterations", default=None,
                    help=f"most optimiser steps (default {_default('iterations')}; {front.DEFAULT_ITERATIONS} per time with "
                         "--sweep-time or --target-arcsec)")
@@ -212,7 +215,7 @@ def add_command(sub):
                    help="design a scheme for each of N alignment times (or T1,T2,...; s) and write front.json, front.txt "
                         "and fig_front.png: the designed sigma, every preset at that time and the noise limit")
     f.add_argument("--target-arcsec", type=float, default=None,
-                   help="find the shortest alignment whose designed scheme meets this final azimuth sigma, and how long "
+                   help="find the shortest alignment whose designed scheme meets this final azimuth sigma, arcsec, and how long "
                         "each preset needs (target.json, target.txt, scheme.toml)")
     o.add_argument("--latitudes", default=None, metavar="START:STOP:N",
                    help="a robust design over these latitudes (or L1,L2,...; deg; the site's longitude and height), "
@@ -242,9 +245,9 @@ def add_command(sub):
     o.add_argument("--starts-seed", type=int, default=_default("starts_seed"), help="seed of the drawn starts")
     o.add_argument("--devices", default="auto", help="local devices to shard the starts over, or auto (default): every core")
     core_cli.add_distributed(o)
-    o.add_argument("--imu", default=_default("imu"))
-    o.add_argument("--name", default=_default("name"))
-    o.add_argument("--out", default="out/optimize")
+    o.add_argument("--imu", default=_default("imu"), help="IMU preset (paper, ideal) or IMU TOML file (default %(default)s)")
+    o.add_argument("--name", default=_default("name"), help="the designed scheme's name (default %(default)s)")
+    o.add_argument("--out", default="out/optimize", help="output folder (default %(default)s; checked before any work)")
     core_cli.add_site(o)
     core_cli.add_filter(o)
     o.set_defaults(func=cmd_optimize)

@@ -188,7 +188,7 @@ def add_distributed(p):
     g.add_argument("--num-processes", default=None, help="processes in the study")
     g.add_argument("--process-id", default=None, help="this process's id, 0 .. num-processes - 1 (0 writes the files)")
     g.add_argument("--distributed-timeout", type=float, default=distributed.DEFAULT_TIMEOUT_S,
-                   help=f"s to wait for every process to join, and before a silent process counts as dead "
+                   help=f"how long to wait for every process to join, and before a silent process counts as dead, s "
                         f"(default {distributed.DEFAULT_TIMEOUT_S:g})")
 
 

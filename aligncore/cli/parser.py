@@ -49,10 +49,11 @@ def build_parser(extra_commands=None):
     c = sub.add_parser("compare", help="Monte Carlo comparison of alignment schemes (the main job)")
     c.add_argument("--schemes", default=",".join(compare_mod.DEFAULT_SCHEMES), help="comma-separated presets or scheme TOML files")
     c.add_argument("--runs", default=str(_runs), help=f"Monte Carlo runs per scheme (default {_runs})")
-    c.add_argument("--seed", type=int, default=api_default(compare_mod.compare, "seed"))
+    c.add_argument("--seed", type=int, default=api_default(compare_mod.compare, "seed"),
+                   help="seed of the Monte Carlo, a whole number in [0, 2**32) (default %(default)s)")
     c.add_argument("--imu", default=api_default(compare_mod.compare, "imu"), help="IMU preset (paper, ideal) or IMU TOML file")
     c.add_argument("--time", type=float, default=None, help="alignment time, s (presets are scaled; files must match)")
-    c.add_argument("--rate", type=float, default=api_default(compare_mod.compare, "fs_hz"), help="IMU sample rate, Hz")
+    c.add_argument("--rate", type=float, default=api_default(compare_mod.compare, "fs_hz"), help="IMU sample rate, Hz (default %(default)g)")
     c.add_argument("--covariance", default=kf.FilterConfig().covariance, choices=kf.COVARIANCE_MODES, help="shared nominal covariance (fast) or per run")
     c.add_argument("--noise", default=api_default(compare_mod.compare, "noise"), choices=sensor_errors.NOISE_MODES,
                    help="the truth's sensor noise: drawn as each filter step's statistics (per-step) or every sample (per-sample)")
@@ -62,9 +63,9 @@ def build_parser(extra_commands=None):
     c.add_argument("--devices", default="auto",
                    help="local devices to shard the runs over, or auto (default): every core on a CPU, every GPU")
     c.add_argument("--run-range", default=None, help="START:STOP subset of run ids (multiples of 100) for split studies")
-    c.add_argument("--no-figures", action="store_true")
+    c.add_argument("--no-figures", action="store_true", help="write summary.json and curves.npz only, no PNG figures")
     c.add_argument("--resume", action="store_true", help="continue an interrupted study from its finished blocks in OUT/.partial")
-    c.add_argument("--out", default="out/compare", help="output directory")
+    c.add_argument("--out", default="out/compare", help="output folder (default %(default)s; checked before any work)")
     c.add_argument("--base", default=None,
                    help="base TOML file of a swaying base ([sway]: amplitude_deg, period_s, phase_deg, lever_arm_m); "
                         "a lever arm needs --specific-force measured (default: a still base)")
@@ -75,7 +76,7 @@ def build_parser(extra_commands=None):
     c.set_defaults(func=cmd_compare)
 
     a = sub.add_parser("align", help="align a recorded IMU log (CSV: t,dtheta_x..z,dv_x..z[,table_x..z])")
-    a.add_argument("log")
+    a.add_argument("log", help="the IMU log, CSV (dtheta in rad, dv in m/s per sample; t in s)")
     a.add_argument("--initial-attitude", default=None, help="pitch,roll,yaw at the start, deg (e.g. -2,3.5,-99)")
     a.add_argument("--initial-attitude-sigma", default=None,
                    help="P0 sigma of the given start's attitude error, E,N,U in deg (default "
@@ -83,7 +84,7 @@ def build_parser(extra_commands=None):
     a.add_argument("--coarse", action="store_true",
                    help="coarse alignment over the first --coarse-window s, then the fine filter from the window's end "
                         "with the coarse covariance as P0")
-    a.add_argument("--coarse-window", type=float, default=kf.DEFAULT_COARSE_WINDOW_S, help=f"s (default {kf.DEFAULT_COARSE_WINDOW_S:g})")
+    a.add_argument("--coarse-window", type=float, default=kf.DEFAULT_COARSE_WINDOW_S, help=f"with --coarse: the coarse window from the log's start, s (default {kf.DEFAULT_COARSE_WINDOW_S:g})")
     a.add_argument("--coarse-method", default=api_default(log_alignment.align_log, "coarse_method"), choices=kf.COARSE_METHODS,
                    help="inertial (default: the IMU may turn or sway in the window) or triad (a still IMU only: about "
                         "three times less heading noise there)")
@@ -98,7 +99,7 @@ def build_parser(extra_commands=None):
                    help=f"exit 0 even when the filter cannot stand behind the result (summary.json's consistent: false; "
                         f"else exit {EXIT_INCONSISTENT})")
     a.add_argument("--imu", default=api_default(log_alignment.align_log, "imu"), help="the IMU spec the filter assumes")
-    a.add_argument("--out", default="out/align")
+    a.add_argument("--out", default="out/align", help="output folder (default %(default)s; checked before any work)")
     a.add_argument("--gaps", default=api_default(log_alignment.align_log, "gaps"), choices=GAP_MODES,
                    help="a gap or timing fault in the log's time stamps (beyond 10%% jitter): refuse it (default) "
                         "or align only the rows before the first one (reported in summary.json)")
@@ -112,22 +113,23 @@ def build_parser(extra_commands=None):
 
     se_ = sub.add_parser("single-errors", help="the paper's Section 3.1: one error term at a time, free and filtered")
     se_.add_argument("--case", default=None, help="substring of a case name (default: all)")
-    se_.add_argument("--schemes", default=",".join(single_errors.SCHEMES))
+    se_.add_argument("--schemes", default=",".join(single_errors.SCHEMES), help="comma-separated presets (default %(default)s)")
     add_site(se_)
     se_.set_defaults(func=cmd_single_errors)
 
     mg = sub.add_parser("merge", help="merge the output folders of split --run-range studies")
-    mg.add_argument("dirs", nargs="+")
-    mg.add_argument("--no-figures", action="store_true")
-    mg.add_argument("--out", required=True)
+    mg.add_argument("dirs", nargs="+", help="the output folders of the parts (each with its manifest.json)")
+    mg.add_argument("--no-figures", action="store_true", help="write summary.json and curves.npz only, no PNG figures")
+    mg.add_argument("--out", required=True, help="output folder of the merged study (checked before any work)")
     mg.set_defaults(func=cmd_merge)
 
     s = sub.add_parser("simulate", help="one free-inertial run through a scheme, with a printed summary")
     s.add_argument("--scheme", default="three-position", help="preset name or scheme TOML file")
     s.add_argument("--imu", default=api_default(free_inertial.free_inertial, "imu"), help="IMU preset (paper, ideal) or IMU TOML file")
     s.add_argument("--attitude", default="0,0,0", help="body pitch,roll,yaw in deg")
-    s.add_argument("--rate", type=float, default=api_default(free_inertial.free_inertial, "fs_hz"), help="IMU sample rate, Hz")
-    s.add_argument("--seed", type=int, default=api_default(free_inertial.free_inertial, "seed"))
+    s.add_argument("--rate", type=float, default=api_default(free_inertial.free_inertial, "fs_hz"), help="IMU sample rate, Hz (default %(default)g)")
+    s.add_argument("--seed", type=int, default=api_default(free_inertial.free_inertial, "seed"),
+                   help="seed of the sensor errors, a whole number in [0, 2**32) (default %(default)s)")
     add_rate_limit(s)
     add_site(s)
     s.set_defaults(func=cmd_simulate)

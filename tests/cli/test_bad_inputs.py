@@ -346,7 +346,8 @@ KINDS = {
         "tests/io/test_programs.py::test_a_kept_program_with_a_flipped_bit_is_traced_again_with_one_warning",
         "tests/io/test_programs.py::test_the_key_does_not_hold_the_cache_folder",
         "tests/cli/test_compile_cache.py::test_entries_that_cannot_be_written_are_one_warning_line",
-        "tests/cli/test_cli.py::test_a_closed_stdout_after_the_results_are_written_exits_0"],
+        "tests/cli/test_cli.py::test_a_closed_stdout_after_the_results_are_written_exits_0",
+        "tests/cli/test_cli.py::test_every_subcommand_has_help_with_every_option_and_its_unit"],
     "a hang fails the suite": ["tests/filter/test_estimator.py::test_per_run_covariance_study_with_large_chunks_finishes"],
 }
 

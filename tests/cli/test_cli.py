@@ -1,4 +1,5 @@
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -282,3 +283,27 @@ def test_align_cli_on_pyins_swaying_log_with_and_without_its_lever_arm(tmp_path,
     assert code == 3, err
     assert "not consistent" in err and "periodic base motion" in err
     assert not json.loads((tmp_path / "nolever" / "summary.json").read_text())["consistent"]
+
+
+#: How an option's help names its unit: ", s", ", Hz", ", deg/s^2", "+-deg", "per second", "no unit".
+UNIT = re.compile(r"(, |\+-)(s|Hz|deg|m|m/s|arcsec|deg/s|deg/s\^2)\b|per second|no unit")
+
+
+def test_every_subcommand_has_help_with_every_option_and_its_unit(capsys):
+    """Issue 39: ``--help`` of every subcommand exits 0; every option is explained, every number with its unit."""
+    from optimize import cli as opt_cli
+
+    parser = cli.build_parser(extra_commands=(opt_cli.add_command,))
+    (sub,) = [a for a in parser._actions if a.dest == "command"]
+    for name, command in sub.choices.items():
+        with pytest.raises(SystemExit) as e:
+            opt_cli.main([name, "--help"])
+        assert e.value.code == 0, name
+        text = capsys.readouterr().out
+        for a in command._actions:
+            if a.dest == "help":
+                continue
+            assert a.help, f"{name} {a.option_strings or a.dest}: no help"
+            assert (a.option_strings or [a.dest])[0] in text
+            if a.type is float:
+                assert UNIT.search(a.help), f"{name} {a.option_strings[0]}: no unit in {a.help!r}"
