@@ -48,11 +48,24 @@ def precise_stamps(t, texts):
     Returns:
         (N,) float64, s: ``t``, or the exact offsets from the first stamp.
     """
-    n = t.shape[0]
-    mean = abs(float(t[-1]) - float(t[0])) / max(n - 1, 1)
-    if float(np.max(np.spacing(np.abs(t)))) <= STAMP_RESOLUTION_REL_TOL * mean:
+    if not needs_exact_stamps(t):
         return t
-    first = decimal.Decimal(texts[0])
+    return exact_offsets(texts, texts[0])
+
+
+def needs_exact_stamps(t, mean_interval_s=None) -> bool:
+    """Whether float64 resolves the stamps ``t`` (N,) s too coarsely for their mean interval (:func:`precise_stamps`).
+
+    ``mean_interval_s``: the mean interval to judge by, s (default ``t``'s own).
+    """
+    n = t.shape[0]
+    mean = abs(float(t[-1]) - float(t[0])) / max(n - 1, 1) if mean_interval_s is None else mean_interval_s
+    return float(np.max(np.spacing(np.abs(t)))) > STAMP_RESOLUTION_REL_TOL * mean
+
+
+def exact_offsets(texts, first_text):
+    """(N,) float64, s: each stamp's text minus ``first_text``, computed in decimal and rounded once."""
+    first = decimal.Decimal(first_text)
     return np.array([float(_EXACT.subtract(decimal.Decimal(s), first)) for s in texts], dtype=np.float64)
 
 
@@ -99,14 +112,14 @@ def time_faults(t, row_lines, t_timing=None):
     med = float(np.median(d))
     if not med > 0:
         k = int(np.flatnonzero(~(d > 0))[0]) + 1
-        return [Gap(row_lines[k], k, float(t[k - 1]), float(t[k]), float(d[k - 1]), 0, "order")], None
+        return [Gap(int(row_lines[k]), k, float(t[k - 1]), float(t[k]), float(d[k - 1]), 0, "order")], None
     bad = np.flatnonzero(~(np.abs(d - med) <= JITTER_REL_TOL * med) | ~(d > 0)) + 1
     out = []
     for k in bad.tolist():
         di = float(d[k - 1])
         kind = "order" if not di > 0 else ("gap" if di > med else "short")
         missing = max(int(round(di / med)) - 1, 0) if kind == "gap" else 0
-        out.append(Gap(row_lines[k], k, float(t[k - 1]), float(t[k]), di, missing, kind))
+        out.append(Gap(int(row_lines[k]), k, float(t[k - 1]), float(t[k]), di, missing, kind))
     return out, med
 
 

@@ -94,14 +94,21 @@ Inside the library everything is SI (rad); degrees appear only in the file.
 """
 
 import re
-from pathlib import Path
 from typing import NamedTuple, Optional
 
 import numpy as np
 
 from .. import units, validate
 from ..validate import shown
-from .log_timing import JITTER_REL_TOL, fault_message, fitted_interval, nominal_interval, precise_stamps, time_faults
+from .log_timing import (
+    JITTER_REL_TOL,
+    exact_offsets,
+    fault_message,
+    fitted_interval,
+    needs_exact_stamps,
+    nominal_interval,
+    time_faults,
+)
 
 REQUIRED_COLUMNS = ("t", "dtheta_x", "dtheta_y", "dtheta_z", "dv_x", "dv_y", "dv_z")
 
@@ -233,42 +240,14 @@ def read_imu_csv(path, min_rows=1, gaps="refuse") -> ImuLog:
     need = max(int(min_rows), 2)
 
     try:
-        raw = Path(path).read_bytes()
+        parsed = _read_rows(path, name, exact=False)
+        if parsed[3] is None and parsed[0].shape[0] >= 2:
+            if needs_exact_stamps(parsed[0][:, parsed[2].index("t")]):  # the blocks' estimate missed it (a log far off its first block's rate)
+                parsed = _read_rows(path, name, exact=True)
     except OSError as e:
         raise ValueError(f"{name}: cannot read IMU log: {e.strerror or e}") from None
-    try:
-        text = raw.decode("utf-8-sig")
-    except UnicodeDecodeError as e:
-        line = raw.count(b"\n", 0, e.start) + 1
-        raise ValueError(f"{name}: line {line}: not UTF-8 text (byte {e.start})") from None
-
-    lines = text.split("\n")
-    n = len(lines)
-    while n and not lines[n - 1].strip():
-        n -= 1  # trailing blank lines
-    header = None
-    header_line = 0
-    rows = []  # stripped data lines
-    row_lines = []  # their 1-based line numbers
-    for i in range(n):
-        s = lines[i].strip()
-        if s.startswith("#"):
-            continue
-        if not s:
-            raise ValueError(f"{name}: line {i + 1}: blank line (only allowed at the end of the file)")
-        if header is None:
-            header, header_line = s, i + 1
-        else:
-            rows.append(s)
-            row_lines.append(i + 1)
-    if header is None:
-        raise ValueError(f"{name}: empty file (no header line; expected columns {','.join(REQUIRED_COLUMNS)})")
-
-    names = _parse_header(name, header_line, header)
-    if not rows:
-        raise ValueError(f"{name}: line {header_line}: header only, no data rows")
-
-    data, t_text = _parse_rows(name, names, rows, row_lines)
+    data, row_lines, names, t_exact = parsed
+    del parsed
 
     nrows = data.shape[0]
     if nrows < need:
@@ -276,7 +255,7 @@ def read_imu_csv(path, min_rows=1, gaps="refuse") -> ImuLog:
 
     col = {c: j for j, c in enumerate(names)}
     t = np.ascontiguousarray(data[:, col["t"]])
-    t_timing = precise_stamps(t, t_text)  # exact offsets for epoch stamps
+    t_timing = t if t_exact is None or not needs_exact_stamps(t) else t_exact  # exact offsets for epoch stamps
     found, med = time_faults(t, row_lines, t_timing)
     keep = nrows
     if found:
@@ -292,19 +271,118 @@ def read_imu_csv(path, min_rows=1, gaps="refuse") -> ImuLog:
     t = t[:keep]
     t_timing = t_timing[:keep]
     data = data[:keep]
-    lines_kept = np.asarray(row_lines[:keep], dtype=np.int64)
+    lines_kept = row_lines[:keep]
     fitted = fitted_interval(t_timing)
     dt = nominal_interval(fitted)
     jitter = float(np.max(np.abs(np.diff(t_timing) - med)) / med)
 
     dtheta = data[:, [col[c] for c in REQUIRED_COLUMNS[1:4]]]
     dv = data[:, [col[c] for c in REQUIRED_COLUMNS[4:7]]]
-    check_sensor_ranges(name, dtheta, dv, dt, lines_kept)
     table = None
     if "table_x" in col:
         table = units.deg_to_rad(data[:, [col[c] for c in TABLE_COLUMNS]])
+    del data, t_exact, t_timing  # the columns are copies: the whole table goes before the checks
+    check_sensor_ranges(name, dtheta, dv, dt, lines_kept)
     return ImuLog(t, dtheta, dv, table, dt, float(t[0] - dt), fitted, jitter, tuple(found), nrows - keep, med,
                   name, lines_kept)
+
+
+#: Bytes of the file read and parsed at a time: the reader holds one block's text and fields
+#: besides the float table, so a log of any length peaks at a small multiple of its own arrays
+#: (``benchmarks/log_memory.py`` measures it).
+READ_BLOCK_BYTES = 1 << 20
+
+
+def _text_blocks(path, name):
+    """(first line number, lines) of the file at ``path``, a block of about ``READ_BLOCK_BYTES`` at a time.
+
+    Blocks end at a newline, so no line and no UTF-8 character is split; a UTF-8 byte-order mark is
+    dropped. ValueError naming the line and the byte offset for bytes that are not UTF-8.
+    """
+    with open(path, "rb") as f:
+        line0, offset, rest, first = 1, 0, b"", True
+        while True:
+            chunk = f.read(READ_BLOCK_BYTES)
+            buf = rest + chunk if rest else chunk
+            if chunk:
+                cut = buf.rfind(b"\n") + 1
+                if cut == 0:  # no newline yet: one long line
+                    rest = buf
+                    continue
+            elif not buf:
+                return
+            else:
+                cut = len(buf)
+            part, rest = buf[:cut], buf[cut:]
+            try:
+                text = part.decode("utf-8-sig" if first else "utf-8")
+            except UnicodeDecodeError as e:
+                line = line0 + part.count(b"\n", 0, e.start)
+                raise ValueError(f"{name}: line {line}: not UTF-8 text (byte {offset + e.start})") from None
+            lines = text.split("\n")
+            if part.endswith(b"\n"):
+                lines.pop()  # the empty piece after the block's last newline
+            yield line0, lines
+            line0, offset, first = line0 + len(lines), offset + cut, False
+            if not chunk:
+                return
+
+
+def _read_rows(path, name, exact):
+    """(data (N, ncol) float64, file lines (N,) int64, column names, exact t offsets (N,) or None) of the log at ``path``.
+
+    Parsed a block at a time (:data:`READ_BLOCK_BYTES`): the file's text, its lines and its field
+    strings are never held whole. The exact offsets of the stamps from the first one
+    (:func:`~aligncore.io.log_timing.exact_offsets`) are computed where float64 may resolve them
+    too coarsely, judged on the first block's mean interval, or everywhere with ``exact``; None
+    where no block needed them. ValueError naming the file, line and column of the first fault.
+    """
+    header = names = first_t = mean_est = header_line = None
+    first_blank = None
+    data_blocks, line_blocks, exact_blocks = [], [], []
+    for line0, lines in _text_blocks(path, name):
+        rows, row_lines = [], []
+        for i, line in enumerate(lines):
+            s = line.strip()
+            if not s:
+                if first_blank is None:
+                    first_blank = line0 + i
+                continue
+            if first_blank is not None:  # a blank line with more of the file after it
+                raise ValueError(f"{name}: line {first_blank}: blank line (only allowed at the end of the file)")
+            if s.startswith("#"):
+                continue
+            if header is None:
+                header, header_line = s, line0 + i
+                names = _parse_header(name, header_line, header)
+            else:
+                rows.append(s)
+                row_lines.append(line0 + i)
+        if not rows:
+            continue
+        data, t_text = _parse_rows(name, names, rows, row_lines)
+        del rows
+        t = data[:, names.index("t")]
+        if first_t is None:
+            first_t = t_text[0]
+            mean_est = abs(float(t[-1]) - float(t[0])) / (len(t) - 1) if len(t) > 1 else None
+        if exact or mean_est is None or needs_exact_stamps(t, mean_est / 16.0):  # a margin for the whole log's mean
+            exact_blocks.append(exact_offsets(t_text, first_t))
+        else:
+            exact_blocks.append(None)
+        data_blocks.append(data)
+        line_blocks.append(np.asarray(row_lines, dtype=np.int64))
+    if header is None:
+        raise ValueError(f"{name}: empty file (no header line; expected columns {','.join(REQUIRED_COLUMNS)})")
+    if not data_blocks:
+        raise ValueError(f"{name}: line {header_line}: header only, no data rows")
+    data = data_blocks[0] if len(data_blocks) == 1 else np.concatenate(data_blocks)
+    del data_blocks
+    row_lines = line_blocks[0] if len(line_blocks) == 1 else np.concatenate(line_blocks)
+    t_exact = None
+    if all(e is not None for e in exact_blocks):
+        t_exact = exact_blocks[0] if len(exact_blocks) == 1 else np.concatenate(exact_blocks)
+    return data, row_lines, names, t_exact
 
 
 def check_sensor_ranges(name, dtheta_rad, dv_mps, dt_s, lines=None) -> None:

@@ -314,6 +314,8 @@ KINDS = {
         "tests/cli/test_cli.py::test_a_full_disk_while_writing_results_is_one_line_and_keeps_the_earlier_set"],
     "corrupt checkpoints are named with what to do": ["tests/io/test_checkpoints.py::test_a_corrupt_checkpoint_is_named_with_what_to_do"],
     "logs: stamps, ranges, a still base": [
+        "tests/io/test_logs.py::test_bad_file_read_in_blocks_names_the_same_line_and_column",
+        "tests/io/test_logs.py::test_a_log_read_in_blocks_is_the_log_read_whole",
         "tests/io/test_logs.py::test_epoch_stamps_read_as_exactly_the_whole_rate_without_jitter",
         "tests/io/test_log_timing.py::test_epoch_stamps_align_as_the_log_from_zero_and_keep_the_epoch",
         "LIBRARY:CSV log sample beyond the accelerometer range", "LIBRARY:CSV log sample beyond the gyro range",

@@ -138,14 +138,14 @@ def _cli_refuses(argv, tmp_path, capsys, *parts):
 
 def test_update_rate_that_does_not_divide_the_log_rate_is_refused(rate_logs, tmp_path, capsys):
     _cli_refuses(["align", str(rate_logs[125.0]), "--initial-attitude", "0,0,0"], tmp_path, capsys,
-                 "filter.update_hz: 10 Hz does not divide the log's sample rate 125 Hz", "6.25 or 12.5 Hz")
+                 "--update-hz: 10 Hz does not divide the log's sample rate 125 Hz", "6.25 or 12.5 Hz")
 
 
 def test_update_rate_refused_for_a_stamp_rate_off_a_whole_rate(tmp_path, capsys):
     t = np.arange(1, 1001) * 0.01 * (1 + 300e-6)  # a logger clock 300 ppm off: 99.97 Hz, not taken as 100 Hz
     log_writers.write_imu_csv(tmp_path / "log.csv", t, np.zeros((1000, 3)), np.tile([0, 0, 0.098], (1000, 1)))
     _cli_refuses(["align", str(tmp_path / "log.csv"), "--coarse", "--coarse-window", "5"], tmp_path, capsys,
-                 "filter.update_hz: 10 Hz does not divide the log's sample rate 99.97", "more than 100 ppm from a whole number of Hz")
+                 "--update-hz: 10 Hz does not divide the log's sample rate 99.97", "more than 100 ppm from a whole number of Hz")
 
 
 # --------------------------------------------------------------------------- record rate
@@ -181,10 +181,10 @@ def test_attitude_csv_at_any_record_rate(log_60_3s, tmp_path, record_hz, rows):
 
 
 @pytest.mark.parametrize("record_hz, part", [
-    ("3", "record_hz: 3 Hz is not a whole fraction of the update rate 10 Hz"),
-    ("20", "record_hz: 20 Hz is not a whole fraction of the update rate 10 Hz"),
-    ("0", "record_hz: must be > 0, got 0"),
-    ("nan", "record_hz: must be finite"),
+    ("3", "--record-hz: 3 Hz is not a whole fraction of the update rate 10 Hz"),
+    ("20", "--record-hz: 20 Hz is not a whole fraction of the update rate 10 Hz"),
+    ("0", "--record-hz: must be > 0, got 0"),
+    ("nan", "--record-hz: must be finite"),
 ])
 def test_bad_record_rate_is_refused(log_60_3s, tmp_path, capsys, record_hz, part):
     _cli_refuses(["align", str(log_60_3s), "--initial-attitude", "0,0,0", "--record-hz", record_hz], tmp_path, capsys, part)

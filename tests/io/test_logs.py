@@ -708,3 +708,39 @@ def test_written_files_get_the_users_umask_not_the_temporary_files_0600(tmp_path
         os.umask(old)
     assert (tmp_path / "a.txt").stat().st_mode & 0o777 == 0o644
     assert (tmp_path / "b.txt").stat().st_mode & 0o777 == 0o600
+
+
+# --------------------------------------------------------------------------- reading in blocks (issue 39)
+
+
+@pytest.fixture
+def tiny_blocks(monkeypatch):
+    """The reader's blocks cut to 16 bytes: every line falls in a block of its own or across two reads."""
+    monkeypatch.setattr(logs, "READ_BLOCK_BYTES", 16)
+
+
+@pytest.mark.parametrize("case", sorted(BAD_FILES))
+def test_bad_file_read_in_blocks_names_the_same_line_and_column(tmp_path, case, tiny_blocks):
+    text, min_rows, parts = BAD_FILES[case]
+    with pytest.raises(ValueError) as e:
+        logs.read_imu_csv(_write(tmp_path, text), min_rows=min_rows)
+    for part in parts:
+        assert part in str(e.value), f"{part!r} not in {str(e.value)!r}"
+
+
+@pytest.mark.parametrize("t0", [100.0, 1_700_000_000.0])  # plain and Unix-epoch stamps (exact offsets per block)
+def test_a_log_read_in_blocks_is_the_log_read_whole(tmp_path, monkeypatch, t0):
+    t, dth, dv, tab = _random_log(300, table=True)
+    t = t - 100.0 + t0
+    p = tmp_path / "imu.csv"
+    log_writers.write_imu_csv(p, t, dth, dv, table_rad=tab)
+    p.write_bytes(b"\xef\xbb\xbf# a comment\n" + p.read_bytes() + b"\n\n")  # a BOM, a comment, trailing blank lines
+    whole = logs.read_imu_csv(p)
+    monkeypatch.setattr(logs, "READ_BLOCK_BYTES", 100)
+    blocks = logs.read_imu_csv(p)
+    for a, b in zip(whole, blocks):
+        if isinstance(a, np.ndarray):
+            np.testing.assert_array_equal(a, b)
+        else:
+            assert a == b
+    assert whole.dt_s == 0.01  # the whole rate, epoch stamps included

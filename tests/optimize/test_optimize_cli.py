@@ -153,7 +153,7 @@ def test_optimize_cli_writes_scheme_report_and_figures(tmp_path, monkeypatch, ca
     for f in ("fig_objective_history.png", "fig_profile.png"):
         assert (tmp_path / "opt" / f).stat().st_size > 1000
     code, _, stderr = _main(["--positions", "3", "--total-time", "30", "--out", "o2"], capsys)
-    assert code == 2 and "total_time_s: 30 s cannot hold" in stderr and "Traceback" not in stderr
+    assert code == 2 and "--total-time: 30 s cannot hold" in stderr and "Traceback" not in stderr
 
 
 @pytest.mark.slow
