@@ -131,7 +131,7 @@ NOT_A_SCHEME = scheme.Scheme("short", [scheme.Dwell(200.0), scheme.Rotate("z", m
     (dict(rate_limit_dps=float("nan")), "rate_limit_dps: must be finite, got nan"),
     (dict(min_dwell_s=-1.0), "min_dwell_s: must be > 0, got -1"),
     (dict(positions=0), "positions: must be a whole number >= 1, got 0"),
-    (dict(positions=1), "axes: a template needs at least one rotation"),
+    (dict(positions=1), "positions: a design needs at least 2 positions"),
     (dict(positions=3, axes="z"), "axes: 3 positions need 2 axes, got 'z'"),
     (dict(axes="z,w"), r"axes\[1\]: must be one of x, y, z; got 'w'"),
     (dict(start="three-position", positions=3), "positions: give a start scheme or a number of positions, not both"),
