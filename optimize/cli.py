@@ -82,7 +82,7 @@ def _sweep_options(args) -> dict:
                         ("--source", args.source != "filter"), ("--imu-scales", args.imu_scales is not None),
                         ("--t-min", args.t_min is not None), ("--anytime-mode", args.anytime_mode is not None)):
         if given:
-            raise ValueError(f"{flag.lstrip('-').replace('-', '_')}: not with {mode} (it designs one start per time for the final sigma)")
+            raise ValueError(f"{flag}: not with {mode} (it designs one start per time for the final sigma)")
     start = args.start if args.start is not None or args.positions is not None or args.axes is not None else front.DEFAULT_START
     positions = None if args.positions is None else core_cli.positive_int("positions", args.positions)
     return dict(start=start, positions=positions, axes=args.axes, level_weight=args.level_weight, rate_limit_dps=args.rate_limit,

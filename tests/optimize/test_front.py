@@ -246,7 +246,7 @@ def test_the_command_sweeps_and_targets_through_the_api(monkeypatch, tmp_path, c
 
 
 @pytest.mark.parametrize("argv, message", [
-    (["--sweep-time", "120,240", "--total-time", "600"], "total_time: not with --sweep-time"),
+    (["--sweep-time", "120,240", "--total-time", "600"], "--total-time: not with --sweep-time"),
     (["--target-arcsec", "20", "--starts", "4"], "starts: not with --target-arcsec"),
     (["--sweep-time", "120,240", "--objective", "anytime"], "objective: not with --sweep-time"),
 ])
