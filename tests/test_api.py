@@ -158,3 +158,13 @@ def test_the_version_is_the_installed_distributions():
     pyproject = tomllib.loads((Path(__file__).resolve().parents[1] / "pyproject.toml").read_text())
     assert ac.__version__ == importlib.metadata.version("aligncore") == pyproject["project"]["version"]
     assert "__version__" not in ac.__all__  # not an API name of the README's tables
+
+
+def test_compare_takes_a_site_tuple_and_numpy_integers():
+    """Issue 39: a site as (lat deg, lon deg, height m), runs and seed as NumPy integers, as a user passes them."""
+    import numpy as np
+
+    study = ac.compare(["two-position"], imu="ideal", runs=np.int64(8), seed=np.int64(3), time_s=60.0, site=(30.0, 100.0, 50.0))
+    assert study.result("two-position").summary.count == 8
+    assert study.settings["runs"] == 8 and type(study.settings["runs"]) is int and study.settings["seed"] == 3
+    assert study.settings["site"]["latitude_deg"] == pytest.approx(30.0) and study.settings["site"]["height_m"] == 50.0

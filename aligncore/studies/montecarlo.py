@@ -130,8 +130,9 @@ def run_key(seed: int, run_id):
 
 def check_range(n_runs, run_start, run_stop):
     """(start, stop) of a run range, validated against the block rule."""
-    if not isinstance(n_runs, int) or isinstance(n_runs, bool) or n_runs < 1:
+    if not validate.is_whole(n_runs) or n_runs < 1:
         raise ValueError(f"runs: must be a whole number >= 1, got {n_runs!r}")
+    n_runs = int(n_runs)  # a NumPy integer (np.int64(10)) is a whole number too
     if n_runs > MAX_RUNS:
         raise ValueError(f"runs: at most {MAX_RUNS:,} per study (each keeps its final records: about "
                          f"{n_runs * 200 / 1e9:.3g} GB for {n_runs:,}); split it with run_range and merge the parts, got {n_runs}")
@@ -341,7 +342,7 @@ def _run_local(setup, cfg, cov, seed, start, stop, chunk_size, n_devices, progre
     run_ids = _runs_of(todo, start, stop)
     total = len(run_ids)
     chunk_size = balanced_chunk(total, chunk_size, LANES * n_devices)
-    starts = range(0, total, chunk_size)
+    starts = range(0, total, chunk_size) if total else ()  # every block resumed: nothing to run (chunk_size is 0)
 
     def dispatch(c0):
         return dispatch_chunk(setup, cfg, cov, seed, run_ids[c0 : c0 + chunk_size], n_devices, pad_to=chunk_size)

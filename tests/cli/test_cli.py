@@ -1,4 +1,5 @@
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -28,8 +29,8 @@ def _main(args, capsys):
         (["compare", "--schemes", "bad.toml"], "segments[0].duration: must be > 0, got -3"),
         (["compare", "--schemes", "four-position"], "scheme: 'four-position' is neither a preset"),
         (["compare", "--out", "afile"], "out: 'afile' exists and is not a directory"),
-        (["compare", "--lat", "90"], "latitude_deg: must be < 90, got 90"),
-        (["compare", "--time", "610", "--schemes", "rotation"], "alignment_time_s: the rotation preset needs a multiple of 60 s"),
+        (["compare", "--lat", "90"], "--lat: must be < 90, got 90"),
+        (["compare", "--time", "610", "--schemes", "rotation"], "--time: the rotation preset needs a multiple of 60 s"),
         (["align", "missing.csv", "--coarse"], "missing.csv"),
         (["align", "log.csv"], "initial-attitude: give exactly one of"),
         (["align", "log.csv", "--initial-attitude", "1,2"], "initial-attitude: expected 3 comma-separated numbers"),
@@ -233,11 +234,33 @@ def test_a_full_disk_while_writing_results_is_one_line_and_keeps_the_earlier_set
     assert "Traceback" not in err
     last = err.strip().splitlines()[-1]
     assert last.startswith("aligncore compare: error: No space left on device: ") and "curves.npz" in last
-    assert {p.name: p.read_bytes() for p in out.iterdir() if p.is_file() and p.name != "manifest.json"} == {
+    assert {p.name: p.read_bytes() for p in out.iterdir() if p.is_file() and p.name not in ("manifest.json", output_sets.PREVIOUS)} == {
         k: v for k, v in earlier.items() if k != "manifest.json"}
     assert (out / ".partial" / "0" / "block_0.npz").exists()  # the finished runs are kept for --resume
     with pytest.raises(ValueError, match="no manifest.json"):  # the set is marked as not completed
         output_sets.check(out, ["summary.json"])
+
+
+def test_a_closed_stdout_after_the_results_are_written_exits_0(tmp_path, monkeypatch, capsys):
+    """Issue 39: ``aligncore compare ... | head -0``: the results are safe in --out, so the lost table is no failure."""
+    import io
+
+    from aligncore.io import output_sets
+
+    class Closed(io.TextIOBase):
+        def write(self, text):
+            raise BrokenPipeError(32, "Broken pipe")
+
+        def flush(self):
+            raise BrokenPipeError(32, "Broken pipe")
+
+    out = tmp_path / "out"
+    monkeypatch.setattr(sys, "stdout", Closed())
+    rc = cli.main(["compare", "--schemes", "two-position", "--runs", "8", "--time", "60", "--no-figures", "--out", str(out)])
+    monkeypatch.undo()
+    assert rc == 0, capsys.readouterr().err
+    assert "Broken pipe" not in capsys.readouterr().err
+    assert output_sets.check(out, ["summary.json", "curves.npz"]) == out
 
 
 def test_devices_auto_is_every_local_device_and_changes_no_result(tmp_path):
@@ -278,3 +301,27 @@ def test_align_cli_on_pyins_swaying_log_with_and_without_its_lever_arm(tmp_path,
     assert code == 3, err
     assert "not consistent" in err and "periodic base motion" in err
     assert not json.loads((tmp_path / "nolever" / "summary.json").read_text())["consistent"]
+
+
+#: How an option's help names its unit: ", s", ", Hz", ", deg/s^2", "+-deg", "per second", "no unit".
+UNIT = re.compile(r"(, |\+-)(s|Hz|deg|m|m/s|arcsec|deg/s|deg/s\^2)\b|per second|no unit")
+
+
+def test_every_subcommand_has_help_with_every_option_and_its_unit(capsys):
+    """Issue 39: ``--help`` of every subcommand exits 0; every option is explained, every number with its unit."""
+    from optimize import cli as opt_cli
+
+    parser = cli.build_parser(extra_commands=(opt_cli.add_command,))
+    (sub,) = [a for a in parser._actions if a.dest == "command"]
+    for name, command in sub.choices.items():
+        with pytest.raises(SystemExit) as e:
+            opt_cli.main([name, "--help"])
+        assert e.value.code == 0, name
+        text = capsys.readouterr().out
+        for a in command._actions:
+            if a.dest == "help":
+                continue
+            assert a.help, f"{name} {a.option_strings or a.dest}: no help"
+            assert (a.option_strings or [a.dest])[0] in text
+            if a.type is float:
+                assert UNIT.search(a.help), f"{name} {a.option_strings[0]}: no unit in {a.help!r}"
