@@ -59,15 +59,26 @@ from .ins import ins_filter_step as ins_filter_step
 from .ins import sigma_si as sigma_si
 from .kalman import FilterFailure as FilterFailure
 from .kalman import Health as Health
+from .kalman import RowStep as RowStep
 from .kalman import StepModel as StepModel
 from .kalman import accumulate as accumulate
+from .kalman import accumulate_rows as accumulate_rows
+from .kalman import back_substitute as back_substitute
 from .kalman import check_records as check_records
+from .kalman import cholesky_unrolled as cholesky_unrolled
+from .kalman import empty_row_step as empty_row_step
 from .kalman import empty_step as empty_step
+from .kalman import forward_substitute as forward_substitute
 from .kalman import gain as gain
+from .kalman import gain_fused as gain_fused
 from .kalman import health as health
 from .kalman import innovation_covariance as innovation_covariance
+from .kalman import joseph_fused as joseph_fused
+from .kalman import ldl_pivots as ldl_pivots
 from .kalman import normalized_error as normalized_error
+from .kalman import normalized_error_fused as normalized_error_fused
 from .kalman import predict as predict
+from .kalman import predict_rows as predict_rows
 from .kalman import raise_failure as raise_failure
 from .kalman import riccati_update as riccati_update
 from .kalman import symmetrize as symmetrize
@@ -116,6 +127,7 @@ from .states import SENSOR_FIELDS as SENSOR_FIELDS
 from .states import STATE_UNITS as STATE_UNITS
 from .states import Block as Block
 from .states import block as block
+from .states import dynamic_rows as dynamic_rows
 from .states import edge_units as edge_units
 from .states import initial_covariance as initial_covariance
 from .states import layout as layout
@@ -160,6 +172,7 @@ __all__ = [
     "initial_covariance",
     "measurement_noise",
     "measurement_matrix",
+    "dynamic_rows",
     "StepModel",
     "accumulate",
     "empty_step",
@@ -172,6 +185,17 @@ __all__ = [
     "Health",
     "health",
     "normalized_error",
+    "RowStep",
+    "empty_row_step",
+    "accumulate_rows",
+    "predict_rows",
+    "cholesky_unrolled",
+    "forward_substitute",
+    "back_substitute",
+    "gain_fused",
+    "joseph_fused",
+    "ldl_pivots",
+    "normalized_error_fused",
     "transition",
     "riccati_update",
     "FilterFailure",

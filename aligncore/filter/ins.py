@@ -39,16 +39,22 @@ from ..physics import sway as sway_mod
 from .config import FilterConfig, FilterTuning, RunConfig
 from .kalman import (
     accumulate,
+    accumulate_rows,
+    empty_row_step,
     empty_step,
     gain,
+    gain_fused,
     innovation_covariance,
+    joseph_fused,
     predict,
+    predict_rows,
     update_covariance,
 )
 from .model import compensate, compensation, error_rates, sample_model
 from .states import (
     STATE_UNITS,
     block,
+    dynamic_rows,
     measurement_matrix,
     measurement_noise,
     n_states,
@@ -111,12 +117,12 @@ def lever_arm_matrix(H: Float[Array, "3 n"], v_lever_n: Float[Array, " 3"], scal
     return H.at[:, 0:3].add(-frames.skew(v_lever_n) * scale[0:3][None, :] / STATE_UNITS["dv"])
 
 
-def _update_and_feedback(fcfg, ins: Ins, K, H, scale, z_noise, v_lever=None):
-    """(ins after the update and feedback, innovation (3,) scaled units)."""
+def _update_and_feedback(fcfg, ins: Ins, K, H, scale, z_noise, v_lever=None, mat_vec=jnp.matmul):
+    """(ins after the update and feedback, innovation (3,) scaled units); ``mat_vec`` forms ``H x`` and ``K nu``."""
     v = ins.nav.v_n_mps if v_lever is None else ins.nav.v_n_mps - v_lever
     z = v / STATE_UNITS["dv"] + z_noise
-    nu = z - H @ ins.x
-    x = ins.x + K @ nu
+    nu = z - mat_vec(H, ins.x)
+    x = ins.x + mat_vec(K, nu)
     return (_feedback(fcfg, ins._replace(x=x), scale) if fcfg.closed_loop else ins._replace(x=x)), nu
 
 
@@ -168,8 +174,8 @@ def ins_filter_step(cfg: RunConfig, tuning: FilterTuning, site: earth.Site, c: _
                     P: Float[Array, "n n"] | Float[Array, ""], dtheta: Float[Array, "k 3"], dv: Float[Array, "k 3"],
                     cov_step: tuple[Float[Array, "n n"], Float[Array, "n 3"]] | None = None,
                     z_noise: Float[Array, " 3"] | None = None,
-                    table: tuple[Float[Array, "3 3"], Float[Array, " 3"]] | None = None
-                    ) -> tuple[Ins, Float[Array, "n n"] | Float[Array, ""] | tuple, Float[Array, " 3"], Float[Array, "3 3"] | None]:
+                    table: tuple[Float[Array, "3 3"], Float[Array, " 3"]] | None = None,
+                    algebra: str = "fused") -> tuple[Ins, Float[Array, "n n"] | Float[Array, ""] | tuple, Float[Array, " 3"], Float[Array, "3 3"] | None]:
     """One filter step over k raw samples.
 
     Compensate, strapdown (computed mode: accumulate Phi, Q from the INS's own attitude),
@@ -189,6 +195,11 @@ def ins_filter_step(cfg: RunConfig, tuning: FilterTuning, site: earth.Site, c: _
         table: (C_b_p (3, 3), omega_bp^p (3,) rad/s) of the turntable at the step's end, for
             the lever-arm compensation (``tuning.lever_arm_m``); None: p = b (a log without
             table angles). Unused without a lever arm.
+        algebra: the computed mode's covariance algebra (static): ``"fused"`` (default;
+            :func:`aligncore.filter.kalman.accumulate_rows` and the unrolled 3 x 3 Cholesky:
+            no LAPACK call, so a batch of runs fuses and cannot deadlock XLA:CPU) or
+            ``"dense"`` (the dense n x n products and LAPACK solves of the nominal pass; the
+            reference the fused form is tested against, equal to rounding).
 
     With ``P = (P, P_consider)`` (computed mode) the step also carries the Schmidt consider
     covariance (m, m) of :func:`consider_config`: the covariance of this filter's error under the
@@ -200,6 +211,8 @@ def ins_filter_step(cfg: RunConfig, tuning: FilterTuning, site: earth.Site, c: _
         (ins, P, innovation (3,), S (3, 3)) in scaled units; S (computed mode) is the
         innovation covariance, None in nominal mode (it is in the Covariance).
     """
+    if algebra not in ("fused", "dense"):
+        raise ValueError(f"algebra: expected 'fused' or 'dense', got {algebra!r}")
     fcfg = cfg.filter
     computed = cov_step is None
     open_loop = not fcfg.closed_loop
@@ -207,6 +220,15 @@ def ins_filter_step(cfg: RunConfig, tuning: FilterTuning, site: earth.Site, c: _
     comp = compensation(fcfg, ins.fb)
     P, P_c = P if isinstance(P, tuple) else (P, None)
     ccfg = consider_config(fcfg) if P_c is not None else None
+    fused = algebra == "fused"
+    rows = dynamic_rows(fcfg)
+    rows_c = dynamic_rows(ccfg) if ccfg is not None else None
+
+    def acc(model, F_s, Q_s, rw):
+        return accumulate_rows(model, F_s, Q_s, c.dt, rw) if fused else accumulate(model, F_s, Q_s, c.dt)
+
+    def empty(m, rw):
+        return empty_row_step(rw, m, ins.x.dtype) if fused else empty_step(m, ins.x.dtype)
 
     def sample(carry, ys):
         ins, (model, model_c) = carry
@@ -217,17 +239,17 @@ def ins_filter_step(cfg: RunConfig, tuning: FilterTuning, site: earth.Site, c: _
             x_si = ins.x * c.scale
             _, Q_s = sample_model(fcfg, tuning.spec, site, c_ins, dth, dvk, c.dt)
             F_s = jax.jacfwd(rates)(x_si) * c.scale[None, :] / c.scale[:, None]
-            model = accumulate(model, F_s, Q_s, c.dt)
+            model = acc(model, F_s, Q_s, rows)
             ins = ins._replace(x=(x_si + rates(x_si) * c.dt) / c.scale)
         elif computed:
             F_s, Q_s = sample_model(fcfg, tuning.spec, site, c_ins, dth, dvk, c.dt)
-            model = accumulate(model, F_s, Q_s, c.dt)
+            model = acc(model, F_s, Q_s, rows)
         if ccfg is not None:
-            model_c = accumulate(model_c, *sample_model(ccfg, tuning.spec, site, c_ins, dth, dvk, c.dt), c.dt)
+            model_c = acc(model_c, *sample_model(ccfg, tuning.spec, site, c_ins, dth, dvk, c.dt), rows_c)
         return (ins._replace(nav=strapdown.step(cfg.strapdown_cfg, ins.nav, dth, dvk, c.dt, site)), (model, model_c)), None
 
-    model0 = empty_step(n, ins.x.dtype) if computed else None
-    model_c0 = None if ccfg is None else empty_step(P_c.shape[0], ins.x.dtype)
+    model0 = empty(n, rows) if computed else None
+    model_c0 = None if ccfg is None else empty(P_c.shape[0], rows_c)
     (ins, (model, model_c)), _ = jax.lax.scan(sample, (ins, (model0, model_c0)), (dtheta, dv))
     v_lever, H = None, c.H
     if tuning.lever_arm_m is not None:
@@ -236,7 +258,19 @@ def ins_filter_step(cfg: RunConfig, tuning: FilterTuning, site: earth.Site, c: _
         v_lever = lever_arm_velocity(tuning.lever_arm_m, strapdown.c_n_p(ins.nav), w, site, table)
         H = lever_arm_matrix(c.H, v_lever, c.scale)
     S = None
-    if computed:
+    if computed and fused:
+        x, P = predict_rows(ins.x, P, model, rows)
+        x = ins.x if open_loop else x
+        K, S = gain_fused(P, H, c.R)
+        P = joseph_fused(P, K, H, c.R)
+        if ccfg is not None:
+            idx = jnp.asarray(consider_index(fcfg))
+            _, P_c = predict_rows(jnp.zeros(P_c.shape[0], P_c.dtype), P_c, model_c, rows_c)
+            H_c = jnp.zeros((3, P_c.shape[0]), P_c.dtype).at[:, idx].set(H)
+            S = innovation_covariance(P_c, H_c, c.R)
+            P_c = joseph_fused(P_c, jnp.zeros((P_c.shape[0], 3), P_c.dtype).at[idx].set(K), H_c, c.R)
+            P = (P, P_c)
+    elif computed:
         x, P = predict(ins.x, P, model)
         x = ins.x if open_loop else x
         S = innovation_covariance(P, H, c.R)
@@ -252,7 +286,8 @@ def ins_filter_step(cfg: RunConfig, tuning: FilterTuning, site: earth.Site, c: _
     else:
         x, K = cov_step[0] @ ins.x, cov_step[1]
     z_noise = jnp.zeros(3, x.dtype) if z_noise is None else z_noise
-    ins, nu = _update_and_feedback(fcfg, ins._replace(x=x), K, H, c.scale, z_noise, v_lever)
+    mv = frames.mat_vec if computed and fused else jnp.matmul  # a run's own K: written out, as the fused algebra
+    ins, nu = _update_and_feedback(fcfg, ins._replace(x=x), K, H, c.scale, z_noise, v_lever, mv)
     return ins, P, nu, S
 
 

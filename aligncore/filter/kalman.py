@@ -5,6 +5,19 @@ Every matrix here is in the filter's scaled units (``x = S x_s``, so P is O(1));
 number of states, 3 the size of the velocity measurement. The gain is solved by Cholesky
 (no explicit inverse) and every updated covariance is symmetrised.
 
+Two forms of the same algebra:
+
+* the dense form (:func:`accumulate`, :func:`predict`, :func:`gain`, :func:`update_covariance`,
+  :func:`normalized_error`): dense n x n products and LAPACK (``cho_factor``, ``cholesky``,
+  ``solve_triangular``). The nominal Riccati pass uses it: it runs once, unbatched.
+* the fused form (:func:`accumulate_rows`, :func:`predict_rows`, :func:`gain_fused`,
+  :func:`joseph_fused`, :func:`normalized_error_fused`): what every run of the per-run
+  covariance mode does. It holds no LAPACK call, so XLA fuses it into the run's loop and a
+  batch of runs holds no batched custom call (whose ``ParallelBatchMap`` sub-tasks deadlocked
+  XLA:CPU's thread pool). See :func:`accumulate_rows` for what it costs and what it buys.
+  It equals the dense form to rounding (1e-10 relative in P and the state, tested on every
+  scheme preset and the pyins fixtures).
+
 :func:`check_records` is the failure policy of a run asked for ``checks=True``: it adds
 ``jax.experimental.checkify`` checks on the records (nothing is added without it), and
 :func:`raise_failure` turns a failed check into :class:`FilterFailure`.
@@ -103,19 +116,48 @@ class Health(NamedTuple):
     """Numerical diagnostics of P (scalars per P; (R,) over a run's records).
 
     Attributes:
-        min_eig: smallest eigenvalue of the symmetrised P, scaled units (> 0: positive definite).
+        min_pivot: smallest pivot of the LDL^T factorisation of the symmetrised P (:func:`ldl_pivots`),
+            scaled units: > 0 exactly when P is positive definite, and never below P's
+            smallest eigenvalue.
         sym_err: largest ``|P - P^T|``, scaled units.
         nan: whether P holds a NaN or an infinity.
     """
 
-    min_eig: Float[Array, "*records"]
+    min_pivot: Float[Array, "*records"]
     sym_err: Float[Array, "*records"]
     nan: Bool[Array, "*records"]
 
 
+def ldl_pivots(A: Float[Array, "n n"]) -> Float[Array, " n"]:
+    """The pivots d (n,) of ``A = L D L^T`` (L unit lower triangular), unrolled: no LAPACK call.
+
+    ``d_j = A_j,j - A_j,:j A_:j,:j^-1 A_:j,j``, the variance of state j given states 0 .. j-1
+    (same units as A). By Sylvester's criterion all are > 0 exactly when A is positive
+    definite, and each bounds the smallest eigenvalue from above (``d_j = 1 / (A_j^-1)_jj >=
+    lambda_min(A_j) >= lambda_min(A)``, A_j the leading j x j block). After a pivot <= 0 the
+    elimination goes on with that pivot read as 1, so later pivots are finite but meaningless
+    (the smallest pivot is then <= 0 all the same). n^3/6 multiplications.
+    """
+    n = A.shape[-1]
+    pivots = []
+    for j in range(n):
+        d = A[j, j]
+        pivots.append(d)
+        if j + 1 < n:
+            col = A[j + 1 :, j]
+            A = A.at[j + 1 :, j + 1 :].add(-jnp.outer(col / jnp.where(d > 0, d, 1.0), col))
+    return jnp.stack(pivots)
+
+
 def health(P: Float[Array, "n n"]) -> Health:
-    """:class:`Health` of one covariance P (n, n)."""
-    return Health(jnp.linalg.eigvalsh(symmetrize(P))[0], jnp.max(jnp.abs(P - P.T)), jnp.any(~jnp.isfinite(P)))
+    """:class:`Health` of one covariance P (n, n): the smallest LDL^T pivot of the symmetrised P (:func:`ldl_pivots`).
+
+    A Cholesky-type test, not an eigenvalue: XLA fuses it (an ``eigh`` is a LAPACK ``dsyevd``
+    call, which batched over runs deadlocked XLA:CPU), and its sign is the sign of the
+    smallest eigenvalue. A Gershgorin bound was not taken: on the filter's strongly
+    correlated P it reads negative for a healthy covariance.
+    """
+    return Health(jnp.min(ldl_pivots(symmetrize(P))), jnp.max(jnp.abs(P - P.T)), jnp.any(~jnp.isfinite(P)))
 
 
 def normalized_error(P: Float[Array, "q q"], e: Float[Array, " q"]) -> Float[Array, ""]:
@@ -161,6 +203,219 @@ def riccati_update(P: Float[Array, "n n"], model: StepModel, H: Float[Array, "3 
     _, Pp = predict(jnp.zeros(P.shape[-1], P.dtype), P, model)
     K = gain(Pp, H, R)
     return update_covariance(Pp, K, H, R), K, Pp
+
+
+# --- the fused form: no LAPACK call, rows of Phi that F leaves at identity skipped ------------------
+
+Ranges = tuple  # ((start, stop), ...): static, ascending, disjoint index ranges of the state vector
+
+
+def _take(a, ranges: Ranges, axis: int):
+    """The entries of ``a`` in ``ranges`` along ``axis`` (static slices, concatenated)."""
+    parts = [jax.lax.slice_in_dim(a, s, e, axis=axis) for s, e in ranges]
+    return parts[0] if len(parts) == 1 else jnp.concatenate(parts, axis=axis)
+
+
+def _put(a, ranges: Ranges, axis: int, values):
+    """``a`` with its entries in ``ranges`` along ``axis`` replaced by ``values`` (in order)."""
+    o = 0
+    for s, e in ranges:
+        a = jax.lax.dynamic_update_slice_in_dim(a, jax.lax.slice_in_dim(values, o, o + e - s, axis=axis), s, axis)
+        o += e - s
+    return a
+
+
+def mat_mat(a: Float[Array, "*b r m"], b: Float[Array, "*b m c"]) -> Float[Array, "*b r c"]:
+    """``a @ b`` written out as a sum of column times row, in column order (as :func:`aligncore.physics.frames.mat_vec`).
+
+    Under vmap a dot becomes a batched matrix product: on XLA:CPU a library call per run whose
+    bits can depend on the batch, and slow for the small shapes of a filter step (2.4 us per run
+    and IMU sample for the 6-row accumulation, measured). Written out, XLA fuses the products
+    into the run's loop and every run gets the same bits in any full SIMD lane.
+    """
+    out = a[..., :, 0:1] * b[..., 0:1, :]
+    for j in range(1, a.shape[-1]):
+        out = out + a[..., :, j : j + 1] * b[..., j : j + 1, :]
+    return out
+
+
+def _dot(u, v):
+    """``u . v`` of two vectors (m,), summed in order."""
+    out = u[0] * v[0]
+    for j in range(1, u.shape[-1]):
+        out = out + u[j] * v[j]
+    return out
+
+
+def complement(ranges: Ranges, n: int) -> Ranges:
+    """The ranges of ``[0, n)`` outside ``ranges``."""
+    out, i = [], 0
+    for s, e in ranges:
+        if s > i:
+            out.append((i, s))
+        i = e
+    if i < n:
+        out.append((i, n))
+    return tuple(out)
+
+
+class RowStep(NamedTuple):
+    """The discrete model of one filter step whose F is zero outside the rows ``rows`` (d of them), scaled units.
+
+    Outside those rows Phi is the identity and Q is zero (the sensor states are constants),
+    so only these are kept.
+
+    Attributes:
+        phi: rows ``rows`` of Phi (d, n).
+        q: Q on rows and columns ``rows`` (d, d).
+    """
+
+    phi: Float[Array, "d n"]
+    q: Float[Array, "d d"]
+
+
+def empty_row_step(rows: Ranges, n: int, dtype) -> RowStep:
+    """The step of no interval: rows ``rows`` of ``I`` (d, n), ``Q = 0`` (d, d)."""
+    eye = _take(jnp.eye(n, dtype=dtype), rows, 0)
+    return RowStep(eye, jnp.zeros((eye.shape[0],) * 2, dtype))
+
+
+def accumulate_rows(model: RowStep, F_s: Float[Array, "n n"], Q_s: Float[Array, "n n"], dt: Float[ArrayLike, ""],
+                    rows: Ranges, order: int = 2) -> RowStep:
+    """:func:`accumulate` for an F that is zero outside the rows ``rows``: the same Phi and Q, fewer products.
+
+    Args:
+        model: the step so far.
+        F_s: scaled continuous F (n, n), 1/s; zero outside the rows ``rows``.
+        Q_s: scaled continuous Q (n, n), 1/s; zero outside the rows and columns ``rows``.
+        dt: the interval, s.
+        rows: the d rows where F and Q may be nonzero (static; :func:`aligncore.filter.states.dynamic_rows`).
+        order: order of the series of :func:`transition` (static).
+
+    Returns:
+        The step with the interval appended.
+
+    What it costs and buys: the error model's F has nonzero rows only for the attitude,
+    velocity and Markov states (d = 6 of 12, 13 or 21 states; 9 of 33 with the Markov and
+    accelerometer blocks). Then ``Phi_i = I + F dt + (F dt)^2/2`` differs from I only in
+    those rows, the product ``Phi_i Phi`` of the step only in those rows, and Q is zero
+    outside them; so per IMU sample it takes ``d^2 n`` multiplications for the series,
+    ``d^2 n`` for Phi and ``2 d^3`` for Q, against ``5 n^3`` dense (13 states: 1,400 against
+    11,000). The products skipped are exact zeros and ones: the result is the dense one to
+    rounding (not bit for bit: the sums run in another order). It holds only while F keeps
+    that structure, which :func:`aligncore.filter.states.dynamic_rows` states and a test
+    checks against :func:`aligncore.filter.continuous_model` and the open-loop Jacobian.
+    """
+    dtype = F_s.dtype
+    n = F_s.shape[-1]
+    others = complement(rows, n)
+    a = _take(F_s, rows, 0) * dt  # (d, n)
+    term = a
+    p = empty_row_step(rows, n, dtype).phi + a
+    for i in range(2, order + 1):
+        term = mat_mat(_take(term, rows, 1), a) / i
+        p = p + term
+    p_dd = _take(p, rows, 1)
+    phi = mat_mat(p_dd, model.phi)
+    if others:
+        phi = _put(phi, others, 1, _take(phi, others, 1) + _take(p, others, 1))
+    q = mat_mat(mat_mat(p_dd, model.q), p_dd.T) + _take(_take(Q_s, rows, 0), rows, 1) * dt
+    return RowStep(phi, q)
+
+
+def predict_rows(x: Float[Array, " n"], P: Float[Array, "n n"], model: RowStep,
+                 rows: Ranges) -> tuple[Float[Array, " n"], Float[Array, "n n"]]:
+    """:func:`predict` through a :class:`RowStep`: ``Phi x`` (n,) and ``Phi P Phi^T + Q`` (n, n), symmetrised.
+
+    With M = Phi[rows] P (d, n): rows ``rows`` of the result are M (their columns ``rows``:
+    ``M Phi[rows]^T + Q``), the other rows keep P's. ``d n^2 + d^2 n`` multiplications
+    against ``2 n^3``.
+    """
+    M = mat_mat(model.phi, P)
+    Pp = _put(_put(P, rows, 0, M), rows, 1, M.T)
+    Pp = _put(Pp, rows, 0, _put(_take(Pp, rows, 0), rows, 1, mat_mat(M, model.phi.T) + model.q))
+    return _put(x, rows, 0, frames.mat_vec(model.phi, x)), symmetrize(Pp)
+
+
+def cholesky_unrolled(A: Float[Array, "m m"]) -> Float[Array, "m m"]:
+    """Lower Cholesky factor L (m, m) of a symmetric positive definite A, ``A = L L^T``, unrolled (no LAPACK call).
+
+    Column by column (``m`` static, meant for small m: the 3 x 3 innovation covariance, a
+    covariance of up to some tens of states); NaN where A is not positive definite, as
+    ``jnp.linalg.cholesky``. m^3/6 multiplications.
+    """
+    m = A.shape[-1]
+    L = jnp.zeros_like(A)
+    for j in range(m):
+        v = A[j:, j]
+        if j:
+            v = v - frames.mat_vec(L[j:, :j], L[j, :j])
+        L = L.at[j:, j].set(v / jnp.sqrt(v[0]))
+    return L
+
+
+def forward_substitute(L: Float[Array, "m m"], B: Float[Array, "m ..."]) -> Float[Array, "m ..."]:
+    """``L^-1 B`` (m,) or (m, k) for lower triangular L (m, m), row by row (no LAPACK call)."""
+    rows = []
+    for i in range(L.shape[-1]):
+        r = B[i]
+        if i:
+            r = r - _dot(L[i, :i], jnp.stack(rows))
+        rows.append(r / L[i, i])
+    return jnp.stack(rows)
+
+
+def back_substitute(L: Float[Array, "m m"], B: Float[Array, "m ..."]) -> Float[Array, "m ..."]:
+    """``L^-T B`` (m,) or (m, k) for lower triangular L (m, m), row by row from the last (no LAPACK call)."""
+    m = L.shape[-1]
+    rows = []
+    for i in reversed(range(m)):
+        r = B[i]
+        if rows:
+            r = r - _dot(L[i + 1 :, i], jnp.stack(rows[::-1]))
+        rows.append(r / L[i, i])
+    return jnp.stack(rows[::-1])
+
+
+def gain_fused(P: Float[Array, "n n"], H: Float[Array, "3 n"], R: Float[Array, "3 3"]) -> tuple[Float[Array, "n 3"], Float[Array, "3 3"]]:
+    """:func:`gain` with the 3 x 3 Cholesky written out: (K (n, 3), S (3, 3)).
+
+    ``S = H P H^T + R`` (symmetrised), ``S = L L^T``, ``K^T = L^-T L^-1 (H P)``: the same
+    Cholesky solve as :func:`gain`, no explicit inverse, 3 square roots and about 10 n
+    multiplications besides ``H P``.
+    """
+    HP = mat_mat(H, P)
+    S = symmetrize(mat_mat(HP, H.T) + R)
+    L = cholesky_unrolled(S)
+    return back_substitute(L, forward_substitute(L, HP)).T, S
+
+
+def joseph_fused(P: Float[Array, "n n"], K: Float[Array, "n 3"], H: Float[Array, "3 n"],
+                 R: Float[Array, "3 3"]) -> Float[Array, "n n"]:
+    """The Joseph form ``(I - K H) P (I - K H)^T + K R K^T`` (n, n), symmetrised, by rank-3 products.
+
+    ``B = P - K (H P)`` is ``(I - K H) P`` and ``B - (B H^T) K^T`` is ``B (I - K H)^T``: the
+    same expression as :func:`update_covariance` (valid for any K, so also for the consider
+    covariance's gain), in ``12 n^2`` multiplications against ``2 n^3 + 3 n^2``.
+    """
+    B = P - mat_mat(K, mat_mat(H, P))
+    return symmetrize(B - mat_mat(mat_mat(B, H.T), K.T) + mat_mat(mat_mat(K, R), K.T))
+
+
+def normalized_error_fused(P: Float[Array, "q q"], e: Float[Array, " q"]) -> Float[Array, ""]:
+    """:func:`normalized_error` ``e^T P^-1 e`` with the Cholesky and the triangular solve unrolled (no LAPACK call).
+
+    For a covariance P (q, q) that each run holds (the per-run covariance mode), where a
+    LAPACK call would be batched over the runs. A state whose variance is exactly zero is
+    left out, as in :func:`normalized_error`.
+    """
+    absent = jnp.diagonal(P) == 0
+    L = cholesky_unrolled(symmetrize(P) + jnp.diag(absent.astype(P.dtype)))
+    y = forward_substitute(L, jnp.where(absent, 0.0, e))
+    total = y[0] * y[0]
+    for i in range(1, y.shape[-1]):
+        total = total + y[i] * y[i]
+    return total
 
 
 class FilterFailure(FloatingPointError):

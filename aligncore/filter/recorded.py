@@ -21,7 +21,7 @@ from . import coarse as coarse_mod
 from .coarse import DEFAULT_COARSE_WINDOW_S, CoarseAlignment
 from .config import FilterTuning, RunConfig, _ratio, _whole_ratio, check_lever_arm
 from .ins import Ins, _consts, consider_config, consider_index, estimate_si, estimated_c_n_p, ins_filter_step, sigma_si
-from .kalman import Health, health, normalized_error
+from .kalman import Health, health, normalized_error_fused
 from .model import compensate, compensation
 from .states import initial_covariance, n_states
 
@@ -145,7 +145,7 @@ def align_increments(dtheta, dv, c_n_p0, site, tuning: FilterTuning, cfg: RunCon
         P_own = P if P0_consider is None else P[0]
         P_rep = P_own if P0_consider is None else P[1][np.ix_(idx, idx)]  # what the sigmas cover
         out = (c_est, frames.dcm_to_euler(c_nb), euler_sigma(c_nb, P_rep[0:3, 0:3] * c.scale[0] ** 2),
-               estimate_si(fcfg, ins, c.scale), sigma_si(fcfg, P_rep, c.scale), health(P_own), normalized_error(S, nu),
+               estimate_si(fcfg, ins, c.scale), sigma_si(fcfg, P_rep, c.scale), health(P_own), normalized_error_fused(S, nu),
                nu * c.scale[3:6], jnp.diag(S - c.R) * c.scale[3:6] ** 2)
         return (ins, P), out
 

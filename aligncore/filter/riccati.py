@@ -222,7 +222,7 @@ def nominal_covariance(setup: AlignSetup, cfg: RunConfig, substeps: int | None =
         >>> cov = ac.nominal_covariance(setup, ac.RunConfig(time_s=60.0))
         >>> cov.gain.shape, cov.sigma.shape        # 600 filter steps, 60 records, 13 states
         ((600, 13, 3), (60, 13))
-        >>> bool(cov.health.min_eig.min() > 0)     # P stayed positive definite
+        >>> bool(cov.health.min_pivot.min() > 0)     # P stayed positive definite
         True
     """
     fcfg = cfg.filter

@@ -45,7 +45,7 @@ from ..physics import sway as sway_mod
 from ..physics.motion import truth_samples
 from .config import AlignSetup, RunConfig, check_start, steps
 from .ins import Ins, _consts, estimate_si, estimated_c_n_p, ins_filter_step, sigma_si
-from .kalman import Health, _non_finite_rows, check_records, health, normalized_error, raise_failure
+from .kalman import Health, _non_finite_rows, check_records, health, normalized_error, normalized_error_fused, raise_failure
 from .riccati import Covariance, nominal_covariance
 from .states import STATE_UNITS, initial_covariance, n_states, stack_blocks
 
@@ -235,7 +235,8 @@ def run(setup: AlignSetup, key, cfg: RunConfig, cov: Covariance | None = None, *
         tru = _true_state(fcfg, errors, markov, frames.attitude_error(c_true, strapdown.c_n_p(ins.nav)), v_err)
         P_rec, S_rec = (cov.P[b], cov.S[b]) if nominal else (P, S)
         e = (est - tru) / c.scale
-        nees = Consistency(normalized_error(P_rec[0:3, 0:3], e[0:3]), normalized_error(P_rec, e), normalized_error(S_rec, nu))
+        ne = normalized_error if nominal else normalized_error_fused  # a run's own P: no batched LAPACK call
+        nees = Consistency(ne(P_rec[0:3, 0:3], e[0:3]), ne(P_rec, e), ne(S_rec, nu))
         rec = Record(t, frames.attitude_error(c_true, c_est), frames.euler_error(signals.true_c_n_b(truth.c_n_b, t, truth.sway), c_est @ c_p_b), est, est - tru, nees)
         if nominal:  # sigma and health are the shared ones of cov
             return carry, Result(rec, None, None)
@@ -256,15 +257,15 @@ def check_result(res: Result) -> None:
     """Checkify checks (trace inside ``checkify.checkify``) that a run stayed healthy.
 
     Fails at the earliest record where the filter's covariance P holds a NaN or an
-    infinity, is no longer positive definite (smallest eigenvalue <= 0), or a record
+    infinity, is no longer positive definite (smallest LDL^T pivot <= 0), or a record
     (attitude error, Euler error, estimate, error, NEES or NIS) is not finite; the message
     names which, and the record's index and time. See :func:`kalman.check_records`.
     """
     rec, hl = res.record, res.health
     failures: dict = {
         "the covariance P is not finite": hl.nan,
-        "the covariance P lost positive definiteness (smallest eigenvalue {min_eig}, scaled units)":
-            (~(hl.min_eig > 0) & ~hl.nan, {"min_eig": hl.min_eig}),
+        "the covariance P lost positive definiteness (smallest LDL^T pivot {min_pivot}, scaled units)":
+            (~(hl.min_pivot > 0) & ~hl.nan, {"min_pivot": hl.min_pivot}),
     }
     for name in ("phi_rad", "euler_err_rad", "estimate", "error"):
         failures[f"record.{name} is not finite"] = _non_finite_rows(getattr(rec, name))

@@ -101,6 +101,29 @@ def n_states(cfg: FilterConfig) -> int:
     return b.start + b.size
 
 
+#: The blocks whose rows of the error model's F and Q may be nonzero (module docstring of
+#: :mod:`aligncore.filter.model`): the sensor constants have zero rows.
+DYNAMIC_BLOCKS = ("phi", "dv", "markov")
+
+
+@functools.lru_cache(maxsize=None)
+def dynamic_rows(cfg: FilterConfig) -> tuple:
+    """The states whose rows of F (and rows and columns of Q) may be nonzero, as ranges ``((start, stop), ...)``.
+
+    Outside them Phi is the identity and Q zero, which :func:`aligncore.filter.kalman.accumulate_rows`
+    uses. Example: ``((0, 6),)`` for the 13-state filter, ``((0, 6), (21, 24))`` with the
+    gyro Markov block after the misalignments.
+    """
+    out = []
+    for b in layout(cfg):
+        if b.name in DYNAMIC_BLOCKS:
+            if out and out[-1][1] == b.start:
+                out[-1] = (out[-1][0], b.start + b.size)
+            else:
+                out.append((b.start, b.start + b.size))
+    return tuple(out)
+
+
 def block(cfg: FilterConfig, name: str) -> slice | None:
     """The slice of block ``name`` in the state vector, or None when ``cfg`` lacks it."""
     for b in layout(cfg):

@@ -98,7 +98,7 @@ def format_table(results) -> str:
         h = consistency.health_report(r.stats.health)
         cells = [f"{k} {v['mean_final']:.2f} (dof {v['dof']}, inside {100 * v['fraction_inside']:.0f} %)" for k, v in c.items()]
         lines.append(f"  {r.scheme.name}: " + "; ".join(cells)
-                     + f"; P min eigenvalue {h['min_eigenvalue']:.2e}, asymmetry {h['max_asymmetry']:.1e}, NaN {h['nan']}")
+                     + f"; P min LDL^T pivot {h['min_pivot']:.2e}, asymmetry {h['max_asymmetry']:.1e}, NaN {h['nan']}")
     paper = [r for r in results if r.scheme.name in PAPER_TABLE_2]
     if paper:
         n = PAPER_TABLE_2_SAMPLES

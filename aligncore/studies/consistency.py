@@ -91,8 +91,8 @@ def window_scores(per_run, dof: float, n_windows: int = 10) -> np.ndarray:
 
 def health_report(health: kf.Health) -> dict:
     """Worst numerical health of the filter's P over the records (scaled units)."""
-    me = np.asarray(health.min_eig)
-    return {"min_eigenvalue": float(np.min(me)), "positive_definite": bool(np.all(me > 0)),
+    me = np.asarray(health.min_pivot)
+    return {"min_pivot": float(np.min(me)), "positive_definite": bool(np.all(me > 0)),
             "max_asymmetry": float(np.max(np.asarray(health.sym_err))), "nan": bool(np.any(np.asarray(health.nan)))}
 
 

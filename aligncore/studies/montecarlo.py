@@ -46,32 +46,18 @@ MAX_RUNS = 10_000_000
 #: emulated devices), so a chunk keeps below it and run i stays the same for any chunk size. 512 runs reach 98 % of the throughput
 #: of 1,024 (4.81e6 against 4.92e6 run-steps/s, 60 s three-position runs, one device).
 MAX_CHUNK_PER_DEVICE = 512
-#: Largest chunk per device in the per-run covariance mode. With more runs, jaxlib's batched
-#: LAPACK kernels (eigh of the health check, triangular solves) split their batch over the
-#: XLA:CPU intra-op pool and, two in flight at once, block both pool threads waiting for
-#: sub-tasks queued behind them: the process hangs (104 runs at 1 Hz updates, seen in gdb:
-#: both tf_XLAEigen threads in jax::ParallelBatchMap, one in dsyevd, one in dtrsm). 64 runs
-#: stay below the kernels' parallel split. Run i's bits do not depend on the chunk.
-COMPUTED_MAX_CHUNK_PER_DEVICE = 64
 
 
-def computed_mode_devices(n_devices: int) -> int:
-    """Devices the per-run covariance mode shards over: one on a CPU, ``n_devices`` elsewhere.
-
-    Two emulated CPU devices deadlock in the same batched LAPACK kernels even at 32 runs each
-    (200 runs at 1 Hz updates hung; measured 2026-12-14); a run's bits do not depend on it.
-    """
-    return 1 if jax.devices()[0].platform == "cpu" else n_devices
-
-
-def chunk_cap(nominal: bool, n_devices: int) -> int:
+def chunk_cap(n_devices: int) -> int:
     """Most runs per chunk on ``n_devices`` devices, before the memory limit.
 
-    512 per CPU device (``MAX_CHUNK_PER_DEVICE``), 64 per device in the per-run covariance
-    mode, no cap on an accelerator in the shared mode (there only the memory bounds a chunk).
+    512 per CPU device (``MAX_CHUNK_PER_DEVICE``), no cap on an accelerator (there only the
+    memory bounds a chunk), in either covariance mode. The per-run covariance mode once had
+    its own cap (64 runs on one CPU device): its batched LAPACK calls (the health check's
+    ``eigh``, the triangular solves) deadlocked XLA:CPU's thread pool above it. Its Kalman
+    step is now written out (:func:`aligncore.filter.kalman.accumulate_rows`), a run holds
+    no custom call, and nothing in the chunk program can block (tests/studies/test_montecarlo_watchdog.py).
     """
-    if not nominal:
-        return COMPUTED_MAX_CHUNK_PER_DEVICE * n_devices
     return MAX_CHUNK_PER_DEVICE * n_devices if jax.devices()[0].platform == "cpu" else MAX_RUNS
 
 
@@ -150,7 +136,7 @@ def _per_run(setup, cfg, cov, key):
     out = {"phi": r.phi_rad, "euler": r.euler_err_rad, "error": r.error, "nees": jnp.stack(r.consistency, -1)}
     if cov is None:
         out["sigma2"] = res.sigma**2
-        out.update(health_min_eig=res.health.min_eig, health_sym_err=res.health.sym_err, health_nan=res.health.nan)
+        out.update(health_min_pivot=res.health.min_pivot, health_sym_err=res.health.sym_err, health_nan=res.health.nan)
     return out
 
 
@@ -312,9 +298,7 @@ def simulate(setup: kf.AlignSetup, cfg: kf.RunConfig, n_runs: int, *, seed: int 
     kf.steps(cfg)
     kf.check_start(setup, cfg)
     nominal = cfg.filter.covariance == "nominal"
-    if not nominal:
-        n_devices = computed_mode_devices(n_devices)
-    chunk_size = min(chunk_size or MAX_RUNS, chunk_cap(nominal, n_devices))
+    chunk_size = min(chunk_size or MAX_RUNS, chunk_cap(n_devices))
     chunk_size = min(chunk_size, memory_chunk_limit(cfg))
     cov = _nominal_covariance(setup, cfg) if nominal else None
     done_blocks = dict(done_blocks or {})

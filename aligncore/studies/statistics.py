@@ -80,7 +80,7 @@ class Stats(NamedTuple):
     ids; final[f] (N, q_f) each run's final record; filter_sigma (R, n) the filter's own
     sigma (nominal mode: shared; computed mode: RMS over runs, from block sums
     of sigma^2 in block_sigma2 (B, R, n)). health: kf.Health of (R,) arrays, the worst
-    over the runs held (lowest eigenvalue, largest asymmetry, any NaN) of the filter's P;
+    over the runs held (lowest LDL^T pivot, largest asymmetry, any NaN) of the filter's P;
     block_health (computed mode): the same per block, kf.Health of (B, R) arrays.
     """
 
@@ -166,8 +166,8 @@ def stats_of_blocks(t_s, blocks: dict, shared_sigma=None, shared_health=None) ->
 
 
 def worst_health(h: kf.Health) -> kf.Health:
-    """Worst over the leading axis: lowest eigenvalue, largest asymmetry, any NaN."""
-    return kf.Health(np.min(h.min_eig, axis=0), np.max(h.sym_err, axis=0), np.any(h.nan, axis=0))
+    """Worst over the leading axis: lowest LDL^T pivot, largest asymmetry, any NaN."""
+    return kf.Health(np.min(h.min_pivot, axis=0), np.max(h.sym_err, axis=0), np.any(h.nan, axis=0))
 
 
 def blocks_of(stats: Stats) -> dict:

@@ -80,7 +80,7 @@ def test_compare_writes_summary_curves_and_figures(tmp_path, capsys):
     assert two["distance_from_noise_limit_arcsec"] == pytest.approx(f["std"] - s["settings"]["noise_limit_yaw_sigma_arcsec"])
     assert len(s["settings"]["filter"]["states"]) == 13
     h = two["covariance_health"]
-    assert h["positive_definite"] and not h["nan"] and 0 < h["min_eigenvalue"] and h["max_asymmetry"] < 1e-12
+    assert h["positive_definite"] and not h["nan"] and 0 < h["min_pivot"] and h["max_asymmetry"] < 1e-12
     c = two["consistency"]
     assert [c[k]["dof"] for k in ("attitude NEES", "full-state NEES", "NIS")] == [3, 13, 3]
     # the paper IMU has errors the 13-state filter omits: its attitude NEES ends far above the band

@@ -31,9 +31,13 @@ def _nan_setup(setup=SETUP):
 
 
 def _indefinite_setup():
-    """A negative Markov time constant: unstable drift states with negative process noise, so
-    the Markov variances fall through zero within seconds while P stays finite for a while."""
-    spec = SETUP.tuning.spec._replace(gyro_markov_tau_s=jnp.full_like(SETUP.tuning.spec.gyro_markov_tau_s, -0.2))
+    """A negative Markov time constant (-20 s) and a drift 1,000 times the paper's: negative
+    process noise that outgrows the drift states' variance, so P turns indefinite after a few
+    seconds (its smallest LDL^T pivot falls to -3.6e3 at record 6) while it stays finite to
+    record 15. (A -0.2 s time constant, used before, only blows P up to 1e19: an ``eigh`` read
+    its rounding as negative eigenvalues, while its correlation matrix stays positive definite.)"""
+    spec = SETUP.tuning.spec._replace(gyro_markov_tau_s=jnp.full_like(SETUP.tuning.spec.gyro_markov_tau_s, -20.0),
+                                      gyro_markov_radps=SETUP.tuning.spec.gyro_markov_radps * 1e3)
     return SETUP._replace(tuning=SETUP.tuning._replace(spec=spec))
 
 
@@ -61,11 +65,11 @@ def test_nan_raises_only_with_checks():
 
 def test_indefinite_covariance_raises_with_record_and_time():
     res = _run("indefinite", False)
-    min_eig, nan = np.asarray(res.health.min_eig), np.asarray(res.health.nan)
-    first = int(np.argmax(min_eig <= 0))
-    assert min_eig[first] < 0 and not nan[: first + 1].any()  # indefinite before any NaN: no error without checks
+    min_pivot, nan = np.asarray(res.health.min_pivot), np.asarray(res.health.nan)
+    first = int(np.argmax(min_pivot <= 0))
+    assert min_pivot[first] < 0 and not nan[: first + 1].any()  # indefinite before any NaN: no error without checks
     t = float(res.record.t_s[first])
-    with pytest.raises(kf.FilterFailure, match=rf"lost positive definiteness \(smallest eigenvalue -.*\) at record {first} \(t = {t} s\)"):
+    with pytest.raises(kf.FilterFailure, match=rf"lost positive definiteness \(smallest LDL\^T pivot -.*\) at record {first} \(t = {t} s\)"):
         _run("indefinite", True)
 
 

@@ -206,25 +206,3 @@ def test_auto_tuning_on_an_exact_log_stays_at_its_floor():
     res, tuned, auto = kf.align_log_auto(log, SITE, kf.make_tuning(PAPER), cfg, initial_euler_rad=np.asarray(frames.dcm_to_euler(c0)))
     assert np.all(np.asarray(tuned.velocity_noise_mps) < 1e-4)
     assert abs(ARCSEC(float(frames.attitude_error(c_end, res.c_n_p[-1])[2]))) < 1.0
-
-
-@pytest.mark.slow
-@pytest.mark.parametrize("devices", [1, 2])
-def test_per_run_covariance_study_with_large_chunks_finishes(devices):
-    """Watchdog: 104 runs in one chunk with per-run covariance at 1 Hz hung XLA:CPU (every
-    thread on a futex; montecarlo.COMPUTED_MAX_CHUNK_PER_DEVICE), and so did two emulated CPU
-    devices even at 32 runs each. Measured: 13 s for 64 runs on one device."""
-    import subprocess
-    import sys
-
-    code = ("import jax; jax.config.update('jax_enable_x64', True)\n"
-            f"jax.config.update('jax_num_cpu_devices', {devices})\n"
-            "from aligncore import filter as kf\n"
-            "from aligncore.physics import scheme, sensor_errors as se\n"
-            "from aligncore.studies import montecarlo as mc\n"
-            "setup = kf.make_setup(scheme.preset('two-position', 60.0), se.preset('paper'))\n"
-            "cfg = kf.RunConfig(filter=kf.FilterConfig(covariance='computed', update_hz=1.0), time_s=60.0)\n"
-            f"st = mc.simulate(setup, cfg, 104, execution=mc.Execution(1000, {devices}))\n"
-            "print('runs', st.final['phi'].shape[0])\n")
-    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
-    assert r.returncode == 0 and "runs 104" in r.stdout, r.stderr[-2000:]

@@ -120,7 +120,7 @@ def test_update_is_joseph_and_matches_the_textbook_gain():
     np.testing.assert_allclose(P2, (np.eye(13) - K_ref @ H) @ P, atol=1e-10)
     assert float(jnp.max(jnp.abs(P2 - P2.T))) == 0.0
     h = kf.health(P2)
-    assert float(h.min_eig) > 0 and not bool(h.nan)
+    assert float(h.min_pivot) > 0 and not bool(h.nan)
 
 
 def test_initial_covariance_uses_the_filter_spec_sigmas():

@@ -30,7 +30,7 @@ def test_an_hour_long_alignment_stays_healthy():
     s = scheme.Scheme("hour", [scheme.Dwell(1795.0), scheme.Rotate("z", math.pi, 10.0), scheme.Dwell(1795.0)])
     setup = kf.make_setup(s, se.preset("paper"))
     res = kf.align(setup, jax.random.PRNGKey(2), kf.RunConfig(time_s=3600.0))
-    assert float(jnp.min(res.health.min_eig)) > 0.0
+    assert float(jnp.min(res.health.min_pivot)) > 0.0
     assert float(jnp.max(res.health.sym_err)) < 1e-12
     assert not bool(jnp.any(res.health.nan))
     assert np.all(np.isfinite(np.asarray(res.record.phi_rad)))

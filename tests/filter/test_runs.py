@@ -121,7 +121,7 @@ def test_covariance_stays_healthy_over_60000_steps_in_both_modes():
         res = kf.align(setup, KEY, kf.RunConfig(filter=kf.FilterConfig(covariance=mode, update_hz=100.0)))
         h = res.health
         assert not bool(jnp.any(h.nan)), mode
-        assert float(jnp.min(h.min_eig)) > 0.0, mode
+        assert float(jnp.min(h.min_pivot)) > 0.0, mode
         assert float(jnp.max(h.sym_err)) < 1e-12, mode
         assert np.all(np.isfinite(np.asarray(res.record.phi_rad)))
 
@@ -154,7 +154,7 @@ def test_full_scale_factor_and_misalignment_augmentation_runs():
     setup = kf.make_setup(scheme.preset("three-position"), PAPER)
     res = kf.align(setup, KEY, kf.RunConfig(filter=fcfg))
     assert res.record.estimate.shape == (600, 21)
-    assert float(jnp.min(res.health.min_eig)) > 0.0
+    assert float(jnp.min(res.health.min_pivot)) > 0.0
     assert ARCSEC(float(res.sigma[-1, 2])) < 25.0
 
 

@@ -85,7 +85,7 @@ def test_a_non_finite_objective_stops_the_design_at_the_best_finite_iterate(desi
 def unhealthy(monkeypatch, designed):
     """optimize_scheme without its optimiser and preset runs, and a covariance health report
     that finds P not positive definite."""
-    bad = {"min_eigenvalue": -1e-3, "positive_definite": False, "max_asymmetry": 0.0, "nan": False}
+    bad = {"min_pivot": -1e-3, "positive_definite": False, "max_asymmetry": 0.0, "nan": False}
     monkeypatch.setattr(api.design, "minimize",
                         lambda *a, **k: design.Optimum(designed.params, designed.history, design.ITERATIONS_EXHAUSTED))
     monkeypatch.setattr(api.objectives, "scheme_objective", lambda *a: 1.0)

@@ -96,7 +96,7 @@ def test_an_interrupted_design_exits_130_and_writes_nothing(fake_design, tmp_pat
 def test_an_unhealthy_design_is_refused_and_writes_nothing(fake_design, tmp_path, capsys):
     out = tmp_path / "opt"
     _earlier(out)
-    fake_design.change = {"covariance_health": {"min_eigenvalue": -1.0, "positive_definite": False, "max_asymmetry": 0.0,
+    fake_design.change = {"covariance_health": {"min_pivot": -1.0, "positive_definite": False, "max_asymmetry": 0.0,
                                                 "nan": False}}
     assert opt_cli.main(["optimize", "--out", str(out)]) == 2
     lines = capsys.readouterr().err.strip().splitlines()

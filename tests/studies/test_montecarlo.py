@@ -61,6 +61,32 @@ def test_the_largest_chunk_per_device_gives_the_bits_of_small_chunks(setup):
     assert [p.done for p in chunks] == [512, 1024]  # cut to the cap (512): big's program
 
 
+CFG_C = CFG._replace(filter=kf.FilterConfig(covariance="computed"))
+
+
+@pytest.fixture(scope="module")
+def reference_computed(setup):
+    return mc.simulate(setup, CFG_C, 120, seed=3, execution=mc.Execution(1000))
+
+
+@pytest.mark.parametrize("chunk,devices", [(7, 2), pytest.param(40, 1, marks=pytest.mark.slow)])
+def test_per_run_covariance_run_i_is_identical_for_any_chunk_size_and_device_count(setup, reference_computed, chunk, devices):
+    """The fused Kalman step writes its products out (kalman.mat_mat): a batched dot's bits could depend on the batch."""
+    other = mc.simulate(setup, CFG_C, 120, seed=3, execution=mc.Execution(chunk, devices))
+    assert _same(reference_computed, other)
+    for h in kf.Health._fields:
+        np.testing.assert_array_equal(getattr(reference_computed.block_health, h), getattr(other.block_health, h))
+    np.testing.assert_array_equal(reference_computed.block_sigma2, other.block_sigma2)
+
+
+@pytest.mark.slow
+def test_per_run_covariance_largest_chunk_gives_the_bits_of_small_chunks(setup):
+    big = mc.run_chunk(setup, CFG_C, None, 3, np.arange(2 * mc.MAX_CHUNK_PER_DEVICE), n_devices=2)
+    small = mc.run_chunk(setup, CFG_C, None, 3, np.arange(120))  # the reference's chunk program
+    for f in small:
+        np.testing.assert_array_equal(big[f][:120], small[f], err_msg=f)
+
+
 @pytest.mark.slow
 def test_run_ranges_merge_into_the_single_process_result(setup, reference):
     parts = [mc.simulate(setup, CFG, 120, seed=3, run_range=(100, 120), execution=mc.Execution(9)),
