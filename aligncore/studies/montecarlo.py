@@ -15,7 +15,8 @@ boundary (or end at the end of the study); :func:`merge` of the parts of a study
 returns the single-process result bit for bit.
 
 In the default nominal-covariance mode the Riccati pass runs once per scheme and only
-state propagation runs per run (about 30x cheaper than a per-run covariance).
+state propagation runs per run (about 8x cheaper than a per-run covariance:
+docs/per_run_covariance.md).
 """
 
 import hashlib
@@ -48,6 +49,19 @@ MAX_RUNS = 10_000_000
 MAX_CHUNK_PER_DEVICE = 512
 
 
+def computed_mode_devices(n_devices: int) -> int:
+    """Devices the per-run covariance mode shards over: one on a CPU, ``n_devices`` elsewhere.
+
+    Not a deadlock any more (the chunk program holds no custom call; the watchdog runs 1,024
+    runs in one chunk on two emulated devices): run i's bits. With two emulated CPU devices the
+    per-run program gives other bits than on one (measured 2026-12-23: every field from record 0,
+    16 runs on two devices against 64 on one, while 8 and 64 runs on one device agree), which
+    would break the rule that run i is the same for any device count; the dense LAPACK form of
+    before did not. Which fusion differs is not pinned down yet.
+    """
+    return 1 if jax.devices()[0].platform == "cpu" else n_devices
+
+
 def chunk_cap(n_devices: int) -> int:
     """Most runs per chunk on ``n_devices`` devices, before the memory limit.
 
@@ -56,7 +70,8 @@ def chunk_cap(n_devices: int) -> int:
     its own cap (64 runs on one CPU device): its batched LAPACK calls (the health check's
     ``eigh``, the triangular solves) deadlocked XLA:CPU's thread pool above it. Its Kalman
     step is now written out (:func:`aligncore.filter.kalman.accumulate_rows`), a run holds
-    no custom call, and nothing in the chunk program can block (tests/studies/test_montecarlo_watchdog.py).
+    no custom call, and nothing in the chunk program can block (tests/studies/test_montecarlo_watchdog.py);
+    it still runs on one CPU device (:func:`computed_mode_devices`), for its bits.
     """
     return MAX_CHUNK_PER_DEVICE * n_devices if jax.devices()[0].platform == "cpu" else MAX_RUNS
 
@@ -298,6 +313,8 @@ def simulate(setup: kf.AlignSetup, cfg: kf.RunConfig, n_runs: int, *, seed: int 
     kf.steps(cfg)
     kf.check_start(setup, cfg)
     nominal = cfg.filter.covariance == "nominal"
+    if not nominal:
+        n_devices = computed_mode_devices(n_devices)
     chunk_size = min(chunk_size or MAX_RUNS, chunk_cap(n_devices))
     chunk_size = min(chunk_size, memory_chunk_limit(cfg))
     cov = _nominal_covariance(setup, cfg) if nominal else None

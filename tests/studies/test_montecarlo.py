@@ -71,7 +71,8 @@ def reference_computed(setup):
 
 @pytest.mark.parametrize("chunk,devices", [(7, 2), pytest.param(40, 1, marks=pytest.mark.slow)])
 def test_per_run_covariance_run_i_is_identical_for_any_chunk_size_and_device_count(setup, reference_computed, chunk, devices):
-    """The fused Kalman step writes its products out (kalman.mat_mat): a batched dot's bits could depend on the batch."""
+    """The fused Kalman step writes its products out (kalman.mat_mat): a batched dot's bits could depend on the batch.
+    On two CPU devices simulate runs the per-run mode on one (montecarlo.computed_mode_devices)."""
     other = mc.simulate(setup, CFG_C, 120, seed=3, execution=mc.Execution(chunk, devices))
     assert _same(reference_computed, other)
     for h in kf.Health._fields:
@@ -81,7 +82,7 @@ def test_per_run_covariance_run_i_is_identical_for_any_chunk_size_and_device_cou
 
 @pytest.mark.slow
 def test_per_run_covariance_largest_chunk_gives_the_bits_of_small_chunks(setup):
-    big = mc.run_chunk(setup, CFG_C, None, 3, np.arange(2 * mc.MAX_CHUNK_PER_DEVICE), n_devices=2)
+    big = mc.run_chunk(setup, CFG_C, None, 3, np.arange(mc.MAX_CHUNK_PER_DEVICE))
     small = mc.run_chunk(setup, CFG_C, None, 3, np.arange(120))  # the reference's chunk program
     for f in small:
         np.testing.assert_array_equal(big[f][:120], small[f], err_msg=f)

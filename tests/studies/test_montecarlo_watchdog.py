@@ -5,8 +5,9 @@ XLA:CPU's thread pool from about 100 runs per chunk on one device and 32 on two 
 devices (jaxlib's ParallelBatchMap: both pool threads waiting for sub-tasks queued behind
 them); montecarlo kept the mode at 64 runs on one device. The Kalman step is now written out
 (aligncore.filter.kalman's fused form), so a run holds no custom call and nothing can block.
-The study runs in a subprocess so that a hang fails the test at its timeout instead of
-holding the suite.
+The chunk runs through ``montecarlo.run_chunk`` (``simulate`` keeps the per-run mode on one
+CPU device for its bits: ``montecarlo.computed_mode_devices``), in a subprocess so that a hang
+fails the test at its timeout instead of holding the suite.
 """
 
 import os
@@ -24,6 +25,7 @@ BOUND_S = 900
 
 CODE = """
 import jax
+import numpy as np
 jax.config.update('jax_enable_x64', True)
 assert len(jax.devices()) == 2, jax.devices()
 from aligncore import filter as kf
@@ -31,9 +33,8 @@ from aligncore.physics import scheme, sensor_errors as se
 from aligncore.studies import montecarlo as mc
 setup = kf.make_setup(scheme.preset('two-position', 120.0), se.preset('paper'))
 cfg = kf.RunConfig(filter=kf.FilterConfig(covariance='computed'), time_s=120.0)
-chunks = []
-st = mc.simulate(setup, cfg, 1024, execution=mc.Execution(1024, 2), progress=lambda p: chunks.append(p.done))
-print('runs', st.final['phi'].shape[0], 'chunks', len(chunks), 'positive', bool((st.health.min_pivot > 0).all()))
+out = mc.run_chunk(setup, cfg, None, 0, np.arange(1024), n_devices=2)  # one chunk, sharded over both devices
+print('runs', out['phi'].shape[0], 'positive', bool((out['health_min_pivot'] > 0).all()))
 """
 
 
@@ -43,5 +44,5 @@ def test_per_run_covariance_1024_runs_in_one_chunk_on_two_devices_finishes():
     t0 = time.perf_counter()
     r = subprocess.run([sys.executable, "-c", CODE], capture_output=True, text=True, timeout=BOUND_S, env=env, cwd=ROOT)
     assert r.returncode == 0, r.stderr[-3000:]
-    assert "runs 1024 chunks 1 positive True" in r.stdout, (r.stdout, r.stderr[-2000:])
+    assert "runs 1024 positive True" in r.stdout, (r.stdout, r.stderr[-2000:])
     print(f"1,024 runs x 120 s, per-run covariance, one chunk on two devices: {time.perf_counter() - t0:.0f} s")
