@@ -57,7 +57,9 @@ def computed_mode_devices(n_devices: int) -> int:
     per-run program gives other bits than on one (measured 2026-12-23: every field from record 0,
     16 runs on two devices against 64 on one, while 8 and 64 runs on one device agree), which
     would break the rule that run i is the same for any device count; the dense LAPACK form of
-    before did not. Which fusion differs is not pinned down yet.
+    before did not. Not the written-out products: with every product of the fused step a jnp dot
+    again the bits differ all the same; the row-restricted structure (slices, updates) or the
+    unrolled Cholesky remain suspects, not pinned down yet.
     """
     return 1 if jax.devices()[0].platform == "cpu" else n_devices
 
