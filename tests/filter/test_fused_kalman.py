@@ -176,7 +176,8 @@ def _preset_case(name, fcfg, time_s):
     return cfg, setup.tuning, truth.site, c0, dth, dv
 
 
-CASES = [("two-position", "12", 60.0, False), ("rotation", "13", 60.0, True), ("three-position", "full", 60.0, False)]
+# default tier: one case (each compiles two scans); the slow tier runs every scheme x filter x consider
+CASES = [("rotation", "13", 60.0, True)]
 SLOW_CASES = [(s, f, 120.0, c) for s in ("two-position", "rotation", "three-position") for f in FILTERS for c in (False, True)]
 
 
@@ -187,6 +188,7 @@ def test_fused_filter_equals_the_dense_one_on_the_paper_schemes(name, filt, time
                        _scan(cfg, tuning, site, c0, dth, dv, "dense", consider))
 
 
+@pytest.mark.slow
 def test_fused_open_loop_filter_equals_the_dense_one():
     cfg, tuning, site, c0, dth, dv = _preset_case("two-position", kf.FilterConfig(closed_loop=False), 60.0)
     _assert_runs_equal(cfg.filter, _scan(cfg, tuning, site, c0, dth, dv, "fused"), _scan(cfg, tuning, site, c0, dth, dv, "dense"))
