@@ -8,6 +8,10 @@ and prints one JSON line; the parent prints the table. Usage::
     python benchmarks/throughput.py --quick    # N = 1000 only
     python benchmarks/throughput.py --profile  # where the time goes
     python benchmarks/throughput.py --cli      # also 10,000 x 600 s through `aligncore compare` with its defaults
+    python benchmarks/throughput.py --per-run [--runs N --seconds T]
+        # the per-run covariance mode against the shared one and the NumPy loop, on 1 and 2
+        # devices, in this one run; writes its table to docs/per_run_covariance.md
+    python benchmarks/throughput.py --step-profile   # where a per-run step goes (appended to that page)
 
 Rows run in the default per-step noise mode unless NOISE says per-sample.
 """
@@ -80,7 +84,8 @@ def one(n_runs, mode, devices, seconds, chunk):
     steps = n_runs * cfg.n_samples
     compile_s = max(0.0, t_warm - t_run * min(chunk, n_runs) / n_runs)
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
-    print(json.dumps({"runs": n_runs, "covariance": mode, "devices": devices, "alignment_s": seconds, "run_s": t_run,
+    used = devices if mode == "nominal" else mc.computed_mode_devices(devices)
+    print(json.dumps({"runs": n_runs, "covariance": mode, "devices": devices, "devices_used": used, "alignment_s": seconds, "run_s": t_run,
                       "compile_s": compile_s, "run_steps_per_s": steps / t_run, "peak_rss_mb": rss,
                       "final_yaw_sigma_arcsec": float(statistics.sigma_ci(stats.final["euler"])[0][2] * 206264.80624709636)}))
 
@@ -178,8 +183,134 @@ def profile(n_runs=800, seconds=600.0):
                       "noise": cfg.noise, "normals_per_s": len(ids) * n_rec * m[0] * m[1] / rng}))
 
 
+PER_RUN_DOC = os.path.join(os.path.dirname(HERE), "docs", "per_run_covariance.md")
+
+
+def per_run_table(runs: int, seconds: float, doc: str | None = PER_RUN_DOC) -> list:
+    """The per-run covariance mode against the shared mode and the NumPy loop, 1 and 2 devices, measured in this run.
+
+    Each row runs in its own process (``--one``; 2 devices: two emulated CPU devices), chunks of
+    up to 512 runs per device. Prints the table with its ratios and writes it into ``doc``.
+    """
+    import datetime
+    import platform
+
+    base = json.loads(subprocess.run([sys.executable, __file__, "--numpy"], capture_output=True, text=True, check=True).stdout.strip().splitlines()[-1])
+    rows = {}
+    for mode in ("nominal", "computed"):
+        for dev in (1, 2):
+            r = subprocess.run([sys.executable, __file__, "--one", str(runs), mode, str(dev), f"{seconds:g}", "1024"], capture_output=True, text=True)
+            if r.returncode:
+                raise RuntimeError(r.stderr[-2000:])
+            rows[mode, dev] = json.loads(r.stdout.strip().splitlines()[-1])
+            print(json.dumps(rows[mode, dev]), file=sys.stderr, flush=True)
+    np_rate = base["numpy_run_steps_per_s"]
+    lines = ["| covariance | devices | run-steps/s | x NumPy | per-run / shared | x 1 device | compile s | run s | peak RSS MB |",
+             "|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    for (mode, dev), r in rows.items():
+        rate = r["run_steps_per_s"]
+        vs_shared = rate / rows["nominal", dev]["run_steps_per_s"]
+        scaling = rate / rows[mode, 1]["run_steps_per_s"]
+        name = "shared (nominal)" if mode == "nominal" else "per-run (computed)"
+        used = r.get("devices_used", dev)
+        lines.append(f"| {name} | {dev if used == dev else f'{dev} asked, {used} used'} | {rate:.3g} | {rate / np_rate:.0f} | {vs_shared:.2f} | {scaling:.2f} | {r['compile_s']:.1f} | {r['run_s']:.1f} | {r['peak_rss_mb']:.0f} |")
+    head = (f"{runs:,} three-position runs x {seconds:g} s, paper IMU, 13-state filter, 10 Hz updates, per-step noise; "
+            f"NumPy loop (one run, per-run covariance): {np_rate:.3g} run-steps/s. A run-step is one 100 Hz IMU sample of one run.")
+    print(head)
+    print("\n".join(lines))
+    if doc is not None:
+        cmd = f"python benchmarks/throughput.py --per-run --runs {runs} --seconds {seconds:g}"
+        kept = ""  # the --step-profile section stays
+        if os.path.exists(doc) and STEP_SECTION in open(doc).read():
+            kept = "\n" + STEP_SECTION + open(doc).read().split(STEP_SECTION, 1)[1]
+        with open(doc, "w") as f:
+            f.write("# Per-run covariance throughput\n\n"
+                    "The per-run covariance mode (`--covariance computed`) propagates every run's own P. Its Kalman step\n"
+                    "is written out (`aligncore.filter.kalman`'s fused form: only the 6 rows of Phi that F moves, the 3 x 3\n"
+                    "innovation covariance's Cholesky unrolled, the Joseph update by rank-3 products, the health check an\n"
+                    "LDL^T pivot test), so a run holds no LAPACK call and a chunk of runs can neither deadlock XLA:CPU nor\n"
+                    "needs a cap of its own: it runs in the shared mode's chunks (512 runs per CPU device). `simulate` still\n"
+                    "keeps it on one CPU device (`montecarlo.computed_mode_devices`): on two emulated devices its bits differ.\n\n"
+                    f"Measured {datetime.date.today().isoformat()} on {platform.machine()}, {os.cpu_count()} cores "
+                    f"(a machine shared with other jobs: ratios from one run are what counts), regenerated by\n\n"
+                    f"    {cmd}\n\n{head}\n\n" + "\n".join(lines) + "\n" + kept)
+    return [rows, base]
+
+
+STEP_SECTION = "## Where a per-run step goes"
+
+
+def step_profile(batch=512, samples=2000, doc: str | None = PER_RUN_DOC):
+    """CPU time per run and IMU sample of the pieces of a per-run step (13-state, ``batch`` runs vmapped).
+
+    Strapdown alone, plus the error model F, Q (``sample_model``), plus the step's Phi and Q
+    accumulated in the fused form (``accumulate_rows``) or the dense one (``accumulate``).
+    Writes the table under ``STEP_SECTION`` of ``doc`` (replacing an older one).
+    """
+    import jax
+    import jax.numpy as jnp
+
+    jax.config.update("jax_enable_x64", True)
+    from aligncore import filter as kf
+    from aligncore.physics import scheme, strapdown
+    from aligncore.physics import sensor_errors as se
+
+    fc = kf.FilterConfig(covariance="computed")
+    cfg = kf.RunConfig(filter=fc, time_s=60.0)
+    setup = kf.make_setup(scheme.preset("three-position", 60.0), se.preset("paper"))
+    site, spec = setup.truth.site, setup.tuning.spec
+    rows, n = kf.dynamic_rows(fc), kf.n_states(fc)
+    dth = jnp.full((samples, 3), 1e-5)
+    dv = jnp.full((samples, 3), 1e-3) + jnp.array([0.0, 0.0, 0.098])
+    nav0 = strapdown.init(jnp.eye(3), site)
+
+    def timed(body, carry0):
+        f = jax.jit(jax.vmap(lambda c0: jax.lax.scan(body, c0, (dth, dv))[0]))
+        c0 = jax.tree.map(lambda a: jnp.broadcast_to(a, (batch,) + jnp.shape(a)), carry0)
+        jax.block_until_ready(f(c0))
+        t0 = time.process_time()
+        jax.block_until_ready(f(c0))
+        return (time.process_time() - t0) / (batch * samples) * 1e9
+
+    def nav_step(nav, xs):
+        return strapdown.step(cfg.strapdown_cfg, nav, xs[0], xs[1], 0.01, site)
+
+    def with_model(acc):
+        def body(carry, xs):
+            nav, m = carry
+            F, Q = kf.sample_model(fc, spec, site, strapdown.c_n_p(nav), xs[0], xs[1], 0.01)
+            return (nav_step(nav, xs), acc(m, F, Q)), None
+        return body
+
+    t = {"strapdown": timed(lambda nav, xs: (nav_step(nav, xs), None), nav0),
+         "+ F, Q": timed(with_model(lambda m, F, Q: (m[0] + F[:6], m[1] + Q[:6])), (nav0, (jnp.zeros((6, n)), jnp.zeros((6, n))))),
+         "+ Phi, Q fused (accumulate_rows)": timed(with_model(lambda m, F, Q: kf.accumulate_rows(m, F, Q, 0.01, rows)),
+                                                  (nav0, kf.empty_row_step(rows, n, jnp.float64))),
+         "+ Phi, Q dense (accumulate)": timed(with_model(lambda m, F, Q: kf.accumulate(m, F, Q, 0.01)), (nav0, kf.empty_step(n, jnp.float64)))}
+    d = sum(e - s for s, e in rows)
+    lines = [STEP_SECTION, "",
+             f"CPU ns per run and IMU sample, {batch} runs vmapped, 13-state filter ({d} dynamic rows), measured by",
+             "`python benchmarks/throughput.py --step-profile` (CPU time of all threads):", "",
+             "| per sample | CPU ns |", "|---|---:|"] + [f"| {k} | {v:.0f} |" for k, v in t.items()]
+    lines += ["", f"Multiplications per IMU sample: Phi and Q fused {2 * d * d * n + 2 * d ** 3:,} against {5 * n ** 3:,} dense; "
+              f"per filter step (10 samples) the predict {d * n * n + d * d * n:,} against {2 * n ** 3:,} and the Joseph update "
+              f"about {12 * n * n:,} against {2 * n ** 3 + 3 * n * n:,}. The strapdown is a few hundred. The covariance still "
+              "dominates a per-run step: at these shapes XLA:CPU runs the written-out products at about 1-2 GFLOP/s.", ""]
+    text = "\n".join(lines)
+    print(text)
+    if doc is not None and os.path.exists(doc):
+        body = open(doc).read()
+        body = body.split(STEP_SECTION)[0].rstrip("\n") + "\n\n" + text
+        with open(doc, "w") as f:
+            f.write(body)
+
+
 def main():
     ap = argparse.ArgumentParser()
+    ap.add_argument("--step-profile", action="store_true", help="CPU time per run-sample of strapdown, F/Q and the Phi/Q accumulation")
+    ap.add_argument("--per-run", action="store_true", help="per-run covariance vs shared vs NumPy, 1 and 2 devices; writes docs/per_run_covariance.md")
+    ap.add_argument("--runs", type=int, default=1000, help="runs of --per-run (default 1000)")
+    ap.add_argument("--seconds", type=float, default=600.0, help="alignment time of --per-run, s (default 600)")
     ap.add_argument("--one", nargs=5, metavar=("RUNS", "MODE", "DEVICES", "SECONDS", "CHUNK"))
     ap.add_argument("--numpy", action="store_true")
     ap.add_argument("--quick", action="store_true")
@@ -188,6 +319,12 @@ def main():
     a = ap.parse_args()
     if a.profile:
         profile()
+        return
+    if a.per_run:
+        per_run_table(a.runs, a.seconds)
+        return
+    if a.step_profile:
+        step_profile()
         return
     if a.one:
         one(int(a.one[0]), a.one[1], int(a.one[2]), float(a.one[3]), int(a.one[4]))

@@ -57,6 +57,7 @@ from jaxtyping import Array, Float
 from .. import validate
 from ..physics import earth, frames, sensor_errors, strapdown
 from . import states
+from .kalman import cholesky_solve
 
 #: The default coarse-alignment window at the start of a log, s.
 DEFAULT_COARSE_WINDOW_S = 60.0
@@ -440,28 +441,6 @@ def whitening(times_s, spec: sensor_errors.ImuSpec, site: earth.Site, dtype):
     return jax.scipy.linalg.solve_triangular(chol, jnp.eye(chol.shape[0], dtype=dtype), lower=True)
 
 
-def spd_solve(a, y):
-    """``a^-1 y`` for a small symmetric positive definite ``a`` (n, n), by a Cholesky factor written out.
-
-    Scalar operations only (n^3 / 6 multiply-adds), so that a batch of them fuses into one XLA
-    loop instead of a batched LAPACK call per run.
-    """
-    n = a.shape[0]
-    low = [[None] * n for _ in range(n)]
-    for j in range(n):
-        d = a[j, j] - sum(low[j][k] ** 2 for k in range(j))
-        low[j][j] = jnp.sqrt(d)
-        for i in range(j + 1, n):
-            low[i][j] = (a[i, j] - sum(low[i][k] * low[j][k] for k in range(j))) / low[j][j]
-    z = [None] * n
-    for i in range(n):
-        z[i] = (y[i] - sum(low[i][k] * z[k] for k in range(i))) / low[i][i]
-    x = [None] * n
-    for i in reversed(range(n)):
-        x[i] = (z[i] - sum(low[k][i] * x[k] for k in range(i + 1, n))) / low[i][i]
-    return jnp.stack(x)
-
-
 def step_fit_indices(window_samples: int, dt_s: float, samples_per_step: int) -> tuple:
     """Filter-step indices (M,) whose ends are the inertial-frame fit times of a window (:func:`fit_times`).
 
@@ -484,7 +463,7 @@ def window_estimate(rel_steps, rate_ends, mean_squares, start: CoarseStart, spec
     """A run's coarse attitude C_n_p (3, 3) at the window's end from its per-step integration.
 
     The same estimator as :func:`coarse_align` on the same samples (to rounding), with the fit's
-    whitening from ``start`` and the normal equations solved by :func:`spd_solve`.
+    whitening from ``start`` and the normal equations solved by :func:`aligncore.filter.kalman.cholesky_solve`.
 
     Args:
         rel_steps: :func:`relative_step`'s (q (S, 4), V^p0 (S, 3), B (S, 3, 3), E (S, 3, 3)) at each
@@ -513,7 +492,7 @@ def window_estimate(rel_steps, rate_ends, mean_squares, start: CoarseStart, spec
     bias_sigma = _bias_sigma(spec, *mean_squares)
     whiten = lambda x: start.whiten @ x  # noqa: E731
     return fit_end_attitude(c_p0_p, v_p0, b[sel], e[sel], frames.quat_to_dcm(q[-1]), window_samples * dt_s, site, times_s,
-                            whiten, bias_sigma, spd_solve)
+                            whiten, bias_sigma, cholesky_solve)
 
 
 def initial_covariance(fcfg, tuning, coarse: CoarseAlignment):

@@ -113,14 +113,12 @@ def test_a_stage_built_for_another_window_is_refused():
         kf.check_start(setup, kf.RunConfig(time_s=60.0, coarse_window_s=10.0))
 
 
-def test_spd_solve_is_a_cholesky_solve():
+def test_cholesky_solve_of_the_coarse_fit():
     rng = np.random.default_rng(0)
     a = rng.normal(size=(9, 9))
     a = a @ a.T + 9 * np.eye(9)
     y = rng.normal(size=9)
-    from aligncore.filter import coarse
-
-    np.testing.assert_allclose(np.asarray(coarse.spd_solve(jnp.asarray(a), jnp.asarray(y))), np.linalg.solve(a, y), rtol=1e-12)
+    np.testing.assert_allclose(np.asarray(kf.cholesky_solve(jnp.asarray(a), jnp.asarray(y))), np.linalg.solve(a, y), rtol=1e-12)
 
 
 @pytest.mark.slow
