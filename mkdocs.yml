@@ -59,6 +59,7 @@ nav:
       - Coarse alignment tables: coarse_tables.md
       - Consistency of the log path: log_consistency.md
       - The coarse start in studies: coarse_start_tables.md
+      - compare's sigma against its errors: honest_sigma.md
       - Allan fit coverage: allan_coverage.md
       - A 10-hour log characterized: characterize_10h.md
   - Notebooks:
@@ -68,7 +69,10 @@ nav:
       - Error budget and observability: notebooks/04_error_budget.ipynb
       - Design for practice: notebooks/05_design_for_practice.ipynb
   - Reliability: reliability.md
-  - Performance: performance.md
+  - Performance:
+      - Overview: performance.md
+      - The per-run covariance mode: per_run_covariance.md
+      - Reading big logs: log_memory.md
   - Tests and CI: tests_and_ci.md
   - API reference:
       - aligncore: api/aligncore.md
