@@ -75,6 +75,9 @@ OPTION_OF_FIELD = {
     "imu_scales": ("--imu-scales", "imu_scales", None), "check_runs": ("--check-runs", "check_runs", None),
 }
 
+#: Fields that mean another option in one subcommand: ``compare``'s ``--start`` is not ``optimize``'s ``--from``.
+OPTION_OF_FIELD_IN = {"compare": {"start": ("--start", "start", None)}}
+
 #: Attributes of the parsed options that are not options: the positionals and the parser's own.
 _NOT_OPTIONS = frozenset({"command", "func", "log", "dirs"})
 
@@ -95,7 +98,7 @@ def option_message(message: str, args) -> str:
         if dest in _NOT_OPTIONS or not hasattr(args, dest):
             return message
         return f"--{dest.replace('_', '-')}{m.group(2)}: {m.group(3)}"
-    option, dest, pattern = OPTION_OF_FIELD[field]
+    option, dest, pattern = OPTION_OF_FIELD_IN.get(getattr(args, "command", None), {}).get(field, OPTION_OF_FIELD[field])
     if not hasattr(args, dest) or (pattern is not None and re.match(pattern, m.group(3)) is None):
         return message
     return f"{option}{m.group(2)}: {m.group(3)}"

@@ -22,7 +22,7 @@ def add_command(sub):
                         "log cannot measure) imu.toml keeps (default: zero, stated in imu.toml)")
     c.add_argument("--gaps", default=api_default(characterize_mod.characterize, "gaps"), choices=GAP_MODES,
                    help="a gap or timing fault in the time stamps: refuse it (default) or use only the rows before the first one")
-    c.add_argument("--no-figures", action="store_true")
+    c.add_argument("--no-figures", action="store_true", help="write imu.toml and allan.json only, not fig_allan.png")
     c.set_defaults(func=cmd_characterize)
 
 

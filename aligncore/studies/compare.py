@@ -169,7 +169,7 @@ def compare(schemes=DEFAULT_SCHEMES, *, imu="paper", runs: int = 500, time_s: fl
             (:attr:`aligncore.filter.RunConfig.coarse_window_s`). ``time_s`` is then the whole
             alignment, window included, and the records start after the window.
         consider: every sigma, NEES and NIS from the Schmidt consider covariance of every error
-            term of the IMU model (``filter.consider``; default True): the terms this filter
+            term of the IMU model (:attr:`aligncore.filter.FilterConfig.consider`; default True): the terms this filter
             does not estimate (misalignments, x/y scale factors, Markov drift) are then covered,
             and the estimate is unchanged. False: the filter's own covariance, which believes
             0.2" in level where the paper's IMU leaves 2".

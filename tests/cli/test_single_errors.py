@@ -14,7 +14,7 @@ def _main(args, capsys):
     (["--case", "no such term"], "case: 'no such term' matches none of: x-gyro bias 0.01 deg/h;"),
     (["--schemes", "two-position,four-position"],
      "scheme: must be one of static, two-position, three-position, rotation; got 'four-position'"),
-    (["--lat", "90"], "latitude_deg: must be < 90, got 90"),
+    (["--lat", "90"], "--lat: must be < 90, got 90"),
 ])
 def test_bad_options_exit_2_naming_the_value(args, msg, capsys):
     code, out, err = _main(["single-errors", *args], capsys)

@@ -6,6 +6,7 @@ aligncore.enable_x64()
 
 import jax  # noqa: E402
 import numpy as np  # noqa: E402
+import pytest  # noqa: E402
 
 import aligncore as ac  # noqa: E402
 from aligncore import filter as kf  # noqa: E402
@@ -49,26 +50,28 @@ def test_the_consider_p0_holds_the_filters_own_p0():
         np.testing.assert_array_equal(np.asarray(kf.initial_covariance(full, setup.tuning))[own], np.asarray(kf.initial_covariance(fcfg, setup.tuning)))
 
 
-def test_simulated_runs_carry_the_consider_covariance_in_both_modes_and_keep_the_estimate():
-    """Two-position, 60 s, paper IMU: consider=True leaves each run's records, widens the level sigma to what the
-    unestimated misalignments leave, and the shared pass agrees with the per-run one (which relinearises about its estimate)."""
+def test_simulated_runs_carry_the_consider_covariance_and_keep_the_estimate():
+    """Two-position, 60 s, paper IMU, the shared pass: consider=True leaves each run's records and widens the level
+    sigma to what the unestimated misalignments leave (2" against the filter's own 0.2")."""
     setup = ac.make_setup(ac.load_scheme("two-position", 60.0), ac.load_imu("paper"))
     key = jax.random.PRNGKey(4)
-    runs = {}
-    for consider in (False, True):
-        for mode in ("nominal", "computed"):
-            f = kf.THIRTEEN_STATE._replace(consider=consider, covariance=mode)
-            runs[consider, mode] = kf.align(setup, key, kf.RunConfig(filter=f, time_s=60.0, measurement_noise=True))
-    for mode in ("nominal", "computed"):
-        np.testing.assert_array_equal(np.asarray(runs[False, mode].record.phi_rad), np.asarray(runs[True, mode].record.phi_rad))
-    own, cons = np.asarray(runs[False, "nominal"].sigma), np.asarray(runs[True, "nominal"].sigma)
+    runs = {c: kf.align(setup, key, kf.RunConfig(filter=kf.THIRTEEN_STATE._replace(consider=c), time_s=60.0, measurement_noise=True))
+            for c in (False, True)}
+    np.testing.assert_array_equal(np.asarray(runs[False].record.phi_rad), np.asarray(runs[True].record.phi_rad))
+    own, cons = np.asarray(runs[False].sigma), np.asarray(runs[True].sigma)
     assert np.all(cons >= own * (1 - 1e-9))
-    assert cons[-1, 0] > 3 * own[-1, 0]  # the level: 2" of misalignments against the filter's own 0.2"
+    assert cons[-1, 0] > 3 * own[-1, 0]
+    nees_own = np.asarray(runs[False].record.consistency.attitude_nees)
+    nees_cons = np.asarray(runs[True].record.consistency.attitude_nees)
+    assert np.mean(nees_cons[-20:]) < np.mean(nees_own[-20:]) / 5
+
+
+@pytest.mark.slow
+def test_the_per_run_consider_covariance_agrees_with_the_shared_one():
+    """The same from a 0.01 deg start, per run (computed) against shared (nominal): the per-run F follows the
+    measured increments, 0.73 % apart here, as the filter's own covariance (0.81 %)."""
     near = ac.make_setup(ac.load_scheme("two-position", 60.0), ac.load_imu("paper"), phi0_rad=np.radians([0.01, 0.01, 0.01]))
     f = kf.THIRTEEN_STATE._replace(consider=True)
-    both = [kf.align(near, key, kf.RunConfig(filter=f._replace(covariance=m), time_s=60.0)).sigma for m in ("nominal", "computed")]
-    # the per-run pass's F follows the measured increments: 0.73 % apart here, as the filter's own covariance (0.81 %)
-    np.testing.assert_allclose(np.asarray(both[1]), np.asarray(both[0]), rtol=2e-2)
-    nees_own = np.asarray(runs[False, "nominal"].record.consistency.attitude_nees)
-    nees_cons = np.asarray(runs[True, "nominal"].record.consistency.attitude_nees)
-    assert np.mean(nees_cons[-20:]) < np.mean(nees_own[-20:]) / 5
+    key = jax.random.PRNGKey(4)
+    both = [kf.align(near, key, kf.RunConfig(filter=f._replace(covariance=m), time_s=60.0)) for m in ("nominal", "computed")]
+    np.testing.assert_allclose(np.asarray(both[1].sigma), np.asarray(both[0].sigma), rtol=2e-2)

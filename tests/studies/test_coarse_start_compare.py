@@ -45,12 +45,12 @@ def test_bad_start_options(text, message):
 
 
 @pytest.mark.parametrize("start, message", [
-    ("coarse:700", "start: the coarse window must be shorter than the run (600 s), got 700 (--start coarse:700)"),
-    ("coarse:60.5", "start: 60.5 s must be a whole number of records of 1 s, shorter than the run (600 s) (--start coarse:60.5)"),
+    ("coarse:700", "--start: the coarse window must be shorter than the run (600 s), got 700 (--start coarse:700)"),
+    ("coarse:60.5", "--start: 60.5 s must be a whole number of records of 1 s, shorter than the run (600 s) (--start coarse:60.5)"),
 ])
 def test_cli_names_the_start_option(tmp_path, capsys, start, message):
     rc = parser.main(["compare", "--schemes", "rotation", "--runs", "2", "--start", start, "--out", str(tmp_path / "out"),
                       "--no-cache", "--devices", "1"])
     assert rc == 2
-    assert message in capsys.readouterr().err
+    assert capsys.readouterr().err == f"aligncore compare: error: {message}\n"
     assert not (tmp_path / "out").exists()
