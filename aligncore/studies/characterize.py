@@ -159,9 +159,9 @@ def characterize(log, *, base_spec=None, site: earth.Site | None = None, gaps: s
 
     Raises:
         ValueError: what the log reader refuses (file, line, column); a log that turns or tilts
-        (:func:`static_check`, naming the lines and the times); a log shorter than
-        ``MIN_DURATION_S`` (too short for the ARW and VRW at tau = 1 s, naming the length it
-        needs); a bad ``base_spec``.
+            (:func:`static_check`, naming the lines and the times); a log shorter than
+            ``MIN_DURATION_S`` (too short for the ARW and VRW at tau = 1 s, naming the length it
+            needs); a bad ``base_spec``.
 
     Example:
         >>> import numpy as np, aligncore as ac
