@@ -408,15 +408,20 @@ def check_start(setup: AlignSetup, cfg: RunConfig) -> AlignSetup:
     return setup
 
 
+def shared_coarse(setup: AlignSetup) -> "CoarseStart":
+    """``setup.coarse``, or ValueError when a coarse start has none (:func:`aligncore.filter.coarse_start` builds it)."""
+    if setup.coarse is None:
+        raise ValueError("setup.coarse: a coarse start (coarse_window_s > 0) needs the shared coarse stage of the setup; "
+                         "build it with aligncore.filter.coarse_start(setup, cfg)")
+    return setup.coarse
+
+
 def _check_coarse(setup: AlignSetup, cfg: RunConfig):
     """The coarse start's largest attitude sigma, deg (None without one), after checking that the setup holds its window's stage."""
     b0 = coarse_records(cfg)
     if not b0:
         return None
-    if setup.coarse is None:
-        raise ValueError("setup.coarse: a coarse start (coarse_window_s > 0) needs the shared coarse stage of the setup; "
-                         "build it with aligncore.filter.coarse_start(setup, cfg)")
-    window = float(setup.coarse.nominal.window_s)
+    window = float(shared_coarse(setup).nominal.window_s)
     if abs(window - cfg.coarse_window_s) > 1e-9 * cfg.coarse_window_s:
         raise ValueError(f"setup.coarse: built for a window of {window:g} s, the run's is {cfg.coarse_window_s:g} s; "
                          "build it again with aligncore.filter.coarse_start(setup, cfg)")

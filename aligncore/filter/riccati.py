@@ -26,7 +26,7 @@ from .. import validate
 from ..physics import motion, signals
 from ..physics import sway as sway_mod
 from .coarse import initial_covariance as coarse_initial_covariance
-from .config import AlignSetup, RunConfig, coarse_records, steps
+from .config import AlignSetup, FilterConfig, RunConfig, coarse_records, shared_coarse, steps
 from .ins import consider_config, consider_index, lever_arm_matrix, sigma_si
 from .kalman import (
     Health,
@@ -168,6 +168,24 @@ def step_measurement_matrix(setup: AlignSetup, cfg: RunConfig):
     return h
 
 
+def nominal_step_model(setup: AlignSetup, cfg: RunConfig, fcfg: FilterConfig, substeps: int | None = None):
+    """``s -> StepModel``: Phi and Q of filter step s for the state layout ``fcfg``, on the intervals of :func:`step_intervals`.
+
+    The filter's own pass (:func:`riccati_step`, ``fcfg = cfg.filter``) and the consider pass
+    (:func:`consider_step`, its 33-state structure) accumulate the same model on the same nominal motion.
+    """
+    truth, spec = setup.truth, setup.tuning.spec
+    n = n_states(fcfg)
+    iv = step_intervals(truth, cfg, substeps)
+
+    def one(model, x):
+        c, dth, dv, h = iv.interval(x)
+        F_s, Q_s = sample_model(fcfg, spec, truth.site, c, dth, dv, h)
+        return accumulate(model, F_s, Q_s, h, order=iv.order), None
+
+    return lambda s: jax.lax.scan(one, empty_step(n, truth.c_n_b.dtype), iv.points(s))[0]
+
+
 def riccati_step(setup: AlignSetup, cfg: RunConfig, substeps: int | None = None):
     """The nominal Riccati recursion's step ``(P, s) -> (P+, NominalStep(Phi, K, P-))``.
 
@@ -185,20 +203,12 @@ def riccati_step(setup: AlignSetup, cfg: RunConfig, substeps: int | None = None)
         units; a function to scan.
     """
     fcfg = cfg.filter
-    truth, tuning = setup.truth, setup.tuning
-    dtype = truth.c_n_b.dtype
-    n = n_states(fcfg)
     H = step_measurement_matrix(setup, cfg)
-    R = measurement_noise(tuning, fcfg)
-    iv = step_intervals(truth, cfg, substeps)
-
-    def one(model, x):
-        c, dth, dv, h = iv.interval(x)
-        F_s, Q_s = sample_model(fcfg, tuning.spec, truth.site, c, dth, dv, h)
-        return accumulate(model, F_s, Q_s, h, order=iv.order), None
+    R = measurement_noise(setup.tuning, fcfg)
+    step_model = nominal_step_model(setup, cfg, fcfg, substeps)
 
     def filter_step(P, s):
-        model, _ = jax.lax.scan(one, empty_step(n, dtype), iv.points(s))
+        model = step_model(s)
         P, K, Pp = riccati_update(P, model, H(s), R)
         return P, NominalStep(model.phi, K, Pp)
 
@@ -215,22 +225,15 @@ def consider_step(setup: AlignSetup, cfg: RunConfig, substeps: int | None = None
     covariance it predicts. Same cost structure as the filter's own pass, with m = 33 states.
     """
     ccfg = consider_config(cfg.filter)
-    truth, tuning = setup.truth, setup.tuning
-    dtype = truth.c_n_b.dtype
+    dtype = setup.truth.c_n_b.dtype
     m = n_states(ccfg)
     idx = jnp.asarray(consider_index(cfg.filter))
     H = step_measurement_matrix(setup, cfg)
-    R = measurement_noise(tuning, cfg.filter)
-    iv = step_intervals(truth, cfg, substeps)
-
-    def one(model, x):
-        c, dth, dv, h = iv.interval(x)
-        F_s, Q_s = sample_model(ccfg, tuning.spec, truth.site, c, dth, dv, h)
-        return accumulate(model, F_s, Q_s, h, order=iv.order), None
+    R = measurement_noise(setup.tuning, cfg.filter)
+    step_model = nominal_step_model(setup, cfg, ccfg, substeps)
 
     def step(P_c, s, K):
-        model, _ = jax.lax.scan(one, empty_step(m, dtype), iv.points(s))
-        _, P_c = predict(jnp.zeros(m, dtype), P_c, model)
+        _, P_c = predict(jnp.zeros(m, dtype), P_c, step_model(s))
         H_c = jnp.zeros((3, m), dtype).at[:, idx].set(H(s))
         S_c = innovation_covariance(P_c, H_c, R)
         return update_covariance(P_c, jnp.zeros((m, 3), dtype).at[idx].set(K), H_c, R), S_c
@@ -238,12 +241,14 @@ def consider_step(setup: AlignSetup, cfg: RunConfig, substeps: int | None = None
     return step
 
 
-def initial_consider_covariance(setup: AlignSetup, cfg: RunConfig):
-    """P_c0 (m, m), scaled, of :func:`consider_step`: the tuning's P0 of every error term, or the coarse start's."""
-    ccfg = consider_config(cfg.filter)
+def start_covariance(setup: AlignSetup, cfg: RunConfig, fcfg: FilterConfig):
+    """P0 (n, n), scaled, of the state layout ``fcfg`` at the fine filter's start: the tuning's, or a coarse start's.
+
+    ``fcfg`` is the filter's own (``cfg.filter``) or its consider structure (:func:`aligncore.filter.ins.consider_config`).
+    """
     if coarse_records(cfg):
-        return coarse_initial_covariance(ccfg, setup.tuning, setup.coarse.nominal)
-    return initial_covariance(ccfg, setup.tuning)
+        return coarse_initial_covariance(fcfg, setup.tuning, shared_coarse(setup).nominal)
+    return initial_covariance(fcfg, setup.tuning)
 
 
 @partial(jax.jit, static_argnames=("cfg", "substeps", "checkpoint"))
@@ -297,16 +302,9 @@ def nominal_covariance(setup: AlignSetup, cfg: RunConfig, substeps: int | None =
         return carry, Covariance(st.phi, st.gain, sigma_si(fcfg, P_rep, scale), health(P), P_rep, st.S[-1])
 
     rec = jax.checkpoint(record) if checkpoint else record
-    b0 = coarse_records(cfg)
-    if b0:  # a coarse start: from the window's end, with the shared coarse stage's covariance
-        if setup.coarse is None:
-            raise ValueError("setup.coarse: a coarse start (coarse_window_s > 0) needs the shared coarse stage of the setup; "
-                             "build it with aligncore.filter.coarse_start(setup, cfg)")
-        P0 = coarse_initial_covariance(fcfg, setup.tuning, setup.coarse.nominal)
-    else:
-        P0 = initial_covariance(fcfg, setup.tuning)
+    P0 = start_covariance(setup, cfg, fcfg)  # a coarse start: from the window's end, with its covariance
     if fcfg.consider:
-        P0 = (P0, initial_consider_covariance(setup, cfg))
-    _, out = jax.lax.scan(rec, P0, jnp.arange(b0, n_rec))
+        P0 = (P0, start_covariance(setup, cfg, consider_config(fcfg)))
+    _, out = jax.lax.scan(rec, P0, jnp.arange(coarse_records(cfg), n_rec))
     flat = lambda a: a.reshape((-1,) + a.shape[2:])  # noqa: E731  (records, steps per record) -> steps
     return out._replace(phi=flat(out.phi), gain=flat(out.gain))

@@ -45,11 +45,11 @@ from ..physics import scheme as scheme_mod
 from ..physics import sway as sway_mod
 from ..physics.motion import truth_samples
 from . import coarse as coarse_mod
-from .config import AlignSetup, RunConfig, check_start, coarse_records, steps
-from .ins import Ins, _consts, consider_index, estimate_si, estimated_c_n_p, ins_filter_step, sigma_si
+from .config import AlignSetup, RunConfig, check_start, coarse_records, shared_coarse, steps
+from .ins import Ins, _consts, consider_config, consider_index, estimate_si, estimated_c_n_p, ins_filter_step, sigma_si
 from .kalman import Health, _non_finite_rows, check_records, health, normalized_error, normalized_error_fused, raise_failure
-from .riccati import Covariance, initial_consider_covariance, nominal_covariance
-from .states import STATE_UNITS, initial_covariance, n_states, stack_blocks
+from .riccati import Covariance, nominal_covariance, start_covariance
+from .states import STATE_UNITS, n_states, stack_blocks
 
 
 class Consistency(NamedTuple):
@@ -254,12 +254,13 @@ def run(setup: AlignSetup, key, cfg: RunConfig, cov: Covariance | None = None, *
         c_coarse, markov = _coarse_window(setup, cfg, k_noise, truth_step, errors.markov0_radps)
         n = n_states(fcfg)
         ins0 = Ins(strapdown.init(c_coarse, truth.site, jnp.zeros(3, dtype)), jnp.zeros(n, dtype), jnp.zeros(n, dtype))
-        P0 = jnp.zeros((), dtype) if nominal else coarse_mod.initial_covariance(fcfg, tuning, setup.coarse.nominal)
     else:
         ins0, markov = _initial_ins(setup, cfg, key, dtype), errors.markov0_radps
-        P0 = jnp.zeros((), dtype) if nominal else initial_covariance(fcfg, tuning)
-    if fcfg.consider and not nominal:
-        P0 = (P0, initial_consider_covariance(setup, cfg))
+    P0 = jnp.zeros((), dtype)
+    if not nominal:
+        P0 = start_covariance(setup, cfg, fcfg)
+        if fcfg.consider:
+            P0 = (P0, start_covariance(setup, cfg, consider_config(fcfg)))
     carry = RunCarry(ins0, markov, P0, jnp.zeros(3, dtype), S0)
     _, res = jax.lax.scan(record, carry, jnp.arange(b0, n_rec))
     if nominal:
@@ -276,9 +277,7 @@ def _coarse_window(setup: AlignSetup, cfg: RunConfig, k_noise, truth_step, marko
     blocks), integrated step by step (:func:`aligncore.filter.coarse.relative_step`) without being
     kept; the fit reads each filter step's end (:func:`aligncore.filter.coarse.window_estimate`).
     """
-    if setup.coarse is None:
-        raise ValueError("setup.coarse: a coarse start (coarse_window_s > 0) needs the shared coarse stage of the setup; "
-                         "build it with aligncore.filter.coarse_start(setup, cfg)")
+    start = shared_coarse(setup)
     k, m, _ = steps(cfg)
     per_rec, b0 = m // k, coarse_records(cfg)
     dt = 1.0 / cfg.fs_hz
@@ -317,7 +316,7 @@ def _coarse_window(setup: AlignSetup, cfg: RunConfig, k_noise, truth_step, marko
     if lever is not None:
         t = jnp.asarray((0,) + tuple((j + 1) * k for j in step_idx), dtype) * dt
         table = _table_at(setup.truth.profile, t)
-    c = coarse_mod.window_estimate(rel, rates, (w2 / n_win, f2 / n_win), setup.coarse, setup.tuning.spec, setup.truth.site,
+    c = coarse_mod.window_estimate(rel, rates, (w2 / n_win, f2 / n_win), start, setup.tuning.spec, setup.truth.site,
                                    dt, n_win, step_idx, lever, table)
     return c, markov
 
