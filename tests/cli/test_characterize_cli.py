@@ -21,6 +21,7 @@ def _still_csv(path, n=3000, dt=0.01, turn_at=None):
     ac.write_imu_csv(path, np.arange(1, n + 1) * dt, dth, dv)
 
 
+@pytest.mark.slow
 def test_characterize_writes_imu_toml_allan_json_and_the_figure(tmp_path, capsys):
     _still_csv(tmp_path / "still.csv")
     code, out, err = run_main(cli.main, ["characterize", str(tmp_path / "still.csv"), "--out", str(tmp_path / "res"),

@@ -55,6 +55,7 @@ def test_unreadable_entries_clear_the_cache_once_with_a_note(tmp_path, capsys):
     assert tmp_path.exists() and capsys.readouterr().err == ""
 
 
+@pytest.mark.slow
 def test_a_second_process_reads_what_the_first_compiled(tmp_path, cli):
     env = {**os.environ, compile_cache.CACHE_DIR_ENV: str(tmp_path / "cache")}
     first = cli([*SMALL_COMPARE, "--out", "a"], tmp_path, env=env)

@@ -52,6 +52,7 @@ def _leaves_equal(a, b):
     return len(la) == len(lb) and all(np.array_equal(x, y) for x, y in zip(la, lb))
 
 
+@pytest.mark.slow
 def test_healthy_run_same_bits_with_checks():
     assert _leaves_equal(_run("healthy", False), _run("healthy", True))
 
@@ -73,12 +74,14 @@ def test_indefinite_covariance_raises_with_record_and_time():
         _run("indefinite", True)
 
 
+@pytest.mark.slow
 def test_nominal_mode_checks_the_shared_covariance():
     cfg = CFG._replace(filter=CFG.filter._replace(covariance="nominal"))
     with pytest.raises(kf.FilterFailure, match="the covariance P is not finite at record 0"):
         kf.align(_nan_setup(), KEY, cfg, checks=True)
 
 
+@pytest.mark.slow
 def test_unchecked_run_holds_no_check():
     """checks=False adds no operation: the traced run has no check primitive, checks=True has."""
     trace = lambda checks: str(jax.make_jaxpr(lambda s, k: kf.run(s, k, CFG, checks=checks))(SETUP, KEY))  # noqa: E731

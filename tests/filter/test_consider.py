@@ -14,6 +14,7 @@ from aligncore.io.logs import ImuLog  # noqa: E402
 from aligncore.physics import frames, signals  # noqa: E402
 
 
+@pytest.mark.slow
 def test_consider_covers_the_gyro_misalignments_of_a_rotating_log_and_keeps_the_estimate():
     """aligncore's rotation-scheme log of the paper's IMU (300 s, coarse start): the 13-state level error is
     about 2" (its 2" gyro misalignments, which it does not estimate); its own sigma says 0.2", the consider
@@ -50,6 +51,7 @@ def test_the_consider_p0_holds_the_filters_own_p0():
         np.testing.assert_array_equal(np.asarray(kf.initial_covariance(full, setup.tuning))[own], np.asarray(kf.initial_covariance(fcfg, setup.tuning)))
 
 
+@pytest.mark.slow
 def test_simulated_runs_carry_the_consider_covariance_and_keep_the_estimate():
     """Two-position, 60 s, paper IMU, the shared pass: consider=True leaves each run's records and widens the level
     sigma to what the unestimated misalignments leave (2" against the filter's own 0.2")."""

@@ -96,6 +96,7 @@ CASES = ("static", "two_position", "three_position", "aligncore_two_position")
 RATES = (1.0, pytest.param(2.0, marks=pytest.mark.slow), pytest.param(5.0, marks=pytest.mark.slow), 10.0)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("rate_hz", RATES)
 @pytest.mark.parametrize("case", CASES)
 def test_final_attitude_matches_pyins_with_the_same_measurement_model(case, rate_hz):

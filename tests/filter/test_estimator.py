@@ -47,6 +47,7 @@ def final_error_arcsec(log, update_hz, closed_loop=True, velocity_noise_1hz=0.01
     return ARCSEC(np.asarray(frames.attitude_error(c_end, res.c_n_p[-1])))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["static", "two-position"])
 def test_no_heading_bias_from_the_start_tilt_at_1_and_10_hz(name):
     """Before the still-base F: +7.1/+3.0" (static) and +17.3/+7.3" (two-position) at 1/10 Hz."""
@@ -81,6 +82,7 @@ def test_update_rate_does_not_move_the_attitude(name):
     assert np.all(np.ptp(phis[:, :2], axis=0) < 0.05), phis
 
 
+@pytest.mark.slow
 def test_error_rates_linearise_to_the_filter_model():
     """The exact error dynamics of the open loop and the filter's F (derived separately)
     agree at zero error, for every state block and both specific-force forms."""
@@ -123,6 +125,7 @@ def test_error_rates_are_the_strapdown_error_at_one_degree():
     assert ARCSEC(float(jnp.max(jnp.abs(x[0:3] - phi_true)))) < 0.01
 
 
+@pytest.mark.slow
 def test_open_loop_holds_from_a_one_degree_start():
     """Open loop (INS never corrected, extended filter relinearised about its estimate) and
     closed loop agree on the same error-free log from the paper's 0.5/0.5/1 deg start; the
@@ -176,6 +179,7 @@ def swaying_log(sigma_mps=3e-3):
     return log, np.asarray(frames.dcm_to_euler(c0)), signals.true_c_n_p(prof, c_n_b, 300.0)
 
 
+@pytest.mark.slow
 def test_auto_tuning_finds_the_base_motion_and_the_nis_flags_the_default():
     """Measured (10 Hz): the default 1e-4 m/s gives NIS 2.5e3 and a heading 294" off with a
     31" sigma; auto tuning finds 3.1e-3 m/s in two passes (NIS 2.8) and ends 52" off with a
@@ -197,6 +201,7 @@ def test_auto_tuning_finds_the_base_motion_and_the_nis_flags_the_default():
     assert abs(err) < 3.0 * ARCSEC(float(res.sigma[-1, 2]))
 
 
+@pytest.mark.slow
 def test_auto_tuning_on_an_exact_log_stays_at_its_floor():
     dth, dv, c0, c_end = aligncore_log("two-position")
     from aligncore.io import logs

@@ -236,6 +236,7 @@ def _per_run_program(fcfg):
     return f.lower(jax.ShapeDtypeStruct((16,), jnp.uint32))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("fcfg", [kf.TWELVE_STATE, FULL, kf.FilterConfig(closed_loop=False)], ids=["12", "full", "13-open-loop"])
 def test_per_run_program_holds_no_lapack_call(fcfg):
     calls = re.findall(r"custom_call\s*@(\w+)", _per_run_program(fcfg).as_text())

@@ -17,6 +17,7 @@ SWAY = sw.make_sway([2.0, 3.0, 1.0], [6.0, 8.0, 10.0], [0.0, 30.0, 60.0], LEVER)
 EULER = (0.01, -0.02, 0.7)
 
 
+@pytest.mark.slow
 def test_lever_arm_velocity_from_the_gyros_is_the_truths_imu_velocity():
     """From the last two ideal samples of each 0.1 s step of a swaying, turning run, against the truth's v^n.
 
@@ -49,6 +50,7 @@ def _swaying_run(lever_arm_m, covariance="computed"):
     return units.rad_to_arcsec(float(res.record.euler_err_rad[-1, 2])), units.rad_to_arcsec(float(res.sigma[-1, 2]))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("covariance", ["computed", "nominal"])
 def test_swaying_alignment_needs_the_lever_arm_compensation(covariance):
     """Heading after 60 s on a swaying base (lever arm 1.2 m), paper IMU, one run.

@@ -26,6 +26,7 @@ def test_float32_state_is_refused_with_a_clear_error():
         require_float64("dtheta", np.zeros(3, np.float32))
 
 
+@pytest.mark.slow
 def test_an_hour_long_alignment_stays_healthy():
     s = scheme.Scheme("hour", [scheme.Dwell(1795.0), scheme.Rotate("z", math.pi, 10.0), scheme.Dwell(1795.0)])
     setup = kf.make_setup(s, se.preset("paper"))
@@ -57,6 +58,7 @@ seg = st.one_of(
 )
 
 
+@pytest.mark.slow
 @settings(max_examples=60, deadline=None)
 @given(st.lists(seg, min_size=1, max_size=6))
 def test_scheme_toml_round_trip_and_exact_profile(segs):

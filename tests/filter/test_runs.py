@@ -115,6 +115,7 @@ def test_free_strapdown_misalignment_follows_eq_20_during_rotation():
     assert ARCSEC(np.ptp(np.asarray(rec.phi_rad[sl, 0]))) == pytest.approx(ARCSEC(2 * amp), rel=0.1)
 
 
+@pytest.mark.slow
 def test_covariance_stays_healthy_over_60000_steps_in_both_modes():
     for mode in ("nominal", "computed"):
         setup = kf.make_setup(scheme.preset("three-position"), PAPER)
@@ -134,6 +135,7 @@ def test_nominal_and_computed_covariance_agree_for_one_run():
     assert abs(ARCSEC(float(a.record.phi_rad[-1, 2] - b.record.phi_rad[-1, 2]))) < 1.0
 
 
+@pytest.mark.slow
 def test_open_loop_estimates_what_closed_loop_feeds_back():
     """With the nominal covariance they differ only by the linearisation error of the open
     loop, which grows as |phi0|^2 (measured: 2.1, 0.12, 0.014 arcsec for 0.1, 0.02, 0.005 deg
@@ -233,6 +235,7 @@ def test_without_noise_terms_both_noise_modes_feed_the_same_increments():
     np.testing.assert_allclose(b, d, rtol=0, atol=1e-13)
 
 
+@pytest.mark.slow
 def test_z_scale_factor_explains_the_scheme_ordering():
     """Filter sigma of the final azimuth (600 s, paper IMU): with the z-gyro scale factor
     uncertain (30 ppm) rotation is worst; without it rotation ~ three-position < two-position,

@@ -64,6 +64,7 @@ def test_same_seed_gives_an_identical_summary(tmp_path):
     assert run_cli(["compare", "--resume", "--out", "a", "--runs", "24", "--time", "60", "--schemes", "static"], tmp_path).stderr.count("holds no interrupted study") == 1
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("content", [b"", b"garbage, not a zip file", None])
 def test_a_corrupt_checkpoint_is_named_with_what_to_do(tmp_path, content):
     """An empty, garbage or truncated block file: --resume names the file and says what to do."""

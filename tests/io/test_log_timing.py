@@ -96,6 +96,7 @@ def reference(rate_logs, tmp_path_factory):
     return _align(rate_logs[100.0], tmp_path_factory.mktemp("ref"), "--update-hz", str(UPDATE_HZ))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("fs", [50.0, 125.0, 200.0, 400.0])
 def test_alignment_does_not_depend_on_the_sample_rate(rate_logs, reference, tmp_path, fs):
     s = _align(rate_logs[fs], tmp_path / "out", "--update-hz", str(UPDATE_HZ))

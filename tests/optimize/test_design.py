@@ -24,6 +24,7 @@ def _adam(f, **kw):
     return design.minimize(f, TOY, P0, method="adam", learning_rate=0.5, **kw)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("method", ["lbfgs", "adam"])
 def test_optimizers_lower_the_objective_and_stay_feasible(short_problem, method):
     t, prob = short_problem

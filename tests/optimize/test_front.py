@@ -176,6 +176,7 @@ def test_a_point_says_where_the_monte_carlo_separates_the_schemes(designed):
     assert p.gap_to_noise_limit_pct == pytest.approx(100 * (designed.best_objective_arcsec / designed.noise_limit_arcsec - 1))
 
 
+@pytest.mark.slow
 def test_a_preset_told_apart_at_its_first_look_stops_there_and_the_others_run_every_run(fake_designs):
     from aligncore.studies import montecarlo as mc
 

@@ -24,6 +24,7 @@ def _starts(angles):
     return pz.Params(jnp.full((len(angles), 2), 0.3), angles[:, None])
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("n_devices", [1, 2])
 def test_each_start_finds_its_own_minimum_and_matches_a_single_start(n_devices):
     res = design.minimize_starts(double_well, T, _starts([1.3, -1.4, 0.7]), iterations=15, n_devices=n_devices)
@@ -51,6 +52,7 @@ def test_a_start_that_turns_non_finite_is_frozen_and_the_others_go_on():
         design.minimize_starts(blows_up_right, T, _starts([0.0, 2.6]), iterations=2)
 
 
+@pytest.mark.slow
 def test_a_multi_start_design_reports_every_start_and_keeps_the_best(design_options, tmp_path):
     opts = dict(design_options, iterations=1)
     d = api.optimize_scheme("three-position", starts=3, starts_seed=1, n_devices=2, **opts)

@@ -12,6 +12,7 @@ from optimize import objectives
 from optimize import parametrize as pz
 
 
+@pytest.mark.slow
 def test_objective_gradient_matches_central_differences(short_problem):
     _, prob = short_problem
     p = pz.Params(jnp.array([0.3, -0.2, 0.1]), jnp.array([1.1, -0.9]))
@@ -33,6 +34,7 @@ def test_one_evaluation_per_filter_step_keeps_the_objective(short_problem):
     assert fast == pytest.approx(full, rel=1e-3)
 
 
+@pytest.mark.slow
 def test_the_true_source_scores_the_covariance_analysis_rms_and_presets_alike(short_problem):
     from aligncore.studies import covariance_analysis as cv
 

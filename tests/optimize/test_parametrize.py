@@ -56,6 +56,7 @@ LIMITED = pz.check_template(pz.Template(axes=("z", "y", "z", "z"), total_s=600.0
                                         angle_range_rad=math.radians(120.0)))
 
 
+@pytest.mark.slow
 @settings(max_examples=60, deadline=None)
 @given(st.lists(st.floats(-8, 8), min_size=5, max_size=5), st.lists(st.floats(-4, 4), min_size=4, max_size=4))
 def test_every_variable_value_keeps_the_acceleration_limit_and_the_angle_range(w, a):

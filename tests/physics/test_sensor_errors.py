@@ -66,6 +66,7 @@ def _noise_run(spec, fs, n, key):
     return out
 
 
+@pytest.mark.slow
 def test_random_walks_grow_as_sqrt_time():
     spec = se.make_spec(gyro_arw_dpsh=0.0003, accel_vrw_ug_rthz=5.0)
     n_runs, fs, t = 4000, 100.0, 20.0

@@ -34,6 +34,7 @@ def measured():
     return spec, ch.characterize(static_log(spec, 2000.0, 50.0, 7), base_spec=spec)
 
 
+@pytest.mark.slow
 def test_known_noise_terms_come_back_within_their_intervals(measured):
     spec, c = measured
     arw = float(spec.gyro_arw_radpsrs[0])
@@ -85,6 +86,7 @@ def test_imu_toml_reads_back_and_says_what_is_measured_and_what_is_given(measure
     assert data["spec"]["gyro_arw_dpsh"]["source"] == "measured" and data["spec"]["gyro_bias_dph"]["source"] == "given"
 
 
+@pytest.mark.slow
 def test_without_a_base_spec_what_a_static_log_cannot_give_is_zero_and_stated():
     rng = np.random.default_rng(0)
     n, dt = 20000, 0.01

@@ -24,6 +24,7 @@ def pyins_log():
     return z, ch.characterize(log)
 
 
+@pytest.mark.slow
 def test_pyins_white_noise_and_bias_walk_come_back_within_their_intervals(pyins_log):
     z, c = pyins_log
     walks = 0

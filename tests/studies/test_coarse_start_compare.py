@@ -12,6 +12,7 @@ from aligncore.cli.commands import start_window
 from aligncore.studies.outputs import filter_sigma_final
 
 
+@pytest.mark.slow
 def test_compare_with_a_coarse_start_counts_the_window(tmp_path):
     """8 runs of the rotation scheme, 60 s with a 20 s coarse window: records from 21 s, heading within the filter's sigma."""
     study = ac.compare(["rotation"], runs=8, time_s=60.0, coarse_window_s=20.0, out=tmp_path / "out", figures=False)

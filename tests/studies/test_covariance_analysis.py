@@ -51,6 +51,7 @@ def test_one_midpoint_per_filter_step_keeps_the_true_rms_within_a_milliarcsecond
         cv.error_budget(one)
 
 
+@pytest.mark.slow
 def test_true_error_prediction_matches_monte_carlo(short_analysis):
     setup, a = short_analysis
     stats = mc.simulate(setup, CFG, 400, seed=11)
@@ -61,6 +62,7 @@ def test_true_error_prediction_matches_monte_carlo(short_analysis):
         assert lo[i] < pred[i] < hi[i], (i, units.rad_to_arcsec(pred[i]), units.rad_to_arcsec(lo[i]), units.rad_to_arcsec(hi[i]))
 
 
+@pytest.mark.slow
 def test_single_fixed_error_predicts_the_run_exactly():
     truth = se.make_spec(fixed=True, gyro_bias_dph=[0.01, 0.0, 0.0], gyro_sf_ppm=[0.0, 0.0, 30.0])
     setup = kf.make_setup(SHORT, truth, filter_spec=PAPER, phi0_rad=jnp.zeros(3))
@@ -78,6 +80,7 @@ def test_z_scale_factor_is_unobservable(short_analysis):
     assert obs["nabla_x"] < 0.05 and obs["nabla_y"] < 0.05
 
 
+@pytest.mark.slow
 def test_gradient_of_final_azimuth_sigma_matches_central_differences():
     s = scheme.Scheme("g", [scheme.Dwell(20.0), scheme.Rotate("z", 2.5, 8.0), scheme.Dwell(32.0)])
     setup = kf.make_setup(s, PAPER)

@@ -33,6 +33,7 @@ def parts(tmp_path_factory):
     return d
 
 
+@pytest.mark.slow
 def test_a_merged_study_is_a_part_like_any_other(parts, tmp_path):
     whole = ac.merge_studies([parts / "a", parts / "b"])
     assert whole.settings["missing_runs"] == []

@@ -31,6 +31,7 @@ def _same(a, b):
 
 
 # (40, 1) is the chunk of the memory test below and (1000, 1) the reference: each program compiles once.
+@pytest.mark.slow
 @pytest.mark.parametrize("chunk,devices", [(1, 1), (40, 1), (1000, 2), (7, 2)])
 def test_run_i_is_identical_for_any_chunk_size_and_device_count(setup, reference, chunk, devices):
     assert len(jax.devices()) >= 2
@@ -50,6 +51,7 @@ def test_a_chunk_too_large_for_the_memory_is_split_and_changes_nothing(setup, re
     assert _same(reference, other)
 
 
+@pytest.mark.slow
 def test_the_largest_chunk_per_device_gives_the_bits_of_small_chunks(setup):
     cov = kf.nominal_covariance(setup, CFG)
     big = mc.run_chunk(setup, CFG, cov, 3, np.arange(mc.MAX_CHUNK_PER_DEVICE))

@@ -45,6 +45,7 @@ def test_base_file_errors_name_the_file_key_and_value(tmp_path, text, message):
         base_files.load(p)
 
 
+@pytest.mark.slow
 def test_compare_on_a_swaying_base_with_a_lever_arm(tmp_path):
     """2 runs x 60 s, paper IMU, sway 2/3/1 deg with a 1.2 m lever arm: the heading within a few filter sigma.
 
