@@ -50,7 +50,7 @@ def main():
     designs = []
     for source in ("filter", "true"):
         t0 = time.perf_counter()
-        d = optimize.optimize_scheme("three-position", tol_arcsec=1e-3, iterations=40, name=f"design-{source}", imu=spec, source=source)
+        d = optimize.optimize_scheme("three-position", optimiser=optimize.SWEEP_OPTIMISER, name=f"design-{source}", imu=spec, source=source)
         wall = time.perf_counter() - t0
         a = ca.analyse(kf.make_setup(d.scheme, spec), kf.RunConfig())
         budget = sorted(ca.error_budget(a, per_axis=False).items(), key=lambda kv: -kv[1])[:4]

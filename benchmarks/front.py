@@ -38,8 +38,7 @@ def main():
 
     n_dev = len(jax.local_devices()) if args.devices == "auto" else int(args.devices)
     t0 = time.perf_counter()
-    base = optimize.optimize_scheme("three-position", total_time_s=600.0, iterations=front.DEFAULT_ITERATIONS,
-                                    tol_arcsec=front.DEFAULT_TOL_ARCSEC)
+    base = optimize.optimize_scheme("three-position", total_time_s=600.0, optimiser=optimize.SWEEP_OPTIMISER)
     base_s = time.perf_counter() - t0
     print(f"baseline: one 600 s design, {len(base.history) - 1} iterations, {base_s:.1f} s ({base.best_objective_arcsec:.3f} arcsec)")
     t0 = time.perf_counter()

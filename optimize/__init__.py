@@ -8,6 +8,8 @@ The public API, re-exported here (``import optimize``; ``optimize.optimize_schem
 * :class:`Problem`: what an objective needs besides the variables (:mod:`optimize.objectives`).
 * :class:`Iterate`, :class:`Optimum`, :func:`minimize` and :class:`DesignError`: the optimiser
   and its failure policy (:mod:`optimize.design`).
+* :class:`Turntable` and :class:`Optimiser`: the turntable's limits and the optimiser's settings
+  that every design entry point takes (``turntable=``, ``optimiser=``; :mod:`optimize.options`).
 * :func:`sweep_time` and :func:`shortest_time`: a design per alignment time beside the presets
   (a :class:`Front`), and the shortest alignment for a target sigma (a :class:`Target`)
   (:mod:`optimize.front`).
@@ -51,6 +53,9 @@ from .objectives import records as records
 from .objectives import robust_of_sigma as robust_of_sigma
 from .objectives import sigma_objective as sigma_objective
 from .objectives import stack_setups as stack_setups
+from .options import SWEEP_OPTIMISER as SWEEP_OPTIMISER
+from .options import Optimiser as Optimiser
+from .options import Turntable as Turntable
 from .parametrize import Params as Params
 from .parametrize import Template as Template
 from .parametrize import angles as angles
@@ -102,4 +107,7 @@ __all__ = [
     "sigma_objective",
     "robust_of_sigma",
     "stack_setups",
+    "Turntable",
+    "Optimiser",
+    "SWEEP_OPTIMISER",
 ]

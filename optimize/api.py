@@ -21,8 +21,10 @@ from aligncore.io.atomic import atomic_write_bytes
 from aligncore.physics import earth, sensor_errors
 from aligncore.physics import scheme as scheme_mod
 from aligncore.studies import closed_forms, consistency, distributed, outputs, statistics
+from aligncore.studies import montecarlo as mc
 
 from . import design, objectives, parametrize, plots
+from . import options as options_mod
 
 #: The presets every design is compared with (those that exist at its total time).
 PRESETS = ("two-position", "rotation", "three-position")
@@ -238,40 +240,6 @@ def _latitude_sites(latitudes_deg, site_deg_m) -> tuple:
     return out, [float(x) for x in lats]
 
 
-def turntable(rate_limit_dps, min_dwell_s, accel_limit_dps2=None, angle_range_deg=None) -> dict:
-    """The :class:`~optimize.parametrize.Template` fields (SI) of a turntable's limits in edge units, validated.
-
-    Args:
-        rate_limit_dps: peak rate, deg/s (> 0).
-        min_dwell_s: shortest dwell, s (> 0).
-        accel_limit_dps2: peak acceleration, deg/s^2 (> 0), or None.
-        angle_range_deg: angle range about each axis, +-deg (> 0), or None.
-
-    Example:
-        >>> sorted(turntable(36.0, 10.0, accel_limit_dps2=2.0))
-        ['accel_limit_radps2', 'angle_range_rad', 'min_dwell_s', 'rate_limit_radps']
-    """
-    rad = lambda field, v: None if v is None else units.deg_to_rad(validate.positive(field, v))  # noqa: E731
-    return {"rate_limit_radps": rad("rate_limit_dps", rate_limit_dps), "min_dwell_s": validate.positive("min_dwell_s", min_dwell_s),
-            "accel_limit_radps2": rad("accel_limit_dps2", accel_limit_dps2), "angle_range_rad": rad("angle_range_deg", angle_range_deg)}
-
-
-def _outside_limits(s: scheme_mod.Scheme, rate_limit_dps, accel_limit_dps2, angle_range_deg) -> str:
-    """Why scheme ``s`` does not fit the turntable's limits, or ``""`` where it does."""
-    checks = [lambda: scheme_mod.check_rate_limit(s, rate_limit_dps)]
-    if accel_limit_dps2 is not None:
-        checks.append(lambda: scheme_mod.check_accel_limit(s, accel_limit_dps2))
-    if angle_range_deg is not None:
-        checks.append(lambda: scheme_mod.check_angle_range(s, angle_range_deg))
-    why = []
-    for check in checks:
-        try:
-            check()
-        except ValueError as e:
-            why.append(str(e))
-    return "; ".join(why)
-
-
 def _imu_scales(imu_scales, source) -> list | None:
     """The factors of a robust design over IMU error sizes, as floats, or None for None."""
     if imu_scales is None:
@@ -346,14 +314,13 @@ def _objective(objective, record_hz, total_s, t_min_s, anytime_mode, level_weigh
 
 def optimize_scheme(start=None, *, positions: int | None = None, axes=None, objective="final", t_min_s: float = 300.0,
                     anytime_mode: str = "mean", level_weight: float = 0.0, total_time_s: float | None = None,
-                    rate_limit_dps: float = scheme_mod.DEFAULT_RATE_LIMIT_DPS, min_dwell_s: float = 10.0,
-                    method: str = "lbfgs", learning_rate: float = 0.05, iterations: int = 25, imu="paper", site=None,
+                    turntable: options_mod.Turntable = options_mod.Turntable(), optimiser: options_mod.Optimiser = options_mod.Optimiser(),
+                    imu="paper", site=None,
                     filter: kf.FilterConfig = kf.THIRTEEN_STATE, velocity_noise_mps: float = kf.DEFAULT_VELOCITY_NOISE_MPS,
                     initial_velocity_sigma_mps: float = kf.DEFAULT_INITIAL_VELOCITY_SIGMA_MPS, name: str = "optimized",
                     on_failure: str = "stop", log: Callable[[design.Iterate], None] | None = None, starts: int = 1,
-                    starts_seed: int = 0, n_devices: int = 1, tol_arcsec: float = 0.0, latitudes_deg=None,
-                    robust: str = "max", source: str = "filter", imu_scales=None, accel_limit_dps2: float | None = None,
-                    angle_range_deg: float | None = None) -> Design:
+                    starts_seed: int = 0, execution: mc.Execution = mc.Execution(), latitudes_deg=None,
+                    robust: str = "max", source: str = "filter", imu_scales=None) -> Design:
     """Design an alignment scheme by the gradient of the filter's (or the true error's) azimuth covariance.
 
     The variables (:mod:`optimize.parametrize`) are the dwells' shares of the free time and the
@@ -381,17 +348,11 @@ def optimize_scheme(start=None, *, positions: int | None = None, axes=None, obje
         level_weight: weight of the level errors' variance in the objective (>= 0).
         total_time_s: the alignment time, s (default: the start's, or 600); a preset start is
             scaled to it, a file or Scheme must last it.
-        rate_limit_dps: the turntable's peak rate limit, deg/s.
-        accel_limit_dps2: the turntable's peak acceleration limit, deg/s^2 (None: none); the
-            turns lengthen to keep it (:func:`~optimize.parametrize.rotation_durations`).
-        angle_range_deg: the turntable's angle range about each axis, +-deg from the start
-            (cable wrap; None: none): every design keeps the table within it.
-        min_dwell_s: the shortest dwell, s.
-        method: ``"lbfgs"`` (optax L-BFGS with a zoom line search) or ``"adam"``.
-        learning_rate: adam's step size (unused by lbfgs).
-        iterations: the most optimiser steps (>= 1).
-        tol_arcsec: stop early (``"converged"``) once the best objective improved by less than
-            this over the last :data:`~optimize.design.PATIENCE` iterations, arcsec (0: never).
+        turntable: the turntable's limits (:class:`~optimize.options.Turntable`: peak rate and
+            acceleration, angle range, shortest dwell); every design keeps them, and the presets
+            that do not are reported (:attr:`Design.settings`).
+        optimiser: the method, step size, most iterations and convergence tolerance
+            (:class:`~optimize.options.Optimiser`).
         latitudes_deg: a robust design over these latitudes, deg (the site's longitude and
             height): the objective of every latitude is evaluated in one vmapped pass and joined
             by ``robust``; the presets and the noise limit are joined the same way. None: the
@@ -422,7 +383,8 @@ def optimize_scheme(start=None, *, positions: int | None = None, axes=None, obje
             (:func:`~optimize.design.minimize_starts`); the best is the design, every start's
             result is in :attr:`Design.starts`.
         starts_seed: the seed of the drawn starts.
-        n_devices: local devices the starts are sharded over.
+        execution: its ``n_devices``: the local devices the starts are sharded over
+            (:class:`aligncore.Execution`; its chunk size does not apply to a design).
 
     Returns:
         The :class:`Design`. Everything is validated before the optimiser starts.
@@ -435,25 +397,26 @@ def optimize_scheme(start=None, *, positions: int | None = None, axes=None, obje
     Example:
         >>> import aligncore
         >>> aligncore.enable_x64()
-        >>> from optimize import optimize_scheme
-        >>> d = optimize_scheme("three-position", total_time_s=120.0, iterations=2, method="adam")
+        >>> from optimize import Optimiser, optimize_scheme
+        >>> d = optimize_scheme("three-position", total_time_s=120.0, optimiser=Optimiser("adam", iterations=2))
         >>> d.stop_reason, len(d.history), d.best_objective_arcsec <= d.start_objective_arcsec
         ('iterations exhausted', 3, True)
         >>> sorted(d.presets_objective_arcsec), d.healthy
         (['rotation', 'three-position', 'two-position'], True)
     """
-    method, iterations, learning_rate, on_failure, tol_arcsec = design.check_options(method, iterations, learning_rate, on_failure,
-                                                                                     tol_arcsec)
+    options_mod.check_turntable(turntable)
+    options_mod.check_optimiser(optimiser)
+    design.check_on_failure(on_failure)
+    n_devices = mc.check_execution(execution).n_devices
+    method, iterations, learning_rate, tol_arcsec = optimiser.method, optimiser.iterations, optimiser.learning_rate, optimiser.tol_arcsec
     if log is not None and not callable(log):
         raise ValueError(f"log: expected a function of an Iterate or None, got {log!r}")
     if not isinstance(filter, kf.FilterConfig):
         raise ValueError(f"filter: expected a FilterConfig, got {filter!r}")
     if total_time_s is not None:
         total_time_s = validate.positive("total_time_s", total_time_s)
-    table_limits = turntable(rate_limit_dps, min_dwell_s, accel_limit_dps2, angle_range_deg)  # validated: the edge values are floats
-    rate_limit_dps, min_dwell_s = float(rate_limit_dps), float(min_dwell_s)
-    accel_limit_dps2 = None if accel_limit_dps2 is None else float(accel_limit_dps2)
-    angle_range_deg = None if angle_range_deg is None else float(angle_range_deg)
+    table_limits = turntable.template_fields()
+    rate_limit_dps, accel_limit_dps2, angle_range_deg = turntable.rate_limit_dps, turntable.accel_limit_dps2, turntable.angle_range_deg
     level_weight = validate.nonnegative("level_weight", level_weight)
     t_min_s = validate.number("t_min_s", t_min_s)
     if not isinstance(name, str) or not name:
@@ -501,8 +464,7 @@ def optimize_scheme(start=None, *, positions: int | None = None, axes=None, obje
     fn = objectives.params_objective(prob, of_sigma)
     results = ()
     if starts == 1:
-        res = design.minimize(fn, t, p0, method=method, iterations=iterations, learning_rate=learning_rate, log=log,
-                              on_failure=on_failure, tol_arcsec=tol_arcsec)
+        res = design.minimize(fn, t, p0, optimiser=optimiser, log=log, on_failure=on_failure)
     else:
         distributed.check_same({
             "start": repr(p0), "template": repr(t), "imu": imu_files.spec_to_dict(spec), "site": site_deg_m, "run_config": repr(cfg),
@@ -511,9 +473,8 @@ def optimize_scheme(start=None, *, positions: int | None = None, axes=None, obje
             "tol_arcsec": tol_arcsec, "latitudes_deg": lats, "imu_scales": scales, "source": source,
             "accel_limit_dps2": accel_limit_dps2, "angle_range_deg": angle_range_deg,
             "robust": robust, "starts": int(starts), "starts_seed": starts_seed, "devices": n_devices})
-        each = _minimize_shared(fn, t, drawn_starts(t, p0, int(starts), starts_seed), log, method=method, iterations=iterations,
-                                learning_rate=learning_rate, on_failure=on_failure, n_devices=n_devices,
-                                tol_arcsec=tol_arcsec)
+        each = _minimize_shared(fn, t, drawn_starts(t, p0, int(starts), starts_seed), log, optimiser=optimiser,
+                                on_failure=on_failure, n_devices=n_devices)
         results = tuple(StartResult(j, r.history[0], r.best, r.stop_reason, len(r.history) - 1) for j, r in enumerate(each))
         res = min(each, key=lambda r: r.best.objective_arcsec)
     best_scheme = parametrize.to_scheme(t, res.params, name)
@@ -524,7 +485,7 @@ def optimize_scheme(start=None, *, positions: int | None = None, axes=None, obje
         except ValueError:
             continue
         presets[n] = objectives.scheme_objective(prob, s, of_sigma)
-        why = _outside_limits(s, rate_limit_dps, accel_limit_dps2, angle_range_deg)
+        why = turntable.outside(s)
         if why:
             outside[n] = why
     best_profile = scheme_mod.run_profile(best_scheme)

@@ -12,10 +12,22 @@ import numpy as np
 import aligncore.cli as aligncore_cli
 from aligncore.cli import args as core_cli
 
-from . import api, design, front, objectives
+from . import api, design, front, objectives, options
 
-#: The defaults of :func:`optimize.optimize_scheme`'s keywords: the CLI keeps no copy of them.
+#: The defaults of :func:`optimize.optimize_scheme`'s keywords and of its parameter objects: the CLI keeps no copy of them.
 _API_DEFAULTS = {k: p.default for k, p in inspect.signature(api.optimize_scheme).parameters.items()}
+_TABLE, _OPTIMISER, _SWEEP = options.Turntable(), options.Optimiser(), options.SWEEP_OPTIMISER
+
+
+def _turntable(args) -> options.Turntable:
+    """The :class:`~optimize.options.Turntable` of ``--rate-limit``, ``--accel-limit``, ``--angle-range`` and ``--min-dwell``."""
+    return options.Turntable(args.rate_limit, args.accel_limit, args.angle_range, args.min_dwell)
+
+
+def _optimiser(args, default: options.Optimiser) -> options.Optimiser:
+    """The :class:`~optimize.options.Optimiser` of ``--method``, ``--learning-rate``, ``--iterations`` and ``--tol`` over ``default``."""
+    iters = default.iterations if args.iterations is None else core_cli.positive_int("iterations", args.iterations)
+    return options.Optimiser(args.method, args.learning_rate, iters, default.tol_arcsec if args.tol is None else args.tol)
 
 
 def _default(name):
@@ -85,10 +97,8 @@ def _sweep_options(args) -> dict:
             raise ValueError(f"{flag}: not with {mode} (it designs one start per time for the final sigma)")
     start = args.start if args.start is not None or args.positions is not None or args.axes is not None else front.DEFAULT_START
     positions = None if args.positions is None else core_cli.positive_int("positions", args.positions)
-    return dict(start=start, positions=positions, axes=args.axes, level_weight=args.level_weight, rate_limit_dps=args.rate_limit,
-                accel_limit_dps2=args.accel_limit, angle_range_deg=args.angle_range, min_dwell_s=args.min_dwell, method=args.method, learning_rate=args.learning_rate,
-                iterations=core_cli.positive_int("iterations", args.iterations) if args.iterations is not None else front.DEFAULT_ITERATIONS,
-                tol_arcsec=front.DEFAULT_TOL_ARCSEC if args.tol is None else args.tol, imu=args.imu, site=(args.lat, args.lon, args.height),
+    return dict(start=start, positions=positions, axes=args.axes, level_weight=args.level_weight, turntable=_turntable(args),
+                optimiser=_optimiser(args, _SWEEP), imu=args.imu, site=(args.lat, args.lon, args.height),
                 filter=core_cli.filter_config(args, "nominal"), check_runs=int(args.check_runs),
                 preset_check_runs=int(args.preset_check_runs), check_seed=args.check_seed,
                 execution=mc.Execution(None, core_cli.n_devices(args.devices)),
@@ -123,6 +133,7 @@ def cmd_optimize(args):
         The exit code: 0, or 130 when interrupted (nothing written, earlier files untouched).
         A bad option raises ValueError (the CLI prints it on one line, exit code 2).
     """
+    from aligncore.studies import montecarlo as mc
     from aligncore.studies import outputs
 
     out = outputs.check_out_dir(args.out)
@@ -134,7 +145,6 @@ def cmd_optimize(args):
             print(interrupted, file=sys.stderr)
             return 130
     _anytime_only(args)
-    iters = core_cli.positive_int("iterations", str(_default("iterations")) if args.iterations is None else args.iterations)
     positions = None if args.positions is None else core_cli.positive_int("positions", args.positions)
     starts = core_cli.positive_int("starts", args.starts)
     try:
@@ -142,13 +152,12 @@ def cmd_optimize(args):
             args.start, positions=positions, axes=args.axes, objective=args.objective,
             t_min_s=_default("t_min_s") if args.t_min is None else args.t_min,
             anytime_mode=_default("anytime_mode") if args.anytime_mode is None else args.anytime_mode, level_weight=args.level_weight, total_time_s=args.total_time,
-            rate_limit_dps=args.rate_limit, min_dwell_s=args.min_dwell, method=args.method, learning_rate=args.learning_rate,
-            iterations=iters, imu=args.imu, site=(args.lat, args.lon, args.height), filter=core_cli.filter_config(args, "nominal"),
+            turntable=_turntable(args), optimiser=_optimiser(args, _OPTIMISER), imu=args.imu, site=(args.lat, args.lon, args.height), filter=core_cli.filter_config(args, "nominal"),
             name=args.name, on_failure="stop", log=None if not core_cli.is_writer() else _log if starts == 1 else _log_start,
             starts=starts, starts_seed=args.starts_seed,
-            n_devices=core_cli.n_devices(args.devices), tol_arcsec=_default("tol_arcsec") if args.tol is None else args.tol,
+            execution=mc.Execution(n_devices=core_cli.n_devices(args.devices)),
             latitudes_deg=_latitudes(args.latitudes), robust=args.robust, source=args.source,
-            imu_scales=_imu_scales(args.imu_scales), accel_limit_dps2=args.accel_limit, angle_range_deg=args.angle_range,
+            imu_scales=_imu_scales(args.imu_scales),
             **core_cli.tuning_options(args))
         if d.stop_reason == design.INTERRUPTED:
             print(interrupted, file=sys.stderr)
@@ -200,16 +209,16 @@ def add_command(sub):
     o.add_argument("--accel-limit", type=float, default=None, help="the turntable's peak acceleration limit, deg/s^2 (default: none)")
     o.add_argument("--angle-range", type=float, default=None,
                    help="the turntable's angle range about each axis, +-deg from the start (cable wrap; default: none)")
-    o.add_argument("--min-dwell", type=float, default=_default("min_dwell_s"), help="the shortest dwell, s (default %(default)g)")
-    o.add_argument("--method", default=_default("method"), choices=design.METHODS,
+    o.add_argument("--min-dwell", type=float, default=_TABLE.min_dwell_s, help="the shortest dwell, s (default %(default)g)")
+    o.add_argument("--method", default=_OPTIMISER.method, choices=design.METHODS,
                    help="lbfgs (optax L-BFGS with a line search; default) or adam")
-    o.add_argument("--learning-rate", type=float, default=_default("learning_rate"), help="adam only: the step size, no unit (default %(default)g)")
+    o.add_argument("--learning-rate", type=float, default=_OPTIMISER.learning_rate, help="adam only: the step size, no unit (default %(default)g)")
     o.add_argument("--iterations", default=None,
-                   help=f"most optimiser steps (default {_default('iterations')}; {front.DEFAULT_ITERATIONS} per time with "
+                   help=f"most optimiser steps (default {_OPTIMISER.iterations}; {_SWEEP.iterations} per time with "
                         "--sweep-time or --target-arcsec)")
     o.add_argument("--tol", type=float, default=None,
                    help="stop once the best objective improved by less than this over 3 iterations, arcsec (default "
-                        f"{_default('tol_arcsec'):g}: every iteration; {front.DEFAULT_TOL_ARCSEC:g} with --sweep-time or --target-arcsec)")
+                        f"{_OPTIMISER.tol_arcsec:g}: every iteration; {_SWEEP.tol_arcsec:g} with --sweep-time or --target-arcsec)")
     f = o.add_mutually_exclusive_group()
     f.add_argument("--sweep-time", default=None, metavar="START:STOP:N",
                    help="design a scheme for each of N alignment times (or T1,T2,...; s) and write front.json, front.txt "

@@ -30,9 +30,9 @@ import optax
 from aligncore import units, validate
 from aligncore.io import json_files, scheme_files
 
-from . import parametrize
+from . import options, parametrize
 
-METHODS = ("lbfgs", "adam")
+METHODS = options.METHODS
 ON_FAILURE = ("stop", "raise")
 ITERATIONS_EXHAUSTED = "iterations exhausted"
 INTERRUPTED = "interrupted"
@@ -159,53 +159,57 @@ def describe(t: parametrize.Template, p: parametrize.Params, it, value, elapsed)
                    np.asarray(parametrize.rotation_durations(t, ang)).round(3).tolist(), elapsed)
 
 
-def check_options(method, iterations, learning_rate, on_failure, tol_arcsec=0.0):
-    """Validated optimiser options (ValueError naming the field and the value).
-
-    Args:
-        method: ``"lbfgs"`` or ``"adam"``.
-        iterations: whole number >= 1.
-        learning_rate: adam's step size (> 0, finite).
-        on_failure: ``"stop"`` or ``"raise"``.
-        tol_arcsec: the convergence tolerance, arcsec (>= 0; 0 runs every iteration).
-
-    Returns:
-        ``(method, iterations, learning_rate, on_failure, tol_arcsec)``, the rate and tolerance as floats.
+def check_on_failure(on_failure: str) -> str:
+    """``on_failure`` if it is ``"stop"`` or ``"raise"``, else ValueError naming it.
 
     Example:
-        >>> check_options("adam", 0, 0.1, "stop")
+        >>> check_on_failure("ignore")
         Traceback (most recent call last):
-        ValueError: iterations: must be a whole number >= 1, got 0
+        ValueError: on_failure: must be one of stop, raise; got 'ignore'
     """
-    validate.one_of("method", method, METHODS)
-    if not validate.is_whole(iterations) or iterations < 1:
-        raise ValueError(f"iterations: must be a whole number >= 1, got {iterations!r}")
-    learning_rate = validate.positive("learning_rate", learning_rate)
     validate.one_of("on_failure", on_failure, ON_FAILURE)
-    return method, int(iterations), learning_rate, on_failure, validate.nonnegative("tol_arcsec", tol_arcsec)
+    return on_failure
 
 
-def minimize(objective: Callable, template: parametrize.Template, params0: parametrize.Params, *, method: str = "lbfgs",
-             iterations: int = 40, learning_rate: float = 0.05, log: Callable[[Iterate], None] | None = None,
-             on_failure: str = "stop", tol_arcsec: float = 0.0) -> Optimum:
+def _step(objective: Callable, opt, method: str):
+    """One optimiser step ``(params, state) -> (params, state, value)`` of ``opt`` (optax) on ``objective``."""
+    def step(p, state):
+        if method == "lbfgs":
+            v, g = optax.value_and_grad_from_state(objective)(p, state=state)
+            upd, state = opt.update(g, state, p, value=v, grad=g, value_fn=objective)
+        else:
+            v, g = jax.value_and_grad(objective)(p)
+            upd, state = opt.update(g, state, p)
+        return optax.apply_updates(p, upd), state, v
+
+    return step
+
+
+def _optax(optimiser: options.Optimiser):
+    """The optax transformation of ``optimiser``."""
+    return optax.adam(optimiser.learning_rate) if optimiser.method == "adam" else optax.lbfgs()
+
+
+def minimize(objective: Callable, template: parametrize.Template, params0: parametrize.Params, *,
+             optimiser: options.Optimiser = options.Optimiser(), log: Callable[[Iterate], None] | None = None,
+             on_failure: str = "stop") -> Optimum:
     """Minimise ``objective(params)`` (arcsec) from ``params0``.
 
-    method "adam": optax.adam on the unconstrained variables (every iterate feasible by the
+    Method "adam": optax.adam on the unconstrained variables (every iterate feasible by the
     parametrisation); "lbfgs": optax.lbfgs with its zoom line search.
 
     Args:
         objective: differentiable function of :class:`~optimize.parametrize.Params`, arcsec.
         template: the template of the variables (to describe the iterates).
         params0: the start.
-        method: ``"lbfgs"`` or ``"adam"``.
-        iterations: the number of optimiser steps (>= 1).
-        learning_rate: adam's step size (unused by lbfgs).
+        optimiser: the method, its step size, the most iterations and the convergence
+            tolerance (:class:`~optimize.options.Optimiser`; ``tol_arcsec > 0`` stops
+            (``"converged"``) once the best objective improved by less than it over the last
+            :data:`PATIENCE` iterations).
         log: called with each finite :class:`Iterate` as it is computed, the start first.
         on_failure: ``"stop"``: a non-finite objective or a KeyboardInterrupt stops the
             optimiser, which returns the best finite iterate so far and the stop reason;
             ``"raise"``: the former raises :class:`DesignError`, the latter propagates.
-        tol_arcsec: stop (``"converged"``) once the best objective improved by less than this
-            over the last :data:`PATIENCE` iterations, arcsec (0: run every iteration).
 
     Returns:
         An :class:`Optimum`: the best variables, the history and the stop reason.
@@ -220,26 +224,19 @@ def minimize(objective: Callable, template: parametrize.Template, params0: param
         >>> from optimize import parametrize as pz
         >>> t = pz.Template(axes=("z",), total_s=100.0)
         >>> bowl = lambda p: jnp.sum((p.dwell_logits - jnp.array([0.5, -0.5])) ** 2) + jnp.sum(p.angle_raw ** 2)
-        >>> res = minimize(bowl, t, pz.Params(jnp.zeros(2), jnp.ones(1)), iterations=3)
+        >>> from optimize.options import Optimiser
+        >>> res = minimize(bowl, t, pz.Params(jnp.zeros(2), jnp.ones(1)), optimiser=Optimiser(iterations=3))
         >>> res.stop_reason, len(res.history), res.best.objective_arcsec < 1e-6
         ('iterations exhausted', 4, True)
     """
-    method, iterations, learning_rate, on_failure, tol_arcsec = check_options(method, iterations, learning_rate, on_failure,
-                                                                              tol_arcsec)
+    options.check_optimiser(optimiser)
+    check_on_failure(on_failure)
+    iterations, tol_arcsec = optimiser.iterations, optimiser.tol_arcsec
     params0 = _strongly_typed(params0)
     value = jax.jit(objective)  # every value the loop reads: one program, no gradient
-    opt = optax.adam(learning_rate) if method == "adam" else optax.lbfgs()
+    opt = _optax(optimiser)
     state = _strongly_typed(opt.init(params0))
-
-    @jax.jit
-    def step(p, state):
-        if method == "lbfgs":
-            v, g = optax.value_and_grad_from_state(objective)(p, state=state)
-            upd, state = opt.update(g, state, p, value=v, grad=g, value_fn=objective)
-        else:
-            v, g = jax.value_and_grad(objective)(p)
-            upd, state = opt.update(g, state, p)
-        return optax.apply_updates(p, upd), state, v
+    step = jax.jit(_step(objective, opt, optimiser.method))
 
     history = []
     best_p, best_v = params0, float(value(params0))
@@ -302,9 +299,9 @@ def _row(tree, k):
     return jax.tree.map(lambda x: x[k], tree)
 
 
-def minimize_starts(objective: Callable, template: parametrize.Template, starts: parametrize.Params, *, method: str = "lbfgs",
-                    iterations: int = 40, learning_rate: float = 0.05, log: Callable[[int, Iterate], None] | None = None,
-                    on_failure: str = "stop", n_devices: int = 1, tol_arcsec: float = 0.0) -> tuple:
+def minimize_starts(objective: Callable, template: parametrize.Template, starts: parametrize.Params, *,
+                    optimiser: options.Optimiser = options.Optimiser(), log: Callable[[int, Iterate], None] | None = None,
+                    on_failure: str = "stop", n_devices: int = 1) -> tuple:
     """Minimise ``objective(params)`` (arcsec) from K starts at once: one vmapped optimiser, sharded over devices.
 
     The same optimiser as :func:`minimize`, its steps vmapped over the starts (the leading axis
@@ -317,14 +314,11 @@ def minimize_starts(objective: Callable, template: parametrize.Template, starts:
         objective: differentiable function of :class:`~optimize.parametrize.Params`, arcsec.
         template: the template of the variables.
         starts: K starts, every leaf with a leading axis of K.
-        method: ``"lbfgs"`` or ``"adam"`` (as in :func:`minimize`).
-        iterations: the number of optimiser steps (>= 1).
-        learning_rate: adam's step size (unused by lbfgs).
+        optimiser: as in :func:`minimize`; a start whose best objective improved by less than
+            its ``tol_arcsec`` over the last :data:`PATIENCE` iterations is frozen as ``"converged"``.
         on_failure: ``"stop"`` or ``"raise"`` (as in :func:`minimize`, per start).
         log: called as ``log(k, iterate)`` with each finite :class:`Iterate` of start k.
         n_devices: local devices the starts are sharded over (K is padded to a multiple).
-        tol_arcsec: a start whose best objective improved by less than this over the last
-            :data:`PATIENCE` iterations is frozen as ``"converged"``, arcsec (0: never).
 
     Returns:
         One :class:`Optimum` per start, in order.
@@ -338,12 +332,14 @@ def minimize_starts(objective: Callable, template: parametrize.Template, starts:
         >>> from optimize import parametrize as pz
         >>> t = pz.Template(axes=("z",), total_s=100.0)
         >>> bowl = lambda p: jnp.sum((p.dwell_logits - 0.5) ** 2) + jnp.sum(p.angle_raw ** 2)
-        >>> res = minimize_starts(bowl, t, pz.Params(jnp.zeros((2, 2)), jnp.asarray([[1.0], [-2.0]])), iterations=3)
+        >>> from optimize.options import Optimiser
+        >>> res = minimize_starts(bowl, t, pz.Params(jnp.zeros((2, 2)), jnp.asarray([[1.0], [-2.0]])), optimiser=Optimiser(iterations=3))
         >>> [r.best.objective_arcsec < 1e-6 for r in res]
         [True, True]
     """
-    method, iterations, learning_rate, on_failure, tol_arcsec = check_options(method, iterations, learning_rate, on_failure,
-                                                                              tol_arcsec)
+    options.check_optimiser(optimiser)
+    check_on_failure(on_failure)
+    iterations, tol_arcsec = optimiser.iterations, optimiser.tol_arcsec
     if isinstance(n_devices, bool) or not isinstance(n_devices, int) or not 1 <= n_devices <= len(jax.local_devices()):
         raise ValueError(f"devices: must be between 1 and {len(jax.local_devices())}, got {n_devices!r}")
     k = int(np.shape(jax.tree.leaves(starts)[0])[0])
@@ -352,19 +348,10 @@ def minimize_starts(objective: Callable, template: parametrize.Template, starts:
     if n_devices > 1:
         mesh = jax.sharding.Mesh(np.asarray(jax.local_devices()[:n_devices]), ("starts",))
         p = jax.device_put(p, jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec("starts")))
-    opt = optax.adam(learning_rate) if method == "adam" else optax.lbfgs()
+    opt = _optax(optimiser)
     values = jax.jit(jax.vmap(objective))
-
-    def one_step(p, state):
-        if method == "lbfgs":
-            v, g = optax.value_and_grad_from_state(objective)(p, state=state)
-            upd, state = opt.update(g, state, p, value=v, grad=g, value_fn=objective)
-        else:
-            v, g = jax.value_and_grad(objective)(p)
-            upd, state = opt.update(g, state, p)
-        return optax.apply_updates(p, upd), state
-
-    step = jax.jit(jax.vmap(one_step))
+    one_step = _step(objective, opt, optimiser.method)
+    step = jax.jit(jax.vmap(lambda p, state: one_step(p, state)[:2]))
     state = _strongly_typed(jax.jit(jax.vmap(opt.init))(p))
     v0 = np.asarray(values(p))[:k]
     if not np.all(np.isfinite(v0)):

@@ -29,6 +29,7 @@ from aligncore.studies import closed_forms, comparison, statistics
 from aligncore.studies import montecarlo as mc
 
 from . import api, design, objectives, parametrize, plots
+from . import options as options_mod
 
 #: The files :meth:`Front.save` writes.
 FRONT_FILES = ("front.json", "front.txt", "fig_front.png")
@@ -38,8 +39,6 @@ DEFAULT_CHECK_RUNS = 2000
 #: Runs of each preset's first look in a check: a preset that the paired comparison tells from the
 #: designed scheme within them stops there; the others run ``check_runs`` like the designed scheme.
 DEFAULT_PRESET_CHECK_RUNS = 500
-DEFAULT_TOL_ARCSEC = 1e-3
-DEFAULT_ITERATIONS = 40
 #: The first design's start of a sweep or a search (scaled to its time).
 DEFAULT_START = "three-position"
 #: The rotation preset exists at multiples of this time, s.
@@ -247,12 +246,11 @@ class _Context(NamedTuple):
     design_options: dict
     compare_options: dict
     settings: dict
-    limits: dict  # the template's turntable fields (api.turntable)
+    limits: dict  # the template's turntable fields (Turntable.template_fields)
 
 
-def _context(imu, site, filter, rate_limit_dps, min_dwell_s, level_weight, method, learning_rate, iterations, tol_arcsec,
-             velocity_noise_mps, initial_velocity_sigma_mps, check_runs, check_seed, execution, accel_limit_dps2=None,
-             angle_range_deg=None, preset_check_runs=None) -> _Context:
+def _context(imu, site, filter, turntable, optimiser, level_weight, velocity_noise_mps, initial_velocity_sigma_mps, check_runs,
+             check_seed, execution, preset_check_runs=None) -> _Context:
     spec = imu_files.resolve(imu) if isinstance(imu, str) else imu
     if not isinstance(spec, sensor_errors.ImuSpec):
         raise ValueError(f"imu: expected a preset name, a TOML path or an ImuSpec, got {imu!r}")
@@ -267,19 +265,19 @@ def _context(imu, site, filter, rate_limit_dps, min_dwell_s, level_weight, metho
     preset_check_runs = int(check_runs) if preset_check_runs is None else min(int(preset_check_runs), int(check_runs))
     check_seed = validate.seed("check_seed", check_seed)
     mc.check_execution(execution)
-    limits = api.turntable(rate_limit_dps, min_dwell_s, accel_limit_dps2, angle_range_deg)
+    options_mod.check_turntable(turntable)
+    options_mod.check_optimiser(optimiser)
+    limits = turntable.template_fields()
     tuning = {"velocity_noise_mps": velocity_noise_mps, "initial_velocity_sigma_mps": initial_velocity_sigma_mps}
-    design_options = dict(imu=spec, site=site_obj, filter=filter, rate_limit_dps=rate_limit_dps, min_dwell_s=min_dwell_s,
-                          level_weight=level_weight, method=method, learning_rate=learning_rate, iterations=iterations,
-                          tol_arcsec=tol_arcsec, n_devices=execution.n_devices, accel_limit_dps2=accel_limit_dps2,
-                          angle_range_deg=angle_range_deg, **tuning)
-    compare_options = dict(imu=spec, site=site_obj, filter=filter, rate_limit_dps=rate_limit_dps, seed=check_seed,
+    design_options = dict(imu=spec, site=site_obj, filter=filter, turntable=turntable, optimiser=optimiser,
+                          level_weight=level_weight, execution=mc.Execution(n_devices=execution.n_devices), **tuning)
+    compare_options = dict(imu=spec, site=site_obj, filter=filter, rate_limit_dps=turntable.rate_limit_dps, seed=check_seed,
                            execution=execution, figures=False, **tuning)
     settings = {"imu": imu if isinstance(imu, str) else "custom", "site_deg_m": site_deg_m, "filter_states": kf.state_names(filter),
-                "rate_limit_dps": rate_limit_dps, "min_dwell_s": min_dwell_s, "level_weight": level_weight, "method": method,
-                "iterations": iterations, "tol_arcsec": tol_arcsec, "check_runs": int(check_runs),
-                "preset_check_runs": preset_check_runs, "check_seed": check_seed, "objective": "final",
-                "accel_limit_dps2": accel_limit_dps2, "angle_range_deg": angle_range_deg, **tuning}
+                "rate_limit_dps": turntable.rate_limit_dps, "min_dwell_s": turntable.min_dwell_s, "level_weight": level_weight,
+                "method": optimiser.method, "iterations": optimiser.iterations, "tol_arcsec": optimiser.tol_arcsec,
+                "check_runs": int(check_runs), "preset_check_runs": preset_check_runs, "check_seed": check_seed, "objective": "final",
+                "accel_limit_dps2": turntable.accel_limit_dps2, "angle_range_deg": turntable.angle_range_deg, **tuning}
     return _Context(spec, site_obj, design_options, compare_options, settings, limits)
 
 
@@ -380,10 +378,8 @@ def _check_times(times, start, positions, axes, limits):
 
 
 def sweep_time(times_s, *, start=DEFAULT_START, positions: int | None = None, axes=None, level_weight: float = 0.0,
-               rate_limit_dps: float = scheme_mod.DEFAULT_RATE_LIMIT_DPS, accel_limit_dps2: float | None = None,
-               angle_range_deg: float | None = None, min_dwell_s: float = 10.0, method: str = "lbfgs",
-               learning_rate: float = 0.05, iterations: int = DEFAULT_ITERATIONS, tol_arcsec: float = DEFAULT_TOL_ARCSEC,
-               imu="paper", site=None, filter: kf.FilterConfig = kf.THIRTEEN_STATE,
+               turntable: options_mod.Turntable = options_mod.Turntable(),
+               optimiser: options_mod.Optimiser = options_mod.SWEEP_OPTIMISER, imu="paper", site=None, filter: kf.FilterConfig = kf.THIRTEEN_STATE,
                velocity_noise_mps: float = kf.DEFAULT_VELOCITY_NOISE_MPS,
                initial_velocity_sigma_mps: float = kf.DEFAULT_INITIAL_VELOCITY_SIGMA_MPS, warm_start: bool = True,
                check_runs: int = DEFAULT_CHECK_RUNS, preset_check_runs: int | None = DEFAULT_PRESET_CHECK_RUNS,
@@ -400,15 +396,11 @@ def sweep_time(times_s, *, start=DEFAULT_START, positions: int | None = None, ax
         positions: the number of dwell positions without a start (see :func:`~optimize.api.optimize_scheme`).
         axes: the turn axes (default: the start's, or z for every turn).
         level_weight: weight of the level errors' variance in the objective (>= 0).
-        rate_limit_dps: the turntable's peak rate limit, deg/s.
-        accel_limit_dps2: the turntable's peak acceleration limit, deg/s^2 (None: none).
-        angle_range_deg: the turntable's angle range about each axis, +-deg (None: none).
-        min_dwell_s: the shortest dwell, s.
-        method: the optimiser, ``"lbfgs"`` or ``"adam"``.
-        learning_rate: adam's step size.
-        iterations: the most optimiser steps per time.
-        tol_arcsec: a design stops once its best objective improved by less than this over
-            the last :data:`~optimize.design.PATIENCE` iterations, arcsec (0: every iteration).
+        turntable: the turntable's limits (:class:`~optimize.options.Turntable`).
+        optimiser: each design's optimiser (:class:`~optimize.options.Optimiser`; default
+            :data:`~optimize.options.SWEEP_OPTIMISER`: 40 iterations at most, stopped once the
+            best objective improves by less than 0.001 arcsec over the last
+            :data:`~optimize.design.PATIENCE` iterations).
         imu: the IMU (preset name, TOML path or ImuSpec); the truth and the filter's belief.
         site: an :class:`~aligncore.physics.earth.Site` or (latitude deg, longitude deg, height m).
         filter: the filter's structure.
@@ -436,7 +428,8 @@ def sweep_time(times_s, *, start=DEFAULT_START, positions: int | None = None, ax
     Example:
         >>> import aligncore
         >>> aligncore.enable_x64()
-        >>> f = sweep_time("120", iterations=1, check_runs=0)
+        >>> from optimize import Optimiser
+        >>> f = sweep_time("120", optimiser=Optimiser(iterations=1, tol_arcsec=1e-3), check_runs=0)
         >>> f.times_s, f.points[0].optimized_arcsec < f.points[0].design.presets_objective_arcsec["three-position"]
         ((120.0,), True)
     """
@@ -445,9 +438,8 @@ def sweep_time(times_s, *, start=DEFAULT_START, positions: int | None = None, ax
         raise ValueError(f"warm_start: expected True or False, got {warm_start!r}")
     if log is not None and not callable(log):
         raise ValueError(f"log: expected a function of (time_s, iterate) or None, got {log!r}")
-    ctx = _context(imu, site, filter, rate_limit_dps, min_dwell_s, level_weight, method, learning_rate, iterations, tol_arcsec,
-                   velocity_noise_mps, initial_velocity_sigma_mps, check_runs, check_seed, execution, accel_limit_dps2, angle_range_deg,
-                   preset_check_runs)
+    ctx = _context(imu, site, filter, turntable, optimiser, level_weight, velocity_noise_mps, initial_velocity_sigma_mps,
+                   check_runs, check_seed, execution, preset_check_runs)
     _check_times(times, start, positions, axes, ctx.limits)
     points, warm = [], None
     for T in times:
@@ -600,10 +592,8 @@ def _preset_times(ctx: _Context, target_arcsec, max_time_s, step_s) -> dict:
 
 def shortest_time(target_arcsec: float, *, start=DEFAULT_START, positions: int | None = None, axes=None,
                   resolution_s: float = 5.0, max_time_s: float = 3600.0, level_weight: float = 0.0,
-                  rate_limit_dps: float = scheme_mod.DEFAULT_RATE_LIMIT_DPS, accel_limit_dps2: float | None = None,
-                  angle_range_deg: float | None = None, min_dwell_s: float = 10.0, method: str = "lbfgs",
-                  learning_rate: float = 0.05, iterations: int = DEFAULT_ITERATIONS, tol_arcsec: float = DEFAULT_TOL_ARCSEC,
-                  imu="paper", site=None, filter: kf.FilterConfig = kf.THIRTEEN_STATE,
+                  turntable: options_mod.Turntable = options_mod.Turntable(),
+                  optimiser: options_mod.Optimiser = options_mod.SWEEP_OPTIMISER, imu="paper", site=None, filter: kf.FilterConfig = kf.THIRTEEN_STATE,
                   velocity_noise_mps: float = kf.DEFAULT_VELOCITY_NOISE_MPS,
                   initial_velocity_sigma_mps: float = kf.DEFAULT_INITIAL_VELOCITY_SIGMA_MPS,
                   check_runs: int = DEFAULT_CHECK_RUNS, preset_check_runs: int | None = DEFAULT_PRESET_CHECK_RUNS,
@@ -626,14 +616,8 @@ def shortest_time(target_arcsec: float, *, start=DEFAULT_START, positions: int |
         resolution_s: the time grid of the search, s.
         max_time_s: the longest alignment considered, s.
         level_weight: weight of the level errors' variance in the objective (>= 0).
-        rate_limit_dps: the turntable's peak rate limit, deg/s.
-        accel_limit_dps2: the turntable's peak acceleration limit, deg/s^2 (None: none).
-        angle_range_deg: the turntable's angle range about each axis, +-deg (None: none).
-        min_dwell_s: the shortest dwell, s.
-        method: the optimiser, ``"lbfgs"`` or ``"adam"``.
-        learning_rate: adam's step size.
-        iterations: the most optimiser steps per design.
-        tol_arcsec: a design's convergence tolerance, arcsec (as in :func:`sweep_time`).
+        turntable: the turntable's limits (:class:`~optimize.options.Turntable`).
+        optimiser: each design's optimiser (as in :func:`sweep_time`).
         imu: the IMU (preset name, TOML path or ImuSpec).
         site: an :class:`~aligncore.physics.earth.Site` or (latitude deg, longitude deg, height m).
         filter: the filter's structure.
@@ -657,9 +641,8 @@ def shortest_time(target_arcsec: float, *, start=DEFAULT_START, positions: int |
     max_time_s = validate.number("max_time_s", max_time_s, lo=0.0, lo_open=True, hi=scheme_mod.MAX_RUN_TIME_S)
     if log is not None and not callable(log):
         raise ValueError(f"log: expected a function of (time_s, iterate) or None, got {log!r}")
-    ctx = _context(imu, site, filter, rate_limit_dps, min_dwell_s, level_weight, method, learning_rate, iterations, tol_arcsec,
-                   velocity_noise_mps, initial_velocity_sigma_mps, check_runs, check_seed, execution, accel_limit_dps2, angle_range_deg,
-                   preset_check_runs)
+    ctx = _context(imu, site, filter, turntable, optimiser, level_weight, velocity_noise_mps, initial_velocity_sigma_mps,
+                   check_runs, check_seed, execution, preset_check_runs)
     limit_at_max = closed_forms.noise_limit_arcsec(ctx.spec, ctx.site, max_time_s)
     if limit_at_max > target_arcsec:
         raise ValueError(f"target_arcsec: {target_arcsec:g} arcsec is below the noise limit of gyrocompassing even at "

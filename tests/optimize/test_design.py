@@ -6,6 +6,7 @@ import pytest
 from aligncore.physics import scheme
 from optimize import design, objectives
 from optimize import parametrize as pz
+from optimize.options import Optimiser
 
 TOY = pz.Template(axes=("z",), total_s=100.0)
 P0 = pz.Params(jnp.zeros(2), jnp.zeros(1))
@@ -21,7 +22,8 @@ def _toy(nan_above=None):
 
 
 def _adam(f, **kw):
-    return design.minimize(f, TOY, P0, method="adam", learning_rate=0.5, **kw)
+    iterations = kw.pop("iterations")
+    return design.minimize(f, TOY, P0, optimiser=Optimiser("adam", learning_rate=0.5, iterations=iterations), **kw)
 
 
 @pytest.mark.slow
@@ -29,7 +31,7 @@ def _adam(f, **kw):
 def test_optimizers_lower_the_objective_and_stay_feasible(short_problem, method):
     t, prob = short_problem
     p0 = pz.from_scheme(t, scheme.preset("three-position", 120.0))
-    best, hist, _ = design.minimize(lambda p: objectives.final(prob, p), t, p0, method=method, iterations=4, learning_rate=0.1)
+    best, hist, _ = design.minimize(lambda p: objectives.final(prob, p), t, p0, optimiser=Optimiser(method, 0.1, iterations=4))
     assert min(h.objective_arcsec for h in hist) < hist[0].objective_arcsec
     assert all(sum(h.dwells_s) + sum(h.turn_durations_s) == pytest.approx(120.0, abs=5e-3) for h in hist)  # logged to 1 ms
     assert design.describe(t, best, 0, 0.0, 0.0).dwells_s == min(hist, key=lambda h: h.objective_arcsec).dwells_s
@@ -44,16 +46,16 @@ def test_every_iteration_run_is_reported_as_iterations_exhausted():
 
 
 def test_a_tolerance_stops_once_the_best_improves_by_less_over_the_patience():
-    res = design.minimize(_toy(), TOY, P0, method="lbfgs", iterations=60, tol_arcsec=1e-6)
+    res = design.minimize(_toy(), TOY, P0, optimiser=Optimiser("lbfgs", iterations=60, tol_arcsec=1e-6))
     v = [h.objective_arcsec for h in res.history]
     assert res.stop_reason == design.CONVERGED == "converged" and len(v) < 61
     assert min(v[:-design.PATIENCE]) - min(v) < 1e-6 and not design.converged(v[:-1], 1e-6)
-    assert design.minimize(_toy(), TOY, P0, method="lbfgs", iterations=6).stop_reason == design.ITERATIONS_EXHAUSTED
-    (a, b) = design.minimize_starts(_toy(), TOY, pz.Params(jnp.zeros((2, 2)), jnp.asarray([[1.0], [-2.0]])), iterations=60,
-                                    tol_arcsec=1e-6)
+    assert design.minimize(_toy(), TOY, P0, optimiser=Optimiser("lbfgs", iterations=6)).stop_reason == design.ITERATIONS_EXHAUSTED
+    (a, b) = design.minimize_starts(_toy(), TOY, pz.Params(jnp.zeros((2, 2)), jnp.asarray([[1.0], [-2.0]])),
+                                    optimiser=Optimiser(iterations=60, tol_arcsec=1e-6))
     assert a.stop_reason == b.stop_reason == design.CONVERGED and a.best.objective_arcsec < 1e-6 > b.best.objective_arcsec
     with pytest.raises(ValueError, match="tol_arcsec: must be >= 0, got -1"):
-        design.minimize(_toy(), TOY, P0, tol_arcsec=-1.0)
+        Optimiser(tol_arcsec=-1.0)
 
 
 def test_a_non_finite_objective_stops_and_keeps_the_best_finite_iterate():
@@ -105,4 +107,12 @@ def test_an_interrupt_stops_with_the_best_iterate_so_far_or_propagates():
 ])
 def test_bad_options_are_refused(kwargs, msg):
     with pytest.raises(ValueError, match=msg):
-        design.minimize(_toy(), TOY, P0, **kwargs)
+        on_failure = kwargs.pop("on_failure", "stop")
+        design.minimize(_toy(), TOY, P0, optimiser=Optimiser(**kwargs), on_failure=on_failure)
+
+
+def test_an_optimiser_that_is_not_one_is_refused_by_name():
+    with pytest.raises(ValueError, match=r"optimiser: expected an optimize.Optimiser, got \{'iterations': 3\}"):
+        design.minimize(_toy(), TOY, P0, optimiser={"iterations": 3})
+    with pytest.raises(ValueError, match="iterations: must be a whole number >= 1, got 0"):
+        Optimiser()._replace(iterations=0)  # a copy is validated as a new one is

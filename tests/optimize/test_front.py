@@ -14,6 +14,7 @@ from aligncore.studies import closed_forms, statistics
 from optimize import api, design, front, objectives
 from optimize import cli as opt_cli
 from optimize import parametrize as pz
+from optimize.options import SWEEP_OPTIMISER, Optimiser, Turntable
 
 
 def test_parse_times_reads_both_forms_and_names_the_field_of_bad_ones():
@@ -72,19 +73,23 @@ def no_design(monkeypatch):
 
 @pytest.mark.parametrize("kwargs, message", [
     (dict(times_s="30,120"), r"sweep_time\[0\] = 30 s: alignment_time_s: must be > 40, got 30"),
-    (dict(times_s="120,200", min_dwell_s=60.0), r"sweep_time\[0\] = 120 s: total_time_s: 120 s cannot hold 3 dwells of 60 s"),
+    (dict(times_s="120,200", turntable=dict(min_dwell_s=60.0)), r"sweep_time\[0\] = 120 s: total_time_s: 120 s cannot hold 3 dwells of 60 s"),
     (dict(times_s="120", check_runs=1), "check_runs: must be 0 .* or a whole number >= 2, got 1"),
     (dict(times_s="120", warm_start="yes"), "warm_start: expected True or False, got 'yes'"),
     (dict(times_s="120", imu=3), "imu: expected a preset name"),
     (dict(times_s="120", site=(90.0, 0.0, 0.0)), "latitude"),
     (dict(times_s="120", check_seed=-1), "check_seed"),
-    (dict(times_s="120", accel_limit_dps2=-2.0), "accel_limit_dps2: must be > 0, got -2"),
-    (dict(times_s="120,240", accel_limit_dps2=0.1), r"sweep_time\[0\] = 120 s: total_time_s: 120 s cannot hold 3 dwells of 10 s and 2 turns "
+    (dict(times_s="120", turntable=dict(accel_limit_dps2=-2.0)), "accel_limit_dps2: must be > 0, got -2"),
+    (dict(times_s="120", turntable=2.0), "turntable: expected an optimize.Turntable, got 2.0"),
+    (dict(times_s="120", optimiser=dict(iterations=40)), r"optimiser: expected an optimize.Optimiser, got \{'iterations': 40\}"),
+    (dict(times_s="120,240", turntable=dict(accel_limit_dps2=0.1)), r"sweep_time\[0\] = 120 s: total_time_s: 120 s cannot hold 3 dwells of 10 s and 2 turns "
                                                   r"of up to 225 deg at 36 deg/s and 0.1 deg/s\^2"),
-    (dict(times_s="240", angle_range_deg=90.0), r"sweep_time\[0\] = 240 s: start: scheme 'three-position' turns the table to 180 deg"),
+    (dict(times_s="240", turntable=dict(angle_range_deg=90.0)), r"sweep_time\[0\] = 240 s: start: scheme 'three-position' turns the table to 180 deg"),
 ])
 def test_the_sweep_refuses_bad_input_before_any_design(no_design, kwargs, message):
     with pytest.raises(ValueError, match=message):
+        if isinstance(kwargs.get("turntable"), dict):  # built in the raises block: a bad limit is refused as it is built
+            kwargs = dict(kwargs, turntable=Turntable(**kwargs["turntable"]))
         front.sweep_time(**kwargs)
 
 
@@ -115,12 +120,12 @@ def fake_designs(monkeypatch, designed):
 
 
 def test_the_sweep_warm_starts_each_time_from_the_design_before_and_writes_one_set(fake_designs, designed, tmp_path):
-    f = front.sweep_time("120,180,240", check_runs=0, tol_arcsec=0.01, iterations=3)
+    f = front.sweep_time("120,180,240", check_runs=0, optimiser=Optimiser(iterations=3, tol_arcsec=0.01))
     assert f.times_s == (120.0, 180.0, 240.0)
     starts = [c[0] for c in fake_designs]
     assert starts[0] == "three-position"
     for (start, kw), T in zip(fake_designs[1:], (180.0, 240.0)):
-        assert kw["total_time_s"] == T and kw["tol_arcsec"] == 0.01 and kw["iterations"] == 3
+        assert kw["total_time_s"] == T and kw["optimiser"] == Optimiser(iterations=3, tol_arcsec=0.01)
         t = designed.template._replace(total_s=T)
         got = pz.from_scheme(t, start)  # the design's dwell shares of the free time and its turn angles, at T
         np.testing.assert_allclose(pz.dwells(t, got), pz.dwells(t, designed.params), rtol=1e-9)
@@ -230,9 +235,9 @@ def test_the_command_sweeps_and_targets_through_the_api(monkeypatch, tmp_path, c
     assert opt_cli.main(["optimize", "--sweep-time", "120:900:4", "--check-runs", "0", "--out", out]) == 0
     times, kw = seen["sweep"]
     assert times == "120:900:4" and kw["check_runs"] == 0 and kw["start"] == "three-position"
-    assert kw["iterations"] == front.DEFAULT_ITERATIONS and kw["tol_arcsec"] == front.DEFAULT_TOL_ARCSEC
+    assert kw["optimiser"] == SWEEP_OPTIMISER == Optimiser(iterations=40, tol_arcsec=1e-3)
     assert kw["site"] == (34.2, 108.9, 400.0) and kw["filter"].gyro_sf_axes == "z"
-    assert kw["accel_limit_dps2"] is None and kw["angle_range_deg"] is None
+    assert kw["turntable"] == Turntable()
     assert kw["preset_check_runs"] == front.DEFAULT_PRESET_CHECK_RUNS
     assert capsys.readouterr().out == f"the table\nwrote front.json, manifest.json to {out}\n"
     assert opt_cli.main(["optimize", "--target-arcsec", "20", "--positions", "4", "--resolution", "10", "--max-time", "1200",
@@ -240,10 +245,10 @@ def test_the_command_sweeps_and_targets_through_the_api(monkeypatch, tmp_path, c
     x, kw = seen["target"]
     assert opt_cli.main(["optimize", "--sweep-time", "240", "--accel-limit", "2", "--angle-range", "200", "--preset-check-runs", "2000",
                          "--out", out]) == 0
-    assert (seen["sweep"][1]["accel_limit_dps2"], seen["sweep"][1]["angle_range_deg"]) == (2.0, 200.0)
+    assert seen["sweep"][1]["turntable"] == Turntable(accel_limit_dps2=2.0, angle_range_deg=200.0)
     assert seen["sweep"][1]["preset_check_runs"] == 2000
-    assert (x, kw["start"], kw["positions"], kw["resolution_s"], kw["max_time_s"], kw["iterations"], kw["tol_arcsec"]) == (
-        20.0, None, 4, 10.0, 1200.0, 5, 0.1)
+    assert (x, kw["start"], kw["positions"], kw["resolution_s"], kw["max_time_s"], kw["optimiser"]) == (
+        20.0, None, 4, 10.0, 1200.0, Optimiser(iterations=5, tol_arcsec=0.1))
 
 
 @pytest.mark.parametrize("argv, message", [
@@ -295,8 +300,9 @@ def test_the_shortest_time_is_the_first_grid_time_whose_design_meets_the_target(
 
 
 def test_the_sweep_hands_the_turntable_limits_to_every_design(fake_designs):
-    front.sweep_time("120,180", check_runs=0, accel_limit_dps2=2.0, angle_range_deg=200.0)
-    assert [(kw["accel_limit_dps2"], kw["angle_range_deg"]) for _, kw in fake_designs] == [(2.0, 200.0)] * 2
+    table = Turntable(accel_limit_dps2=2.0, angle_range_deg=200.0)
+    front.sweep_time("120,180", check_runs=0, turntable=table)
+    assert [kw["turntable"] for _, kw in fake_designs] == [table] * 2
 
 
 def test_the_table_marks_the_presets_that_break_the_turntable_limits(designed):

@@ -36,8 +36,10 @@ def test_a_design_lowers_the_objective_and_says_why_it_stopped(designed, design_
     assert scheme_files.to_dict(d.scheme) == scheme_files.to_dict(pz.to_scheme(d.template, d.params, "optimized"))
     assert [round(s.duration_s, 3) for s in d.scheme.segments[0::2]] == d.best.dwells_s
     assert d.template.axes == ("z", "z") and d.template.total_s == 120.0
-    assert {k: d.settings[k] for k in ("method", "iterations", "objective", "level_weight", "t_min_s", "anytime_mode")} == {
-        k: design_options[k] for k in ("method", "iterations", "objective", "level_weight", "t_min_s", "anytime_mode")}
+    assert {k: d.settings[k] for k in ("objective", "level_weight", "t_min_s", "anytime_mode")} == {
+        k: design_options[k] for k in ("objective", "level_weight", "t_min_s", "anytime_mode")}
+    opt = design_options["optimiser"]
+    assert (d.settings["method"], d.settings["iterations"], d.settings["tol_arcsec"]) == (opt.method, opt.iterations, opt.tol_arcsec)
     assert d.settings["site_deg_m"] == [34.2, 108.9, 400.0] and d.settings["imu"] == "paper"
     assert d.noise_limit_arcsec == d.settings["noise_limit_arcsec"] > 0
 
@@ -62,7 +64,7 @@ def test_a_non_finite_objective_stops_the_design_at_the_best_finite_iterate(desi
     """A custom objective (of the sigma records) that turns NaN below the first step's value:
     the second step stops the design, which keeps the first; the presets are scored by the
     same custom function (two-position and rotation score below it: NaN)."""
-    o = {k: v for k, v in design_options.items() if k not in ("objective", "iterations")}
+    o = {k: v for k, v in design_options.items() if k not in ("objective", "optimiser")}
     first = designed.history[1].objective_arcsec
     smooth_max = objectives.sigma_objective("anytime", t_min_s=o.pop("t_min_s"), mode=o.pop("anytime_mode"),
                                             level_weight=o.pop("level_weight"))
@@ -71,7 +73,7 @@ def test_a_non_finite_objective_stops_the_design_at_the_best_finite_iterate(desi
         v = smooth_max(sigma)
         return jnp.where(v < first * (1 - 1e-9), jnp.nan, v)
 
-    d = optimize.optimize_scheme("three-position", objective=nan_below_first, iterations=5, **o)
+    d = optimize.optimize_scheme("three-position", objective=nan_below_first, optimiser=design_options["optimiser"]._replace(iterations=5), **o)
     assert d.stop_reason == "non-finite objective at iteration 2"
     assert [h.iteration for h in d.history] == [0, 1] and d.best.iteration == 1
     assert d.best_objective_arcsec == pytest.approx(first, rel=1e-9)
@@ -104,7 +106,7 @@ def test_an_unhealthy_design_is_reported_or_with_raise_refused(unhealthy, design
 @pytest.mark.slow
 def test_on_failure_raise_raises_at_a_non_finite_objective(designed, design_options):
     first = designed.history[1].objective_arcsec
-    o = dict(design_options, iterations=5)
+    o = dict(design_options, optimiser=design_options["optimiser"]._replace(iterations=5))
     smooth_max = objectives.sigma_objective("anytime", t_min_s=o.pop("t_min_s"), mode=o.pop("anytime_mode"),
                                             level_weight=o.pop("level_weight"))
     o.pop("objective")
@@ -149,11 +151,20 @@ NOT_A_SCHEME = scheme.Scheme("short", [scheme.Dwell(200.0), scheme.Rotate("z", m
     (dict(velocity_noise_mps=-1.0), "velocity_noise"),
     (dict(name=""), "name: expected a non-empty string, got ''"),
     (dict(log="print"), "log: expected a function of an Iterate or None, got 'print'"),
+    (dict(turntable={"rate_limit_dps": 5.0}), r"turntable: expected an optimize.Turntable, got \{'rate_limit_dps': 5.0\}"),
+    (dict(optimiser="adam"), "optimiser: expected an optimize.Optimiser, got 'adam'"),
+    (dict(execution=2), "execution: expected an Execution, got 2"),
 ])
 def test_bad_options_are_refused_before_any_work(monkeypatch, kwargs, msg):
+    """Every option, the parameter objects' fields included (given here as keywords, built in the raises block)."""
     monkeypatch.setattr(api.design, "minimize", lambda *a, **k: pytest.fail("the optimiser ran"))
     with pytest.raises(ValueError, match=msg):
-        optimize.optimize_scheme(**kwargs)
+        objects = {}
+        for name, cls in (("optimiser", optimize.Optimiser), ("turntable", optimize.Turntable)):
+            fields = {k: kwargs.pop(k) for k in list(kwargs) if k in cls._fields}
+            if fields:
+                objects[name] = cls(**fields)
+        optimize.optimize_scheme(**objects, **kwargs)
 
 
 def test_save_writes_the_files_and_a_failure_leaves_earlier_ones(designed, tmp_path, monkeypatch):

@@ -11,6 +11,9 @@ from aligncore.physics import earth
 from aligncore.physics import scheme as scheme_mod
 from optimize import api, objectives
 from optimize import cli as opt_cli
+from optimize.options import Optimiser, Turntable
+
+ADAM_1 = Optimiser("adam", iterations=1)
 
 
 def test_the_robust_objective_of_stacked_sites_is_the_max_or_rms_of_each_site_alone():
@@ -112,7 +115,7 @@ def fake_design(monkeypatch, designed):
 @pytest.mark.slow
 def test_a_robust_design_lowers_its_worst_latitude_and_reports_every_one():
     lats = [0.0, 70.0]
-    d = api.optimize_scheme("three-position", total_time_s=120.0, iterations=3, latitudes_deg=lats)
+    d = api.optimize_scheme("three-position", total_time_s=120.0, optimiser=Optimiser(iterations=3), latitudes_deg=lats)
     per = d.settings["scenarios"]
     assert per["latitude_deg"] == lats and per["imu_scale"] == [1.0, 1.0] and len(per["objective_arcsec"]) == 2 and d.healthy
     # The smooth maximum is >= the largest scenario, here equal to it: the design's figure (its value-and-gradient
@@ -124,12 +127,12 @@ def test_a_robust_design_lowers_its_worst_latitude_and_reports_every_one():
 
 @pytest.mark.slow
 def test_a_true_error_design_over_imu_scales_scores_the_presets_on_the_true_error_too():
-    d = api.optimize_scheme("three-position", total_time_s=120.0, iterations=1, method="adam", source="true", imu_scales=[1.0, 3.0])
+    d = api.optimize_scheme("three-position", total_time_s=120.0, optimiser=ADAM_1, source="true", imu_scales=[1.0, 3.0])
     per = d.settings["scenarios"]
     assert d.objective == "max over IMU scales of true-error final" and d.settings["source"] == "true"
     assert per["imu_scale"] == [1.0, 3.0] and per["latitude_deg"] == [34.2, 34.2] and d.healthy
     assert per["objective_arcsec"][1] > per["objective_arcsec"][0]  # a worse unit as built aligns worse
-    filter_only = api.optimize_scheme("three-position", total_time_s=120.0, iterations=1, method="adam")
+    filter_only = api.optimize_scheme("three-position", total_time_s=120.0, optimiser=ADAM_1)
     # the same preset scored on the true error of its worst unit is above the filter's own sigma of it
     assert d.presets_objective_arcsec["three-position"] > filter_only.presets_objective_arcsec["three-position"] + 1.0
 
@@ -137,14 +140,15 @@ def test_a_true_error_design_over_imu_scales_scores_the_presets_on_the_true_erro
 def test_the_command_passes_the_turntable_limits(fake_design, tmp_path):
     assert opt_cli.main(["optimize", "--accel-limit", "2", "--angle-range", "200", "--out", str(tmp_path / "o")]) == 0
     (kw,) = fake_design.calls
-    assert kw["accel_limit_dps2"] == 2.0 and kw["angle_range_deg"] == 200.0
+    assert kw["turntable"] == Turntable(accel_limit_dps2=2.0, angle_range_deg=200.0)
 
 
 @pytest.mark.slow
 def test_a_design_keeps_the_turntable_limits_and_names_the_presets_that_break_them():
     from aligncore.physics import scheme
 
-    d = api.optimize_scheme("three-position", total_time_s=120.0, iterations=1, method="adam", accel_limit_dps2=2.0, angle_range_deg=200.0)
+    d = api.optimize_scheme("three-position", total_time_s=120.0, optimiser=ADAM_1,
+                            turntable=Turntable(accel_limit_dps2=2.0, angle_range_deg=200.0))
     scheme.check_accel_limit(d.scheme, 2.0)
     scheme.check_angle_range(d.scheme, 200.0)
     out = d.settings["presets_outside_limits"]
