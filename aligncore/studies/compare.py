@@ -49,6 +49,40 @@ class StudyProgress(NamedTuple):
         return mc.Progress(self.done, self.total, self.elapsed_s).remaining_s
 
 
+class StudyPlan(NamedTuple):
+    """What a study runs, validated (:func:`compare` builds it; :func:`_run` runs it).
+
+    Attributes:
+        schemes: the schemes (Scheme,), each run ``runs`` times.
+        spec: the truth IMU (:class:`~aligncore.physics.sensor_errors.ImuSpec`).
+        site: the site (:class:`~aligncore.physics.earth.Site`).
+        tuning: the filter's tuning (:class:`~aligncore.filter.FilterTuning`).
+        cfg: the runs' settings (:class:`~aligncore.filter.RunConfig`; its ``filter`` is the study's).
+        runs: the study's runs per scheme.
+        seed: the Monte Carlo's seed.
+        run_range: the ``(start, stop)`` the user gave, or None.
+        start: the first run id this process computes.
+        stop: one past the last.
+        execution: chunking and devices (never changes a result).
+        settings: summary.json's ``settings``.
+        sway: the base's sway, or None (a still base).
+    """
+
+    schemes: tuple
+    spec: sensor_errors.ImuSpec
+    site: earth.Site
+    tuning: kf.FilterTuning
+    cfg: kf.RunConfig
+    runs: int
+    seed: int
+    run_range: tuple | None
+    start: int
+    stop: int
+    execution: mc.Execution
+    settings: dict
+    sway: sway_mod.Sway | None
+
+
 class Study(NamedTuple):
     """A finished comparison (:func:`compare`).
 
@@ -231,8 +265,10 @@ def compare(schemes=DEFAULT_SCHEMES, *, imu="paper", runs: int = 500, time_s: fl
     if window:  # so do the drawn start's
         settings["start"] = {"mode": "coarse", "coarse_method": "inertial", "coarse_window_s": window}
 
+    study_plan = StudyPlan(tuple(sch), spec, site, tuning, cfg, runs, seed, run_range, start, stop, execution, settings, sway)
+
     def run(root=None):
-        return _run(sch, spec, site, tuning, cfg, runs, seed, run_range, start, stop, execution, progress, settings, filter, root, sway)
+        return _run(study_plan, progress, root)
 
     plan = {k: v for k, v in settings.items() if k not in ("chunk_size", "devices")}
     plan.update(schemes=[scheme_files.to_dict(s) for s in sch], run_range=[run_range and start, run_range and stop])
@@ -248,24 +284,25 @@ def compare(schemes=DEFAULT_SCHEMES, *, imu="paper", runs: int = 500, time_s: fl
     return study
 
 
-def _run(sch, spec, site, tuning, cfg, runs, seed, run_range, start, stop, execution, progress, settings, fcfg, root=None, sway=None):
-    """Every scheme's Monte Carlo (resuming and checkpointing its blocks in ``root``), as a Study."""
+def _run(plan: StudyPlan, progress=None, root=None):
+    """Every scheme's Monte Carlo of ``plan`` (resuming and checkpointing its blocks in ``root``), as a Study."""
+    sch = plan.schemes
     results = []
     for i, s in enumerate(sch):
         done = _resumed_blocks(root, i) if root is not None else {}
         resumed = sum(p.count for p in done.values())
         report = None
         if progress is not None:
-            todo = stop - start - resumed
+            todo = plan.stop - plan.start - resumed
 
             def report(p, name=s.name, i=i, resumed=resumed):
                 progress(StudyProgress(name, i, len(sch), resumed, p.done, p.total, p.elapsed_s))
 
             report(mc.Progress(0, todo, 0.0))
-        results.append(run_scheme(s, spec, site, tuning, cfg, runs, seed=seed, run_range=run_range, execution=execution,
-                                  progress=report, on_block=None if root is None else _saver(root, i),
-                                  done_blocks=done, sway=sway))
-    return Study(tuple(results), settings, fcfg)
+        results.append(run_scheme(s, plan.spec, plan.site, plan.tuning, plan.cfg, plan.runs, seed=plan.seed, run_range=plan.run_range,
+                                  execution=plan.execution, progress=report, on_block=None if root is None else _saver(root, i),
+                                  done_blocks=done, sway=plan.sway))
+    return Study(tuple(results), plan.settings, plan.cfg.filter)
 
 
 def _resumed_blocks(root, i) -> dict:
