@@ -154,7 +154,7 @@ def cmd_single_errors(args):
     return 0
 
 
-def cmd_simulate(args):
+def cmd_free_inertial(args):
     """One free-inertial run through a scheme: how far the attitude drifts from the truth."""
     sch = scheme.check_rate_limit(scheme_files.resolve(args.scheme), args.rate_limit)
     att = floats("attitude", args.attitude, 3)

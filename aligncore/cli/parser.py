@@ -23,7 +23,7 @@ from .args import (
     start_devices,
     start_distributed,
 )
-from .commands import EXIT_INCONSISTENT, cmd_align, cmd_compare, cmd_merge, cmd_simulate, cmd_single_errors
+from .commands import EXIT_INCONSISTENT, cmd_align, cmd_compare, cmd_merge, cmd_free_inertial, cmd_single_errors
 
 #: Entry-point group through which packages on top of aligncore add subcommands: each entry
 #: is a function ``add_command(subparsers)``. The core never imports them by name.
@@ -133,7 +133,7 @@ def build_parser(extra_commands=None):
     mg.add_argument("--out", required=True, help="output folder of the merged study (checked before any work)")
     mg.set_defaults(func=cmd_merge)
 
-    s = sub.add_parser("simulate", help="one free-inertial run through a scheme, with a printed summary")
+    s = sub.add_parser("free-inertial", help="one free-inertial run through a scheme, with a printed summary")
     s.add_argument("--scheme", default="three-position", help="preset name or scheme TOML file")
     s.add_argument("--imu", default=api_default(free_inertial.free_inertial, "imu"), help="IMU preset (paper, ideal) or IMU TOML file")
     s.add_argument("--attitude", default="0,0,0", help="body pitch,roll,yaw in deg")
@@ -142,7 +142,7 @@ def build_parser(extra_commands=None):
                    help="seed of the sensor errors, a whole number in [0, 2**32) (default %(default)s)")
     add_rate_limit(s)
     add_site(s)
-    s.set_defaults(func=cmd_simulate)
+    s.set_defaults(func=cmd_free_inertial)
 
     characterize_cli.add_command(sub)
     for add in installed_commands() if extra_commands is None else extra_commands:

@@ -63,7 +63,7 @@ def test_a_comma_list_that_starts_negative_is_a_value_not_an_option(text, values
     from aligncore.cli.args import floats
 
     assert floats("initial-attitude", text, 3) == values
-    args = cli.build_parser().parse_args(["simulate", "--attitude", text])
+    args = cli.build_parser().parse_args(["free-inertial", "--attitude", text])
     assert args.attitude == text
 
 
@@ -183,7 +183,7 @@ def test_parser_has_every_subcommand():
              "optimize": (["--from", "three-position"], optimize_cli.cmd_optimize),
              "merge": (["a", "b", "--out", "c"], commands.cmd_merge),
              "single-errors": ([], commands.cmd_single_errors),
-             "simulate": ([], commands.cmd_simulate),
+             "free-inertial": ([], commands.cmd_free_inertial),
              "characterize": (["log.csv"], characterize_cli.cmd_characterize)}
     text = parser.format_help()
     for name, (rest, func) in least.items():
