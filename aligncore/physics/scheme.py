@@ -316,19 +316,23 @@ def segment_starts_s(profile: Profile):
     return jnp.cumsum(profile.duration_s) - profile.duration_s
 
 
-def _s(x):
+def _smoothstep(x):
+    """The ramp's rate shape 3x^2 - 2x^3 on x in [0, 1] (0 to 1 with zero slope at both ends)."""
     return x * x * (3.0 - 2.0 * x)
 
 
-def _s_int(x):
+def _smoothstep_integral(x):
+    """Its integral from 0 to x (0.5 at x = 1)."""
     return x**3 - 0.5 * x**4
 
 
-def _s_d(x):
+def _smoothstep_slope(x):
+    """Its derivative 6x (1 - x)."""
     return 6.0 * x * (1.0 - x)
 
 
 def _terms(profile: Profile, t):
+    """(duration, ramp time, cruise rate, time into each segment, ramp-up and ramp-down fractions) at t."""
     d = profile.duration_s
     tau = profile.ramp_frac * d
     rate_c = profile.angle_rad / (d - tau)
@@ -342,19 +346,19 @@ def segment_angles(profile: Profile, t):
     """theta_j(t) (rad) of every segment, shape (..., K) for t of shape (...)."""
     d, tau, rate_c, u, up, down = _terms(profile, t)
     cruise = jnp.clip(u - tau, 0.0, d - 2.0 * tau)
-    return rate_c * (tau * _s_int(up) + cruise + tau * (0.5 - _s_int(down)))
+    return rate_c * (tau * _smoothstep_integral(up) + cruise + tau * (0.5 - _smoothstep_integral(down)))
 
 
 def segment_rates(profile: Profile, t):
     """Rates d theta_j / dt (..., K) rad/s of every segment for t of shape (...)."""
     _, _, rate_c, _, up, down = _terms(profile, t)
-    return rate_c * _s(up) * _s(down)
+    return rate_c * _smoothstep(up) * _smoothstep(down)
 
 
 def segment_accels(profile: Profile, t):
     """d^2 theta_j / dt^2 (rad/s^2), shape (..., K)."""
     _, tau, rate_c, _, up, down = _terms(profile, t)
-    return rate_c / tau * (_s_d(up) * _s(down) - _s(up) * _s_d(down))
+    return rate_c / tau * (_smoothstep_slope(up) * _smoothstep(down) - _smoothstep(up) * _smoothstep_slope(down))
 
 
 def turntable_dcm(profile: Profile, t):
