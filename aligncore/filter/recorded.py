@@ -278,9 +278,9 @@ def align_log(log, site, tuning: FilterTuning, cfg: RunConfig, initial_euler_rad
         raise ValueError(f"log: {n_rows} rows are fewer than one filter step of {k} samples")
     earth.check_alignment_latitude(site)
     validate.one_of("coarse_method", coarse_method, coarse_mod.COARSE_METHODS)
-    dtheta = jnp.asarray(log.dtheta_rad)
-    dv = jnp.asarray(log.dv_mps)
-    table = None if log.table_rad is None else jnp.asarray(log.table_rad)
+    # host views: only the rows each stage uses become device arrays, once (a 10-hour 200 Hz log holds 7.2 M rows)
+    dtheta, dv = np.asarray(log.dtheta_rad), np.asarray(log.dv_mps)
+    table = None if log.table_rad is None else np.asarray(log.table_rad)
     coarse, P0 = None, None
     if tuning.lever_arm_m is not None and table is not None:
         raise ValueError("filter.lever_arm_m: a log with table angles and a lever arm is not supported (the IMU frame "
@@ -289,13 +289,13 @@ def align_log(log, site, tuning: FilterTuning, cfg: RunConfig, initial_euler_rad
     if initial_euler_rad is not None:
         start = 0
         c0 = frames.euler_to_dcm(jnp.asarray(initial_euler_rad, dtype=dtheta.dtype))
-        c_n_p0 = c0 if table is None else c0 @ table_c_b_p(table[0])
+        c_n_p0 = c0 if table is None else c0 @ table_c_b_p(jnp.asarray(table[0]))
     else:
         start = coarse_mod.window_samples(coarse_window_s, dt, n_rows)
         if (n_rows - start) // k < 1:
             raise ValueError(f"coarse_window_s: the log has {n_rows - start} rows after the coarse window of "
                              f"{start * dt:g} s, fewer than one filter step of {k} samples")
-        coarse = coarse_mod.coarse_align(dtheta[:start], dv[:start], dt, site, tuning.spec, coarse_method,
+        coarse = coarse_mod.coarse_align(jnp.asarray(dtheta[:start]), jnp.asarray(dv[:start]), dt, site, tuning.spec, coarse_method,
                                          lever_arm_m=tuning.lever_arm_m)
         c_n_p0 = coarse.c_n_p
         P0 = coarse_mod.initial_covariance(cfg.filter, tuning, coarse)
@@ -304,13 +304,13 @@ def align_log(log, site, tuning: FilterTuning, cfg: RunConfig, initial_euler_rad
         ccfg = consider_config(cfg.filter)
         P0_consider = initial_covariance(ccfg, tuning) if coarse is None else coarse_mod.initial_covariance(ccfg, tuning, coarse)
     n_steps = (n_rows - start) // k
-    dth, dvs = dtheta[start:], dv[start:]
+    dth, dvs = (jnp.asarray(a[start:start + n_steps * k]) for a in (dtheta, dv))  # the whole steps after the window
     c_p_b = None
     if table is not None:
         ends = start + np.arange(1, n_steps + 1) * k - 1
-        c_p_b = jnp.swapaxes(table_c_b_p(table[ends]), -1, -2)
+        c_p_b = jnp.swapaxes(table_c_b_p(jnp.asarray(table[ends])), -1, -2)
     t0 = float(log.t0_s) + start * dt
-    used = dth[: n_steps * k]
+    used = dth
     tol = float(np.radians(START_TOLERANCE_DEG))
     corrections = []
     if not validate.is_whole(max_passes) or max_passes < 1:
