@@ -8,10 +8,12 @@ and prints one JSON line; the parent prints the table. Usage::
     python benchmarks/throughput.py --quick    # N = 1000 only
     python benchmarks/throughput.py --profile  # where the time goes
     python benchmarks/throughput.py --cli      # also 10,000 x 600 s through `aligncore compare` with its defaults
-    python benchmarks/throughput.py --per-run [--runs N --seconds T]
-        # the per-run covariance mode against the shared one and the NumPy loop, on 1 and 2
-        # devices, in this one run; writes its table to docs/per_run_covariance.md
-    python benchmarks/throughput.py --step-profile   # where a per-run step goes (appended to that page)
+    python benchmarks/throughput.py --per-run [--runs N --seconds T --devices 1 2]
+        # the per-run covariance mode against the shared one and the NumPy loop, for both model
+        # rates (FilterConfig.model_rate), on 1 and 2 devices, in this one run; writes its table
+        # to docs/per_run_covariance.md
+    python benchmarks/throughput.py --step-profile   # where a per-run step goes (a section of that page)
+    python benchmarks/throughput.py --model-rate-accuracy   # final sigma of model_rate="step" against "sample" (a section)
 
 Rows run in the default per-step noise mode unless NOISE says per-sample.
 """
@@ -62,7 +64,7 @@ def cli_row(runs=10_000, seconds=600.0):
             "small_cold_wall_s": cold, "small_warm_wall_s": warm}
 
 
-def one(n_runs, mode, devices, seconds, chunk):
+def one(n_runs, mode, devices, seconds, chunk, model_rate="sample"):
     import jax
 
     jax.config.update("jax_enable_x64", True)
@@ -74,7 +76,8 @@ def one(n_runs, mode, devices, seconds, chunk):
     from aligncore.studies import montecarlo as mc
 
     setup = kf.make_setup(scheme.preset("three-position", seconds), se.preset("paper"))
-    cfg = kf.RunConfig(filter=kf.FilterConfig(covariance=mode), time_s=float(seconds), noise=os.environ.get("NOISE", "per-step"))
+    cfg = kf.RunConfig(filter=kf.FilterConfig(covariance=mode, model_rate=model_rate), time_s=float(seconds),
+                       noise=os.environ.get("NOISE", "per-step"))
     t0 = time.perf_counter()
     mc.simulate(setup, cfg, min(chunk, n_runs), seed=1, execution=mc.Execution(chunk, devices))
     t_warm = time.perf_counter() - t0
@@ -85,7 +88,7 @@ def one(n_runs, mode, devices, seconds, chunk):
     compile_s = max(0.0, t_warm - t_run * min(chunk, n_runs) / n_runs)
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     used = devices if mode == "nominal" else mc.computed_mode_devices(devices)
-    print(json.dumps({"runs": n_runs, "covariance": mode, "devices": devices, "devices_used": used, "alignment_s": seconds, "run_s": t_run,
+    print(json.dumps({"runs": n_runs, "covariance": mode, "model_rate": model_rate, "devices": devices, "devices_used": used, "alignment_s": seconds, "run_s": t_run,
                       "compile_s": compile_s, "run_steps_per_s": steps / t_run, "peak_rss_mb": rss,
                       "final_yaw_sigma_arcsec": float(statistics.sigma_ci(stats.final["euler"])[0][2] * 206264.80624709636)}))
 
@@ -186,43 +189,63 @@ def profile(n_runs=800, seconds=600.0):
 PER_RUN_DOC = os.path.join(os.path.dirname(HERE), "docs", "per_run_covariance.md")
 
 
-def per_run_table(runs: int, seconds: float, doc: str | None = PER_RUN_DOC) -> list:
-    """The per-run covariance mode against the shared mode and the NumPy loop, 1 and 2 devices, measured in this run.
+def _replace_section(doc: str, heading: str, text: str) -> None:
+    """Write ``text`` (starting with ``heading``) into ``doc`` in place of its section ``heading`` (to the next ``## ``), or at its end."""
+    body = open(doc).read() if os.path.exists(doc) else ""
+    if heading in body:
+        before, after = body.split(heading, 1)
+        rest = after.split("\n## ", 1)
+        after = "\n## " + rest[1] if len(rest) > 1 else ""
+    else:
+        before, after = body, ""
+    with open(doc, "w") as f:
+        f.write(before.rstrip("\n") + "\n\n" + text.rstrip("\n") + "\n" + after)
+
+
+def per_run_table(runs: int, seconds: float, doc: str | None = PER_RUN_DOC, devices=(1, 2)) -> list:
+    """The per-run covariance mode against the shared mode and the NumPy loop, both model rates, on ``devices``, measured in this run.
 
     Each row runs in its own process (``--one``; 2 devices: two emulated CPU devices), chunks of
-    up to 512 runs per device. Prints the table with its ratios and writes it into ``doc``.
+    up to 512 runs per device. Prints the table with its ratios (per-run / shared at the same model
+    rate and device count) and writes it into ``doc`` (the page's head; its ``## `` sections stay).
     """
     import datetime
     import platform
 
     base = json.loads(subprocess.run([sys.executable, __file__, "--numpy"], capture_output=True, text=True, check=True).stdout.strip().splitlines()[-1])
     rows = {}
-    for mode in ("nominal", "computed"):
-        for dev in (1, 2):
-            r = subprocess.run([sys.executable, __file__, "--one", str(runs), mode, str(dev), f"{seconds:g}", "1024"], capture_output=True, text=True)
-            if r.returncode:
-                raise RuntimeError(r.stderr[-2000:])
-            rows[mode, dev] = json.loads(r.stdout.strip().splitlines()[-1])
-            print(json.dumps(rows[mode, dev]), file=sys.stderr, flush=True)
+    for rate in ("sample", "step"):
+        for mode in ("nominal", "computed"):
+            for dev in devices:
+                r = subprocess.run([sys.executable, __file__, "--one", str(runs), mode, str(dev), f"{seconds:g}", "1024", rate],
+                                   capture_output=True, text=True)
+                if r.returncode:
+                    raise RuntimeError(r.stderr[-2000:])
+                rows[rate, mode, dev] = json.loads(r.stdout.strip().splitlines()[-1])
+                print(json.dumps(rows[rate, mode, dev]), file=sys.stderr, flush=True)
     np_rate = base["numpy_run_steps_per_s"]
-    lines = ["| covariance | devices | run-steps/s | x NumPy | per-run / shared | x 1 device | compile s | run s | peak RSS MB |",
-             "|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
-    for (mode, dev), r in rows.items():
-        rate = r["run_steps_per_s"]
-        vs_shared = rate / rows["nominal", dev]["run_steps_per_s"]
-        scaling = rate / rows[mode, 1]["run_steps_per_s"]
+    lines = ["| model rate | covariance | devices | x NumPy | per-run / shared | x shared sample | x 1 device | compile s | run s | peak RSS MB |",
+             "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    for (rate, mode, dev), r in rows.items():
+        rate_s = r["run_steps_per_s"]
+        vs_shared = rate_s / rows[rate, "nominal", dev]["run_steps_per_s"]
+        vs_sample = rate_s / rows["sample", "nominal", dev]["run_steps_per_s"]
+        scaling = rate_s / rows[rate, mode, devices[0]]["run_steps_per_s"]
         name = "shared (nominal)" if mode == "nominal" else "per-run (computed)"
         used = r.get("devices_used", dev)
-        lines.append(f"| {name} | {dev if used == dev else f'{dev} asked, {used} used'} | {rate:.3g} | {rate / np_rate:.0f} | {vs_shared:.2f} | {scaling:.2f} | {r['compile_s']:.1f} | {r['run_s']:.1f} | {r['peak_rss_mb']:.0f} |")
-    head = (f"{runs:,} three-position runs x {seconds:g} s, paper IMU, 13-state filter, 10 Hz updates, per-step noise; "
-            f"NumPy loop (one run, per-run covariance): {np_rate:.3g} run-steps/s. A run-step is one 100 Hz IMU sample of one run.")
+        lines.append(f"| {rate} | {name} | {dev if used == dev else f'{dev} asked, {used} used'} | {rate_s / np_rate:.0f} | {vs_shared:.2f} | "
+                     f"{vs_sample:.2f} | {scaling:.2f} | {r['compile_s']:.1f} | {r['run_s']:.1f} | {r['peak_rss_mb']:.0f} |")
+    head = (f"{runs:,} three-position runs x {seconds:g} s, paper IMU, 13-state filter, 10 Hz updates, per-step noise. "
+            "A run-step is one 100 Hz IMU sample of one run; x NumPy: against the NumPy loop (one run, per-run covariance, "
+            "per-sample model) in the same run; per-run / shared: against the shared mode at the same model rate and device "
+            "count; x shared sample: against the shared mode with the default per-sample model.")
     print(head)
     print("\n".join(lines))
     if doc is not None:
-        cmd = f"python benchmarks/throughput.py --per-run --runs {runs} --seconds {seconds:g}"
-        kept = ""  # the --step-profile section stays
-        if os.path.exists(doc) and STEP_SECTION in open(doc).read():
-            kept = "\n" + STEP_SECTION + open(doc).read().split(STEP_SECTION, 1)[1]
+        dev_opt = "" if tuple(devices) == (1, 2) else " --devices " + " ".join(map(str, devices))
+        cmd = f"python benchmarks/throughput.py --per-run --runs {runs} --seconds {seconds:g}{dev_opt}"
+        body = open(doc).read() if os.path.exists(doc) else ""
+        kept = body[body.index("\n## "):] if "\n## " in body else ""  # the page's sections stay
         with open(doc, "w") as f:
             f.write("# Per-run covariance throughput\n\n"
                     "The per-run covariance mode (`--covariance computed`) propagates every run's own P. Its Kalman step\n"
@@ -231,10 +254,62 @@ def per_run_table(runs: int, seconds: float, doc: str | None = PER_RUN_DOC) -> l
                     "LDL^T pivot test), so a run holds no LAPACK call and a chunk of runs can neither deadlock XLA:CPU nor\n"
                     "needs a cap of its own: it runs in the shared mode's chunks (512 runs per CPU device). `simulate` still\n"
                     "keeps it on one CPU device (`montecarlo.computed_mode_devices`): on two emulated devices its bits differ.\n\n"
+                    "`FilterConfig(model_rate=\"step\")` forms the error model once per filter step (summed increments,\n"
+                    "mid-step attitude, `kalman.whole_step`) instead of at every IMU sample, in both modes; the default\n"
+                    "stays `\"sample\"`. What it changes in the sigmas: the section below the table.\n\n"
                     f"Measured {datetime.date.today().isoformat()} on {platform.machine()}, {os.cpu_count()} cores "
-                    f"(a machine shared with other jobs: ratios from one run are what counts), regenerated by\n\n"
+                    f"(a machine shared with other jobs: only the ratios within one run count), regenerated by\n\n"
                     f"    {cmd}\n\n{head}\n\n" + "\n".join(lines) + "\n" + kept)
     return [rows, base]
+
+
+ACCURACY_SECTION = "## The step model against the sample model"
+
+
+def model_rate_accuracy(seconds=600.0, doc: str | None = PER_RUN_DOC):
+    """Final filter sigma of ``model_rate="step"`` against ``"sample"``, per-run and shared, on the paper's schemes (one run each).
+
+    Paper IMU, 13-state filter, 10 Hz updates, key 0; the relative difference of the final sigma of
+    pitch, roll and azimuth (E, N, U), and the per-run mode against the shared one at each model rate.
+    Writes the table as the section ``ACCURACY_SECTION`` of ``doc``.
+    """
+    import jax
+    import numpy as np
+
+    jax.config.update("jax_enable_x64", True)
+    from aligncore import filter as kf
+    from aligncore import units
+    from aligncore.physics import scheme
+    from aligncore.physics import sensor_errors as se
+
+    lines = [ACCURACY_SECTION, "",
+             f"Final filter sigma (E, N, U attitude) after {seconds:g} s, paper IMU, 13-state filter, 10 Hz updates, one run (key 0) "
+             "per scheme, regenerated by `python benchmarks/throughput.py --model-rate-accuracy`. step - sample: the "
+             "relative change that model_rate=\"step\" makes in each mode; per-run - shared: at the same model rate "
+             "(the runs see noisy signals and a start error here, so the modes differ at the 1e-5 level; fed the "
+             "nominal signals they agree to 5e-10, tests/filter/test_model_rate.py).", "",
+             "| scheme | sample sigma E, N, U (arcsec, per-run) | step - sample, per-run (rel.) | step - sample, shared (rel.) | "
+             "per-run - shared, sample (rel.) | per-run - shared, step (rel.) |", "|---|---|---|---|---|---|"]
+    fmt = lambda a: ", ".join(f"{x:+.1e}" for x in a)  # noqa: E731
+    worst = 0.0
+    for name in ("two-position", "three-position", "rotation"):
+        setup = kf.make_setup(scheme.preset(name, seconds), se.preset("paper"))
+        s = {}
+        for cov in ("computed", "nominal"):
+            for rate in ("sample", "step"):
+                cfg = kf.RunConfig(filter=kf.FilterConfig(covariance=cov, model_rate=rate), time_s=float(seconds))
+                s[cov, rate] = units.rad_to_arcsec(np.asarray(kf.align(setup, jax.random.PRNGKey(0), cfg).sigma[-1, :3]))
+        d = {cov: (s[cov, "step"] - s[cov, "sample"]) / s[cov, "sample"] for cov in ("computed", "nominal")}
+        worst = max(worst, float(np.max(np.abs(d["computed"]))))
+        lines.append(f"| {name} | {', '.join(f'{x:.4f}' for x in s['computed', 'sample'])} | {fmt(d['computed'])} | {fmt(d['nominal'])} | "
+                     f"{fmt((s['computed', 'sample'] - s['nominal', 'sample']) / s['nominal', 'sample'])} | "
+                     f"{fmt((s['computed', 'step'] - s['nominal', 'step']) / s['nominal', 'step'])} |")
+        print(lines[-1], flush=True)
+    lines += ["", f"Largest per-run change from the step model: {worst:.1e} relative.", ""]
+    text = "\n".join(lines)
+    print(text)
+    if doc is not None:
+        _replace_section(doc, ACCURACY_SECTION, text)
 
 
 STEP_SECTION = "## Where a per-run step goes"
@@ -299,10 +374,7 @@ def step_profile(batch=512, samples=2000, doc: str | None = PER_RUN_DOC):
     text = "\n".join(lines)
     print(text)
     if doc is not None and os.path.exists(doc):
-        body = open(doc).read()
-        body = body.split(STEP_SECTION)[0].rstrip("\n") + "\n\n" + text
-        with open(doc, "w") as f:
-            f.write(body)
+        _replace_section(doc, STEP_SECTION, text)
 
 
 def main():
@@ -311,7 +383,9 @@ def main():
     ap.add_argument("--per-run", action="store_true", help="per-run covariance vs shared vs NumPy, 1 and 2 devices; writes docs/per_run_covariance.md")
     ap.add_argument("--runs", type=int, default=1000, help="runs of --per-run (default 1000)")
     ap.add_argument("--seconds", type=float, default=600.0, help="alignment time of --per-run, s (default 600)")
-    ap.add_argument("--one", nargs=5, metavar=("RUNS", "MODE", "DEVICES", "SECONDS", "CHUNK"))
+    ap.add_argument("--devices", type=int, nargs="+", default=[1, 2], help="device counts of --per-run (default 1 2)")
+    ap.add_argument("--model-rate-accuracy", action="store_true", help="final sigma of model_rate step vs sample; a section of docs/per_run_covariance.md")
+    ap.add_argument("--one", nargs="+", metavar="RUNS MODE DEVICES SECONDS CHUNK [MODEL_RATE]")
     ap.add_argument("--numpy", action="store_true")
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--profile", action="store_true", help="split the time: noise draws vs the rest")
@@ -321,13 +395,16 @@ def main():
         profile()
         return
     if a.per_run:
-        per_run_table(a.runs, a.seconds)
+        per_run_table(a.runs, a.seconds, devices=tuple(a.devices))
+        return
+    if a.model_rate_accuracy:
+        model_rate_accuracy()
         return
     if a.step_profile:
         step_profile()
         return
     if a.one:
-        one(int(a.one[0]), a.one[1], int(a.one[2]), float(a.one[3]), int(a.one[4]))
+        one(int(a.one[0]), a.one[1], int(a.one[2]), float(a.one[3]), int(a.one[4]), *a.one[5:6])
         return
     if a.numpy:
         numpy_baseline()

@@ -36,10 +36,12 @@ class _FilterFields(NamedTuple):
     covariance: str
     specific_force: str
     consider: bool
+    model_rate: str
 
 
 SPECIFIC_FORCE_MODELS = ("gravity", "measured")
 COVARIANCE_MODES = ("nominal", "computed")
+MODEL_RATES = ("sample", "step")
 
 
 class FilterConfig(_FilterFields):
@@ -72,6 +74,17 @@ class FilterConfig(_FilterFields):
             get no gain, the estimate stays this filter's, and every sigma, NEES and NIS is
             then the consider covariance's, which covers them. In nominal mode the shared pass
             carries it (one 33-state Riccati pass per study); in computed mode every run does.
+        model_rate: where the error model F, Q is evaluated inside a filter step of k IMU samples.
+            "sample" (default): at every sample, Phi and Q accumulated over the k samples
+            (second-order series per sample; k n x n products per step). "step": once per filter
+            step, from the step's summed increments (the mean rates), the attitude at the step's
+            middle and a fourth-order series over the whole step
+            (:func:`aligncore.filter.riccati.step_intervals`); the same in both covariance modes.
+            It costs the attitude's variation inside the step to second order (a turn at 20 deg/s
+            moves it 2 deg in a 0.1 s step: ``(w T)^2 / 24`` = 5e-5 relative in ``int C dt``) and
+            buys about k times fewer model products in the per-run mode (docs/per_run_covariance.md
+            measures both). Not with the computed covariance's open loop, which relinearises its
+            error dynamics at every sample.
 
     Example:
         >>> FilterConfig(gyro_sf_axes="xyz", gyro_markov=True).covariance
@@ -82,7 +95,8 @@ class FilterConfig(_FilterFields):
 
     def __new__(cls, gyro_sf_axes: str = "z", gyro_misalignment: bool = False, gyro_markov: bool = False,
                 accel_sf: bool = False, accel_misalignment: bool = False, update_hz: float = 10.0,
-                closed_loop: bool = True, covariance: str = "nominal", specific_force: str = "gravity", consider: bool = False):
+                closed_loop: bool = True, covariance: str = "nominal", specific_force: str = "gravity", consider: bool = False,
+                model_rate: str = "sample"):
         """Validate the fields (see the class docstring)."""
         axes = gyro_sf_axes
         if not isinstance(axes, str) or any(a not in _AXES for a in axes) or len(set(axes)) != len(axes):
@@ -95,9 +109,14 @@ class FilterConfig(_FilterFields):
             raise ValueError(f"filter.covariance: must be one of {', '.join(COVARIANCE_MODES)}; got {covariance!r}")
         if specific_force not in SPECIFIC_FORCE_MODELS:
             raise ValueError(f"filter.specific_force: must be one of {', '.join(SPECIFIC_FORCE_MODELS)}; got {specific_force!r}")
+        if model_rate not in MODEL_RATES:
+            raise ValueError(f"filter.model_rate: must be one of {', '.join(MODEL_RATES)}; got {model_rate!r}")
+        if model_rate == "step" and covariance == "computed" and closed_loop is False:
+            raise ValueError("filter.model_rate: 'step' needs the closed loop with the computed covariance (the open-loop "
+                             "filter relinearises its error dynamics at every sample); got closed_loop=False")
         validate.number("filter.update_hz", update_hz, lo=0.0, lo_open=True, hi=signals.MAX_SAMPLE_RATE_HZ)
         return super().__new__(cls, axes, gyro_misalignment, gyro_markov, accel_sf, accel_misalignment, update_hz,
-                               closed_loop, covariance, specific_force, consider)
+                               closed_loop, covariance, specific_force, consider, model_rate)
 
 
 TWELVE_STATE = FilterConfig(gyro_sf_axes="")

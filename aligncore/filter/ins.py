@@ -46,9 +46,11 @@ from .kalman import (
     gain_fused,
     innovation_covariance,
     joseph_fused,
+    mat_mat,
     predict,
     predict_rows,
     update_covariance,
+    whole_step,
 )
 from .model import compensate, compensation, error_rates, sample_model
 from .states import (
@@ -224,33 +226,38 @@ def ins_filter_step(cfg: RunConfig, tuning: FilterTuning, site: earth.Site, c: _
     rows = dynamic_rows(fcfg)
     rows_c = dynamic_rows(ccfg) if ccfg is not None else None
 
-    def acc(model, F_s, Q_s, rw):
-        return accumulate_rows(model, F_s, Q_s, c.dt, rw) if fused else accumulate(model, F_s, Q_s, c.dt)
+    def acc(model, F_s, Q_s, rw, h=c.dt, order=2):
+        return accumulate_rows(model, F_s, Q_s, h, rw, order) if fused else accumulate(model, F_s, Q_s, h, order)
 
     def empty(m, rw):
         return empty_row_step(rw, m, ins.x.dtype) if fused else empty_step(m, ins.x.dtype)
 
-    def sample(carry, ys):
-        ins, (model, model_c) = carry
-        dth, dvk = compensate(comp, ys[0], ys[1], c.dt)
-        c_ins = strapdown.c_n_p(ins.nav)
-        if open_loop and computed:  # the estimate follows the exact error dynamics; F is relinearised about it
-            rates = lambda x_si: error_rates(fcfg, tuning.spec, x_si, c_ins, dth / c.dt, dvk / c.dt, site)  # noqa: E731
-            x_si = ins.x * c.scale
-            _, Q_s = sample_model(fcfg, tuning.spec, site, c_ins, dth, dvk, c.dt)
-            F_s = jax.jacfwd(rates)(x_si) * c.scale[None, :] / c.scale[:, None]
-            model = acc(model, F_s, Q_s, rows)
-            ins = ins._replace(x=(x_si + rates(x_si) * c.dt) / c.scale)
-        elif computed:
-            F_s, Q_s = sample_model(fcfg, tuning.spec, site, c_ins, dth, dvk, c.dt)
-            model = acc(model, F_s, Q_s, rows)
-        if ccfg is not None:
-            model_c = acc(model_c, *sample_model(ccfg, tuning.spec, site, c_ins, dth, dvk, c.dt), rows_c)
-        return (ins._replace(nav=strapdown.step(cfg.strapdown_cfg, ins.nav, dth, dvk, c.dt, site)), (model, model_c)), None
+    if computed and fcfg.model_rate == "step":  # F and Q once per filter step (FilterConfig.model_rate)
+        if open_loop:
+            raise ValueError("filter.model_rate: 'step' needs the closed loop with the computed covariance; got closed_loop=False")
+        ins, (model, model_c) = _step_rate_model(cfg, tuning, site, c, comp, ins, dtheta, dv, fused, rows, ccfg, rows_c)
+    else:
+        def sample(carry, ys):
+            ins, (model, model_c) = carry
+            dth, dvk = compensate(comp, ys[0], ys[1], c.dt)
+            c_ins = strapdown.c_n_p(ins.nav)
+            if open_loop and computed:  # the estimate follows the exact error dynamics; F is relinearised about it
+                rates = lambda x_si: error_rates(fcfg, tuning.spec, x_si, c_ins, dth / c.dt, dvk / c.dt, site)  # noqa: E731
+                x_si = ins.x * c.scale
+                _, Q_s = sample_model(fcfg, tuning.spec, site, c_ins, dth, dvk, c.dt)
+                F_s = jax.jacfwd(rates)(x_si) * c.scale[None, :] / c.scale[:, None]
+                model = acc(model, F_s, Q_s, rows)
+                ins = ins._replace(x=(x_si + rates(x_si) * c.dt) / c.scale)
+            elif computed:
+                F_s, Q_s = sample_model(fcfg, tuning.spec, site, c_ins, dth, dvk, c.dt)
+                model = acc(model, F_s, Q_s, rows)
+            if ccfg is not None:
+                model_c = acc(model_c, *sample_model(ccfg, tuning.spec, site, c_ins, dth, dvk, c.dt), rows_c)
+            return (ins._replace(nav=strapdown.step(cfg.strapdown_cfg, ins.nav, dth, dvk, c.dt, site)), (model, model_c)), None
 
-    model0 = empty(n, rows) if computed else None
-    model_c0 = None if ccfg is None else empty(P_c.shape[0], rows_c)
-    (ins, (model, model_c)), _ = jax.lax.scan(sample, (ins, (model0, model_c0)), (dtheta, dv))
+        model0 = empty(n, rows) if computed else None
+        model_c0 = None if ccfg is None else empty(P_c.shape[0], rows_c)
+        (ins, (model, model_c)), _ = jax.lax.scan(sample, (ins, (model0, model_c0)), (dtheta, dv))
     v_lever, H = None, c.H
     if tuning.lever_arm_m is not None:
         w_k = compensate(comp, dtheta[-1], dv[-1], c.dt)[0] / c.dt
@@ -289,6 +296,79 @@ def ins_filter_step(cfg: RunConfig, tuning: FilterTuning, site: earth.Site, c: _
     mv = frames.mat_vec if computed and fused else jnp.matmul  # a run's own K: written out, as the fused algebra
     ins, nu = _update_and_feedback(fcfg, ins._replace(x=x), K, H, c.scale, z_noise, v_lever, mv)
     return ins, P, nu, S
+
+
+def mid_sample_attitude(c_n_p: Float[Array, "3 3"], dtheta_half: Float[Array, " 3"], site: earth.Site,
+                        dt: float) -> Float[Array, "3 3"]:
+    """C_n_p (3, 3) half a sample after ``c_n_p``: ``exp(-[w_ie dt/2 x]) C_n_p exp([dtheta_half x])``.
+
+    Args:
+        c_n_p: the attitude at the sample's start (3, 3).
+        dtheta_half: the angle increment (3,) over the sample's first half, rad, IMU frame
+            (:func:`first_half_increment`).
+        site: the still base (its earth rate w_ie^n).
+        dt: the sample interval, s.
+
+    The middle of a filter step of an odd number of samples falls inside one; the transport
+    rate of the (near-zero) velocity and the coning term of the half sample are left out.
+    """
+    w_ie = earth.earth_rate_n(site.lat_rad).astype(c_n_p.dtype)
+    return mat_mat(mat_mat(frames.rotvec_to_dcm(-0.5 * dt * w_ie), c_n_p), frames.rotvec_to_dcm(dtheta_half))
+
+
+def first_half_increment(before: Float[Array, " 3"], this: Float[Array, " 3"], after: Float[Array, " 3"] | None = None) -> Float[Array, " 3"]:
+    """The angle increment (3,) rad over the first half of sample ``this`` (3,) rad, second order in the rate.
+
+    With the rate linear over the samples around it, ``this / 2 - (after - before) / 16`` from the
+    samples before and after (3,) rad; without ``after``, ``this / 2 - (this - before) / 8``. The
+    plain ``this / 2`` errs by ``alpha dt^2 / 8`` in an angular acceleration alpha: 2e-6 rad at
+    the paper's turntable ramps and 100 Hz, which moved the per-run sigma 1e-6 relative from the
+    shared one at 20 Hz updates.
+    """
+    if after is None:
+        return 0.5 * this - 0.125 * (this - before)
+    return 0.5 * this - 0.0625 * (after - before)
+
+
+def _step_rate_model(cfg: RunConfig, tuning: FilterTuning, site: earth.Site, c: "_Const", comp, ins: Ins, dtheta, dv,
+                     fused, rows, ccfg, rows_c):
+    """The strapdown over a filter step's k samples and its model formed once (``model_rate="step"``).
+
+    F and Q (:func:`aligncore.filter.sample_model`) of the step's summed compensated increments (the
+    mean rates over the step) at the INS attitude of the step's middle (after k/2 samples; for odd k
+    :func:`mid_sample_attitude` of the middle sample), Phi and Q over T = k dt by
+    :func:`aligncore.filter.kalman.whole_step`: the interval that
+    :func:`aligncore.filter.riccati.step_intervals` forms from the nominal signals, so the per-run and
+    the shared modes agree on them (tested to 1e-10 in P).
+
+    Returns:
+        (ins after the k samples, (model, consider model or None)).
+    """
+    fcfg = cfg.filter
+    k = dtheta.shape[0]
+    half = k // 2
+
+    def nav_sample(carry, ys):
+        ins, (sum_th, sum_v) = carry
+        dth, dvk = compensate(comp, ys[0], ys[1], c.dt)
+        nav = strapdown.step(cfg.strapdown_cfg, ins.nav, dth, dvk, c.dt, site)
+        return (ins._replace(nav=nav), (sum_th + dth, sum_v + dvk)), None
+
+    z = jnp.zeros(3, ins.x.dtype)
+    (ins, sums), _ = jax.lax.scan(nav_sample, (ins, (z, z)), (dtheta[:half], dv[:half]))
+    c_mid = strapdown.c_n_p(ins.nav)
+    if k % 2:  # the middle falls inside sample `half`
+        th = lambda i: compensate(comp, dtheta[i], dv[i], c.dt)[0]  # noqa: E731
+        before = th(half - 1) if half else ins.nav.dtheta_prev
+        c_mid = mid_sample_attitude(c_mid, first_half_increment(before, th(half), th(half + 1) if half + 1 < k else None), site, c.dt)
+    (ins, (sum_th, sum_v)), _ = jax.lax.scan(nav_sample, (ins, sums), (dtheta[half:], dv[half:]))
+    T = k * c.dt
+
+    def once(f, rw):
+        F_s, Q_s = sample_model(f, tuning.spec, site, c_mid, sum_th, sum_v, T)
+        return whole_step(F_s, Q_s, T, rw if fused else None)
+
+    return ins, (once(fcfg, rows), None if ccfg is None else once(ccfg, rows_c))
 
 
 def consider_config(fcfg: FilterConfig) -> FilterConfig:

@@ -182,6 +182,42 @@ def normalized_error(P: Float[Array, "q q"], e: Float[Array, " q"]) -> Float[Arr
     return total
 
 
+#: Order of the transition series over a whole filter step (``model_rate="step"`` and ``substeps``). Measured
+#: against ``scipy.linalg.expm(F T)`` at T = 0.1 s mid-turn on the rotation scheme (13 and 33 states): order 4
+#: is exact to 6e-17 absolute and 2e-9 relative in every entry above 1e-14 of the largest; order 3 leaves
+#: 1e-4 relative in the entries that start at third order, order 2 leaves them out.
+STEP_SERIES_ORDER = 4
+
+
+def whole_step(F_s: Float[Array, "n n"], Q_s: Float[Array, "n n"], T: Float[ArrayLike, ""], rows: "Ranges | None" = None,
+               order: int = STEP_SERIES_ORDER) -> "StepModel | RowStep":
+    """The model of a filter step of length T from one F, Q (``model_rate="step"``): Phi by the series, Q by the trapezoid rule.
+
+    ``Phi = sum_{i <= order} (F T)^i / i!`` and ``Q = (Phi Qc Phi^T + Qc) T / 2``, which holds
+    ``int_0^T Phi(t) Qc Phi(t)^T dt`` to first order in F T: the cross terms that carry the
+    angle random walk into the velocity (``F[dv, phi] Qc_phi T^2 / 2``) within the step. ``Qc T``
+    alone leaves them out, and with them the level sigma moved 2-4e-4 relative (paper IMU, 600 s).
+
+    Args:
+        F_s: scaled continuous F (n, n), 1/s.
+        Q_s: scaled continuous Q (n, n), 1/s.
+        T: the step, s.
+        rows: None: a dense :class:`StepModel` (:func:`accumulate`); the dynamic rows of F
+            (static): a :class:`RowStep` (:func:`accumulate_rows`).
+        order: order of the series (static).
+
+    Returns:
+        :class:`StepModel` or :class:`RowStep`, scaled units.
+    """
+    half = 0.5 * Q_s
+    if rows is None:
+        n = F_s.shape[-1]
+        return accumulate(StepModel(jnp.eye(n, dtype=F_s.dtype), half * T), F_s, half, T, order)
+    n = F_s.shape[-1]
+    start = empty_row_step(rows, n, F_s.dtype)._replace(q=_take(_take(half, rows, 0), rows, 1) * T)
+    return accumulate_rows(start, F_s, half, T, rows, order)
+
+
 def transition(F_s: Float[Array, "n n"], dt: Float[ArrayLike, ""], order: int = 2) -> Float[Array, "n n"]:
     """``Phi = sum_{i <= order} (F dt)^i / i!`` (n, n): order 2 over one IMU sample, 4 for longer steps."""
     a = F_s * dt

@@ -29,6 +29,7 @@ from .coarse import initial_covariance as coarse_initial_covariance
 from .config import AlignSetup, FilterConfig, RunConfig, coarse_records, shared_coarse, steps
 from .ins import consider_config, consider_index, lever_arm_matrix, sigma_si
 from .kalman import (
+    STEP_SERIES_ORDER,
     Health,
     accumulate,
     empty_step,
@@ -37,6 +38,7 @@ from .kalman import (
     predict,
     riccati_update,
     update_covariance,
+    whole_step,
 )
 from .model import sample_model
 from .states import (
@@ -117,16 +119,27 @@ def step_intervals(truth: motion.Truth, cfg: RunConfig, substeps: int | None = N
 
     Args:
         truth: the run's truth (turntable profile, site, body attitude).
-        cfg: the run's settings (static).
-        substeps: None: every IMU sample, with its ideal increments (as in the runs; order 2);
-            m: m midpoints of equal length h = step / m, with the closed-form rates times h
-            (an objective for scheme design: about k/m times cheaper; order 4).
+        cfg: the run's settings (static; its ``filter.model_rate`` when ``substeps`` is None).
+        substeps: None: the filter's own model (``cfg.filter.model_rate``): every IMU sample with
+            its ideal increments (``"sample"``, as in the runs; order 2), or one interval per
+            filter step (``"step"``): the step's summed ideal increments (its mean rates), the
+            attitude at its middle, the series of order :data:`STEP_SERIES_ORDER`, as each run of
+            the per-run mode forms it (:func:`aligncore.filter.ins.ins_filter_step`). m: m midpoints
+            of equal length h = step / m, with the closed-form rates times h (an objective for
+            scheme design: about k/m times cheaper; order 4).
 
     Returns:
         :class:`StepIntervals`.
     """
     k, _, _ = steps(cfg)
     dt = 1.0 / cfg.fs_hz
+    if substeps is None and cfg.filter.model_rate == "step":
+        def one_interval(s):
+            _, dth, dv = nominal_sample(truth, s * k + 1 + jnp.arange(k), dt)
+            c_mid = signals.true_c_n_p(truth.profile, truth.c_n_b, (s * k + 0.5 * k) * dt, truth.sway)
+            return c_mid, jnp.sum(dth, 0), jnp.sum(dv, 0), k * dt
+
+        return StepIntervals(lambda s: jnp.reshape(s, (1,)), one_interval, STEP_SERIES_ORDER)
     if substeps is None:
         def sample(j):
             c, dth, dv = nominal_sample(truth, j, dt)
@@ -139,7 +152,7 @@ def step_intervals(truth: motion.Truth, cfg: RunConfig, substeps: int | None = N
         w, f = signals.ideal_rates(truth.profile, truth.site, truth.c_n_b, t_mid, truth.sway)
         return signals.true_c_n_p(truth.profile, truth.c_n_b, t_mid, truth.sway), w * h, f * h, h
 
-    return StepIntervals(lambda s: (s * k + (jnp.arange(substeps) + 0.5) * k / substeps) * dt, midpoint, 4)
+    return StepIntervals(lambda s: (s * k + (jnp.arange(substeps) + 0.5) * k / substeps) * dt, midpoint, STEP_SERIES_ORDER)
 
 
 def step_measurement_matrix(setup: AlignSetup, cfg: RunConfig):
@@ -177,6 +190,13 @@ def nominal_step_model(setup: AlignSetup, cfg: RunConfig, fcfg: FilterConfig, su
     truth, spec = setup.truth, setup.tuning.spec
     n = n_states(fcfg)
     iv = step_intervals(truth, cfg, substeps)
+
+    if substeps is None and cfg.filter.model_rate == "step":  # one interval: the per-run mode's whole_step
+        def whole(s):
+            c, dth, dv, h = iv.interval(s)
+            return whole_step(*sample_model(fcfg, spec, truth.site, c, dth, dv, h), h, order=iv.order)
+
+        return whole
 
     def one(model, x):
         c, dth, dv, h = iv.interval(x)
