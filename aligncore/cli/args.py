@@ -57,7 +57,7 @@ OPTION_OF_FIELD = {
     "rate_limit_dps": ("--rate-limit", "rate_limit", None), "chunk_size": ("--chunk", "chunk", None),
     "n_devices": ("--devices", "devices", None), "run_range": ("--run-range", "run_range", None), "runs": ("--runs", "runs", None),
     "seed": ("--seed", "seed", None), "out": ("--out", "out", None), "schemes": ("--schemes", "schemes", None),
-    "filter.update_hz": ("--update-hz", "update_hz", None), "filter.velocity_noise_mps": ("--velocity-noise", "velocity_noise", None),
+    "filter.update_hz": ("--update-hz", "update_hz", None), "filter.model_rate": ("--model-rate", "model_rate", None), "filter.velocity_noise_mps": ("--velocity-noise", "velocity_noise", None),
     "filter.initial_velocity_sigma_mps": ("--initial-velocity-sigma", "initial_velocity_sigma", None),
     "coarse_window_s": ("--coarse-window", "coarse_window", None), "record_hz": ("--record-hz", "record_hz", None),
     "lever_arm_m": ("--lever-arm", "lever_arm", None), "initial_attitude_deg": ("--initial-attitude", "initial_attitude", None),
@@ -262,13 +262,17 @@ def add_filter(p):
     p.add_argument("--specific-force", default=kf.FilterConfig().specific_force, choices=kf.SPECIFIC_FORCE_MODELS,
                    help="f^n in the filter's velocity-attitude coupling: gravity (still base, default) or measured (moving base)")
     p.add_argument("--open-loop", action="store_true", help="estimate only, no feedback into the INS")
+    p.add_argument("--model-rate", default=kf.FilterConfig().model_rate, choices=kf.MODEL_RATES,
+                   help="where the error model F, Q is formed: at every IMU sample (default) or once per filter step "
+                        "(step: several times faster with --covariance computed; closed loop only there)")
 
 
 def filter_config(args, covariance="nominal"):
     """The FilterConfig of the options of :func:`add_filter`."""
     full = args.filter == "full"
     return kf.FilterConfig(gyro_sf_axes=FILTERS[args.filter], gyro_misalignment=full, update_hz=args.update_hz,
-                           closed_loop=not args.open_loop, covariance=covariance, specific_force=args.specific_force)
+                           closed_loop=not args.open_loop, covariance=covariance, specific_force=args.specific_force,
+                           model_rate=args.model_rate)
 
 
 def tuning_options(args):

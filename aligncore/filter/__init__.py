@@ -33,6 +33,7 @@ from .coarse import noise_limit_rad as coarse_noise_limit_rad
 from .coarse import term_covariances as coarse_term_covariances
 from .coarse import window_samples as window_samples
 from .config import COVARIANCE_MODES as COVARIANCE_MODES
+from .config import MODEL_RATES as MODEL_RATES
 from .config import DEFAULT_INITIAL_VELOCITY_SIGMA_MPS as DEFAULT_INITIAL_VELOCITY_SIGMA_MPS
 from .config import DEFAULT_VELOCITY_NOISE_MPS as DEFAULT_VELOCITY_NOISE_MPS
 from .config import OPEN_LOOP_NOMINAL_MAX_START_DEG as OPEN_LOOP_NOMINAL_MAX_START_DEG
@@ -65,6 +66,7 @@ from .kalman import RowStep as RowStep
 from .kalman import StepModel as StepModel
 from .kalman import accumulate as accumulate
 from .kalman import accumulate_rows as accumulate_rows
+from .kalman import whole_step as whole_step
 from .kalman import back_substitute as back_substitute
 from .kalman import check_records as check_records
 from .kalman import cholesky_solve as cholesky_solve
@@ -147,6 +149,7 @@ from .states import unestimated_terms as unestimated_terms
 __all__ = [
     "SPECIFIC_FORCE_MODELS",
     "COVARIANCE_MODES",
+    "MODEL_RATES",
     "FilterConfig",
     "TWELVE_STATE",
     "THIRTEEN_STATE",
@@ -193,6 +196,7 @@ __all__ = [
     "RowStep",
     "empty_row_step",
     "accumulate_rows",
+    "whole_step",
     "predict_rows",
     "cholesky_unrolled",
     "forward_substitute",

@@ -113,7 +113,7 @@ class FilterConfig(_FilterFields):
             raise ValueError(f"filter.model_rate: must be one of {', '.join(MODEL_RATES)}; got {model_rate!r}")
         if model_rate == "step" and covariance == "computed" and closed_loop is False:
             raise ValueError("filter.model_rate: 'step' needs the closed loop with the computed covariance (the open-loop "
-                             "filter relinearises its error dynamics at every sample); got closed_loop=False")
+                             "filter relinearises its error dynamics at every sample); got closed_loop=False (--open-loop)")
         validate.number("filter.update_hz", update_hz, lo=0.0, lo_open=True, hi=signals.MAX_SAMPLE_RATE_HZ)
         return super().__new__(cls, axes, gyro_misalignment, gyro_markov, accel_sf, accel_misalignment, update_hz,
                                closed_loop, covariance, specific_force, consider, model_rate)

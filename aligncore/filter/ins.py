@@ -234,7 +234,7 @@ def ins_filter_step(cfg: RunConfig, tuning: FilterTuning, site: earth.Site, c: _
 
     if computed and fcfg.model_rate == "step":  # F and Q once per filter step (FilterConfig.model_rate)
         if open_loop:
-            raise ValueError("filter.model_rate: 'step' needs the closed loop with the computed covariance; got closed_loop=False")
+            raise ValueError("filter.model_rate: 'step' needs the closed loop with the computed covariance; got closed_loop=False (--open-loop)")
         ins, (model, model_c) = _step_rate_model(cfg, tuning, site, c, comp, ins, dtheta, dv, fused, rows, ccfg, rows_c)
     else:
         def sample(carry, ys):
