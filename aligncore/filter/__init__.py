@@ -33,9 +33,9 @@ from .coarse import noise_limit_rad as coarse_noise_limit_rad
 from .coarse import term_covariances as coarse_term_covariances
 from .coarse import window_samples as window_samples
 from .config import COVARIANCE_MODES as COVARIANCE_MODES
-from .config import MODEL_RATES as MODEL_RATES
 from .config import DEFAULT_INITIAL_VELOCITY_SIGMA_MPS as DEFAULT_INITIAL_VELOCITY_SIGMA_MPS
 from .config import DEFAULT_VELOCITY_NOISE_MPS as DEFAULT_VELOCITY_NOISE_MPS
+from .config import MODEL_RATES as MODEL_RATES
 from .config import OPEN_LOOP_NOMINAL_MAX_START_DEG as OPEN_LOOP_NOMINAL_MAX_START_DEG
 from .config import PAPER_INITIAL_ATTITUDE_ERROR_DEG as PAPER_INITIAL_ATTITUDE_ERROR_DEG
 from .config import SPECIFIC_FORCE_MODELS as SPECIFIC_FORCE_MODELS
@@ -66,7 +66,6 @@ from .kalman import RowStep as RowStep
 from .kalman import StepModel as StepModel
 from .kalman import accumulate as accumulate
 from .kalman import accumulate_rows as accumulate_rows
-from .kalman import whole_step as whole_step
 from .kalman import back_substitute as back_substitute
 from .kalman import check_records as check_records
 from .kalman import cholesky_solve as cholesky_solve
@@ -90,6 +89,7 @@ from .kalman import symmetrize as symmetrize
 from .kalman import transition as transition
 from .kalman import update as update
 from .kalman import update_covariance as update_covariance
+from .kalman import whole_step as whole_step
 from .model import Compensation as Compensation
 from .model import compensate as compensate
 from .model import compensation as compensation

@@ -82,9 +82,11 @@ class FilterConfig(_FilterFields):
             (:func:`aligncore.filter.riccati.step_intervals`); the same in both covariance modes.
             It costs the attitude's variation inside the step to second order (a turn at 20 deg/s
             moves it 2 deg in a 0.1 s step: ``(w T)^2 / 24`` = 5e-5 relative in ``int C dt``) and
-            buys about k times fewer model products in the per-run mode (docs/per_run_covariance.md
-            measures both). Not with the computed covariance's open loop, which relinearises its
-            error dynamics at every sample.
+            buys about k times fewer model products in the per-run mode. Measured
+            (docs/per_run_covariance.md): the per-run mode's run-steps/s 1.6x (0.33 of the shared
+            per-sample mode's, against 0.20), the shared mode's 1.14x; the final attitude sigmas
+            move by at most 4e-5 relative (2e-6 in azimuth; paper IMU, 600 s, 10 Hz). Not with the
+            computed covariance's open loop, which relinearises its error dynamics at every sample.
 
     Example:
         >>> FilterConfig(gyro_sf_axes="xyz", gyro_markov=True).covariance

@@ -195,8 +195,10 @@ def whole_step(F_s: Float[Array, "n n"], Q_s: Float[Array, "n n"], T: Float[Arra
 
     ``Phi = sum_{i <= order} (F T)^i / i!`` and ``Q = (Phi Qc Phi^T + Qc) T / 2``, which holds
     ``int_0^T Phi(t) Qc Phi(t)^T dt`` to first order in F T: the cross terms that carry the
-    angle random walk into the velocity (``F[dv, phi] Qc_phi T^2 / 2``) within the step. ``Qc T``
-    alone leaves them out, and with them the level sigma moved 2-4e-4 relative (paper IMU, 600 s).
+    angle random walk into the velocity (``F[dv, phi] Qc_phi T^2 / 2``) within the step. With
+    ``Qc T`` alone the final level sigma came out 1.7-3.9e-4 relative above the per-sample
+    model's, with the trapezoid 2-4e-5 below it (paper IMU, 600 s, 10 Hz; docs/per_run_covariance.md).
+    Cost: ``2 d^3`` multiplications more than ``Qc T``, once per step.
 
     Args:
         F_s: scaled continuous F (n, n), 1/s.
