@@ -35,6 +35,7 @@ from .coarse import window_samples as window_samples
 from .config import COVARIANCE_MODES as COVARIANCE_MODES
 from .config import DEFAULT_INITIAL_VELOCITY_SIGMA_MPS as DEFAULT_INITIAL_VELOCITY_SIGMA_MPS
 from .config import DEFAULT_VELOCITY_NOISE_MPS as DEFAULT_VELOCITY_NOISE_MPS
+from .config import MODEL_RATES as MODEL_RATES
 from .config import OPEN_LOOP_NOMINAL_MAX_START_DEG as OPEN_LOOP_NOMINAL_MAX_START_DEG
 from .config import PAPER_INITIAL_ATTITUDE_ERROR_DEG as PAPER_INITIAL_ATTITUDE_ERROR_DEG
 from .config import SPECIFIC_FORCE_MODELS as SPECIFIC_FORCE_MODELS
@@ -88,6 +89,7 @@ from .kalman import symmetrize as symmetrize
 from .kalman import transition as transition
 from .kalman import update as update
 from .kalman import update_covariance as update_covariance
+from .kalman import whole_step as whole_step
 from .model import Compensation as Compensation
 from .model import compensate as compensate
 from .model import compensation as compensation
@@ -147,6 +149,7 @@ from .states import unestimated_terms as unestimated_terms
 __all__ = [
     "SPECIFIC_FORCE_MODELS",
     "COVARIANCE_MODES",
+    "MODEL_RATES",
     "FilterConfig",
     "TWELVE_STATE",
     "THIRTEEN_STATE",
@@ -193,6 +196,7 @@ __all__ = [
     "RowStep",
     "empty_row_step",
     "accumulate_rows",
+    "whole_step",
     "predict_rows",
     "cholesky_unrolled",
     "forward_substitute",
