@@ -160,7 +160,7 @@ def _relative_attitude(dtheta, dv, dt_s):
     of C_p0_p; ``E = -int [f^p0 x] B dt`` maps that gyro bias into V^p0.
     """
     def step(carry, xs):
-        carry = relative_step(carry, *xs, dt_s)
+        carry = relative_step(carry, *xs, dt_s)  # pyright: ignore[reportCallIssue]  (xs: a sample's (dtheta, dv))
         return carry, carry[:4]
 
     _, (q, v, b, e) = jax.lax.scan(step, relative_start(dtheta.dtype), (dtheta, dv))
@@ -404,7 +404,7 @@ def coarse_align(dtheta, dv, dt_s: float, site: earth.Site, spec: sensor_errors.
 def _coarse_align(method, dt_s, dtheta, dv, site, spec, lever_arm_m=None, table=None):
     n = dtheta.shape[0]
     if method == "triad":
-        def est(dth, dvk):
+        def est(dth, dvk):  # pyright: ignore[reportRedeclaration]  (one est per method)
             return coarse_c_n_p(dth, dvk, dt_s, site)
     else:
         idx, ts = fit_times(n, dt_s)

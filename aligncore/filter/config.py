@@ -425,7 +425,7 @@ def _check_coarse(setup: AlignSetup, cfg: RunConfig):
     if abs(window - cfg.coarse_window_s) > 1e-9 * cfg.coarse_window_s:
         raise ValueError(f"setup.coarse: built for a window of {window:g} s, the run's is {cfg.coarse_window_s:g} s; "
                          "build it again with aligncore.filter.coarse_start(setup, cfg)")
-    return float(np.degrees(np.sqrt(np.max(np.diag(np.asarray(setup.coarse.nominal.cov_phi_rad2))))))
+    return float(np.degrees(np.sqrt(np.max(np.diag(np.asarray(shared_coarse(setup).nominal.cov_phi_rad2))))))
 
 
 def check_lever_arm(tuning: FilterTuning, fcfg: FilterConfig) -> None:

@@ -171,7 +171,8 @@ def _consts(fcfg, tuning, fs_hz, dtype):
 
 
 def ins_filter_step(cfg: RunConfig, tuning: FilterTuning, site: earth.Site, c: _Const, ins: Ins,
-                    P: Float[Array, "n n"] | Float[Array, ""], dtheta: Float[Array, "k 3"], dv: Float[Array, "k 3"],
+                    P: Float[Array, "n n"] | Float[Array, ""] | tuple[Float[Array, "n n"], Float[Array, "m m"]],
+                    dtheta: Float[Array, "k 3"], dv: Float[Array, "k 3"],
                     cov_step: tuple[Float[Array, "n n"], Float[Array, "n 3"]] | None = None,
                     z_noise: Float[Array, " 3"] | None = None,
                     table: tuple[Float[Array, "3 3"], Float[Array, " 3"]] | None = None,
@@ -249,7 +250,7 @@ def ins_filter_step(cfg: RunConfig, tuning: FilterTuning, site: earth.Site, c: _
         return (ins._replace(nav=strapdown.step(cfg.strapdown_cfg, ins.nav, dth, dvk, c.dt, site)), (model, model_c)), None
 
     model0 = empty(n, rows) if computed else None
-    model_c0 = None if ccfg is None else empty(P_c.shape[0], rows_c)
+    model_c0 = None if ccfg is None else empty(P_c.shape[0], rows_c)  # pyright: ignore[reportOptionalMemberAccess]  (P_c is set with ccfg)
     (ins, (model, model_c)), _ = jax.lax.scan(sample, (ins, (model0, model_c0)), (dtheta, dv))
     v_lever, H = None, c.H
     if tuning.lever_arm_m is not None:
@@ -259,26 +260,26 @@ def ins_filter_step(cfg: RunConfig, tuning: FilterTuning, site: earth.Site, c: _
         H = lever_arm_matrix(c.H, v_lever, c.scale)
     S = None
     if computed and fused:
-        x, P = predict_rows(ins.x, P, model, rows)
+        x, P = predict_rows(ins.x, P, model, rows)  # pyright: ignore[reportArgumentType]  (model is None in nominal mode only)
         x = ins.x if open_loop else x
         K, S = gain_fused(P, H, c.R)
         P = joseph_fused(P, K, H, c.R)
         if ccfg is not None:
             idx = jnp.asarray(consider_index(fcfg))
-            _, P_c = predict_rows(jnp.zeros(P_c.shape[0], P_c.dtype), P_c, model_c, rows_c)
+            _, P_c = predict_rows(jnp.zeros(P_c.shape[0], P_c.dtype), P_c, model_c, rows_c)  # pyright: ignore[reportArgumentType, reportOptionalMemberAccess]  (set with ccfg)
             H_c = jnp.zeros((3, P_c.shape[0]), P_c.dtype).at[:, idx].set(H)
             S = innovation_covariance(P_c, H_c, c.R)
             P_c = joseph_fused(P_c, jnp.zeros((P_c.shape[0], 3), P_c.dtype).at[idx].set(K), H_c, c.R)
             P = (P, P_c)
     elif computed:
-        x, P = predict(ins.x, P, model)
+        x, P = predict(ins.x, P, model)  # pyright: ignore[reportArgumentType]  (model is None in nominal mode only)
         x = ins.x if open_loop else x
         S = innovation_covariance(P, H, c.R)
         K = gain(P, H, c.R)
         P = update_covariance(P, K, H, c.R)
         if ccfg is not None:
             idx = jnp.asarray(consider_index(fcfg))
-            _, P_c = predict(jnp.zeros(P_c.shape[0], P_c.dtype), P_c, model_c)
+            _, P_c = predict(jnp.zeros(P_c.shape[0], P_c.dtype), P_c, model_c)  # pyright: ignore[reportArgumentType, reportOptionalMemberAccess]  (set with ccfg)
             H_c = jnp.zeros((3, P_c.shape[0]), P_c.dtype).at[:, idx].set(H)
             S = innovation_covariance(P_c, H_c, c.R)
             P_c = update_covariance(P_c, jnp.zeros((P_c.shape[0], 3), P_c.dtype).at[idx].set(K), H_c, c.R)

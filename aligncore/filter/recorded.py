@@ -144,9 +144,10 @@ def align_increments(dtheta, dv, c_n_p0, site, tuning: FilterTuning, cfg: RunCon
         c_nb = c_est @ c_pb
         P_own = P if P0_consider is None else P[0]
         P_rep = P_own if P0_consider is None else P[1][np.ix_(idx, idx)]  # what the sigmas cover
-        out = (c_est, frames.dcm_to_euler(c_nb), euler_sigma(c_nb, P_rep[0:3, 0:3] * c.scale[0] ** 2),
-               estimate_si(fcfg, ins, c.scale), sigma_si(fcfg, P_rep, c.scale), health(P_own), normalized_error_fused(S, nu),
-               nu * c.scale[3:6], jnp.diag(S - c.R) * c.scale[3:6] ** 2)
+        # P is the pair (P, P_consider) only with P0_consider; S is set, as every step here is computed
+        out = (c_est, frames.dcm_to_euler(c_nb), euler_sigma(c_nb, P_rep[0:3, 0:3] * c.scale[0] ** 2),  # pyright: ignore[reportArgumentType, reportCallIssue]
+               estimate_si(fcfg, ins, c.scale), sigma_si(fcfg, P_rep, c.scale), health(P_own), normalized_error_fused(S, nu),  # pyright: ignore[reportArgumentType]
+               nu * c.scale[3:6], jnp.diag(S - c.R) * c.scale[3:6] ** 2)  # pyright: ignore[reportOptionalOperand]
         return (ins, P), out
 
     P0 = initial_covariance(fcfg, tuning) if P0 is None else P0

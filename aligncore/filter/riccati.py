@@ -161,8 +161,9 @@ def step_measurement_matrix(setup: AlignSetup, cfg: RunConfig):
 
     def h(s):
         t = (s + 1) * k * dt
-        v = sway_mod.lever_arm_velocity_n(sway_mod.body_dcm(truth.sway, truth.c_n_b, t),
-                                          sway_mod.body_rate(truth.sway, truth.c_n_b, t), tuning.lever_arm_m)
+        # sway and lever arm: not None past the return above (pyright does not narrow them into h)
+        v = sway_mod.lever_arm_velocity_n(sway_mod.body_dcm(truth.sway, truth.c_n_b, t),  # pyright: ignore[reportArgumentType]
+                                          sway_mod.body_rate(truth.sway, truth.c_n_b, t), tuning.lever_arm_m)  # pyright: ignore[reportArgumentType]
         return lever_arm_matrix(H, v, scale)
 
     return h
@@ -286,20 +287,21 @@ def nominal_covariance(setup: AlignSetup, cfg: RunConfig, substeps: int | None =
     consider = consider_step(setup, cfg, substeps) if fcfg.consider else None
     idx = consider_index(fcfg)
 
+    # the per-step Covariance holds None in its per-record fields (pyright: ignore[reportArgumentType] below)
     def filter_step(carry, s):  # per step: Phi, K and S (the per-record fields are None)
         P, P_c = carry if consider is not None else (carry, None)
         P, st = step(P, s)
         if consider is None:
-            return P, Covariance(st.phi, st.gain, None, None, None, innovation_covariance(st.P_prior, H(s), R))
+            return P, Covariance(st.phi, st.gain, None, None, None, innovation_covariance(st.P_prior, H(s), R))  # pyright: ignore[reportArgumentType]
         P_c, S_c = consider(P_c, s, st.gain)
-        return (P, P_c), Covariance(st.phi, st.gain, None, None, None, S_c)
+        return (P, P_c), Covariance(st.phi, st.gain, None, None, None, S_c)  # pyright: ignore[reportArgumentType]
 
     fs = jax.checkpoint(filter_step) if checkpoint else filter_step
 
     def record(carry, b):
         carry, st = jax.lax.scan(fs, carry, b * (m // k) + jnp.arange(m // k))
         P, P_rep = (carry, carry) if consider is None else (carry[0], carry[1][np.ix_(idx, idx)])  # what the sigmas cover
-        return carry, Covariance(st.phi, st.gain, sigma_si(fcfg, P_rep, scale), health(P), P_rep, st.S[-1])
+        return carry, Covariance(st.phi, st.gain, sigma_si(fcfg, P_rep, scale), health(P), P_rep, st.S[-1])  # pyright: ignore[reportArgumentType]  (P, P_rep: arrays)
 
     rec = jax.checkpoint(record) if checkpoint else record
     P0 = start_covariance(setup, cfg, fcfg)  # a coarse start: from the window's end, with its covariance

@@ -224,7 +224,7 @@ def run(setup: AlignSetup, key, cfg: RunConfig, cov: Covariance | None = None, *
             t_end = (s + 1) * k * c.dt
             table = (scheme_mod.turntable_dcm(truth.profile, t_end), scheme_mod.turntable_rate_p(truth.profile, t_end))
         ins, P, nu, S = ins_filter_step(cfg, tuning, truth.site, c, carry.ins, carry.P, dth, dv,
-                                        (cov.phi[s - s0], cov.gain[s - s0]) if nominal else None, z_noise, table)
+                                        (cov.phi[s - s0], cov.gain[s - s0]) if nominal else None, z_noise, table)  # pyright: ignore[reportOptionalMemberAccess]  (nominal: cov is set)
         return RunCarry(ins, markov, P, nu, S if S is not None else carry.S), None
 
     def record(carry: RunCarry, b):
@@ -240,13 +240,13 @@ def run(setup: AlignSetup, key, cfg: RunConfig, cov: Covariance | None = None, *
         v_err = ins.nav.v_n_mps if truth.sway is None else ins.nav.v_n_mps - sway_mod.imu_velocity_n(truth.sway, truth.c_n_b, t)
         tru = _true_state(fcfg, errors, markov, frames.attitude_error(c_true, strapdown.c_n_p(ins.nav)), v_err)
         P_own, P_rep = (P[0], P[1][np.ix_(c_idx, c_idx)]) if isinstance(P, tuple) else (P, P)  # the sigmas cover P_rep
-        P_rec, S_rec = (cov.P[b - b0], cov.S[b - b0]) if nominal else (P_rep, S)
+        P_rec, S_rec = (cov.P[b - b0], cov.S[b - b0]) if nominal else (P_rep, S)  # pyright: ignore[reportOptionalMemberAccess]  (nominal: cov is set)
         e = (est - tru) / c.scale
         ne = normalized_error if nominal else normalized_error_fused  # a run's own P: no batched LAPACK call
         nees = Consistency(ne(P_rec[0:3, 0:3], e[0:3]), ne(P_rec, e), ne(S_rec, nu))
         rec = Record(t, frames.attitude_error(c_true, c_est), frames.euler_error(signals.true_c_n_b(truth.c_n_b, t, truth.sway), c_est @ c_p_b), est, est - tru, nees)
         if nominal:  # sigma and health are the shared ones of cov
-            return carry, Result(rec, None, None)
+            return carry, Result(rec, None, None)  # pyright: ignore[reportArgumentType]  (cov's, after the scan)
         return carry, Result(rec, sigma_si(fcfg, P_rep, c.scale), health(P_own))
 
     S0 = jnp.zeros((), dtype) if nominal else jnp.eye(3, dtype=dtype)
@@ -264,7 +264,7 @@ def run(setup: AlignSetup, key, cfg: RunConfig, cov: Covariance | None = None, *
     carry = RunCarry(ins0, markov, P0, jnp.zeros(3, dtype), S0)
     _, res = jax.lax.scan(record, carry, jnp.arange(b0, n_rec))
     if nominal:
-        res = res._replace(sigma=cov.sigma, health=cov.health)
+        res = res._replace(sigma=cov.sigma, health=cov.health)  # pyright: ignore[reportOptionalMemberAccess]  (nominal: cov is set)
     if checks:
         check_result(res)
     return res
@@ -305,7 +305,7 @@ def _coarse_window(setup: AlignSetup, cfg: RunConfig, k_noise, truth_step, marko
     rel = tuple(flat(a) for a in rel)
     rates = None
     if lever is not None:
-        first, second, second_last, last = (flat(a) for a in ends)
+        first, second, second_last, last = (flat(a) for a in ends)  # pyright: ignore[reportOptionalIterable]  (ends is set with a lever arm)
         if k == 1:
             second, second_last = jnp.roll(first, -1, 0), jnp.roll(last, 1, 0)
         rate_ends = 0.5 * (last + jnp.concatenate([first[1:], first[-1:]])) / dt

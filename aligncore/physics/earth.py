@@ -7,6 +7,7 @@ pure and accept JAX arrays (jit, vmap, grad).
 from typing import NamedTuple
 
 import jax.numpy as jnp
+from jax.typing import ArrayLike
 
 from .. import units, validate
 
@@ -124,7 +125,7 @@ def earth_rate_n(lat_rad):
     return OMEGA_IE_RADPS * jnp.stack([jnp.zeros_like(lat), jnp.cos(lat), jnp.sin(lat)], -1)
 
 
-def radii(lat_rad, height_m=0.0):
+def radii(lat_rad, height_m: ArrayLike = 0.0):
     """(R_M + h, R_N + h), m: meridian and prime-vertical radii plus height, at latitude rad and height m."""
     s2 = jnp.sin(lat_rad) ** 2
     w = 1.0 - E2 * s2
@@ -133,7 +134,7 @@ def radii(lat_rad, height_m=0.0):
     return rm + height_m, rn + height_m
 
 
-def gravity(lat_rad, height_m=0.0):
+def gravity(lat_rad, height_m: ArrayLike = 0.0):
     """Normal gravity magnitude, m/s^2, at latitude rad and height m.
 
     Somigliana at the ellipsoid with the WGS-84 height series.
@@ -144,14 +145,14 @@ def gravity(lat_rad, height_m=0.0):
     return g0 * (1.0 - 2.0 / A_M * (1.0 + F + _M - 2.0 * F * s2) * h + 3.0 / A_M**2 * h * h)
 
 
-def gravity_n(lat_rad, height_m=0.0):
+def gravity_n(lat_rad, height_m: ArrayLike = 0.0):
     """Gravity vector g^n (..., 3) m/s^2 in ENU, ``[0, 0, -g]``, at latitude rad and height m."""
     g = jnp.asarray(gravity(lat_rad, height_m))
     z = jnp.zeros_like(g)
     return jnp.stack([z, z, -g], -1)
 
 
-def transport_rate_n(v_enu, lat_rad, height_m=0.0):
+def transport_rate_n(v_enu, lat_rad, height_m: ArrayLike = 0.0):
     """Transport rate omega_en^n (..., 3) rad/s for ENU velocity ``v_enu`` (..., 3) m/s at latitude rad and height m."""
     rm, rn = radii(lat_rad, height_m)
     ve, vn = v_enu[..., 0], v_enu[..., 1]

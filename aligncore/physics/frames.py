@@ -251,7 +251,8 @@ def attitude_error(c_true: Float[Array, "*batch 3 3"], c_est: Float[Array, "*bat
 
 def apply_attitude_error(c_true: Float[Array, "*batch 3 3"], phi: Float[ArrayLike, "*batch 3"]) -> Float[Array, "*batch 3 3"]:
     """The estimate ``C_est = exp(-[phi x]) C_true`` (..., 3, 3) that has attitude error ``phi`` (..., 3) rad."""
-    return rotvec_to_dcm(-phi) @ c_true
+    # ArrayLike's union holds Python scalars pyright will not negate as a whole; every array type negates
+    return rotvec_to_dcm(-phi) @ c_true  # pyright: ignore[reportOperatorIssue]
 
 
 def euler_error(c_true: Float[Array, "*batch 3 3"], c_est: Float[Array, "*batch 3 3"]) -> Float[Array, "*batch 3"]:

@@ -14,7 +14,7 @@ import jax
 import jax.numpy as jnp
 
 from .. import prng, validate
-from . import frames, sensor_errors, signals, strapdown
+from . import earth, frames, sensor_errors, signals, strapdown
 from . import scheme as scheme_mod
 from . import sway as sway_mod
 
@@ -31,7 +31,7 @@ class Truth(NamedTuple):
     """
 
     profile: scheme_mod.Profile
-    site: object
+    site: earth.Site
     c_n_b: jnp.ndarray
     sway: sway_mod.Sway | None = None
 

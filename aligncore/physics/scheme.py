@@ -152,7 +152,9 @@ class Scheme(_SchemeFields):
             if not isinstance(seg, (Dwell, Rotate)):
                 raise ValueError(f"segments[{i}]: expected Dwell or Rotate, got {seg!r}")
             try:
-                type(seg)(*seg)  # a segment built with _make or _replace skipped its checks
+                # a segment built with _make or _replace skipped its checks (pyright cannot pair the fields of
+                # a Dwell | Rotate with the constructor of its own type)
+                type(seg)(*seg)  # pyright: ignore[reportArgumentType]
             except ValueError as e:
                 raise ValueError(f"segments[{i}].{e}") from None
         total = math.fsum(seg.duration_s for seg in segments)

@@ -244,7 +244,7 @@ def draw_errors(spec: ImuSpec, key) -> ImuErrors:
     z = prng.normals(prng.split(key, len(sigmas)), sizes, spec.gyro_sf.dtype)
     terms = [sigma * zi for sigma, zi in zip(sigmas, jnp.split(z, np.cumsum(sizes)[:-1]))]
     constants = [jnp.where(spec.fixed, sigma, term) for sigma, term in zip(sigmas[:6], terms[:6])]
-    return ImuErrors(*constants, terms[6])
+    return ImuErrors(*constants, terms[6])  # pyright: ignore[reportCallIssue]  (the six constant fields, in order)
 
 
 def misalignment_matrix(mis6):
@@ -332,7 +332,8 @@ def noise_block(key, block_index, n_steps, dtype=None):
 def _block_normals(key, block_index, shape, dtype):
     """float32 normals of ``shape`` under ``fold_in(key, block_index)``, cast to ``dtype`` (default float64 under x64)."""
     z = prng.normal(prng.fold_in(key, block_index), shape, jnp.float32)
-    return z.astype(jnp.float64 if dtype is None and jax.config.jax_enable_x64 else dtype or jnp.float32)
+    # JAX defines its flags at runtime: its Config class declares none of them
+    return z.astype(jnp.float64 if dtype is None and jax.config.jax_enable_x64 else dtype or jnp.float32)  # pyright: ignore[reportAttributeAccessIssue]
 
 
 #: How the truth draws its noise: every sample, or the statistics of each filter step.

@@ -140,7 +140,8 @@ def ideal_increments(profile: scheme_mod.Profile, site: earth.Site, c_n_b: Float
     omega, f = ideal_rates(profile, site, c_n_b, t, sway)
     dtheta = 0.5 * dt * jnp.einsum("...q,...qi->...i", w, omega)
     dv = 0.5 * dt * jnp.einsum("...q,...qi->...i", w, f)
-    return dtheta, dv
+    # a NumPy dt makes pyright type `0.5 * dt * Array` as NumPy's; at runtime NumPy defers to the JAX Array
+    return dtheta, dv  # pyright: ignore[reportReturnType]
 
 
 def sample_times_s(n_samples: int, fs_hz: float, dtype=None) -> Float[Array, " n_samples"]:
