@@ -20,12 +20,54 @@ Nothing here switches JAX to float64: entry points (CLI, tests, notebooks) call
 
 import importlib
 from importlib import metadata as _metadata
+from typing import TYPE_CHECKING
 
 try:
     #: The installed distribution's version (``pyproject.toml``'s ``version``).
     __version__ = _metadata.version("aligncore")
 except _metadata.PackageNotFoundError:  # imported from a source tree that was never installed
     __version__ = "0+unknown"
+
+if TYPE_CHECKING:  # what pyright, mypy and IDEs read: the lazy exports below, as eager imports (tests/test_typing.py)
+    from . import filter as filter
+    from . import io as io
+    from . import physics as physics
+    from . import studies as studies
+    from . import units as units
+    from .filter import AlignSetup as AlignSetup
+    from .filter import FilterConfig as FilterConfig
+    from .filter import FilterTuning as FilterTuning
+    from .filter import RunConfig as RunConfig
+    from .filter import align as align
+    from .filter import make_setup as make_setup
+    from .filter import make_tuning as make_tuning
+    from .filter import nominal_covariance as nominal_covariance
+    from .io.imu_files import resolve as load_imu
+    from .io.log_writers import write_imu_csv as write_imu_csv
+    from .io.logs import ImuLog as ImuLog
+    from .io.logs import read_imu_csv as read_imu_csv
+    from .io.scheme_files import resolve as load_scheme
+    from .physics.earth import Site as Site
+    from .physics.earth import site as site
+    from .physics.scheme import Dwell as Dwell
+    from .physics.scheme import Rotate as Rotate
+    from .physics.scheme import Scheme as Scheme
+    from .physics.sensor_errors import ImuSpec as ImuSpec
+    from .physics.sensor_errors import make_spec as make_spec
+    from .studies.characterize import Characterization as Characterization
+    from .studies.characterize import characterize as characterize
+    from .studies.closed_forms import noise_limit_arcsec as noise_limit_arcsec
+    from .studies.compare import Study as Study
+    from .studies.compare import StudyProgress as StudyProgress
+    from .studies.compare import compare as compare
+    from .studies.covariance_analysis import Analysis as Analysis
+    from .studies.covariance_analysis import covariance_analysis as covariance_analysis
+    from .studies.free_inertial import free_inertial as free_inertial
+    from .studies.log_alignment import AlignedLog as AlignedLog
+    from .studies.log_alignment import align_log as align_log
+    from .studies.merge import merge_studies as merge_studies
+    from .studies.montecarlo import Execution as Execution
+    from .studies.montecarlo import simulate as simulate
 
 #: Public name -> (module, attribute). All are imported at the first use of any (as an eager import
 #: would), so that ``import aligncore`` alone (and the command line, which takes over Ctrl-C
