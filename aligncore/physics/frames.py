@@ -113,7 +113,7 @@ def dcm_to_rotvec(c: Float[ArrayLike, "*batch 3 3"]) -> Float[Array, "*batch 3"]
     return quat_to_rotvec(dcm_to_quat(c))
 
 
-def mat_vec(m: Float[Array, "*b r c"], v: Float[Array, "*b c"]) -> Float[Array, "*b r"]:
+def mat_vec(m: Float[Array, "*#b r c"], v: Float[Array, "*#b c"]) -> Float[Array, "*#b r"]:
     """``m @ v`` written out as a sum of column times entry, in column order.
 
     Under vmap a dot becomes a batched matrix product, whose bits on XLA:CPU can depend on
