@@ -74,3 +74,21 @@ def test_the_check_fails_on_a_stale_name():
     assert planted != INIT.read_text()
     names = set(_type_checking_imports(planted)) | _public_module_definitions()
     assert names ^ set(ac.__all__) == {"load_imu", "load_imu_file"}
+
+
+def _jaxtyped_in_ci(text):
+    """The modules of ``JAXTYPED=...`` in .ci/run's text (backslash-continued lines)."""
+    value = text.replace("\\\n", "").split("JAXTYPED=", 1)[1].split("\n", 1)[0]
+    return set(value.split(","))
+
+
+def test_the_jaxtyping_hook_covers_the_annotated_modules():
+    """.ci/run's jaxtyping hook names exactly the modules whose signatures carry jaxtyping annotations."""
+    root = INIT.parents[1]
+    annotated = {".".join(p.relative_to(root).with_suffix("").parts) for p in (root / "aligncore").rglob("*.py")
+                 if "from jaxtyping import" in p.read_text()}
+    ci = (root / ".ci" / "run").read_text()
+    assert len(annotated) >= 10
+    assert _jaxtyped_in_ci(ci) == annotated
+    planted = ci.replace("aligncore.filter.runs\n", "aligncore.filter.run\n", 1)
+    assert planted != ci and _jaxtyped_in_ci(planted) != annotated
