@@ -23,7 +23,7 @@ from .args import (
     start_devices,
     start_distributed,
 )
-from .commands import EXIT_INCONSISTENT, cmd_align, cmd_compare, cmd_merge, cmd_free_inertial, cmd_single_errors
+from .commands import EXIT_INCONSISTENT, cmd_align, cmd_compare, cmd_free_inertial, cmd_merge, cmd_single_errors
 
 #: Entry-point group through which packages on top of aligncore add subcommands: each entry
 #: is a function ``add_command(subparsers)``. The core never imports them by name.

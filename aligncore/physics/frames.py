@@ -113,7 +113,7 @@ def dcm_to_rotvec(c: Float[ArrayLike, "*batch 3 3"]) -> Float[Array, "*batch 3"]
     return quat_to_rotvec(dcm_to_quat(c))
 
 
-def mat_vec(m: Float[Array, "*b r c"], v: Float[Array, "*b c"]) -> Float[Array, "*b r"]:
+def mat_vec(m: Float[Array, "*#b r c"], v: Float[Array, "*#b c"]) -> Float[Array, "*#b r"]:
     """``m @ v`` written out as a sum of column times entry, in column order.
 
     Under vmap a dot becomes a batched matrix product, whose bits on XLA:CPU can depend on
@@ -251,7 +251,8 @@ def attitude_error(c_true: Float[Array, "*batch 3 3"], c_est: Float[Array, "*bat
 
 def apply_attitude_error(c_true: Float[Array, "*batch 3 3"], phi: Float[ArrayLike, "*batch 3"]) -> Float[Array, "*batch 3 3"]:
     """The estimate ``C_est = exp(-[phi x]) C_true`` (..., 3, 3) that has attitude error ``phi`` (..., 3) rad."""
-    return rotvec_to_dcm(-phi) @ c_true
+    # ArrayLike's union holds Python scalars pyright will not negate as a whole; every array type negates
+    return rotvec_to_dcm(-phi) @ c_true  # pyright: ignore[reportOperatorIssue]
 
 
 def euler_error(c_true: Float[Array, "*batch 3 3"], c_est: Float[Array, "*batch 3 3"]) -> Float[Array, "*batch 3"]:
