@@ -20,7 +20,8 @@ from aligncore.io import imu_files, output_sets, scheme_files
 from aligncore.io.atomic import atomic_write_bytes
 from aligncore.physics import earth, sensor_errors
 from aligncore.physics import scheme as scheme_mod
-from aligncore.studies import closed_forms, consistency, distributed, outputs, statistics
+from aligncore.physics import sway as sway_mod
+from aligncore.studies import closed_forms, comparison, consistency, distributed, outputs, statistics
 
 from . import design, objectives, parametrize, plots
 
@@ -353,7 +354,7 @@ def optimize_scheme(start=None, *, positions: int | None = None, axes=None, obje
                     on_failure: str = "stop", log: Callable[[design.Iterate], None] | None = None, starts: int = 1,
                     starts_seed: int = 0, n_devices: int = 1, tol_arcsec: float = 0.0, latitudes_deg=None,
                     robust: str = "max", source: str = "filter", imu_scales=None, accel_limit_dps2: float | None = None,
-                    angle_range_deg: float | None = None) -> Design:
+                    angle_range_deg: float | None = None, base=None, coarse_window_s: float | None = None) -> Design:
     """Design an alignment scheme by the gradient of the filter's (or the true error's) azimuth covariance.
 
     The variables (:mod:`optimize.parametrize`) are the dwells' shares of the free time and the
@@ -423,9 +424,18 @@ def optimize_scheme(start=None, *, positions: int | None = None, axes=None, obje
             result is in :attr:`Design.starts`.
         starts_seed: the seed of the drawn starts.
         n_devices: local devices the starts are sharded over.
-
-    Returns:
-        The :class:`Design`. Everything is validated before the optimiser starts.
+        base: None (a still base), a base TOML path or a :class:`~aligncore.physics.sway.Sway`, as
+            :func:`aligncore.compare` takes it: the objective's covariance follows the nominal
+            swaying motion, and the base's lever arm is the filter's (which then needs
+            ``filter.specific_force="measured"``).
+        coarse_window_s: None (the drawn start) or a coarse start over this window, s, as in
+            :func:`aligncore.compare`: ``total_time_s`` is then the whole alignment, window
+            included, and the objective scores the records after the window (the fine filter
+            from the coarse covariance as P0). That P0 is the coarse stage's on the window of the
+            *start* scheme, held fixed: the gradient sees nothing of it, and every iterate and
+            preset is scored with it (the coarse stage's Jacobians over the window cost a pass of
+            their own). The fine filter forgets it: over the design's range the final sigma moves
+            by far less than the design gains (docs/design.md, "A swaying base and a coarse start").
 
     Raises:
         ValueError: an option is not valid (the message names the field and the value).
@@ -479,24 +489,33 @@ def optimize_scheme(start=None, *, positions: int | None = None, axes=None, obje
     validate.one_of("robust", robust, objectives.ROBUST_MODES)
     validate.one_of("source", source, objectives.SOURCES)
     scales = _imu_scales(imu_scales, source)
-    cfg = kf.RunConfig(filter=filter, time_s=t.total_s)
+    sway, lever, window = comparison.base_and_start(base, coarse_window_s)
+    cfg = kf.RunConfig(filter=filter, time_s=t.total_s, coarse_window_s=window)
     kf.steps(cfg)
+    kf.coarse_records(cfg)
     objective_name, of_sigma = _objective(objective, cfg.record_hz, t.total_s, t_min_s, anytime_mode, level_weight)
+    if window and objective == "anytime":
+        raise ValueError(f"coarse_window_s: the anytime objective reads its records' times from t = 0, and a coarse start's "
+                         f"records start after its window ({window:g} s); use objective='final'")
     if source == "true":
         objective_name = f"true-error {objective_name}"
-    tuning = kf.make_tuning(spec, velocity_noise_mps=velocity_noise_mps, initial_velocity_sigma_mps=initial_velocity_sigma_mps)
+    tuning = kf.make_tuning(spec, velocity_noise_mps=velocity_noise_mps, initial_velocity_sigma_mps=initial_velocity_sigma_mps,
+                            lever_arm_m=lever)
     start_scheme_of_p0 = parametrize.to_scheme(t, p0, "start")
+
+    def setup_of(truth_spec, x):  # with a coarse start, its stage on the start scheme's window
+        su = comparison.make_scheme_setup(start_scheme_of_p0, truth_spec, x, tuning, cfg, sway)
+        return kf.check_start(su, cfg) if sway is not None or window else su
     scenarios = [(x, lat, c) for x, lat in zip(sites or [site], lats or [site_deg_m[0]]) for c in scales or [1.0]]
     if sites or scales:
-        base = objectives.stack_setups([kf.make_setup(start_scheme_of_p0, sensor_errors.scaled_constants(spec, c), site=x, tuning=tuning)
-                                        for x, _, c in scenarios])
-        prob = objectives.Problem(t, base, cfg, scenarios=len(scenarios), source=source)
+        base_setup = objectives.stack_setups([setup_of(sensor_errors.scaled_constants(spec, c), x) for x, _, c in scenarios])
+        prob = objectives.Problem(t, base_setup, cfg, scenarios=len(scenarios), source=source)
         per_scenario_of_sigma, of_sigma = of_sigma, objectives.robust_of_sigma(of_sigma, robust)
         over = " and ".join(w for w, on in (("latitudes", sites), ("IMU scales", scales)) if on)
         objective_name = f"{robust} over {over} of {objective_name}"
     else:
-        base = kf.make_setup(start_scheme_of_p0, spec, site=site, tuning=tuning)
-        prob = objectives.Problem(t, base, cfg, source=source)
+        base_setup = setup_of(spec, site)
+        prob = objectives.Problem(t, base_setup, cfg, source=source)
 
     fn = objectives.params_objective(prob, of_sigma)
     results = ()
@@ -529,7 +548,7 @@ def optimize_scheme(start=None, *, positions: int | None = None, axes=None, obje
             outside[n] = why
     best_profile = scheme_mod.run_profile(best_scheme)
     health_of = lambda su: kf.nominal_covariance(su._replace(truth=su.truth._replace(profile=best_profile)), cfg).health  # noqa: E731
-    health = consistency.health_report(statistics.worst_health(jax.vmap(health_of)(base)) if prob.scenarios else health_of(base))
+    health = consistency.health_report(statistics.worst_health(jax.vmap(health_of)(base_setup)) if prob.scenarios else health_of(base_setup))
     if on_failure == "raise" and (not health["positive_definite"] or health["nan"]):
         raise design.DesignError(f"covariance: the filter covariance of the designed scheme is unhealthy ({health})",
                                  "unhealthy covariance", res.history)
@@ -541,6 +560,11 @@ def optimize_scheme(start=None, *, positions: int | None = None, axes=None, obje
                 "covariance_health": health, "starts": int(starts), "starts_seed": starts_seed,
                 "turntable": {"rate_limit_dps": rate_limit_dps, "accel_limit_dps2": accel_limit_dps2, "angle_range_deg": angle_range_deg},
                 "presets_outside_limits": outside}
+    if sway is not None:  # a still base's and a drawn start's settings keep their keys
+        settings["base"] = {"sway": sway_mod.to_dict(sway)}
+    if window:
+        settings["start"] = {"mode": "coarse", "coarse_method": "inertial", "coarse_window_s": window,
+                             "coarse_covariance": "the start scheme's, held fixed"}
     if prob.scenarios:
         sig = objectives._sigma_of_profile(prob, best_profile)
         settings.update(robust=robust, scenarios={"latitude_deg": [lat for _, lat, _ in scenarios], "imu_scale": [c for _, _, c in scenarios],

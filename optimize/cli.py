@@ -11,6 +11,7 @@ import numpy as np
 
 import aligncore.cli as aligncore_cli
 from aligncore.cli import args as core_cli
+from aligncore.cli import commands as core_commands
 
 from . import api, design, front, objectives
 
@@ -80,7 +81,8 @@ def _sweep_options(args) -> dict:
     for flag, given in (("--total-time", args.total_time is not None), ("--starts", args.starts != str(_default("starts"))),
                         ("--objective", args.objective != "final"), ("--latitudes", args.latitudes is not None),
                         ("--source", args.source != "filter"), ("--imu-scales", args.imu_scales is not None),
-                        ("--t-min", args.t_min is not None), ("--anytime-mode", args.anytime_mode is not None)):
+                        ("--t-min", args.t_min is not None), ("--anytime-mode", args.anytime_mode is not None),
+                        ("--base", args.base is not None), ("--start", args.start_mode != "drawn")):
         if given:
             raise ValueError(f"{flag}: not with {mode} (it designs one start per time for the final sigma)")
     start = args.start if args.start is not None or args.positions is not None or args.axes is not None else front.DEFAULT_START
@@ -149,7 +151,7 @@ def cmd_optimize(args):
             n_devices=core_cli.n_devices(args.devices), tol_arcsec=_default("tol_arcsec") if args.tol is None else args.tol,
             latitudes_deg=_latitudes(args.latitudes), robust=args.robust, source=args.source,
             imu_scales=_imu_scales(args.imu_scales), accel_limit_dps2=args.accel_limit, angle_range_deg=args.angle_range,
-            **core_cli.tuning_options(args))
+            base=args.base, coarse_window_s=core_commands.start_window(args.start_mode), **core_cli.tuning_options(args))
         if d.stop_reason == design.INTERRUPTED:
             print(interrupted, file=sys.stderr)
             return 130
@@ -158,6 +160,8 @@ def cmd_optimize(args):
         if not core_cli.is_writer():
             return 0
         written = d.save(out)
+    except ValueError as e:
+        raise core_commands.start_error(e, args.start_mode) from None
     except KeyboardInterrupt:
         print(interrupted, file=sys.stderr)
         return 130
@@ -228,6 +232,8 @@ def add_command(sub):
     o.add_argument("--source", default=_default("source"), choices=objectives.SOURCES,
                    help="the objective's records: the filter's own sigma (default) or the true error's RMS from the "
                         "covariance analysis (every unmodelled term; about 6x slower)")
+    core_cli.add_base(o)
+    core_cli.add_start(o, "the fine filter of the design's objective", "--total-time", dest="start_mode")
     o.add_argument("--check-runs", type=int, default=front.DEFAULT_CHECK_RUNS,
                    help="with --sweep-time / --target-arcsec: Monte Carlo runs of the designed scheme at each time, checking "
                         f"it against the presets (0: none; default {front.DEFAULT_CHECK_RUNS})")

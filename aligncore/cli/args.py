@@ -76,7 +76,7 @@ OPTION_OF_FIELD = {
 }
 
 #: Fields that mean another option in one subcommand: ``compare``'s ``--start`` is not ``optimize``'s ``--from``.
-OPTION_OF_FIELD_IN = {"compare": {"start": ("--start", "start", None)}}
+OPTION_OF_FIELD_IN = {"compare": {"start": ("--start", "start", None)}, "optimize": {"coarse_window_s": ("--start", "start_mode", None)}}
 
 #: Attributes of the parsed options that are not options: the positionals and the parser's own.
 _NOT_OPTIONS = frozenset({"command", "func", "log", "dirs"})
@@ -323,3 +323,18 @@ class LiveLine:
         if getattr(self, "open", False):
             print(file=self.stream, flush=True)
             self.open = False
+
+
+def add_base(p) -> None:
+    """``--base FILE``: a swaying base (compare, optimize); parsed by the API (:func:`aligncore.studies.comparison.base_and_start`)."""
+    p.add_argument("--base", default=None,
+                   help="base TOML file of a swaying base ([sway]: amplitude_deg, period_s, phase_deg, lever_arm_m); "
+                        "a lever arm needs --specific-force measured (default: a still base)")
+
+
+def add_start(p, what: str, time_option: str, dest: str = "start") -> None:
+    """``--start drawn|coarse[:WINDOW_S]`` into ``dest`` (compare, optimize); parsed by :func:`aligncore.cli.commands.start_window`."""
+    p.add_argument("--start", dest=dest, default="drawn", metavar="drawn|coarse[:WINDOW_S]",
+                   help=f"how {what} starts: drawn (default: at t = 0 from the paper's start error) or coarse "
+                        f"(the inertial-frame coarse stage on the first WINDOW_S s, default {kf.DEFAULT_COARSE_WINDOW_S:g} s; "
+                        f"{time_option} is then the whole alignment, window included)")

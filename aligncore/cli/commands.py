@@ -39,9 +39,7 @@ def cmd_compare(args):
             progress=LiveLine() if is_writer() else None, base=args.base, coarse_window_s=start_window(args.start),
             consider=not args.no_consider, measurement_noise=not args.no_measurement_noise, **tuning_options(args))
     except ValueError as e:
-        if str(e).startswith("coarse_window_s:"):  # the API's name for what --start gave
-            raise CliError(f"start: {str(e).partition(':')[2].strip()} (--start {args.start})") from None
-        raise
+        raise start_error(e, args.start) from None
     except KeyboardInterrupt:
         print(f"\naligncore compare: interrupted; finished blocks are kept in {compare_mod.checkpoint_folder(out)}; "
               "run again with --resume", file=sys.stderr)
@@ -51,6 +49,13 @@ def cmd_compare(args):
     print(study.table())
     print(f"wrote {', '.join(study.files)} to {out}")
     return 0
+
+
+def start_error(e: ValueError, text: str) -> ValueError:
+    """The API's ``coarse_window_s: ...`` error as what ``--start TEXT`` gave (a :class:`CliError`); any other error as it is."""
+    if str(e).startswith("coarse_window_s:"):
+        return CliError(f"start: {str(e).partition(':')[2].strip()} (--start {text})")
+    return e
 
 
 def start_window(text: str) -> float | None:

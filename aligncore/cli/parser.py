@@ -14,10 +14,12 @@ from . import characterize as characterize_cli
 from . import compile_cache
 from .args import (
     Parser,
+    add_base,
     add_distributed,
     add_filter,
     add_rate_limit,
     add_site,
+    add_start,
     api_default,
     option_message,
     start_devices,
@@ -67,18 +69,13 @@ def build_parser(extra_commands=None):
     c.add_argument("--no-figures", action="store_true", help="write summary.json and curves.npz only, no PNG figures")
     c.add_argument("--resume", action="store_true", help="continue an interrupted study from its finished blocks in OUT/.partial")
     c.add_argument("--out", default="out/compare", help="output folder (default %(default)s; checked before any work)")
-    c.add_argument("--base", default=None,
-                   help="base TOML file of a swaying base ([sway]: amplitude_deg, period_s, phase_deg, lever_arm_m); "
-                        "a lever arm needs --specific-force measured (default: a still base)")
+    add_base(c)
     c.add_argument("--no-consider", action="store_true",
                    help="report the filter's own sigma, NEES and NIS, not the consider covariance's that covers the error terms "
                         "the filter does not estimate (default: covered)")
     c.add_argument("--no-measurement-noise", action="store_true",
                    help="measure each run's velocity exactly (default: with white noise of the filter's R, --velocity-noise m/s)")
-    c.add_argument("--start", default="drawn", metavar="drawn|coarse[:WINDOW_S]",
-                   help="how each run's fine filter starts: drawn (default: at t = 0 from the paper's start error) or coarse "
-                        f"(the inertial-frame coarse stage on the run's first WINDOW_S s, default {kf.DEFAULT_COARSE_WINDOW_S:g} s; "
-                        "--time is then the whole alignment, window included)")
+    add_start(c, "each run's fine filter", "--time")
     add_rate_limit(c)
     add_site(c)
     add_filter(c)

@@ -11,13 +11,13 @@ from typing import Callable, NamedTuple
 
 from .. import filter as kf
 from .. import validate
-from ..io import base_files, checkpoints, imu_files, output_sets, scheme_files
+from ..io import checkpoints, imu_files, output_sets, scheme_files
 from ..physics import earth, sensor_errors, signals
 from ..physics import scheme as scheme_mod
 from ..physics import sway as sway_mod
 from . import distributed, outputs, plots
 from . import montecarlo as mc
-from .comparison import StudyResult, format_table, make_scheme_setup, run_scheme
+from .comparison import StudyResult, base_and_start, format_table, make_scheme_setup, run_scheme
 from .statistics import BlockPartial
 
 DEFAULT_SCHEMES = ("two-position", "rotation", "three-position")
@@ -211,11 +211,9 @@ def compare(schemes=DEFAULT_SCHEMES, *, imu="paper", runs: int = 500, time_s: fl
     if not isinstance(spec, sensor_errors.ImuSpec):
         raise ValueError(f"imu: expected a preset name, a TOML path or an ImuSpec, got {imu!r}")
     site = earth.check_alignment_latitude(earth.as_site(site))
-    sway = base_files.resolve(base)
-    lever = None if sway is None or not any(float(x) for x in sway.lever_arm_m) else sway.lever_arm_m.tolist()
+    sway, lever, window = base_and_start(base, coarse_window_s)
     tuning = kf.make_tuning(spec, velocity_noise_mps=velocity_noise_mps, initial_velocity_sigma_mps=initial_velocity_sigma_mps,
                             lever_arm_m=lever)
-    window = 0.0 if coarse_window_s is None else validate.positive("coarse_window_s", coarse_window_s)
     cfg = kf.RunConfig(filter=filter, time_s=total_s, fs_hz=fs_hz, noise=noise, coarse_window_s=window,
                        measurement_noise=measurement_noise)
     kf.steps(cfg)

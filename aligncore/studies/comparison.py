@@ -4,7 +4,8 @@ import math
 from typing import NamedTuple
 
 from .. import filter as kf
-from .. import units
+from .. import units, validate
+from ..io import base_files
 from ..physics import scheme as scheme_mod
 from . import consistency, statistics
 from . import montecarlo as mc
@@ -53,6 +54,28 @@ def run_scheme(sch: scheme_mod.Scheme, spec, site, tuning, cfg: kf.RunConfig, ru
     """
     stats = mc.simulate(make_scheme_setup(sch, spec, site, tuning, cfg, sway), cfg, runs, **simulate_options)
     return check_finite(StudyResult(sch, stats, statistics.summarize(stats), final_figures(stats)))
+
+
+def base_and_start(base, coarse_window_s) -> tuple:
+    """A study's base and start, validated (compare, covariance analysis and scheme design take them alike).
+
+    Args:
+        base: None (a still base), a base TOML path (:mod:`aligncore.io.base_files`) or a
+            :class:`~aligncore.physics.sway.Sway`.
+        coarse_window_s: None (the drawn start) or the coarse window, s (> 0).
+
+    Returns:
+        (the Sway or None, its lever arm as a list (3,) m, which the filter's tuning takes, or None
+        when there is none, the window s: 0.0 for the drawn start).
+
+    Raises:
+        ValueError: a base file that does not parse (naming the file, key and value) or a window
+            that is not a number > 0 (naming ``coarse_window_s``).
+    """
+    sway = base_files.resolve(base)
+    lever = None if sway is None or not any(float(x) for x in sway.lever_arm_m) else sway.lever_arm_m.tolist()
+    window = 0.0 if coarse_window_s is None else validate.positive("coarse_window_s", coarse_window_s)
+    return sway, lever, window
 
 
 def make_scheme_setup(sch: scheme_mod.Scheme, spec, site, tuning, cfg: kf.RunConfig, sway=None) -> kf.AlignSetup:
