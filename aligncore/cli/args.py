@@ -76,7 +76,7 @@ OPTION_OF_FIELD = {
 }
 
 #: Fields that mean another option in one subcommand: ``compare``'s ``--start`` is not ``optimize``'s ``--from``.
-OPTION_OF_FIELD_IN = {"compare": {"start": ("--start", "start", None)}, "optimize": {"coarse_window_s": ("--start", "start_mode", None)}}
+OPTION_OF_FIELD_IN = {"compare": {"start": ("--start", "start", None)}}
 
 #: Attributes of the parsed options that are not options: the positionals and the parser's own.
 _NOT_OPTIONS = frozenset({"command", "func", "log", "dirs"})

@@ -54,7 +54,7 @@ def cmd_compare(args):
 def start_error(e: ValueError, text: str) -> ValueError:
     """The API's ``coarse_window_s: ...`` error as what ``--start TEXT`` gave (a :class:`CliError`); any other error as it is."""
     if str(e).startswith("coarse_window_s:"):
-        return CliError(f"start: {str(e).partition(':')[2].strip()} (--start {text})")
+        return CliError(f"--start: {str(e).partition(':')[2].strip()} (--start {text})")
     return e
 
 
@@ -64,15 +64,15 @@ def start_window(text: str) -> float | None:
     if mode == "drawn" and not window:
         return None
     if mode != "coarse":
-        raise CliError(f"start: expected drawn, coarse or coarse:WINDOW_S, got {text!r}")
+        raise CliError(f"--start: expected drawn, coarse or coarse:WINDOW_S, got {text!r}")
     if not window:
         return kf.DEFAULT_COARSE_WINDOW_S
     try:
         value = float(window)
     except ValueError:
-        raise CliError(f"start: the coarse window must be a number of seconds (coarse:60), got {text!r}") from None
+        raise CliError(f"--start: the coarse window must be a number of seconds (coarse:60), got {text!r}") from None
     if not (value > 0 and value < float("inf")):
-        raise CliError(f"start: the coarse window must be a finite number of seconds > 0, got {text!r}")
+        raise CliError(f"--start: the coarse window must be a finite number of seconds > 0, got {text!r}")
     return value
 
 

@@ -9,9 +9,12 @@ import pytest
 
 import optimize
 from aligncore import filter as kf
+from aligncore import units
 from aligncore.io import scheme_files
 from aligncore.physics import scheme
 from aligncore.physics import sensor_errors as se
+from aligncore.physics import sway as sw
+from aligncore.studies import comparison
 from optimize import api, design, objectives
 from optimize import parametrize as pz
 
@@ -181,3 +184,34 @@ def test_save_writes_the_files_and_a_failure_leaves_earlier_ones(designed, tmp_p
     (tmp_path / "afile").write_text("x")
     with pytest.raises(ValueError, match="out: .* exists and is not a directory"):
         designed.save(tmp_path / "afile")
+
+
+def test_a_base_file_that_does_not_parse_and_a_window_that_does_not_fit_are_refused(monkeypatch, tmp_path):
+    monkeypatch.setattr(api.design, "minimize", lambda *a, **k: pytest.fail("the optimiser ran"))
+    p = tmp_path / "base.toml"
+    p.write_text("[sway]\namplitude_deg = [2.0, 3.0, 1.0]\n")
+    with pytest.raises(ValueError, match=r"base.toml: sway.period_s: missing"):
+        optimize.optimize_scheme("three-position", total_time_s=120.0, base=str(p))
+    with pytest.raises(ValueError, match="coarse_window_s: the coarse window must be shorter than the run"):
+        optimize.optimize_scheme("three-position", total_time_s=120.0, coarse_window_s=150.0)
+    with pytest.raises(ValueError, match="coarse_window_s: the anytime objective"):
+        optimize.optimize_scheme("three-position", total_time_s=120.0, coarse_window_s=60.0, objective="anytime", t_min_s=60.0)
+
+
+@pytest.mark.slow
+def test_a_design_from_a_coarse_start_on_a_swaying_base_scores_itself_and_the_presets_alike():
+    """120 s with a 60 s coarse window on a swaying base (lever arm): the presets' scores are the objective of their schemes."""
+    sway = sw.make_sway([2.0, 3.0, 1.0], [6.0, 8.0, 10.0], [0.0, 30.0, 60.0], [0.3, 0.5, 1.0])
+    f = kf.FilterConfig(specific_force="measured")
+    d = optimize.optimize_scheme("three-position", total_time_s=120.0, iterations=2, method="adam", learning_rate=0.1,
+                                 base=sway, coarse_window_s=60.0, filter=f)
+    assert d.best_objective_arcsec <= d.start_objective_arcsec and d.healthy
+    assert d.settings["start"]["coarse_window_s"] == 60.0 and d.settings["base"]["sway"]["lever_arm_m"] == [0.3, 0.5, 1.0]
+    # the preset that is the start scheme scores what the start's iterate scored (to the variables' round trip)
+    assert d.presets_objective_arcsec["three-position"] == pytest.approx(d.start_objective_arcsec, rel=1e-2)
+    # and the nominal filter sigma of the preset from its own coarse P0 is that score
+    cfg = kf.RunConfig(filter=f, time_s=120.0, coarse_window_s=60.0)
+    tuning = kf.make_tuning(se.preset("paper"), lever_arm_m=[0.3, 0.5, 1.0])
+    setup = comparison.make_scheme_setup(scheme.preset("three-position", 120.0), se.preset("paper"), None, tuning, cfg, sway)
+    sigma_u = float(kf.nominal_covariance(setup, cfg).sigma[-1, 2])
+    assert d.presets_objective_arcsec["three-position"] == pytest.approx(units.rad_to_arcsec(sigma_u), rel=1e-2)

@@ -201,3 +201,25 @@ def test_presets_are_scored_by_the_objective_the_design_minimises(tmp_path, monk
     assert code == 0, stderr
     rep = json.loads((tmp_path / "opt" / "report.json").read_text())
     assert rep["presets_objective_arcsec"]["three-position"] == pytest.approx(rep["history"][0]["objective_arcsec"], rel=1e-3)
+
+
+def test_base_and_start_reach_the_design_and_bad_ones_are_named(fake_design, tmp_path, capsys):
+    base = tmp_path / "base.toml"
+    base.write_text("[sway]\namplitude_deg = [2.0, 3.0, 1.0]\nperiod_s = [6.0, 8.0, 10.0]\n")
+    argv = ["optimize", "--from", "three-position", "--total-time", "120", "--out", str(tmp_path / "opt")]
+    assert opt_cli.main([*argv, "--base", str(base), "--start", "coarse:30"]) == 0
+    assert opt_cli.main([*argv, "--start", "coarse"]) == 0
+    assert opt_cli.main(argv) == 0
+    first, default_window, drawn = fake_design.calls
+    assert (first["base"], first["coarse_window_s"], first["start"]) == (str(base), 30.0, "three-position")
+    assert default_window["coarse_window_s"] == 60.0 and (drawn["base"], drawn["coarse_window_s"]) == (None, None)
+    capsys.readouterr()
+    assert opt_cli.main([*argv, "--start", "coarse:x"]) == 2
+    assert "--start: the coarse window must be a number of seconds (coarse:60), got 'coarse:x'" in capsys.readouterr().err
+    fake_design.error = ValueError("coarse_window_s: the coarse window must be shorter than the run (120 s), got 200")
+    assert opt_cli.main([*argv, "--start", "coarse:200"]) == 2
+    err = capsys.readouterr().err
+    assert "--start: the coarse window must be shorter than the run (120 s), got 200 (--start coarse:200)" in err
+    fake_design.error = None
+    assert opt_cli.main([*argv, "--sweep-time", "120,180", "--base", str(base)]) == 2
+    assert "--base: not with --sweep-time" in capsys.readouterr().err

@@ -1,17 +1,21 @@
 import math
+from pathlib import Path
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
+import aligncore as ac
 from aligncore import filter as kf
 from aligncore import units
+from aligncore.filter import riccati
 from aligncore.physics import scheme
 from aligncore.physics import sensor_errors as se
+from aligncore.physics import sway as sw
+from aligncore.studies import comparison, statistics
 from aligncore.studies import covariance_analysis as cv
 from aligncore.studies import montecarlo as mc
-from aligncore.studies import statistics
 
 PAPER = se.preset("paper")
 SHORT = scheme.Scheme("short", [scheme.Dwell(40.0), scheme.Rotate("z", math.pi, 10.0), scheme.Dwell(70.0)])
@@ -119,3 +123,72 @@ def test_whole_record_smoothing_cannot_beat_the_filter_at_the_end(short_analysis
     assert float(r.smoothed[mid, 2]) < 0.8 * float(r.filtered[mid, 2])
     # and the z-gyro scale factor stays unobservable even from the whole record
     assert float(r.smoothed_initial[12]) / 30e-6 > 0.9
+
+
+def test_still_base_with_the_drawn_start_is_unchanged_bit_for_bit(short_analysis):
+    """Against the values saved before the swaying base and the coarse start entered the analysis."""
+    _, a = short_analysis
+    ref = np.load(Path(__file__).parents[1] / "data" / "covariance_analysis_still.npz")
+    np.testing.assert_array_equal(np.asarray(cv.rms(a)), ref["rms"])
+    np.testing.assert_array_equal(np.asarray(a.filter_sigma), ref["filter_sigma"])
+    np.testing.assert_array_equal(np.asarray(a.const_contrib), ref["const_contrib"])
+    np.testing.assert_array_equal(np.asarray(a.var_noise[:, -1]), ref["var_noise"])
+    np.testing.assert_array_equal(np.asarray(a.mean[-1]), ref["mean"])
+
+
+SWAY = sw.make_sway([2.0, 3.0, 1.0], [6.0, 8.0, 10.0], [0.0, 30.0, 60.0], [0.3, 0.5, 1.0])
+MEASURED = kf.FilterConfig(specific_force="measured")
+
+
+@pytest.mark.parametrize("base, window", [pytest.param(SWAY, None, marks=pytest.mark.slow),
+                                          pytest.param(None, 30.0, marks=pytest.mark.slow), (SWAY, 30.0)])
+def test_swaying_base_and_coarse_start_keep_the_filter_part_and_the_budget(base, window):
+    """60 s at 20 Hz: the filter part is the shared nominal covariance of the same setup (lever-arm H, coarse P0)."""
+    f = MEASURED if base is not None else kf.THIRTEEN_STATE
+    a = ac.covariance_analysis("two-position", time_s=60.0, fs_hz=20.0, filter=f, base=base, coarse_window_s=window)
+    cfg = kf.RunConfig(filter=f, time_s=60.0, fs_hz=20.0, coarse_window_s=window or 0.0)
+    tuning = kf.make_tuning(PAPER, lever_arm_m=None if base is None else base.lever_arm_m.tolist())
+    setup = comparison.make_scheme_setup(ac.load_scheme("two-position", 60.0), PAPER, None, tuning, cfg, base)
+    np.testing.assert_allclose(a.filter_sigma, kf.nominal_covariance(setup, cfg).sigma, rtol=1e-10)
+    np.testing.assert_allclose(a.p0_filter, np.diag(riccati.start_covariance(setup, cfg, f)), rtol=1e-12)
+    assert float(a.t_s[0]) == (window or 0.0) + 1.0 and a.t_s.shape[0] == 60 - int(window or 0)
+    b = cv.error_budget(a)
+    assert sum(b.values()) == pytest.approx(float(cv.rms(a)[-1, 2]) ** 2, rel=1e-9)
+    if window:  # the window's white noise is in the noise shares; a coarse start's mean error is the sway's velocity only
+        assert b["gyro ARW"] > 0.0 and b["accel VRW"] > 0.0
+        assert (b["initial attitude error"] == 0.0) if base is None else (b["initial attitude error"] < 1e-6 * sum(b.values()))
+    if base is not None:  # without the lever-arm H the same truth reads the sway's velocity as heading
+        assert float(cv.rms(a)[-1, 2]) < 3.0 * float(a.filter_sigma[-1, 2])
+
+
+def test_analysis_refuses_a_window_that_does_not_fit_and_a_bad_base(tmp_path):
+    with pytest.raises(ValueError, match="coarse_window_s: the coarse window must be shorter than the run"):
+        ac.covariance_analysis("two-position", time_s=60.0, fs_hz=20.0, coarse_window_s=60.0)
+    with pytest.raises(ValueError, match="coarse_window_s: must be > 0, got -5"):
+        ac.covariance_analysis("two-position", time_s=60.0, fs_hz=20.0, coarse_window_s=-5.0)
+    p = tmp_path / "base.toml"
+    p.write_text("[sway]\namplitude_deg = [2.0, -3.0, 1.0]\nperiod_s = [6.0, 8.0, 10.0]\n")
+    with pytest.raises(ValueError, match=r"sway.amplitude_deg\[1\] \(roll\): must be >= 0, got -3"):
+        ac.covariance_analysis("two-position", time_s=60.0, fs_hz=20.0, base=str(p))
+    with pytest.raises(ValueError, match="filter.specific_force"):
+        ac.covariance_analysis("two-position", time_s=60.0, fs_hz=20.0, base=SWAY)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("base, window", [(None, 60.0), (SWAY, 60.0), (SWAY, None)])
+def test_swaying_base_and_coarse_start_match_monte_carlo(base, window):
+    """two-position, 120 s at 20 Hz, 200 runs: the final attitude RMS inside the Monte Carlo's 95 % band.
+
+    Measured (seed 3; analysis / Monte Carlo [95 %], arcsec, heading): coarse start 124.2 / 120.4 [109.7, 133.5];
+    sway with a lever arm and a coarse start 137.8 / 137.4 [125.2, 152.3].
+    """
+    f = MEASURED if base is not None else kf.THIRTEEN_STATE
+    sch = ac.load_scheme("two-position", 120.0)
+    a = ac.covariance_analysis(sch, fs_hz=20.0, filter=f, base=base, coarse_window_s=window)
+    cfg = kf.RunConfig(filter=f, time_s=120.0, fs_hz=20.0, coarse_window_s=window or 0.0)
+    tuning = kf.make_tuning(PAPER, lever_arm_m=None if base is None else base.lever_arm_m.tolist())
+    stats = mc.simulate(comparison.make_scheme_setup(sch, PAPER, None, tuning, cfg, base), cfg, 200, seed=3)
+    _, lo, hi = statistics.rms_ci(stats.final["phi"])
+    pred = np.asarray(cv.rms(a)[-1, :3])
+    for i in range(3):
+        assert lo[i] < pred[i] < hi[i], (i, units.rad_to_arcsec(pred[i]), units.rad_to_arcsec(lo[i]), units.rad_to_arcsec(hi[i]))
