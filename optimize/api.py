@@ -431,11 +431,14 @@ def optimize_scheme(start=None, *, positions: int | None = None, axes=None, obje
         coarse_window_s: None (the drawn start) or a coarse start over this window, s, as in
             :func:`aligncore.compare`: ``total_time_s`` is then the whole alignment, window
             included, and the objective scores the records after the window (the fine filter
-            from the coarse covariance as P0). That P0 is the coarse stage's on the window of the
-            *start* scheme, held fixed: the gradient sees nothing of it, and every iterate and
-            preset is scored with it (the coarse stage's Jacobians over the window cost a pass of
-            their own). The fine filter forgets it: over the design's range the final sigma moves
-            by far less than the design gains (docs/design.md, "A swaying base and a coarse start").
+            from the coarse covariance as P0). In the design's objective that P0 is the coarse
+            stage's on the window of the *start* scheme, held fixed: the gradient sees nothing of
+            it (the coarse stage's Jacobians over the window cost a pass of their own, and a
+            design whose first dwell covers the window has the start's window exactly). The
+            presets are scored each from its own window's coarse stage (what a Monte Carlo of it
+            measures), and so is the design once more (``settings["start"]["objective_own_coarse_arcsec"]``):
+            a design whose window turns differs by that (docs/design.md, "A swaying base and a
+            coarse start", measures both).
 
     Raises:
         ValueError: an option is not valid (the message names the field and the value).
@@ -503,19 +506,24 @@ def optimize_scheme(start=None, *, positions: int | None = None, axes=None, obje
                             lever_arm_m=lever)
     start_scheme_of_p0 = parametrize.to_scheme(t, p0, "start")
 
-    def setup_of(truth_spec, x):  # with a coarse start, its stage on the start scheme's window
-        su = comparison.make_scheme_setup(start_scheme_of_p0, truth_spec, x, tuning, cfg, sway)
-        return kf.check_start(su, cfg) if sway is not None or window else su
     scenarios = [(x, lat, c) for x, lat in zip(sites or [site], lats or [site_deg_m[0]]) for c in scales or [1.0]]
+
+    def problem_of(sch):  # the Problem on scheme sch's setups; with a coarse start, its stage on sch's window
+        def setup_of(truth_spec, x):
+            su = comparison.make_scheme_setup(sch, truth_spec, x, tuning, cfg, sway)
+            return kf.check_start(su, cfg) if sway is not None or window else su
+
+        if sites or scales:
+            return objectives.Problem(t, objectives.stack_setups([setup_of(sensor_errors.scaled_constants(spec, c), x)
+                                                                  for x, _, c in scenarios]), cfg, scenarios=len(scenarios), source=source)
+        return objectives.Problem(t, setup_of(spec, site), cfg, source=source)
+
+    prob = problem_of(start_scheme_of_p0)
+    base_setup = prob.setup
     if sites or scales:
-        base_setup = objectives.stack_setups([setup_of(sensor_errors.scaled_constants(spec, c), x) for x, _, c in scenarios])
-        prob = objectives.Problem(t, base_setup, cfg, scenarios=len(scenarios), source=source)
         per_scenario_of_sigma, of_sigma = of_sigma, objectives.robust_of_sigma(of_sigma, robust)
         over = " and ".join(w for w, on in (("latitudes", sites), ("IMU scales", scales)) if on)
         objective_name = f"{robust} over {over} of {objective_name}"
-    else:
-        base_setup = setup_of(spec, site)
-        prob = objectives.Problem(t, base_setup, cfg, source=source)
 
     fn = objectives.params_objective(prob, of_sigma)
     results = ()
@@ -542,7 +550,7 @@ def optimize_scheme(start=None, *, positions: int | None = None, axes=None, obje
             s = scheme_mod.preset(n, t.total_s)
         except ValueError:
             continue
-        presets[n] = objectives.scheme_objective(prob, s, of_sigma)
+        presets[n] = objectives.scheme_objective(problem_of(s) if window else prob, s, of_sigma)  # a coarse start: its own window's
         why = _outside_limits(s, rate_limit_dps, accel_limit_dps2, angle_range_deg)
         if why:
             outside[n] = why
@@ -564,7 +572,8 @@ def optimize_scheme(start=None, *, positions: int | None = None, axes=None, obje
         settings["base"] = {"sway": sway_mod.to_dict(sway)}
     if window:
         settings["start"] = {"mode": "coarse", "coarse_method": "inertial", "coarse_window_s": window,
-                             "coarse_covariance": "the start scheme's, held fixed"}
+                             "coarse_covariance": "the start scheme's, held fixed in the design's objective",
+                             "objective_own_coarse_arcsec": objectives.scheme_objective(problem_of(best_scheme), best_scheme, of_sigma)}
     if prob.scenarios:
         sig = objectives._sigma_of_profile(prob, best_profile)
         settings.update(robust=robust, scenarios={"latitude_deg": [lat for _, lat, _ in scenarios], "imu_scale": [c for _, _, c in scenarios],

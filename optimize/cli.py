@@ -168,6 +168,9 @@ def cmd_optimize(args):
     print(f"optimized {d.objective} objective: {d.best_objective_arcsec:.3f} arcsec (start {d.start_objective_arcsec:.3f}); "
           "presets: " + ", ".join(f"{k} {v:.3f}" for k, v in d.presets_objective_arcsec.items())
           + f"; noise limit {d.noise_limit_arcsec:.2f}")
+    if "start" in d.settings:
+        print(f"  from a coarse start over {d.settings['start']['coarse_window_s']:g} s: the presets each from their own window's "
+              f"coarse stage, the design from the start scheme's (its own: {d.settings['start']['objective_own_coarse_arcsec']:.3f} arcsec)")
     for n, why in d.settings["presets_outside_limits"].items():
         print(f"  preset {n} does not fit the turntable: {why}")
     for r in d.starts:
