@@ -221,5 +221,6 @@ def test_base_and_start_reach_the_design_and_bad_ones_are_named(fake_design, tmp
     err = capsys.readouterr().err
     assert "--start: the coarse window must be shorter than the run (120 s), got 200 (--start coarse:200)" in err
     fake_design.error = None
-    assert opt_cli.main([*argv, "--sweep-time", "120,180", "--base", str(base)]) == 2
+    assert opt_cli.main(["optimize", "--from", "three-position", "--out", str(tmp_path / "opt"), "--sweep-time", "120,180",
+                         "--base", str(base)]) == 2
     assert "--base: not with --sweep-time" in capsys.readouterr().err
