@@ -59,6 +59,8 @@ nav:
       - Coarse alignment tables: coarse_tables.md
       - Consistency of the log path: log_consistency.md
       - The coarse start in studies: coarse_start_tables.md
+      - Design on a swaying base and from a coarse start: design_moving_base_tables.md
+      - Covariance analysis on a swaying base, against Monte Carlo: analysis_moving_base_tables.md
       - compare's sigma against its errors: honest_sigma.md
       - Allan fit coverage: allan_coverage.md
       - A 10-hour log characterized: characterize_10h.md
