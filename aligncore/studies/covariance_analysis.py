@@ -63,7 +63,8 @@ FULL_TRUTH = kf.FilterConfig(gyro_sf_axes="xyz", gyro_misalignment=True, gyro_ma
 class Analysis(NamedTuple):
     """Covariance analysis at the records (SI, truth-state order of FULL_TRUTH).
 
-    t_s (R,). mean (R, N): mean estimation error (from the initial attitude error).
+    t_s (R,): the records' times, s (from a coarse start, those after the window). mean (R, N):
+    mean estimation error (from the initial attitude error).
     var_const (R, N, N): covariance of the error from each random constant, summed.
     var_noise (3, R, N): diagonal variance from ARW, VRW and the Markov drift (in that order);
     (1, R, N), their sum, from ``analyse(..., split_noise=False)``.
