@@ -39,9 +39,7 @@ def cmd_compare(args):
             progress=LiveLine() if is_writer() else None, base=args.base, coarse_window_s=start_window(args.start),
             consider=not args.no_consider, measurement_noise=not args.no_measurement_noise, **tuning_options(args))
     except ValueError as e:
-        if str(e).startswith("coarse_window_s:"):  # the API's name for what --start gave
-            raise CliError(f"start: {str(e).partition(':')[2].strip()} (--start {args.start})") from None
-        raise
+        raise start_error(e, args.start) from None
     except KeyboardInterrupt:
         print(f"\naligncore compare: interrupted; finished blocks are kept in {compare_mod.checkpoint_folder(out)}; "
               "run again with --resume", file=sys.stderr)
@@ -53,21 +51,28 @@ def cmd_compare(args):
     return 0
 
 
+def start_error(e: ValueError, text: str) -> ValueError:
+    """The API's ``coarse_window_s: ...`` error as what ``--start TEXT`` gave (a :class:`CliError`); any other error as it is."""
+    if str(e).startswith("coarse_window_s:"):
+        return CliError(f"--start: {str(e).partition(':')[2].strip()} (--start {text})")
+    return e
+
+
 def start_window(text: str) -> float | None:
     """``--start``: None for ``drawn``, the coarse window (s) for ``coarse`` or ``coarse:WINDOW_S``."""
     mode, _, window = text.strip().partition(":")
     if mode == "drawn" and not window:
         return None
     if mode != "coarse":
-        raise CliError(f"start: expected drawn, coarse or coarse:WINDOW_S, got {text!r}")
+        raise CliError(f"--start: expected drawn, coarse or coarse:WINDOW_S, got {text!r}")
     if not window:
         return kf.DEFAULT_COARSE_WINDOW_S
     try:
         value = float(window)
     except ValueError:
-        raise CliError(f"start: the coarse window must be a number of seconds (coarse:60), got {text!r}") from None
+        raise CliError(f"--start: the coarse window must be a number of seconds (coarse:60), got {text!r}") from None
     if not (value > 0 and value < float("inf")):
-        raise CliError(f"start: the coarse window must be a finite number of seconds > 0, got {text!r}")
+        raise CliError(f"--start: the coarse window must be a finite number of seconds > 0, got {text!r}")
     return value
 
 
