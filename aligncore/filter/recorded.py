@@ -305,7 +305,8 @@ def align_log(log, site, tuning: FilterTuning, cfg: RunConfig, initial_euler_rad
         ccfg = consider_config(cfg.filter)
         P0_consider = initial_covariance(ccfg, tuning) if coarse is None else coarse_mod.initial_covariance(ccfg, tuning, coarse)
     n_steps = (n_rows - start) // k
-    dth, dvs = (jnp.asarray(a[start:start + n_steps * k]) for a in (dtheta, dv))  # the whole steps after the window
+    # the whole steps after the window; device_put shares a reader's aligned rows (io.logs.SHARED_ALIGNMENT_BYTES), else copies
+    dth, dvs = (jax.device_put(a[start:start + n_steps * k]) for a in (dtheta, dv))
     c_p_b = None
     if table is not None:
         ends = start + np.arange(1, n_steps + 1) * k - 1

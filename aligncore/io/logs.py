@@ -276,15 +276,37 @@ def read_imu_csv(path, min_rows=1, gaps="refuse") -> ImuLog:
     dt = nominal_interval(fitted)
     jitter = float(np.max(np.abs(np.diff(t_timing) - med)) / med)
 
-    dtheta = data[:, [col[c] for c in REQUIRED_COLUMNS[1:4]]]
-    dv = data[:, [col[c] for c in REQUIRED_COLUMNS[4:7]]]
+    dtheta = _shareable_columns(data, [col[c] for c in REQUIRED_COLUMNS[1:4]])
+    dv = _shareable_columns(data, [col[c] for c in REQUIRED_COLUMNS[4:7]])
     table = None
     if "table_x" in col:
-        table = units.deg_to_rad(data[:, [col[c] for c in TABLE_COLUMNS]])
+        table = _shareable_columns(data, [col[c] for c in TABLE_COLUMNS], units.DEG)
     del data, t_exact, t_timing  # the columns are copies: the whole table goes before the checks
     check_sensor_ranges(name, dtheta, dv, dt, lines_kept)
     return ImuLog(t, dtheta, dv, table, dt, float(t[0] - dt), fitted, jitter, tuple(found), nrows - keep, med,
                   name, lines_kept)
+
+
+#: Byte alignment of the reader's sample arrays: XLA:CPU takes a host buffer aligned so as its own,
+#: and ``jax.device_put`` then shares it instead of copying (NumPy aligns to 16 bytes).
+SHARED_ALIGNMENT_BYTES = 64
+
+
+def _shareable_columns(data: np.ndarray, columns, scale: float = 1.0) -> np.ndarray:
+    """Columns ``columns`` of ``data`` (N, C) times ``scale``: an aligned, C-contiguous (N, len(columns)) array.
+
+    It starts on a :data:`SHARED_ALIGNMENT_BYTES` boundary and is filled a column at a time (no
+    temporary). The alignment keeps a long log's samples in memory once: a 10-hour 200 Hz log's increments
+    are 345 MB, which the fine filter's device arrays would otherwise copy.
+    """
+    shape = (data.shape[0], len(columns))
+    nbytes = shape[0] * shape[1] * data.itemsize
+    buf = np.empty(nbytes + SHARED_ALIGNMENT_BYTES, np.uint8)
+    start = -buf.ctypes.data % SHARED_ALIGNMENT_BYTES
+    out = buf[start:start + nbytes].view(data.dtype).reshape(shape)
+    for j, c in enumerate(columns):
+        np.multiply(data[:, c], scale, out=out[:, j])
+    return out
 
 
 #: Bytes of the file read and parsed at a time: the reader holds one block's text and fields
