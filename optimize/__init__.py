@@ -7,7 +7,7 @@ The public API, re-exported here (``import optimize``; ``optimize.optimize_schem
   (:mod:`optimize.parametrize`).
 * :class:`Problem`: what an objective needs besides the variables (:mod:`optimize.objectives`).
 * :class:`Iterate`, :class:`Optimum`, :func:`minimize` and :class:`DesignError`: the optimiser
-  and its failure policy (:mod:`optimize.design`).
+  and its failure policy (:mod:`optimize.minimizer`).
 * :class:`Turntable` and :class:`Optimiser`: the turntable's limits and the optimiser's settings
   that every design entry point takes (``turntable=``, ``optimiser=``; :mod:`optimize.options`).
 * :func:`sweep_time` and :func:`shortest_time`: a design per alignment time beside the presets
@@ -20,21 +20,12 @@ Example:
     3
 """
 
-from .api import FILES as FILES
-from .api import PRESETS as PRESETS
-from .api import Design as Design
-from .api import StartResult as StartResult
-from .api import drawn_starts as drawn_starts
-from .api import optimize_scheme as optimize_scheme
-from .design import CONVERGED as CONVERGED
-from .design import INTERRUPTED as INTERRUPTED
-from .design import ITERATIONS_EXHAUSTED as ITERATIONS_EXHAUSTED
-from .design import DesignError as DesignError
-from .design import Iterate as Iterate
-from .design import Optimum as Optimum
-from .design import minimize as minimize
-from .design import minimize_starts as minimize_starts
-from .design import non_finite_at as non_finite_at
+from .design import FILES as FILES
+from .design import PRESETS as PRESETS
+from .design import Design as Design
+from .design import StartResult as StartResult
+from .design import drawn_starts as drawn_starts
+from .design import optimize_scheme as optimize_scheme
 from .front import Front as Front
 from .front import FrontPoint as FrontPoint
 from .front import Target as Target
@@ -42,6 +33,15 @@ from .front import paired_comparison as paired_comparison
 from .front import parse_times as parse_times
 from .front import shortest_time as shortest_time
 from .front import sweep_time as sweep_time
+from .minimizer import CONVERGED as CONVERGED
+from .minimizer import INTERRUPTED as INTERRUPTED
+from .minimizer import ITERATIONS_EXHAUSTED as ITERATIONS_EXHAUSTED
+from .minimizer import DesignError as DesignError
+from .minimizer import Iterate as Iterate
+from .minimizer import Optimum as Optimum
+from .minimizer import minimize as minimize
+from .minimizer import minimize_starts as minimize_starts
+from .minimizer import non_finite_at as non_finite_at
 from .objectives import SOURCES as SOURCES
 from .objectives import Problem as Problem
 from .objectives import anytime as anytime

@@ -13,10 +13,10 @@ import aligncore.cli as aligncore_cli
 from aligncore.cli import args as core_cli
 from aligncore.cli import commands as core_commands
 
-from . import api, design, front, objectives, options
+from . import design, front, minimizer, objectives, options
 
 #: The defaults of :func:`optimize.optimize_scheme`'s keywords and of its parameter objects: the CLI keeps no copy of them.
-_API_DEFAULTS = {k: p.default for k, p in inspect.signature(api.optimize_scheme).parameters.items()}
+_API_DEFAULTS = {k: p.default for k, p in inspect.signature(design.optimize_scheme).parameters.items()}
 _TABLE, _OPTIMISER, _SWEEP = options.Turntable(), options.Optimiser(), options.SWEEP_OPTIMISER
 
 
@@ -150,7 +150,7 @@ def cmd_optimize(args):
     positions = None if args.positions is None else core_cli.positive_int("positions", args.positions)
     starts = core_cli.positive_int("starts", args.starts)
     try:
-        d = api.optimize_scheme(
+        d = design.optimize_scheme(
             args.start, positions=positions, axes=args.axes, objective=args.objective,
             t_min_s=_default("t_min_s") if args.t_min is None else args.t_min,
             anytime_mode=_default("anytime_mode") if args.anytime_mode is None else args.anytime_mode, level_weight=args.level_weight, total_time_s=args.total_time,
@@ -161,7 +161,7 @@ def cmd_optimize(args):
             latitudes_deg=_latitudes(args.latitudes), robust=args.robust, source=args.source,
             imu_scales=_imu_scales(args.imu_scales),
             base=args.base, coarse_window_s=core_commands.start_window(args.start_mode), **core_cli.tuning_options(args))
-        if d.stop_reason == design.INTERRUPTED:
+        if d.stop_reason == minimizer.INTERRUPTED:
             print(interrupted, file=sys.stderr)
             return 130
         if not d.healthy:
@@ -217,7 +217,7 @@ def add_command(sub):
     o.add_argument("--angle-range", type=float, default=None,
                    help="the turntable's angle range about each axis, +-deg from the start (cable wrap; default: none)")
     o.add_argument("--min-dwell", type=float, default=_TABLE.min_dwell_s, help="the shortest dwell, s (default %(default)g)")
-    o.add_argument("--method", default=_OPTIMISER.method, choices=design.METHODS,
+    o.add_argument("--method", default=_OPTIMISER.method, choices=minimizer.METHODS,
                    help="lbfgs (optax L-BFGS with a line search; default) or adam")
     o.add_argument("--learning-rate", type=float, default=_OPTIMISER.learning_rate, help="adam only: the step size, no unit (default %(default)g)")
     o.add_argument("--iterations", default=None,

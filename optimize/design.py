@@ -1,435 +1,548 @@
-"""Gradient-based scheme design with optax, and the reason the optimiser stopped.
+"""Design an alignment scheme by the gradient of the filter's azimuth covariance.
 
-The steps are jit-compiled, every iterate is logged in physical units and the best finite
-iterate is kept.
-
-:func:`minimize` is the optimiser (it returns an :class:`Optimum` with its stop reason). Stop
-reasons:
-
-* ``"iterations exhausted"``: every requested iteration ran;
-* ``"non-finite objective at iteration k"``: iterate k's objective was NaN or infinite; it is
-  dropped and the best finite iterate is kept;
-* ``"interrupted"``: a KeyboardInterrupt arrived after the start was evaluated; the best
-  iterate so far is kept;
-* ``"converged"``: with ``tol_arcsec > 0``, the best objective improved by less than
-  ``tol_arcsec`` over the last :data:`PATIENCE` iterations.
-
-With ``on_failure="raise"`` the last two raise instead (:class:`DesignError`, or the
-KeyboardInterrupt itself).
+:func:`optimize_scheme` validates everything, runs the optimiser from a start scheme (or
+from a number of positions and turn axes), scores the paper's presets with the very
+objective function it minimised, checks the covariance health of the best design and
+returns a :class:`Design`: its scheme, history, stop reason and files. The ``aligncore
+optimize`` command is argument parsing plus one call of it.
 """
 
-import time
 from collections.abc import Callable
 from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
 import numpy as np
-import optax
 
+from aligncore import filter as kf
 from aligncore import units, validate
-from aligncore.io import json_files, scheme_files
+from aligncore.io import imu_files, output_sets, scheme_files
+from aligncore.io.atomic import atomic_write_bytes
+from aligncore.physics import earth, sensor_errors
+from aligncore.physics import scheme as scheme_mod
+from aligncore.physics import sway as sway_mod
+from aligncore.studies import closed_forms, comparison, consistency, distributed, outputs, statistics
+from aligncore.studies import montecarlo as mc
 
-from . import options, parametrize
+from . import minimizer, objectives, parametrize, plots
+from . import options as options_mod
 
-METHODS = options.METHODS
-ON_FAILURE = ("stop", "raise")
-ITERATIONS_EXHAUSTED = "iterations exhausted"
-INTERRUPTED = "interrupted"
-CONVERGED = "converged"
-#: Iterations over which the best objective must improve by ``tol_arcsec`` to go on.
-PATIENCE = 3
-
-
-def converged(values, tol_arcsec: float) -> bool:
-    """Whether the best of ``values`` (the start first) improved by less than ``tol_arcsec`` over the last :data:`PATIENCE`.
-
-    Args:
-        values: the objectives so far, arcsec, iteration 0 first.
-        tol_arcsec: the tolerance, arcsec (0: never converged).
-
-    Example:
-        >>> converged([17.0, 14.5, 14.2, 14.1999, 14.1999, 14.1998], 1e-3)
-        True
-        >>> converged([17.0, 14.5, 14.2, 14.1999, 14.1999, 14.1998], 0.0)
-        False
-    """
-    if tol_arcsec <= 0 or len(values) <= PATIENCE:
-        return False
-    return min(values[:-PATIENCE]) - min(values) < tol_arcsec
+#: The presets every design is compared with (those that exist at its total time).
+PRESETS = ("two-position", "rotation", "three-position")
+#: The files :meth:`Design.save` writes.
+FILES = ("scheme.toml", "report.json", "fig_objective_history.png", "fig_profile.png")
+DEFAULT_TOTAL_TIME_S = 600.0
+#: Most starts of one multi-start design (each costs one covariance pass per optimiser evaluation).
+MAX_STARTS = 1024
+DEFAULT_POSITIONS = 3
 
 
-def non_finite_at(iteration: int) -> str:
-    """The stop reason of a non-finite objective at iterate ``iteration``.
-
-    Args:
-        iteration: the iterate whose objective was NaN or infinite (1 = the first step).
-
-    Returns:
-        ``"non-finite objective at iteration k"``.
-
-    Example:
-        >>> non_finite_at(3)
-        'non-finite objective at iteration 3'
-    """
-    return f"non-finite objective at iteration {iteration}"
-
-
-class DesignError(ValueError):
-    """A design that failed.
-
-    Raised for a non-finite objective (at the start, or later with ``on_failure="raise"``) or
-    an unhealthy covariance of the best design (with ``on_failure="raise"``).
+class Design(NamedTuple):
+    """A finished design (:func:`optimize_scheme`).
 
     Attributes:
-        stop_reason: the reason, in the words of the stop reasons (e.g. ``"non-finite
-            objective at iteration 4"``).
-        history: the finite iterates (:class:`Iterate`) computed before the failure.
+        scheme: the best design's :class:`~aligncore.physics.scheme.Scheme`.
+        params: its variables (:class:`~optimize.parametrize.Params`).
+        template: the :class:`~optimize.parametrize.Template` of the variables.
+        history: every finite iterate (:class:`~optimize.minimizer.Iterate`), the start first.
+        stop_reason: why the optimiser stopped: ``"iterations exhausted"``, ``"converged"``
+            (with ``tol_arcsec``), ``"non-finite objective at iteration k"`` or ``"interrupted"``.
+        objective: the objective's name (``"final"``, ``"anytime"`` or a custom function's).
+        presets_objective_arcsec: preset name -> its objective, arcsec, computed with the
+            design's objective function (the presets that exist at the total time).
+        noise_limit_arcsec: the noise limit of gyrocompassing at the total time, arcsec.
+        covariance_health: the filter covariance's health over the best design's records
+            (:func:`aligncore.studies.consistency.health_report`).
+        settings: the design's settings, JSON-ready (as report.json writes them).
+        starts: with several starts, one :class:`StartResult` per start (this design is the
+            best of them); empty for a single start.
     """
 
-    def __init__(self, message: str, stop_reason: str = "", history: tuple = ()):
-        """Make the error of ``message``, with its stop reason and the finite iterates so far."""
-        super().__init__(message)
-        self.stop_reason = stop_reason
-        self.history = tuple(history)
-
-
-class Iterate(NamedTuple):
-    """One iterate of a design, in physical units.
-
-    Attributes:
-        iteration: 0 for the start, then 1, 2, ...
-        objective_arcsec: the objective, arcsec.
-        dwells_s: the dwell durations, s (rounded to 1 ms).
-        angles_deg: the turn angles, deg (rounded to 1e-3 deg).
-        turn_durations_s: the turn durations, s (rounded to 1 ms).
-        elapsed_s: wall time since the first step started, s.
-    """
-
-    iteration: int
-    objective_arcsec: float
-    dwells_s: list
-    angles_deg: list
-    turn_durations_s: list
-    elapsed_s: float
-
-
-class Optimum(NamedTuple):
-    """What :func:`minimize` found.
-
-    Attributes:
-        params: the variables of the best finite iterate (:class:`~optimize.parametrize.Params`).
-        history: every finite iterate (:class:`Iterate`), the start first.
-        stop_reason: why the optimiser stopped (see the module's docstring).
-    """
-
+    scheme: scheme_mod.Scheme
     params: parametrize.Params
+    template: parametrize.Template
     history: tuple
     stop_reason: str
+    objective: str
+    presets_objective_arcsec: dict
+    noise_limit_arcsec: float
+    covariance_health: dict
+    settings: dict
+    starts: tuple = ()
 
     @property
-    def best(self) -> Iterate:
-        """The iterate of :attr:`params` (the lowest objective; the earliest of equal ones)."""
+    def best(self) -> minimizer.Iterate:
+        """The best iterate (the lowest objective; the earliest of equal ones)."""
         return min(self.history, key=lambda h: h.objective_arcsec)
 
+    @property
+    def best_objective_arcsec(self) -> float:
+        """The best design's objective, arcsec."""
+        return self.best.objective_arcsec
 
-def describe(t: parametrize.Template, p: parametrize.Params, it, value, elapsed) -> Iterate:
-    """The :class:`Iterate` of variables ``p``.
+    @property
+    def start_objective_arcsec(self) -> float:
+        """The start's objective, arcsec."""
+        return self.history[0].objective_arcsec
 
-    Args:
-        t: the template.
-        p: the variables.
-        it: the iteration number.
-        value: the objective, arcsec.
-        elapsed: wall time, s.
+    @property
+    def healthy(self) -> bool:
+        """Whether the best design's filter covariance stayed positive definite and free of NaN."""
+        return bool(self.covariance_health["positive_definite"] and not self.covariance_health["nan"])
 
-    Returns:
-        The iterate, with durations and angles in s and deg.
+    def report(self) -> str:
+        """The text of report.json.
+
+        Returns:
+            JSON: the objective, the best iterate and objective (arcsec), the stop reason, the
+            scheme, the template, the presets' objectives, the history and the settings.
+        """
+        return minimizer.report(self.template, self.history, self.scheme, self.presets_objective_arcsec, self.objective,
+                             self.settings, stop_reason=self.stop_reason, starts=[r.to_dict() for r in self.starts] or None)
+
+    def render(self) -> dict:
+        """The files :meth:`save` writes, rendered in memory.
+
+        Returns:
+            File name -> contents (bytes), in the order of :data:`FILES`.
+        """
+        paper = scheme_mod.preset("three-position", self.template.total_s) if self.template.total_s > 40 else None
+        return {"scheme.toml": scheme_files.dumps(self.scheme).encode("utf-8"), "report.json": self.report().encode("utf-8"),
+                "fig_objective_history.png": plots.objective_history_png(self.history),
+                "fig_profile.png": plots.profile_png(self.scheme, paper)}
+
+    def save(self, out_dir) -> list:
+        """Write scheme.toml, report.json, fig_objective_history.png and fig_profile.png into ``out_dir``.
+
+        Every file is rendered before the first is written (a failure there leaves the earlier
+        files of ``out_dir`` as they were), each is replaced atomically, and ``manifest.json``
+        is written last (:mod:`aligncore.io.output_sets`), under the folder's lock.
+
+        Args:
+            out_dir: the folder (created if missing).
+
+        Returns:
+            The names of the files written, manifest.json last.
+        """
+        return save_set(out_dir, self.render)
+
+
+def save_set(out_dir, render: Callable[[], dict]) -> list:
+    """Write the files of ``render()`` (name -> bytes) into ``out_dir`` as one set: each atomically, ``manifest.json`` last.
+
+    ``out_dir`` is checked first, then every file is rendered, then they are written under the
+    folder's lock (:mod:`aligncore.io.output_sets`): a failure before the writing leaves the
+    folder as it was. Returns the names written, manifest.json last.
+    """
+    out = outputs.check_out_dir(out_dir)
+    files = render()
+    out.mkdir(parents=True, exist_ok=True)
+    with output_sets.locked(out, wait_s=outputs.SAVE_WAIT_S), output_sets.writing(out) as written:
+        for name, data in files.items():
+            atomic_write_bytes(out / name, data)
+            written.append(name)
+    return written
+
+
+class StartResult(NamedTuple):
+    """Where one start of a multi-start design went.
+
+    Attributes:
+        index: the start's number (0: the given start; then the drawn ones).
+        start: the start's :class:`~optimize.minimizer.Iterate` (iteration 0).
+        best: its best :class:`~optimize.minimizer.Iterate`.
+        stop_reason: why its optimiser stopped.
+        iterations: its finite iterates after the start.
+    """
+
+    index: int
+    start: minimizer.Iterate
+    best: minimizer.Iterate
+    stop_reason: str
+    iterations: int
+
+    def to_dict(self) -> dict:
+        """JSON-ready: the start's and the best iterate's figures (arcsec, s, deg)."""
+        return {"index": self.index, "start": self.start._asdict(), "best": self.best._asdict(), "stop_reason": self.stop_reason,
+                "iterations": self.iterations}
+
+
+def drawn_starts(t: parametrize.Template, p0: parametrize.Params, starts: int, seed: int) -> parametrize.Params:
+    """``p0`` and ``starts - 1`` drawn starts, stacked on a leading axis.
+
+    A drawn start has normal dwell logits (sigma 1) and turns of random sign and a size uniform
+    in [90, 270] deg (at most 95 % of the template's largest), so that the starts reach the
+    minima of either turn direction.
 
     Example:
-        >>> from optimize import parametrize as pz
-        >>> import jax.numpy as jnp
-        >>> t = pz.Template(axes=("z",), total_s=100.0)
-        >>> describe(t, pz.Params(jnp.zeros(2), jnp.zeros(1)), 0, 12.5, 0.0).dwells_s
-        [49.0, 49.0]
+        >>> t = parametrize.Template(axes=("z", "z"))
+        >>> ps = drawn_starts(t, parametrize.Params(jnp.zeros(3), jnp.zeros(2)), 4, seed=0)
+        >>> ps.dwell_logits.shape, ps.angle_raw.shape
+        ((4, 3), (4, 2))
     """
-    ang = parametrize.angles(t, p)
-    return Iterate(it, float(value), np.asarray(parametrize.dwells(t, p)).round(3).tolist(),
-                   np.asarray(units.rad_to_deg(ang)).round(3).tolist(),
-                   np.asarray(parametrize.rotation_durations(t, ang)).round(3).tolist(), elapsed)
+    rng = np.random.default_rng(seed)
+    n = starts - 1
+    logits = rng.normal(0.0, 1.0, (n, t.positions))
+    size = np.minimum(rng.uniform(0.5 * np.pi, 1.5 * np.pi, (n, t.positions - 1)), 0.95 * t.max_angle_rad)
+    ang = rng.choice([-1.0, 1.0], (n, t.positions - 1)) * size
+    drawn = parametrize.Params(jnp.asarray(logits), jnp.arctanh(jnp.asarray(ang) / t.max_angle_rad))
+    return jax.tree.map(lambda a, b: jnp.concatenate([jnp.asarray(a)[None], b]), p0, drawn)
 
 
-def check_on_failure(on_failure: str) -> str:
-    """``on_failure`` if it is ``"stop"`` or ``"raise"``, else ValueError naming it.
+def _minimize_shared(fn, t, starts, log, **options) -> tuple:
+    """Every start's Optimum of :func:`~optimize.minimizer.minimize_starts`, in order, on every process.
 
-    Example:
-        >>> check_on_failure("ignore")
-        Traceback (most recent call last):
-        ValueError: on_failure: must be one of stop, raise; got 'ignore'
+    In a study of several processes each optimises its share of ``starts`` on its devices, and
+    the results are gathered (exactly: JSON floats round-trip).
     """
-    validate.one_of("on_failure", on_failure, ON_FAILURE)
-    return on_failure
+    k = int(np.shape(starts.dwell_logits)[0])
+    mine = np.array_split(np.arange(k), distributed.process_count())[distributed.process_index()]
+    local = ()
+    if len(mine):
+        share = jax.tree.map(lambda x: x[mine], starts)
+        local = minimizer.minimize_starts(fn, t, share, log=None if log is None else (lambda j, it: log(int(mine[j]), it)), **options)
+    if not distributed.is_multiprocess():
+        return local
+    rows = [[np.asarray(r.params.dwell_logits).tolist(), np.asarray(r.params.angle_raw).tolist(), [h._asdict() for h in r.history],
+             r.stop_reason] for r in local]
+    return tuple(minimizer.Optimum(parametrize.Params(jnp.asarray(d), jnp.asarray(a)), tuple(minimizer.Iterate(**h) for h in hist), why)
+                 for part in distributed.gather_json(rows) for d, a, hist, why in part)
 
 
-def _step(objective: Callable, opt, method: str):
-    """One optimiser step ``(params, state) -> (params, state, value)`` of ``opt`` (optax) on ``objective``."""
-    def step(p, state):
-        if method == "lbfgs":
-            v, g = optax.value_and_grad_from_state(objective)(p, state=state)
-            upd, state = opt.update(g, state, p, value=v, grad=g, value_fn=objective)
-        else:
-            v, g = jax.value_and_grad(objective)(p)
-            upd, state = opt.update(g, state, p)
-        return optax.apply_updates(p, upd), state, v
-
-    return step
-
-
-def _optax(optimiser: options.Optimiser):
-    """The optax transformation of ``optimiser``."""
-    return optax.adam(optimiser.learning_rate) if optimiser.method == "adam" else optax.lbfgs()
+def _site(site):
+    """(Site, [lat deg, lon deg, height m] as given) of ``site``."""
+    if site is None:
+        site = earth.site()
+    if isinstance(site, earth.Site):
+        s = site
+        deg_m = [units.rad_to_deg(float(s.lat_rad)), units.rad_to_deg(float(s.lon_rad)), float(s.height_m)]
+    elif isinstance(site, (tuple, list)) and len(site) == 3:
+        s = earth.site(*site)
+        deg_m = list(site)
+    else:
+        raise ValueError(f"site: expected an earth.Site or (latitude deg, longitude deg, height m), got {site!r}")
+    return earth.check_alignment_latitude(s), deg_m
 
 
-def minimize(objective: Callable, template: parametrize.Template, params0: parametrize.Params, *,
-             optimiser: options.Optimiser = options.Optimiser(), log: Callable[[Iterate], None] | None = None,
-             on_failure: str = "stop") -> Optimum:
-    """Minimise ``objective(params)`` (arcsec) from ``params0``.
+def _latitude_sites(latitudes_deg, site_deg_m) -> tuple:
+    """(sites, latitudes deg as floats) of a robust design (the given site's longitude and height), or ([], None) for None."""
+    if latitudes_deg is None:
+        return [], None
+    lats = np.atleast_1d(np.asarray(latitudes_deg, dtype=float)) if not isinstance(latitudes_deg, str) else None
+    if lats is None or lats.ndim != 1 or lats.size < 2:
+        raise ValueError(f"latitudes_deg: expected two or more latitudes, deg, got {latitudes_deg!r}")
+    out = []
+    for i, lat in enumerate(lats):
+        validate.number(f"latitudes_deg[{i}]", lat, lo=-90.0, hi=90.0)
+        try:
+            out.append(earth.check_alignment_latitude(earth.site(float(lat), site_deg_m[1], site_deg_m[2])))
+        except ValueError as e:
+            raise ValueError(f"latitudes_deg[{i}] = {lat:g}: {e}") from None
+    return out, [float(x) for x in lats]
 
-    Method "adam": optax.adam on the unconstrained variables (every iterate feasible by the
-    parametrisation); "lbfgs": optax.lbfgs with its zoom line search.
+
+def _imu_scales(imu_scales, source) -> list | None:
+    """The factors of a robust design over IMU error sizes, as floats, or None for None."""
+    if imu_scales is None:
+        return None
+    if source != "true":
+        raise ValueError(f"imu_scales: the filter's own sigma does not depend on the true IMU's error sizes; "
+                         f"use source='true' (got source={source!r}, imu_scales={imu_scales!r})")
+    try:
+        c = np.atleast_1d(np.asarray(imu_scales, dtype=float)) if not isinstance(imu_scales, str) else None
+    except (TypeError, ValueError):
+        c = None
+    if c is None or c.ndim != 1 or c.size < 1:
+        raise ValueError(f"imu_scales: expected one or more factors (>= 0), got {imu_scales!r}")
+    return [validate.nonnegative(f"imu_scales[{i}]", float(x)) for i, x in enumerate(c)]
+
+
+def _axes(axes, k):
+    if axes is None:
+        return ("z",) * (k - 1)
+    if isinstance(axes, str):
+        return tuple(a.strip() for a in axes.split(","))
+    if isinstance(axes, (tuple, list)):
+        return tuple(axes)
+    raise ValueError(f"axes: expected turn axes like 'z,z' or ('z', 'z'), got {axes!r}")
+
+
+def _positions(positions):
+    if not validate.is_whole(positions) or positions < 1:
+        raise ValueError(f"positions: must be a whole number >= 1, got {positions!r}")
+    if positions < 2:
+        raise ValueError(f"positions: a design needs at least 2 positions (a turn between two dwells), got {positions!r}")
+    return int(positions)
+
+
+def _start(start, positions, axes, total_time_s):
+    """(start scheme or None, axes, total time) from the options."""
+    if start is not None and positions is not None:
+        raise ValueError(f"positions: give a start scheme or a number of positions, not both (got {positions!r})")
+    if start is None:
+        if positions is None:
+            positions = DEFAULT_POSITIONS if axes is None else len(_axes(axes, 1)) + 1
+        k = _positions(positions)
+        ax = _axes(axes, k)
+        if len(ax) != k - 1:
+            raise ValueError(f"axes: {k} positions need {k - 1} axes, got {axes!r}")
+        return None, ax, DEFAULT_TOTAL_TIME_S if total_time_s is None else total_time_s
+    if isinstance(start, str):
+        s = scheme_files.resolve(start, total_time_s)
+    elif isinstance(start, scheme_mod.Scheme):
+        s = start
+        T = scheme_mod.total_time_s(s)
+        if total_time_s is not None and abs(T - total_time_s) > 1e-9 * total_time_s:
+            raise ValueError(f"total_time_s: scheme {s.name!r} lasts {T:g} s, not {total_time_s:g} s")
+    else:
+        raise ValueError(f"start: expected a preset name, a scheme TOML path or a Scheme, got {start!r}")
+    turns = tuple(x.axis for x in s.segments if isinstance(x, scheme_mod.Rotate))
+    if not turns:
+        raise ValueError(f"start: scheme {start if isinstance(start, str) else s.name!r} has no turns to design around")
+    return s, turns if axes is None else _axes(axes, len(turns) + 1), scheme_mod.total_time_s(s) if total_time_s is None else total_time_s
+
+
+def _objective(objective, record_hz, total_s, t_min_s, anytime_mode, level_weight):
+    """(name, sigma -> arcsec) of the objective options."""
+    if callable(objective):
+        return getattr(objective, "__name__", "custom"), objective
+    of_sigma = objectives.sigma_objective(objective, record_hz=record_hz, t_min_s=t_min_s, mode=anytime_mode,
+                                          level_weight=level_weight)
+    if objective == "anytime" and t_min_s > total_s:
+        raise ValueError(f"t_min_s: the earliest stop time must be <= the total time, {total_s:g} s, got {t_min_s:g}")
+    return objective, of_sigma
+
+
+def optimize_scheme(start=None, *, positions: int | None = None, axes=None, objective="final", t_min_s: float = 300.0,
+                    anytime_mode: str = "mean", level_weight: float = 0.0, total_time_s: float | None = None,
+                    turntable: options_mod.Turntable = options_mod.Turntable(), optimiser: options_mod.Optimiser = options_mod.Optimiser(),
+                    imu="paper", site=None,
+                    filter: kf.FilterConfig = kf.THIRTEEN_STATE, velocity_noise_mps: float = kf.DEFAULT_VELOCITY_NOISE_MPS,
+                    initial_velocity_sigma_mps: float = kf.DEFAULT_INITIAL_VELOCITY_SIGMA_MPS, name: str = "optimized",
+                    on_failure: str = "stop", log: Callable[[minimizer.Iterate], None] | None = None, starts: int = 1,
+                    starts_seed: int = 0, execution: mc.Execution = mc.Execution(), latitudes_deg=None,
+                    robust: str = "max", source: str = "filter", imu_scales=None, base=None,
+                    coarse_window_s: float | None = None) -> Design:
+    """Design an alignment scheme by the gradient of the filter's (or the true error's) azimuth covariance.
+
+    The variables (:mod:`optimize.parametrize`) are the dwells' shares of the free time and the
+    turn angles; every value of them is a feasible scheme of the template (the total time,
+    the minimum dwell and the rate limit hold by construction).
 
     Args:
-        objective: differentiable function of :class:`~optimize.parametrize.Params`, arcsec.
-        template: the template of the variables (to describe the iterates).
-        params0: the start.
-        optimiser: the method, its step size, the most iterations and the convergence
-            tolerance (:class:`~optimize.options.Optimiser`; ``tol_arcsec > 0`` stops
-            (``"converged"``) once the best objective improved by less than it over the last
-            :data:`PATIENCE` iterations).
-        log: called with each finite :class:`Iterate` as it is computed, the start first.
+        start: the start scheme: a preset name, a scheme TOML path or a
+            :class:`~aligncore.physics.scheme.Scheme`; its turn axes make the template. None:
+            start from ``positions`` equal dwells separated by turns of +180, -180, ... deg.
+        positions: the number of dwell positions without a start (default 3, or one more
+            than ``axes``); not with ``start``.
+        axes: the turn axes, ``"z,y"`` or ``("z", "y")`` (IMU axes; default: the start's turns,
+            or z for every turn).
+        objective: ``"final"``: the azimuth sigma at the end (plus the weighted level sigma);
+            ``"anytime"``: over every stop time in [t_min_s, T] (:func:`~optimize.objectives.anytime_of_sigma`);
+            or a differentiable function of the records (R, n) SI at 1 Hz -> arcsec (the
+            attitude errors E, N, U first).
+        source: what the objective scores: ``"filter"``, the filter's own sigma; ``"true"``,
+            the true error's RMS from the covariance analysis (every unmodelled term:
+            misalignments, Markov drift, scale factors the filter lacks; about 6x the cost).
+            The presets are scored the same way.
+        t_min_s: anytime: the earliest stop time, s (<= the total time).
+        anytime_mode: anytime: ``"mean"`` (RMS over the stop times) or ``"max"`` (smooth maximum).
+        level_weight: weight of the level errors' variance in the objective (>= 0).
+        total_time_s: the alignment time, s (default: the start's, or 600); a preset start is
+            scaled to it, a file or Scheme must last it.
+        turntable: the turntable's limits (:class:`~optimize.options.Turntable`: peak rate and
+            acceleration, angle range, shortest dwell); every design keeps them, and the presets
+            that do not are reported (:attr:`Design.settings`).
+        optimiser: the method, step size, most iterations and convergence tolerance
+            (:class:`~optimize.options.Optimiser`).
+        latitudes_deg: a robust design over these latitudes, deg (the site's longitude and
+            height): the objective of every latitude is evaluated in one vmapped pass and joined
+            by ``robust``; the presets and the noise limit are joined the same way. None: the
+            site alone.
+        imu_scales: a robust design over true IMUs whose constant-error sizes are the IMU's
+            times each of these factors (:func:`~aligncore.physics.sensor_errors.scaled_constants`;
+            the filter still believes the IMU); needs ``source="true"`` (the filter's sigma does
+            not depend on them). With ``latitudes_deg``, every pair is a scenario. None: the IMU.
+        robust: how the scenarios' objectives are joined: ``"max"`` (a smooth maximum) or
+            ``"mean"`` (their RMS) (:func:`~optimize.objectives.robust_of_sigma`).
+        imu: the IMU: a preset name (``"paper"``, ``"ideal"``), an IMU TOML path or an
+            :class:`~aligncore.physics.sensor_errors.ImuSpec`; the filter believes it.
+        site: an :class:`~aligncore.physics.earth.Site` or ``(latitude deg, longitude deg,
+            height m)`` (default: the paper's).
+        filter: the filter's structure (its nominal covariance is what the design minimises).
+        velocity_noise_mps: velocity measurement sigma per update, m/s.
+        initial_velocity_sigma_mps: P0 of the velocity error, m/s.
+        name: the designed scheme's name.
         on_failure: ``"stop"``: a non-finite objective or a KeyboardInterrupt stops the
-            optimiser, which returns the best finite iterate so far and the stop reason;
-            ``"raise"``: the former raises :class:`DesignError`, the latter propagates.
+            optimiser and the best finite iterate so far is the design (its
+            :attr:`Design.stop_reason` says why); an unhealthy covariance of the best design
+            is reported in :attr:`Design.covariance_health`. ``"raise"``: the first and the
+            last raise :class:`~optimize.minimizer.DesignError`, a KeyboardInterrupt propagates.
+        log: called with each finite :class:`~optimize.minimizer.Iterate` (physical units), the
+            start first; with several starts as ``log(k, iterate)`` for start k.
+        starts: the number of starts: the given (or default) start and ``starts - 1`` drawn by
+            :func:`drawn_starts`, optimised together as one vmapped batch
+            (:func:`~optimize.minimizer.minimize_starts`); the best is the design, every start's
+            result is in :attr:`Design.starts`.
+        starts_seed: the seed of the drawn starts.
+        execution: its ``n_devices``: the local devices the starts are sharded over
+            (:class:`aligncore.Execution`; its chunk size does not apply to a design).
+        base: None (a still base), a base TOML path or a :class:`~aligncore.physics.sway.Sway`, as
+            :func:`aligncore.compare` takes it: the objective's covariance follows the nominal
+            swaying motion, and the base's lever arm is the filter's (which then needs
+            ``filter.specific_force="measured"``).
+        coarse_window_s: None (the drawn start) or a coarse start over this window, s, as in
+            :func:`aligncore.compare`: ``total_time_s`` is then the whole alignment, window
+            included, and the objective scores the records after the window (the fine filter
+            from the coarse covariance as P0). In the design's objective that P0 is the coarse
+            stage's on the window of the *start* scheme, held fixed: the gradient sees nothing of
+            it (the coarse stage's Jacobians over the window cost a pass of their own, and a
+            design whose first dwell covers the window has the start's window exactly). The
+            presets are scored each from its own window's coarse stage (what a Monte Carlo of it
+            measures), and so is the design once more (``settings["start"]["objective_own_coarse_arcsec"]``):
+            a design whose window turns differs by that (docs/design.md, "A swaying base and a
+            coarse start", measures both).
 
     Returns:
-        An :class:`Optimum`: the best variables, the history and the stop reason.
+        The :class:`Design`. Everything is validated before the optimiser starts.
 
     Raises:
-        DesignError: the start's objective is not finite (in either mode), or a later one
-            with ``on_failure="raise"``.
-        ValueError: an option is not valid.
+        ValueError: an option is not valid (the message names the field and the value).
+        optimize.minimizer.DesignError: the start's objective is not finite; with
+            ``on_failure="raise"``, a non-finite objective or an unhealthy best design.
 
     Example:
-        >>> import jax.numpy as jnp
-        >>> from optimize import parametrize as pz
-        >>> t = pz.Template(axes=("z",), total_s=100.0)
-        >>> bowl = lambda p: jnp.sum((p.dwell_logits - jnp.array([0.5, -0.5])) ** 2) + jnp.sum(p.angle_raw ** 2)
-        >>> from optimize.options import Optimiser
-        >>> res = minimize(bowl, t, pz.Params(jnp.zeros(2), jnp.ones(1)), optimiser=Optimiser(iterations=3))
-        >>> res.stop_reason, len(res.history), res.best.objective_arcsec < 1e-6
-        ('iterations exhausted', 4, True)
+        >>> import aligncore
+        >>> aligncore.enable_x64()
+        >>> from optimize import Optimiser, optimize_scheme
+        >>> d = optimize_scheme("three-position", total_time_s=120.0, optimiser=Optimiser("adam", iterations=2))
+        >>> d.stop_reason, len(d.history), d.best_objective_arcsec <= d.start_objective_arcsec
+        ('iterations exhausted', 3, True)
+        >>> sorted(d.presets_objective_arcsec), d.healthy
+        (['rotation', 'three-position', 'two-position'], True)
     """
-    options.check_optimiser(optimiser)
-    check_on_failure(on_failure)
-    iterations, tol_arcsec = optimiser.iterations, optimiser.tol_arcsec
-    params0 = _strongly_typed(params0)
-    value = jax.jit(objective)  # every value the loop reads: one program, no gradient
-    opt = _optax(optimiser)
-    state = _strongly_typed(opt.init(params0))
-    step = jax.jit(_step(objective, opt, optimiser.method))
+    options_mod.check_turntable(turntable)
+    options_mod.check_optimiser(optimiser)
+    minimizer.check_on_failure(on_failure)
+    n_devices = mc.check_execution(execution).n_devices
+    method, iterations, learning_rate, tol_arcsec = optimiser.method, optimiser.iterations, optimiser.learning_rate, optimiser.tol_arcsec
+    if log is not None and not callable(log):
+        raise ValueError(f"log: expected a function of an Iterate or None, got {log!r}")
+    if not isinstance(filter, kf.FilterConfig):
+        raise ValueError(f"filter: expected a FilterConfig, got {filter!r}")
+    if total_time_s is not None:
+        total_time_s = validate.positive("total_time_s", total_time_s)
+    table_limits = turntable.template_fields()
+    rate_limit_dps, accel_limit_dps2, angle_range_deg = turntable.rate_limit_dps, turntable.accel_limit_dps2, turntable.angle_range_deg
+    level_weight = validate.nonnegative("level_weight", level_weight)
+    t_min_s = validate.number("t_min_s", t_min_s)
+    if not isinstance(name, str) or not name:
+        raise ValueError(f"name: expected a non-empty string, got {name!r}")
+    if not validate.is_whole(starts) or not 1 <= starts <= MAX_STARTS:
+        raise ValueError(f"starts: must be a whole number in 1..{MAX_STARTS}, got {starts!r}")
+    starts_seed = validate.seed("starts_seed", starts_seed)
+    start_scheme, ax, total_s = _start(start, positions, axes, total_time_s)
+    t = parametrize.check_template(parametrize.Template(axes=ax, total_s=total_s, **table_limits))
+    if start_scheme is not None:
+        p0 = parametrize.from_scheme(t, start_scheme)
+    elif t.angle_range_rad is None:
+        alt = np.pi * (1 - 2 * (np.arange(len(ax)) % 2))  # +180, -180, ... as a start
+        p0 = parametrize.Params(jnp.zeros(t.positions), jnp.arctanh(jnp.asarray(alt) / t.max_angle_rad))
+    else:  # half the range and back, ... as a start
+        p0 = parametrize.Params(jnp.zeros(t.positions), jnp.arctanh(0.5 * (1 - 2 * (jnp.arange(len(ax)) % 2))))
+    imu_name = imu if isinstance(imu, str) else "custom"
+    spec = imu_files.resolve(imu) if isinstance(imu, str) else imu
+    if not isinstance(spec, sensor_errors.ImuSpec):
+        raise ValueError(f"imu: expected a preset name, a TOML path or an ImuSpec, got {imu!r}")
+    site, site_deg_m = _site(site)
+    sites, lats = _latitude_sites(latitudes_deg, site_deg_m)
+    validate.one_of("robust", robust, objectives.ROBUST_MODES)
+    validate.one_of("source", source, objectives.SOURCES)
+    scales = _imu_scales(imu_scales, source)
+    sway, lever, window = comparison.base_and_start(base, coarse_window_s)
+    cfg = kf.RunConfig(filter=filter, time_s=t.total_s, coarse_window_s=window)
+    kf.steps(cfg)
+    kf.coarse_records(cfg)
+    objective_name, of_sigma = _objective(objective, cfg.record_hz, t.total_s, t_min_s, anytime_mode, level_weight)
+    if window and objective == "anytime":
+        raise ValueError(f"coarse_window_s: the anytime objective reads its records' times from t = 0, and a coarse start's "
+                         f"records start after its window ({window:g} s); use objective='final'")
+    if source == "true":
+        objective_name = f"true-error {objective_name}"
+    tuning = kf.make_tuning(spec, velocity_noise_mps=velocity_noise_mps, initial_velocity_sigma_mps=initial_velocity_sigma_mps,
+                            lever_arm_m=lever)
+    start_scheme_of_p0 = parametrize.to_scheme(t, p0, "start")
 
-    history = []
-    best_p, best_v = params0, float(value(params0))
-    if not np.isfinite(best_v):
-        raise DesignError(f"objective: non-finite ({best_v}) at the start (iteration 0); nothing to design from",
-                          non_finite_at(0))
-    p = params0
-    t0 = time.perf_counter()
-    it0 = describe(template, params0, 0, best_v, 0.0)
-    history.append(it0)
-    if log:
-        log(it0)
-    reason = ITERATIONS_EXHAUSTED
-    try:
-        for i in range(1, iterations + 1):
-            p_new, state, _ = step(p, state)
-            v = float(value(p_new))
-            if not np.isfinite(v):
-                reason = non_finite_at(i)
-                if on_failure == "raise":
-                    b = min(history, key=lambda h: h.objective_arcsec)
-                    raise DesignError(f"objective: non-finite ({v}) at iteration {i}; the best finite iterate was "
-                                      f"iteration {b.iteration} ({b.objective_arcsec:.3f} arcsec)", reason, history)
-                break
-            p = p_new
-            it = describe(template, p, i, v, time.perf_counter() - t0)
-            history.append(it)
-            if v < best_v:
-                best_p, best_v = p, v
-            if log:
-                log(it)
-            if converged([h.objective_arcsec for h in history], tol_arcsec):
-                reason = CONVERGED
-                break
-    except KeyboardInterrupt:
-        if on_failure == "raise":
-            raise
-        reason = INTERRUPTED
-    return Optimum(best_p, tuple(history), reason)
+    scenarios = [(x, lat, c) for x, lat in zip(sites or [site], lats or [site_deg_m[0]]) for c in scales or [1.0]]
 
+    def problem_of(sch):  # the Problem on scheme sch's setups; with a coarse start, its stage on sch's window
+        def setup_of(truth_spec, x):
+            su = comparison.make_scheme_setup(sch, truth_spec, x, tuning, cfg, sway)
+            return kf.check_start(su, cfg) if sway is not None or window else su
 
-def _strongly_typed(state):
-    """``state`` (parameters or optimiser state) with no weakly typed leaf.
+        if sites or scales:
+            return objectives.Problem(t, objectives.stack_setups([setup_of(sensor_errors.scaled_constants(spec, c), x)
+                                                                  for x, _, c in scenarios]), cfg, scenarios=len(scenarios), source=source)
+        return objectives.Problem(t, setup_of(spec, site), cfg, source=source)
 
-    The step returns strong types; a weak leaf in the first call would compile it a second time.
-    """
-    return jax.tree.map(lambda x: jnp.asarray(x, dtype=jnp.result_type(x)), state)
+    prob = problem_of(start_scheme_of_p0)
+    base_setup = prob.setup
+    if sites or scales:
+        per_scenario_of_sigma, of_sigma = of_sigma, objectives.robust_of_sigma(of_sigma, robust)
+        over = " and ".join(w for w, on in (("latitudes", sites), ("IMU scales", scales)) if on)
+        objective_name = f"{robust} over {over} of {objective_name}"
 
-
-def _where(mask, new, old):
-    """Per start (leading axis): ``new`` where ``mask``, else ``old``, leaf by leaf."""
-    def pick(a, b):
-        m = jnp.reshape(mask, mask.shape + (1,) * (jnp.ndim(a) - 1))
-        return jnp.where(m, a, b)
-
-    return jax.tree.map(pick, new, old)
-
-
-def _row(tree, k):
-    return jax.tree.map(lambda x: x[k], tree)
-
-
-def minimize_starts(objective: Callable, template: parametrize.Template, starts: parametrize.Params, *,
-                    optimiser: options.Optimiser = options.Optimiser(), log: Callable[[int, Iterate], None] | None = None,
-                    on_failure: str = "stop", n_devices: int = 1) -> tuple:
-    """Minimise ``objective(params)`` (arcsec) from K starts at once: one vmapped optimiser, sharded over devices.
-
-    The same optimiser as :func:`minimize`, its steps vmapped over the starts (the leading axis
-    of every leaf of ``starts``) and the batch sharded over the first ``n_devices`` local
-    devices. A start whose objective turns non-finite is frozen at its best iterate (its stop
-    reason says where); the others go on. A landscape with several local minima (turn signs
-    left free) is why: one start finds one minimum.
-
-    Args:
-        objective: differentiable function of :class:`~optimize.parametrize.Params`, arcsec.
-        template: the template of the variables.
-        starts: K starts, every leaf with a leading axis of K.
-        optimiser: as in :func:`minimize`; a start whose best objective improved by less than
-            its ``tol_arcsec`` over the last :data:`PATIENCE` iterations is frozen as ``"converged"``.
-        on_failure: ``"stop"`` or ``"raise"`` (as in :func:`minimize`, per start).
-        log: called as ``log(k, iterate)`` with each finite :class:`Iterate` of start k.
-        n_devices: local devices the starts are sharded over (K is padded to a multiple).
-
-    Returns:
-        One :class:`Optimum` per start, in order.
-
-    Raises:
-        DesignError: a start's objective is not finite, or a later one with ``on_failure="raise"``.
-        ValueError: an option is not valid.
-
-    Example:
-        >>> import jax.numpy as jnp
-        >>> from optimize import parametrize as pz
-        >>> t = pz.Template(axes=("z",), total_s=100.0)
-        >>> bowl = lambda p: jnp.sum((p.dwell_logits - 0.5) ** 2) + jnp.sum(p.angle_raw ** 2)
-        >>> from optimize.options import Optimiser
-        >>> res = minimize_starts(bowl, t, pz.Params(jnp.zeros((2, 2)), jnp.asarray([[1.0], [-2.0]])), optimiser=Optimiser(iterations=3))
-        >>> [r.best.objective_arcsec < 1e-6 for r in res]
-        [True, True]
-    """
-    options.check_optimiser(optimiser)
-    check_on_failure(on_failure)
-    iterations, tol_arcsec = optimiser.iterations, optimiser.tol_arcsec
-    if isinstance(n_devices, bool) or not isinstance(n_devices, int) or not 1 <= n_devices <= len(jax.local_devices()):
-        raise ValueError(f"devices: must be between 1 and {len(jax.local_devices())}, got {n_devices!r}")
-    k = int(np.shape(jax.tree.leaves(starts)[0])[0])
-    pad = (-k) % n_devices
-    p = _strongly_typed(jax.tree.map(lambda x: jnp.concatenate([jnp.asarray(x), jnp.repeat(jnp.asarray(x)[-1:], pad, axis=0)]), starts))
-    if n_devices > 1:
-        mesh = jax.sharding.Mesh(np.asarray(jax.local_devices()[:n_devices]), ("starts",))
-        p = jax.device_put(p, jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec("starts")))
-    opt = _optax(optimiser)
-    values = jax.jit(jax.vmap(objective))
-    one_step = _step(objective, opt, optimiser.method)
-    step = jax.jit(jax.vmap(lambda p, state: one_step(p, state)[:2]))
-    state = _strongly_typed(jax.jit(jax.vmap(opt.init))(p))
-    v0 = np.asarray(values(p))[:k]
-    if not np.all(np.isfinite(v0)):
-        bad = int(np.flatnonzero(~np.isfinite(v0))[0])
-        raise DesignError(f"objective: non-finite ({v0[bad]}) at start {bad} (iteration 0); nothing to design from", non_finite_at(0))
-    t0 = time.perf_counter()
-    history = [[describe(template, _row(p, j), 0, v0[j], 0.0)] for j in range(k)]
-    best_p, best_v = [_row(p, j) for j in range(k)], v0.copy()
-    reasons = [ITERATIONS_EXHAUSTED] * k
-    active = np.ones(k + pad, bool)
-    if log:
-        for j in range(k):
-            log(j, history[j][0])
-    try:
-        for i in range(1, iterations + 1):
-            p_new, s_new = step(p, state)
-            v = np.asarray(values(p_new))
-            for j in np.flatnonzero(active[:k] & ~np.isfinite(v[:k])):
-                reasons[j] = non_finite_at(i)
-                if on_failure == "raise":
-                    b = min(history[j], key=lambda h: h.objective_arcsec)
-                    raise DesignError(f"objective: non-finite ({v[j]}) at iteration {i} of start {j}; its best finite iterate was "
-                                      f"iteration {b.iteration} ({b.objective_arcsec:.3f} arcsec)", reasons[j], tuple(history[j]))
-            active &= np.isfinite(v)
-            mask = jnp.asarray(active)
-            p, state = _where(mask, p_new, p), _where(mask, s_new, state)
-            for j in np.flatnonzero(active[:k]):
-                it = describe(template, _row(p, j), i, v[j], time.perf_counter() - t0)
-                history[j].append(it)
-                if v[j] < best_v[j]:
-                    best_p[j], best_v[j] = _row(p, j), v[j]
-                if log:
-                    log(int(j), it)
-                if converged([h.objective_arcsec for h in history[j]], tol_arcsec):
-                    reasons[j] = CONVERGED
-                    active[j] = False
-            if not active[:k].any():
-                break
-    except KeyboardInterrupt:
-        if on_failure == "raise":
-            raise
-        reasons = [INTERRUPTED if r == ITERATIONS_EXHAUSTED else r for r in reasons]
-    return tuple(Optimum(best_p[j], tuple(history[j]), reasons[j]) for j in range(k))
-
-
-def report(template, history, best_scheme, preset_objectives, objective_name, settings, stop_reason=None, starts=None) -> str:
-    """The text of report.json.
-
-    It holds the best iterate, its scheme, the template, the presets' objectives, the history
-    and the settings.
-
-    Args:
-        template: the :class:`~optimize.parametrize.Template`.
-        history: the iterates (:class:`Iterate`).
-        best_scheme: the designed :class:`~aligncore.physics.scheme.Scheme`.
-        preset_objectives: preset name -> objective, arcsec.
-        objective_name: ``"final"``, ``"anytime"`` or a custom objective's name.
-        settings: JSON-ready settings.
-        stop_reason: why the optimiser stopped (written after ``best_iteration``; left out when None).
-        starts: JSON-ready results of every start of a multi-start design (written last; left out when None).
-
-    Returns:
-        The JSON text, indented, with a final newline.
-    """
-    best = min(history, key=lambda h: h.objective_arcsec)
-    head = {"objective": objective_name, "best_objective_arcsec": best.objective_arcsec, "best_iteration": best.iteration}
-    if stop_reason is not None:
-        head["stop_reason"] = stop_reason
-    doc = {
-        **head,
-        "scheme": scheme_files.to_dict(best_scheme),
-        "template": {"axes": list(template.axes), "total_time_s": template.total_s,
-                     "rate_limit_dps": units.rad_to_deg(template.rate_limit_radps), "min_dwell_s": template.min_dwell_s,
-                     "max_angle_deg": units.rad_to_deg(template.max_angle_rad)},
-        "presets_objective_arcsec": preset_objectives,
-        "history": [h._asdict() for h in history],
-        "settings": settings,
-    }
-    if starts is not None:
-        doc["starts"] = starts
-    return json_files.dumps(doc, indent=2) + "\n"
+    fn = objectives.params_objective(prob, of_sigma)
+    results = ()
+    if starts == 1:
+        res = minimizer.minimize(fn, t, p0, optimiser=optimiser, log=log, on_failure=on_failure)
+    else:
+        distributed.check_same({
+            "start": repr(p0), "template": repr(t), "imu": imu_files.spec_to_dict(spec), "site": site_deg_m, "run_config": repr(cfg),
+            "tuning": repr(tuning), "objective": objective_name, "level_weight": level_weight, "t_min_s": t_min_s,
+            "anytime_mode": anytime_mode, "method": method, "iterations": iterations, "learning_rate": learning_rate,
+            "tol_arcsec": tol_arcsec, "latitudes_deg": lats, "imu_scales": scales, "source": source,
+            "accel_limit_dps2": accel_limit_dps2, "angle_range_deg": angle_range_deg,
+            "robust": robust, "starts": int(starts), "starts_seed": starts_seed, "devices": n_devices})
+        each = _minimize_shared(fn, t, drawn_starts(t, p0, int(starts), starts_seed), log, optimiser=optimiser,
+                                on_failure=on_failure, n_devices=n_devices)
+        results = tuple(StartResult(j, r.history[0], r.best, r.stop_reason, len(r.history) - 1) for j, r in enumerate(each))
+        res = min(each, key=lambda r: r.best.objective_arcsec)
+    best_scheme = parametrize.to_scheme(t, res.params, name)
+    presets, outside = {}, {}
+    for n in PRESETS:
+        try:
+            s = scheme_mod.preset(n, t.total_s)
+        except ValueError:
+            continue
+        presets[n] = objectives.scheme_objective(problem_of(s) if window else prob, s, of_sigma)  # a coarse start: its own window's
+        why = turntable.outside(s)
+        if why:
+            outside[n] = why
+    best_profile = scheme_mod.run_profile(best_scheme)
+    health_of = lambda su: kf.nominal_covariance(su._replace(truth=su.truth._replace(profile=best_profile)), cfg).health  # noqa: E731
+    health = consistency.health_report(statistics.worst_health(jax.vmap(health_of)(base_setup)) if prob.scenarios else health_of(base_setup))
+    if on_failure == "raise" and (not health["positive_definite"] or health["nan"]):
+        raise minimizer.DesignError(f"covariance: the filter covariance of the designed scheme is unhealthy ({health})",
+                                 "unhealthy covariance", res.history)
+    limits = [closed_forms.noise_limit_arcsec(spec, x, t.total_s) for x, _, _ in scenarios]
+    noise_limit = max(limits) if robust == "max" else float(np.sqrt(np.mean(np.square(limits))))
+    settings = {"imu": imu_name, "method": method, "iterations": iterations, "tol_arcsec": tol_arcsec, "objective": objective_name,
+                "source": source, "level_weight": level_weight, "t_min_s": t_min_s, "anytime_mode": anytime_mode,
+                "noise_limit_arcsec": noise_limit, "filter_states": kf.state_names(filter), "site_deg_m": site_deg_m,
+                "covariance_health": health, "starts": int(starts), "starts_seed": starts_seed,
+                "turntable": {"rate_limit_dps": rate_limit_dps, "accel_limit_dps2": accel_limit_dps2, "angle_range_deg": angle_range_deg},
+                "presets_outside_limits": outside}
+    if sway is not None:  # a still base's and a drawn start's settings keep their keys
+        settings["base"] = {"sway": sway_mod.to_dict(sway)}
+    if window:
+        settings["start"] = {"mode": "coarse", "coarse_method": "inertial", "coarse_window_s": window,
+                             "coarse_covariance": "the start scheme's, held fixed in the design's objective",
+                             "objective_own_coarse_arcsec": objectives.scheme_objective(problem_of(best_scheme), best_scheme, of_sigma)}
+    if prob.scenarios:
+        sig = objectives._sigma_of_profile(prob, best_profile)
+        settings.update(robust=robust, scenarios={"latitude_deg": [lat for _, lat, _ in scenarios], "imu_scale": [c for _, _, c in scenarios],
+                                                  "objective_arcsec": [float(per_scenario_of_sigma(x)) for x in sig],
+                                                  "noise_limit_arcsec": limits})
+    return Design(best_scheme, res.params, t, res.history, res.stop_reason, objective_name, presets, noise_limit, health,
+                  settings, results)

@@ -1,6 +1,6 @@
 """How accuracy buys time: a designed scheme per alignment time, and the shortest alignment for a target sigma.
 
-* :func:`sweep_time` designs a scheme (:func:`~optimize.api.optimize_scheme`) at each of a
+* :func:`sweep_time` designs a scheme (:func:`~optimize.design.optimize_scheme`) at each of a
   list of total times, scores every preset scaled to that time with the same objective, puts
   the noise limit of gyrocompassing beside them and checks each time by a Monte Carlo of the
   designed scheme and the presets (:func:`aligncore.compare`): a :class:`Front`.
@@ -28,7 +28,7 @@ from aligncore.physics import sensor_errors
 from aligncore.studies import closed_forms, comparison, statistics
 from aligncore.studies import montecarlo as mc
 
-from . import api, design, objectives, parametrize, plots
+from . import design, minimizer, objectives, parametrize, plots
 from . import options as options_mod
 
 #: The files :meth:`Front.save` writes.
@@ -112,7 +112,7 @@ class FrontPoint(NamedTuple):
 
     Attributes:
         time_s: the total alignment time, s.
-        design: the :class:`~optimize.api.Design` at that time (its presets' objectives and
+        design: the :class:`~optimize.design.Design` at that time (its presets' objectives and
             the noise limit included).
         check: scheme name -> the Monte Carlo's final yaw figures, arcsec (``rms``,
             ``rms_ci95``, ``std``, ``std_ci95``, ``mean``, ``mean_ci95``; see
@@ -125,7 +125,7 @@ class FrontPoint(NamedTuple):
     """
 
     time_s: float
-    design: api.Design
+    design: design.Design
     check: dict
     check_runs: int
     design_s: float = math.nan
@@ -195,7 +195,7 @@ class Front(NamedTuple):
         with the best preset's runs where they are fewer than the designed scheme's. A preset
         marked ``*`` breaks the turntable's limits (acceleration, angle range).
         """
-        names = list(api.PRESETS)
+        names = list(design.PRESETS)
         head = ["time s", "optimized"] + names + ["noise limit", "gap %"]
         checked = any(p.check for p in self.points)
         if checked:
@@ -235,7 +235,7 @@ class Front(NamedTuple):
         Every file is rendered before the first is written; earlier files stay as they were if
         rendering fails. Returns the names written.
         """
-        return api.save_set(out_dir, self.render)
+        return design.save_set(out_dir, self.render)
 
 
 class _Context(NamedTuple):
@@ -254,7 +254,7 @@ def _context(imu, site, filter, turntable, optimiser, level_weight, velocity_noi
     spec = imu_files.resolve(imu) if isinstance(imu, str) else imu
     if not isinstance(spec, sensor_errors.ImuSpec):
         raise ValueError(f"imu: expected a preset name, a TOML path or an ImuSpec, got {imu!r}")
-    site_obj, site_deg_m = api._site(site)
+    site_obj, site_deg_m = design._site(site)
     if not isinstance(filter, kf.FilterConfig):
         raise ValueError(f"filter: expected a FilterConfig, got {filter!r}")
     if not validate.is_whole(check_runs) or check_runs < 0 or check_runs == 1:
@@ -282,16 +282,16 @@ def _context(imu, site, filter, turntable, optimiser, level_weight, velocity_noi
 
 
 def _design_at(ctx: _Context, time_s, start, positions, axes, warm, log):
-    """The :class:`~optimize.api.Design` at ``time_s``: warm-started from design ``warm``, else from ``start`` scaled to it.
+    """The :class:`~optimize.design.Design` at ``time_s``: warm-started from design ``warm``, else from ``start`` scaled to it.
 
     Without a start or a warm design, from ``positions`` equal dwells turning about ``axes``.
     """
     if warm is not None:
         t = warm.template._replace(total_s=float(time_s))
         start, positions, axes = parametrize.to_scheme(parametrize.check_template(t), warm.params, "warm start"), None, None
-    d = api.optimize_scheme(start, positions=positions, axes=axes, total_time_s=float(time_s), log=log, on_failure="stop",
+    d = design.optimize_scheme(start, positions=positions, axes=axes, total_time_s=float(time_s), log=log, on_failure="stop",
                             **ctx.design_options)
-    if d.stop_reason == design.INTERRUPTED:  # a Ctrl-C ends the whole sweep or search, not one design
+    if d.stop_reason == minimizer.INTERRUPTED:  # a Ctrl-C ends the whole sweep or search, not one design
         raise KeyboardInterrupt
     return d
 
@@ -324,7 +324,7 @@ def paired_comparison(ours_rad, theirs_rad) -> dict:
             "rms_ratio": float(np.sqrt(np.mean(a**2) / np.mean(b**2)))}
 
 
-def _check(ctx: _Context, d: api.Design, runs: int) -> dict:
+def _check(ctx: _Context, d: design.Design, runs: int) -> dict:
     """Scheme name -> final yaw figures (arcsec) of a Monte Carlo of ``d``'s scheme and the presets at its time.
 
     The designed scheme runs ``runs`` runs. Each preset first runs the first
@@ -338,7 +338,7 @@ def _check(ctx: _Context, d: api.Design, runs: int) -> dict:
     if runs == 0:
         return {}
     T = d.template.total_s
-    presets = [scheme_mod.preset(n, T) for n in api.PRESETS if n in d.presets_objective_arcsec]
+    presets = [scheme_mod.preset(n, T) for n in design.PRESETS if n in d.presets_objective_arcsec]
     first = ctx.settings["preset_check_runs"]
     options = dict(ctx.compare_options)
     if first < runs and options["execution"].chunk_size is None:
@@ -369,7 +369,7 @@ def _check_times(times, start, positions, axes, limits):
     """Refuse, before any design, a time that the start or the template (turntable ``limits``) cannot take."""
     for i, T in enumerate(times):
         try:
-            s, ax, total = api._start(start, positions, axes, T)
+            s, ax, total = design._start(start, positions, axes, T)
             t = parametrize.check_template(parametrize.Template(axes=ax, total_s=total, **limits))
             if s is not None:
                 parametrize.from_scheme(t, s)  # a start outside the angle range
@@ -393,14 +393,14 @@ def sweep_time(times_s, *, start=DEFAULT_START, positions: int | None = None, ax
         times_s: the total times, s: a sequence or a :func:`parse_times` text (``"120:960:8"``).
         start: the first time's start (a preset scaled to it, or None for ``positions``
             dwells); later times warm-start from the design before (``warm_start``).
-        positions: the number of dwell positions without a start (see :func:`~optimize.api.optimize_scheme`).
+        positions: the number of dwell positions without a start (see :func:`~optimize.design.optimize_scheme`).
         axes: the turn axes (default: the start's, or z for every turn).
         level_weight: weight of the level errors' variance in the objective (>= 0).
         turntable: the turntable's limits (:class:`~optimize.options.Turntable`).
         optimiser: each design's optimiser (:class:`~optimize.options.Optimiser`; default
             :data:`~optimize.options.SWEEP_OPTIMISER`: 40 iterations at most, stopped once the
             best objective improves by less than 0.001 arcsec over the last
-            :data:`~optimize.design.PATIENCE` iterations).
+            :data:`~optimize.minimizer.PATIENCE` iterations).
         imu: the IMU (preset name, TOML path or ImuSpec); the truth and the filter's belief.
         site: an :class:`~aligncore.physics.earth.Site` or (latitude deg, longitude deg, height m).
         filter: the filter's structure.
@@ -417,7 +417,7 @@ def sweep_time(times_s, *, start=DEFAULT_START, positions: int | None = None, ax
         execution: the Monte Carlo's chunking and devices; its ``n_devices`` also shards the
             designs.
         log: called as ``log(time_s, iterate)`` with each finite
-            :class:`~optimize.design.Iterate`.
+            :class:`~optimize.minimizer.Iterate`.
 
     Returns:
         The :class:`Front`. Every option and every time is validated before the first design.
@@ -508,7 +508,7 @@ class Target(NamedTuple):
     Attributes:
         target_arcsec: the target, arcsec (the filter's final azimuth sigma).
         time_s: the shortest time on the search grid at which the designed scheme meets it, s.
-        design: the :class:`~optimize.api.Design` at ``time_s``.
+        design: the :class:`~optimize.design.Design` at ``time_s``.
         tried: ``(time_s, designed sigma arcsec)`` of every design of the search, in order.
         presets_time_s: preset -> the shortest time on the grid at which it meets the target by
             the same objective, s (None: not within ``max_time_s``).
@@ -520,7 +520,7 @@ class Target(NamedTuple):
 
     target_arcsec: float
     time_s: float
-    design: api.Design
+    design: design.Design
     tried: tuple
     presets_time_s: dict
     noise_limit_time_s: float
@@ -556,7 +556,7 @@ class Target(NamedTuple):
 
     def save(self, out_dir) -> list:
         """Write target.json, target.txt and scheme.toml into ``out_dir`` as one set; returns the names written."""
-        return api.save_set(out_dir, self.render)
+        return design.save_set(out_dir, self.render)
 
 
 def _preset_times(ctx: _Context, target_arcsec, max_time_s, step_s) -> dict:
@@ -576,7 +576,7 @@ def _preset_times(ctx: _Context, target_arcsec, max_time_s, step_s) -> dict:
         return objectives.scheme_objective(prob, s, of_sigma, time_s=T)
 
     out = {}
-    for name in api.PRESETS:
+    for name in design.PRESETS:
         grid = ROTATION_GRID_S if name == "rotation" else step_s
         first = grid if name == "rotation" else grid * math.floor(PRESET_MIN_TIME_S / grid + 1e-9) + grid
         cap = grid * math.floor(max_time_s / grid + 1e-9)

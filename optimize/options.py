@@ -105,7 +105,7 @@ class Optimiser(_OptimiserFields):
         learning_rate: Adam's step size, no unit (> 0; unused by L-BFGS).
         iterations: the most optimiser steps (a whole number >= 1).
         tol_arcsec: stop (``"converged"``) once the best objective improved by less than this over
-            the last :data:`~optimize.design.PATIENCE` iterations, arcsec (>= 0; 0: every iteration).
+            the last :data:`~optimize.minimizer.PATIENCE` iterations, arcsec (>= 0; 0: every iteration).
 
     Raises:
         ValueError: a setting is not valid (the message names the field and the value).

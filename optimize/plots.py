@@ -12,7 +12,7 @@ def objective_history_png(history) -> bytes:
     """The objective against the iteration (fig_objective_history.png).
 
     Args:
-        history: the iterates (:class:`~optimize.design.Iterate`).
+        history: the iterates (:class:`~optimize.minimizer.Iterate`).
 
     Returns:
         The PNG file's bytes.

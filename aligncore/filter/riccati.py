@@ -120,7 +120,7 @@ def step_intervals(truth: motion.Truth, cfg: RunConfig, substeps: int | None = N
 
     Args:
         truth: the run's truth (turntable profile, site, body attitude).
-        cfg: the run's settings (static; its ``filter.model_rate`` when ``substeps`` is None).
+        cfg: the run's settings (static; its ``FilterConfig.model_rate`` when ``substeps`` is None).
         substeps: None: the filter's own model (``cfg.filter.model_rate``): every IMU sample with
             its ideal increments (``"sample"``, as in the runs; order 2), or one interval per
             filter step (``"step"``): the step's summed ideal increments (its mean rates), the

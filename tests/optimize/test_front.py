@@ -11,8 +11,8 @@ from aligncore.io import imu_files
 from aligncore.physics import earth
 from aligncore.physics import scheme as scheme_mod
 from aligncore.studies import closed_forms, statistics
-from optimize import api, design, front, objectives
 from optimize import cli as opt_cli
+from optimize import design, front, minimizer, objectives
 from optimize import parametrize as pz
 from optimize.options import SWEEP_OPTIMISER, Optimiser, Turntable
 
@@ -68,7 +68,7 @@ def no_design(monkeypatch):
     def refuse(*a, **k):
         raise AssertionError("a design ran before the options were refused")
 
-    monkeypatch.setattr(api, "optimize_scheme", refuse)
+    monkeypatch.setattr(design, "optimize_scheme", refuse)
 
 
 @pytest.mark.parametrize("kwargs, message", [
@@ -115,7 +115,7 @@ def fake_designs(monkeypatch, designed):
         return designed._replace(template=designed.template._replace(total_s=T), scheme=pz.to_scheme(
             pz.check_template(designed.template._replace(total_s=T)), designed.params))
 
-    monkeypatch.setattr(api, "optimize_scheme", fake)
+    monkeypatch.setattr(design, "optimize_scheme", fake)
     return calls
 
 
@@ -161,9 +161,9 @@ def test_a_ctrl_c_in_one_design_ends_the_sweep_and_writes_nothing(monkeypatch, d
 
     def interrupted(start=None, **kw):
         calls.append(kw["total_time_s"])
-        return designed._replace(stop_reason=design.INTERRUPTED)
+        return designed._replace(stop_reason=minimizer.INTERRUPTED)
 
-    monkeypatch.setattr(api, "optimize_scheme", interrupted)
+    monkeypatch.setattr(design, "optimize_scheme", interrupted)
     with pytest.raises(KeyboardInterrupt):
         front.sweep_time("120,180", check_runs=0)
     assert calls == [120.0]

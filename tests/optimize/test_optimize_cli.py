@@ -10,8 +10,8 @@ from support import run_main
 
 from aligncore.io import scheme_files
 from aligncore.physics import scheme
-from optimize import api, design
 from optimize import cli as opt_cli
+from optimize import design, minimizer
 
 EARLIER = {"scheme.toml": "name = \"earlier\"\n", "report.json": "{\"earlier\": true}\n"}
 
@@ -39,7 +39,7 @@ def fake_design(monkeypatch, designed):
             return designed._replace(**self.change)
 
     fake = Fake()
-    monkeypatch.setattr(api, "optimize_scheme", fake)
+    monkeypatch.setattr(design, "optimize_scheme", fake)
     return fake
 
 
@@ -72,7 +72,7 @@ def test_the_command_passes_its_options_and_prints_the_stop_reason_last(fake_des
 
 
 def test_a_design_stopped_by_a_non_finite_objective_is_written_with_its_reason(fake_design, tmp_path, capsys):
-    fake_design.change = {"stop_reason": design.non_finite_at(2)}
+    fake_design.change = {"stop_reason": minimizer.non_finite_at(2)}
     assert opt_cli.main(["optimize", "--positions", "4", "--axes", "z,y,z", "--out", str(tmp_path / "o")]) == 0
     assert fake_design.calls[0]["positions"] == 4 and fake_design.calls[0]["axes"] == "z,y,z"
     assert capsys.readouterr().out.splitlines()[-1] == "stop reason: non-finite objective at iteration 2"
@@ -84,7 +84,7 @@ def test_an_interrupted_design_exits_130_and_writes_nothing(fake_design, tmp_pat
     out = tmp_path / "opt"
     _earlier(out)
     if how == "design":
-        fake_design.change = {"stop_reason": design.INTERRUPTED}
+        fake_design.change = {"stop_reason": minimizer.INTERRUPTED}
     else:
         fake_design.error = KeyboardInterrupt()
     assert opt_cli.main(["optimize", "--out", str(out)]) == 130

@@ -9,8 +9,8 @@ from aligncore import filter as kf
 from aligncore.io import imu_files
 from aligncore.physics import earth
 from aligncore.physics import scheme as scheme_mod
-from optimize import api, objectives
 from optimize import cli as opt_cli
+from optimize import design, objectives
 from optimize.options import Optimiser, Turntable
 
 ADAM_1 = Optimiser("adam", iterations=1)
@@ -40,7 +40,7 @@ def no_minimize(monkeypatch):
     def refuse(*a, **k):
         raise AssertionError("the optimiser ran before the options were refused")
 
-    monkeypatch.setattr(api.design, "minimize", refuse)
+    monkeypatch.setattr(design.minimizer, "minimize", refuse)
 
 
 @pytest.mark.parametrize("latitudes, message", [
@@ -52,7 +52,7 @@ def no_minimize(monkeypatch):
 ])
 def test_a_robust_design_refuses_bad_latitudes_before_it_optimises(no_minimize, latitudes, message):
     with pytest.raises(ValueError, match=message):
-        api.optimize_scheme("three-position", total_time_s=120.0, latitudes_deg=latitudes)
+        design.optimize_scheme("three-position", total_time_s=120.0, latitudes_deg=latitudes)
 
 
 @pytest.mark.parametrize("options, message", [
@@ -65,7 +65,7 @@ def test_a_robust_design_refuses_bad_latitudes_before_it_optimises(no_minimize, 
 ])
 def test_a_design_refuses_bad_sources_and_imu_scales_before_it_optimises(no_minimize, options, message):
     with pytest.raises(ValueError, match=message):
-        api.optimize_scheme("three-position", total_time_s=120.0, **options)
+        design.optimize_scheme("three-position", total_time_s=120.0, **options)
 
 
 def test_scaled_constants_scale_the_unit_as_built_and_keep_its_noise():
@@ -108,14 +108,14 @@ def fake_design(monkeypatch, designed):
             return designed
 
     fake = Fake()
-    monkeypatch.setattr(api, "optimize_scheme", fake)
+    monkeypatch.setattr(design, "optimize_scheme", fake)
     return fake
 
 
 @pytest.mark.slow
 def test_a_robust_design_lowers_its_worst_latitude_and_reports_every_one():
     lats = [0.0, 70.0]
-    d = api.optimize_scheme("three-position", total_time_s=120.0, optimiser=Optimiser(iterations=3), latitudes_deg=lats)
+    d = design.optimize_scheme("three-position", total_time_s=120.0, optimiser=Optimiser(iterations=3), latitudes_deg=lats)
     per = d.settings["scenarios"]
     assert per["latitude_deg"] == lats and per["imu_scale"] == [1.0, 1.0] and len(per["objective_arcsec"]) == 2 and d.healthy
     # The smooth maximum is >= the largest scenario, here equal to it: the design's figure (its value-and-gradient
@@ -127,12 +127,12 @@ def test_a_robust_design_lowers_its_worst_latitude_and_reports_every_one():
 
 @pytest.mark.slow
 def test_a_true_error_design_over_imu_scales_scores_the_presets_on_the_true_error_too():
-    d = api.optimize_scheme("three-position", total_time_s=120.0, optimiser=ADAM_1, source="true", imu_scales=[1.0, 3.0])
+    d = design.optimize_scheme("three-position", total_time_s=120.0, optimiser=ADAM_1, source="true", imu_scales=[1.0, 3.0])
     per = d.settings["scenarios"]
     assert d.objective == "max over IMU scales of true-error final" and d.settings["source"] == "true"
     assert per["imu_scale"] == [1.0, 3.0] and per["latitude_deg"] == [34.2, 34.2] and d.healthy
     assert per["objective_arcsec"][1] > per["objective_arcsec"][0]  # a worse unit as built aligns worse
-    filter_only = api.optimize_scheme("three-position", total_time_s=120.0, optimiser=ADAM_1)
+    filter_only = design.optimize_scheme("three-position", total_time_s=120.0, optimiser=ADAM_1)
     # the same preset scored on the true error of its worst unit is above the filter's own sigma of it
     assert d.presets_objective_arcsec["three-position"] > filter_only.presets_objective_arcsec["three-position"] + 1.0
 
@@ -147,7 +147,7 @@ def test_the_command_passes_the_turntable_limits(fake_design, tmp_path):
 def test_a_design_keeps_the_turntable_limits_and_names_the_presets_that_break_them():
     from aligncore.physics import scheme
 
-    d = api.optimize_scheme("three-position", total_time_s=120.0, optimiser=ADAM_1,
+    d = design.optimize_scheme("three-position", total_time_s=120.0, optimiser=ADAM_1,
                             turntable=Turntable(accel_limit_dps2=2.0, angle_range_deg=200.0))
     scheme.check_accel_limit(d.scheme, 2.0)
     scheme.check_angle_range(d.scheme, 200.0)
