@@ -58,6 +58,7 @@ from .. import validate
 from ..physics import earth, frames, sensor_errors, strapdown
 from . import states
 from .kalman import cholesky_solve
+from .model import Compensation, compensate
 
 #: The default coarse-alignment window at the start of a log, s.
 DEFAULT_COARSE_WINDOW_S = 60.0
@@ -518,14 +519,17 @@ def initial_covariance(fcfg, tuning, coarse: CoarseAlignment):
 
 
 @jax.jit
-def carried_back(c_n_p_end, dtheta, dt_s, site):
+def carried_back(c_n_p_end, dtheta, dt_s, site, comp: Compensation | None = None):
     """The start attitude C_n_p (3, 3) that an end attitude implies on an earth-fixed site.
 
     ``C_n(0)_p(0) = exp(T [w_ie^n x]) C_n(T)_p(T) C_p(T)_p(0)``, with C_p(0)_p(T) the product of
     the (compensated) angle increments ``dtheta`` (N, 3) rad and their coning terms, T = N dt_s.
+    With ``comp`` (:class:`aligncore.filter.model.Compensation`) the increments are raw: each is
+    compensated as the scan reaches it, so that a long log needs no corrected copy of them.
     """
     def step(carry, dth):
         q, prev = carry
+        dth = dth if comp is None else compensate(comp, dth, jnp.zeros_like(dth), dt_s)[0]
         rot, _ = strapdown.compensated_increments(prev, jnp.zeros_like(dth), dth, jnp.zeros_like(dth))
         return (frames.quat_normalize(frames.quat_mul(q, frames.rotvec_to_quat(rot))), dth), None
 

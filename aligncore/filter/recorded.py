@@ -22,7 +22,7 @@ from .coarse import DEFAULT_COARSE_WINDOW_S, CoarseAlignment
 from .config import FilterTuning, RunConfig, _ratio, _whole_ratio, check_lever_arm
 from .ins import Ins, _consts, consider_config, consider_index, estimate_si, estimated_c_n_p, ins_filter_step, sigma_si
 from .kalman import Health, health, normalized_error_fused
-from .model import compensate, compensation
+from .model import compensation
 from .states import initial_covariance, n_states
 
 
@@ -211,10 +211,14 @@ def record_rows(n_steps, per_record) -> np.ndarray:
 
 
 @partial(jax.jit, static_argnames=("fcfg",))
-def compensated_gyros(fcfg, estimate_si, dtheta, dt_s):
-    """Angle increments (N, 3) rad corrected by the sensor estimates ``estimate_si`` (n,) SI of a pass."""
-    comp = compensation(fcfg, estimate_si)
-    return jax.vmap(lambda d: compensate(comp, d, jnp.zeros_like(d), dt_s)[0])(dtheta)
+def carried_back_start(fcfg, estimate_si, c_n_p_end, dtheta, dt_s, site):
+    """The start attitude C_n_p (3, 3) that a pass's end implies (:func:`aligncore.filter.coarse.carried_back`).
+
+    Its raw angle increments ``dtheta`` (N, 3) rad are corrected by the pass's sensor estimates
+    ``estimate_si`` (n,) SI one sample at a time inside the scan: a 10-hour 200 Hz log's corrected
+    copy would be 173 MB.
+    """
+    return coarse_mod.carried_back(c_n_p_end, dtheta, dt_s, site, compensation(fcfg, estimate_si))
 
 
 def align_log(log, site, tuning: FilterTuning, cfg: RunConfig, initial_euler_rad=None, coarse_window_s=DEFAULT_COARSE_WINDOW_S,
@@ -319,7 +323,7 @@ def align_log(log, site, tuning: FilterTuning, cfg: RunConfig, initial_euler_rad
         raise ValueError(f"max_passes: must be a whole number >= 1, got {max_passes!r}")
     for _ in range(max_passes):
         res = align_increments(dth, dvs, c_n_p0, site, tuning, cfg, c_p_b, t0, P0, P0_consider)
-        c_back = coarse_mod.carried_back(res.c_n_p[-1], compensated_gyros(cfg.filter, res.estimate[-1], used, dt), dt, site)
+        c_back = carried_back_start(cfg.filter, res.estimate[-1], res.c_n_p[-1], used, dt, site)
         corr = np.asarray(frames.dcm_to_rotvec(c_back @ c_n_p0.T))
         corrections.append(corr)
         if np.all(np.abs(corr) < tol):
