@@ -75,6 +75,7 @@ nav:
       - Overview: performance.md
       - The per-run covariance mode: per_run_covariance.md
       - Reading big logs: log_memory.md
+      - Aligning a 10-hour log: log_align_memory.md
   - Tests and CI: tests_and_ci.md
   - API reference:
       - aligncore: api/aligncore.md

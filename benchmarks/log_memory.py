@@ -129,7 +129,12 @@ def main() -> None:
                     f"Regenerate with `{cmd}`. Peak resident memory of a fresh process (imports, JAX and the "
                     "compiled programs included) that runs `aligncore.align_log` with its defaults on a still, level "
                     "log of the paper's IMU at the paper's site, started at the true attitude; the issue's bound "
-                    "is 2 GB for a 10-hour log at 200 Hz.\n\n")
+                    "is 2 GB for a 10-hour log at 200 Hz. Before issue 39's last changes the 10-hour log peaked at "
+                    "2201 MB: `align_log` copied the whole log to the device and sliced it twice, and carried the start "
+                    "back from a corrected copy of its gyros. The reader's arrays now start on a 64-byte boundary, where "
+                    "`jax.device_put` shares them (`aligncore.io.logs.SHARED_ALIGNMENT_BYTES`), and the gyros are "
+                    "corrected inside the scan (`aligncore.filter.coarse.carried_back`). The align time is of a "
+                    "shared 2-core machine, for scale only.\n\n")
         else:
             text = ("# Memory of reading a big IMU log\n\n"
                     f"Regenerate with `{cmd}`. Peak resident memory that `read_imu_csv` adds to a process "
