@@ -71,12 +71,12 @@ class Ins(NamedTuple):
     Attributes:
         nav: the strapdown state.
         x: the filter state (n,), scaled units.
-        fb: the fed-back estimates (n,), SI (sensor states: the compensation applied).
+        fed_back: the fed-back estimates (n,), SI (sensor states: the compensation applied).
     """
 
     nav: strapdown.NavState
     x: Float[Array, " n"]
-    fb: Float[Array, " n"]
+    fed_back: Float[Array, " n"]
 
 
 def fed_back_mask(fcfg: FilterConfig) -> np.ndarray:
@@ -133,8 +133,8 @@ def _feedback(fcfg, ins: Ins, scale):
     nav = strapdown.correct(ins.nav, xs[0:3], xs[3:6])
     mask = jnp.asarray(fed_back_mask(fcfg))
     sensor = mask.at[0:6].set(False)
-    fb = ins.fb + jnp.where(sensor, xs, 0.0)
-    return Ins(nav, jnp.where(mask, 0.0, ins.x), fb)
+    fed_back = ins.fed_back + jnp.where(sensor, xs, 0.0)
+    return Ins(nav, jnp.where(mask, 0.0, ins.x), fed_back)
 
 
 def estimated_c_n_p(ins: Ins, scale: Float[Array, " n"]) -> Float[Array, "3 3"]:
@@ -150,7 +150,7 @@ def estimated_c_n_p(ins: Ins, scale: Float[Array, " n"]) -> Float[Array, "3 3"]:
 
 def estimate_si(fcfg: FilterConfig, ins: Ins, scale: Float[Array, " n"]) -> Float[Array, " n"]:
     """Total estimate (n,) of every state, SI (sensor states: compensation + filter state)."""
-    return ins.fb + ins.x * scale
+    return ins.fed_back + ins.x * scale
 
 
 def sigma_si(fcfg: FilterConfig, P: Float[Array, "n n"], scale: Float[Array, " n"]) -> Float[Array, " n"]:
@@ -158,8 +158,15 @@ def sigma_si(fcfg: FilterConfig, P: Float[Array, "n n"], scale: Float[Array, " n
     return jnp.sqrt(jnp.clip(jnp.diag(P), 0.0)) * scale
 
 
-class _Const(NamedTuple):
-    """Per-call constants of the INS + filter step."""
+class StepConstants(NamedTuple):
+    """What every INS + filter step of a run shares (:func:`step_constants`).
+
+    Attributes:
+        H: the measurement matrix (3, n), scaled units.
+        R: the velocity measurement noise (3, 3), scaled units.
+        scale: the state scale (n,), SI per scaled unit.
+        dt: the IMU sample interval, s.
+    """
 
     H: Float[Array, "3 n"]
     R: Float[Array, "3 3"]
@@ -167,12 +174,13 @@ class _Const(NamedTuple):
     dt: float
 
 
-def _consts(fcfg, tuning, fs_hz, dtype):
-    return _Const(measurement_matrix(fcfg, dtype), measurement_noise(tuning, fcfg),
+def step_constants(fcfg, tuning, fs_hz, dtype) -> StepConstants:
+    """The :class:`StepConstants` of filter ``fcfg`` and ``tuning`` at ``fs_hz`` Hz, in ``dtype``."""
+    return StepConstants(measurement_matrix(fcfg, dtype), measurement_noise(tuning, fcfg),
                   jnp.asarray(state_scale(fcfg), dtype), 1.0 / fs_hz)
 
 
-def ins_filter_step(cfg: RunConfig, tuning: FilterTuning, site: earth.Site, c: _Const, ins: Ins,
+def ins_filter_step(cfg: RunConfig, tuning: FilterTuning, site: earth.Site, c: StepConstants, ins: Ins,
                     P: Float[Array, "n n"] | Float[Array, ""] | tuple[Float[Array, "n n"], Float[Array, "m m"]],
                     dtheta: Float[Array, "k 3"], dv: Float[Array, "k 3"],
                     cov_step: tuple[Float[Array, "n n"], Float[Array, "n 3"]] | None = None,
@@ -220,7 +228,7 @@ def ins_filter_step(cfg: RunConfig, tuning: FilterTuning, site: earth.Site, c: _
     computed = cov_step is None
     open_loop = not fcfg.closed_loop
     n = ins.x.shape[0]
-    comp = compensation(fcfg, ins.fb)
+    comp = compensation(fcfg, ins.fed_back)
     P, P_c = P if isinstance(P, tuple) else (P, None)
     ccfg = consider_config(fcfg) if P_c is not None else None
     fused = algebra == "fused"
@@ -331,7 +339,7 @@ def first_half_increment(before: Float[Array, " 3"], this: Float[Array, " 3"], a
     return 0.5 * this - 0.0625 * (after - before)
 
 
-def _step_rate_model(cfg: RunConfig, tuning: FilterTuning, site: earth.Site, c: "_Const", comp, ins: Ins, dtheta, dv,
+def _step_rate_model(cfg: RunConfig, tuning: FilterTuning, site: earth.Site, c: "StepConstants", comp, ins: Ins, dtheta, dv,
                      fused, rows, ccfg, rows_c):
     """The strapdown over a filter step's k samples and its model formed once (``model_rate="step"``).
 

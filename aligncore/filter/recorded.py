@@ -20,7 +20,7 @@ from ..physics import earth, frames, strapdown
 from . import coarse as coarse_mod
 from .coarse import DEFAULT_COARSE_WINDOW_S, CoarseAlignment
 from .config import FilterTuning, RunConfig, _ratio, _whole_ratio, check_lever_arm
-from .ins import Ins, _consts, consider_config, consider_index, estimate_si, estimated_c_n_p, ins_filter_step, sigma_si
+from .ins import Ins, consider_config, consider_index, estimate_si, estimated_c_n_p, ins_filter_step, sigma_si, step_constants
 from .kalman import Health, health, normalized_error_fused
 from .model import compensation
 from .states import initial_covariance, n_states
@@ -128,7 +128,7 @@ def align_increments(dtheta, dv, c_n_p0, site, tuning: FilterTuning, cfg: RunCon
     k = _ratio("filter.update_hz", cfg.fs_hz, fcfg.update_hz)
     n_steps = dtheta.shape[0] // k
     dtype = c_n_p0.dtype
-    c = _consts(fcfg, tuning, cfg.fs_hz, dtype)
+    c = step_constants(fcfg, tuning, cfg.fs_hz, dtype)
     n = n_states(fcfg)
     ins0 = Ins(strapdown.init(c_n_p0, site), jnp.zeros(n, dtype), jnp.zeros(n, dtype))
     blocks = lambda a: a[: n_steps * k].reshape(n_steps, k, 3)  # noqa: E731

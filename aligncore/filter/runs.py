@@ -46,7 +46,7 @@ from ..physics import sway as sway_mod
 from ..physics.motion import truth_samples
 from . import coarse as coarse_mod
 from .config import AlignSetup, RunConfig, check_start, coarse_records, shared_coarse, steps
-from .ins import Ins, _consts, consider_config, consider_index, estimate_si, estimated_c_n_p, ins_filter_step, sigma_si
+from .ins import Ins, consider_config, consider_index, estimate_si, estimated_c_n_p, ins_filter_step, sigma_si, step_constants
 from .kalman import Health, _non_finite_rows, check_records, health, normalized_error, normalized_error_fused, raise_failure
 from .riccati import Covariance, nominal_covariance, start_covariance
 from .states import STATE_UNITS, n_states, stack_blocks
@@ -205,7 +205,7 @@ def run(setup: AlignSetup, key, cfg: RunConfig, cov: Covariance | None = None, *
     k, m, n_rec = steps(cfg)
     truth, tuning, spec = setup.truth, setup.tuning, setup.truth_spec
     dtype = truth.c_n_b.dtype
-    c = _consts(fcfg, tuning, cfg.fs_hz, dtype)
+    c = step_constants(fcfg, tuning, cfg.fs_hz, dtype)
     k_const, k_noise = motion.run_keys(key)
     errors = sensor_errors.draw_errors(spec, k_const)
     model = sensor_errors.sensor_model(spec, errors, c.dt)

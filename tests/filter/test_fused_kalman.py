@@ -137,7 +137,7 @@ def test_accumulate_and_predict_rows_match_the_dense_step(cfg):
 def _scan(cfg, tuning, site, c0, dth, dv, algebra, consider=False):
     """P (and the consider covariance), the total estimate SI and S of every filter step, in ``algebra``."""
     fcfg = cfg.filter
-    c = ins_mod._consts(fcfg, tuning, cfg.fs_hz, jnp.float64)
+    c = ins_mod.step_constants(fcfg, tuning, cfg.fs_hz, jnp.float64)
     n = kf.n_states(fcfg)
     ins0 = kf.Ins(strapdown.init(c0, site), jnp.zeros(n), jnp.zeros(n))
     k = round(cfg.fs_hz / fcfg.update_hz)

@@ -115,7 +115,7 @@ def test_ins_filter_step_shapes():
     """The whole INS + filter step of a computed-mode run, checked, inside jit (shapes are static)."""
     cfg = kf.RunConfig(filter=FCFG._replace(covariance="computed"), time_s=60.0)
     tuning = kf.make_tuning(PAPER)
-    c = ins_mod._consts(cfg.filter, tuning, cfg.fs_hz, jnp.float64)
+    c = ins_mod.step_constants(cfg.filter, tuning, cfg.fs_hz, jnp.float64)
     ins = kf.Ins(strapdown.init(jnp.eye(3), SITE), jnp.zeros(N), jnp.zeros(N))
     step = checked(kf.ins_filter_step)
     k = 10
