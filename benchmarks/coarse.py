@@ -60,7 +60,7 @@ def pyins_table():
         fc = cfg._replace(filter=cfg.filter._replace(specific_force="measured" if arm else "gravity"))
         tun = kf.make_tuning(spec, velocity_noise_mps=0.01 * np.sqrt(10.0), lever_arm_m=arm)
         n = dth.shape[0]
-        res = kf.align_log(ImuLog(np.arange(1, n + 1) / 100.0, dth, dv, None, 0.01, 0.0), site, tun, fc, coarse_window_s=60.0)
+        res = kf.align_recorded(ImuLog(np.arange(1, n + 1) / 100.0, dth, dv, None, 0.01, 0.0), site, tun, fc, coarse_window_s=60.0)
         ca = res.coarse
         phi_c = np.asarray(frames.attitude_error(jnp.asarray(truth[60]), ca.c_n_p))
         sig_c = np.sqrt(np.diag(np.asarray(ca.cov_phi_rad2)))

@@ -3,7 +3,7 @@
     .venv/bin/python benchmarks/log_consistency.py [--logs 100] [--time 300] [--out docs/log_consistency.md]
 
 Simulated logs of the paper's IMU (Table 1, every error term; per-sample noise; 100 Hz), body pitch
-1, roll -2, yaw 40 deg, each through ``kf.align_log`` with ``--coarse`` (60 s, inertial) and the
+1, roll -2, yaw 40 deg, each through ``kf.align_recorded`` with ``--coarse`` (60 s, inertial) and the
 13-state filter at 10 Hz:
 
 - ``rotation``: the paper's reciprocating rotation scheme from t = 0;
@@ -67,7 +67,7 @@ def run(name, setup, lever, logs, time_s):
         dth, dv = meas(jax.random.PRNGKey(5000 + i))
         log = ImuLog(np.arange(1, n + 1) / 100.0, np.asarray(dth), np.asarray(dv), None, 0.01, 0.0)
         for consider in (True, False):
-            res = kf.align_log(log, truth.site, tun, cfg, coarse_window_s=60.0, consider=consider)
+            res = kf.align_recorded(log, truth.site, tun, cfg, coarse_window_s=60.0, consider=consider)
             key = "consider" if consider else "own"
             out[key][0].append(np.asarray(frames.attitude_error(c_end, res.c_n_p[-1])))
             out[key][1].append(np.asarray(res.sigma[-1, :3]))

@@ -6,7 +6,7 @@ One simulated log per scheme (the paper's IMU, per-sample noise, body pitch 1, r
 ``PRNGKey(7)``), aligned in one pass (``kf.align_increments``, 13-state, 10 Hz, default P0) from the
 truth rotated by a start error of e deg about E, about U, and about (1, -1, 1). Printed: the final
 attitude's change from the 0.001 deg start's, over the final sigma, per axis (the largest of the
-three directions). A pass is final (``kf.align_log``) once the start its result implies is within
+three directions). A pass is final (``kf.align_recorded``) once the start its result implies is within
 ``kf.START_TOLERANCE_DEG`` of its own.
 """
 

@@ -51,7 +51,7 @@ _HEADS = {}
 
 
 def resolves(dotted, value=False):
-    """Whether ``dotted`` (e.g. ``aligncore.filter.align_log``) is a module or an attribute chain below one.
+    """Whether ``dotted`` (e.g. ``aligncore.filter.align_recorded``) is a module or an attribute chain below one.
 
     With ``value``: what it names, or None.
     """
@@ -180,6 +180,6 @@ def test_every_name_and_path_in_the_prose_resolves():
                                      "aligncore.analysis", "written by benchmarks/no_such_script.py",
                                      "[the guide](no_such_page.md)"])
 def test_a_planted_stale_name_is_found(planted):
-    text = f"Some prose naming `aligncore.filter.align_log` and tests/test_prose.py, then {planted}."
+    text = f"Some prose naming `aligncore.filter.align_recorded` and tests/test_prose.py, then {planted}."
     assert stale_names(text, "planted") and all(b.startswith("planted: ") for b in stale_names(text, "planted"))
-    assert stale_names("Prose naming `aligncore.filter.align_log`, optimize.minimize and tests/test_prose.py.", "ok") == []
+    assert stale_names("Prose naming `aligncore.filter.align_recorded`, optimize.minimize and tests/test_prose.py.", "ok") == []

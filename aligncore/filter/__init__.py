@@ -1,7 +1,7 @@
 """The alignment filter: state layout, error model, Kalman algebra, INS with feedback, runs.
 
 Every public name of the modules below is re-exported here (``from aligncore import filter as kf``;
-``kf.RunConfig``, ``kf.run``, ``kf.align_log``); the modules, in the order the data flows:
+``kf.RunConfig``, ``kf.run``, ``kf.align_recorded``); the modules, in the order the data flows:
 
 * :mod:`.config`: what a run is (FilterConfig, FilterTuning, RunConfig, AlignSetup).
 * :mod:`.states`: the state vector's blocks, names, units and scales.
@@ -19,7 +19,7 @@ Every public name of the modules below is re-exported here (``from aligncore imp
 from .auto_tuning import AUTO_TUNING_FLOOR_MPS as AUTO_TUNING_FLOOR_MPS
 from .auto_tuning import AUTO_TUNING_SETTLE_S as AUTO_TUNING_SETTLE_S
 from .auto_tuning import AutoTuning as AutoTuning
-from .auto_tuning import align_log_auto as align_log_auto
+from .auto_tuning import align_recorded_auto as align_recorded_auto
 from .auto_tuning import estimate_velocity_noise as estimate_velocity_noise
 from .auto_tuning import mean_nis_after as mean_nis_after
 from .coarse import COARSE_METHODS as COARSE_METHODS
@@ -103,7 +103,7 @@ from .recorded import START_TOLERANCE_DEG as START_TOLERANCE_DEG
 from .recorded import LogResult as LogResult
 from .recorded import StartPasses as StartPasses
 from .recorded import align_increments as align_increments
-from .recorded import align_log as align_log
+from .recorded import align_recorded as align_recorded
 from .recorded import euler_sigma as euler_sigma
 from .recorded import log_step_samples as log_step_samples
 from .recorded import record_rows as record_rows
@@ -266,13 +266,13 @@ __all__ = [
     "log_step_samples",
     "steps_per_record",
     "record_rows",
-    "align_log",
+    "align_recorded",
     "AUTO_TUNING_SETTLE_S",
     "AUTO_TUNING_FLOOR_MPS",
     "mean_nis_after",
     "estimate_velocity_noise",
     "AutoTuning",
-    "align_log_auto",
+    "align_recorded_auto",
     "Verdict",
     "assess",
     "nis_band",

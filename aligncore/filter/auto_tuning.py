@@ -1,7 +1,7 @@
 """Velocity noise of a recorded log estimated from its own innovations (covariance matching).
 
 The default R fits a simulated, perfectly still base; a real base sways and vibrates.
-:func:`align_log_auto` aligns a log, re-estimates R from the innovations after a settling
+:func:`align_recorded_auto` aligns a log, re-estimates R from the innovations after a settling
 time (:func:`estimate_velocity_noise`) and repeats until R settles.
 """
 
@@ -12,7 +12,7 @@ import numpy as np
 
 from .coarse import DEFAULT_COARSE_WINDOW_S
 from .config import FilterTuning, RunConfig
-from .recorded import LogResult, align_log
+from .recorded import LogResult, align_recorded
 
 #: Updates in the first SETTLE_S seconds of a log are left out of the velocity-noise estimate:
 #: there the innovations carry the start's attitude error, not the base's motion.
@@ -61,7 +61,7 @@ def estimate_velocity_noise(res: LogResult, settle_s=AUTO_TUNING_SETTLE_S, floor
 
 
 class AutoTuning(NamedTuple):
-    """What :func:`align_log_auto` did.
+    """What :func:`align_recorded_auto` did.
 
     Attributes:
         velocity_noise_mps: the velocity noise (3,) m/s of each pass.
@@ -74,14 +74,14 @@ class AutoTuning(NamedTuple):
     converged: bool
 
 
-def align_log_auto(log, site, tuning: FilterTuning, cfg: RunConfig, initial_euler_rad=None, coarse_window_s=DEFAULT_COARSE_WINDOW_S,
+def align_recorded_auto(log, site, tuning: FilterTuning, cfg: RunConfig, initial_euler_rad=None, coarse_window_s=DEFAULT_COARSE_WINDOW_S,
                    settle_s=AUTO_TUNING_SETTLE_S, max_passes=6, rtol=0.05, coarse_method="inertial", consider=False):
-    """:func:`align_log` with the velocity noise estimated from the log itself.
+    """:func:`align_recorded` with the velocity noise estimated from the log itself.
 
     Starting from ``tuning``, each pass aligns the whole log, re-estimates R from its
     innovations (:func:`estimate_velocity_noise`) and repeats until R changes by less than
     ``rtol`` (relative, every axis) or ``max_passes`` passes ran. P0 of the velocity is raised
-    to R where R exceeds it. Arguments as :func:`align_log`, plus ``settle_s`` (see
+    to R where R exceeds it. Arguments as :func:`align_recorded`, plus ``settle_s`` (see
     :func:`estimate_velocity_noise`), ``max_passes`` and ``rtol``. Whether the result can be
     trusted (converged, no start error absorbed into R) is :func:`aligncore.filter.innovations.assess`'s.
 
@@ -91,7 +91,7 @@ def align_log_auto(log, site, tuning: FilterTuning, cfg: RunConfig, initial_eule
     noises, nis = [], []
     converged = False
     for _ in range(max_passes):
-        res = align_log(log, site, tuning, cfg, initial_euler_rad, coarse_window_s, coarse_method, consider=consider)
+        res = align_recorded(log, site, tuning, cfg, initial_euler_rad, coarse_window_s, coarse_method, consider=consider)
         r_new = estimate_velocity_noise(res, settle_s)
         noises.append(np.asarray(tuning.velocity_noise_mps).tolist())
         nis.append(mean_nis_after(res, settle_s))

@@ -181,7 +181,7 @@ def make_tuning(spec: sensor_errors.ImuSpec, initial_attitude_sigma_deg=PAPER_IN
             below the velocity noise, or a non-finite or too long lever arm.
 
     The default velocity noise fits a simulated, perfectly still base; a real base sways
-    and vibrates (0.01 m/s at 1 Hz is the common convention; see ``auto_tuning.align_log_auto``).
+    and vibrates (0.01 m/s at 1 Hz is the common convention; see ``auto_tuning.align_recorded_auto``).
     The initial velocity sigma must not be below the per-update velocity noise: the first
     updates would then read the start's velocity as attitude information. 0.1 m/s (as pyins
     uses) costs nothing measurable on a simulated base (final azimuth sigma +2e-5 arcsec

@@ -2,7 +2,7 @@
 
 A log has no nominal attitude, so the filter propagates its own P with F from its
 computed attitude and compensated increments (:func:`align_increments`).
-:func:`align_log` adds the start attitude (given, or a coarse alignment over a window
+:func:`align_recorded` adds the start attitude (given, or a coarse alignment over a window
 at its start) and the turntable angles of a log; results come one row per filter step
 (:func:`record_rows` picks the rows of a record rate).
 """
@@ -63,7 +63,7 @@ class LogResult(NamedTuple):
 
 
 class StartPasses(NamedTuple):
-    """The passes of :func:`align_log` over a log, each from the start attitude the previous one implies.
+    """The passes of :func:`align_recorded` over a log, each from the start attitude the previous one implies.
 
     Attributes:
         corrections_rad: per pass, the rotation vector (3,) rad (E N U) from the pass's start
@@ -221,7 +221,7 @@ def carried_back_start(fcfg, estimate_si, c_n_p_end, dtheta, dt_s, site):
     return coarse_mod.carried_back(c_n_p_end, dtheta, dt_s, site, compensation(fcfg, estimate_si))
 
 
-def align_log(log, site, tuning: FilterTuning, cfg: RunConfig, initial_euler_rad=None, coarse_window_s=DEFAULT_COARSE_WINDOW_S,
+def align_recorded(log, site, tuning: FilterTuning, cfg: RunConfig, initial_euler_rad=None, coarse_window_s=DEFAULT_COARSE_WINDOW_S,
               coarse_method: str = "inertial", max_passes: int = MAX_START_PASSES, consider: bool = False) -> LogResult:
     """Align a recorded log: start attitude, then the fine filter, in passes until the start is inside its range.
 
@@ -269,7 +269,7 @@ def align_log(log, site, tuning: FilterTuning, cfg: RunConfig, initial_euler_rad
         >>> cfg = kf.RunConfig(filter=kf.FilterConfig(covariance="computed"), time_s=60.0, noise="per-sample")
         >>> dth, dv = kf.measurements(setup, jax.random.PRNGKey(0), cfg)   # a simulated log
         >>> log = ImuLog(np.arange(1, 6001) / 100.0, np.asarray(dth), np.asarray(dv), None, 0.01, 0.0)
-        >>> res = kf.align_log(log, setup.truth.site, setup.tuning, cfg, coarse_window_s=30.0)
+        >>> res = kf.align_recorded(log, setup.truth.site, setup.tuning, cfg, coarse_window_s=30.0)
         >>> res.euler_rad.shape                                          # 300 filter steps after the window
         (300, 3)
         >>> bool(res.euler_sigma_rad[-1, 2] < res.euler_sigma_rad[0, 2]), res.passes.converged

@@ -1,7 +1,7 @@
 """Alignment of a recorded IMU log file: read, tune, align, summarise, write.
 
 :func:`align_log` is what ``aligncore align`` calls; the arrays-level filter is
-:func:`aligncore.filter.align_log`.
+:func:`aligncore.filter.align_recorded`.
 """
 
 from typing import NamedTuple
@@ -96,7 +96,7 @@ def align_log(log, *, initial_attitude_deg=None, coarse_window_s: float | None =
             zero-velocity measurement take its velocity out (needs ``filter.specific_force =
             "measured"``). None (default): the IMU sits at the centre.
         consider: every sigma covers the error terms of the IMU spec that the filter does not
-            estimate (a Schmidt consider covariance, :func:`aligncore.filter.align_log`; the estimate
+            estimate (a Schmidt consider covariance, :func:`aligncore.filter.align_recorded`; the estimate
             is the same). Measured on aligncore's rotation-scheme log of the paper's IMU (600 s): the
             13-state level sigma 0.15" without it against errors of 2" (the gyro misalignments), 2.0"
             with it; the heading sigma 23.7" and 23.7"; 2.7x the time (three-position: 1.9 s
@@ -116,7 +116,7 @@ def align_log(log, *, initial_attitude_deg=None, coarse_window_s: float | None =
             or one no still base records (:func:`aligncore.io.logs.still_base_check`: a sample
             beyond a sensor's range, a mean specific force more than 50 % off local gravity,
             no gyro data in the coarse window), each naming the file, the column and the line;
-            or what :func:`aligncore.filter.align_log` refuses.
+            or what :func:`aligncore.filter.align_recorded` refuses.
 
     Example:
         A simulated 60 s two-position log of the paper IMU (100 Hz), aligned from a known start:
@@ -155,7 +155,7 @@ def align_log(log, *, initial_attitude_deg=None, coarse_window_s: float | None =
     cfg = kf.RunConfig(filter=fcfg)
     init = None if initial_attitude_deg is None else np.radians(validate.attitude_deg("initial_attitude_deg", initial_attitude_deg))
     window = kf.DEFAULT_COARSE_WINDOW_S if coarse_window_s is None else coarse_window_s
-    # the log's content, after the rates (a configuration error first); kf.align_log refuses a log shorter than one step
+    # the log's content, after the rates (a configuration error first); kf.align_recorded refuses a log shorter than one step
     coarse_samples = None if init is not None else kf.window_samples(window, float(log.dt_s), log.t_s.shape[0])
     if log.t_s.shape[0] >= kf.log_step_samples(log, fcfg.update_hz):
         still = logs.still_base_check(log, float(earth.gravity(site.lat_rad, site.height_m)), coarse_samples)
@@ -165,10 +165,10 @@ def align_log(log, *, initial_attitude_deg=None, coarse_window_s: float | None =
         raise ValueError(f"consider: expected True or False, got {consider!r}")
     covered = consider and bool(unestimated)
     if tuning == "auto":
-        res, tun, auto = kf.align_log_auto(log, site, tun, cfg, initial_euler_rad=init, coarse_window_s=window,
+        res, tun, auto = kf.align_recorded_auto(log, site, tun, cfg, initial_euler_rad=init, coarse_window_s=window,
                                            coarse_method=coarse_method, consider=covered)
     else:
-        res = kf.align_log(log, site, tun, cfg, initial_euler_rad=init, coarse_window_s=window, coarse_method=coarse_method,
+        res = kf.align_recorded(log, site, tun, cfg, initial_euler_rad=init, coarse_window_s=window, coarse_method=coarse_method,
                            consider=covered)
     verdict = kf.assess(res.nis, res.innovation_mps, res.t_s, kf.AUTO_TUNING_SETTLE_S, res.passes, auto)
     mean_nis = verdict.mean_nis

@@ -108,7 +108,7 @@ LIBRARY = {
     "NaN in a CSV log": (lambda p: logs.read_imu_csv(_scheme_toml(
         p, "t,dtheta_x,dtheta_y,dtheta_z,dv_x,dv_y,dv_z\n0.01,0,0,0,0,0,0\n0.02,0,nan,0,0,0,0\n", "log.csv")),
         r"log\.csv: line 3.*dtheta_y.*'nan' is not finite"),
-    "CSV log shorter than one filter step": (lambda p: kf.align_log(logs.read_imu_csv(_scheme_toml(
+    "CSV log shorter than one filter step": (lambda p: kf.align_recorded(logs.read_imu_csv(_scheme_toml(
         p, "t,dtheta_x,dtheta_y,dtheta_z,dv_x,dv_y,dv_z\n" + "".join(f"{0.01 * (i + 1):.2f},0,0,0,0,0,9.8e-2\n" for i in range(5)), "log.csv")),
         earth.site(), kf.make_tuning(se.preset("paper")), kf.RunConfig(), initial_euler_rad=[0.0, 0.0, 0.0]),
         r"log: 5 rows are fewer than one filter step of 10 samples"),

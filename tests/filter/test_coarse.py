@@ -160,7 +160,7 @@ def test_the_fine_filter_from_the_coarse_start_on_pyins_logs():
     tun = kf.make_tuning(spec, velocity_noise_mps=0.01 * np.sqrt(10.0))
     for name in ("turning_errors", "sway_centre"):
         dth, dv, truth, site, _ = _case(name)
-        res = kf.align_log(_log(dth, dv), site, tun, cfg, coarse_window_s=60.0)
+        res = kf.align_recorded(_log(dth, dv), site, tun, cfg, coarse_window_s=60.0)
         assert res.passes.converged and len(res.passes.corrections_rad) == 1
         phi = np.asarray(frames.attitude_error(jnp.asarray(truth[-1]), res.c_n_p[-1]))
         assert np.all(np.abs(phi) < 3.0 * np.asarray(res.sigma[-1, :3])), (name, ARCSEC(phi))
@@ -188,7 +188,7 @@ def test_a_large_start_error_converges_to_the_answer_of_a_small_one(three_positi
     out = []
     for err in ((0.1, 0.1, 0.1), start_deg):
         c0 = frames.apply_attitude_error(c_true0, jnp.radians(jnp.asarray(err)))
-        out.append(kf.align_log(log, setup.truth.site, tun, cfg, initial_euler_rad=np.asarray(frames.dcm_to_euler(c0))))
+        out.append(kf.align_recorded(log, setup.truth.site, tun, cfg, initial_euler_rad=np.asarray(frames.dcm_to_euler(c0))))
     small, large = out
     assert large.passes.converged and len(large.passes.corrections_rad) >= 2
     d = np.asarray(frames.attitude_error(small.c_n_p[-1], large.c_n_p[-1]))
@@ -200,7 +200,7 @@ def test_a_start_the_passes_cannot_settle_is_said_to_be_outside_the_range(three_
     cfg = kf.RunConfig(filter=kf.FilterConfig(covariance="computed"), time_s=300.0)
     tun = kf.make_tuning(setup.truth_spec, initial_attitude_sigma_deg=(5.0, 5.0, 30.0))
     c0 = frames.apply_attitude_error(signals.true_c_n_p(setup.truth.profile, setup.truth.c_n_b, 0.0), jnp.radians(jnp.asarray([0.0, 0.0, 30.0])))
-    res = kf.align_log(log, setup.truth.site, tun, cfg, initial_euler_rad=np.asarray(frames.dcm_to_euler(c0)), max_passes=1)
+    res = kf.align_recorded(log, setup.truth.site, tun, cfg, initial_euler_rad=np.asarray(frames.dcm_to_euler(c0)), max_passes=1)
     assert not res.passes.converged
     verdict = kf.assess(res.nis, res.innovation_mps, res.t_s, kf.AUTO_TUNING_SETTLE_S, res.passes)
     assert not verdict.consistent and any("outside the filter's range" in r for r in verdict.reasons)

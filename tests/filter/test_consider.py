@@ -24,7 +24,7 @@ def test_consider_covers_the_gyro_misalignments_of_a_rotating_log_and_keeps_the_
     log = ImuLog(np.arange(1, 30001) / 100.0, np.asarray(dth), np.asarray(dv), None, 0.01, 0.0)
     cfg = kf.RunConfig(filter=kf.FilterConfig(covariance="computed"), time_s=300.0)
     c_end = signals.true_c_n_p(setup.truth.profile, setup.truth.c_n_b, 300.0)
-    plain, cons = (kf.align_log(log, setup.truth.site, setup.tuning, cfg, coarse_window_s=60.0, consider=c) for c in (False, True))
+    plain, cons = (kf.align_recorded(log, setup.truth.site, setup.tuning, cfg, coarse_window_s=60.0, consider=c) for c in (False, True))
     np.testing.assert_array_equal(np.asarray(plain.c_n_p), np.asarray(cons.c_n_p))
     phi = np.asarray(frames.attitude_error(c_end, cons.c_n_p[-1]))
     z_plain, z_cons = phi / np.asarray(plain.sigma[-1, :3]), phi / np.asarray(cons.sigma[-1, :3])

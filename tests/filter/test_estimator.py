@@ -187,13 +187,13 @@ def test_auto_tuning_finds_the_base_motion_and_the_nis_flags_the_default():
     log, euler0, c_end = swaying_log()
     cfg = kf.RunConfig(filter=kf.FilterConfig(update_hz=10.0))
     tuning = kf.make_tuning(PAPER)
-    given = kf.align_log(log, SITE, tuning, cfg, initial_euler_rad=euler0)
+    given = kf.align_recorded(log, SITE, tuning, cfg, initial_euler_rad=euler0)
     verdict = kf.assess(given.nis, given.innovation_mps, given.t_s, kf.AUTO_TUNING_SETTLE_S, given.passes)
     assert verdict.mean_nis > 100.0 and not verdict.consistent and verdict.cause == "white"
     assert "above its 99.9 % band" in verdict.reasons[0]
     err = ARCSEC(float(frames.attitude_error(c_end, given.c_n_p[-1])[2]))
     assert abs(err) > 5.0 * ARCSEC(float(given.sigma[-1, 2]))
-    res, tuned, auto = kf.align_log_auto(log, SITE, tuning, cfg, initial_euler_rad=euler0)
+    res, tuned, auto = kf.align_recorded_auto(log, SITE, tuning, cfg, initial_euler_rad=euler0)
     assert auto.converged
     np.testing.assert_allclose(np.asarray(tuned.velocity_noise_mps), 3e-3, rtol=0.15)
     assert kf.assess(res.nis, res.innovation_mps, res.t_s, kf.AUTO_TUNING_SETTLE_S, res.passes, auto).consistent
@@ -208,6 +208,6 @@ def test_auto_tuning_on_an_exact_log_stays_at_its_floor():
 
     log = logs.ImuLog(np.arange(1, dth.shape[0] + 1) * 0.01, np.asarray(dth), np.asarray(dv), None, 0.01, 0.0)
     cfg = kf.RunConfig(filter=kf.FilterConfig(update_hz=10.0))
-    res, tuned, auto = kf.align_log_auto(log, SITE, kf.make_tuning(PAPER), cfg, initial_euler_rad=np.asarray(frames.dcm_to_euler(c0)))
+    res, tuned, auto = kf.align_recorded_auto(log, SITE, kf.make_tuning(PAPER), cfg, initial_euler_rad=np.asarray(frames.dcm_to_euler(c0)))
     assert np.all(np.asarray(tuned.velocity_noise_mps) < 1e-4)
     assert abs(ARCSEC(float(frames.attitude_error(c_end, res.c_n_p[-1])[2]))) < 1.0

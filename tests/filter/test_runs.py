@@ -191,7 +191,7 @@ def test_simulated_log_through_csv_equals_the_in_memory_run(tmp_path):
     log = logs.read_imu_csv(path, min_rows=10)
     c0_body = frames.apply_attitude_error(setup.truth.c_n_b, setup.phi0_rad)
     # one pass, as the in-memory run makes (the (0.5, 0.5, 1) deg start is beyond the tolerance that asks for a second)
-    res = kf.align_log(log, SITE, setup.tuning, cfg, initial_euler_rad=frames.dcm_to_euler(c0_body), max_passes=1)
+    res = kf.align_recorded(log, SITE, setup.tuning, cfg, initial_euler_rad=frames.dcm_to_euler(c0_body), max_passes=1)
     c_true_end = signals.true_c_n_p(prof, setup.truth.c_n_b, 120.0)
     phi_log = frames.attitude_error(c_true_end, res.c_n_p[-1])
     np.testing.assert_allclose(phi_log, mem.record.phi_rad[-1], atol=units.arcsec_to_rad(1e-4))
@@ -208,12 +208,12 @@ def test_log_alignment_with_coarse_start():
     dth, dv = kf.measurements(setup, KEY, cfg)
     t = np.arange(1, 12001) * 0.01
     log = logs.ImuLog(t, np.asarray(dth), np.asarray(dv), None, 0.01, 0.0)
-    res = kf.align_log(log, SITE, setup.tuning, cfg, coarse_window_s=30.0)
+    res = kf.align_recorded(log, SITE, setup.tuning, cfg, coarse_window_s=30.0)
     err = frames.attitude_error(setup.truth.c_n_b, res.c_n_p[-1])
     assert ARCSEC(float(jnp.max(jnp.abs(err[:2])))) < 20.0
     assert ARCSEC(float(jnp.abs(err[2]))) < 5 * ARCSEC(float(res.sigma[-1, 2])) + 60.0
     with pytest.raises(ValueError, match="coarse_window_s: 500 s is not inside the record of 120 s"):
-        kf.align_log(log, SITE, setup.tuning, cfg, coarse_window_s=500.0)
+        kf.align_recorded(log, SITE, setup.tuning, cfg, coarse_window_s=500.0)
 
 
 def test_run_settings_must_fit():
