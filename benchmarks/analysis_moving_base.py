@@ -32,9 +32,9 @@ def main():
     from aligncore import filter as kf
     from aligncore.physics import sensor_errors as se
     from aligncore.physics import sway as sw
-    from aligncore.studies import comparison, statistics
     from aligncore.studies import covariance_analysis as cv
     from aligncore.studies import montecarlo as mc
+    from aligncore.studies import scheme_runs, statistics
 
     arcsec = ac.units.rad_to_arcsec
     spec, sway = se.preset("paper"), sw.make_sway(**SWAY)
@@ -52,7 +52,7 @@ def main():
             t1 = time.perf_counter()
             cfg = kf.RunConfig(filter=f, time_s=120.0, fs_hz=args.rate, coarse_window_s=window or 0.0)
             tuning = kf.make_tuning(spec, lever_arm_m=None if base is None else base.lever_arm_m.tolist())
-            stats = mc.simulate(comparison.make_scheme_setup(sch, spec, None, tuning, cfg, base), cfg, args.runs, seed=3)
+            stats = mc.simulate(scheme_runs.make_scheme_setup(sch, spec, None, tuning, cfg, base), cfg, args.runs, seed=3)
             r, lo, hi = (arcsec(np.asarray(x)) for x in statistics.rms_ci(stats.final["phi"]))
             pred, fs = arcsec(np.asarray(cv.rms(a)[-1, :3])), arcsec(np.asarray(a.filter_sigma[-1, :3]))
             for i, axis in enumerate(("phi_E", "phi_N", "phi_U")):

@@ -35,7 +35,7 @@ def main():
     from aligncore.physics import scheme as scheme_mod
     from aligncore.physics import sensor_errors as se
     from aligncore.physics import sway as sw
-    from aligncore.studies import comparison
+    from aligncore.studies import scheme_runs
     from optimize import objectives
 
     spec = se.preset("paper")
@@ -50,12 +50,12 @@ def main():
             cfg = kf.RunConfig(filter=f, time_s=args.time, coarse_window_s=window or 0.0)
             lever = None if base is None else base.lever_arm_m.tolist()
             tuning = kf.make_tuning(spec, lever_arm_m=lever)
-            held = comparison.make_scheme_setup(scheme_mod.preset("three-position", args.time), spec, None, tuning, cfg, base)
+            held = scheme_runs.make_scheme_setup(scheme_mod.preset("three-position", args.time), spec, None, tuning, cfg, base)
             of = objectives.sigma_objective("final")
             schemes = {"design": d.scheme, **{n: scheme_mod.preset(n, args.time) for n in d.presets_objective_arcsec}}
             sigma, true = {}, {}
             for n, s in schemes.items():  # every scheme from its own window's coarse stage
-                own = comparison.make_scheme_setup(s, spec, None, tuning, cfg, base)
+                own = scheme_runs.make_scheme_setup(s, spec, None, tuning, cfg, base)
                 sigma[n] = objectives.scheme_objective(objectives.Problem(None, own, cfg), s, of)
                 true[n] = objectives.scheme_objective(objectives.Problem(None, own, cfg, source="true"), s, of)
                 if window:  # the start scheme's P0, as the design's objective holds it

@@ -21,7 +21,7 @@ from aligncore.io.atomic import atomic_write_bytes
 from aligncore.physics import earth, sensor_errors
 from aligncore.physics import scheme as scheme_mod
 from aligncore.physics import sway as sway_mod
-from aligncore.studies import closed_forms, comparison, consistency, distributed, outputs, statistics
+from aligncore.studies import closed_forms, consistency, distributed, outputs, scheme_runs, statistics
 from aligncore.studies import montecarlo as mc
 
 from . import minimizer, objectives, parametrize, plots
@@ -459,7 +459,7 @@ def optimize_scheme(start=None, *, positions: int | None = None, axes=None, obje
     validate.one_of("robust", robust, objectives.ROBUST_MODES)
     validate.one_of("source", source, objectives.SOURCES)
     scales = _imu_scales(imu_scales, source)
-    sway, lever, window = comparison.base_and_start(base, coarse_window_s)
+    sway, lever, window = scheme_runs.base_and_start(base, coarse_window_s)
     cfg = kf.RunConfig(filter=filter, time_s=t.total_s, coarse_window_s=window)
     kf.steps(cfg)
     kf.coarse_records(cfg)
@@ -477,7 +477,7 @@ def optimize_scheme(start=None, *, positions: int | None = None, axes=None, obje
 
     def problem_of(sch):  # the Problem on scheme sch's setups; with a coarse start, its stage on sch's window
         def setup_of(truth_spec, x):
-            su = comparison.make_scheme_setup(sch, truth_spec, x, tuning, cfg, sway)
+            su = scheme_runs.make_scheme_setup(sch, truth_spec, x, tuning, cfg, sway)
             return kf.check_start(su, cfg) if sway is not None or window else su
 
         if sites or scales:

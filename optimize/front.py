@@ -25,7 +25,7 @@ from aligncore import units, validate
 from aligncore.io import imu_files, json_files, scheme_files
 from aligncore.physics import scheme as scheme_mod
 from aligncore.physics import sensor_errors
-from aligncore.studies import closed_forms, comparison, statistics
+from aligncore.studies import closed_forms, scheme_runs, statistics
 from aligncore.studies import montecarlo as mc
 
 from . import design, minimizer, objectives, parametrize, plots
@@ -116,7 +116,7 @@ class FrontPoint(NamedTuple):
             the noise limit included).
         check: scheme name -> the Monte Carlo's final yaw figures, arcsec (``rms``,
             ``rms_ci95``, ``std``, ``std_ci95``, ``mean``, ``mean_ci95``; see
-            :func:`aligncore.studies.comparison.final_figures`) and its ``runs``; each preset's
+            :func:`aligncore.studies.scheme_runs.final_figures`) and its ``runs``; each preset's
             with ``paired``, the designed scheme against it run by run over the preset's runs
             (:func:`paired_comparison`); empty without a check.
         check_runs: the Monte Carlo's runs of the designed scheme (0: no check).
@@ -343,7 +343,7 @@ def _check(ctx: _Context, d: design.Design, runs: int) -> dict:
     options = dict(ctx.compare_options)
     if first < runs and options["execution"].chunk_size is None:
         options["execution"] = options["execution"]._replace(chunk_size=first)
-    yaw = comparison.ANGLES.index("yaw")
+    yaw = scheme_runs.ANGLES.index("yaw")
     study = aligncore.compare([d.scheme] + (presets if first == runs else []), runs=int(runs), time_s=T, **options)
     ours = study.results[0].stats
     out = {d.scheme.name: {**study.results[0].final["yaw"], "runs": int(runs)}}

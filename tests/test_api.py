@@ -75,16 +75,16 @@ def test_an_ideal_imu_has_a_full_state_nees_over_the_states_it_has(tmp_path):
 
 
 def test_a_study_whose_figures_are_not_finite_is_refused():
-    from aligncore.studies import comparison
+    from aligncore.studies import scheme_runs
 
     r = ac.compare(["two-position"], imu="paper", runs=8, time_s=60.0).result("two-position")
     bad = r._replace(final={**r.final, "yaw": {**r.final["yaw"], "rms": float("nan")}})
     with pytest.raises(ValueError, match=r"scheme 'two-position': the final yaw error rms is nan over 8 runs: the alignment diverged"):
-        comparison.check_finite(bad)
+        scheme_runs.check_finite(bad)
     sigma = r.summary.filter_sigma.copy()
     sigma[-1, 2] = float("inf")
     with pytest.raises(ValueError, match=r"scheme 'two-position': the filter's final phi_U sigma is inf"):
-        comparison.check_finite(r._replace(summary=r.summary._replace(filter_sigma=sigma)))
+        scheme_runs.check_finite(r._replace(summary=r.summary._replace(filter_sigma=sigma)))
 
 
 @pytest.mark.slow
@@ -141,9 +141,9 @@ def test_characterize_is_exported_and_usable_in_a_few_lines(tmp_path):
 def test_the_papers_table_2_is_shown_with_the_interval_of_a_sigma_from_its_10_samples():
     import numpy as np
 
-    from aligncore.studies import comparison
+    from aligncore.studies import scheme_runs
 
-    lo, hi = comparison.sigma_interval_of(1.0, comparison.PAPER_TABLE_2_SAMPLES)
+    lo, hi = scheme_runs.sigma_interval_of(1.0, scheme_runs.PAPER_TABLE_2_SAMPLES)
     assert (round(lo, 4), round(hi, 4)) == (0.6878, 1.8256)  # sqrt(9 / chi2(9) quantiles 19.023 and 2.700)
     rng = np.random.default_rng(0)  # the interval covers the true sigma in 95 % of 10-sample estimates
     s = np.std(rng.standard_normal((20000, 10)), axis=1, ddof=1)

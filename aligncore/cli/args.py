@@ -330,7 +330,7 @@ class LiveLine:
 
 
 def add_base(p) -> None:
-    """``--base FILE``: a swaying base (compare, optimize); parsed by the API (:func:`aligncore.studies.comparison.base_and_start`)."""
+    """``--base FILE``: a swaying base (compare, optimize); parsed by the API (:func:`aligncore.studies.scheme_runs.base_and_start`)."""
     p.add_argument("--base", default=None,
                    help="base TOML file of a swaying base ([sway]: amplitude_deg, period_s, phase_deg, lever_arm_m); "
                         "a lever arm needs --specific-force measured (default: a still base)")

@@ -17,7 +17,7 @@ from ..physics import scheme as scheme_mod
 from ..physics import sway as sway_mod
 from . import distributed, outputs, plots
 from . import montecarlo as mc
-from .comparison import StudyResult, base_and_start, format_table, make_scheme_setup, run_scheme
+from .scheme_runs import StudyResult, base_and_start, format_table, make_scheme_setup, run_scheme
 from .statistics import BlockPartial
 
 DEFAULT_SCHEMES = ("two-position", "rotation", "three-position")
@@ -87,7 +87,7 @@ class Study(NamedTuple):
     """A finished comparison (:func:`compare`).
 
     Attributes:
-        results: one :class:`~aligncore.studies.comparison.StudyResult` per scheme, in order.
+        results: one :class:`~aligncore.studies.scheme_runs.StudyResult` per scheme, in order.
         settings: the study's settings, JSON-ready (IMU, site, filter, rates, runs, seed).
         filter: the filter's structure.
         files: the files :func:`compare` wrote into its ``out`` folder (none without one).

@@ -55,7 +55,7 @@ from ..io import imu_files, scheme_files
 from ..physics import scheme as scheme_mod
 from ..physics import signals
 from ..physics import sway as sway_mod
-from .comparison import base_and_start, make_scheme_setup
+from .scheme_runs import base_and_start, make_scheme_setup
 
 FULL_TRUTH = kf.FilterConfig(gyro_sf_axes="xyz", gyro_misalignment=True, gyro_markov=True, accel_sf=True, accel_misalignment=True)
 

@@ -9,7 +9,7 @@ from .. import filter as kf
 from ..io import output_sets, scheme_files
 from . import outputs, statistics
 from .compare import Study
-from .comparison import StudyResult, final_figures
+from .scheme_runs import StudyResult, final_figures
 
 #: Settings that may differ between the parts: they change no run.
 FREE_SETTINGS = ("noise_limit_yaw_sigma_arcsec", "chunk_size", "devices", "merged_from", "missing_runs")

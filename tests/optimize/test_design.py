@@ -14,7 +14,7 @@ from aligncore.io import scheme_files
 from aligncore.physics import scheme
 from aligncore.physics import sensor_errors as se
 from aligncore.physics import sway as sw
-from aligncore.studies import comparison
+from aligncore.studies import scheme_runs
 from optimize import design, minimizer, objectives
 from optimize import parametrize as pz
 
@@ -223,6 +223,6 @@ def test_a_design_from_a_coarse_start_on_a_swaying_base_scores_itself_and_the_pr
     # and the nominal filter sigma of the preset from its own coarse P0 is that score
     cfg = kf.RunConfig(filter=f, time_s=120.0, coarse_window_s=60.0)
     tuning = kf.make_tuning(se.preset("paper"), lever_arm_m=[0.3, 0.5, 1.0])
-    setup = comparison.make_scheme_setup(scheme.preset("three-position", 120.0), se.preset("paper"), None, tuning, cfg, sway)
+    setup = scheme_runs.make_scheme_setup(scheme.preset("three-position", 120.0), se.preset("paper"), None, tuning, cfg, sway)
     sigma_u = float(kf.nominal_covariance(setup, cfg).sigma[-1, 2])
     assert d.presets_objective_arcsec["three-position"] == pytest.approx(units.rad_to_arcsec(sigma_u), rel=1e-2)

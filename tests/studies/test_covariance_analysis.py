@@ -13,9 +13,9 @@ from aligncore.filter import riccati
 from aligncore.physics import scheme
 from aligncore.physics import sensor_errors as se
 from aligncore.physics import sway as sw
-from aligncore.studies import comparison, statistics
 from aligncore.studies import covariance_analysis as cv
 from aligncore.studies import montecarlo as mc
+from aligncore.studies import scheme_runs, statistics
 
 PAPER = se.preset("paper")
 SHORT = scheme.Scheme("short", [scheme.Dwell(40.0), scheme.Rotate("z", math.pi, 10.0), scheme.Dwell(70.0)])
@@ -151,7 +151,7 @@ def test_swaying_base_and_coarse_start_keep_the_filter_part_and_the_budget(base,
     a = ac.covariance_analysis("two-position", time_s=60.0, fs_hz=20.0, filter=f, base=base, coarse_window_s=window)
     cfg = kf.RunConfig(filter=f, time_s=60.0, fs_hz=20.0, coarse_window_s=window or 0.0)
     tuning = kf.make_tuning(PAPER, lever_arm_m=None if base is None else base.lever_arm_m.tolist())
-    setup = comparison.make_scheme_setup(ac.load_scheme("two-position", 60.0), PAPER, None, tuning, cfg, base)
+    setup = scheme_runs.make_scheme_setup(ac.load_scheme("two-position", 60.0), PAPER, None, tuning, cfg, base)
     np.testing.assert_allclose(a.filter_sigma, kf.nominal_covariance(setup, cfg).sigma, rtol=1e-10)
     np.testing.assert_allclose(a.p0_filter, np.diag(riccati.start_covariance(setup, cfg, f)), rtol=1e-12)
     assert float(a.t_s[0]) == (window or 0.0) + 1.0 and a.t_s.shape[0] == 60 - int(window or 0)
@@ -190,7 +190,7 @@ def test_swaying_base_and_coarse_start_match_monte_carlo(base, window):
     a = ac.covariance_analysis(sch, fs_hz=20.0, filter=f, base=base, coarse_window_s=window)
     cfg = kf.RunConfig(filter=f, time_s=120.0, fs_hz=20.0, coarse_window_s=window or 0.0)
     tuning = kf.make_tuning(PAPER, lever_arm_m=None if base is None else base.lever_arm_m.tolist())
-    stats = mc.simulate(comparison.make_scheme_setup(sch, PAPER, None, tuning, cfg, base), cfg, 200, seed=3)
+    stats = mc.simulate(scheme_runs.make_scheme_setup(sch, PAPER, None, tuning, cfg, base), cfg, 200, seed=3)
     _, lo, hi = statistics.rms_ci(stats.final["phi"])
     pred = np.asarray(cv.rms(a)[-1, :3])
     for i in range(3):

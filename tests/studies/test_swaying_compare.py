@@ -9,7 +9,7 @@ from aligncore.io import base_files
 from aligncore.physics import earth
 from aligncore.physics import sensor_errors as se
 from aligncore.physics import sway as sw
-from aligncore.studies import comparison
+from aligncore.studies import scheme_runs
 from aligncore.studies.outputs import filter_sigma_final
 
 BASE = """[sway]
@@ -62,7 +62,7 @@ def test_compare_on_a_swaying_base_with_a_lever_arm(tmp_path):
     assert r.final["yaw"]["rms"] < 3 * sigma
     assert study.settings["base"]["sway"]["lever_arm_m"] == [0.3, 0.5, 1.0]
     cfg = kf.RunConfig(filter=f, time_s=60.0)
-    bare = comparison.run_scheme(r.scheme, se.preset("paper"), earth.site(), kf.make_tuning(se.preset("paper")), cfg, 2,
+    bare = scheme_runs.run_scheme(r.scheme, se.preset("paper"), earth.site(), kf.make_tuning(se.preset("paper")), cfg, 2,
                                  sway=base_files.load(p))
     assert bare.final["yaw"]["rms"] > 10 * r.final["yaw"]["rms"]
     assert bare.final["yaw"]["rms"] > 20 * filter_sigma_final(bare.summary)["phi_U"]
