@@ -38,7 +38,7 @@ def main():
     from aligncore.physics import sensor_errors as se
     from aligncore.studies import covariance_analysis as ca
     from aligncore.studies import montecarlo as mc
-    from optimize import front
+    from optimize import check
 
     edge = dict(se.PAPER_TABLE_1)
     if not args.paper:
@@ -67,7 +67,7 @@ def main():
     for d, r in zip(designs, st.results):
         lo, hi = r.final["yaw"]["rms_ci95"]
         print(f"Monte Carlo {d.scheme.name}: yaw RMS {r.final['yaw']['rms']:.2f} [{lo:.2f}, {hi:.2f}] arcsec ({args.runs} runs)")
-    p = front.paired_comparison(b.stats.final["euler"][:, 2], a.stats.final["euler"][:, 2])
+    p = check.paired_comparison(b.stats.final["euler"][:, 2], a.stats.final["euler"][:, 2])
     print(f"paired, true design minus filter design: {p['ms_diff_arcsec2']:+.1f} arcsec^2 "
           f"[{p['ms_diff_ci95'][0]:+.1f}, {p['ms_diff_ci95'][1]:+.1f}], RMS ratio {p['rms_ratio']:.3f} "
           f"({time.perf_counter() - t0:.0f} s)")

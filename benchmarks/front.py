@@ -1,4 +1,4 @@
-"""Wall time of a time-accuracy front (``optimize.front.sweep_time``) on this machine, with and without its check.
+"""Wall time of a time-accuracy front (``optimize.sweep.sweep_time``) on this machine, with and without its check.
 
     python benchmarks/front.py [--times 120:960:8] [--check-runs 2000] [--preset-check-runs 500]
 
@@ -20,7 +20,7 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--times", default="120:960:8")
     ap.add_argument("--check-runs", type=int, default=2000)
-    ap.add_argument("--preset-check-runs", type=int, default=None, help="default: optimize.front.DEFAULT_PRESET_CHECK_RUNS")
+    ap.add_argument("--preset-check-runs", type=int, default=None, help="default: optimize.check.DEFAULT_PRESET_CHECK_RUNS")
     ap.add_argument("--devices", default="auto")
     args = ap.parse_args()
 
@@ -34,7 +34,7 @@ def main():
 
     import optimize
     from aligncore.studies import montecarlo as mc
-    from optimize import front
+    from optimize import check, sweep
 
     n_dev = len(jax.local_devices()) if args.devices == "auto" else int(args.devices)
     t0 = time.perf_counter()
@@ -42,8 +42,8 @@ def main():
     base_s = time.perf_counter() - t0
     print(f"baseline: one 600 s design, {len(base.history) - 1} iterations, {base_s:.1f} s ({base.best_objective_arcsec:.3f} arcsec)")
     t0 = time.perf_counter()
-    first = front.DEFAULT_PRESET_CHECK_RUNS if args.preset_check_runs is None else args.preset_check_runs
-    f = front.sweep_time(args.times, check_runs=args.check_runs, preset_check_runs=first, execution=mc.Execution(None, n_dev))
+    first = check.DEFAULT_PRESET_CHECK_RUNS if args.preset_check_runs is None else args.preset_check_runs
+    f = sweep.sweep_time(args.times, check_runs=args.check_runs, preset_check_runs=first, execution=mc.Execution(None, n_dev))
     total = time.perf_counter() - t0
     print(f"devices: {n_dev} ({jax.devices()[0].platform})")
     for p in f.points:

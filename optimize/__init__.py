@@ -12,7 +12,7 @@ The public API, re-exported here (``import optimize``; ``optimize.optimize_schem
   that every design entry point takes (``turntable=``, ``optimiser=``; :mod:`optimize.options`).
 * :func:`sweep_time` and :func:`shortest_time`: a design per alignment time beside the presets
   (a :class:`Front`), and the shortest alignment for a target sigma (a :class:`Target`)
-  (:mod:`optimize.front`).
+  (:mod:`optimize.sweep`, :mod:`optimize.target`, :mod:`optimize.check`).
 
 Example:
     >>> import optimize
@@ -20,19 +20,13 @@ Example:
     3
 """
 
+from .check import paired_comparison as paired_comparison
 from .design import FILES as FILES
 from .design import PRESETS as PRESETS
 from .design import Design as Design
 from .design import StartResult as StartResult
 from .design import drawn_starts as drawn_starts
 from .design import optimize_scheme as optimize_scheme
-from .front import Front as Front
-from .front import FrontPoint as FrontPoint
-from .front import Target as Target
-from .front import paired_comparison as paired_comparison
-from .front import parse_times as parse_times
-from .front import shortest_time as shortest_time
-from .front import sweep_time as sweep_time
 from .minimizer import CONVERGED as CONVERGED
 from .minimizer import INTERRUPTED as INTERRUPTED
 from .minimizer import ITERATIONS_EXHAUSTED as ITERATIONS_EXHAUSTED
@@ -64,6 +58,12 @@ from .parametrize import dwells as dwells
 from .parametrize import from_scheme as from_scheme
 from .parametrize import rotation_durations as rotation_durations
 from .parametrize import to_scheme as to_scheme
+from .sweep import Front as Front
+from .sweep import FrontPoint as FrontPoint
+from .sweep import parse_times as parse_times
+from .sweep import sweep_time as sweep_time
+from .target import Target as Target
+from .target import shortest_time as shortest_time
 
 __all__ = [
     "CONVERGED",

@@ -13,7 +13,7 @@ import aligncore.cli as aligncore_cli
 from aligncore.cli import args as core_cli
 from aligncore.cli import commands as core_commands
 
-from . import design, front, minimizer, objectives, options
+from . import check, design, minimizer, objectives, options, sweep, target
 
 #: The defaults of :func:`optimize.optimize_scheme`'s keywords and of its parameter objects: the CLI keeps no copy of them.
 _API_DEFAULTS = {k: p.default for k, p in inspect.signature(design.optimize_scheme).parameters.items()}
@@ -86,7 +86,7 @@ def _anytime_only(args) -> None:
 
 
 def _sweep_options(args) -> dict:
-    """The options :func:`optimize.front.sweep_time` and :func:`~optimize.front.shortest_time` share, refused where they do not apply."""
+    """The options :func:`optimize.sweep.sweep_time` and :func:`~optimize.target.shortest_time` share, refused where they do not apply."""
     from aligncore.studies import montecarlo as mc
 
     mode = "--sweep-time" if args.sweep_time is not None else "--target-arcsec"
@@ -97,7 +97,7 @@ def _sweep_options(args) -> dict:
                         ("--base", args.base is not None), ("--start", args.start_mode != "drawn")):
         if given:
             raise ValueError(f"{flag}: not with {mode} (it designs one start per time for the final sigma)")
-    start = args.start if args.start is not None or args.positions is not None or args.axes is not None else front.DEFAULT_START
+    start = args.start if args.start is not None or args.positions is not None or args.axes is not None else sweep.DEFAULT_START
     positions = None if args.positions is None else core_cli.positive_int("positions", args.positions)
     return dict(start=start, positions=positions, axes=args.axes, level_weight=args.level_weight, turntable=_turntable(args),
                 optimiser=_optimiser(args, _SWEEP), imu=args.imu, site=(args.lat, args.lon, args.height),
@@ -108,12 +108,12 @@ def _sweep_options(args) -> dict:
 
 
 def cmd_front(args, out):
-    """``--sweep-time`` / ``--target-arcsec``: one call of :func:`optimize.front.sweep_time` or :func:`~optimize.front.shortest_time`."""
+    """``--sweep-time`` / ``--target-arcsec``: one call of :func:`optimize.sweep.sweep_time` or :func:`~optimize.target.shortest_time`."""
     opts = _sweep_options(args)
     if args.sweep_time is not None:
-        result = front.sweep_time(args.sweep_time, **opts)
+        result = sweep.sweep_time(args.sweep_time, **opts)
     else:
-        result = front.shortest_time(args.target_arcsec, resolution_s=args.resolution, max_time_s=args.max_time, **opts)
+        result = target.shortest_time(args.target_arcsec, resolution_s=args.resolution, max_time_s=args.max_time, **opts)
     if not core_cli.is_writer():
         return 0
     written = result.save(out)
@@ -125,8 +125,8 @@ def cmd_front(args, out):
 def cmd_optimize(args):
     """Design a scheme by the gradient of its azimuth covariance (:func:`optimize.optimize_scheme`).
 
-    With ``--sweep-time`` a scheme per alignment time (:func:`optimize.front.sweep_time`), with
-    ``--target-arcsec`` the shortest alignment for a target sigma (:func:`optimize.front.shortest_time`).
+    With ``--sweep-time`` a scheme per alignment time (:func:`optimize.sweep.sweep_time`), with
+    ``--target-arcsec`` the shortest alignment for a target sigma (:func:`optimize.target.shortest_time`).
 
     Args:
         args: the parsed options of :func:`add_command`.
@@ -246,12 +246,12 @@ def add_command(sub):
                         "covariance analysis (every unmodelled term; about 6x slower)")
     core_cli.add_base(o)
     core_cli.add_start(o, "the fine filter of the design's objective", "--total-time", dest="start_mode")
-    o.add_argument("--check-runs", type=int, default=front.DEFAULT_CHECK_RUNS,
+    o.add_argument("--check-runs", type=int, default=check.DEFAULT_CHECK_RUNS,
                    help="with --sweep-time / --target-arcsec: Monte Carlo runs of the designed scheme at each time, checking "
-                        f"it against the presets (0: none; default {front.DEFAULT_CHECK_RUNS})")
-    o.add_argument("--preset-check-runs", type=int, default=front.DEFAULT_PRESET_CHECK_RUNS,
+                        f"it against the presets (0: none; default {check.DEFAULT_CHECK_RUNS})")
+    o.add_argument("--preset-check-runs", type=int, default=check.DEFAULT_PRESET_CHECK_RUNS,
                    help="runs of each preset's first look in that check; a preset the paired comparison cannot tell from the "
-                        f"design by then runs --check-runs (default {front.DEFAULT_PRESET_CHECK_RUNS}; give --check-runs's value "
+                        f"design by then runs --check-runs (default {check.DEFAULT_PRESET_CHECK_RUNS}; give --check-runs's value "
                         "to run every preset with it)")
     o.add_argument("--check-seed", type=int, default=0, help="seed of the check's Monte Carlo")
     o.add_argument("--resolution", type=float, default=5.0, help="--target-arcsec: the time grid of the search, s")

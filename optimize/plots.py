@@ -54,7 +54,7 @@ def profile_png(best_scheme, paper_scheme=None) -> bytes:
 
 
 def front_png(front) -> bytes:
-    """The azimuth sigma against the alignment time (fig_front.png, :class:`~optimize.front.Front`).
+    """The azimuth sigma against the alignment time (fig_front.png, :class:`~optimize.sweep.Front`).
 
     The designed schemes and every preset by the filter's final sigma (lines), the noise limit
     (dashed) and, where the front was checked, each scheme's Monte Carlo yaw RMS with its 95 %

@@ -1,4 +1,4 @@
-"""optimize.front: the time-accuracy front and the shortest alignment for a target sigma."""
+"""optimize.sweep, optimize.target and optimize.check: the time-accuracy front, the shortest alignment for a target sigma, and their Monte Carlo check."""
 
 import json
 import math
@@ -11,41 +11,44 @@ from aligncore.io import imu_files
 from aligncore.physics import earth
 from aligncore.physics import scheme as scheme_mod
 from aligncore.studies import closed_forms, statistics
+from optimize import check as check_mod
 from optimize import cli as opt_cli
-from optimize import design, front, minimizer, objectives
+from optimize import design, minimizer, objectives
 from optimize import parametrize as pz
+from optimize import sweep as sweep_mod
+from optimize import target as target_mod
 from optimize.options import SWEEP_OPTIMISER, Optimiser, Turntable
 
 
 def test_parse_times_reads_both_forms_and_names_the_field_of_bad_ones():
-    assert front.parse_times("120:900:3") == (120.0, 510.0, 900.0)
-    assert front.parse_times("120:200:3") == (120.0, 160.0, 200.0)
-    assert front.parse_times("300, 600") == (300.0, 600.0)
-    assert front.parse_times([60, 120.5]) == (60.0, 120.5)
+    assert sweep_mod.parse_times("120:900:3") == (120.0, 510.0, 900.0)
+    assert sweep_mod.parse_times("120:200:3") == (120.0, 160.0, 200.0)
+    assert sweep_mod.parse_times("300, 600") == (300.0, 600.0)
+    assert sweep_mod.parse_times([60, 120.5]) == (60.0, 120.5)
     for bad in ("120:900", "120:900:1", "900:120:4", "a:b:3", "120,x", "", 600):
         with pytest.raises(ValueError, match="sweep_time"):
-            front.parse_times(bad)
+            sweep_mod.parse_times(bad)
     with pytest.raises(ValueError, match=r"sweep_time\[1\]: must be > 0, got -5"):
-        front.parse_times("60,-5")
+        sweep_mod.parse_times("60,-5")
     with pytest.raises(ValueError, match="sweep_time: the times must increase"):
-        front.parse_times("60,60")
+        sweep_mod.parse_times("60,60")
 
 
 def test_shortest_on_grid_is_the_first_grid_time_that_meets_in_logarithmic_calls():
     for threshold in np.linspace(300.0, 900.0, 97):
         calls = []
-        got = front.shortest_on_grid(lambda t: calls.append(t) or t >= threshold, 300.0, 900.0, 5.0)
+        got = target_mod.shortest_on_grid(lambda t: calls.append(t) or t >= threshold, 300.0, 900.0, 5.0)
         grid = np.arange(300.0, 900.0 + 1e-9, 5.0)
         assert got == grid[grid >= threshold][0], threshold
         assert len(calls) <= 1 + math.ceil(math.log2(len(grid))), (threshold, len(calls))
-    assert front.shortest_on_grid(lambda t: t >= 0.0, 300.0, 900.0, 5.0) == 300.0
-    assert front.shortest_on_grid(lambda t: t >= 897.0, 300.0, 897.0, 5.0) == 897.0  # hi off the grid
+    assert target_mod.shortest_on_grid(lambda t: t >= 0.0, 300.0, 900.0, 5.0) == 300.0
+    assert target_mod.shortest_on_grid(lambda t: t >= 897.0, 300.0, 897.0, 5.0) == 897.0  # hi off the grid
 
 
 def test_noise_limit_time_inverts_the_closed_form():
     spec, site = imu_files.resolve("paper"), earth.site()
     for target in (8.0, 13.04, 25.0, 60.0):
-        t = front.noise_limit_time_s(spec, site, target)
+        t = target_mod.noise_limit_time_s(spec, site, target)
         assert closed_forms.noise_limit_arcsec(spec, site, t) <= target < closed_forms.noise_limit_arcsec(spec, site, t - 0.02)
 
 
@@ -90,7 +93,7 @@ def test_the_sweep_refuses_bad_input_before_any_design(no_design, kwargs, messag
     with pytest.raises(ValueError, match=message):
         if isinstance(kwargs.get("turntable"), dict):  # built in the raises block: a bad limit is refused as it is built
             kwargs = dict(kwargs, turntable=Turntable(**kwargs["turntable"]))
-        front.sweep_time(**kwargs)
+        sweep_mod.sweep_time(**kwargs)
 
 
 @pytest.mark.parametrize("kwargs, message", [
@@ -101,7 +104,7 @@ def test_the_sweep_refuses_bad_input_before_any_design(no_design, kwargs, messag
 ])
 def test_the_target_search_refuses_bad_input_before_any_design(no_design, kwargs, message):
     with pytest.raises(ValueError, match=message):
-        front.shortest_time(**kwargs)
+        target_mod.shortest_time(**kwargs)
 
 
 @pytest.fixture
@@ -120,7 +123,7 @@ def fake_designs(monkeypatch, designed):
 
 
 def test_the_sweep_warm_starts_each_time_from_the_design_before_and_writes_one_set(fake_designs, designed, tmp_path):
-    f = front.sweep_time("120,180,240", check_runs=0, optimiser=Optimiser(iterations=3, tol_arcsec=0.01))
+    f = sweep_mod.sweep_time("120,180,240", check_runs=0, optimiser=Optimiser(iterations=3, tol_arcsec=0.01))
     assert f.times_s == (120.0, 180.0, 240.0)
     starts = [c[0] for c in fake_designs]
     assert starts[0] == "three-position"
@@ -137,9 +140,9 @@ def test_the_sweep_warm_starts_each_time_from_the_design_before_and_writes_one_s
     assert lines[0].split()[:3] == ["time", "s", "optimized"] and len(lines) == 4 and "MC" not in lines[0]
     assert lines[1].split()[1] == f"{designed.best_objective_arcsec:.2f}"
     written = f.save(tmp_path / "front")
-    assert written == [*front.FRONT_FILES, "manifest.json"]
+    assert written == [*sweep_mod.FRONT_FILES, "manifest.json"]
     assert (tmp_path / "front" / "front.txt").read_text() == f.table()
-    cold = front.sweep_time("120,180", check_runs=0, warm_start=False)
+    cold = sweep_mod.sweep_time("120,180", check_runs=0, warm_start=False)
     assert all(p.design.scheme.name for p in cold.points) and [c[0] for c in fake_designs[-2:]] == ["three-position"] * 2
 
 
@@ -147,12 +150,12 @@ def test_the_paired_comparison_resolves_what_two_intervals_cannot():
     rng = np.random.default_rng(1)
     common = rng.normal(0.0, 1e-4, 2000)
     ours, theirs = 0.97 * common + rng.normal(0.0, 1e-6, 2000), common  # 3 % better in every run
-    c = front.paired_comparison(ours, theirs)
+    c = check_mod.paired_comparison(ours, theirs)
     assert c["ms_diff_ci95"][1] < 0 and c["rms_ratio"] == pytest.approx(0.97, abs=2e-3)
     lo_o, hi_o = statistics.sigma_interval_of(np.std(ours, ddof=1), 2000)
     lo_t, hi_t = statistics.sigma_interval_of(np.std(theirs, ddof=1), 2000)
     assert hi_o > lo_t  # the separate 95 % intervals overlap
-    same = front.paired_comparison(common, common[::-1])
+    same = check_mod.paired_comparison(common, common[::-1])
     assert same["ms_diff_ci95"][0] < 0 < same["ms_diff_ci95"][1]
 
 
@@ -165,7 +168,7 @@ def test_a_ctrl_c_in_one_design_ends_the_sweep_and_writes_nothing(monkeypatch, d
 
     monkeypatch.setattr(design, "optimize_scheme", interrupted)
     with pytest.raises(KeyboardInterrupt):
-        front.sweep_time("120,180", check_runs=0)
+        sweep_mod.sweep_time("120,180", check_runs=0)
     assert calls == [120.0]
     out = tmp_path / "f"
     assert opt_cli.main(["optimize", "--sweep-time", "120,180", "--check-runs", "0", "--out", str(out)]) == 130
@@ -175,9 +178,9 @@ def test_a_ctrl_c_in_one_design_ends_the_sweep_and_writes_nothing(monkeypatch, d
 def test_a_point_says_where_the_monte_carlo_separates_the_schemes(designed):
     check = {"optimized": {"rms": 10.0}, "two-position": {"paired": {"ms_diff_ci95": [-30.0, -10.0]}},
              "rotation": {"paired": {"ms_diff_ci95": [-3.0, 2.0]}}, "three-position": {"paired": {"ms_diff_ci95": [1.0, 4.0]}}}
-    p = front.FrontPoint(120.0, designed, check, 2000)
+    p = sweep_mod.FrontPoint(120.0, designed, check, 2000)
     assert p.beats_presets_by_mc == {"two-position": True, "rotation": None, "three-position": False}
-    assert front.FrontPoint(120.0, designed, {}, 0).beats_presets_by_mc == {}
+    assert sweep_mod.FrontPoint(120.0, designed, {}, 0).beats_presets_by_mc == {}
     assert p.gap_to_noise_limit_pct == pytest.approx(100 * (designed.best_objective_arcsec / designed.noise_limit_arcsec - 1))
 
 
@@ -186,7 +189,7 @@ def test_a_preset_told_apart_at_its_first_look_stops_there_and_the_others_run_ev
     from aligncore.studies import montecarlo as mc
 
     one = mc.Execution(chunk_size=8)  # one chunk program for every call of the three checks
-    check = lambda n, first: front.sweep_time("120", check_runs=n, preset_check_runs=first, execution=one).points[0]  # noqa: E731
+    check = lambda n, first: sweep_mod.sweep_time("120", check_runs=n, preset_check_runs=first, execution=one).points[0]  # noqa: E731
     full, looks, p = check(48, None).check, check(24, None), check(48, 24)
     assert list(p.check) == list(full) and p.check["optimized"] == full["optimized"] and full["optimized"]["runs"] == 48
     runs = {n: c["runs"] for n, c in p.check.items() if n != "optimized"}
@@ -197,13 +200,13 @@ def test_a_preset_told_apart_at_its_first_look_stops_there_and_the_others_run_ev
         else:  # decided at 24 runs: the figures of a check of 24 runs
             assert looks.beats_presets_by_mc[n] is not None and p.check[n] == looks.check[n]
     with pytest.raises(ValueError, match="preset_check_runs: must be a whole number >= 2 or None .*, got 1"):
-        front.sweep_time("120", preset_check_runs=1)
+        sweep_mod.sweep_time("120", preset_check_runs=1)
 
 
 def test_the_target_table_gives_each_checked_scheme_its_own_runs(designed):
     fig = {"rms": 20.0, "rms_ci95": [19.0, 21.0]}
     check = {"optimized": {**fig, "runs": 2000}, "three-position": {**fig, "runs": 500, "paired": {"ms_diff_ci95": [-9.0, -1.0]}}}
-    tg = front.Target(20.0, 370.0, designed, ((370.0, 19.8),), {"three-position": 450.0, "rotation": None}, 330.0, check,
+    tg = target_mod.Target(20.0, 370.0, designed, ((370.0, 19.8),), {"three-position": 450.0, "rotation": None}, 330.0, check,
                       {"max_time_s": 3600.0})
     lines = tg.table().splitlines()
     assert "Monte Carlo at 370 s, 2000 runs, optimized: yaw RMS 20.00 [19.00, 21.00] arcsec" in lines
@@ -229,8 +232,8 @@ def test_the_command_sweeps_and_targets_through_the_api(monkeypatch, tmp_path, c
         seen["target"] = (x, kw)
         return Done()
 
-    monkeypatch.setattr(front, "sweep_time", sweep)
-    monkeypatch.setattr(front, "shortest_time", target)
+    monkeypatch.setattr(sweep_mod, "sweep_time", sweep)
+    monkeypatch.setattr(target_mod, "shortest_time", target)
     out = str(tmp_path / "f")
     assert opt_cli.main(["optimize", "--sweep-time", "120:900:4", "--check-runs", "0", "--out", out]) == 0
     times, kw = seen["sweep"]
@@ -238,7 +241,7 @@ def test_the_command_sweeps_and_targets_through_the_api(monkeypatch, tmp_path, c
     assert kw["optimiser"] == SWEEP_OPTIMISER == Optimiser(iterations=40, tol_arcsec=1e-3)
     assert kw["site"] == (34.2, 108.9, 400.0) and kw["filter"].gyro_sf_axes == "z"
     assert kw["turntable"] == Turntable()
-    assert kw["preset_check_runs"] == front.DEFAULT_PRESET_CHECK_RUNS
+    assert kw["preset_check_runs"] == check_mod.DEFAULT_PRESET_CHECK_RUNS
     assert capsys.readouterr().out == f"the table\nwrote front.json, manifest.json to {out}\n"
     assert opt_cli.main(["optimize", "--target-arcsec", "20", "--positions", "4", "--resolution", "10", "--max-time", "1200",
                          "--iterations", "5", "--tol", "0.1", "--out", out]) == 0
@@ -263,7 +266,7 @@ def test_the_command_refuses_options_that_do_not_apply_to_a_sweep(no_design, arg
 
 @pytest.mark.slow
 def test_every_designed_time_beats_every_preset_and_is_checked_by_monte_carlo(tmp_path):
-    f = front.sweep_time("120,180", check_runs=16)
+    f = sweep_mod.sweep_time("120,180", check_runs=16)
     for p in f.points:
         assert p.optimized_arcsec <= min(p.design.presets_objective_arcsec.values())
         assert set(p.check) == {"optimized", *p.design.presets_objective_arcsec}
@@ -284,7 +287,7 @@ def test_every_designed_time_beats_every_preset_and_is_checked_by_monte_carlo(tm
 def test_the_shortest_time_is_the_first_grid_time_whose_design_meets_the_target():
     # a 60 s grid (the rotation preset's own): each time tried is a program of its own to compile,
     # and a 20 s grid tried five times and took twice as long (115 s against 52 s, cold)
-    tg = front.shortest_time(40.0, resolution_s=60.0, check_runs=0)
+    tg = target_mod.shortest_time(40.0, resolution_s=60.0, check_runs=0)
     assert tg.design.best_objective_arcsec <= 40.0 and tg.design.template.total_s == tg.time_s
     assert all(v > 40.0 for t, v in tg.tried if t < tg.time_s) and (tg.time_s - 60.0) in dict(tg.tried)
     assert tg.noise_limit_time_s <= tg.time_s <= min(t for t in tg.presets_time_s.values() if t is not None)
@@ -301,14 +304,14 @@ def test_the_shortest_time_is_the_first_grid_time_whose_design_meets_the_target(
 
 def test_the_sweep_hands_the_turntable_limits_to_every_design(fake_designs):
     table = Turntable(accel_limit_dps2=2.0, angle_range_deg=200.0)
-    front.sweep_time("120,180", check_runs=0, turntable=table)
+    sweep_mod.sweep_time("120,180", check_runs=0, turntable=table)
     assert [kw["turntable"] for _, kw in fake_designs] == [table] * 2
 
 
 def test_the_table_marks_the_presets_that_break_the_turntable_limits(designed):
     unfit = designed._replace(settings={**designed.settings, "presets_outside_limits": {"two-position": "segments[1]: peak acceleration"}})
-    f = front.Front((front.FrontPoint(120.0, unfit, {}, 0, 1.0, 0.0),), {})
+    f = sweep_mod.Front((sweep_mod.FrontPoint(120.0, unfit, {}, 0, 1.0, 0.0),), {})
     lines = f.table().splitlines()
     assert lines[1].split()[2] == f"{designed.presets_objective_arcsec['two-position']:.2f}*" and lines[-1].startswith("* this preset")
     assert json.loads(f.render()["front.json"])["points"][0]["presets_outside_limits"] == {"two-position": "segments[1]: peak acceleration"}
-    assert "*" not in front.Front((front.FrontPoint(120.0, designed, {}, 0, 1.0, 0.0),), {}).table()
+    assert "*" not in sweep_mod.Front((sweep_mod.FrontPoint(120.0, designed, {}, 0, 1.0, 0.0),), {}).table()
