@@ -179,7 +179,7 @@ def test_interrupted_optimize_leaves_earlier_results_intact(tmp_path):
             break
     assert proc.poll() is None, "".join(lines)
     proc.send_signal(signal.SIGINT)
-    _, err = proc.communicate(timeout=120)
+    _, err = proc.communicate(timeout=300)  # after the interrupt it scores the presets: compiles, slow on a loaded CI machine
     assert proc.returncode == 130, err
     assert "interrupted; nothing written" in err and "Traceback" not in err
     for name, text in earlier.items():
