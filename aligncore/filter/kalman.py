@@ -211,11 +211,9 @@ def whole_step(F_s: Float[Array, "n n"], Q_s: Float[Array, "n n"], T: Float[Arra
     Returns:
         :class:`StepModel` or :class:`RowStep`, scaled units.
     """
-    half = 0.5 * Q_s
+    half, n = 0.5 * Q_s, F_s.shape[-1]
     if rows is None:
-        n = F_s.shape[-1]
         return accumulate(StepModel(jnp.eye(n, dtype=F_s.dtype), half * T), F_s, half, T, order)
-    n = F_s.shape[-1]
     start = empty_row_step(rows, n, F_s.dtype)._replace(q=_take(_take(half, rows, 0), rows, 1) * T)
     return accumulate_rows(start, F_s, half, T, rows, order)
 

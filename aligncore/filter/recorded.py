@@ -316,14 +316,13 @@ def align_recorded(log, site, tuning: FilterTuning, cfg: RunConfig, initial_eule
         ends = start + np.arange(1, n_steps + 1) * k - 1
         c_p_b = jnp.swapaxes(table_c_b_p(jnp.asarray(table[ends])), -1, -2)
     t0 = float(log.t0_s) + start * dt
-    used = dth
     tol = float(np.radians(START_TOLERANCE_DEG))
     corrections = []
     if not validate.is_whole(max_passes) or max_passes < 1:
         raise ValueError(f"max_passes: must be a whole number >= 1, got {max_passes!r}")
     for _ in range(max_passes):
         res = align_increments(dth, dvs, c_n_p0, site, tuning, cfg, c_p_b, t0, P0, P0_consider)
-        c_back = carried_back_start(cfg.filter, res.estimate[-1], res.c_n_p[-1], used, dt, site)
+        c_back = carried_back_start(cfg.filter, res.estimate[-1], res.c_n_p[-1], dth, dt, site)
         corr = np.asarray(frames.dcm_to_rotvec(c_back @ c_n_p0.T))
         corrections.append(corr)
         if np.all(np.abs(corr) < tol):
