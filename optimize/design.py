@@ -5,6 +5,11 @@ from a number of positions and turn axes), scores the paper's presets with the v
 objective function it minimised, checks the covariance health of the best design and
 returns a :class:`Design`: its scheme, history, stop reason and files. The ``aligncore
 optimize`` command is argument parsing plus one call of it.
+
+Its steps, each a function of the validated plan: ``_plan`` (every option checked, the
+template, start, IMU, sites and objective built), ``_problem`` (the objective's setups on a
+scheme), ``_optimise`` (one start or a vmapped batch of starts), ``_score_presets``,
+``_health`` (the best design's covariance) and ``_settings`` (report.json's).
 """
 
 from collections.abc import Callable
@@ -421,19 +426,72 @@ def optimize_scheme(start=None, *, positions: int | None = None, axes=None, obje
         >>> sorted(d.presets_objective_arcsec), d.healthy
         (['rotation', 'three-position', 'two-position'], True)
     """
+    plan = _plan(start, positions, axes, objective, t_min_s, anytime_mode, level_weight, total_time_s, turntable, optimiser, imu,
+                 site, filter, velocity_noise_mps, initial_velocity_sigma_mps, name, on_failure, log, starts, starts_seed, execution,
+                 latitudes_deg, robust, source, imu_scales, base, coarse_window_s)
+    prob = _problem(plan, parametrize.to_scheme(plan.template, plan.p0, "start"))
+    res, results = _optimise(plan, prob)
+    best_scheme = parametrize.to_scheme(plan.template, res.params, name)
+    presets, outside = _score_presets(plan, prob)
+    best_profile = scheme_mod.run_profile(best_scheme)
+    health = _health(plan, prob, best_profile)
+    if on_failure == "raise" and (not health["positive_definite"] or health["nan"]):
+        raise minimizer.DesignError(f"covariance: the filter covariance of the designed scheme is unhealthy ({health})",
+                                 "unhealthy covariance", res.history)
+    limits = [closed_forms.noise_limit_arcsec(plan.spec, x, plan.template.total_s) for x, _, _ in plan.scenarios]
+    noise_limit = max(limits) if robust == "max" else float(np.sqrt(np.mean(np.square(limits))))
+    settings = _settings(plan, prob, best_scheme, best_profile, health, noise_limit, limits, outside)
+    return Design(best_scheme, res.params, plan.template, res.history, res.stop_reason, plan.objective_name, presets, noise_limit,
+                  health, settings, results)
+
+
+class _Plan(NamedTuple):
+    """What :func:`optimize_scheme` validated and built before the optimiser runs (the steps below read it)."""
+
+    template: parametrize.Template
+    p0: parametrize.Params
+    optimiser: options_mod.Optimiser
+    turntable: options_mod.Turntable
+    spec: sensor_errors.ImuSpec
+    imu_name: str
+    site_deg_m: list
+    scenarios: list  # (site, latitude deg, IMU scale) per scenario; the site alone is one
+    robust_over: bool  # latitudes or IMU scales: a robust design
+    lats: list | None
+    scales: list | None
+    sway: sway_mod.Sway | None
+    window: float
+    cfg: kf.RunConfig
+    tuning: kf.FilterTuning
+    objective_name: str
+    of_sigma: Callable
+    per_scenario_of_sigma: Callable | None
+    source: str
+    robust: str
+    level_weight: float
+    t_min_s: float
+    anytime_mode: str
+    on_failure: str
+    log: Callable | None
+    starts: int
+    starts_seed: int
+    n_devices: int | None
+
+
+def _plan(start, positions, axes, objective, t_min_s, anytime_mode, level_weight, total_time_s, turntable, optimiser, imu, site,
+          filter, velocity_noise_mps, initial_velocity_sigma_mps, name, on_failure, log, starts, starts_seed, execution,
+          latitudes_deg, robust, source, imu_scales, base, coarse_window_s) -> _Plan:
+    """Validate :func:`optimize_scheme`'s options (each error names its keyword and value) and build the design's plan."""
     options_mod.check_turntable(turntable)
     options_mod.check_optimiser(optimiser)
     minimizer.check_on_failure(on_failure)
     n_devices = mc.check_execution(execution).n_devices
-    method, iterations, learning_rate, tol_arcsec = optimiser.method, optimiser.iterations, optimiser.learning_rate, optimiser.tol_arcsec
     if log is not None and not callable(log):
         raise ValueError(f"log: expected a function of an Iterate or None, got {log!r}")
     if not isinstance(filter, kf.FilterConfig):
         raise ValueError(f"filter: expected a FilterConfig, got {filter!r}")
     if total_time_s is not None:
         total_time_s = validate.positive("total_time_s", total_time_s)
-    table_limits = turntable.template_fields()
-    rate_limit_dps, accel_limit_dps2, angle_range_deg = turntable.rate_limit_dps, turntable.accel_limit_dps2, turntable.angle_range_deg
     level_weight = validate.nonnegative("level_weight", level_weight)
     t_min_s = validate.number("t_min_s", t_min_s)
     if not isinstance(name, str) or not name:
@@ -442,7 +500,7 @@ def optimize_scheme(start=None, *, positions: int | None = None, axes=None, obje
         raise ValueError(f"starts: must be a whole number in 1..{MAX_STARTS}, got {starts!r}")
     starts_seed = validate.seed("starts_seed", starts_seed)
     start_scheme, ax, total_s = _start(start, positions, axes, total_time_s)
-    t = parametrize.check_template(parametrize.Template(axes=ax, total_s=total_s, **table_limits))
+    t = parametrize.check_template(parametrize.Template(axes=ax, total_s=total_s, **turntable.template_fields()))
     if start_scheme is not None:
         p0 = parametrize.from_scheme(t, start_scheme)
     elif t.angle_range_rad is None:
@@ -471,78 +529,98 @@ def optimize_scheme(start=None, *, positions: int | None = None, axes=None, obje
         objective_name = f"true-error {objective_name}"
     tuning = kf.make_tuning(spec, velocity_noise_mps=velocity_noise_mps, initial_velocity_sigma_mps=initial_velocity_sigma_mps,
                             lever_arm_m=lever)
-    start_scheme_of_p0 = parametrize.to_scheme(t, p0, "start")
-
     scenarios = [(x, lat, c) for x, lat in zip(sites or [site], lats or [site_deg_m[0]]) for c in scales or [1.0]]
-
-    def problem_of(sch):  # the Problem on scheme sch's setups; with a coarse start, its stage on sch's window
-        def setup_of(truth_spec, x):
-            su = scheme_runs.make_scheme_setup(sch, truth_spec, x, tuning, cfg, sway)
-            return kf.check_start(su, cfg) if sway is not None or window else su
-
-        if sites or scales:
-            return objectives.Problem(t, objectives.stack_setups([setup_of(sensor_errors.scaled_constants(spec, c), x)
-                                                                  for x, _, c in scenarios]), cfg, scenarios=len(scenarios), source=source)
-        return objectives.Problem(t, setup_of(spec, site), cfg, source=source)
-
-    prob = problem_of(start_scheme_of_p0)
-    base_setup = prob.setup
-    if sites or scales:
+    robust_over = bool(sites or scales)
+    per_scenario_of_sigma = None
+    if robust_over:
         per_scenario_of_sigma, of_sigma = of_sigma, objectives.robust_of_sigma(of_sigma, robust)
         over = " and ".join(w for w, on in (("latitudes", sites), ("IMU scales", scales)) if on)
         objective_name = f"{robust} over {over} of {objective_name}"
+    return _Plan(t, p0, optimiser, turntable, spec, imu_name, site_deg_m, scenarios, robust_over, lats, scales, sway, window, cfg,
+                 tuning, objective_name, of_sigma, per_scenario_of_sigma, source, robust, level_weight, t_min_s, anytime_mode,
+                 on_failure, log, int(starts), starts_seed, n_devices)
 
-    fn = objectives.params_objective(prob, of_sigma)
-    results = ()
-    if starts == 1:
-        res = minimizer.minimize(fn, t, p0, optimiser=optimiser, log=log, on_failure=on_failure)
-    else:
-        distributed.check_same({
-            "start": repr(p0), "template": repr(t), "imu": imu_files.spec_to_dict(spec), "site": site_deg_m, "run_config": repr(cfg),
-            "tuning": repr(tuning), "objective": objective_name, "level_weight": level_weight, "t_min_s": t_min_s,
-            "anytime_mode": anytime_mode, "method": method, "iterations": iterations, "learning_rate": learning_rate,
-            "tol_arcsec": tol_arcsec, "latitudes_deg": lats, "imu_scales": scales, "source": source,
-            "accel_limit_dps2": accel_limit_dps2, "angle_range_deg": angle_range_deg,
-            "robust": robust, "starts": int(starts), "starts_seed": starts_seed, "devices": n_devices})
-        each = _minimize_shared(fn, t, drawn_starts(t, p0, int(starts), starts_seed), log, optimiser=optimiser,
-                                on_failure=on_failure, n_devices=n_devices)
-        results = tuple(StartResult(j, r.history[0], r.best, r.stop_reason, len(r.history) - 1) for j, r in enumerate(each))
-        res = min(each, key=lambda r: r.best.objective_arcsec)
-    best_scheme = parametrize.to_scheme(t, res.params, name)
+
+def _problem(plan: _Plan, sch) -> objectives.Problem:
+    """The objective's Problem on scheme ``sch``'s setups (every scenario's); with a coarse start, its stage on ``sch``'s window."""
+    def setup_of(truth_spec, x):
+        su = scheme_runs.make_scheme_setup(sch, truth_spec, x, plan.tuning, plan.cfg, plan.sway)
+        return kf.check_start(su, plan.cfg) if plan.sway is not None or plan.window else su
+
+    if plan.robust_over:
+        setups = [setup_of(sensor_errors.scaled_constants(plan.spec, c), x) for x, _, c in plan.scenarios]
+        return objectives.Problem(plan.template, objectives.stack_setups(setups), plan.cfg, scenarios=len(plan.scenarios),
+                                  source=plan.source)
+    return objectives.Problem(plan.template, setup_of(plan.spec, plan.scenarios[0][0]), plan.cfg, source=plan.source)
+
+
+def _optimise(plan: _Plan, prob: objectives.Problem) -> tuple:
+    """(the best start's Optimum, one StartResult per start, or () for one start): the optimiser from ``plan.p0`` (and drawn starts)."""
+    fn = objectives.params_objective(prob, plan.of_sigma)
+    t, opt = plan.template, plan.optimiser
+    if plan.starts == 1:
+        return minimizer.minimize(fn, t, plan.p0, optimiser=opt, log=plan.log, on_failure=plan.on_failure), ()
+    distributed.check_same({
+        "start": repr(plan.p0), "template": repr(t), "imu": imu_files.spec_to_dict(plan.spec), "site": plan.site_deg_m,
+        "run_config": repr(plan.cfg), "tuning": repr(plan.tuning), "objective": plan.objective_name,
+        "level_weight": plan.level_weight, "t_min_s": plan.t_min_s, "anytime_mode": plan.anytime_mode, "method": opt.method,
+        "iterations": opt.iterations, "learning_rate": opt.learning_rate, "tol_arcsec": opt.tol_arcsec, "latitudes_deg": plan.lats,
+        "imu_scales": plan.scales, "source": plan.source, "accel_limit_dps2": plan.turntable.accel_limit_dps2,
+        "angle_range_deg": plan.turntable.angle_range_deg, "robust": plan.robust, "starts": plan.starts,
+        "starts_seed": plan.starts_seed, "devices": plan.n_devices})
+    each = _minimize_shared(fn, t, drawn_starts(t, plan.p0, plan.starts, plan.starts_seed), plan.log, optimiser=opt,
+                            on_failure=plan.on_failure, n_devices=plan.n_devices)
+    results = tuple(StartResult(j, r.history[0], r.best, r.stop_reason, len(r.history) - 1) for j, r in enumerate(each))
+    return min(each, key=lambda r: r.best.objective_arcsec), results
+
+
+def _score_presets(plan: _Plan, prob: objectives.Problem) -> tuple:
+    """({preset: objective arcsec}, {preset: why it is outside the turntable's limits}) of the presets at the total time.
+
+    Each is scored with the design's objective function; with a coarse start, from its own window's coarse stage.
+    """
     presets, outside = {}, {}
     for n in PRESETS:
         try:
-            s = scheme_mod.preset(n, t.total_s)
+            s = scheme_mod.preset(n, plan.template.total_s)
         except ValueError:
             continue
-        presets[n] = objectives.scheme_objective(problem_of(s) if window else prob, s, of_sigma)  # a coarse start: its own window's
-        why = turntable.outside(s)
+        presets[n] = objectives.scheme_objective(_problem(plan, s) if plan.window else prob, s, plan.of_sigma)
+        why = plan.turntable.outside(s)
         if why:
             outside[n] = why
-    best_profile = scheme_mod.run_profile(best_scheme)
+    return presets, outside
+
+
+def _health(plan: _Plan, prob: objectives.Problem, best_profile) -> dict:
+    """The filter covariance's health report over the best design's records (the worst scenario's)."""
+    cfg = plan.cfg
     health_of = lambda su: kf.nominal_covariance(su._replace(truth=su.truth._replace(profile=best_profile)), cfg).health  # noqa: E731
-    health = consistency.health_report(statistics.worst_health(jax.vmap(health_of)(base_setup)) if prob.scenarios else health_of(base_setup))
-    if on_failure == "raise" and (not health["positive_definite"] or health["nan"]):
-        raise minimizer.DesignError(f"covariance: the filter covariance of the designed scheme is unhealthy ({health})",
-                                 "unhealthy covariance", res.history)
-    limits = [closed_forms.noise_limit_arcsec(spec, x, t.total_s) for x, _, _ in scenarios]
-    noise_limit = max(limits) if robust == "max" else float(np.sqrt(np.mean(np.square(limits))))
-    settings = {"imu": imu_name, "method": method, "iterations": iterations, "tol_arcsec": tol_arcsec, "objective": objective_name,
-                "source": source, "level_weight": level_weight, "t_min_s": t_min_s, "anytime_mode": anytime_mode,
-                "noise_limit_arcsec": noise_limit, "filter_states": kf.state_names(filter), "site_deg_m": site_deg_m,
-                "covariance_health": health, "starts": int(starts), "starts_seed": starts_seed,
-                "turntable": {"rate_limit_dps": rate_limit_dps, "accel_limit_dps2": accel_limit_dps2, "angle_range_deg": angle_range_deg},
+    return consistency.health_report(statistics.worst_health(jax.vmap(health_of)(prob.setup)) if prob.scenarios
+                                     else health_of(prob.setup))
+
+
+def _settings(plan: _Plan, prob, best_scheme, best_profile, health, noise_limit, limits, outside) -> dict:
+    """The design's settings, JSON-ready (report.json's ``settings``)."""
+    opt, table = plan.optimiser, plan.turntable
+    settings = {"imu": plan.imu_name, "method": opt.method, "iterations": opt.iterations, "tol_arcsec": opt.tol_arcsec,
+                "objective": plan.objective_name, "source": plan.source, "level_weight": plan.level_weight, "t_min_s": plan.t_min_s,
+                "anytime_mode": plan.anytime_mode, "noise_limit_arcsec": noise_limit, "filter_states": kf.state_names(plan.cfg.filter),
+                "site_deg_m": plan.site_deg_m, "covariance_health": health, "starts": plan.starts, "starts_seed": plan.starts_seed,
+                "turntable": {"rate_limit_dps": table.rate_limit_dps, "accel_limit_dps2": table.accel_limit_dps2,
+                              "angle_range_deg": table.angle_range_deg},
                 "presets_outside_limits": outside}
-    if sway is not None:  # a still base's and a drawn start's settings keep their keys
-        settings["base"] = {"sway": sway_mod.to_dict(sway)}
-    if window:
-        settings["start"] = {"mode": "coarse", "coarse_method": "inertial", "coarse_window_s": window,
+    if plan.sway is not None:  # a still base's and a drawn start's settings keep their keys
+        settings["base"] = {"sway": sway_mod.to_dict(plan.sway)}
+    if plan.window:
+        settings["start"] = {"mode": "coarse", "coarse_method": "inertial", "coarse_window_s": plan.window,
                              "coarse_covariance": "the start scheme's, held fixed in the design's objective",
-                             "objective_own_coarse_arcsec": objectives.scheme_objective(problem_of(best_scheme), best_scheme, of_sigma)}
+                             "objective_own_coarse_arcsec": objectives.scheme_objective(_problem(plan, best_scheme), best_scheme,
+                                                                                        plan.of_sigma)}
     if prob.scenarios:
         sig = objectives._sigma_of_profile(prob, best_profile)
-        settings.update(robust=robust, scenarios={"latitude_deg": [lat for _, lat, _ in scenarios], "imu_scale": [c for _, _, c in scenarios],
-                                                  "objective_arcsec": [float(per_scenario_of_sigma(x)) for x in sig],
-                                                  "noise_limit_arcsec": limits})
-    return Design(best_scheme, res.params, t, res.history, res.stop_reason, objective_name, presets, noise_limit, health,
-                  settings, results)
+        settings.update(robust=plan.robust, scenarios={"latitude_deg": [lat for _, lat, _ in plan.scenarios],
+                                                       "imu_scale": [c for _, _, c in plan.scenarios],
+                                                       "objective_arcsec": [float(plan.per_scenario_of_sigma(x)) for x in sig],
+                                                       "noise_limit_arcsec": limits})
+    return settings
