@@ -128,3 +128,21 @@ def shown(value, limit: int = SHOWN_CHARS) -> str:
         return text
     n = len(value) if isinstance(value, (str, bytes)) else len(text)
     return f"{text[:limit]}... ({n:,} characters)"
+
+
+def replaced(obj, changes: dict):
+    """A copy of the NamedTuple ``obj`` with ``changes``, validated as a new one is (its own constructor).
+
+    The ``_replace`` of a NamedTuple whose ``__new__`` checks its fields; the plain one would
+    skip the checks. ValueError for a field the type does not have, as ``_replace`` raises.
+
+    Example:
+        >>> from aligncore.studies.montecarlo import Execution
+        >>> Execution()._replace(n_devices=0)
+        Traceback (most recent call last):
+        ValueError: n_devices: must be a whole number >= 1, got 0
+    """
+    unknown = sorted(set(changes) - set(obj._fields))
+    if unknown:
+        raise ValueError(f"{type(obj).__name__}: got unexpected field names: {unknown!r}")
+    return type(obj)(**{**obj._asdict(), **changes})

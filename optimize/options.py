@@ -60,8 +60,8 @@ class Turntable(_TurntableFields):
                                opt("angle_range_deg", angle_range_deg), validate.positive("min_dwell_s", min_dwell_s))
 
     def _replace(self, **changes) -> "Turntable":
-        """A copy with ``changes``, validated as a new one is."""
-        return Turntable(**{**self._asdict(), **changes})
+        """A copy with ``changes``, validated as a new one is (:func:`aligncore.validate.replaced`)."""
+        return validate.replaced(self, changes)
 
     def template_fields(self) -> dict:
         """The :class:`~optimize.parametrize.Template` fields (SI) of these limits.
@@ -128,7 +128,7 @@ class Optimiser(_OptimiserFields):
             >>> Optimiser()._replace(iterations=3).iterations
             3
         """
-        return Optimiser(**{**self._asdict(), **changes})
+        return validate.replaced(self, changes)
 
 
 #: The optimiser of each design in :func:`~optimize.sweep_time` and :func:`~optimize.shortest_time`:

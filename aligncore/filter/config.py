@@ -120,6 +120,10 @@ class FilterConfig(_FilterFields):
         return super().__new__(cls, axes, gyro_misalignment, gyro_markov, accel_sf, accel_misalignment, update_hz,
                                closed_loop, covariance, specific_force, consider, model_rate)
 
+    def _replace(self, **changes) -> "FilterConfig":
+        """A copy with ``changes``, validated as a new one is (:func:`aligncore.validate.replaced`)."""
+        return validate.replaced(self, changes)
+
 
 TWELVE_STATE = FilterConfig(gyro_sf_axes="")
 THIRTEEN_STATE = FilterConfig()
@@ -283,6 +287,10 @@ class RunConfig(_RunFields):
                              "it cannot be drawn as well (random_start=True)")
         return super().__new__(cls, filter, time_s, fs_hz, validate.positive("record_hz", record_hz), strapdown_cfg,
                                random_start, measurement_noise, noise, coarse_window_s)
+
+    def _replace(self, **changes) -> "RunConfig":
+        """A copy with ``changes``, validated as a new one is (:func:`aligncore.validate.replaced`)."""
+        return validate.replaced(self, changes)
 
     @property
     def n_samples(self) -> int:

@@ -241,9 +241,7 @@ def ins_filter_step(cfg: RunConfig, tuning: FilterTuning, site: earth.Site, c: S
     def empty(m, rw):
         return empty_row_step(rw, m, ins.x.dtype) if fused else empty_step(m, ins.x.dtype)
 
-    if computed and fcfg.model_rate == "step":  # F and Q once per filter step (FilterConfig.model_rate)
-        if open_loop:
-            raise ValueError("filter.model_rate: 'step' needs the closed loop with the computed covariance; got closed_loop=False (--open-loop)")
+    if computed and fcfg.model_rate == "step":  # F and Q once per filter step (closed loop: FilterConfig refuses the open one)
         ins, (model, model_c) = _step_rate_model(cfg, tuning, site, c, comp, ins, dtheta, dv, fused, rows, ccfg, rows_c)
     else:
         def sample(carry, ys):

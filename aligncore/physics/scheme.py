@@ -52,6 +52,10 @@ class Dwell(_DwellFields):
         """Validate the duration."""
         return super().__new__(cls, validate.positive("duration_s", duration_s))
 
+    def _replace(self, **changes) -> "Dwell":
+        """A copy with ``changes``, validated as a new one is (:func:`aligncore.validate.replaced`)."""
+        return validate.replaced(self, changes)
+
 
 class _RotateFields(NamedTuple):
     axis: str
@@ -84,6 +88,10 @@ class Rotate(_RotateFields):
         if r > 0.5 * d * (1 + 1e-12):
             raise ValueError(f"ramp_s: must be <= half the duration, {0.5 * d:g} s, got {r:g}")
         return super().__new__(cls, axis, a, d, min(r, 0.5 * d))
+
+    def _replace(self, **changes) -> "Rotate":
+        """A copy with ``changes``, validated as a new one is (:func:`aligncore.validate.replaced`)."""
+        return validate.replaced(self, changes)
 
 
 #: Most segments of one scheme (the rotation preset has 20; every sample evaluates each segment's rate).
@@ -161,6 +169,10 @@ class Scheme(_SchemeFields):
         if total > MAX_RUN_TIME_S:
             raise ValueError(f"segments: scheme {name!r} lasts {total:g} s, more than the {MAX_RUN_TIME_S:g} s a run may last")
         return super().__new__(cls, name, segments)
+
+    def _replace(self, **changes) -> "Scheme":
+        """A copy with ``changes``, validated as a new one is (:func:`aligncore.validate.replaced`)."""
+        return validate.replaced(self, changes)
 
 
 class Profile(NamedTuple):

@@ -261,6 +261,10 @@ class Execution(_ExecutionFields):
                 raise ValueError(f"{name}: must be a whole number >= 1, got {v!r}")
         return super().__new__(cls, chunk_size, n_devices)
 
+    def _replace(self, **changes) -> "Execution":
+        """A copy with ``changes``, validated as a new one is (:func:`aligncore.validate.replaced`)."""
+        return validate.replaced(self, changes)
+
 
 class Progress(NamedTuple):
     """Where a Monte Carlo stands: ``done`` of ``total`` runs to compute after ``elapsed_s`` s."""
