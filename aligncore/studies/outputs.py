@@ -20,7 +20,7 @@ from .closed_forms import noise_limit_arcsec
 def settings_dict(spec, site, tuning: kf.FilterTuning, cfg: kf.RunConfig, runs, seed, chunk_size, n_devices, imu_name):
     """A study's settings as the JSON-ready dict of summary.json, in edge units (IMU, site, filter, rates, runs, seed)."""
     f = cfg.filter
-    return {
+    settings = {
         "imu": imu_name,
         "imu_spec": imu_files.spec_to_dict(spec),
         "site": {"latitude_deg": units.rad_to_deg(float(site.lat_rad)), "longitude_deg": units.rad_to_deg(float(site.lon_rad)),
@@ -42,6 +42,9 @@ def settings_dict(spec, site, tuning: kf.FilterTuning, cfg: kf.RunConfig, runs, 
         "chunk_size": chunk_size,
         "devices": n_devices,
     }
+    if f.model_rate != "sample":  # the default's summary keeps its keys; a resume must not mix the two rates' runs
+        settings["filter"]["model_rate"] = f.model_rate
+    return settings
 
 
 def run_ranges(ids) -> list:

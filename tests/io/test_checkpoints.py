@@ -116,3 +116,23 @@ def test_resume_after_an_interrupt_in_the_final_write_gives_the_same_bytes(tmp_p
     for name in ("summary.json", "curves.npz", "manifest.json"):
         assert (part / name).read_bytes() == (tmp_path / "full" / name).read_bytes(), name
     assert not (part / ".partial").exists()
+
+
+def test_a_resume_with_the_other_model_rate_is_refused(tmp_path):
+    """The per-run filter's two model rates give runs that differ (about 4e-5 of sigma): a resume must not mix them."""
+    import aligncore as ac
+    from aligncore import filter as kf
+    from aligncore.io import checkpoints
+    from aligncore.studies import outputs
+
+    def plan(model_rate):
+        cfg = kf.RunConfig(filter=kf.FilterConfig(covariance="computed", model_rate=model_rate), time_s=60.0)
+        spec = ac.load_imu("paper")
+        return outputs.settings_dict(spec, ac.physics.earth.site(), kf.make_tuning(spec), cfg, 10, 0, None, 1, "paper")
+
+    sample, step = plan("sample"), plan("step")
+    assert "model_rate" not in sample["filter"] and step["filter"]["model_rate"] == "step"  # the default's summary keeps its keys
+    checkpoints.start(tmp_path, sample, resume=False)
+    with pytest.raises(ValueError, match=r"resume: the interrupted study was run with other settings \(filter\)"):
+        checkpoints.start(tmp_path, step, resume=True)
+    assert checkpoints.start(tmp_path, sample, resume=True) == tmp_path / checkpoints.PARTIAL
