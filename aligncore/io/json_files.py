@@ -13,7 +13,7 @@ NON_FINITE_KEY = "non_finite_values"
 
 def _strict(obj, path, found):
     if isinstance(obj, float) and not math.isfinite(obj):
-        found.append({"path": path, "value": repr(obj)})
+        found.append({"path": path, "value": repr(float(obj))})
         return None
     if isinstance(obj, dict):
         return {k: _strict(v, f"{path}/{k}", found) for k, v in obj.items()}
@@ -28,9 +28,17 @@ def dumps(obj: dict, **kw) -> str:
     Example:
         >>> print(dumps({"a": 1.0, "b": [float("nan")]}))
         {"a": 1.0, "b": [null], "non_finite_values": [{"path": "/b[0]", "value": "nan"}]}
+
+    Raises:
+        TypeError: ``obj`` is not a dict.
+        ValueError: ``obj`` already has the key ``non_finite_values``.
     """
+    if not isinstance(obj, dict):
+        raise TypeError(f"json_files.dumps: expected a dict (the file's top level holds {NON_FINITE_KEY!r}), got {type(obj).__name__}")
+    if NON_FINITE_KEY in obj:
+        raise ValueError(f"json_files.dumps: {NON_FINITE_KEY!r} is the key this writer fills; the dict already has it")
     found = []
-    out = _strict(obj, "", found)
+    out = {k: _strict(v, f"/{k}", found) for k, v in obj.items()}
     if found:
         out[NON_FINITE_KEY] = found
     return json.dumps(out, allow_nan=False, **kw)
