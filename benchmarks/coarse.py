@@ -64,7 +64,7 @@ def pyins_table():
         ca = res.coarse
         phi_c = np.asarray(frames.attitude_error(jnp.asarray(truth[60]), ca.c_n_p))
         sig_c = np.sqrt(np.diag(np.asarray(ca.cov_phi_rad2)))
-        limit = kf.coarse_noise_limit_rad(spec, site, 60.0)[1]
+        limit = kf.coarse.noise_limit_rad(spec, site, 60.0)[1]
         phi = np.asarray(frames.attitude_error(jnp.asarray(truth[-1]), res.c_n_p[-1]))
         tail = (jnp.asarray(dth[6000:]), jnp.asarray(dv[6000:]))
         near = frames.apply_attitude_error(jnp.asarray(truth[60]), jnp.radians(jnp.full(3, 0.1)))
@@ -120,7 +120,7 @@ def cost_table():
     fine = timed(lambda: kf.align_increments(dth, dv, c0, site, tun, cfg).c_n_p)
     rows = ["| stage | compile (s) | run (s) | run / fine pass |", "|---|---|---|---|",
             f"| fine filter, one pass, 600 s at 100 Hz (13-state, 10 Hz) | {fine[0]:.2f} | {fine[1]:.3f} | 1 |"]
-    for method in kf.COARSE_METHODS:
+    for method in kf.coarse.COARSE_METHODS:
         for window_s in (60.0, 120.0):
             w = int(window_s * 100)
             c = timed(lambda: kf.coarse_align(dth[:w], dv[:w], 0.01, site, spec, method).cov_phi_rad2)

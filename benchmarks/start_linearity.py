@@ -1,4 +1,4 @@
-"""How far the fine filter's answer moves with its start error: the figures behind ``kf.START_TOLERANCE_DEG``.
+"""How far the fine filter's answer moves with its start error: the figures behind ``kf.recorded.START_TOLERANCE_DEG``.
 
     .venv/bin/python benchmarks/start_linearity.py [--time 300]
 
@@ -7,7 +7,7 @@ One simulated log per scheme (the paper's IMU, per-sample noise, body pitch 1, r
 truth rotated by a start error of e deg about E, about U, and about (1, -1, 1). Printed: the final
 attitude's change from the 0.001 deg start's, over the final sigma, per axis (the largest of the
 three directions). A pass is final (``kf.align_recorded``) once the start its result implies is within
-``kf.START_TOLERANCE_DEG`` of its own.
+``kf.recorded.START_TOLERANCE_DEG`` of its own.
 """
 
 import argparse
@@ -52,7 +52,7 @@ def main():
             worst = np.max([np.abs(np.asarray(frames.attitude_error(jnp.asarray(ref), jnp.asarray(final(e, d)[0])))) / sig
                             for d in DIRECTIONS], 0)
             rows.append(f"| {scheme} | {e:g} | {', '.join(f'{x:.4f}' for x in worst)} |")
-    print(f"{args.time:g} s logs, 13-state, 10 Hz, one pass; START_TOLERANCE_DEG = {kf.START_TOLERANCE_DEG:g}\n")
+    print(f"{args.time:g} s logs, 13-state, 10 Hz, one pass; START_TOLERANCE_DEG = {kf.recorded.START_TOLERANCE_DEG:g}\n")
     print("\n".join(rows))
 
 

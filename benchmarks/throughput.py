@@ -339,7 +339,7 @@ def step_profile(batch=512, samples=2000, doc: str | None = PER_RUN_DOC):
     cfg = kf.RunConfig(filter=fc, time_s=60.0)
     setup = kf.make_setup(scheme.preset("three-position", 60.0), se.preset("paper"))
     site, spec = setup.truth.site, setup.tuning.spec
-    rows, n = kf.dynamic_rows(fc), kf.n_states(fc)
+    rows, n = kf.states.dynamic_rows(fc), kf.n_states(fc)
     dth = jnp.full((samples, 3), 1e-5)
     dv = jnp.full((samples, 3), 1e-3) + jnp.array([0.0, 0.0, 0.098])
     nav0 = strapdown.init(jnp.eye(3), site)
@@ -358,15 +358,15 @@ def step_profile(batch=512, samples=2000, doc: str | None = PER_RUN_DOC):
     def with_model(acc):
         def body(carry, xs):
             nav, m = carry
-            F, Q = kf.sample_model(fc, spec, site, strapdown.c_n_p(nav), xs[0], xs[1], 0.01)
+            F, Q = kf.model.sample_model(fc, spec, site, strapdown.c_n_p(nav), xs[0], xs[1], 0.01)
             return (nav_step(nav, xs), acc(m, F, Q)), None
         return body
 
     t = {"strapdown": timed(lambda nav, xs: (nav_step(nav, xs), None), nav0),
          "+ F, Q": timed(with_model(lambda m, F, Q: (m[0] + F[:6], m[1] + Q[:6])), (nav0, (jnp.zeros((6, n)), jnp.zeros((6, n))))),
-         "+ Phi, Q fused (accumulate_rows)": timed(with_model(lambda m, F, Q: kf.accumulate_rows(m, F, Q, 0.01, rows)),
-                                                  (nav0, kf.empty_row_step(rows, n, jnp.float64))),
-         "+ Phi, Q dense (accumulate)": timed(with_model(lambda m, F, Q: kf.accumulate(m, F, Q, 0.01)), (nav0, kf.empty_step(n, jnp.float64)))}
+         "+ Phi, Q fused (accumulate_rows)": timed(with_model(lambda m, F, Q: kf.kalman.accumulate_rows(m, F, Q, 0.01, rows)),
+                                                  (nav0, kf.kalman.empty_row_step(rows, n, jnp.float64))),
+         "+ Phi, Q dense (accumulate)": timed(with_model(lambda m, F, Q: kf.kalman.accumulate(m, F, Q, 0.01)), (nav0, kf.kalman.empty_step(n, jnp.float64)))}
     d = sum(e - s for s, e in rows)
     lines = [STEP_SECTION, "",
              f"CPU ns per run and IMU sample, {batch} runs vmapped, 13-state filter ({d} dynamic rows), measured by",
@@ -374,7 +374,7 @@ def step_profile(batch=512, samples=2000, doc: str | None = PER_RUN_DOC):
              "| per sample | CPU ns |", "|---|---:|"] + [f"| {k} | {v:.0f} |" for k, v in t.items()]
     import numpy as np
 
-    H, R = kf.measurement_matrix(fc, jnp.float64), jnp.eye(3, dtype=jnp.float64) * 1e-2
+    H, R = kf.states.measurement_matrix(fc, jnp.float64), jnp.eye(3, dtype=jnp.float64) * 1e-2
     a = np.random.default_rng(0).normal(size=(n, n))
     P0 = jnp.asarray(a @ a.T / n + np.eye(n))
     c_mid = jnp.eye(3)
@@ -388,17 +388,17 @@ def step_profile(batch=512, samples=2000, doc: str | None = PER_RUN_DOC):
         return (time.process_time() - t0) / (batch * n_steps) * 1e9
 
     def model_once(P):  # F, Q of the step's sums (here perturbed by P so that nothing is hoisted out of the loop)
-        F, Q = kf.sample_model(fc, spec, site, c_mid, dth[0] * 10 + P[0, 0] * 1e-12, dv[0] * 10, 0.1)
-        return P + kf.whole_step(F, Q, 0.1, rows).q[0, 0] * 1e-30
+        F, Q = kf.model.sample_model(fc, spec, site, c_mid, dth[0] * 10 + P[0, 0] * 1e-12, dv[0] * 10, 0.1)
+        return P + kf.kalman.whole_step(F, Q, 0.1, rows).q[0, 0] * 1e-30
 
-    model = kf.whole_step(*kf.sample_model(fc, spec, site, c_mid, dth[0] * 10, dv[0] * 10, 0.1), 0.1, rows)
+    model = kf.kalman.whole_step(*kf.model.sample_model(fc, spec, site, c_mid, dth[0] * 10, dv[0] * 10, 0.1), 0.1, rows)
 
     def update(P):
-        K, _ = kf.gain_fused(P, H, R)
-        return kf.joseph_fused(P, K, H, R)
+        K, _ = kf.kalman.gain_fused(P, H, R)
+        return kf.kalman.joseph_fused(P, K, H, R)
 
     t_step = {"F, Q once + whole_step (model_rate=step)": per_step(model_once),
-              "predict (predict_rows)": per_step(lambda P: kf.predict_rows(jnp.zeros(n), P, model, rows)[1]),
+              "predict (predict_rows)": per_step(lambda P: kf.kalman.predict_rows(jnp.zeros(n), P, model, rows)[1]),
               "update (gain_fused + joseph_fused)": per_step(update)}
     lines += ["", "| per filter step (10 samples) | CPU ns |", "|---|---:|"] + [f"| {k} | {v:.0f} |" for k, v in t_step.items()]
     lines += ["", f"Multiplications per IMU sample: Phi and Q fused {2 * d * d * n + 2 * d ** 3:,} against {5 * n ** 3:,} dense; "

@@ -461,8 +461,8 @@ def optimize_scheme(start=None, *, positions: int | None = None, axes=None, obje
     scales = _imu_scales(imu_scales, source)
     sway, lever, window = scheme_runs.base_and_start(base, coarse_window_s)
     cfg = kf.RunConfig(filter=filter, time_s=t.total_s, coarse_window_s=window)
-    kf.steps(cfg)
-    kf.coarse_records(cfg)
+    kf.config.steps(cfg)
+    kf.config.coarse_records(cfg)
     objective_name, of_sigma = _objective(objective, cfg.record_hz, t.total_s, t_min_s, anytime_mode, level_weight)
     if window and objective == "anytime":
         raise ValueError(f"coarse_window_s: the anytime objective reads its records' times from t = 0, and a coarse start's "
@@ -478,7 +478,7 @@ def optimize_scheme(start=None, *, positions: int | None = None, axes=None, obje
     def problem_of(sch):  # the Problem on scheme sch's setups; with a coarse start, its stage on sch's window
         def setup_of(truth_spec, x):
             su = scheme_runs.make_scheme_setup(sch, truth_spec, x, tuning, cfg, sway)
-            return kf.check_start(su, cfg) if sway is not None or window else su
+            return kf.config.check_start(su, cfg) if sway is not None or window else su
 
         if sites or scales:
             return objectives.Problem(t, objectives.stack_setups([setup_of(sensor_errors.scaled_constants(spec, c), x)

@@ -96,7 +96,7 @@ def records(problem: Problem, p: parametrize.Params, substeps=1):
     Args:
         problem: the :class:`Problem`.
         p: the variables.
-        substeps: model evaluations per filter step (see ``kf.step_intervals``).
+        substeps: model evaluations per filter step (see ``kf.riccati.step_intervals``).
 
     Returns:
         (R, n) filter sigma or (R, N) true-error RMS, SI (rad, m/s, ...), one row per record of
@@ -259,7 +259,7 @@ def scheme_objective(problem: Problem, s: scheme_mod.Scheme, of_sigma: Callable,
     Returns:
         The objective, arcsec.
     """
-    n_records = kf.steps(problem.cfg).n_records
+    n_records = kf.config.steps(problem.cfg).n_records
     if time_s is not None:
         n = time_s * problem.cfg.record_hz
         if abs(n - round(n)) > 1e-9 or not 1 <= round(n) <= n_records:

@@ -259,10 +259,10 @@ def add_filter(p):
                         "base; a real base: about 0.01 x sqrt(update rate / 1 Hz))")
     p.add_argument("--initial-velocity-sigma", type=float, default=kf.DEFAULT_INITIAL_VELOCITY_SIGMA_MPS,
                    help=f"P0 of the velocity error, m/s (default {kf.DEFAULT_INITIAL_VELOCITY_SIGMA_MPS:g}; not below --velocity-noise)")
-    p.add_argument("--specific-force", default=kf.FilterConfig().specific_force, choices=kf.SPECIFIC_FORCE_MODELS,
+    p.add_argument("--specific-force", default=kf.FilterConfig().specific_force, choices=kf.config.SPECIFIC_FORCE_MODELS,
                    help="f^n in the filter's velocity-attitude coupling: gravity (still base, default) or measured (moving base)")
     p.add_argument("--open-loop", action="store_true", help="estimate only, no feedback into the INS")
-    p.add_argument("--model-rate", default=kf.FilterConfig().model_rate, choices=kf.MODEL_RATES,
+    p.add_argument("--model-rate", default=kf.FilterConfig().model_rate, choices=kf.config.MODEL_RATES,
                    help="where the error model F, Q is formed: at every IMU sample (default) or once per filter step "
                         "(step: several times faster with --covariance computed; closed loop only there)")
 

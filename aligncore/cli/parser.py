@@ -57,7 +57,7 @@ def build_parser(extra_commands=None):
     c.add_argument("--imu", default=api_default(compare_mod.compare, "imu"), help="IMU preset (paper, ideal) or IMU TOML file")
     c.add_argument("--time", type=float, default=None, help="alignment time, s (presets are scaled; files must match)")
     c.add_argument("--rate", type=float, default=api_default(compare_mod.compare, "fs_hz"), help="IMU sample rate, Hz (default %(default)g)")
-    c.add_argument("--covariance", default=kf.FilterConfig().covariance, choices=kf.COVARIANCE_MODES, help="shared nominal covariance (fast) or per run")
+    c.add_argument("--covariance", default=kf.FilterConfig().covariance, choices=kf.config.COVARIANCE_MODES, help="shared nominal covariance (fast) or per run")
     c.add_argument("--noise", default=api_default(compare_mod.compare, "noise"), choices=sensor_errors.NOISE_MODES,
                    help="the truth's sensor noise: drawn as each filter step's statistics (per-step) or every sample (per-sample)")
     c.add_argument("--chunk", type=int, default=mc.Execution().chunk_size,
@@ -92,7 +92,7 @@ def build_parser(extra_commands=None):
                    help="coarse alignment over the first --coarse-window s, then the fine filter from the window's end "
                         "with the coarse covariance as P0")
     a.add_argument("--coarse-window", type=float, default=kf.DEFAULT_COARSE_WINDOW_S, help=f"with --coarse: the coarse window from the log's start, s (default {kf.DEFAULT_COARSE_WINDOW_S:g})")
-    a.add_argument("--coarse-method", default=api_default(log_alignment.align_log, "coarse_method"), choices=kf.COARSE_METHODS,
+    a.add_argument("--coarse-method", default=api_default(log_alignment.align_log, "coarse_method"), choices=kf.coarse.COARSE_METHODS,
                    help="inertial (default: the IMU may turn or sway in the window) or triad (a still IMU only: about "
                         "three times less heading noise there)")
     a.add_argument("--lever-arm", default=None,

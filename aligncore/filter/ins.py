@@ -5,7 +5,7 @@ A filter step takes k raw IMU samples: it compensates them with the fed-back sen
 estimates, runs the strapdown over them (computed mode: accumulating Phi and Q from the
 INS's own attitude), predicts, updates with the INS velocity against a still base, and
 (closed loop) feeds the attitude, velocity and sensor estimates back, resetting those
-states. The filter state is scaled (``x = S x_s``, :func:`aligncore.filter.state_scale`).
+states. The filter state is scaled (``x = S x_s``, :func:`aligncore.filter.states.state_scale`).
 
 Lever arm (``tuning.lever_arm_m``, r^b): on a base that sways about an earth-fixed centre,
 the IMU at r^b from the centre is not still. With ``d/dt C_n_b = C_n_b [omega_nb^b x]`` its
@@ -343,7 +343,7 @@ def _step_rate_model(cfg: RunConfig, tuning: FilterTuning, site: earth.Site, c: 
                      fused, rows, ccfg, rows_c):
     """The strapdown over a filter step's k samples and its model formed once (``model_rate="step"``).
 
-    F and Q (:func:`aligncore.filter.sample_model`) of the step's summed compensated increments (the
+    F and Q (:func:`aligncore.filter.model.sample_model`) of the step's summed compensated increments (the
     mean rates over the step) at the INS attitude of the step's middle (after k/2 samples; for odd k
     :func:`mid_sample_attitude` of the middle sample), Phi and Q over T = k dt by
     :func:`aligncore.filter.kalman.whole_step`: the interval that

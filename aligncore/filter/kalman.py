@@ -340,7 +340,7 @@ def accumulate_rows(model: RowStep, F_s: Float[Array, "n n"], Q_s: Float[Array, 
     11,000). The products skipped are exact zeros and ones: the result is the dense one to
     rounding (not bit for bit: the sums run in another order). It holds only while F keeps
     that structure, which :func:`aligncore.filter.states.dynamic_rows` states and a test
-    checks against :func:`aligncore.filter.continuous_model` and the open-loop Jacobian.
+    checks against :func:`aligncore.filter.model.continuous_model` and the open-loop Jacobian.
     """
     dtype = F_s.dtype
     n = F_s.shape[-1]

@@ -153,7 +153,7 @@ def error_rates(fcfg: FilterConfig, spec: sensor_errors.ImuSpec, x: Float[Array,
         dv_dot = (R^T - I) f^n + C_n_p df - (2 w_ie + w_en(dv)) x dv
 
     f^n = -g^n ("gravity") or R C_n_p (f_p - df) ("measured"). Its Jacobian at x = 0 is
-    the linear F of :func:`aligncore.filter.continuous_model` (tested); the open-loop
+    the linear F of :func:`aligncore.filter.model.continuous_model` (tested); the open-loop
     filter relinearises it about its current estimate.
     """
     dtype = x.dtype

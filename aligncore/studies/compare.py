@@ -250,11 +250,11 @@ def compare(schemes=DEFAULT_SCHEMES, *, imu="paper", runs: int = 500, time_s: fl
                             lever_arm_m=lever)
     cfg = kf.RunConfig(filter=filter, time_s=total_s, fs_hz=fs_hz, noise=noise, coarse_window_s=window,
                        measurement_noise=measurement_noise)
-    kf.steps(cfg)
-    kf.coarse_records(cfg)
+    kf.config.steps(cfg)
+    kf.config.coarse_records(cfg)
     for s in sch:
         scheme_mod.check_sampling(s, cfg.fs_hz)
-    kf.check_start(make_scheme_setup(sch[0], spec, site, tuning, cfg, sway), cfg)
+    kf.config.check_start(make_scheme_setup(sch[0], spec, site, tuning, cfg, sway), cfg)
     # devices: of the whole study, so that processes x devices each give the summary of one process with them all
     settings = outputs.settings_dict(spec, site, tuning, cfg, runs, seed, execution.chunk_size,
                                      execution.n_devices * distributed.process_count(), imu_name)

@@ -41,7 +41,7 @@ def modelled_states(summary: statistics.Summary) -> int:
     """States with a non-zero filter sigma at some record: the full-state NEES's degrees of freedom.
 
     A state whose sigma is zero throughout (the ideal IMU's biases) has no error to normalise
-    and is left out of the NEES (:func:`aligncore.filter.normalized_error`).
+    and is left out of the NEES (:func:`aligncore.filter.kalman.normalized_error`).
     """
     return int(np.sum(np.any(np.asarray(summary.filter_sigma) > 0, axis=0)))
 

@@ -101,7 +101,7 @@ def _noise_masks(tcfg=FULL_TRUTH):
     n = kf.n_states(tcfg)
     out = np.zeros((3, n, n))
     for i, name in enumerate(("phi", "dv", "markov")):
-        b = kf.block(tcfg, name)
+        b = kf.states.block(tcfg, name)
         out[i, b, b] = 1.0
     return out
 
@@ -110,7 +110,7 @@ def _truth_initial(spec, phi0_rad, tcfg=FULL_TRUTH):
     """(mean (N,), sigma (N,)) of the initial truth state, scaled units."""
     fixed = spec.fixed
     mean, sig = [], []
-    for b in kf.layout(tcfg):
+    for b in kf.states.layout(tcfg):
         if b.name == "phi":
             mean.append(phi0_rad)
             sig.append(jnp.zeros(3, phi0_rad.dtype))
@@ -121,10 +121,10 @@ def _truth_initial(spec, phi0_rad, tcfg=FULL_TRUTH):
             mean.append(jnp.zeros(3, phi0_rad.dtype))
             sig.append(spec.gyro_markov_radps)
         else:
-            v = getattr(spec, kf.SENSOR_FIELDS[b.name])
+            v = getattr(spec, kf.states.SENSOR_FIELDS[b.name])
             mean.append(jnp.where(fixed, v, 0.0))
             sig.append(jnp.where(fixed, 0.0, v))
-    s = jnp.asarray(kf.state_scale(tcfg), phi0_rad.dtype)
+    s = jnp.asarray(kf.states.state_scale(tcfg), phi0_rad.dtype)
     return jnp.concatenate(mean) / s, jnp.concatenate(sig) / s
 
 
@@ -147,13 +147,13 @@ def _coarse_truth_start(setup: kf.AlignSetup, cfg: kf.RunConfig, tcfg, n_noise: 
     spec, believed = setup.truth_spec, setup.tuning.spec
     dtype = setup.truth.c_n_b.dtype
     N = kf.n_states(tcfg)
-    s = jnp.asarray(kf.state_scale(tcfg), dtype)
+    s = jnp.asarray(kf.states.state_scale(tcfg), dtype)
     mean, sig = jnp.zeros(N, dtype), jnp.zeros(N, dtype)
     cols, phi_mean = jnp.zeros((3, N), dtype), jnp.zeros(3, dtype)
-    for b in kf.layout(tcfg):
+    for b in kf.states.layout(tcfg):
         if b.name in ("phi", "dv"):
             continue
-        field = kf.SENSOR_FIELDS[b.name]
+        field = kf.states.SENSOR_FIELDS[b.name]
         v = getattr(spec, field)
         m_b, s_b = (jnp.zeros_like(v), v) if b.name == "markov" else (jnp.where(spec.fixed, v, 0.0), jnp.where(spec.fixed, 0.0, v))
         sens = getattr(co.sensitivity, field)  # (3, size): FULL_TRUTH has every axis of every term
@@ -190,7 +190,7 @@ def analyse(setup: kf.AlignSetup, cfg: kf.RunConfig, checkpoint: bool = True, su
         cfg: the run's settings (static).
         checkpoint: recompute each record and each filter step in reverse mode (nested), so
             gradient memory holds one carry per record (static).
-        substeps: the models' intervals per filter step (``kf.step_intervals``): None for every
+        substeps: the models' intervals per filter step (``kf.riccati.step_intervals``): None for every
             IMU sample (the runs' model); m for m midpoints (a design objective, about k/m
             times cheaper) (static).
         split_noise: carry one covariance per noise source (for :func:`error_budget`), or one
@@ -200,44 +200,44 @@ def analyse(setup: kf.AlignSetup, cfg: kf.RunConfig, checkpoint: bool = True, su
         :class:`Analysis`.
     """
     fcfg, tcfg = cfg.filter, truth_config(setup)
-    k, m_rec, n_rec = kf.steps(cfg)
-    b0 = kf.coarse_records(cfg)
+    k, m_rec, n_rec = kf.config.steps(cfg)
+    b0 = kf.config.coarse_records(cfg)
     scheme_mod.check_sampling(setup.truth.profile, cfg.fs_hz)
     dt = 1.0 / cfg.fs_hz
     truth, tuning, spec = setup.truth, setup.tuning, setup.truth_spec
     dtype = truth.c_n_b.dtype
     n, N = kf.n_states(fcfg), kf.n_states(tcfg)
     H_f = riccati.step_measurement_matrix(setup, cfg)  # s -> H (3, n): the lever-arm H with a lever arm
-    H_t0 = kf.measurement_matrix(tcfg, dtype)
+    H_t0 = kf.states.measurement_matrix(tcfg, dtype)
     lever = setup.tuning.lever_arm_m is not None and truth.sway is not None
     # phi and dv lead both layouts in the same units, so the truth's H takes the filter's attitude columns
     H_t = (lambda s: H_t0.at[:, 0:3].set(H_f(s)[:, 0:3])) if lever else (lambda s: H_t0)
-    R = kf.measurement_noise(tuning, fcfg)
+    R = kf.states.measurement_noise(tuning, fcfg)
     M = jnp.asarray(embedding(fcfg, tcfg), dtype)
-    D = jnp.diag(jnp.asarray(kf.fed_back_mask(fcfg), dtype)) if fcfg.closed_loop else jnp.zeros((n, n), dtype)
+    D = jnp.diag(jnp.asarray(kf.ins.fed_back_mask(fcfg), dtype)) if fcfg.closed_loop else jnp.zeros((n, n), dtype)
     E = jnp.concatenate([jnp.eye(N, dtype=dtype), -M], 1)  # e = x_t - M x_f
     masks = jnp.asarray(_noise_masks(tcfg) if split_noise else np.ones((1, N, N)), dtype)
-    s_t = jnp.asarray(kf.state_scale(tcfg), dtype)
-    s_f = jnp.asarray(kf.state_scale(fcfg), dtype)
-    iv = kf.step_intervals(truth, cfg, substeps)
+    s_t = jnp.asarray(kf.states.state_scale(tcfg), dtype)
+    s_f = jnp.asarray(kf.states.state_scale(fcfg), dtype)
+    iv = kf.riccati.step_intervals(truth, cfg, substeps)
 
     def sample(carry, x):
         mf, mt, qs = carry
         c, dth, dv, h = iv.interval(x)
-        F_f, Q_f = kf.sample_model(fcfg, tuning.spec, truth.site, c, dth, dv, h)
-        mf = kf.accumulate(mf, F_f, Q_f, h, order=iv.order)
-        F_t, Q_t = kf.sample_model(tcfg, spec, truth.site, c, dth, dv, h)
-        p = kf.transition(F_t, h, iv.order)
+        F_f, Q_f = kf.model.sample_model(fcfg, tuning.spec, truth.site, c, dth, dv, h)
+        mf = kf.kalman.accumulate(mf, F_f, Q_f, h, order=iv.order)
+        F_t, Q_t = kf.model.sample_model(tcfg, spec, truth.site, c, dth, dv, h)
+        p = kf.kalman.transition(F_t, h, iv.order)
         mt = p @ mt
         qs = tuple(p @ q @ p.T + Q_t * mask * h for q, mask in zip(qs, masks))
         return (mf, mt, qs), None
 
     def filter_step(carry, s):
         P, psi, mean, covs = carry
-        z0 = (kf.empty_step(n, dtype), jnp.eye(N, dtype=dtype), tuple(jnp.zeros((N, N), dtype) for _ in masks))
+        z0 = (kf.kalman.empty_step(n, dtype), jnp.eye(N, dtype=dtype), tuple(jnp.zeros((N, N), dtype) for _ in masks))
         (mf, mt, qs), _ = jax.lax.scan(sample, z0, iv.points(s))
         h_f = H_f(s)
-        P, K, _ = kf.riccati_update(P, mf, h_f, R)
+        P, K, _ = kf.kalman.riccati_update(P, mf, h_f, R)
         A = jnp.block([[mt, jnp.zeros((N, n), dtype)], [jnp.zeros((n, N), dtype), mf.phi]])
         L = jnp.block([[jnp.eye(N, dtype=dtype), jnp.zeros((N, n), dtype)], [K @ H_t(s), jnp.eye(n, dtype=dtype) - K @ h_f]])
         Fb = jnp.block([[jnp.eye(N, dtype=dtype), -M @ D], [jnp.zeros((n, N), dtype), jnp.eye(n, dtype=dtype) - D]])
@@ -268,7 +268,7 @@ def analyse(setup: kf.AlignSetup, cfg: kf.RunConfig, checkpoint: bool = True, su
         Es = project(E @ psi)
         var_const = Es @ Es.T
         out = (E @ mean * s_t, var_const * s_t[:, None] * s_t[None, :],
-               jnp.stack([jnp.diag(E @ cv @ E.T) for cv in covs]) * s_t**2, kf.sigma_si(fcfg, P, s_f))
+               jnp.stack([jnp.diag(E @ cv @ E.T) for cv in covs]) * s_t**2, kf.ins.sigma_si(fcfg, P, s_f))
         return carry, out
 
     rec = jax.checkpoint(record) if checkpoint else record
@@ -313,7 +313,7 @@ def error_budget(a: Analysis, state: int = 2, per_axis: bool = True) -> dict:
     out = {}
     c = np.asarray(a.const_contrib[:, state])
     for label, block in SOURCE_GROUPS.items():
-        sl = kf.block(FULL_TRUTH, block)
+        sl = kf.states.block(FULL_TRUTH, block)
         if per_axis:
             for i in range(sl.start, sl.stop):
                 out[f"{label} {names[i].split('_', 1)[1]}"] = float(c[i])
@@ -351,30 +351,30 @@ def smoothed_sigma(setup: kf.AlignSetup, cfg: kf.RunConfig) -> Smoothed:
     the end it equals the filter's; earlier it can only be smaller.
     """
     fcfg = cfg.filter
-    k, _, _ = kf.steps(cfg)
+    k, _, _ = kf.config.steps(cfg)
     dtype = setup.truth.c_n_b.dtype
-    scale = jnp.asarray(kf.state_scale(fcfg), dtype)
+    scale = jnp.asarray(kf.states.state_scale(fcfg), dtype)
     n_steps = cfg.n_samples // k
-    step = kf.riccati_step(setup, cfg)
+    step = kf.riccati.riccati_step(setup, cfg)
 
     def filter_step(P, s):
         Pf, (phi, _, Pp) = step(P, s)
         return Pf, (phi, Pp, Pf)
 
-    P0 = kf.initial_covariance(fcfg, setup.tuning)
+    P0 = kf.states.initial_covariance(fcfg, setup.tuning)
     _, (phis, Pps, Pfs) = jax.lax.scan(filter_step, P0, jnp.arange(n_steps))
 
     def back(Ps_next, xs):
         phi_next, Pp_next, Pf = xs
         G = jnp.linalg.solve(Pp_next, phi_next @ Pf).T  # Pf Phi^T Pp^-1 (Pp symmetric)
-        Ps = kf.symmetrize(Pf + G @ (Ps_next - Pp_next) @ G.T)
+        Ps = kf.kalman.symmetrize(Pf + G @ (Ps_next - Pp_next) @ G.T)
         return Ps, Ps
 
     # smoothed P at steps S-2 .. 0 from step S-1 backwards, then the initial state
     _, Ps = jax.lax.scan(back, Pfs[-1], (phis[1:], Pps[1:], Pfs[:-1]), reverse=True)
     Ps = jnp.concatenate([Ps, Pfs[-1:]])
     G0 = jnp.linalg.solve(Pps[0], phis[0] @ P0).T
-    P_init = kf.symmetrize(P0 + G0 @ (Ps[0] - Pps[0]) @ G0.T)
+    P_init = kf.kalman.symmetrize(P0 + G0 @ (Ps[0] - Pps[0]) @ G0.T)
     sig = lambda P: jnp.sqrt(jnp.clip(jnp.diagonal(P, axis1=-2, axis2=-1), 0.0)) * scale  # noqa: E731
     t = jnp.arange(1, n_steps + 1, dtype=dtype) * k / cfg.fs_hz
     return Smoothed(t, sig(Pfs), sig(Ps), sig(P_init))
@@ -408,7 +408,7 @@ def covariance_analysis(scheme, *, imu="paper", time_s: float | None = None, fs_
     Raises:
         ValueError: a base file that does not parse, a window that is not > 0 or not a whole number
             of records shorter than the run, a lever arm with ``specific_force="gravity"``
-            (:func:`aligncore.filter.check_start`).
+            (:func:`aligncore.filter.config.check_start`).
 
     Example:
         >>> import aligncore as ac
@@ -424,7 +424,7 @@ def covariance_analysis(scheme, *, imu="paper", time_s: float | None = None, fs_
     believed = spec if filter_imu is None else (imu_files.resolve(filter_imu) if isinstance(filter_imu, str) else filter_imu)
     sway, lever, window = base_and_start(base, coarse_window_s)
     cfg = kf.RunConfig(filter=filter, time_s=scheme_mod.total_time_s(sch), fs_hz=fs_hz, coarse_window_s=window)
-    kf.coarse_records(cfg)
+    kf.config.coarse_records(cfg)
     setup = make_scheme_setup(sch, spec, site, kf.make_tuning(believed, lever_arm_m=lever), cfg, sway)
-    kf.check_start(setup, cfg)
+    kf.config.check_start(setup, cfg)
     return analyse(setup, cfg)

@@ -145,22 +145,22 @@ def align_log(log, *, initial_attitude_deg=None, coarse_window_s: float | None =
         raise ValueError(f"imu: expected a preset name, a TOML path or an ImuSpec, got {imu!r}")
     site = earth.check_alignment_latitude(earth.as_site(site))
     fcfg = filter._replace(covariance="computed")
-    per_record = kf.steps_per_record(fcfg.update_hz, record_hz)
+    per_record = kf.recorded.steps_per_record(fcfg.update_hz, record_hz)
     source = "ImuLog" if isinstance(log, logs.ImuLog) else str(log)
     if not isinstance(log, logs.ImuLog):
         log = logs.read_imu_csv(log, gaps=gaps)
     tun = kf.make_tuning(spec, initial_attitude_sigma_deg=initial_attitude_sigma_deg, velocity_noise_mps=velocity_noise_mps,
                          initial_velocity_sigma_mps=initial_velocity_sigma_mps, lever_arm_m=lever_arm_m)
-    validate.one_of("coarse_method", coarse_method, kf.COARSE_METHODS)
+    validate.one_of("coarse_method", coarse_method, kf.coarse.COARSE_METHODS)
     cfg = kf.RunConfig(filter=fcfg)
     init = None if initial_attitude_deg is None else np.radians(validate.attitude_deg("initial_attitude_deg", initial_attitude_deg))
     window = kf.DEFAULT_COARSE_WINDOW_S if coarse_window_s is None else coarse_window_s
     # the log's content, after the rates (a configuration error first); kf.align_recorded refuses a log shorter than one step
-    coarse_samples = None if init is not None else kf.window_samples(window, float(log.dt_s), log.t_s.shape[0])
-    if log.t_s.shape[0] >= kf.log_step_samples(log, fcfg.update_hz):
+    coarse_samples = None if init is not None else kf.coarse.window_samples(window, float(log.dt_s), log.t_s.shape[0])
+    if log.t_s.shape[0] >= kf.recorded.log_step_samples(log, fcfg.update_hz):
         still = logs.still_base_check(log, float(earth.gravity(site.lat_rad, site.height_m)), coarse_samples)
     auto = None
-    unestimated = kf.unestimated_terms(fcfg, tun.spec)
+    unestimated = kf.states.unestimated_terms(fcfg, tun.spec)
     if not isinstance(consider, bool):
         raise ValueError(f"consider: expected True or False, got {consider!r}")
     covered = consider and bool(unestimated)
@@ -170,10 +170,10 @@ def align_log(log, *, initial_attitude_deg=None, coarse_window_s: float | None =
     else:
         res = kf.align_recorded(log, site, tun, cfg, initial_euler_rad=init, coarse_window_s=window, coarse_method=coarse_method,
                            consider=covered)
-    verdict = kf.assess(res.nis, res.innovation_mps, res.t_s, kf.AUTO_TUNING_SETTLE_S, res.passes, auto)
+    verdict = kf.assess(res.nis, res.innovation_mps, res.t_s, kf.auto_tuning.AUTO_TUNING_SETTLE_S, res.passes, auto)
     mean_nis = verdict.mean_nis
     warning = "; ".join([*still.warnings, *verdict.reasons]) or None
-    rows = kf.record_rows(len(res.t_s), per_record)
+    rows = kf.recorded.record_rows(len(res.t_s), per_record)
     eul, sig = np.asarray(res.euler_rad), np.asarray(res.euler_sigma_rad)
     timing = logs.timing_summary(log)
     timing.update(gaps_mode=gaps, record_hz=record_hz, attitude_rows=int(rows.size))
@@ -206,7 +206,7 @@ def align_log(log, *, initial_attitude_deg=None, coarse_window_s: float | None =
                    "initial_velocity_sigma_mps": np.asarray(tun.initial_velocity_sigma_mps).tolist()},
         "covariance_health": consistency.health_report(res.health),
         "nis": {"mean": float(np.mean(np.asarray(res.nis))), "mean_after_settling": mean_nis,
-                "settling_s": kf.AUTO_TUNING_SETTLE_S, "consistent_mean": 3.0,
+                "settling_s": kf.auto_tuning.AUTO_TUNING_SETTLE_S, "consistent_mean": 3.0,
                 "note": "mean over the updates; above its band: the IMU spec or the velocity noise is too optimistic for this log"},
         "tuning": {"mode": tuning} if auto is None else {
             "mode": "auto", "velocity_noise_mps_per_pass": auto.velocity_noise_mps, "mean_nis_per_pass": auto.mean_nis,
@@ -222,10 +222,10 @@ def _euler_deg(c):
 def coarse_summary(coarse: kf.CoarseAlignment, spec, site, method: str, table_rad=None) -> dict:
     """summary.json's ``coarse``: the coarse attitude at the window's end, its sigma and its error terms (arcsec)."""
     c_n_p = jnp.asarray(coarse.c_n_p)
-    c = c_n_p if table_rad is None else c_n_p @ jnp.swapaxes(kf.table_c_b_p(jnp.asarray(table_rad)), -1, -2)
-    sig = np.asarray(kf.euler_sigma(c, coarse.cov_phi_rad2))
-    level, heading = kf.coarse_noise_limit_rad(spec, site, float(coarse.window_s))
-    terms = kf.coarse_term_covariances(coarse, spec)
+    c = c_n_p if table_rad is None else c_n_p @ jnp.swapaxes(kf.recorded.table_c_b_p(jnp.asarray(table_rad)), -1, -2)
+    sig = np.asarray(kf.recorded.euler_sigma(c, coarse.cov_phi_rad2))
+    level, heading = kf.coarse.noise_limit_rad(spec, site, float(coarse.window_s))
+    terms = kf.coarse.term_covariances(coarse, spec)
     arcsec = lambda x: [float(units.rad_to_arcsec(v)) for v in np.asarray(x)]  # noqa: E731
     return {"method": method, "window_s": float(coarse.window_s), "attitude_at_window_end": _euler_deg(c),
             "sigma_arcsec": dict(zip(("pitch", "roll", "yaw"), arcsec(sig))),

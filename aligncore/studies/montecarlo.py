@@ -113,7 +113,7 @@ def record_bytes_per_run(cfg: kf.RunConfig) -> int:
     """Bytes of one run's records in a chunk, all copies counted (``RECORD_COPIES``)."""
     n = kf.n_states(cfg.filter)
     per_record = 1 + 3 + 3 + 2 * n + 3 + (0 if cfg.filter.covariance == "nominal" else n + 8)  # t, phi, euler, est, error, nees
-    return RECORD_COPIES * 8 * per_record * (kf.steps(cfg).n_records - kf.coarse_records(cfg))
+    return RECORD_COPIES * 8 * per_record * (kf.config.steps(cfg).n_records - kf.config.coarse_records(cfg))
 
 
 def memory_chunk_limit(cfg: kf.RunConfig, available_bytes: int | None = None) -> int:
@@ -313,8 +313,8 @@ def simulate(setup: kf.AlignSetup, cfg: kf.RunConfig, n_runs: int, *, seed: int 
     start, stop = check_range(n_runs, *(run_range or (None, None)))
     validate.seed("seed", seed)
     chunk_size, n_devices = check_execution(execution)
-    kf.steps(cfg)
-    kf.check_start(setup, cfg)
+    kf.config.steps(cfg)
+    kf.config.check_start(setup, cfg)
     nominal = cfg.filter.covariance == "nominal"
     if not nominal:
         n_devices = computed_mode_devices(n_devices)
@@ -326,7 +326,7 @@ def simulate(setup: kf.AlignSetup, cfg: kf.RunConfig, n_runs: int, *, seed: int 
         blocks = _run_processes(setup, cfg, cov, seed, n_runs, start, stop, chunk_size, n_devices, progress, on_block, done_blocks)
     else:
         blocks = _run_local(setup, cfg, cov, seed, start, stop, chunk_size, n_devices, progress, on_block, done_blocks)
-    t_s = np.arange(kf.coarse_records(cfg) + 1, kf.steps(cfg).n_records + 1) / cfg.record_hz  # from power-on, coarse window included
+    t_s = np.arange(kf.config.coarse_records(cfg) + 1, kf.config.steps(cfg).n_records + 1) / cfg.record_hz  # from power-on, coarse window included
     shared = (np.asarray(cov.sigma), kf.Health(*(np.asarray(h) for h in cov.health))) if nominal else (None, None)
     return stats_of_blocks(t_s, blocks, *shared)
 

@@ -98,7 +98,7 @@ def comparison_figures(out_dir, schemes, summaries, fcfg):
         ("accelerometer bias", "nabla", 12, "ug", units.mps2_to_ug),
         ("z-gyro scale factor", "dkg", 13, "ppm", units.ratio_to_ppm),
     ]:
-        sl = kf.block(fcfg, block)
+        sl = kf.states.block(fcfg, block)
         if sl is None:
             continue
         names = kf.state_names(fcfg)[sl]

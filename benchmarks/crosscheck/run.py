@@ -167,8 +167,8 @@ def aligncore_align(log, rate_hz, phi0_deg=PHI0_DEG):
     fcfg = run_config(rate_hz).filter
     return {"phi_enu_arcsec": phi.tolist(), "euler_err_arcsec": eul.tolist(),
             "sigma_pitch_roll_yaw_arcsec": units.rad_to_arcsec(np.asarray(res.euler_sigma_rad[-1])).tolist(),
-            "gyro_bias_rfu_dph": units.radps_to_dph(est[kf.block(fcfg, "eps")]).tolist(),
-            "accel_bias_rfu_ug": units.mps2_to_ug(est[kf.block(fcfg, "nabla")]).tolist(),
+            "gyro_bias_rfu_dph": units.radps_to_dph(est[kf.states.block(fcfg, "eps")]).tolist(),
+            "accel_bias_rfu_ug": units.mps2_to_ug(est[kf.states.block(fcfg, "nabla")]).tolist(),
             "nis_mean": float(np.mean(np.asarray(res.nis))), "n_updates": int(res.t_s.shape[0]),
             "velocity_noise_mps": velocity_noise(rate_hz), "wall_s": wall}
 

@@ -82,7 +82,7 @@ LIBRARY = {
     # filter configurations
     "unknown scale-factor axis": (lambda p: kf.FilterConfig(gyro_sf_axes="zw"), r"filter\.gyro_sf_axes: .*'zw'"),
     "unknown covariance mode": (lambda p: kf.FilterConfig(covariance="exact"), r"filter\.covariance: .*'exact'"),
-    "update rate that does not divide the sample rate": (lambda p: kf.steps(kf.RunConfig(filter=kf.FilterConfig(update_hz=30.0))),
+    "update rate that does not divide the sample rate": (lambda p: kf.config.steps(kf.RunConfig(filter=kf.FilterConfig(update_hz=30.0))),
                                                          r"filter\.update_hz: 30 Hz does not divide the sample rate 100 Hz"),
     "zero measurement noise": (lambda p: kf.make_tuning(se.preset("paper"), velocity_noise_mps=0.0), r"filter\.velocity_noise_mps\[0\]: must be > 0"),
     "float32 state": (lambda p: kf.nominal_covariance(kf.make_setup(SHORT, se.preset("paper"), dtype=jnp.float32),
@@ -93,7 +93,7 @@ LIBRARY = {
     "a scheme of a thousand segments": (lambda p: scheme.Scheme("busy", [scheme.Dwell(0.5)] * 1000),
                                         r"segments: scheme 'busy' has 1000 segments, more than 256"),
     "a scheme longer than a day": (lambda p: scheme.Scheme("long", [scheme.Dwell(1e7)]), r"segments: scheme 'long' lasts 1e\+07 s, more than"),
-    "a coarse window longer than the log": (lambda p: kf.window_samples(1e308, 0.01, 100), r"coarse_window_s: 1e\+308 s is not inside the record of 1 s"),
+    "a coarse window longer than the log": (lambda p: kf.coarse.window_samples(1e308, 0.01, 100), r"coarse_window_s: 1e\+308 s is not inside the record of 1 s"),
     "a negative seed": (lambda p: mc.simulate(kf.make_setup(SHORT, se.preset("paper")), kf.RunConfig(time_s=30.0), 8, seed=-1),
                         r"seed: must be a whole number in \[0, 2\*\*32\), got -1"),
     "negative runs": (lambda p: mc.check_range(-5, None, None), r"runs: must be a whole number >= 1, got -5"),
@@ -140,7 +140,7 @@ LIBRARY = {
                                    r"segments\[0\]\.angle_deg: must be <= 36000, got 1e\+308"),
     "a rate limit beyond any gyro": (lambda p: scheme.check_rate_limit(SHORT, 1e308), r"rate_limit_dps: must be <= 10000, got 1e\+308"),
     # what the sampling cannot integrate
-    "a ramp shorter than 5 samples": (lambda p: kf.check_start(kf.make_setup(scheme.Scheme(
+    "a ramp shorter than 5 samples": (lambda p: kf.config.check_start(kf.make_setup(scheme.Scheme(
         "jerk", [scheme.Dwell(10.0), scheme.Rotate("z", math.pi, 10.0, 0.001), scheme.Dwell(10.0)]), se.preset("paper")), kf.RunConfig(time_s=30.0)),
         r"segments\[1\]\.ramp: 0\.001 s is shorter than 5 samples \(0\.05 s at 100 Hz\)"),
     # the API as a user calls it (issue 39)

@@ -96,7 +96,7 @@ def test_check_records_reports_the_earliest_failure():
     bad_x = jnp.asarray([False, True, False, False, False])
 
     def f(nan_p, indefinite, bad_x):
-        kf.check_records(t, {"P is NaN": nan_p, "P is indefinite (min {m})": (indefinite, {"m": -t}), "x is NaN": bad_x})
+        kf.kalman.check_records(t, {"P is NaN": nan_p, "P is indefinite (min {m})": (indefinite, {"m": -t}), "x is NaN": bad_x})
 
     err, _ = jax.jit(checkify.checkify(f))(nan_p, indefinite, bad_x)
     assert err.get().startswith("alignment filter: x is NaN at record 1 (t = 2.0 s)")
@@ -106,15 +106,15 @@ def test_check_records_reports_the_earliest_failure():
     assert err.get().startswith("alignment filter: P is NaN at record 3")
     err, _ = jax.jit(checkify.checkify(f))(jnp.zeros(5, bool), jnp.zeros(5, bool), jnp.zeros(5, bool))
     assert err.get() is None
-    kf.raise_failure(err)  # nothing failed: no error
+    kf.kalman.raise_failure(err)  # nothing failed: no error
 
 
 def test_named_results():
-    steps = kf.steps(CFG)
-    assert isinstance(steps, kf.Steps) and steps == (10, 100, 20)
+    steps = kf.config.steps(CFG)
+    assert isinstance(steps, kf.config.Steps) and steps == (10, 100, 20)
     k, m, n_rec = steps  # still unpacks as before
     assert (steps.samples_per_update, steps.samples_per_record, steps.n_records) == (k, m, n_rec)
     rec = _run("healthy", False).record
     c = rec.consistency
-    assert isinstance(c, kf.Consistency) and c.attitude_nees.shape == c.state_nees.shape == c.nis.shape == (n_rec,)
+    assert isinstance(c, kf.runs.Consistency) and c.attitude_nees.shape == c.state_nees.shape == c.nis.shape == (n_rec,)
     assert not hasattr(rec, "nees")  # the former positional array is gone

@@ -59,7 +59,7 @@ def pyins_coarse(name, lever=True, method="inertial"):
     ca = kf.coarse_align(jnp.asarray(dth[:WINDOW]), jnp.asarray(dv[:WINDOW]), 0.01, site, spec, method,
                          lever_arm_m=arm if arm and any(arm) else None)
     phi = np.asarray(frames.attitude_error(jnp.asarray(truth[60]), ca.c_n_p))
-    return phi, np.sqrt(np.diag(np.asarray(ca.cov_phi_rad2))), kf.coarse_noise_limit_rad(spec, site, 60.0)[1]
+    return phi, np.sqrt(np.diag(np.asarray(ca.cov_phi_rad2))), kf.coarse.noise_limit_rad(spec, site, 60.0)[1]
 
 
 @pytest.mark.parametrize("name", ["turning", "sway_centre"])
@@ -122,7 +122,7 @@ def test_triad_has_less_heading_noise_on_a_still_imu():
     """Where TRIAD is kept for: a still IMU, whose gyros read the earth rate itself (51" against 139" at 60 s)."""
     setup, dth, dv = _simulated("static", 3)
     sig = {m: np.sqrt(np.asarray(kf.coarse_align(dth, dv, 0.01, setup.truth.site, setup.truth_spec, m).cov_phi_rad2)[2, 2])
-           for m in kf.COARSE_METHODS}
+           for m in kf.coarse.COARSE_METHODS}
     assert sig["triad"] < 0.5 * sig["inertial"], sig
 
 
@@ -131,14 +131,14 @@ def test_the_fine_filters_p0_carries_the_coarse_correlations():
     ca = kf.coarse_align(dth, dv, 0.01, setup.truth.site, setup.truth_spec)
     tun = kf.make_tuning(setup.truth_spec)
     for fcfg in (kf.TWELVE_STATE, kf.THIRTEEN_STATE, kf.FilterConfig(gyro_sf_axes="xyz", gyro_misalignment=True, gyro_markov=True)):
-        scale = kf.state_scale(fcfg)
+        scale = kf.states.state_scale(fcfg)
         P = np.asarray(kf.coarse.initial_covariance(fcfg, tun, ca)) * np.outer(scale, scale)
         assert np.min(np.linalg.eigvalsh(P / np.sqrt(np.outer(np.diag(P), np.diag(P))))) > -1e-9
         np.testing.assert_allclose(P[:3, :3], np.asarray(ca.cov_phi_rad2), rtol=1e-12)
         nab = kf.states.block(fcfg, "nabla")
         np.testing.assert_allclose(P[:3, nab], np.asarray(ca.sensitivity.accel_bias_mps2) * np.asarray(setup.truth_spec.accel_bias_mps2) ** 2,
                                    rtol=1e-9, atol=1e-30)
-        np.testing.assert_allclose(P[3:, 3:], (np.asarray(kf.initial_covariance(fcfg, tun)) * np.outer(scale, scale))[3:, 3:], rtol=1e-12)
+        np.testing.assert_allclose(P[3:, 3:], (np.asarray(kf.states.initial_covariance(fcfg, tun)) * np.outer(scale, scale))[3:, 3:], rtol=1e-12)
 
 
 def test_carried_back_recovers_the_start_of_an_error_free_log():
@@ -202,5 +202,5 @@ def test_a_start_the_passes_cannot_settle_is_said_to_be_outside_the_range(three_
     c0 = frames.apply_attitude_error(signals.true_c_n_p(setup.truth.profile, setup.truth.c_n_b, 0.0), jnp.radians(jnp.asarray([0.0, 0.0, 30.0])))
     res = kf.align_recorded(log, setup.truth.site, tun, cfg, initial_euler_rad=np.asarray(frames.dcm_to_euler(c0)), max_passes=1)
     assert not res.passes.converged
-    verdict = kf.assess(res.nis, res.innovation_mps, res.t_s, kf.AUTO_TUNING_SETTLE_S, res.passes)
+    verdict = kf.assess(res.nis, res.innovation_mps, res.t_s, kf.auto_tuning.AUTO_TUNING_SETTLE_S, res.passes)
     assert not verdict.consistent and any("outside the filter's range" in r for r in verdict.reasons)

@@ -48,7 +48,7 @@ def test_a_runs_coarse_stage_is_the_log_paths_on_its_own_samples(lever):
         table = (scheme_mod.turntable_dcm(setup.truth.profile, t), scheme_mod.turntable_rate_p(setup.truth.profile, t))
     ca = kf.coarse_align(dth[:n], dv[:n], 1.0 / cfg.fs_hz, setup.truth.site, setup.tuning.spec,
                          lever_arm_m=setup.tuning.lever_arm_m, table=table)
-    c = kf.coarse_window(setup, key, cfg)
+    c = kf.runs.coarse_window(setup, key, cfg)
     assert np.max(np.abs(np.asarray(c) - np.asarray(ca.c_n_p))) < 1e-12
     truth = signals.true_c_n_p(setup.truth.profile, setup.truth.c_n_b, cfg.coarse_window_s, setup.truth.sway)
     phi = np.asarray(frames.attitude_error(truth, c))
@@ -75,7 +75,7 @@ def test_records_start_after_the_window_and_both_covariance_modes_agree():
 def test_the_drawn_start_is_unchanged_by_the_field():
     setup = kf.make_setup(ac.load_scheme("two-position", 60.0), ac.load_imu("paper"))
     cfg = kf.RunConfig(time_s=60.0)
-    assert cfg.coarse_window_s == 0.0 and kf.coarse_records(cfg) == 0
+    assert cfg.coarse_window_s == 0.0 and kf.config.coarse_records(cfg) == 0
     a = kf.align(setup, jax.random.PRNGKey(0), cfg)
     b = kf.align(setup, jax.random.PRNGKey(0), kf.RunConfig(time_s=60.0, coarse_window_s=0.0))
     assert np.array_equal(np.asarray(a.record.phi_rad), np.asarray(b.record.phi_rad))
@@ -94,11 +94,11 @@ def test_bad_windows_are_refused(kwargs, message):
 
 def test_a_window_off_the_records_or_without_the_shared_stage_is_refused():
     with pytest.raises(ValueError, match=r"coarse_window_s: 20.5 s must be a whole number of records of 1 s"):
-        kf.coarse_records(kf.RunConfig(time_s=60.0, coarse_window_s=20.5))
+        kf.config.coarse_records(kf.RunConfig(time_s=60.0, coarse_window_s=20.5))
     setup = kf.make_setup(ac.load_scheme("rotation", 60.0), ac.load_imu("paper"))
     cfg = kf.RunConfig(time_s=60.0, coarse_window_s=20.0)
     with pytest.raises(ValueError, match=r"setup.coarse: .*coarse_start\(setup, cfg\)"):
-        kf.check_start(setup, cfg)
+        kf.config.check_start(setup, cfg)
     with pytest.raises(ValueError, match=r"setup.coarse: .*coarse_start"):
         kf.align(setup, jax.random.PRNGKey(0), cfg)
     # 150 s: 120 fit times 1.25 s apart, not filter-step ends at 10 Hz
@@ -110,7 +110,7 @@ def test_a_window_off_the_records_or_without_the_shared_stage_is_refused():
 def test_a_stage_built_for_another_window_is_refused():
     setup, _ = _setup(time_s=60.0, window_s=20.0)
     with pytest.raises(ValueError, match=r"setup.coarse: built for a window of 20 s, the run's is 10 s"):
-        kf.check_start(setup, kf.RunConfig(time_s=60.0, coarse_window_s=10.0))
+        kf.config.check_start(setup, kf.RunConfig(time_s=60.0, coarse_window_s=10.0))
 
 
 def test_cholesky_solve_of_the_coarse_fit():
@@ -118,7 +118,7 @@ def test_cholesky_solve_of_the_coarse_fit():
     a = rng.normal(size=(9, 9))
     a = a @ a.T + 9 * np.eye(9)
     y = rng.normal(size=9)
-    np.testing.assert_allclose(np.asarray(kf.cholesky_solve(jnp.asarray(a), jnp.asarray(y))), np.linalg.solve(a, y), rtol=1e-12)
+    np.testing.assert_allclose(np.asarray(kf.kalman.cholesky_solve(jnp.asarray(a), jnp.asarray(y))), np.linalg.solve(a, y), rtol=1e-12)
 
 
 @pytest.mark.slow

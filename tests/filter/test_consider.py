@@ -48,7 +48,7 @@ def test_the_consider_p0_holds_the_filters_own_p0():
         full, own = kf.ins.consider_config(fcfg), np.ix_(kf.ins.consider_index(fcfg), kf.ins.consider_index(fcfg))
         np.testing.assert_array_equal(np.asarray(kf.coarse.initial_covariance(full, setup.tuning, ca))[own],
                                       np.asarray(kf.coarse.initial_covariance(fcfg, setup.tuning, ca)))
-        np.testing.assert_array_equal(np.asarray(kf.initial_covariance(full, setup.tuning))[own], np.asarray(kf.initial_covariance(fcfg, setup.tuning)))
+        np.testing.assert_array_equal(np.asarray(kf.states.initial_covariance(full, setup.tuning))[own], np.asarray(kf.states.initial_covariance(fcfg, setup.tuning)))
 
 
 @pytest.mark.slow

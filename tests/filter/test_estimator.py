@@ -91,8 +91,8 @@ def test_error_rates_linearise_to_the_filter_model():
     w, f = jnp.array([1e-5, 4e-5, 0.6]), c.T @ jnp.array([0.0, 0.05, 9.79])
     full = kf.FilterConfig(gyro_sf_axes="xyz", gyro_misalignment=True, gyro_markov=True, accel_sf=True, accel_misalignment=True)
     for cfg in (full, full._replace(specific_force="measured")):
-        F, _ = kf.continuous_model(cfg, PAPER, c, w, f, site.lat_rad, site.height_m)
-        J = jax.jacfwd(lambda x: kf.error_rates(cfg, PAPER, x, c, w, f, site))(jnp.zeros(kf.n_states(cfg)))
+        F, _ = kf.model.continuous_model(cfg, PAPER, c, w, f, site.lat_rad, site.height_m)
+        J = jax.jacfwd(lambda x: kf.model.error_rates(cfg, PAPER, x, c, w, f, site))(jnp.zeros(kf.n_states(cfg)))
         np.testing.assert_allclose(J, F, rtol=0, atol=1e-13)
 
 
@@ -112,7 +112,7 @@ def test_error_rates_are_the_strapdown_error_at_one_degree():
         nav, x = carry
         a, b = ys
         c_ins = strapdown.c_n_p(nav)
-        x = x + kf.error_rates(cfg, PAPER, x, c_ins, a / 0.01, b / 0.01, SITE) * 0.01
+        x = x + kf.model.error_rates(cfg, PAPER, x, c_ins, a / 0.01, b / 0.01, SITE) * 0.01
         return (strapdown.step(strapdown.StrapdownConfig(), nav, a, b, 0.01, SITE), x), None
 
     x0 = jnp.zeros(kf.n_states(cfg)).at[0:3].set(phi0)
@@ -188,7 +188,7 @@ def test_auto_tuning_finds_the_base_motion_and_the_nis_flags_the_default():
     cfg = kf.RunConfig(filter=kf.FilterConfig(update_hz=10.0))
     tuning = kf.make_tuning(PAPER)
     given = kf.align_recorded(log, SITE, tuning, cfg, initial_euler_rad=euler0)
-    verdict = kf.assess(given.nis, given.innovation_mps, given.t_s, kf.AUTO_TUNING_SETTLE_S, given.passes)
+    verdict = kf.assess(given.nis, given.innovation_mps, given.t_s, kf.auto_tuning.AUTO_TUNING_SETTLE_S, given.passes)
     assert verdict.mean_nis > 100.0 and not verdict.consistent and verdict.cause == "white"
     assert "above its 99.9 % band" in verdict.reasons[0]
     err = ARCSEC(float(frames.attitude_error(c_end, given.c_n_p[-1])[2]))
@@ -196,7 +196,7 @@ def test_auto_tuning_finds_the_base_motion_and_the_nis_flags_the_default():
     res, tuned, auto = kf.align_recorded_auto(log, SITE, tuning, cfg, initial_euler_rad=euler0)
     assert auto.converged
     np.testing.assert_allclose(np.asarray(tuned.velocity_noise_mps), 3e-3, rtol=0.15)
-    assert kf.assess(res.nis, res.innovation_mps, res.t_s, kf.AUTO_TUNING_SETTLE_S, res.passes, auto).consistent
+    assert kf.assess(res.nis, res.innovation_mps, res.t_s, kf.auto_tuning.AUTO_TUNING_SETTLE_S, res.passes, auto).consistent
     err = ARCSEC(float(frames.attitude_error(c_end, res.c_n_p[-1])[2]))
     assert abs(err) < 3.0 * ARCSEC(float(res.sigma[-1, 2]))
 

@@ -55,45 +55,45 @@ def _assert_P_close(a, b, tol=TOL):
 
 def test_unrolled_cholesky_and_solves_match_lapack():
     A = _spd(13, 0)
-    L = kf.cholesky_unrolled(A)
+    L = kf.kalman.cholesky_unrolled(A)
     np.testing.assert_allclose(L, np.linalg.cholesky(np.asarray(A)), rtol=0, atol=1e-12)
     B = jnp.asarray(np.random.default_rng(1).normal(size=(13, 4)))
-    np.testing.assert_allclose(kf.back_substitute(L, kf.forward_substitute(L, B)), np.linalg.solve(A, B), rtol=1e-8)
-    assert bool(jnp.isnan(kf.cholesky_unrolled(jnp.diag(jnp.array([1.0, -1.0, 1.0])))).any())  # as LAPACK: NaN, not a value
+    np.testing.assert_allclose(kf.kalman.back_substitute(L, kf.kalman.forward_substitute(L, B)), np.linalg.solve(A, B), rtol=1e-8)
+    assert bool(jnp.isnan(kf.kalman.cholesky_unrolled(jnp.diag(jnp.array([1.0, -1.0, 1.0])))).any())  # as LAPACK: NaN, not a value
 
 
 @pytest.mark.parametrize("lever_arm", [False, True])
 def test_gain_and_joseph_update_match_the_dense_form(lever_arm):
     P = _spd(13, 2) * 40.0
-    H = kf.measurement_matrix(kf.THIRTEEN_STATE, P.dtype)
+    H = kf.states.measurement_matrix(kf.THIRTEEN_STATE, P.dtype)
     if lever_arm:  # attitude columns -[v_lever x], as kf.ins.lever_arm_matrix
         H = H.at[:, 0:3].set(jnp.asarray(np.random.default_rng(3).normal(size=(3, 3))))
     R = jnp.diag(jnp.array([0.3, 0.5, 0.7]))
-    K, S = kf.gain_fused(P, H, R)
-    np.testing.assert_allclose(K, kf.gain(P, H, R), rtol=1e-11, atol=1e-14)
-    np.testing.assert_allclose(S, kf.innovation_covariance(P, H, R), rtol=1e-14)
+    K, S = kf.kalman.gain_fused(P, H, R)
+    np.testing.assert_allclose(K, kf.kalman.gain(P, H, R), rtol=1e-11, atol=1e-14)
+    np.testing.assert_allclose(S, kf.kalman.innovation_covariance(P, H, R), rtol=1e-14)
     K_any = K * 0.7  # the Joseph form holds for any gain (the consider covariance's)
-    _assert_P_close(kf.joseph_fused(P, K_any, H, R), kf.update_covariance(P, K_any, H, R), 1e-12)
-    assert float(jnp.max(jnp.abs(kf.joseph_fused(P, K, H, R) - kf.joseph_fused(P, K, H, R).T))) == 0.0
+    _assert_P_close(kf.kalman.joseph_fused(P, K_any, H, R), kf.kalman.update_covariance(P, K_any, H, R), 1e-12)
+    assert float(jnp.max(jnp.abs(kf.kalman.joseph_fused(P, K, H, R) - kf.kalman.joseph_fused(P, K, H, R).T))) == 0.0
 
 
 def test_fused_normalized_error_matches_and_leaves_out_absent_states():
     P = _spd(13, 4)
     e = jnp.asarray(np.random.default_rng(5).normal(size=13))
-    assert float(kf.normalized_error_fused(P, e)) == pytest.approx(float(kf.normalized_error(P, e)), rel=1e-10)
+    assert float(kf.kalman.normalized_error_fused(P, e)) == pytest.approx(float(kf.kalman.normalized_error(P, e)), rel=1e-10)
     P0 = P.at[12, :].set(0.0).at[:, 12].set(0.0)  # a state the IMU does not have
-    assert float(kf.normalized_error_fused(P0, e)) == pytest.approx(float(kf.normalized_error(P0, e)), rel=1e-10)
+    assert float(kf.kalman.normalized_error_fused(P0, e)) == pytest.approx(float(kf.kalman.normalized_error(P0, e)), rel=1e-10)
 
 
 def test_ldl_pivots_test_definiteness_and_bound_the_smallest_eigenvalue():
     P = _spd(13, 6, cond=1e9)
-    d = np.asarray(kf.ldl_pivots(P))
+    d = np.asarray(kf.kalman.ldl_pivots(P))
     lam = np.linalg.eigvalsh(np.asarray(P))
     assert np.all(d > 0) and d.min() >= lam[0] * (1 - 1e-9)
     assert np.prod(d) == pytest.approx(np.prod(lam), rel=1e-6)  # det P = product of the pivots
     q, _ = np.linalg.qr(np.random.default_rng(7).normal(size=(13, 13)))
     bad = jnp.asarray(q @ np.diag(np.r_[np.ones(12), -1e-6]) @ q.T)  # one eigenvalue below zero
-    h = kf.health(bad)
+    h = kf.kalman.health(bad)
     assert float(h.min_pivot) <= 0 and np.isfinite(float(h.min_pivot)) and not bool(h.nan)
 
 
@@ -101,15 +101,15 @@ def test_ldl_pivots_test_definiteness_and_bound_the_smallest_eigenvalue():
                          ids=["12", "13", "full", "every-block", "13-open-loop"])
 def test_error_model_is_zero_outside_the_dynamic_rows(cfg):
     """What accumulate_rows relies on: F's rows and Q's rows and columns outside dynamic_rows are exact zeros."""
-    rows = kf.dynamic_rows(cfg)
+    rows = kf.states.dynamic_rows(cfg)
     n = kf.n_states(cfg)
     keep = np.zeros(n, bool)
     for s, e in rows:
         keep[s:e] = True
     c = frames.rotvec_to_dcm(jnp.array([0.3, -0.2, 1.1]))
     w, f = jnp.array([1e-3, -2e-3, 0.5]), jnp.array([0.1, -0.2, 9.8])
-    F, Q = kf.continuous_model(cfg, se.preset("paper"), c, w, f, SITE.lat_rad, SITE.height_m)
-    J = jax.jacfwd(lambda x: kf.error_rates(cfg, se.preset("paper"), x, c, w, f, SITE))(jnp.full(n, 1e-4))
+    F, Q = kf.model.continuous_model(cfg, se.preset("paper"), c, w, f, SITE.lat_rad, SITE.height_m)
+    J = jax.jacfwd(lambda x: kf.model.error_rates(cfg, se.preset("paper"), x, c, w, f, SITE))(jnp.full(n, 1e-4))
     for M in (F, Q, J):
         assert not np.any(np.asarray(M)[~keep])
     assert not np.any(np.asarray(Q)[:, ~keep])
@@ -117,16 +117,16 @@ def test_error_model_is_zero_outside_the_dynamic_rows(cfg):
 
 @pytest.mark.parametrize("cfg", [kf.THIRTEEN_STATE, EVERY_BLOCK], ids=["13", "every-block"])
 def test_accumulate_and_predict_rows_match_the_dense_step(cfg):
-    rows, n = kf.dynamic_rows(cfg), kf.n_states(cfg)
+    rows, n = kf.states.dynamic_rows(cfg), kf.n_states(cfg)
     spec = se.preset("paper")
-    dense, fused = kf.empty_step(n, jnp.float64), kf.empty_row_step(rows, n, jnp.float64)
+    dense, fused = kf.kalman.empty_step(n, jnp.float64), kf.kalman.empty_row_step(rows, n, jnp.float64)
     for i in range(10):
         c = frames.rotvec_to_dcm(jnp.array([0.01 * i, 0.2, 0.3 * i]))
-        F, Q = kf.sample_model(cfg, spec, SITE, c, jnp.array([1e-4, 2e-6, 5e-3]), jnp.array([1e-4, -2e-4, 0.098]), 0.01)
-        dense, fused = kf.accumulate(dense, F, Q, 0.01), kf.accumulate_rows(fused, F, Q, 0.01, rows)
+        F, Q = kf.model.sample_model(cfg, spec, SITE, c, jnp.array([1e-4, 2e-6, 5e-3]), jnp.array([1e-4, -2e-4, 0.098]), 0.01)
+        dense, fused = kf.kalman.accumulate(dense, F, Q, 0.01), kf.kalman.accumulate_rows(fused, F, Q, 0.01, rows)
     P, x = _spd(n, 8) * 10.0, jnp.asarray(np.random.default_rng(9).normal(size=n))
-    xd, Pd = kf.predict(x, P, dense)
-    xf, Pf = kf.predict_rows(x, P, fused, rows)
+    xd, Pd = kf.kalman.predict(x, P, dense)
+    xf, Pf = kf.kalman.predict_rows(x, P, fused, rows)
     _assert_P_close(Pf, Pd, 1e-13)
     np.testing.assert_allclose(xf, xd, rtol=1e-13, atol=1e-15)
 
@@ -139,16 +139,16 @@ def _scan(cfg, tuning, site, c0, dth, dv, algebra, consider=False):
     fcfg = cfg.filter
     c = ins_mod.step_constants(fcfg, tuning, cfg.fs_hz, jnp.float64)
     n = kf.n_states(fcfg)
-    ins0 = kf.Ins(strapdown.init(c0, site), jnp.zeros(n), jnp.zeros(n))
+    ins0 = kf.ins.Ins(strapdown.init(c0, site), jnp.zeros(n), jnp.zeros(n))
     k = round(cfg.fs_hz / fcfg.update_hz)
-    P0 = kf.initial_covariance(fcfg, tuning)
+    P0 = kf.states.initial_covariance(fcfg, tuning)
     if consider:
-        P0 = (P0, kf.initial_covariance(ins_mod.consider_config(fcfg), tuning))
+        P0 = (P0, kf.states.initial_covariance(ins_mod.consider_config(fcfg), tuning))
 
     def step(carry, xs):
         ins, P = carry
-        ins, P, nu, S = kf.ins_filter_step(cfg, tuning, site, c, ins, P, xs[0], xs[1], algebra=algebra)
-        return (ins, P), (P, kf.estimate_si(fcfg, ins, c.scale), S, nu)
+        ins, P, nu, S = kf.ins.ins_filter_step(cfg, tuning, site, c, ins, P, xs[0], xs[1], algebra=algebra)
+        return (ins, P), (P, kf.ins.estimate_si(fcfg, ins, c.scale), S, nu)
 
     m = dth.shape[0] // k * k
     f = jax.jit(lambda a, b: jax.lax.scan(step, (ins0, P0), (a[:m].reshape(-1, k, 3), b[:m].reshape(-1, k, 3)))[1])
@@ -160,7 +160,7 @@ def _assert_runs_equal(fcfg, out_f, out_d):
     for a, b in zip(jax.tree.leaves(P_f), jax.tree.leaves(P_d)):
         _assert_P_close(a, b)
     P = jax.tree.leaves(P_d)[0]
-    sigma = np.sqrt(np.einsum("sii->si", np.asarray(P))) * kf.state_scale(fcfg)
+    sigma = np.sqrt(np.einsum("sii->si", np.asarray(P))) * kf.states.state_scale(fcfg)
     err = np.abs(np.asarray(est_f) - np.asarray(est_d)) / (np.abs(np.asarray(est_d)) + sigma)
     assert float(err.max()) <= TOL, float(err.max())
     _assert_P_close(S_f, S_d)

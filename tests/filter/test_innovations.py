@@ -12,7 +12,7 @@ RNG = np.random.default_rng(11)
 @pytest.mark.parametrize("n", [5, 200, 5000])
 def test_the_nis_band_holds_999_of_1000_means_of_chi_square_draws(n):
     means = RNG.chisquare(3, size=(20000, n)).mean(1) if n < 5000 else RNG.gamma(1.5 * n, 2.0 / n, size=200000)
-    lo, hi = kf.nis_band(n)
+    lo, hi = kf.innovations.nis_band(n)
     np.testing.assert_allclose([np.mean(means < lo), np.mean(means > hi)], [5e-4, 5e-4], atol=4e-4)
 
 

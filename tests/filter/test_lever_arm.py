@@ -68,7 +68,7 @@ def test_lever_arm_compensation_needs_the_measured_specific_force():
     setup = kf.make_setup(scheme.preset("two-position", 60.0), se.preset("paper"), sway=SWAY)
     setup = setup._replace(tuning=kf.make_tuning(se.preset("paper"), lever_arm_m=LEVER))
     with pytest.raises(ValueError, match="filter.specific_force: the lever-arm compensation .* needs specific_force='measured'"):
-        kf.check_start(setup, kf.RunConfig(time_s=60.0))
+        kf.config.check_start(setup, kf.RunConfig(time_s=60.0))
 
 
 @pytest.mark.parametrize("lever, message", [

@@ -31,12 +31,12 @@ def test_paper_state_vector_and_augmentations_by_configuration():
 ])
 def test_bad_filter_config(bad, msg):
     with pytest.raises(ValueError) as e:
-        kf.layout(kf.FilterConfig(**bad))
+        kf.states.layout(kf.FilterConfig(**bad))
     assert msg in str(e.value)
 
 
 def _model(cfg, c_n_p, w, f):
-    return kf.continuous_model(cfg, se.preset("paper"), c_n_p, w, f, SITE.lat_rad, SITE.height_m)
+    return kf.model.continuous_model(cfg, se.preset("paper"), c_n_p, w, f, SITE.lat_rad, SITE.height_m)
 
 
 def test_error_model_matches_eqs_5_and_6_numerically():
@@ -95,11 +95,11 @@ def test_series_discretisation_matches_van_loan_over_a_filter_step():
     cfg = kf.FilterConfig(gyro_sf_axes="z", gyro_markov=True)
     c = frames.euler_to_dcm(jnp.array([0.01, 0.02, 0.3]))
     F, Q = _model(cfg, c, jnp.array([1e-5, 4e-5, 0.6]), c.T @ jnp.array([0.0, 0.0, 9.79]))
-    F_s, Q_s = kf.scale_model(cfg, F, Q)
+    F_s, Q_s = kf.model.scale_model(cfg, F, Q)
     dt, k = 0.01, 10
-    model = kf.empty_step(F.shape[0], F.dtype)
+    model = kf.kalman.empty_step(F.shape[0], F.dtype)
     for _ in range(k):
-        model = kf.accumulate(model, F_s, Q_s, dt)
+        model = kf.kalman.accumulate(model, F_s, Q_s, dt)
     n = F.shape[0]
     T = k * dt
     vl = jax.scipy.linalg.expm(jnp.block([[-F_s, Q_s], [jnp.zeros((n, n)), F_s.T]]) * T)
@@ -114,21 +114,21 @@ def test_update_is_joseph_and_matches_the_textbook_gain():
     r = np.random.default_rng(0)
     a = r.normal(size=(13, 13))
     P = jnp.asarray(a @ a.T + 13 * np.eye(13))
-    H = kf.measurement_matrix(kf.THIRTEEN_STATE, P.dtype)
+    H = kf.states.measurement_matrix(kf.THIRTEEN_STATE, P.dtype)
     R = jnp.eye(3) * 0.3
-    x, P2, K = kf.update(jnp.zeros(13), P, jnp.array([0.1, -0.2, 0.3]), H, R)
+    x, P2, K = kf.kalman.update(jnp.zeros(13), P, jnp.array([0.1, -0.2, 0.3]), H, R)
     K_ref = P @ H.T @ np.linalg.inv(H @ P @ H.T + R)
     np.testing.assert_allclose(K, K_ref, rtol=1e-12)
     np.testing.assert_allclose(P2, (np.eye(13) - K_ref @ H) @ P, atol=1e-10)
     assert float(jnp.max(jnp.abs(P2 - P2.T))) == 0.0
-    h = kf.health(P2)
+    h = kf.kalman.health(P2)
     assert float(h.min_pivot) > 0 and not bool(h.nan)
 
 
 def test_initial_covariance_uses_the_filter_spec_sigmas():
     t = kf.make_tuning(se.preset("paper"))
-    P0 = kf.initial_covariance(kf.THIRTEEN_STATE, t)
-    sig = np.sqrt(np.diag(P0)) * kf.state_scale(kf.THIRTEEN_STATE)
+    P0 = kf.states.initial_covariance(kf.THIRTEEN_STATE, t)
+    sig = np.sqrt(np.diag(P0)) * kf.states.state_scale(kf.THIRTEEN_STATE)
     np.testing.assert_allclose(units.rad_to_deg(sig[0:3]), [0.5, 0.5, 1.0])
     np.testing.assert_allclose(units.radps_to_dph(sig[6:9]), 0.002)
     np.testing.assert_allclose(units.mps2_to_ug(sig[9:12]), 20.0)

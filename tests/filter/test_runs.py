@@ -166,12 +166,12 @@ def test_coarse_alignment_is_exact_without_errors_and_hits_the_limits_with_biase
     setup = kf.AlignSetup(truth, se.preset("ideal"), kf.make_tuning(PAPER), jnp.zeros(3))
     cfg = kf.RunConfig(time_s=60.0)
     dth, dv = kf.measurements(setup, KEY, cfg)
-    c = kf.coarse_c_n_p(dth, dv, 0.01, SITE)
+    c = kf.coarse.coarse_c_n_p(dth, dv, 0.01, SITE)
     assert float(jnp.max(jnp.abs(frames.attitude_error(c_true, c)))) < units.arcsec_to_rad(0.01)
     spec = se.make_spec(fixed=True, gyro_bias_dph=[0.01, 0, 0], accel_bias_ug=[20.0, 0, 0])
     setup = kf.AlignSetup(motion.Truth(truth.profile, SITE, jnp.eye(3)), spec, kf.make_tuning(PAPER), jnp.zeros(3))
     dth, dv = kf.measurements(setup, KEY, cfg)
-    phi = frames.attitude_error(jnp.eye(3), kf.coarse_c_n_p(dth, dv, 0.01, SITE))
+    phi = frames.attitude_error(jnp.eye(3), kf.coarse.coarse_c_n_p(dth, dv, 0.01, SITE))
     assert float(phi[1] / (20 * units.UG / G)) == pytest.approx(1.0, abs=0.01)
     az = closed_forms.azimuth_limit(units.dph_to_radps(0.01), 20 * units.UG, SITE.lat_rad, G)
     assert float(phi[2] / az) == pytest.approx(1.0, abs=0.01)
@@ -218,9 +218,9 @@ def test_log_alignment_with_coarse_start():
 
 def test_run_settings_must_fit():
     with pytest.raises(ValueError, match="filter.update_hz: 30 Hz does not divide the sample rate 100 Hz"):
-        kf.steps(kf.RunConfig(filter=kf.FilterConfig(update_hz=30.0)))
+        kf.config.steps(kf.RunConfig(filter=kf.FilterConfig(update_hz=30.0)))
     with pytest.raises(ValueError, match="record_rate_hz"):
-        kf.steps(kf.RunConfig(time_s=600.5))
+        kf.config.steps(kf.RunConfig(time_s=600.5))
     with pytest.raises(ValueError, match="latitude_deg: 89.5 is within 2 deg of a pole"):
         kf.make_setup(scheme.preset("static"), PAPER, site=earth.site(89.5))
     with pytest.raises(ValueError, match="noise: must be one of per-step, per-sample; got 'per-run'"):

@@ -73,7 +73,7 @@ def test_strapdown_and_signals_shapes():
 
 def test_kalman_shapes():
     gain, update, predict, nees = (checked(f) for f in (kalman.gain, kalman.update, kalman.predict, kalman.normalized_error))
-    P, H, R = _spd(N), kf.measurement_matrix(FCFG, jnp.float64), _spd(3, 1)
+    P, H, R = _spd(N), kf.states.measurement_matrix(FCFG, jnp.float64), _spd(3, 1)
     assert gain(P, H, R).shape == (N, 3)
     x, P1, K = update(jnp.zeros(N), P, jnp.ones(3), H, R)
     assert x.shape == (N,) and P1.shape == (N, N) and K.shape == (N, 3)
@@ -81,7 +81,7 @@ def test_kalman_shapes():
     assert predict(x, P, step)[1].shape == (N, N)
     assert nees(R, jnp.ones(3)).shape == ()
     with pytest.raises(TypeCheckError):
-        gain(P, kf.measurement_matrix(kf.TWELVE_STATE, jnp.float64), R)  # H (3, 12) against P (13, 13)
+        gain(P, kf.states.measurement_matrix(kf.TWELVE_STATE, jnp.float64), R)  # H (3, 12) against P (13, 13)
     with pytest.raises(TypeCheckError):
         gain(P, H, _spd(2))
     with pytest.raises(TypeCheckError):
@@ -96,8 +96,8 @@ def test_model_and_ins_shapes():
     assert F.shape == Q.shape == (N, N)
     c = model.compensation(FCFG, jnp.zeros(N))
     assert comp(c, jnp.ones(3), jnp.ones(3), 0.01)[0].shape == (3,)
-    ins = kf.Ins(strapdown.init(jnp.eye(3), SITE), jnp.zeros(N), jnp.zeros(N))
-    scale = jnp.asarray(kf.state_scale(FCFG))
+    ins = kf.ins.Ins(strapdown.init(jnp.eye(3), SITE), jnp.zeros(N), jnp.zeros(N))
+    scale = jnp.asarray(kf.states.state_scale(FCFG))
     assert est_c(ins, scale).shape == (3, 3)
     with pytest.raises(TypeCheckError):
         cm(FCFG, PAPER, jnp.eye(3), jnp.zeros(2), jnp.zeros(3), SITE.lat_rad, SITE.height_m)
@@ -105,7 +105,7 @@ def test_model_and_ins_shapes():
         comp(c, jnp.ones((2, 3)), jnp.ones(3), 0.01)
     with pytest.raises(TypeCheckError):
         est_c(ins, jnp.ones((2, N)))
-    sigma = checked(kf.sigma_si)
+    sigma = checked(kf.ins.sigma_si)
     assert sigma(FCFG, _spd(N), scale).shape == (N,)
     with pytest.raises(TypeCheckError):
         sigma(FCFG, _spd(N), scale[:5])  # scale (5,) against P (13, 13)
@@ -116,11 +116,11 @@ def test_ins_filter_step_shapes():
     cfg = kf.RunConfig(filter=FCFG._replace(covariance="computed"), time_s=60.0)
     tuning = kf.make_tuning(PAPER)
     c = ins_mod.step_constants(cfg.filter, tuning, cfg.fs_hz, jnp.float64)
-    ins = kf.Ins(strapdown.init(jnp.eye(3), SITE), jnp.zeros(N), jnp.zeros(N))
-    step = checked(kf.ins_filter_step)
+    ins = kf.ins.Ins(strapdown.init(jnp.eye(3), SITE), jnp.zeros(N), jnp.zeros(N))
+    step = checked(kf.ins.ins_filter_step)
     k = 10
     dth, dv = jnp.zeros((k, 3)), jnp.tile(jnp.asarray([0.0, 0.0, 0.098]), (k, 1))
-    out = jax.jit(lambda ins, P: step(cfg, tuning, SITE, c, ins, P, dth, dv))(ins, kf.initial_covariance(cfg.filter, tuning))
+    out = jax.jit(lambda ins, P: step(cfg, tuning, SITE, c, ins, P, dth, dv))(ins, kf.states.initial_covariance(cfg.filter, tuning))
     assert out[1].shape == (N, N) and out[2].shape == (3,) and out[3].shape == (3, 3)
     with pytest.raises(TypeCheckError):
-        step(cfg, tuning, SITE, c, ins, kf.initial_covariance(cfg.filter, tuning), dth, dv[:5])  # k must agree
+        step(cfg, tuning, SITE, c, ins, kf.states.initial_covariance(cfg.filter, tuning), dth, dv[:5])  # k must agree
