@@ -519,8 +519,8 @@ def _plan(start, positions, axes, objective, t_min_s, anytime_mode, level_weight
     scales = _imu_scales(imu_scales, source)
     sway, lever, window = scheme_runs.base_and_start(base, coarse_window_s)
     cfg = kf.RunConfig(filter=filter, time_s=t.total_s, coarse_window_s=window)
-    kf.steps(cfg)
-    kf.coarse_records(cfg)
+    kf.config.steps(cfg)
+    kf.config.coarse_records(cfg)
     objective_name, of_sigma = _objective(objective, cfg.record_hz, t.total_s, t_min_s, anytime_mode, level_weight)
     if window and objective == "anytime":
         raise ValueError(f"coarse_window_s: the anytime objective reads its records' times from t = 0, and a coarse start's "
@@ -545,7 +545,7 @@ def _problem(plan: _Plan, sch) -> objectives.Problem:
     """The objective's Problem on scheme ``sch``'s setups (every scenario's); with a coarse start, its stage on ``sch``'s window."""
     def setup_of(truth_spec, x):
         su = scheme_runs.make_scheme_setup(sch, truth_spec, x, plan.tuning, plan.cfg, plan.sway)
-        return kf.check_start(su, plan.cfg) if plan.sway is not None or plan.window else su
+        return kf.config.check_start(su, plan.cfg) if plan.sway is not None or plan.window else su
 
     if plan.robust_over:
         setups = [setup_of(sensor_errors.scaled_constants(plan.spec, c), x) for x, _, c in plan.scenarios]
