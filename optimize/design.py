@@ -15,7 +15,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from aligncore import filter as kf
-from aligncore import units, validate
+from aligncore import units
+from aligncore._base import validate
 from aligncore.io import imu_files, output_sets, scheme_files
 from aligncore.io.atomic import atomic_write_bytes
 from aligncore.physics import earth, sensor_errors

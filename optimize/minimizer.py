@@ -27,7 +27,8 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 
-from aligncore import units, validate
+from aligncore import units
+from aligncore._base import validate
 from aligncore.io import json_files, scheme_files
 
 from . import options, parametrize

@@ -16,7 +16,8 @@ import jax
 import jax.numpy as jnp
 
 from aligncore import filter as kf
-from aligncore import units, validate
+from aligncore import units
+from aligncore._base import validate
 from aligncore.physics import scheme as scheme_mod
 from aligncore.studies import covariance_analysis
 

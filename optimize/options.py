@@ -17,7 +17,8 @@ Example:
 
 from typing import NamedTuple
 
-from aligncore import units, validate
+from aligncore import units
+from aligncore._base import validate
 from aligncore.physics import scheme as scheme_mod
 
 from . import parametrize

@@ -22,7 +22,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from aligncore import units, validate
+from aligncore import units
+from aligncore._base import validate
 from aligncore.physics import scheme
 
 

@@ -17,7 +17,7 @@ from typing import NamedTuple
 import numpy as np
 
 from aligncore import filter as kf
-from aligncore import validate
+from aligncore._base import validate
 from aligncore.io import imu_files, json_files, scheme_files
 from aligncore.physics import sensor_errors
 from aligncore.studies import montecarlo as mc

@@ -9,7 +9,7 @@ from collections.abc import Callable
 from typing import NamedTuple
 
 from aligncore import filter as kf
-from aligncore import validate
+from aligncore._base import validate
 from aligncore.io import json_files, scheme_files
 from aligncore.physics import scheme as scheme_mod
 from aligncore.studies import closed_forms

@@ -12,7 +12,7 @@ import sys
 import time
 
 from .. import filter as kf
-from .. import validate
+from .._base import validate
 from ..physics import earth
 from ..physics.scheme import DEFAULT_RATE_LIMIT_DPS
 

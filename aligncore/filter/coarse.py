@@ -54,7 +54,7 @@ import jax
 import jax.numpy as jnp
 from jaxtyping import Array, Float
 
-from .. import validate
+from .._base import validate
 from ..physics import earth, frames, sensor_errors, strapdown
 from . import states
 from .kalman import cholesky_solve

@@ -13,8 +13,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .. import validate
-from ..arrays import host_array
+from .._base import validate
+from .._base.arrays import host_array
 from ..physics import earth, frames, motion, sensor_errors, signals, strapdown
 from ..physics import scheme as scheme_mod
 from ..physics import sway as sway_mod

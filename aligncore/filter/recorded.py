@@ -14,7 +14,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .. import validate
+from .._base import validate
 from ..io import log_timing
 from ..physics import earth, frames, strapdown
 from . import coarse as coarse_mod

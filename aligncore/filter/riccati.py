@@ -22,7 +22,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float
 
-from .. import validate
+from .._base import validate
 from ..physics import motion, signals
 from ..physics import sway as sway_mod
 from .coarse import initial_covariance as coarse_initial_covariance

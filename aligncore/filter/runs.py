@@ -39,7 +39,7 @@ import numpy as np
 from jax.experimental import checkify
 from jaxtyping import Array, Float
 
-from .. import prng, validate
+from .._base import prng, validate
 from ..physics import frames, motion, sensor_errors, signals, strapdown
 from ..physics import scheme as scheme_mod
 from ..physics import sway as sway_mod

@@ -11,7 +11,7 @@ Layout (edge units: deg, s, m; Euler order [pitch, roll, yaw])::
 Errors name the file, the key and the value (``base.toml: sway.period_s[1] (roll): must be >= 0.5, got 0``).
 """
 
-from .. import validate
+from .._base import validate
 from ..physics import sway as sway_mod
 from . import toml
 from .atomic import atomic_write_text

@@ -98,8 +98,9 @@ from typing import NamedTuple, Optional
 
 import numpy as np
 
-from .. import units, validate
-from ..validate import shown
+from .. import units
+from .._base import validate
+from .._base.validate import shown
 from .log_timing import (
     JITTER_REL_TOL,
     exact_offsets,

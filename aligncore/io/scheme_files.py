@@ -2,7 +2,8 @@
 
 from pathlib import Path
 
-from .. import units, validate
+from .. import units
+from .._base import validate
 from ..physics.scheme import (
     MAX_TURN_RAD,
     PRESET_DOCS,

@@ -9,7 +9,8 @@ from typing import NamedTuple
 import jax.numpy as jnp
 from jax.typing import ArrayLike
 
-from .. import units, validate
+from .. import units
+from .._base import validate
 
 A_M = 6378137.0  # semi-major axis, m
 

@@ -13,7 +13,7 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-from .. import prng, validate
+from .._base import prng, validate
 from . import earth, frames, sensor_errors, signals, strapdown
 from . import scheme as scheme_mod
 from . import sway as sway_mod

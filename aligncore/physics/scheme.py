@@ -24,8 +24,9 @@ from typing import NamedTuple
 import jax.numpy as jnp
 import numpy as np
 
-from .. import units, validate
-from ..arrays import host_array
+from .. import units
+from .._base import validate
+from .._base.arrays import host_array
 from . import frames
 
 AXES = ("x", "y", "z")

@@ -30,8 +30,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .. import prng, units, validate
-from ..arrays import host_array
+from .. import units
+from .._base import prng, validate
+from .._base.arrays import host_array
 from . import frames
 
 MIS_ORDER = ("xy", "xz", "yx", "yz", "zx", "zy")

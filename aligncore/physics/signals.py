@@ -33,7 +33,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
-from .. import validate
+from .._base import validate
 from . import earth
 from . import scheme as scheme_mod
 from . import sway as sway_mod

@@ -40,8 +40,9 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
-from .. import units, validate
-from ..arrays import host_array
+from .. import units
+from .._base import validate
+from .._base.arrays import host_array
 from . import frames
 from .scheme import MAX_RUN_TIME_S
 

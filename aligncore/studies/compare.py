@@ -10,7 +10,7 @@ from pathlib import Path
 from typing import Callable, NamedTuple
 
 from .. import filter as kf
-from .. import validate
+from .._base import validate
 from ..io import checkpoints, imu_files, output_sets, scheme_files
 from ..physics import earth, sensor_errors, signals
 from ..physics import scheme as scheme_mod

@@ -25,7 +25,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .. import validate
+from .._base import validate
 from .statistics import BLOCK, BlockPartial
 
 #: Seconds to wait for every process to join, and without a heartbeat before a process counts as dead.

@@ -4,8 +4,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .. import units, validate
-from ..arrays import host_array
+from .. import units
+from .._base import validate
+from .._base.arrays import host_array
 from ..io import imu_files, scheme_files
 from ..physics import earth, frames, motion, scheme, signals
 

@@ -10,7 +10,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from .. import filter as kf
-from .. import units, validate
+from .. import units
+from .._base import validate
 from ..io import imu_files, json_files, log_writers, logs, output_sets
 from ..io.atomic import atomic_write_text
 from ..physics import earth, frames, sensor_errors

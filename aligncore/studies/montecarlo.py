@@ -30,8 +30,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from .. import filter as kf
-from .. import prng, validate
-from ..arrays import host_array
+from .._base import prng, validate
+from .._base.arrays import host_array
 from ..io import programs
 from . import distributed
 from .statistics import BLOCK, BlockPartial, Stats, stats_of_blocks

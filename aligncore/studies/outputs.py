@@ -9,10 +9,10 @@ import numpy as np
 
 from .. import filter as kf
 from .. import units
+from .._base.validate import shown
 from ..io import imu_files, json_files, output_sets, scheme_files
 from ..io.atomic import atomic_write_bytes, atomic_write_text
 from ..physics import earth, sensor_errors
-from ..validate import shown
 from . import consistency, plots, statistics
 from .closed_forms import noise_limit_arcsec
 

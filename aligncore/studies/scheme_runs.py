@@ -4,7 +4,8 @@ import math
 from typing import NamedTuple
 
 from .. import filter as kf
-from .. import units, validate
+from .. import units
+from .._base import validate
 from ..io import base_files
 from ..physics import scheme as scheme_mod
 from . import consistency, statistics

@@ -11,10 +11,10 @@ from hypothesis import strategies as st
 
 from aligncore import filter as kf
 from aligncore import units
+from aligncore._base.validate import require_float64
 from aligncore.io import imu_files, scheme_files
 from aligncore.physics import frames, scheme
 from aligncore.physics import sensor_errors as se
-from aligncore.validate import require_float64
 
 
 def test_float32_state_is_refused_with_a_clear_error():

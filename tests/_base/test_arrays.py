@@ -1,4 +1,4 @@
-"""aligncore.arrays: host values become JAX arrays without a compiled program."""
+"""aligncore._base.arrays: host values become JAX arrays without a compiled program."""
 
 import subprocess
 import sys
@@ -8,7 +8,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from aligncore.arrays import host_array
+from aligncore._base.arrays import host_array
 
 TRACE_EVENT = "/jax/core/compile/jaxpr_trace_duration"  # one per program JAX builds, cached on disk or not
 

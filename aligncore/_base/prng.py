@@ -9,7 +9,7 @@ give the same bits.
 :func:`fold_in`, :func:`split`, :func:`normal` and :func:`normals` return the bits of ``jax.random``'s with its
 default implementation (threefry2x32, ``jax_threefry_partitionable``, the default since JAX
 0.5) for a raw key (uint32 (2,), as ``jax.random.PRNGKey`` makes) or a typed threefry key;
-``tests/test_prng.py`` holds them to ``jax.random`` bit for bit. A run's numbers therefore do not
+``tests/_base/test_prng.py`` holds them to ``jax.random`` bit for bit. A run's numbers therefore do not
 depend on ``jax_threefry_partitionable``.
 """
 

@@ -3,7 +3,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from aligncore import prng
+from aligncore._base import prng
 
 KEYS = [jax.random.PRNGKey(s) for s in (0, 1, 42, 2**31 - 1, 2**32 + 5, -3)]
 
