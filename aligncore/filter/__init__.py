@@ -12,6 +12,7 @@ Every public name of the modules below is re-exported here (``from aligncore imp
 * :mod:`.runs`: one simulated alignment, truth against filter.
 * :mod:`.coarse`: coarse alignment (inertial frame, TRIAD) with its error model.
 * :mod:`.recorded`: alignment of recorded increments and logs.
+* :mod:`.still_base`: whether a log was recorded on a still base (local gravity, the earth rate), before it is aligned.
 * :mod:`.auto_tuning`: velocity noise estimated from a log's innovations.
 * :mod:`.innovations`: whether the filter can stand behind a log's result, and why not.
 """
@@ -145,6 +146,8 @@ from .states import stack_blocks as stack_blocks
 from .states import state_names as state_names
 from .states import state_scale as state_scale
 from .states import unestimated_terms as unestimated_terms
+from .still_base import StillBase as StillBase
+from .still_base import still_base_check as still_base_check
 
 __all__ = [
     "SPECIFIC_FORCE_MODELS",
@@ -267,6 +270,8 @@ __all__ = [
     "steps_per_record",
     "record_rows",
     "align_recorded",
+    "StillBase",
+    "still_base_check",
     "AUTO_TUNING_SETTLE_S",
     "AUTO_TUNING_FLOOR_MPS",
     "mean_nis_after",

@@ -22,6 +22,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .. import units
+from ..filter import still_base
 from ..io import imu_files, json_files, logs, output_sets
 from ..io.atomic import atomic_write_bytes, atomic_write_text
 from ..physics import earth, sensor_errors
@@ -193,7 +194,7 @@ def characterize(log, *, base_spec=None, site: earth.Site | None = None, gaps: s
     if duration < MIN_DURATION_S:
         raise ValueError(f"{source}: the log lasts {duration:g} s ({n} rows at {dt:g} s): too short for the ARW and the VRW, "
                          f"read at tau = 1 s on taus up to a tenth of the log: it needs at least {MIN_DURATION_S:g} s")
-    logs.still_base_check(log, float(earth.gravity(site.lat_rad, site.height_m)))
+    still_base.still_base_check(log, float(earth.gravity(site.lat_rad, site.height_m)))
     static_check(log)
 
     fits = {}

@@ -114,7 +114,7 @@ def align_log(log, *, initial_attitude_deg=None, coarse_window_s: float | None =
 
     Raises:
         ValueError: a bad option; a log the reader refuses (:func:`aligncore.io.logs.read_imu_csv`),
-            or one no still base records (:func:`aligncore.io.logs.still_base_check`: a sample
+            or one no still base records (:func:`aligncore.filter.still_base.still_base_check`: a sample
             beyond a sensor's range, a mean specific force more than 50 % off local gravity,
             no gyro data in the coarse window), each naming the file, the column and the line;
             or what :func:`aligncore.filter.align_recorded` refuses.
@@ -159,7 +159,7 @@ def align_log(log, *, initial_attitude_deg=None, coarse_window_s: float | None =
     # the log's content, after the rates (a configuration error first); kf.align_recorded refuses a log shorter than one step
     coarse_samples = None if init is not None else kf.window_samples(window, float(log.dt_s), log.t_s.shape[0])
     if log.t_s.shape[0] >= kf.log_step_samples(log, fcfg.update_hz):
-        still = logs.still_base_check(log, float(earth.gravity(site.lat_rad, site.height_m)), coarse_samples)
+        still = kf.still_base_check(log, float(earth.gravity(site.lat_rad, site.height_m)), coarse_samples)
     auto = None
     unestimated = kf.unestimated_terms(fcfg, tun.spec)
     if not isinstance(consider, bool):

@@ -323,8 +323,8 @@ KINDS = {
         "tests/io/test_log_timing.py::test_epoch_stamps_align_as_the_log_from_zero_and_keep_the_epoch",
         "LIBRARY:CSV log sample beyond the accelerometer range", "LIBRARY:CSV log sample beyond the gyro range",
         "LIBRARY:all-zero CSV log", "LIBRARY:CSV log with dv in g", "LIBRARY:CSV log without gyro data in the coarse window",
-        "tests/io/test_logs.py::test_fast_turn_on_a_still_base_draws_a_warning",
-        "tests/io/test_logs.py::test_specific_force_off_gravity_draws_a_warning"],
+        "tests/filter/test_still_base.py::test_fast_turn_on_a_still_base_draws_a_warning",
+        "tests/filter/test_still_base.py::test_specific_force_off_gravity_draws_a_warning"],
     "signals: Ctrl-C at any moment exits 130, kills leave whole files": [
         "tests/cli/test_interrupts.py::test_ctrl_c_while_importing_compiling_or_running_exits_130",
         "tests/io/test_checkpoints.py::test_interrupted_compare_resumes_to_the_uninterrupted_result",
