@@ -11,7 +11,7 @@ from pathlib import Path
 
 import jax
 
-from aligncore.cli import compile_cache
+from aligncore.io import compile_cache
 
 if not os.environ.get(compile_cache.CACHE_DIR_ENV):
     os.environ[compile_cache.CACHE_DIR_ENV] = str(Path(__file__).resolve().parent / ".pytest_cache" / "d" / "aligncore")

@@ -1,7 +1,7 @@
 """Compile time of ``aligncore compare`` in a new process, without and with the persistent cache.
 
 Each measurement is a fresh Python process that enables the cache as the CLI does
-(``aligncore.cli.compile_cache``), then runs the same small study three times: the first call
+(``aligncore.io.compile_cache``), then runs the same small study three times: the first call
 compiles (or reads the cache), the later two do not, so the first call's time less the faster
 of the later two is the compile time (the faster one, because the machine's speed moves
 between calls; with one later call a warm figure moved by +-0.5 s). Cold: an empty cache folder; warm: the folder the cold process filled; off: no cache.
@@ -25,7 +25,7 @@ import json, sys, time
 import jax
 import aligncore as ac
 import aligncore.studies.compare  # imported before the timed calls: the first call's extra time is compiling only
-from aligncore.cli import compile_cache
+from aligncore.io import compile_cache
 ac.enable_x64()
 compile_cache.enable(no_cache=sys.argv[1] == "off")
 spans, hits = [], []

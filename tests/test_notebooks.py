@@ -63,7 +63,7 @@ def test_notebook_runs_with_small_sizes(name, tmp_path):
     assert all(c.get("execution_count") for c in code), f"{name}: committed with unexecuted cells"
     assert any("image/png" in o.get("data", {}) for c in code for o in c.get("outputs", [])), f"{name}: committed without figures"
     # the test session's compilation cache (its folder comes through the environment)
-    first.source = "\n".join(["from aligncore.cli import compile_cache", "compile_cache.enable()"]
+    first.source = "\n".join(["from aligncore.io import compile_cache", "compile_cache.enable()"]
                              + [f"{k} = {v!r}" for k, v in SMALL[name].items()])
     nbclient.NotebookClient(nb, timeout=600, kernel_name="python3", resources={"metadata": {"path": str(tmp_path)}}).execute()
     errors = [o for c in nb.cells if c.cell_type == "code" for o in c.outputs if o.output_type == "error"]

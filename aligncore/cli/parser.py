@@ -4,6 +4,7 @@ import os
 import sys
 
 from .. import filter as kf
+from ..io import compile_cache
 from ..io.logs import GAP_MODES
 from ..physics import sensor_errors
 from ..studies import compare as compare_mod
@@ -11,7 +12,6 @@ from ..studies import free_inertial, log_alignment, single_errors
 from ..studies import montecarlo as mc
 from ..studies.distributed import ProcessLost, joined
 from . import characterize as characterize_cli
-from . import compile_cache
 from .args import (
     Parser,
     add_base,

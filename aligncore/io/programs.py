@@ -5,7 +5,7 @@ still traces and lowers each program: about 2 s of the 2.5 s a warm ``compare`` 
 compiling. :func:`jit_on_disk` keeps the lowered program of a function as a
 ``jax.export.Exported``, in the folder ``programs/`` of JAX's persistent cache, and a later
 process calls it without tracing. It is on exactly when JAX's persistent cache is
-(``jax_compilation_cache_dir`` set: the CLI sets it, :func:`aligncore.cli.compile_cache.enable`
+(``jax_compilation_cache_dir`` set: the CLI sets it, :func:`aligncore.io.compile_cache.enable`
 from Python), so ``--no-cache`` turns off both.
 
 A kept program is used only for a key that fixes its trace: the function's name and static

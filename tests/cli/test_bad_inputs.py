@@ -350,7 +350,7 @@ KINDS = {
     "round three (issue 39): caches checked, quiet, and movable; a closed stdout after the results": [
         "tests/io/test_programs.py::test_a_kept_program_with_a_flipped_bit_is_traced_again_with_one_warning",
         "tests/io/test_programs.py::test_the_key_does_not_hold_the_cache_folder",
-        "tests/cli/test_compile_cache.py::test_entries_that_cannot_be_written_are_one_warning_line",
+        "tests/io/test_compile_cache.py::test_entries_that_cannot_be_written_are_one_warning_line",
         "tests/cli/test_cli.py::test_a_closed_stdout_after_the_results_are_written_exits_0",
         "tests/cli/test_cli.py::test_every_subcommand_has_help_with_every_option_and_its_unit"],
     "a hang fails the suite": ["tests/studies/test_montecarlo_watchdog.py::test_per_run_covariance_1024_runs_in_one_chunk_on_two_devices_finishes"],

@@ -1,11 +1,11 @@
-"""The CLI's persistent compilation cache: where it lives, how it is turned off, and bad caches."""
+"""JAX's persistent compilation cache (aligncore.io.compile_cache): where it lives, how it is turned off, and bad caches."""
 
 import os
 import warnings
 
 import pytest
 
-from aligncore.cli import compile_cache
+from aligncore.io import compile_cache
 
 SMALL_COMPARE = ["compare", "--schemes", "two-position", "--runs", "8", "--time", "60", "--no-figures"]
 

@@ -1,11 +1,11 @@
-"""JAX's persistent compilation cache for the command line: compile once per machine.
+"""JAX's persistent compilation cache: compile once per machine (the CLI turns it on; :func:`enable` from Python).
 
 A command's programs are compiled by XLA in every new process (6-10 s for ``compare``);
 with the cache a second process reads them back. The cache lives in the user's cache
 folder, one subfolder per JAX/jaxlib version (a cache of another version is never read):
 ``$ALIGNCORE_CACHE_DIR``, else ``$XDG_CACHE_HOME/aligncore``, else ``~/.cache/aligncore``.
 ``--no-cache`` (or ``ALIGNCORE_NO_CACHE=1``) turns it off. With it on, the Monte Carlo's
-traced programs are kept in the same folder (:mod:`aligncore.io.programs`), so a second
+traced programs are kept in the same folder (:mod:`aligncore.io.programs`, beside this module), so a second
 process does not trace or lower them either.
 
 A cache that cannot be used is never an error: a folder that cannot be made or written is
