@@ -17,7 +17,8 @@ Example:
 
 from typing import NamedTuple
 
-from aligncore import units, validate
+from aligncore import units
+from aligncore._base import validate
 from aligncore.physics import scheme as scheme_mod
 
 from . import parametrize
@@ -60,7 +61,7 @@ class Turntable(_TurntableFields):
                                opt("angle_range_deg", angle_range_deg), validate.positive("min_dwell_s", min_dwell_s))
 
     def _replace(self, **changes) -> "Turntable":
-        """A copy with ``changes``, validated as a new one is (:func:`aligncore.validate.replaced`)."""
+        """A copy with ``changes``, validated as a new one is (:func:`aligncore._base.validate.replaced`)."""
         return validate.replaced(self, changes)
 
     def template_fields(self) -> dict:

@@ -20,6 +20,8 @@ else lives in its module, which stays importable (``kf.kalman.joseph_fused``,
 * :mod:`.coarse`: coarse alignment (inertial frame, TRIAD) with its error model (``COARSE_METHODS``,
   ``noise_limit_rad``, ``term_covariances``, ``Sensitivity``, ``CoarseStart``).
 * :mod:`.recorded`: alignment of recorded increments and logs (``START_TOLERANCE_DEG``, ``euler_sigma``).
+* :mod:`.still_base`: whether a log was recorded on a still base (local gravity, the earth rate), before it is
+  aligned (``still_base_check``, ``StillBase``).
 * :mod:`.auto_tuning`: velocity noise estimated from a log's innovations (``AUTO_TUNING_SETTLE_S``,
   ``estimate_velocity_noise``).
 * :mod:`.innovations`: whether the filter can stand behind a log's result, and why not (``nis_band``).
@@ -43,6 +45,7 @@ from . import recorded as recorded
 from . import riccati as riccati
 from . import runs as runs
 from . import states as states
+from . import still_base as still_base
 from .auto_tuning import AutoTuning as AutoTuning
 from .auto_tuning import align_recorded_auto as align_recorded_auto
 from .coarse import DEFAULT_COARSE_WINDOW_S as DEFAULT_COARSE_WINDOW_S

@@ -13,8 +13,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .. import validate
-from ..arrays import host_array
+from .._base import validate
+from .._base.arrays import host_array
 from ..physics import earth, frames, motion, sensor_errors, signals, strapdown
 from ..physics import scheme as scheme_mod
 from ..physics import sway as sway_mod
@@ -121,7 +121,7 @@ class FilterConfig(_FilterFields):
                                closed_loop, covariance, specific_force, consider, model_rate)
 
     def _replace(self, **changes) -> "FilterConfig":
-        """A copy with ``changes``, validated as a new one is (:func:`aligncore.validate.replaced`)."""
+        """A copy with ``changes``, validated as a new one is (:func:`aligncore._base.validate.replaced`)."""
         return validate.replaced(self, changes)
 
 
@@ -289,7 +289,7 @@ class RunConfig(_RunFields):
                                random_start, measurement_noise, noise, coarse_window_s)
 
     def _replace(self, **changes) -> "RunConfig":
-        """A copy with ``changes``, validated as a new one is (:func:`aligncore.validate.replaced`)."""
+        """A copy with ``changes``, validated as a new one is (:func:`aligncore._base.validate.replaced`)."""
         return validate.replaced(self, changes)
 
     @property

@@ -24,8 +24,9 @@ from typing import NamedTuple
 import jax.numpy as jnp
 import numpy as np
 
-from .. import units, validate
-from ..arrays import host_array
+from .. import units
+from .._base import validate
+from .._base.arrays import host_array
 from . import frames
 
 AXES = ("x", "y", "z")
@@ -53,7 +54,7 @@ class Dwell(_DwellFields):
         return super().__new__(cls, validate.positive("duration_s", duration_s))
 
     def _replace(self, **changes) -> "Dwell":
-        """A copy with ``changes``, validated as a new one is (:func:`aligncore.validate.replaced`)."""
+        """A copy with ``changes``, validated as a new one is (:func:`aligncore._base.validate.replaced`)."""
         return validate.replaced(self, changes)
 
 
@@ -90,7 +91,7 @@ class Rotate(_RotateFields):
         return super().__new__(cls, axis, a, d, min(r, 0.5 * d))
 
     def _replace(self, **changes) -> "Rotate":
-        """A copy with ``changes``, validated as a new one is (:func:`aligncore.validate.replaced`)."""
+        """A copy with ``changes``, validated as a new one is (:func:`aligncore._base.validate.replaced`)."""
         return validate.replaced(self, changes)
 
 
@@ -171,7 +172,7 @@ class Scheme(_SchemeFields):
         return super().__new__(cls, name, segments)
 
     def _replace(self, **changes) -> "Scheme":
-        """A copy with ``changes``, validated as a new one is (:func:`aligncore.validate.replaced`)."""
+        """A copy with ``changes``, validated as a new one is (:func:`aligncore._base.validate.replaced`)."""
         return validate.replaced(self, changes)
 
 

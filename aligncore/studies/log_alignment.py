@@ -10,7 +10,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from .. import filter as kf
-from .. import units, validate
+from .. import units
+from .._base import validate
 from ..io import imu_files, json_files, log_writers, logs, output_sets
 from ..io.atomic import atomic_write_text
 from ..physics import earth, frames, sensor_errors
@@ -113,7 +114,7 @@ def align_log(log, *, initial_attitude_deg=None, coarse_window_s: float | None =
 
     Raises:
         ValueError: a bad option; a log the reader refuses (:func:`aligncore.io.logs.read_imu_csv`),
-            or one no still base records (:func:`aligncore.io.logs.still_base_check`: a sample
+            or one no still base records (:func:`aligncore.filter.still_base.still_base_check`: a sample
             beyond a sensor's range, a mean specific force more than 50 % off local gravity,
             no gyro data in the coarse window), each naming the file, the column and the line;
             or what :func:`aligncore.filter.align_recorded` refuses.
@@ -158,7 +159,7 @@ def align_log(log, *, initial_attitude_deg=None, coarse_window_s: float | None =
     # the log's content, after the rates (a configuration error first); kf.align_recorded refuses a log shorter than one step
     coarse_samples = None if init is not None else kf.coarse.window_samples(window, float(log.dt_s), log.t_s.shape[0])
     if log.t_s.shape[0] >= kf.recorded.log_step_samples(log, fcfg.update_hz):
-        still = logs.still_base_check(log, float(earth.gravity(site.lat_rad, site.height_m)), coarse_samples)
+        still = kf.still_base.still_base_check(log, float(earth.gravity(site.lat_rad, site.height_m)), coarse_samples)
     auto = None
     unestimated = kf.states.unestimated_terms(fcfg, tun.spec)
     if not isinstance(consider, bool):

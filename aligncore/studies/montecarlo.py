@@ -30,8 +30,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from .. import filter as kf
-from .. import prng, validate
-from ..arrays import host_array
+from .._base import prng, validate
+from .._base.arrays import host_array
 from ..io import programs
 from . import distributed
 from .statistics import BLOCK, BlockPartial, Stats, stats_of_blocks
@@ -262,7 +262,7 @@ class Execution(_ExecutionFields):
         return super().__new__(cls, chunk_size, n_devices)
 
     def _replace(self, **changes) -> "Execution":
-        """A copy with ``changes``, validated as a new one is (:func:`aligncore.validate.replaced`)."""
+        """A copy with ``changes``, validated as a new one is (:func:`aligncore._base.validate.replaced`)."""
         return validate.replaced(self, changes)
 
 

@@ -1,4 +1,4 @@
-"""aligncore.validate: the checks every constructor and entry point shares."""
+"""aligncore._base.validate: the checks every constructor and entry point shares."""
 
 import pytest
 
