@@ -47,7 +47,7 @@ def saver(root: Path, k: int):
 
     def save(block_id, arrays: dict):
         buf = io.BytesIO()
-        np.savez(buf, **{key: np.asarray(v) for key, v in arrays.items()})
+        np.savez(buf, allow_pickle=False, **{key: np.asarray(v) for key, v in arrays.items()})  # numbers only, never pickles
         atomic_write_bytes(d / f"block_{block_id}.npz", buf.getvalue())
 
     return save

@@ -40,9 +40,9 @@ def cache_root() -> Path:
 def cache_dir() -> Path:
     """The folder of this JAX and jaxlib version's compiled programs."""
     import jax
-    import jaxlib
+    from jaxlib.version import __version__ as jaxlib_version
 
-    return cache_root() / f"jax-{jax.__version__}-jaxlib-{jaxlib.__version__}"
+    return cache_root() / f"jax-{jax.__version__}-jaxlib-{jaxlib_version}"
 
 
 def disabled(no_cache: bool = False) -> bool:

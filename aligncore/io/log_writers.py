@@ -37,10 +37,10 @@ def write_imu_csv(path, t_s, dtheta_rad, dv_mps, table_rad=None) -> None:
     dth = _as_array("dtheta_rad", dtheta_rad, (n, 3))
     dv = _as_array("dv_mps", dv_mps, (n, 3))
     cols = [t[:, None], dth, dv]
-    names = list(REQUIRED_COLUMNS)
+    names: list[str] = list(REQUIRED_COLUMNS)
     if table_rad is not None:
         cols.append(units.rad_to_deg(_as_array("table_rad", table_rad, (n, 3))))
-        names += TABLE_COLUMNS
+        names.extend(TABLE_COLUMNS)
     _check_times("t_s", t, uniform=True)
     comment = "# aligncore IMU log: t [s], dtheta [rad], dv [m/s] over (t_prev, t], IMU frame x right y forward z up"
     if table_rad is not None:
@@ -68,7 +68,7 @@ def write_attitude_csv(path, t_s, pitch_roll_yaw_rad, sigma_rad=None) -> None:
     n = t.shape[0]
     att = _as_array("pitch_roll_yaw_rad", pitch_roll_yaw_rad, (n, 3))
     cols = [t[:, None], units.rad_to_deg(att)]
-    names = list(ATTITUDE_COLUMNS)
+    names: list[str] = list(ATTITUDE_COLUMNS)
     if sigma_rad is not None:
         sig = _as_array("sigma_rad", sigma_rad, (n, 3))
         neg = np.argwhere(sig < 0)
@@ -76,7 +76,7 @@ def write_attitude_csv(path, t_s, pitch_roll_yaw_rad, sigma_rad=None) -> None:
             i, j = (int(v) for v in neg[0])
             raise ValueError(f"sigma_rad[{i}, {j}]: must be >= 0, got {sig[i, j]!r}")
         cols.append(units.rad_to_arcsec(sig))
-        names += SIGMA_COLUMNS
+        names.extend(SIGMA_COLUMNS)
     _check_times("t_s", t, uniform=False)
     comment = "# aligncore attitude: t [s], pitch/roll/yaw [deg]"
     if sigma_rad is not None:
@@ -130,9 +130,12 @@ def _time_fault(t, *, uniform):
 
 def _check_times(field, t, *, uniform):
     k, kind, d, dt = _time_fault(t, uniform=uniform)
+    if k is None:
+        return
     if kind == "order":
         raise ValueError(f"{field}[{k}]: must be greater than {field}[{k - 1}] = {t[k - 1]!r}, got {t[k]!r}")
     if kind == "uniform":
+        assert dt is not None  # the median interval of a uniform check
         raise ValueError(
             f"{field}[{k}]: interval {float(d[k - 1])!r} s is {d[k - 1] / dt - 1:+.2%} off the median {dt!r} s, "
             f"beyond the jitter tolerance +-{JITTER_REL_TOL:.0%} (a gap or timing fault)"

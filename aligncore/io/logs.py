@@ -314,7 +314,7 @@ def _text_blocks(path, name):
                 return
 
 
-def _read_rows(path, name, exact):
+def _read_rows(path, name, exact) -> tuple[np.ndarray, np.ndarray, list[str], np.ndarray | None]:
     """(data (N, ncol) float64, file lines (N,) int64, column names, exact t offsets (N,) or None) of the log at ``path``.
 
     Parsed a block at a time (:data:`READ_BLOCK_BYTES`): the file's text, its lines and its field
@@ -323,7 +323,8 @@ def _read_rows(path, name, exact):
     too coarsely, judged on the first block's mean interval, or everywhere with ``exact``; None
     where no block needed them. ValueError naming the file, line and column of the first fault.
     """
-    header = names = first_t = mean_est = header_line = None
+    header = first_t = mean_est = header_line = None
+    names: list[str] | None = None
     first_blank = None
     data_blocks, line_blocks, exact_blocks = [], [], []
     for line0, lines in _text_blocks(path, name):
@@ -346,6 +347,7 @@ def _read_rows(path, name, exact):
                 row_lines.append(line0 + i)
         if not rows:
             continue
+        assert names is not None  # rows follow the header
         data, t_text = _parse_rows(name, names, rows, row_lines)
         del rows
         t = data[:, names.index("t")]
@@ -360,7 +362,7 @@ def _read_rows(path, name, exact):
         line_blocks.append(np.asarray(row_lines, dtype=np.int64))
     if header is None:
         raise ValueError(f"{name}: empty file (no header line; expected columns {','.join(REQUIRED_COLUMNS)})")
-    if not data_blocks:
+    if not data_blocks or names is None:
         raise ValueError(f"{name}: line {header_line}: header only, no data rows")
     data = data_blocks[0] if len(data_blocks) == 1 else np.concatenate(data_blocks)
     del data_blocks

@@ -34,8 +34,9 @@ from pathlib import Path
 from typing import Callable, Hashable
 
 import jax
-import jaxlib
+import jax.core
 import numpy as np
+from jaxlib.version import __version__ as jaxlib_version
 
 from .atomic import atomic_write_bytes
 
@@ -50,7 +51,7 @@ def folder() -> Path | None:
 
     None when that cache is off, or when this JAX lacks what the key or the files need.
     """
-    root = jax.config.jax_compilation_cache_dir
+    root = getattr(jax.config, "jax_compilation_cache_dir")  # a holder attribute that the stubs lack; read() refuses it
     if not root:
         return None
     try:
@@ -106,7 +107,7 @@ def _leaf_signature(x) -> str:
 def key(name: str, static: Hashable, leaves, treedef) -> str:
     """The hex key of ``name`` with the static settings ``static`` for these argument leaves and structure."""
     parts = [f"format {_FORMAT}", name, repr(static), str(treedef), *map(_leaf_signature, leaves), _source_digest(),
-             sys.version, platform.machine(), jax.__version__, jaxlib.__version__, np.__version__, _settings(),
+             sys.version, platform.machine(), jax.__version__, jaxlib_version, np.__version__, _settings(),
              repr([(d.platform, d.device_kind, d.id, d.process_index) for d in jax.devices()])]
     return hashlib.sha256("\n".join(parts).encode()).hexdigest()
 
