@@ -108,7 +108,13 @@ _EXPORTS = {
     "Execution": ("studies.montecarlo", "Execution"),
     "simulate": ("studies.montecarlo", "simulate"),
 }
-_SUBPACKAGES = ("filter", "io", "physics", "studies", "units",)
+_SUBPACKAGES = (
+    "filter",
+    "io",
+    "physics",
+    "studies",
+    "units",
+)
 
 
 def enable_x64() -> None:
@@ -128,14 +134,48 @@ def enable_x64() -> None:
 
 __all__ = [
     # studies: what a user runs
-    "compare", "Study", "StudyProgress", "align_log", "AlignedLog", "covariance_analysis", "Analysis",
-    "merge_studies", "free_inertial", "noise_limit_arcsec", "characterize", "Characterization",
+    "compare",
+    "Study",
+    "StudyProgress",
+    "align_log",
+    "AlignedLog",
+    "covariance_analysis",
+    "Analysis",
+    "merge_studies",
+    "free_inertial",
+    "noise_limit_arcsec",
+    "characterize",
+    "Characterization",
     # building blocks
-    "Scheme", "Dwell", "Rotate", "load_scheme", "ImuSpec", "make_spec", "load_imu", "Site", "site",
-    "FilterConfig", "FilterTuning", "make_tuning", "RunConfig", "AlignSetup", "make_setup", "align",
-    "nominal_covariance", "simulate", "Execution", "ImuLog", "read_imu_csv", "write_imu_csv",
+    "Scheme",
+    "Dwell",
+    "Rotate",
+    "load_scheme",
+    "ImuSpec",
+    "make_spec",
+    "load_imu",
+    "Site",
+    "site",
+    "FilterConfig",
+    "FilterTuning",
+    "make_tuning",
+    "RunConfig",
+    "AlignSetup",
+    "make_setup",
+    "align",
+    "nominal_covariance",
+    "simulate",
+    "Execution",
+    "ImuLog",
+    "read_imu_csv",
+    "write_imu_csv",
     # subpackages and the rest
-    "physics", "filter", "studies", "io", "units", "enable_x64",
+    "physics",
+    "filter",
+    "studies",
+    "io",
+    "units",
+    "enable_x64",
 ]
 
 

@@ -21,18 +21,24 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-import aligncore as ac  # noqa: E402
+import aligncore as ac
 
 ac.enable_x64()
 
-import jax  # noqa: E402
-import numpy as np  # noqa: E402
+import jax
+import numpy as np
 
-from aligncore import filter as kf  # noqa: E402
-from aligncore.studies import allan  # noqa: E402
+from aligncore import filter as kf
+from aligncore.studies import allan
 
-UNIT = dict(gyro_arw_dpsh=0.001, gyro_markov_dph=0.05, gyro_markov_tau_s=20.0, accel_vrw_ug_rthz=50.0, gyro_bias_dph=0.01,
-            accel_bias_ug=50.0)
+UNIT = dict(
+    gyro_arw_dpsh=0.001,
+    gyro_markov_dph=0.05,
+    gyro_markov_tau_s=20.0,
+    accel_vrw_ug_rthz=50.0,
+    gyro_bias_dph=0.01,
+    accel_bias_ug=50.0,
+)
 
 
 def main(argv=None):
@@ -47,8 +53,12 @@ def main(argv=None):
     cfg = ac.RunConfig(time_s=a.time, fs_hz=a.rate, noise="per-sample")
     sim = jax.jit(lambda k: kf.measurements(setup, k, cfg))
     dt = 1.0 / a.rate
-    truth = {"white_gyro": float(spec.gyro_arw_radpsrs[0]), "white_accel": float(spec.accel_vrw_mpsrs[0]),
-             "markov": float(spec.gyro_markov_radps[0]), "markov_tau": float(spec.gyro_markov_tau_s[0])}
+    truth = {
+        "white_gyro": float(spec.gyro_arw_radpsrs[0]),
+        "white_accel": float(spec.accel_vrw_mpsrs[0]),
+        "markov": float(spec.gyro_markov_radps[0]),
+        "markov_tau": float(spec.gyro_markov_tau_s[0]),
+    }
     rows = {k: [] for k in ("gyro ARW", "accel VRW", "gyro Markov sigma", "gyro Markov tau", "gyro bias instability")}
     t0 = time.perf_counter()
     for seed in range(a.seeds):
@@ -59,11 +69,18 @@ def main(argv=None):
             rows["gyro ARW"].append((w.lo <= truth["white_gyro"] <= w.hi, w.resolved, (w.hi - w.lo) / truth["white_gyro"]))
             rows["gyro Markov sigma"].append((m.lo <= truth["markov"] <= m.hi, m.resolved, (m.hi - m.lo) / truth["markov"]))
             ok_t = m.tau_lo_s is not None and m.tau_lo_s <= truth["markov_tau"] <= m.tau_hi_s
-            rows["gyro Markov tau"].append((ok_t, m.resolved, (m.tau_hi_s - m.tau_lo_s) / truth["markov_tau"] if m.tau_lo_s else math.nan))
+            rows["gyro Markov tau"].append(
+                (ok_t, m.resolved, (m.tau_hi_s - m.tau_lo_s) / truth["markov_tau"] if m.tau_lo_s else math.nan)
+            )
             if f.bias_instability_note is None:
                 tb = f.bias_instability_tau_s
-                true_b = math.sqrt(truth["white_gyro"] ** 2 / tb + truth["markov"] ** 2
-                                   * allan.markov_avar_shape(np.array([tb / truth["markov_tau"]]))[0]) / allan.FLICKER_FLOOR
+                true_b = (
+                    math.sqrt(
+                        truth["white_gyro"] ** 2 / tb
+                        + truth["markov"] ** 2 * allan.markov_avar_shape(np.array([tb / truth["markov_tau"]]))[0]
+                    )
+                    / allan.FLICKER_FLOOR
+                )
                 lo, hi = f.bias_instability[1:]
                 rows["gyro bias instability"].append((lo <= true_b <= hi, True, (hi - lo) / true_b))
             else:
@@ -73,18 +90,24 @@ def main(argv=None):
         rows["accel VRW"].append((w.lo <= truth["white_accel"] <= w.hi, w.resolved, (w.hi - w.lo) / truth["white_accel"]))
         if (seed + 1) % 10 == 0:
             print(f"{seed + 1} seeds, {time.perf_counter() - t0:.0f} s", file=sys.stderr, flush=True)
-    lines = [f"Coverage of the 95 % intervals over {a.seeds} seeds of a {a.time:g} s static log at {a.rate:g} Hz "
-             "(aligncore's truth, per-sample noise)", "",
-             "| term | fits | interval holds the truth: all fits | of the resolved | resolved | median width / truth (resolved) |",
-             "|---|---|---|---|---|---|"]
+    lines = [
+        f"Coverage of the 95 % intervals over {a.seeds} seeds of a {a.time:g} s static log at {a.rate:g} Hz "
+        "(aligncore's truth, per-sample noise)",
+        "",
+        "| term | fits | interval holds the truth: all fits | of the resolved | resolved | median width / truth (resolved) |",
+        "|---|---|---|---|---|---|",
+    ]
     for name, r in rows.items():
         arr = np.array(r, dtype=float)
         res = arr[:, 1] > 0
         cover = float(np.mean(arr[res, 0])) if res.any() else math.nan
         every = "n/a" if name in ("gyro Markov tau", "gyro bias instability") else f"{np.mean(arr[:, 0]):.1%}"
         lines.append(f"| {name} | {len(r)} | {every} | {cover:.1%} | {np.mean(res):.0%} | {np.nanmedian(arr[res, 2]):.3g} |")
-    lines += ["", f"`python benchmarks/allan_coverage.py --seeds {a.seeds} --time {a.time:g} --rate {a.rate:g}` "
-              f"({time.perf_counter() - t0:.0f} s on this machine)"]
+    lines += [
+        "",
+        f"`python benchmarks/allan_coverage.py --seeds {a.seeds} --time {a.time:g} --rate {a.rate:g}` "
+        f"({time.perf_counter() - t0:.0f} s on this machine)",
+    ]
     text = "\n".join(lines) + "\n"
     print(text)
     if a.out:

@@ -39,10 +39,14 @@ def main():
     arcsec = ac.units.rad_to_arcsec
     spec, sway = se.preset("paper"), sw.make_sway(**SWAY)
     sch = ac.load_scheme("two-position", 120.0)
-    lines = [f"two-position, 120 s, paper IMU, {args.rate:g} Hz; analysis (filter sigma) against {args.runs} Monte Carlo runs "
-             "[95 %], final attitude error, arcsec. Written by "
-             f"`python benchmarks/analysis_moving_base.py --runs {args.runs} --rate {args.rate:g}`.", "",
-             "| base | start | axis | analysis RMS | filter sigma | Monte Carlo RMS [95 %] |", "|---|---|---|---|---|---|"]
+    lines = [
+        f"two-position, 120 s, paper IMU, {args.rate:g} Hz; analysis (filter sigma) against {args.runs} Monte Carlo runs "
+        "[95 %], final attitude error, arcsec. Written by "
+        f"`python benchmarks/analysis_moving_base.py --runs {args.runs} --rate {args.rate:g}`.",
+        "",
+        "| base | start | axis | analysis RMS | filter sigma | Monte Carlo RMS [95 %] |",
+        "|---|---|---|---|---|---|",
+    ]
     walls = []
     for base_name, base in (("still", None), ("swaying", sway)):
         f = kf.FilterConfig(specific_force="measured") if base is not None else kf.THIRTEEN_STATE
@@ -56,7 +60,9 @@ def main():
             r, lo, hi = (arcsec(np.asarray(x)) for x in statistics.rms_ci(stats.final["phi"]))
             pred, fs = arcsec(np.asarray(cv.rms(a)[-1, :3])), arcsec(np.asarray(a.filter_sigma[-1, :3]))
             for i, axis in enumerate(("phi_E", "phi_N", "phi_U")):
-                lines.append(f"| {base_name} | {start_name} | {axis} | {pred[i]:.2f} | {fs[i]:.2f} | {r[i]:.2f} [{lo[i]:.2f}, {hi[i]:.2f}] |")
+                lines.append(
+                    f"| {base_name} | {start_name} | {axis} | {pred[i]:.2f} | {fs[i]:.2f} | {r[i]:.2f} [{lo[i]:.2f}, {hi[i]:.2f}] |"
+                )
             walls.append(f"{base_name}/{start_name}: analysis {t1 - t0:.0f} s, Monte Carlo {time.perf_counter() - t1:.0f} s")
             print(walls[-1], flush=True)
     text = "\n".join(lines) + "\n"

@@ -25,16 +25,16 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-import aligncore as ac  # noqa: E402
+import aligncore as ac
 
 ac.enable_x64()
 
-import jax  # noqa: E402
-import numpy as np  # noqa: E402
+import jax
+import numpy as np
 
-from aligncore import filter as kf  # noqa: E402
-from aligncore.studies import allan  # noqa: E402
-from aligncore.studies import characterize as ch  # noqa: E402
+from aligncore import filter as kf
+from aligncore.studies import allan
+from aligncore.studies import characterize as ch
 
 
 def staged(fn):
@@ -46,7 +46,7 @@ def staged(fn):
     wall = time.perf_counter() - t0
     peak = tracemalloc.get_traced_memory()[1]
     tracemalloc.stop()
-    return out, wall, (peak - base) / 2 ** 20
+    return out, wall, (peak - base) / 2**20
 
 
 def main(argv=None):
@@ -57,8 +57,14 @@ def main(argv=None):
     p.add_argument("--out", default=None)
     a = p.parse_args(argv)
     time_s = a.hours * 3600.0
-    spec = ac.make_spec(gyro_arw_dpsh=0.001, gyro_markov_dph=0.01, gyro_markov_tau_s=300.0, accel_vrw_ug_rthz=20.0,
-                        gyro_bias_dph=0.01, accel_bias_ug=50.0)
+    spec = ac.make_spec(
+        gyro_arw_dpsh=0.001,
+        gyro_markov_dph=0.01,
+        gyro_markov_tau_s=300.0,
+        accel_vrw_ug_rthz=20.0,
+        gyro_bias_dph=0.01,
+        accel_bias_ug=50.0,
+    )
     setup = ac.make_setup(ac.load_scheme("static", time_s), spec)
     cfg = ac.RunConfig(time_s=time_s, fs_hz=a.rate, noise="per-sample")
     dt = 1.0 / a.rate
@@ -74,14 +80,17 @@ def main(argv=None):
     ms = allan.octave_factors(n)
     both = np.concatenate([d, v], axis=1)
     _, t_avar, m_avar = staged(lambda: allan.overlapping_avar(both, dt, ms))
-    rows = [f"| simulate the log (aligncore's truth, JAX) | {t_sim:.1f} s | - |",
-            f"| `ac.characterize(log)` (checks, 6 axes, {len(ms)} taus, fits and intervals) | {t_char:.1f} s | {m_char:.0f} MB |",
-            f"| of which the Allan variance alone (`allan.overlapping_avar`, 6 axes) | {t_avar:.1f} s | {m_avar:.0f} MB |"]
+    rows = [
+        f"| simulate the log (aligncore's truth, JAX) | {t_sim:.1f} s | - |",
+        f"| `ac.characterize(log)` (checks, 6 axes, {len(ms)} taus, fits and intervals) | {t_char:.1f} s | {m_char:.0f} MB |",
+        f"| of which the Allan variance alone (`allan.overlapping_avar`, 6 axes) | {t_avar:.1f} s | {m_avar:.0f} MB |",
+    ]
     try:
         import allantools
     except ImportError:
         rows.append("| allantools `oadev`, 6 axes (baseline) | not installed | - |")
     else:
+
         def theirs():
             for j in range(6):
                 allantools.oadev(both[:, j] / dt, rate=a.rate, data_type="freq", taus=ms * dt)
@@ -95,16 +104,29 @@ def main(argv=None):
         ac.write_imu_csv(path, log.t_s[:k], d[:k], v[:k])
         size = path.stat().st_size
         _, t_read, m_read = staged(lambda: ac.read_imu_csv(path))
-    rows.append(f"| `read_imu_csv` of {k} rows ({size / 2 ** 20:.0f} MB of CSV) | {t_read:.1f} s | {m_read:.0f} MB |")
-    rows.append(f"| estimate for the {n} rows' CSV (x {n / k:.0f}, not run) | {t_read * n / k:.0f} s | "
-                f"{m_read * n / k:.0f} MB |")
-    text = "\n".join([f"`ac.characterize` of a {a.hours:g}-hour log at {a.rate:g} Hz ({n} rows); wall time and extra peak "
-                      "memory (tracemalloc) per stage", "", "| stage | time | memory |", "|---|---|---|", *rows, "",
-                      f"`python benchmarks/characterize_10h.py --hours {a.hours:g} --rate {a.rate:g} --csv-rows {a.csv_rows}`"
-                      " on the shared 2-core machine"]) + "\n"
+    rows.append(f"| `read_imu_csv` of {k} rows ({size / 2**20:.0f} MB of CSV) | {t_read:.1f} s | {m_read:.0f} MB |")
+    rows.append(f"| estimate for the {n} rows' CSV (x {n / k:.0f}, not run) | {t_read * n / k:.0f} s | {m_read * n / k:.0f} MB |")
+    text = (
+        "\n".join(
+            [
+                f"`ac.characterize` of a {a.hours:g}-hour log at {a.rate:g} Hz ({n} rows); wall time and extra peak "
+                "memory (tracemalloc) per stage",
+                "",
+                "| stage | time | memory |",
+                "|---|---|---|",
+                *rows,
+                "",
+                f"`python benchmarks/characterize_10h.py --hours {a.hours:g} --rate {a.rate:g} --csv-rows {a.csv_rows}`"
+                " on the shared 2-core machine",
+            ]
+        )
+        + "\n"
+    )
     print(text)
-    notes = [f"{ax}: white {res.summary['axes'][ax]['terms']['white']['value']:.4g} {res.summary['axes'][ax]['terms']['white']['unit']}"
-             for ax in ch.AXES[:1] + ch.AXES[3:4]]
+    notes = [
+        f"{ax}: white {res.summary['axes'][ax]['terms']['white']['value']:.4g} {res.summary['axes'][ax]['terms']['white']['unit']}"
+        for ax in ch.AXES[:1] + ch.AXES[3:4]
+    ]
     print("; ".join(notes))
     if a.out:
         Path(a.out).write_text(text)

@@ -16,18 +16,24 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-import aligncore as ac  # noqa: E402
+import aligncore as ac
 
 ac.enable_x64()
 
-import jax  # noqa: E402
-import numpy as np  # noqa: E402
+import jax
+import numpy as np
 
-from aligncore import cli  # noqa: E402
-from aligncore import filter as kf  # noqa: E402
+from aligncore import cli
+from aligncore import filter as kf
 
-UNIT = dict(gyro_arw_dpsh=0.001, gyro_markov_dph=0.05, gyro_markov_tau_s=20.0, accel_vrw_ug_rthz=50.0, gyro_bias_dph=0.01,
-            accel_bias_ug=50.0)
+UNIT = dict(
+    gyro_arw_dpsh=0.001,
+    gyro_markov_dph=0.05,
+    gyro_markov_tau_s=20.0,
+    accel_vrw_ug_rthz=50.0,
+    gyro_bias_dph=0.01,
+    accel_bias_ug=50.0,
+)
 
 
 def main(argv=None):

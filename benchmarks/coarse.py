@@ -22,17 +22,17 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-import aligncore as ac  # noqa: E402
+import aligncore as ac
 
 ac.enable_x64()
 
-import jax  # noqa: E402
-import jax.numpy as jnp  # noqa: E402
-import numpy as np  # noqa: E402
+import jax
+import jax.numpy as jnp
+import numpy as np
 
-from aligncore import filter as kf  # noqa: E402
-from aligncore.io.logs import ImuLog  # noqa: E402
-from aligncore.physics import earth, frames, signals  # noqa: E402
+from aligncore import filter as kf
+from aligncore.io.logs import ImuLog
+from aligncore.physics import earth, frames, signals
 
 A = ac.units.rad_to_arcsec
 DATA = Path(__file__).resolve().parents[1] / "tests" / "data" / "crosscheck_logs_moving.npz"
@@ -50,8 +50,11 @@ def pyins_table():
     meta = json.loads(str(d["meta_json"]))["cases"]
     spec = ac.make_spec(**PYINS_SPEC)
     cfg = kf.RunConfig(filter=kf.TWELVE_STATE._replace(covariance="computed"), fs_hz=100.0)
-    rows = ["| log | coarse error E, N, U (\") | coarse sigma (\") | still limit heading (\") | fine error (\") | fine sigma (\") "
-            "| fine vs truth + 0.1 deg start (\") | passes |", "|" + "---|" * 8]
+    rows = [
+        '| log | coarse error E, N, U (") | coarse sigma (") | still limit heading (") | fine error (") | fine sigma (") '
+        '| fine vs truth + 0.1 deg start (") | passes |',
+        "|" + "---|" * 8,
+    ]
     for name in ("turning", "turning_errors", "sway_centre", "sway"):
         site = earth.site(float(d[f"{name}_lat_deg"]), float(d[f"{name}_lon_deg"]), float(d[f"{name}_height_m"]))
         dth, dv, truth = d[f"{name}_dtheta_rad"], d[f"{name}_dv_mps"], d[f"{name}_c_n_p_truth"]
@@ -60,7 +63,9 @@ def pyins_table():
         fc = cfg._replace(filter=cfg.filter._replace(specific_force="measured" if arm else "gravity"))
         tun = kf.make_tuning(spec, velocity_noise_mps=0.01 * np.sqrt(10.0), lever_arm_m=arm)
         n = dth.shape[0]
-        res = kf.align_recorded(ImuLog(np.arange(1, n + 1) / 100.0, dth, dv, None, 0.01, 0.0), site, tun, fc, coarse_window_s=60.0)
+        res = kf.align_recorded(
+            ImuLog(np.arange(1, n + 1) / 100.0, dth, dv, None, 0.01, 0.0), site, tun, fc, coarse_window_s=60.0
+        )
         ca = res.coarse
         phi_c = np.asarray(frames.attitude_error(jnp.asarray(truth[60]), ca.c_n_p))
         sig_c = np.sqrt(np.diag(np.asarray(ca.cov_phi_rad2)))
@@ -71,19 +76,24 @@ def pyins_table():
         a, b = (kf.align_increments(*tail, c0, site, tun, fc, None, 60.0).c_n_p[-1] for c0 in (ca.c_n_p, near))
         diff = np.asarray(frames.attitude_error(b, a))
         label = name + (" (lever arm (0, 0.5, 1) m)" if arm else "")
-        rows.append(f"| {label} | {_fmt(A(phi_c))} | {_fmt(A(sig_c))} | {A(limit):.0f} | {_fmt(A(phi), 2)} | "
-                    f"{_fmt(A(np.asarray(res.sigma[-1, :3])), 2)} | {_fmt(A(diff), 3)} | {len(res.passes.corrections_rad)} |")
+        rows.append(
+            f"| {label} | {_fmt(A(phi_c))} | {_fmt(A(sig_c))} | {A(limit):.0f} | {_fmt(A(phi), 2)} | "
+            f"{_fmt(A(np.asarray(res.sigma[-1, :3])), 2)} | {_fmt(A(diff), 3)} | {len(res.passes.corrections_rad)} |"
+        )
     return rows
 
 
 def _sim(scheme):
-    setup = ac.make_setup(ac.load_scheme(scheme, 60.0 if scheme == "rotation" else 120.0), ac.load_imu("paper"),
-                          body_euler_rad=np.radians([1.0, -2.0, 40.0]))
+    setup = ac.make_setup(
+        ac.load_scheme(scheme, 60.0 if scheme == "rotation" else 120.0),
+        ac.load_imu("paper"),
+        body_euler_rad=np.radians([1.0, -2.0, 40.0]),
+    )
     return setup, ac.RunConfig(time_s=60.0, noise="per-sample")
 
 
 def monte_carlo_table(runs):
-    rows = ["| scheme | method | runs | RMS / sigma E, N, U | RMS error (\") | sigma (\") |", "|" + "---|" * 6]
+    rows = ['| scheme | method | runs | RMS / sigma E, N, U | RMS error (") | sigma (") |', "|" + "---|" * 6]
     for scheme, method in (("rotation", "inertial"), ("static", "inertial"), ("static", "triad")):
         setup, cfg = _sim(scheme)
         meas = jax.jit(lambda k, setup=setup, cfg=cfg: kf.measurements(setup, k, cfg))
@@ -118,13 +128,18 @@ def cost_table():
 
     c0 = frames.euler_to_dcm(jnp.radians(jnp.asarray([1.0, -2.0, 40.0])))
     fine = timed(lambda: kf.align_increments(dth, dv, c0, site, tun, cfg).c_n_p)
-    rows = ["| stage | compile (s) | run (s) | run / fine pass |", "|---|---|---|---|",
-            f"| fine filter, one pass, 600 s at 100 Hz (13-state, 10 Hz) | {fine[0]:.2f} | {fine[1]:.3f} | 1 |"]
+    rows = [
+        "| stage | compile (s) | run (s) | run / fine pass |",
+        "|---|---|---|---|",
+        f"| fine filter, one pass, 600 s at 100 Hz (13-state, 10 Hz) | {fine[0]:.2f} | {fine[1]:.3f} | 1 |",
+    ]
     for method in kf.coarse.COARSE_METHODS:
         for window_s in (60.0, 120.0):
             w = int(window_s * 100)
             c = timed(lambda: kf.coarse_align(dth[:w], dv[:w], 0.01, site, spec, method).cov_phi_rad2)
-            rows.append(f"| coarse {method}, {window_s:g} s window (value and covariance) | {c[0]:.2f} | {c[1]:.3f} | {c[1] / fine[1]:.2f} |")
+            rows.append(
+                f"| coarse {method}, {window_s:g} s window (value and covariance) | {c[0]:.2f} | {c[1]:.3f} | {c[1] / fine[1]:.2f} |"
+            )
     return rows
 
 
@@ -134,12 +149,17 @@ def main():
     p.add_argument("--out", default=None, help="also write the tables (Markdown) to this file")
     args = p.parse_args()
     cost = cost_table()  # first: each window's compile is then its first call's
-    parts = [("pyins's moving-base logs", pyins_table()), (f"Monte Carlo, {args.runs} runs", monte_carlo_table(args.runs)),
-             ("Cost (this machine, this run; compile = first call less the faster of two later ones)", cost)]
+    parts = [
+        ("pyins's moving-base logs", pyins_table()),
+        (f"Monte Carlo, {args.runs} runs", monte_carlo_table(args.runs)),
+        ("Cost (this machine, this run; compile = first call less the faster of two later ones)", cost),
+    ]
     text = "\n\n".join(f"### {title}\n\n" + "\n".join(rows) for title, rows in parts) + "\n"
     print(text)
     if args.out:
-        Path(args.out).write_text(f"<!-- written by: python benchmarks/coarse.py --runs {args.runs} --out {args.out} -->\n\n" + text)
+        Path(args.out).write_text(
+            f"<!-- written by: python benchmarks/coarse.py --runs {args.runs} --out {args.out} -->\n\n" + text
+        )
 
 
 if __name__ == "__main__":

@@ -22,16 +22,16 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-import aligncore as ac  # noqa: E402
+import aligncore as ac
 
 ac.enable_x64()
 
-import numpy as np  # noqa: E402
+import numpy as np
 
-from aligncore import filter as kf  # noqa: E402
-from aligncore.physics import sway as sway_mod  # noqa: E402
-from aligncore.studies import consistency, statistics  # noqa: E402
-from aligncore.studies import montecarlo as mc  # noqa: E402
+from aligncore import filter as kf
+from aligncore.physics import sway as sway_mod
+from aligncore.studies import consistency, statistics
+from aligncore.studies import montecarlo as mc
 
 A = ac.units.rad_to_arcsec
 BODY_DEG = (0.5, -1.0, 40.0)
@@ -51,19 +51,23 @@ def _setup(scheme, time_s, window_s, spec, fcfg, lever, measurement_noise):
 
 def consistency_table(runs):
     spec = consistency.matched_spec(ac.load_imu("paper"), kf.THIRTEEN_STATE)
-    rows = ["| base | runs | attitude NEES in band | full-state NEES in band | NIS in band | mean attitude NEES (dof 3) |",
-            "|---|---|---|---|---|---|"]
+    rows = [
+        "| base | runs | attitude NEES in band | full-state NEES in band | NIS in band | mean attitude NEES (dof 3) |",
+        "|---|---|---|---|---|---|",
+    ]
     for name, lever in (("still", False), ("swaying, lever arm (0.3, 0.5, 1) m", True)):
         setup, cfg = _setup("rotation", 180.0, 60.0, spec, kf.THIRTEEN_STATE, lever, True)
         rep = consistency.report(statistics.summarize(mc.simulate(setup, cfg, runs)))
         f = [rep[k]["fraction_inside"] for k in consistency.NEES_LABELS]
-        rows.append(f"| {name} | {runs} | {f[0]:.0%} | {f[1]:.0%} | {f[2]:.0%} | {rep['attitude NEES']['mean_over_records']:.2f} |")
+        rows.append(
+            f"| {name} | {runs} | {f[0]:.0%} | {f[1]:.0%} | {f[2]:.0%} | {rep['attitude NEES']['mean_over_records']:.2f} |"
+        )
     return rows
 
 
 def figures_table(runs):
     spec = ac.load_imu("paper")
-    rows = ["| scheme | start | final heading std (\") | filter sigma U (\") | final level std E, N (\") |", "|---|---|---|---|---|"]
+    rows = ['| scheme | start | final heading std (") | filter sigma U (") | final level std E, N (") |', "|---|---|---|---|---|"]
     for scheme in ("two-position", "rotation", "three-position"):
         for label, window in (("drawn (0.5/0.5/1 deg at t = 0)", 0.0), ("coarse, 60 s window", 60.0)):
             setup, cfg = _setup(scheme, 600.0, window, spec, kf.THIRTEEN_STATE, False, False)
@@ -86,9 +90,12 @@ def cost_table(runs=256):
         mc.simulate(setup, cfg, runs)
         times[label] = (t_setup, time.perf_counter() - t0)
     ratio = times["coarse"][1] / times["drawn"][1]
-    return ["| start | setup (s) | study of %d runs, compiled (s) | ratio to drawn |" % runs, "|---|---|---|---|",
-            f"| drawn | {times['drawn'][0]:.1f} | {times['drawn'][1]:.2f} | 1.00 |",
-            f"| coarse, 60 s | {times['coarse'][0]:.1f} | {times['coarse'][1]:.2f} | {ratio:.2f} |"]
+    return [
+        "| start | setup (s) | study of %d runs, compiled (s) | ratio to drawn |" % runs,
+        "|---|---|---|---|",
+        f"| drawn | {times['drawn'][0]:.1f} | {times['drawn'][1]:.2f} | 1.00 |",
+        f"| coarse, 60 s | {times['coarse'][0]:.1f} | {times['coarse'][1]:.2f} | {ratio:.2f} |",
+    ]
 
 
 def main(argv=None):

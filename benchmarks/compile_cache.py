@@ -43,8 +43,11 @@ print(json.dumps({"first_s": walls[0], "second_s": min(walls[1:]), "spans": firs
 """
 
 #: jax.monitoring's time-span events of the compile path (jax._src.dispatch).
-EVENTS = {"trace": "/jax/core/compile/jaxpr_trace_duration", "lower": "/jax/core/compile/jaxpr_to_mlir_module_duration",
-          "xla": "/jax/core/compile/backend_compile_duration"}
+EVENTS = {
+    "trace": "/jax/core/compile/jaxpr_trace_duration",
+    "lower": "/jax/core/compile/jaxpr_to_mlir_module_duration",
+    "xla": "/jax/core/compile/backend_compile_duration",
+}
 
 
 def union_s(spans):
@@ -59,8 +62,9 @@ def union_s(spans):
 
 def measure(mode, cache, runs, time_s):
     env = {**os.environ, "ALIGNCORE_CACHE_DIR": cache}
-    out = subprocess.run([sys.executable, "-c", CHILD, mode, str(runs), str(time_s)], env=env, capture_output=True, text=True,
-                         check=True)
+    out = subprocess.run(
+        [sys.executable, "-c", CHILD, mode, str(runs), str(time_s)], env=env, capture_output=True, text=True, check=True
+    )
     r = json.loads(out.stdout.strip().splitlines()[-1])
     split = {k: union_s([(a, b) for e, a, b in r["spans"] if e == ev]) for k, ev in EVENTS.items()}
     split["all"] = union_s([(a, b) for e, a, b in r["spans"] if e in EVENTS.values()])
@@ -75,14 +79,19 @@ def main():
     ap.add_argument("--time", type=float, default=600.0)
     a = ap.parse_args()
     with tempfile.TemporaryDirectory() as cache:
-        rows = [("off", *measure("off", cache, a.runs, a.time)), ("cold", *measure("on", cache, a.runs, a.time)),
-                ("warm", *measure("on", cache, a.runs, a.time))]
+        rows = [
+            ("off", *measure("off", cache, a.runs, a.time)),
+            ("cold", *measure("on", cache, a.runs, a.time)),
+            ("warm", *measure("on", cache, a.runs, a.time)),
+        ]
     base = rows[0][1]
     print(f"compare of two schemes, {a.runs} runs x {a.time:g} s, compile time in a new process:")
     for name, compile_s, run_s, sp in rows:
-        print(f"  cache {name:<5} compile {compile_s:6.2f} s ({compile_s / base:5.2f} x off)   run {run_s:6.2f} s   "
-              f"compile path {sp['all']:5.2f} s: trace {sp['trace']:5.2f} lower {sp['lower']:5.2f} xla {sp['xla']:5.2f} s, "
-              f"{sp['programs']} programs, {sp['cache_hits']} read from the cache")
+        print(
+            f"  cache {name:<5} compile {compile_s:6.2f} s ({compile_s / base:5.2f} x off)   run {run_s:6.2f} s   "
+            f"compile path {sp['all']:5.2f} s: trace {sp['trace']:5.2f} lower {sp['lower']:5.2f} xla {sp['xla']:5.2f} s, "
+            f"{sp['programs']} programs, {sp['cache_hits']} read from the cache"
+        )
 
 
 if __name__ == "__main__":

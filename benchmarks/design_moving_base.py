@@ -45,8 +45,15 @@ def main():
         f = kf.FilterConfig(specific_force="measured") if base is not None else kf.THIRTEEN_STATE
         for start_name, window in (("drawn", None), (f"coarse {args.window:g} s", args.window)):
             t0 = time.perf_counter()
-            d = optimize.optimize_scheme("three-position", total_time_s=args.time, optimiser=optimize.Optimiser(iterations=args.iterations), filter=f,
-                                         base=base, coarse_window_s=window, name="design")
+            d = optimize.optimize_scheme(
+                "three-position",
+                total_time_s=args.time,
+                optimiser=optimize.Optimiser(iterations=args.iterations),
+                filter=f,
+                base=base,
+                coarse_window_s=window,
+                name="design",
+            )
             cfg = kf.RunConfig(filter=f, time_s=args.time, coarse_window_s=window or 0.0)
             lever = None if base is None else base.lever_arm_m.tolist()
             tuning = kf.make_tuning(spec, lever_arm_m=lever)
@@ -59,24 +66,36 @@ def main():
                 sigma[n] = objectives.scheme_objective(objectives.Problem(None, own, cfg), s, of)
                 true[n] = objectives.scheme_objective(objectives.Problem(None, own, cfg, source="true"), s, of)
                 if window:  # the start scheme's P0, as the design's objective holds it
-                    checks.append((base_name, n, objectives.scheme_objective(objectives.Problem(None, held, cfg), s, of), sigma[n]))
+                    checks.append(
+                        (base_name, n, objectives.scheme_objective(objectives.Problem(None, held, cfg), s, of), sigma[n])
+                    )
             wall = time.perf_counter() - t0
             rows.append((base_name, start_name, d.best_objective_arcsec, sigma, true, d.noise_limit_arcsec, wall, d.best))
             print(f"{base_name}, {start_name}: {wall:.0f} s", flush=True)
 
     names = ["design", "two-position", "rotation", "three-position"]
-    lines = [f"Final azimuth sigma of the filter / true-error RMS of the covariance analysis, arcsec, each scheme from its own "
-             f"start (a coarse start: its own window's coarse stage); {args.time:g} s in all (window included), paper IMU, 100 Hz, "
-             f"the paper's site, one midpoint per filter step. Written by "
-             f"`python benchmarks/design_moving_base.py --time {args.time:g} --window {args.window:g} --iterations {args.iterations}`.",
-             "", "| base | start | design's objective | " + " | ".join(names) + " | noise limit | design's dwells (s) / turns (deg) |",
-             "|---|---|---|" + "---|" * (len(names) + 2)]
+    lines = [
+        f"Final azimuth sigma of the filter / true-error RMS of the covariance analysis, arcsec, each scheme from its own "
+        f"start (a coarse start: its own window's coarse stage); {args.time:g} s in all (window included), paper IMU, 100 Hz, "
+        f"the paper's site, one midpoint per filter step. Written by "
+        f"`python benchmarks/design_moving_base.py --time {args.time:g} --window {args.window:g} --iterations {args.iterations}`.",
+        "",
+        "| base | start | design's objective | " + " | ".join(names) + " | noise limit | design's dwells (s) / turns (deg) |",
+        "|---|---|---|" + "---|" * (len(names) + 2),
+    ]
     for base_name, start_name, objective, sigma, true, limit, _, best in rows:
         cells = " | ".join(f"{sigma[n]:.2f} / {true[n]:.2f}" for n in names)
-        lines.append(f"| {base_name} | {start_name} | {objective:.2f} | {cells} | {limit:.2f} | {best.dwells_s} / {best.angles_deg} |")
-    lines += ["", "The coarse P0 held at the start scheme's (three-position's window, as the design's objective holds it) against "
-              "each scheme's own window's coarse stage: the final azimuth sigma of the filter, arcsec.", "",
-              "| base | scheme | held P0 | own P0 | difference |", "|---|---|---|---|---|"]
+        lines.append(
+            f"| {base_name} | {start_name} | {objective:.2f} | {cells} | {limit:.2f} | {best.dwells_s} / {best.angles_deg} |"
+        )
+    lines += [
+        "",
+        "The coarse P0 held at the start scheme's (three-position's window, as the design's objective holds it) against "
+        "each scheme's own window's coarse stage: the final azimuth sigma of the filter, arcsec.",
+        "",
+        "| base | scheme | held P0 | own P0 | difference |",
+        "|---|---|---|---|---|",
+    ]
     for base_name, n, held_sigma, own_sigma in checks:
         lines.append(f"| {base_name} | {n} | {held_sigma:.3f} | {own_sigma:.3f} | {held_sigma - own_sigma:+.3f} |")
     text = "\n".join(lines) + "\n"

@@ -42,35 +42,51 @@ def main():
 
     edge = dict(se.PAPER_TABLE_1)
     if not args.paper:
-        edge.update(gyro_misalignment_arcsec=args.misalignment_arcsec, accel_misalignment_arcsec=args.misalignment_arcsec,
-                    gyro_sf_ppm=args.sf_ppm, accel_sf_ppm=args.sf_ppm)
+        edge.update(
+            gyro_misalignment_arcsec=args.misalignment_arcsec,
+            accel_misalignment_arcsec=args.misalignment_arcsec,
+            gyro_sf_ppm=args.sf_ppm,
+            accel_sf_ppm=args.sf_ppm,
+        )
     spec = se.make_spec(**edge)
     print("IMU:", edge)
     arcsec = ac.units.rad_to_arcsec
     designs = []
     for source in ("filter", "true"):
         t0 = time.perf_counter()
-        d = optimize.optimize_scheme("three-position", optimiser=optimize.SWEEP_OPTIMISER, name=f"design-{source}", imu=spec, source=source)
+        d = optimize.optimize_scheme(
+            "three-position", optimiser=optimize.SWEEP_OPTIMISER, name=f"design-{source}", imu=spec, source=source
+        )
         wall = time.perf_counter() - t0
         a = ca.analyse(kf.make_setup(d.scheme, spec), kf.RunConfig())
         budget = sorted(ca.error_budget(a, per_axis=False).items(), key=lambda kv: -kv[1])[:4]
-        print(f"design on {source}: dwells {d.best.dwells_s} s, turns {d.best.angles_deg} deg; filter sigma "
-              f"{arcsec(float(a.filter_sigma[-1, 2])):.3f}, true RMS {arcsec(float(ca.rms(a)[-1, 2])):.3f} arcsec; "
-              f"{wall:.0f} s, {len(d.history) - 1} iterations ({d.stop_reason})")
+        print(
+            f"design on {source}: dwells {d.best.dwells_s} s, turns {d.best.angles_deg} deg; filter sigma "
+            f"{arcsec(float(a.filter_sigma[-1, 2])):.3f}, true RMS {arcsec(float(ca.rms(a)[-1, 2])):.3f} arcsec; "
+            f"{wall:.0f} s, {len(d.history) - 1} iterations ({d.stop_reason})"
+        )
         print("   largest sources:", ", ".join(f"{k} {arcsec(np.sqrt(v)):.2f}" for k, v in budget))
         print(f"   presets by the {source} objective:", ", ".join(f"{k} {v:.2f}" for k, v in d.presets_objective_arcsec.items()))
         designs.append(d)
     t0 = time.perf_counter()
-    st = ac.compare([d.scheme for d in designs], runs=args.runs, time_s=600.0, imu=spec,
-                    execution=mc.Execution(None, len(jax.local_devices())), figures=False)
+    st = ac.compare(
+        [d.scheme for d in designs],
+        runs=args.runs,
+        time_s=600.0,
+        imu=spec,
+        execution=mc.Execution(None, len(jax.local_devices())),
+        figures=False,
+    )
     a, b = st.results
     for d, r in zip(designs, st.results):
         lo, hi = r.final["yaw"]["rms_ci95"]
         print(f"Monte Carlo {d.scheme.name}: yaw RMS {r.final['yaw']['rms']:.2f} [{lo:.2f}, {hi:.2f}] arcsec ({args.runs} runs)")
     p = check.paired_comparison(b.stats.final["euler"][:, 2], a.stats.final["euler"][:, 2])
-    print(f"paired, true design minus filter design: {p['ms_diff_arcsec2']:+.1f} arcsec^2 "
-          f"[{p['ms_diff_ci95'][0]:+.1f}, {p['ms_diff_ci95'][1]:+.1f}], RMS ratio {p['rms_ratio']:.3f} "
-          f"({time.perf_counter() - t0:.0f} s)")
+    print(
+        f"paired, true design minus filter design: {p['ms_diff_arcsec2']:+.1f} arcsec^2 "
+        f"[{p['ms_diff_ci95'][0]:+.1f}, {p['ms_diff_ci95'][1]:+.1f}], RMS ratio {p['rms_ratio']:.3f} "
+        f"({time.perf_counter() - t0:.0f} s)"
+    )
 
 
 if __name__ == "__main__":

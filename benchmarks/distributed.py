@@ -63,10 +63,25 @@ def _port():
 
 def layout(processes, devices, runs, seconds):
     port = _port()
-    base = [sys.executable, os.path.abspath(__file__), "--worker", "--runs", str(runs), "--seconds", str(seconds),
-            "--processes", str(processes), "--devices", str(devices), "--port", str(port)]
-    procs = [subprocess.Popen(base + ["--process-id", str(p)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-             for p in range(processes)]
+    base = [
+        sys.executable,
+        os.path.abspath(__file__),
+        "--worker",
+        "--runs",
+        str(runs),
+        "--seconds",
+        str(seconds),
+        "--processes",
+        str(processes),
+        "--devices",
+        str(devices),
+        "--port",
+        str(port),
+    ]
+    procs = [
+        subprocess.Popen(base + ["--process-id", str(p)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        for p in range(processes)
+    ]
     outs = [p.communicate() for p in procs]
     for p, (_, err) in zip(procs, outs):
         if p.returncode:
@@ -76,8 +91,19 @@ def layout(processes, devices, runs, seconds):
 
 def independent(runs, seconds):
     """Two single-device processes side by side, half the runs each, no distributed runtime and no pinning to cores."""
-    base = [sys.executable, os.path.abspath(__file__), "--worker", "--runs", str(runs // 2), "--seconds", str(seconds),
-            "--processes", "1", "--devices", "1"]
+    base = [
+        sys.executable,
+        os.path.abspath(__file__),
+        "--worker",
+        "--runs",
+        str(runs // 2),
+        "--seconds",
+        str(seconds),
+        "--processes",
+        "1",
+        "--devices",
+        "1",
+    ]
     procs = [subprocess.Popen(base, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for _ in range(2)]
     walls = []
     for p in procs:
@@ -108,17 +134,23 @@ def main():
         rows["1 process x 2 devices"].append(layout(1, 2, a.runs, a.seconds))
         rows["2 processes x 1 device"].append(layout(2, 1, a.runs, a.seconds))
         rows["2 independent halves"].append(independent(a.runs, a.seconds))
-    print(f"{a.runs} three-position runs x {a.seconds:g} s, default noise mode, 4 chunks of 400 runs per device; "
-          "timed study after a warm-up, A B C A B C")
+    print(
+        f"{a.runs} three-position runs x {a.seconds:g} s, default noise mode, 4 chunks of 400 runs per device; "
+        "timed study after a warm-up, A B C A B C"
+    )
     best = {}
     for name, rs in rows.items():
         best[name] = max(r["run_steps_per_s"] for r in rs)
         print(f"  {name:<24} " + "  ".join(f"{r['run_steps_per_s']:.3g}" for r in rs) + f"  run-steps/s (best {best[name]:.3g})")
     a_rate, b_rate, c_rate = best.values()
-    print(f"  ratio 2 processes / 1 process (best of each): {b_rate / a_rate:.3f}; two independent single-device processes "
-          f"(half the study each, no runtime, not pinned) / 1 process: {c_rate / a_rate:.3f}")
+    print(
+        f"  ratio 2 processes / 1 process (best of each): {b_rate / a_rate:.3f}; two independent single-device processes "
+        f"(half the study each, no runtime, not pinned) / 1 process: {c_rate / a_rate:.3f}"
+    )
     yaws = {r["yaw_sigma_rad"] for name, rs in rows.items() if "independent" not in name for r in rs}
-    print(f"  final yaw sigma identical in every run of both layouts: {len(yaws) == 1} ({float.fromhex(yaws.pop()) * 206264.806:.4f} arcsec)")
+    print(
+        f"  final yaw sigma identical in every run of both layouts: {len(yaws) == 1} ({float.fromhex(yaws.pop()) * 206264.806:.4f} arcsec)"
+    )
 
 
 if __name__ == "__main__":

@@ -40,21 +40,27 @@ def main():
     t0 = time.perf_counter()
     base = optimize.optimize_scheme("three-position", total_time_s=600.0, optimiser=optimize.SWEEP_OPTIMISER)
     base_s = time.perf_counter() - t0
-    print(f"baseline: one 600 s design, {len(base.history) - 1} iterations, {base_s:.1f} s ({base.best_objective_arcsec:.3f} arcsec)")
+    print(
+        f"baseline: one 600 s design, {len(base.history) - 1} iterations, {base_s:.1f} s ({base.best_objective_arcsec:.3f} arcsec)"
+    )
     t0 = time.perf_counter()
     first = check.DEFAULT_PRESET_CHECK_RUNS if args.preset_check_runs is None else args.preset_check_runs
     f = sweep.sweep_time(args.times, check_runs=args.check_runs, preset_check_runs=first, execution=mc.Execution(None, n_dev))
     total = time.perf_counter() - t0
     print(f"devices: {n_dev} ({jax.devices()[0].platform})")
     for p in f.points:
-        print(f"  {p.time_s:6g} s: design {p.design_s:6.1f} s ({len(p.design.history) - 1} iterations, {p.design.stop_reason}), "
-              f"check {p.check_s:6.1f} s; preset runs " + ", ".join(f"{n} {c['runs']}" for n, c in p.check.items() if "paired" in c))
+        print(
+            f"  {p.time_s:6g} s: design {p.design_s:6.1f} s ({len(p.design.history) - 1} iterations, {p.design.stop_reason}), "
+            f"check {p.check_s:6.1f} s; preset runs " + ", ".join(f"{n} {c['runs']}" for n, c in p.check.items() if "paired" in c)
+        )
     print(f.table(), end="")
     d = sum(p.design_s for p in f.points)
     c = sum(p.check_s for p in f.points)
-    print(f"sweep of {len(f.points)} times: {total:.1f} s in all ({total / base_s:.1f} x the baseline); designs {d:.1f} s "
-          f"({d / base_s:.1f} x), checks ({args.check_runs} runs of the design, presets from {first}) {c:.1f} s ({c / base_s:.1f} x); "
-          f"peak RSS {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MB")
+    print(
+        f"sweep of {len(f.points)} times: {total:.1f} s in all ({total / base_s:.1f} x the baseline); designs {d:.1f} s "
+        f"({d / base_s:.1f} x), checks ({args.check_runs} runs of the design, presets from {first}) {c:.1f} s ({c / base_s:.1f} x); "
+        f"peak RSS {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MB"
+    )
 
 
 if __name__ == "__main__":

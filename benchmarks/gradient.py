@@ -46,9 +46,14 @@ def measure(what, checkpoint):
         jax.block_until_ready(fn(q))
         runs.append(time.perf_counter() - t0)
     mem = fn.lower(p).compile().memory_analysis()
-    out = {"what": what, "checkpoint": checkpoint, "run_s": min(runs), "compile_s": first - min(runs),
-           "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
-           "xla_temp_mb": getattr(mem, "temp_size_in_bytes", float("nan")) / 2**20}
+    out = {
+        "what": what,
+        "checkpoint": checkpoint,
+        "run_s": min(runs),
+        "compile_s": first - min(runs),
+        "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+        "xla_temp_mb": getattr(mem, "temp_size_in_bytes", float("nan")) / 2**20,
+    }
     if what == "grad":
         v, g = fn(p)
         h = 1e-5
@@ -73,11 +78,15 @@ def main():
         rows[what, ck] = json.loads(r.stdout.strip().splitlines()[-1])
     v, g, g0 = rows["value", "1"], rows["grad", "1"], rows["grad", "0"]
     print(f"value: {v['run_s']:.3f} s after a {v['compile_s']:.1f} s compile")
-    print(f"value+gradient (checkpointed): {g['run_s']:.3f} s ({g['run_s'] / v['run_s']:.1f}x the value) after a {g['compile_s']:.1f} s compile; "
-          f"reverse-mode memory {g['peak_rss_mb'] - v['peak_rss_mb']:.0f} MB of RSS, XLA temporaries {g['xla_temp_mb']:.0f} MB "
-          f"(value: {v['xla_temp_mb']:.0f} MB); gradient vs central differences: max rel. error {g['max_rel_err_vs_fd']:.1e}")
-    print(f"value+gradient (no checkpoint): {g0['run_s']:.3f} s, reverse-mode memory {g0['peak_rss_mb'] - v['peak_rss_mb']:.0f} MB of RSS, "
-          f"XLA temporaries {g0['xla_temp_mb']:.0f} MB")
+    print(
+        f"value+gradient (checkpointed): {g['run_s']:.3f} s ({g['run_s'] / v['run_s']:.1f}x the value) after a {g['compile_s']:.1f} s compile; "
+        f"reverse-mode memory {g['peak_rss_mb'] - v['peak_rss_mb']:.0f} MB of RSS, XLA temporaries {g['xla_temp_mb']:.0f} MB "
+        f"(value: {v['xla_temp_mb']:.0f} MB); gradient vs central differences: max rel. error {g['max_rel_err_vs_fd']:.1e}"
+    )
+    print(
+        f"value+gradient (no checkpoint): {g0['run_s']:.3f} s, reverse-mode memory {g0['peak_rss_mb'] - v['peak_rss_mb']:.0f} MB of RSS, "
+        f"XLA temporaries {g0['xla_temp_mb']:.0f} MB"
+    )
 
 
 if __name__ == "__main__":

@@ -16,23 +16,26 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-import aligncore as ac  # noqa: E402
+import aligncore as ac
 
 ac.enable_x64()
 
-import numpy as np  # noqa: E402
+import numpy as np
 
-from aligncore import filter as kf  # noqa: E402
-from aligncore.studies import consistency, statistics  # noqa: E402
-from aligncore.studies import montecarlo as mc  # noqa: E402
+from aligncore import filter as kf
+from aligncore.studies import consistency, statistics
+from aligncore.studies import montecarlo as mc
 
 A = ac.units.rad_to_arcsec
 SETTINGS = (("consider + measurement noise (default)", True, True), ("own covariance, exact measurement (before)", False, False))
 
 
 def table(runs):
-    rows = ["| scheme | sigma from, truth measured | attitude NEES in band | full-state NEES in band | NIS in band "
-            "| heading std / sigma (\") | level std / sigma E, N (\") | study time (s) | time ratio |", "|" + "---|" * 9]
+    rows = [
+        "| scheme | sigma from, truth measured | attitude NEES in band | full-state NEES in band | NIS in band "
+        '| heading std / sigma (") | level std / sigma E, N (") | study time (s) | time ratio |',
+        "|" + "---|" * 9,
+    ]
     for scheme in ("two-position", "rotation", "three-position"):
         setup = kf.make_setup(ac.load_scheme(scheme, 600.0), ac.load_imu("paper"))
         base = None
@@ -46,8 +49,10 @@ def table(runs):
             rep = consistency.report(s)
             f = [rep[k]["fraction_inside"] for k in consistency.NEES_LABELS]
             std, sig = A(np.asarray(s.std["phi"])[-1]), A(np.asarray(s.filter_sigma)[-1, :3])
-            rows.append(f"| {scheme} | {label} | {f[0]:.0%} | {f[1]:.0%} | {f[2]:.0%} | {std[2]:.2f} / {sig[2]:.2f} "
-                        f"| {std[0]:.2f}, {std[1]:.2f} / {sig[0]:.2f}, {sig[1]:.2f} | {el:.1f} | {el / base:.2f} |")
+            rows.append(
+                f"| {scheme} | {label} | {f[0]:.0%} | {f[1]:.0%} | {f[2]:.0%} | {std[2]:.2f} / {sig[2]:.2f} "
+                f"| {std[0]:.2f}, {std[1]:.2f} / {sig[0]:.2f}, {sig[1]:.2f} | {el:.1f} | {el / base:.2f} |"
+            )
     return rows
 
 
@@ -56,8 +61,17 @@ def main(argv=None):
     p.add_argument("--runs", type=int, default=1000)
     p.add_argument("--out", default=None)
     a = p.parse_args(argv)
-    text = "\n".join([f"Made by `.venv/bin/python benchmarks/honest_sigma.py --runs {a.runs}` (time ratio: to the first "
-                      "row of the same scheme, measured in the same run).", "", *table(a.runs)]) + "\n"
+    text = (
+        "\n".join(
+            [
+                f"Made by `.venv/bin/python benchmarks/honest_sigma.py --runs {a.runs}` (time ratio: to the first "
+                "row of the same scheme, measured in the same run).",
+                "",
+                *table(a.runs),
+            ]
+        )
+        + "\n"
+    )
     print(text)
     if a.out:
         Path(a.out).write_text(text)

@@ -24,17 +24,17 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-import aligncore as ac  # noqa: E402
+import aligncore as ac
 
 ac.enable_x64()
 
-import jax  # noqa: E402
-import numpy as np  # noqa: E402
+import jax
+import numpy as np
 
-from aligncore import filter as kf  # noqa: E402
-from aligncore.io.logs import ImuLog  # noqa: E402
-from aligncore.physics import frames, signals  # noqa: E402
-from aligncore.physics import sway as sway_mod  # noqa: E402
+from aligncore import filter as kf
+from aligncore.io.logs import ImuLog
+from aligncore.physics import frames, signals
+from aligncore.physics import sway as sway_mod
 
 BAND_95 = (0.2158, 9.3484)  # chi^2(3) 2.5 % and 97.5 % quantiles
 LEVER = (0.3, 0.5, 1.0)
@@ -79,9 +79,15 @@ def run(name, setup, lever, logs, time_s):
         ratio = np.sqrt(np.mean(err**2, 0)) / np.sqrt(np.mean(sig**2, 0))
         nees = np.sum((err / sig) ** 2, 1)
         inside = np.mean((nees > BAND_95[0]) & (nees < BAND_95[1]))
-        where = "coarse, at 60 s" if key == "coarse" else f"fine ({'consider' if key == 'consider' else 'own sigma'}), at {time_s:g} s"
-        rows.append(f"| {name} | {where} | {', '.join(f'{x:.2f}' for x in ratio)} | "
-                    f"{', '.join(f'{x:.1f}' for x in ac.units.rad_to_arcsec(np.sqrt(np.mean(sig**2, 0))))} | {inside:.0%} |")
+        where = (
+            "coarse, at 60 s"
+            if key == "coarse"
+            else f"fine ({'consider' if key == 'consider' else 'own sigma'}), at {time_s:g} s"
+        )
+        rows.append(
+            f"| {name} | {where} | {', '.join(f'{x:.2f}' for x in ratio)} | "
+            f"{', '.join(f'{x:.1f}' for x in ac.units.rad_to_arcsec(np.sqrt(np.mean(sig**2, 0))))} | {inside:.0%} |"
+        )
     return rows, time.perf_counter() - t0
 
 
@@ -91,18 +97,25 @@ def main():
     p.add_argument("--time", type=float, default=300.0)
     p.add_argument("--out", default=None)
     args = p.parse_args()
-    rows = ["| log | stage | RMS error / RMS sigma E, N, U | RMS sigma E, N, U (\") | final NEES in its 95 % band |", "|" + "---|" * 5]
+    rows = [
+        '| log | stage | RMS error / RMS sigma E, N, U | RMS sigma E, N, U (") | final NEES in its 95 % band |',
+        "|" + "---|" * 5,
+    ]
     spent = []
     for name, (setup, lever) in setups(args.time).items():
         r, s = run(name, setup, lever, args.logs, args.time)
         rows += r
         spent.append(f"{name}: {s:.0f} s")
-    text = (f"{args.logs} logs per scheme, {args.time:g} s each, paper's IMU, coarse 60 s, 13-state at 10 Hz "
-            f"({'; '.join(spent)} on this machine)\n\n" + "\n".join(rows) + "\n")
+    text = (
+        f"{args.logs} logs per scheme, {args.time:g} s each, paper's IMU, coarse 60 s, 13-state at 10 Hz "
+        f"({'; '.join(spent)} on this machine)\n\n" + "\n".join(rows) + "\n"
+    )
     print(text)
     if args.out:
-        Path(args.out).write_text(f"<!-- written by: python benchmarks/log_consistency.py --logs {args.logs} --time {args.time:g} "
-                                  f"--out {args.out} -->\n\n" + text)
+        Path(args.out).write_text(
+            f"<!-- written by: python benchmarks/log_consistency.py --logs {args.logs} --time {args.time:g} "
+            f"--out {args.out} -->\n\n" + text
+        )
 
 
 if __name__ == "__main__":

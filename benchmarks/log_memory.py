@@ -62,6 +62,7 @@ peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
 print(json.dumps({"rows": int(res.log.t_s.shape[0]), "peak": peak, "align_s": dt}))
 """
 
+
 def write_log(path: Path, rate_hz: float, seconds: float, block: int = 200_000) -> int:
     """A still log of ``seconds`` s at ``rate_hz`` Hz at ``path``; its size in bytes."""
     n = int(round(rate_hz * seconds))
@@ -76,16 +77,26 @@ def write_log(path: Path, rate_hz: float, seconds: float, block: int = 200_000) 
         f.write("# aligncore IMU log: t [s], dtheta [rad], dv [m/s]\nt,dtheta_x,dtheta_y,dtheta_z,dv_x,dv_y,dv_z\n")
         for k0 in range(0, n, block):
             k = np.arange(k0, min(k0 + block, n))
-            rows = np.column_stack([(k + 1) * dt, rng.normal(0.0, 1.0, (k.size, 3)) * arw * math.sqrt(dt) + rate * dt,
-                                    rng.normal(0.0, 1.0, (k.size, 3)) * vrw * math.sqrt(dt) + force * dt])
+            rows = np.column_stack(
+                [
+                    (k + 1) * dt,
+                    rng.normal(0.0, 1.0, (k.size, 3)) * arw * math.sqrt(dt) + rate * dt,
+                    rng.normal(0.0, 1.0, (k.size, 3)) * vrw * math.sqrt(dt) + force * dt,
+                ]
+            )
             np.savetxt(f, rows, fmt="%.17g", delimiter=",")
     return path.stat().st_size
 
 
 def measure(path: Path, child: str = CHILD) -> dict:
     """The child's measurement of reading (or aligning) ``path`` (a fresh process: its high-water mark is the task's)."""
-    out = subprocess.run([sys.executable, "-c", child, str(path)], capture_output=True, text=True, check=True,
-                         env={**os.environ, "PYTHONPATH": str(ROOT)})
+    out = subprocess.run(
+        [sys.executable, "-c", child, str(path)],
+        capture_output=True,
+        text=True,
+        check=True,
+        env={**os.environ, "PYTHONPATH": str(ROOT)},
+    )
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
@@ -98,11 +109,15 @@ def main() -> None:
     ap.add_argument("--out", default=None, help="also write the table as Markdown to this file")
     args = ap.parse_args()
     if args.align:
-        lines = ["| log | rows | file MB | peak RSS MB (whole process) | peak / file | within 2 GB | align s |",
-                 "|---|---:|---:|---:|---:|---|---:|"]
+        lines = [
+            "| log | rows | file MB | peak RSS MB (whole process) | peak / file | within 2 GB | align s |",
+            "|---|---:|---:|---:|---:|---|---:|",
+        ]
     else:
-        lines = ["| log | rows | file MB | peak added MB | peak / file | peak / arrays | read s |",
-                 "|---|---:|---:|---:|---:|---:|---:|"]
+        lines = [
+            "| log | rows | file MB | peak added MB | peak / file | peak / arrays | read s |",
+            "|---|---:|---:|---:|---:|---:|---:|",
+        ]
     with tempfile.TemporaryDirectory() as d:
         for s in (float(x) for x in args.seconds.split(",")):
             p = Path(d) / "log.csv"
@@ -111,13 +126,17 @@ def main() -> None:
             print(f"wrote {s:g} s at {args.rate:g} Hz: {size / 1e6:.1f} MB in {time.perf_counter() - t0:.1f} s", file=sys.stderr)
             if args.align:
                 m = measure(p, ALIGN_CHILD)
-                lines.append(f"| {s:g} s at {args.rate:g} Hz | {m['rows']:,} | {size / 1e6:.1f} | {m['peak'] / 1e6:.0f} | "
-                             f"{m['peak'] / size:.2f} | {'yes' if m['peak'] <= 2e9 else 'no'} | {m['align_s']:.0f} |")
+                lines.append(
+                    f"| {s:g} s at {args.rate:g} Hz | {m['rows']:,} | {size / 1e6:.1f} | {m['peak'] / 1e6:.0f} | "
+                    f"{m['peak'] / size:.2f} | {'yes' if m['peak'] <= 2e9 else 'no'} | {m['align_s']:.0f} |"
+                )
             else:
                 m = measure(p)
                 added = m["peak"] - m["base"]
-                lines.append(f"| {s:g} s at {args.rate:g} Hz | {m['rows']:,} | {size / 1e6:.1f} | {added / 1e6:.1f} | "
-                             f"{added / size:.2f} | {added / m['arrays']:.2f} | {m['read_s']:.1f} |")
+                lines.append(
+                    f"| {s:g} s at {args.rate:g} Hz | {m['rows']:,} | {size / 1e6:.1f} | {added / 1e6:.1f} | "
+                    f"{added / size:.2f} | {added / m['arrays']:.2f} | {m['read_s']:.1f} |"
+                )
             print(lines[-1], flush=True)
             p.unlink()
     table = "\n".join(lines)
@@ -125,22 +144,26 @@ def main() -> None:
     if args.out:
         cmd = f"python benchmarks/log_memory.py{' --align' if args.align else ''} --rate {args.rate:g} --seconds {args.seconds}"
         if args.align:
-            text = ("# Memory of aligning a long IMU log\n\n"
-                    f"Regenerate with `{cmd}`. Peak resident memory of a fresh process (imports, JAX and the "
-                    "compiled programs included) that runs `aligncore.align_log` with its defaults on a still, level "
-                    "log of the paper's IMU at the paper's site, started at the true attitude; the issue's bound "
-                    "is 2 GB for a 10-hour log at 200 Hz. Before issue 39's last changes the 10-hour log peaked at "
-                    "2201 MB: `align_log` copied the whole log to the device and sliced it twice, and carried the start "
-                    "back from a corrected copy of its gyros. The reader's arrays now start on a 64-byte boundary, where "
-                    "`jax.device_put` shares them (`aligncore.io.logs.SHARED_ALIGNMENT_BYTES`), and the gyros are "
-                    "corrected inside the scan (`aligncore.filter.coarse.carried_back`). The align time is of a "
-                    "shared 2-core machine, for scale only.\n\n")
+            text = (
+                "# Memory of aligning a long IMU log\n\n"
+                f"Regenerate with `{cmd}`. Peak resident memory of a fresh process (imports, JAX and the "
+                "compiled programs included) that runs `aligncore.align_log` with its defaults on a still, level "
+                "log of the paper's IMU at the paper's site, started at the true attitude; the issue's bound "
+                "is 2 GB for a 10-hour log at 200 Hz. Before issue 39's last changes the 10-hour log peaked at "
+                "2201 MB: `align_log` copied the whole log to the device and sliced it twice, and carried the start "
+                "back from a corrected copy of its gyros. The reader's arrays now start on a 64-byte boundary, where "
+                "`jax.device_put` shares them (`aligncore.io.logs.SHARED_ALIGNMENT_BYTES`), and the gyros are "
+                "corrected inside the scan (`aligncore.filter.coarse.carried_back`). The align time is of a "
+                "shared 2-core machine, for scale only.\n\n"
+            )
         else:
-            text = ("# Memory of reading a big IMU log\n\n"
-                    f"Regenerate with `{cmd}`. Peak resident memory that `read_imu_csv` adds to a process "
-                    "(after its imports), against the size of the CSV file and of the arrays it returns "
-                    "(t, dtheta, dv and the line numbers, float64/int64). Before issue 39 the reader peaked "
-                    "at about 12x the file (4.6 GB for a one-hour 1 kHz log of 391 MB).\n\n")
+            text = (
+                "# Memory of reading a big IMU log\n\n"
+                f"Regenerate with `{cmd}`. Peak resident memory that `read_imu_csv` adds to a process "
+                "(after its imports), against the size of the CSV file and of the arrays it returns "
+                "(t, dtheta, dv and the line numbers, float64/int64). Before issue 39 the reader peaked "
+                "at about 12x the file (4.6 GB for a one-hour 1 kHz log of 391 MB).\n\n"
+            )
         Path(args.out).write_text(text + table + "\n")
 
 

@@ -63,12 +63,17 @@ def main(argv=None) -> int:
     jax.clear_caches()
     cleared = _maps()
     print(f"vm.max_map_count {limit}; after imports {base} mappings")
-    print(f"{args.programs} programs compiled: {held} mappings, {(held - base) / args.programs:.2f} per program; "
-          f"after jax.clear_caches(): {cleared}")
+    print(
+        f"{args.programs} programs compiled: {held} mappings, {(held - base) / args.programs:.2f} per program; "
+        f"after jax.clear_caches(): {cleared}"
+    )
     for fill in (int(v) for v in args.fill.split(",")):
         p = subprocess.run([sys.executable, "-c", _CHILD.format(fill=fill)], capture_output=True, text=True)
-        end = f"exit 0 ({p.stdout.strip()} mappings at the end)" if p.returncode == 0 else (
-            f"killed by {signal.Signals(-p.returncode).name}" if p.returncode < 0 else f"exit {p.returncode}")
+        end = (
+            f"exit 0 ({p.stdout.strip()} mappings at the end)"
+            if p.returncode == 0
+            else (f"killed by {signal.Signals(-p.returncode).name}" if p.returncode < 0 else f"exit {p.returncode}")
+        )
         print(f"filled to {fill} mappings, then 20 compiles: {end}")
     return 0
 

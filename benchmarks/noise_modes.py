@@ -60,21 +60,33 @@ def main():
             x, y = finals["per-sample"][:, i], finals["per-step"][:, i]
             md, mh, vd, vh = paired(x, y)
             sx, sy = statistics.sigma_ci(x), statistics.sigma_ci(y)
-            row = {"scheme": name, "axis": ax, "runs": a.runs,
-                   "mean_per_sample": float(x.mean()), "mean_per_step": float(y.mean()),
-                   "sigma_per_sample": [float(v) for v in sx], "sigma_per_step": [float(v) for v in sy],
-                   "mean_diff": [float(md), float(mh)], "var_diff": [float(vd), float(vh)],
-                   "agree": bool(abs(md) <= mh and abs(vd) <= vh),
-                   "run_s_per_sample": secs["per-sample"], "run_s_per_step": secs["per-step"]}
+            row = {
+                "scheme": name,
+                "axis": ax,
+                "runs": a.runs,
+                "mean_per_sample": float(x.mean()),
+                "mean_per_step": float(y.mean()),
+                "sigma_per_sample": [float(v) for v in sx],
+                "sigma_per_step": [float(v) for v in sy],
+                "mean_diff": [float(md), float(mh)],
+                "var_diff": [float(vd), float(vh)],
+                "agree": bool(abs(md) <= mh and abs(vd) <= vh),
+                "run_s_per_sample": secs["per-sample"],
+                "run_s_per_step": secs["per-step"],
+            }
             rows.append(row)
             print(json.dumps(row), flush=True)
-    print(f"{'scheme':>15} {'axis':>4} {'sigma per-sample [95%]':>28} {'sigma per-step [95%]':>28} "
-          f"{'mean diff +- 95%':>18} {'var diff +- 95%':>18} {'agree':>5} {'speed-up':>8}")
+    print(
+        f"{'scheme':>15} {'axis':>4} {'sigma per-sample [95%]':>28} {'sigma per-step [95%]':>28} "
+        f"{'mean diff +- 95%':>18} {'var diff +- 95%':>18} {'agree':>5} {'speed-up':>8}"
+    )
     for r in rows:
         s, t = r["sigma_per_sample"], r["sigma_per_step"]
-        print(f"{r['scheme']:>15} {r['axis']:>4} {s[0]:>9.3f} [{s[1]:.3f}, {s[2]:.3f}] {t[0]:>9.3f} [{t[1]:.3f}, {t[2]:.3f}] "
-              f"{r['mean_diff'][0]:>+8.3f} +- {r['mean_diff'][1]:.3f} {r['var_diff'][0]:>+8.2f} +- {r['var_diff'][1]:.2f} "
-              f"{str(r['agree']):>5} {r['run_s_per_sample'] / r['run_s_per_step']:>7.2f}x")
+        print(
+            f"{r['scheme']:>15} {r['axis']:>4} {s[0]:>9.3f} [{s[1]:.3f}, {s[2]:.3f}] {t[0]:>9.3f} [{t[1]:.3f}, {t[2]:.3f}] "
+            f"{r['mean_diff'][0]:>+8.3f} +- {r['mean_diff'][1]:.3f} {r['var_diff'][0]:>+8.2f} +- {r['var_diff'][1]:.2f} "
+            f"{str(r['agree']):>5} {r['run_s_per_sample'] / r['run_s_per_step']:>7.2f}x"
+        )
     print(f"all agree: {all(r['agree'] for r in rows)} ({len(rows)} tests at 95 %: about 1 in 20 may fail by chance)")
 
 

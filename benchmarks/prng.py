@@ -33,8 +33,15 @@ def draws(impl, n_runs, n_blocks, shape):
 
 
 def first_block(impl, ids, shape):
-    f = jax.jit(jax.vmap(lambda i: jax.random.normal(jax.random.fold_in(jax.random.fold_in(jax.random.fold_in(
-        jax.random.key(0, impl=impl), i), 1), 0), shape, jnp.float32)))
+    f = jax.jit(
+        jax.vmap(
+            lambda i: jax.random.normal(
+                jax.random.fold_in(jax.random.fold_in(jax.random.fold_in(jax.random.key(0, impl=impl), i), 1), 0),
+                shape,
+                jnp.float32,
+            )
+        )
+    )
     return np.asarray(f(jnp.asarray(ids, dtype=jnp.uint32)))
 
 
@@ -63,8 +70,10 @@ def main():
     base = rows[0]["per-step_normals_per_s"]
     print(f"{'impl':>13} {'per-step normals/s':>19} {'x threefry':>10} {'per-sample normals/s':>21} {'batch-independent':>17}")
     for r in rows:
-        print(f"{r['impl']:>13} {r['per-step_normals_per_s']:>19.3g} {r['per-step_normals_per_s'] / base:>10.2f} "
-              f"{r['per-sample_normals_per_s']:>21.3g} {str(r['run_bits_independent_of_batch']):>17}")
+        print(
+            f"{r['impl']:>13} {r['per-step_normals_per_s']:>19.3g} {r['per-step_normals_per_s'] / base:>10.2f} "
+            f"{r['per-sample_normals_per_s']:>21.3g} {str(r['run_bits_independent_of_batch']):>17}"
+        )
 
 
 if __name__ == "__main__":

@@ -16,16 +16,16 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-import aligncore as ac  # noqa: E402
+import aligncore as ac
 
 ac.enable_x64()
 
-import jax  # noqa: E402
-import jax.numpy as jnp  # noqa: E402
-import numpy as np  # noqa: E402
+import jax
+import jax.numpy as jnp
+import numpy as np
 
-from aligncore import filter as kf  # noqa: E402
-from aligncore.physics import frames, signals  # noqa: E402
+from aligncore import filter as kf
+from aligncore.physics import frames, signals
 
 STARTS_DEG = (0.01, 0.05, 0.1, 0.2, 0.5, 1.0)
 DIRECTIONS = ((1.0, 0.0, 0.0), (0.0, 0.0, 1.0), (1.0, -1.0, 1.0))
@@ -37,7 +37,9 @@ def main():
     args = p.parse_args()
     rows = ["| scheme | start error (deg) | max change / sigma E, N, U |", "|---|---|---|"]
     for scheme in ("three-position", "rotation"):
-        setup = ac.make_setup(ac.load_scheme(scheme, args.time), ac.load_imu("paper"), body_euler_rad=np.radians([1.0, -2.0, 40.0]))
+        setup = ac.make_setup(
+            ac.load_scheme(scheme, args.time), ac.load_imu("paper"), body_euler_rad=np.radians([1.0, -2.0, 40.0])
+        )
         cfg = kf.RunConfig(filter=kf.FilterConfig(covariance="computed"), time_s=args.time, noise="per-sample")
         dth, dv = kf.measurements(setup, jax.random.PRNGKey(7), cfg)
         c0 = signals.true_c_n_p(setup.truth.profile, setup.truth.c_n_b, 0.0)
@@ -49,8 +51,13 @@ def main():
 
         ref, sig = final(0.001, DIRECTIONS[2])
         for e in STARTS_DEG:
-            worst = np.max([np.abs(np.asarray(frames.attitude_error(jnp.asarray(ref), jnp.asarray(final(e, d)[0])))) / sig
-                            for d in DIRECTIONS], 0)
+            worst = np.max(
+                [
+                    np.abs(np.asarray(frames.attitude_error(jnp.asarray(ref), jnp.asarray(final(e, d)[0])))) / sig
+                    for d in DIRECTIONS
+                ],
+                0,
+            )
             rows.append(f"| {scheme} | {e:g} | {', '.join(f'{x:.4f}' for x in worst)} |")
     print(f"{args.time:g} s logs, 13-state, 10 Hz, one pass; START_TOLERANCE_DEG = {kf.recorded.START_TOLERANCE_DEG:g}\n")
     print("\n".join(rows))

@@ -38,8 +38,21 @@ def _compare(runs, seconds, cache, out):
     in the first call, which is why :func:`cli_row` reads it there alone.
     """
     env = dict(os.environ, ALIGNCORE_CACHE_DIR=cache)
-    cmd = [sys.executable, "-c", "from aligncore.cli import console; console()", "compare", "--schemes", "three-position",
-           "--runs", str(runs), "--time", f"{seconds:g}", "--out", out, "--no-figures"]
+    cmd = [
+        sys.executable,
+        "-c",
+        "from aligncore.cli import console; console()",
+        "compare",
+        "--schemes",
+        "three-position",
+        "--runs",
+        str(runs),
+        "--time",
+        f"{seconds:g}",
+        "--out",
+        out,
+        "--no-figures",
+    ]
     before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
     t0 = time.perf_counter()
     r = subprocess.run(cmd, capture_output=True, text=True, env=env)
@@ -60,8 +73,15 @@ def cli_row(runs=10_000, seconds=600.0):
         small = os.path.join(d, "small")
         cold, _ = _compare(64, seconds, small, os.path.join(d, "o1"))
         warm, _ = _compare(64, seconds, small, os.path.join(d, "o2"))
-    return {"runs": runs, "alignment_s": seconds, "wall_s": wall, "run_steps_per_s": runs * seconds * 100 / wall, "peak_rss_mb": rss,
-            "small_cold_wall_s": cold, "small_warm_wall_s": warm}
+    return {
+        "runs": runs,
+        "alignment_s": seconds,
+        "wall_s": wall,
+        "run_steps_per_s": runs * seconds * 100 / wall,
+        "peak_rss_mb": rss,
+        "small_cold_wall_s": cold,
+        "small_warm_wall_s": warm,
+    }
 
 
 def one(n_runs, mode, devices, seconds, chunk, model_rate="sample"):
@@ -76,8 +96,11 @@ def one(n_runs, mode, devices, seconds, chunk, model_rate="sample"):
     from aligncore.studies import montecarlo as mc
 
     setup = kf.make_setup(scheme.preset("three-position", seconds), se.preset("paper"))
-    cfg = kf.RunConfig(filter=kf.FilterConfig(covariance=mode, model_rate=model_rate), time_s=float(seconds),
-                       noise=os.environ.get("NOISE", "per-step"))
+    cfg = kf.RunConfig(
+        filter=kf.FilterConfig(covariance=mode, model_rate=model_rate),
+        time_s=float(seconds),
+        noise=os.environ.get("NOISE", "per-step"),
+    )
     t0 = time.perf_counter()
     mc.simulate(setup, cfg, min(chunk, n_runs), seed=1, execution=mc.Execution(chunk, devices))
     t_warm = time.perf_counter() - t0
@@ -88,9 +111,23 @@ def one(n_runs, mode, devices, seconds, chunk, model_rate="sample"):
     compile_s = max(0.0, t_warm - t_run * min(chunk, n_runs) / n_runs)
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     used = devices if mode == "nominal" else mc.computed_mode_devices(devices)
-    print(json.dumps({"runs": n_runs, "covariance": mode, "model_rate": model_rate, "devices": devices, "devices_used": used, "alignment_s": seconds, "run_s": t_run,
-                      "compile_s": compile_s, "run_steps_per_s": steps / t_run, "peak_rss_mb": rss,
-                      "final_yaw_sigma_arcsec": float(statistics.sigma_ci(stats.final["euler"])[0][2] * 206264.80624709636)}))
+    print(
+        json.dumps(
+            {
+                "runs": n_runs,
+                "covariance": mode,
+                "model_rate": model_rate,
+                "devices": devices,
+                "devices_used": used,
+                "alignment_s": seconds,
+                "run_s": t_run,
+                "compile_s": compile_s,
+                "run_steps_per_s": steps / t_run,
+                "peak_rss_mb": rss,
+                "final_yaw_sigma_arcsec": float(statistics.sigma_ci(stats.final["euler"])[0][2] * 206264.80624709636),
+            }
+        )
+    )
 
 
 def numpy_baseline(seconds=20.0):
@@ -112,14 +149,35 @@ def numpy_baseline(seconds=20.0):
     site = earth.site()
     g = float(earth.gravity(site.lat_rad, site.height_m))
     sch = scheme.preset("three-position")
-    prof = nb.Profile([(None, 0, s.duration_s, 0) if isinstance(s, scheme.Dwell) else ("xyz".index(s.axis), s.angle_rad, s.duration_s, s.ramp_s) for s in sch.segments])
+    prof = nb.Profile(
+        [
+            (None, 0, s.duration_s, 0)
+            if isinstance(s, scheme.Dwell)
+            else ("xyz".index(s.axis), s.angle_rad, s.duration_s, s.ramp_s)
+            for s in sch.segments
+        ]
+    )
     spec = se.preset("paper")
     n = int(seconds * 100)
     rng = np.random.default_rng(0)
-    errs = {"gb": rng.normal(0, 9.7e-9, 3), "gsf": rng.normal(0, 3e-5, 3), "gmis": np.zeros((3, 3)), "ab": rng.normal(0, 1.96e-4, 3),
-            "asf": rng.normal(0, 3e-5, 3), "amis": np.zeros((3, 3)), "markov0": np.zeros(3)}
-    sig = {"arw": float(spec.gyro_arw_radpsrs[0]), "vrw": float(spec.accel_vrw_mpsrs[0]), "mphi": math.exp(-0.01 / 3000.0), "mdrive": 0.0}
-    p0 = np.array([math.radians(0.5), math.radians(0.5), math.radians(1.0), 0.1, 0.1, 0.1] + [9.696e-9] * 3 + [1.96e-4] * 3 + [3e-5])
+    errs = {
+        "gb": rng.normal(0, 9.7e-9, 3),
+        "gsf": rng.normal(0, 3e-5, 3),
+        "gmis": np.zeros((3, 3)),
+        "ab": rng.normal(0, 1.96e-4, 3),
+        "asf": rng.normal(0, 3e-5, 3),
+        "amis": np.zeros((3, 3)),
+        "markov0": np.zeros(3),
+    }
+    sig = {
+        "arw": float(spec.gyro_arw_radpsrs[0]),
+        "vrw": float(spec.accel_vrw_mpsrs[0]),
+        "mphi": math.exp(-0.01 / 3000.0),
+        "mdrive": 0.0,
+    }
+    p0 = np.array(
+        [math.radians(0.5), math.radians(0.5), math.radians(1.0), 0.1, 0.1, 0.1] + [9.696e-9] * 3 + [1.96e-4] * 3 + [3e-5]
+    )
     phi0 = np.radians([0.5, 0.5, 1.0])
     t0 = time.perf_counter()
     nb.run(prof, n, 100.0, site.lat_rad, site.height_m, g, errs, sig, p0, 1e-4, phi0, rng)
@@ -128,8 +186,24 @@ def numpy_baseline(seconds=20.0):
     setup = kf.make_setup(scheme.preset("static", 60.0), spec, phi0_rad=jax.numpy.asarray(phi0))
     cfg = kf.RunConfig(time_s=60.0, filter=kf.FilterConfig(covariance="computed"), noise="per-sample")
     dth, dv = kf.measurements(setup, jax.random.PRNGKey(0), cfg)
-    c_np = nb.run(prof, 6000, 100.0, site.lat_rad, site.height_m, g, errs, sig, p0, 1e-4, phi0, rng, measured=(np.asarray(dth), np.asarray(dv)))
-    res = kf.align_increments(dth, dv, frames.apply_attitude_error(jax.numpy.eye(3), jax.numpy.asarray(phi0)), site, setup.tuning, cfg)
+    c_np = nb.run(
+        prof,
+        6000,
+        100.0,
+        site.lat_rad,
+        site.height_m,
+        g,
+        errs,
+        sig,
+        p0,
+        1e-4,
+        phi0,
+        rng,
+        measured=(np.asarray(dth), np.asarray(dv)),
+    )
+    res = kf.align_increments(
+        dth, dv, frames.apply_attitude_error(jax.numpy.eye(3), jax.numpy.asarray(phi0)), site, setup.tuning, cfg
+    )
     diff = units.rad_to_arcsec(np.max(np.abs(np.asarray(frames.attitude_error(np.asarray(res.c_n_p[-1]), c_np)))))
     print(json.dumps({"numpy_run_steps_per_s": n / t_np, "numpy_vs_aligncore_max_arcsec": float(diff)}))
 
@@ -176,14 +250,26 @@ def profile(n_runs=800, seconds=600.0):
     def draws(keys):
         def one(k):
             return jax.lax.scan(lambda c, b: (c + jnp.sum(block(k, b, m[0])), None), 0.0, jnp.arange(n_rec))[0]
+
         return jax.vmap(one)(keys)
 
     keys = jax.vmap(lambda i: mc.run_key(0, i))(jnp.asarray(ids, dtype=jnp.uint32))
     rng = timed(lambda: draws(keys).block_until_ready())
     steps = n_runs * cfg.n_samples
-    print(json.dumps({"runs": n_runs, "full_s": full, "without_noise_draws_s": no_noise, "noise_draws_alone_s": rng,
-                      "full_run_steps_per_s": steps / full, "without_noise_run_steps_per_s": steps / no_noise,
-                      "noise": cfg.noise, "normals_per_s": len(ids) * n_rec * m[0] * m[1] / rng}))
+    print(
+        json.dumps(
+            {
+                "runs": n_runs,
+                "full_s": full,
+                "without_noise_draws_s": no_noise,
+                "noise_draws_alone_s": rng,
+                "full_run_steps_per_s": steps / full,
+                "without_noise_run_steps_per_s": steps / no_noise,
+                "noise": cfg.noise,
+                "normals_per_s": len(ids) * n_rec * m[0] * m[1] / rng,
+            }
+        )
+    )
 
 
 PER_RUN_DOC = os.path.join(os.path.dirname(HERE), "docs", "per_run_covariance.md")
@@ -212,20 +298,29 @@ def per_run_table(runs: int, seconds: float, doc: str | None = PER_RUN_DOC, devi
     import datetime
     import platform
 
-    base = json.loads(subprocess.run([sys.executable, __file__, "--numpy"], capture_output=True, text=True, check=True).stdout.strip().splitlines()[-1])
+    base = json.loads(
+        subprocess.run([sys.executable, __file__, "--numpy"], capture_output=True, text=True, check=True)
+        .stdout.strip()
+        .splitlines()[-1]
+    )
     rows = {}
     for rate in ("sample", "step"):
         for mode in ("nominal", "computed"):
             for dev in devices:
-                r = subprocess.run([sys.executable, __file__, "--one", str(runs), mode, str(dev), f"{seconds:g}", "1024", rate],
-                                   capture_output=True, text=True)
+                r = subprocess.run(
+                    [sys.executable, __file__, "--one", str(runs), mode, str(dev), f"{seconds:g}", "1024", rate],
+                    capture_output=True,
+                    text=True,
+                )
                 if r.returncode:
                     raise RuntimeError(r.stderr[-2000:])
                 rows[rate, mode, dev] = json.loads(r.stdout.strip().splitlines()[-1])
                 print(json.dumps(rows[rate, mode, dev]), file=sys.stderr, flush=True)
     np_rate = base["numpy_run_steps_per_s"]
-    lines = ["| model rate | covariance | devices | x NumPy | per-run / shared | x shared sample | x 1 device | compile s | run s | peak RSS MB |",
-             "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    lines = [
+        "| model rate | covariance | devices | x NumPy | per-run / shared | x shared sample | x 1 device | compile s | run s | peak RSS MB |",
+        "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|",
+    ]
     for (rate, mode, dev), r in rows.items():
         rate_s = r["run_steps_per_s"]
         vs_shared = rate_s / rows[rate, "nominal", dev]["run_steps_per_s"]
@@ -233,33 +328,39 @@ def per_run_table(runs: int, seconds: float, doc: str | None = PER_RUN_DOC, devi
         scaling = rate_s / rows[rate, mode, devices[0]]["run_steps_per_s"]
         name = "shared (nominal)" if mode == "nominal" else "per-run (computed)"
         used = r.get("devices_used", dev)
-        lines.append(f"| {rate} | {name} | {dev if used == dev else f'{dev} asked, {used} used'} | {rate_s / np_rate:.0f} | {vs_shared:.2f} | "
-                     f"{vs_sample:.2f} | {scaling:.2f} | {r['compile_s']:.1f} | {r['run_s']:.1f} | {r['peak_rss_mb']:.0f} |")
-    head = (f"{runs:,} three-position runs x {seconds:g} s, paper IMU, 13-state filter, 10 Hz updates, per-step noise. "
-            "A run-step is one 100 Hz IMU sample of one run; x NumPy: against the NumPy loop (one run, per-run covariance, "
-            "per-sample model) in the same run; per-run / shared: against the shared mode at the same model rate and device "
-            "count; x shared sample: against the shared mode with the default per-sample model.")
+        lines.append(
+            f"| {rate} | {name} | {dev if used == dev else f'{dev} asked, {used} used'} | {rate_s / np_rate:.0f} | {vs_shared:.2f} | "
+            f"{vs_sample:.2f} | {scaling:.2f} | {r['compile_s']:.1f} | {r['run_s']:.1f} | {r['peak_rss_mb']:.0f} |"
+        )
+    head = (
+        f"{runs:,} three-position runs x {seconds:g} s, paper IMU, 13-state filter, 10 Hz updates, per-step noise. "
+        "A run-step is one 100 Hz IMU sample of one run; x NumPy: against the NumPy loop (one run, per-run covariance, "
+        "per-sample model) in the same run; per-run / shared: against the shared mode at the same model rate and device "
+        "count; x shared sample: against the shared mode with the default per-sample model."
+    )
     print(head)
     print("\n".join(lines))
     if doc is not None:
         dev_opt = "" if tuple(devices) == (1, 2) else " --devices " + " ".join(map(str, devices))
         cmd = f"python benchmarks/throughput.py --per-run --runs {runs} --seconds {seconds:g}{dev_opt}"
         body = open(doc).read() if os.path.exists(doc) else ""
-        kept = body[body.index("\n## "):] if "\n## " in body else ""  # the page's sections stay
+        kept = body[body.index("\n## ") :] if "\n## " in body else ""  # the page's sections stay
         with open(doc, "w") as f:
-            f.write("# Per-run covariance throughput\n\n"
-                    "The per-run covariance mode (`--covariance computed`) propagates every run's own P. Its Kalman step\n"
-                    "is written out (`aligncore.filter.kalman`'s fused form: only the 6 rows of Phi that F moves, the 3 x 3\n"
-                    "innovation covariance's Cholesky unrolled, the Joseph update by rank-3 products, the health check an\n"
-                    "LDL^T pivot test), so a run holds no LAPACK call and a chunk of runs can neither deadlock XLA:CPU nor\n"
-                    "needs a cap of its own: it runs in the shared mode's chunks (512 runs per CPU device). `simulate` still\n"
-                    "keeps it on one CPU device (`montecarlo.computed_mode_devices`): on two emulated devices its bits differ.\n\n"
-                    "`FilterConfig(model_rate=\"step\")` forms the error model once per filter step (summed increments,\n"
-                    "mid-step attitude, `kalman.whole_step`) instead of at every IMU sample, in both modes; the default\n"
-                    "stays `\"sample\"`. What it changes in the sigmas: the section below the table.\n\n"
-                    f"Measured {datetime.date.today().isoformat()} on {platform.machine()}, {os.cpu_count()} cores "
-                    f"(a machine shared with other jobs: only the ratios within one run count), regenerated by\n\n"
-                    f"    {cmd}\n\n{head}\n\n" + "\n".join(lines) + "\n" + kept)
+            f.write(
+                "# Per-run covariance throughput\n\n"
+                "The per-run covariance mode (`--covariance computed`) propagates every run's own P. Its Kalman step\n"
+                "is written out (`aligncore.filter.kalman`'s fused form: only the 6 rows of Phi that F moves, the 3 x 3\n"
+                "innovation covariance's Cholesky unrolled, the Joseph update by rank-3 products, the health check an\n"
+                "LDL^T pivot test), so a run holds no LAPACK call and a chunk of runs can neither deadlock XLA:CPU nor\n"
+                "needs a cap of its own: it runs in the shared mode's chunks (512 runs per CPU device). `simulate` still\n"
+                "keeps it on one CPU device (`montecarlo.computed_mode_devices`): on two emulated devices its bits differ.\n\n"
+                '`FilterConfig(model_rate="step")` forms the error model once per filter step (summed increments,\n'
+                "mid-step attitude, `kalman.whole_step`) instead of at every IMU sample, in both modes; the default\n"
+                'stays `"sample"`. What it changes in the sigmas: the section below the table.\n\n'
+                f"Measured {datetime.date.today().isoformat()} on {platform.machine()}, {os.cpu_count()} cores "
+                f"(a machine shared with other jobs: only the ratios within one run count), regenerated by\n\n"
+                f"    {cmd}\n\n{head}\n\n" + "\n".join(lines) + "\n" + kept
+            )
     return [rows, base]
 
 
@@ -282,16 +383,21 @@ def model_rate_accuracy(seconds=600.0, doc: str | None = PER_RUN_DOC):
     from aligncore.physics import scheme
     from aligncore.physics import sensor_errors as se
 
-    lines = [ACCURACY_SECTION, "",
-             f"Final filter sigma (E, N, U attitude) after {seconds:g} s, paper IMU, 13-state filter, 10 Hz updates, one run (key 0) "
-             "per scheme, regenerated by `python benchmarks/throughput.py --model-rate-accuracy`. step - sample: the "
-             "relative change that model_rate=\"step\" makes in each mode; per-run - shared: at the same model rate "
-             "(the per-run F reads the run's own attitude, 0.5-1 deg off the truth at the start, and its noisy "
-             "increments: the modes differ by 1e-5 on the turning schemes and 1e-2 in level on the static one, "
-             "whose level sigma is the accelerometer bias mapped through that attitude; fed the nominal signals they "
-             "agree to 5e-10, tests/filter/test_model_rate.py).", "",
-             "| scheme | sample sigma E, N, U (arcsec, per-run) | step - sample, per-run (arcsec) | step - sample, per-run (rel.) | "
-             "step - sample, shared (rel.) | per-run - shared, sample (rel.) | per-run - shared, step (rel.) |", "|---|---|---|---|---|---|---|"]
+    lines = [
+        ACCURACY_SECTION,
+        "",
+        f"Final filter sigma (E, N, U attitude) after {seconds:g} s, paper IMU, 13-state filter, 10 Hz updates, one run (key 0) "
+        "per scheme, regenerated by `python benchmarks/throughput.py --model-rate-accuracy`. step - sample: the "
+        'relative change that model_rate="step" makes in each mode; per-run - shared: at the same model rate '
+        "(the per-run F reads the run's own attitude, 0.5-1 deg off the truth at the start, and its noisy "
+        "increments: the modes differ by 1e-5 on the turning schemes and 1e-2 in level on the static one, "
+        "whose level sigma is the accelerometer bias mapped through that attitude; fed the nominal signals they "
+        "agree to 5e-10, tests/filter/test_model_rate.py).",
+        "",
+        "| scheme | sample sigma E, N, U (arcsec, per-run) | step - sample, per-run (arcsec) | step - sample, per-run (rel.) | "
+        "step - sample, shared (rel.) | per-run - shared, sample (rel.) | per-run - shared, step (rel.) |",
+        "|---|---|---|---|---|---|---|",
+    ]
     fmt = lambda a: ", ".join(f"{x:+.1e}" for x in a)  # noqa: E731
     worst = 0.0
     for name in ("static", "two-position", "three-position", "rotation"):
@@ -303,10 +409,12 @@ def model_rate_accuracy(seconds=600.0, doc: str | None = PER_RUN_DOC):
                 s[cov, rate] = units.rad_to_arcsec(np.asarray(kf.align(setup, jax.random.PRNGKey(0), cfg).sigma[-1, :3]))
         d = {cov: (s[cov, "step"] - s[cov, "sample"]) / s[cov, "sample"] for cov in ("computed", "nominal")}
         worst = max(worst, float(np.max(np.abs(d["computed"]))))
-        lines.append(f"| {name} | {', '.join(f'{x:.4f}' for x in s['computed', 'sample'])} | {fmt(s['computed', 'step'] - s['computed', 'sample'])} | "
-                     f"{fmt(d['computed'])} | {fmt(d['nominal'])} | "
-                     f"{fmt((s['computed', 'sample'] - s['nominal', 'sample']) / s['nominal', 'sample'])} | "
-                     f"{fmt((s['computed', 'step'] - s['nominal', 'step']) / s['nominal', 'step'])} |")
+        lines.append(
+            f"| {name} | {', '.join(f'{x:.4f}' for x in s['computed', 'sample'])} | {fmt(s['computed', 'step'] - s['computed', 'sample'])} | "
+            f"{fmt(d['computed'])} | {fmt(d['nominal'])} | "
+            f"{fmt((s['computed', 'sample'] - s['nominal', 'sample']) / s['nominal', 'sample'])} | "
+            f"{fmt((s['computed', 'step'] - s['nominal', 'step']) / s['nominal', 'step'])} |"
+        )
         print(lines[-1], flush=True)
     lines += ["", f"Largest per-run change from the step model: {worst:.1e} relative.", ""]
     text = "\n".join(lines)
@@ -360,18 +468,30 @@ def step_profile(batch=512, samples=2000, doc: str | None = PER_RUN_DOC):
             nav, m = carry
             F, Q = kf.model.sample_model(fc, spec, site, strapdown.c_n_p(nav), xs[0], xs[1], 0.01)
             return (nav_step(nav, xs), acc(m, F, Q)), None
+
         return body
 
-    t = {"strapdown": timed(lambda nav, xs: (nav_step(nav, xs), None), nav0),
-         "+ F, Q": timed(with_model(lambda m, F, Q: (m[0] + F[:6], m[1] + Q[:6])), (nav0, (jnp.zeros((6, n)), jnp.zeros((6, n))))),
-         "+ Phi, Q fused (accumulate_rows)": timed(with_model(lambda m, F, Q: kf.kalman.accumulate_rows(m, F, Q, 0.01, rows)),
-                                                  (nav0, kf.kalman.empty_row_step(rows, n, jnp.float64))),
-         "+ Phi, Q dense (accumulate)": timed(with_model(lambda m, F, Q: kf.kalman.accumulate(m, F, Q, 0.01)), (nav0, kf.kalman.empty_step(n, jnp.float64)))}
+    t = {
+        "strapdown": timed(lambda nav, xs: (nav_step(nav, xs), None), nav0),
+        "+ F, Q": timed(with_model(lambda m, F, Q: (m[0] + F[:6], m[1] + Q[:6])), (nav0, (jnp.zeros((6, n)), jnp.zeros((6, n))))),
+        "+ Phi, Q fused (accumulate_rows)": timed(
+            with_model(lambda m, F, Q: kf.kalman.accumulate_rows(m, F, Q, 0.01, rows)),
+            (nav0, kf.kalman.empty_row_step(rows, n, jnp.float64)),
+        ),
+        "+ Phi, Q dense (accumulate)": timed(
+            with_model(lambda m, F, Q: kf.kalman.accumulate(m, F, Q, 0.01)), (nav0, kf.kalman.empty_step(n, jnp.float64))
+        ),
+    }
     d = sum(e - s for s, e in rows)
-    lines = [STEP_SECTION, "",
-             f"CPU ns per run and IMU sample, {batch} runs vmapped, 13-state filter ({d} dynamic rows), measured by",
-             "`python benchmarks/throughput.py --step-profile` (CPU time of all threads):", "",
-             "| per sample | CPU ns |", "|---|---:|"] + [f"| {k} | {v:.0f} |" for k, v in t.items()]
+    lines = [
+        STEP_SECTION,
+        "",
+        f"CPU ns per run and IMU sample, {batch} runs vmapped, 13-state filter ({d} dynamic rows), measured by",
+        "`python benchmarks/throughput.py --step-profile` (CPU time of all threads):",
+        "",
+        "| per sample | CPU ns |",
+        "|---|---:|",
+    ] + [f"| {k} | {v:.0f} |" for k, v in t.items()]
     import numpy as np
 
     H, R = kf.states.measurement_matrix(fc, jnp.float64), jnp.eye(3, dtype=jnp.float64) * 1e-2
@@ -397,14 +517,20 @@ def step_profile(batch=512, samples=2000, doc: str | None = PER_RUN_DOC):
         K, _ = kf.kalman.gain_fused(P, H, R)
         return kf.kalman.joseph_fused(P, K, H, R)
 
-    t_step = {"F, Q once + whole_step (model_rate=step)": per_step(model_once),
-              "predict (predict_rows)": per_step(lambda P: kf.kalman.predict_rows(jnp.zeros(n), P, model, rows)[1]),
-              "update (gain_fused + joseph_fused)": per_step(update)}
+    t_step = {
+        "F, Q once + whole_step (model_rate=step)": per_step(model_once),
+        "predict (predict_rows)": per_step(lambda P: kf.kalman.predict_rows(jnp.zeros(n), P, model, rows)[1]),
+        "update (gain_fused + joseph_fused)": per_step(update),
+    }
     lines += ["", "| per filter step (10 samples) | CPU ns |", "|---|---:|"] + [f"| {k} | {v:.0f} |" for k, v in t_step.items()]
-    lines += ["", f"Multiplications per IMU sample: Phi and Q fused {2 * d * d * n + 2 * d ** 3:,} against {5 * n ** 3:,} dense; "
-              f"per filter step (10 samples) the predict {d * n * n + d * d * n:,} against {2 * n ** 3:,} and the Joseph update "
-              f"about {12 * n * n:,} against {2 * n ** 3 + 3 * n * n:,}. The strapdown is a few hundred. The covariance still "
-              "dominates a per-run step: at these shapes XLA:CPU runs the written-out products at about 1-2 GFLOP/s.", ""]
+    lines += [
+        "",
+        f"Multiplications per IMU sample: Phi and Q fused {2 * d * d * n + 2 * d**3:,} against {5 * n**3:,} dense; "
+        f"per filter step (10 samples) the predict {d * n * n + d * d * n:,} against {2 * n**3:,} and the Joseph update "
+        f"about {12 * n * n:,} against {2 * n**3 + 3 * n * n:,}. The strapdown is a few hundred. The covariance still "
+        "dominates a per-run step: at these shapes XLA:CPU runs the written-out products at about 1-2 GFLOP/s.",
+        "",
+    ]
     text = "\n".join(lines)
     print(text)
     if doc is not None and os.path.exists(doc):
@@ -413,12 +539,22 @@ def step_profile(batch=512, samples=2000, doc: str | None = PER_RUN_DOC):
 
 def main():
     ap = argparse.ArgumentParser()
-    ap.add_argument("--step-profile", action="store_true", help="CPU time per run-sample of strapdown, F/Q and the Phi/Q accumulation")
-    ap.add_argument("--per-run", action="store_true", help="per-run covariance vs shared vs NumPy, 1 and 2 devices; writes docs/per_run_covariance.md")
+    ap.add_argument(
+        "--step-profile", action="store_true", help="CPU time per run-sample of strapdown, F/Q and the Phi/Q accumulation"
+    )
+    ap.add_argument(
+        "--per-run",
+        action="store_true",
+        help="per-run covariance vs shared vs NumPy, 1 and 2 devices; writes docs/per_run_covariance.md",
+    )
     ap.add_argument("--runs", type=int, default=1000, help="runs of --per-run (default 1000)")
     ap.add_argument("--seconds", type=float, default=600.0, help="alignment time of --per-run, s (default 600)")
     ap.add_argument("--devices", type=int, nargs="+", default=[1, 2], help="device counts of --per-run (default 1 2)")
-    ap.add_argument("--model-rate-accuracy", action="store_true", help="final sigma of model_rate step vs sample; a section of docs/per_run_covariance.md")
+    ap.add_argument(
+        "--model-rate-accuracy",
+        action="store_true",
+        help="final sigma of model_rate step vs sample; a section of docs/per_run_covariance.md",
+    )
     ap.add_argument("--one", nargs="+", metavar="RUNS MODE DEVICES SECONDS CHUNK [MODEL_RATE]")
     ap.add_argument("--numpy", action="store_true")
     ap.add_argument("--quick", action="store_true")
@@ -443,13 +579,26 @@ def main():
     if a.numpy:
         numpy_baseline()
         return
-    configs = [(1000, "nominal", 1, 600, 1000), (1000, "nominal", 2, 600, 1000), (1000, "nominal", 1, 60, 1000),
-               (1000, "computed", 1, 60, 1000), (1000, "computed", 2, 60, 1000)]
+    configs = [
+        (1000, "nominal", 1, 600, 1000),
+        (1000, "nominal", 2, 600, 1000),
+        (1000, "nominal", 1, 60, 1000),
+        (1000, "computed", 1, 60, 1000),
+        (1000, "computed", 2, 60, 1000),
+    ]
     if not a.quick:
-        configs += [(10000, "nominal", 1, 600, 1000), (10000, "nominal", 2, 600, 1000),
-                    (10000, "computed", 1, 60, 1000), (10000, "computed", 2, 60, 1000)]
+        configs += [
+            (10000, "nominal", 1, 600, 1000),
+            (10000, "nominal", 2, 600, 1000),
+            (10000, "computed", 1, 60, 1000),
+            (10000, "computed", 2, 60, 1000),
+        ]
     rows = []
-    base = json.loads(subprocess.run([sys.executable, __file__, "--numpy"], capture_output=True, text=True, check=True).stdout.strip().splitlines()[-1])
+    base = json.loads(
+        subprocess.run([sys.executable, __file__, "--numpy"], capture_output=True, text=True, check=True)
+        .stdout.strip()
+        .splitlines()[-1]
+    )
     for c in configs:
         r = subprocess.run([sys.executable, __file__, "--one", *map(str, c)], capture_output=True, text=True)
         if r.returncode:
@@ -457,20 +606,30 @@ def main():
             continue
         rows.append(json.loads(r.stdout.strip().splitlines()[-1]))
         print(json.dumps(rows[-1]), file=sys.stderr, flush=True)
-    print(f"NumPy float64 loop (one run, 13-state, per-run covariance): {base['numpy_run_steps_per_s']:.3g} run-steps/s; "
-          f"agrees with aligncore on identical increments to {base['numpy_vs_aligncore_max_arcsec']:.2e} arcsec")
-    print(f"{'runs':>6} {'covariance':>10} {'dev':>3} {'align s':>7} {'run-steps/s':>12} {'x NumPy':>8} {'compile s':>9} {'run s':>7} {'peak RSS MB':>11}")
+    print(
+        f"NumPy float64 loop (one run, 13-state, per-run covariance): {base['numpy_run_steps_per_s']:.3g} run-steps/s; "
+        f"agrees with aligncore on identical increments to {base['numpy_vs_aligncore_max_arcsec']:.2e} arcsec"
+    )
+    print(
+        f"{'runs':>6} {'covariance':>10} {'dev':>3} {'align s':>7} {'run-steps/s':>12} {'x NumPy':>8} {'compile s':>9} {'run s':>7} {'peak RSS MB':>11}"
+    )
     for r in rows:
-        print(f"{r['runs']:>6} {r['covariance']:>10} {r['devices']:>3} {r['alignment_s']:>7g} {r['run_steps_per_s']:>12.3g} "
-              f"{r['run_steps_per_s'] / base['numpy_run_steps_per_s']:>8.0f} {r['compile_s']:>9.1f} {r['run_s']:>7.1f} {r['peak_rss_mb']:>11.0f}")
+        print(
+            f"{r['runs']:>6} {r['covariance']:>10} {r['devices']:>3} {r['alignment_s']:>7g} {r['run_steps_per_s']:>12.3g} "
+            f"{r['run_steps_per_s'] / base['numpy_run_steps_per_s']:>8.0f} {r['compile_s']:>9.1f} {r['run_s']:>7.1f} {r['peak_rss_mb']:>11.0f}"
+        )
     if a.cli:
         c = cli_row()
         print(json.dumps(c), file=sys.stderr, flush=True)
-        print(f"aligncore compare, three-position, {c['runs']} runs x {c['alignment_s']:g} s, defaults, cold compile cache: "
-              f"{c['wall_s']:.1f} s wall, {c['run_steps_per_s']:.3g} run-steps/s, "
-              f"{c['run_steps_per_s'] / base['numpy_run_steps_per_s']:.0f}x NumPy, peak RSS {c['peak_rss_mb']:.0f} MB")
-        print(f"64 runs x {c['alignment_s']:g} s, new process: {c['small_cold_wall_s']:.1f} s with an empty cache, "
-              f"{c['small_warm_wall_s']:.1f} s with the cache the first one wrote")
+        print(
+            f"aligncore compare, three-position, {c['runs']} runs x {c['alignment_s']:g} s, defaults, cold compile cache: "
+            f"{c['wall_s']:.1f} s wall, {c['run_steps_per_s']:.3g} run-steps/s, "
+            f"{c['run_steps_per_s'] / base['numpy_run_steps_per_s']:.0f}x NumPy, peak RSS {c['peak_rss_mb']:.0f} MB"
+        )
+        print(
+            f"64 runs x {c['alignment_s']:g} s, new process: {c['small_cold_wall_s']:.1f} s with an empty cache, "
+            f"{c['small_warm_wall_s']:.1f} s with the cache the first one wrote"
+        )
 
 
 if __name__ == "__main__":

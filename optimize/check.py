@@ -4,7 +4,6 @@
 :func:`paired_comparison` is its statistic (common random numbers).
 """
 
-
 import numpy as np
 
 import aligncore
@@ -60,8 +59,11 @@ def paired_comparison(ours_rad, theirs_rad) -> dict:
     """
     a, b = units.rad_to_arcsec(np.asarray(ours_rad)), units.rad_to_arcsec(np.asarray(theirs_rad))
     m, lo, hi = statistics.mean_ci(a**2 - b**2)
-    return {"ms_diff_arcsec2": float(m), "ms_diff_ci95": [float(lo), float(hi)],
-            "rms_ratio": float(np.sqrt(np.mean(a**2) / np.mean(b**2)))}
+    return {
+        "ms_diff_arcsec2": float(m),
+        "ms_diff_ci95": [float(lo), float(hi)],
+        "rms_ratio": float(np.sqrt(np.mean(a**2) / np.mean(b**2))),
+    }
 
 
 def check_design(ctx, d: design.Design, runs: int) -> dict:
@@ -93,8 +95,11 @@ def check_design(ctx, d: design.Design, runs: int) -> dict:
         for r in results:
             if not np.array_equal(r.stats.final_ids, ours.final_ids[:n]):
                 raise AssertionError("the check's schemes ran different run ids")
-            out[r.scheme.name] = {**r.final["yaw"], "runs": int(n),
-                                  "paired": paired_comparison(ours.final["euler"][:n, yaw], r.stats.final["euler"][:, yaw])}
+            out[r.scheme.name] = {
+                **r.final["yaw"],
+                "runs": int(n),
+                "paired": paired_comparison(ours.final["euler"][:n, yaw], r.stats.final["euler"][:, yaw]),
+            }
 
     if first == runs:
         compared(study.results[1:], runs)

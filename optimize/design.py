@@ -103,8 +103,16 @@ class Design(NamedTuple):
             JSON: the objective, the best iterate and objective (arcsec), the stop reason, the
             scheme, the template, the presets' objectives, the history and the settings.
         """
-        return minimizer.report(self.template, self.history, self.scheme, self.presets_objective_arcsec, self.objective,
-                             self.settings, stop_reason=self.stop_reason, starts=[r.to_dict() for r in self.starts] or None)
+        return minimizer.report(
+            self.template,
+            self.history,
+            self.scheme,
+            self.presets_objective_arcsec,
+            self.objective,
+            self.settings,
+            stop_reason=self.stop_reason,
+            starts=[r.to_dict() for r in self.starts] or None,
+        )
 
     def render(self) -> dict:
         """The files :meth:`save` writes, rendered in memory.
@@ -113,9 +121,12 @@ class Design(NamedTuple):
             File name -> contents (bytes), in the order of :data:`FILES`.
         """
         paper = scheme_mod.preset("three-position", self.template.total_s) if self.template.total_s > 40 else None
-        return {"scheme.toml": scheme_files.dumps(self.scheme).encode("utf-8"), "report.json": self.report().encode("utf-8"),
-                "fig_objective_history.png": plots.objective_history_png(self.history),
-                "fig_profile.png": plots.profile_png(self.scheme, paper)}
+        return {
+            "scheme.toml": scheme_files.dumps(self.scheme).encode("utf-8"),
+            "report.json": self.report().encode("utf-8"),
+            "fig_objective_history.png": plots.objective_history_png(self.history),
+            "fig_profile.png": plots.profile_png(self.scheme, paper),
+        }
 
     def save(self, out_dir) -> list:
         """Write scheme.toml, report.json, fig_objective_history.png and fig_profile.png into ``out_dir``.
@@ -169,8 +180,13 @@ class StartResult(NamedTuple):
 
     def to_dict(self) -> dict:
         """JSON-ready: the start's and the best iterate's figures (arcsec, s, deg)."""
-        return {"index": self.index, "start": self.start._asdict(), "best": self.best._asdict(), "stop_reason": self.stop_reason,
-                "iterations": self.iterations}
+        return {
+            "index": self.index,
+            "start": self.start._asdict(),
+            "best": self.best._asdict(),
+            "stop_reason": self.stop_reason,
+            "iterations": self.iterations,
+        }
 
 
 def drawn_starts(t: parametrize.Template, p0: parametrize.Params, starts: int, seed: int) -> parametrize.Params:
@@ -206,13 +222,25 @@ def _minimize_shared(fn, t, starts, log, **options) -> tuple:
     local = ()
     if len(mine):
         share = jax.tree.map(lambda x: x[mine], starts)
-        local = minimizer.minimize_starts(fn, t, share, log=None if log is None else (lambda j, it: log(int(mine[j]), it)), **options)
+        local = minimizer.minimize_starts(
+            fn, t, share, log=None if log is None else (lambda j, it: log(int(mine[j]), it)), **options
+        )
     if not distributed.is_multiprocess():
         return local
-    rows = [[np.asarray(r.params.dwell_logits).tolist(), np.asarray(r.params.angle_raw).tolist(), [h._asdict() for h in r.history],
-             r.stop_reason] for r in local]
-    return tuple(minimizer.Optimum(parametrize.Params(jnp.asarray(d), jnp.asarray(a)), tuple(minimizer.Iterate(**h) for h in hist), why)
-                 for part in distributed.gather_json(rows) for d, a, hist, why in part)
+    rows = [
+        [
+            np.asarray(r.params.dwell_logits).tolist(),
+            np.asarray(r.params.angle_raw).tolist(),
+            [h._asdict() for h in r.history],
+            r.stop_reason,
+        ]
+        for r in local
+    ]
+    return tuple(
+        minimizer.Optimum(parametrize.Params(jnp.asarray(d), jnp.asarray(a)), tuple(minimizer.Iterate(**h) for h in hist), why)
+        for part in distributed.gather_json(rows)
+        for d, a, hist, why in part
+    )
 
 
 def _site(site):
@@ -252,8 +280,10 @@ def _imu_scales(imu_scales, source) -> list | None:
     if imu_scales is None:
         return None
     if source != "true":
-        raise ValueError(f"imu_scales: the filter's own sigma does not depend on the true IMU's error sizes; "
-                         f"use source='true' (got source={source!r}, imu_scales={imu_scales!r})")
+        raise ValueError(
+            f"imu_scales: the filter's own sigma does not depend on the true IMU's error sizes; "
+            f"use source='true' (got source={source!r}, imu_scales={imu_scales!r})"
+        )
     try:
         c = np.atleast_1d(np.asarray(imu_scales, dtype=float)) if not isinstance(imu_scales, str) else None
     except (TypeError, ValueError):
@@ -305,30 +335,55 @@ def _start(start, positions, axes, total_time_s):
     turns = tuple(x.axis for x in s.segments if isinstance(x, scheme_mod.Rotate))
     if not turns:
         raise ValueError(f"start: scheme {start if isinstance(start, str) else s.name!r} has no turns to design around")
-    return s, turns if axes is None else _axes(axes, len(turns) + 1), scheme_mod.total_time_s(s) if total_time_s is None else total_time_s
+    return (
+        s,
+        turns if axes is None else _axes(axes, len(turns) + 1),
+        scheme_mod.total_time_s(s) if total_time_s is None else total_time_s,
+    )
 
 
 def _objective(objective, record_hz, total_s, t_min_s, anytime_mode, level_weight):
     """(name, sigma -> arcsec) of the objective options."""
     if callable(objective):
         return getattr(objective, "__name__", "custom"), objective
-    of_sigma = objectives.sigma_objective(objective, record_hz=record_hz, t_min_s=t_min_s, mode=anytime_mode,
-                                          level_weight=level_weight)
+    of_sigma = objectives.sigma_objective(
+        objective, record_hz=record_hz, t_min_s=t_min_s, mode=anytime_mode, level_weight=level_weight
+    )
     if objective == "anytime" and t_min_s > total_s:
         raise ValueError(f"t_min_s: the earliest stop time must be <= the total time, {total_s:g} s, got {t_min_s:g}")
     return objective, of_sigma
 
 
-def optimize_scheme(start=None, *, positions: int | None = None, axes=None, objective="final", t_min_s: float = 300.0,
-                    anytime_mode: str = "mean", level_weight: float = 0.0, total_time_s: float | None = None,
-                    turntable: options_mod.Turntable = options_mod.Turntable(), optimiser: options_mod.Optimiser = options_mod.Optimiser(),
-                    imu="paper", site=None,
-                    filter: kf.FilterConfig = kf.THIRTEEN_STATE, velocity_noise_mps: float = kf.DEFAULT_VELOCITY_NOISE_MPS,
-                    initial_velocity_sigma_mps: float = kf.DEFAULT_INITIAL_VELOCITY_SIGMA_MPS, name: str = "optimized",
-                    on_failure: str = "stop", log: Callable[[minimizer.Iterate], None] | None = None, starts: int = 1,
-                    starts_seed: int = 0, execution: mc.Execution = mc.Execution(), latitudes_deg=None,
-                    robust: str = "max", source: str = "filter", imu_scales=None, base=None,
-                    coarse_window_s: float | None = None) -> Design:
+def optimize_scheme(
+    start=None,
+    *,
+    positions: int | None = None,
+    axes=None,
+    objective="final",
+    t_min_s: float = 300.0,
+    anytime_mode: str = "mean",
+    level_weight: float = 0.0,
+    total_time_s: float | None = None,
+    turntable: options_mod.Turntable = options_mod.Turntable(),
+    optimiser: options_mod.Optimiser = options_mod.Optimiser(),
+    imu="paper",
+    site=None,
+    filter: kf.FilterConfig = kf.THIRTEEN_STATE,
+    velocity_noise_mps: float = kf.DEFAULT_VELOCITY_NOISE_MPS,
+    initial_velocity_sigma_mps: float = kf.DEFAULT_INITIAL_VELOCITY_SIGMA_MPS,
+    name: str = "optimized",
+    on_failure: str = "stop",
+    log: Callable[[minimizer.Iterate], None] | None = None,
+    starts: int = 1,
+    starts_seed: int = 0,
+    execution: mc.Execution = mc.Execution(),
+    latitudes_deg=None,
+    robust: str = "max",
+    source: str = "filter",
+    imu_scales=None,
+    base=None,
+    coarse_window_s: float | None = None,
+) -> Design:
     """Design an alignment scheme by the gradient of the filter's (or the true error's) azimuth covariance.
 
     The variables (:mod:`optimize.parametrize`) are the dwells' shares of the free time and the
@@ -427,9 +482,35 @@ def optimize_scheme(start=None, *, positions: int | None = None, axes=None, obje
         >>> sorted(d.presets_objective_arcsec), d.healthy
         (['rotation', 'three-position', 'two-position'], True)
     """
-    plan = _plan(start, positions, axes, objective, t_min_s, anytime_mode, level_weight, total_time_s, turntable, optimiser, imu,
-                 site, filter, velocity_noise_mps, initial_velocity_sigma_mps, name, on_failure, log, starts, starts_seed, execution,
-                 latitudes_deg, robust, source, imu_scales, base, coarse_window_s)
+    plan = _plan(
+        start,
+        positions,
+        axes,
+        objective,
+        t_min_s,
+        anytime_mode,
+        level_weight,
+        total_time_s,
+        turntable,
+        optimiser,
+        imu,
+        site,
+        filter,
+        velocity_noise_mps,
+        initial_velocity_sigma_mps,
+        name,
+        on_failure,
+        log,
+        starts,
+        starts_seed,
+        execution,
+        latitudes_deg,
+        robust,
+        source,
+        imu_scales,
+        base,
+        coarse_window_s,
+    )
     prob = _problem(plan, parametrize.to_scheme(plan.template, plan.p0, "start"))
     res, results = _optimise(plan, prob)
     best_scheme = parametrize.to_scheme(plan.template, res.params, name)
@@ -437,13 +518,27 @@ def optimize_scheme(start=None, *, positions: int | None = None, axes=None, obje
     best_profile = scheme_mod.run_profile(best_scheme)
     health = _health(plan, prob, best_profile)
     if on_failure == "raise" and (not health["positive_definite"] or health["nan"]):
-        raise minimizer.DesignError(f"covariance: the filter covariance of the designed scheme is unhealthy ({health})",
-                                 "unhealthy covariance", res.history)
+        raise minimizer.DesignError(
+            f"covariance: the filter covariance of the designed scheme is unhealthy ({health})",
+            "unhealthy covariance",
+            res.history,
+        )
     limits = [closed_forms.noise_limit_arcsec(plan.spec, x, plan.template.total_s) for x, _, _ in plan.scenarios]
     noise_limit = max(limits) if robust == "max" else float(np.sqrt(np.mean(np.square(limits))))
     settings = _settings(plan, prob, best_scheme, best_profile, health, noise_limit, limits, outside)
-    return Design(best_scheme, res.params, plan.template, res.history, res.stop_reason, plan.objective_name, presets, noise_limit,
-                  health, settings, results)
+    return Design(
+        best_scheme,
+        res.params,
+        plan.template,
+        res.history,
+        res.stop_reason,
+        plan.objective_name,
+        presets,
+        noise_limit,
+        health,
+        settings,
+        results,
+    )
 
 
 class _Plan(NamedTuple):
@@ -479,9 +574,35 @@ class _Plan(NamedTuple):
     n_devices: int | None
 
 
-def _plan(start, positions, axes, objective, t_min_s, anytime_mode, level_weight, total_time_s, turntable, optimiser, imu, site,
-          filter, velocity_noise_mps, initial_velocity_sigma_mps, name, on_failure, log, starts, starts_seed, execution,
-          latitudes_deg, robust, source, imu_scales, base, coarse_window_s) -> _Plan:
+def _plan(
+    start,
+    positions,
+    axes,
+    objective,
+    t_min_s,
+    anytime_mode,
+    level_weight,
+    total_time_s,
+    turntable,
+    optimiser,
+    imu,
+    site,
+    filter,
+    velocity_noise_mps,
+    initial_velocity_sigma_mps,
+    name,
+    on_failure,
+    log,
+    starts,
+    starts_seed,
+    execution,
+    latitudes_deg,
+    robust,
+    source,
+    imu_scales,
+    base,
+    coarse_window_s,
+) -> _Plan:
     """Validate :func:`optimize_scheme`'s options (each error names its keyword and value) and build the design's plan."""
     options_mod.check_turntable(turntable)
     options_mod.check_optimiser(optimiser)
@@ -524,12 +645,15 @@ def _plan(start, positions, axes, objective, t_min_s, anytime_mode, level_weight
     kf.config.coarse_records(cfg)
     objective_name, of_sigma = _objective(objective, cfg.record_hz, t.total_s, t_min_s, anytime_mode, level_weight)
     if window and objective == "anytime":
-        raise ValueError(f"coarse_window_s: the anytime objective reads its records' times from t = 0, and a coarse start's "
-                         f"records start after its window ({window:g} s); use objective='final'")
+        raise ValueError(
+            f"coarse_window_s: the anytime objective reads its records' times from t = 0, and a coarse start's "
+            f"records start after its window ({window:g} s); use objective='final'"
+        )
     if source == "true":
         objective_name = f"true-error {objective_name}"
-    tuning = kf.make_tuning(spec, velocity_noise_mps=velocity_noise_mps, initial_velocity_sigma_mps=initial_velocity_sigma_mps,
-                            lever_arm_m=lever)
+    tuning = kf.make_tuning(
+        spec, velocity_noise_mps=velocity_noise_mps, initial_velocity_sigma_mps=initial_velocity_sigma_mps, lever_arm_m=lever
+    )
     scenarios = [(x, lat, c) for x, lat in zip(sites or [site], lats or [site_deg_m[0]]) for c in scales or [1.0]]
     robust_over = bool(sites or scales)
     per_scenario_of_sigma = None
@@ -537,21 +661,50 @@ def _plan(start, positions, axes, objective, t_min_s, anytime_mode, level_weight
         per_scenario_of_sigma, of_sigma = of_sigma, objectives.robust_of_sigma(of_sigma, robust)
         over = " and ".join(w for w, on in (("latitudes", sites), ("IMU scales", scales)) if on)
         objective_name = f"{robust} over {over} of {objective_name}"
-    return _Plan(t, p0, optimiser, turntable, spec, imu_name, site_deg_m, scenarios, robust_over, lats, scales, sway, window, cfg,
-                 tuning, objective_name, of_sigma, per_scenario_of_sigma, source, robust, level_weight, t_min_s, anytime_mode,
-                 on_failure, log, int(starts), starts_seed, n_devices)
+    return _Plan(
+        t,
+        p0,
+        optimiser,
+        turntable,
+        spec,
+        imu_name,
+        site_deg_m,
+        scenarios,
+        robust_over,
+        lats,
+        scales,
+        sway,
+        window,
+        cfg,
+        tuning,
+        objective_name,
+        of_sigma,
+        per_scenario_of_sigma,
+        source,
+        robust,
+        level_weight,
+        t_min_s,
+        anytime_mode,
+        on_failure,
+        log,
+        int(starts),
+        starts_seed,
+        n_devices,
+    )
 
 
 def _problem(plan: _Plan, sch) -> objectives.Problem:
     """The objective's Problem on scheme ``sch``'s setups (every scenario's); with a coarse start, its stage on ``sch``'s window."""
+
     def setup_of(truth_spec, x):
         su = scheme_runs.make_scheme_setup(sch, truth_spec, x, plan.tuning, plan.cfg, plan.sway)
         return kf.config.check_start(su, plan.cfg) if plan.sway is not None or plan.window else su
 
     if plan.robust_over:
         setups = [setup_of(sensor_errors.scaled_constants(plan.spec, c), x) for x, _, c in plan.scenarios]
-        return objectives.Problem(plan.template, objectives.stack_setups(setups), plan.cfg, scenarios=len(plan.scenarios),
-                                  source=plan.source)
+        return objectives.Problem(
+            plan.template, objectives.stack_setups(setups), plan.cfg, scenarios=len(plan.scenarios), source=plan.source
+        )
     return objectives.Problem(plan.template, setup_of(plan.spec, plan.scenarios[0][0]), plan.cfg, source=plan.source)
 
 
@@ -561,16 +714,42 @@ def _optimise(plan: _Plan, prob: objectives.Problem) -> tuple:
     t, opt = plan.template, plan.optimiser
     if plan.starts == 1:
         return minimizer.minimize(fn, t, plan.p0, optimiser=opt, log=plan.log, on_failure=plan.on_failure), ()
-    distributed.check_same({
-        "start": repr(plan.p0), "template": repr(t), "imu": imu_files.spec_to_dict(plan.spec), "site": plan.site_deg_m,
-        "run_config": repr(plan.cfg), "tuning": repr(plan.tuning), "objective": plan.objective_name,
-        "level_weight": plan.level_weight, "t_min_s": plan.t_min_s, "anytime_mode": plan.anytime_mode, "method": opt.method,
-        "iterations": opt.iterations, "learning_rate": opt.learning_rate, "tol_arcsec": opt.tol_arcsec, "latitudes_deg": plan.lats,
-        "imu_scales": plan.scales, "source": plan.source, "accel_limit_dps2": plan.turntable.accel_limit_dps2,
-        "angle_range_deg": plan.turntable.angle_range_deg, "robust": plan.robust, "starts": plan.starts,
-        "starts_seed": plan.starts_seed, "devices": plan.n_devices})
-    each = _minimize_shared(fn, t, drawn_starts(t, plan.p0, plan.starts, plan.starts_seed), plan.log, optimiser=opt,
-                            on_failure=plan.on_failure, n_devices=plan.n_devices)
+    distributed.check_same(
+        {
+            "start": repr(plan.p0),
+            "template": repr(t),
+            "imu": imu_files.spec_to_dict(plan.spec),
+            "site": plan.site_deg_m,
+            "run_config": repr(plan.cfg),
+            "tuning": repr(plan.tuning),
+            "objective": plan.objective_name,
+            "level_weight": plan.level_weight,
+            "t_min_s": plan.t_min_s,
+            "anytime_mode": plan.anytime_mode,
+            "method": opt.method,
+            "iterations": opt.iterations,
+            "learning_rate": opt.learning_rate,
+            "tol_arcsec": opt.tol_arcsec,
+            "latitudes_deg": plan.lats,
+            "imu_scales": plan.scales,
+            "source": plan.source,
+            "accel_limit_dps2": plan.turntable.accel_limit_dps2,
+            "angle_range_deg": plan.turntable.angle_range_deg,
+            "robust": plan.robust,
+            "starts": plan.starts,
+            "starts_seed": plan.starts_seed,
+            "devices": plan.n_devices,
+        }
+    )
+    each = _minimize_shared(
+        fn,
+        t,
+        drawn_starts(t, plan.p0, plan.starts, plan.starts_seed),
+        plan.log,
+        optimiser=opt,
+        on_failure=plan.on_failure,
+        n_devices=plan.n_devices,
+    )
     results = tuple(StartResult(j, r.history[0], r.best, r.stop_reason, len(r.history) - 1) for j, r in enumerate(each))
     return min(each, key=lambda r: r.best.objective_arcsec), results
 
@@ -597,31 +776,56 @@ def _health(plan: _Plan, prob: objectives.Problem, best_profile) -> dict:
     """The filter covariance's health report over the best design's records (the worst scenario's)."""
     cfg = plan.cfg
     health_of = lambda su: kf.nominal_covariance(su._replace(truth=su.truth._replace(profile=best_profile)), cfg).health  # noqa: E731
-    return consistency.health_report(statistics.worst_health(jax.vmap(health_of)(prob.setup)) if prob.scenarios
-                                     else health_of(prob.setup))
+    return consistency.health_report(
+        statistics.worst_health(jax.vmap(health_of)(prob.setup)) if prob.scenarios else health_of(prob.setup)
+    )
 
 
 def _settings(plan: _Plan, prob, best_scheme, best_profile, health, noise_limit, limits, outside) -> dict:
     """The design's settings, JSON-ready (report.json's ``settings``)."""
     opt, table = plan.optimiser, plan.turntable
-    settings = {"imu": plan.imu_name, "method": opt.method, "iterations": opt.iterations, "tol_arcsec": opt.tol_arcsec,
-                "objective": plan.objective_name, "source": plan.source, "level_weight": plan.level_weight, "t_min_s": plan.t_min_s,
-                "anytime_mode": plan.anytime_mode, "noise_limit_arcsec": noise_limit, "filter_states": kf.state_names(plan.cfg.filter),
-                "site_deg_m": plan.site_deg_m, "covariance_health": health, "starts": plan.starts, "starts_seed": plan.starts_seed,
-                "turntable": {"rate_limit_dps": table.rate_limit_dps, "accel_limit_dps2": table.accel_limit_dps2,
-                              "angle_range_deg": table.angle_range_deg},
-                "presets_outside_limits": outside}
+    settings = {
+        "imu": plan.imu_name,
+        "method": opt.method,
+        "iterations": opt.iterations,
+        "tol_arcsec": opt.tol_arcsec,
+        "objective": plan.objective_name,
+        "source": plan.source,
+        "level_weight": plan.level_weight,
+        "t_min_s": plan.t_min_s,
+        "anytime_mode": plan.anytime_mode,
+        "noise_limit_arcsec": noise_limit,
+        "filter_states": kf.state_names(plan.cfg.filter),
+        "site_deg_m": plan.site_deg_m,
+        "covariance_health": health,
+        "starts": plan.starts,
+        "starts_seed": plan.starts_seed,
+        "turntable": {
+            "rate_limit_dps": table.rate_limit_dps,
+            "accel_limit_dps2": table.accel_limit_dps2,
+            "angle_range_deg": table.angle_range_deg,
+        },
+        "presets_outside_limits": outside,
+    }
     if plan.sway is not None:  # a still base's and a drawn start's settings keep their keys
         settings["base"] = {"sway": sway_mod.to_dict(plan.sway)}
     if plan.window:
-        settings["start"] = {"mode": "coarse", "coarse_method": "inertial", "coarse_window_s": plan.window,
-                             "coarse_covariance": "the start scheme's, held fixed in the design's objective",
-                             "objective_own_coarse_arcsec": objectives.scheme_objective(_problem(plan, best_scheme), best_scheme,
-                                                                                        plan.of_sigma)}
+        settings["start"] = {
+            "mode": "coarse",
+            "coarse_method": "inertial",
+            "coarse_window_s": plan.window,
+            "coarse_covariance": "the start scheme's, held fixed in the design's objective",
+            "objective_own_coarse_arcsec": objectives.scheme_objective(_problem(plan, best_scheme), best_scheme, plan.of_sigma),
+        }
     if prob.scenarios:
         sig = objectives._sigma_of_profile(prob, best_profile)
-        settings.update(robust=plan.robust, scenarios={"latitude_deg": [lat for _, lat, _ in plan.scenarios],
-                                                       "imu_scale": [c for _, _, c in plan.scenarios],
-                                                       "objective_arcsec": [float(plan.per_scenario_of_sigma(x)) for x in sig],
-                                                       "noise_limit_arcsec": limits})
+        settings.update(
+            robust=plan.robust,
+            scenarios={
+                "latitude_deg": [lat for _, lat, _ in plan.scenarios],
+                "imu_scale": [c for _, _, c in plan.scenarios],
+                "objective_arcsec": [float(plan.per_scenario_of_sigma(x)) for x in sig],
+                "noise_limit_arcsec": limits,
+            },
+        )
     return settings

@@ -155,9 +155,14 @@ def describe(t: parametrize.Template, p: parametrize.Params, it, value, elapsed)
         [49.0, 49.0]
     """
     ang = parametrize.angles(t, p)
-    return Iterate(it, float(value), np.asarray(parametrize.dwells(t, p)).round(3).tolist(),
-                   np.asarray(units.rad_to_deg(ang)).round(3).tolist(),
-                   np.asarray(parametrize.rotation_durations(t, ang)).round(3).tolist(), elapsed)
+    return Iterate(
+        it,
+        float(value),
+        np.asarray(parametrize.dwells(t, p)).round(3).tolist(),
+        np.asarray(units.rad_to_deg(ang)).round(3).tolist(),
+        np.asarray(parametrize.rotation_durations(t, ang)).round(3).tolist(),
+        elapsed,
+    )
 
 
 def check_on_failure(on_failure: str) -> str:
@@ -174,6 +179,7 @@ def check_on_failure(on_failure: str) -> str:
 
 def _step(objective: Callable, opt, method: str):
     """One optimiser step ``(params, state) -> (params, state, value)`` of ``opt`` (optax) on ``objective``."""
+
     def step(p, state):
         if method == "lbfgs":
             v, g = optax.value_and_grad_from_state(objective)(p, state=state)
@@ -191,9 +197,15 @@ def _optax(optimiser: options.Optimiser):
     return optax.adam(optimiser.learning_rate) if optimiser.method == "adam" else optax.lbfgs()
 
 
-def minimize(objective: Callable, template: parametrize.Template, params0: parametrize.Params, *,
-             optimiser: options.Optimiser = options.Optimiser(), log: Callable[[Iterate], None] | None = None,
-             on_failure: str = "stop") -> Optimum:
+def minimize(
+    objective: Callable,
+    template: parametrize.Template,
+    params0: parametrize.Params,
+    *,
+    optimiser: options.Optimiser = options.Optimiser(),
+    log: Callable[[Iterate], None] | None = None,
+    on_failure: str = "stop",
+) -> Optimum:
     """Minimise ``objective(params)`` (arcsec) from ``params0``.
 
     Method "adam": optax.adam on the unconstrained variables (every iterate feasible by the
@@ -242,8 +254,9 @@ def minimize(objective: Callable, template: parametrize.Template, params0: param
     history = []
     best_p, best_v = params0, float(value(params0))
     if not np.isfinite(best_v):
-        raise DesignError(f"objective: non-finite ({best_v}) at the start (iteration 0); nothing to design from",
-                          non_finite_at(0))
+        raise DesignError(
+            f"objective: non-finite ({best_v}) at the start (iteration 0); nothing to design from", non_finite_at(0)
+        )
     p = params0
     t0 = time.perf_counter()
     it0 = describe(template, params0, 0, best_v, 0.0)
@@ -259,8 +272,12 @@ def minimize(objective: Callable, template: parametrize.Template, params0: param
                 reason = non_finite_at(i)
                 if on_failure == "raise":
                     b = min(history, key=lambda h: h.objective_arcsec)
-                    raise DesignError(f"objective: non-finite ({v}) at iteration {i}; the best finite iterate was "
-                                      f"iteration {b.iteration} ({b.objective_arcsec:.3f} arcsec)", reason, history)
+                    raise DesignError(
+                        f"objective: non-finite ({v}) at iteration {i}; the best finite iterate was "
+                        f"iteration {b.iteration} ({b.objective_arcsec:.3f} arcsec)",
+                        reason,
+                        history,
+                    )
                 break
             p = p_new
             it = describe(template, p, i, v, time.perf_counter() - t0)
@@ -289,6 +306,7 @@ def _strongly_typed(state):
 
 def _where(mask, new, old):
     """Per start (leading axis): ``new`` where ``mask``, else ``old``, leaf by leaf."""
+
     def pick(a, b):
         m = jnp.reshape(mask, mask.shape + (1,) * (jnp.ndim(a) - 1))
         return jnp.where(m, a, b)
@@ -300,9 +318,16 @@ def _row(tree, k):
     return jax.tree.map(lambda x: x[k], tree)
 
 
-def minimize_starts(objective: Callable, template: parametrize.Template, starts: parametrize.Params, *,
-                    optimiser: options.Optimiser = options.Optimiser(), log: Callable[[int, Iterate], None] | None = None,
-                    on_failure: str = "stop", n_devices: int = 1) -> tuple:
+def minimize_starts(
+    objective: Callable,
+    template: parametrize.Template,
+    starts: parametrize.Params,
+    *,
+    optimiser: options.Optimiser = options.Optimiser(),
+    log: Callable[[int, Iterate], None] | None = None,
+    on_failure: str = "stop",
+    n_devices: int = 1,
+) -> tuple:
     """Minimise ``objective(params)`` (arcsec) from K starts at once: one vmapped optimiser, sharded over devices.
 
     The same optimiser as :func:`minimize`, its steps vmapped over the starts (the leading axis
@@ -345,7 +370,9 @@ def minimize_starts(objective: Callable, template: parametrize.Template, starts:
         raise ValueError(f"devices: must be between 1 and {len(jax.local_devices())}, got {n_devices!r}")
     k = int(np.shape(jax.tree.leaves(starts)[0])[0])
     pad = (-k) % n_devices
-    p = _strongly_typed(jax.tree.map(lambda x: jnp.concatenate([jnp.asarray(x), jnp.repeat(jnp.asarray(x)[-1:], pad, axis=0)]), starts))
+    p = _strongly_typed(
+        jax.tree.map(lambda x: jnp.concatenate([jnp.asarray(x), jnp.repeat(jnp.asarray(x)[-1:], pad, axis=0)]), starts)
+    )
     if n_devices > 1:
         mesh = jax.sharding.Mesh(np.asarray(jax.local_devices()[:n_devices]), ("starts",))
         p = jax.device_put(p, jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec("starts")))
@@ -357,7 +384,9 @@ def minimize_starts(objective: Callable, template: parametrize.Template, starts:
     v0 = np.asarray(values(p))[:k]
     if not np.all(np.isfinite(v0)):
         bad = int(np.flatnonzero(~np.isfinite(v0))[0])
-        raise DesignError(f"objective: non-finite ({v0[bad]}) at start {bad} (iteration 0); nothing to design from", non_finite_at(0))
+        raise DesignError(
+            f"objective: non-finite ({v0[bad]}) at start {bad} (iteration 0); nothing to design from", non_finite_at(0)
+        )
     t0 = time.perf_counter()
     history = [[describe(template, _row(p, j), 0, v0[j], 0.0)] for j in range(k)]
     best_p, best_v = [_row(p, j) for j in range(k)], v0.copy()
@@ -374,8 +403,12 @@ def minimize_starts(objective: Callable, template: parametrize.Template, starts:
                 reasons[j] = non_finite_at(i)
                 if on_failure == "raise":
                     b = min(history[j], key=lambda h: h.objective_arcsec)
-                    raise DesignError(f"objective: non-finite ({v[j]}) at iteration {i} of start {j}; its best finite iterate was "
-                                      f"iteration {b.iteration} ({b.objective_arcsec:.3f} arcsec)", reasons[j], tuple(history[j]))
+                    raise DesignError(
+                        f"objective: non-finite ({v[j]}) at iteration {i} of start {j}; its best finite iterate was "
+                        f"iteration {b.iteration} ({b.objective_arcsec:.3f} arcsec)",
+                        reasons[j],
+                        tuple(history[j]),
+                    )
             active &= np.isfinite(v)
             mask = jnp.asarray(active)
             p, state = _where(mask, p_new, p), _where(mask, s_new, state)
@@ -424,9 +457,13 @@ def report(template, history, best_scheme, preset_objectives, objective_name, se
     doc = {
         **head,
         "scheme": scheme_files.to_dict(best_scheme),
-        "template": {"axes": list(template.axes), "total_time_s": template.total_s,
-                     "rate_limit_dps": units.rad_to_deg(template.rate_limit_radps), "min_dwell_s": template.min_dwell_s,
-                     "max_angle_deg": units.rad_to_deg(template.max_angle_rad)},
+        "template": {
+            "axes": list(template.axes),
+            "total_time_s": template.total_s,
+            "rate_limit_dps": units.rad_to_deg(template.rate_limit_radps),
+            "min_dwell_s": template.min_dwell_s,
+            "max_angle_deg": units.rad_to_deg(template.max_angle_rad),
+        },
         "presets_objective_arcsec": preset_objectives,
         "history": [h._asdict() for h in history],
         "settings": settings,

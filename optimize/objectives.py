@@ -84,8 +84,9 @@ def _sigma_of_profile(problem: Problem, profile, substeps=1, checkpoint=False):
     def one(setup):
         su = setup._replace(truth=setup.truth._replace(profile=profile))
         if problem.source == "true":
-            return covariance_analysis.rms(covariance_analysis.analyse(su, problem.cfg, checkpoint=checkpoint, substeps=substeps,
-                                                                                  split_noise=False))
+            return covariance_analysis.rms(
+                covariance_analysis.analyse(su, problem.cfg, checkpoint=checkpoint, substeps=substeps, split_noise=False)
+            )
         return kf.nominal_covariance(su, problem.cfg, substeps=substeps, checkpoint=checkpoint).sigma
 
     return jax.vmap(one)(problem.setup) if problem.scenarios else one(problem.setup)
@@ -264,7 +265,9 @@ def scheme_objective(problem: Problem, s: scheme_mod.Scheme, of_sigma: Callable,
     if time_s is not None:
         n = time_s * problem.cfg.record_hz
         if abs(n - round(n)) > 1e-9 or not 1 <= round(n) <= n_records:
-            raise ValueError(f"time_s: must be a whole number of records within the run's {problem.cfg.time_s:g} s, got {time_s!r}")
+            raise ValueError(
+                f"time_s: must be a whole number of records within the run's {problem.cfg.time_s:g} s, got {time_s!r}"
+            )
         n_records = int(round(n))
     sig = _sigma_of_profile(problem, scheme_mod.run_profile(s))  # as records evaluates it
     return float(of_sigma(sig[..., :n_records, :]))

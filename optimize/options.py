@@ -53,12 +53,22 @@ class Turntable(_TurntableFields):
 
     __slots__ = ()
 
-    def __new__(cls, rate_limit_dps: float = scheme_mod.DEFAULT_RATE_LIMIT_DPS, accel_limit_dps2: float | None = None,
-                angle_range_deg: float | None = None, min_dwell_s: float = parametrize.Template._field_defaults["min_dwell_s"]):
+    def __new__(
+        cls,
+        rate_limit_dps: float = scheme_mod.DEFAULT_RATE_LIMIT_DPS,
+        accel_limit_dps2: float | None = None,
+        angle_range_deg: float | None = None,
+        min_dwell_s: float = parametrize.Template._field_defaults["min_dwell_s"],
+    ):
         """Check every limit (> 0, finite; the optional ones also None) and keep it as a float."""
         opt = lambda field, v: None if v is None else validate.positive(field, v)  # noqa: E731
-        return super().__new__(cls, validate.positive("rate_limit_dps", rate_limit_dps), opt("accel_limit_dps2", accel_limit_dps2),
-                               opt("angle_range_deg", angle_range_deg), validate.positive("min_dwell_s", min_dwell_s))
+        return super().__new__(
+            cls,
+            validate.positive("rate_limit_dps", rate_limit_dps),
+            opt("accel_limit_dps2", accel_limit_dps2),
+            opt("angle_range_deg", angle_range_deg),
+            validate.positive("min_dwell_s", min_dwell_s),
+        )
 
     def _replace(self, **changes) -> "Turntable":
         """A copy with ``changes``, validated as a new one is (:func:`aligncore._base.validate.replaced`)."""
@@ -72,8 +82,12 @@ class Turntable(_TurntableFields):
             ['accel_limit_radps2', 'angle_range_rad', 'min_dwell_s', 'rate_limit_radps']
         """
         rad = lambda v: None if v is None else units.deg_to_rad(v)  # noqa: E731
-        return {"rate_limit_radps": rad(self.rate_limit_dps), "min_dwell_s": self.min_dwell_s,
-                "accel_limit_radps2": rad(self.accel_limit_dps2), "angle_range_rad": rad(self.angle_range_deg)}
+        return {
+            "rate_limit_radps": rad(self.rate_limit_dps),
+            "min_dwell_s": self.min_dwell_s,
+            "accel_limit_radps2": rad(self.accel_limit_dps2),
+            "angle_range_rad": rad(self.angle_range_deg),
+        }
 
     def outside(self, s: scheme_mod.Scheme) -> str:
         """Why scheme ``s`` does not fit these limits (every reason, joined), or ``""`` where it does."""
@@ -119,8 +133,13 @@ class Optimiser(_OptimiserFields):
         validate.one_of("method", method, METHODS)
         if not validate.is_whole(iterations) or iterations < 1:
             raise ValueError(f"iterations: must be a whole number >= 1, got {iterations!r}")
-        return super().__new__(cls, method, validate.positive("learning_rate", learning_rate), int(iterations),
-                               validate.nonnegative("tol_arcsec", tol_arcsec))
+        return super().__new__(
+            cls,
+            method,
+            validate.positive("learning_rate", learning_rate),
+            int(iterations),
+            validate.nonnegative("tol_arcsec", tol_arcsec),
+        )
 
     def _replace(self, **changes) -> "Optimiser":
         """A copy with ``changes``, validated as a new one is.

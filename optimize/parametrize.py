@@ -256,8 +256,10 @@ def from_scheme(t: Template, s: scheme.Scheme) -> Params:
     """
     segs = s.segments
     if len(segs) != 2 * t.positions - 1 or any(isinstance(x, scheme.Rotate) != (i % 2 == 1) for i, x in enumerate(segs)):
-        raise ValueError(f"start: scheme {s.name!r} is not {t.positions} dwells separated by {t.positions - 1} turns, one turn "
-                         "between two dwells (the shape a design varies)")
+        raise ValueError(
+            f"start: scheme {s.name!r} is not {t.positions} dwells separated by {t.positions - 1} turns, one turn "
+            "between two dwells (the shape a design varies)"
+        )
     for i, a in enumerate(t.axes):
         if segs[2 * i + 1].axis != a:
             raise ValueError(f"axes[{i}]: template turns about {a}, scheme {s.name!r} about {segs[2 * i + 1].axis}")
@@ -270,8 +272,10 @@ def from_scheme(t: Template, s: scheme.Scheme) -> Params:
         pos = np.asarray([sum(ang[j] for j in range(i + 1) if t.axes[j] == t.axes[i]) for i in range(len(t.axes))])
         if np.any(np.abs(pos) >= t.angle_range_rad):
             i = int(np.argmax(np.abs(pos)))
-            raise ValueError(f"start: scheme {s.name!r} turns the table to {units.rad_to_deg(pos[i]):g} deg about {t.axes[i]}, "
-                             f"not within the angle range +-{units.rad_to_deg(t.angle_range_rad):g} deg")
+            raise ValueError(
+                f"start: scheme {s.name!r} turns the table to {units.rad_to_deg(pos[i]):g} deg about {t.axes[i]}, "
+                f"not within the angle range +-{units.rad_to_deg(t.angle_range_rad):g} deg"
+            )
         raw = np.arctanh(pos / t.angle_range_rad)
     dw = np.asarray([segs[2 * j].duration_s for j in range(t.positions)])
     share = np.clip(dw - t.min_dwell_s, 1e-6, None)

@@ -75,14 +75,23 @@ def front_png(front) -> bytes:
     ax.plot(t, [p.design.noise_limit_arcsec for p in front.points], "--", color="0.5", label="noise limit")
     shift = 0.006 * (t[-1] - t[0] if len(t) > 1 else t[0])
     for k, n in enumerate(["optimized"] + names):
-        rows = [(p.time_s, p.check[p.design.scheme.name if n == "optimized" else n]) for p in front.points
-                if (p.design.scheme.name if n == "optimized" else n) in p.check]
+        rows = [
+            (p.time_s, p.check[p.design.scheme.name if n == "optimized" else n])
+            for p in front.points
+            if (p.design.scheme.name if n == "optimized" else n) in p.check
+        ]
         if rows:
             tt = np.asarray([r[0] for r in rows]) + (k - len(names) / 2) * shift
             rms = np.asarray([r[1]["rms"] for r in rows])
             ci = np.asarray([r[1]["rms_ci95"] for r in rows])
-            ax.errorbar(tt, rms, yerr=[rms - ci[:, 0], ci[:, 1] - rms], fmt="none", capsize=3,
-                        color="k" if n == "optimized" else colors[n])
+            ax.errorbar(
+                tt,
+                rms,
+                yerr=[rms - ci[:, 0], ci[:, 1] - rms],
+                fmt="none",
+                capsize=3,
+                color="k" if n == "optimized" else colors[n],
+            )
     if any(p.check for p in front.points):
         ax.plot([], [], "|", color="k", label="Monte Carlo yaw RMS, 95 %")
     ax.set_xlabel("alignment time [s]")

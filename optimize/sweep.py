@@ -127,16 +127,30 @@ class FrontPoint(NamedTuple):
         (:func:`check_mod.paired_comparison`) lies below zero, False when above, None when it holds zero;
         empty without a check.
         """
-        return {n: check_mod.interval_verdict(c["paired"]["ms_diff_ci95"], (0.0, 0.0)) for n, c in self.check.items() if "paired" in c}
+        return {
+            n: check_mod.interval_verdict(c["paired"]["ms_diff_ci95"], (0.0, 0.0)) for n, c in self.check.items() if "paired" in c
+        }
 
     def to_dict(self) -> dict:
         """JSON-ready: the figures of this time (arcsec, s, deg), the designed scheme and the check."""
         d = self.design
-        return {"time_s": self.time_s, "optimized_arcsec": self.optimized_arcsec, "presets_arcsec": d.presets_objective_arcsec,
-                "presets_outside_limits": d.settings.get("presets_outside_limits", {}), "noise_limit_arcsec": d.noise_limit_arcsec, "gap_to_noise_limit_pct": self.gap_to_noise_limit_pct,
-                "stop_reason": d.stop_reason, "iterations": len(d.history) - 1, "best": d.best._asdict(),
-                "scheme": scheme_files.to_dict(d.scheme), "check_runs": self.check_runs, "check_yaw_arcsec": self.check,
-                "beats_presets_by_mc": self.beats_presets_by_mc, "design_s": self.design_s, "check_s": self.check_s}
+        return {
+            "time_s": self.time_s,
+            "optimized_arcsec": self.optimized_arcsec,
+            "presets_arcsec": d.presets_objective_arcsec,
+            "presets_outside_limits": d.settings.get("presets_outside_limits", {}),
+            "noise_limit_arcsec": d.noise_limit_arcsec,
+            "gap_to_noise_limit_pct": self.gap_to_noise_limit_pct,
+            "stop_reason": d.stop_reason,
+            "iterations": len(d.history) - 1,
+            "best": d.best._asdict(),
+            "scheme": scheme_files.to_dict(d.scheme),
+            "check_runs": self.check_runs,
+            "check_yaw_arcsec": self.check,
+            "beats_presets_by_mc": self.beats_presets_by_mc,
+            "design_s": self.design_s,
+            "check_s": self.check_s,
+        }
 
 
 class Front(NamedTuple):
@@ -180,7 +194,8 @@ class Front(NamedTuple):
             unfit = p.design.settings.get("presets_outside_limits", {})
             marked |= any(n in unfit for n in pre)
             row = [f"{p.time_s:g}", f"{p.optimized_arcsec:.2f}"] + [
-                (f"{pre[n]:.2f}" + ("*" if n in unfit else "")) if n in pre else "-" for n in names]
+                (f"{pre[n]:.2f}" + ("*" if n in unfit else "")) if n in pre else "-" for n in names
+            ]
             row += [f"{p.design.noise_limit_arcsec:.2f}", f"{p.gap_to_noise_limit_pct:.1f}"]
             if checked:
                 own = p.check.get(p.design.scheme.name)
@@ -188,10 +203,19 @@ class Front(NamedTuple):
                 best = min(others, key=lambda n: others[n]["rms"]) if others else None
                 verdicts = list(p.beats_presets_by_mc.values())
                 fewer = best and others[best].get("runs", p.check_runs) < p.check_runs
-                row += [check_mod.format_check(own) if own else "-",
-                        f"{best} {check_mod.format_check(others[best])}" + (f" ({others[best]['runs']} runs)" if fewer else "") if best else "-",
-                        "-" if not verdicts else "yes" if all(v is True for v in verdicts) else
-                        "no" if any(v is False for v in verdicts) else "unresolved"]
+                row += [
+                    check_mod.format_check(own) if own else "-",
+                    f"{best} {check_mod.format_check(others[best])}" + (f" ({others[best]['runs']} runs)" if fewer else "")
+                    if best
+                    else "-",
+                    "-"
+                    if not verdicts
+                    else "yes"
+                    if all(v is True for v in verdicts)
+                    else "no"
+                    if any(v is False for v in verdicts)
+                    else "unresolved",
+                ]
             rows.append(row)
         width = [max(len(r[i]) for r in [head] + rows) for i in range(len(head))]
         line = lambda r: "  ".join(x.rjust(w) for x, w in zip(r, width))  # noqa: E731
@@ -200,8 +224,11 @@ class Front(NamedTuple):
 
     def render(self) -> dict:
         """The files :meth:`save` writes, rendered in memory: name -> bytes, in the order of :data:`FRONT_FILES`."""
-        return {"front.json": (json_files.dumps(self.to_dict(), indent=2) + "\n").encode("utf-8"),
-                "front.txt": self.table().encode("utf-8"), "fig_front.png": plots.front_png(self)}
+        return {
+            "front.json": (json_files.dumps(self.to_dict(), indent=2) + "\n").encode("utf-8"),
+            "front.txt": self.table().encode("utf-8"),
+            "fig_front.png": plots.front_png(self),
+        }
 
     def save(self, out_dir) -> list:
         """Write front.json, front.txt and fig_front.png into ``out_dir`` as one set (manifest last, under its lock).
@@ -223,8 +250,20 @@ class Context(NamedTuple):
     limits: dict  # the template's turntable fields (Turntable.template_fields)
 
 
-def context(imu, site, filter, turntable, optimiser, level_weight, velocity_noise_mps, initial_velocity_sigma_mps, check_runs,
-             check_seed, execution, preset_check_runs=None) -> Context:
+def context(
+    imu,
+    site,
+    filter,
+    turntable,
+    optimiser,
+    level_weight,
+    velocity_noise_mps,
+    initial_velocity_sigma_mps,
+    check_runs,
+    check_seed,
+    execution,
+    preset_check_runs=None,
+) -> Context:
     """The :class:`Context` of a sweep or a target search: every option validated once (ValueError naming it)."""
     spec = imu_files.resolve(imu) if isinstance(imu, str) else imu
     if not isinstance(spec, sensor_errors.ImuSpec):
@@ -235,8 +274,9 @@ def context(imu, site, filter, turntable, optimiser, level_weight, velocity_nois
     if not validate.is_whole(check_runs) or check_runs < 0 or check_runs == 1:
         raise ValueError(f"check_runs: must be 0 (no Monte Carlo check) or a whole number >= 2, got {check_runs!r}")
     if preset_check_runs is not None and (not validate.is_whole(preset_check_runs) or preset_check_runs < 2):
-        raise ValueError("preset_check_runs: must be a whole number >= 2 or None (every preset runs check_runs), "
-                         f"got {preset_check_runs!r}")
+        raise ValueError(
+            f"preset_check_runs: must be a whole number >= 2 or None (every preset runs check_runs), got {preset_check_runs!r}"
+        )
     preset_check_runs = int(check_runs) if preset_check_runs is None else min(int(preset_check_runs), int(check_runs))
     check_seed = validate.seed("check_seed", check_seed)
     mc.check_execution(execution)
@@ -244,15 +284,44 @@ def context(imu, site, filter, turntable, optimiser, level_weight, velocity_nois
     options_mod.check_optimiser(optimiser)
     limits = turntable.template_fields()
     tuning = {"velocity_noise_mps": velocity_noise_mps, "initial_velocity_sigma_mps": initial_velocity_sigma_mps}
-    design_options = dict(imu=spec, site=site_obj, filter=filter, turntable=turntable, optimiser=optimiser,
-                          level_weight=level_weight, execution=mc.Execution(n_devices=execution.n_devices), **tuning)
-    compare_options = dict(imu=spec, site=site_obj, filter=filter, rate_limit_dps=turntable.rate_limit_dps, seed=check_seed,
-                           execution=execution, figures=False, **tuning)
-    settings = {"imu": imu if isinstance(imu, str) else "custom", "site_deg_m": site_deg_m, "filter_states": kf.state_names(filter),
-                "rate_limit_dps": turntable.rate_limit_dps, "min_dwell_s": turntable.min_dwell_s, "level_weight": level_weight,
-                "method": optimiser.method, "iterations": optimiser.iterations, "tol_arcsec": optimiser.tol_arcsec,
-                "check_runs": int(check_runs), "preset_check_runs": preset_check_runs, "check_seed": check_seed, "objective": "final",
-                "accel_limit_dps2": turntable.accel_limit_dps2, "angle_range_deg": turntable.angle_range_deg, **tuning}
+    design_options = dict(
+        imu=spec,
+        site=site_obj,
+        filter=filter,
+        turntable=turntable,
+        optimiser=optimiser,
+        level_weight=level_weight,
+        execution=mc.Execution(n_devices=execution.n_devices),
+        **tuning,
+    )
+    compare_options = dict(
+        imu=spec,
+        site=site_obj,
+        filter=filter,
+        rate_limit_dps=turntable.rate_limit_dps,
+        seed=check_seed,
+        execution=execution,
+        figures=False,
+        **tuning,
+    )
+    settings = {
+        "imu": imu if isinstance(imu, str) else "custom",
+        "site_deg_m": site_deg_m,
+        "filter_states": kf.state_names(filter),
+        "rate_limit_dps": turntable.rate_limit_dps,
+        "min_dwell_s": turntable.min_dwell_s,
+        "level_weight": level_weight,
+        "method": optimiser.method,
+        "iterations": optimiser.iterations,
+        "tol_arcsec": optimiser.tol_arcsec,
+        "check_runs": int(check_runs),
+        "preset_check_runs": preset_check_runs,
+        "check_seed": check_seed,
+        "objective": "final",
+        "accel_limit_dps2": turntable.accel_limit_dps2,
+        "angle_range_deg": turntable.angle_range_deg,
+        **tuning,
+    }
     return Context(spec, site_obj, design_options, compare_options, settings, limits)
 
 
@@ -264,8 +333,9 @@ def design_at(ctx: Context, time_s, start, positions, axes, warm, log):
     if warm is not None:
         t = warm.template._replace(total_s=float(time_s))
         start, positions, axes = parametrize.to_scheme(parametrize.check_template(t), warm.params, "warm start"), None, None
-    d = design.optimize_scheme(start, positions=positions, axes=axes, total_time_s=float(time_s), log=log, on_failure="stop",
-                            **ctx.design_options)
+    d = design.optimize_scheme(
+        start, positions=positions, axes=axes, total_time_s=float(time_s), log=log, on_failure="stop", **ctx.design_options
+    )
     if d.stop_reason == minimizer.INTERRUPTED:  # a Ctrl-C ends the whole sweep or search, not one design
         raise KeyboardInterrupt
     return d
@@ -283,13 +353,27 @@ def check_times(times, start, positions, axes, limits):
             raise ValueError(f"sweep_time[{i}] = {T:g} s: {e}") from None
 
 
-def sweep_time(times_s, *, start=DEFAULT_START, positions: int | None = None, axes=None, level_weight: float = 0.0,
-               turntable: options_mod.Turntable = options_mod.Turntable(),
-               optimiser: options_mod.Optimiser = options_mod.SWEEP_OPTIMISER, imu="paper", site=None, filter: kf.FilterConfig = kf.THIRTEEN_STATE,
-               velocity_noise_mps: float = kf.DEFAULT_VELOCITY_NOISE_MPS,
-               initial_velocity_sigma_mps: float = kf.DEFAULT_INITIAL_VELOCITY_SIGMA_MPS, warm_start: bool = True,
-               check_runs: int = check_mod.DEFAULT_CHECK_RUNS, preset_check_runs: int | None = check_mod.DEFAULT_PRESET_CHECK_RUNS,
-               check_seed: int = 0, execution: mc.Execution = mc.Execution(), log: Callable | None = None) -> Front:
+def sweep_time(
+    times_s,
+    *,
+    start=DEFAULT_START,
+    positions: int | None = None,
+    axes=None,
+    level_weight: float = 0.0,
+    turntable: options_mod.Turntable = options_mod.Turntable(),
+    optimiser: options_mod.Optimiser = options_mod.SWEEP_OPTIMISER,
+    imu="paper",
+    site=None,
+    filter: kf.FilterConfig = kf.THIRTEEN_STATE,
+    velocity_noise_mps: float = kf.DEFAULT_VELOCITY_NOISE_MPS,
+    initial_velocity_sigma_mps: float = kf.DEFAULT_INITIAL_VELOCITY_SIGMA_MPS,
+    warm_start: bool = True,
+    check_runs: int = check_mod.DEFAULT_CHECK_RUNS,
+    preset_check_runs: int | None = check_mod.DEFAULT_PRESET_CHECK_RUNS,
+    check_seed: int = 0,
+    execution: mc.Execution = mc.Execution(),
+    log: Callable | None = None,
+) -> Front:
     """Design a scheme at each alignment time, beside every preset at that time and the noise limit.
 
     The objective is the filter's final azimuth sigma (plus ``level_weight`` times the level
@@ -344,8 +428,20 @@ def sweep_time(times_s, *, start=DEFAULT_START, positions: int | None = None, ax
         raise ValueError(f"warm_start: expected True or False, got {warm_start!r}")
     if log is not None and not callable(log):
         raise ValueError(f"log: expected a function of (time_s, iterate) or None, got {log!r}")
-    ctx = context(imu, site, filter, turntable, optimiser, level_weight, velocity_noise_mps, initial_velocity_sigma_mps,
-                   check_runs, check_seed, execution, preset_check_runs)
+    ctx = context(
+        imu,
+        site,
+        filter,
+        turntable,
+        optimiser,
+        level_weight,
+        velocity_noise_mps,
+        initial_velocity_sigma_mps,
+        check_runs,
+        check_seed,
+        execution,
+        preset_check_runs,
+    )
     check_times(times, start, positions, axes, ctx.limits)
     points, warm = [], None
     for T in times:
@@ -356,8 +452,15 @@ def sweep_time(times_s, *, start=DEFAULT_START, positions: int | None = None, ax
         check = check_mod.check_design(ctx, d, check_runs)
         points.append(FrontPoint(T, d, check, int(check_runs), t1 - t0, time.perf_counter() - t1))
         warm = d if warm_start else None
-    return Front(tuple(points), {**ctx.settings, "times_s": list(times), "warm_start": warm_start,
-                                 "start": start if isinstance(start, str) or start is None else "custom"})
+    return Front(
+        tuple(points),
+        {
+            **ctx.settings,
+            "times_s": list(times),
+            "warm_start": warm_start,
+            "start": start if isinstance(start, str) or start is None else "custom",
+        },
+    )
 
 
 def too_short(T, start, positions, axes, limits) -> bool:

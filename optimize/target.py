@@ -109,20 +109,32 @@ class Target(NamedTuple):
     def to_dict(self) -> dict:
         """JSON-ready: the shortest time, its design and scheme, every preset's time and the check."""
         d = self.design
-        return {"target_arcsec": self.target_arcsec, "time_s": self.time_s, "optimized_arcsec": d.best_objective_arcsec,
-                "scheme": scheme_files.to_dict(d.scheme), "best": d.best._asdict(), "stop_reason": d.stop_reason,
-                "presets_time_s": self.presets_time_s, "noise_limit_time_s": self.noise_limit_time_s,
-                "tried": [{"time_s": t, "optimized_arcsec": v} for t, v in self.tried], "check_yaw_arcsec": self.check,
-                "settings": self.settings}
+        return {
+            "target_arcsec": self.target_arcsec,
+            "time_s": self.time_s,
+            "optimized_arcsec": d.best_objective_arcsec,
+            "scheme": scheme_files.to_dict(d.scheme),
+            "best": d.best._asdict(),
+            "stop_reason": d.stop_reason,
+            "presets_time_s": self.presets_time_s,
+            "noise_limit_time_s": self.noise_limit_time_s,
+            "tried": [{"time_s": t, "optimized_arcsec": v} for t, v in self.tried],
+            "check_yaw_arcsec": self.check,
+            "settings": self.settings,
+        }
 
     def table(self) -> str:
         """Text: how long each scheme needs for the target, and the check of the designed one."""
-        lines = [f"target: {self.target_arcsec:g} arcsec (filter's final azimuth sigma)",
-                 f"optimized: {self.time_s:g} s ({self.design.best_objective_arcsec:.2f} arcsec; dwells {self.design.best.dwells_s} s, "
-                 f"turns {self.design.best.angles_deg} deg)"]
+        lines = [
+            f"target: {self.target_arcsec:g} arcsec (filter's final azimuth sigma)",
+            f"optimized: {self.time_s:g} s ({self.design.best_objective_arcsec:.2f} arcsec; dwells {self.design.best.dwells_s} s, "
+            f"turns {self.design.best.angles_deg} deg)",
+        ]
         for n, t in self.presets_time_s.items():
-            lines.append(f"{n}: " + (f"{t:g} s ({t / self.time_s:.2f}x)" if t is not None else
-                                     f"not within {self.settings['max_time_s']:g} s"))
+            lines.append(
+                f"{n}: "
+                + (f"{t:g} s ({t / self.time_s:.2f}x)" if t is not None else f"not within {self.settings['max_time_s']:g} s")
+            )
         lines.append(f"noise limit reaches it at {self.noise_limit_time_s:.1f} s")
         for n, c in self.check.items():
             lines.append(f"Monte Carlo at {self.time_s:g} s, {c['runs']} runs, {n}: yaw RMS {check_mod.format_check(c)} arcsec")
@@ -130,8 +142,11 @@ class Target(NamedTuple):
 
     def render(self) -> dict:
         """The files :meth:`save` writes, rendered in memory: name -> bytes, in the order of :data:`TARGET_FILES`."""
-        return {"target.json": (json_files.dumps(self.to_dict(), indent=2) + "\n").encode("utf-8"),
-                "target.txt": self.table().encode("utf-8"), "scheme.toml": scheme_files.dumps(self.design.scheme).encode("utf-8")}
+        return {
+            "target.json": (json_files.dumps(self.to_dict(), indent=2) + "\n").encode("utf-8"),
+            "target.txt": self.table().encode("utf-8"),
+            "scheme.toml": scheme_files.dumps(self.design.scheme).encode("utf-8"),
+        }
 
     def save(self, out_dir) -> list:
         """Write target.json, target.txt and scheme.toml into ``out_dir`` as one set; returns the names written."""
@@ -145,13 +160,18 @@ def _preset_times(ctx: sweep_mod.Context, target_arcsec, max_time_s, step_s) -> 
     bisection inside it reads every point from the records of one run of the bracket's length.
     """
     of_sigma = objectives.sigma_objective("final", level_weight=ctx.design_options["level_weight"])
-    tuning = kf.make_tuning(ctx.spec, velocity_noise_mps=ctx.design_options["velocity_noise_mps"],
-                            initial_velocity_sigma_mps=ctx.design_options["initial_velocity_sigma_mps"])
+    tuning = kf.make_tuning(
+        ctx.spec,
+        velocity_noise_mps=ctx.design_options["velocity_noise_mps"],
+        initial_velocity_sigma_mps=ctx.design_options["initial_velocity_sigma_mps"],
+    )
     filter = ctx.design_options["filter"]
 
     def sigma(name, T, run_s):
         s = scheme_mod.preset(name, T)
-        prob = objectives.Problem(None, kf.make_setup(s, ctx.spec, site=ctx.site, tuning=tuning), kf.RunConfig(filter=filter, time_s=run_s))
+        prob = objectives.Problem(
+            None, kf.make_setup(s, ctx.spec, site=ctx.site, tuning=tuning), kf.RunConfig(filter=filter, time_s=run_s)
+        )
         return objectives.scheme_objective(prob, s, of_sigma, time_s=T)
 
     out = {}
@@ -169,14 +189,28 @@ def _preset_times(ctx: sweep_mod.Context, target_arcsec, max_time_s, step_s) -> 
     return out
 
 
-def shortest_time(target_arcsec: float, *, start=sweep_mod.DEFAULT_START, positions: int | None = None, axes=None,
-                  resolution_s: float = 5.0, max_time_s: float = 3600.0, level_weight: float = 0.0,
-                  turntable: options_mod.Turntable = options_mod.Turntable(),
-                  optimiser: options_mod.Optimiser = options_mod.SWEEP_OPTIMISER, imu="paper", site=None, filter: kf.FilterConfig = kf.THIRTEEN_STATE,
-                  velocity_noise_mps: float = kf.DEFAULT_VELOCITY_NOISE_MPS,
-                  initial_velocity_sigma_mps: float = kf.DEFAULT_INITIAL_VELOCITY_SIGMA_MPS,
-                  check_runs: int = check_mod.DEFAULT_CHECK_RUNS, preset_check_runs: int | None = check_mod.DEFAULT_PRESET_CHECK_RUNS,
-                  check_seed: int = 0, execution: mc.Execution = mc.Execution(), log: Callable | None = None) -> Target:
+def shortest_time(
+    target_arcsec: float,
+    *,
+    start=sweep_mod.DEFAULT_START,
+    positions: int | None = None,
+    axes=None,
+    resolution_s: float = 5.0,
+    max_time_s: float = 3600.0,
+    level_weight: float = 0.0,
+    turntable: options_mod.Turntable = options_mod.Turntable(),
+    optimiser: options_mod.Optimiser = options_mod.SWEEP_OPTIMISER,
+    imu="paper",
+    site=None,
+    filter: kf.FilterConfig = kf.THIRTEEN_STATE,
+    velocity_noise_mps: float = kf.DEFAULT_VELOCITY_NOISE_MPS,
+    initial_velocity_sigma_mps: float = kf.DEFAULT_INITIAL_VELOCITY_SIGMA_MPS,
+    check_runs: int = check_mod.DEFAULT_CHECK_RUNS,
+    preset_check_runs: int | None = check_mod.DEFAULT_PRESET_CHECK_RUNS,
+    check_seed: int = 0,
+    execution: mc.Execution = mc.Execution(),
+    log: Callable | None = None,
+) -> Target:
     """The shortest alignment whose designed scheme meets ``target_arcsec``, and how long each preset needs.
 
     The search brackets the time between the noise limit's time and the shortest preset's,
@@ -220,12 +254,26 @@ def shortest_time(target_arcsec: float, *, start=sweep_mod.DEFAULT_START, positi
     max_time_s = validate.number("max_time_s", max_time_s, lo=0.0, lo_open=True, hi=scheme_mod.MAX_RUN_TIME_S)
     if log is not None and not callable(log):
         raise ValueError(f"log: expected a function of (time_s, iterate) or None, got {log!r}")
-    ctx = sweep_mod.context(imu, site, filter, turntable, optimiser, level_weight, velocity_noise_mps, initial_velocity_sigma_mps,
-                   check_runs, check_seed, execution, preset_check_runs)
+    ctx = sweep_mod.context(
+        imu,
+        site,
+        filter,
+        turntable,
+        optimiser,
+        level_weight,
+        velocity_noise_mps,
+        initial_velocity_sigma_mps,
+        check_runs,
+        check_seed,
+        execution,
+        preset_check_runs,
+    )
     limit_at_max = closed_forms.noise_limit_arcsec(ctx.spec, ctx.site, max_time_s)
     if limit_at_max > target_arcsec:
-        raise ValueError(f"target_arcsec: {target_arcsec:g} arcsec is below the noise limit of gyrocompassing even at "
-                         f"max_time_s = {max_time_s:g} s ({limit_at_max:.2f} arcsec)")
+        raise ValueError(
+            f"target_arcsec: {target_arcsec:g} arcsec is below the noise limit of gyrocompassing even at "
+            f"max_time_s = {max_time_s:g} s ({limit_at_max:.2f} arcsec)"
+        )
     t_nl = noise_limit_time_s(ctx.spec, ctx.site, target_arcsec)
     cap = resolution_s * math.floor(max_time_s / resolution_s + 1e-9)
     try:
@@ -249,8 +297,10 @@ def shortest_time(target_arcsec: float, *, start=sweep_mod.DEFAULT_START, positi
     meets = lambda T: designed_at(T).best_objective_arcsec <= target_arcsec  # noqa: E731
     while not meets(hi):
         if hi >= cap:
-            raise ValueError(f"target_arcsec: no design within max_time_s = {max_time_s:g} s meets {target_arcsec:g} arcsec "
-                             f"(best {designs[hi].best_objective_arcsec:.2f} arcsec at {hi:g} s)")
+            raise ValueError(
+                f"target_arcsec: no design within max_time_s = {max_time_s:g} s meets {target_arcsec:g} arcsec "
+                f"(best {designs[hi].best_objective_arcsec:.2f} arcsec at {hi:g} s)"
+            )
         hi = min(resolution_s * math.ceil(2 * hi / resolution_s), cap)
     lo = max(min(resolution_s * math.ceil(t_nl / resolution_s - 1e-9), hi), floor_s)
     while lo > floor_s and meets(lo):  # the closed-form limit is approximate: short designs can beat it
@@ -258,6 +308,11 @@ def shortest_time(target_arcsec: float, *, start=sweep_mod.DEFAULT_START, positi
     best_T = shortest_on_grid(meets, lo, hi, resolution_s)
     d = designs[best_T]
     tried = tuple((t, designs[t].best_objective_arcsec) for t in designs)
-    settings = {**ctx.settings, "target_arcsec": target_arcsec, "resolution_s": resolution_s, "max_time_s": max_time_s,
-                "start": start if isinstance(start, str) or start is None else "custom"}
+    settings = {
+        **ctx.settings,
+        "target_arcsec": target_arcsec,
+        "resolution_s": resolution_s,
+        "max_time_s": max_time_s,
+        "start": start if isinstance(start, str) or start is None else "custom",
+    }
     return Target(target_arcsec, best_T, d, tried, presets, t_nl, check_mod.check_design(ctx, d, check_runs), settings)

@@ -16,7 +16,7 @@ def _documented(heading_cell):
     lines = README.splitlines()
     start = next(i for i, line in enumerate(lines) if line.startswith(f"| {heading_cell} |"))
     names = []
-    for line in lines[start + 2:]:
+    for line in lines[start + 2 :]:
         if not line.startswith("|"):
             break
         names += re.findall(r"`([A-Za-z_][A-Za-z0-9_]*)`", line.split("|")[1])
@@ -39,12 +39,14 @@ def test_optimize_all_is_what_the_readme_documents():
 def test_public_types_refuse_bad_values():
     import pytest
 
-    for build, msg in ((lambda: ac.Dwell(-5.0), "duration_s: must be > 0, got -5"),
-                       (lambda: ac.Rotate("z", 0.0, 10.0), "angle_rad: a rotation needs a non-zero angle"),
-                       (lambda: ac.Scheme("s", []), "segments: scheme 's' has no segments"),
-                       (lambda: ac.RunConfig(time_s=float("nan")), "time_s: must be finite"),
-                       (lambda: ac.FilterConfig(update_hz=-1.0), "filter.update_hz: must be > 0"),
-                       (lambda: ac.Execution(chunk_size=2.5), "chunk_size: must be a whole number >= 1")):
+    for build, msg in (
+        (lambda: ac.Dwell(-5.0), "duration_s: must be > 0, got -5"),
+        (lambda: ac.Rotate("z", 0.0, 10.0), "angle_rad: a rotation needs a non-zero angle"),
+        (lambda: ac.Scheme("s", []), "segments: scheme 's' has no segments"),
+        (lambda: ac.RunConfig(time_s=float("nan")), "time_s: must be finite"),
+        (lambda: ac.FilterConfig(update_hz=-1.0), "filter.update_hz: must be > 0"),
+        (lambda: ac.Execution(chunk_size=2.5), "chunk_size: must be a whole number >= 1"),
+    ):
         with pytest.raises(ValueError, match=re.escape(msg)):
             build()
 
@@ -79,7 +81,9 @@ def test_a_study_whose_figures_are_not_finite_is_refused():
 
     r = ac.compare(["two-position"], imu="paper", runs=8, time_s=60.0).result("two-position")
     bad = r._replace(final={**r.final, "yaw": {**r.final["yaw"], "rms": float("nan")}})
-    with pytest.raises(ValueError, match=r"scheme 'two-position': the final yaw error rms is nan over 8 runs: the alignment diverged"):
+    with pytest.raises(
+        ValueError, match=r"scheme 'two-position': the final yaw error rms is nan over 8 runs: the alignment diverged"
+    ):
         scheme_runs.check_finite(bad)
     sigma = r.summary.filter_sigma.copy()
     sigma[-1, 2] = float("inf")
@@ -101,24 +105,26 @@ def test_every_module_imports_first_in_a_new_process():
     import sys
 
     names = ["aligncore"] + [m.name for m in pkgutil.walk_packages(ac.__path__, "aligncore.")]
-    script = ("import importlib, os, sys, traceback\n"
-              "import jax, jax.numpy, jaxtyping, numpy, matplotlib.figure, matplotlib.backends.backend_agg\n"
-              "assert not [m for m in sys.modules if m.split('.')[0] in ('aligncore', 'optimize')]\n"
-              "bad = []\n"
-              "for name in sys.argv[1:]:\n"
-              "    pid = os.fork()\n"
-              "    if pid == 0:\n"
-              "        code = 0\n"
-              "        try:\n"
-              "            importlib.import_module(name)\n"
-              "        except BaseException:\n"
-              "            traceback.print_exc()\n"
-              "            code = 1\n"
-              "        sys.stdout.flush(); sys.stderr.flush()\n"
-              "        os._exit(code)\n"
-              "    if os.waitstatus_to_exitcode(os.waitpid(pid, 0)[1]):\n"
-              "        bad.append(name)\n"
-              "sys.exit(', '.join(bad) or None)")
+    script = (
+        "import importlib, os, sys, traceback\n"
+        "import jax, jax.numpy, jaxtyping, numpy, matplotlib.figure, matplotlib.backends.backend_agg\n"
+        "assert not [m for m in sys.modules if m.split('.')[0] in ('aligncore', 'optimize')]\n"
+        "bad = []\n"
+        "for name in sys.argv[1:]:\n"
+        "    pid = os.fork()\n"
+        "    if pid == 0:\n"
+        "        code = 0\n"
+        "        try:\n"
+        "            importlib.import_module(name)\n"
+        "        except BaseException:\n"
+        "            traceback.print_exc()\n"
+        "            code = 1\n"
+        "        sys.stdout.flush(); sys.stderr.flush()\n"
+        "        os._exit(code)\n"
+        "    if os.waitstatus_to_exitcode(os.waitpid(pid, 0)[1]):\n"
+        "        bad.append(name)\n"
+        "sys.exit(', '.join(bad) or None)"
+    )
     r = subprocess.run([sys.executable, "-c", script, *names], capture_output=True, text=True)
     assert r.returncode == 0, f"modules that fail as the first import: {r.stderr[-3000:]}"
     assert len(names) > 40

@@ -26,8 +26,9 @@ def _documented(page):
 def test_the_api_reference_is_the_packages_all(package, page):
     documented = _documented(page)
     public = {n: getattr(package, n) for n in package.__all__ if type(getattr(package, n)).__name__ != "module"}
-    assert {id(o) for o in documented.values()} == {id(o) for o in public.values()}, (
-        sorted(set(public) - {t.rpartition(".")[2] for t in documented}))
+    assert {id(o) for o in documented.values()} == {id(o) for o in public.values()}, sorted(
+        set(public) - {t.rpartition(".")[2] for t in documented}
+    )
 
 
 def test_a_name_left_out_of_the_reference_is_found(tmp_path, monkeypatch):

@@ -44,7 +44,9 @@ def test_notebooks_use_only_the_public_api():
                     assert not bad, f"{path.name}: {node.module} does not export {bad}"
             for node in ast.walk(tree):
                 if isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name) and node.value.id in aliases:
-                    assert node.attr in exported[aliases[node.value.id]], f"{path.name}: {node.value.id}.{node.attr} is not public"
+                    assert node.attr in exported[aliases[node.value.id]], (
+                        f"{path.name}: {node.value.id}.{node.attr} is not public"
+                    )
 
 
 def test_every_notebook_is_listed():
@@ -63,8 +65,9 @@ def test_notebook_runs_with_small_sizes(name, tmp_path):
     assert all(c.get("execution_count") for c in code), f"{name}: committed with unexecuted cells"
     assert any("image/png" in o.get("data", {}) for c in code for o in c.get("outputs", [])), f"{name}: committed without figures"
     # the test session's compilation cache (its folder comes through the environment)
-    first.source = "\n".join(["from aligncore.io import compile_cache", "compile_cache.enable()"]
-                             + [f"{k} = {v!r}" for k, v in SMALL[name].items()])
+    first.source = "\n".join(
+        ["from aligncore.io import compile_cache", "compile_cache.enable()"] + [f"{k} = {v!r}" for k, v in SMALL[name].items()]
+    )
     nbclient.NotebookClient(nb, timeout=600, kernel_name="python3", resources={"metadata": {"path": str(tmp_path)}}).execute()
     errors = [o for c in nb.cells if c.cell_type == "code" for o in c.outputs if o.output_type == "error"]
     assert not errors

@@ -12,7 +12,8 @@ def test_every_package_of_the_tree_is_in_the_wheel():
     config = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]
     assert "packages" not in config or config["packages"] == {"find": config["packages"]["find"]}
     include = config["packages"]["find"]["include"]
-    packages = sorted(".".join(p.parent.relative_to(ROOT).parts) for top in ("aligncore", "optimize")
-                      for p in (ROOT / top).rglob("__init__.py"))
+    packages = sorted(
+        ".".join(p.parent.relative_to(ROOT).parts) for top in ("aligncore", "optimize") for p in (ROOT / top).rglob("__init__.py")
+    )
     assert {"aligncore.filter", "aligncore._base", "optimize"} <= set(packages)
     assert [p for p in packages if not any(fnmatch.fnmatchcase(p, pat) for pat in include)] == []

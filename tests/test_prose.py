@@ -88,14 +88,22 @@ def _role_target(role, target, module):
         is_package = hasattr(module, "__path__")
         package = module if is_package else importlib.import_module(module.__name__.rpartition(".")[0])
         scope.append(package)
-        scope += [importlib.import_module(f"{package.__name__}.{f.stem}")
-                  for f in sorted(Path(package.__file__).parent.glob("*.py")) if f.stem not in ("__init__", "__main__")]
+        scope += [
+            importlib.import_module(f"{package.__name__}.{f.stem}")
+            for f in sorted(Path(package.__file__).parent.glob("*.py"))
+            if f.stem not in ("__init__", "__main__")
+        ]
         scope += [importlib.import_module("aligncore"), importlib.import_module("optimize")]
         starts = [vars(s)[first] for s in scope if first in vars(s)]
         if not rest and role in ("meth", "attr"):
             starts += [getattr(c, first) for c in vars(module).values() if isinstance(c, type) and first in vars(c)]
-    kind = {"func": callable, "meth": callable, "class": lambda o: isinstance(o, type),
-            "exc": lambda o: isinstance(o, type), "mod": lambda o: type(o).__name__ == "module"}.get(role)
+    kind = {
+        "func": callable,
+        "meth": callable,
+        "class": lambda o: isinstance(o, type),
+        "exc": lambda o: isinstance(o, type),
+        "mod": lambda o: type(o).__name__ == "module",
+    }.get(role)
     for obj in [*(_attrs(s, rest) for s in starts), resolves(target, value=True)]:
         if obj is not None and (kind is None or kind(obj)):
             return obj
@@ -119,8 +127,10 @@ def stale_names(text, where, base=ROOT, module=None, markdown=True):
     if module is not None:  # in a module: its imported modules, its package's modules and the public names
         package = module.__name__.rpartition(".")[0]
         mine = module.__name__.rpartition(".")[2]
-        heads = {h: [c for c in cs if c.rpartition(".")[0] in (package, "aligncore", "optimize") and h != mine]
-                 for h, cs in heads.items()}
+        heads = {
+            h: [c for c in cs if c.rpartition(".")[0] in (package, "aligncore", "optimize") and h != mine]
+            for h, cs in heads.items()
+        }
     for name in sorted(set(QUOTED.findall(text))):
         first, _, rest = name.partition(".")
         if first in ("aligncore", "optimize") or rest.rpartition(".")[2] in FILE_SUFFIXES:
@@ -136,9 +146,9 @@ def stale_names(text, where, base=ROOT, module=None, markdown=True):
         if name not in NOT_PYTHON and name.rpartition(".")[2] not in FILE_SUFFIXES and not resolves(name):
             bad.append(f"{where}: {name}")
     for match in PATH.finditer(text):
-        path, after = match.group().rstrip("."), text[match.end():match.end() + 1]
+        path, after = match.group().rstrip("."), text[match.end() : match.end() + 1]
         looks_like_one = "." in path.rpartition("/")[2] or after == "/"  # a file, or a folder named as one
-        template = after in ("{", "*") or text[match.end():match.end() + 2] in ("/{", "/*")
+        template = after in ("{", "*") or text[match.end() : match.end() + 2] in ("/{", "/*")
         if looks_like_one and not template and not (ROOT / path).exists():
             bad.append(f"{where}: {path}")  # not a template (``f"aligncore/cores/{p}"``, ``logs_*.npz``)
     for target in sorted(set(LINK.findall(text))) if markdown else ():
@@ -158,8 +168,12 @@ def _sources():
     for path in scripts:  # read, never imported; this file plants stale names on purpose
         if path != Path(__file__).resolve():
             yield path.relative_to(ROOT).as_posix(), path.read_text(), path.parent, None, False
-    pages = [ROOT / "README.md", ROOT / "CONTRIBUTING.md", *sorted((ROOT / "docs").rglob("*.md")),
-             *sorted((ROOT / "benchmarks").rglob("*.md"))]
+    pages = [
+        ROOT / "README.md",
+        ROOT / "CONTRIBUTING.md",
+        *sorted((ROOT / "docs").rglob("*.md")),
+        *sorted((ROOT / "benchmarks").rglob("*.md")),
+    ]
     for path in pages:
         if path.exists():
             yield path.relative_to(ROOT).as_posix(), path.read_text(), path.parent, None, True
@@ -176,9 +190,16 @@ def test_every_name_and_path_in_the_prose_resolves():
     assert not bad, "stale names in the prose:\n" + "\n".join(bad)
 
 
-@pytest.mark.parametrize("planted", ["see `align.align_log_auto`", "optimize.no_such_name",
-                                     "aligncore.analysis", "written by benchmarks/no_such_script.py",
-                                     "[the guide](no_such_page.md)"])
+@pytest.mark.parametrize(
+    "planted",
+    [
+        "see `align.align_log_auto`",
+        "optimize.no_such_name",
+        "aligncore.analysis",
+        "written by benchmarks/no_such_script.py",
+        "[the guide](no_such_page.md)",
+    ],
+)
 def test_a_planted_stale_name_is_found(planted):
     text = f"Some prose naming `aligncore.filter.align_recorded` and tests/test_prose.py, then {planted}."
     assert stale_names(text, "planted") and all(b.startswith("planted: ") for b in stale_names(text, "planted"))

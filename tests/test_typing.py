@@ -19,8 +19,11 @@ INIT = Path(ac.__file__)
 def _type_checking_imports(source=None):
     """``{public name: (module, attribute)}`` of the ``if TYPE_CHECKING:`` block of aligncore/__init__.py (or ``source``)."""
     tree = ast.parse(INIT.read_text() if source is None else source)
-    blocks = [node for node in tree.body
-              if isinstance(node, ast.If) and isinstance(node.test, ast.Name) and node.test.id == "TYPE_CHECKING"]
+    blocks = [
+        node
+        for node in tree.body
+        if isinstance(node, ast.If) and isinstance(node.test, ast.Name) and node.test.id == "TYPE_CHECKING"
+    ]
     assert len(blocks) == 1, "aligncore/__init__.py: expected one `if TYPE_CHECKING:` block"
     names = {}
     for stmt in blocks[0].body:
@@ -60,11 +63,14 @@ def test_type_checking_names_are_the_lazy_objects():
 
 def test_the_block_is_not_run_and_import_stays_light():
     """The block is for checkers only: a plain ``import aligncore`` loads neither JAX nor a subpackage."""
-    script = ("import sys, aligncore\n"
-              "loaded = sorted(m for m in sys.modules if m == 'jax' or m.startswith(('jax.', 'aligncore.')))\n"
-              "print(loaded)")
-    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, check=True,
-                         env={"PYTHONPATH": str(INIT.parents[1])}).stdout
+    script = (
+        "import sys, aligncore\n"
+        "loaded = sorted(m for m in sys.modules if m == 'jax' or m.startswith(('jax.', 'aligncore.')))\n"
+        "print(loaded)"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", script], capture_output=True, text=True, check=True, env={"PYTHONPATH": str(INIT.parents[1])}
+    ).stdout
     assert out.strip() == "[]"
 
 
@@ -85,8 +91,11 @@ def _jaxtyped_in_ci(text):
 def test_the_jaxtyping_hook_covers_the_annotated_modules():
     """.ci/run's jaxtyping hook names exactly the modules whose signatures carry jaxtyping annotations."""
     root = INIT.parents[1]
-    annotated = {".".join(p.relative_to(root).with_suffix("").parts) for p in (root / "aligncore").rglob("*.py")
-                 if "from jaxtyping import" in p.read_text()}
+    annotated = {
+        ".".join(p.relative_to(root).with_suffix("").parts)
+        for p in (root / "aligncore").rglob("*.py")
+        if "from jaxtyping import" in p.read_text()
+    }
     ci = (root / ".ci" / "run").read_text()
     assert len(annotated) >= 10
     assert _jaxtyped_in_ci(ci) == annotated

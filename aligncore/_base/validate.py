@@ -94,9 +94,7 @@ def known_keys(where, mapping, allowed):
     """Reject keys that are not in ``allowed`` (a misspelt key is reported, never ignored)."""
     unknown = sorted(set(mapping) - set(allowed))
     if unknown:
-        raise ValueError(
-            f"{where}: unknown key {unknown[0]!r} (allowed: {', '.join(sorted(allowed))})"
-        )
+        raise ValueError(f"{where}: unknown key {unknown[0]!r} (allowed: {', '.join(sorted(allowed))})")
 
 
 def require_float64(field, array):

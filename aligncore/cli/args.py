@@ -51,28 +51,52 @@ class Parser(argparse.ArgumentParser):
 #: only where the subcommand has that option; an entry with a pattern maps only messages whose
 #: text after the field matches it (``sample_rate_hz: total time ...`` is about ``--time`` too).
 OPTION_OF_FIELD = {
-    "fs_hz": ("--rate", "rate", None), "sample_rate_hz": ("--rate", "rate", r"must be"),
-    "time_s": ("--time", "time", None), "alignment_time_s": ("--time", "time", None),
-    "latitude_deg": ("--lat", "lat", None), "longitude_deg": ("--lon", "lon", None), "height_m": ("--height", "height", None),
-    "rate_limit_dps": ("--rate-limit", "rate_limit", None), "chunk_size": ("--chunk", "chunk", None),
-    "n_devices": ("--devices", "devices", None), "run_range": ("--run-range", "run_range", None), "runs": ("--runs", "runs", None),
-    "seed": ("--seed", "seed", None), "out": ("--out", "out", None), "schemes": ("--schemes", "schemes", None),
-    "filter.update_hz": ("--update-hz", "update_hz", None), "filter.model_rate": ("--model-rate", "model_rate", None), "filter.velocity_noise_mps": ("--velocity-noise", "velocity_noise", None),
+    "fs_hz": ("--rate", "rate", None),
+    "sample_rate_hz": ("--rate", "rate", r"must be"),
+    "time_s": ("--time", "time", None),
+    "alignment_time_s": ("--time", "time", None),
+    "latitude_deg": ("--lat", "lat", None),
+    "longitude_deg": ("--lon", "lon", None),
+    "height_m": ("--height", "height", None),
+    "rate_limit_dps": ("--rate-limit", "rate_limit", None),
+    "chunk_size": ("--chunk", "chunk", None),
+    "n_devices": ("--devices", "devices", None),
+    "run_range": ("--run-range", "run_range", None),
+    "runs": ("--runs", "runs", None),
+    "seed": ("--seed", "seed", None),
+    "out": ("--out", "out", None),
+    "schemes": ("--schemes", "schemes", None),
+    "filter.update_hz": ("--update-hz", "update_hz", None),
+    "filter.model_rate": ("--model-rate", "model_rate", None),
+    "filter.velocity_noise_mps": ("--velocity-noise", "velocity_noise", None),
     "filter.initial_velocity_sigma_mps": ("--initial-velocity-sigma", "initial_velocity_sigma", None),
-    "coarse_window_s": ("--coarse-window", "coarse_window", None), "record_hz": ("--record-hz", "record_hz", None),
-    "lever_arm_m": ("--lever-arm", "lever_arm", None), "initial_attitude_deg": ("--initial-attitude", "initial_attitude", None),
+    "coarse_window_s": ("--coarse-window", "coarse_window", None),
+    "record_hz": ("--record-hz", "record_hz", None),
+    "lever_arm_m": ("--lever-arm", "lever_arm", None),
+    "initial_attitude_deg": ("--initial-attitude", "initial_attitude", None),
     "initial_attitude_sigma_deg": ("--initial-attitude-sigma", "initial_attitude_sigma", None),
     "body_attitude_deg": ("--attitude", "attitude", None),
     # optimize
-    "start": ("--from", "start", None), "positions": ("--positions", "positions", None), "axes": ("--axes", "axes", None),
-    "total_time_s": ("--total-time", "total_time", None), "t_min_s": ("--t-min", "t_min", None),
-    "max_time_s": ("--max-time", "max_time", None), "resolution_s": ("--resolution", "resolution", None),
-    "target_arcsec": ("--target-arcsec", "target_arcsec", None), "level_weight": ("--level-weight", "level_weight", None),
-    "min_dwell_s": ("--min-dwell", "min_dwell", None), "accel_limit_dps2": ("--accel-limit", "accel_limit", None),
-    "angle_range_deg": ("--angle-range", "angle_range", None), "learning_rate": ("--learning-rate", "learning_rate", None),
-    "tol_arcsec": ("--tol", "tol", None), "starts": ("--starts", "starts", None), "starts_seed": ("--starts-seed", "starts_seed", None),
-    "iterations": ("--iterations", "iterations", None), "latitudes_deg": ("--latitudes", "latitudes", None),
-    "imu_scales": ("--imu-scales", "imu_scales", None), "check_runs": ("--check-runs", "check_runs", None),
+    "start": ("--from", "start", None),
+    "positions": ("--positions", "positions", None),
+    "axes": ("--axes", "axes", None),
+    "total_time_s": ("--total-time", "total_time", None),
+    "t_min_s": ("--t-min", "t_min", None),
+    "max_time_s": ("--max-time", "max_time", None),
+    "resolution_s": ("--resolution", "resolution", None),
+    "target_arcsec": ("--target-arcsec", "target_arcsec", None),
+    "level_weight": ("--level-weight", "level_weight", None),
+    "min_dwell_s": ("--min-dwell", "min_dwell", None),
+    "accel_limit_dps2": ("--accel-limit", "accel_limit", None),
+    "angle_range_deg": ("--angle-range", "angle_range", None),
+    "learning_rate": ("--learning-rate", "learning_rate", None),
+    "tol_arcsec": ("--tol", "tol", None),
+    "starts": ("--starts", "starts", None),
+    "starts_seed": ("--starts-seed", "starts_seed", None),
+    "iterations": ("--iterations", "iterations", None),
+    "latitudes_deg": ("--latitudes", "latitudes", None),
+    "imu_scales": ("--imu-scales", "imu_scales", None),
+    "check_runs": ("--check-runs", "check_runs", None),
 }
 
 #: Fields that mean another option in one subcommand: ``compare``'s ``--start`` is not ``optimize``'s ``--from``.
@@ -184,15 +208,22 @@ def add_distributed(p):
     from ..studies import distributed
 
     g = p.add_argument_group("more than one process (JAX's distributed runtime; every process runs the same command)")
-    g.add_argument("--distributed", action="store_true",
-                   help="join a study of several processes: from SLURM, Open MPI, or JAX_COORDINATOR_ADDRESS, "
-                        "JAX_NUM_PROCESSES and JAX_PROCESS_ID (implied by the three options below)")
+    g.add_argument(
+        "--distributed",
+        action="store_true",
+        help="join a study of several processes: from SLURM, Open MPI, or JAX_COORDINATOR_ADDRESS, "
+        "JAX_NUM_PROCESSES and JAX_PROCESS_ID (implied by the three options below)",
+    )
     g.add_argument("--coordinator", default=None, help="HOST:PORT of process 0's coordinator")
     g.add_argument("--num-processes", default=None, help="processes in the study")
     g.add_argument("--process-id", default=None, help="this process's id, 0 .. num-processes - 1 (0 writes the files)")
-    g.add_argument("--distributed-timeout", type=float, default=distributed.DEFAULT_TIMEOUT_S,
-                   help=f"how long to wait for every process to join, and before a silent process counts as dead, s "
-                        f"(default {distributed.DEFAULT_TIMEOUT_S:g})")
+    g.add_argument(
+        "--distributed-timeout",
+        type=float,
+        default=distributed.DEFAULT_TIMEOUT_S,
+        help=f"how long to wait for every process to join, and before a silent process counts as dead, s "
+        f"(default {distributed.DEFAULT_TIMEOUT_S:g})",
+    )
 
 
 def start_distributed(args) -> None:
@@ -241,9 +272,13 @@ def site(args, alignment=True):
 
 def add_rate_limit(p):
     """Add ``--rate-limit`` (turntable peak rate limit, deg/s) to parser ``p``."""
-    p.add_argument("--rate-limit", type=float, default=DEFAULT_RATE_LIMIT_DPS,
-                   help=f"turntable peak rate limit, deg/s (default {DEFAULT_RATE_LIMIT_DPS:g}: the paper's 180 deg in 10 s); "
-                        "faster turns are refused")
+    p.add_argument(
+        "--rate-limit",
+        type=float,
+        default=DEFAULT_RATE_LIMIT_DPS,
+        help=f"turntable peak rate limit, deg/s (default {DEFAULT_RATE_LIMIT_DPS:g}: the paper's 180 deg in 10 s); "
+        "faster turns are refused",
+    )
 
 
 FILTERS = {"12": "", "13": "z", "full": "xyz"}
@@ -251,28 +286,54 @@ FILTERS = {"12": "", "13": "z", "full": "xyz"}
 
 def add_filter(p):
     """Add the filter options to parser ``p``: structure, update rate (Hz), noise and P0 (m/s), f^n model, open loop."""
-    p.add_argument("--filter", default="13", choices=tuple(FILTERS),
-                   help="12-state, the paper's 13-state (z-gyro scale factor), or full (all gyro scale factors and misalignments)")
+    p.add_argument(
+        "--filter",
+        default="13",
+        choices=tuple(FILTERS),
+        help="12-state, the paper's 13-state (z-gyro scale factor), or full (all gyro scale factors and misalignments)",
+    )
     p.add_argument("--update-hz", type=float, default=kf.FilterConfig().update_hz, help="filter update rate, Hz (default 10)")
-    p.add_argument("--velocity-noise", type=float, default=kf.DEFAULT_VELOCITY_NOISE_MPS,
-                   help=f"velocity measurement sigma per update, m/s (default {kf.DEFAULT_VELOCITY_NOISE_MPS:g}: a simulated still "
-                        "base; a real base: about 0.01 x sqrt(update rate / 1 Hz))")
-    p.add_argument("--initial-velocity-sigma", type=float, default=kf.DEFAULT_INITIAL_VELOCITY_SIGMA_MPS,
-                   help=f"P0 of the velocity error, m/s (default {kf.DEFAULT_INITIAL_VELOCITY_SIGMA_MPS:g}; not below --velocity-noise)")
-    p.add_argument("--specific-force", default=kf.FilterConfig().specific_force, choices=kf.config.SPECIFIC_FORCE_MODELS,
-                   help="f^n in the filter's velocity-attitude coupling: gravity (still base, default) or measured (moving base)")
+    p.add_argument(
+        "--velocity-noise",
+        type=float,
+        default=kf.DEFAULT_VELOCITY_NOISE_MPS,
+        help=f"velocity measurement sigma per update, m/s (default {kf.DEFAULT_VELOCITY_NOISE_MPS:g}: a simulated still "
+        "base; a real base: about 0.01 x sqrt(update rate / 1 Hz))",
+    )
+    p.add_argument(
+        "--initial-velocity-sigma",
+        type=float,
+        default=kf.DEFAULT_INITIAL_VELOCITY_SIGMA_MPS,
+        help=f"P0 of the velocity error, m/s (default {kf.DEFAULT_INITIAL_VELOCITY_SIGMA_MPS:g}; not below --velocity-noise)",
+    )
+    p.add_argument(
+        "--specific-force",
+        default=kf.FilterConfig().specific_force,
+        choices=kf.config.SPECIFIC_FORCE_MODELS,
+        help="f^n in the filter's velocity-attitude coupling: gravity (still base, default) or measured (moving base)",
+    )
     p.add_argument("--open-loop", action="store_true", help="estimate only, no feedback into the INS")
-    p.add_argument("--model-rate", default=kf.FilterConfig().model_rate, choices=kf.config.MODEL_RATES,
-                   help="where the error model F, Q is formed: at every IMU sample (default) or once per filter step "
-                        "(step: several times faster with --covariance computed; closed loop only there)")
+    p.add_argument(
+        "--model-rate",
+        default=kf.FilterConfig().model_rate,
+        choices=kf.config.MODEL_RATES,
+        help="where the error model F, Q is formed: at every IMU sample (default) or once per filter step "
+        "(step: several times faster with --covariance computed; closed loop only there)",
+    )
 
 
 def filter_config(args, covariance="nominal"):
     """The FilterConfig of the options of :func:`add_filter`."""
     full = args.filter == "full"
-    return kf.FilterConfig(gyro_sf_axes=FILTERS[args.filter], gyro_misalignment=full, update_hz=args.update_hz,
-                           closed_loop=not args.open_loop, covariance=covariance, specific_force=args.specific_force,
-                           model_rate=args.model_rate)
+    return kf.FilterConfig(
+        gyro_sf_axes=FILTERS[args.filter],
+        gyro_misalignment=full,
+        update_hz=args.update_hz,
+        closed_loop=not args.open_loop,
+        covariance=covariance,
+        specific_force=args.specific_force,
+        model_rate=args.model_rate,
+    )
 
 
 def tuning_options(args):
@@ -311,8 +372,7 @@ class LiveLine:
             resumed = f" ({p.resumed} resumed)" if p.resumed else ""
             print(f"{p.scheme}: {p.total + p.resumed} runs{resumed}", file=self.stream, flush=True)
             return
-        text = (f"  [{p.scheme}] {p.done}/{p.total} runs, {p.runs_per_s:.1f} runs/s, "
-                f"{p.remaining_s:.0f} s left")
+        text = f"  [{p.scheme}] {p.done}/{p.total} runs, {p.runs_per_s:.1f} runs/s, {p.remaining_s:.0f} s left"
         now = time.monotonic()
         if self.tty:
             print("\r" + text + "\x1b[K", end="", file=self.stream, flush=True)
@@ -331,14 +391,22 @@ class LiveLine:
 
 def add_base(p) -> None:
     """``--base FILE``: a swaying base (compare, optimize); parsed by the API (:func:`aligncore.studies.scheme_runs.base_and_start`)."""
-    p.add_argument("--base", default=None,
-                   help="base TOML file of a swaying base ([sway]: amplitude_deg, period_s, phase_deg, lever_arm_m); "
-                        "a lever arm needs --specific-force measured (default: a still base)")
+    p.add_argument(
+        "--base",
+        default=None,
+        help="base TOML file of a swaying base ([sway]: amplitude_deg, period_s, phase_deg, lever_arm_m); "
+        "a lever arm needs --specific-force measured (default: a still base)",
+    )
 
 
 def add_start(p, what: str, time_option: str, dest: str = "start") -> None:
     """``--start drawn|coarse[:WINDOW_S]`` into ``dest`` (compare, optimize); parsed by :func:`aligncore.cli.commands.start_window`."""
-    p.add_argument("--start", dest=dest, default="drawn", metavar="drawn|coarse[:WINDOW_S]",
-                   help=f"how {what} starts: drawn (default: at t = 0 from the paper's start error) or coarse "
-                        f"(the inertial-frame coarse stage on the first WINDOW_S s, default {kf.DEFAULT_COARSE_WINDOW_S:g} s; "
-                        f"{time_option} is then the whole alignment, window included)")
+    p.add_argument(
+        "--start",
+        dest=dest,
+        default="drawn",
+        metavar="drawn|coarse[:WINDOW_S]",
+        help=f"how {what} starts: drawn (default: at t = 0 from the paper's start error) or coarse "
+        f"(the inertial-frame coarse stage on the first WINDOW_S s, default {kf.DEFAULT_COARSE_WINDOW_S:g} s; "
+        f"{time_option} is then the whole alignment, window included)",
+    )

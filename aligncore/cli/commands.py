@@ -33,16 +33,36 @@ def cmd_compare(args):
         raise CliError(f"schemes: expected a comma-separated list, got {args.schemes!r}")
     try:
         study = compare_mod.compare(
-            names, imu=args.imu, runs=runs, time_s=args.time, seed=args.seed, fs_hz=args.rate, site=site(args),
-            filter=filter_config(args, args.covariance), rate_limit_dps=args.rate_limit, noise=args.noise, run_range=run_range(args.run_range),
-            execution=mc.Execution(args.chunk, n_devices(args.devices)), out=out, resume=args.resume, figures=not args.no_figures,
-            progress=LiveLine() if is_writer() else None, base=args.base, coarse_window_s=start_window(args.start),
-            consider=not args.no_consider, measurement_noise=not args.no_measurement_noise, **tuning_options(args))
+            names,
+            imu=args.imu,
+            runs=runs,
+            time_s=args.time,
+            seed=args.seed,
+            fs_hz=args.rate,
+            site=site(args),
+            filter=filter_config(args, args.covariance),
+            rate_limit_dps=args.rate_limit,
+            noise=args.noise,
+            run_range=run_range(args.run_range),
+            execution=mc.Execution(args.chunk, n_devices(args.devices)),
+            out=out,
+            resume=args.resume,
+            figures=not args.no_figures,
+            progress=LiveLine() if is_writer() else None,
+            base=args.base,
+            coarse_window_s=start_window(args.start),
+            consider=not args.no_consider,
+            measurement_noise=not args.no_measurement_noise,
+            **tuning_options(args),
+        )
     except ValueError as e:
         raise start_error(e, args.start) from None
     except KeyboardInterrupt:
-        print(f"\naligncore compare: interrupted; finished blocks are kept in {compare_mod.checkpoint_folder(out)}; "
-              "run again with --resume", file=sys.stderr)
+        print(
+            f"\naligncore compare: interrupted; finished blocks are kept in {compare_mod.checkpoint_folder(out)}; "
+            "run again with --resume",
+            file=sys.stderr,
+        )
         return 130
     if not is_writer():
         return 0
@@ -94,10 +114,21 @@ def cmd_align(args):
         extra["initial_attitude_sigma_deg"] = floats("initial-attitude-sigma", args.initial_attitude_sigma, 3)
     if args.lever_arm is not None:
         extra["lever_arm_m"] = floats("lever-arm", args.lever_arm, 3)
-    res = log_alignment.align_log(args.log, initial_attitude_deg=init, coarse_window_s=args.coarse_window if args.coarse else None,
-                                  coarse_method=args.coarse_method, imu=args.imu, site=site(args),
-                                  filter=filter_config(args, "computed"), tuning=args.tuning, gaps=args.gaps,
-                                  record_hz=args.record_hz, consider=not args.no_consider, **tuning_options(args), **extra)
+    res = log_alignment.align_log(
+        args.log,
+        initial_attitude_deg=init,
+        coarse_window_s=args.coarse_window if args.coarse else None,
+        coarse_method=args.coarse_method,
+        imu=args.imu,
+        site=site(args),
+        filter=filter_config(args, "computed"),
+        tuning=args.tuning,
+        gaps=args.gaps,
+        record_hz=args.record_hz,
+        consider=not args.no_consider,
+        **tuning_options(args),
+        **extra,
+    )
     written = res.save(out)
     s = res.summary
     for w in res.summary["still_base"].get("warnings", []):
@@ -108,24 +139,34 @@ def cmd_align(args):
         for r in res.verdict.reasons:
             print(f"  - {r}", file=sys.stderr)
     if res.auto is not None:
-        print(f"tuning auto: velocity noise {', '.join(f'{v:.3g}' for v in np.asarray(res.tuning.velocity_noise_mps))} m/s per update "
-              f"after {len(res.auto.mean_nis)} passes" + ("" if res.auto.converged else " (not converged)"))
+        print(
+            f"tuning auto: velocity noise {', '.join(f'{v:.3g}' for v in np.asarray(res.tuning.velocity_noise_mps))} m/s per update "
+            f"after {len(res.auto.mean_nis)} passes" + ("" if res.auto.converged else " (not converged)")
+        )
     if res.log.rows_dropped:
         d = s["timing"]["dropped"]
-        print(f"used the {len(res.log.t_s)} rows before the first timing fault ({d['reason']}); dropped {d['rows']} rows "
-              f"from line {d['from_line']} on")
+        print(
+            f"used the {len(res.log.t_s)} rows before the first timing fault ({d['reason']}); dropped {d['rows']} rows "
+            f"from line {d['from_line']} on"
+        )
     f, sg = s["final"], s["final_sigma_arcsec"]
     t_end = float(np.asarray(res.result.t_s)[-1]) - float(res.log.t0_s)
     if not s["filter"]["sigma_covers_unestimated"]:
-        print(f"aligncore align: note: the sigma does not cover the IMU spec's {', '.join(s['filter']['unestimated_terms'])}, "
-              "which this filter does not estimate (--no-consider)",
-              file=sys.stderr)
+        print(
+            f"aligncore align: note: the sigma does not cover the IMU spec's {', '.join(s['filter']['unestimated_terms'])}, "
+            "which this filter does not estimate (--no-consider)",
+            file=sys.stderr,
+        )
     if s["coarse"] is not None:
         c, cs = s["coarse"]["attitude_at_window_end"], s["coarse"]["sigma_arcsec"]
-        print(f"coarse ({s['coarse']['method']}, {s['coarse']['window_s']:g} s): pitch {c['pitch_deg']:.4f} deg (+-{cs['pitch']:.1f}\"), "
-              f"roll {c['roll_deg']:.4f} deg (+-{cs['roll']:.1f}\"), yaw {c['yaw_deg']:.4f} deg (+-{cs['yaw']:.1f}\")")
-    print(f"{s['frame']} attitude after {t_end:g} s: pitch {f['pitch_deg']:.6f} deg (+-{sg['pitch']:.2f}\"), "
-          f"roll {f['roll_deg']:.6f} deg (+-{sg['roll']:.2f}\"), yaw {f['yaw_deg']:.6f} deg (+-{sg['yaw']:.2f}\")")
+        print(
+            f'coarse ({s["coarse"]["method"]}, {s["coarse"]["window_s"]:g} s): pitch {c["pitch_deg"]:.4f} deg (+-{cs["pitch"]:.1f}"), '
+            f'roll {c["roll_deg"]:.4f} deg (+-{cs["roll"]:.1f}"), yaw {c["yaw_deg"]:.4f} deg (+-{cs["yaw"]:.1f}")'
+        )
+    print(
+        f'{s["frame"]} attitude after {t_end:g} s: pitch {f["pitch_deg"]:.6f} deg (+-{sg["pitch"]:.2f}"), '
+        f'roll {f["roll_deg"]:.6f} deg (+-{sg["roll"]:.2f}"), yaw {f["yaw_deg"]:.6f} deg (+-{sg["yaw"]:.2f}")'
+    )
     print(f"wrote {', '.join(written)} to {out}")
     return 0 if res.consistent or args.accept_inconsistent else EXIT_INCONSISTENT
 
@@ -139,8 +180,11 @@ def cmd_merge(args):
     missing = study.settings["missing_runs"]
     if missing:
         n = sum(b - a for a, b in missing)
-        print(f"note: {n} of the study's {study.settings['runs']} runs are in none of the parts (run ids "
-              + ", ".join(f"{a}:{b}" for a, b in missing) + "); the merged figures hold the others only")
+        print(
+            f"note: {n} of the study's {study.settings['runs']} runs are in none of the parts (run ids "
+            + ", ".join(f"{a}:{b}" for a, b in missing)
+            + "); the merged figures hold the others only"
+        )
     print(f"wrote {', '.join(written)} to {out}")
     return 0
 
@@ -163,11 +207,12 @@ def cmd_free_inertial(args):
     """One free-inertial run through a scheme: how far the attitude drifts from the truth."""
     sch = scheme.check_rate_limit(scheme_files.resolve(args.scheme), args.rate_limit)
     att = floats("attitude", args.attitude, 3)
-    run = free_inertial.free_inertial(sch, imu=args.imu, site=site(args, alignment=False), body_attitude_deg=att,
-                                      fs_hz=args.rate, seed=args.seed)
-    print(f"scheme {sch.name}: {len(sch.segments)} segments, {scheme.total_time_s(sch):g} s at {args.rate:g} Hz; "
-          f"imu {args.imu}; seed {args.seed}")
+    run = free_inertial.free_inertial(
+        sch, imu=args.imu, site=site(args, alignment=False), body_attitude_deg=att, fs_hz=args.rate, seed=args.seed
+    )
+    print(
+        f"scheme {sch.name}: {len(sch.segments)} segments, {scheme.total_time_s(sch):g} s at {args.rate:g} Hz; "
+        f"imu {args.imu}; seed {args.seed}"
+    )
     print(free_inertial.format_summary(run))
     return 0
-
-

@@ -53,8 +53,10 @@ def estimate_velocity_noise(res: LogResult, settle_s=AUTO_TUNING_SETTLE_S, floor
     """
     keep = _settled(res, settle_s)
     if keep.sum() < 10:
-        raise ValueError(f"tuning: the log has {int(keep.sum())} updates after the first {settle_s:g} s; "
-                         "at least 10 are needed to estimate the velocity noise")
+        raise ValueError(
+            f"tuning: the log has {int(keep.sum())} updates after the first {settle_s:g} s; "
+            "at least 10 are needed to estimate the velocity noise"
+        )
     nu2 = np.mean(np.asarray(res.innovation_mps)[keep] ** 2, axis=0)
     hph = np.mean(np.asarray(res.predicted_var_mps2)[keep], axis=0)
     return np.sqrt(np.maximum(nu2 - hph, floor_mps**2))
@@ -74,8 +76,19 @@ class AutoTuning(NamedTuple):
     converged: bool
 
 
-def align_recorded_auto(log, site, tuning: FilterTuning, cfg: RunConfig, initial_euler_rad=None, coarse_window_s=DEFAULT_COARSE_WINDOW_S,
-                   settle_s=AUTO_TUNING_SETTLE_S, max_passes=6, rtol=0.05, coarse_method="inertial", consider=False):
+def align_recorded_auto(
+    log,
+    site,
+    tuning: FilterTuning,
+    cfg: RunConfig,
+    initial_euler_rad=None,
+    coarse_window_s=DEFAULT_COARSE_WINDOW_S,
+    settle_s=AUTO_TUNING_SETTLE_S,
+    max_passes=6,
+    rtol=0.05,
+    coarse_method="inertial",
+    consider=False,
+):
     """:func:`align_recorded` with the velocity noise estimated from the log itself.
 
     Starting from ``tuning``, each pass aligns the whole log, re-estimates R from its
@@ -100,5 +113,7 @@ def align_recorded_auto(log, site, tuning: FilterTuning, cfg: RunConfig, initial
             converged = True
             break
         v0 = np.maximum(np.asarray(tuning.initial_velocity_sigma_mps), r_new)
-        tuning = tuning._replace(velocity_noise_mps=jnp.asarray(r_new, r_old.dtype), initial_velocity_sigma_mps=jnp.asarray(v0, r_old.dtype))
+        tuning = tuning._replace(
+            velocity_noise_mps=jnp.asarray(r_new, r_old.dtype), initial_velocity_sigma_mps=jnp.asarray(v0, r_old.dtype)
+        )
     return res, tuning, AutoTuning(noises, nis, converged)

@@ -160,6 +160,7 @@ def _relative_attitude(dtheta, dv, dt_s):
     IMU-frame accelerometer bias into V^p0 and, as ``B eps``, a gyro bias into the attitude error
     of C_p0_p; ``E = -int [f^p0 x] B dt`` maps that gyro bias into V^p0.
     """
+
     def step(carry, xs):
         carry = relative_step(carry, *xs, dt_s)  # pyright: ignore[reportCallIssue]  (xs: a sample's (dtheta, dv))
         return carry, carry[:4]
@@ -180,6 +181,7 @@ def effective_bias_sigma(spec: sensor_errors.ImuSpec, dtheta, dv, dt_s: float):
 
 def _bias_sigma(spec, w2, f2):
     """:func:`effective_bias_sigma` from the window's mean squared rate w2 (3,) (rad/s)^2 and specific force f2 (3,) (m/s^2)^2."""
+
     def total(bias2, sf, mis, x2):
         m2 = jnp.zeros(3, x2.dtype)
         for (r, c), s in zip(sensor_errors._MIS_INDEX, range(6)):
@@ -269,8 +271,19 @@ def _inertial_end_attitude(dtheta, dv, dt_s, site, times_idx, times_s, chol, bia
         v_p0 = v_p0 - lever_arm_velocity_p0(c_p0_p, rates, r_p)
     sel = jnp.asarray(times_idx)
     whiten = lambda x: jax.scipy.linalg.solve_triangular(chol, x, lower=True)  # noqa: E731
-    return fit_end_attitude(c_p0_p[sel], v_p0[sel], b[sel], e[sel], c_p0_p[-1], dtheta.shape[0] * dt_s, site, times_s,
-                            whiten, bias_sigma, jnp.linalg.solve)
+    return fit_end_attitude(
+        c_p0_p[sel],
+        v_p0[sel],
+        b[sel],
+        e[sel],
+        c_p0_p[-1],
+        dtheta.shape[0] * dt_s,
+        site,
+        times_s,
+        whiten,
+        bias_sigma,
+        jnp.linalg.solve,
+    )
 
 
 def fit_end_attitude(c_p0_p, v_p0, b, e, c_p0_p_end, window_s, site, times_s, whiten, bias_sigma, solve):
@@ -332,11 +345,11 @@ def sensitivities(estimate, dtheta, dv, dt_s: float, spec: sensor_errors.ImuSpec
 
     j_th, j_v = jax.jacrev(phi, argnums=(0, 1))(jnp.zeros_like(dtheta), jnp.zeros_like(dv))  # (3, W, 3) each
     per_axis = lambda j, x: jnp.einsum("ika,ka->ia", j, x)  # noqa: E731  (3, 3): a scale factor on axis a
-    mis = lambda j, x: jnp.stack([jnp.einsum("ik,k->i", j[:, :, r], x[:, c])  # noqa: E731
-                                  for r, c in sensor_errors._MIS_INDEX], -1)
+    mis = lambda j, x: jnp.stack([jnp.einsum("ik,k->i", j[:, :, r], x[:, c]) for r, c in sensor_errors._MIS_INDEX], -1)  # noqa: E731
     bias_g = jnp.sum(j_th, 1) * dt_s
-    sens = Sensitivity(bias_g, per_axis(j_th, dtheta), mis(j_th, dtheta), bias_g,
-                       jnp.sum(j_v, 1) * dt_s, per_axis(j_v, dv), mis(j_v, dv))
+    sens = Sensitivity(
+        bias_g, per_axis(j_th, dtheta), mis(j_th, dtheta), bias_g, jnp.sum(j_v, 1) * dt_s, per_axis(j_v, dv), mis(j_v, dv)
+    )
     white = lambda j, q: jnp.einsum("ika,a,jka->ij", j, q**2 * dt_s, j)  # noqa: E731
     noise = jnp.stack([white(j_th, spec.gyro_arw_radpsrs), white(j_v, spec.accel_vrw_mpsrs)])
     return c0, sens, noise
@@ -349,8 +362,9 @@ def term_covariances(coarse: CoarseAlignment, spec: sensor_errors.ImuSpec) -> di
     return out
 
 
-def coarse_align(dtheta, dv, dt_s: float, site: earth.Site, spec: sensor_errors.ImuSpec,
-                 method: str = "inertial", lever_arm_m=None, table=None) -> CoarseAlignment:
+def coarse_align(
+    dtheta, dv, dt_s: float, site: earth.Site, spec: sensor_errors.ImuSpec, method: str = "inertial", lever_arm_m=None, table=None
+) -> CoarseAlignment:
     """Coarse attitude at the end of a window of raw increments, with its error model.
 
     Args:
@@ -394,8 +408,9 @@ def coarse_align(dtheta, dv, dt_s: float, site: earth.Site, spec: sensor_errors.
     if lever_arm_m is not None:
         if method == "triad":
             raise ValueError("lever_arm_m: TRIAD takes the IMU as still; a lever arm needs the inertial method")
-        lever_arm_m = jnp.asarray(lever_arm_m if isinstance(lever_arm_m, jax.Array) else validate.vector("lever_arm_m", lever_arm_m, 3),
-                                  dtheta.dtype)
+        lever_arm_m = jnp.asarray(
+            lever_arm_m if isinstance(lever_arm_m, jax.Array) else validate.vector("lever_arm_m", lever_arm_m, 3), dtheta.dtype
+        )
     if table is not None and lever_arm_m is None:
         raise ValueError("table: the turntable's motion is needed only with a lever arm (lever_arm_m)")
     return _coarse_align(method, float(dt_s), dtheta, dv, site, spec, lever_arm_m, table)
@@ -405,6 +420,7 @@ def coarse_align(dtheta, dv, dt_s: float, site: earth.Site, spec: sensor_errors.
 def _coarse_align(method, dt_s, dtheta, dv, site, spec, lever_arm_m=None, table=None):
     n = dtheta.shape[0]
     if method == "triad":
+
         def est(dth, dvk):  # pyright: ignore[reportRedeclaration]  (one est per method)
             return coarse_c_n_p(dth, dvk, dt_s, site)
     else:
@@ -414,6 +430,7 @@ def _coarse_align(method, dt_s, dtheta, dv, site, spec, lever_arm_m=None, table=
 
         def est(dth, dvk):
             return _inertial_end_attitude(dth, dvk, dt_s, site, idx, ts, chol, bias_sigma, lever_arm_m, table)
+
     c, sens, noise = sensitivities(est, dtheta, dv, dt_s, spec)
     cov = jnp.sum(noise, 0)
     for f, s in zip(CONSTANT_TERMS, sens):
@@ -453,14 +470,27 @@ def step_fit_indices(window_samples: int, dt_s: float, samples_per_step: int) ->
     idx, _ = fit_times(window_samples, dt_s)
     bad = [i for i in idx if (i + 1) % samples_per_step]
     if bad:
-        raise ValueError(f"coarse_window_s: {window_samples * dt_s:g} s puts the coarse fit's time {(bad[0] + 1) * dt_s:g} s "
-                         f"inside a filter step of {samples_per_step * dt_s:g} s; use a whole number of seconds up to "
-                         f"{MAX_FIT_TIMES} s")
+        raise ValueError(
+            f"coarse_window_s: {window_samples * dt_s:g} s puts the coarse fit's time {(bad[0] + 1) * dt_s:g} s "
+            f"inside a filter step of {samples_per_step * dt_s:g} s; use a whole number of seconds up to "
+            f"{MAX_FIT_TIMES} s"
+        )
     return tuple((i + 1) // samples_per_step - 1 for i in idx)
 
 
-def window_estimate(rel_steps, rate_ends, mean_squares, start: CoarseStart, spec: sensor_errors.ImuSpec, site: earth.Site,
-                    dt_s: float, window_samples: int, step_idx: tuple, lever_arm_m=None, table=None):
+def window_estimate(
+    rel_steps,
+    rate_ends,
+    mean_squares,
+    start: CoarseStart,
+    spec: sensor_errors.ImuSpec,
+    site: earth.Site,
+    dt_s: float,
+    window_samples: int,
+    step_idx: tuple,
+    lever_arm_m=None,
+    table=None,
+):
     """A run's coarse attitude C_n_p (3, 3) at the window's end from its per-step integration.
 
     The same estimator as :func:`coarse_align` on the same samples (to rounding), with the fit's
@@ -492,8 +522,19 @@ def window_estimate(rel_steps, rate_ends, mean_squares, start: CoarseStart, spec
     _, times_s = fit_times(window_samples, dt_s)
     bias_sigma = _bias_sigma(spec, *mean_squares)
     whiten = lambda x: start.whiten @ x  # noqa: E731
-    return fit_end_attitude(c_p0_p, v_p0, b[sel], e[sel], frames.quat_to_dcm(q[-1]), window_samples * dt_s, site, times_s,
-                            whiten, bias_sigma, cholesky_solve)
+    return fit_end_attitude(
+        c_p0_p,
+        v_p0,
+        b[sel],
+        e[sel],
+        frames.quat_to_dcm(q[-1]),
+        window_samples * dt_s,
+        site,
+        times_s,
+        whiten,
+        bias_sigma,
+        cholesky_solve,
+    )
 
 
 def initial_covariance(fcfg, tuning, coarse: CoarseAlignment):
@@ -514,7 +555,7 @@ def initial_covariance(fcfg, tuning, coarse: CoarseAlignment):
             cols = jnp.asarray(["xyz".index(a) for a in fcfg.gyro_sf_axes])
             s, sig = s[:, cols], sig[cols]
         cross = s * sig**2
-        P = P.at[0:3, b.start:b.start + b.size].set(cross).at[b.start:b.start + b.size, 0:3].set(cross.T)
+        P = P.at[0:3, b.start : b.start + b.size].set(cross).at[b.start : b.start + b.size, 0:3].set(cross.T)
     return P / jnp.outer(scale, scale)
 
 
@@ -527,6 +568,7 @@ def carried_back(c_n_p_end, dtheta, dt_s, site, comp: Compensation | None = None
     With ``comp`` (:class:`aligncore.filter.model.Compensation`) the increments are raw: each is
     compensated as the scan reaches it, so that a long log needs no corrected copy of them.
     """
+
     def step(carry, dth):
         q, prev = carry
         dth = dth if comp is None else compensate(comp, dth, jnp.zeros_like(dth), dt_s)[0]

@@ -95,16 +95,32 @@ class FilterConfig(_FilterFields):
 
     __slots__ = ()
 
-    def __new__(cls, gyro_sf_axes: str = "z", gyro_misalignment: bool = False, gyro_markov: bool = False,
-                accel_sf: bool = False, accel_misalignment: bool = False, update_hz: float = 10.0,
-                closed_loop: bool = True, covariance: str = "nominal", specific_force: str = "gravity", consider: bool = False,
-                model_rate: str = "sample"):
+    def __new__(
+        cls,
+        gyro_sf_axes: str = "z",
+        gyro_misalignment: bool = False,
+        gyro_markov: bool = False,
+        accel_sf: bool = False,
+        accel_misalignment: bool = False,
+        update_hz: float = 10.0,
+        closed_loop: bool = True,
+        covariance: str = "nominal",
+        specific_force: str = "gravity",
+        consider: bool = False,
+        model_rate: str = "sample",
+    ):
         """Validate the fields (see the class docstring)."""
         axes = gyro_sf_axes
         if not isinstance(axes, str) or any(a not in _AXES for a in axes) or len(set(axes)) != len(axes):
             raise ValueError(f"filter.gyro_sf_axes: expected a subset of 'xyz', got {axes!r}")
-        for name, value in (("gyro_misalignment", gyro_misalignment), ("gyro_markov", gyro_markov), ("accel_sf", accel_sf),
-                            ("accel_misalignment", accel_misalignment), ("closed_loop", closed_loop), ("consider", consider)):
+        for name, value in (
+            ("gyro_misalignment", gyro_misalignment),
+            ("gyro_markov", gyro_markov),
+            ("accel_sf", accel_sf),
+            ("accel_misalignment", accel_misalignment),
+            ("closed_loop", closed_loop),
+            ("consider", consider),
+        ):
             if not isinstance(value, bool):
                 raise ValueError(f"filter.{name}: expected True or False, got {value!r}")
         if covariance not in COVARIANCE_MODES:
@@ -114,11 +130,25 @@ class FilterConfig(_FilterFields):
         if model_rate not in MODEL_RATES:
             raise ValueError(f"filter.model_rate: must be one of {', '.join(MODEL_RATES)}; got {model_rate!r}")
         if model_rate == "step" and covariance == "computed" and closed_loop is False:
-            raise ValueError("filter.model_rate: 'step' needs the closed loop with the computed covariance (the open-loop "
-                             "filter relinearises its error dynamics at every sample); got closed_loop=False (--open-loop)")
+            raise ValueError(
+                "filter.model_rate: 'step' needs the closed loop with the computed covariance (the open-loop "
+                "filter relinearises its error dynamics at every sample); got closed_loop=False (--open-loop)"
+            )
         validate.number("filter.update_hz", update_hz, lo=0.0, lo_open=True, hi=signals.MAX_SAMPLE_RATE_HZ)
-        return super().__new__(cls, axes, gyro_misalignment, gyro_markov, accel_sf, accel_misalignment, update_hz,
-                               closed_loop, covariance, specific_force, consider, model_rate)
+        return super().__new__(
+            cls,
+            axes,
+            gyro_misalignment,
+            gyro_markov,
+            accel_sf,
+            accel_misalignment,
+            update_hz,
+            closed_loop,
+            covariance,
+            specific_force,
+            consider,
+            model_rate,
+        )
 
     def _replace(self, **changes) -> "FilterConfig":
         """A copy with ``changes``, validated as a new one is (:func:`aligncore._base.validate.replaced`)."""
@@ -161,9 +191,13 @@ MAX_INITIAL_ATTITUDE_SIGMA_DEG = 180.0
 MAX_VELOCITY_SIGMA_MPS = 100.0
 
 
-def make_tuning(spec: sensor_errors.ImuSpec, initial_attitude_sigma_deg=PAPER_INITIAL_ATTITUDE_ERROR_DEG,
-                initial_velocity_sigma_mps=DEFAULT_INITIAL_VELOCITY_SIGMA_MPS,
-                velocity_noise_mps=DEFAULT_VELOCITY_NOISE_MPS, lever_arm_m=None) -> FilterTuning:
+def make_tuning(
+    spec: sensor_errors.ImuSpec,
+    initial_attitude_sigma_deg=PAPER_INITIAL_ATTITUDE_ERROR_DEG,
+    initial_velocity_sigma_mps=DEFAULT_INITIAL_VELOCITY_SIGMA_MPS,
+    velocity_noise_mps=DEFAULT_VELOCITY_NOISE_MPS,
+    lever_arm_m=None,
+) -> FilterTuning:
     """Validated :class:`FilterTuning`.
 
     Args:
@@ -197,22 +231,28 @@ def make_tuning(spec: sensor_errors.ImuSpec, initial_attitude_sigma_deg=PAPER_IN
     for i, x in enumerate(r):
         if x <= 0:
             raise ValueError(f"filter.velocity_noise_mps[{i}]: must be > 0, got {x:g}")
-    for field, values, hi in (("initial_attitude_sigma_deg", a, MAX_INITIAL_ATTITUDE_SIGMA_DEG),
-                              ("initial_velocity_sigma_mps", v, MAX_VELOCITY_SIGMA_MPS),
-                              ("velocity_noise_mps", r, MAX_VELOCITY_SIGMA_MPS)):
+    for field, values, hi in (
+        ("initial_attitude_sigma_deg", a, MAX_INITIAL_ATTITUDE_SIGMA_DEG),
+        ("initial_velocity_sigma_mps", v, MAX_VELOCITY_SIGMA_MPS),
+        ("velocity_noise_mps", r, MAX_VELOCITY_SIGMA_MPS),
+    ):
         for i, x in enumerate(values):
             if x > hi:
                 raise ValueError(f"filter.{field}[{i}]: must be <= {hi:g}, got {x:g}")
     for i, (x0, x) in enumerate(zip(v, r)):
         if x0 < x:
-            raise ValueError(f"filter.initial_velocity_sigma_mps[{i}]: {x0:g} m/s is below the per-update velocity noise "
-                             f"{x:g} m/s (the first updates would read the start's velocity as attitude)")
+            raise ValueError(
+                f"filter.initial_velocity_sigma_mps[{i}]: {x0:g} m/s is below the per-update velocity noise "
+                f"{x:g} m/s (the first updates would read the start's velocity as attitude)"
+            )
     dt = spec.gyro_bias_radps.dtype
     lever = None
     if lever_arm_m is not None:
         lev = validate.vector("filter.lever_arm_m", lever_arm_m, 3)
         if float(np.linalg.norm(lev)) > sway_mod.MAX_LEVER_ARM_M:
-            raise ValueError(f"filter.lever_arm_m: its length must be <= {sway_mod.MAX_LEVER_ARM_M:g} m, got {float(np.linalg.norm(lev)):g} m")
+            raise ValueError(
+                f"filter.lever_arm_m: its length must be <= {sway_mod.MAX_LEVER_ARM_M:g} m, got {float(np.linalg.norm(lev)):g} m"
+            )
         lever = host_array(lev, dt)
     return FilterTuning(spec, host_array(np.radians(a), dt), host_array(v, dt), host_array(r, dt), lever)
 
@@ -267,9 +307,18 @@ class RunConfig(_RunFields):
 
     __slots__ = ()
 
-    def __new__(cls, filter: FilterConfig = THIRTEEN_STATE, time_s: float = 600.0, fs_hz: float = signals.DEFAULT_RATE_HZ,
-                record_hz: float = 1.0, strapdown_cfg: strapdown.StrapdownConfig = strapdown.StrapdownConfig(),
-                random_start: bool = False, measurement_noise: bool = False, noise: str = "per-step", coarse_window_s: float = 0.0):
+    def __new__(
+        cls,
+        filter: FilterConfig = THIRTEEN_STATE,
+        time_s: float = 600.0,
+        fs_hz: float = signals.DEFAULT_RATE_HZ,
+        record_hz: float = 1.0,
+        strapdown_cfg: strapdown.StrapdownConfig = strapdown.StrapdownConfig(),
+        random_start: bool = False,
+        measurement_noise: bool = False,
+        noise: str = "per-step",
+        coarse_window_s: float = 0.0,
+    ):
         """Validate the fields (see the class docstring)."""
         if not isinstance(filter, FilterConfig):
             raise ValueError(f"filter: expected a FilterConfig, got {filter!r}")
@@ -281,12 +330,26 @@ class RunConfig(_RunFields):
         validate.one_of("noise", noise, sensor_errors.NOISE_MODES)
         coarse_window_s = validate.nonnegative("coarse_window_s", coarse_window_s)
         if coarse_window_s >= time_s:
-            raise ValueError(f"coarse_window_s: the coarse window must be shorter than the run ({time_s:g} s), got {coarse_window_s:g}")
+            raise ValueError(
+                f"coarse_window_s: the coarse window must be shorter than the run ({time_s:g} s), got {coarse_window_s:g}"
+            )
         if coarse_window_s and random_start:
-            raise ValueError("coarse_window_s: a coarse start takes the start error from the coarse stage; "
-                             "it cannot be drawn as well (random_start=True)")
-        return super().__new__(cls, filter, time_s, fs_hz, validate.positive("record_hz", record_hz), strapdown_cfg,
-                               random_start, measurement_noise, noise, coarse_window_s)
+            raise ValueError(
+                "coarse_window_s: a coarse start takes the start error from the coarse stage; "
+                "it cannot be drawn as well (random_start=True)"
+            )
+        return super().__new__(
+            cls,
+            filter,
+            time_s,
+            fs_hz,
+            validate.positive("record_hz", record_hz),
+            strapdown_cfg,
+            random_start,
+            measurement_noise,
+            noise,
+            coarse_window_s,
+        )
 
     def _replace(self, **changes) -> "RunConfig":
         """A copy with ``changes``, validated as a new one is (:func:`aligncore._base.validate.replaced`)."""
@@ -352,7 +415,9 @@ def steps(cfg: RunConfig) -> Steps:
     k = _ratio("filter.update_hz", cfg.fs_hz, cfg.filter.update_hz)
     m = _ratio("record_rate_hz", cfg.fs_hz, cfg.record_hz)
     if m % k:
-        raise ValueError(f"record_rate_hz: {cfg.record_hz:g} Hz must be a whole fraction of the update rate {cfg.filter.update_hz:g} Hz")
+        raise ValueError(
+            f"record_rate_hz: {cfg.record_hz:g} Hz must be a whole fraction of the update rate {cfg.filter.update_hz:g} Hz"
+        )
     if cfg.n_samples % m:
         raise ValueError(f"record_rate_hz: {cfg.n_samples} samples are not a whole number of records of {m} samples")
     return Steps(k, m, cfg.n_samples // m)
@@ -373,8 +438,10 @@ def coarse_records(cfg: RunConfig) -> int:
     _, m, n_rec = steps(cfg)
     b0 = _whole_ratio(cfg.coarse_window_s * cfg.fs_hz, m)
     if b0 is None or b0 >= n_rec:
-        raise ValueError(f"coarse_window_s: {cfg.coarse_window_s:g} s must be a whole number of records of "
-                         f"{m / cfg.fs_hz:g} s, shorter than the run ({cfg.time_s:g} s)")
+        raise ValueError(
+            f"coarse_window_s: {cfg.coarse_window_s:g} s must be a whole number of records of "
+            f"{m / cfg.fs_hz:g} s, shorter than the run ({cfg.time_s:g} s)"
+        )
     return b0
 
 
@@ -427,21 +494,28 @@ def check_start(setup: AlignSetup, cfg: RunConfig) -> AlignSetup:
     if coarse_sigma_deg is not None:
         field, start = "coarse_window_s (the coarse stage's 3 sigma)", 3.0 * coarse_sigma_deg
     elif cfg.random_start:
-        field, start = "filter.initial_attitude_sigma_deg (x3)", 3.0 * np.degrees(np.max(np.asarray(setup.tuning.initial_attitude_sigma_rad)))
+        field, start = (
+            "filter.initial_attitude_sigma_deg (x3)",
+            3.0 * np.degrees(np.max(np.asarray(setup.tuning.initial_attitude_sigma_rad))),
+        )
     else:
         field, start = "phi0_deg", np.degrees(np.max(np.abs(np.asarray(setup.phi0_rad))))
     if start > OPEN_LOOP_NOMINAL_MAX_START_DEG:
-        raise ValueError(f"{field}: an open-loop filter with the nominal covariance holds for start errors up to "
-                         f"{OPEN_LOOP_NOMINAL_MAX_START_DEG:g} deg, got {start:g} deg; use the computed covariance "
-                         "(relinearised about the estimate) or the closed loop")
+        raise ValueError(
+            f"{field}: an open-loop filter with the nominal covariance holds for start errors up to "
+            f"{OPEN_LOOP_NOMINAL_MAX_START_DEG:g} deg, got {start:g} deg; use the computed covariance "
+            "(relinearised about the estimate) or the closed loop"
+        )
     return setup
 
 
 def shared_coarse(setup: AlignSetup) -> "CoarseStart":
     """``setup.coarse``, or ValueError when a coarse start has none (:func:`aligncore.filter.coarse_start` builds it)."""
     if setup.coarse is None:
-        raise ValueError("setup.coarse: a coarse start (coarse_window_s > 0) needs the shared coarse stage of the setup; "
-                         "build it with aligncore.filter.coarse_start(setup, cfg)")
+        raise ValueError(
+            "setup.coarse: a coarse start (coarse_window_s > 0) needs the shared coarse stage of the setup; "
+            "build it with aligncore.filter.coarse_start(setup, cfg)"
+        )
     return setup.coarse
 
 
@@ -452,20 +526,33 @@ def _check_coarse(setup: AlignSetup, cfg: RunConfig):
         return None
     window = float(shared_coarse(setup).nominal.window_s)
     if abs(window - cfg.coarse_window_s) > 1e-9 * cfg.coarse_window_s:
-        raise ValueError(f"setup.coarse: built for a window of {window:g} s, the run's is {cfg.coarse_window_s:g} s; "
-                         "build it again with aligncore.filter.coarse_start(setup, cfg)")
+        raise ValueError(
+            f"setup.coarse: built for a window of {window:g} s, the run's is {cfg.coarse_window_s:g} s; "
+            "build it again with aligncore.filter.coarse_start(setup, cfg)"
+        )
     return float(np.degrees(np.sqrt(np.max(np.diag(np.asarray(shared_coarse(setup).nominal.cov_phi_rad2))))))
 
 
 def check_lever_arm(tuning: FilterTuning, fcfg: FilterConfig) -> None:
     """Refuse a lever-arm compensation (``tuning.lever_arm_m``) without ``fcfg.specific_force == "measured"`` (:func:`check_start`)."""
     if tuning.lever_arm_m is not None and fcfg.specific_force != "measured":
-        raise ValueError("filter.specific_force: the lever-arm compensation (filter.lever_arm_m) needs specific_force='measured' "
-                         f"(the sway's acceleration in F[dv, phi]; --specific-force measured), got {fcfg.specific_force!r}")
+        raise ValueError(
+            "filter.specific_force: the lever-arm compensation (filter.lever_arm_m) needs specific_force='measured' "
+            f"(the sway's acceleration in F[dv, phi]; --specific-force measured), got {fcfg.specific_force!r}"
+        )
 
 
-def make_setup(scheme: scheme_mod.Scheme, truth_spec, filter_spec=None, site=None, body_euler_rad=(0.0, 0.0, 0.0),
-               phi0_rad=None, tuning=None, dtype=None, sway=None) -> AlignSetup:
+def make_setup(
+    scheme: scheme_mod.Scheme,
+    truth_spec,
+    filter_spec=None,
+    site=None,
+    body_euler_rad=(0.0, 0.0, 0.0),
+    phi0_rad=None,
+    tuning=None,
+    dtype=None,
+    sway=None,
+) -> AlignSetup:
     """:class:`AlignSetup` from library objects.
 
     Args:

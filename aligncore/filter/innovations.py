@@ -28,30 +28,47 @@ PERIODIC_POWER_SHARE = 0.25
 
 CAUSES = {
     "start": "a decaying start error (the NIS falls through the settled updates): the start is outside the filter's "
-             "range or its P0 is too small; give a closer start or a larger --initial-attitude-sigma",
+    "range or its P0 is too small; give a closer start or a larger --initial-attitude-sigma",
     "periodic": "a periodic base motion (period {period:.3g} s holds {share:.0%} of the innovations' power): a swaying "
-                "base, or an IMU off the rotation centre (a lever arm); raise --velocity-noise or use --tuning auto",
+    "base, or an IMU off the rotation centre (a lever arm); raise --velocity-noise or use --tuning auto",
     "white": "excess white noise (the innovations are larger than R and the state predict, with no decay and no "
-             "period): R is too small for this log's velocity disturbances; use --tuning auto or a larger --velocity-noise",
+    "period): R is too small for this log's velocity disturbances; use --tuning auto or a larger --velocity-noise",
 }
 
 
 def _normal_quantile(p: float) -> float:
     """The standard normal quantile of ``p`` (Acklam's rational approximation, |error| < 1.2e-9)."""
-    a = (-3.969683028665376e01, 2.209460984245205e02, -2.759285104469687e02, 1.383577518672690e02,
-         -3.066479806614716e01, 2.506628277459239e00)
+    a = (
+        -3.969683028665376e01,
+        2.209460984245205e02,
+        -2.759285104469687e02,
+        1.383577518672690e02,
+        -3.066479806614716e01,
+        2.506628277459239e00,
+    )
     b = (-5.447609879822406e01, 1.615858368580409e02, -1.556989798598866e02, 6.680131188771972e01, -1.328068155288572e01)
-    c = (-7.784894002430293e-03, -3.223964580411365e-01, -2.400758277161838e00, -2.549732539343734e00,
-         4.374664141464968e00, 2.938163982698783e00)
+    c = (
+        -7.784894002430293e-03,
+        -3.223964580411365e-01,
+        -2.400758277161838e00,
+        -2.549732539343734e00,
+        4.374664141464968e00,
+        2.938163982698783e00,
+    )
     d = (7.784695709041462e-03, 3.224671290700398e-01, 2.445134137142996e00, 3.754408661907416e00)
     q = min(p, 1.0 - p)
     if q >= 0.02425:
         u = p - 0.5
         r = u * u
-        return (((((a[0] * r + a[1]) * r + a[2]) * r + a[3]) * r + a[4]) * r + a[5]) * u / (
-            ((((b[0] * r + b[1]) * r + b[2]) * r + b[3]) * r + b[4]) * r + 1)
+        return (
+            (((((a[0] * r + a[1]) * r + a[2]) * r + a[3]) * r + a[4]) * r + a[5])
+            * u
+            / (((((b[0] * r + b[1]) * r + b[2]) * r + b[3]) * r + b[4]) * r + 1)
+        )
     r = math.sqrt(-2.0 * math.log(q))
-    x = (((((c[0] * r + c[1]) * r + c[2]) * r + c[3]) * r + c[4]) * r + c[5]) / ((((d[0] * r + d[1]) * r + d[2]) * r + d[3]) * r + 1)
+    x = (((((c[0] * r + c[1]) * r + c[2]) * r + c[3]) * r + c[4]) * r + c[5]) / (
+        (((d[0] * r + d[1]) * r + d[2]) * r + d[3]) * r + 1
+    )
     return x if p < 0.5 else -x
 
 
@@ -159,18 +176,26 @@ def assess(nis, innovation, t_s, settle_s: float, passes=None, auto=None) -> Ver
     reasons, cause = [], None
     if mean > band[1]:
         cause, text = likely_cause(settled, nu, dt)
-        reasons.append(f"mean NIS {mean:.3g} after {settle_s:g} s is above its 99.9 % band "
-                       f"[{band[0]:.3g}, {band[1]:.3g}] (the filter's sigma is too small for this log); likely cause: {text}")
+        reasons.append(
+            f"mean NIS {mean:.3g} after {settle_s:g} s is above its 99.9 % band "
+            f"[{band[0]:.3g}, {band[1]:.3g}] (the filter's sigma is too small for this log); likely cause: {text}"
+        )
     if passes is not None and not passes.converged:
         worst = float(np.degrees(np.max(np.abs(passes.corrections_rad[-1]))))
-        reasons.append(f"the start is outside the filter's range: after {len(passes.corrections_rad)} passes the start the "
-                       f"result implies is still {worst:.3g} deg from the last pass's own start")
+        reasons.append(
+            f"the start is outside the filter's range: after {len(passes.corrections_rad)} passes the start the "
+            f"result implies is still {worst:.3g} deg from the last pass's own start"
+        )
     if auto is not None:
         if not auto.converged:
-            reasons.append(f"the automatic tuning did not converge in {len(auto.mean_nis)} passes "
-                           f"(velocity noise {auto.velocity_noise_mps[-1]} m/s in the last)")
+            reasons.append(
+                f"the automatic tuning did not converge in {len(auto.mean_nis)} passes "
+                f"(velocity noise {auto.velocity_noise_mps[-1]} m/s in the last)"
+            )
         elif cause is None and likely_cause(settled, nu, dt)[0] == "start":
             cause = "start"
-            reasons.append("the automatic tuning raised R on innovations that decay: it would absorb a start error into R; "
-                           f"likely cause: {CAUSES['start']}")
+            reasons.append(
+                "the automatic tuning raised R on innovations that decay: it would absorb a start error into R; "
+                f"likely cause: {CAUSES['start']}"
+            )
     return Verdict(not reasons, reasons, cause, mean, band, float(n_eff))

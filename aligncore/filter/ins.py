@@ -87,8 +87,13 @@ def fed_back_mask(fcfg: FilterConfig) -> np.ndarray:
     return mask
 
 
-def lever_arm_velocity(r_b: Float[Array, " 3"], c_n_p: Float[Array, "3 3"], omega_ip_p: Float[Array, " 3"],
-                       site: earth.Site, table: tuple[Float[Array, "3 3"], Float[Array, " 3"]] | None = None) -> Float[Array, " 3"]:
+def lever_arm_velocity(
+    r_b: Float[Array, " 3"],
+    c_n_p: Float[Array, "3 3"],
+    omega_ip_p: Float[Array, " 3"],
+    site: earth.Site,
+    table: tuple[Float[Array, "3 3"], Float[Array, " 3"]] | None = None,
+) -> Float[Array, " 3"]:
     """The velocity v_lever (3,) m/s, n frame, of an IMU at ``r_b`` from a swaying base's rotation centre (module docstring).
 
     Args:
@@ -176,17 +181,25 @@ class StepConstants(NamedTuple):
 
 def step_constants(fcfg, tuning, fs_hz, dtype) -> StepConstants:
     """The :class:`StepConstants` of filter ``fcfg`` and ``tuning`` at ``fs_hz`` Hz, in ``dtype``."""
-    return StepConstants(measurement_matrix(fcfg, dtype), measurement_noise(tuning, fcfg),
-                  jnp.asarray(state_scale(fcfg), dtype), 1.0 / fs_hz)
+    return StepConstants(
+        measurement_matrix(fcfg, dtype), measurement_noise(tuning, fcfg), jnp.asarray(state_scale(fcfg), dtype), 1.0 / fs_hz
+    )
 
 
-def ins_filter_step(cfg: RunConfig, tuning: FilterTuning, site: earth.Site, c: StepConstants, ins: Ins,
-                    P: Float[Array, "n n"] | Float[Array, ""] | tuple[Float[Array, "n n"], Float[Array, "m m"]],
-                    dtheta: Float[Array, "k 3"], dv: Float[Array, "k 3"],
-                    cov_step: tuple[Float[Array, "n n"], Float[Array, "n 3"]] | None = None,
-                    z_noise: Float[Array, " 3"] | None = None,
-                    table: tuple[Float[Array, "3 3"], Float[Array, " 3"]] | None = None,
-                    algebra: str = "fused") -> tuple[Ins, Float[Array, "n n"] | Float[Array, ""] | tuple, Float[Array, " 3"], Float[Array, "3 3"] | None]:
+def ins_filter_step(
+    cfg: RunConfig,
+    tuning: FilterTuning,
+    site: earth.Site,
+    c: StepConstants,
+    ins: Ins,
+    P: Float[Array, "n n"] | Float[Array, ""] | tuple[Float[Array, "n n"], Float[Array, "m m"]],
+    dtheta: Float[Array, "k 3"],
+    dv: Float[Array, "k 3"],
+    cov_step: tuple[Float[Array, "n n"], Float[Array, "n 3"]] | None = None,
+    z_noise: Float[Array, " 3"] | None = None,
+    table: tuple[Float[Array, "3 3"], Float[Array, " 3"]] | None = None,
+    algebra: str = "fused",
+) -> tuple[Ins, Float[Array, "n n"] | Float[Array, ""] | tuple, Float[Array, " 3"], Float[Array, "3 3"] | None]:
     """One filter step over k raw samples.
 
     Compensate, strapdown (computed mode: accumulate Phi, Q from the INS's own attitude),
@@ -244,6 +257,7 @@ def ins_filter_step(cfg: RunConfig, tuning: FilterTuning, site: earth.Site, c: S
     if computed and fcfg.model_rate == "step":  # F and Q once per filter step (closed loop: FilterConfig refuses the open one)
         ins, (model, model_c) = _step_rate_model(cfg, tuning, site, c, comp, ins, dtheta, dv, fused, rows, ccfg, rows_c)
     else:
+
         def sample(carry, ys):
             ins, (model, model_c) = carry
             dth, dvk = compensate(comp, ys[0], ys[1], c.dt)
@@ -305,8 +319,9 @@ def ins_filter_step(cfg: RunConfig, tuning: FilterTuning, site: earth.Site, c: S
     return ins, P, nu, S
 
 
-def mid_sample_attitude(c_n_p: Float[Array, "3 3"], dtheta_half: Float[Array, " 3"], site: earth.Site,
-                        dt: float) -> Float[Array, "3 3"]:
+def mid_sample_attitude(
+    c_n_p: Float[Array, "3 3"], dtheta_half: Float[Array, " 3"], site: earth.Site, dt: float
+) -> Float[Array, "3 3"]:
     """C_n_p (3, 3) half a sample after ``c_n_p``: ``exp(-[w_ie dt/2 x]) C_n_p exp([dtheta_half x])``.
 
     Args:
@@ -323,7 +338,9 @@ def mid_sample_attitude(c_n_p: Float[Array, "3 3"], dtheta_half: Float[Array, " 
     return mat_mat(mat_mat(frames.rotvec_to_dcm(-0.5 * dt * w_ie), c_n_p), frames.rotvec_to_dcm(dtheta_half))
 
 
-def first_half_increment(before: Float[Array, " 3"], this: Float[Array, " 3"], after: Float[Array, " 3"] | None = None) -> Float[Array, " 3"]:
+def first_half_increment(
+    before: Float[Array, " 3"], this: Float[Array, " 3"], after: Float[Array, " 3"] | None = None
+) -> Float[Array, " 3"]:
     """The angle increment (3,) rad over the first half of sample ``this`` (3,) rad, second order in the rate.
 
     With the rate linear over the samples around it, ``this / 2 - (after - before) / 16`` from the
@@ -337,8 +354,20 @@ def first_half_increment(before: Float[Array, " 3"], this: Float[Array, " 3"], a
     return 0.5 * this - 0.0625 * (after - before)
 
 
-def _step_rate_model(cfg: RunConfig, tuning: FilterTuning, site: earth.Site, c: "StepConstants", comp, ins: Ins, dtheta, dv,
-                     fused, rows, ccfg, rows_c):
+def _step_rate_model(
+    cfg: RunConfig,
+    tuning: FilterTuning,
+    site: earth.Site,
+    c: "StepConstants",
+    comp,
+    ins: Ins,
+    dtheta,
+    dv,
+    fused,
+    rows,
+    ccfg,
+    rows_c,
+):
     """The strapdown over a filter step's k samples and its model formed once (``model_rate="step"``).
 
     F and Q (:func:`aligncore.filter.model.sample_model`) of the step's summed compensated increments (the
@@ -367,7 +396,9 @@ def _step_rate_model(cfg: RunConfig, tuning: FilterTuning, site: earth.Site, c: 
     if k % 2:  # the middle falls inside sample `half`
         th = lambda i: compensate(comp, dtheta[i], dv[i], c.dt)[0]  # noqa: E731
         before = th(half - 1) if half else ins.nav.dtheta_prev
-        c_mid = mid_sample_attitude(c_mid, first_half_increment(before, th(half), th(half + 1) if half + 1 < k else None), site, c.dt)
+        c_mid = mid_sample_attitude(
+            c_mid, first_half_increment(before, th(half), th(half + 1) if half + 1 < k else None), site, c.dt
+        )
     (ins, (sum_th, sum_v)), _ = jax.lax.scan(nav_sample, (ins, sums), (dtheta[half:], dv[half:]))
     T = k * c.dt
 
@@ -387,9 +418,17 @@ def consider_config(fcfg: FilterConfig) -> FilterConfig:
     covariance covers them while the estimate stays the filter's. Cost: the covariance grows from
     n to 33 states (measured: 2.7x the time of the 13-state filter alone on a 600 s log).
     """
-    return FilterConfig(gyro_sf_axes="xyz", gyro_misalignment=True, gyro_markov=True, accel_sf=True, accel_misalignment=True,
-                        update_hz=fcfg.update_hz, closed_loop=fcfg.closed_loop, covariance="computed",
-                        specific_force=fcfg.specific_force)
+    return FilterConfig(
+        gyro_sf_axes="xyz",
+        gyro_misalignment=True,
+        gyro_markov=True,
+        accel_sf=True,
+        accel_misalignment=True,
+        update_hz=fcfg.update_hz,
+        closed_loop=fcfg.closed_loop,
+        covariance="computed",
+        specific_force=fcfg.specific_force,
+    )
 
 
 def consider_index(fcfg: FilterConfig) -> np.ndarray:

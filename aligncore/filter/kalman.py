@@ -46,8 +46,9 @@ class StepModel(NamedTuple):
     q: Float[Array, "n n"]
 
 
-def accumulate(model: StepModel, F_s: Float[Array, "n n"], Q_s: Float[Array, "n n"], dt: Float[ArrayLike, ""],
-               order: int = 2) -> StepModel:
+def accumulate(
+    model: StepModel, F_s: Float[Array, "n n"], Q_s: Float[Array, "n n"], dt: Float[ArrayLike, ""], order: int = 2
+) -> StepModel:
     """Append one interval to a filter step: ``Phi <- Phi_i Phi``, ``Q <- Phi_i Q Phi_i^T + Q_i dt``.
 
     Args:
@@ -94,15 +95,17 @@ def gain(P: Float[Array, "n n"], H: Float[Array, "3 n"], R: Float[Array, "3 3"])
     return jax.scipy.linalg.cho_solve(c, H @ P).T
 
 
-def update_covariance(P: Float[Array, "n n"], K: Float[Array, "n 3"], H: Float[Array, "3 n"],
-                      R: Float[Array, "3 3"]) -> Float[Array, "n n"]:
+def update_covariance(
+    P: Float[Array, "n n"], K: Float[Array, "n 3"], H: Float[Array, "3 n"], R: Float[Array, "3 3"]
+) -> Float[Array, "n n"]:
     """Joseph form ``(I - K H) P (I - K H)^T + K R K^T`` (n, n), symmetrised."""
     a = jnp.eye(P.shape[0], dtype=P.dtype) - K @ H
     return symmetrize(a @ P @ a.T + K @ R @ K.T)
 
 
-def update(x: Float[Array, " n"], P: Float[Array, "n n"], z: Float[Array, " 3"], H: Float[Array, "3 n"],
-           R: Float[Array, "3 3"]) -> tuple[Float[Array, " n"], Float[Array, "n n"], Float[Array, "n 3"]]:
+def update(
+    x: Float[Array, " n"], P: Float[Array, "n n"], z: Float[Array, " 3"], H: Float[Array, "3 n"], R: Float[Array, "3 3"]
+) -> tuple[Float[Array, " n"], Float[Array, "n n"], Float[Array, "n 3"]]:
     """One velocity update of state x (n,) with measurement z (3,).
 
     Returns:
@@ -189,8 +192,13 @@ def normalized_error(P: Float[Array, "q q"], e: Float[Array, " q"]) -> Float[Arr
 STEP_SERIES_ORDER = 4
 
 
-def whole_step(F_s: Float[Array, "n n"], Q_s: Float[Array, "n n"], T: Float[ArrayLike, ""], rows: "Ranges | None" = None,
-               order: int = STEP_SERIES_ORDER) -> "StepModel | RowStep":
+def whole_step(
+    F_s: Float[Array, "n n"],
+    Q_s: Float[Array, "n n"],
+    T: Float[ArrayLike, ""],
+    rows: "Ranges | None" = None,
+    order: int = STEP_SERIES_ORDER,
+) -> "StepModel | RowStep":
     """The model of a filter step of length T from one F, Q (``model_rate="step"``): Phi by the series, Q by the trapezoid rule.
 
     ``Phi = sum_{i <= order} (F T)^i / i!`` and ``Q = (Phi Qc Phi^T + Qc) T / 2``, which holds
@@ -229,8 +237,9 @@ def transition(F_s: Float[Array, "n n"], dt: Float[ArrayLike, ""], order: int = 
     return phi
 
 
-def riccati_update(P: Float[Array, "n n"], model: StepModel, H: Float[Array, "3 n"],
-                   R: Float[Array, "3 3"]) -> tuple[Float[Array, "n n"], Float[Array, "n 3"], Float[Array, "n n"]]:
+def riccati_update(
+    P: Float[Array, "n n"], model: StepModel, H: Float[Array, "3 n"], R: Float[Array, "3 3"]
+) -> tuple[Float[Array, "n n"], Float[Array, "n 3"], Float[Array, "n n"]]:
     """One step of the Riccati recursion: P through ``model``, the gain, the Joseph update.
 
     Returns:
@@ -316,8 +325,9 @@ def empty_row_step(rows: Ranges, n: int, dtype) -> RowStep:
     return RowStep(eye, jnp.zeros((eye.shape[0],) * 2, dtype))
 
 
-def accumulate_rows(model: RowStep, F_s: Float[Array, "n n"], Q_s: Float[Array, "n n"], dt: Float[ArrayLike, ""],
-                    rows: Ranges, order: int = 2) -> RowStep:
+def accumulate_rows(
+    model: RowStep, F_s: Float[Array, "n n"], Q_s: Float[Array, "n n"], dt: Float[ArrayLike, ""], rows: Ranges, order: int = 2
+) -> RowStep:
     """:func:`accumulate` for an F that is zero outside the rows ``rows``: the same Phi and Q, fewer products.
 
     Args:
@@ -359,8 +369,9 @@ def accumulate_rows(model: RowStep, F_s: Float[Array, "n n"], Q_s: Float[Array, 
     return RowStep(phi, q)
 
 
-def predict_rows(x: Float[Array, " n"], P: Float[Array, "n n"], model: RowStep,
-                 rows: Ranges) -> tuple[Float[Array, " n"], Float[Array, "n n"]]:
+def predict_rows(
+    x: Float[Array, " n"], P: Float[Array, "n n"], model: RowStep, rows: Ranges
+) -> tuple[Float[Array, " n"], Float[Array, "n n"]]:
     """:func:`predict` through a :class:`RowStep`: ``Phi x`` (n,) and ``Phi P Phi^T + Q`` (n, n), symmetrised.
 
     With M = Phi[rows] P (d, n): rows ``rows`` of the result are M (their columns ``rows``:
@@ -419,7 +430,9 @@ def cholesky_solve(A: Float[Array, "m m"], B: Float[Array, "m ..."]) -> Float[Ar
     return back_substitute(L, forward_substitute(L, B))
 
 
-def gain_fused(P: Float[Array, "n n"], H: Float[Array, "3 n"], R: Float[Array, "3 3"]) -> tuple[Float[Array, "n 3"], Float[Array, "3 3"]]:
+def gain_fused(
+    P: Float[Array, "n n"], H: Float[Array, "3 n"], R: Float[Array, "3 3"]
+) -> tuple[Float[Array, "n 3"], Float[Array, "3 3"]]:
     """:func:`gain` with the 3 x 3 Cholesky written out: (K (n, 3), S (3, 3)).
 
     ``S = H P H^T + R`` (symmetrised), ``S = L L^T``, ``K^T = L^-T L^-1 (H P)``: the same
@@ -432,8 +445,9 @@ def gain_fused(P: Float[Array, "n n"], H: Float[Array, "3 n"], R: Float[Array, "
     return back_substitute(L, forward_substitute(L, HP)).T, S
 
 
-def joseph_fused(P: Float[Array, "n n"], K: Float[Array, "n 3"], H: Float[Array, "3 n"],
-                 R: Float[Array, "3 3"]) -> Float[Array, "n n"]:
+def joseph_fused(
+    P: Float[Array, "n n"], K: Float[Array, "n 3"], H: Float[Array, "3 n"], R: Float[Array, "3 3"]
+) -> Float[Array, "n n"]:
     """The Joseph form ``(I - K H) P (I - K H)^T + K R K^T`` (n, n), symmetrised, by rank-3 products.
 
     ``B = P - K (H P)`` is ``(I - K H) P`` and ``B - (B H^T) K^T`` is ``B (I - K H)^T``: the
@@ -491,8 +505,9 @@ def check_records(t_s: Float[Array, " records"], failures: dict, where: str = "a
     clean = ~any_bad[first]
     for what, (mask, values) in items:
         fmt = {k: v[first] for k, v in values.items()}
-        checkify.check(clean | ~mask[first], f"{where}: {what} at record {{record}} (t = {{t_s}} s)",
-                       record=first, t_s=t_s[first], **fmt)
+        checkify.check(
+            clean | ~mask[first], f"{where}: {what} at record {{record}} (t = {{t_s}} s)", record=first, t_s=t_s[first], **fmt
+        )
 
 
 def raise_failure(err: checkify.Error) -> None:

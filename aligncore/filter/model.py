@@ -51,8 +51,9 @@ def _mis_jacobian(w: Float[Array, " 3"]) -> Float[Array, "3 6"]:
     )
 
 
-def specific_force_n(cfg: FilterConfig, lat_rad: Float[ArrayLike, ""], height_m: Float[ArrayLike, ""],
-                     measured_f_n: Float[Array, " 3"]) -> Float[Array, " 3"]:
+def specific_force_n(
+    cfg: FilterConfig, lat_rad: Float[ArrayLike, ""], height_m: Float[ArrayLike, ""], measured_f_n: Float[Array, " 3"]
+) -> Float[Array, " 3"]:
     """The f^n of the velocity error's attitude coupling ``F[dv, phi] = [f^n x]``.
 
     Args:
@@ -70,9 +71,15 @@ def specific_force_n(cfg: FilterConfig, lat_rad: Float[ArrayLike, ""], height_m:
     return measured_f_n
 
 
-def continuous_model(cfg: FilterConfig, spec: sensor_errors.ImuSpec, c_n_p: Float[Array, "3 3"],
-                     omega_ip_p: Float[Array, " 3"], f_p: Float[Array, " 3"], lat_rad: Float[ArrayLike, ""],
-                     height_m: Float[ArrayLike, ""]) -> tuple[Float[Array, "n n"], Float[Array, "n n"]]:
+def continuous_model(
+    cfg: FilterConfig,
+    spec: sensor_errors.ImuSpec,
+    c_n_p: Float[Array, "3 3"],
+    omega_ip_p: Float[Array, " 3"],
+    f_p: Float[Array, " 3"],
+    lat_rad: Float[ArrayLike, ""],
+    height_m: Float[ArrayLike, ""],
+) -> tuple[Float[Array, "n n"], Float[Array, "n n"]]:
     """The continuous error model at one instant; see the module docstring for the derivation.
 
     Args:
@@ -124,14 +131,23 @@ def continuous_model(cfg: FilterConfig, spec: sensor_errors.ImuSpec, c_n_p: Floa
     return F, Q
 
 
-def scale_model(cfg: FilterConfig, F: Float[Array, "n n"], Q: Float[Array, "n n"]) -> tuple[Float[Array, "n n"], Float[Array, "n n"]]:
+def scale_model(
+    cfg: FilterConfig, F: Float[Array, "n n"], Q: Float[Array, "n n"]
+) -> tuple[Float[Array, "n n"], Float[Array, "n n"]]:
     """(F_s, Q_s) (n, n) of the scaled state ``x_s = x / S`` from SI F and Q (n, n)."""
     s = jnp.asarray(state_scale(cfg), F.dtype)
     return F * s[None, :] / s[:, None], Q / (s[:, None] * s[None, :])
 
 
-def error_rates(fcfg: FilterConfig, spec: sensor_errors.ImuSpec, x: Float[Array, " n"], c_n_p: Float[Array, "3 3"],
-                omega_ip_p: Float[Array, " 3"], f_p: Float[Array, " 3"], site: earth.Site) -> Float[Array, " n"]:
+def error_rates(
+    fcfg: FilterConfig,
+    spec: sensor_errors.ImuSpec,
+    x: Float[Array, " n"],
+    c_n_p: Float[Array, "3 3"],
+    omega_ip_p: Float[Array, " 3"],
+    f_p: Float[Array, " 3"],
+    site: earth.Site,
+) -> Float[Array, " n"]:
     """The INS error dynamics on a still base, exact in the attitude error.
 
     Args:
@@ -179,8 +195,15 @@ def error_rates(fcfg: FilterConfig, spec: sensor_errors.ImuSpec, x: Float[Array,
     return x_dot
 
 
-def sample_model(fcfg: FilterConfig, spec: sensor_errors.ImuSpec, site: earth.Site, c_n_p: Float[Array, "3 3"],
-                 dtheta: Float[Array, " 3"], dv: Float[Array, " 3"], dt: Float[ArrayLike, ""]) -> tuple[Float[Array, "n n"], Float[Array, "n n"]]:
+def sample_model(
+    fcfg: FilterConfig,
+    spec: sensor_errors.ImuSpec,
+    site: earth.Site,
+    c_n_p: Float[Array, "3 3"],
+    dtheta: Float[Array, " 3"],
+    dv: Float[Array, " 3"],
+    dt: Float[ArrayLike, ""],
+) -> tuple[Float[Array, "n n"], Float[Array, "n n"]]:
     """Scaled (F_s, Q_s) (n, n) of one IMU sample of increments ``dtheta`` (3,) rad and ``dv`` (3,) m/s over ``dt`` s."""
     F, Q = continuous_model(fcfg, spec, c_n_p, dtheta / dt, dv / dt, site.lat_rad, site.height_m)
     return scale_model(fcfg, F, Q)
@@ -218,7 +241,8 @@ def compensation(fcfg: FilterConfig, fb: Float[Array, " n"]) -> Compensation:
     return Compensation(mg, ma, fb[block(fcfg, "eps")], fb[block(fcfg, "nabla")])
 
 
-def compensate(comp: Compensation, dtheta: Float[Array, " 3"], dv: Float[Array, " 3"],
-               dt: Float[ArrayLike, ""]) -> tuple[Float[Array, " 3"], Float[Array, " 3"]]:
+def compensate(
+    comp: Compensation, dtheta: Float[Array, " 3"], dv: Float[Array, " 3"], dt: Float[ArrayLike, ""]
+) -> tuple[Float[Array, " 3"], Float[Array, " 3"]]:
     """Raw increments (3,) rad and (3,) m/s over ``dt`` s corrected by ``comp`` (first order in the errors)."""
     return dtheta - comp.gyro_bias * dt - comp.gyro_matrix @ dtheta, dv - comp.accel_bias * dt - comp.accel_matrix @ dv

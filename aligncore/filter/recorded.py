@@ -95,8 +95,9 @@ def euler_sigma(c_n_b, P_phi):
 
 
 @partial(jax.jit, static_argnames=("cfg",))
-def align_increments(dtheta, dv, c_n_p0, site, tuning: FilterTuning, cfg: RunConfig, c_p_b=None, t0_s=0.0, P0=None,
-                     P0_consider=None) -> LogResult:
+def align_increments(
+    dtheta, dv, c_n_p0, site, tuning: FilterTuning, cfg: RunConfig, c_p_b=None, t0_s=0.0, P0=None, P0_consider=None
+) -> LogResult:
     """Fine alignment of raw increments with the computed-covariance filter.
 
     Args:
@@ -145,9 +146,17 @@ def align_increments(dtheta, dv, c_n_p0, site, tuning: FilterTuning, cfg: RunCon
         P_own = P if P0_consider is None else P[0]
         P_rep = P_own if P0_consider is None else P[1][np.ix_(idx, idx)]  # what the sigmas cover
         # P is the pair (P, P_consider) only with P0_consider; S is set, as every step here is computed
-        out = (c_est, frames.dcm_to_euler(c_nb), euler_sigma(c_nb, P_rep[0:3, 0:3] * c.scale[0] ** 2),  # pyright: ignore[reportArgumentType, reportCallIssue]
-               estimate_si(fcfg, ins, c.scale), sigma_si(fcfg, P_rep, c.scale), health(P_own), normalized_error_fused(S, nu),  # pyright: ignore[reportArgumentType]
-               nu * c.scale[3:6], jnp.diag(S - c.R) * c.scale[3:6] ** 2)  # pyright: ignore[reportOptionalOperand]
+        out = (
+            c_est,
+            frames.dcm_to_euler(c_nb),
+            euler_sigma(c_nb, P_rep[0:3, 0:3] * c.scale[0] ** 2),  # pyright: ignore[reportArgumentType, reportCallIssue]
+            estimate_si(fcfg, ins, c.scale),
+            sigma_si(fcfg, P_rep, c.scale),  # pyright: ignore[reportArgumentType]
+            health(P_own),  # pyright: ignore[reportArgumentType]
+            normalized_error_fused(S, nu),  # pyright: ignore[reportArgumentType]
+            nu * c.scale[3:6],
+            jnp.diag(S - c.R) * c.scale[3:6] ** 2,  # pyright: ignore[reportOptionalOperand]
+        )
         return (ins, P), out
 
     P0 = initial_covariance(fcfg, tuning) if P0 is None else P0
@@ -185,8 +194,10 @@ def log_step_samples(log, update_hz) -> int:
                 below = u
     tries = " or ".join(f"{u:g}" for u in (below, above) if u is not None)
     whole = "" if fs == round(fs) else f", more than {log_timing.RATE_SNAP_REL_TOL * 1e6:g} ppm from a whole number of Hz"
-    raise ValueError(f"filter.update_hz: {update_hz:g} Hz does not divide the log's sample rate {fs:g} Hz "
-                     f"(read from its time stamps{whole})" + (f"; update rates near it that do: {tries} Hz" if tries else ""))
+    raise ValueError(
+        f"filter.update_hz: {update_hz:g} Hz does not divide the log's sample rate {fs:g} Hz "
+        f"(read from its time stamps{whole})" + (f"; update rates near it that do: {tries} Hz" if tries else "")
+    )
 
 
 def steps_per_record(update_hz, record_hz) -> int:
@@ -197,8 +208,10 @@ def steps_per_record(update_hz, record_hz) -> int:
     """
     r = _whole_ratio(update_hz, validate.positive("record_hz", record_hz))
     if r is None:
-        raise ValueError(f"record_hz: {record_hz:g} Hz is not a whole fraction of the update rate {update_hz:g} Hz "
-                         "(update rate / record rate must be a whole number)")
+        raise ValueError(
+            f"record_hz: {record_hz:g} Hz is not a whole fraction of the update rate {update_hz:g} Hz "
+            "(update rate / record rate must be a whole number)"
+        )
     return r
 
 
@@ -221,8 +234,17 @@ def carried_back_start(fcfg, estimate_si, c_n_p_end, dtheta, dt_s, site):
     return coarse_mod.carried_back(c_n_p_end, dtheta, dt_s, site, compensation(fcfg, estimate_si))
 
 
-def align_recorded(log, site, tuning: FilterTuning, cfg: RunConfig, initial_euler_rad=None, coarse_window_s=DEFAULT_COARSE_WINDOW_S,
-              coarse_method: str = "inertial", max_passes: int = MAX_START_PASSES, consider: bool = False) -> LogResult:
+def align_recorded(
+    log,
+    site,
+    tuning: FilterTuning,
+    cfg: RunConfig,
+    initial_euler_rad=None,
+    coarse_window_s=DEFAULT_COARSE_WINDOW_S,
+    coarse_method: str = "inertial",
+    max_passes: int = MAX_START_PASSES,
+    consider: bool = False,
+) -> LogResult:
     """Align a recorded log: start attitude, then the fine filter, in passes until the start is inside its range.
 
     Args:
@@ -288,8 +310,10 @@ def align_recorded(log, site, tuning: FilterTuning, cfg: RunConfig, initial_eule
     table = None if log.table_rad is None else np.asarray(log.table_rad)
     coarse, P0 = None, None
     if tuning.lever_arm_m is not None and table is not None:
-        raise ValueError("filter.lever_arm_m: a log with table angles and a lever arm is not supported (the IMU frame "
-                         "turns against the body; give the lever arm of a log without table columns)")
+        raise ValueError(
+            "filter.lever_arm_m: a log with table angles and a lever arm is not supported (the IMU frame "
+            "turns against the body; give the lever arm of a log without table columns)"
+        )
     check_lever_arm(tuning, cfg.filter)
     if initial_euler_rad is not None:
         start = 0
@@ -298,10 +322,19 @@ def align_recorded(log, site, tuning: FilterTuning, cfg: RunConfig, initial_eule
     else:
         start = coarse_mod.window_samples(coarse_window_s, dt, n_rows)
         if (n_rows - start) // k < 1:
-            raise ValueError(f"coarse_window_s: the log has {n_rows - start} rows after the coarse window of "
-                             f"{start * dt:g} s, fewer than one filter step of {k} samples")
-        coarse = coarse_mod.coarse_align(jnp.asarray(dtheta[:start]), jnp.asarray(dv[:start]), dt, site, tuning.spec, coarse_method,
-                                         lever_arm_m=tuning.lever_arm_m)
+            raise ValueError(
+                f"coarse_window_s: the log has {n_rows - start} rows after the coarse window of "
+                f"{start * dt:g} s, fewer than one filter step of {k} samples"
+            )
+        coarse = coarse_mod.coarse_align(
+            jnp.asarray(dtheta[:start]),
+            jnp.asarray(dv[:start]),
+            dt,
+            site,
+            tuning.spec,
+            coarse_method,
+            lever_arm_m=tuning.lever_arm_m,
+        )
         c_n_p0 = coarse.c_n_p
         P0 = coarse_mod.initial_covariance(cfg.filter, tuning, coarse)
     P0_consider = None
@@ -310,7 +343,7 @@ def align_recorded(log, site, tuning: FilterTuning, cfg: RunConfig, initial_eule
         P0_consider = initial_covariance(ccfg, tuning) if coarse is None else coarse_mod.initial_covariance(ccfg, tuning, coarse)
     n_steps = (n_rows - start) // k
     # the whole steps after the window; device_put shares a reader's aligned rows (io.logs.SHARED_ALIGNMENT_BYTES), else copies
-    dth, dvs = (jax.device_put(a[start:start + n_steps * k]) for a in (dtheta, dv))
+    dth, dvs = (jax.device_put(a[start : start + n_steps * k]) for a in (dtheta, dv))
     c_p_b = None
     if table is not None:
         ends = start + np.arange(1, n_steps + 1) * k - 1

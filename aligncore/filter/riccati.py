@@ -135,6 +135,7 @@ def step_intervals(truth: motion.Truth, cfg: RunConfig, substeps: int | None = N
     k, _, _ = steps(cfg)
     dt = 1.0 / cfg.fs_hz
     if substeps is None and cfg.filter.model_rate == "step":
+
         def one_interval(s):
             _, dth, dv = nominal_sample(truth, s * k + 1 + jnp.arange(k), dt)
             c_mid = signals.true_c_n_p(truth.profile, truth.c_n_b, (s * k + 0.5 * k) * dt, truth.sway)
@@ -142,6 +143,7 @@ def step_intervals(truth: motion.Truth, cfg: RunConfig, substeps: int | None = N
 
         return StepIntervals(lambda s: jnp.reshape(s, (1,)), one_interval, STEP_SERIES_ORDER)
     if substeps is None:
+
         def sample(j):
             c, dth, dv = nominal_sample(truth, j, dt)
             return c, dth, dv, dt
@@ -176,8 +178,11 @@ def step_measurement_matrix(setup: AlignSetup, cfg: RunConfig):
     def h(s):
         t = (s + 1) * k * dt
         # sway and lever arm: not None past the return above (pyright does not narrow them into h)
-        v = sway_mod.lever_arm_velocity_n(sway_mod.body_dcm(truth.sway, truth.c_n_b, t),  # pyright: ignore[reportArgumentType]
-                                          sway_mod.body_rate(truth.sway, truth.c_n_b, t), tuning.lever_arm_m)  # pyright: ignore[reportArgumentType]
+        v = sway_mod.lever_arm_velocity_n(
+            sway_mod.body_dcm(truth.sway, truth.c_n_b, t),  # pyright: ignore[reportArgumentType]
+            sway_mod.body_rate(truth.sway, truth.c_n_b, t),  # pyright: ignore[reportArgumentType]
+            tuning.lever_arm_m,  # pyright: ignore[reportArgumentType]
+        )
         return lever_arm_matrix(H, v, scale)
 
     return h
@@ -194,9 +199,12 @@ def nominal_step_model(setup: AlignSetup, cfg: RunConfig, fcfg: FilterConfig, su
     iv = step_intervals(truth, cfg, substeps)
 
     if substeps is None and cfg.filter.model_rate == "step":  # one interval: the per-run mode's whole_step
+
         def whole(s):
             c, dth, dv, h = iv.interval(s)
-            return cast(StepModel, whole_step(*sample_model(fcfg, spec, truth.site, c, dth, dv, h), h, order=iv.order))  # no rows: a StepModel
+            return cast(
+                StepModel, whole_step(*sample_model(fcfg, spec, truth.site, c, dth, dv, h), h, order=iv.order)
+            )  # no rows: a StepModel
 
         return whole
 

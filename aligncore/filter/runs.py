@@ -223,8 +223,19 @@ def run(setup: AlignSetup, key, cfg: RunConfig, cov: Covariance | None = None, *
         if tuning.lever_arm_m is not None:  # the nominal turntable at the step's end, for the lever-arm velocity
             t_end = (s + 1) * k * c.dt
             table = (scheme_mod.turntable_dcm(truth.profile, t_end), scheme_mod.turntable_rate_p(truth.profile, t_end))
-        ins, P, nu, S = ins_filter_step(cfg, tuning, truth.site, c, carry.ins, carry.P, dth, dv,
-                                        (cov.phi[s - s0], cov.gain[s - s0]) if nominal else None, z_noise, table)  # pyright: ignore[reportOptionalMemberAccess]  (nominal: cov is set)
+        ins, P, nu, S = ins_filter_step(
+            cfg,
+            tuning,
+            truth.site,
+            c,
+            carry.ins,
+            carry.P,
+            dth,
+            dv,
+            (cov.phi[s - s0], cov.gain[s - s0]) if nominal else None,  # pyright: ignore[reportOptionalMemberAccess]  (nominal: cov is set)
+            z_noise,
+            table,
+        )
         return RunCarry(ins, markov, P, nu, S if S is not None else carry.S), None
 
     def record(carry: RunCarry, b):
@@ -244,7 +255,14 @@ def run(setup: AlignSetup, key, cfg: RunConfig, cov: Covariance | None = None, *
         e = (est - tru) / c.scale
         ne = normalized_error if nominal else normalized_error_fused  # a run's own P: no batched LAPACK call
         nees = Consistency(ne(P_rec[0:3, 0:3], e[0:3]), ne(P_rec, e), ne(S_rec, nu))
-        rec = Record(t, frames.attitude_error(c_true, c_est), frames.euler_error(signals.true_c_n_b(truth.c_n_b, t, truth.sway), c_est @ c_p_b), est, est - tru, nees)
+        rec = Record(
+            t,
+            frames.attitude_error(c_true, c_est),
+            frames.euler_error(signals.true_c_n_b(truth.c_n_b, t, truth.sway), c_est @ c_p_b),
+            est,
+            est - tru,
+            nees,
+        )
         if nominal:  # sigma and health are the shared ones of cov
             return carry, Result(rec, None, None)  # pyright: ignore[reportArgumentType]  (cov's, after the scan)
         return carry, Result(rec, sigma_si(fcfg, P_rep, c.scale), health(P_own))
@@ -316,8 +334,9 @@ def _coarse_window(setup: AlignSetup, cfg: RunConfig, k_noise, truth_step, marko
     if lever is not None:
         t = jnp.asarray((0,) + tuple((j + 1) * k for j in step_idx), dtype) * dt
         table = _table_at(setup.truth.profile, t)
-    c = coarse_mod.window_estimate(rel, rates, (w2 / n_win, f2 / n_win), start, setup.tuning.spec, setup.truth.site,
-                                   dt, n_win, step_idx, lever, table)
+    c = coarse_mod.window_estimate(
+        rel, rates, (w2 / n_win, f2 / n_win), start, setup.tuning.spec, setup.truth.site, dt, n_win, step_idx, lever, table
+    )
     return c, markov
 
 
@@ -368,7 +387,9 @@ def coarse_start(setup: AlignSetup, cfg: RunConfig) -> AlignSetup:
     table = None if tuning.lever_arm_m is None else _table_at(setup.truth.profile, jnp.arange(n_win + 1, dtype=dth.dtype) * dt)
     nominal = coarse_mod.coarse_align(dth, dv, dt, setup.truth.site, tuning.spec, lever_arm_m=tuning.lever_arm_m, table=table)
     _, times_s = coarse_mod.fit_times(n_win, dt)
-    return setup._replace(coarse=coarse_mod.CoarseStart(nominal, coarse_mod.whitening(times_s, tuning.spec, setup.truth.site, dth.dtype)))
+    return setup._replace(
+        coarse=coarse_mod.CoarseStart(nominal, coarse_mod.whitening(times_s, tuning.spec, setup.truth.site, dth.dtype))
+    )
 
 
 def check_result(res: Result) -> None:
@@ -382,8 +403,10 @@ def check_result(res: Result) -> None:
     rec, hl = res.record, res.health
     failures: dict = {
         "the covariance P is not finite": hl.nan,
-        "the covariance P lost positive definiteness (smallest LDL^T pivot {min_pivot}, scaled units)":
-            (~(hl.min_pivot > 0) & ~hl.nan, {"min_pivot": hl.min_pivot}),
+        "the covariance P lost positive definiteness (smallest LDL^T pivot {min_pivot}, scaled units)": (
+            ~(hl.min_pivot > 0) & ~hl.nan,
+            {"min_pivot": hl.min_pivot},
+        ),
     }
     for name in ("phi_rad", "euler_err_rad", "estimate", "error"):
         failures[f"record.{name} is not finite"] = _non_finite_rows(getattr(rec, name))

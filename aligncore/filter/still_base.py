@@ -99,8 +99,10 @@ def still_base_check(log: ImuLog, gravity_mps2: float, coarse_samples: Optional[
     n = dv.shape[0]
     g = float(gravity_mps2)
     lo, hi = g * (1.0 - GRAVITY_REFUSE_REL_TOL), g * (1.0 + GRAVITY_REFUSE_REL_TOL)
-    hint = (f"a still base on earth reads about {g:.4g} m/s^2 (local gravity; refused beyond +-{GRAVITY_REFUSE_REL_TOL:.0%}): "
-            "is dv in m/s per sample?")
+    hint = (
+        f"a still base on earth reads about {g:.4g} m/s^2 (local gravity; refused beyond +-{GRAVITY_REFUSE_REL_TOL:.0%}): "
+        "is dv in m/s per sample?"
+    )
 
     if coarse_samples is not None:
         w = int(coarse_samples)
@@ -108,13 +110,17 @@ def still_base_check(log: ImuLog, gravity_mps2: float, coarse_samples: Optional[
         fm = float(np.linalg.norm(f))
         where = f"{name}: {_span(log, 0, w - 1)}"
         if not lo <= fm <= hi:
-            raise ValueError(f"{where}, columns dv_x,dv_y,dv_z: the specific force averages {fm:.4g} m/s^2 over the coarse window "
-                             f"({w * dt:g} s); {hint}")
+            raise ValueError(
+                f"{where}, columns dv_x,dv_y,dv_z: the specific force averages {fm:.4g} m/s^2 over the coarse window "
+                f"({w * dt:g} s); {hint}"
+            )
         rate = dth[:w].sum(0) / (w * dt)
         if not float(np.linalg.norm(np.cross(f, rate))) > 0.0:
-            raise ValueError(f"{where}, columns dtheta_x,dtheta_y,dtheta_z: the angular rate over the coarse window ({w * dt:g} s) "
-                             f"has no part across the specific force ({np.degrees(float(np.linalg.norm(rate))) * 3600:.4g} deg/h "
-                             "in all); the coarse alignment finds the heading from the earth rate: are the gyro columns recorded?")
+            raise ValueError(
+                f"{where}, columns dtheta_x,dtheta_y,dtheta_z: the angular rate over the coarse window ({w * dt:g} s) "
+                f"has no part across the specific force ({np.degrees(float(np.linalg.norm(rate))) * 3600:.4g} deg/h "
+                "in all); the coarse alignment finds the heading from the earth rate: are the gyro columns recorded?"
+            )
 
     b = max(1, int(round(FORCE_BLOCK_S / dt)))
     nb = max(1, n // b)
@@ -124,10 +130,16 @@ def still_base_check(log: ImuLog, gravity_mps2: float, coarse_samples: Optional[
     dwell = turn < np.radians(DWELL_RATE_DPS)
     used = f_blocks[dwell] if dwell.any() else f_blocks
     fm = float(np.mean(used))
-    over = f"its dwells ({int(dwell.sum()) * b * dt:g} s of {n * dt:g} s)" if dwell.any() else f"the log ({n * dt:g} s, it never dwells)"
+    over = (
+        f"its dwells ({int(dwell.sum()) * b * dt:g} s of {n * dt:g} s)"
+        if dwell.any()
+        else f"the log ({n * dt:g} s, it never dwells)"
+    )
     span = _span(log, 0, n - 1)
     if not lo <= fm <= hi:
-        raise ValueError(f"{name}: {span}, columns dv_x,dv_y,dv_z: the specific force averages {fm:.4g} m/s^2 over {over}; {hint}")
+        raise ValueError(
+            f"{name}: {span}, columns dv_x,dv_y,dv_z: the specific force averages {fm:.4g} m/s^2 over {over}; {hint}"
+        )
 
     m = max(1, min(n, int(round(RATE_WINDOW_S / dt))))
     path = np.concatenate([[0.0], np.cumsum(np.linalg.norm(dth, axis=1))])
@@ -138,15 +150,19 @@ def still_base_check(log: ImuLog, gravity_mps2: float, coarse_samples: Optional[
     warnings = []
     offset = fm / g - 1.0
     if abs(offset) > GRAVITY_WARN_REL_TOL:
-        warnings.append(f"{name}: {span}, columns dv_x,dv_y,dv_z: the specific force averages {fm:.6g} m/s^2 over {over}, "
-                        f"{offset:+.2%} off local gravity {g:.6g} m/s^2 (tolerance +-{GRAVITY_WARN_REL_TOL:.0%}): the alignment "
-                        "assumes a still base; is the base moving, or the accelerometer scale factor off?")
+        warnings.append(
+            f"{name}: {span}, columns dv_x,dv_y,dv_z: the specific force averages {fm:.6g} m/s^2 over {over}, "
+            f"{offset:+.2%} off local gravity {g:.6g} m/s^2 (tolerance +-{GRAVITY_WARN_REL_TOL:.0%}): the alignment "
+            "assumes a still base; is the base moving, or the accelerometer scale factor off?"
+        )
     if fast.size:
         k = int(fast[0])  # the first window beyond the limit
-        warnings.append(f"{name}: {_span(log, k, k + m - 1)}, columns dtheta_x,dtheta_y,dtheta_z: the angular rate averages "
-                        f"{np.degrees(sustained[k]):.4g} deg/s over {m * dt:g} s (at most {rate_dps:.4g} deg/s in the log), faster "
-                        f"than a turntable turns ({MAX_TURNTABLE_RATE_DPS:g} deg/s): the alignment assumes a still base; is the base "
-                        "moving, is dtheta in rad per sample?")
+        warnings.append(
+            f"{name}: {_span(log, k, k + m - 1)}, columns dtheta_x,dtheta_y,dtheta_z: the angular rate averages "
+            f"{np.degrees(sustained[k]):.4g} deg/s over {m * dt:g} s (at most {rate_dps:.4g} deg/s in the log), faster "
+            f"than a turntable turns ({MAX_TURNTABLE_RATE_DPS:g} deg/s): the alignment assumes a still base; is the base "
+            "moving, is dtheta in rad per sample?"
+        )
     summary = {
         "gravity_mps2": g,
         "mean_specific_force_mps2": fm,
@@ -154,9 +170,14 @@ def still_base_check(log: ImuLog, gravity_mps2: float, coarse_samples: Optional[
         "dwell_s": float(dwell.sum()) * b * dt,
         "max_sustained_rate_dps": rate_dps,
         "rate_window_s": m * dt,
-        "limits": {"specific_force_warn_pct": 100.0 * GRAVITY_WARN_REL_TOL, "specific_force_refuse_pct": 100.0 * GRAVITY_REFUSE_REL_TOL,
-                   "turntable_max_rate_dps": MAX_TURNTABLE_RATE_DPS, "dwell_rate_dps": DWELL_RATE_DPS,
-                   "sensor_max_rate_dps": MAX_ANGULAR_RATE_DPS, "sensor_max_specific_force_mps2": MAX_SPECIFIC_FORCE_MPS2},
+        "limits": {
+            "specific_force_warn_pct": 100.0 * GRAVITY_WARN_REL_TOL,
+            "specific_force_refuse_pct": 100.0 * GRAVITY_REFUSE_REL_TOL,
+            "turntable_max_rate_dps": MAX_TURNTABLE_RATE_DPS,
+            "dwell_rate_dps": DWELL_RATE_DPS,
+            "sensor_max_rate_dps": MAX_ANGULAR_RATE_DPS,
+            "sensor_max_specific_force_mps2": MAX_SPECIFIC_FORCE_MPS2,
+        },
         "warnings": list(warnings),
     }
     return StillBase(summary, tuple(warnings))

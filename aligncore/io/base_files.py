@@ -31,8 +31,9 @@ def from_dict(data, where="base") -> sway_mod.Sway:
     for k in ("amplitude_deg", "period_s"):
         if k not in s:
             raise ValueError(f"{where}: sway.{k}: missing")
-    return sway_mod.make_sway(s["amplitude_deg"], s["period_s"], s.get("phase_deg", 0.0), s.get("lever_arm_m", 0.0),
-                              where=f"{where}: sway")
+    return sway_mod.make_sway(
+        s["amplitude_deg"], s["period_s"], s.get("phase_deg", 0.0), s.get("lever_arm_m", 0.0), where=f"{where}: sway"
+    )
 
 
 def loads(text: str, where="base") -> sway_mod.Sway:
@@ -47,8 +48,15 @@ def load(path) -> sway_mod.Sway:
 
 def dumps(sway: sway_mod.Sway) -> str:
     """TOML text of ``sway`` in edge units, each key commented with its unit."""
-    note = {"amplitude_deg": "deg: pitch, roll, yaw", "period_s": "s", "phase_deg": "deg", "lever_arm_m": "m, body frame x right, y forward, z up"}
-    lines = ["[sway]"] + [f"{k} = [{', '.join(repr(float(x)) for x in v)}]  # {note[k]}" for k, v in sway_mod.to_dict(sway).items()]
+    note = {
+        "amplitude_deg": "deg: pitch, roll, yaw",
+        "period_s": "s",
+        "phase_deg": "deg",
+        "lever_arm_m": "m, body frame x right, y forward, z up",
+    }
+    lines = ["[sway]"] + [
+        f"{k} = [{', '.join(repr(float(x)) for x in v)}]  # {note[k]}" for k, v in sway_mod.to_dict(sway).items()
+    ]
     return "\n".join(lines) + "\n"
 
 

@@ -61,8 +61,10 @@ def load(root: Path, k: int) -> dict:
             with np.load(f) as z:
                 out[int(f.stem.split("_")[1])] = {key: z[key] for key in z.files}
         except (OSError, ValueError, EOFError, zipfile.BadZipFile) as e:
-            raise ValueError(f"resume: checkpoint {str(f)!r} is unreadable ({type(e).__name__}: {e}); delete that file to "
-                             "recompute its block, or run the study again without --resume") from None
+            raise ValueError(
+                f"resume: checkpoint {str(f)!r} is unreadable ({type(e).__name__}: {e}); delete that file to "
+                "recompute its block, or run the study again without --resume"
+            ) from None
     return out
 
 

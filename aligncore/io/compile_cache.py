@@ -60,8 +60,9 @@ def enable(no_cache: bool = False) -> Path | None:
         if not os.access(path, os.W_OK | os.X_OK):
             raise PermissionError(13, "not writable", str(path))
     except OSError as e:
-        print(f"aligncore: warning: compilation cache off ({e.strerror or e}: {str(path)!r}); every run compiles",
-              file=sys.stderr)
+        print(
+            f"aligncore: warning: compilation cache off ({e.strerror or e}: {str(path)!r}); every run compiles", file=sys.stderr
+        )
         return None
     import jax
 
@@ -115,10 +116,15 @@ def watched(path: Path | None):
     finally:
         warnings.showwarning = shown
         if unwritten:
-            print(f"aligncore: warning: {len(unwritten)} programs could not be written to the compilation cache "
-                  f"{str(path)!r} ({_why(unwritten[0])}); this run compiled them, and the next one compiles them again",
-                  file=sys.stderr)
+            print(
+                f"aligncore: warning: {len(unwritten)} programs could not be written to the compilation cache "
+                f"{str(path)!r} ({_why(unwritten[0])}); this run compiled them, and the next one compiles them again",
+                file=sys.stderr,
+            )
         if seen:
             shutil.rmtree(path, ignore_errors=True)
-            print(f"aligncore: note: {len(seen)} entries of the compilation cache {str(path)!r} were unreadable "
-                  "(recompiled); the cache was cleared and fills again on the next run", file=sys.stderr)
+            print(
+                f"aligncore: note: {len(seen)} entries of the compilation cache {str(path)!r} were unreadable "
+                "(recompiled); the cache was cleared and fills again on the next run",
+                file=sys.stderr,
+            )

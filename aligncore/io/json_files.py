@@ -34,7 +34,9 @@ def dumps(obj: dict, **kw) -> str:
         ValueError: ``obj`` already has the key ``non_finite_values``.
     """
     if not isinstance(obj, dict):
-        raise TypeError(f"json_files.dumps: expected a dict (the file's top level holds {NON_FINITE_KEY!r}), got {type(obj).__name__}")
+        raise TypeError(
+            f"json_files.dumps: expected a dict (the file's top level holds {NON_FINITE_KEY!r}), got {type(obj).__name__}"
+        )
     if NON_FINITE_KEY in obj:
         raise ValueError(f"json_files.dumps: {NON_FINITE_KEY!r} is the key this writer fills; the dict already has it")
     found = []

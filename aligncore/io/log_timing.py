@@ -132,17 +132,23 @@ def fault_message(name, g: Gap, med, row_lines, t, hint=True):
     k = g.row
     where = f"{name}: line {g.line}, column 't'"
     if g.kind == "order":
-        msg = (f"{where}: t = {float(t[k])!r} s is not greater than t = {float(t[k - 1])!r} s at line {row_lines[k - 1]} "
-               f"(t must be strictly increasing)")
+        msg = (
+            f"{where}: t = {float(t[k])!r} s is not greater than t = {float(t[k - 1])!r} s at line {row_lines[k - 1]} "
+            f"(t must be strictly increasing)"
+        )
     elif g.kind == "gap" and g.missing >= 1:
-        msg = (f"{where}: gap of {g.interval_s:.6g} s from t = {format_time(g.t_before_s)} s (line {row_lines[k - 1]}) "
-               f"to t = {format_time(g.t_after_s)} s: {g.interval_s / med:.4g} x the median sample interval {med:.6g} s, "
-               f"about {g.missing} missing sample(s) (jitter tolerance +-{JITTER_REL_TOL:.0%}); "
-               f"increments are never integrated across a gap")
+        msg = (
+            f"{where}: gap of {g.interval_s:.6g} s from t = {format_time(g.t_before_s)} s (line {row_lines[k - 1]}) "
+            f"to t = {format_time(g.t_after_s)} s: {g.interval_s / med:.4g} x the median sample interval {med:.6g} s, "
+            f"about {g.missing} missing sample(s) (jitter tolerance +-{JITTER_REL_TOL:.0%}); "
+            f"increments are never integrated across a gap"
+        )
     else:
-        msg = (f"{where}: sample interval {g.interval_s:.6g} s (from t = {format_time(g.t_before_s)} s at line "
-               f"{row_lines[k - 1]}) is {g.interval_s / med - 1:+.2%} off the median interval {med:.6g} s, "
-               f"beyond the jitter tolerance +-{JITTER_REL_TOL:.0%} (a timing fault, not jitter)")
+        msg = (
+            f"{where}: sample interval {g.interval_s:.6g} s (from t = {format_time(g.t_before_s)} s at line "
+            f"{row_lines[k - 1]}) is {g.interval_s / med - 1:+.2%} off the median interval {med:.6g} s, "
+            f"beyond the jitter tolerance +-{JITTER_REL_TOL:.0%} (a timing fault, not jitter)"
+        )
     if hint:
         msg += f"; to use only the {k} row(s) before it: gaps='first-segment' (aligncore align --gaps first-segment)"
     return msg

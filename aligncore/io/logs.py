@@ -206,7 +206,9 @@ def read_imu_csv(path, min_rows=1, gaps="refuse") -> ImuLog:
     try:
         parsed = _read_rows(path, name, exact=False)
         if parsed[3] is None and parsed[0].shape[0] >= 2:
-            if needs_exact_stamps(parsed[0][:, parsed[2].index("t")]):  # the blocks' estimate missed it (a log far off its first block's rate)
+            if needs_exact_stamps(
+                parsed[0][:, parsed[2].index("t")]
+            ):  # the blocks' estimate missed it (a log far off its first block's rate)
                 parsed = _read_rows(path, name, exact=True)
     except OSError as e:
         raise ValueError(f"{name}: cannot read IMU log: {e.strerror or e}") from None
@@ -247,8 +249,7 @@ def read_imu_csv(path, min_rows=1, gaps="refuse") -> ImuLog:
         table = _shareable_columns(data, [col[c] for c in TABLE_COLUMNS], units.DEG)
     del data, t_exact, t_timing  # the columns are copies: the whole table goes before the checks
     check_sensor_ranges(name, dtheta, dv, dt, lines_kept)
-    return ImuLog(t, dtheta, dv, table, dt, float(t[0] - dt), fitted, jitter, tuple(found), nrows - keep, med,
-                  name, lines_kept)
+    return ImuLog(t, dtheta, dv, table, dt, float(t[0] - dt), fitted, jitter, tuple(found), nrows - keep, med, name, lines_kept)
 
 
 #: Byte alignment of the reader's sample arrays: XLA:CPU takes a host buffer aligned so as its own,
@@ -267,7 +268,7 @@ def _shareable_columns(data: np.ndarray, columns, scale: float = 1.0) -> np.ndar
     nbytes = shape[0] * shape[1] * data.itemsize
     buf = np.empty(nbytes + SHARED_ALIGNMENT_BYTES, np.uint8)
     start = -buf.ctypes.data % SHARED_ALIGNMENT_BYTES
-    out = buf[start:start + nbytes].view(data.dtype).reshape(shape)
+    out = buf[start : start + nbytes].view(data.dtype).reshape(shape)
     for j, c in enumerate(columns):
         np.multiply(data[:, c], scale, out=out[:, j])
     return out
@@ -388,9 +389,15 @@ def check_sensor_ranges(name, dtheta_rad, dv_mps, dt_s, lines=None) -> None:
         column and the value (NaN counts as beyond).
     """
     dt = float(dt_s)
-    checks = ((np.asarray(dtheta_rad, dtype=np.float64), REQUIRED_COLUMNS[1:4], "dtheta_rad",
-               MAX_ANGULAR_RATE_DPS * np.pi / 180.0 * dt),
-              (np.asarray(dv_mps, dtype=np.float64), REQUIRED_COLUMNS[4:7], "dv_mps", MAX_SPECIFIC_FORCE_MPS2 * dt))
+    checks = (
+        (
+            np.asarray(dtheta_rad, dtype=np.float64),
+            REQUIRED_COLUMNS[1:4],
+            "dtheta_rad",
+            MAX_ANGULAR_RATE_DPS * np.pi / 180.0 * dt,
+        ),
+        (np.asarray(dv_mps, dtype=np.float64), REQUIRED_COLUMNS[4:7], "dv_mps", MAX_SPECIFIC_FORCE_MPS2 * dt),
+    )
     first = None  # (row, check index, column)
     for i, (a, _, _, bound) in enumerate(checks):
         bad = np.argwhere(~(np.abs(a) <= bound))
@@ -403,12 +410,20 @@ def check_sensor_ranges(name, dtheta_rad, dv_mps, dt_s, lines=None) -> None:
     k, i, j = first
     a, cols, array, bound = checks[i]
     v = float(a[k, j])
-    where = f"{name}: line {int(lines[k])}, column {cols[j]!r}" if lines is not None else f"{name}: {array}[{k}, {j}] (column {cols[j]!r})"
+    where = (
+        f"{name}: line {int(lines[k])}, column {cols[j]!r}"
+        if lines is not None
+        else f"{name}: {array}[{k}, {j}] (column {cols[j]!r})"
+    )
     if i == 0:
-        raise ValueError(f"{where}: {v:g} rad in one sample exceeds any gyro's range (|dtheta| / dt <= {MAX_ANGULAR_RATE_DPS:g} deg/s "
-                         f"per axis: |dtheta| <= {bound:.4g} rad at the {dt:g} s sample interval); is dtheta in rad per sample?")
-    raise ValueError(f"{where}: {v:g} m/s in one sample exceeds any accelerometer's range (|dv| / dt <= {MAX_SPECIFIC_FORCE_MPS2:g} m/s^2 "
-                     f"per axis: |dv| <= {bound:.4g} m/s at the {dt:g} s sample interval); is dv in m/s per sample?")
+        raise ValueError(
+            f"{where}: {v:g} rad in one sample exceeds any gyro's range (|dtheta| / dt <= {MAX_ANGULAR_RATE_DPS:g} deg/s "
+            f"per axis: |dtheta| <= {bound:.4g} rad at the {dt:g} s sample interval); is dtheta in rad per sample?"
+        )
+    raise ValueError(
+        f"{where}: {v:g} m/s in one sample exceeds any accelerometer's range (|dv| / dt <= {MAX_SPECIFIC_FORCE_MPS2:g} m/s^2 "
+        f"per axis: |dv| <= {bound:.4g} m/s at the {dt:g} s sample interval); is dv in m/s per sample?"
+    )
 
 
 def _why_need(min_rows, nrows):
@@ -443,9 +458,13 @@ def timing_summary(log: ImuLog) -> dict:
     }
     if log.gaps:
         g = log.gaps[0]
-        out["dropped"] = {"from_line": g.line, "from_t_s": g.t_after_s, "rows": int(log.rows_dropped),
-                          "reason": f"{g.kind} at line {g.line}: interval {g.interval_s:.6g} s"
-                                    + (f", about {g.missing} missing sample(s)" if g.missing else "")}
+        out["dropped"] = {
+            "from_line": g.line,
+            "from_t_s": g.t_after_s,
+            "rows": int(log.rows_dropped),
+            "reason": f"{g.kind} at line {g.line}: interval {g.interval_s:.6g} s"
+            + (f", about {g.missing} missing sample(s)" if g.missing else ""),
+        }
     return out
 
 
@@ -490,9 +509,7 @@ def _parse_rows(name, names, rows, row_lines):
             detail = f"first missing column {names[got]!r}"
         else:
             detail = f"extra field after column {names[-1]!r}"
-        raise ValueError(
-            f"{name}: line {row_lines[k]}: expected {ncol} fields ({','.join(names)}), got {got}; {detail}"
-        )
+        raise ValueError(f"{name}: line {row_lines[k]}: expected {ncol} fields ({','.join(names)}), got {got}; {detail}")
 
     body = "\n".join(rows)
     fields = body.replace("\n", ",").split(",")
@@ -513,10 +530,9 @@ def _parse_rows(name, names, rows, row_lines):
         k, j = divmod(int(bad[0]), ncol)
         raw = rows[k].split(",")[j].strip()
         raise ValueError(
-            f"{name}: line {row_lines[k]}, column {names[j]!r}: value {shown(raw)} is not finite "
-            f"(NaN or inf not allowed)"
+            f"{name}: line {row_lines[k]}, column {names[j]!r}: value {shown(raw)} is not finite (NaN or inf not allowed)"
         )
-    return data, fields[names.index("t")::ncol]
+    return data, fields[names.index("t") :: ncol]
 
 
 def _raise_first_bad_field(name, names, rows, row_lines):

@@ -61,8 +61,9 @@ def locked(out_dir, wait_s: float = 0.0):
                 break
             except BlockingIOError:
                 if time.monotonic() >= deadline:
-                    raise ValueError(f"out: {str(out)!r} is in use by another aligncore run; wait for it to finish or "
-                                     "choose another --out") from None
+                    raise ValueError(
+                        f"out: {str(out)!r} is in use by another aligncore run; wait for it to finish or choose another --out"
+                    ) from None
                 time.sleep(0.05)
         yield out
     finally:
@@ -145,8 +146,10 @@ def check(out_dir, names) -> Path:
     try:
         files = json.loads((out / MANIFEST).read_text())["files"]
     except FileNotFoundError:
-        raise ValueError(f"{str(out)!r}: no {MANIFEST}: its results were never completed (interrupted while being "
-                         "written?); run that study again") from None
+        raise ValueError(
+            f"{str(out)!r}: no {MANIFEST}: its results were never completed (interrupted while being "
+            "written?); run that study again"
+        ) from None
     except (OSError, ValueError, KeyError, TypeError) as e:
         raise ValueError(f"{str(out / MANIFEST)!r}: unreadable ({type(e).__name__}: {e}); run that study again") from None
     for n in names:

@@ -74,11 +74,17 @@ def _source_digest() -> str:
 
 #: JAX settings of its persistent cache: where it is and what it keeps, never what a trace is. The
 #: folder's own path in the key would trace every program again once the folder moves.
-CACHE_SETTINGS = frozenset({
-    "jax_compilation_cache_dir", "jax_enable_compilation_cache", "jax_compilation_cache_max_size",
-    "jax_persistent_cache_min_compile_time_secs", "jax_persistent_cache_min_entry_size_bytes",
-    "jax_raise_persistent_cache_errors", "jax_explain_cache_misses",
-})
+CACHE_SETTINGS = frozenset(
+    {
+        "jax_compilation_cache_dir",
+        "jax_enable_compilation_cache",
+        "jax_compilation_cache_max_size",
+        "jax_persistent_cache_min_compile_time_secs",
+        "jax_persistent_cache_min_entry_size_bytes",
+        "jax_raise_persistent_cache_errors",
+        "jax_explain_cache_misses",
+    }
+)
 
 
 def _settings() -> str:
@@ -106,9 +112,21 @@ def _leaf_signature(x) -> str:
 
 def key(name: str, static: Hashable, leaves, treedef) -> str:
     """The hex key of ``name`` with the static settings ``static`` for these argument leaves and structure."""
-    parts = [f"format {_FORMAT}", name, repr(static), str(treedef), *map(_leaf_signature, leaves), _source_digest(),
-             sys.version, platform.machine(), jax.__version__, jaxlib_version, np.__version__, _settings(),
-             repr([(d.platform, d.device_kind, d.id, d.process_index) for d in jax.devices()])]
+    parts = [
+        f"format {_FORMAT}",
+        name,
+        repr(static),
+        str(treedef),
+        *map(_leaf_signature, leaves),
+        _source_digest(),
+        sys.version,
+        platform.machine(),
+        jax.__version__,
+        jaxlib_version,
+        np.__version__,
+        _settings(),
+        repr([(d.platform, d.device_kind, d.id, d.process_index) for d in jax.devices()]),
+    ]
     return hashlib.sha256("\n".join(parts).encode()).hexdigest()
 
 
@@ -130,9 +148,11 @@ def _read(path: Path, want_key: str):
             raise ValueError("its SHA-256 does not match: changed on disk")
         out_tree, exported = pickle.loads(payload)
         return jax.export.deserialize(bytearray(exported)), out_tree
-    except Exception as e:  # noqa: BLE001  (any unreadable entry is traced again, never an error)
-        warnings.warn(f"aligncore: warning: kept program {str(path)!r} is unreadable ({type(e).__name__}: {e}); "
-                      "traced again and replaced", stacklevel=4)
+    except Exception as e:  # any unreadable entry is traced again, never an error
+        warnings.warn(
+            f"aligncore: warning: kept program {str(path)!r} is unreadable ({type(e).__name__}: {e}); traced again and replaced",
+            stacklevel=4,
+        )
         return None
 
 
@@ -143,8 +163,10 @@ def _write(path: Path, want_key: str, exported, out_tree) -> None:
         path.parent.mkdir(parents=True, exist_ok=True)
         atomic_write_bytes(path, pickle.dumps(entry))
     except OSError as e:
-        warnings.warn(f"aligncore: warning: kept program {str(path)!r} could not be written ({e}); the next process "
-                      "traces again", stacklevel=4)
+        warnings.warn(
+            f"aligncore: warning: kept program {str(path)!r} could not be written ({e}); the next process traces again",
+            stacklevel=4,
+        )
 
 
 def _export(fun: Callable, treedef, leaves):
@@ -188,10 +210,9 @@ def jit_on_disk(name: str, fun: Callable, static: Hashable) -> Callable:
             if entry is None:
                 try:
                     entry = _export(fun, treedef, leaves)
-                except Exception as e:  # noqa: BLE001  (what export cannot keep runs as plain jit)
+                except Exception as e:  # what export cannot keep runs as plain jit
                     out = jitted(*args)  # an error of fun's own is raised here again
-                    warnings.warn(f"aligncore: program {name!r} is not kept on disk ({type(e).__name__}: {e})",
-                                  stacklevel=2)
+                    warnings.warn(f"aligncore: program {name!r} is not kept on disk ({type(e).__name__}: {e})", stacklevel=2)
                     loaded[k] = None
                     return out
                 _write(path, k, *entry)

@@ -79,8 +79,13 @@ def to_dict(scheme: Scheme) -> dict:
             segs.append({"kind": "dwell", "duration": s.duration_s})
         else:
             segs.append(
-                {"kind": "rotate", "axis": s.axis, "angle_deg": units.rad_to_deg(s.angle_rad),
-                 "duration": s.duration_s, "ramp": s.ramp_s}
+                {
+                    "kind": "rotate",
+                    "axis": s.axis,
+                    "angle_deg": units.rad_to_deg(s.angle_rad),
+                    "duration": s.duration_s,
+                    "ramp": s.ramp_s,
+                }
             )
     return {"name": scheme.name, "segments": segs}
 

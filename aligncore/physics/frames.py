@@ -42,9 +42,7 @@ def skew(v: Float[ArrayLike, "*batch 3"]) -> Float[Array, "*batch 3 3"]:
     v = jnp.asarray(v)
     x, y, z = v[..., 0], v[..., 1], v[..., 2]
     o = jnp.zeros_like(x)
-    return jnp.stack(
-        [jnp.stack([o, -z, y], -1), jnp.stack([z, o, -x], -1), jnp.stack([-y, x, o], -1)], -2
-    )
+    return jnp.stack([jnp.stack([o, -z, y], -1), jnp.stack([z, o, -x], -1), jnp.stack([-y, x, o], -1)], -2)
 
 
 def vee(m: Float[Array, "*batch 3 3"]) -> Float[Array, "*batch 3"]:
@@ -209,9 +207,15 @@ def dcm_to_quat(c: Float[ArrayLike, "*batch 3 3"]) -> Float[Array, "*batch 4"]:
     cands = jnp.stack(
         [
             jnp.stack([1 + tr, c[..., 2, 1] - c[..., 1, 2], c[..., 0, 2] - c[..., 2, 0], c[..., 1, 0] - c[..., 0, 1]], -1),
-            jnp.stack([c[..., 2, 1] - c[..., 1, 2], 1 + 2 * m00 - tr, c[..., 0, 1] + c[..., 1, 0], c[..., 0, 2] + c[..., 2, 0]], -1),
-            jnp.stack([c[..., 0, 2] - c[..., 2, 0], c[..., 0, 1] + c[..., 1, 0], 1 + 2 * m11 - tr, c[..., 1, 2] + c[..., 2, 1]], -1),
-            jnp.stack([c[..., 1, 0] - c[..., 0, 1], c[..., 0, 2] + c[..., 2, 0], c[..., 1, 2] + c[..., 2, 1], 1 + 2 * m22 - tr], -1),
+            jnp.stack(
+                [c[..., 2, 1] - c[..., 1, 2], 1 + 2 * m00 - tr, c[..., 0, 1] + c[..., 1, 0], c[..., 0, 2] + c[..., 2, 0]], -1
+            ),
+            jnp.stack(
+                [c[..., 0, 2] - c[..., 2, 0], c[..., 0, 1] + c[..., 1, 0], 1 + 2 * m11 - tr, c[..., 1, 2] + c[..., 2, 1]], -1
+            ),
+            jnp.stack(
+                [c[..., 1, 0] - c[..., 0, 1], c[..., 0, 2] + c[..., 2, 0], c[..., 1, 2] + c[..., 2, 1], 1 + 2 * m22 - tr], -1
+            ),
         ],
         -2,
     )

@@ -96,8 +96,9 @@ def sample_step(truth: Truth, model: sensor_errors.SensorModel, cfg, dt, carry, 
 
 
 @partial(jax.jit, static_argnames=("n_samples", "fs_hz", "record_hz", "cfg"))
-def free_run(truth: Truth, spec, key, phi0_rad, *, n_samples, fs_hz=signals.DEFAULT_RATE_HZ, record_hz=1.0,
-             cfg=strapdown.StrapdownConfig()) -> FreeRecord:
+def free_run(
+    truth: Truth, spec, key, phi0_rad, *, n_samples, fs_hz=signals.DEFAULT_RATE_HZ, record_hz=1.0, cfg=strapdown.StrapdownConfig()
+) -> FreeRecord:
     """Free inertial attitude of one IMU (no filter).
 
     Args:

@@ -125,9 +125,11 @@ def check_sampling(profile, fs_hz: float, name: str | None = None):
     dt = 1.0 / float(fs_hz)
     for i in np.flatnonzero(turns & (ramp < MIN_RAMP_SAMPLES * dt * (1 - 1e-9))):
         of = "" if name is None else f" of scheme {name!r}"
-        raise ValueError(f"segments[{i}].ramp: {ramp[i]:g} s{of} is shorter than {MIN_RAMP_SAMPLES} samples "
-                         f"({MIN_RAMP_SAMPLES * dt:g} s at {float(fs_hz):g} Hz): the increments of a sample that holds a ramp's "
-                         "start or end would not integrate it; lengthen the ramp or raise the sample rate")
+        raise ValueError(
+            f"segments[{i}].ramp: {ramp[i]:g} s{of} is shorter than {MIN_RAMP_SAMPLES} samples "
+            f"({MIN_RAMP_SAMPLES * dt:g} s at {float(fs_hz):g} Hz): the increments of a sample that holds a ramp's "
+            "start or end would not integrate it; lengthen the ramp or raise the sample rate"
+        )
     return profile
 
 
@@ -155,8 +157,10 @@ class Scheme(_SchemeFields):
         if not segments:
             raise ValueError(f"segments: scheme {name!r} has no segments")
         if len(segments) > MAX_SEGMENTS:
-            raise ValueError(f"segments: scheme {name!r} has {len(segments)} segments, more than {MAX_SEGMENTS} "
-                             "(every IMU sample evaluates every segment's rate)")
+            raise ValueError(
+                f"segments: scheme {name!r} has {len(segments)} segments, more than {MAX_SEGMENTS} "
+                "(every IMU sample evaluates every segment's rate)"
+            )
         for i, seg in enumerate(segments):
             if not isinstance(seg, (Dwell, Rotate)):
                 raise ValueError(f"segments[{i}]: expected Dwell or Rotate, got {seg!r}")
@@ -220,8 +224,10 @@ def _check_peaks(scheme: Scheme, peak_of, limit: float, what: str, unit: str) ->
     for i, s in enumerate(scheme.segments):
         v = units.rad_to_deg(peak_of(s))
         if v > limit * (1 + 1e-9):
-            raise ValueError(f"segments[{i}]: peak {what} {v:g} {unit} of scheme {scheme.name!r} exceeds the {what} limit "
-                             f"{limit:g} {unit} (lengthen the turn or raise the limit)")
+            raise ValueError(
+                f"segments[{i}]: peak {what} {v:g} {unit} of scheme {scheme.name!r} exceeds the {what} limit "
+                f"{limit:g} {unit} (lengthen the turn or raise the limit)"
+            )
     return scheme
 
 
@@ -240,7 +246,9 @@ def check_accel_limit(scheme: Scheme, accel_limit_dps2: float) -> Scheme:
         Traceback (most recent call last):
         ValueError: segments[1]: peak acceleration 10.8 deg/s^2 of scheme 'two-position' exceeds the acceleration limit 5 deg/s^2 (lengthen the turn or raise the limit)
     """
-    return _check_peaks(scheme, peak_accel_radps2, validate.positive("accel_limit_dps2", accel_limit_dps2), "acceleration", "deg/s^2")
+    return _check_peaks(
+        scheme, peak_accel_radps2, validate.positive("accel_limit_dps2", accel_limit_dps2), "acceleration", "deg/s^2"
+    )
 
 
 def table_angle_extremes_rad(scheme: Scheme) -> np.ndarray:
@@ -268,7 +276,9 @@ def check_angle_range(scheme: Scheme, angle_range_deg: float) -> Scheme:
     worst = units.rad_to_deg(table_angle_extremes_rad(scheme))
     for i, a in enumerate(AXES):
         if worst[i] > lim * (1 + 1e-9):
-            raise ValueError(f"scheme {scheme.name!r}: the turntable reaches {worst[i]:g} deg about {a}, outside the angle range +-{lim:g} deg")
+            raise ValueError(
+                f"scheme {scheme.name!r}: the turntable reaches {worst[i]:g} deg about {a}, outside the angle range +-{lim:g} deg"
+            )
     return scheme
 
 

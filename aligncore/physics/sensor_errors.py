@@ -152,7 +152,14 @@ SPEC_MAX = {
 
 
 # With fixed=True these terms are values, not sigmas, and may be negative.
-_SIGNED_WHEN_FIXED = ("gyro_bias_dph", "gyro_sf_ppm", "gyro_misalignment_arcsec", "accel_bias_ug", "accel_sf_ppm", "accel_misalignment_arcsec")
+_SIGNED_WHEN_FIXED = (
+    "gyro_bias_dph",
+    "gyro_sf_ppm",
+    "gyro_misalignment_arcsec",
+    "accel_bias_ug",
+    "accel_sf_ppm",
+    "accel_misalignment_arcsec",
+)
 
 
 def make_spec(where="imu", fixed=False, dtype=None, **edge_values) -> ImuSpec:
@@ -212,8 +219,15 @@ def preset(name: str, dtype=None) -> ImuSpec:
 
 
 #: The constant-error sizes of an :class:`ImuSpec` (the unit as built), as opposed to its noise densities.
-CONSTANT_FIELDS = ("gyro_bias_radps", "gyro_sf", "gyro_misalignment_rad", "gyro_markov_radps", "accel_bias_mps2", "accel_sf",
-                   "accel_misalignment_rad")
+CONSTANT_FIELDS = (
+    "gyro_bias_radps",
+    "gyro_sf",
+    "gyro_misalignment_rad",
+    "gyro_markov_radps",
+    "accel_bias_mps2",
+    "accel_sf",
+    "accel_misalignment_rad",
+)
 
 
 def scaled_constants(spec: ImuSpec, factor) -> ImuSpec:
@@ -239,8 +253,15 @@ def draw_errors(spec: ImuSpec, key) -> ImuErrors:
 
     Pure: vmap over keys for many runs. With ``spec.fixed`` the constant terms are the sizes.
     """
-    sigmas = (spec.gyro_bias_radps, spec.gyro_sf, spec.gyro_misalignment_rad, spec.accel_bias_mps2, spec.accel_sf,
-              spec.accel_misalignment_rad, spec.gyro_markov_radps)
+    sigmas = (
+        spec.gyro_bias_radps,
+        spec.gyro_sf,
+        spec.gyro_misalignment_rad,
+        spec.accel_bias_mps2,
+        spec.accel_sf,
+        spec.accel_misalignment_rad,
+        spec.gyro_markov_radps,
+    )
     sizes = tuple(s.shape[0] for s in sigmas)
     z = prng.normals(prng.split(key, len(sigmas)), sizes, spec.gyro_sf.dtype)
     terms = [sigma * zi for sigma, zi in zip(sigmas, jnp.split(z, np.cumsum(sizes)[:-1]))]
@@ -263,7 +284,9 @@ def gyro_matrix(errors: ImuErrors):
 
 def accel_matrix(errors: ImuErrors):
     """``I + dKa + A`` (3, 3) of a run's accelerometer errors."""
-    return jnp.eye(3, dtype=errors.accel_sf.dtype) + jnp.diag(errors.accel_sf) + misalignment_matrix(errors.accel_misalignment_rad)
+    return (
+        jnp.eye(3, dtype=errors.accel_sf.dtype) + jnp.diag(errors.accel_sf) + misalignment_matrix(errors.accel_misalignment_rad)
+    )
 
 
 class SensorModel(NamedTuple):
@@ -296,8 +319,16 @@ def sensor_model(spec: ImuSpec, errors: ImuErrors, dt) -> SensorModel:
     """The :class:`SensorModel` of a run's ``errors`` and the noise of ``spec`` at sample interval ``dt`` s."""
     phi, drive = markov_coefficients(spec, dt)
     sq = jnp.sqrt(dt)
-    return SensorModel(gyro_matrix(errors), accel_matrix(errors), errors.gyro_bias_radps * dt, errors.accel_bias_mps2 * dt,
-                       spec.gyro_arw_radpsrs * sq, spec.accel_vrw_mpsrs * sq, phi, drive)
+    return SensorModel(
+        gyro_matrix(errors),
+        accel_matrix(errors),
+        errors.gyro_bias_radps * dt,
+        errors.accel_bias_mps2 * dt,
+        spec.gyro_arw_radpsrs * sq,
+        spec.accel_vrw_mpsrs * sq,
+        phi,
+        drive,
+    )
 
 
 def corrupt(model: SensorModel, markov_radps, dtheta, dv, dt, normals):

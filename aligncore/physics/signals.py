@@ -71,15 +71,17 @@ def num_samples(total_time_s: float, fs_hz: float) -> int:
     n = t * fs
     k = int(round(n))
     if k < 1 or abs(n - k) > 1e-6 * max(1.0, n):
-        raise ValueError(
-            f"sample_rate_hz: total time {total_time_s:g} s is not a whole number of samples at {fs:g} Hz"
-        )
+        raise ValueError(f"sample_rate_hz: total time {total_time_s:g} s is not a whole number of samples at {fs:g} Hz")
     return k
 
 
-def ideal_rates(profile: scheme_mod.Profile, site: earth.Site, c_n_b: Float[Array, "3 3"],
-                t: Float[ArrayLike, "*batch"], sway: sway_mod.Sway | None = None
-                ) -> tuple[Float[Array, "*batch 3"], Float[Array, "*batch 3"]]:
+def ideal_rates(
+    profile: scheme_mod.Profile,
+    site: earth.Site,
+    c_n_b: Float[Array, "3 3"],
+    t: Float[ArrayLike, "*batch"],
+    sway: sway_mod.Sway | None = None,
+) -> tuple[Float[Array, "*batch 3"], Float[Array, "*batch 3"]]:
     """What an ideal IMU senses (module docstring).
 
     Args:
@@ -118,8 +120,14 @@ def _swaying_rates(profile, site, c_n_b, t, sway):
     return omega, f
 
 
-def ideal_increments(profile: scheme_mod.Profile, site: earth.Site, c_n_b: Float[Array, "3 3"], t_end: Float[ArrayLike, "*batch"],
-                     dt: Float[ArrayLike, ""], sway: sway_mod.Sway | None = None) -> tuple[Float[Array, "*batch 3"], Float[Array, "*batch 3"]]:
+def ideal_increments(
+    profile: scheme_mod.Profile,
+    site: earth.Site,
+    c_n_b: Float[Array, "3 3"],
+    t_end: Float[ArrayLike, "*batch"],
+    dt: Float[ArrayLike, ""],
+    sway: sway_mod.Sway | None = None,
+) -> tuple[Float[Array, "*batch 3"], Float[Array, "*batch 3"]]:
     """Ideal increments over ``(t_end - dt, t_end]`` by 3-point Gauss-Legendre quadrature.
 
     Args:
@@ -149,8 +157,9 @@ def sample_times_s(n_samples: int, fs_hz: float, dtype=None) -> Float[Array, " n
     return jnp.arange(1, n_samples + 1, dtype=dtype) / fs_hz
 
 
-def true_c_n_p(profile: scheme_mod.Profile, c_n_b: Float[Array, "3 3"], t: Float[ArrayLike, "*batch"],
-               sway: sway_mod.Sway | None = None) -> Float[Array, "*batch 3 3"]:
+def true_c_n_p(
+    profile: scheme_mod.Profile, c_n_b: Float[Array, "3 3"], t: Float[ArrayLike, "*batch"], sway: sway_mod.Sway | None = None
+) -> Float[Array, "*batch 3 3"]:
     """True IMU attitude ``C_n_p(t) = C_n_b C_b_p(t)`` (..., 3, 3) at times ``t`` (...,) s.
 
     With ``sway``, ``C_n_b`` is the mean body attitude and ``C_n_p(t) = C_n_b(t) C_b_p(t)``
@@ -161,7 +170,8 @@ def true_c_n_p(profile: scheme_mod.Profile, c_n_b: Float[Array, "3 3"], t: Float
     return c_n_b @ scheme_mod.turntable_dcm(profile, t)
 
 
-def true_c_n_b(c_n_b: Float[Array, "3 3"], t: Float[ArrayLike, "*batch"], sway: sway_mod.Sway | None = None) -> Float[Array, "*batch 3 3"]:
+def true_c_n_b(
+    c_n_b: Float[Array, "3 3"], t: Float[ArrayLike, "*batch"], sway: sway_mod.Sway | None = None
+) -> Float[Array, "*batch 3 3"]:
     """True body attitude (3, 3) on a still body (``c_n_b`` itself), or C_n_b(t) (..., 3, 3) of a swaying one."""
     return c_n_b if sway is None else sway_mod.body_dcm(sway, c_n_b, t)
-

@@ -82,8 +82,13 @@ def c_n_p(state: NavState) -> Float[Array, "3 3"]:
     return frames.quat_to_dcm(state.q_n_p)
 
 
-def compensated_increments(dtheta_prev: Float[Array, "3"], dv_prev: Float[Array, "3"], dtheta: Float[Array, "3"],
-                           dv: Float[Array, "3"], coning_sculling: bool = True) -> tuple[Float[Array, "3"], Float[Array, "3"]]:
+def compensated_increments(
+    dtheta_prev: Float[Array, "3"],
+    dv_prev: Float[Array, "3"],
+    dtheta: Float[Array, "3"],
+    dv: Float[Array, "3"],
+    coning_sculling: bool = True,
+) -> tuple[Float[Array, "3"], Float[Array, "3"]]:
     """One sample's rotation (3,) rad and velocity increment (3,) m/s in the frame at its start (module docstring).
 
     ``(dtheta + coning, dv + dtheta x dv / 2 + sculling)`` with the two-sample terms of the
@@ -99,8 +104,14 @@ def compensated_increments(dtheta_prev: Float[Array, "3"], dv_prev: Float[Array,
     return dtheta + coning, dv + 0.5 * jnp.cross(dtheta, dv) + scul
 
 
-def step(cfg: StrapdownConfig, state: NavState, dtheta: Float[Array, "3"], dv: Float[Array, "3"],
-         dt: Float[ArrayLike, ""], site: earth.Site | None = None) -> NavState:
+def step(
+    cfg: StrapdownConfig,
+    state: NavState,
+    dtheta: Float[Array, "3"],
+    dv: Float[Array, "3"],
+    dt: Float[ArrayLike, ""],
+    site: earth.Site | None = None,
+) -> NavState:
     """One strapdown update (module docstring).
 
     Args:

@@ -117,8 +117,9 @@ def make_sway(amplitude_deg, period_s, phase_deg=0.0, lever_arm_m=0.0, where: st
     norm = math.sqrt(sum(x * x for x in lev))
     if norm > MAX_LEVER_ARM_M:
         raise ValueError(f"{where}.lever_arm_m: its length must be <= {MAX_LEVER_ARM_M:g} m, got {norm:g} m ({list(lev)!r})")
-    return Sway(host_array(np.radians(amp), dtype), host_array(per, dtype), host_array(np.radians(ph), dtype),
-                host_array(lev, dtype))
+    return Sway(
+        host_array(np.radians(amp), dtype), host_array(per, dtype), host_array(np.radians(ph), dtype), host_array(lev, dtype)
+    )
 
 
 def check_attitude(sway: Sway, body_euler_rad, where: str = "base") -> Sway:
@@ -135,17 +136,21 @@ def check_attitude(sway: Sway, body_euler_rad, where: str = "base") -> Sway:
     pitch0 = abs(float(np.degrees(np.asarray(body_euler_rad, dtype=float)[0])))
     a = float(np.degrees(np.asarray(sway.amplitude_rad, dtype=float)[0]))
     if pitch0 + a > MAX_PITCH_REACH_DEG:
-        raise ValueError(f"{where}.amplitude_deg[0] (pitch): {a:g} deg about a mean pitch of +-{pitch0:g} deg reaches "
-                         f"{pitch0 + a:g} deg, beyond +-{MAX_PITCH_REACH_DEG:g} deg (the Euler angles are singular at 90 deg)")
+        raise ValueError(
+            f"{where}.amplitude_deg[0] (pitch): {a:g} deg about a mean pitch of +-{pitch0:g} deg reaches "
+            f"{pitch0 + a:g} deg, beyond +-{MAX_PITCH_REACH_DEG:g} deg (the Euler angles are singular at 90 deg)"
+        )
     return sway
 
 
 def to_dict(sway: Sway) -> dict:
     """The edge-unit layout (deg, s, m) of ``sway``, as in a base file's ``[sway]`` table."""
-    return {"amplitude_deg": units.rad_to_deg(np.asarray(sway.amplitude_rad, dtype=float)).tolist(),
-            "period_s": np.asarray(sway.period_s, dtype=float).tolist(),
-            "phase_deg": units.rad_to_deg(np.asarray(sway.phase_rad, dtype=float)).tolist(),
-            "lever_arm_m": np.asarray(sway.lever_arm_m, dtype=float).tolist()}
+    return {
+        "amplitude_deg": units.rad_to_deg(np.asarray(sway.amplitude_rad, dtype=float)).tolist(),
+        "period_s": np.asarray(sway.period_s, dtype=float).tolist(),
+        "phase_deg": units.rad_to_deg(np.asarray(sway.phase_rad, dtype=float)).tolist(),
+        "lever_arm_m": np.asarray(sway.lever_arm_m, dtype=float).tolist(),
+    }
 
 
 def _angle_terms(sway: Sway, t):
@@ -208,14 +213,20 @@ def body_rate_dot(sway: Sway, c_n_b: Float[ArrayLike, "3 3"], t: Float[ArrayLike
     m, sp, cp, sr, cr = _rate_matrix(e)
     dp, dr = ds[..., 0], ds[..., 1]
     o = jnp.zeros_like(sp)
-    m_dot = jnp.stack([jnp.stack([-sr * dr, o, -cr * cp * dr + sr * sp * dp], -1),
-                       jnp.stack([o, o, cp * dp], -1),
-                       jnp.stack([cr * dr, o, -sr * cp * dr - cr * sp * dp], -1)], -2)
+    m_dot = jnp.stack(
+        [
+            jnp.stack([-sr * dr, o, -cr * cp * dr + sr * sp * dp], -1),
+            jnp.stack([o, o, cp * dp], -1),
+            jnp.stack([cr * dr, o, -sr * cp * dr - cr * sp * dp], -1),
+        ],
+        -2,
+    )
     return jnp.einsum("...ij,...j->...i", m_dot, ds) + jnp.einsum("...ij,...j->...i", m, dds)
 
 
-def lever_arm_velocity_n(c_n_b: Float[ArrayLike, "*batch 3 3"], omega_nb_b: Float[ArrayLike, "*batch 3"],
-                         r_b: Float[ArrayLike, "3"]) -> Float[Array, "*batch 3"]:
+def lever_arm_velocity_n(
+    c_n_b: Float[ArrayLike, "*batch 3 3"], omega_nb_b: Float[ArrayLike, "*batch 3"], r_b: Float[ArrayLike, "3"]
+) -> Float[Array, "*batch 3"]:
     """Velocity (..., 3), m/s, n frame, of a point at ``r_b`` on a body turning about an earth-fixed centre.
 
     ``v^n = C_n_b (omega_nb^b x r^b)``: the position ``C_n_b r^b`` differentiated with

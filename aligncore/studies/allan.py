@@ -117,7 +117,7 @@ def overlapping_avar(increments, dt_s: float, factors) -> np.ndarray:
         for i, m in enumerate(ms):
             k = n + 1 - 2 * m
             v = buf[:k]
-            np.subtract(x[2 * m:], x[m:-m], out=v)
+            np.subtract(x[2 * m :], x[m:-m], out=v)
             v -= x[m:-m]
             v += x[:k]
             out[i, j] = np.dot(v, v) / (2.0 * (m * dt_s) ** 2 * k)
@@ -180,7 +180,7 @@ def markov_avar_shape(u):
     us = u[small]
     s = np.zeros_like(us)
     for k in range(23, 2, -1):  # sum_{k>=3} (-1)^k (4 - 2^k) u^(k-2) / k!, Horner
-        s = s * us + (-1.0) ** k * (4.0 - 2.0 ** k) / math.factorial(k)
+        s = s * us + (-1.0) ** k * (4.0 - 2.0**k) / math.factorial(k)
     out[small] = s * us
     ub = u[~small]
     out[~small] = (2.0 * ub - 3.0 + 4.0 * np.exp(-ub) - np.exp(-2.0 * ub)) / (ub * ub)
@@ -190,7 +190,7 @@ def markov_avar_shape(u):
 def basis(tau_s, markov_tau_s) -> np.ndarray:
     """(t, 4) Allan variance of each term of :data:`TERMS` at unit coefficient; ``markov_tau_s`` is T, s."""
     tau = np.asarray(tau_s, dtype=np.float64)
-    return np.stack([3.0 / tau ** 2, 1.0 / tau, markov_avar_shape(tau / markov_tau_s), tau / 3.0], axis=1)
+    return np.stack([3.0 / tau**2, 1.0 / tau, markov_avar_shape(tau / markov_tau_s), tau / 3.0], axis=1)
 
 
 def noise_type(tau_s, model_avar) -> np.ndarray:
@@ -344,19 +344,20 @@ def curve(increments, dt_s: float, factors=None) -> AllanCurve:
     ms = octave_factors(d.shape[0]) if factors is None else np.asarray(factors, dtype=np.int64)
     tau = ms * float(dt_s)
     av = overlapping_avar(d, dt_s, ms)
-    return _with_types(AllanCurve(tau, ms, np.sqrt(av), av, av, av, np.zeros(ms.shape, np.int64), d.shape[0]),
-                       np.zeros(ms.shape, np.int64))
+    return _with_types(
+        AllanCurve(tau, ms, np.sqrt(av), av, av, av, np.zeros(ms.shape, np.int64), d.shape[0]), np.zeros(ms.shape, np.int64)
+    )
 
 
 def _with_types(c: AllanCurve, alpha) -> AllanCurve:
     dof = np.array([edf(c.n + 1, int(m), int(a)) for m, a in zip(c.factors, alpha)])
-    lo, hi = variance_interval(c.sigma ** 2, dof)
+    lo, hi = variance_interval(c.sigma**2, dof)
     return c._replace(lo=np.sqrt(lo), hi=np.sqrt(hi), edf=dof, alpha=np.asarray(alpha, np.int64))
 
 
 def _bands(c: AllanCurve):
     """(lo, hi) Allan variance bands at the Bonferroni level of the simultaneous intervals."""
-    return variance_interval(c.sigma ** 2, c.edf, 1.0 - (1.0 - CONFIDENCE) / len(c.tau_s))
+    return variance_interval(c.sigma**2, c.edf, 1.0 - (1.0 - CONFIDENCE) / len(c.tau_s))
 
 
 def _inside(model, lo, hi):
@@ -419,16 +420,18 @@ def fit_terms(increments, dt_s: float, factors=None, iterations: int = 3) -> Axi
     """
     c = curve(increments, dt_s, factors)
     if len(c.tau_s) < 3:
-        raise ValueError(f"a log of {c.n} samples gives {len(c.tau_s)} averaging time(s) up to a tenth of it; "
-                         "the fit needs 3 (at least 40 samples)")
-    tau, y = c.tau_s, c.sigma ** 2
+        raise ValueError(
+            f"a log of {c.n} samples gives {len(c.tau_s)} averaging time(s) up to a tenth of it; "
+            "the fit needs 3 (at least 40 samples)"
+        )
+    tau, y = c.tau_s, c.sigma**2
     grid = _grid(tau)
-    w = c.edf / y ** 2
+    w = c.edf / y**2
     for _ in range(iterations):
         coef, T, _ = _fit(grid, y, w)
         model = basis(tau, T) @ coef
         c = _with_types(c, noise_type(tau, model))
-        w = c.edf / model ** 2
+        w = c.edf / model**2
     coef, T, _ = _fit(grid, y, w)
     model = basis(tau, T) @ coef
     lo, hi = _bands(c)
@@ -443,8 +446,10 @@ def fit_terms(increments, dt_s: float, factors=None, iterations: int = 3) -> Axi
     if i < 0:
         i = int(np.argmin(model))
         b = (float("nan"), 0.0, float(math.sqrt(hi[i]) / FLICKER_FLOOR))
-        note = (f"not resolved by this log: the fitted deviation has no flat bottom up to tau = {tau[-1]:g} s (a tenth of the "
-                f"log); at most {b[2]:.4g}")
+        note = (
+            f"not resolved by this log: the fitted deviation has no flat bottom up to tau = {tau[-1]:g} s (a tenth of the "
+            f"log); at most {b[2]:.4g}"
+        )
     return AxisFit(c, terms, coef, T, sig, b, float(tau[i]), consistent, note)
 
 
@@ -492,12 +497,22 @@ def _term(k, name, tau, y, w, grid, coef, T, lo, hi, consistent):
     v_lo = 0.0 if ok(0.0) else _edge(ok, value, 0.0)
     if k != 2:
         resolved = v_lo > 0.0
-        return Term(name, value, v_lo, v_hi, resolved=resolved,
-                    note=None if resolved else f"not resolved by this log: at most {v_hi:.4g}")
+        return Term(
+            name, value, v_lo, v_hi, resolved=resolved, note=None if resolved else f"not resolved by this log: at most {v_hi:.4g}"
+        )
     # the Markov term: its correlation time's interval, the other terms and its sigma fitted again
     if grid.T.size == 0 or coef[2] == 0.0:
-        return Term(name, value, v_lo, v_hi, None if coef[2] == 0.0 else T, None, None, False,
-                    f"not resolved by this log: sigma at most {v_hi:.4g}")
+        return Term(
+            name,
+            value,
+            v_lo,
+            v_hi,
+            None if coef[2] == 0.0 else T,
+            None,
+            None,
+            False,
+            f"not resolved by this log: sigma at most {v_hi:.4g}",
+        )
 
     def ok_t(t):
         c, sse = nnls_batch(basis(tau, t), w, y, range(4))
@@ -509,8 +524,10 @@ def _term(k, name, tau, y, w, grid, coef, T, lo, hi, consistent):
     if v_lo == 0.0:
         note = f"not resolved by this log: sigma at most {v_hi:.4g}"
     elif t_hi >= grid.T[-1]:
-        note = (f"the log is too short for the Markov correlation time: its deviation peaks near {MARKOV_PEAK_U * T:.4g} s, "
-                f"which needs a log of at least {need:.4g} s (the peak an octave inside a tenth of the log)")
+        note = (
+            f"the log is too short for the Markov correlation time: its deviation peaks near {MARKOV_PEAK_U * T:.4g} s, "
+            f"which needs a log of at least {need:.4g} s (the peak an octave inside a tenth of the log)"
+        )
     else:
         note = None
     return Term(name, value, v_lo, v_hi, T, t_lo, t_hi, note is None, note)

@@ -45,23 +45,31 @@ MIN_DURATION_S = 1.0 / allan.MAX_TAU_FRACTION
 
 #: Edge units of each sensor: (rate unit, its conversion from SI, per-term units and conversions).
 _UNITS = {
-    "gyro": {"rate": ("deg/h", units.radps_to_dph),
-             "quantization": ("arcsec", units.rad_to_arcsec),
-             "white": ("deg/sqrt(h)", units.radpsrs_to_dpsh),
-             "markov": ("deg/h", units.radps_to_dph),
-             "rate_random_walk": ("deg/h/sqrt(h)", lambda k: units.radps_to_dph(k) * math.sqrt(units.HOUR)),
-             "bias_instability": ("deg/h", units.radps_to_dph)},
-    "accel": {"rate": ("ug", units.mps2_to_ug),
-              "quantization": ("m/s", lambda q: q),
-              "white": ("ug/sqrt(Hz)", units.mpsrs_to_ugrthz),
-              "markov": ("ug", units.mps2_to_ug),
-              "rate_random_walk": ("ug/sqrt(s)", units.mps2_to_ug),
-              "bias_instability": ("ug", units.mps2_to_ug)},
+    "gyro": {
+        "rate": ("deg/h", units.radps_to_dph),
+        "quantization": ("arcsec", units.rad_to_arcsec),
+        "white": ("deg/sqrt(h)", units.radpsrs_to_dpsh),
+        "markov": ("deg/h", units.radps_to_dph),
+        "rate_random_walk": ("deg/h/sqrt(h)", lambda k: units.radps_to_dph(k) * math.sqrt(units.HOUR)),
+        "bias_instability": ("deg/h", units.radps_to_dph),
+    },
+    "accel": {
+        "rate": ("ug", units.mps2_to_ug),
+        "quantization": ("m/s", lambda q: q),
+        "white": ("ug/sqrt(Hz)", units.mpsrs_to_ugrthz),
+        "markov": ("ug", units.mps2_to_ug),
+        "rate_random_walk": ("ug/sqrt(s)", units.mps2_to_ug),
+        "bias_instability": ("ug", units.mps2_to_ug),
+    },
 }
 
 #: The spec keys a static log measures (ImuSpec fields), and the term each comes from.
-MEASURED_KEYS = {"gyro_arw_dpsh": ("gyro", "white"), "accel_vrw_ug_rthz": ("accel", "white"),
-                 "gyro_markov_dph": ("gyro", "markov"), "gyro_markov_tau_s": ("gyro", "markov")}
+MEASURED_KEYS = {
+    "gyro_arw_dpsh": ("gyro", "white"),
+    "accel_vrw_ug_rthz": ("accel", "white"),
+    "gyro_markov_dph": ("gyro", "markov"),
+    "gyro_markov_tau_s": ("gyro", "markov"),
+}
 
 
 class Characterization(NamedTuple):
@@ -131,15 +139,21 @@ def static_check(log: logs.ImuLog) -> None:
     ref = np.median(force, axis=0)
     cos = force @ ref / (np.linalg.norm(force, axis=1) * np.linalg.norm(ref) + 1e-300)
     tilt = np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
-    for bad, what, limit, cols in ((turn > TURN_LIMIT_DEG, turn, TURN_LIMIT_DEG, "dtheta_x,dtheta_y,dtheta_z"),
-                                   (tilt > TILT_LIMIT_DEG, tilt, TILT_LIMIT_DEG, "dv_x,dv_y,dv_z")):
+    for bad, what, limit, cols in (
+        (turn > TURN_LIMIT_DEG, turn, TURN_LIMIT_DEG, "dtheta_x,dtheta_y,dtheta_z"),
+        (tilt > TILT_LIMIT_DEG, tilt, TILT_LIMIT_DEG, "dv_x,dv_y,dv_z"),
+    ):
         if bad.any():
             k = int(np.flatnonzero(bad)[0])
-            kind = (f"the IMU turns by {what[k]:.3g} deg over {b * dt:g} s beyond the log's median rate"
-                    if cols.startswith("dtheta") else
-                    f"the specific force tilts by {what[k]:.3g} deg from the log's median direction over {b * dt:g} s")
-            raise ValueError(f"{_where(log, k * b, k * b + b - 1)}, columns {cols}: {kind} (limit {limit:g} deg): "
-                             "characterize needs a static log (a still IMU on a still base)")
+            kind = (
+                f"the IMU turns by {what[k]:.3g} deg over {b * dt:g} s beyond the log's median rate"
+                if cols.startswith("dtheta")
+                else f"the specific force tilts by {what[k]:.3g} deg from the log's median direction over {b * dt:g} s"
+            )
+            raise ValueError(
+                f"{_where(log, k * b, k * b + b - 1)}, columns {cols}: {kind} (limit {limit:g} deg): "
+                "characterize needs a static log (a still IMU on a still base)"
+            )
 
 
 def characterize(log, *, base_spec=None, site: earth.Site | None = None, gaps: str = "refuse") -> Characterization:
@@ -192,8 +206,10 @@ def characterize(log, *, base_spec=None, site: earth.Site | None = None, gaps: s
     n = int(log.t_s.shape[0])
     duration = n * dt
     if duration < MIN_DURATION_S:
-        raise ValueError(f"{source}: the log lasts {duration:g} s ({n} rows at {dt:g} s): too short for the ARW and the VRW, "
-                         f"read at tau = 1 s on taus up to a tenth of the log: it needs at least {MIN_DURATION_S:g} s")
+        raise ValueError(
+            f"{source}: the log lasts {duration:g} s ({n} rows at {dt:g} s): too short for the ARW and the VRW, "
+            f"read at tau = 1 s on taus up to a tenth of the log: it needs at least {MIN_DURATION_S:g} s"
+        )
     still_base.still_base_check(log, float(earth.gravity(site.lat_rad, site.height_m)))
     static_check(log)
 
@@ -211,9 +227,11 @@ def characterize(log, *, base_spec=None, site: earth.Site | None = None, gaps: s
         missing = [a for a, t in zip(axes, ts) if not t.resolved]
         if missing:
             if key != "gyro_markov_tau_s":
-                notes.append(f"{key}: not measured on {', '.join(missing)} ("
-                             + "; ".join(f"{a}: {t.note}" for a, t in zip(axes, ts) if not t.resolved)
-                             + f"); imu.toml keeps the {'given' if base_name else 'default'} value")
+                notes.append(
+                    f"{key}: not measured on {', '.join(missing)} ("
+                    + "; ".join(f"{a}: {t.note}" for a, t in zip(axes, ts) if not t.resolved)
+                    + f"); imu.toml keeps the {'given' if base_name else 'default'} value"
+                )
             continue
         conv = _UNITS[sensor][term][1]
         if key == "gyro_markov_tau_s":
@@ -249,17 +267,26 @@ def _summary(source, log, fits, spec, sources, notes, base_name) -> dict:
         b_unit, b_conv = _UNITS[sensor]["bias_instability"]
         axes[axis] = {
             "unit": unit,
-            "tau_s": c.tau_s.tolist(), "factor": c.factors.tolist(),
-            "sigma": [float(conv(v)) for v in c.sigma], "lo": [float(conv(v)) for v in c.lo], "hi": [float(conv(v)) for v in c.hi],
-            "edf": c.edf.tolist(), "noise_type_alpha": c.alpha.tolist(),
+            "tau_s": c.tau_s.tolist(),
+            "factor": c.factors.tolist(),
+            "sigma": [float(conv(v)) for v in c.sigma],
+            "lo": [float(conv(v)) for v in c.lo],
+            "hi": [float(conv(v)) for v in c.hi],
+            "edf": c.edf.tolist(),
+            "noise_type_alpha": c.alpha.tolist(),
             "model_sigma": [float(conv(v)) for v in fit.model_sigma],
             "terms": {name: _term_dict(sensor, t) for name, t in fit.terms.items()},
-            "bias_instability": {"value": None if fit.bias_instability_note else float(b_conv(fit.bias_instability[0])),
-                                 "lo": float(b_conv(fit.bias_instability[1])), "hi": float(b_conv(fit.bias_instability[2])),
-                                 "unit": b_unit, "tau_s": None if fit.bias_instability_note else fit.bias_instability_tau_s,
-                                 "resolved": fit.bias_instability_note is None, "not_resolved": fit.bias_instability_note,
-                                 "note": "sigma at the flat bottom (the fitted deviation's first local minimum) over "
-                                         "sqrt(2 ln 2 / pi); its interval is that tau's simultaneous (Bonferroni) one"},
+            "bias_instability": {
+                "value": None if fit.bias_instability_note else float(b_conv(fit.bias_instability[0])),
+                "lo": float(b_conv(fit.bias_instability[1])),
+                "hi": float(b_conv(fit.bias_instability[2])),
+                "unit": b_unit,
+                "tau_s": None if fit.bias_instability_note else fit.bias_instability_tau_s,
+                "resolved": fit.bias_instability_note is None,
+                "not_resolved": fit.bias_instability_note,
+                "note": "sigma at the flat bottom (the fitted deviation's first local minimum) over "
+                "sqrt(2 ln 2 / pi); its interval is that tau's simultaneous (Bonferroni) one",
+            },
             "model_consistent": fit.consistent,
         }
     return {
@@ -271,10 +298,10 @@ def _summary(source, log, fits, spec, sources, notes, base_name) -> dict:
         "method": {
             "deviation": "overlapping Allan deviation of the rate (increments / dt), octave taus up to a tenth of the log",
             "interval_per_tau": "chi-square with the equivalent degrees of freedom of the overlapping estimator "
-                                "(NIST SP 1065 Table 5) for the noise type of the fitted model's local slope",
+            "(NIST SP 1065 Table 5) for the noise type of the fitted model's local slope",
             "terms": "sigma^2 = 3 Q^2 / tau^2 + N^2 / tau + s^2 g(tau / T) + K^2 tau / 3 (g: a Gauss-Markov rate), "
-                     "least squares >= 0 weighted by the edf; term intervals simultaneous: the model with that value "
-                     "(the others fitted again) within every tau's Bonferroni interval",
+            "least squares >= 0 weighted by the edf; term intervals simultaneous: the model with that value "
+            "(the others fitted again) within every tau's Bonferroni interval",
             "noise_type_alpha": "2 white phase (quantisation), 0 white rate, -1 flicker rate, -2 random-walk rate",
         },
         "axes": axes,
@@ -287,27 +314,38 @@ def _summary(source, log, fits, spec, sources, notes, base_name) -> dict:
 def imu_toml(c: Characterization) -> str:
     """The text of imu.toml (:meth:`Characterization.save`): TOML that :func:`aligncore.io.imu_files.loads` reads."""
     s = c.summary
-    base = {"given": f"given (base spec {c.base})", "default": "default: zero (not measurable from a static log; give --base-spec)",
-            "measured": "measured"}
-    lines = [f"# IMU spec from `aligncore characterize` of {s['log']} ({s['rows']} rows, {s['sample_interval_s']:g} s, "
-             f"{s['duration_s']:g} s)",
-             "# measured: the Allan deviation's white noise (ARW, VRW at tau = 1 s) and the gyro Markov drift (flat bottom,",
-             "# correlation time); 95 % intervals, quantisation, rate random walk and bias instability are in allan.json.",
-             "# A static log cannot measure turn-on biases, scale factors or misalignments: they are "
-             + ("the base spec's." if c.base else "zero (no --base-spec)."),
-             ]
+    base = {
+        "given": f"given (base spec {c.base})",
+        "default": "default: zero (not measurable from a static log; give --base-spec)",
+        "measured": "measured",
+    }
+    lines = [
+        f"# IMU spec from `aligncore characterize` of {s['log']} ({s['rows']} rows, {s['sample_interval_s']:g} s, "
+        f"{s['duration_s']:g} s)",
+        "# measured: the Allan deviation's white noise (ARW, VRW at tau = 1 s) and the gyro Markov drift (flat bottom,",
+        "# correlation time); 95 % intervals, quantisation, rate random walk and bias instability are in allan.json.",
+        "# A static log cannot measure turn-on biases, scale factors or misalignments: they are "
+        + ("the base spec's." if c.base else "zero (no --base-spec)."),
+    ]
     for axis in AXES:
         f = c.fits[axis]
         sensor = axis.split("_")[0]
         q, k = f.terms["quantization"], f.terms["rate_random_walk"]
         bu, bc = _UNITS[sensor]["bias_instability"]
-        parts = [f"bias instability {bc(f.bias_instability[0]):.4g} {bu} at tau {f.bias_instability_tau_s:g} s"
-                 if f.bias_instability_note is None else f"bias instability not resolved (<= {bc(f.bias_instability[2]):.4g} {bu})"]
+        parts = [
+            f"bias instability {bc(f.bias_instability[0]):.4g} {bu} at tau {f.bias_instability_tau_s:g} s"
+            if f.bias_instability_note is None
+            else f"bias instability not resolved (<= {bc(f.bias_instability[2]):.4g} {bu})"
+        ]
         for t in (q, k):
             u, cv = _UNITS[sensor][t.name]
-            parts.append(f"{t.name.replace('_', ' ')} {cv(t.value):.4g} {u}" if t.resolved else
-                         f"{t.name.replace('_', ' ')} not resolved (<= {cv(t.hi):.4g} {u})" if math.isfinite(t.hi) else
-                         f"{t.name.replace('_', ' ')} not resolved")
+            parts.append(
+                f"{t.name.replace('_', ' ')} {cv(t.value):.4g} {u}"
+                if t.resolved
+                else f"{t.name.replace('_', ' ')} not resolved (<= {cv(t.hi):.4g} {u})"
+                if math.isfinite(t.hi)
+                else f"{t.name.replace('_', ' ')} not resolved"
+            )
         lines.append(f"# {axis}: " + "; ".join(parts) + " (not in the spec model)")
     for note in c.notes:
         lines.append(f"# note: {note}")
@@ -329,8 +367,16 @@ def allan_figure(c: Characterization):
             f = c.fits[axis]
             cu = f.curve
             s = conv(cu.sigma)
-            ax.errorbar(cu.tau_s, s, yerr=[s - conv(cu.lo), conv(cu.hi) - s], fmt="o", ms=3, color=colours[j], lw=0.8,
-                        label=f"{axis[-1]} measured (95 %)")
+            ax.errorbar(
+                cu.tau_s,
+                s,
+                yerr=[s - conv(cu.lo), conv(cu.hi) - s],
+                fmt="o",
+                ms=3,
+                color=colours[j],
+                lw=0.8,
+                label=f"{axis[-1]} measured (95 %)",
+            )
             tt = np.geomspace(cu.tau_s[0], cu.tau_s[-1], 200)
             F = allan.basis(tt, f.markov_tau_s if math.isfinite(f.markov_tau_s) else 1.0)
             ax.plot(tt, conv(np.sqrt(F @ f.coefficients)), "-", color=colours[j], lw=1.2, label=f"{axis[-1]} fit")
@@ -341,8 +387,11 @@ def allan_figure(c: Characterization):
         ax.set_yscale("log")
         ax.set_xlabel("tau [s]")
         ax.set_ylabel(f"Allan deviation [{unit}]")
-        ax.set_title(f"{'gyros' if sensor == 'gyro' else 'accelerometers'}: fit (solid), terms: white --, Markov -., "
-                     "quantisation :, rate random walk dotted", fontsize=7)
+        ax.set_title(
+            f"{'gyros' if sensor == 'gyro' else 'accelerometers'}: fit (solid), terms: white --, Markov -., "
+            "quantisation :, rate random walk dotted",
+            fontsize=7,
+        )
         ax.grid(alpha=0.3, which="both")
         ax.legend(fontsize=7, ncol=2)
     return fig

@@ -58,9 +58,7 @@ def azimuth_limit(gyro_bias_e_radps, accel_bias_e_mps2, lat_rad, g_mps2):
     Args: east equivalent gyro drift (rad/s), east accelerometer bias (m/s^2), latitude
     (rad), gravity magnitude (m/s^2).
     """
-    return azimuth_error_from_east_drift(gyro_bias_e_radps, lat_rad) + (
-        accel_bias_e_mps2 * jnp.tan(lat_rad) / g_mps2
-    )
+    return azimuth_error_from_east_drift(gyro_bias_e_radps, lat_rad) + (accel_bias_e_mps2 * jnp.tan(lat_rad) / g_mps2)
 
 
 def noise_limited_azimuth_sigma(arw_radpsrs, vrw_mpsrs, time_s, lat_rad, g_mps2):
@@ -143,9 +141,7 @@ def rotation_equivalent_east_drift(eps_x_radps, eps_y_radps, rate_radps, time_s)
 
 def rotation_azimuth_error(eps_x_radps, eps_y_radps, rate_radps, time_s, lat_rad):
     """Paper Eq. 13: azimuth estimation error (rad) for continuous rotation: Eq. 12 through Eq. 10."""
-    return azimuth_error_from_east_drift(
-        rotation_equivalent_east_drift(eps_x_radps, eps_y_radps, rate_radps, time_s), lat_rad
-    )
+    return azimuth_error_from_east_drift(rotation_equivalent_east_drift(eps_x_radps, eps_y_radps, rate_radps, time_s), lat_rad)
 
 
 def scale_factor_attitude_error(dkgx, dkgy, dkgz, rate_radps, t_s, lat_rad):

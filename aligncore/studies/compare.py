@@ -144,9 +144,12 @@ def _schemes(schemes, time_s, rate_limit_dps):
     for s in out:
         if s.name in seen:
             same = scheme_files.to_dict(seen[s.name]) == scheme_files.to_dict(s)
-            raise ValueError(f"schemes: {s.name!r} is listed twice" if same else
-                             f"schemes: two different schemes are both named {s.name!r}; results are kept by name, "
-                             "so rename one (the TOML key 'name', or the file)")
+            raise ValueError(
+                f"schemes: {s.name!r} is listed twice"
+                if same
+                else f"schemes: two different schemes are both named {s.name!r}; results are kept by name, "
+                "so rename one (the TOML key 'name', or the file)"
+            )
         seen[s.name] = s
     totals = sorted(scheme_mod.total_time_s(s) for s in out)
     if totals[-1] - totals[0] > 1e-6 * totals[-1]:
@@ -154,14 +157,31 @@ def _schemes(schemes, time_s, rate_limit_dps):
     return out, totals[-1]
 
 
-def compare(schemes=DEFAULT_SCHEMES, *, imu="paper", runs: int = 500, time_s: float | None = None, seed: int = 0,
-            fs_hz: float = signals.DEFAULT_RATE_HZ, site: earth.Site | tuple | None = None, filter: kf.FilterConfig = kf.THIRTEEN_STATE,
-            velocity_noise_mps: float = kf.DEFAULT_VELOCITY_NOISE_MPS,
-            initial_velocity_sigma_mps: float = kf.DEFAULT_INITIAL_VELOCITY_SIGMA_MPS,
-            rate_limit_dps: float = scheme_mod.DEFAULT_RATE_LIMIT_DPS, noise: str = kf.RunConfig().noise,
-            run_range: tuple | None = None, execution: mc.Execution = mc.Execution(), out=None, resume: bool = False, figures: bool = True,
-            progress: Callable[[StudyProgress], None] | None = None, base=None, coarse_window_s: float | None = None,
-            consider: bool = True, measurement_noise: bool = True) -> Study:
+def compare(
+    schemes=DEFAULT_SCHEMES,
+    *,
+    imu="paper",
+    runs: int = 500,
+    time_s: float | None = None,
+    seed: int = 0,
+    fs_hz: float = signals.DEFAULT_RATE_HZ,
+    site: earth.Site | tuple | None = None,
+    filter: kf.FilterConfig = kf.THIRTEEN_STATE,
+    velocity_noise_mps: float = kf.DEFAULT_VELOCITY_NOISE_MPS,
+    initial_velocity_sigma_mps: float = kf.DEFAULT_INITIAL_VELOCITY_SIGMA_MPS,
+    rate_limit_dps: float = scheme_mod.DEFAULT_RATE_LIMIT_DPS,
+    noise: str = kf.RunConfig().noise,
+    run_range: tuple | None = None,
+    execution: mc.Execution = mc.Execution(),
+    out=None,
+    resume: bool = False,
+    figures: bool = True,
+    progress: Callable[[StudyProgress], None] | None = None,
+    base=None,
+    coarse_window_s: float | None = None,
+    consider: bool = True,
+    measurement_noise: bool = True,
+) -> Study:
     """Monte Carlo comparison of alignment schemes with one IMU, site and filter.
 
     Args:
@@ -246,18 +266,21 @@ def compare(schemes=DEFAULT_SCHEMES, *, imu="paper", runs: int = 500, time_s: fl
         raise ValueError(f"imu: expected a preset name, a TOML path or an ImuSpec, got {imu!r}")
     site = earth.check_alignment_latitude(earth.as_site(site))
     sway, lever, window = base_and_start(base, coarse_window_s)
-    tuning = kf.make_tuning(spec, velocity_noise_mps=velocity_noise_mps, initial_velocity_sigma_mps=initial_velocity_sigma_mps,
-                            lever_arm_m=lever)
-    cfg = kf.RunConfig(filter=filter, time_s=total_s, fs_hz=fs_hz, noise=noise, coarse_window_s=window,
-                       measurement_noise=measurement_noise)
+    tuning = kf.make_tuning(
+        spec, velocity_noise_mps=velocity_noise_mps, initial_velocity_sigma_mps=initial_velocity_sigma_mps, lever_arm_m=lever
+    )
+    cfg = kf.RunConfig(
+        filter=filter, time_s=total_s, fs_hz=fs_hz, noise=noise, coarse_window_s=window, measurement_noise=measurement_noise
+    )
     kf.config.steps(cfg)
     kf.config.coarse_records(cfg)
     for s in sch:
         scheme_mod.check_sampling(s, cfg.fs_hz)
     kf.config.check_start(make_scheme_setup(sch[0], spec, site, tuning, cfg, sway), cfg)
     # devices: of the whole study, so that processes x devices each give the summary of one process with them all
-    settings = outputs.settings_dict(spec, site, tuning, cfg, runs, seed, execution.chunk_size,
-                                     execution.n_devices * distributed.process_count(), imu_name)
+    settings = outputs.settings_dict(
+        spec, site, tuning, cfg, runs, seed, execution.chunk_size, execution.n_devices * distributed.process_count(), imu_name
+    )
     if sway is not None:  # a still base's settings keep their keys
         settings["base"] = {"sway": sway_mod.to_dict(sway)}
     if window:  # so do the drawn start's
@@ -297,9 +320,23 @@ def _run(plan: StudyPlan, progress=None, root=None):
                 progress(StudyProgress(name, i, len(sch), resumed, p.done, p.total, p.elapsed_s))
 
             report(mc.Progress(0, todo, 0.0))
-        results.append(run_scheme(s, plan.spec, plan.site, plan.tuning, plan.cfg, plan.runs, seed=plan.seed, run_range=plan.run_range,
-                                  execution=plan.execution, progress=report, on_block=None if root is None else _saver(root, i),
-                                  done_blocks=done, sway=plan.sway))
+        results.append(
+            run_scheme(
+                s,
+                plan.spec,
+                plan.site,
+                plan.tuning,
+                plan.cfg,
+                plan.runs,
+                seed=plan.seed,
+                run_range=plan.run_range,
+                execution=plan.execution,
+                progress=report,
+                on_block=None if root is None else _saver(root, i),
+                done_blocks=done,
+                sway=plan.sway,
+            )
+        )
     return Study(tuple(results), plan.settings, plan.cfg.filter)
 
 
@@ -310,8 +347,10 @@ def _resumed_blocks(root, i) -> dict:
         try:
             out[b] = BlockPartial.from_npz(arrays)
         except (KeyError, ValueError, TypeError) as e:
-            raise ValueError(f"resume: checkpoint {str(root / str(i) / f'block_{b}.npz')!r} does not hold a block of this study "
-                             f"({type(e).__name__}: {e}); delete that file to recompute it") from None
+            raise ValueError(
+                f"resume: checkpoint {str(root / str(i) / f'block_{b}.npz')!r} does not hold a block of this study "
+                f"({type(e).__name__}: {e}); delete that file to recompute it"
+            ) from None
     return out
 
 

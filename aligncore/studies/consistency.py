@@ -54,8 +54,12 @@ def report(summary: statistics.Summary, prob: float = 0.95) -> dict:
         lo, hi = chi2_band(dof, summary.count, prob)
         m = mean[:, i]
         out[label] = {
-            "dof": dof, "band": [lo, hi], "fraction_inside": float(np.mean((m >= lo) & (m <= hi))),
-            "fraction_above": float(np.mean(m > hi)), "mean_final": float(m[-1]), "mean_over_records": float(np.mean(m)),
+            "dof": dof,
+            "band": [lo, hi],
+            "fraction_inside": float(np.mean((m >= lo) & (m <= hi))),
+            "fraction_above": float(np.mean(m > hi)),
+            "mean_final": float(m[-1]),
+            "mean_over_records": float(np.mean(m)),
         }
     return out
 
@@ -92,8 +96,12 @@ def window_scores(per_run, dof: float, n_windows: int = 10) -> np.ndarray:
 def health_report(health: kf.Health) -> dict:
     """Worst numerical health of the filter's P over the records (scaled units)."""
     me = np.asarray(health.min_pivot)
-    return {"min_pivot": float(np.min(me)), "positive_definite": bool(np.all(me > 0)),
-            "max_asymmetry": float(np.max(np.asarray(health.sym_err))), "nan": bool(np.any(np.asarray(health.nan)))}
+    return {
+        "min_pivot": float(np.min(me)),
+        "positive_definite": bool(np.all(me > 0)),
+        "max_asymmetry": float(np.max(np.asarray(health.sym_err))),
+        "nan": bool(np.any(np.asarray(health.nan))),
+    }
 
 
 def matched_spec(spec: sensor_errors.ImuSpec, fcfg: kf.FilterConfig) -> sensor_errors.ImuSpec:

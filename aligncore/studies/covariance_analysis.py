@@ -155,7 +155,9 @@ def _coarse_truth_start(setup: kf.AlignSetup, cfg: kf.RunConfig, tcfg, n_noise: 
             continue
         field = kf.states.SENSOR_FIELDS[b.name]
         v = getattr(spec, field)
-        m_b, s_b = (jnp.zeros_like(v), v) if b.name == "markov" else (jnp.where(spec.fixed, v, 0.0), jnp.where(spec.fixed, 0.0, v))
+        m_b, s_b = (
+            (jnp.zeros_like(v), v) if b.name == "markov" else (jnp.where(spec.fixed, v, 0.0), jnp.where(spec.fixed, 0.0, v))
+        )
         sens = getattr(co.sensitivity, field)  # (3, size): FULL_TRUTH has every axis of every term
         sl = slice(b.start, b.start + b.size)
         mean, sig = mean.at[sl].set(m_b), sig.at[sl].set(s_b)
@@ -176,8 +178,9 @@ def _coarse_truth_start(setup: kf.AlignSetup, cfg: kf.RunConfig, tcfg, n_noise: 
 
 
 @partial(jax.jit, static_argnames=("cfg", "checkpoint", "substeps", "split_noise"))
-def analyse(setup: kf.AlignSetup, cfg: kf.RunConfig, checkpoint: bool = True, substeps: int | None = None,
-            split_noise: bool = True) -> Analysis:
+def analyse(
+    setup: kf.AlignSetup, cfg: kf.RunConfig, checkpoint: bool = True, substeps: int | None = None, split_noise: bool = True
+) -> Analysis:
     """The covariance analysis of ``setup`` on its nominal attitude.
 
     The truth errors come from ``setup.truth_spec``, the filter from ``setup.tuning`` and
@@ -267,8 +270,12 @@ def analyse(setup: kf.AlignSetup, cfg: kf.RunConfig, checkpoint: bool = True, su
         P, psi, mean, covs = carry
         Es = project(E @ psi)
         var_const = Es @ Es.T
-        out = (E @ mean * s_t, var_const * s_t[:, None] * s_t[None, :],
-               jnp.stack([jnp.diag(E @ cv @ E.T) for cv in covs]) * s_t**2, kf.ins.sigma_si(fcfg, P, s_f))
+        out = (
+            E @ mean * s_t,
+            var_const * s_t[:, None] * s_t[None, :],
+            jnp.stack([jnp.diag(E @ cv @ E.T) for cv in covs]) * s_t**2,
+            kf.ins.sigma_si(fcfg, P, s_f),
+        )
         return carry, out
 
     rec = jax.checkpoint(record) if checkpoint else record
@@ -295,8 +302,13 @@ def sigma(a: Analysis):
 
 
 SOURCE_GROUPS = {
-    "gyro bias": "eps", "gyro scale factor": "dkg", "gyro misalignment": "gmis", "gyro Markov drift (start)": "markov",
-    "accel bias": "nabla", "accel scale factor": "dka", "accel misalignment": "amis",
+    "gyro bias": "eps",
+    "gyro scale factor": "dkg",
+    "gyro misalignment": "gmis",
+    "gyro Markov drift (start)": "markov",
+    "accel bias": "nabla",
+    "accel scale factor": "dka",
+    "accel misalignment": "amis",
 }
 
 
@@ -308,7 +320,9 @@ def error_budget(a: Analysis, state: int = 2, per_axis: bool = True) -> dict:
     ``a`` needs the noises split (``analyse(..., split_noise=True)``, the default).
     """
     if a.var_noise.shape[0] != 3:
-        raise ValueError(f"analysis: error_budget needs the noises split (analyse(..., split_noise=True)); got {a.var_noise.shape[0]} noise source(s)")
+        raise ValueError(
+            f"analysis: error_budget needs the noises split (analyse(..., split_noise=True)); got {a.var_noise.shape[0]} noise source(s)"
+        )
     names = kf.state_names(FULL_TRUTH)
     out = {}
     c = np.asarray(a.const_contrib[:, state])
@@ -380,9 +394,18 @@ def smoothed_sigma(setup: kf.AlignSetup, cfg: kf.RunConfig) -> Smoothed:
     return Smoothed(t, sig(Pfs), sig(Ps), sig(P_init))
 
 
-def covariance_analysis(scheme, *, imu="paper", time_s: float | None = None, fs_hz: float = signals.DEFAULT_RATE_HZ, site=None,
-                        filter: kf.FilterConfig = kf.THIRTEEN_STATE, filter_imu=None, base=None,
-                        coarse_window_s: float | None = None) -> Analysis:
+def covariance_analysis(
+    scheme,
+    *,
+    imu="paper",
+    time_s: float | None = None,
+    fs_hz: float = signals.DEFAULT_RATE_HZ,
+    site=None,
+    filter: kf.FilterConfig = kf.THIRTEEN_STATE,
+    filter_imu=None,
+    base=None,
+    coarse_window_s: float | None = None,
+) -> Analysis:
     """The covariance analysis of one scheme: what a Monte Carlo of it would measure, in one pass.
 
     Args:

@@ -88,11 +88,15 @@ def cluster(coordinator=None, num_processes=None, process_id=None, environ=None)
     if any(v is not None for v in given.values()):
         missing = [k for k, v in given.items() if v is None]
         if missing:
-            raise ValueError(f"{missing[0]}: give --coordinator, --num-processes and --process-id together (or none of "
-                             f"them: the environment), got only {', '.join(k for k in given if k not in missing)}")
+            raise ValueError(
+                f"{missing[0]}: give --coordinator, --num-processes and --process-id together (or none of "
+                f"them: the environment), got only {', '.join(k for k in given if k not in missing)}"
+            )
         names = ("coordinator", "num-processes", "process-id")
     else:
-        coordinator, num_processes, process_id = (env.get(k) or None for k in (ENV_COORDINATOR, ENV_NUM_PROCESSES, ENV_PROCESS_ID))
+        coordinator, num_processes, process_id = (
+            env.get(k) or None for k in (ENV_COORDINATOR, ENV_NUM_PROCESSES, ENV_PROCESS_ID)
+        )
         names = (ENV_COORDINATOR, ENV_NUM_PROCESSES, ENV_PROCESS_ID)
     if coordinator is not None:
         coordinator = coordinator_address(names[0], coordinator)
@@ -121,13 +125,18 @@ def _give_up(c: Cluster, timeout_s: float, command: str):
     else:
         why = f"not all {c.num_processes or 'the'} processes joined the coordinator at {addr}"
     sys.stdout.flush()
-    print(f"{command}: error: coordinator: {why} within {timeout_s:g} s (--distributed-timeout); "
-          "start every process of the study with the same --num-processes", file=sys.stderr, flush=True)
+    print(
+        f"{command}: error: coordinator: {why} within {timeout_s:g} s (--distributed-timeout); "
+        "start every process of the study with the same --num-processes",
+        file=sys.stderr,
+        flush=True,
+    )
     os._exit(JOIN_FAILED)
 
 
-def initialize(c: Cluster = Cluster(), *, timeout_s: float = DEFAULT_TIMEOUT_S, command: str = "aligncore",
-               share_cores: bool = True) -> Cluster:
+def initialize(
+    c: Cluster = Cluster(), *, timeout_s: float = DEFAULT_TIMEOUT_S, command: str = "aligncore", share_cores: bool = True
+) -> Cluster:
     """Join the study of :class:`Cluster` ``c`` (before JAX computes anything); the cluster as joined.
 
     With ``share_cores``, processes of the study on one host then split its cores
@@ -148,17 +157,26 @@ def initialize(c: Cluster = Cluster(), *, timeout_s: float = DEFAULT_TIMEOUT_S, 
     watchdog.daemon = True
     watchdog.start()
     try:
-        jax.distributed.initialize(c.coordinator, c.num_processes, c.process_id, initialization_timeout=math.ceil(timeout_s) + 30,
-                                   heartbeat_timeout_seconds=max(2, math.ceil(timeout_s)))
+        jax.distributed.initialize(
+            c.coordinator,
+            c.num_processes,
+            c.process_id,
+            initialization_timeout=math.ceil(timeout_s) + 30,
+            heartbeat_timeout_seconds=max(2, math.ceil(timeout_s)),
+        )
     except (ValueError, TypeError, RuntimeError) as e:
-        raise ValueError(f"distributed: cannot join a study ({e}); give --coordinator, --num-processes and --process-id, "
-                         f"or set {ENV_COORDINATOR}, {ENV_NUM_PROCESSES} and {ENV_PROCESS_ID}") from None
+        raise ValueError(
+            f"distributed: cannot join a study ({e}); give --coordinator, --num-processes and --process-id, "
+            f"or set {ENV_COORDINATOR}, {ENV_NUM_PROCESSES} and {ENV_PROCESS_ID}"
+        ) from None
     finally:
         watchdog.cancel()
     n, me = _joined_state()
     if c.num_processes is not None and n != c.num_processes:
-        raise ValueError(f"num-processes: this process was started with {c.num_processes}, but the study's coordinator "
-                         f"expects {n}; start every process with the same --num-processes")
+        raise ValueError(
+            f"num-processes: this process was started with {c.num_processes}, but the study's coordinator "
+            f"expects {n}; start every process with the same --num-processes"
+        )
     if share_cores:
         share_host_cores(timeout_s)
     return Cluster(c.coordinator, n, me)
@@ -241,8 +259,9 @@ def _collective(fn, *args, **kw):
     try:
         return fn(*args, **kw)
     except Exception as e:  # gloo reports a closed peer as ValueError/XlaRuntimeError
-        raise ProcessLost(f"distributed: another process of the study stopped answering ({type(e).__name__}: "
-                          f"{str(e).splitlines()[0][:200]})") from None
+        raise ProcessLost(
+            f"distributed: another process of the study stopped answering ({type(e).__name__}: {str(e).splitlines()[0][:200]})"
+        ) from None
 
 
 def gather(tree):
@@ -287,15 +306,19 @@ def check_same(settings: dict) -> None:
     keys = sorted(settings)
     head = gather(np.asarray([len(keys), _digest(keys)], np.int64))
     if not (head == head[0]).all():
-        raise ValueError("distributed: the processes hold different sets of settings (different aligncore versions?); "
-                         "run the same installation on every process")
+        raise ValueError(
+            "distributed: the processes hold different sets of settings (different aligncore versions?); "
+            "run the same installation on every process"
+        )
     d = gather(np.asarray([_digest(settings[k]) for k in keys], np.int64))
     differ = [k for j, k in enumerate(keys) if not (d[:, j] == d[0, j]).all()]
     if differ:
         procs = [p for p in range(len(d)) if (d[p] != d[0]).any()]
-        raise ValueError(f"distributed: process(es) {', '.join(map(str, procs))} were started with settings that differ from "
-                         f"process 0's in: {', '.join(differ)} (here {differ[0]} = {settings[differ[0]]!r}); start every "
-                         "process with the same options")
+        raise ValueError(
+            f"distributed: process(es) {', '.join(map(str, procs))} were started with settings that differ from "
+            f"process 0's in: {', '.join(differ)} (here {differ[0]} = {settings[differ[0]]!r}); start every "
+            "process with the same options"
+        )
 
 
 def template_partial(record_shapes: dict) -> BlockPartial:

@@ -11,8 +11,16 @@ from ..io import imu_files, scheme_files
 from ..physics import earth, frames, motion, scheme, signals
 
 
-def free_inertial(sch, *, imu="paper", site: earth.Site | tuple | None = None, body_attitude_deg=(0.0, 0.0, 0.0),
-                  fs_hz: float = signals.DEFAULT_RATE_HZ, seed: int = 0, record_hz: float = 1.0) -> motion.FreeRecord:
+def free_inertial(
+    sch,
+    *,
+    imu="paper",
+    site: earth.Site | tuple | None = None,
+    body_attitude_deg=(0.0, 0.0, 0.0),
+    fs_hz: float = signals.DEFAULT_RATE_HZ,
+    seed: int = 0,
+    record_hz: float = 1.0,
+) -> motion.FreeRecord:
     """Free strapdown from a perfect start through scheme ``sch`` (preset name, TOML path or Scheme).
 
     Args:
@@ -51,10 +59,12 @@ def format_summary(rec: motion.FreeRecord) -> str:
     eul = units.rad_to_arcsec(np.asarray(rec.euler_err_rad))
     v = np.asarray(rec.v_n_mps)
     mx = np.abs(phi).max(0)
-    return "\n".join([
-        "free inertial attitude from a perfect start (no filter):",
-        f"  final phi E, N, U      [arcsec]: {phi[-1, 0]:10.3f} {phi[-1, 1]:10.3f} {phi[-1, 2]:10.3f}",
-        f"  final pitch, roll, yaw [arcsec]: {eul[-1, 0]:10.3f} {eul[-1, 1]:10.3f} {eul[-1, 2]:10.3f}",
-        f"  max |phi|              [arcsec]: {mx[0]:10.3f} {mx[1]:10.3f} {mx[2]:10.3f}",
-        f"  final v E, N, U           [m/s]: {v[-1, 0]:10.4f} {v[-1, 1]:10.4f} {v[-1, 2]:10.4f}",
-    ])
+    return "\n".join(
+        [
+            "free inertial attitude from a perfect start (no filter):",
+            f"  final phi E, N, U      [arcsec]: {phi[-1, 0]:10.3f} {phi[-1, 1]:10.3f} {phi[-1, 2]:10.3f}",
+            f"  final pitch, roll, yaw [arcsec]: {eul[-1, 0]:10.3f} {eul[-1, 1]:10.3f} {eul[-1, 2]:10.3f}",
+            f"  max |phi|              [arcsec]: {mx[0]:10.3f} {mx[1]:10.3f} {mx[2]:10.3f}",
+            f"  final v E, N, U           [m/s]: {v[-1, 0]:10.4f} {v[-1, 1]:10.4f} {v[-1, 2]:10.4f}",
+        ]
+    )

@@ -59,19 +59,32 @@ class AlignedLog(NamedTuple):
         out.mkdir(parents=True, exist_ok=True)
         r, k = self.result, self.rows
         with output_sets.locked(out, wait_s=outputs.SAVE_WAIT_S), output_sets.writing(out) as written:
-            log_writers.write_attitude_csv(out / "attitude.csv", np.asarray(r.t_s)[k], np.asarray(r.euler_rad)[k],
-                                           np.asarray(r.euler_sigma_rad)[k])
+            log_writers.write_attitude_csv(
+                out / "attitude.csv", np.asarray(r.t_s)[k], np.asarray(r.euler_rad)[k], np.asarray(r.euler_sigma_rad)[k]
+            )
             atomic_write_text(out / "summary.json", json_files.dumps(self.summary, indent=2) + "\n")
             written += ["summary.json", "attitude.csv"]
         return written
 
 
-def align_log(log, *, initial_attitude_deg=None, coarse_window_s: float | None = None, coarse_method: str = "inertial",
-              imu="paper", site: earth.Site | tuple | None = None, filter: kf.FilterConfig = kf.THIRTEEN_STATE, tuning: str = "given",
-              velocity_noise_mps: float = kf.DEFAULT_VELOCITY_NOISE_MPS,
-              initial_velocity_sigma_mps: float = kf.DEFAULT_INITIAL_VELOCITY_SIGMA_MPS,
-              initial_attitude_sigma_deg=kf.PAPER_INITIAL_ATTITUDE_ERROR_DEG, lever_arm_m=None, consider: bool = True,
-              gaps: str = "refuse", record_hz: float = 1.0) -> AlignedLog:
+def align_log(
+    log,
+    *,
+    initial_attitude_deg=None,
+    coarse_window_s: float | None = None,
+    coarse_method: str = "inertial",
+    imu="paper",
+    site: earth.Site | tuple | None = None,
+    filter: kf.FilterConfig = kf.THIRTEEN_STATE,
+    tuning: str = "given",
+    velocity_noise_mps: float = kf.DEFAULT_VELOCITY_NOISE_MPS,
+    initial_velocity_sigma_mps: float = kf.DEFAULT_INITIAL_VELOCITY_SIGMA_MPS,
+    initial_attitude_sigma_deg=kf.PAPER_INITIAL_ATTITUDE_ERROR_DEG,
+    lever_arm_m=None,
+    consider: bool = True,
+    gaps: str = "refuse",
+    record_hz: float = 1.0,
+) -> AlignedLog:
     """Align a recorded log with the computed-covariance filter.
 
     Args:
@@ -150,11 +163,18 @@ def align_log(log, *, initial_attitude_deg=None, coarse_window_s: float | None =
     source = "ImuLog" if isinstance(log, logs.ImuLog) else str(log)
     if not isinstance(log, logs.ImuLog):
         log = logs.read_imu_csv(log, gaps=gaps)
-    tun = kf.make_tuning(spec, initial_attitude_sigma_deg=initial_attitude_sigma_deg, velocity_noise_mps=velocity_noise_mps,
-                         initial_velocity_sigma_mps=initial_velocity_sigma_mps, lever_arm_m=lever_arm_m)
+    tun = kf.make_tuning(
+        spec,
+        initial_attitude_sigma_deg=initial_attitude_sigma_deg,
+        velocity_noise_mps=velocity_noise_mps,
+        initial_velocity_sigma_mps=initial_velocity_sigma_mps,
+        lever_arm_m=lever_arm_m,
+    )
     validate.one_of("coarse_method", coarse_method, kf.coarse.COARSE_METHODS)
     cfg = kf.RunConfig(filter=fcfg)
-    init = None if initial_attitude_deg is None else np.radians(validate.attitude_deg("initial_attitude_deg", initial_attitude_deg))
+    init = (
+        None if initial_attitude_deg is None else np.radians(validate.attitude_deg("initial_attitude_deg", initial_attitude_deg))
+    )
     window = kf.DEFAULT_COARSE_WINDOW_S if coarse_window_s is None else coarse_window_s
     # the log's content, after the rates (a configuration error first); kf.align_recorded refuses a log shorter than one step
     coarse_samples = None if init is not None else kf.coarse.window_samples(window, float(log.dt_s), log.t_s.shape[0])
@@ -166,11 +186,13 @@ def align_log(log, *, initial_attitude_deg=None, coarse_window_s: float | None =
         raise ValueError(f"consider: expected True or False, got {consider!r}")
     covered = consider and bool(unestimated)
     if tuning == "auto":
-        res, tun, auto = kf.align_recorded_auto(log, site, tun, cfg, initial_euler_rad=init, coarse_window_s=window,
-                                           coarse_method=coarse_method, consider=covered)
+        res, tun, auto = kf.align_recorded_auto(
+            log, site, tun, cfg, initial_euler_rad=init, coarse_window_s=window, coarse_method=coarse_method, consider=covered
+        )
     else:
-        res = kf.align_recorded(log, site, tun, cfg, initial_euler_rad=init, coarse_window_s=window, coarse_method=coarse_method,
-                           consider=covered)
+        res = kf.align_recorded(
+            log, site, tun, cfg, initial_euler_rad=init, coarse_window_s=window, coarse_method=coarse_method, consider=covered
+        )
     verdict = kf.assess(res.nis, res.innovation_mps, res.t_s, kf.auto_tuning.AUTO_TUNING_SETTLE_S, res.passes, auto)
     mean_nis = verdict.mean_nis
     warning = "; ".join([*still.warnings, *verdict.reasons]) or None
@@ -186,32 +208,55 @@ def align_log(log, *, initial_attitude_deg=None, coarse_window_s: float | None =
         "final_sigma_arcsec": {a: float(units.rad_to_arcsec(sig[-1, i])) for i, a in enumerate(("pitch", "roll", "yaw"))},
         "start": "coarse" if init is None else "given",
         "fine_start_s": 0.0 if coarse_samples is None else coarse_samples * float(log.dt_s),
-        "coarse": None if res.coarse is None else coarse_summary(res.coarse, tun.spec, site, coarse_method,
-                                                                    None if log.table_rad is None else log.table_rad[coarse_samples - 1]),
+        "coarse": None
+        if res.coarse is None
+        else coarse_summary(
+            res.coarse, tun.spec, site, coarse_method, None if log.table_rad is None else log.table_rad[coarse_samples - 1]
+        ),
         "passes": passes_summary(res.passes),
         "consistent": verdict.consistent,
-        "consistency": {"reasons": verdict.reasons, "likely_cause": verdict.cause, "mean_nis_after_settling": mean_nis,
-                        "nis_band_99_9": list(verdict.nis_band), "effective_updates": verdict.effective_updates,
-                        "note": "consistent: the NIS after the settling time is not above its 99.9 % band, the passes "
-                                "converged and the automatic tuning (if any) converged without absorbing a start error; "
-                                "a NIS below the band means a conservative sigma"},
+        "consistency": {
+            "reasons": verdict.reasons,
+            "likely_cause": verdict.cause,
+            "mean_nis_after_settling": mean_nis,
+            "nis_band_99_9": list(verdict.nis_band),
+            "effective_updates": verdict.effective_updates,
+            "note": "consistent: the NIS after the settling time is not above its 99.9 % band, the passes "
+            "converged and the automatic tuning (if any) converged without absorbing a start error; "
+            "a NIS below the band means a conservative sigma",
+        },
         "timing": timing,
         "still_base": still.summary,
-        "filter": {"states": kf.state_names(fcfg), "update_hz": fcfg.update_hz, "closed_loop": fcfg.closed_loop,
-                   "specific_force": fcfg.specific_force,
-                "lever_arm_m": None if tun.lever_arm_m is None else np.asarray(tun.lever_arm_m).tolist(),
-                "unestimated_terms": unestimated, "sigma_covers_unestimated": covered or not unestimated,
-                "unestimated_note": "error terms of the IMU spec that this filter does not estimate; with consider (the "
-                                    "default) every sigma covers them through a Schmidt consider covariance, else it does not",
-                   "velocity_noise_mps": np.asarray(tun.velocity_noise_mps).tolist(),
-                   "initial_velocity_sigma_mps": np.asarray(tun.initial_velocity_sigma_mps).tolist()},
+        "filter": {
+            "states": kf.state_names(fcfg),
+            "update_hz": fcfg.update_hz,
+            "closed_loop": fcfg.closed_loop,
+            "specific_force": fcfg.specific_force,
+            "lever_arm_m": None if tun.lever_arm_m is None else np.asarray(tun.lever_arm_m).tolist(),
+            "unestimated_terms": unestimated,
+            "sigma_covers_unestimated": covered or not unestimated,
+            "unestimated_note": "error terms of the IMU spec that this filter does not estimate; with consider (the "
+            "default) every sigma covers them through a Schmidt consider covariance, else it does not",
+            "velocity_noise_mps": np.asarray(tun.velocity_noise_mps).tolist(),
+            "initial_velocity_sigma_mps": np.asarray(tun.initial_velocity_sigma_mps).tolist(),
+        },
         "covariance_health": consistency.health_report(res.health),
-        "nis": {"mean": float(np.mean(np.asarray(res.nis))), "mean_after_settling": mean_nis,
-                "settling_s": kf.auto_tuning.AUTO_TUNING_SETTLE_S, "consistent_mean": 3.0,
-                "note": "mean over the updates; above its band: the IMU spec or the velocity noise is too optimistic for this log"},
-        "tuning": {"mode": tuning} if auto is None else {
-            "mode": "auto", "velocity_noise_mps_per_pass": auto.velocity_noise_mps, "mean_nis_per_pass": auto.mean_nis,
-            "converged": auto.converged, "method": "innovation covariance matching over the updates after the settling time"},
+        "nis": {
+            "mean": float(np.mean(np.asarray(res.nis))),
+            "mean_after_settling": mean_nis,
+            "settling_s": kf.auto_tuning.AUTO_TUNING_SETTLE_S,
+            "consistent_mean": 3.0,
+            "note": "mean over the updates; above its band: the IMU spec or the velocity noise is too optimistic for this log",
+        },
+        "tuning": {"mode": tuning}
+        if auto is None
+        else {
+            "mode": "auto",
+            "velocity_noise_mps_per_pass": auto.velocity_noise_mps,
+            "mean_nis_per_pass": auto.mean_nis,
+            "converged": auto.converged,
+            "method": "innovation covariance matching over the updates after the settling time",
+        },
     }
     return AlignedLog(res, log, tun, auto, rows, summary, warning, verdict)
 
@@ -228,21 +273,28 @@ def coarse_summary(coarse: kf.CoarseAlignment, spec, site, method: str, table_ra
     level, heading = kf.coarse.noise_limit_rad(spec, site, float(coarse.window_s))
     terms = kf.coarse.term_covariances(coarse, spec)
     arcsec = lambda x: [float(units.rad_to_arcsec(v)) for v in np.asarray(x)]  # noqa: E731
-    return {"method": method, "window_s": float(coarse.window_s), "attitude_at_window_end": _euler_deg(c),
-            "sigma_arcsec": dict(zip(("pitch", "roll", "yaw"), arcsec(sig))),
-            "phi_sigma_arcsec": arcsec(np.sqrt(np.diag(np.asarray(coarse.cov_phi_rad2)))),
-            "terms_phi_sigma_arcsec": {k: arcsec(np.sqrt(np.clip(np.diag(np.asarray(v)), 0.0, None))) for k, v in terms.items()},
-            "still_noise_limit_arcsec": {"level": float(units.rad_to_arcsec(level)), "heading": float(units.rad_to_arcsec(heading))},
-            "note": "phi: E, N, U attitude error at the window's end; terms: each error term's share of its sigma; the fine "
-                    "filter starts there with this covariance (and its correlation with the sensor states) as P0"}
+    return {
+        "method": method,
+        "window_s": float(coarse.window_s),
+        "attitude_at_window_end": _euler_deg(c),
+        "sigma_arcsec": dict(zip(("pitch", "roll", "yaw"), arcsec(sig))),
+        "phi_sigma_arcsec": arcsec(np.sqrt(np.diag(np.asarray(coarse.cov_phi_rad2)))),
+        "terms_phi_sigma_arcsec": {k: arcsec(np.sqrt(np.clip(np.diag(np.asarray(v)), 0.0, None))) for k, v in terms.items()},
+        "still_noise_limit_arcsec": {"level": float(units.rad_to_arcsec(level)), "heading": float(units.rad_to_arcsec(heading))},
+        "note": "phi: E, N, U attitude error at the window's end; terms: each error term's share of its sigma; the fine "
+        "filter starts there with this covariance (and its correlation with the sensor states) as P0",
+    }
 
 
 def passes_summary(passes) -> dict | None:
     """summary.json's ``passes``: each pass's correction of its start (deg, E N U) and whether they converged."""
     if passes is None:
         return None
-    return {"count": len(passes.corrections_rad), "converged": passes.converged,
-            "start_corrections_deg": [np.degrees(np.asarray(c)).tolist() for c in passes.corrections_rad],
-            "tolerance_deg": float(np.degrees(passes.tolerance_rad)),
-            "note": "each pass after the first starts from the start attitude the previous one implies (carried back "
-                    "through the gyros); converged: the last correction is within the tolerance on every axis"}
+    return {
+        "count": len(passes.corrections_rad),
+        "converged": passes.converged,
+        "start_corrections_deg": [np.degrees(np.asarray(c)).tolist() for c in passes.corrections_rad],
+        "tolerance_deg": float(np.degrees(passes.tolerance_rad)),
+        "note": "each pass after the first starts from the start attitude the previous one implies (carried back "
+        "through the gyros); converged: the last correction is within the tolerance on every axis",
+    }

@@ -88,12 +88,16 @@ def merge_studies(dirs) -> Study:
     for d, s in zip(parts[1:], summaries[1:]):
         other = _schemes_of(d, s)
         if set(other) != set(schemes):
-            raise ValueError(f"merge: {str(d)!r} holds the schemes {sorted(other)}, {str(parts[0])!r} holds {sorted(schemes)}: "
-                             "parts of one study hold the same schemes")
+            raise ValueError(
+                f"merge: {str(d)!r} holds the schemes {sorted(other)}, {str(parts[0])!r} holds {sorted(schemes)}: "
+                "parts of one study hold the same schemes"
+            )
         for name in schemes:
             if other[name] != schemes[name]:
-                raise ValueError(f"merge: scheme {name!r} of {str(d)!r} has other segments than in {str(parts[0])!r}: "
-                                 "they are two different schemes under one name")
+                raise ValueError(
+                    f"merge: scheme {name!r} of {str(d)!r} has other segments than in {str(parts[0])!r}: "
+                    "they are two different schemes under one name"
+                )
     sources = []
     for d, s in zip(parts, summaries):
         sources += s["settings"].get("merged_from") or [str(d)]
@@ -107,6 +111,8 @@ def merge_studies(dirs) -> Study:
     missing = outputs.run_ranges(sorted(set(range(int(settings["runs"]))) - have))
     settings["missing_runs"] = missing
     states = settings["filter"]["states"]
-    fcfg = kf.FilterConfig(gyro_sf_axes="".join(n[-1] for n in states if n.startswith("dkg_")),
-                           gyro_misalignment=any(n.startswith("gmis") for n in states))
+    fcfg = kf.FilterConfig(
+        gyro_sf_axes="".join(n[-1] for n in states if n.startswith("dkg_")),
+        gyro_misalignment=any(n.startswith("gmis") for n in states),
+    )
     return Study(tuple(results), settings, fcfg)

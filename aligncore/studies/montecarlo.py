@@ -137,8 +137,10 @@ def check_range(n_runs, run_start, run_stop):
         raise ValueError(f"runs: must be a whole number >= 1, got {n_runs!r}")
     n_runs = int(n_runs)  # a NumPy integer (np.int64(10)) is a whole number too
     if n_runs > MAX_RUNS:
-        raise ValueError(f"runs: at most {MAX_RUNS:,} per study (each keeps its final records: about "
-                         f"{n_runs * 200 / 1e9:.3g} GB for {n_runs:,}); split it with run_range and merge the parts, got {n_runs}")
+        raise ValueError(
+            f"runs: at most {MAX_RUNS:,} per study (each keeps its final records: about "
+            f"{n_runs * 200 / 1e9:.3g} GB for {n_runs:,}); split it with run_range and merge the parts, got {n_runs}"
+        )
     start = 0 if run_start is None else run_start
     stop = n_runs if run_stop is None else run_stop
     if not (0 <= start < stop <= n_runs):
@@ -293,9 +295,18 @@ def check_execution(execution: Execution) -> Execution:
     return execution
 
 
-def simulate(setup: kf.AlignSetup, cfg: kf.RunConfig, n_runs: int, *, seed: int = 0, run_range: tuple | None = None,
-             execution: Execution = Execution(), progress: Callable[[Progress], None] | None = None,
-             on_block: Callable | None = None, done_blocks: dict | None = None) -> Stats:
+def simulate(
+    setup: kf.AlignSetup,
+    cfg: kf.RunConfig,
+    n_runs: int,
+    *,
+    seed: int = 0,
+    run_range: tuple | None = None,
+    execution: Execution = Execution(),
+    progress: Callable[[Progress], None] | None = None,
+    on_block: Callable | None = None,
+    done_blocks: dict | None = None,
+) -> Stats:
     """Monte Carlo of ``n_runs`` alignments of ``setup`` and their exact statistics.
 
     Args:
@@ -327,10 +338,14 @@ def simulate(setup: kf.AlignSetup, cfg: kf.RunConfig, n_runs: int, *, seed: int 
     cov = _nominal_covariance(setup, cfg) if nominal else None
     done_blocks = dict(done_blocks or {})
     if distributed.is_multiprocess():
-        blocks = _run_processes(setup, cfg, cov, seed, n_runs, start, stop, chunk_size, n_devices, progress, on_block, done_blocks)
+        blocks = _run_processes(
+            setup, cfg, cov, seed, n_runs, start, stop, chunk_size, n_devices, progress, on_block, done_blocks
+        )
     else:
         blocks = _run_local(setup, cfg, cov, seed, start, stop, chunk_size, n_devices, progress, on_block, done_blocks)
-    t_s = np.arange(kf.config.coarse_records(cfg) + 1, kf.config.steps(cfg).n_records + 1) / cfg.record_hz  # from power-on, coarse window included
+    t_s = (
+        np.arange(kf.config.coarse_records(cfg) + 1, kf.config.steps(cfg).n_records + 1) / cfg.record_hz
+    )  # from power-on, coarse window included
     shared = (np.asarray(cov.sigma), kf.Health(*(np.asarray(h) for h in cov.health))) if nominal else (None, None)
     return stats_of_blocks(t_s, blocks, *shared)
 
@@ -406,8 +421,16 @@ def _run_processes(setup, cfg, cov, seed, n_runs, start, stop, chunk_size, n_dev
     Process 0's ``done_blocks`` (a resumed study) are shared first; the others' are ignored.
     """
     n_proc, me = jax.process_count(), jax.process_index()
-    distributed.check_same({"runs": n_runs, "seed": seed, "run_range": [start, stop], "devices": n_devices,
-                            "run_config": repr(cfg), "setup": _arrays_digest(setup)})
+    distributed.check_same(
+        {
+            "runs": n_runs,
+            "seed": seed,
+            "run_range": [start, stop],
+            "devices": n_devices,
+            "run_config": repr(cfg),
+            "setup": _arrays_digest(setup),
+        }
+    )
     width = LANES * n_devices
     chunk = int(np.min(distributed.gather(np.asarray(chunk_size, np.int64))))  # memory limits differ a little per process
     setup, cov = jax.tree.map(np.asarray, (setup, cov))  # host values: the same on every process, replicated by jit
@@ -464,5 +487,3 @@ def _flush(pending, blocks, stop, on_block):
                 on_block(int(b), blocks[int(b)])
             keep &= ~sel
     return [(ids[keep], {f: v[keep] for f, v in data.items()})] if keep.any() else []
-
-

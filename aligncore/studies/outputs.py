@@ -23,14 +23,23 @@ def settings_dict(spec, site, tuning: kf.FilterTuning, cfg: kf.RunConfig, runs, 
     settings = {
         "imu": imu_name,
         "imu_spec": imu_files.spec_to_dict(spec),
-        "site": {"latitude_deg": units.rad_to_deg(float(site.lat_rad)), "longitude_deg": units.rad_to_deg(float(site.lon_rad)),
-                 "height_m": float(site.height_m)},
-        "filter": {"states": kf.state_names(f), "update_hz": f.update_hz, "closed_loop": f.closed_loop, "covariance": f.covariance,
-                   "specific_force": f.specific_force, "consider": f.consider,
-                   "initial_attitude_sigma_deg": units.rad_to_deg(np.asarray(tuning.initial_attitude_sigma_rad)).tolist(),
-                   "initial_velocity_sigma_mps": np.asarray(tuning.initial_velocity_sigma_mps).tolist(),
-                   "velocity_noise_mps": np.asarray(tuning.velocity_noise_mps).tolist(),
-                   "filter_imu_spec": imu_files.spec_to_dict(tuning.spec)},
+        "site": {
+            "latitude_deg": units.rad_to_deg(float(site.lat_rad)),
+            "longitude_deg": units.rad_to_deg(float(site.lon_rad)),
+            "height_m": float(site.height_m),
+        },
+        "filter": {
+            "states": kf.state_names(f),
+            "update_hz": f.update_hz,
+            "closed_loop": f.closed_loop,
+            "covariance": f.covariance,
+            "specific_force": f.specific_force,
+            "consider": f.consider,
+            "initial_attitude_sigma_deg": units.rad_to_deg(np.asarray(tuning.initial_attitude_sigma_rad)).tolist(),
+            "initial_velocity_sigma_mps": np.asarray(tuning.initial_velocity_sigma_mps).tolist(),
+            "velocity_noise_mps": np.asarray(tuning.velocity_noise_mps).tolist(),
+            "filter_imu_spec": imu_files.spec_to_dict(tuning.spec),
+        },
         "initial_attitude_error_deg": list(kf.PAPER_INITIAL_ATTITUDE_ERROR_DEG),
         "sample_rate_hz": cfg.fs_hz,
         "record_rate_hz": cfg.record_hz,
@@ -85,7 +94,9 @@ def curves_npz(results) -> bytes:
         p = f"s{i}_"
         arrays[p + "name"] = np.asarray(r.scheme.name)
         for f in statistics.FIELDS:
-            arrays.update({p + f"mean_{f}": r.summary.mean[f], p + f"std_{f}": r.summary.std[f], p + f"rms_{f}": r.summary.rms[f]})
+            arrays.update(
+                {p + f"mean_{f}": r.summary.mean[f], p + f"std_{f}": r.summary.std[f], p + f"rms_{f}": r.summary.rms[f]}
+            )
         arrays.update(r.stats.to_npz(p))
         arrays[p + "filter_sigma"] = r.summary.filter_sigma
     return npz_bytes(arrays)
@@ -118,7 +129,9 @@ def read_curves(path):
         try:
             out[str(z[f"s{i}_name"])] = statistics.Stats.from_npz(z, f"s{i}_")
         except KeyError as e:
-            raise ValueError(f"curves file {str(path)!r}: missing array {e} (not written by this version of aligncore?)") from None
+            raise ValueError(
+                f"curves file {str(path)!r}: missing array {e} (not written by this version of aligncore?)"
+            ) from None
         i += 1
     if not out:
         raise ValueError(f"curves file {str(path)!r}: holds no scheme")
@@ -135,9 +148,11 @@ def write_outputs(out_dir: Path, results, settings, fcfg, figures=True):
     Atomically per file, and ``manifest.json`` last (:func:`aligncore.io.output_sets.writing`);
     the caller holds the folder's lock.
     """
-    lim = noise_limit_arcsec(sensor_errors.make_spec(**{k: v for k, v in settings["imu_spec"].items() if k != "fixed"}),
-                             earth.site(settings["site"]["latitude_deg"], settings["site"]["longitude_deg"], settings["site"]["height_m"]),
-                             settings["alignment_time_s"])
+    lim = noise_limit_arcsec(
+        sensor_errors.make_spec(**{k: v for k, v in settings["imu_spec"].items() if k != "fixed"}),
+        earth.site(settings["site"]["latitude_deg"], settings["site"]["longitude_deg"], settings["site"]["height_m"]),
+        settings["alignment_time_s"],
+    )
     settings = dict(settings, noise_limit_yaw_sigma_arcsec=lim)
     text = summary_json(results, settings, lim)
     curves = curves_npz(results)
@@ -186,21 +201,28 @@ def _check_out_dir(p: Path) -> Path:
     q = p
     while not q.exists():
         if q.is_symlink():
-            raise ValueError(f"out: {shown(str(p))} lies under {shown(str(q))}, a symbolic link to {shown(os.readlink(q))}, "
-                             "which does not exist")
+            raise ValueError(
+                f"out: {shown(str(p))} lies under {shown(str(q))}, a symbolic link to {shown(os.readlink(q))}, "
+                "which does not exist"
+            )
         q = q.parent
     if not q.is_dir():
         raise ValueError(f"out: {shown(str(p))} lies under {shown(str(q))}, which is a file, not a directory")
     name_max, path_max = _name_limits(q)
     long = next((part for part in p.parts if len(os.fsencode(part)) > name_max), None)
     if long is not None:
-        raise ValueError(f"out: {shown(str(p))}: the name {shown(long)} has {len(os.fsencode(long))} bytes, more than the "
-                         f"file system's {name_max}")
+        raise ValueError(
+            f"out: {shown(str(p))}: the name {shown(long)} has {len(os.fsencode(long))} bytes, more than the "
+            f"file system's {name_max}"
+        )
     full = len(os.fsencode(os.path.abspath(p)))
     if full >= path_max:
         raise ValueError(f"out: {shown(str(p))}: the path has {full} bytes, more than the file system's {path_max - 1}")
     if not os.access(q, os.W_OK | os.X_OK):
-        raise ValueError(f"out: {shown(str(q))} is not writable" + ("" if q == p else f" (the output folder {shown(str(p))} would be made in it)"))
+        raise ValueError(
+            f"out: {shown(str(q))} is not writable"
+            + ("" if q == p else f" (the output folder {shown(str(p))} would be made in it)")
+        )
     return p
 
 

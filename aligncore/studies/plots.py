@@ -84,14 +84,18 @@ def comparison_figures(out_dir, schemes, summaries, fcfg):
         c = colours[i % len(colours)]
         lvl.append((f"{s.name} pitch", m.t_s, a(m.rms["euler"][:, 0]), c + "-"))
         lvl.append((f"{s.name} roll", m.t_s, a(m.rms["euler"][:, 1]), c + "--"))
-    _curves(out_dir / "fig09_level_rms.png", "Horizontal attitude error, RMS over runs (Figure 9)", "RMS [arcsec]", lvl, logy=True)
+    _curves(
+        out_dir / "fig09_level_rms.png", "Horizontal attitude error, RMS over runs (Figure 9)", "RMS [arcsec]", lvl, logy=True
+    )
     out.append("fig09_level_rms.png")
     az = []
     for i, (s, m) in enumerate(zip(schemes, summaries)):
         c = colours[i % len(colours)]
         az.append((f"{s.name} yaw RMS", m.t_s, a(m.rms["euler"][:, 2]), c + "-"))
         az.append((f"{s.name} filter sigma", m.t_s, a(m.filter_sigma[:, 2]), c + ":"))
-    _curves(out_dir / "fig10_azimuth_rms.png", "Azimuth error, RMS over runs and filter sigma (Figure 10)", "[arcsec]", az, logy=True)
+    _curves(
+        out_dir / "fig10_azimuth_rms.png", "Azimuth error, RMS over runs and filter sigma (Figure 10)", "[arcsec]", az, logy=True
+    )
     out.append("fig10_azimuth_rms.png")
     for name, block, fig_no, unit, conv in [
         ("gyro bias", "eps", 11, "deg/h", units.radps_to_dph),

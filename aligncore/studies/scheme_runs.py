@@ -43,12 +43,22 @@ def final_figures(stats: statistics.Stats) -> dict:
     s, slo, shi = statistics.sigma_ci(e)
     r, rlo, rhi = statistics.rms_ci(e)
     for i, a in enumerate(ANGLES):
-        out[a] = {"mean": m[i], "mean_ci95": [mlo[i], mhi[i]], "std": s[i], "std_ci95": [slo[i], shi[i]],
-                  "rms": r[i], "rms_ci95": [rlo[i], rhi[i]]}
-    return {a: {k: (float(v) if not isinstance(v, list) else [float(x) for x in v]) for k, v in d.items()} for a, d in out.items()}
+        out[a] = {
+            "mean": m[i],
+            "mean_ci95": [mlo[i], mhi[i]],
+            "std": s[i],
+            "std_ci95": [slo[i], shi[i]],
+            "rms": r[i],
+            "rms_ci95": [rlo[i], rhi[i]],
+        }
+    return {
+        a: {k: (float(v) if not isinstance(v, list) else [float(x) for x in v]) for k, v in d.items()} for a, d in out.items()
+    }
 
 
-def run_scheme(sch: scheme_mod.Scheme, spec, site, tuning, cfg: kf.RunConfig, runs: int, sway=None, **simulate_options) -> StudyResult:
+def run_scheme(
+    sch: scheme_mod.Scheme, spec, site, tuning, cfg: kf.RunConfig, runs: int, sway=None, **simulate_options
+) -> StudyResult:
     """The Monte Carlo of one scheme on a still base or one that sways (``sway``).
 
     The other options are those of :func:`aligncore.studies.montecarlo.simulate`.
@@ -96,21 +106,27 @@ def check_finite(result: StudyResult) -> StudyResult:
     sigma = filter_sigma_final(result.summary)
     for k, v in sigma.items():
         if not math.isfinite(v):
-            raise ValueError(f"scheme {name!r}: the filter's final {k} sigma is {v!r}: its covariance overflowed float64; "
-                             "check the IMU error sizes and the velocity noise")
+            raise ValueError(
+                f"scheme {name!r}: the filter's final {k} sigma is {v!r}: its covariance overflowed float64; "
+                "check the IMU error sizes and the velocity noise"
+            )
     keys = ("mean", "rms", "std") if result.summary.count > 1 else ("mean", "rms")
     for a, figures in result.final.items():
         for k in keys:
             if not math.isfinite(figures[k]):
-                raise ValueError(f"scheme {name!r}: the final {a} error {k} is {figures[k]!r} over {result.summary.count} "
-                                 "runs: the alignment diverged; check the IMU error sizes and the velocity noise")
+                raise ValueError(
+                    f"scheme {name!r}: the final {a} error {k} is {figures[k]!r} over {result.summary.count} "
+                    "runs: the alignment diverged; check the IMU error sizes and the velocity noise"
+                )
     return result
 
 
 def format_table(results) -> str:
     """A table like the paper's Table 2: final sigma (arcsec) with 95 % intervals, per scheme."""
     lines = []
-    head = f"{'scheme':<18}{'runs':>7}  " + "  ".join(f"{a + ' sigma [arcsec]':^26}" for a in ANGLES) + f"  {'filter sigma U':>14}"
+    head = (
+        f"{'scheme':<18}{'runs':>7}  " + "  ".join(f"{a + ' sigma [arcsec]':^26}" for a in ANGLES) + f"  {'filter sigma U':>14}"
+    )
     lines.append(head)
     lines.append("-" * len(head))
     for r in results:
@@ -126,8 +142,11 @@ def format_table(results) -> str:
         c = consistency.report(r.summary)
         h = consistency.health_report(r.stats.health)
         cells = [f"{k} {v['mean_final']:.2f} (dof {v['dof']}, inside {100 * v['fraction_inside']:.0f} %)" for k, v in c.items()]
-        lines.append(f"  {r.scheme.name}: " + "; ".join(cells)
-                     + f"; P min LDL^T pivot {h['min_pivot']:.2e}, asymmetry {h['max_asymmetry']:.1e}, NaN {h['nan']}")
+        lines.append(
+            f"  {r.scheme.name}: "
+            + "; ".join(cells)
+            + f"; P min LDL^T pivot {h['min_pivot']:.2e}, asymmetry {h['max_asymmetry']:.1e}, NaN {h['nan']}"
+        )
     paper = [r for r in results if r.scheme.name in PAPER_TABLE_2]
     if paper:
         n = PAPER_TABLE_2_SAMPLES
@@ -138,6 +157,8 @@ def format_table(results) -> str:
             return f"{a} {sigma} [{lo:.2f}, {hi:.2f}]"
 
         lines.append("")
-        lines.append(f"paper's measured Table 2 ({n} runs each; 95 % interval of a sigma from {n} samples): " + "; ".join(
-            f"{r.scheme.name} " + ", ".join(cell(r.scheme.name, a) for a in ANGLES) for r in paper))
+        lines.append(
+            f"paper's measured Table 2 ({n} runs each; 95 % interval of a sigma from {n} samples): "
+            + "; ".join(f"{r.scheme.name} " + ", ".join(cell(r.scheme.name, a) for a in ANGLES) for r in paper)
+        )
     return "\n".join(lines)

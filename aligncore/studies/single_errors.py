@@ -66,20 +66,31 @@ def study(cases=None, schemes=SCHEMES, site=None, key=None):
                 setup = kf.make_setup(sch, truth_spec, filter_spec=paper, site=site)
                 res = kf.align(setup, key, kf.RunConfig(filter=fcfg, time_s=scheme.total_time_s(sch)))
                 out.append(res)
-            rows.append(Row(case, name, phi_free[-1], float(np.ptp(phi_free[:, 2])),
-                            units.rad_to_arcsec(np.asarray(out[0].record.phi_rad[-1])),
-                            units.rad_to_arcsec(np.asarray(out[1].record.phi_rad[-1])),
-                            float(units.rad_to_arcsec(out[1].sigma[-1, 2]))))
+            rows.append(
+                Row(
+                    case,
+                    name,
+                    phi_free[-1],
+                    float(np.ptp(phi_free[:, 2])),
+                    units.rad_to_arcsec(np.asarray(out[0].record.phi_rad[-1])),
+                    units.rad_to_arcsec(np.asarray(out[1].record.phi_rad[-1])),
+                    float(units.rad_to_arcsec(out[1].sigma[-1, 2])),
+                )
+            )
     return rows
 
 
 def format_rows(rows) -> str:
     """The :class:`Row` list ``rows`` as a text table (arcsec)."""
-    head = (f"{'error term':<40}{'scheme':<16}{'free phi E/N/U end':>26}{'free ptp U':>11}"
-            f"{'12-state phi E/N/U':>26}{'13-state phi E/N/U':>26}{'13 sigma U':>11}")
+    head = (
+        f"{'error term':<40}{'scheme':<16}{'free phi E/N/U end':>26}{'free ptp U':>11}"
+        f"{'12-state phi E/N/U':>26}{'13-state phi E/N/U':>26}{'13 sigma U':>11}"
+    )
     lines = [head + "   [arcsec]", "-" * len(head)]
     f3 = lambda v: " ".join(f"{x:8.2f}" for x in v)  # noqa: E731
     for r in rows:
-        lines.append(f"{r.case:<40}{r.scheme:<16}{f3(r.free_final_arcsec):>26}{r.free_ptp_u_arcsec:>11.2f}"
-                     f"{f3(r.filtered_12_arcsec):>26}{f3(r.filtered_13_arcsec):>26}{r.sigma_13_u_arcsec:>11.2f}")
+        lines.append(
+            f"{r.case:<40}{r.scheme:<16}{f3(r.free_final_arcsec):>26}{r.free_ptp_u_arcsec:>11.2f}"
+            f"{f3(r.filtered_12_arcsec):>26}{f3(r.filtered_13_arcsec):>26}{r.sigma_13_u_arcsec:>11.2f}"
+        )
     return "\n".join(lines)

@@ -49,8 +49,15 @@ class BlockPartial(NamedTuple):
         if "sigma2" in runs:
             sigma2 = np.sum(runs["sigma2"], axis=0)
             health = worst_health(kf.Health(*(runs[f"health_{h}"] for h in kf.Health._fields)))
-        return cls(ids, len(ids), {f: np.sum(runs[f], axis=0) for f in FIELDS}, {f: np.sum(runs[f] ** 2, axis=0) for f in FIELDS},
-                   {f: runs[f][:, -1].copy() for f in FIELDS}, sigma2, health)
+        return cls(
+            ids,
+            len(ids),
+            {f: np.sum(runs[f], axis=0) for f in FIELDS},
+            {f: np.sum(runs[f] ** 2, axis=0) for f in FIELDS},
+            {f: runs[f][:, -1].copy() for f in FIELDS},
+            sigma2,
+            health,
+        )
 
     def to_npz(self) -> dict:
         """Flat named arrays (for ``np.savez``); :meth:`from_npz` reads them back bit for bit."""
@@ -66,10 +73,15 @@ class BlockPartial(NamedTuple):
     def from_npz(cls, z) -> "BlockPartial":
         """The partial of :meth:`to_npz`'s arrays (a mapping or an open ``np.load``)."""
         computed = "sigma2" in z
-        return cls(np.asarray(z["ids"]), int(z["count"]), {f: np.asarray(z[f"sum_{f}"]) for f in FIELDS},
-                   {f: np.asarray(z[f"sumsq_{f}"]) for f in FIELDS}, {f: np.asarray(z[f"final_{f}"]) for f in FIELDS},
-                   np.asarray(z["sigma2"]) if computed else None,
-                   kf.Health(*(np.asarray(z[f"health_{h}"]) for h in kf.Health._fields)) if computed else None)
+        return cls(
+            np.asarray(z["ids"]),
+            int(z["count"]),
+            {f: np.asarray(z[f"sum_{f}"]) for f in FIELDS},
+            {f: np.asarray(z[f"sumsq_{f}"]) for f in FIELDS},
+            {f: np.asarray(z[f"final_{f}"]) for f in FIELDS},
+            np.asarray(z["sigma2"]) if computed else None,
+            kf.Health(*(np.asarray(z[f"health_{h}"]) for h in kf.Health._fields)) if computed else None,
+        )
 
 
 class Stats(NamedTuple):
@@ -100,7 +112,9 @@ class Stats(NamedTuple):
         """Flat named arrays, each name starting with ``prefix``; :meth:`from_npz` reads them back."""
         out = {"t_s": self.t_s, "block_ids": self.block_ids, "block_count": self.block_count, "final_ids": self.final_ids}
         for f in FIELDS:
-            out.update({f"block_sum_{f}": self.block_sum[f], f"block_sumsq_{f}": self.block_sumsq[f], f"final_{f}": self.final[f]})
+            out.update(
+                {f"block_sum_{f}": self.block_sum[f], f"block_sumsq_{f}": self.block_sumsq[f], f"final_{f}": self.final[f]}
+            )
         if self.filter_sigma is not None:
             out["filter_sigma"] = self.filter_sigma
         if self.block_sigma2 is not None:
@@ -117,10 +131,15 @@ class Stats(NamedTuple):
         p = prefix
         computed = (p + "block_sigma2") in z
         return cls(
-            z[p + "t_s"], z[p + "block_ids"], z[p + "block_count"],
-            {f: z[p + f"block_sum_{f}"] for f in FIELDS}, {f: z[p + f"block_sumsq_{f}"] for f in FIELDS},
-            z[p + "final_ids"], {f: z[p + f"final_{f}"] for f in FIELDS},
-            None if computed else z[p + "filter_sigma"], z[p + "block_sigma2"] if computed else None,
+            z[p + "t_s"],
+            z[p + "block_ids"],
+            z[p + "block_count"],
+            {f: z[p + f"block_sum_{f}"] for f in FIELDS},
+            {f: z[p + f"block_sumsq_{f}"] for f in FIELDS},
+            z[p + "final_ids"],
+            {f: z[p + f"final_{f}"] for f in FIELDS},
+            None if computed else z[p + "filter_sigma"],
+            z[p + "block_sigma2"] if computed else None,
             kf.Health(*(z[p + f"health_{h}"] for h in kf.Health._fields)),
             kf.Health(*(z[p + f"block_health_{h}"] for h in kf.Health._fields)) if computed else None,
         )
@@ -178,10 +197,14 @@ def blocks_of(stats: Stats) -> dict:
         rows = slice(offs[j], offs[j + 1])
         computed = stats.block_sigma2 is not None
         out[int(b)] = BlockPartial(
-            stats.final_ids[rows], int(stats.block_count[j]), {f: stats.block_sum[f][j] for f in FIELDS},
-            {f: stats.block_sumsq[f][j] for f in FIELDS}, {f: stats.final[f][rows] for f in FIELDS},
+            stats.final_ids[rows],
+            int(stats.block_count[j]),
+            {f: stats.block_sum[f][j] for f in FIELDS},
+            {f: stats.block_sumsq[f][j] for f in FIELDS},
+            {f: stats.final[f][rows] for f in FIELDS},
             stats.block_sigma2[j] if computed else None,
-            kf.Health(*(getattr(stats.block_health, h)[j] for h in kf.Health._fields)) if computed else None)
+            kf.Health(*(getattr(stats.block_health, h)[j] for h in kf.Health._fields)) if computed else None,
+        )
     return out
 
 

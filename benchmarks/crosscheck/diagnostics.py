@@ -43,14 +43,34 @@ import numpy as np
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
-import run  # noqa: E402  (sets jax x64)
+import run  # sets jax x64
 
 EXPERIMENTS = {
     # name: (pyins_align.py options, log files, cases, rates, aligncore phi0 or None, baseline pyins variant)
-    "start_error_x0.1": (["--phi0", "0.05,0.05,0.1"], [run.PYINS_LOGS[0]], ["static", "two_position"], [1.0, 10.0], (0.05, 0.05, 0.1), "ned"),
-    "zero_velocity_H": (["--measurement", "zero"], list(run.PYINS_LOGS), ["static", "two_position", "three_position"], [1.0, 10.0], None, "ned"),
-    "zero_velocity_H_x0.1": (["--measurement", "zero", "--phi0", "0.05,0.05,0.1"], [run.PYINS_LOGS[0]], ["two_position"], [1.0],
-                             (0.05, 0.05, 0.1), "zero"),
+    "start_error_x0.1": (
+        ["--phi0", "0.05,0.05,0.1"],
+        [run.PYINS_LOGS[0]],
+        ["static", "two_position"],
+        [1.0, 10.0],
+        (0.05, 0.05, 0.1),
+        "ned",
+    ),
+    "zero_velocity_H": (
+        ["--measurement", "zero"],
+        list(run.PYINS_LOGS),
+        ["static", "two_position", "three_position"],
+        [1.0, 10.0],
+        None,
+        "ned",
+    ),
+    "zero_velocity_H_x0.1": (
+        ["--measurement", "zero", "--phi0", "0.05,0.05,0.1"],
+        [run.PYINS_LOGS[0]],
+        ["two_position"],
+        [1.0],
+        (0.05, 0.05, 0.1),
+        "zero",
+    ),
     "pyins_p0": (["--p0", "pyins"], [run.PYINS_LOGS[0]], ["two_position"], [1.0], None, "ned"),
     "position_sd_10m": (["--position-sd", "10"], [run.PYINS_LOGS[0]], ["two_position"], [1.0], None, "ned"),
     "time_step_0.02": (["--time-step", "0.02"], [run.PYINS_LOGS[0]], ["two_position"], [1.0], None, "ned"),
@@ -76,8 +96,18 @@ def pyins_json(name, opts, files, cases, rates, python, scratch):
         have = {(r["log"], float(r["rate_hz"])) for r in doc["results"]}
         if all((c, r) in have for c in cases for r in rates):
             return doc
-    cmd = [python, str(HERE / "pyins_align.py"), *map(str, files), "--cases", ",".join(cases),
-           "--rates", ",".join(f"{r:g}" for r in rates), "--out", str(out), *opts]
+    cmd = [
+        python,
+        str(HERE / "pyins_align.py"),
+        *map(str, files),
+        "--cases",
+        ",".join(cases),
+        "--rates",
+        ",".join(f"{r:g}" for r in rates),
+        "--out",
+        str(out),
+        *opts,
+    ]
     print("running:", " ".join(cmd), file=sys.stderr)
     subprocess.run(cmd, check=True)
     return json.loads(out.read_text())
@@ -97,8 +127,10 @@ def main(argv=None):
         logs.update(run.load_logs(f))
     names = list(EXPERIMENTS) if args.only is None else args.only.split(",")
     out = {}
-    print(f"{'experiment':<22} {'log':<15} {'Hz':>3} | {'ac phi U':>9} {'py phi U':>9} {'diff U':>8} | {'diff E':>8} {'diff N':>8}"
-          f" | baseline diff E N U (variant)")
+    print(
+        f"{'experiment':<22} {'log':<15} {'Hz':>3} | {'ac phi U':>9} {'py phi U':>9} {'diff U':>8} | {'diff E':>8} {'diff N':>8}"
+        f" | baseline diff E N U (variant)"
+    )
     for name in names:
         opts, files, cases, rates, phi0, variant = EXPERIMENTS[name]
         if opts is None:  # aligncore-only experiment against the baseline pyins answers
@@ -126,14 +158,24 @@ def main(argv=None):
                 a = run.aligncore_align(logs[res["log"]], key[1], phi0)
             d = np.subtract(a["phi_enu_arcsec"], res["phi_enu_arcsec"])
             bd = b.get(f"diff_{variant}_phi_enu_arcsec") if b else None
-            rows.append({"log": key[0], "rate_hz": key[1], "aligncore_phi_enu_arcsec": a["phi_enu_arcsec"],
-                         "pyins_phi_enu_arcsec": res["phi_enu_arcsec"], "diff_phi_enu_arcsec": d.tolist(),
-                         "baseline_variant": variant, "baseline_diff_phi_enu_arcsec": bd,
-                         "pyins_sigma_yaw_arcsec": res["sigma_pitch_roll_yaw_arcsec"][2],
-                         "aligncore_sigma_yaw_arcsec": a["sigma_pitch_roll_yaw_arcsec"][2]})
+            rows.append(
+                {
+                    "log": key[0],
+                    "rate_hz": key[1],
+                    "aligncore_phi_enu_arcsec": a["phi_enu_arcsec"],
+                    "pyins_phi_enu_arcsec": res["phi_enu_arcsec"],
+                    "diff_phi_enu_arcsec": d.tolist(),
+                    "baseline_variant": variant,
+                    "baseline_diff_phi_enu_arcsec": bd,
+                    "pyins_sigma_yaw_arcsec": res["sigma_pitch_roll_yaw_arcsec"][2],
+                    "aligncore_sigma_yaw_arcsec": a["sigma_pitch_roll_yaw_arcsec"][2],
+                }
+            )
             bds = "" if bd is None else f"{variant}: {bd[0]:8.4f} {bd[1]:8.4f} {bd[2]:8.4f}"
-            print(f"{name:<22} {key[0]:<15} {key[1]:3g} | {a['phi_enu_arcsec'][2]:9.4f} {res['phi_enu_arcsec'][2]:9.4f} {d[2]:8.4f}"
-                  f" | {d[0]:8.4f} {d[1]:8.4f} | {bds}")
+            print(
+                f"{name:<22} {key[0]:<15} {key[1]:3g} | {a['phi_enu_arcsec'][2]:9.4f} {res['phi_enu_arcsec'][2]:9.4f} {d[2]:8.4f}"
+                f" | {d[0]:8.4f} {d[1]:8.4f} | {bds}"
+            )
         out[name] = {"pyins_options": opts, "aligncore_phi0_deg": phi0, "baseline_variant": variant, "rows": rows}
     Path(args.out).write_text(json.dumps(out, indent=1) + "\n")
     print(f"wrote {args.out}", file=sys.stderr)

@@ -40,16 +40,27 @@ def main(argv=None):
     a = p.parse_args(argv)
     t = np.arange(N + 1) * DT_S
     n = len(t)
-    _, imu = sim.generate_imu(t, np.tile([LAT_DEG, LON_DEG, ALT_M], (n, 1)), np.tile([0.0, 0.0, HEADING0_DEG], (n, 1)),
-                              np.zeros((n, 3)), sensor_type="increment")
+    _, imu = sim.generate_imu(
+        t,
+        np.tile([LAT_DEG, LON_DEG, ALT_M], (n, 1)),
+        np.tile([0.0, 0.0, HEADING0_DEG], (n, 1)),
+        np.zeros((n, 3)),
+        sensor_type="increment",
+    )
     rng = np.random.RandomState(SEED)
     gyro = inertial_sensor.Parameters(noise=TERMS["gyro_white"], bias_walk=TERMS["gyro_walk"], rng=rng)
     accel = inertial_sensor.Parameters(noise=TERMS["accel_white"], bias_walk=TERMS["accel_walk"], rng=rng)
     err = inertial_sensor.apply_imu_parameters(imu, "increment", gyro, accel)
     g = np.asarray(err[sim.GYRO_COLS])[1:] @ M.T
     v = np.asarray(err[sim.ACCEL_COLS])[1:] @ M.T
-    np.savez_compressed(a.out, dtheta_rad=g, dv_mps=v, dt_s=DT_S, made_by="pyins (python-ins 1.0.1) sim.generate_imu + "
-                        f"inertial_sensor.Parameters(noise, bias_walk), seed {SEED}", **TERMS)
+    np.savez_compressed(
+        a.out,
+        dtheta_rad=g,
+        dv_mps=v,
+        dt_s=DT_S,
+        made_by=f"pyins (python-ins 1.0.1) sim.generate_imu + inertial_sensor.Parameters(noise, bias_walk), seed {SEED}",
+        **TERMS,
+    )
     print(f"wrote {a.out}: {g.shape[0]} increments at {DT_S:g} s")
 
 

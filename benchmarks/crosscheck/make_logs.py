@@ -108,8 +108,13 @@ def times():
 def make_static():
     t = times()
     n = len(t)
-    traj, imu = sim.generate_imu(t, np.tile([LAT_DEG, LON_DEG, ALT_M], (n, 1)), np.tile([0.0, 0.0, HEADING0_DEG], (n, 1)),
-                                 np.zeros((n, 3)), sensor_type="increment")
+    traj, imu = sim.generate_imu(
+        t,
+        np.tile([LAT_DEG, LON_DEG, ALT_M], (n, 1)),
+        np.tile([0.0, 0.0, HEADING0_DEG], (n, 1)),
+        np.zeros((n, 3)),
+        sensor_type="increment",
+    )
     return traj, imu, "pyins.sim.generate_imu, still IMU at heading 30 deg"
 
 
@@ -143,8 +148,16 @@ def make_three_position():
     accel = inertial_sensor.Parameters.from_EstimationModel(accel_model, rng)
     imu_err = inertial_sensor.apply_imu_parameters(imu, "increment", gyro, accel)
     errors = {"gyro_bias_frd_radps": gyro.bias.tolist(), "accel_bias_frd_mps2": accel.bias.tolist()}
-    return traj, imu_err, ("pyins.sim.Turntable: rest 145 s, +180 deg inner axis (10 s), rest 290 s, -180 deg (10 s), rest 145 s; "
-                           "errors by pyins.inertial_sensor (biases drawn, seed %d)" % SEED), errors, (gyro.bias, accel.bias)
+    return (
+        traj,
+        imu_err,
+        (
+            "pyins.sim.Turntable: rest 145 s, +180 deg inner axis (10 s), rest 290 s, -180 deg (10 s), rest 145 s; "
+            "errors by pyins.inertial_sensor (biases drawn, seed %d)" % SEED
+        ),
+        errors,
+        (gyro.bias, accel.bias),
+    )
 
 
 def to_aligncore(traj, imu):
@@ -158,8 +171,10 @@ def to_aligncore(traj, imu):
 
 def write_csv(path, t, dtheta, dv):
     """aligncore IMU log CSV, every value as Python repr (round-trips float64 exactly)."""
-    lines = ["# aligncore IMU log: t [s], dtheta [rad], dv [m/s] over (t_prev, t], IMU frame x right y forward z up",
-             "t,dtheta_x,dtheta_y,dtheta_z,dv_x,dv_y,dv_z"]
+    lines = [
+        "# aligncore IMU log: t [s], dtheta [rad], dv [m/s] over (t_prev, t], IMU frame x right y forward z up",
+        "t,dtheta_x,dtheta_y,dtheta_z,dv_x,dv_y,dv_z",
+    ]
     for row in np.column_stack([t, dtheta, dv]).tolist():
         lines.append(",".join(repr(v) for v in row))
     Path(path).write_text("\n".join(lines) + "\n")
@@ -173,15 +188,23 @@ def main(argv=None):
     check_frames()
 
     arrays = {}
-    meta = {"generator": "pyins", "pyins_version": getattr(pyins, "__version__", "1.0.1"), "numpy": np.__version__,
-            "site": {"lat_deg": LAT_DEG, "lon_deg": LON_DEG, "height_m": ALT_M}, "fs_hz": FS_HZ, "n_samples": N_SAMPLES,
-            "frames": "ENU navigation, IMU x right / y forward / z up; C_n_p = Rz(yaw) Rx(pitch) Ry(roll); "
-                      "from pyins NED/FRD by M = [[0,1,0],[1,0,0],[0,0,-1]]",
-            "increments": "raw integrals over (t_{k-1}, t_k], t_k = k/100 s, k = 1..60000",
-            "truth": "<case>_c_n_p_truth: C_enu_rfu at t = 0, 1, ..., 600 s (601 rows, from pyins's trajectory)",
-            "heading0_deg_pyins": HEADING0_DEG, "seed": SEED,
-            "pyins_gravity_mps2": float(pyins.earth.gravity(LAT_DEG, ALT_M)), "pyins_earth_rate_radps": float(pyins.earth.RATE),
-            "cases": {}}
+    meta = {
+        "generator": "pyins",
+        "pyins_version": getattr(pyins, "__version__", "1.0.1"),
+        "numpy": np.__version__,
+        "site": {"lat_deg": LAT_DEG, "lon_deg": LON_DEG, "height_m": ALT_M},
+        "fs_hz": FS_HZ,
+        "n_samples": N_SAMPLES,
+        "frames": "ENU navigation, IMU x right / y forward / z up; C_n_p = Rz(yaw) Rx(pitch) Ry(roll); "
+        "from pyins NED/FRD by M = [[0,1,0],[1,0,0],[0,0,-1]]",
+        "increments": "raw integrals over (t_{k-1}, t_k], t_k = k/100 s, k = 1..60000",
+        "truth": "<case>_c_n_p_truth: C_enu_rfu at t = 0, 1, ..., 600 s (601 rows, from pyins's trajectory)",
+        "heading0_deg_pyins": HEADING0_DEG,
+        "seed": SEED,
+        "pyins_gravity_mps2": float(pyins.earth.gravity(LAT_DEG, ALT_M)),
+        "pyins_earth_rate_radps": float(pyins.earth.RATE),
+        "cases": {},
+    }
     t_ref = None
     for case in CASES:
         errors, bias = {}, None
@@ -205,11 +228,15 @@ def main(argv=None):
         ab = np.zeros(3) if bias is None else M @ bias[1]
         arrays[f"{case}_gyro_bias_radps"] = gb
         arrays[f"{case}_accel_bias_mps2"] = ab
-        meta["cases"][case] = {"description": desc, "errors_edge": ERRORS_EDGE if bias is not None else {},
-                               "errors_si": ERRORS_SI if bias is not None else {}, **errors,
-                               "gyro_bias_rfu_dph": (gb / (DEG / 3600.0)).tolist(),
-                               "accel_bias_rfu_ug": (ab / (1e-6 * G0)).tolist(),
-                               "final_euler_truth_deg": np.degrees(arrays[f"{case}_euler_truth_rad"][-1]).tolist()}
+        meta["cases"][case] = {
+            "description": desc,
+            "errors_edge": ERRORS_EDGE if bias is not None else {},
+            "errors_si": ERRORS_SI if bias is not None else {},
+            **errors,
+            "gyro_bias_rfu_dph": (gb / (DEG / 3600.0)).tolist(),
+            "accel_bias_rfu_ug": (ab / (1e-6 * G0)).tolist(),
+            "final_euler_truth_deg": np.degrees(arrays[f"{case}_euler_truth_rad"][-1]).tolist(),
+        }
         if args.csv_dir:
             Path(args.csv_dir).mkdir(parents=True, exist_ok=True)
             write_csv(Path(args.csv_dir) / f"{case}.csv", t, dth, dv)
@@ -222,6 +249,7 @@ def main(argv=None):
         part["meta_json"] = np.array(json.dumps({**meta, "cases": {c: meta["cases"][c] for c in cases}}))
         np.savez_compressed(out_dir / name, **part)
         print(f"wrote {out_dir / name} ({(out_dir / name).stat().st_size / 1e6:.2f} MB): {', '.join(cases)}")
+
 
 if __name__ == "__main__":
     main()

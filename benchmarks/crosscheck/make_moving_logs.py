@@ -64,8 +64,8 @@ import scipy
 from pyins import inertial_sensor, sim, transform
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from make_logs import DEG, ERRORS_EDGE, ERRORS_SI, G0, M, euler_aligncore, ned_to_enu_dcm, to_aligncore, write_csv  # noqa: E402
-from make_logs import check_frames as check_frames_static  # noqa: E402
+from make_logs import DEG, ERRORS_EDGE, ERRORS_SI, G0, M, euler_aligncore, ned_to_enu_dcm, to_aligncore, write_csv
+from make_logs import check_frames as check_frames_static
 
 FS_HZ = 100.0
 DT_S = 0.01
@@ -73,12 +73,24 @@ DURATION_S = 300.0
 N_SAMPLES = 30000
 PAD_SAMPLES = 200  # 2 s simulated before t = 0 and after 300 s, then cut off
 
-TURNING = {"lat_deg": 60.2, "lon_deg": 24.9, "height_m": 50.0,
-           "tilt_pitch_roll_deg": [2.0, -1.5], "yaw0_deg": -30.0, "rate_dps": 6.0}
-SWAY = {"lat_deg": 34.2, "lon_deg": 108.9, "height_m": 400.0,
-        "order": ["pitch", "roll", "yaw"],
-        "mean_deg": [0.0, 0.0, -40.0], "amplitude_deg": [2.0, 3.0, 1.0],
-        "period_s": [6.0, 8.0, 10.0], "phase_deg": [0.0, 30.0, 60.0]}
+TURNING = {
+    "lat_deg": 60.2,
+    "lon_deg": 24.9,
+    "height_m": 50.0,
+    "tilt_pitch_roll_deg": [2.0, -1.5],
+    "yaw0_deg": -30.0,
+    "rate_dps": 6.0,
+}
+SWAY = {
+    "lat_deg": 34.2,
+    "lon_deg": 108.9,
+    "height_m": 400.0,
+    "order": ["pitch", "roll", "yaw"],
+    "mean_deg": [0.0, 0.0, -40.0],
+    "amplitude_deg": [2.0, 3.0, 1.0],
+    "period_s": [6.0, 8.0, 10.0],
+    "phase_deg": [0.0, 30.0, 60.0],
+}
 LEVER_ARM_M = [0.0, 0.5, 1.0]  # r^b, body x right, y forward, z up
 SEEDS = {"turning_errors": 20240601, "sway": 20240602}
 
@@ -87,6 +99,7 @@ OUT = Path(__file__).resolve().parents[2] / "tests" / "data" / "crosscheck_logs_
 
 
 # --- aligncore's Euler convention (numpy) ---------------------------------------------------------
+
 
 def _rx(a):
     c, s, o, i = np.cos(a), np.sin(a), np.zeros_like(a), np.ones_like(a)
@@ -120,6 +133,7 @@ def dcm_to_rph_pyins(c_enu_rfu):
 
 # --- checks ---------------------------------------------------------------------------------------
 
+
 def check_frames(lat_deg, lon_deg, height_m):
     """make_logs.check_frames plus tilted attitudes and pyins's readings of a still tilted IMU.
 
@@ -147,11 +161,17 @@ def check_frames(lat_deg, lon_deg, height_m):
     g = pyins.earth.gravity(lat_deg, height_m)
     lat = np.radians(lat_deg)
     w_ie = pyins.earth.RATE * np.array([0.0, np.cos(lat), np.sin(lat)])
-    res = {"lat_deg": lat_deg, "still_tilted_imu_pitch_roll_yaw_deg": [2.0, -1.5, -40.0],
-           "max_abs_f_minus_CT_g_mps2": float(np.max(np.abs(f - c.T @ [0.0, 0.0, g]))),
-           "max_abs_w_minus_CT_w_ie_radps": float(np.max(np.abs(w - c.T @ w_ie)))}
-    print("check_frames at %g N: still tilted IMU, |f - C^T g| %.2e m/s^2, |w - C^T w_ie| %.2e rad/s"
-          % (lat_deg, res["max_abs_f_minus_CT_g_mps2"], res["max_abs_w_minus_CT_w_ie_radps"]), file=sys.stderr)
+    res = {
+        "lat_deg": lat_deg,
+        "still_tilted_imu_pitch_roll_yaw_deg": [2.0, -1.5, -40.0],
+        "max_abs_f_minus_CT_g_mps2": float(np.max(np.abs(f - c.T @ [0.0, 0.0, g]))),
+        "max_abs_w_minus_CT_w_ie_radps": float(np.max(np.abs(w - c.T @ w_ie))),
+    }
+    print(
+        "check_frames at %g N: still tilted IMU, |f - C^T g| %.2e m/s^2, |w - C^T w_ie| %.2e rad/s"
+        % (lat_deg, res["max_abs_f_minus_CT_g_mps2"], res["max_abs_w_minus_CT_w_ie_radps"]),
+        file=sys.stderr,
+    )
     # a wrong axis or sign moves f by ~g sin(2 deg) = 0.34 m/s^2 and w by ~W = 7e-5 rad/s; the
     # tolerances are the spline's round-off (pyins differentiates ECEF positions of ~6e6 m)
     assert np.allclose(f, c.T @ [0.0, 0.0, g], rtol=0, atol=1e-6), (f, c.T @ [0, 0, g])
@@ -160,6 +180,7 @@ def check_frames(lat_deg, lon_deg, height_m):
 
 
 # --- motions --------------------------------------------------------------------------------------
+
 
 def padded_times():
     """t (N + 2 PAD + 1,) from -2 s to 302 s; index PAD is t = 0 exactly."""
@@ -189,8 +210,11 @@ def sway_attitude(t):
     rx, ry, rz = _rx(e[:, 0]), _ry(e[:, 1]), _rz(e[:, 2])
     kx, ky, kz = _skew([1, 0, 0]), _skew([0, 1, 0]), _skew([0, 0, 1])  # dR(a)/da = R(a) K
     c = rz @ rx @ ry
-    dc = (de[:, 2, None, None] * (rz @ kz @ rx @ ry) + de[:, 0, None, None] * (rz @ rx @ kx @ ry)
-          + de[:, 1, None, None] * (rz @ rx @ ry @ ky))
+    dc = (
+        de[:, 2, None, None] * (rz @ kz @ rx @ ry)
+        + de[:, 0, None, None] * (rz @ rx @ kx @ ry)
+        + de[:, 1, None, None] * (rz @ rx @ ry @ ky)
+    )
     return c, dc
 
 
@@ -230,8 +254,10 @@ def make_case(case):
         traj, imu = simulate(t, turning_attitude(t), lla)
         v = np.zeros((N_SAMPLES + 1, 3))
         site = {"lat_deg": s["lat_deg"], "lon_deg": s["lon_deg"], "height_m": s["height_m"]}
-        desc = ("pyins.sim.generate_imu: IMU tilted pitch %g, roll %g deg (yaw0 %g deg) turning about its own z (up) "
-                "axis at +%g deg/s from t = 0" % (*s["tilt_pitch_roll_deg"], s["yaw0_deg"], s["rate_dps"]))
+        desc = (
+            "pyins.sim.generate_imu: IMU tilted pitch %g, roll %g deg (yaw0 %g deg) turning about its own z (up) "
+            "axis at +%g deg/s from t = 0" % (*s["tilt_pitch_roll_deg"], s["yaw0_deg"], s["rate_dps"])
+        )
         extra = {"motion": s}
     else:
         s = SWAY
@@ -240,21 +266,27 @@ def make_case(case):
         centre = np.array([s["lat_deg"], s["lon_deg"], s["height_m"]])
         lla = transform.perturb_lla(np.tile(centre, (n, 1)), (c @ lever) @ M.T)  # ENU offset -> NED
         traj, imu = simulate(t, c, lla)
-        v = (dc @ lever)[PAD_SAMPLES:PAD_SAMPLES + N_SAMPLES + 1]
+        v = (dc @ lever)[PAD_SAMPLES : PAD_SAMPLES + N_SAMPLES + 1]
         c_mean = euler_to_dcm(np.radians(s["mean_deg"]))
         site_lla = transform.perturb_lla(centre, M @ (c_mean @ lever))
         site = {"lat_deg": float(site_lla[0]), "lon_deg": float(site_lla[1]), "height_m": float(site_lla[2])}
         v_pyins = traj[["VN", "VE", "VD"]].to_numpy() @ M.T
-        extra = {"motion": s, "lever_arm_m": lever.tolist(),
-                 "rotation_centre": {"lat_deg": s["lat_deg"], "lon_deg": s["lon_deg"], "height_m": s["height_m"]},
-                 "check_lever_arm": {
-                     "max_abs_v_truth_mps": float(np.max(np.abs(v))),
-                     "max_abs_pyins_velocity_minus_analytic_mps": float(np.max(np.abs(v_pyins - v))),
-                     "what": "pyins's trajectory velocity (its spline derivative of the IMU point's lla) "
-                             "against the analytic dC_n_b/dt r^b, all samples in [0, 300] s"}}
+        extra = {
+            "motion": s,
+            "lever_arm_m": lever.tolist(),
+            "rotation_centre": {"lat_deg": s["lat_deg"], "lon_deg": s["lon_deg"], "height_m": s["height_m"]},
+            "check_lever_arm": {
+                "max_abs_v_truth_mps": float(np.max(np.abs(v))),
+                "max_abs_pyins_velocity_minus_analytic_mps": float(np.max(np.abs(v_pyins - v))),
+                "what": "pyins's trajectory velocity (its spline derivative of the IMU point's lla) "
+                "against the analytic dC_n_b/dt r^b, all samples in [0, 300] s",
+            },
+        }
         assert np.max(np.abs(v_pyins - v)) < 1e-6 * max(1.0, np.max(np.abs(v))), extra["check_lever_arm"]
-        desc = ("pyins.sim.generate_imu: sway about an earth-fixed centre, [pitch, roll, yaw] = (0, 0, -40) deg "
-                "+ (2, 3, 1) deg sin(2 pi t / (6, 8, 10) s + (0, 30, 60) deg); IMU at lever arm %s m" % lever.tolist())
+        desc = (
+            "pyins.sim.generate_imu: sway about an earth-fixed centre, [pitch, roll, yaw] = (0, 0, -40) deg "
+            "+ (2, 3, 1) deg sin(2 pi t / (6, 8, 10) s + (0, 30, 60) deg); IMU at lever arm %s m" % lever.tolist()
+        )
     bias = None
     if case in SEEDS:
         imu, errors, bias = apply_errors(imu, SEEDS[case])
@@ -274,22 +306,32 @@ def main(argv=None):
 
     step = int(round(FS_HZ))
     arrays = {}
-    meta = {"generator": "pyins (benchmarks/crosscheck/make_moving_logs.py)",
-            "pyins_version": getattr(pyins, "__version__", "1.0.1"), "numpy": np.__version__, "scipy": scipy.__version__,
-            "fs_hz": FS_HZ, "n_samples": N_SAMPLES, "duration_s": DURATION_S,
-            "frames": "ENU navigation, IMU x right / y forward / z up; C_n_p = Rz(yaw) Rx(pitch) Ry(roll); "
-                      "from pyins NED/FRD by M = [[0,1,0],[1,0,0],[0,0,-1]] (pitch = pitch, roll = roll, yaw = -heading)",
-            "increments": "raw integrals over (t_{k-1}, t_k], t_k = k/100 s, k = 1..30000; simulated over [-2, 302] s "
-                          "and cut to (0, 300] s (no spline end effects)",
-            "truth": "<case>_c_n_p_truth: C_enu_rfu at t = 0, 1, ..., 300 s (301 rows, from pyins's trajectory); "
-                     "<case>_v_n_truth_mps: the IMU point's ENU velocity, analytic (dC_n_b/dt r^b), same times",
-            "site": "<case>_lat_deg/_lon_deg/_height_m: the IMU point (sway: at the mean attitude)",
-            "pyins_earth_rate_radps": float(pyins.earth.RATE),
-            "errors_edge": ERRORS_EDGE, "errors_si": ERRORS_SI,
-            "check_frames": {"euler_round_trip_max_abs_dcm_below": 1e-13, "random_attitudes_max_abs_dcm_below": 1e-14,
-                             "still_tilted_imu": frames_checks,
-                             "what": "asserted by make_moving_logs.check_frames (make_logs.check_frames included)"},
-            "cases": {}}
+    meta = {
+        "generator": "pyins (benchmarks/crosscheck/make_moving_logs.py)",
+        "pyins_version": getattr(pyins, "__version__", "1.0.1"),
+        "numpy": np.__version__,
+        "scipy": scipy.__version__,
+        "fs_hz": FS_HZ,
+        "n_samples": N_SAMPLES,
+        "duration_s": DURATION_S,
+        "frames": "ENU navigation, IMU x right / y forward / z up; C_n_p = Rz(yaw) Rx(pitch) Ry(roll); "
+        "from pyins NED/FRD by M = [[0,1,0],[1,0,0],[0,0,-1]] (pitch = pitch, roll = roll, yaw = -heading)",
+        "increments": "raw integrals over (t_{k-1}, t_k], t_k = k/100 s, k = 1..30000; simulated over [-2, 302] s "
+        "and cut to (0, 300] s (no spline end effects)",
+        "truth": "<case>_c_n_p_truth: C_enu_rfu at t = 0, 1, ..., 300 s (301 rows, from pyins's trajectory); "
+        "<case>_v_n_truth_mps: the IMU point's ENU velocity, analytic (dC_n_b/dt r^b), same times",
+        "site": "<case>_lat_deg/_lon_deg/_height_m: the IMU point (sway: at the mean attitude)",
+        "pyins_earth_rate_radps": float(pyins.earth.RATE),
+        "errors_edge": ERRORS_EDGE,
+        "errors_si": ERRORS_SI,
+        "check_frames": {
+            "euler_round_trip_max_abs_dcm_below": 1e-13,
+            "random_attitudes_max_abs_dcm_below": 1e-14,
+            "still_tilted_imu": frames_checks,
+            "what": "asserted by make_moving_logs.check_frames (make_logs.check_frames included)",
+        },
+        "cases": {},
+    }
     for case in CASES:
         traj, imu, v, site, desc, extra, bias = make_case(case)
         t, dth, dv, c = to_aligncore(traj, imu)
@@ -309,11 +351,16 @@ def main(argv=None):
         arrays[f"{case}_accel_bias_mps2"] = ab
         for k in ("lat_deg", "lon_deg", "height_m"):
             arrays[f"{case}_{k}"] = np.float64(site[k])
-        meta["cases"][case] = {"description": desc, "site": site, "error_free": bias is None, **extra,
-                               "pyins_gravity_mps2": float(pyins.earth.gravity(site["lat_deg"], site["height_m"])),
-                               "gyro_bias_rfu_dph": (gb / (DEG / 3600.0)).tolist(),
-                               "accel_bias_rfu_ug": (ab / (1e-6 * G0)).tolist(),
-                               "final_euler_truth_deg": np.degrees(arrays[f"{case}_euler_truth_rad"][-1]).tolist()}
+        meta["cases"][case] = {
+            "description": desc,
+            "site": site,
+            "error_free": bias is None,
+            **extra,
+            "pyins_gravity_mps2": float(pyins.earth.gravity(site["lat_deg"], site["height_m"])),
+            "gyro_bias_rfu_dph": (gb / (DEG / 3600.0)).tolist(),
+            "accel_bias_rfu_ug": (ab / (1e-6 * G0)).tolist(),
+            "final_euler_truth_deg": np.degrees(arrays[f"{case}_euler_truth_rad"][-1]).tolist(),
+        }
         if args.csv_dir:
             Path(args.csv_dir).mkdir(parents=True, exist_ok=True)
             write_csv(Path(args.csv_dir) / f"{case}.csv", t, dth, dv)

@@ -64,7 +64,7 @@ PHI0_DEG = (0.5, 0.5, 1.0)  # start error, E N U
 INITIAL_ATTITUDE_SIGMA_DEG = (0.5, 0.5, 1.0)
 INITIAL_VELOCITY_SIGMA_MPS = 0.1
 VELOCITY_NOISE_1HZ_MPS = 0.01
-from make_logs import ERRORS_EDGE as SPEC_EDGE  # noqa: E402  (same folder; the logs' error sizes)
+from make_logs import ERRORS_EDGE as SPEC_EDGE  # same folder; the logs' error sizes
 from make_logs import ERRORS_SI as SPEC_SI
 
 
@@ -98,9 +98,15 @@ def load_logs(path):
     meta = json.loads(str(d["meta_json"]))
     out = {}
     for case in meta["cases"]:
-        out[case] = {"t_s": d["t_s"], "dtheta": d[f"{case}_dtheta_rad"], "dv": d[f"{case}_dv_mps"],
-                     "c_truth": d[f"{case}_c_n_p_truth"], "generator": meta.get("generator", "?"),
-                     "site": meta["site"], "fs_hz": meta["fs_hz"]}
+        out[case] = {
+            "t_s": d["t_s"],
+            "dtheta": d[f"{case}_dtheta_rad"],
+            "dv": d[f"{case}_dv_mps"],
+            "c_truth": d[f"{case}_c_n_p_truth"],
+            "generator": meta.get("generator", "?"),
+            "site": meta["site"],
+            "fs_hz": meta["fs_hz"],
+        }
     return out
 
 
@@ -112,8 +118,11 @@ def pyins_increments(t, dtheta_rfu, dv_rfu):
     gyro = np.vstack([gyro[:1], gyro, gyro[-1:]])
     accel = np.vstack([accel[:1], accel, accel[-1:]])
     index = np.concatenate([[t[0] - dt], t, [t[-1] + dt]])
-    imu = pd.DataFrame(np.hstack([gyro, accel]), index=pd.Index(index, name="time"),
-                       columns=["gyro_x", "gyro_y", "gyro_z", "accel_x", "accel_y", "accel_z"])
+    imu = pd.DataFrame(
+        np.hstack([gyro, accel]),
+        index=pd.Index(index, name="time"),
+        columns=["gyro_x", "gyro_y", "gyro_z", "accel_x", "accel_y", "accel_z"],
+    )
     return strapdown.compute_increments_from_imu(imu, "increment")
 
 
@@ -154,8 +163,9 @@ MEASUREMENTS = {"ned": measurements.NedVelocity, "zero": ZeroVelocity}
 
 def initial_pva(c_est0_enu, site, t0):
     rph = transform.mat_to_rph(M @ c_est0_enu @ M)
-    return pd.Series(np.hstack([[site["lat_deg"], site["lon_deg"], site["height_m"]], np.zeros(3), rph]),
-                     index=TRAJECTORY_COLS, name=t0)
+    return pd.Series(
+        np.hstack([[site["lat_deg"], site["lon_deg"], site["height_m"]], np.zeros(3), rph]), index=TRAJECTORY_COLS, name=t0
+    )
 
 
 def align_one(log, rate_hz, time_step=0.1, p0="exact", position_sd=0.0, phi0_deg=PHI0_DEG, measurement="ned"):
@@ -178,9 +188,19 @@ def align_one(log, rate_hz, time_step=0.1, p0="exact", position_sd=0.0, phi0_deg
     filters._initialize_covariance = _exact_attitude_p0 if p0 == "exact" else _original_init_cov
     try:
         tic = time.perf_counter()
-        res = filters.run_feedback_filter(pva0, position_sd, INITIAL_VELOCITY_SIGMA_MPS, INITIAL_ATTITUDE_SIGMA_DEG[0],
-                                          INITIAL_ATTITUDE_SIGMA_DEG[2], inc, gyro_model, accel_model, [meas],
-                                          time_step=time_step, with_altitude=True)
+        res = filters.run_feedback_filter(
+            pva0,
+            position_sd,
+            INITIAL_VELOCITY_SIGMA_MPS,
+            INITIAL_ATTITUDE_SIGMA_DEG[0],
+            INITIAL_ATTITUDE_SIGMA_DEG[2],
+            inc,
+            gyro_model,
+            accel_model,
+            [meas],
+            time_step=time_step,
+            with_altitude=True,
+        )
         wall = time.perf_counter() - tic
     finally:
         filters._initialize_covariance = _original_init_cov
@@ -206,7 +226,7 @@ def align_one(log, rate_hz, time_step=0.1, p0="exact", position_sd=0.0, phi0_deg
         "velocity_enu_mps": (M @ v).tolist(),
         "n_updates": int(n_updates),
         "last_update_s": float(res.innovations[type(meas).__name__].index[-1]),
-        "nis_mean": float(np.mean(np.sum(innov ** 2, axis=1))),
+        "nis_mean": float(np.mean(np.sum(innov**2, axis=1))),
         "time_step_s": time_step,
         "p0": p0,
         "measurement": measurement,
@@ -221,12 +241,24 @@ def main(argv=None):
     p.add_argument("--rates", default="1,2,5,10")
     p.add_argument("--cases", default=None, help="comma-separated subset of the cases")
     p.add_argument("--time-step", type=float, default=0.1, help="pyins covariance propagation step, s (default 0.1)")
-    p.add_argument("--p0", default="exact", choices=("exact", "pyins"),
-                   help="attitude P0: exact diag(0.5, 0.5, 1) deg in phi (as aligncore), or pyins's own from roll/pitch/heading sigmas")
+    p.add_argument(
+        "--p0",
+        default="exact",
+        choices=("exact", "pyins"),
+        help="attitude P0: exact diag(0.5, 0.5, 1) deg in phi (as aligncore), or pyins's own from roll/pitch/heading sigmas",
+    )
     p.add_argument("--position-sd", type=float, default=0.0, help="pyins P0 of the position states, m (aligncore has none)")
-    p.add_argument("--phi0", default=",".join(f"{x:g}" for x in PHI0_DEG), help="start attitude error E,N,U deg (diagnostics; default 0.5,0.5,1)")
-    p.add_argument("--measurement", default="ned", choices=tuple(MEASUREMENTS),
-                   help="ned: pyins's NedVelocity (H[:, PHI] = [v_ins x]); zero: the same linearised at the true zero velocity")
+    p.add_argument(
+        "--phi0",
+        default=",".join(f"{x:g}" for x in PHI0_DEG),
+        help="start attitude error E,N,U deg (diagnostics; default 0.5,0.5,1)",
+    )
+    p.add_argument(
+        "--measurement",
+        default="ned",
+        choices=tuple(MEASUREMENTS),
+        help="ned: pyins's NedVelocity (H[:, PHI] = [v_ins x]); zero: the same linearised at the true zero velocity",
+    )
     p.add_argument("--out", default="/work/scratch/pyins/pyins_results.json")
     args = p.parse_args(argv)
     rates = [float(r) for r in args.rates.split(",")]
@@ -238,16 +270,34 @@ def main(argv=None):
             if want is not None and case not in want:
                 continue
             for r in rates:
-                row = {"log": case, "file": str(path), "generator": log["generator"], **align_one(log, r, args.time_step, args.p0, args.position_sd, phi0, args.measurement)}
+                row = {
+                    "log": case,
+                    "file": str(path),
+                    "generator": log["generator"],
+                    **align_one(log, r, args.time_step, args.p0, args.position_sd, phi0, args.measurement),
+                }
                 results.append(row)
                 e = row["phi_enu_arcsec"]
-                print(f"{case:>22} {log['generator']:>9} {r:5g} Hz  phi E N U {e[0]:10.4f} {e[1]:10.4f} {e[2]:10.4f} arcsec"
-                      f"  sigma yaw {row['sigma_pitch_roll_yaw_arcsec'][2]:8.3f}  ({row['wall_s']:.1f} s)", file=sys.stderr)
-    out = {"pyins_version": getattr(pyins, "__version__", "1.0.1"), "phi0_enu_deg": list(phi0),
-           "tuning": {"initial_attitude_sigma_deg": list(INITIAL_ATTITUDE_SIGMA_DEG), "initial_velocity_sigma_mps": INITIAL_VELOCITY_SIGMA_MPS,
-                      "velocity_noise_1hz_mps": VELOCITY_NOISE_1HZ_MPS, "spec_edge": SPEC_EDGE, "time_step_s": args.time_step,
-                      "p0": args.p0, "position_sd_m": args.position_sd, "measurement": args.measurement},
-           "results": results}
+                print(
+                    f"{case:>22} {log['generator']:>9} {r:5g} Hz  phi E N U {e[0]:10.4f} {e[1]:10.4f} {e[2]:10.4f} arcsec"
+                    f"  sigma yaw {row['sigma_pitch_roll_yaw_arcsec'][2]:8.3f}  ({row['wall_s']:.1f} s)",
+                    file=sys.stderr,
+                )
+    out = {
+        "pyins_version": getattr(pyins, "__version__", "1.0.1"),
+        "phi0_enu_deg": list(phi0),
+        "tuning": {
+            "initial_attitude_sigma_deg": list(INITIAL_ATTITUDE_SIGMA_DEG),
+            "initial_velocity_sigma_mps": INITIAL_VELOCITY_SIGMA_MPS,
+            "velocity_noise_1hz_mps": VELOCITY_NOISE_1HZ_MPS,
+            "spec_edge": SPEC_EDGE,
+            "time_step_s": args.time_step,
+            "p0": args.p0,
+            "position_sd_m": args.position_sd,
+            "measurement": args.measurement,
+        },
+        "results": results,
+    }
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     Path(args.out).write_text(json.dumps(out, indent=1) + "\n")
     print(f"wrote {args.out}", file=sys.stderr)

@@ -35,17 +35,17 @@ import jax
 
 jax.config.update("jax_enable_x64", True)
 
-import jax.numpy as jnp  # noqa: E402
-import numpy as np  # noqa: E402
+import jax.numpy as jnp
+import numpy as np
 
-from aligncore import filter as kf  # noqa: E402
-from aligncore import units  # noqa: E402
+from aligncore import filter as kf
+from aligncore import units
 from aligncore.physics import (
-    earth,  # noqa: E402
-    frames,  # noqa: E402
-    scheme,  # noqa: E402
-    sensor_errors,  # noqa: E402
-    signals,  # noqa: E402
+    earth,
+    frames,
+    scheme,
+    sensor_errors,
+    signals,
 )
 
 HERE = Path(__file__).resolve().parent
@@ -78,13 +78,21 @@ def velocity_noise(rate_hz):
 
 
 def tuning(rate_hz):
-    return kf.make_tuning(spec(), initial_attitude_sigma_deg=INITIAL_ATTITUDE_SIGMA_DEG,
-                          initial_velocity_sigma_mps=INITIAL_VELOCITY_SIGMA_MPS, velocity_noise_mps=velocity_noise(rate_hz))
+    return kf.make_tuning(
+        spec(),
+        initial_attitude_sigma_deg=INITIAL_ATTITUDE_SIGMA_DEG,
+        initial_velocity_sigma_mps=INITIAL_VELOCITY_SIGMA_MPS,
+        velocity_noise_mps=velocity_noise(rate_hz),
+    )
 
 
 def run_config(rate_hz):
-    return kf.RunConfig(filter=kf.FilterConfig(gyro_sf_axes="", update_hz=rate_hz, covariance="computed",
-                                                  specific_force="gravity", closed_loop=True), fs_hz=FS_HZ)
+    return kf.RunConfig(
+        filter=kf.FilterConfig(
+            gyro_sf_axes="", update_hz=rate_hz, covariance="computed", specific_force="gravity", closed_loop=True
+        ),
+        fs_hz=FS_HZ,
+    )
 
 
 def site():
@@ -98,17 +106,33 @@ def load_logs(path):
     """{case: dict(t_s, dtheta, dv, c_truth (601, 3, 3) at 0..600 s, generator)} of one .npz."""
     d = np.load(path)
     meta = json.loads(str(d["meta_json"]))
-    return {case: {"t_s": d["t_s"], "dtheta": d[f"{case}_dtheta_rad"], "dv": d[f"{case}_dv_mps"],
-                   "c_truth": d[f"{case}_c_n_p_truth"], "generator": meta["generator"], "file": str(path)}
-            for case in meta["cases"]}
+    return {
+        case: {
+            "t_s": d["t_s"],
+            "dtheta": d[f"{case}_dtheta_rad"],
+            "dv": d[f"{case}_dv_mps"],
+            "c_truth": d[f"{case}_c_n_p_truth"],
+            "generator": meta["generator"],
+            "file": str(path),
+        }
+        for case in meta["cases"]
+    }
 
 
 def make_aligncore_log():
     """The aligncore-made log (arrays in the fixture layout, meta)."""
-    setup = kf.make_setup(scheme.preset("two-position"), sensor_errors.preset("ideal"), site=site(),
-                             body_euler_rad=(0.0, 0.0, math.radians(AC_YAW_DEG)))
-    cfg = kf.RunConfig(filter=kf.FilterConfig(gyro_sf_axes="", update_hz=10.0, covariance="computed"),
-                          time_s=N_SAMPLES / FS_HZ, fs_hz=FS_HZ, noise="per-sample")
+    setup = kf.make_setup(
+        scheme.preset("two-position"),
+        sensor_errors.preset("ideal"),
+        site=site(),
+        body_euler_rad=(0.0, 0.0, math.radians(AC_YAW_DEG)),
+    )
+    cfg = kf.RunConfig(
+        filter=kf.FilterConfig(gyro_sf_axes="", update_hz=10.0, covariance="computed"),
+        time_s=N_SAMPLES / FS_HZ,
+        fs_hz=FS_HZ,
+        noise="per-sample",
+    )
     dth, dv = kf.measurements(setup, jax.random.PRNGKey(0), cfg)
     c = np.asarray(signals.true_c_n_p(setup.truth.profile, setup.truth.c_n_b, jnp.arange(601, dtype=jnp.float64)))
     t = np.asarray(signals.sample_times_s(N_SAMPLES, FS_HZ, jnp.float64))
@@ -121,21 +145,32 @@ def make_aligncore_log():
         f"{AC_CASE}_gyro_bias_radps": np.zeros(3),
         f"{AC_CASE}_accel_bias_mps2": np.zeros(3),
     }
-    meta = {"generator": "aligncore", "site": SITE, "fs_hz": FS_HZ, "n_samples": N_SAMPLES,
-            "frames": "ENU navigation, IMU x right / y forward / z up; C_n_p = Rz(yaw) Rx(pitch) Ry(roll)",
-            "increments": "raw integrals over (t_{k-1}, t_k], t_k = k/100 s, k = 1..60000",
-            "truth": "<case>_c_n_p_truth: C_n_p at t = 0, 1, ..., 600 s",
-            "cases": {AC_CASE: {"description": "align.measurements(make_setup(scheme.preset('two-position'), "
-                                               "sensor_errors.preset('ideal'), body yaw -30 deg), PRNGKey(0)): "
-                                               "0 +180 deg about IMU z (up) in 10 s, quintic S-curve",
-                                "final_euler_truth_deg": np.degrees(arrays[f"{AC_CASE}_euler_truth_rad"][-1]).tolist()}}}
+    meta = {
+        "generator": "aligncore",
+        "site": SITE,
+        "fs_hz": FS_HZ,
+        "n_samples": N_SAMPLES,
+        "frames": "ENU navigation, IMU x right / y forward / z up; C_n_p = Rz(yaw) Rx(pitch) Ry(roll)",
+        "increments": "raw integrals over (t_{k-1}, t_k], t_k = k/100 s, k = 1..60000",
+        "truth": "<case>_c_n_p_truth: C_n_p at t = 0, 1, ..., 600 s",
+        "cases": {
+            AC_CASE: {
+                "description": "align.measurements(make_setup(scheme.preset('two-position'), "
+                "sensor_errors.preset('ideal'), body yaw -30 deg), PRNGKey(0)): "
+                "0 +180 deg about IMU z (up) in 10 s, quintic S-curve",
+                "final_euler_truth_deg": np.degrees(arrays[f"{AC_CASE}_euler_truth_rad"][-1]).tolist(),
+            }
+        },
+    }
     return arrays, meta
 
 
 def write_csv(path, t, dtheta, dv):
     """aligncore IMU log CSV from arrays, every value as Python repr (exact float64 round trip)."""
-    lines = ["# aligncore IMU log: t [s], dtheta [rad], dv [m/s] over (t_prev, t], IMU frame x right y forward z up",
-             "t,dtheta_x,dtheta_y,dtheta_z,dv_x,dv_y,dv_z"]
+    lines = [
+        "# aligncore IMU log: t [s], dtheta [rad], dv [m/s] over (t_prev, t], IMU frame x right y forward z up",
+        "t,dtheta_x,dtheta_y,dtheta_z,dv_x,dv_y,dv_z",
+    ]
     lines += [",".join(repr(v) for v in row) for row in np.column_stack([t, dtheta, dv]).tolist()]
     Path(path).write_text("\n".join(lines) + "\n")
 
@@ -156,8 +191,14 @@ def final_errors(c_true, c_est):
 
 def aligncore_align(log, rate_hz, phi0_deg=PHI0_DEG):
     tic = time.perf_counter()
-    res = kf.align_increments(jnp.asarray(log["dtheta"]), jnp.asarray(log["dv"]), start_c_n_p(log, phi0_deg), site(),
-                                 tuning(rate_hz), run_config(rate_hz))
+    res = kf.align_increments(
+        jnp.asarray(log["dtheta"]),
+        jnp.asarray(log["dv"]),
+        start_c_n_p(log, phi0_deg),
+        site(),
+        tuning(rate_hz),
+        run_config(rate_hz),
+    )
     c_est = np.asarray(res.c_n_p[-1])
     wall = time.perf_counter() - tic
     t_end = float(res.t_s[-1])
@@ -165,12 +206,17 @@ def aligncore_align(log, rate_hz, phi0_deg=PHI0_DEG):
     phi, eul = final_errors(log["c_truth"][-1], c_est)
     est = np.asarray(res.estimate[-1])
     fcfg = run_config(rate_hz).filter
-    return {"phi_enu_arcsec": phi.tolist(), "euler_err_arcsec": eul.tolist(),
-            "sigma_pitch_roll_yaw_arcsec": units.rad_to_arcsec(np.asarray(res.euler_sigma_rad[-1])).tolist(),
-            "gyro_bias_rfu_dph": units.radps_to_dph(est[kf.states.block(fcfg, "eps")]).tolist(),
-            "accel_bias_rfu_ug": units.mps2_to_ug(est[kf.states.block(fcfg, "nabla")]).tolist(),
-            "nis_mean": float(np.mean(np.asarray(res.nis))), "n_updates": int(res.t_s.shape[0]),
-            "velocity_noise_mps": velocity_noise(rate_hz), "wall_s": wall}
+    return {
+        "phi_enu_arcsec": phi.tolist(),
+        "euler_err_arcsec": eul.tolist(),
+        "sigma_pitch_roll_yaw_arcsec": units.rad_to_arcsec(np.asarray(res.euler_sigma_rad[-1])).tolist(),
+        "gyro_bias_rfu_dph": units.radps_to_dph(est[kf.states.block(fcfg, "eps")]).tolist(),
+        "accel_bias_rfu_ug": units.mps2_to_ug(est[kf.states.block(fcfg, "nabla")]).tolist(),
+        "nis_mean": float(np.mean(np.asarray(res.nis))),
+        "n_updates": int(res.t_s.shape[0]),
+        "velocity_noise_mps": velocity_noise(rate_hz),
+        "wall_s": wall,
+    }
 
 
 def aligncore_cli(log, rate_hz, workdir):
@@ -183,12 +229,32 @@ def aligncore_cli(log, rate_hz, workdir):
     toml.write_text("".join(f"{k} = {v!r}\n" for k, v in SPEC_EDGE.items()))
     e0 = np.degrees(np.asarray(frames.dcm_to_euler(start_c_n_p(log))))
     exe = Path(sys.executable).parent / "aligncore"
-    cmd = [str(exe) if exe.exists() else "aligncore", "align", str(csv), "--filter", "12",
-           "--initial-attitude=" + ",".join(repr(float(x)) for x in e0), "--update-hz", repr(float(rate_hz)),
-           "--velocity-noise", repr(velocity_noise(rate_hz)), "--initial-velocity-sigma", repr(INITIAL_VELOCITY_SIGMA_MPS),
-           "--specific-force", "gravity",
-           "--imu", str(toml), "--lat", repr(SITE["lat_deg"]), "--lon", repr(SITE["lon_deg"]), "--height", repr(SITE["height_m"]),
-           "--out", str(workdir / "cli_out")]
+    cmd = [
+        str(exe) if exe.exists() else "aligncore",
+        "align",
+        str(csv),
+        "--filter",
+        "12",
+        "--initial-attitude=" + ",".join(repr(float(x)) for x in e0),
+        "--update-hz",
+        repr(float(rate_hz)),
+        "--velocity-noise",
+        repr(velocity_noise(rate_hz)),
+        "--initial-velocity-sigma",
+        repr(INITIAL_VELOCITY_SIGMA_MPS),
+        "--specific-force",
+        "gravity",
+        "--imu",
+        str(toml),
+        "--lat",
+        repr(SITE["lat_deg"]),
+        "--lon",
+        repr(SITE["lon_deg"]),
+        "--height",
+        repr(SITE["height_m"]),
+        "--out",
+        str(workdir / "cli_out"),
+    ]
     tic = time.perf_counter()
     p = subprocess.run(cmd, capture_output=True, text=True)
     if p.returncode:
@@ -197,9 +263,13 @@ def aligncore_cli(log, rate_hz, workdir):
     f = summary["final"]
     c_est = frames.euler_to_dcm(jnp.radians(jnp.asarray([f["pitch_deg"], f["roll_deg"], f["yaw_deg"]], jnp.float64)))
     phi, eul = final_errors(log["c_truth"][-1], c_est)
-    return {"command": " ".join(cmd), "phi_enu_arcsec": phi.tolist(), "euler_err_arcsec": eul.tolist(),
-            "sigma_pitch_roll_yaw_arcsec": [summary["final_sigma_arcsec"][a] for a in ("pitch", "roll", "yaw")],
-            "wall_s": time.perf_counter() - tic}
+    return {
+        "command": " ".join(cmd),
+        "phi_enu_arcsec": phi.tolist(),
+        "euler_err_arcsec": eul.tolist(),
+        "sigma_pitch_roll_yaw_arcsec": [summary["final_sigma_arcsec"][a] for a in ("pitch", "roll", "yaw")],
+        "wall_s": time.perf_counter() - tic,
+    }
 
 
 # ---------------------------------------------------------------- pyins
@@ -212,8 +282,17 @@ VARIANTS = {
 
 
 def run_pyins(python, files, rates, out_json, variant):
-    cmd = [python, str(HERE / "pyins_align.py"), *map(str, files), "--rates", ",".join(f"{r:g}" for r in rates),
-           "--measurement", variant, "--out", str(out_json)]
+    cmd = [
+        python,
+        str(HERE / "pyins_align.py"),
+        *map(str, files),
+        "--rates",
+        ",".join(f"{r:g}" for r in rates),
+        "--measurement",
+        variant,
+        "--out",
+        str(out_json),
+    ]
     print("running:", " ".join(cmd), file=sys.stderr)
     subprocess.run(cmd, check=True)
     return json.loads(Path(out_json).read_text())
@@ -244,9 +323,15 @@ def _agree(d):
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--rates", default="1,2,5,10")
-    p.add_argument("--pyins-python", default="/work/pyins-venv/bin/python", help="python of the pyins environment ('none': do not run it)")
-    p.add_argument("--pyins-json", nargs="*", default=None,
-                   help="pyins_align.py outputs to use; pyins is run (with --pyins-python) only for what they lack")
+    p.add_argument(
+        "--pyins-python", default="/work/pyins-venv/bin/python", help="python of the pyins environment ('none': do not run it)"
+    )
+    p.add_argument(
+        "--pyins-json",
+        nargs="*",
+        default=None,
+        help="pyins_align.py outputs to use; pyins is run (with --pyins-python) only for what they lack",
+    )
     p.add_argument("--variants", default="ned,zero", help="pyins measurement models to compare (see VARIANTS)")
     p.add_argument("--scratch", default="/work/scratch/pyins")
     p.add_argument("--write-fixture", action="store_true", help=f"write {ANSWERS.relative_to(ROOT)}")
@@ -254,8 +339,12 @@ def main(argv=None):
     p.add_argument("--cli-case", default="two_position")
     p.add_argument("--cli-rate", type=float, default=1.0)
     p.add_argument("--out", default=str(HERE / "results.json"))
-    p.add_argument("--write-csv", metavar="DIR", default=None,
-                   help="only write every fixture log as an aligncore CSV (<case>.csv) into DIR, then exit")
+    p.add_argument(
+        "--write-csv",
+        metavar="DIR",
+        default=None,
+        help="only write every fixture log as an aligncore CSV (<case>.csv) into DIR, then exit",
+    )
     args = p.parse_args(argv)
     if args.write_csv:
         return write_all_csv(Path(args.write_csv))
@@ -272,7 +361,8 @@ def main(argv=None):
     if ANSWERS.exists():
         old = np.load(ANSWERS)
         same = np.array_equal(old[f"{AC_CASE}_dtheta_rad"], ac_arrays[f"{AC_CASE}_dtheta_rad"]) and np.array_equal(
-            old[f"{AC_CASE}_dv_mps"], ac_arrays[f"{AC_CASE}_dv_mps"])
+            old[f"{AC_CASE}_dv_mps"], ac_arrays[f"{AC_CASE}_dv_mps"]
+        )
         print(f"aligncore-made log identical to the fixture's copy: {same}", file=sys.stderr)
 
     logs = {}
@@ -304,8 +394,9 @@ def main(argv=None):
                 if q is not None:
                     d = np.subtract(a["phi_enu_arcsec"], q["phi_enu_arcsec"])
                     row[f"diff_{v}_phi_enu_arcsec"] = d.tolist()
-                    row[f"diff_{v}_sigma_pitch_roll_yaw_arcsec"] = np.subtract(a["sigma_pitch_roll_yaw_arcsec"],
-                                                                              q["sigma_pitch_roll_yaw_arcsec"]).tolist()
+                    row[f"diff_{v}_sigma_pitch_roll_yaw_arcsec"] = np.subtract(
+                        a["sigma_pitch_roll_yaw_arcsec"], q["sigma_pitch_roll_yaw_arcsec"]
+                    ).tolist()
                     row[f"agree_{v}"] = _agree(d)
             rows.append(row)
             print(f"aligncore {case} {r:g} Hz: {np.round(a['phi_enu_arcsec'], 4)} ({a['wall_s']:.1f} s)", file=sys.stderr)
@@ -320,15 +411,24 @@ def main(argv=None):
 
     print_table(rows, variants, cli)
 
-    doc = {"description": "final (600 s) attitude error phi = rotvec(C_true C_est^T), E N U arcsec; aligncore 12-state "
-                          "(computed covariance) vs pyins run_feedback_filter, matched tuning",
-           "pyins_variants": {v: VARIANTS[v] for v in variants},
-           "tolerance_arcsec": {"level": TOL_LEVEL_ARCSEC, "heading": TOL_HEADING_ARCSEC},
-           "tuning": {"phi0_enu_deg": PHI0_DEG, "initial_attitude_sigma_deg": INITIAL_ATTITUDE_SIGMA_DEG,
-                      "initial_velocity_sigma_mps": INITIAL_VELOCITY_SIGMA_MPS, "velocity_noise_mps": "0.01 * sqrt(rate_hz)",
-                      "spec_edge": SPEC_EDGE, "site": SITE, "fs_hz": FS_HZ,
-                      "aligncore_filter": {**run_config(1.0).filter._asdict(), "update_hz": "rate_hz"}},
-           "rows": rows, "cli": cli}
+    doc = {
+        "description": "final (600 s) attitude error phi = rotvec(C_true C_est^T), E N U arcsec; aligncore 12-state "
+        "(computed covariance) vs pyins run_feedback_filter, matched tuning",
+        "pyins_variants": {v: VARIANTS[v] for v in variants},
+        "tolerance_arcsec": {"level": TOL_LEVEL_ARCSEC, "heading": TOL_HEADING_ARCSEC},
+        "tuning": {
+            "phi0_enu_deg": PHI0_DEG,
+            "initial_attitude_sigma_deg": INITIAL_ATTITUDE_SIGMA_DEG,
+            "initial_velocity_sigma_mps": INITIAL_VELOCITY_SIGMA_MPS,
+            "velocity_noise_mps": "0.01 * sqrt(rate_hz)",
+            "spec_edge": SPEC_EDGE,
+            "site": SITE,
+            "fs_hz": FS_HZ,
+            "aligncore_filter": {**run_config(1.0).filter._asdict(), "update_hz": "rate_hz"},
+        },
+        "rows": rows,
+        "cli": cli,
+    }
     Path(args.out).write_text(json.dumps(doc, indent=1) + "\n")
     print(f"wrote {args.out}", file=sys.stderr)
 
@@ -351,10 +451,14 @@ def write_all_csv(out_dir):
 def print_table(rows, variants, cli):
     nan3 = [float("nan")] * 3
     for v in variants:
-        print(f"\n== aligncore vs {VARIANTS[v]}; phi E N U at 600 s, arcsec; ok: |diff| <= {TOL_LEVEL_ARCSEC:g} level, "
-              f"{TOL_HEADING_ARCSEC:g} heading")
-        hdr = (f"{'log':<22} {'generator':<9} {'Hz':>3} | {'aligncore E':>11} {'N':>8} {'U':>9} | {'pyins E':>8} {'N':>8} {'U':>9}"
-               f" | {'diff E':>7} {'N':>7} {'U':>7} | {'sigU ac':>7} {'sigU py':>7} ok")
+        print(
+            f"\n== aligncore vs {VARIANTS[v]}; phi E N U at 600 s, arcsec; ok: |diff| <= {TOL_LEVEL_ARCSEC:g} level, "
+            f"{TOL_HEADING_ARCSEC:g} heading"
+        )
+        hdr = (
+            f"{'log':<22} {'generator':<9} {'Hz':>3} | {'aligncore E':>11} {'N':>8} {'U':>9} | {'pyins E':>8} {'N':>8} {'U':>9}"
+            f" | {'diff E':>7} {'N':>7} {'U':>7} | {'sigU ac':>7} {'sigU py':>7} ok"
+        )
         print(hdr)
         print("-" * len(hdr))
         for row in rows:
@@ -365,12 +469,16 @@ def print_table(rows, variants, cli):
             sa = row["aligncore"]["sigma_pitch_roll_yaw_arcsec"][2]
             sq = q["sigma_pitch_roll_yaw_arcsec"][2] if q else float("nan")
             ok = {True: "yes", False: "NO"}.get(row.get(f"agree_{v}"), "-")
-            print(f"{row['log']:<22} {row['generator']:<9} {row['rate_hz']:3g} | {a[0]:11.4f} {a[1]:8.4f} {a[2]:9.4f} |"
-                  f" {qp[0]:8.4f} {qp[1]:8.4f} {qp[2]:9.4f} | {d[0]:7.4f} {d[1]:7.4f} {d[2]:7.4f} | {sa:7.3f} {sq:7.3f} {ok}")
+            print(
+                f"{row['log']:<22} {row['generator']:<9} {row['rate_hz']:3g} | {a[0]:11.4f} {a[1]:8.4f} {a[2]:9.4f} |"
+                f" {qp[0]:8.4f} {qp[1]:8.4f} {qp[2]:9.4f} | {d[0]:7.4f} {d[1]:7.4f} {d[2]:7.4f} | {sa:7.3f} {sq:7.3f} {ok}"
+            )
     if cli:
         c = cli["phi_enu_arcsec"]
-        print(f"\nCLI `aligncore align` on {cli['log']}.csv at {cli['rate_hz']:g} Hz: phi E N U {c[0]:.4f} {c[1]:.4f} {c[2]:.4f} arcsec; "
-              f"minus the library call: {np.array2string(np.asarray(cli['diff_vs_library_arcsec']), precision=9)}")
+        print(
+            f"\nCLI `aligncore align` on {cli['log']}.csv at {cli['rate_hz']:g} Hz: phi E N U {c[0]:.4f} {c[1]:.4f} {c[2]:.4f} arcsec; "
+            f"minus the library call: {np.array2string(np.asarray(cli['diff_vs_library_arcsec']), precision=9)}"
+        )
 
 
 def write_answers(rows, rates, variants, ac_arrays, ac_meta):
@@ -389,16 +497,27 @@ def write_answers(rows, rates, variants, ac_arrays, ac_meta):
     meta = dict(ac_meta)
     meta["answers"] = {
         "keys": "<who>__<case>__<quantity>, shape (len(rates_hz), 3), rows in the order of rates_hz; who = "
-                + ", ".join(f"pyins_{v} ({VARIANTS[v]})" for v in variants)
-                + ", aligncore (aligncore's own answer when the fixture was made, for drift checks); quantity = "
-                  "phi_enu_arcsec (final attitude error at 600 s, E N U, phi = rotvec(C_true C_est^T)), euler_err_arcsec "
-                  "(pitch, roll, yaw of the estimate minus the truth), sigma_pitch_roll_yaw_arcsec (the filter's own sigma)",
-        "logs": {c: {"generator": next(x["generator"] for x in rows if x["log"] == c),
-                     "file": "this file" if c == AC_CASE else next(x["file"] for x in rows if x["log"] == c)} for c in cases},
-        "tuning": {"phi0_enu_deg": PHI0_DEG, "initial_attitude_sigma_deg": INITIAL_ATTITUDE_SIGMA_DEG,
-                   "initial_velocity_sigma_mps": INITIAL_VELOCITY_SIGMA_MPS, "velocity_noise_mps": "0.01 * sqrt(rate_hz)",
-                   "spec_edge": SPEC_EDGE, "filter": "aligncore 12-state (gyro_sf_axes=''), computed covariance, closed loop, fs 100 Hz"},
-        "tolerance_arcsec": {"level": TOL_LEVEL_ARCSEC, "heading": TOL_HEADING_ARCSEC}}
+        + ", ".join(f"pyins_{v} ({VARIANTS[v]})" for v in variants)
+        + ", aligncore (aligncore's own answer when the fixture was made, for drift checks); quantity = "
+        "phi_enu_arcsec (final attitude error at 600 s, E N U, phi = rotvec(C_true C_est^T)), euler_err_arcsec "
+        "(pitch, roll, yaw of the estimate minus the truth), sigma_pitch_roll_yaw_arcsec (the filter's own sigma)",
+        "logs": {
+            c: {
+                "generator": next(x["generator"] for x in rows if x["log"] == c),
+                "file": "this file" if c == AC_CASE else next(x["file"] for x in rows if x["log"] == c),
+            }
+            for c in cases
+        },
+        "tuning": {
+            "phi0_enu_deg": PHI0_DEG,
+            "initial_attitude_sigma_deg": INITIAL_ATTITUDE_SIGMA_DEG,
+            "initial_velocity_sigma_mps": INITIAL_VELOCITY_SIGMA_MPS,
+            "velocity_noise_mps": "0.01 * sqrt(rate_hz)",
+            "spec_edge": SPEC_EDGE,
+            "filter": "aligncore 12-state (gyro_sf_axes=''), computed covariance, closed loop, fs 100 Hz",
+        },
+        "tolerance_arcsec": {"level": TOL_LEVEL_ARCSEC, "heading": TOL_HEADING_ARCSEC},
+    }
     out["meta_json"] = np.array(json.dumps(meta))
     np.savez_compressed(ANSWERS, **out)
     print(f"wrote {ANSWERS} ({ANSWERS.stat().st_size / 1e6:.2f} MB)", file=sys.stderr)

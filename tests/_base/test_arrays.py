@@ -29,13 +29,16 @@ def _programs_built(fn):
     return out, events
 
 
-@pytest.mark.parametrize("value, dtype, want", [
-    ([[1, 2, 3]] * 7, None, np.float64),  # a shape no other test uses: jnp.asarray would build a program for it
-    (np.arange(11.0), "float32", np.float32),
-    (np.arange(13), np.uint32, np.uint32),
-    (True, bool, np.bool_),
-    (0.1, None, np.float64),
-])
+@pytest.mark.parametrize(
+    "value, dtype, want",
+    [
+        ([[1, 2, 3]] * 7, None, np.float64),  # a shape no other test uses: jnp.asarray would build a program for it
+        (np.arange(11.0), "float32", np.float32),
+        (np.arange(13), np.uint32, np.uint32),
+        (True, bool, np.bool_),
+        (0.1, None, np.float64),
+    ],
+)
 def test_host_values_become_arrays_of_the_dtype_without_a_program(value, dtype, want):
     out, built = _programs_built(lambda: host_array(value, dtype))
     assert built == []
@@ -79,4 +82,3 @@ def test_a_study_setup_builds_two_programs_and_leaves_matplotlib_unimported():
     r = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
     assert r.stdout.split("\n")[-2] == "['euler_to_dcm', 'radians'] False"
-

@@ -35,9 +35,14 @@ def _main(args, capsys):
         (["align", "log.csv"], "initial-attitude: give exactly one of"),
         (["align", "log.csv", "--initial-attitude", "1,2"], "initial-attitude: expected 3 comma-separated numbers"),
         (["align", "log.csv", "--initial-attitude", "-1,2"], "initial-attitude: expected 3 comma-separated numbers"),
-        (["align", "log.csv", "--coarse", "--initial-attitude-sigma", "1,1,5"], "initial-attitude-sigma: a coarse start brings its own"),
-        (["align", "log.csv", "--initial-attitude", "0,0,0", "--initial-attitude-sigma", "-1,1,5"],
-         "filter.initial_attitude_sigma_deg[0]: must be >= 0, got -1"),
+        (
+            ["align", "log.csv", "--coarse", "--initial-attitude-sigma", "1,1,5"],
+            "initial-attitude-sigma: a coarse start brings its own",
+        ),
+        (
+            ["align", "log.csv", "--initial-attitude", "0,0,0", "--initial-attitude-sigma", "-1,1,5"],
+            "filter.initial_attitude_sigma_deg[0]: must be >= 0, got -1",
+        ),
     ],
 )
 def test_bad_cli_input_exits_2_with_one_line(tmp_path, monkeypatch, capsys, args, msg):
@@ -55,8 +60,15 @@ def test_bad_cli_input_exits_2_with_one_line(tmp_path, monkeypatch, capsys, args
     assert (tmp_path / "afile").read_text() == "keep me"
 
 
-@pytest.mark.parametrize("text,values", [("-2,3.5,-99", [-2.0, 3.5, -99.0]), ("-2.0,3.5,-99", [-2.0, 3.5, -99.0]),
-                                         ("-.5,1e-3,-2E+1", [-0.5, 1e-3, -20.0]), ("-1, 2, 3", [-1.0, 2.0, 3.0])])
+@pytest.mark.parametrize(
+    "text,values",
+    [
+        ("-2,3.5,-99", [-2.0, 3.5, -99.0]),
+        ("-2.0,3.5,-99", [-2.0, 3.5, -99.0]),
+        ("-.5,1e-3,-2E+1", [-0.5, 1e-3, -20.0]),
+        ("-1, 2, 3", [-1.0, 2.0, 3.0]),
+    ],
+)
 def test_a_comma_list_that_starts_negative_is_a_value_not_an_option(text, values):
     args = cli.build_parser().parse_args(["align", "log.csv", "--initial-attitude", text])
     assert args.initial_attitude == text
@@ -69,7 +81,9 @@ def test_a_comma_list_that_starts_negative_is_a_value_not_an_option(text, values
 
 def test_compare_writes_summary_curves_and_figures(tmp_path, capsys):
     out = tmp_path / "cmp"
-    code, stdout, stderr = _main(["compare", "--runs", "16", "--time", "60", "--schemes", "static,two-position", "--out", str(out)], capsys)
+    code, stdout, stderr = _main(
+        ["compare", "--runs", "16", "--time", "60", "--schemes", "static,two-position", "--out", str(out)], capsys
+    )
     assert code == 0, stderr
     assert "yaw sigma" in stdout
     s = json.loads((out / "summary.json").read_text())
@@ -88,8 +102,15 @@ def test_compare_writes_summary_curves_and_figures(tmp_path, capsys):
     assert s["settings"]["filter"]["consider"] and s["settings"]["measurement_noise"]
     assert c["attitude NEES"]["mean_final"] < c["attitude NEES"]["band"][1]
     assert "filter consistency" in stdout
-    for name in ["curves.npz", "fig08_z_gyro_input.png", "fig09_level_rms.png", "fig10_azimuth_rms.png",
-                 "fig11_eps_estimation_sigma.png", "fig12_nabla_estimation_sigma.png", "fig13_dkg_estimation_sigma.png"]:
+    for name in [
+        "curves.npz",
+        "fig08_z_gyro_input.png",
+        "fig09_level_rms.png",
+        "fig10_azimuth_rms.png",
+        "fig11_eps_estimation_sigma.png",
+        "fig12_nabla_estimation_sigma.png",
+        "fig13_dkg_estimation_sigma.png",
+    ]:
         assert (out / name).stat().st_size > 1000, name
     z = np.load(out / "curves.npz")
     assert z["s1_rms_euler"].shape == (60, 3)
@@ -110,7 +131,9 @@ def test_align_cli_on_a_simulated_log(tmp_path, monkeypatch, capsys):
     assert 0.0 < summ["nis"]["mean"] < 3.0  # a still base: exact velocity, so below the 3 of a consistent filter
     assert summ["frame"] == "imu"
     assert summ["covariance_health"]["positive_definite"] and not summ["covariance_health"]["nan"]
-    c_true_end = frames.euler_to_dcm(np.array([0.001, -0.002, 0.6])) @ np.asarray(scheme.turntable_dcm(setup.truth.profile, 120.0))
+    c_true_end = frames.euler_to_dcm(np.array([0.001, -0.002, 0.6])) @ np.asarray(
+        scheme.turntable_dcm(setup.truth.profile, 120.0)
+    )
     est = np.radians([summ["final"]["pitch_deg"], summ["final"]["roll_deg"], summ["final"]["yaw_deg"]])
     err = units.rad_to_arcsec(np.asarray(frames.euler_error(c_true_end, frames.euler_to_dcm(est))))
     sig = summ["final_sigma_arcsec"]
@@ -121,8 +144,14 @@ def test_align_cli_on_a_simulated_log(tmp_path, monkeypatch, capsys):
     assert att[0, 0] == 31.0 and summ["fine_start_s"] == 30.0 and summ["consistent"]
     assert summ["coarse"]["method"] == "inertial" and summ["passes"]["converged"]
     # the paper IMU's terms that the 13-state filter does not estimate are named; its sigma covers them by default
-    assert summ["filter"]["unestimated_terms"] == ["gyro_sf[x]", "gyro_sf[y]", "gyro_misalignment_rad", "gyro_markov_radps",
-                                                   "accel_sf", "accel_misalignment_rad"]
+    assert summ["filter"]["unestimated_terms"] == [
+        "gyro_sf[x]",
+        "gyro_sf[y]",
+        "gyro_misalignment_rad",
+        "gyro_markov_radps",
+        "accel_sf",
+        "accel_misalignment_rad",
+    ]
     assert summ["filter"]["sigma_covers_unestimated"] and "does not cover" not in stderr
     code, _, stderr = _main(["align", "log.csv", "--coarse", "--coarse-window", "30", "--no-consider", "--out", "own"], capsys)
     assert code == 0 and "note: the sigma does not cover the IMU spec's gyro_sf[x]" in stderr
@@ -148,7 +177,9 @@ def test_align_cli_auto_tuning_on_a_swaying_base(tmp_path, monkeypatch, capsys):
     assert code == 3, given
     assert "not consistent" in given and "above its 99.9 % band" in given and "excess white noise" in given
     assert not json.loads((tmp_path / "given" / "summary.json").read_text())["consistent"]
-    code, _, accepted = _main(["align", "log.csv", "--initial-attitude", "0,0,0", "--out", "given", "--accept-inconsistent"], capsys)
+    code, _, accepted = _main(
+        ["align", "log.csv", "--initial-attitude", "0,0,0", "--out", "given", "--accept-inconsistent"], capsys
+    )
     assert code == 0 and "accepted with --accept-inconsistent" in accepted
     code, _, auto = _main(["align", "log.csv", "--initial-attitude", "0,0,0", "--tuning", "auto", "--out", "auto"], capsys)
     assert code == 0, auto
@@ -178,13 +209,15 @@ def test_parser_has_every_subcommand():
     from optimize import cli as optimize_cli
 
     parser = cli.build_parser()
-    least = {"compare": ([], commands.cmd_compare),
-             "align": (["log.csv", "--coarse"], commands.cmd_align),
-             "optimize": (["--from", "three-position"], optimize_cli.cmd_optimize),
-             "merge": (["a", "b", "--out", "c"], commands.cmd_merge),
-             "single-errors": ([], commands.cmd_single_errors),
-             "free-inertial": ([], commands.cmd_free_inertial),
-             "characterize": (["log.csv"], characterize_cli.cmd_characterize)}
+    least = {
+        "compare": ([], commands.cmd_compare),
+        "align": (["log.csv", "--coarse"], commands.cmd_align),
+        "optimize": (["--from", "three-position"], optimize_cli.cmd_optimize),
+        "merge": (["a", "b", "--out", "c"], commands.cmd_merge),
+        "single-errors": ([], commands.cmd_single_errors),
+        "free-inertial": ([], commands.cmd_free_inertial),
+        "characterize": (["log.csv"], characterize_cli.cmd_characterize),
+    }
     text = parser.format_help()
     for name, (rest, func) in least.items():
         args = parser.parse_args([name, *rest])
@@ -234,8 +267,9 @@ def test_a_full_disk_while_writing_results_is_one_line_and_keeps_the_earlier_set
     assert "Traceback" not in err
     last = err.strip().splitlines()[-1]
     assert last.startswith("aligncore compare: error: No space left on device: ") and "curves.npz" in last
-    assert {p.name: p.read_bytes() for p in out.iterdir() if p.is_file() and p.name not in ("manifest.json", output_sets.PREVIOUS)} == {
-        k: v for k, v in earlier.items() if k != "manifest.json"}
+    assert {
+        p.name: p.read_bytes() for p in out.iterdir() if p.is_file() and p.name not in ("manifest.json", output_sets.PREVIOUS)
+    } == {k: v for k, v in earlier.items() if k != "manifest.json"}
     assert (out / ".partial" / "0" / "block_0.npz").exists()  # the finished runs are kept for --resume
     with pytest.raises(ValueError, match="no manifest.json"):  # the set is marked as not completed
         output_sets.check(out, ["summary.json"])
@@ -283,11 +317,20 @@ def test_align_cli_on_pyins_swaying_log_with_and_without_its_lever_arm(tmp_path,
     d = np.load(Path(__file__).resolve().parents[1] / "data" / "crosscheck_logs_moving.npz")
     n = d["sway_dtheta_rad"].shape[0]
     log_writers.write_imu_csv(tmp_path / "sway.csv", np.arange(1, n + 1) / 100.0, d["sway_dtheta_rad"], d["sway_dv_mps"])
-    (tmp_path / "imu.toml").write_text("gyro_bias_dph = 0.002\ngyro_arw_dpsh = 0.0003\naccel_bias_ug = 20.0\naccel_vrw_ug_rthz = 5.0\n"
-                                       "gyro_sf_ppm = 0.0\ngyro_misalignment_arcsec = 0.0\ngyro_markov_dph = 0.0\naccel_sf_ppm = 0.0\n"
-                                       "accel_misalignment_arcsec = 0.0\n")
+    (tmp_path / "imu.toml").write_text(
+        "gyro_bias_dph = 0.002\ngyro_arw_dpsh = 0.0003\naccel_bias_ug = 20.0\naccel_vrw_ug_rthz = 5.0\n"
+        "gyro_sf_ppm = 0.0\ngyro_misalignment_arcsec = 0.0\ngyro_markov_dph = 0.0\naccel_sf_ppm = 0.0\n"
+        "accel_misalignment_arcsec = 0.0\n"
+    )
     monkeypatch.chdir(tmp_path)
-    site = ["--lat", repr(float(d["sway_lat_deg"])), "--lon", repr(float(d["sway_lon_deg"])), "--height", repr(float(d["sway_height_m"]))]
+    site = [
+        "--lat",
+        repr(float(d["sway_lat_deg"])),
+        "--lon",
+        repr(float(d["sway_lon_deg"])),
+        "--height",
+        repr(float(d["sway_height_m"])),
+    ]
     base = ["align", "sway.csv", "--coarse", "--imu", "imu.toml", "--filter", "12", "--velocity-noise", "0.0316", *site]
     code, out, err = _main([*base, "--lever-arm", "0,0.5,1", "--specific-force", "measured", "--out", "lever"], capsys)
     assert code == 0, err

@@ -11,8 +11,9 @@ COMPARE = ["compare", "--runs", "200", "--time", "60", "--no-figures", "--out", 
 
 
 def _interrupt(argv, cwd, delay_s):
-    proc = subprocess.Popen([sys.executable, "-m", "aligncore.cli", *argv], cwd=cwd, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "aligncore.cli", *argv], cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
     time.sleep(delay_s)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=300)
@@ -40,9 +41,12 @@ def test_ctrl_c_inside_an_import_exits_130_without_raising_into_it(tmp_path):
     ImportError traceback: Ctrl-C 0.15-0.3 s into ``aligncore compare`` (jaxlib loading) did so in 6 of
     30 tries, once in CI. So an interrupt inside any import ends the process there, raising nothing."""
     (tmp_path / "interrupted_module.py").write_text(
-        "import os, signal, time\nos.kill(os.getpid(), signal.SIGINT)\ntime.sleep(2)\nprint('import went on')\n")
-    script = ("import signal, aligncore.cli as cli\nsignal.signal(signal.SIGINT, cli._on_sigint)\n"
-              "try:\n    import interrupted_module\nexcept KeyboardInterrupt:\n    print('raised into the import')\n")
+        "import os, signal, time\nos.kill(os.getpid(), signal.SIGINT)\ntime.sleep(2)\nprint('import went on')\n"
+    )
+    script = (
+        "import signal, aligncore.cli as cli\nsignal.signal(signal.SIGINT, cli._on_sigint)\n"
+        "try:\n    import interrupted_module\nexcept KeyboardInterrupt:\n    print('raised into the import')\n"
+    )
     proc = subprocess.run([sys.executable, "-c", script], cwd=tmp_path, capture_output=True, text=True, timeout=60)
     assert (proc.returncode, proc.stdout) == (130, ""), (proc.returncode, proc.stdout, proc.stderr)
     assert proc.stderr.strip() == "aligncore: interrupted"

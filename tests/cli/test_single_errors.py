@@ -10,12 +10,17 @@ def _main(args, capsys):
     return run_main(cli.main, args, capsys)
 
 
-@pytest.mark.parametrize("args,msg", [
-    (["--case", "no such term"], "case: 'no such term' matches none of: x-gyro bias 0.01 deg/h;"),
-    (["--schemes", "two-position,four-position"],
-     "scheme: must be one of static, two-position, three-position, rotation; got 'four-position'"),
-    (["--lat", "90"], "--lat: must be < 90, got 90"),
-])
+@pytest.mark.parametrize(
+    "args,msg",
+    [
+        (["--case", "no such term"], "case: 'no such term' matches none of: x-gyro bias 0.01 deg/h;"),
+        (
+            ["--schemes", "two-position,four-position"],
+            "scheme: must be one of static, two-position, three-position, rotation; got 'four-position'",
+        ),
+        (["--lat", "90"], "--lat: must be < 90, got 90"),
+    ],
+)
 def test_bad_options_exit_2_naming_the_value(args, msg, capsys):
     code, out, err = _main(["single-errors", *args], capsys)
     assert code == 2 and out == ""

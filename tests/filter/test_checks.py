@@ -27,7 +27,9 @@ CFG = kf.RunConfig(filter=kf.FilterConfig(covariance="computed", gyro_markov=Tru
 
 def _nan_setup(setup=SETUP):
     """A velocity noise of NaN (``_replace`` skips make_tuning's checks): R, K and P turn NaN."""
-    return setup._replace(tuning=setup.tuning._replace(velocity_noise_mps=jnp.full_like(setup.tuning.velocity_noise_mps, jnp.nan)))
+    return setup._replace(
+        tuning=setup.tuning._replace(velocity_noise_mps=jnp.full_like(setup.tuning.velocity_noise_mps, jnp.nan))
+    )
 
 
 def _indefinite_setup():
@@ -36,8 +38,10 @@ def _indefinite_setup():
     seconds (its smallest LDL^T pivot falls to -3.6e3 at record 6) while it stays finite to
     record 15. (A -0.2 s time constant, used before, only blows P up to 1e19: an ``eigh`` read
     its rounding as negative eigenvalues, while its correlation matrix stays positive definite.)"""
-    spec = SETUP.tuning.spec._replace(gyro_markov_tau_s=jnp.full_like(SETUP.tuning.spec.gyro_markov_tau_s, -20.0),
-                                      gyro_markov_radps=SETUP.tuning.spec.gyro_markov_radps * 1e3)
+    spec = SETUP.tuning.spec._replace(
+        gyro_markov_tau_s=jnp.full_like(SETUP.tuning.spec.gyro_markov_tau_s, -20.0),
+        gyro_markov_radps=SETUP.tuning.spec.gyro_markov_radps * 1e3,
+    )
     return SETUP._replace(tuning=SETUP.tuning._replace(spec=spec))
 
 
@@ -70,7 +74,9 @@ def test_indefinite_covariance_raises_with_record_and_time():
     first = int(np.argmax(min_pivot <= 0))
     assert min_pivot[first] < 0 and not nan[: first + 1].any()  # indefinite before any NaN: no error without checks
     t = float(res.record.t_s[first])
-    with pytest.raises(kf.FilterFailure, match=rf"lost positive definiteness \(smallest LDL\^T pivot -.*\) at record {first} \(t = {t} s\)"):
+    with pytest.raises(
+        kf.FilterFailure, match=rf"lost positive definiteness \(smallest LDL\^T pivot -.*\) at record {first} \(t = {t} s\)"
+    ):
         _run("indefinite", True)
 
 

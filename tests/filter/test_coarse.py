@@ -56,8 +56,15 @@ def pyins_coarse(name, lever=True, method="inertial"):
     dth, dv, truth, site, meta = _case(name)
     spec = ac.make_spec(**PYINS_SPEC)
     arm = meta.get("lever_arm_m") if lever else None
-    ca = kf.coarse_align(jnp.asarray(dth[:WINDOW]), jnp.asarray(dv[:WINDOW]), 0.01, site, spec, method,
-                         lever_arm_m=arm if arm and any(arm) else None)
+    ca = kf.coarse_align(
+        jnp.asarray(dth[:WINDOW]),
+        jnp.asarray(dv[:WINDOW]),
+        0.01,
+        site,
+        spec,
+        method,
+        lever_arm_m=arm if arm and any(arm) else None,
+    )
     phi = np.asarray(frames.attitude_error(jnp.asarray(truth[60]), ca.c_n_p))
     return phi, np.sqrt(np.diag(np.asarray(ca.cov_phi_rad2))), kf.coarse.noise_limit_rad(spec, site, 60.0)[1]
 
@@ -83,8 +90,11 @@ def test_a_lever_arm_left_out_or_triad_under_motion_is_far_off():
 
 
 def _simulated(scheme, seed, time_s=60.0):
-    setup = ac.make_setup(ac.load_scheme(scheme, max(time_s, 60.0 if scheme == "rotation" else 120.0)), ac.load_imu("paper"),
-                          body_euler_rad=np.radians([1.0, -2.0, 40.0]))
+    setup = ac.make_setup(
+        ac.load_scheme(scheme, max(time_s, 60.0 if scheme == "rotation" else 120.0)),
+        ac.load_imu("paper"),
+        body_euler_rad=np.radians([1.0, -2.0, 40.0]),
+    )
     cfg = ac.RunConfig(time_s=time_s, noise="per-sample")
     dth, dv = kf.measurements(setup, jax.random.PRNGKey(seed), cfg)
     return setup, dth, dv
@@ -111,7 +121,9 @@ def test_the_derived_sigma_matches_a_small_monte_carlo_of_the_rotation_scheme():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("scheme,method,runs", [("rotation", "inertial", 200), ("static", "inertial", 100), ("static", "triad", 100)])
+@pytest.mark.parametrize(
+    "scheme,method,runs", [("rotation", "inertial", 200), ("static", "inertial", 100), ("static", "triad", 100)]
+)
 def test_the_derived_sigma_matches_monte_carlo(scheme, method, runs):
     """Measured: rotation 0.95, 1.02, 0.99; static inertial 0.97, 0.92, 0.94; static TRIAD 0.98, 0.91, 0.89 (E, N, U)."""
     rms, sig = _monte_carlo(scheme, method, runs)
@@ -121,8 +133,10 @@ def test_the_derived_sigma_matches_monte_carlo(scheme, method, runs):
 def test_triad_has_less_heading_noise_on_a_still_imu():
     """Where TRIAD is kept for: a still IMU, whose gyros read the earth rate itself (51" against 139" at 60 s)."""
     setup, dth, dv = _simulated("static", 3)
-    sig = {m: np.sqrt(np.asarray(kf.coarse_align(dth, dv, 0.01, setup.truth.site, setup.truth_spec, m).cov_phi_rad2)[2, 2])
-           for m in kf.coarse.COARSE_METHODS}
+    sig = {
+        m: np.sqrt(np.asarray(kf.coarse_align(dth, dv, 0.01, setup.truth.site, setup.truth_spec, m).cov_phi_rad2)[2, 2])
+        for m in kf.coarse.COARSE_METHODS
+    }
     assert sig["triad"] < 0.5 * sig["inertial"], sig
 
 
@@ -130,15 +144,25 @@ def test_the_fine_filters_p0_carries_the_coarse_correlations():
     setup, dth, dv = _simulated("rotation", 4)
     ca = kf.coarse_align(dth, dv, 0.01, setup.truth.site, setup.truth_spec)
     tun = kf.make_tuning(setup.truth_spec)
-    for fcfg in (kf.TWELVE_STATE, kf.THIRTEEN_STATE, kf.FilterConfig(gyro_sf_axes="xyz", gyro_misalignment=True, gyro_markov=True)):
+    for fcfg in (
+        kf.TWELVE_STATE,
+        kf.THIRTEEN_STATE,
+        kf.FilterConfig(gyro_sf_axes="xyz", gyro_misalignment=True, gyro_markov=True),
+    ):
         scale = kf.states.state_scale(fcfg)
         P = np.asarray(kf.coarse.initial_covariance(fcfg, tun, ca)) * np.outer(scale, scale)
         assert np.min(np.linalg.eigvalsh(P / np.sqrt(np.outer(np.diag(P), np.diag(P))))) > -1e-9
         np.testing.assert_allclose(P[:3, :3], np.asarray(ca.cov_phi_rad2), rtol=1e-12)
         nab = kf.states.block(fcfg, "nabla")
-        np.testing.assert_allclose(P[:3, nab], np.asarray(ca.sensitivity.accel_bias_mps2) * np.asarray(setup.truth_spec.accel_bias_mps2) ** 2,
-                                   rtol=1e-9, atol=1e-30)
-        np.testing.assert_allclose(P[3:, 3:], (np.asarray(kf.states.initial_covariance(fcfg, tun)) * np.outer(scale, scale))[3:, 3:], rtol=1e-12)
+        np.testing.assert_allclose(
+            P[:3, nab],
+            np.asarray(ca.sensitivity.accel_bias_mps2) * np.asarray(setup.truth_spec.accel_bias_mps2) ** 2,
+            rtol=1e-9,
+            atol=1e-30,
+        )
+        np.testing.assert_allclose(
+            P[3:, 3:], (np.asarray(kf.states.initial_covariance(fcfg, tun)) * np.outer(scale, scale))[3:, 3:], rtol=1e-12
+        )
 
 
 def test_carried_back_recovers_the_start_of_an_error_free_log():
@@ -166,7 +190,9 @@ def test_the_fine_filter_from_the_coarse_start_on_pyins_logs():
         assert np.all(np.abs(phi) < 3.0 * np.asarray(res.sigma[-1, :3])), (name, ARCSEC(phi))
         tail = (jnp.asarray(dth[WINDOW:]), jnp.asarray(dv[WINDOW:]))
         near = frames.apply_attitude_error(jnp.asarray(truth[60]), jnp.radians(jnp.full(3, 0.1)))
-        a, b = (np.asarray(kf.align_increments(*tail, c0, site, tun, cfg, None, 60.0).c_n_p[-1]) for c0 in (res.coarse.c_n_p, near))
+        a, b = (
+            np.asarray(kf.align_increments(*tail, c0, site, tun, cfg, None, 60.0).c_n_p[-1]) for c0 in (res.coarse.c_n_p, near)
+        )
         d = ARCSEC(np.asarray(frames.attitude_error(jnp.asarray(a), jnp.asarray(b))))
         assert np.all(np.abs(d[:2]) < 1.0) and abs(d[2]) < 3.0, (name, d)
 
@@ -199,7 +225,9 @@ def test_a_start_the_passes_cannot_settle_is_said_to_be_outside_the_range(three_
     setup, log = three_position_log
     cfg = kf.RunConfig(filter=kf.FilterConfig(covariance="computed"), time_s=300.0)
     tun = kf.make_tuning(setup.truth_spec, initial_attitude_sigma_deg=(5.0, 5.0, 30.0))
-    c0 = frames.apply_attitude_error(signals.true_c_n_p(setup.truth.profile, setup.truth.c_n_b, 0.0), jnp.radians(jnp.asarray([0.0, 0.0, 30.0])))
+    c0 = frames.apply_attitude_error(
+        signals.true_c_n_p(setup.truth.profile, setup.truth.c_n_b, 0.0), jnp.radians(jnp.asarray([0.0, 0.0, 30.0]))
+    )
     res = kf.align_recorded(log, setup.truth.site, tun, cfg, initial_euler_rad=np.asarray(frames.dcm_to_euler(c0)), max_passes=1)
     assert not res.passes.converged
     verdict = kf.assess(res.nis, res.innovation_mps, res.t_s, kf.auto_tuning.AUTO_TUNING_SETTLE_S, res.passes)

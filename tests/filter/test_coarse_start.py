@@ -24,7 +24,9 @@ from aligncore.studies import montecarlo as mc  # noqa: E402
 LEVER_M = (0.3, 0.5, 1.0)
 
 
-def _setup(scheme="rotation", time_s=60.0, window_s=20.0, lever=False, fcfg=kf.THIRTEEN_STATE, spec=None, measurement_noise=False):
+def _setup(
+    scheme="rotation", time_s=60.0, window_s=20.0, lever=False, fcfg=kf.THIRTEEN_STATE, spec=None, measurement_noise=False
+):
     spec = ac.load_imu("paper") if spec is None else spec
     sway = None
     if lever:
@@ -32,7 +34,9 @@ def _setup(scheme="rotation", time_s=60.0, window_s=20.0, lever=False, fcfg=kf.T
         fcfg = fcfg._replace(specific_force="measured")
     tuning = kf.make_tuning(spec, lever_arm_m=list(LEVER_M) if lever else None)
     cfg = kf.RunConfig(filter=fcfg, time_s=time_s, coarse_window_s=window_s, measurement_noise=measurement_noise)
-    setup = kf.make_setup(ac.load_scheme(scheme, time_s), spec, tuning=tuning, sway=sway, body_euler_rad=np.radians([0.5, -1.0, 40.0]))
+    setup = kf.make_setup(
+        ac.load_scheme(scheme, time_s), spec, tuning=tuning, sway=sway, body_euler_rad=np.radians([0.5, -1.0, 40.0])
+    )
     return kf.coarse_start(setup, cfg), cfg
 
 
@@ -46,8 +50,9 @@ def test_a_runs_coarse_stage_is_the_log_paths_on_its_own_samples(lever):
     if lever:
         t = jnp.arange(n + 1) / cfg.fs_hz
         table = (scheme_mod.turntable_dcm(setup.truth.profile, t), scheme_mod.turntable_rate_p(setup.truth.profile, t))
-    ca = kf.coarse_align(dth[:n], dv[:n], 1.0 / cfg.fs_hz, setup.truth.site, setup.tuning.spec,
-                         lever_arm_m=setup.tuning.lever_arm_m, table=table)
+    ca = kf.coarse_align(
+        dth[:n], dv[:n], 1.0 / cfg.fs_hz, setup.truth.site, setup.tuning.spec, lever_arm_m=setup.tuning.lever_arm_m, table=table
+    )
     c = kf.runs.coarse_window(setup, key, cfg)
     assert np.max(np.abs(np.asarray(c) - np.asarray(ca.c_n_p))) < 1e-12
     truth = signals.true_c_n_p(setup.truth.profile, setup.truth.c_n_b, cfg.coarse_window_s, setup.truth.sway)
@@ -81,12 +86,18 @@ def test_the_drawn_start_is_unchanged_by_the_field():
     assert np.array_equal(np.asarray(a.record.phi_rad), np.asarray(b.record.phi_rad))
 
 
-@pytest.mark.parametrize("kwargs, message", [
-    (dict(time_s=60.0, coarse_window_s=60.0), r"coarse_window_s: the coarse window must be shorter than the run \(60 s\), got 60"),
-    (dict(time_s=60.0, coarse_window_s=-1.0), r"coarse_window_s: must be >= 0, got -1"),
-    (dict(time_s=60.0, coarse_window_s=float("nan")), r"coarse_window_s: must be finite"),
-    (dict(time_s=60.0, coarse_window_s=20.0, random_start=True), r"coarse_window_s: .*cannot be drawn as well"),
-])
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        (
+            dict(time_s=60.0, coarse_window_s=60.0),
+            r"coarse_window_s: the coarse window must be shorter than the run \(60 s\), got 60",
+        ),
+        (dict(time_s=60.0, coarse_window_s=-1.0), r"coarse_window_s: must be >= 0, got -1"),
+        (dict(time_s=60.0, coarse_window_s=float("nan")), r"coarse_window_s: must be finite"),
+        (dict(time_s=60.0, coarse_window_s=20.0, random_start=True), r"coarse_window_s: .*cannot be drawn as well"),
+    ],
+)
 def test_bad_windows_are_refused(kwargs, message):
     with pytest.raises(ValueError, match=message):
         kf.RunConfig(**kwargs)
@@ -118,7 +129,9 @@ def test_cholesky_solve_of_the_coarse_fit():
     a = rng.normal(size=(9, 9))
     a = a @ a.T + 9 * np.eye(9)
     y = rng.normal(size=9)
-    np.testing.assert_allclose(np.asarray(kf.kalman.cholesky_solve(jnp.asarray(a), jnp.asarray(y))), np.linalg.solve(a, y), rtol=1e-12)
+    np.testing.assert_allclose(
+        np.asarray(kf.kalman.cholesky_solve(jnp.asarray(a), jnp.asarray(y))), np.linalg.solve(a, y), rtol=1e-12
+    )
 
 
 @pytest.mark.slow

@@ -24,7 +24,9 @@ def test_consider_covers_the_gyro_misalignments_of_a_rotating_log_and_keeps_the_
     log = ImuLog(np.arange(1, 30001) / 100.0, np.asarray(dth), np.asarray(dv), None, 0.01, 0.0)
     cfg = kf.RunConfig(filter=kf.FilterConfig(covariance="computed"), time_s=300.0)
     c_end = signals.true_c_n_p(setup.truth.profile, setup.truth.c_n_b, 300.0)
-    plain, cons = (kf.align_recorded(log, setup.truth.site, setup.tuning, cfg, coarse_window_s=60.0, consider=c) for c in (False, True))
+    plain, cons = (
+        kf.align_recorded(log, setup.truth.site, setup.tuning, cfg, coarse_window_s=60.0, consider=c) for c in (False, True)
+    )
     np.testing.assert_array_equal(np.asarray(plain.c_n_p), np.asarray(cons.c_n_p))
     phi = np.asarray(frames.attitude_error(c_end, cons.c_n_p[-1]))
     z_plain, z_cons = phi / np.asarray(plain.sigma[-1, :3]), phi / np.asarray(cons.sigma[-1, :3])
@@ -46,9 +48,14 @@ def test_the_consider_p0_holds_the_filters_own_p0():
     ca = kf.coarse_align(dth, dv, 0.01, setup.truth.site, setup.truth_spec)
     for fcfg in (kf.TWELVE_STATE, kf.THIRTEEN_STATE):
         full, own = kf.ins.consider_config(fcfg), np.ix_(kf.ins.consider_index(fcfg), kf.ins.consider_index(fcfg))
-        np.testing.assert_array_equal(np.asarray(kf.coarse.initial_covariance(full, setup.tuning, ca))[own],
-                                      np.asarray(kf.coarse.initial_covariance(fcfg, setup.tuning, ca)))
-        np.testing.assert_array_equal(np.asarray(kf.states.initial_covariance(full, setup.tuning))[own], np.asarray(kf.states.initial_covariance(fcfg, setup.tuning)))
+        np.testing.assert_array_equal(
+            np.asarray(kf.coarse.initial_covariance(full, setup.tuning, ca))[own],
+            np.asarray(kf.coarse.initial_covariance(fcfg, setup.tuning, ca)),
+        )
+        np.testing.assert_array_equal(
+            np.asarray(kf.states.initial_covariance(full, setup.tuning))[own],
+            np.asarray(kf.states.initial_covariance(fcfg, setup.tuning)),
+        )
 
 
 @pytest.mark.slow
@@ -57,8 +64,10 @@ def test_simulated_runs_carry_the_consider_covariance_and_keep_the_estimate():
     sigma to what the unestimated misalignments leave (2" against the filter's own 0.2")."""
     setup = ac.make_setup(ac.load_scheme("two-position", 60.0), ac.load_imu("paper"))
     key = jax.random.PRNGKey(4)
-    runs = {c: kf.align(setup, key, kf.RunConfig(filter=kf.THIRTEEN_STATE._replace(consider=c), time_s=60.0, measurement_noise=True))
-            for c in (False, True)}
+    runs = {
+        c: kf.align(setup, key, kf.RunConfig(filter=kf.THIRTEEN_STATE._replace(consider=c), time_s=60.0, measurement_noise=True))
+        for c in (False, True)
+    }
     np.testing.assert_array_equal(np.asarray(runs[False].record.phi_rad), np.asarray(runs[True].record.phi_rad))
     own, cons = np.asarray(runs[False].sigma), np.asarray(runs[True].sigma)
     assert np.all(cons >= own * (1 - 1e-9))

@@ -54,11 +54,11 @@ DT_S = 0.01
 
 # Tolerances: the measured maxima over 300 s (``python tests/filter/test_crosscheck_moving.py``,
 # benchmarks/crosscheck/README.md) times about 3 (noisy logs) to 10 (error-free attitude).
-ERRORFREE_ATT_ARCSEC = 0.001      # measured: turning 5e-6", sway_centre 1.0e-4"
-ERRORFREE_VEL_MPS = 2e-6          # measured: turning 7.1e-8, sway_centre 4.1e-7 m/s (gravity drift removed)
-NOISY_ATT_ARCSEC = 2.0            # ARW over 300 s: sigma ~0.3" per axis; measured 0.36" (turning_errors), 0.54" (sway)
-NOISY_VEL_MPS = 0.015             # VRW and the ARW tilt over 300 s: sigma ~3 mm/s; measured 3.3 mm/s, 5.1 mm/s
-LEVER_ARM_30S_VEL_MPS = 1.5e-3    # sway over t <= 30 s: VRW sigma 0.27 mm/s; measured 0.41 mm/s
+ERRORFREE_ATT_ARCSEC = 0.001  # measured: turning 5e-6", sway_centre 1.0e-4"
+ERRORFREE_VEL_MPS = 2e-6  # measured: turning 7.1e-8, sway_centre 4.1e-7 m/s (gravity drift removed)
+NOISY_ATT_ARCSEC = 2.0  # ARW over 300 s: sigma ~0.3" per axis; measured 0.36" (turning_errors), 0.54" (sway)
+NOISY_VEL_MPS = 0.015  # VRW and the ARW tilt over 300 s: sigma ~3 mm/s; measured 3.3 mm/s, 5.1 mm/s
+LEVER_ARM_30S_VEL_MPS = 1.5e-3  # sway over t <= 30 s: VRW sigma 0.27 mm/s; measured 0.41 mm/s
 ERRORFREE = ("turning", "sway_centre")
 NOISY = ("turning_errors", "sway")
 
@@ -84,7 +84,7 @@ def _integrate(c0, v0, site, dtheta, dv):
         return nav, (nav.q_n_p, nav.v_n_mps)
 
     _, (q, v) = jax.lax.scan(sample, strapdown.init(c0, site, v0), jnp.stack([dtheta, dv], 1))
-    return frames.quat_to_dcm(q[FS_HZ - 1::FS_HZ]), v[FS_HZ - 1::FS_HZ]
+    return frames.quat_to_dcm(q[FS_HZ - 1 :: FS_HZ]), v[FS_HZ - 1 :: FS_HZ]
 
 
 def run(case, remove_biases=True, dtheta_map=None):
@@ -123,8 +123,9 @@ def test_the_file_holds_the_cases_and_layout():
         assert arr[f"{case}_dtheta_rad"].dtype == np.float64
         np.testing.assert_array_equal(arr[f"{case}_t_s"], np.arange(1, 30001) * DT_S)
         assert arr[f"{case}_c_n_p_truth"].shape == (301, 3, 3) and arr[f"{case}_v_n_truth_mps"].shape == (301, 3)
-        np.testing.assert_allclose(arr[f"{case}_euler_truth_rad"],
-                                   np.asarray(frames.dcm_to_euler(jnp.asarray(arr[f"{case}_c_n_p_truth"]))), atol=1e-12)
+        np.testing.assert_allclose(
+            arr[f"{case}_euler_truth_rad"], np.asarray(frames.dcm_to_euler(jnp.asarray(arr[f"{case}_c_n_p_truth"]))), atol=1e-12
+        )
         assert meta["cases"][case]["error_free"] == (case in ERRORFREE)
         if case in ERRORFREE:
             assert not np.any(arr[f"{case}_gyro_bias_radps"]) and not np.any(arr[f"{case}_accel_bias_mps2"])
@@ -144,8 +145,9 @@ def test_the_stored_truth_is_the_prescribed_motion_in_aligncore_s_euler_conventi
         assert np.max(np.abs(err)) < 1e-6, np.max(np.abs(err))
         np.testing.assert_array_equal(arr[f"{case}_v_n_truth_mps"], 0.0)
     s = meta["cases"]["sway"]["motion"]
-    e = (np.radians(s["mean_deg"]) + np.radians(s["amplitude_deg"])
-         * np.sin(2 * np.pi * t[:, None] / np.asarray(s["period_s"]) + np.radians(s["phase_deg"])))
+    e = np.radians(s["mean_deg"]) + np.radians(s["amplitude_deg"]) * np.sin(
+        2 * np.pi * t[:, None] / np.asarray(s["period_s"]) + np.radians(s["phase_deg"])
+    )
     c_sway = frames.euler_to_dcm(jnp.asarray(e))
     for case in ("sway", "sway_centre"):
         err = units.rad_to_arcsec(np.asarray(frames.attitude_error(c_sway, jnp.asarray(arr[f"{case}_c_n_p_truth"]))))
@@ -210,11 +212,17 @@ def _fmt(x):
 if __name__ == "__main__":  # the measured agreement quoted in benchmarks/crosscheck/README.md
     for case in ERRORFREE + NOISY:
         att, dvel, g = run(case)
-        print(f"{case:15s} max|att err| E N U {_fmt(np.max(np.abs(att), 0))} arcsec; "
-              f"max|v err| E N U {_fmt(np.max(np.abs(dvel), 0))} m/s; gravity drift removed at 300 s {_fmt(g[-1])} m/s")
+        print(
+            f"{case:15s} max|att err| E N U {_fmt(np.max(np.abs(att), 0))} arcsec; "
+            f"max|v err| E N U {_fmt(np.max(np.abs(dvel), 0))} m/s; gravity drift removed at 300 s {_fmt(g[-1])} m/s"
+        )
         if case in NOISY:
-            print(f"{'':15s} t <= 30 s: max|att err| {_fmt(np.max(np.abs(att[:30]), 0))} arcsec, "
-                  f"max|v err| {_fmt(np.max(np.abs(dvel[:30]), 0))} m/s")
+            print(
+                f"{'':15s} t <= 30 s: max|att err| {_fmt(np.max(np.abs(att[:30]), 0))} arcsec, "
+                f"max|v err| {_fmt(np.max(np.abs(dvel[:30]), 0))} m/s"
+            )
             att, dvel, _ = run(case, remove_biases=False)
-            print(f"{'':15s} biases left in: max|att err| {_fmt(np.max(np.abs(att), 0))} arcsec, "
-                  f"max|v err| {_fmt(np.max(np.abs(dvel), 0))} m/s")
+            print(
+                f"{'':15s} biases left in: max|att err| {_fmt(np.max(np.abs(att), 0))} arcsec, "
+                f"max|v err| {_fmt(np.max(np.abs(dvel), 0))} m/s"
+            )

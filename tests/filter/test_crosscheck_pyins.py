@@ -73,11 +73,18 @@ def _aligncore(case, rate_hz):
     assert t["velocity_noise_mps"] == "0.01 * sqrt(rate_hz)"
     dth, dv, c_truth, s = _log(case)
     spec = sensor_errors.make_spec(**t["spec_edge"])
-    tuning = kf.make_tuning(spec, initial_attitude_sigma_deg=t["initial_attitude_sigma_deg"],
-                            initial_velocity_sigma_mps=t["initial_velocity_sigma_mps"],
-                            velocity_noise_mps=0.01 * math.sqrt(rate_hz))
-    cfg = kf.RunConfig(filter=kf.FilterConfig(gyro_sf_axes="", update_hz=rate_hz, covariance="computed",
-                                                  specific_force="gravity", closed_loop=True), fs_hz=100.0)
+    tuning = kf.make_tuning(
+        spec,
+        initial_attitude_sigma_deg=t["initial_attitude_sigma_deg"],
+        initial_velocity_sigma_mps=t["initial_velocity_sigma_mps"],
+        velocity_noise_mps=0.01 * math.sqrt(rate_hz),
+    )
+    cfg = kf.RunConfig(
+        filter=kf.FilterConfig(
+            gyro_sf_axes="", update_hz=rate_hz, covariance="computed", specific_force="gravity", closed_loop=True
+        ),
+        fs_hz=100.0,
+    )
     c0 = frames.apply_attitude_error(jnp.asarray(c_truth[0]), jnp.radians(jnp.asarray(t["phi0_enu_deg"], jnp.float64)))
     site = earth.site(s["lat_deg"], s["lon_deg"], s["height_m"])
     res = kf.align_increments(jnp.asarray(dth), jnp.asarray(dv), c0, site, tuning, cfg)
@@ -129,7 +136,9 @@ def test_update_rate_does_not_move_the_attitude_on_a_pyins_log():
     c0 = frames.apply_attitude_error(jnp.asarray(c_truth[0]), jnp.radians(jnp.asarray(t["phi0_enu_deg"], jnp.float64)))
     phis = []
     for hz in (1.0, 2.0, 5.0, 10.0, 50.0, 100.0):
-        tuning = kf.make_tuning(spec, initial_attitude_sigma_deg=t["initial_attitude_sigma_deg"], velocity_noise_mps=0.01 * math.sqrt(hz))
+        tuning = kf.make_tuning(
+            spec, initial_attitude_sigma_deg=t["initial_attitude_sigma_deg"], velocity_noise_mps=0.01 * math.sqrt(hz)
+        )
         cfg = kf.RunConfig(filter=kf.FilterConfig(gyro_sf_axes="", update_hz=hz, covariance="computed"), fs_hz=100.0)
         res = kf.align_increments(jnp.asarray(dth), jnp.asarray(dv), c0, site, tuning, cfg)
         phis.append(units.rad_to_arcsec(np.asarray(frames.attitude_error(jnp.asarray(c_truth[-1]), res.c_n_p[-1]))))

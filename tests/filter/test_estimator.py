@@ -41,8 +41,9 @@ def aligncore_log(name, truth="ideal"):
 def final_error_arcsec(log, update_hz, closed_loop=True, velocity_noise_1hz=0.01, specific_force="gravity"):
     dth, dv, c0, c_end = log
     tuning = kf.make_tuning(PAPER, velocity_noise_mps=velocity_noise_1hz * math.sqrt(update_hz))
-    fcfg = kf.FilterConfig(gyro_sf_axes="", update_hz=update_hz, covariance="computed", closed_loop=closed_loop,
-                           specific_force=specific_force)
+    fcfg = kf.FilterConfig(
+        gyro_sf_axes="", update_hz=update_hz, covariance="computed", closed_loop=closed_loop, specific_force=specific_force
+    )
     res = kf.align_increments(dth, dv, c0, SITE, tuning, kf.RunConfig(filter=fcfg))
     return ARCSEC(np.asarray(frames.attitude_error(c_end, res.c_n_p[-1])))
 
@@ -67,7 +68,9 @@ def test_the_measured_specific_force_form_shows_the_bias_it_had():
     fcfg = kf.FilterConfig(gyro_sf_axes="", update_hz=1.0, covariance="computed", specific_force="measured")
     res = kf.align_increments(dth, dv, c0, SITE, tuning, kf.RunConfig(filter=fcfg))
     assert ARCSEC(float(frames.attitude_error(c_end, res.c_n_p[-1])[2])) > 10.0
-    with pytest.raises(ValueError, match=r"filter.initial_velocity_sigma_mps\[0\]: 0.001 m/s is below the per-update velocity noise 0.01"):
+    with pytest.raises(
+        ValueError, match=r"filter.initial_velocity_sigma_mps\[0\]: 0.001 m/s is below the per-update velocity noise 0.01"
+    ):
         kf.make_tuning(PAPER, velocity_noise_mps=0.01, initial_velocity_sigma_mps=1e-3)
 
 
@@ -121,7 +124,9 @@ def test_error_rates_are_the_strapdown_error_at_one_degree():
     v_ins = np.asarray(nav.v_n_mps)
     assert np.max(np.abs(v_ins)) > 1.0  # 20 s of an uncorrected 0.5 deg tilt
     np.testing.assert_allclose(np.asarray(x[3:6]), v_ins, rtol=0, atol=2e-4 * np.max(np.abs(v_ins)))
-    phi_true = frames.attitude_error(signals.true_c_n_p(scheme.to_profile(scheme.preset("static")), jnp.eye(3), 20.0), strapdown.c_n_p(nav))
+    phi_true = frames.attitude_error(
+        signals.true_c_n_p(scheme.to_profile(scheme.preset("static")), jnp.eye(3), 20.0), strapdown.c_n_p(nav)
+    )
     assert ARCSEC(float(jnp.max(jnp.abs(x[0:3] - phi_true)))) < 0.01
 
 
@@ -140,7 +145,10 @@ def test_open_loop_holds_from_a_one_degree_start():
 def test_open_loop_with_the_nominal_covariance_refuses_a_degree_start():
     setup = kf.make_setup(scheme.preset("two-position"), PAPER)
     cfg = kf.RunConfig(filter=kf.FilterConfig(closed_loop=False))
-    with pytest.raises(ValueError, match="phi0_deg: an open-loop filter with the nominal covariance holds for start errors up to 0.05 deg, got 1 deg"):
+    with pytest.raises(
+        ValueError,
+        match="phi0_deg: an open-loop filter with the nominal covariance holds for start errors up to 0.05 deg, got 1 deg",
+    ):
         kf.align(setup, KEY, cfg)
     with pytest.raises(ValueError, match="phi0_deg"):
         mc.simulate(setup, cfg, 10)
@@ -208,6 +216,8 @@ def test_auto_tuning_on_an_exact_log_stays_at_its_floor():
 
     log = logs.ImuLog(np.arange(1, dth.shape[0] + 1) * 0.01, np.asarray(dth), np.asarray(dv), None, 0.01, 0.0)
     cfg = kf.RunConfig(filter=kf.FilterConfig(update_hz=10.0))
-    res, tuned, auto = kf.align_recorded_auto(log, SITE, kf.make_tuning(PAPER), cfg, initial_euler_rad=np.asarray(frames.dcm_to_euler(c0)))
+    res, tuned, auto = kf.align_recorded_auto(
+        log, SITE, kf.make_tuning(PAPER), cfg, initial_euler_rad=np.asarray(frames.dcm_to_euler(c0))
+    )
     assert np.all(np.asarray(tuned.velocity_noise_mps) < 1e-4)
     assert abs(ARCSEC(float(frames.attitude_error(c_end, res.c_n_p[-1])[2]))) < 1.0

@@ -29,7 +29,9 @@ from aligncore.studies import montecarlo as mc  # noqa: E402
 
 TOL = 1e-10
 FULL = kf.FilterConfig(gyro_sf_axes="xyz", gyro_misalignment=True)  # the CLI's --filter full (21 states)
-EVERY_BLOCK = kf.FilterConfig(gyro_sf_axes="xyz", gyro_misalignment=True, gyro_markov=True, accel_sf=True, accel_misalignment=True)
+EVERY_BLOCK = kf.FilterConfig(
+    gyro_sf_axes="xyz", gyro_misalignment=True, gyro_markov=True, accel_sf=True, accel_misalignment=True
+)
 FILTERS = {"12": kf.TWELVE_STATE, "13": kf.THIRTEEN_STATE, "full": FULL, "13-step": kf.FilterConfig(model_rate="step")}
 DATA = Path(__file__).resolve().parents[1] / "data"
 SITE = earth.site()
@@ -59,7 +61,9 @@ def test_unrolled_cholesky_and_solves_match_lapack():
     np.testing.assert_allclose(L, np.linalg.cholesky(np.asarray(A)), rtol=0, atol=1e-12)
     B = jnp.asarray(np.random.default_rng(1).normal(size=(13, 4)))
     np.testing.assert_allclose(kf.kalman.back_substitute(L, kf.kalman.forward_substitute(L, B)), np.linalg.solve(A, B), rtol=1e-8)
-    assert bool(jnp.isnan(kf.kalman.cholesky_unrolled(jnp.diag(jnp.array([1.0, -1.0, 1.0])))).any())  # as LAPACK: NaN, not a value
+    assert bool(
+        jnp.isnan(kf.kalman.cholesky_unrolled(jnp.diag(jnp.array([1.0, -1.0, 1.0])))).any()
+    )  # as LAPACK: NaN, not a value
 
 
 @pytest.mark.parametrize("lever_arm", [False, True])
@@ -97,8 +101,11 @@ def test_ldl_pivots_test_definiteness_and_bound_the_smallest_eigenvalue():
     assert float(h.min_pivot) <= 0 and np.isfinite(float(h.min_pivot)) and not bool(h.nan)
 
 
-@pytest.mark.parametrize("cfg", [kf.TWELVE_STATE, kf.THIRTEEN_STATE, FULL, EVERY_BLOCK, kf.FilterConfig(closed_loop=False)],
-                         ids=["12", "13", "full", "every-block", "13-open-loop"])
+@pytest.mark.parametrize(
+    "cfg",
+    [kf.TWELVE_STATE, kf.THIRTEEN_STATE, FULL, EVERY_BLOCK, kf.FilterConfig(closed_loop=False)],
+    ids=["12", "13", "full", "every-block", "13-open-loop"],
+)
 def test_error_model_is_zero_outside_the_dynamic_rows(cfg):
     """What accumulate_rows relies on: F's rows and Q's rows and columns outside dynamic_rows are exact zeros."""
     rows = kf.states.dynamic_rows(cfg)
@@ -184,8 +191,11 @@ SLOW_CASES = [(s, f, 120.0, c) for s in ("two-position", "rotation", "three-posi
 @pytest.mark.parametrize("name,filt,time_s,consider", CASES + [pytest.param(*c, marks=pytest.mark.slow) for c in SLOW_CASES])
 def test_fused_filter_equals_the_dense_one_on_the_paper_schemes(name, filt, time_s, consider):
     cfg, tuning, site, c0, dth, dv = _preset_case(name, FILTERS[filt], time_s)
-    _assert_runs_equal(cfg.filter, _scan(cfg, tuning, site, c0, dth, dv, "fused", consider),
-                       _scan(cfg, tuning, site, c0, dth, dv, "dense", consider))
+    _assert_runs_equal(
+        cfg.filter,
+        _scan(cfg, tuning, site, c0, dth, dv, "fused", consider),
+        _scan(cfg, tuning, site, c0, dth, dv, "dense", consider),
+    )
 
 
 @pytest.mark.slow
@@ -215,8 +225,12 @@ def test_fused_filter_equals_the_dense_one_on_the_pyins_fixtures(case, rate_hz, 
     """The 12-state filter of tests/filter/test_crosscheck_pyins.py, with its consider covariance."""
     dth, dv, c_truth, s, t = _fixture(case)
     n = round(time_s * 100.0)
-    tuning = kf.make_tuning(se.make_spec(**t["spec_edge"]), initial_attitude_sigma_deg=t["initial_attitude_sigma_deg"],
-                            initial_velocity_sigma_mps=t["initial_velocity_sigma_mps"], velocity_noise_mps=0.01 * math.sqrt(rate_hz))
+    tuning = kf.make_tuning(
+        se.make_spec(**t["spec_edge"]),
+        initial_attitude_sigma_deg=t["initial_attitude_sigma_deg"],
+        initial_velocity_sigma_mps=t["initial_velocity_sigma_mps"],
+        velocity_noise_mps=0.01 * math.sqrt(rate_hz),
+    )
     cfg = kf.RunConfig(filter=kf.FilterConfig(gyro_sf_axes="", update_hz=rate_hz, covariance="computed"), fs_hz=100.0)
     c0 = frames.apply_attitude_error(jnp.asarray(c_truth[0]), jnp.radians(jnp.asarray(t["phi0_enu_deg"], jnp.float64)))
     site = earth.site(s["lat_deg"], s["lon_deg"], s["height_m"])

@@ -71,12 +71,14 @@ def test_lever_arm_compensation_needs_the_measured_specific_force():
         kf.config.check_start(setup, kf.RunConfig(time_s=60.0))
 
 
-@pytest.mark.parametrize("lever, message", [
-    ([0.0, float("nan"), 0.0], r"filter.lever_arm_m\[1\]: must be finite, got nan"),
-    ([0.0, 0.0, 101.0], r"filter.lever_arm_m: its length must be <= 100 m, got 101 m"),
-    ([1.0, 2.0], r"filter.lever_arm_m: expected 3 values, got 2"),
-])
+@pytest.mark.parametrize(
+    "lever, message",
+    [
+        ([0.0, float("nan"), 0.0], r"filter.lever_arm_m\[1\]: must be finite, got nan"),
+        ([0.0, 0.0, 101.0], r"filter.lever_arm_m: its length must be <= 100 m, got 101 m"),
+        ([1.0, 2.0], r"filter.lever_arm_m: expected 3 values, got 2"),
+    ],
+)
 def test_make_tuning_refuses_a_bad_lever_arm(lever, message):
     with pytest.raises(ValueError, match=message):
         kf.make_tuning(se.preset("paper"), lever_arm_m=lever)
-

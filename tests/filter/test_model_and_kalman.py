@@ -13,22 +13,37 @@ SITE = earth.site()
 
 def test_paper_state_vector_and_augmentations_by_configuration():
     assert kf.state_names(kf.THIRTEEN_STATE) == [
-        "phi_E", "phi_N", "phi_U", "dv_E", "dv_N", "dv_U", "eps_x", "eps_y", "eps_z",
-        "nabla_x", "nabla_y", "nabla_z", "dkg_z"]
+        "phi_E",
+        "phi_N",
+        "phi_U",
+        "dv_E",
+        "dv_N",
+        "dv_U",
+        "eps_x",
+        "eps_y",
+        "eps_z",
+        "nabla_x",
+        "nabla_y",
+        "nabla_z",
+        "dkg_z",
+    ]
     assert kf.n_states(kf.TWELVE_STATE) == 12
     full = kf.FilterConfig(gyro_sf_axes="xyz", gyro_misalignment=True, gyro_markov=True, accel_sf=True, accel_misalignment=True)
     assert kf.n_states(full) == 12 + 3 + 6 + 3 + 3 + 6
     assert kf.state_names(full)[15:21] == ["gmis_xy", "gmis_xz", "gmis_yx", "gmis_yz", "gmis_zx", "gmis_zy"]
 
 
-@pytest.mark.parametrize("bad,msg", [
-    (dict(gyro_sf_axes="zz"), "filter.gyro_sf_axes"),
-    (dict(gyro_sf_axes="w"), "filter.gyro_sf_axes"),
-    (dict(covariance="shared"), "filter.covariance: must be one of nominal, computed; got 'shared'"),
-    (dict(update_hz=0.0), "filter.update_hz: must be > 0, got 0"),
-    (dict(model_rate="update"), "filter.model_rate: must be one of sample, step; got 'update'"),
-    (dict(model_rate="step", covariance="computed", closed_loop=False), "filter.model_rate: 'step' needs the closed loop"),
-])
+@pytest.mark.parametrize(
+    "bad,msg",
+    [
+        (dict(gyro_sf_axes="zz"), "filter.gyro_sf_axes"),
+        (dict(gyro_sf_axes="w"), "filter.gyro_sf_axes"),
+        (dict(covariance="shared"), "filter.covariance: must be one of nominal, computed; got 'shared'"),
+        (dict(update_hz=0.0), "filter.update_hz: must be > 0, got 0"),
+        (dict(model_rate="update"), "filter.model_rate: must be one of sample, step; got 'update'"),
+        (dict(model_rate="step", covariance="computed", closed_loop=False), "filter.model_rate: 'step' needs the closed loop"),
+    ],
+)
 def test_bad_filter_config(bad, msg):
     with pytest.raises(ValueError) as e:
         kf.states.layout(kf.FilterConfig(**bad))

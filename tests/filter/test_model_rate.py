@@ -22,7 +22,9 @@ from aligncore.physics import earth, frames, scheme  # noqa: E402
 from aligncore.physics import sensor_errors as se  # noqa: E402
 
 SITE = earth.site()
-EVERY_BLOCK = kf.FilterConfig(gyro_sf_axes="xyz", gyro_misalignment=True, gyro_markov=True, accel_sf=True, accel_misalignment=True)
+EVERY_BLOCK = kf.FilterConfig(
+    gyro_sf_axes="xyz", gyro_misalignment=True, gyro_markov=True, accel_sf=True, accel_misalignment=True
+)
 
 
 def _assert_cov_close(a, b, tol):
@@ -77,9 +79,15 @@ def _per_run_and_shared(name, time_s, update_hz, model_rate):
 # truth by up to 1.3e-9 rad (the coning of the earth rate with the table rate): sigma agrees to 5e-10 at
 # 10 Hz and 20 Hz (the middle inside a sample), against 3e-3 with model_rate="sample", whose per-run
 # F reads each sample's start and the shared one its middle.
-@pytest.mark.parametrize("name,update_hz,tol", [("static", 10.0, 5e-11), ("three-position", 20.0, 2e-9),
-                                                pytest.param("three-position", 10.0, 2e-9, marks=pytest.mark.slow),
-                                                pytest.param("rotation", 10.0, 2e-9, marks=pytest.mark.slow)])
+@pytest.mark.parametrize(
+    "name,update_hz,tol",
+    [
+        ("static", 10.0, 5e-11),
+        ("three-position", 20.0, 2e-9),
+        pytest.param("three-position", 10.0, 2e-9, marks=pytest.mark.slow),
+        pytest.param("rotation", 10.0, 2e-9, marks=pytest.mark.slow),
+    ],
+)
 def test_per_run_step_model_equals_the_shared_one_on_the_nominal_signals(name, update_hz, tol):
     own, shared = _per_run_and_shared(name, 60.0, update_hz, "step")
     rel = np.abs(own - shared) / shared
@@ -88,8 +96,9 @@ def test_per_run_step_model_equals_the_shared_one_on_the_nominal_signals(name, u
 
 def test_step_model_serves_the_consider_covariance():
     """The consider pass takes the step model too, in both modes: the consider sigma agrees as the filter's own."""
-    setup = kf.make_setup(scheme.preset("three-position", 60.0), se.preset("ideal"), filter_spec=se.preset("paper"),
-                          phi0_rad=jnp.zeros(3))
+    setup = kf.make_setup(
+        scheme.preset("three-position", 60.0), se.preset("ideal"), filter_spec=se.preset("paper"), phi0_rad=jnp.zeros(3)
+    )
     fcfg = kf.FilterConfig(model_rate="step", consider=True)
     cfg = kf.RunConfig(filter=fcfg, time_s=60.0, noise="per-sample")
     shared = np.asarray(kf.nominal_covariance(setup, cfg).sigma)

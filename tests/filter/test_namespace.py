@@ -10,16 +10,41 @@ import types
 from aligncore import filter as kf
 
 CURATED = [
-    "FilterConfig", "TWELVE_STATE", "THIRTEEN_STATE", "FilterTuning", "make_tuning", "PAPER_INITIAL_ATTITUDE_ERROR_DEG",
-    "DEFAULT_INITIAL_VELOCITY_SIGMA_MPS", "DEFAULT_VELOCITY_NOISE_MPS", "RunConfig", "AlignSetup", "make_setup",
-    "n_states", "state_names",
-    "align", "run", "measurements", "coarse_start", "Result", "Record", "Health", "FilterFailure",
-    "nominal_covariance", "Covariance",
-    "coarse_align", "CoarseAlignment", "DEFAULT_COARSE_WINDOW_S",
-    "align_recorded", "align_increments", "LogResult", "align_recorded_auto", "AutoTuning", "assess", "Verdict",
+    "FilterConfig",
+    "TWELVE_STATE",
+    "THIRTEEN_STATE",
+    "FilterTuning",
+    "make_tuning",
+    "PAPER_INITIAL_ATTITUDE_ERROR_DEG",
+    "DEFAULT_INITIAL_VELOCITY_SIGMA_MPS",
+    "DEFAULT_VELOCITY_NOISE_MPS",
+    "RunConfig",
+    "AlignSetup",
+    "make_setup",
+    "n_states",
+    "state_names",
+    "align",
+    "run",
+    "measurements",
+    "coarse_start",
+    "Result",
+    "Record",
+    "Health",
+    "FilterFailure",
+    "nominal_covariance",
+    "Covariance",
+    "coarse_align",
+    "CoarseAlignment",
+    "DEFAULT_COARSE_WINDOW_S",
+    "align_recorded",
+    "align_increments",
+    "LogResult",
+    "align_recorded_auto",
+    "AutoTuning",
+    "assess",
+    "Verdict",
 ]
-MODULES = ["auto_tuning", "coarse", "config", "innovations", "ins", "kalman", "model", "recorded", "riccati", "runs",
-           "states"]
+MODULES = ["auto_tuning", "coarse", "config", "innovations", "ins", "kalman", "model", "recorded", "riccati", "runs", "states"]
 
 
 def test_the_package_exports_the_curated_names_and_nothing_else():
@@ -38,7 +63,14 @@ def test_every_exported_name_is_its_modules_object():
 
 def test_the_internals_live_in_their_modules():
     assert all(isinstance(getattr(kf, m), types.ModuleType) for m in MODULES)
-    for module, name in (("kalman", "joseph_fused"), ("kalman", "cholesky_unrolled"), ("kalman", "accumulate_rows"),
-                         ("states", "layout"), ("config", "steps"), ("coarse", "noise_limit_rad"), ("ins", "Ins")):
+    for module, name in (
+        ("kalman", "joseph_fused"),
+        ("kalman", "cholesky_unrolled"),
+        ("kalman", "accumulate_rows"),
+        ("states", "layout"),
+        ("config", "steps"),
+        ("coarse", "noise_limit_rad"),
+        ("ins", "Ins"),
+    ):
         assert callable(getattr(getattr(kf, module), name))
         assert not hasattr(kf, name)

@@ -53,8 +53,13 @@ def test_euler_and_quaternion_round_trips(p, r, y):
 
 seg = st.one_of(
     st.builds(lambda d: scheme.Dwell(d), st.floats(0.01, 1e4)),
-    st.builds(lambda a, ax, d, f: scheme.Rotate(ax, a, d, f * d / 2), st.floats(0.01, 20).map(lambda x: x * (1 if x > 5 else -1)),
-              st.sampled_from(scheme.AXES), st.floats(0.5, 500), st.floats(0.05, 1.0)),
+    st.builds(
+        lambda a, ax, d, f: scheme.Rotate(ax, a, d, f * d / 2),
+        st.floats(0.01, 20).map(lambda x: x * (1 if x > 5 else -1)),
+        st.sampled_from(scheme.AXES),
+        st.floats(0.5, 500),
+        st.floats(0.05, 1.0),
+    ),
 )
 
 
@@ -70,13 +75,17 @@ def test_scheme_toml_round_trip_and_exact_profile(segs):
         np.testing.assert_allclose([v for v in a if not isinstance(v, str)], [v for v in b if not isinstance(v, str)], rtol=1e-14)
     p = scheme.to_profile(s)
     ends = jnp.cumsum(p.duration_s)
-    np.testing.assert_allclose(jnp.diagonal(scheme.segment_angles(p, ends)), p.angle_rad, atol=1e-9 * (1 + float(jnp.max(jnp.abs(p.angle_rad)))))
+    np.testing.assert_allclose(
+        jnp.diagonal(scheme.segment_angles(p, ends)), p.angle_rad, atol=1e-9 * (1 + float(jnp.max(jnp.abs(p.angle_rad))))
+    )
     assert float(ends[-1]) == pytest.approx(scheme.total_time_s(s), rel=1e-12)
     assert np.all(np.isfinite(np.asarray(scheme.segment_accels(p, jnp.linspace(0.0, float(ends[-1]), 257)))))
 
 
 @settings(max_examples=60, deadline=None)
-@given(st.dictionaries(st.sampled_from(sorted(k for k in se.SPEC_KEYS if k != "gyro_markov_tau_s")), st.floats(0.0, 1e2), min_size=1))
+@given(
+    st.dictionaries(st.sampled_from(sorted(k for k in se.SPEC_KEYS if k != "gyro_markov_tau_s")), st.floats(0.0, 1e2), min_size=1)
+)
 def test_imu_toml_round_trip(values):
     if "gyro_markov_dph" in values:
         values = dict(values, gyro_markov_tau_s=300.0)

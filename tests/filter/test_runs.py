@@ -76,7 +76,9 @@ def test_free_strapdown_z_scale_factor_jumps_with_each_turn():
     assert (three[160] - three[140]) / -jump == pytest.approx(1.0, abs=0.05)
     assert abs(ARCSEC(three[-1] - three[140])) < 0.5
     rot = np.asarray(free("rotation", SF_Z).phi_rad[:, 2])
-    assert ARCSEC(rot.max() - rot.min()) == pytest.approx(ARCSEC(float(closed_forms.rotation_scale_factor_swing(30e-6, 2 * math.pi))), rel=0.05)
+    assert ARCSEC(rot.max() - rot.min()) == pytest.approx(
+        ARCSEC(float(closed_forms.rotation_scale_factor_swing(30e-6, 2 * math.pi))), rel=0.05
+    )
 
 
 @pytest.mark.slow
@@ -197,8 +199,11 @@ def test_simulated_log_through_csv_equals_the_in_memory_run(tmp_path):
     np.testing.assert_allclose(phi_log, mem.record.phi_rad[-1], atol=units.arcsec_to_rad(1e-4))
     np.testing.assert_allclose(res.sigma[-1], mem.sigma[-1], rtol=1e-6)
     # the body attitude comes back through the table angles
-    np.testing.assert_allclose(frames.euler_error(setup.truth.c_n_b, frames.euler_to_dcm(res.euler_rad[-1])),
-                               mem.record.euler_err_rad[-1], atol=units.arcsec_to_rad(1e-3))
+    np.testing.assert_allclose(
+        frames.euler_error(setup.truth.c_n_b, frames.euler_to_dcm(res.euler_rad[-1])),
+        mem.record.euler_err_rad[-1],
+        atol=units.arcsec_to_rad(1e-3),
+    )
 
 
 def test_log_alignment_with_coarse_start():
@@ -252,5 +257,11 @@ def test_z_scale_factor_explains_the_scheme_ordering():
     assert share["rotation"] > 1.5 * share["three-position"]
     assert 8.0 < share["three-position"] < 12.0
     g = float(earth.gravity(SITE.lat_rad, SITE.height_m))
-    limit = ARCSEC(float(closed_forms.noise_limited_azimuth_sigma(float(PAPER.gyro_arw_radpsrs[0]), float(PAPER.accel_vrw_mpsrs[0]), 600.0, SITE.lat_rad, g)))
+    limit = ARCSEC(
+        float(
+            closed_forms.noise_limited_azimuth_sigma(
+                float(PAPER.gyro_arw_radpsrs[0]), float(PAPER.accel_vrw_mpsrs[0]), 600.0, SITE.lat_rad, g
+            )
+        )
+    )
     assert limit < sig["rotation", "no_sf"] < 1.1 * limit

@@ -37,7 +37,9 @@ def _spd(n, seed=0):
 
 
 def test_frames_shapes():
-    skew, rv2dcm, att_err, qmul = (checked(f) for f in (frames.skew, frames.rotvec_to_dcm, frames.attitude_error, frames.quat_mul))
+    skew, rv2dcm, att_err, qmul = (
+        checked(f) for f in (frames.skew, frames.rotvec_to_dcm, frames.attitude_error, frames.quat_mul)
+    )
     assert skew(jnp.ones(3)).shape == (3, 3)
     assert skew(jnp.ones((5, 3))).shape == (5, 3, 3)  # batched
     assert rv2dcm(np.zeros((2, 4, 3))).shape == (2, 4, 3, 3)  # NumPy input is array-like
@@ -120,7 +122,9 @@ def test_ins_filter_step_shapes():
     step = checked(kf.ins.ins_filter_step)
     k = 10
     dth, dv = jnp.zeros((k, 3)), jnp.tile(jnp.asarray([0.0, 0.0, 0.098]), (k, 1))
-    out = jax.jit(lambda ins, P: step(cfg, tuning, SITE, c, ins, P, dth, dv))(ins, kf.states.initial_covariance(cfg.filter, tuning))
+    out = jax.jit(lambda ins, P: step(cfg, tuning, SITE, c, ins, P, dth, dv))(
+        ins, kf.states.initial_covariance(cfg.filter, tuning)
+    )
     assert out[1].shape == (N, N) and out[2].shape == (3,) and out[3].shape == (3, 3)
     with pytest.raises(TypeCheckError):
         step(cfg, tuning, SITE, c, ins, kf.states.initial_covariance(cfg.filter, tuning), dth, dv[:5])  # k must agree

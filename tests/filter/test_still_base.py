@@ -44,13 +44,17 @@ def test_all_zero_log_is_refused_naming_the_file_columns_and_lines(tmp_path, sta
     lines = "lines 3-502" if start == "coarse" else "lines 3-1002"  # line 1 is the writer's comment
     with pytest.raises(ValueError) as e:
         _align(p, **kw)
-    assert str(e.value) == (f"{p}: {lines}, columns dv_x,dv_y,dv_z: the specific force averages 0 m/s^2 {where}; a still base "
-                            "on earth reads about 9.795 m/s^2 (local gravity; refused beyond +-50%): is dv in m/s per sample?")
+    assert str(e.value) == (
+        f"{p}: {lines}, columns dv_x,dv_y,dv_z: the specific force averages 0 m/s^2 {where}; a still base "
+        "on earth reads about 9.795 m/s^2 (local gravity; refused beyond +-50%): is dv in m/s per sample?"
+    )
 
 
 def test_specific_force_in_g_is_refused(tmp_path):
     p = _still_log(tmp_path, f_scale=1.0 / 9.795425776)  # dv in g per sample
-    with pytest.raises(ValueError, match=r"lines 3-1002, columns dv_x,dv_y,dv_z: the specific force averages 1 m/s\^2 over its dwells"):
+    with pytest.raises(
+        ValueError, match=r"lines 3-1002, columns dv_x,dv_y,dv_z: the specific force averages 1 m/s\^2 over its dwells"
+    ):
         _align(p)
 
 
@@ -59,8 +63,11 @@ def test_coarse_window_without_gyro_data_is_refused(tmp_path):
     text = p.read_text().splitlines()
     rows = [",".join([r.split(",")[0], "0", "0", "0", *r.split(",")[4:]]) for r in text[2:]]
     p.write_text("\n".join(text[:2] + rows) + "\n")
-    with pytest.raises(ValueError, match=r"log\.csv: lines 3-502, columns dtheta_x,dtheta_y,dtheta_z: the angular rate over the "
-                                         r"coarse window \(5 s\) has no part across the specific force"):
+    with pytest.raises(
+        ValueError,
+        match=r"log\.csv: lines 3-502, columns dtheta_x,dtheta_y,dtheta_z: the angular rate over the "
+        r"coarse window \(5 s\) has no part across the specific force",
+    ):
         _align(p, coarse_window_s=5.0)
 
 
@@ -76,9 +83,11 @@ def test_fast_turn_on_a_still_base_draws_a_warning(tmp_path):
     a = _align(_still_log(tmp_path, spin_dps=1000.0))
     w = a.summary["still_base"]["warnings"]
     assert len(w) == 1 and a.summary["still_base"]["max_sustained_rate_dps"] == pytest.approx(1000.0, rel=1e-5)
-    assert w[0].startswith(f"{tmp_path / 'log.csv'}: lines 3-102, columns dtheta_x,dtheta_y,dtheta_z: the angular rate averages "
-                           "1000 deg/s over 1 s (at most 1000 deg/s in the log), faster than a turntable turns (100 deg/s): "
-                           "the alignment assumes a still base"), w[0]
+    assert w[0].startswith(
+        f"{tmp_path / 'log.csv'}: lines 3-102, columns dtheta_x,dtheta_y,dtheta_z: the angular rate averages "
+        "1000 deg/s over 1 s (at most 1000 deg/s in the log), faster than a turntable turns (100 deg/s): "
+        "the alignment assumes a still base"
+    ), w[0]
     assert a.warning.startswith(w[0])  # printed by aligncore align
     assert _align(_still_log(tmp_path, spin_dps=90.0, name="slow.csv")).summary["still_base"]["warnings"] == []
 
@@ -89,6 +98,8 @@ def test_specific_force_off_gravity_draws_a_warning(tmp_path, scale, pct):
     sb = a.summary["still_base"]
     assert sb["specific_force_offset_pct"] == pytest.approx(100 * (scale - 1), rel=1e-9)
     assert len(sb["warnings"]) == 1 and a.warning.startswith(sb["warnings"][0])
-    assert (f"lines 3-1002, columns dv_x,dv_y,dv_z: the specific force averages {9.795425776 * scale:.6g} m/s^2 over its dwells "
-            f"(10 s of 10 s), {pct} off local gravity 9.79543 m/s^2 (tolerance +-1%)") in sb["warnings"][0], sb["warnings"][0]
+    assert (
+        f"lines 3-1002, columns dv_x,dv_y,dv_z: the specific force averages {9.795425776 * scale:.6g} m/s^2 over its dwells "
+        f"(10 s of 10 s), {pct} off local gravity 9.79543 m/s^2 (tolerance +-1%)"
+    ) in sb["warnings"][0], sb["warnings"][0]
     assert not _align(_still_log(tmp_path, f_scale=1.009, name="ok.csv")).summary["still_base"]["warnings"]

@@ -25,8 +25,13 @@ def test_interrupted_compare_resumes_to_the_uninterrupted_result(tmp_path, monke
     part = tmp_path / "part"
     part.mkdir()
     (part / "summary.json").write_text("an earlier result\n")
-    proc = subprocess.Popen([sys.executable, "-m", "aligncore.cli", *ARGS, "--out", "part"], cwd=tmp_path,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "aligncore.cli", *ARGS, "--out", "part"],
+        cwd=tmp_path,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     first = part / ".partial" / "0" / "block_0.npz"
     t0 = time.time()
     while not first.exists() and time.time() - t0 < 300 and proc.poll() is None:
@@ -61,7 +66,12 @@ def test_same_seed_gives_an_identical_summary(tmp_path):
     for out in ("a", "b"):
         assert run_cli(args + ["--out", out], tmp_path).returncode == 0
     assert (tmp_path / "a" / "summary.json").read_bytes() == (tmp_path / "b" / "summary.json").read_bytes()
-    assert run_cli(["compare", "--resume", "--out", "a", "--runs", "24", "--time", "60", "--schemes", "static"], tmp_path).stderr.count("holds no interrupted study") == 1
+    assert (
+        run_cli(
+            ["compare", "--resume", "--out", "a", "--runs", "24", "--time", "60", "--schemes", "static"], tmp_path
+        ).stderr.count("holds no interrupted study")
+        == 1
+    )
 
 
 @pytest.mark.slow
@@ -76,8 +86,15 @@ def test_a_corrupt_checkpoint_is_named_with_what_to_do(tmp_path, content):
 
     out = tmp_path / "out"
     with pytest.raises(KeyboardInterrupt):
-        ac.compare(["static"], runs=200, time_s=60.0, execution=ac.Execution(100), out=out, figures=False,
-                   progress=stop_after_first_block)
+        ac.compare(
+            ["static"],
+            runs=200,
+            time_s=60.0,
+            execution=ac.Execution(100),
+            out=out,
+            figures=False,
+            progress=stop_after_first_block,
+        )
     block = out / ".partial" / "0" / "block_0.npz"
     good = block.read_bytes()
     block.write_bytes(good[: len(good) // 2] if content is None else content)

@@ -88,12 +88,18 @@ def test_entries_that_cannot_be_written_are_one_warning_line(tmp_path, capsys):
     path.mkdir()
     with compile_cache.watched(path):
         for name in ("jit_f", "jit_g", "jit_h"):
-            warnings.warn(f"Error writing persistent compilation cache entry for '{name}': OSError: [Errno 28] No space left on device")
-        warnings.warn("aligncore: warning: kept program '/c/programs/chunk-1.exported' could not be written ([Errno 28] No space "
-                      "left on device); the next process traces again")
+            warnings.warn(
+                f"Error writing persistent compilation cache entry for '{name}': OSError: [Errno 28] No space left on device"
+            )
+        warnings.warn(
+            "aligncore: warning: kept program '/c/programs/chunk-1.exported' could not be written ([Errno 28] No space "
+            "left on device); the next process traces again"
+        )
         warnings.warn("aligncore: warning: something of aligncore's own")
     err = capsys.readouterr().err.strip().splitlines()
-    assert err == ["aligncore: warning: something of aligncore's own",
-                   f"aligncore: warning: 4 programs could not be written to the compilation cache {str(path)!r} (OSError: [Errno 28] "
-                   "No space left on device); this run compiled them, and the next one compiles them again"], err
+    assert err == [
+        "aligncore: warning: something of aligncore's own",
+        f"aligncore: warning: 4 programs could not be written to the compilation cache {str(path)!r} (OSError: [Errno 28] "
+        "No space left on device); this run compiled them, and the next one compiles them again",
+    ], err
     assert path.exists()  # nothing unreadable: the cache stays

@@ -16,11 +16,14 @@ def test_non_finite_values_are_null_and_listed_with_their_paths():
     assert json_files.dumps({"a": 1}) == '{"a": 1}'
 
 
-@pytest.mark.parametrize("obj, error, message", [
-    ([float("nan")], TypeError, "expected a dict .* got list"),
-    ("x", TypeError, "got str"),
-    ({"non_finite_values": []}, ValueError, "already has it"),
-])
+@pytest.mark.parametrize(
+    "obj, error, message",
+    [
+        ([float("nan")], TypeError, "expected a dict .* got list"),
+        ("x", TypeError, "got str"),
+        ({"non_finite_values": []}, ValueError, "already has it"),
+    ],
+)
 def test_what_is_not_a_result_dict_is_refused(obj, error, message):
     with pytest.raises(error, match=message):
         json_files.dumps(obj)

@@ -138,15 +138,25 @@ def _cli_refuses(argv, tmp_path, capsys, *parts):
 
 
 def test_update_rate_that_does_not_divide_the_log_rate_is_refused(rate_logs, tmp_path, capsys):
-    _cli_refuses(["align", str(rate_logs[125.0]), "--initial-attitude", "0,0,0"], tmp_path, capsys,
-                 "--update-hz: 10 Hz does not divide the log's sample rate 125 Hz", "6.25 or 12.5 Hz")
+    _cli_refuses(
+        ["align", str(rate_logs[125.0]), "--initial-attitude", "0,0,0"],
+        tmp_path,
+        capsys,
+        "--update-hz: 10 Hz does not divide the log's sample rate 125 Hz",
+        "6.25 or 12.5 Hz",
+    )
 
 
 def test_update_rate_refused_for_a_stamp_rate_off_a_whole_rate(tmp_path, capsys):
     t = np.arange(1, 1001) * 0.01 * (1 + 300e-6)  # a logger clock 300 ppm off: 99.97 Hz, not taken as 100 Hz
     log_writers.write_imu_csv(tmp_path / "log.csv", t, np.zeros((1000, 3)), np.tile([0, 0, 0.098], (1000, 1)))
-    _cli_refuses(["align", str(tmp_path / "log.csv"), "--coarse", "--coarse-window", "5"], tmp_path, capsys,
-                 "--update-hz: 10 Hz does not divide the log's sample rate 99.97", "more than 100 ppm from a whole number of Hz")
+    _cli_refuses(
+        ["align", str(tmp_path / "log.csv"), "--coarse", "--coarse-window", "5"],
+        tmp_path,
+        capsys,
+        "--update-hz: 10 Hz does not divide the log's sample rate 99.97",
+        "more than 100 ppm from a whole number of Hz",
+    )
 
 
 # --------------------------------------------------------------------------- record rate
@@ -181,12 +191,15 @@ def test_attitude_csv_at_any_record_rate(log_60_3s, tmp_path, record_hz, rows):
     assert s["timing"]["record_hz"] == record_hz
 
 
-@pytest.mark.parametrize("record_hz, part", [
-    ("3", "--record-hz: 3 Hz is not a whole fraction of the update rate 10 Hz"),
-    ("20", "--record-hz: 20 Hz is not a whole fraction of the update rate 10 Hz"),
-    ("0", "--record-hz: must be > 0, got 0"),
-    ("nan", "--record-hz: must be finite"),
-])
+@pytest.mark.parametrize(
+    "record_hz, part",
+    [
+        ("3", "--record-hz: 3 Hz is not a whole fraction of the update rate 10 Hz"),
+        ("20", "--record-hz: 20 Hz is not a whole fraction of the update rate 10 Hz"),
+        ("0", "--record-hz: must be > 0, got 0"),
+        ("nan", "--record-hz: must be finite"),
+    ],
+)
 def test_bad_record_rate_is_refused(log_60_3s, tmp_path, capsys, record_hz, part):
     _cli_refuses(["align", str(log_60_3s), "--initial-attitude", "0,0,0", "--record-hz", record_hz], tmp_path, capsys, part)
 
@@ -200,8 +213,11 @@ def gap_logs(tmp_path_factory):
     d = tmp_path_factory.mktemp("gaps")
     stamps, dth, dv, table = _log_arrays(100.0)
     keep = np.r_[0:4500, 4503:6000]
-    text = log_writers._csv_text(["# gap"], list(logs.REQUIRED_COLUMNS + logs.TABLE_COLUMNS),
-                          np.hstack([stamps[keep, None], dth[keep], dv[keep], units.rad_to_deg(table[keep])]))
+    text = log_writers._csv_text(
+        ["# gap"],
+        list(logs.REQUIRED_COLUMNS + logs.TABLE_COLUMNS),
+        np.hstack([stamps[keep, None], dth[keep], dv[keep], units.rad_to_deg(table[keep])]),
+    )
     gap = d / "gap.csv"
     gap.write_text(text)
     cut = d / "cut.csv"
@@ -210,8 +226,15 @@ def gap_logs(tmp_path_factory):
 
 
 def test_gap_is_refused_by_default(gap_logs, tmp_path, capsys):
-    _cli_refuses(["align", str(gap_logs[0]), "--initial-attitude", "0,0,0"], tmp_path, capsys,
-                 "line 4503, column 't': gap of 0.04", "from t = 45.0", "about 3 missing sample(s)", "--gaps first-segment")
+    _cli_refuses(
+        ["align", str(gap_logs[0]), "--initial-attitude", "0,0,0"],
+        tmp_path,
+        capsys,
+        "line 4503, column 't': gap of 0.04",
+        "from t = 45.0",
+        "about 3 missing sample(s)",
+        "--gaps first-segment",
+    )
 
 
 def test_first_segment_aligns_the_rows_before_the_gap(gap_logs, tmp_path, capsys):
@@ -264,7 +287,9 @@ def _spinning_log(path, spin_dps, f_scale=1.0, n=1000):
     site = earth.site()
     g = float(earth.gravity(site.lat_rad, site.height_m))
     w = earth.OMEGA_IE_RADPS * np.array([0.0, np.cos(site.lat_rad), np.sin(site.lat_rad)]) + [0.0, 0.0, np.radians(spin_dps)]
-    log_writers.write_imu_csv(path, np.arange(1, n + 1) * 0.01, np.tile(w * 0.01, (n, 1)), np.tile([0.0, 0.0, g * f_scale * 0.01], (n, 1)))
+    log_writers.write_imu_csv(
+        path, np.arange(1, n + 1) * 0.01, np.tile(w * 0.01, (n, 1)), np.tile([0.0, 0.0, g * f_scale * 0.01], (n, 1))
+    )
     return path
 
 
@@ -281,11 +306,20 @@ def test_align_warns_of_a_turn_faster_than_a_turntable(tmp_path, capsys):
 def test_align_refuses_an_all_zero_log(tmp_path, capsys):
     p = tmp_path / "zero.csv"
     log_writers.write_imu_csv(p, np.arange(1, 1001) * 0.01, np.zeros((1000, 3)), np.zeros((1000, 3)))
-    _cli_refuses(["align", str(p), "--coarse", "--coarse-window", "5"], tmp_path, capsys,
-                 f"{p}: lines 3-502, columns dv_x,dv_y,dv_z: the specific force averages 0 m/s^2 over the coarse window (5 s)",
-                 "a still base on earth reads about 9.795 m/s^2", "is dv in m/s per sample?")
-    _cli_refuses(["align", str(p), "--initial-attitude", "0,0,0"], tmp_path, capsys,
-                 f"{p}: lines 3-1002, columns dv_x,dv_y,dv_z: the specific force averages 0 m/s^2 over its dwells (10 s of 10 s)")
+    _cli_refuses(
+        ["align", str(p), "--coarse", "--coarse-window", "5"],
+        tmp_path,
+        capsys,
+        f"{p}: lines 3-502, columns dv_x,dv_y,dv_z: the specific force averages 0 m/s^2 over the coarse window (5 s)",
+        "a still base on earth reads about 9.795 m/s^2",
+        "is dv in m/s per sample?",
+    )
+    _cli_refuses(
+        ["align", str(p), "--initial-attitude", "0,0,0"],
+        tmp_path,
+        capsys,
+        f"{p}: lines 3-1002, columns dv_x,dv_y,dv_z: the specific force averages 0 m/s^2 over its dwells (10 s of 10 s)",
+    )
 
 
 def test_align_refuses_a_sample_beyond_the_accelerometer_range(tmp_path, capsys):
@@ -295,5 +329,9 @@ def test_align_refuses_a_sample_beyond_the_accelerometer_range(tmp_path, capsys)
     fields[6] = "1e308"
     lines[4] = ",".join(fields)
     p.write_text("\n".join(lines) + "\n")
-    _cli_refuses(["align", str(p), "--coarse", "--coarse-window", "5"], tmp_path, capsys,
-                 f"{p}: line 5, column 'dv_z': 1e+308 m/s in one sample exceeds any accelerometer's range (|dv| / dt <= 1000 m/s^2")
+    _cli_refuses(
+        ["align", str(p), "--coarse", "--coarse-window", "5"],
+        tmp_path,
+        capsys,
+        f"{p}: line 5, column 'dv_z': 1e+308 m/s in one sample exceeds any accelerometer's range (|dv| / dt <= 1000 m/s^2",
+    )

@@ -1,4 +1,3 @@
-
 import numpy as np
 import pytest
 
@@ -94,9 +93,18 @@ def test_file_holds_table_in_degrees(tmp_path):
 def test_handwritten_shuffled_columns(tmp_path):
     t, dth, dv, tab = _random_log(1000, seed=2, table=True)
     tab_deg = units.rad_to_deg(tab)
-    cols = {"t": t, "table_z": tab_deg[:, 2], "dv_y": dv[:, 1], "dtheta_z": dth[:, 2],
-            "dtheta_x": dth[:, 0], "table_x": tab_deg[:, 0], "dv_z": dv[:, 2],
-            "dtheta_y": dth[:, 1], "dv_x": dv[:, 0], "table_y": tab_deg[:, 1]}
+    cols = {
+        "t": t,
+        "table_z": tab_deg[:, 2],
+        "dv_y": dv[:, 1],
+        "dtheta_z": dth[:, 2],
+        "dtheta_x": dth[:, 0],
+        "table_x": tab_deg[:, 0],
+        "dv_z": dv[:, 2],
+        "dtheta_y": dth[:, 1],
+        "dv_x": dv[:, 0],
+        "table_y": tab_deg[:, 1],
+    }
     names = list(cols)
     lines = ["# handwritten", " , ".join(names)]  # spaces around names and values allowed
     for k in range(len(t)):
@@ -194,22 +202,34 @@ def test_jitter_beyond_the_tolerance_refused(tmp_path, dev, line, pct):
     with pytest.raises(ValueError) as e:
         logs.read_imu_csv(p)
     msg = str(e.value)
-    for part in (f"{p}: line {line}, column 't': sample interval", f"from t = 0.5 s at line {line - 1}", pct,
-                 "off the median interval 0.01 s", "beyond the jitter tolerance +-10%", "gaps='first-segment'"):
+    for part in (
+        f"{p}: line {line}, column 't': sample interval",
+        f"from t = 0.5 s at line {line - 1}",
+        pct,
+        "off the median interval 0.01 s",
+        "beyond the jitter tolerance +-10%",
+        "gaps='first-segment'",
+    ):
         assert part in msg, msg
 
 
 @pytest.mark.parametrize("missing", [1, 3, 250])
 def test_gap_refused_naming_line_time_length_and_missing_samples(tmp_path, missing):
     t = _jittered(1000)
-    t = np.concatenate([t[:400], t[400 + missing:]])
+    t = np.concatenate([t[:400], t[400 + missing :]])
     p = _stamped(t, tmp_path / "log.csv")
     with pytest.raises(ValueError) as e:
         logs.read_imu_csv(p)
     msg = str(e.value)
-    for part in ("line 402, column 't': gap of ", f"from t = {t[399]:.10g} s", "(line 401)",
-                 f"about {missing} missing sample(s)", "jitter tolerance +-10%", "never integrated across a gap",
-                 "the 400 row(s) before it: gaps='first-segment' (aligncore align --gaps first-segment)"):
+    for part in (
+        "line 402, column 't': gap of ",
+        f"from t = {t[399]:.10g} s",
+        "(line 401)",
+        f"about {missing} missing sample(s)",
+        "jitter tolerance +-10%",
+        "never integrated across a gap",
+        "the 400 row(s) before it: gaps='first-segment' (aligncore align --gaps first-segment)",
+    ):
         assert part in msg, msg
     assert f"gap of {t[400] - t[399]:.6g} s" in msg
 
@@ -232,8 +252,12 @@ def test_first_segment_keeps_the_rows_before_the_first_fault(tmp_path):
     assert json.loads(json.dumps(s)) == s
     assert s["rows_used"] == 400 and s["rows_dropped"] == 597 and s["sample_rate_hz"] == 100.0
     assert s["gaps_found"] == 2 and len(s["gaps"]) == 2
-    assert s["dropped"] == {"from_line": 402, "from_t_s": t[400], "rows": 597,
-                            "reason": f"gap at line 402: interval {t[400] - t[399]:.6g} s, about 3 missing sample(s)"}
+    assert s["dropped"] == {
+        "from_line": 402,
+        "from_t_s": t[400],
+        "rows": 597,
+        "reason": f"gap at line 402: interval {t[400] - t[399]:.6g} s, about 3 missing sample(s)",
+    }
     with pytest.raises(ValueError, match=r"line 402, column 't': gap of .* about 3 missing"):
         logs.read_imu_csv(p)  # the default refuses
 
@@ -300,7 +324,9 @@ def test_writer_accepts_jitter_and_refuses_gaps(tmp_path):
     log_writers.write_imu_csv(tmp_path / "j.csv", t, np.zeros((500, 3)), np.zeros((500, 3)))
     np.testing.assert_array_equal(logs.read_imu_csv(tmp_path / "j.csv").t_s, t)
     t[300:] += 0.01
-    with pytest.raises(ValueError, match=r"t_s\[300\]: interval 0.02\d* s is \+100.\d\d% off the median .* jitter tolerance \+-10%"):
+    with pytest.raises(
+        ValueError, match=r"t_s\[300\]: interval 0.02\d* s is \+100.\d\d% off the median .* jitter tolerance \+-10%"
+    ):
         log_writers.write_imu_csv(tmp_path / "j.csv", t, np.zeros((500, 3)), np.zeros((500, 3)))
 
 
@@ -344,8 +370,11 @@ def test_epoch_stamp_inside_the_jitter_band_is_jitter(tmp_path):
     log = logs.read_imu_csv(p)
     assert log.dt_s == 0.01 and log.max_jitter == pytest.approx(0.099999, rel=1e-9)
     p = _write(tmp_path, _epoch_text(100, late_row=5, late="0.00100001"), "late.csv")
-    with pytest.raises(ValueError, match=r"late\.csv: line 7, column 't': sample interval 0\.011 s \(from t = 1700000000\.05 s at line 6\) "
-                                         r"is \+10\.00% off"):
+    with pytest.raises(
+        ValueError,
+        match=r"late\.csv: line 7, column 't': sample interval 0\.011 s \(from t = 1700000000\.05 s at line 6\) "
+        r"is \+10\.00% off",
+    ):
         logs.read_imu_csv(p)  # 10.0001 %: outside
 
 
@@ -354,8 +383,10 @@ def test_epoch_gap_message_gives_the_stamps_with_their_fraction(tmp_path):
     with pytest.raises(ValueError) as e:
         logs.read_imu_csv(p)
     msg = str(e.value)
-    assert (f"line 407, column 't': gap of 0.02 s from t = {EPOCH + 4}.05 s (line 406) to t = {EPOCH + 4}.07 s: "
-            "2 x the median sample interval 0.01 s, about 1 missing sample(s)") in msg, msg
+    assert (
+        f"line 407, column 't': gap of 0.02 s from t = {EPOCH + 4}.05 s (line 406) to t = {EPOCH + 4}.07 s: "
+        "2 x the median sample interval 0.01 s, about 1 missing sample(s)"
+    ) in msg, msg
     log = logs.read_imu_csv(p, gaps="first-segment")
     assert log.t_s.shape == (405,) and log.gaps[0].interval_s == pytest.approx(0.02, rel=1e-12)
 
@@ -363,18 +394,33 @@ def test_epoch_gap_message_gives_the_stamps_with_their_fraction(tmp_path):
 # --------------------------------------------------------------------------- sensor ranges
 
 
-@pytest.mark.parametrize("col, value, line, part", [
-    ("dv_z", "1e308", 3, "column 'dv_z': 1e+308 m/s in one sample exceeds any accelerometer's range (|dv| / dt <= 1000 m/s^2 "
-                         "per axis: |dv| <= 10 m/s at the 0.01 s sample interval); is dv in m/s per sample?"),
-    ("dv_x", "-10.5", 5, "column 'dv_x': -10.5 m/s in one sample exceeds any accelerometer's range"),
-    ("dtheta_y", "2.0", 4, "column 'dtheta_y': 2 rad in one sample exceeds any gyro's range (|dtheta| / dt <= 10000 deg/s "
-                           "per axis: |dtheta| <= 1.745 rad at the 0.01 s sample interval); is dtheta in rad per sample?"),
-])
+@pytest.mark.parametrize(
+    "col, value, line, part",
+    [
+        (
+            "dv_z",
+            "1e308",
+            3,
+            "column 'dv_z': 1e+308 m/s in one sample exceeds any accelerometer's range (|dv| / dt <= 1000 m/s^2 "
+            "per axis: |dv| <= 10 m/s at the 0.01 s sample interval); is dv in m/s per sample?",
+        ),
+        ("dv_x", "-10.5", 5, "column 'dv_x': -10.5 m/s in one sample exceeds any accelerometer's range"),
+        (
+            "dtheta_y",
+            "2.0",
+            4,
+            "column 'dtheta_y': 2 rad in one sample exceeds any gyro's range (|dtheta| / dt <= 10000 deg/s "
+            "per axis: |dtheta| <= 1.745 rad at the 0.01 s sample interval); is dtheta in rad per sample?",
+        ),
+    ],
+)
 def test_sample_beyond_a_sensor_range_is_refused(tmp_path, col, value, line, part):
     p = _write(tmp_path, _set_field(line - 2, col, value, n=50))
     with pytest.raises(ValueError) as e:
         logs.read_imu_csv(p)
-    assert str(e.value) == f"{p}: line {line}, {part}" or (str(e.value).startswith(f"{p}: line {line}, ") and part in str(e.value)), str(e.value)
+    assert str(e.value) == f"{p}: line {line}, {part}" or (
+        str(e.value).startswith(f"{p}: line {line}, ") and part in str(e.value)
+    ), str(e.value)
 
 
 def test_sensor_range_bounds_themselves_are_accepted(tmp_path):
@@ -412,7 +458,11 @@ BAD_FILES = {
     "missing_column": ("t,dtheta_x,dtheta_y,dtheta_z,dv_x,dv_y\n0.01,0,0,0,0,0\n", 1, ["line 1", "missing column 'dv_z'"]),
     "unknown_extra_column": (HEADER + ",temp\n" + "0.01,0,0,0,0,0,0,25\n", 1, ["line 1", "column 8", "unknown column 'temp'"]),
     "misspelt_column": (HEADER.replace("dv_y", "dv_Y") + "\n0.01,0,0,0,0,0,0\n", 1, ["line 1", "unknown column 'dv_Y'"]),
-    "duplicate_column": ("t,dtheta_x,dtheta_y,dtheta_z,dv_x,dv_y,dv_z,dv_x\n0.01,0,0,0,0,0,0,0\n", 1, ["line 1", "duplicate column 'dv_x'"]),
+    "duplicate_column": (
+        "t,dtheta_x,dtheta_y,dtheta_z,dv_x,dv_y,dv_z,dv_x\n0.01,0,0,0,0,0,0,0\n",
+        1,
+        ["line 1", "duplicate column 'dv_x'"],
+    ),
     "empty_column_name": (HEADER + ",\n0.01,0,0,0,0,0,0,\n", 1, ["line 1", "column 8", "empty column name"]),
     "table_partial": (HEADER + ",table_x,table_y\n0.01,0,0,0,0,0,0,0,0\n", 1, ["line 1", "table", "'table_z'"]),
     "too_few_fields": (_replace_row(2, ",0.098", ""), 1, ["line 4", "expected 7 fields", "got 6", "'dv_z'"]),
@@ -431,11 +481,24 @@ BAD_FILES = {
     "dtheta_beyond_range": (_set_field(2, "dtheta_x", "-3"), 1, ["line 4", "column 'dtheta_x'", "-3 rad", "gyro's range"]),
     "t_repeated": (_set_field(3, "t", repr(0.03)), 1, ["line 5", "'t'", "strictly increasing", "line 4"]),
     "t_decreasing": (_set_field(2, "t", "0.005"), 1, ["line 4", "'t'", "strictly increasing"]),
-    "non_uniform": (_set_field(3, "t", repr(0.04 + 0.01 * 0.15)), 1,
-                    ["line 5", "'t'", "0.0115 s", "+15.00% off the median interval 0.01 s", "jitter tolerance +-10%"]),
-    "gap": ("\n".join([HEADER] + _rows(3) + _rows(3, t0=0.04)) + "\n", 1,
-            ["line 5", "'t'", "gap of 0.02 s from t = 0.03 s (line 4) to t = 0.05 s", "2 x the median sample interval 0.01 s",
-             "about 1 missing sample", "gaps='first-segment'", "--gaps first-segment"]),
+    "non_uniform": (
+        _set_field(3, "t", repr(0.04 + 0.01 * 0.15)),
+        1,
+        ["line 5", "'t'", "0.0115 s", "+15.00% off the median interval 0.01 s", "jitter tolerance +-10%"],
+    ),
+    "gap": (
+        "\n".join([HEADER] + _rows(3) + _rows(3, t0=0.04)) + "\n",
+        1,
+        [
+            "line 5",
+            "'t'",
+            "gap of 0.02 s from t = 0.03 s (line 4) to t = 0.05 s",
+            "2 x the median sample interval 0.01 s",
+            "about 1 missing sample",
+            "gaps='first-segment'",
+            "--gaps first-segment",
+        ],
+    ),
     "too_few_rows": (_good_text(5), 10, ["found 5", "need at least 10", "min_rows=10"]),
     "one_row": (_good_text(1), 1, ["found 1", "need at least 2", "sample interval"]),
     "blank_line_inside": ("\n".join([HEADER] + _rows(2) + [""] + _rows(2, t0=0.02)) + "\n", 1, ["line 4", "blank line"]),

@@ -12,11 +12,35 @@ from optimize.options import Optimiser
 #: The options of the one design the cheap tests share (with start "three-position"): short,
 #: adam (its second step compiles nothing new), and the anytime objective with a smooth maximum
 #: and a level weight, the objective whose preset scores once differed from the design's.
-DESIGN_OPTIONS = dict(total_time_s=120.0, optimiser=Optimiser("adam", learning_rate=0.1, iterations=2), objective="anytime",
-                      t_min_s=60.0, anytime_mode="max", level_weight=1e4)
+DESIGN_OPTIONS = dict(
+    total_time_s=120.0,
+    optimiser=Optimiser("adam", learning_rate=0.1, iterations=2),
+    objective="anytime",
+    t_min_s=60.0,
+    anytime_mode="max",
+    level_weight=1e4,
+)
 #: The same design as ``aligncore optimize`` options.
-DESIGN_ARGV = ["--from", "three-position", "--total-time", "120", "--iterations", "2", "--method", "adam", "--learning-rate", "0.1",
-               "--objective", "anytime", "--t-min", "60", "--anytime-mode", "max", "--level-weight", "1e4"]
+DESIGN_ARGV = [
+    "--from",
+    "three-position",
+    "--total-time",
+    "120",
+    "--iterations",
+    "2",
+    "--method",
+    "adam",
+    "--learning-rate",
+    "0.1",
+    "--objective",
+    "anytime",
+    "--t-min",
+    "60",
+    "--anytime-mode",
+    "max",
+    "--level-weight",
+    "1e4",
+]
 
 
 @pytest.fixture(scope="module")

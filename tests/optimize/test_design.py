@@ -40,9 +40,14 @@ def test_a_design_lowers_the_objective_and_says_why_it_stopped(designed, design_
     assert [round(s.duration_s, 3) for s in d.scheme.segments[0::2]] == d.best.dwells_s
     assert d.template.axes == ("z", "z") and d.template.total_s == 120.0
     assert {k: d.settings[k] for k in ("objective", "level_weight", "t_min_s", "anytime_mode")} == {
-        k: design_options[k] for k in ("objective", "level_weight", "t_min_s", "anytime_mode")}
+        k: design_options[k] for k in ("objective", "level_weight", "t_min_s", "anytime_mode")
+    }
     opt = design_options["optimiser"]
-    assert (d.settings["method"], d.settings["iterations"], d.settings["tol_arcsec"]) == (opt.method, opt.iterations, opt.tol_arcsec)
+    assert (d.settings["method"], d.settings["iterations"], d.settings["tol_arcsec"]) == (
+        opt.method,
+        opt.iterations,
+        opt.tol_arcsec,
+    )
     assert d.settings["site_deg_m"] == [34.2, 108.9, 400.0] and d.settings["imu"] == "paper"
     assert d.noise_limit_arcsec == d.settings["noise_limit_arcsec"] > 0
 
@@ -55,9 +60,10 @@ def test_presets_are_scored_by_the_designs_objective_function(designed, design_o
     for name, score in designed.presets_objective_arcsec.items():
         setup = kf.make_setup(scheme.preset(name, 120.0), se.preset("paper"))
         sig = kf.nominal_covariance(setup, kf.RunConfig(time_s=120.0), substeps=1).sigma
-        assert score == pytest.approx(float(objectives.anytime_of_sigma(sig, 1.0, o["t_min_s"], "max", o["level_weight"])),
-                                      rel=1e-12)
-        old = float(np.max(np.degrees(np.asarray(sig[int(o["t_min_s"]) - 1:, 2])) * 3600))
+        assert score == pytest.approx(
+            float(objectives.anytime_of_sigma(sig, 1.0, o["t_min_s"], "max", o["level_weight"])), rel=1e-12
+        )
+        old = float(np.max(np.degrees(np.asarray(sig[int(o["t_min_s"]) - 1 :, 2])) * 3600))
         assert abs(score - old) > 1e-3 * score
     # the start round-trips the three-position preset (turns 0.2 s longer): its score is the start's objective
     assert designed.presets_objective_arcsec["three-position"] == pytest.approx(designed.start_objective_arcsec, rel=1e-3)
@@ -69,14 +75,17 @@ def test_a_non_finite_objective_stops_the_design_at_the_best_finite_iterate(desi
     same custom function (two-position and rotation score below it: NaN)."""
     o = {k: v for k, v in design_options.items() if k not in ("objective", "optimiser")}
     first = designed.history[1].objective_arcsec
-    smooth_max = objectives.sigma_objective("anytime", t_min_s=o.pop("t_min_s"), mode=o.pop("anytime_mode"),
-                                            level_weight=o.pop("level_weight"))
+    smooth_max = objectives.sigma_objective(
+        "anytime", t_min_s=o.pop("t_min_s"), mode=o.pop("anytime_mode"), level_weight=o.pop("level_weight")
+    )
 
     def nan_below_first(sigma):
         v = smooth_max(sigma)
         return jnp.where(v < first * (1 - 1e-9), jnp.nan, v)
 
-    d = optimize.optimize_scheme("three-position", objective=nan_below_first, optimiser=design_options["optimiser"]._replace(iterations=5), **o)
+    d = optimize.optimize_scheme(
+        "three-position", objective=nan_below_first, optimiser=design_options["optimiser"]._replace(iterations=5), **o
+    )
     assert d.stop_reason == "non-finite objective at iteration 2"
     assert [h.iteration for h in d.history] == [0, 1] and d.best.iteration == 1
     assert d.best_objective_arcsec == pytest.approx(first, rel=1e-9)
@@ -91,8 +100,11 @@ def unhealthy(monkeypatch, designed):
     """optimize_scheme without its optimiser and preset runs, and a covariance health report
     that finds P not positive definite."""
     bad = {"min_pivot": -1e-3, "positive_definite": False, "max_asymmetry": 0.0, "nan": False}
-    monkeypatch.setattr(design.minimizer, "minimize",
-                        lambda *a, **k: minimizer.Optimum(designed.params, designed.history, minimizer.ITERATIONS_EXHAUSTED))
+    monkeypatch.setattr(
+        design.minimizer,
+        "minimize",
+        lambda *a, **k: minimizer.Optimum(designed.params, designed.history, minimizer.ITERATIONS_EXHAUSTED),
+    )
     monkeypatch.setattr(design.objectives, "scheme_objective", lambda *a: 1.0)
     monkeypatch.setattr(design.consistency, "health_report", lambda h: dict(bad))
     return bad
@@ -110,54 +122,63 @@ def test_an_unhealthy_design_is_reported_or_with_raise_refused(unhealthy, design
 def test_on_failure_raise_raises_at_a_non_finite_objective(designed, design_options):
     first = designed.history[1].objective_arcsec
     o = dict(design_options, optimiser=design_options["optimiser"]._replace(iterations=5))
-    smooth_max = objectives.sigma_objective("anytime", t_min_s=o.pop("t_min_s"), mode=o.pop("anytime_mode"),
-                                            level_weight=o.pop("level_weight"))
+    smooth_max = objectives.sigma_objective(
+        "anytime", t_min_s=o.pop("t_min_s"), mode=o.pop("anytime_mode"), level_weight=o.pop("level_weight")
+    )
     o.pop("objective")
     with pytest.raises(optimize.DesignError, match=r"non-finite \(nan\) at iteration 2; the best finite iterate was iteration 1"):
-        optimize.optimize_scheme("three-position", objective=lambda s: jnp.where(smooth_max(s) < first * (1 - 1e-9), jnp.nan,
-                                                                                 smooth_max(s)), on_failure="raise", **o)
+        optimize.optimize_scheme(
+            "three-position",
+            objective=lambda s: jnp.where(smooth_max(s) < first * (1 - 1e-9), jnp.nan, smooth_max(s)),
+            on_failure="raise",
+            **o,
+        )
 
 
-NOT_A_SCHEME = scheme.Scheme("short", [scheme.Dwell(200.0), scheme.Rotate("z", math.pi, 10.0), scheme.Rotate("z", -math.pi, 10.0),
-                                       scheme.Dwell(80.0)])
+NOT_A_SCHEME = scheme.Scheme(
+    "short", [scheme.Dwell(200.0), scheme.Rotate("z", math.pi, 10.0), scheme.Rotate("z", -math.pi, 10.0), scheme.Dwell(80.0)]
+)
 
 
-@pytest.mark.parametrize("kwargs, msg", [
-    (dict(iterations=0), "iterations: must be a whole number >= 1, got 0"),
-    (dict(method="newton"), "method: must be one of lbfgs, adam; got 'newton'"),
-    (dict(learning_rate=-0.1), "learning_rate: must be > 0, got -0.1"),
-    (dict(on_failure="warn"), "on_failure: must be one of stop, raise; got 'warn'"),
-    (dict(objective="best"), "objective: must be one of final, anytime; got 'best'"),
-    (dict(anytime_mode="median"), "anytime_mode: must be one of mean, max; got 'median'"),
-    (dict(level_weight=-1.0), "level_weight: must be >= 0, got -1"),
-    (dict(objective="anytime", t_min_s=700.0), "t_min_s: the earliest stop time must be <= the total time, 600 s, got 700"),
-    (dict(total_time_s=0.0), "total_time_s: must be > 0, got 0"),
-    (dict(total_time_s=50.0), "total_time_s: 50 s cannot hold 3 dwells"),
-    (dict(rate_limit_dps=float("nan")), "rate_limit_dps: must be finite, got nan"),
-    (dict(min_dwell_s=-1.0), "min_dwell_s: must be > 0, got -1"),
-    (dict(positions=0), "positions: must be a whole number >= 1, got 0"),
-    (dict(positions=1), "positions: a design needs at least 2 positions"),
-    (dict(positions=3, axes="z"), "axes: 3 positions need 2 axes, got 'z'"),
-    (dict(axes="z,w"), r"axes\[1\]: must be one of x, y, z; got 'w'"),
-    (dict(start="three-position", positions=3), "positions: give a start scheme or a number of positions, not both"),
-    (dict(start="three-position", axes=("y", "z")), r"axes\[0\]: template turns about y, scheme 'three-position' about z"),
-    (dict(start="static"), "start: scheme 'static' has no turns to design around"),
-    (dict(start="four-position"), "scheme: 'four-position' is neither a preset"),
-    (dict(start=NOT_A_SCHEME, total_time_s=600.0), "total_time_s: scheme 'short' lasts 300 s, not 600 s"),
-    (dict(start=NOT_A_SCHEME), "start: scheme 'short' is not 3 dwells separated by 2 turns"),
-    (dict(start=42), "start: expected a preset name, a scheme TOML path or a Scheme, got 42"),
-    (dict(imu="perfect"), "imu: 'perfect' is neither a preset"),
-    (dict(imu=3.0), "imu: expected a preset name, a TOML path or an ImuSpec, got 3.0"),
-    (dict(site=(95.0, 0.0, 0.0)), "latitude_deg: must be < 90, got 95"),
-    (dict(site="Xi'an"), "site: expected an earth.Site or"),
-    (dict(filter="13"), "filter: expected a FilterConfig, got '13'"),
-    (dict(velocity_noise_mps=-1.0), "velocity_noise"),
-    (dict(name=""), "name: expected a non-empty string, got ''"),
-    (dict(log="print"), "log: expected a function of an Iterate or None, got 'print'"),
-    (dict(turntable={"rate_limit_dps": 5.0}), r"turntable: expected an optimize.Turntable, got \{'rate_limit_dps': 5.0\}"),
-    (dict(optimiser="adam"), "optimiser: expected an optimize.Optimiser, got 'adam'"),
-    (dict(execution=2), "execution: expected an Execution, got 2"),
-])
+@pytest.mark.parametrize(
+    "kwargs, msg",
+    [
+        (dict(iterations=0), "iterations: must be a whole number >= 1, got 0"),
+        (dict(method="newton"), "method: must be one of lbfgs, adam; got 'newton'"),
+        (dict(learning_rate=-0.1), "learning_rate: must be > 0, got -0.1"),
+        (dict(on_failure="warn"), "on_failure: must be one of stop, raise; got 'warn'"),
+        (dict(objective="best"), "objective: must be one of final, anytime; got 'best'"),
+        (dict(anytime_mode="median"), "anytime_mode: must be one of mean, max; got 'median'"),
+        (dict(level_weight=-1.0), "level_weight: must be >= 0, got -1"),
+        (dict(objective="anytime", t_min_s=700.0), "t_min_s: the earliest stop time must be <= the total time, 600 s, got 700"),
+        (dict(total_time_s=0.0), "total_time_s: must be > 0, got 0"),
+        (dict(total_time_s=50.0), "total_time_s: 50 s cannot hold 3 dwells"),
+        (dict(rate_limit_dps=float("nan")), "rate_limit_dps: must be finite, got nan"),
+        (dict(min_dwell_s=-1.0), "min_dwell_s: must be > 0, got -1"),
+        (dict(positions=0), "positions: must be a whole number >= 1, got 0"),
+        (dict(positions=1), "positions: a design needs at least 2 positions"),
+        (dict(positions=3, axes="z"), "axes: 3 positions need 2 axes, got 'z'"),
+        (dict(axes="z,w"), r"axes\[1\]: must be one of x, y, z; got 'w'"),
+        (dict(start="three-position", positions=3), "positions: give a start scheme or a number of positions, not both"),
+        (dict(start="three-position", axes=("y", "z")), r"axes\[0\]: template turns about y, scheme 'three-position' about z"),
+        (dict(start="static"), "start: scheme 'static' has no turns to design around"),
+        (dict(start="four-position"), "scheme: 'four-position' is neither a preset"),
+        (dict(start=NOT_A_SCHEME, total_time_s=600.0), "total_time_s: scheme 'short' lasts 300 s, not 600 s"),
+        (dict(start=NOT_A_SCHEME), "start: scheme 'short' is not 3 dwells separated by 2 turns"),
+        (dict(start=42), "start: expected a preset name, a scheme TOML path or a Scheme, got 42"),
+        (dict(imu="perfect"), "imu: 'perfect' is neither a preset"),
+        (dict(imu=3.0), "imu: expected a preset name, a TOML path or an ImuSpec, got 3.0"),
+        (dict(site=(95.0, 0.0, 0.0)), "latitude_deg: must be < 90, got 95"),
+        (dict(site="Xi'an"), "site: expected an earth.Site or"),
+        (dict(filter="13"), "filter: expected a FilterConfig, got '13'"),
+        (dict(velocity_noise_mps=-1.0), "velocity_noise"),
+        (dict(name=""), "name: expected a non-empty string, got ''"),
+        (dict(log="print"), "log: expected a function of an Iterate or None, got 'print'"),
+        (dict(turntable={"rate_limit_dps": 5.0}), r"turntable: expected an optimize.Turntable, got \{'rate_limit_dps': 5.0\}"),
+        (dict(optimiser="adam"), "optimiser: expected an optimize.Optimiser, got 'adam'"),
+        (dict(execution=2), "execution: expected an Execution, got 2"),
+    ],
+)
 def test_bad_options_are_refused_before_any_work(monkeypatch, kwargs, msg):
     """Every option, the parameter objects' fields included (given here as keywords, built in the raises block)."""
     monkeypatch.setattr(design.minimizer, "minimize", lambda *a, **k: pytest.fail("the optimiser ran"))
@@ -180,7 +201,7 @@ def test_save_writes_the_files_and_a_failure_leaves_earlier_ones(designed, tmp_p
     assert rep["stop_reason"] == "iterations exhausted" and rep["best_objective_arcsec"] == designed.best_objective_arcsec
     assert rep["presets_objective_arcsec"] == designed.presets_objective_arcsec
     assert scheme_files.to_dict(scheme_files.load(out / "scheme.toml")) == scheme_files.to_dict(designed.scheme)
-    earlier = {"scheme.toml": b"name = \"earlier\"\n", "report.json": b"{\"earlier\": true}\n"}
+    earlier = {"scheme.toml": b'name = "earlier"\n', "report.json": b'{"earlier": true}\n'}
     for name, data in earlier.items():
         (out / name).write_bytes(data)
     before = {p.name: p.read_bytes() for p in out.iterdir()}
@@ -214,8 +235,14 @@ def test_a_design_from_a_coarse_start_on_a_swaying_base_scores_itself_and_the_pr
     """120 s with a 60 s coarse window on a swaying base (lever arm): the presets' scores are the objective of their schemes."""
     sway = sw.make_sway([2.0, 3.0, 1.0], [6.0, 8.0, 10.0], [0.0, 30.0, 60.0], [0.3, 0.5, 1.0])
     f = kf.FilterConfig(specific_force="measured")
-    d = optimize.optimize_scheme("three-position", total_time_s=120.0, optimiser=optimize.Optimiser("adam", 0.1, iterations=2),
-                                 base=sway, coarse_window_s=60.0, filter=f)
+    d = optimize.optimize_scheme(
+        "three-position",
+        total_time_s=120.0,
+        optimiser=optimize.Optimiser("adam", 0.1, iterations=2),
+        base=sway,
+        coarse_window_s=60.0,
+        filter=f,
+    )
     assert d.best_objective_arcsec <= d.start_objective_arcsec and d.healthy
     assert d.settings["start"]["coarse_window_s"] == 60.0 and d.settings["base"]["sway"]["lever_arm_m"] == [0.3, 0.5, 1.0]
     # the preset that is the start scheme scores what the start's iterate scored (to the variables' round trip)

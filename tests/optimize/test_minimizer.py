@@ -15,9 +15,11 @@ P0 = pz.Params(jnp.zeros(2), jnp.zeros(1))
 def _toy(nan_above=None):
     """(angle_raw - 3)^2: adam at learning rate 0.5 takes angle_raw to about 0.5, 1.0, 1.49, ...;
     NaN once angle_raw exceeds ``nan_above``."""
+
     def f(p):
         v = (p.angle_raw[0] - 3.0) ** 2 + jnp.sum(p.dwell_logits**2)
         return v if nan_above is None else jnp.where(p.angle_raw[0] > nan_above, jnp.nan, v)
+
     return f
 
 
@@ -49,10 +51,17 @@ def test_a_tolerance_stops_once_the_best_improves_by_less_over_the_patience():
     res = minimizer.minimize(_toy(), TOY, P0, optimiser=Optimiser("lbfgs", iterations=60, tol_arcsec=1e-6))
     v = [h.objective_arcsec for h in res.history]
     assert res.stop_reason == minimizer.CONVERGED == "converged" and len(v) < 61
-    assert min(v[:-minimizer.PATIENCE]) - min(v) < 1e-6 and not minimizer.converged(v[:-1], 1e-6)
-    assert minimizer.minimize(_toy(), TOY, P0, optimiser=Optimiser("lbfgs", iterations=6)).stop_reason == minimizer.ITERATIONS_EXHAUSTED
-    (a, b) = minimizer.minimize_starts(_toy(), TOY, pz.Params(jnp.zeros((2, 2)), jnp.asarray([[1.0], [-2.0]])),
-                                    optimiser=Optimiser(iterations=60, tol_arcsec=1e-6))
+    assert min(v[: -minimizer.PATIENCE]) - min(v) < 1e-6 and not minimizer.converged(v[:-1], 1e-6)
+    assert (
+        minimizer.minimize(_toy(), TOY, P0, optimiser=Optimiser("lbfgs", iterations=6)).stop_reason
+        == minimizer.ITERATIONS_EXHAUSTED
+    )
+    (a, b) = minimizer.minimize_starts(
+        _toy(),
+        TOY,
+        pz.Params(jnp.zeros((2, 2)), jnp.asarray([[1.0], [-2.0]])),
+        optimiser=Optimiser(iterations=60, tol_arcsec=1e-6),
+    )
     assert a.stop_reason == b.stop_reason == minimizer.CONVERGED and a.best.objective_arcsec < 1e-6 > b.best.objective_arcsec
     with pytest.raises(ValueError, match="tol_arcsec: must be >= 0, got -1"):
         Optimiser(tol_arcsec=-1.0)
@@ -67,8 +76,11 @@ def test_a_non_finite_objective_stops_and_keeps_the_best_finite_iterate():
 
 
 def test_on_failure_raise_raises_at_a_non_finite_objective():
-    with pytest.raises(minimizer.DesignError, match=r"objective: non-finite \(nan\) at iteration 3; the best finite "
-                                                 r"iterate was iteration 2") as e:
+    with pytest.raises(
+        minimizer.DesignError,
+        match=r"objective: non-finite \(nan\) at iteration 3; the best finite "
+        r"iterate was iteration 2",
+    ) as e:
         _adam(_toy(nan_above=1.25), iterations=6, on_failure="raise")
     assert e.value.stop_reason == "non-finite objective at iteration 3"
     assert [h.iteration for h in e.value.history] == [0, 1, 2]
@@ -85,6 +97,7 @@ def _interrupt_at(k):
     def log(it):
         if it.iteration == k:
             raise KeyboardInterrupt
+
     return log
 
 
@@ -97,14 +110,17 @@ def test_an_interrupt_stops_with_the_best_iterate_so_far_or_propagates():
         _adam(_toy(), iterations=50, log=_interrupt_at(2), on_failure="raise")
 
 
-@pytest.mark.parametrize("kwargs, msg", [
-    (dict(method="newton"), "method: must be one of lbfgs, adam; got 'newton'"),
-    (dict(iterations=0), "iterations: must be a whole number >= 1, got 0"),
-    (dict(iterations=2.5), "iterations: must be a whole number >= 1, got 2.5"),
-    (dict(iterations=True), "iterations: must be a whole number >= 1, got True"),
-    (dict(learning_rate=0.0), "learning_rate: must be > 0, got 0"),
-    (dict(on_failure="ignore"), "on_failure: must be one of stop, raise; got 'ignore'"),
-])
+@pytest.mark.parametrize(
+    "kwargs, msg",
+    [
+        (dict(method="newton"), "method: must be one of lbfgs, adam; got 'newton'"),
+        (dict(iterations=0), "iterations: must be a whole number >= 1, got 0"),
+        (dict(iterations=2.5), "iterations: must be a whole number >= 1, got 2.5"),
+        (dict(iterations=True), "iterations: must be a whole number >= 1, got True"),
+        (dict(learning_rate=0.0), "learning_rate: must be > 0, got 0"),
+        (dict(on_failure="ignore"), "on_failure: must be one of stop, raise; got 'ignore'"),
+    ],
+)
 def test_bad_options_are_refused(kwargs, msg):
     with pytest.raises(ValueError, match=msg):
         on_failure = kwargs.pop("on_failure", "stop")

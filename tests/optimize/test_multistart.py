@@ -29,11 +29,15 @@ def _starts(angles):
 @pytest.mark.slow
 @pytest.mark.parametrize("n_devices", [1, 2])
 def test_each_start_finds_its_own_minimum_and_matches_a_single_start(n_devices):
-    res = minimizer.minimize_starts(double_well, T, _starts([1.3, -1.4, 0.7]), optimiser=Optimiser(iterations=15), n_devices=n_devices)
+    res = minimizer.minimize_starts(
+        double_well, T, _starts([1.3, -1.4, 0.7]), optimiser=Optimiser(iterations=15), n_devices=n_devices
+    )
     finals = [float(r.params.angle_raw[0]) for r in res]
     np.testing.assert_allclose(finals, [1.0, -1.0, 1.0], atol=1e-3)  # the starts right of 0 stay in the upper well
     assert [round(r.best.objective_arcsec, 6) for r in res] == [pytest.approx(0.25, abs=1e-5), 0.0, pytest.approx(0.25, abs=1e-5)]
-    alone = minimizer.minimize(double_well, T, pz.Params(jnp.full(2, 0.3), jnp.asarray([-1.4])), optimiser=Optimiser(iterations=15))
+    alone = minimizer.minimize(
+        double_well, T, pz.Params(jnp.full(2, 0.3), jnp.asarray([-1.4])), optimiser=Optimiser(iterations=15)
+    )
     np.testing.assert_allclose(res[1].best.objective_arcsec, alone.best.objective_arcsec, atol=1e-12)
     assert all(r.stop_reason == minimizer.ITERATIONS_EXHAUSTED and r.history[0].iteration == 0 for r in res)
 
@@ -72,9 +76,14 @@ def test_a_multi_start_design_reports_every_start_and_keeps_the_best(design_opti
     assert report["best_objective_arcsec"] == d.best_objective_arcsec
 
 
-@pytest.mark.parametrize("starts, msg", [(0, "starts: must be a whole number in 1..1024, got 0"),
-                                         (True, "starts: must be a whole number in 1..1024, got True"),
-                                         (2.0, "starts: must be a whole number in 1..1024, got 2.0")])
+@pytest.mark.parametrize(
+    "starts, msg",
+    [
+        (0, "starts: must be a whole number in 1..1024, got 0"),
+        (True, "starts: must be a whole number in 1..1024, got True"),
+        (2.0, "starts: must be a whole number in 1..1024, got 2.0"),
+    ],
+)
 def test_bad_starts_are_refused_before_any_work(starts, msg):
     with pytest.raises(ValueError, match=msg.replace("(", "\\(").replace(".", "\\.")):
         design.optimize_scheme("three-position", starts=starts)
@@ -88,8 +97,29 @@ def test_the_command_passes_starts_and_devices(monkeypatch, tmp_path, capsys):
         raise ValueError("stop here")
 
     monkeypatch.setattr(design, "optimize_scheme", fake)
-    assert opt_cli.main(["optimize", "--from", "three-position", "--starts", "8", "--starts-seed", "5", "--devices", "2",
-                         "--out", str(tmp_path / "o")]) == 2
-    assert seen["starts"] == 8 and seen["starts_seed"] == 5 and seen["execution"] == Execution(n_devices=2) and seen["log"] is opt_cli._log_start
+    assert (
+        opt_cli.main(
+            [
+                "optimize",
+                "--from",
+                "three-position",
+                "--starts",
+                "8",
+                "--starts-seed",
+                "5",
+                "--devices",
+                "2",
+                "--out",
+                str(tmp_path / "o"),
+            ]
+        )
+        == 2
+    )
+    assert (
+        seen["starts"] == 8
+        and seen["starts_seed"] == 5
+        and seen["execution"] == Execution(n_devices=2)
+        and seen["log"] is opt_cli._log_start
+    )
     assert opt_cli.main(["optimize", "--starts", "0", "--out", str(tmp_path / "o")]) == 2
     assert "starts: must be a whole number >= 1, got '0'" in capsys.readouterr().err

@@ -46,8 +46,13 @@ def test_the_true_source_scores_the_covariance_analysis_rms_and_presets_alike(sh
     assert true == pytest.approx(per_sample, rel=1e-4)
     assert abs(true - float(objectives.final(prob, p))) > 0.1  # 57.28 against the filter's 57.61: its belief, not the truth
     as_preset = objectives.scheme_objective(prob._replace(source="true"), s, objectives.final_of_sigma)
-    preset_rms = units.rad_to_arcsec(float(cv.rms(cv.analyse(prob.setup._replace(truth=prob.setup.truth._replace(profile=scheme.run_profile(s))),
-                                                             prob.cfg))[-1, 2]))
+    preset_rms = units.rad_to_arcsec(
+        float(
+            cv.rms(cv.analyse(prob.setup._replace(truth=prob.setup.truth._replace(profile=scheme.run_profile(s))), prob.cfg))[
+                -1, 2
+            ]
+        )
+    )
     assert as_preset == pytest.approx(preset_rms, rel=1e-4)  # the template's turns are not quite the preset's
     assert float(objectives.final(prob._replace(source="true"), p)) == true
     with pytest.raises(ValueError, match="source: must be one of filter, true; got 'truth'"):
@@ -96,10 +101,12 @@ def test_sigma_objective_is_the_named_function_and_validates_its_options():
     assert float(objectives.sigma_objective("final", level_weight=3.0)(s)) == float(objectives.final_of_sigma(s, 3.0))
     f = objectives.sigma_objective("anytime", record_hz=1.0, t_min_s=60.0, mode="max", level_weight=3.0)
     assert float(f(s)) == float(objectives.anytime_of_sigma(s, 1.0, 60.0, "max", 3.0))
-    for kwargs, msg in ((dict(objective="best"), "objective: must be one of final, anytime; got 'best'"),
-                        (dict(mode="median"), "anytime_mode: must be one of mean, max; got 'median'"),
-                        (dict(level_weight=-1.0), "level_weight: must be >= 0, got -1"),
-                        (dict(t_min_s=float("nan")), "t_min_s: must be finite, got nan")):
+    for kwargs, msg in (
+        (dict(objective="best"), "objective: must be one of final, anytime; got 'best'"),
+        (dict(mode="median"), "anytime_mode: must be one of mean, max; got 'median'"),
+        (dict(level_weight=-1.0), "level_weight: must be >= 0, got -1"),
+        (dict(t_min_s=float("nan")), "t_min_s: must be finite, got nan"),
+    ):
         with pytest.raises(ValueError, match=msg):
             objectives.sigma_objective(**kwargs)
 

@@ -13,7 +13,7 @@ from aligncore.physics import scheme
 from optimize import cli as opt_cli
 from optimize import design, minimizer
 
-EARLIER = {"scheme.toml": "name = \"earlier\"\n", "report.json": "{\"earlier\": true}\n"}
+EARLIER = {"scheme.toml": 'name = "earlier"\n', "report.json": '{"earlier": true}\n'}
 
 
 def test_aligncore_never_imports_optimize():
@@ -27,6 +27,7 @@ def test_aligncore_never_imports_optimize():
 def fake_design(monkeypatch, designed):
     """Replace optimize_scheme by one that records its keywords and returns ``designed``
     (changed by ``fake.change``)."""
+
     class Fake:
         calls = []
         change = {}
@@ -53,8 +54,9 @@ def _untouched(out):
     return {p.name: p.read_text() for p in out.iterdir()} == EARLIER
 
 
-def test_the_command_passes_its_options_and_prints_the_stop_reason_last(fake_design, designed, design_argv, design_options,
-                                                                         tmp_path, capsys):
+def test_the_command_passes_its_options_and_prints_the_stop_reason_last(
+    fake_design, designed, design_argv, design_options, tmp_path, capsys
+):
     out = tmp_path / "opt"
     assert opt_cli.main(["optimize", *design_argv, "--out", str(out)]) == 0
     (kw,) = fake_design.calls
@@ -63,8 +65,10 @@ def test_the_command_passes_its_options_and_prints_the_stop_reason_last(fake_des
     assert kw["site"] == (34.2, 108.9, 400.0) and kw["imu"] == "paper" and kw["name"] == "optimized"
     assert kw["filter"].gyro_sf_axes == "z" and kw["filter"].covariance == "nominal" and kw["on_failure"] == "stop"
     lines = capsys.readouterr().out.splitlines()
-    assert lines[0].startswith(f"optimized anytime objective: {designed.best_objective_arcsec:.3f} arcsec (start "
-                               f"{designed.start_objective_arcsec:.3f}); presets: two-position ")
+    assert lines[0].startswith(
+        f"optimized anytime objective: {designed.best_objective_arcsec:.3f} arcsec (start "
+        f"{designed.start_objective_arcsec:.3f}); presets: two-position "
+    )
     assert lines[1] == f"wrote scheme.toml, report.json, fig_objective_history.png, fig_profile.png, manifest.json to {out}"
     assert lines[-1] == "stop reason: iterations exhausted"
     for name, data in designed.render().items():
@@ -96,8 +100,9 @@ def test_an_interrupted_design_exits_130_and_writes_nothing(fake_design, tmp_pat
 def test_an_unhealthy_design_is_refused_and_writes_nothing(fake_design, tmp_path, capsys):
     out = tmp_path / "opt"
     _earlier(out)
-    fake_design.change = {"covariance_health": {"min_pivot": -1.0, "positive_definite": False, "max_asymmetry": 0.0,
-                                                "nan": False}}
+    fake_design.change = {
+        "covariance_health": {"min_pivot": -1.0, "positive_definite": False, "max_asymmetry": 0.0, "nan": False}
+    }
     assert opt_cli.main(["optimize", "--out", str(out)]) == 2
     lines = capsys.readouterr().err.strip().splitlines()
     assert len(lines) == 1 and "optimize: the filter covariance of the designed scheme is unhealthy" in lines[0]
@@ -105,11 +110,13 @@ def test_an_unhealthy_design_is_refused_and_writes_nothing(fake_design, tmp_path
 
 
 def test_options_are_refused_on_one_line_before_the_design(fake_design, tmp_path, capsys):
-    for argv, msg in ((["--positions", "2.5"], "positions: expected a whole number, got '2.5'"),
-                      (["--iterations", "0"], "iterations: must be a whole number >= 1, got '0'"),
-                      (["--from", "three-position", "--positions", "3"], "not allowed with argument"),
-                      (["--latitudes", "0:70:1"], "latitudes: expected START:STOP:N (deg, deg, count >= 2) or L1,L2,... (deg), got '0:70:1'"),
-                      (["--source", "true", "--imu-scales", "1,x"], "--imu-scales: expected F1,F2,... (factors >= 0), got '1,x'")):
+    for argv, msg in (
+        (["--positions", "2.5"], "positions: expected a whole number, got '2.5'"),
+        (["--iterations", "0"], "iterations: must be a whole number >= 1, got '0'"),
+        (["--from", "three-position", "--positions", "3"], "not allowed with argument"),
+        (["--latitudes", "0:70:1"], "latitudes: expected START:STOP:N (deg, deg, count >= 2) or L1,L2,... (deg), got '0:70:1'"),
+        (["--source", "true", "--imu-scales", "1,x"], "--imu-scales: expected F1,F2,... (factors >= 0), got '1,x'"),
+    ):
         try:
             rc = opt_cli.main(["optimize", *argv, "--out", str(tmp_path / "o")])
         except SystemExit as e:  # argparse's own refusals
@@ -165,11 +172,29 @@ def test_interrupted_optimize_leaves_earlier_results_intact(tmp_path):
 
     out = tmp_path / "opt"
     out.mkdir()
-    earlier = {"scheme.toml": "name = \"earlier\"\n", "report.json": "{\"earlier\": true}\n"}
+    earlier = {"scheme.toml": 'name = "earlier"\n', "report.json": '{"earlier": true}\n'}
     for name, text in earlier.items():
         (out / name).write_text(text)
-    proc = subprocess.Popen([sys.executable, "-m", "optimize.cli", "optimize", "--total-time", "120", "--iterations", "500",
-                             "--method", "adam", "--out", str(out)], cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "optimize.cli",
+            "optimize",
+            "--total-time",
+            "120",
+            "--iterations",
+            "500",
+            "--method",
+            "adam",
+            "--out",
+            str(out),
+        ],
+        cwd=tmp_path,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     lines = []
     t0 = time.time()
     while time.time() - t0 < 300 and proc.poll() is None:
@@ -188,7 +213,9 @@ def test_interrupted_optimize_leaves_earlier_results_intact(tmp_path):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("objective", [["--objective", "final"], ["--objective", "anytime", "--t-min", "60", "--anytime-mode", "max"]])
+@pytest.mark.parametrize(
+    "objective", [["--objective", "final"], ["--objective", "anytime", "--t-min", "60", "--anytime-mode", "max"]]
+)
 def test_presets_are_scored_by_the_objective_the_design_minimises(tmp_path, monkeypatch, capsys, objective):
     """report.json compared the design and the presets with different objectives (anytime
     dropped level_weight, max used a hard maximum). Starting the design from the
@@ -196,8 +223,22 @@ def test_presets_are_scored_by_the_objective_the_design_minimises(tmp_path, monk
     preset's score (the old anytime score, without the level weight and with a hard maximum,
     was 1.9 % lower here)."""
     monkeypatch.chdir(tmp_path)
-    code, _, stderr = _main(["--from", "three-position", "--total-time", "120", "--iterations", "1", "--level-weight", "1e4",
-                             *objective, "--out", "opt"], capsys)
+    code, _, stderr = _main(
+        [
+            "--from",
+            "three-position",
+            "--total-time",
+            "120",
+            "--iterations",
+            "1",
+            "--level-weight",
+            "1e4",
+            *objective,
+            "--out",
+            "opt",
+        ],
+        capsys,
+    )
     assert code == 0, stderr
     rep = json.loads((tmp_path / "opt" / "report.json").read_text())
     assert rep["presets_objective_arcsec"]["three-position"] == pytest.approx(rep["history"][0]["objective_arcsec"], rel=1e-3)
@@ -221,6 +262,20 @@ def test_base_and_start_reach_the_design_and_bad_ones_are_named(fake_design, tmp
     err = capsys.readouterr().err
     assert "--start: the coarse window must be shorter than the run (120 s), got 200 (--start coarse:200)" in err
     fake_design.error = None
-    assert opt_cli.main(["optimize", "--from", "three-position", "--out", str(tmp_path / "opt"), "--sweep-time", "120,180",
-                         "--base", str(base)]) == 2
+    assert (
+        opt_cli.main(
+            [
+                "optimize",
+                "--from",
+                "three-position",
+                "--out",
+                str(tmp_path / "opt"),
+                "--sweep-time",
+                "120,180",
+                "--base",
+                str(base),
+            ]
+        )
+        == 2
+    )
     assert "--base: not with --sweep-time" in capsys.readouterr().err

@@ -52,8 +52,11 @@ def test_a_scheme_of_another_shape_is_refused():
         pz.from_scheme(pz.check_template(pz.Template(axes=("y", "z"))), scheme.preset("three-position"))
 
 
-LIMITED = pz.check_template(pz.Template(axes=("z", "y", "z", "z"), total_s=600.0, accel_limit_radps2=math.radians(3.0),
-                                        angle_range_rad=math.radians(120.0)))
+LIMITED = pz.check_template(
+    pz.Template(
+        axes=("z", "y", "z", "z"), total_s=600.0, accel_limit_radps2=math.radians(3.0), angle_range_rad=math.radians(120.0)
+    )
+)
 
 
 @pytest.mark.slow
@@ -75,10 +78,21 @@ def test_every_variable_value_keeps_the_acceleration_limit_and_the_angle_range(w
 
 def test_a_start_outside_the_angle_range_is_refused_and_one_inside_round_trips():
     t = pz.check_template(pz.Template(axes=("z", "z"), angle_range_rad=math.radians(90.0)))
-    with pytest.raises(ValueError, match=r"start: scheme 'three-position' turns the table to 180 deg about z, not within the angle range \+-90 deg"):
+    with pytest.raises(
+        ValueError,
+        match=r"start: scheme 'three-position' turns the table to 180 deg about z, not within the angle range \+-90 deg",
+    ):
         pz.from_scheme(t, scheme.preset("three-position"))
-    s = scheme.Scheme("s", [scheme.Dwell(200.0), scheme.Rotate("z", math.radians(80.0), 10.0), scheme.Dwell(200.0),
-                            scheme.Rotate("z", math.radians(-150.0), 10.0), scheme.Dwell(180.0)])
+    s = scheme.Scheme(
+        "s",
+        [
+            scheme.Dwell(200.0),
+            scheme.Rotate("z", math.radians(80.0), 10.0),
+            scheme.Dwell(200.0),
+            scheme.Rotate("z", math.radians(-150.0), 10.0),
+            scheme.Dwell(180.0),
+        ],
+    )
     back = pz.to_scheme(t, pz.from_scheme(t, s))
     np.testing.assert_allclose([back.segments[1].angle_rad, back.segments[3].angle_rad], np.radians([80.0, -150.0]), atol=1e-12)
     with pytest.raises(ValueError, match="accel_limit_dps2: must be > 0"):

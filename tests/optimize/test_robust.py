@@ -43,26 +43,35 @@ def no_minimize(monkeypatch):
     monkeypatch.setattr(design.minimizer, "minimize", refuse)
 
 
-@pytest.mark.parametrize("latitudes, message", [
-    ([30.0], r"latitudes_deg: expected two or more latitudes, deg, got \[30.0\]"),
-    ("0,70", "latitudes_deg: expected two or more latitudes"),
-    ([0.0, 95.0], r"latitudes_deg\[1\]: must be <= 90, got 95"),
-    ([0.0, 89.0], r"latitudes_deg\[1\] = 89: latitude_deg: 89 is within"),
-    ([0.0, float("nan")], r"latitudes_deg\[1\]"),
-])
+@pytest.mark.parametrize(
+    "latitudes, message",
+    [
+        ([30.0], r"latitudes_deg: expected two or more latitudes, deg, got \[30.0\]"),
+        ("0,70", "latitudes_deg: expected two or more latitudes"),
+        ([0.0, 95.0], r"latitudes_deg\[1\]: must be <= 90, got 95"),
+        ([0.0, 89.0], r"latitudes_deg\[1\] = 89: latitude_deg: 89 is within"),
+        ([0.0, float("nan")], r"latitudes_deg\[1\]"),
+    ],
+)
 def test_a_robust_design_refuses_bad_latitudes_before_it_optimises(no_minimize, latitudes, message):
     with pytest.raises(ValueError, match=message):
         design.optimize_scheme("three-position", total_time_s=120.0, latitudes_deg=latitudes)
 
 
-@pytest.mark.parametrize("options, message", [
-    (dict(imu_scales=[1.0, 2.0]), "imu_scales: the filter's own sigma does not depend on the true IMU's error sizes; use source='true'"),
-    (dict(source="true", imu_scales=[1.0, -2.0]), r"imu_scales\[1\]: must be >= 0, got -2"),
-    (dict(source="true", imu_scales=[1.0, float("nan")]), r"imu_scales\[1\]"),
-    (dict(source="true", imu_scales="1,2"), "imu_scales: expected one or more factors"),
-    (dict(source="true", imu_scales=[]), "imu_scales: expected one or more factors"),
-    (dict(source="truth"), "source: must be one of filter, true; got 'truth'"),
-])
+@pytest.mark.parametrize(
+    "options, message",
+    [
+        (
+            dict(imu_scales=[1.0, 2.0]),
+            "imu_scales: the filter's own sigma does not depend on the true IMU's error sizes; use source='true'",
+        ),
+        (dict(source="true", imu_scales=[1.0, -2.0]), r"imu_scales\[1\]: must be >= 0, got -2"),
+        (dict(source="true", imu_scales=[1.0, float("nan")]), r"imu_scales\[1\]"),
+        (dict(source="true", imu_scales="1,2"), "imu_scales: expected one or more factors"),
+        (dict(source="true", imu_scales=[]), "imu_scales: expected one or more factors"),
+        (dict(source="truth"), "source: must be one of filter, true; got 'truth'"),
+    ],
+)
 def test_a_design_refuses_bad_sources_and_imu_scales_before_it_optimises(no_minimize, options, message):
     with pytest.raises(ValueError, match=message):
         design.optimize_scheme("three-position", total_time_s=120.0, **options)
@@ -76,7 +85,9 @@ def test_scaled_constants_scale_the_unit_as_built_and_keep_its_noise():
     for f in spec._fields:
         factor = 3.0 if f in sensor_errors.CONSTANT_FIELDS else 1.0
         np.testing.assert_array_equal(getattr(s, f), getattr(spec, f) * factor if f != "fixed" else spec.fixed)
-    assert {"gyro_arw_radpsrs", "accel_vrw_mpsrs", "gyro_markov_tau_s", "fixed"} == set(spec._fields) - set(sensor_errors.CONSTANT_FIELDS)
+    assert {"gyro_arw_radpsrs", "accel_vrw_mpsrs", "gyro_markov_tau_s", "fixed"} == set(spec._fields) - set(
+        sensor_errors.CONSTANT_FIELDS
+    )
 
 
 def test_the_command_passes_the_source_and_the_imu_scales(fake_design, tmp_path):
@@ -88,8 +99,12 @@ def test_the_command_passes_the_source_and_the_imu_scales(fake_design, tmp_path)
 
 
 def test_the_command_passes_the_latitudes_and_the_mode(fake_design, tmp_path):
-    assert opt_cli.main(["optimize", "--from", "three-position", "--latitudes", "0:70:3", "--robust", "mean",
-                         "--out", str(tmp_path / "o")]) == 0
+    assert (
+        opt_cli.main(
+            ["optimize", "--from", "three-position", "--latitudes", "0:70:3", "--robust", "mean", "--out", str(tmp_path / "o")]
+        )
+        == 0
+    )
     (kw,) = fake_design.calls
     assert kw["latitudes_deg"] == [0.0, 35.0, 70.0] and kw["robust"] == "mean"
     assert opt_cli.main(["optimize", "--latitudes", "0:70", "--out", str(tmp_path / "o")]) == 2
@@ -120,7 +135,10 @@ def test_a_robust_design_lowers_its_worst_latitude_and_reports_every_one():
     assert per["latitude_deg"] == lats and per["imu_scale"] == [1.0, 1.0] and len(per["objective_arcsec"]) == 2 and d.healthy
     # The smooth maximum is >= the largest scenario, here equal to it: the design's figure (its value-and-gradient
     # program) and the report's (a sigma program) are two compiled programs that may round apart in the last bits.
-    assert d.best_objective_arcsec >= max(per["objective_arcsec"]) * (1 - 1e-12) and d.best_objective_arcsec < d.start_objective_arcsec
+    assert (
+        d.best_objective_arcsec >= max(per["objective_arcsec"]) * (1 - 1e-12)
+        and d.best_objective_arcsec < d.start_objective_arcsec
+    )
     assert d.best_objective_arcsec <= d.presets_objective_arcsec["three-position"]
     assert d.noise_limit_arcsec == max(per["noise_limit_arcsec"]) and d.objective == "max over latitudes of final"
 
@@ -147,10 +165,14 @@ def test_the_command_passes_the_turntable_limits(fake_design, tmp_path):
 def test_a_design_keeps_the_turntable_limits_and_names_the_presets_that_break_them():
     from aligncore.physics import scheme
 
-    d = design.optimize_scheme("three-position", total_time_s=120.0, optimiser=ADAM_1,
-                            turntable=Turntable(accel_limit_dps2=2.0, angle_range_deg=200.0))
+    d = design.optimize_scheme(
+        "three-position", total_time_s=120.0, optimiser=ADAM_1, turntable=Turntable(accel_limit_dps2=2.0, angle_range_deg=200.0)
+    )
     scheme.check_accel_limit(d.scheme, 2.0)
     scheme.check_angle_range(d.scheme, 200.0)
     out = d.settings["presets_outside_limits"]
-    assert sorted(out) == ["rotation", "three-position", "two-position"] and "exceeds the acceleration limit 2 deg/s^2" in out["two-position"]
+    assert (
+        sorted(out) == ["rotation", "three-position", "two-position"]
+        and "exceeds the acceleration limit 2 deg/s^2" in out["two-position"]
+    )
     assert "outside the angle range +-200 deg" in out["rotation"] and d.settings["turntable"]["accel_limit_dps2"] == 2.0

@@ -74,21 +74,36 @@ def no_design(monkeypatch):
     monkeypatch.setattr(design, "optimize_scheme", refuse)
 
 
-@pytest.mark.parametrize("kwargs, message", [
-    (dict(times_s="30,120"), r"sweep_time\[0\] = 30 s: alignment_time_s: must be > 40, got 30"),
-    (dict(times_s="120,200", turntable=dict(min_dwell_s=60.0)), r"sweep_time\[0\] = 120 s: total_time_s: 120 s cannot hold 3 dwells of 60 s"),
-    (dict(times_s="120", check_runs=1), "check_runs: must be 0 .* or a whole number >= 2, got 1"),
-    (dict(times_s="120", warm_start="yes"), "warm_start: expected True or False, got 'yes'"),
-    (dict(times_s="120", imu=3), "imu: expected a preset name"),
-    (dict(times_s="120", site=(90.0, 0.0, 0.0)), "latitude"),
-    (dict(times_s="120", check_seed=-1), "check_seed"),
-    (dict(times_s="120", turntable=dict(accel_limit_dps2=-2.0)), "accel_limit_dps2: must be > 0, got -2"),
-    (dict(times_s="120", turntable=2.0), "turntable: expected an optimize.Turntable, got 2.0"),
-    (dict(times_s="120", optimiser=dict(iterations=40)), r"optimiser: expected an optimize.Optimiser, got \{'iterations': 40\}"),
-    (dict(times_s="120,240", turntable=dict(accel_limit_dps2=0.1)), r"sweep_time\[0\] = 120 s: total_time_s: 120 s cannot hold 3 dwells of 10 s and 2 turns "
-                                                  r"of up to 225 deg at 36 deg/s and 0.1 deg/s\^2"),
-    (dict(times_s="240", turntable=dict(angle_range_deg=90.0)), r"sweep_time\[0\] = 240 s: start: scheme 'three-position' turns the table to 180 deg"),
-])
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        (dict(times_s="30,120"), r"sweep_time\[0\] = 30 s: alignment_time_s: must be > 40, got 30"),
+        (
+            dict(times_s="120,200", turntable=dict(min_dwell_s=60.0)),
+            r"sweep_time\[0\] = 120 s: total_time_s: 120 s cannot hold 3 dwells of 60 s",
+        ),
+        (dict(times_s="120", check_runs=1), "check_runs: must be 0 .* or a whole number >= 2, got 1"),
+        (dict(times_s="120", warm_start="yes"), "warm_start: expected True or False, got 'yes'"),
+        (dict(times_s="120", imu=3), "imu: expected a preset name"),
+        (dict(times_s="120", site=(90.0, 0.0, 0.0)), "latitude"),
+        (dict(times_s="120", check_seed=-1), "check_seed"),
+        (dict(times_s="120", turntable=dict(accel_limit_dps2=-2.0)), "accel_limit_dps2: must be > 0, got -2"),
+        (dict(times_s="120", turntable=2.0), "turntable: expected an optimize.Turntable, got 2.0"),
+        (
+            dict(times_s="120", optimiser=dict(iterations=40)),
+            r"optimiser: expected an optimize.Optimiser, got \{'iterations': 40\}",
+        ),
+        (
+            dict(times_s="120,240", turntable=dict(accel_limit_dps2=0.1)),
+            r"sweep_time\[0\] = 120 s: total_time_s: 120 s cannot hold 3 dwells of 10 s and 2 turns "
+            r"of up to 225 deg at 36 deg/s and 0.1 deg/s\^2",
+        ),
+        (
+            dict(times_s="240", turntable=dict(angle_range_deg=90.0)),
+            r"sweep_time\[0\] = 240 s: start: scheme 'three-position' turns the table to 180 deg",
+        ),
+    ],
+)
 def test_the_sweep_refuses_bad_input_before_any_design(no_design, kwargs, message):
     with pytest.raises(ValueError, match=message):
         if isinstance(kwargs.get("turntable"), dict):  # built in the raises block: a bad limit is refused as it is built
@@ -96,12 +111,18 @@ def test_the_sweep_refuses_bad_input_before_any_design(no_design, kwargs, messag
         sweep_mod.sweep_time(**kwargs)
 
 
-@pytest.mark.parametrize("kwargs, message", [
-    (dict(target_arcsec=-1.0), "target_arcsec: must be > 0, got -1"),
-    (dict(target_arcsec=float("nan")), "target_arcsec"),
-    (dict(target_arcsec=5.0, max_time_s=600.0), r"target_arcsec: 5 arcsec is below the noise limit .* max_time_s = 600 s \(13.04"),
-    (dict(target_arcsec=20.0, resolution_s=0.0), "resolution_s: must be > 0"),
-])
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        (dict(target_arcsec=-1.0), "target_arcsec: must be > 0, got -1"),
+        (dict(target_arcsec=float("nan")), "target_arcsec"),
+        (
+            dict(target_arcsec=5.0, max_time_s=600.0),
+            r"target_arcsec: 5 arcsec is below the noise limit .* max_time_s = 600 s \(13.04",
+        ),
+        (dict(target_arcsec=20.0, resolution_s=0.0), "resolution_s: must be > 0"),
+    ],
+)
 def test_the_target_search_refuses_bad_input_before_any_design(no_design, kwargs, message):
     with pytest.raises(ValueError, match=message):
         target_mod.shortest_time(**kwargs)
@@ -115,8 +136,10 @@ def fake_designs(monkeypatch, designed):
     def fake(start=None, **kw):
         calls.append((start, kw))
         T = kw["total_time_s"]
-        return designed._replace(template=designed.template._replace(total_s=T), scheme=pz.to_scheme(
-            pz.check_template(designed.template._replace(total_s=T)), designed.params))
+        return designed._replace(
+            template=designed.template._replace(total_s=T),
+            scheme=pz.to_scheme(pz.check_template(designed.template._replace(total_s=T)), designed.params),
+        )
 
     monkeypatch.setattr(design, "optimize_scheme", fake)
     return calls
@@ -176,8 +199,12 @@ def test_a_ctrl_c_in_one_design_ends_the_sweep_and_writes_nothing(monkeypatch, d
 
 
 def test_a_point_says_where_the_monte_carlo_separates_the_schemes(designed):
-    check = {"optimized": {"rms": 10.0}, "two-position": {"paired": {"ms_diff_ci95": [-30.0, -10.0]}},
-             "rotation": {"paired": {"ms_diff_ci95": [-3.0, 2.0]}}, "three-position": {"paired": {"ms_diff_ci95": [1.0, 4.0]}}}
+    check = {
+        "optimized": {"rms": 10.0},
+        "two-position": {"paired": {"ms_diff_ci95": [-30.0, -10.0]}},
+        "rotation": {"paired": {"ms_diff_ci95": [-3.0, 2.0]}},
+        "three-position": {"paired": {"ms_diff_ci95": [1.0, 4.0]}},
+    }
     p = sweep_mod.FrontPoint(120.0, designed, check, 2000)
     assert p.beats_presets_by_mc == {"two-position": True, "rotation": None, "three-position": False}
     assert sweep_mod.FrontPoint(120.0, designed, {}, 0).beats_presets_by_mc == {}
@@ -206,8 +233,9 @@ def test_a_preset_told_apart_at_its_first_look_stops_there_and_the_others_run_ev
 def test_the_target_table_gives_each_checked_scheme_its_own_runs(designed):
     fig = {"rms": 20.0, "rms_ci95": [19.0, 21.0]}
     check = {"optimized": {**fig, "runs": 2000}, "three-position": {**fig, "runs": 500, "paired": {"ms_diff_ci95": [-9.0, -1.0]}}}
-    tg = target_mod.Target(20.0, 370.0, designed, ((370.0, 19.8),), {"three-position": 450.0, "rotation": None}, 330.0, check,
-                      {"max_time_s": 3600.0})
+    tg = target_mod.Target(
+        20.0, 370.0, designed, ((370.0, 19.8),), {"three-position": 450.0, "rotation": None}, 330.0, check, {"max_time_s": 3600.0}
+    )
     lines = tg.table().splitlines()
     assert "Monte Carlo at 370 s, 2000 runs, optimized: yaw RMS 20.00 [19.00, 21.00] arcsec" in lines
     assert "Monte Carlo at 370 s, 500 runs, three-position: yaw RMS 20.00 [19.00, 21.00] arcsec" in lines
@@ -243,22 +271,67 @@ def test_the_command_sweeps_and_targets_through_the_api(monkeypatch, tmp_path, c
     assert kw["turntable"] == Turntable()
     assert kw["preset_check_runs"] == check_mod.DEFAULT_PRESET_CHECK_RUNS
     assert capsys.readouterr().out == f"the table\nwrote front.json, manifest.json to {out}\n"
-    assert opt_cli.main(["optimize", "--target-arcsec", "20", "--positions", "4", "--resolution", "10", "--max-time", "1200",
-                         "--iterations", "5", "--tol", "0.1", "--out", out]) == 0
+    assert (
+        opt_cli.main(
+            [
+                "optimize",
+                "--target-arcsec",
+                "20",
+                "--positions",
+                "4",
+                "--resolution",
+                "10",
+                "--max-time",
+                "1200",
+                "--iterations",
+                "5",
+                "--tol",
+                "0.1",
+                "--out",
+                out,
+            ]
+        )
+        == 0
+    )
     x, kw = seen["target"]
-    assert opt_cli.main(["optimize", "--sweep-time", "240", "--accel-limit", "2", "--angle-range", "200", "--preset-check-runs", "2000",
-                         "--out", out]) == 0
+    assert (
+        opt_cli.main(
+            [
+                "optimize",
+                "--sweep-time",
+                "240",
+                "--accel-limit",
+                "2",
+                "--angle-range",
+                "200",
+                "--preset-check-runs",
+                "2000",
+                "--out",
+                out,
+            ]
+        )
+        == 0
+    )
     assert seen["sweep"][1]["turntable"] == Turntable(accel_limit_dps2=2.0, angle_range_deg=200.0)
     assert seen["sweep"][1]["preset_check_runs"] == 2000
     assert (x, kw["start"], kw["positions"], kw["resolution_s"], kw["max_time_s"], kw["optimiser"]) == (
-        20.0, None, 4, 10.0, 1200.0, Optimiser(iterations=5, tol_arcsec=0.1))
+        20.0,
+        None,
+        4,
+        10.0,
+        1200.0,
+        Optimiser(iterations=5, tol_arcsec=0.1),
+    )
 
 
-@pytest.mark.parametrize("argv, message", [
-    (["--sweep-time", "120,240", "--total-time", "600"], "--total-time: not with --sweep-time"),
-    (["--target-arcsec", "20", "--starts", "4"], "starts: not with --target-arcsec"),
-    (["--sweep-time", "120,240", "--objective", "anytime"], "objective: not with --sweep-time"),
-])
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["--sweep-time", "120,240", "--total-time", "600"], "--total-time: not with --sweep-time"),
+        (["--target-arcsec", "20", "--starts", "4"], "starts: not with --target-arcsec"),
+        (["--sweep-time", "120,240", "--objective", "anytime"], "objective: not with --sweep-time"),
+    ],
+)
 def test_the_command_refuses_options_that_do_not_apply_to_a_sweep(no_design, argv, message, tmp_path, capsys):
     assert opt_cli.main(["optimize", *argv, "--out", str(tmp_path / "o")]) == 2
     assert message in capsys.readouterr().err
@@ -309,9 +382,15 @@ def test_the_sweep_hands_the_turntable_limits_to_every_design(fake_designs):
 
 
 def test_the_table_marks_the_presets_that_break_the_turntable_limits(designed):
-    unfit = designed._replace(settings={**designed.settings, "presets_outside_limits": {"two-position": "segments[1]: peak acceleration"}})
+    unfit = designed._replace(
+        settings={**designed.settings, "presets_outside_limits": {"two-position": "segments[1]: peak acceleration"}}
+    )
     f = sweep_mod.Front((sweep_mod.FrontPoint(120.0, unfit, {}, 0, 1.0, 0.0),), {})
     lines = f.table().splitlines()
-    assert lines[1].split()[2] == f"{designed.presets_objective_arcsec['two-position']:.2f}*" and lines[-1].startswith("* this preset")
-    assert json.loads(f.render()["front.json"])["points"][0]["presets_outside_limits"] == {"two-position": "segments[1]: peak acceleration"}
+    assert lines[1].split()[2] == f"{designed.presets_objective_arcsec['two-position']:.2f}*" and lines[-1].startswith(
+        "* this preset"
+    )
+    assert json.loads(f.render()["front.json"])["points"][0]["presets_outside_limits"] == {
+        "two-position": "segments[1]: peak acceleration"
+    }
     assert "*" not in sweep_mod.Front((sweep_mod.FrontPoint(120.0, designed, {}, 0, 1.0, 0.0),), {}).table()

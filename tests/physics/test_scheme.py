@@ -115,8 +115,11 @@ def test_toml_round_trip(tmp_path):
         assert back.name == s.name
         for a, b in zip(back.segments, s.segments):
             assert type(a) is type(b)
-            np.testing.assert_allclose(np.array(a[1:] if isinstance(a, scheme.Rotate) else a, float),
-                                       np.array(b[1:] if isinstance(b, scheme.Rotate) else b, float), rtol=1e-15)
+            np.testing.assert_allclose(
+                np.array(a[1:] if isinstance(a, scheme.Rotate) else a, float),
+                np.array(b[1:] if isinstance(b, scheme.Rotate) else b, float),
+                rtol=1e-15,
+            )
 
 
 def test_toml_issue_layout_loads():
@@ -132,12 +135,18 @@ BAD_TOML = [
     ('[[segments]]\nkind = "dwell"\nduration = 0.0\n', "segments[0].duration: must be > 0, got 0"),
     ('[[segments]]\nkind = "dwell"\nduration = nan\n', "segments[0].duration: must be finite"),
     ('[[segments]]\nkind = "dwell"\nduration = "ten"\n', "segments[0].duration: expected a number, got 'ten'"),
-    ('[[segments]]\nkind = "rotate"\naxis = "w"\nangle_deg = 90.0\nduration = 5.0\n', "segments[0].axis: must be one of x, y, z; got 'w'"),
+    (
+        '[[segments]]\nkind = "rotate"\naxis = "w"\nangle_deg = 90.0\nduration = 5.0\n',
+        "segments[0].axis: must be one of x, y, z; got 'w'",
+    ),
     ('[[segments]]\nkind = "dwell"\nduraton = 5.0\n', "segments[0]: unknown key 'duraton'"),
     ('nme = "x"\n[[segments]]\nkind = "dwell"\nduration = 5.0\n', "unknown key 'nme'"),
     ('name = "empty"\nsegments = []\n', "segments: expected a non-empty array"),
     ('[[segments]]\nkind = "spin"\nduration = 5.0\n', "segments[0].kind: must be one of dwell, rotate; got 'spin'"),
-    ('[[segments]]\nkind = "rotate"\naxis = "z"\nangle_deg = 180.0\nduration = 10.0\nramp = 6.0\n', "segments[0].ramp: must be <= half the duration"),
+    (
+        '[[segments]]\nkind = "rotate"\naxis = "z"\nangle_deg = 180.0\nduration = 10.0\nramp = 6.0\n',
+        "segments[0].ramp: must be <= half the duration",
+    ),
     ('[[segments]]\nkind = "rotate"\naxis = "z"\nduration = 10.0\n', "segments[0].angle_deg: missing"),
     ("this is not toml", "not valid TOML"),
 ]
@@ -178,8 +187,17 @@ def test_the_shortest_ramps_accepted_are_integrated(ramp_s, worst_arcsec):
 
 
 def test_peak_acceleration_and_table_angles_match_the_sampled_profile():
-    s = scheme.Scheme("s", [scheme.Dwell(5.0), scheme.Rotate("z", math.pi, 10.0, ramp_s=3.0), scheme.Dwell(5.0),
-                            scheme.Rotate("y", -math.pi / 2, 8.0), scheme.Rotate("z", -1.5 * math.pi, 12.0), scheme.Dwell(5.0)])
+    s = scheme.Scheme(
+        "s",
+        [
+            scheme.Dwell(5.0),
+            scheme.Rotate("z", math.pi, 10.0, ramp_s=3.0),
+            scheme.Dwell(5.0),
+            scheme.Rotate("y", -math.pi / 2, 8.0),
+            scheme.Rotate("z", -1.5 * math.pi, 12.0),
+            scheme.Dwell(5.0),
+        ],
+    )
     prof = scheme.to_profile(s)
     t = jnp.linspace(0.0, scheme.total_time_s(s), 450001)
     acc = np.asarray(scheme.segment_accels(prof, t))
@@ -188,7 +206,9 @@ def test_peak_acceleration_and_table_angles_match_the_sampled_profile():
     ang = np.max(np.abs(np.asarray(scheme.table_angles(prof, t))), axis=0)
     np.testing.assert_allclose(scheme.table_angle_extremes_rad(s), ang, rtol=1e-9)
     np.testing.assert_allclose(scheme.table_angle_extremes_rad(s), [0.0, math.pi / 2, math.pi])
-    with pytest.raises(ValueError, match=r"scheme 's': the turntable reaches 180 deg about z, outside the angle range \+-170 deg"):
+    with pytest.raises(
+        ValueError, match=r"scheme 's': the turntable reaches 180 deg about z, outside the angle range \+-170 deg"
+    ):
         scheme.check_angle_range(s, 170.0)
     with pytest.raises(ValueError, match=r"segments\[1\]: peak acceleration"):
         scheme.check_accel_limit(s, 5.0)

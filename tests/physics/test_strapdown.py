@@ -17,15 +17,26 @@ def _truth(name, euler=(0.0, 0.0, 0.0)):
 
 @pytest.mark.parametrize("name", ["static", "two-position", "three-position", "rotation"])
 def test_error_free_imu_reproduces_truth(name):
-    rec = motion.free_run(_truth(name, (0.02, -0.03, 0.7)), se.preset("ideal"), jax.random.PRNGKey(0), jnp.zeros(3), n_samples=N600)
+    rec = motion.free_run(
+        _truth(name, (0.02, -0.03, 0.7)), se.preset("ideal"), jax.random.PRNGKey(0), jnp.zeros(3), n_samples=N600
+    )
     assert rec.t_s.shape == (600,)
     assert float(jnp.max(jnp.abs(units.rad_to_arcsec(rec.phi_rad)))) < 0.01
     assert float(jnp.max(jnp.abs(rec.v_n_mps))) < 1e-3
 
 
 def test_error_free_multi_axis_scheme_reproduces_truth():
-    s = scheme.Scheme("xz", [scheme.Dwell(10.0), scheme.Rotate("x", 1.2, 6.0), scheme.Dwell(5.0),
-                                  scheme.Rotate("y", -2.0, 8.0, 2.0), scheme.Rotate("z", 3.0, 6.0), scheme.Dwell(5.0)])
+    s = scheme.Scheme(
+        "xz",
+        [
+            scheme.Dwell(10.0),
+            scheme.Rotate("x", 1.2, 6.0),
+            scheme.Dwell(5.0),
+            scheme.Rotate("y", -2.0, 8.0, 2.0),
+            scheme.Rotate("z", 3.0, 6.0),
+            scheme.Dwell(5.0),
+        ],
+    )
     truth = motion.Truth(scheme.run_profile(s), SITE, frames.euler_to_dcm(jnp.array([0.1, 0.2, -1.0])))
     rec = motion.free_run(truth, se.preset("ideal"), jax.random.PRNGKey(0), jnp.zeros(3), n_samples=4000)
     assert float(jnp.max(jnp.abs(units.rad_to_arcsec(rec.phi_rad)))) < 0.01
@@ -62,8 +73,11 @@ def test_compile_once_for_any_parameter_values_and_segment_count():
     spec = se.preset("ideal")
     a = motion.Truth(scheme.run_profile(scheme.preset("three-position")), SITE, jnp.eye(3))
     # other values, axes and segment count (4 against 5): one program, through the run profile's padding
-    p2 = scheme.run_profile(scheme.Scheme("4p", [scheme.Dwell(100.0), scheme.Rotate("z", 2.0, 20.0), scheme.Dwell(360.0),
-                                                     scheme.Rotate("x", -1.0, 5.0)]))
+    p2 = scheme.run_profile(
+        scheme.Scheme(
+            "4p", [scheme.Dwell(100.0), scheme.Rotate("z", 2.0, 20.0), scheme.Dwell(360.0), scheme.Rotate("x", -1.0, 5.0)]
+        )
+    )
     b = motion.Truth(p2, SITE, frames.euler_to_dcm(jnp.array([0.0, 0.0, 1.0])))
     motion.free_run(a, spec, jax.random.PRNGKey(0), jnp.zeros(3), n_samples=2000)
     n0 = motion.free_run._cache_size()

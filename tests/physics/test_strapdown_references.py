@@ -131,8 +131,14 @@ def _run(cfg, q0, v0, dth, dv, dt):
 def _strapdown(c0_n_p, v0, dth, dv, dt, coning_sculling=True):
     """(C_n_p (n, 3, 3), v_n (n, 3)) after each of the n samples, as numpy."""
     q0 = np.asarray(strapdown.init(jnp.asarray(c0_n_p), SITE).q_n_p)
-    q, v = _run(strapdown.StrapdownConfig(coning_sculling=coning_sculling), jnp.asarray(q0), jnp.asarray(v0, float),
-                jnp.asarray(dth), jnp.asarray(dv), dt)
+    q, v = _run(
+        strapdown.StrapdownConfig(coning_sculling=coning_sculling),
+        jnp.asarray(q0),
+        jnp.asarray(v0, float),
+        jnp.asarray(dth),
+        jnp.asarray(dv),
+        dt,
+    )
     return _quat_dcm(np.asarray(q)), np.asarray(v)
 
 
@@ -157,9 +163,14 @@ def coning_case(half_angle, freq_hz, dt=0.01, t_end=60.0, t_ref=1.0, coning_scul
 
     # dtheta_k = int w dt of w^p = [-W(1 - cos a), -W sin a sin Wt, W sin a cos Wt], in closed form
     t0, t1 = tk[:-1], tk[1:]
-    dth = np.stack([np.full(n, -w * (1.0 - np.cos(a)) * dt),
-                    np.sin(a) * (np.cos(w * t1) - np.cos(w * t0)),
-                    np.sin(a) * (np.sin(w * t1) - np.sin(w * t0))], -1)
+    dth = np.stack(
+        [
+            np.full(n, -w * (1.0 - np.cos(a)) * dt),
+            np.sin(a) * (np.cos(w * t1) - np.cos(w * t0)),
+            np.sin(a) * (np.sin(w * t1) - np.sin(w * t0)),
+        ],
+        -1,
+    )
     # site-fixed IMU: f^n = [0, 0, g]; f^p = C_ip^T C0^T R_n^T f^n
     f_n = np.array([0.0, 0.0, G])
     dv = _gl_increments(lambda t: np.einsum("...ji,...j->...i", _r_n(OMEGA * t) @ C0_CONE @ c_ip(t), f_n), n, dt)
@@ -394,7 +405,9 @@ def test_tilted_constant_rate_turn_on_still_base(coning_sculling):
         assert np.linalg.norm(measured) < 0.01 * np.linalg.norm(predicted)
     else:  # the first-order algorithm leaves exactly the closed-form residual
         assert np.linalg.norm(measured) < 1.02 * np.linalg.norm(predicted)
-        assert np.linalg.norm(measured - (measured @ predicted) / (predicted @ predicted) * predicted) < 0.02 * np.linalg.norm(predicted)
+        assert np.linalg.norm(measured - (measured @ predicted) / (predicted @ predicted) * predicted) < 0.02 * np.linalg.norm(
+            predicted
+        )
 
     # attitude and velocity over the whole 600 s
     sel = np.arange(99, n, 100)  # once a second

@@ -49,8 +49,9 @@ def test_still_base_is_unchanged_bit_for_bit():
 def test_body_attitude_is_the_mean_euler_angles_plus_the_sinusoids():
     e = sw.euler_rad(SWAY, C_MEAN, T)
     w = 2 * np.pi / np.asarray(SWAY.period_s)
-    want = np.asarray(frames.dcm_to_euler(C_MEAN)) + np.asarray(SWAY.amplitude_rad) * np.sin(np.asarray(T)[:, None] * w
-                                                                                                + np.asarray(SWAY.phase_rad))
+    want = np.asarray(frames.dcm_to_euler(C_MEAN)) + np.asarray(SWAY.amplitude_rad) * np.sin(
+        np.asarray(T)[:, None] * w + np.asarray(SWAY.phase_rad)
+    )
     np.testing.assert_allclose(e, want, rtol=0, atol=1e-15)
     np.testing.assert_allclose(sw.body_dcm(SWAY, C_MEAN, T), frames.euler_to_dcm(e), rtol=0, atol=1e-15)
 
@@ -89,8 +90,11 @@ def _strapdown_run(truth, fs_hz, time_s):
     """The truth's ideal increments through strapdown.step (position held), from the true start; records at 10 Hz."""
     dt = 1.0 / fs_hz
     n, m = int(round(time_s * fs_hz)), int(round(fs_hz / 10.0))
-    nav = strapdown.init(signals.true_c_n_p(truth.profile, truth.c_n_b, 0.0, truth.sway), truth.site,
-                         sw.imu_velocity_n(truth.sway, truth.c_n_b, 0.0))
+    nav = strapdown.init(
+        signals.true_c_n_p(truth.profile, truth.c_n_b, 0.0, truth.sway),
+        truth.site,
+        sw.imu_velocity_n(truth.sway, truth.c_n_b, 0.0),
+    )
     cfg = strapdown.StrapdownConfig()
 
     @jax.jit
@@ -147,16 +151,28 @@ def test_error_free_swaying_free_run_follows_the_truth():
     assert units.rad_to_arcsec(float(jnp.max(jnp.abs(rec.phi_rad)))) < 0.005
 
 
-@pytest.mark.parametrize("kwargs, message", [
-    ({"amplitude_deg": [2.0, float("nan"), 1.0], "period_s": 8.0}, r"base.amplitude_deg\[1\]: must be finite, got nan"),
-    ({"amplitude_deg": [2.0, -3.0, 1.0], "period_s": 8.0}, r"base.amplitude_deg\[1\] \(roll\): must be >= 0, got -3"),
-    ({"amplitude_deg": [50.0, 0.0, 0.0], "period_s": 8.0}, r"base.amplitude_deg\[0\] \(pitch\): must be <= 45, got 50"),
-    ({"amplitude_deg": 1.0, "period_s": [8.0, 0.0, 8.0]}, r"base.period_s\[1\] \(roll\): must be >= 0.5, got 0"),
-    ({"amplitude_deg": [0.0, 1.0, 0.0], "period_s": [float("inf"), 8.0, 8.0]}, r"base.period_s\[0\]: must be finite, got inf"),
-    ({"amplitude_deg": 1.0, "period_s": 8.0, "phase_deg": [0.0, 0.0, 400.0]}, r"base.phase_deg\[2\] \(yaw\): must be <= 360, got 400"),
-    ({"amplitude_deg": 1.0, "period_s": 8.0, "lever_arm_m": [0.0, 200.0, 0.0]}, r"base.lever_arm_m: its length must be <= 100 m, got 200 m"),
-    ({"amplitude_deg": [1.0, 1.0], "period_s": 8.0}, r"base.amplitude_deg: expected 3 values, got 2"),
-])
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        ({"amplitude_deg": [2.0, float("nan"), 1.0], "period_s": 8.0}, r"base.amplitude_deg\[1\]: must be finite, got nan"),
+        ({"amplitude_deg": [2.0, -3.0, 1.0], "period_s": 8.0}, r"base.amplitude_deg\[1\] \(roll\): must be >= 0, got -3"),
+        ({"amplitude_deg": [50.0, 0.0, 0.0], "period_s": 8.0}, r"base.amplitude_deg\[0\] \(pitch\): must be <= 45, got 50"),
+        ({"amplitude_deg": 1.0, "period_s": [8.0, 0.0, 8.0]}, r"base.period_s\[1\] \(roll\): must be >= 0.5, got 0"),
+        (
+            {"amplitude_deg": [0.0, 1.0, 0.0], "period_s": [float("inf"), 8.0, 8.0]},
+            r"base.period_s\[0\]: must be finite, got inf",
+        ),
+        (
+            {"amplitude_deg": 1.0, "period_s": 8.0, "phase_deg": [0.0, 0.0, 400.0]},
+            r"base.phase_deg\[2\] \(yaw\): must be <= 360, got 400",
+        ),
+        (
+            {"amplitude_deg": 1.0, "period_s": 8.0, "lever_arm_m": [0.0, 200.0, 0.0]},
+            r"base.lever_arm_m: its length must be <= 100 m, got 200 m",
+        ),
+        ({"amplitude_deg": [1.0, 1.0], "period_s": 8.0}, r"base.amplitude_deg: expected 3 values, got 2"),
+    ],
+)
 def test_make_sway_refuses_bad_values_naming_the_field(kwargs, message):
     with pytest.raises(ValueError, match=message):
         sw.make_sway(**kwargs)

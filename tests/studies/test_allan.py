@@ -63,7 +63,7 @@ def test_the_gauss_markov_shape_is_the_variance_of_a_simulated_process():
     rng = np.random.default_rng(0)
     n, dt, tau = 400000, 0.1, 2.0
     phi = math.exp(-dt / tau)
-    from scipy.signal import lfilter  # noqa: PLC0415 (a JAX dependency, test only)
+    from scipy.signal import lfilter  # a JAX dependency, test only
 
     m = lfilter([1.0], [1.0, -phi], math.sqrt(1 - phi * phi) * rng.standard_normal(n))
     ms = np.array([4, 16, 64])

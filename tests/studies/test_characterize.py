@@ -14,8 +14,18 @@ from aligncore.studies import allan
 from aligncore.studies import characterize as ch
 
 #: A unit whose Markov drift shows above its white noise within a 2000 s log (the flat bottom near 40 s).
-UNIT = dict(gyro_arw_dpsh=0.001, gyro_markov_dph=0.05, gyro_markov_tau_s=20.0, accel_vrw_ug_rthz=50.0, gyro_bias_dph=0.01,
-            accel_bias_ug=50.0, gyro_sf_ppm=30.0, accel_sf_ppm=30.0, gyro_misalignment_arcsec=2.0, accel_misalignment_arcsec=2.0)
+UNIT = dict(
+    gyro_arw_dpsh=0.001,
+    gyro_markov_dph=0.05,
+    gyro_markov_tau_s=20.0,
+    accel_vrw_ug_rthz=50.0,
+    gyro_bias_dph=0.01,
+    accel_bias_ug=50.0,
+    gyro_sf_ppm=30.0,
+    accel_sf_ppm=30.0,
+    gyro_misalignment_arcsec=2.0,
+    accel_misalignment_arcsec=2.0,
+)
 
 
 def static_log(spec, time_s, fs_hz, seed, scheme="static"):
@@ -54,8 +64,13 @@ def test_known_noise_terms_come_back_within_their_intervals(measured):
                 assert "no flat bottom" in f.bias_instability_note and math.isnan(f.bias_instability[0])
                 continue
             bottoms += 1
-            true = math.sqrt(arw ** 2 / f.bias_instability_tau_s + s ** 2 * allan.markov_avar_shape(
-                np.array([f.bias_instability_tau_s / tau]))[0]) / allan.FLICKER_FLOOR
+            true = (
+                math.sqrt(
+                    arw**2 / f.bias_instability_tau_s
+                    + s**2 * allan.markov_avar_shape(np.array([f.bias_instability_tau_s / tau]))[0]
+                )
+                / allan.FLICKER_FLOOR
+            )
             assert f.bias_instability[1] <= true <= f.bias_instability[2]
         else:
             assert not f.terms["markov"].resolved  # the accelerometers have no drift in aligncore's model
@@ -81,7 +96,9 @@ def test_imu_toml_reads_back_and_says_what_is_measured_and_what_is_given(measure
 
     data = json.loads((tmp_path / "out" / "allan.json").read_text())
     g = data["axes"]["gyro_x"]
-    assert len(g["tau_s"]) == len(g["sigma"]) == len(g["lo"]) == len(g["hi"]) == len(g["edf"]) == 14  # m = 1 .. 8192 of 100000 rows
+    assert (
+        len(g["tau_s"]) == len(g["sigma"]) == len(g["lo"]) == len(g["hi"]) == len(g["edf"]) == 14
+    )  # m = 1 .. 8192 of 100000 rows
     assert g["tau_s"][-1] <= 0.1 * data["duration_s"] and g["unit"] == "deg/h"
     assert data["spec"]["gyro_arw_dpsh"]["source"] == "measured" and data["spec"]["gyro_bias_dph"]["source"] == "given"
 
@@ -104,7 +121,7 @@ def _log(n=20000, dt=0.01, turn=None, tilt=None):
     dth = 1e-6 * rng.standard_normal((n, 3))
     dv = np.tile([0.0, 0.0, 9.79 * dt], (n, 1)) + 1e-6 * rng.standard_normal((n, 3))
     if turn is not None:
-        dth[turn:turn + 100, 2] += math.radians(90.0) / 100  # 90 deg in 1 s about the vertical
+        dth[turn : turn + 100, 2] += math.radians(90.0) / 100  # 90 deg in 1 s about the vertical
     if tilt is not None:
         a = math.radians(5.0)
         dv[tilt:] = np.array([0.0, 9.79 * dt * math.sin(a), 9.79 * dt * math.cos(a)])
@@ -112,17 +129,26 @@ def _log(n=20000, dt=0.01, turn=None, tilt=None):
 
 
 def test_a_log_that_turns_or_tilts_is_refused_naming_where():
-    with pytest.raises(ValueError, match=r"ImuLog: rows 5000-5999 \(t = 50.01-60 s\), columns dtheta_x,dtheta_y,dtheta_z: "
-                                         r"the IMU turns by 90 deg"):
+    with pytest.raises(
+        ValueError,
+        match=r"ImuLog: rows 5000-5999 \(t = 50.01-60 s\), columns dtheta_x,dtheta_y,dtheta_z: "
+        r"the IMU turns by 90 deg",
+    ):
         ch.characterize(_log(turn=5500))
-    with pytest.raises(ValueError, match=r"rows 15000-15999 \(t = 150.01-160 s\), columns dv_x,dv_y,dv_z: the specific force "
-                                         r"tilts by 5 deg"):
+    with pytest.raises(
+        ValueError,
+        match=r"rows 15000-15999 \(t = 150.01-160 s\), columns dv_x,dv_y,dv_z: the specific force "
+        r"tilts by 5 deg",
+    ):
         ch.characterize(_log(tilt=15000))
 
 
 def test_a_log_too_short_for_the_white_noise_says_what_it_needs():
-    with pytest.raises(ValueError, match=r"lasts 5 s \(500 rows at 0.01 s\): too short for the ARW and the VRW, read at tau = 1 s "
-                                         r".* it needs at least 10 s"):
+    with pytest.raises(
+        ValueError,
+        match=r"lasts 5 s \(500 rows at 0.01 s\): too short for the ARW and the VRW, read at tau = 1 s "
+        r".* it needs at least 10 s",
+    ):
         ch.characterize(_log(n=500))
 
 

@@ -172,8 +172,14 @@ def test_eq18_swing_30ppm_360_deg():
 
 # --- Sec. 3.1.3
 
-G_MIS = dict(gxy=units.arcsec_to_rad(2.0), gyx=units.arcsec_to_rad(-3.0), gxz=units.arcsec_to_rad(5.0),
-             gyz=units.arcsec_to_rad(-4.0), gzx=units.arcsec_to_rad(1.5), gzy=units.arcsec_to_rad(2.5))
+G_MIS = dict(
+    gxy=units.arcsec_to_rad(2.0),
+    gyx=units.arcsec_to_rad(-3.0),
+    gxz=units.arcsec_to_rad(5.0),
+    gyz=units.arcsec_to_rad(-4.0),
+    gzx=units.arcsec_to_rad(1.5),
+    gzy=units.arcsec_to_rad(2.5),
+)
 
 
 def _g_matrix(m):

@@ -33,25 +33,48 @@ def test_start_option_values(text, value):
     assert start_window(text) == value
 
 
-@pytest.mark.parametrize("text, message", [
-    ("warm", r"start: expected drawn, coarse or coarse:WINDOW_S, got 'warm'"),
-    ("coarse:abc", r"start: the coarse window must be a number of seconds \(coarse:60\), got 'coarse:abc'"),
-    ("coarse:-3", r"start: the coarse window must be a finite number of seconds > 0, got 'coarse:-3'"),
-    ("coarse:nan", r"start: the coarse window must be a finite number of seconds > 0, got 'coarse:nan'"),
-    ("drawn:5", r"start: expected drawn, coarse or coarse:WINDOW_S, got 'drawn:5'"),
-])
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        ("warm", r"start: expected drawn, coarse or coarse:WINDOW_S, got 'warm'"),
+        ("coarse:abc", r"start: the coarse window must be a number of seconds \(coarse:60\), got 'coarse:abc'"),
+        ("coarse:-3", r"start: the coarse window must be a finite number of seconds > 0, got 'coarse:-3'"),
+        ("coarse:nan", r"start: the coarse window must be a finite number of seconds > 0, got 'coarse:nan'"),
+        ("drawn:5", r"start: expected drawn, coarse or coarse:WINDOW_S, got 'drawn:5'"),
+    ],
+)
 def test_bad_start_options(text, message):
     with pytest.raises(CliError, match=message):
         start_window(text)
 
 
-@pytest.mark.parametrize("start, message", [
-    ("coarse:700", "--start: the coarse window must be shorter than the run (600 s), got 700 (--start coarse:700)"),
-    ("coarse:60.5", "--start: 60.5 s must be a whole number of records of 1 s, shorter than the run (600 s) (--start coarse:60.5)"),
-])
+@pytest.mark.parametrize(
+    "start, message",
+    [
+        ("coarse:700", "--start: the coarse window must be shorter than the run (600 s), got 700 (--start coarse:700)"),
+        (
+            "coarse:60.5",
+            "--start: 60.5 s must be a whole number of records of 1 s, shorter than the run (600 s) (--start coarse:60.5)",
+        ),
+    ],
+)
 def test_cli_names_the_start_option(tmp_path, capsys, start, message):
-    rc = parser.main(["compare", "--schemes", "rotation", "--runs", "2", "--start", start, "--out", str(tmp_path / "out"),
-                      "--no-cache", "--devices", "1"])
+    rc = parser.main(
+        [
+            "compare",
+            "--schemes",
+            "rotation",
+            "--runs",
+            "2",
+            "--start",
+            start,
+            "--out",
+            str(tmp_path / "out"),
+            "--no-cache",
+            "--devices",
+            "1",
+        ]
+    )
     assert rc == 2
     assert capsys.readouterr().err == f"aligncore compare: error: {message}\n"
     assert not (tmp_path / "out").exists()

@@ -40,8 +40,9 @@ def _matched_setup(truth_arw_factor=1.0):
 def _window_scores(setup, cfg, n_runs, seed):
     cov = kf.nominal_covariance(setup, cfg)
     assert np.all(np.asarray(cov.health.min_pivot) > 0) and not np.any(np.asarray(cov.health.nan))
-    nees = np.concatenate([mc.run_chunk(setup, cfg, cov, seed, np.arange(a, min(a + 500, n_runs)))["nees"]
-                           for a in range(0, n_runs, 500)])
+    nees = np.concatenate(
+        [mc.run_chunk(setup, cfg, cov, seed, np.arange(a, min(a + 500, n_runs)))["nees"] for a in range(0, n_runs, 500)]
+    )
     return np.stack([consistency.window_scores(nees[:, :, i], dof) for i, dof in enumerate(consistency.dofs(kf.n_states(FCFG)))])
 
 

@@ -73,7 +73,9 @@ def test_single_fixed_error_predicts_the_run_exactly():
     a = cv.analyse(setup, CFG)
     run = kf.align(setup, jax.random.PRNGKey(0), CFG)
     # no noise, no random constants: the analysis is a deterministic prediction of the run
-    np.testing.assert_allclose(units.rad_to_arcsec(np.asarray(a.mean[:, :3])), units.rad_to_arcsec(np.asarray(run.record.phi_rad)), atol=0.05)
+    np.testing.assert_allclose(
+        units.rad_to_arcsec(np.asarray(a.mean[:, :3])), units.rad_to_arcsec(np.asarray(run.record.phi_rad)), atol=0.05
+    )
     assert float(jnp.max(cv.sigma(a))) == 0.0
 
 
@@ -143,8 +145,10 @@ SWAY = sw.make_sway([2.0, 3.0, 1.0], [6.0, 8.0, 10.0], [0.0, 30.0, 60.0], [0.3, 
 MEASURED = kf.FilterConfig(specific_force="measured")
 
 
-@pytest.mark.parametrize("base, window", [pytest.param(SWAY, None, marks=pytest.mark.slow),
-                                          pytest.param(None, 30.0, marks=pytest.mark.slow), (SWAY, 30.0)])
+@pytest.mark.parametrize(
+    "base, window",
+    [pytest.param(SWAY, None, marks=pytest.mark.slow), pytest.param(None, 30.0, marks=pytest.mark.slow), (SWAY, 30.0)],
+)
 def test_swaying_base_and_coarse_start_keep_the_filter_part_and_the_budget(base, window):
     """60 s at 20 Hz: the filter part is the shared nominal covariance of the same setup (lever-arm H, coarse P0)."""
     f = MEASURED if base is not None else kf.THIRTEEN_STATE

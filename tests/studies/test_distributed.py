@@ -28,10 +28,27 @@ def _launch(argv, outs, n=2, extra=None, timeout_s=60, only=None):
     port = _free_port()
     procs = []
     for p in range(n) if only is None else only:
-        args = [*argv, "--devices", "1", "--out", str(outs[p]), "--coordinator", f"127.0.0.1:{port}", "--num-processes", str(n),
-                "--process-id", str(p), "--distributed-timeout", str(timeout_s), *((extra or {}).get(p, []))]
-        procs.append(subprocess.Popen([sys.executable, "-m", "aligncore.cli", *args], stdout=subprocess.PIPE,
-                                      stderr=subprocess.PIPE, text=True))
+        args = [
+            *argv,
+            "--devices",
+            "1",
+            "--out",
+            str(outs[p]),
+            "--coordinator",
+            f"127.0.0.1:{port}",
+            "--num-processes",
+            str(n),
+            "--process-id",
+            str(p),
+            "--distributed-timeout",
+            str(timeout_s),
+            *((extra or {}).get(p, [])),
+        ]
+        procs.append(
+            subprocess.Popen(
+                [sys.executable, "-m", "aligncore.cli", *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+            )
+        )
     return procs
 
 
@@ -72,8 +89,12 @@ print(json.dumps([sorted(os.sched_getaffinity(0)), len(jax.local_devices())]))
 @pytest.mark.skipif(len(os.sched_getaffinity(0)) < 2, reason="needs two cores")
 def test_two_processes_on_one_host_split_its_cores_before_the_backend_starts():
     port = _free_port()
-    procs = [subprocess.Popen([sys.executable, "-c", PROBE, f"127.0.0.1:{port}", str(p)], stdout=subprocess.PIPE,
-                              stderr=subprocess.PIPE, text=True) for p in range(2)]
+    procs = [
+        subprocess.Popen(
+            [sys.executable, "-c", PROBE, f"127.0.0.1:{port}", str(p)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+        )
+        for p in range(2)
+    ]
     results = _finish(procs, timeout=120)
     assert [r[0] for r in results] == [0, 0], results[0][2] + results[1][2]
     (cores0, dev0), (cores1, dev1) = (json.loads(r[1].strip().splitlines()[-1]) for r in results)
@@ -96,14 +117,29 @@ def test_an_unreachable_coordinator_exits_2_within_the_timeout(tmp_path):
     assert time.monotonic() - t0 < 30
 
 
-@pytest.mark.parametrize("argv, msg", [
-    (["--coordinator", "h:1", "--num-processes", "2", "--process-id", "2"], "process-id: must satisfy 0 <= process-id < num-processes (2), got 2"),
-    (["--coordinator", "h", "--num-processes", "2", "--process-id", "0"], "coordinator: expected HOST:PORT, got 'h'"),
-    (["--coordinator", "h:70000", "--num-processes", "2", "--process-id", "0"], "coordinator: the port must be a whole number in 1..65535"),
-    (["--num-processes", "2", "--process-id", "1"], "coordinator: give --coordinator, --num-processes and --process-id together"),
-    (["--coordinator", "h:1", "--num-processes", "two", "--process-id", "0"], "num-processes: expected a whole number, got 'two'"),
-    (["--distributed", "--distributed-timeout", "-1"], "distributed-timeout: must be > 0"),
-])
+@pytest.mark.parametrize(
+    "argv, msg",
+    [
+        (
+            ["--coordinator", "h:1", "--num-processes", "2", "--process-id", "2"],
+            "process-id: must satisfy 0 <= process-id < num-processes (2), got 2",
+        ),
+        (["--coordinator", "h", "--num-processes", "2", "--process-id", "0"], "coordinator: expected HOST:PORT, got 'h'"),
+        (
+            ["--coordinator", "h:70000", "--num-processes", "2", "--process-id", "0"],
+            "coordinator: the port must be a whole number in 1..65535",
+        ),
+        (
+            ["--num-processes", "2", "--process-id", "1"],
+            "coordinator: give --coordinator, --num-processes and --process-id together",
+        ),
+        (
+            ["--coordinator", "h:1", "--num-processes", "two", "--process-id", "0"],
+            "num-processes: expected a whole number, got 'two'",
+        ),
+        (["--distributed", "--distributed-timeout", "-1"], "distributed-timeout: must be > 0"),
+    ],
+)
 def test_bad_distributed_options_exit_2_before_joining(tmp_path, capsys, argv, msg):
     out = tmp_path / "out"
     assert cli.main([*STUDY, "--runs", "200", "--out", str(out), *argv]) == 2
@@ -171,11 +207,44 @@ def test_a_single_process_is_its_own_writer_and_checks_nothing():
 
 @pytest.mark.slow
 def test_a_multi_start_design_shares_its_starts_over_two_processes(tmp_path):
-    argv = ["optimize", "--from", "three-position", "--total-time", "120", "--iterations", "2", "--method", "adam", "--starts", "4"]
+    argv = [
+        "optimize",
+        "--from",
+        "three-position",
+        "--total-time",
+        "120",
+        "--iterations",
+        "2",
+        "--method",
+        "adam",
+        "--starts",
+        "4",
+    ]
     port = _free_port()
-    procs = [subprocess.Popen([sys.executable, "-m", "aligncore.cli", *argv, "--devices", "1", "--out", str(tmp_path / f"p{p}"),
-                               "--coordinator", f"127.0.0.1:{port}", "--num-processes", "2", "--process-id", str(p)],
-                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for p in range(2)]
+    procs = [
+        subprocess.Popen(
+            [
+                sys.executable,
+                "-m",
+                "aligncore.cli",
+                *argv,
+                "--devices",
+                "1",
+                "--out",
+                str(tmp_path / f"p{p}"),
+                "--coordinator",
+                f"127.0.0.1:{port}",
+                "--num-processes",
+                "2",
+                "--process-id",
+                str(p),
+            ],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        for p in range(2)
+    ]
     assert cli.main([*argv, "--devices", "1", "--out", str(tmp_path / "one")]) == 0
     (rc0, out0, err0), (rc1, out1, err1) = _finish(procs)
     assert (rc0, rc1) == (0, 0), err0 + err1

@@ -19,7 +19,9 @@ def _part(out, run_range, schemes=("two-position",), **kw):
 def _twin(name="two-position"):
     """A scheme called like the preset, but turning the other way."""
     s = scheme.preset("two-position", 60.0)
-    segs = [scheme.Rotate(g.axis, -g.angle_rad, g.duration_s, g.ramp_s) if isinstance(g, scheme.Rotate) else g for g in s.segments]
+    segs = [
+        scheme.Rotate(g.axis, -g.angle_rad, g.duration_s, g.ramp_s) if isinstance(g, scheme.Rotate) else g for g in s.segments
+    ]
     return scheme.Scheme(name, segs)
 
 

@@ -26,8 +26,12 @@ def reference(setup):
 
 
 def _same(a, b):
-    return all(np.array_equal(a.final[f], b.final[f]) and np.array_equal(a.block_sum[f], b.block_sum[f])
-               and np.array_equal(a.block_sumsq[f], b.block_sumsq[f]) for f in statistics.FIELDS)
+    return all(
+        np.array_equal(a.final[f], b.final[f])
+        and np.array_equal(a.block_sum[f], b.block_sum[f])
+        and np.array_equal(a.block_sumsq[f], b.block_sumsq[f])
+        for f in statistics.FIELDS
+    )
 
 
 # (40, 1) is the chunk of the memory test below and (1000, 1) the reference: each program compiles once.
@@ -82,7 +86,6 @@ def test_per_run_covariance_run_i_is_identical_for_any_chunk_size_and_device_cou
     np.testing.assert_array_equal(reference_computed.block_sigma2, other.block_sigma2)
 
 
-
 CFG_STEP = CFG._replace(filter=kf.FilterConfig(covariance="computed", model_rate="step"))
 
 
@@ -97,9 +100,12 @@ def test_per_run_step_model_run_i_is_identical_for_any_chunk_size(setup):
 @pytest.mark.slow
 def test_per_run_step_model_run_ranges_merge_into_the_single_process_result(setup):
     ref = mc.simulate(setup, CFG_STEP, 120, seed=3, execution=mc.Execution(1000))
-    parts = [mc.simulate(setup, CFG_STEP, 120, seed=3, run_range=(100, 120), execution=mc.Execution(9)),
-             mc.simulate(setup, CFG_STEP, 120, seed=3, run_range=(0, 100), execution=mc.Execution(64))]
+    parts = [
+        mc.simulate(setup, CFG_STEP, 120, seed=3, run_range=(100, 120), execution=mc.Execution(9)),
+        mc.simulate(setup, CFG_STEP, 120, seed=3, run_range=(0, 100), execution=mc.Execution(64)),
+    ]
     assert _same(ref, statistics.merge(parts))
+
 
 @pytest.mark.slow
 def test_per_run_covariance_largest_chunk_gives_the_bits_of_small_chunks(setup):
@@ -111,8 +117,10 @@ def test_per_run_covariance_largest_chunk_gives_the_bits_of_small_chunks(setup):
 
 @pytest.mark.slow
 def test_run_ranges_merge_into_the_single_process_result(setup, reference):
-    parts = [mc.simulate(setup, CFG, 120, seed=3, run_range=(100, 120), execution=mc.Execution(9)),
-             mc.simulate(setup, CFG, 120, seed=3, run_range=(0, 100), execution=mc.Execution(64))]
+    parts = [
+        mc.simulate(setup, CFG, 120, seed=3, run_range=(100, 120), execution=mc.Execution(9)),
+        mc.simulate(setup, CFG, 120, seed=3, run_range=(0, 100), execution=mc.Execution(64)),
+    ]
     merged = statistics.merge(parts)
     assert _same(reference, merged)
     for f in statistics.FIELDS:
@@ -153,7 +161,9 @@ def test_shared_and_per_run_covariance_give_the_same_statistics(setup):
     sb, _, _ = statistics.sigma_ci(b.final["euler"])
     # same keys, same noise: far closer than the Monte Carlo error (+-13 % at N = 120)
     np.testing.assert_allclose(sa / sb, 1.0, atol=0.05)
-    np.testing.assert_allclose(statistics.summarize(a).filter_sigma[-1, :3] / statistics.summarize(b).filter_sigma[-1, :3], 1.0, atol=0.05)
+    np.testing.assert_allclose(
+        statistics.summarize(a).filter_sigma[-1, :3] / statistics.summarize(b).filter_sigma[-1, :3], 1.0, atol=0.05
+    )
 
 
 def _shapes(jaxpr, out):

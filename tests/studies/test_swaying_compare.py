@@ -29,15 +29,20 @@ def test_base_file_round_trips(tmp_path):
     assert sw.to_dict(base_files.load(tmp_path / "again.toml")) == sw.to_dict(s)
 
 
-@pytest.mark.parametrize("text, message", [
-    (BASE.replace("period_s = [6.0, 8.0, 10.0]", "period_s = [6.0, 0.0, 10.0]"),
-     r"base.toml: sway.period_s\[1\] \(roll\): must be >= 0.5, got 0"),
-    (BASE.replace("amplitude_deg", "amplitude"), r"base.toml: \[sway\]: unknown key 'amplitude'"),
-    (BASE.replace("amplitude_deg = [2.0, 3.0, 1.0]   # pitch, roll, yaw\n", ""), r"base.toml: sway.amplitude_deg: missing"),
-    (BASE.replace("[sway]", "[swya]"), r"base.toml: unknown key 'swya'"),
-    (BASE.replace("[0.3, 0.5, 1.0]", '"far"'), r"base.toml: sway.lever_arm_m: expected a number or 3 numbers, got 'far'"),
-    (BASE.replace("= [6.0", "= [6.0,,"), r"base.toml: not valid TOML: .*line 3"),
-])
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        (
+            BASE.replace("period_s = [6.0, 8.0, 10.0]", "period_s = [6.0, 0.0, 10.0]"),
+            r"base.toml: sway.period_s\[1\] \(roll\): must be >= 0.5, got 0",
+        ),
+        (BASE.replace("amplitude_deg", "amplitude"), r"base.toml: \[sway\]: unknown key 'amplitude'"),
+        (BASE.replace("amplitude_deg = [2.0, 3.0, 1.0]   # pitch, roll, yaw\n", ""), r"base.toml: sway.amplitude_deg: missing"),
+        (BASE.replace("[sway]", "[swya]"), r"base.toml: unknown key 'swya'"),
+        (BASE.replace("[0.3, 0.5, 1.0]", '"far"'), r"base.toml: sway.lever_arm_m: expected a number or 3 numbers, got 'far'"),
+        (BASE.replace("= [6.0", "= [6.0,,"), r"base.toml: not valid TOML: .*line 3"),
+    ],
+)
 def test_base_file_errors_name_the_file_key_and_value(tmp_path, text, message):
     p = tmp_path / "base.toml"
     p.write_text(text)
@@ -62,8 +67,9 @@ def test_compare_on_a_swaying_base_with_a_lever_arm(tmp_path):
     assert r.final["yaw"]["rms"] < 3 * sigma
     assert study.settings["base"]["sway"]["lever_arm_m"] == [0.3, 0.5, 1.0]
     cfg = kf.RunConfig(filter=f, time_s=60.0)
-    bare = scheme_runs.run_scheme(r.scheme, se.preset("paper"), earth.site(), kf.make_tuning(se.preset("paper")), cfg, 2,
-                                 sway=base_files.load(p))
+    bare = scheme_runs.run_scheme(
+        r.scheme, se.preset("paper"), earth.site(), kf.make_tuning(se.preset("paper")), cfg, 2, sway=base_files.load(p)
+    )
     assert bare.final["yaw"]["rms"] > 10 * r.final["yaw"]["rms"]
     assert bare.final["yaw"]["rms"] > 20 * filter_sigma_final(bare.summary)["phi_U"]
     with pytest.raises(ValueError, match="filter.specific_force: the lever-arm compensation"):
@@ -73,7 +79,25 @@ def test_compare_on_a_swaying_base_with_a_lever_arm(tmp_path):
 def test_cli_compare_refuses_a_bad_base_file(tmp_path, capsys):
     p = tmp_path / "base.toml"
     p.write_text(BASE.replace("[2.0, 3.0, 1.0]", "[2.0, -3.0, 1.0]"))
-    rc = parser.main(["compare", "--schemes", "two-position", "--runs", "2", "--time", "60", "--base", str(p),
-                      "--specific-force", "measured", "--out", str(tmp_path / "out"), "--no-cache", "--devices", "1"])
+    rc = parser.main(
+        [
+            "compare",
+            "--schemes",
+            "two-position",
+            "--runs",
+            "2",
+            "--time",
+            "60",
+            "--base",
+            str(p),
+            "--specific-force",
+            "measured",
+            "--out",
+            str(tmp_path / "out"),
+            "--no-cache",
+            "--devices",
+            "1",
+        ]
+    )
     assert rc == 2
     assert "sway.amplitude_deg[1] (roll): must be >= 0, got -3" in capsys.readouterr().err
