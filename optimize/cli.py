@@ -26,7 +26,10 @@ def _turntable(args) -> options.Turntable:
 
 
 def _optimiser(args, default: options.Optimiser) -> options.Optimiser:
-    """The :class:`~optimize.options.Optimiser` of ``--method``, ``--learning-rate``, ``--iterations`` and ``--tol`` over ``default``."""
+    """The :class:`~optimize.options.Optimiser` of the optimiser options over ``default``.
+
+    The options are ``--method``, ``--learning-rate``, ``--iterations`` and ``--tol``.
+    """
     iters = default.iterations if args.iterations is None else core_cli.positive_int("iterations", args.iterations)
     return options.Optimiser(args.method, args.learning_rate, iters, default.tol_arcsec if args.tol is None else args.tol)
 
@@ -55,7 +58,8 @@ def _log_start(k, it):
 
 def _log_time(time_s, it):
     print(
-        f"  {time_s:6g} s iter {it.iteration:3d}: {it.objective_arcsec:8.3f} arcsec  dwells {it.dwells_s} s  angles {it.angles_deg} deg",
+        f"  {time_s:6g} s iter {it.iteration:3d}: {it.objective_arcsec:8.3f} arcsec  "
+        f"dwells {it.dwells_s} s  angles {it.angles_deg} deg",
         file=sys.stderr,
         flush=True,
     )
@@ -90,7 +94,10 @@ def _imu_scales(text):
 
 
 def _anytime_only(args) -> None:
-    """Refuse ``--t-min`` and ``--anytime-mode`` unless the objective is anytime: given and silently ignored, a user trusts them."""
+    """Refuse ``--t-min`` and ``--anytime-mode`` unless the objective is anytime.
+
+    Given and silently ignored, a user would trust them.
+    """
     for flag, given in (("--t-min", args.t_min), ("--anytime-mode", args.anytime_mode)):
         if given is not None and args.objective != "anytime":
             raise core_cli.CliError(
@@ -99,7 +106,10 @@ def _anytime_only(args) -> None:
 
 
 def _sweep_options(args) -> dict:
-    """The options :func:`optimize.sweep.sweep_time` and :func:`~optimize.target.shortest_time` share, refused where they do not apply."""
+    """The options :func:`optimize.sweep.sweep_time` and :func:`~optimize.target.shortest_time` share.
+
+    Each is refused where it does not apply.
+    """
     from aligncore.studies import montecarlo as mc
 
     mode = "--sweep-time" if args.sweep_time is not None else "--target-arcsec"
@@ -139,7 +149,10 @@ def _sweep_options(args) -> dict:
 
 
 def cmd_front(args, out):
-    """``--sweep-time`` / ``--target-arcsec``: one call of :func:`optimize.sweep.sweep_time` or :func:`~optimize.target.shortest_time`."""
+    """``--sweep-time`` / ``--target-arcsec``: one call of the API.
+
+    :func:`optimize.sweep.sweep_time` or :func:`~optimize.target.shortest_time`.
+    """
     opts = _sweep_options(args)
     if args.sweep_time is not None:
         result = sweep.sweep_time(args.sweep_time, **opts)
@@ -231,7 +244,8 @@ def cmd_optimize(args):
     if "start" in d.settings:
         print(
             f"  from a coarse start over {d.settings['start']['coarse_window_s']:g} s: the presets each from their own window's "
-            f"coarse stage, the design from the start scheme's (its own: {d.settings['start']['objective_own_coarse_arcsec']:.3f} arcsec)"
+            "coarse stage, the design from the start scheme's "
+            f"(its own: {d.settings['start']['objective_own_coarse_arcsec']:.3f} arcsec)"
         )
     for n, why in d.settings["presets_outside_limits"].items():
         print(f"  preset {n} does not fit the turntable: {why}")

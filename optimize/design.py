@@ -694,7 +694,10 @@ def _plan(
 
 
 def _problem(plan: _Plan, sch) -> objectives.Problem:
-    """The objective's Problem on scheme ``sch``'s setups (every scenario's); with a coarse start, its stage on ``sch``'s window."""
+    """The objective's Problem on scheme ``sch``'s setups (every scenario's).
+
+    With a coarse start, the coarse stage is the one on ``sch``'s window.
+    """
 
     def setup_of(truth_spec, x):
         su = scheme_runs.make_scheme_setup(sch, truth_spec, x, plan.tuning, plan.cfg, plan.sway)
@@ -709,7 +712,10 @@ def _problem(plan: _Plan, sch) -> objectives.Problem:
 
 
 def _optimise(plan: _Plan, prob: objectives.Problem) -> tuple:
-    """(the best start's Optimum, one StartResult per start, or () for one start): the optimiser from ``plan.p0`` (and drawn starts)."""
+    """The optimiser from ``plan.p0`` (and the drawn starts).
+
+    Returns (the best start's Optimum, one StartResult per start, or () for one start).
+    """
     fn = objectives.params_objective(prob, plan.of_sigma)
     t, opt = plan.template, plan.optimiser
     if plan.starts == 1:

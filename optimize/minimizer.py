@@ -359,7 +359,8 @@ def minimize_starts(
         >>> t = pz.Template(axes=("z",), total_s=100.0)
         >>> bowl = lambda p: jnp.sum((p.dwell_logits - 0.5) ** 2) + jnp.sum(p.angle_raw ** 2)
         >>> from optimize.options import Optimiser
-        >>> res = minimize_starts(bowl, t, pz.Params(jnp.zeros((2, 2)), jnp.asarray([[1.0], [-2.0]])), optimiser=Optimiser(iterations=3))
+        >>> starts = pz.Params(jnp.zeros((2, 2)), jnp.asarray([[1.0], [-2.0]]))
+        >>> res = minimize_starts(bowl, t, starts, optimiser=Optimiser(iterations=3))
         >>> [r.best.objective_arcsec < 1e-6 for r in res]
         [True, True]
     """

@@ -65,7 +65,8 @@ def stack_setups(setups) -> kf.AlignSetup:
         >>> aligncore.enable_x64()
         >>> from aligncore.physics import earth, sensor_errors
         >>> s = scheme_mod.preset("two-position", 60.0)
-        >>> su = stack_setups([kf.make_setup(s, sensor_errors.preset("paper"), site=earth.site(lat, 0.0, 0.0)) for lat in (0.0, 45.0)])
+        >>> paper = sensor_errors.preset("paper")
+        >>> su = stack_setups([kf.make_setup(s, paper, site=earth.site(lat, 0.0, 0.0)) for lat in (0.0, 45.0)])
         >>> su.truth.c_n_b.shape
         (2, 3, 3)
     """
@@ -127,7 +128,8 @@ def robust_of_sigma(of_sigma: Callable, mode: str = "max") -> Callable:
     Example:
         >>> import numpy as np
         >>> s = np.zeros((2, 1, 3)); s[:, 0, 2] = np.radians(np.array([10.0, 30.0]) / 3600)
-        >>> round(float(robust_of_sigma(final_of_sigma, "max")(s)), 3), round(float(robust_of_sigma(final_of_sigma, "mean")(s)), 3)
+        >>> worst, mean = robust_of_sigma(final_of_sigma, "max"), robust_of_sigma(final_of_sigma, "mean")
+        >>> round(float(worst(s)), 3), round(float(mean(s)), 3)
         (30.0, 22.361)
     """
     validate.one_of("robust", mode, ROBUST_MODES)

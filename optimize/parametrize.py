@@ -114,8 +114,8 @@ def check_template(t: Template) -> Template:
         accel = "" if t.accel_limit_radps2 is None else f" and {units.rad_to_deg(t.accel_limit_radps2):g} deg/s^2"
         raise ValueError(
             f"total_time_s: {t.total_s:g} s cannot hold {t.positions} dwells of {t.min_dwell_s:g} s and "
-            f"{t.positions - 1} turns of up to {units.rad_to_deg(t.largest_turn_rad):g} deg at {units.rad_to_deg(t.rate_limit_radps):g} deg/s"
-            + accel
+            f"{t.positions - 1} turns of up to {units.rad_to_deg(t.largest_turn_rad):g} deg "
+            f"at {units.rad_to_deg(t.rate_limit_radps):g} deg/s" + accel
         )
     return t
 
@@ -147,7 +147,9 @@ def angles(t: Template, p: Params):
 
 
 def rotation_durations(t: Template, ang):
-    """The rate- and acceleration-limited turn durations ``sqrt((2 |angle| / rate_limit)^2 + 6 |angle| / accel_limit + min_rotation^2)``.
+    """The rate- and acceleration-limited turn durations.
+
+    ``sqrt((2 |angle| / rate_limit)^2 + 6 |angle| / accel_limit + min_rotation^2)``.
 
     Args:
         t: the template.

@@ -127,7 +127,8 @@ class Target(NamedTuple):
         """Text: how long each scheme needs for the target, and the check of the designed one."""
         lines = [
             f"target: {self.target_arcsec:g} arcsec (filter's final azimuth sigma)",
-            f"optimized: {self.time_s:g} s ({self.design.best_objective_arcsec:.2f} arcsec; dwells {self.design.best.dwells_s} s, "
+            f"optimized: {self.time_s:g} s ({self.design.best_objective_arcsec:.2f} arcsec; "
+            f"dwells {self.design.best.dwells_s} s, "
             f"turns {self.design.best.angles_deg} deg)",
         ]
         for n, t in self.presets_time_s.items():

@@ -3,8 +3,9 @@
 ``jnp.asarray`` of a list, of a NumPy array without a dtype, or into another dtype, compiles and
 runs a one-operation program (``convert_element_type``, ``stage``) the first time in a process:
 20-40 ms each on the 2-core CPU, read back from the persistent cache in every later process.
-A two-scheme ``compare`` made 27 of them building its setups, before its first real program. :func:`host_array` converts on the host with
-NumPy and hands JAX a buffer of the final dtype, which JAX takes without a program.
+A two-scheme ``compare`` made 27 of them building its setups, before its first real program.
+:func:`host_array` converts on the host with NumPy and hands JAX a buffer of the final dtype,
+which JAX takes without a program.
 """
 
 import jax

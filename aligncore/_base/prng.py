@@ -39,7 +39,10 @@ def key_data(key) -> jnp.ndarray:
 
 
 def threefry2x32(k0, k1, x0, x1):
-    """Threefry-2x32 (20 rounds) of the counter words ``x0``, ``x1`` under the key words ``k0``, ``k1`` (uint32, broadcastable)."""
+    """Threefry-2x32 (20 rounds) of the counter words ``x0``, ``x1`` under the key words ``k0``, ``k1``.
+
+    All four are uint32 arrays that broadcast together.
+    """
     ks = (k0, k1, k0 ^ k1 ^ _U32(_PARITY))
     x0, x1 = x0 + ks[0], x1 + ks[1]
     for g in range(5):

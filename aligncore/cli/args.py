@@ -390,7 +390,10 @@ class LiveLine:
 
 
 def add_base(p) -> None:
-    """``--base FILE``: a swaying base (compare, optimize); parsed by the API (:func:`aligncore.studies.scheme_runs.base_and_start`)."""
+    """``--base FILE``: a swaying base (compare, optimize).
+
+    The API parses it (:func:`aligncore.studies.scheme_runs.base_and_start`).
+    """
     p.add_argument(
         "--base",
         default=None,
@@ -400,7 +403,10 @@ def add_base(p) -> None:
 
 
 def add_start(p, what: str, time_option: str, dest: str = "start") -> None:
-    """``--start drawn|coarse[:WINDOW_S]`` into ``dest`` (compare, optimize); parsed by :func:`aligncore.cli.commands.start_window`."""
+    """``--start drawn|coarse[:WINDOW_S]`` into ``dest`` (compare, optimize).
+
+    :func:`aligncore.cli.commands.start_window` parses it.
+    """
     p.add_argument(
         "--start",
         dest=dest,

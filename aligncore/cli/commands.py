@@ -140,7 +140,8 @@ def cmd_align(args):
             print(f"  - {r}", file=sys.stderr)
     if res.auto is not None:
         print(
-            f"tuning auto: velocity noise {', '.join(f'{v:.3g}' for v in np.asarray(res.tuning.velocity_noise_mps))} m/s per update "
+            "tuning auto: velocity noise "
+            f"{', '.join(f'{v:.3g}' for v in np.asarray(res.tuning.velocity_noise_mps))} m/s per update "
             f"after {len(res.auto.mean_nis)} passes" + ("" if res.auto.converged else " (not converged)")
         )
     if res.log.rows_dropped:
@@ -160,7 +161,8 @@ def cmd_align(args):
     if s["coarse"] is not None:
         c, cs = s["coarse"]["attitude_at_window_end"], s["coarse"]["sigma_arcsec"]
         print(
-            f'coarse ({s["coarse"]["method"]}, {s["coarse"]["window_s"]:g} s): pitch {c["pitch_deg"]:.4f} deg (+-{cs["pitch"]:.1f}"), '
+            f"coarse ({s['coarse']['method']}, {s['coarse']['window_s']:g} s): "
+            f'pitch {c["pitch_deg"]:.4f} deg (+-{cs["pitch"]:.1f}"), '
             f'roll {c["roll_deg"]:.4f} deg (+-{cs["roll"]:.1f}"), yaw {c["yaw_deg"]:.4f} deg (+-{cs["yaw"]:.1f}")'
         )
     print(

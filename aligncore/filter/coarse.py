@@ -246,7 +246,9 @@ def lever_arm_velocity_p0(c_p0_p, rates, lever_arm_m):
 
 
 def lever_arm_in_imu(rates, lever_arm_b, table):
-    """(rates (K, 3) rad/s, lever arm (K, 3) m), IMU frame, of an IMU on a turntable at ``lever_arm_b`` (3,) m (body frame) from the centre.
+    """(rates (K, 3) rad/s, lever arm (K, 3) m) in the IMU frame, of an IMU on a turntable off its centre.
+
+    ``lever_arm_b`` (3,) m is the IMU's offset from the centre, body frame.
 
     The point moves with the body, not with the table: ``v^p = (omega_ip^p - omega_bp^p) x (C_p_b r^b)``.
     ``table`` is (C_b_p (K, 3, 3), omega_bp^p (K, 3) rad/s) at the times of ``rates``; None: p = b.
@@ -356,7 +358,10 @@ def sensitivities(estimate, dtheta, dv, dt_s: float, spec: sensor_errors.ImuSpec
 
 
 def term_covariances(coarse: CoarseAlignment, spec: sensor_errors.ImuSpec) -> dict:
-    """Each error term's share (3, 3) rad^2 of ``coarse.cov_phi_rad2``: ``{field name: S diag(sigma^2) S^T}`` plus the noise terms."""
+    """Each error term's share (3, 3) rad^2 of ``coarse.cov_phi_rad2``.
+
+    ``{field name: S diag(sigma^2) S^T}``, plus the noise terms.
+    """
     out = {f: s @ jnp.diag(getattr(spec, f) ** 2) @ s.T for f, s in zip(CONSTANT_TERMS, coarse.sensitivity)}
     out.update({f: coarse.noise_cov_rad2[i] for i, f in enumerate(NOISE_TERMS)})
     return out
@@ -392,7 +397,8 @@ def coarse_align(
         >>> import jax, numpy as np, aligncore as ac
         >>> ac.enable_x64()
         >>> from aligncore import filter as kf
-        >>> setup = ac.make_setup(ac.load_scheme("rotation", 60.0), ac.load_imu("paper"), body_euler_rad=np.radians([1.0, -2.0, 40.0]))
+        >>> euler = np.radians([1.0, -2.0, 40.0])
+        >>> setup = ac.make_setup(ac.load_scheme("rotation", 60.0), ac.load_imu("paper"), body_euler_rad=euler)
         >>> dth, dv = kf.measurements(setup, jax.random.PRNGKey(3), ac.RunConfig(time_s=60.0, noise="per-sample"))
         >>> ca = kf.coarse_align(dth, dv, 0.01, setup.truth.site, setup.truth_spec)
         >>> truth = ac.physics.signals.true_c_n_p(setup.truth.profile, setup.truth.c_n_b, 60.0)

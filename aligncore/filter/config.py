@@ -520,7 +520,10 @@ def shared_coarse(setup: AlignSetup) -> "CoarseStart":
 
 
 def _check_coarse(setup: AlignSetup, cfg: RunConfig):
-    """The coarse start's largest attitude sigma, deg (None without one), after checking that the setup holds its window's stage."""
+    """The coarse start's largest attitude sigma, deg (None without one).
+
+    It first checks that the setup holds its window's stage.
+    """
     b0 = coarse_records(cfg)
     if not b0:
         return None
@@ -534,7 +537,10 @@ def _check_coarse(setup: AlignSetup, cfg: RunConfig):
 
 
 def check_lever_arm(tuning: FilterTuning, fcfg: FilterConfig) -> None:
-    """Refuse a lever-arm compensation (``tuning.lever_arm_m``) without ``fcfg.specific_force == "measured"`` (:func:`check_start`)."""
+    """Refuse a lever-arm compensation (``tuning.lever_arm_m``) unless ``fcfg.specific_force == "measured"``.
+
+    Part of :func:`check_start`.
+    """
     if tuning.lever_arm_m is not None and fcfg.specific_force != "measured":
         raise ValueError(
             "filter.specific_force: the lever-arm compensation (filter.lever_arm_m) needs specific_force='measured' "

@@ -89,7 +89,10 @@ def nis_band(n_updates: float, dof: int = 3, probability: float = NIS_BAND_PROBA
 
 
 def autocorrelation_time(x: np.ndarray) -> float:
-    """Integrated autocorrelation time (>= 1) of the series ``x`` (N,): 1 + 2 sum of its autocorrelations up to the first below zero."""
+    """Integrated autocorrelation time (>= 1) of the series ``x`` (N,).
+
+    1 + 2 sum of its autocorrelations, up to the first below zero.
+    """
     x = np.asarray(x, float) - np.mean(x)
     n = x.size
     if n < 4 or not np.any(x):

@@ -89,7 +89,10 @@ MAX_START_PASSES = 4
 
 
 def euler_sigma(c_n_b, P_phi):
-    """The sigma (3,) rad of [pitch, roll, yaw] at attitude ``c_n_b`` (3, 3) for the attitude-error covariance ``P_phi`` (3, 3) rad^2."""
+    """The sigma (3,) rad of [pitch, roll, yaw] at attitude ``c_n_b`` (3, 3).
+
+    ``P_phi`` (3, 3) rad^2 is the attitude-error covariance.
+    """
     J = jax.jacfwd(lambda phi: frames.dcm_to_euler(frames.apply_attitude_error(c_n_b, phi)))(jnp.zeros(3, c_n_b.dtype))
     return jnp.sqrt(jnp.clip(jnp.diag(J @ P_phi @ J.T), 0.0))
 

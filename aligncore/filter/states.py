@@ -176,7 +176,9 @@ SENSOR_FIELDS = {
 
 
 def unestimated_terms(cfg: FilterConfig, spec) -> list:
-    """The error terms of ``spec`` with a nonzero size that ``cfg`` does not estimate: ``["gyro_sf[x]", "gyro_misalignment_rad", ...]``.
+    """The error terms of ``spec`` with a nonzero size that ``cfg`` does not estimate.
+
+    Names as ``["gyro_sf[x]", "gyro_misalignment_rad", ...]``.
 
     The filter's sigma does not cover them: a term it leaves out moves its estimate without
     moving its covariance (a 2" gyro misalignment under rotation leaves about 2" in level

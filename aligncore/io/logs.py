@@ -232,7 +232,8 @@ def read_imu_csv(path, min_rows=1, gaps="refuse") -> ImuLog:
         if keep < need:
             raise ValueError(
                 f"{name}: gaps='first-segment': only {keep} data row(s) before the first timing fault, "
-                f"need at least {need}{_why_need(min_rows, keep)}; first fault: {fault_message(name, first, med, row_lines, t, hint=False)}"
+                f"need at least {need}{_why_need(min_rows, keep)}; "
+                f"first fault: {fault_message(name, first, med, row_lines, t, hint=False)}"
             )
     t = t[:keep]
     t_timing = t_timing[:keep]

@@ -11,11 +11,12 @@ from Python), so ``--no-cache`` turns off both.
 A kept program is used only for a key that fixes its trace: the function's name and static
 settings, the structure, shapes, dtypes and shardings of its arguments, the source of every
 module of ``aligncore``, the versions of Python, JAX, jaxlib and NumPy, every JAX setting
-and the devices. An edit to any module therefore traces again. The key holds nothing of where the folder is (JAX's cache settings are left out), so a
-cache folder moved with ``ALIGNCORE_CACHE_DIR`` is used as it is. A program is written
-atomically, with the SHA-256 of its payload checked on reading; one that cannot be read or
-does not match (a truncated, foreign or changed file: a flipped bit would otherwise change
-results silently) is traced again and replaced, with a one-line warning, never an error. Arguments that are tracers (the function called
+and the devices. An edit to any module therefore traces again. The key holds nothing of where
+the folder is (JAX's cache settings are left out), so a cache folder moved with
+``ALIGNCORE_CACHE_DIR`` is used as it is. A program is written atomically, with the SHA-256 of
+its payload checked on reading; one that cannot be read or does not match (a truncated, foreign
+or changed file: a flipped bit would otherwise change results silently) is traced again and
+replaced, with a one-line warning, never an error. Arguments that are tracers (the function called
 inside ``jit``, ``grad`` or ``vmap``) and studies of several processes skip the disk: the
 call is then plain ``jax.jit``, as it is for a program that ``jax.export`` cannot serialise (with a
 warning).

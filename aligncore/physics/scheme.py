@@ -220,7 +220,10 @@ def check_rate_limit(scheme: Scheme, rate_limit_dps: float = DEFAULT_RATE_LIMIT_
 
 
 def _check_peaks(scheme: Scheme, peak_of, limit: float, what: str, unit: str) -> Scheme:
-    """``scheme`` if ``peak_of(segment)`` (rad-based) of no segment exceeds ``limit`` (deg-based ``unit``), else ValueError naming it."""
+    """``scheme`` if ``peak_of(segment)`` (rad-based) of no segment exceeds ``limit`` (deg-based ``unit``).
+
+    Else ValueError naming the first segment that does.
+    """
     for i, s in enumerate(scheme.segments):
         v = units.rad_to_deg(peak_of(s))
         if v > limit * (1 + 1e-9):
@@ -232,7 +235,10 @@ def _check_peaks(scheme: Scheme, peak_of, limit: float, what: str, unit: str) ->
 
 
 def peak_accel_radps2(segment) -> float:
-    """Peak turntable acceleration 1.5 |A| / ((d - tau) tau) of a segment (rad/s^2; 0 for a dwell; 6 |A| / d^2 for a pure S-curve)."""
+    """Peak turntable acceleration 1.5 |A| / ((d - tau) tau) of a segment, rad/s^2.
+
+    0 for a dwell; 6 |A| / d^2 for a pure S-curve.
+    """
     if isinstance(segment, Dwell):
         return 0.0
     return 1.5 * abs(segment.angle_rad) / ((segment.duration_s - segment.ramp_s) * segment.ramp_s)
@@ -242,9 +248,9 @@ def check_accel_limit(scheme: Scheme, accel_limit_dps2: float) -> Scheme:
     """``scheme`` if no rotation accelerates faster than ``accel_limit_dps2`` (deg/s^2), else ValueError.
 
     Example:
-        >>> check_accel_limit(preset("two-position", 120.0), 5.0)
+        >>> check_accel_limit(preset("two-position", 120.0), 5.0)  # doctest: +ELLIPSIS
         Traceback (most recent call last):
-        ValueError: segments[1]: peak acceleration 10.8 deg/s^2 of scheme 'two-position' exceeds the acceleration limit 5 deg/s^2 (lengthen the turn or raise the limit)
+        ValueError: segments[1]: peak acceleration 10.8 deg/s^2 of scheme 'two-position' exceeds the acceleration limit ...
     """
     return _check_peaks(
         scheme, peak_accel_radps2, validate.positive("accel_limit_dps2", accel_limit_dps2), "acceleration", "deg/s^2"
@@ -265,7 +271,9 @@ def table_angle_extremes_rad(scheme: Scheme) -> np.ndarray:
 
 
 def check_angle_range(scheme: Scheme, angle_range_deg: float) -> Scheme:
-    """``scheme`` if its accumulated angle about every axis stays within +-``angle_range_deg`` of the start (cable wrap), else ValueError.
+    """``scheme`` if its accumulated angle about every axis stays within +-``angle_range_deg`` of the start.
+
+    The turntable's cable wrap; else ValueError naming the axis.
 
     Example:
         >>> check_angle_range(preset("three-position", 120.0), 90.0)

@@ -242,7 +242,9 @@ def scaled_constants(spec: ImuSpec, factor) -> ImuSpec:
 
     Example:
         >>> s = scaled_constants(preset("paper"), 2.0)
-        >>> bool(jnp.allclose(s.gyro_bias_radps, 2 * preset("paper").gyro_bias_radps)), bool(jnp.all(s.gyro_arw_radpsrs == preset("paper").gyro_arw_radpsrs))
+        >>> paper = preset("paper")
+        >>> twice_the_bias = bool(jnp.allclose(s.gyro_bias_radps, 2 * paper.gyro_bias_radps))
+        >>> twice_the_bias, bool(jnp.all(s.gyro_arw_radpsrs == paper.gyro_arw_radpsrs))
         (True, True)
     """
     return spec._replace(**{f: getattr(spec, f) * factor for f in CONSTANT_FIELDS})

@@ -365,7 +365,10 @@ def _inside(model, lo, hi):
 
 
 def _markov_grid(tau):
-    """Correlation times tried: from four shortest taus (a shorter one looks like white noise at every tau) to the longest over the peak's u."""
+    """Correlation times tried: from four shortest taus to the longest over the peak's u.
+
+    A shorter one than the first looks like white noise at every tau.
+    """
     a, b = math.log2(_MARKOV_MIN_TAUS * tau[0]), math.log2(tau[-1] / MARKOV_PEAK_U)
     if b <= a:
         return np.zeros(0)

@@ -321,7 +321,8 @@ def error_budget(a: Analysis, state: int = 2, per_axis: bool = True) -> dict:
     """
     if a.var_noise.shape[0] != 3:
         raise ValueError(
-            f"analysis: error_budget needs the noises split (analyse(..., split_noise=True)); got {a.var_noise.shape[0]} noise source(s)"
+            "analysis: error_budget needs the noises split (analyse(..., split_noise=True)); "
+            f"got {a.var_noise.shape[0]} noise source(s)"
         )
     names = kf.state_names(FULL_TRUTH)
     out = {}

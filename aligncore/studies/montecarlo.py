@@ -213,7 +213,10 @@ def balanced_chunk(total: int, chunk_size: int, width: int) -> int:
 
 
 def dispatch_chunk(setup, cfg, cov, seed, run_ids, n_devices=1, pad_to=0):
-    """Start the runs ``run_ids`` (padded to at least ``pad_to`` runs and to full lanes) and return at once: (ids, device records)."""
+    """Start the runs ``run_ids`` and return at once: (ids, device records).
+
+    The runs are padded to at least ``pad_to`` and to full lanes.
+    """
     ids = np.asarray(run_ids, dtype=np.int64)
     width = LANES * n_devices
     pad = max(pad_to - len(ids), 0)

@@ -90,7 +90,10 @@ def base_and_start(base, coarse_window_s) -> tuple:
 
 
 def make_scheme_setup(sch: scheme_mod.Scheme, spec, site, tuning, cfg: kf.RunConfig, sway=None) -> kf.AlignSetup:
-    """The setup of one scheme's runs: :func:`aligncore.filter.make_setup`, and with a coarse start (``cfg.coarse_window_s``) its shared coarse stage."""
+    """The setup of one scheme's runs: :func:`aligncore.filter.make_setup`.
+
+    With a coarse start (``cfg.coarse_window_s``), it holds their shared coarse stage too.
+    """
     setup = kf.make_setup(sch, spec, site=site, tuning=tuning, sway=sway)
     return kf.coarse_start(setup, cfg) if cfg.coarse_window_s else setup
 
