@@ -61,7 +61,8 @@ def main():
             pred, fs = arcsec(np.asarray(cv.rms(a)[-1, :3])), arcsec(np.asarray(a.filter_sigma[-1, :3]))
             for i, axis in enumerate(("phi_E", "phi_N", "phi_U")):
                 lines.append(
-                    f"| {base_name} | {start_name} | {axis} | {pred[i]:.2f} | {fs[i]:.2f} | {r[i]:.2f} [{lo[i]:.2f}, {hi[i]:.2f}] |"
+                    f"| {base_name} | {start_name} | {axis} | {pred[i]:.2f} | {fs[i]:.2f} | "
+                    f"{r[i]:.2f} [{lo[i]:.2f}, {hi[i]:.2f}] |"
                 )
             walls.append(f"{base_name}/{start_name}: analysis {t1 - t0:.0f} s, Monte Carlo {time.perf_counter() - t1:.0f} s")
             print(walls[-1], flush=True)

@@ -124,7 +124,8 @@ def main(argv=None):
     )
     print(text)
     notes = [
-        f"{ax}: white {res.summary['axes'][ax]['terms']['white']['value']:.4g} {res.summary['axes'][ax]['terms']['white']['unit']}"
+        f"{ax}: white {res.summary['axes'][ax]['terms']['white']['value']:.4g} "
+        f"{res.summary['axes'][ax]['terms']['white']['unit']}"
         for ax in ch.AXES[:1] + ch.AXES[3:4]
     ]
     print("; ".join(notes))

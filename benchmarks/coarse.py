@@ -138,7 +138,8 @@ def cost_table():
             w = int(window_s * 100)
             c = timed(lambda: kf.coarse_align(dth[:w], dv[:w], 0.01, site, spec, method).cov_phi_rad2)
             rows.append(
-                f"| coarse {method}, {window_s:g} s window (value and covariance) | {c[0]:.2f} | {c[1]:.3f} | {c[1] / fine[1]:.2f} |"
+                f"| coarse {method}, {window_s:g} s window (value and covariance) | "
+                f"{c[0]:.2f} | {c[1]:.3f} | {c[1] / fine[1]:.2f} |"
             )
     return rows
 

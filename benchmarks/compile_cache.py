@@ -4,7 +4,8 @@ Each measurement is a fresh Python process that enables the cache as the CLI doe
 (``aligncore.io.compile_cache``), then runs the same small study three times: the first call
 compiles (or reads the cache), the later two do not, so the first call's time less the faster
 of the later two is the compile time (the faster one, because the machine's speed moves
-between calls; with one later call a warm figure moved by +-0.5 s). Cold: an empty cache folder; warm: the folder the cold process filled; off: no cache.
+between calls; with one later call a warm figure moved by +-0.5 s). Cold: an empty cache folder;
+warm: the folder the cold process filled; off: no cache.
 A ``jax.monitoring`` listener splits the first call's compile path into tracing (Python to
 jaxpr), lowering (jaxpr to StableHLO) and XLA (compiling, or reading the cache), each the union
 of its time spans (a trace nested in another counts once), and counts the programs. The

@@ -9,7 +9,8 @@ presets by the filter's final azimuth sigma and the true-error RMS of the covari
 (one midpoint per filter step, as a design's objective), each from its own start.
 
 The design's objective holds the coarse start's P0 at the start scheme's. The check of that: for
-the design and every preset, the final sigma with that P0 against the one from its own window. The table is written as Markdown to ``--out`` and printed; wall times beside it.
+the design and every preset, the final sigma with that P0 against the one from its own window.
+The table is written as Markdown to ``--out`` and printed; wall times beside it.
 """
 
 import argparse
@@ -78,7 +79,8 @@ def main():
         f"Final azimuth sigma of the filter / true-error RMS of the covariance analysis, arcsec, each scheme from its own "
         f"start (a coarse start: its own window's coarse stage); {args.time:g} s in all (window included), paper IMU, 100 Hz, "
         f"the paper's site, one midpoint per filter step. Written by "
-        f"`python benchmarks/design_moving_base.py --time {args.time:g} --window {args.window:g} --iterations {args.iterations}`.",
+        f"`python benchmarks/design_moving_base.py --time {args.time:g} --window {args.window:g} "
+        f"--iterations {args.iterations}`.",
         "",
         "| base | start | design's objective | " + " | ".join(names) + " | noise limit | design's dwells (s) / turns (deg) |",
         "|---|---|---|" + "---|" * (len(names) + 2),

@@ -149,7 +149,8 @@ def main():
     )
     yaws = {r["yaw_sigma_rad"] for name, rs in rows.items() if "independent" not in name for r in rs}
     print(
-        f"  final yaw sigma identical in every run of both layouts: {len(yaws) == 1} ({float.fromhex(yaws.pop()) * 206264.806:.4f} arcsec)"
+        f"  final yaw sigma identical in every run of both layouts: {len(yaws) == 1} "
+        f"({float.fromhex(yaws.pop()) * 206264.806:.4f} arcsec)"
     )
 
 

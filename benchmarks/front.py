@@ -41,7 +41,8 @@ def main():
     base = optimize.optimize_scheme("three-position", total_time_s=600.0, optimiser=optimize.SWEEP_OPTIMISER)
     base_s = time.perf_counter() - t0
     print(
-        f"baseline: one 600 s design, {len(base.history) - 1} iterations, {base_s:.1f} s ({base.best_objective_arcsec:.3f} arcsec)"
+        f"baseline: one 600 s design, {len(base.history) - 1} iterations, {base_s:.1f} s "
+        f"({base.best_objective_arcsec:.3f} arcsec)"
     )
     t0 = time.perf_counter()
     first = check.DEFAULT_PRESET_CHECK_RUNS if args.preset_check_runs is None else args.preset_check_runs
@@ -58,7 +59,8 @@ def main():
     c = sum(p.check_s for p in f.points)
     print(
         f"sweep of {len(f.points)} times: {total:.1f} s in all ({total / base_s:.1f} x the baseline); designs {d:.1f} s "
-        f"({d / base_s:.1f} x), checks ({args.check_runs} runs of the design, presets from {first}) {c:.1f} s ({c / base_s:.1f} x); "
+        f"({d / base_s:.1f} x), checks ({args.check_runs} runs of the design, presets from {first}) "
+        f"{c:.1f} s ({c / base_s:.1f} x); "
         f"peak RSS {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MB"
     )
 

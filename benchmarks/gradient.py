@@ -79,12 +79,14 @@ def main():
     v, g, g0 = rows["value", "1"], rows["grad", "1"], rows["grad", "0"]
     print(f"value: {v['run_s']:.3f} s after a {v['compile_s']:.1f} s compile")
     print(
-        f"value+gradient (checkpointed): {g['run_s']:.3f} s ({g['run_s'] / v['run_s']:.1f}x the value) after a {g['compile_s']:.1f} s compile; "
+        f"value+gradient (checkpointed): {g['run_s']:.3f} s ({g['run_s'] / v['run_s']:.1f}x the value) "
+        f"after a {g['compile_s']:.1f} s compile; "
         f"reverse-mode memory {g['peak_rss_mb'] - v['peak_rss_mb']:.0f} MB of RSS, XLA temporaries {g['xla_temp_mb']:.0f} MB "
         f"(value: {v['xla_temp_mb']:.0f} MB); gradient vs central differences: max rel. error {g['max_rel_err_vs_fd']:.1e}"
     )
     print(
-        f"value+gradient (no checkpoint): {g0['run_s']:.3f} s, reverse-mode memory {g0['peak_rss_mb'] - v['peak_rss_mb']:.0f} MB of RSS, "
+        f"value+gradient (no checkpoint): {g0['run_s']:.3f} s, "
+        f"reverse-mode memory {g0['peak_rss_mb'] - v['peak_rss_mb']:.0f} MB of RSS, "
         f"XLA temporaries {g0['xla_temp_mb']:.0f} MB"
     )
 

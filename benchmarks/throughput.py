@@ -276,7 +276,8 @@ PER_RUN_DOC = os.path.join(os.path.dirname(HERE), "docs", "per_run_covariance.md
 
 
 def _replace_section(doc: str, heading: str, text: str) -> None:
-    """Write ``text`` (starting with ``heading``) into ``doc`` in place of its section ``heading`` (to the next ``## ``), or at its end."""
+    """Write ``text`` (starting with ``heading``) into ``doc`` in place of its section ``heading``
+    (to the next ``## ``), or at its end."""
     body = open(doc).read() if os.path.exists(doc) else ""
     if heading in body:
         before, after = body.split(heading, 1)
@@ -289,7 +290,8 @@ def _replace_section(doc: str, heading: str, text: str) -> None:
 
 
 def per_run_table(runs: int, seconds: float, doc: str | None = PER_RUN_DOC, devices=(1, 2)) -> list:
-    """The per-run covariance mode against the shared mode and the NumPy loop, both model rates, on ``devices``, measured in this run.
+    """The per-run covariance mode against the shared mode and the NumPy loop, both model rates,
+    on ``devices``, measured in this run.
 
     Each row runs in its own process (``--one``; 2 devices: two emulated CPU devices), chunks of
     up to 512 runs per device. Prints the table with its ratios (per-run / shared at the same model
@@ -318,7 +320,8 @@ def per_run_table(runs: int, seconds: float, doc: str | None = PER_RUN_DOC, devi
                 print(json.dumps(rows[rate, mode, dev]), file=sys.stderr, flush=True)
     np_rate = base["numpy_run_steps_per_s"]
     lines = [
-        "| model rate | covariance | devices | x NumPy | per-run / shared | x shared sample | x 1 device | compile s | run s | peak RSS MB |",
+        "| model rate | covariance | devices | x NumPy | per-run / shared | x shared sample | x 1 device | "
+        "compile s | run s | peak RSS MB |",
         "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for (rate, mode, dev), r in rows.items():
@@ -329,7 +332,8 @@ def per_run_table(runs: int, seconds: float, doc: str | None = PER_RUN_DOC, devi
         name = "shared (nominal)" if mode == "nominal" else "per-run (computed)"
         used = r.get("devices_used", dev)
         lines.append(
-            f"| {rate} | {name} | {dev if used == dev else f'{dev} asked, {used} used'} | {rate_s / np_rate:.0f} | {vs_shared:.2f} | "
+            f"| {rate} | {name} | {dev if used == dev else f'{dev} asked, {used} used'} | "
+            f"{rate_s / np_rate:.0f} | {vs_shared:.2f} | "
             f"{vs_sample:.2f} | {scaling:.2f} | {r['compile_s']:.1f} | {r['run_s']:.1f} | {r['peak_rss_mb']:.0f} |"
         )
     head = (
@@ -410,7 +414,8 @@ def model_rate_accuracy(seconds=600.0, doc: str | None = PER_RUN_DOC):
         d = {cov: (s[cov, "step"] - s[cov, "sample"]) / s[cov, "sample"] for cov in ("computed", "nominal")}
         worst = max(worst, float(np.max(np.abs(d["computed"]))))
         lines.append(
-            f"| {name} | {', '.join(f'{x:.4f}' for x in s['computed', 'sample'])} | {fmt(s['computed', 'step'] - s['computed', 'sample'])} | "
+            f"| {name} | {', '.join(f'{x:.4f}' for x in s['computed', 'sample'])} | "
+            f"{fmt(s['computed', 'step'] - s['computed', 'sample'])} | "
             f"{fmt(d['computed'])} | {fmt(d['nominal'])} | "
             f"{fmt((s['computed', 'sample'] - s['nominal', 'sample']) / s['nominal', 'sample'])} | "
             f"{fmt((s['computed', 'step'] - s['nominal', 'step']) / s['nominal', 'step'])} |"
@@ -611,12 +616,14 @@ def main():
         f"agrees with aligncore on identical increments to {base['numpy_vs_aligncore_max_arcsec']:.2e} arcsec"
     )
     print(
-        f"{'runs':>6} {'covariance':>10} {'dev':>3} {'align s':>7} {'run-steps/s':>12} {'x NumPy':>8} {'compile s':>9} {'run s':>7} {'peak RSS MB':>11}"
+        f"{'runs':>6} {'covariance':>10} {'dev':>3} {'align s':>7} {'run-steps/s':>12} "
+        f"{'x NumPy':>8} {'compile s':>9} {'run s':>7} {'peak RSS MB':>11}"
     )
     for r in rows:
         print(
             f"{r['runs']:>6} {r['covariance']:>10} {r['devices']:>3} {r['alignment_s']:>7g} {r['run_steps_per_s']:>12.3g} "
-            f"{r['run_steps_per_s'] / base['numpy_run_steps_per_s']:>8.0f} {r['compile_s']:>9.1f} {r['run_s']:>7.1f} {r['peak_rss_mb']:>11.0f}"
+            f"{r['run_steps_per_s'] / base['numpy_run_steps_per_s']:>8.0f} {r['compile_s']:>9.1f} "
+            f"{r['run_s']:>7.1f} {r['peak_rss_mb']:>11.0f}"
         )
     if a.cli:
         c = cli_row()

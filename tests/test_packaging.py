@@ -8,7 +8,8 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def test_every_package_of_the_tree_is_in_the_wheel():
-    # setuptools' explicit `packages = [...]` takes no subpackage: such a wheel held aligncore/*.py and nothing of filter/, physics/, ...
+    # setuptools' explicit `packages = [...]` takes no subpackage: such a wheel held aligncore/*.py
+    # and nothing of filter/, physics/, ...
     config = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]
     assert "packages" not in config or config["packages"] == {"find": config["packages"]["find"]}
     include = config["packages"]["find"]["include"]

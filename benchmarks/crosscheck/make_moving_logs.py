@@ -137,7 +137,8 @@ def dcm_to_rph_pyins(c_enu_rfu):
 def check_frames(lat_deg, lon_deg, height_m):
     """make_logs.check_frames plus tilted attitudes and pyins's readings of a still tilted IMU.
 
-    Returns the residuals of (2) (a dict for meta_json); raises AssertionError. (1) For random [pitch, roll, yaw] (all three nonzero) aligncore's
+    Returns the residuals of (2) (a dict for meta_json); raises AssertionError. (1) For random
+    [pitch, roll, yaw] (all three nonzero) aligncore's
     C = Rz(yaw) Rx(pitch) Ry(roll) equals M mat_from_rph([roll, pitch, -yaw]) M. (2) A still
     IMU at pitch 2, roll -1.5, yaw -40 deg simulated by pyins: the mean dv/dt in RFU is
     C^T (0, 0, g) (gravity direction) and the mean dtheta/dt is C^T (0, W cos L, W sin L)

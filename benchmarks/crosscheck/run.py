@@ -476,13 +476,15 @@ def print_table(rows, variants, cli):
     if cli:
         c = cli["phi_enu_arcsec"]
         print(
-            f"\nCLI `aligncore align` on {cli['log']}.csv at {cli['rate_hz']:g} Hz: phi E N U {c[0]:.4f} {c[1]:.4f} {c[2]:.4f} arcsec; "
+            f"\nCLI `aligncore align` on {cli['log']}.csv at {cli['rate_hz']:g} Hz: "
+            f"phi E N U {c[0]:.4f} {c[1]:.4f} {c[2]:.4f} arcsec; "
             f"minus the library call: {np.array2string(np.asarray(cli['diff_vs_library_arcsec']), precision=9)}"
         )
 
 
 def write_answers(rows, rates, variants, ac_arrays, ac_meta):
-    """tests/data/crosscheck_answers.npz: pyins answers per log, rate and variant, aligncore's at the time, and the aligncore-made log."""
+    """tests/data/crosscheck_answers.npz: pyins answers per log, rate and variant, aligncore's at the time,
+    and the aligncore-made log."""
     cases = [c for c in dict.fromkeys(r["log"] for r in rows)]
     out = {"rates_hz": np.asarray(rates, np.float64), "cases": np.asarray(cases)}
     for case in cases:

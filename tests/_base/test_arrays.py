@@ -65,7 +65,8 @@ def test_jax_arrays_and_tracers_pass_through_jnp():
 
 
 def test_a_study_setup_builds_two_programs_and_leaves_matplotlib_unimported():
-    """In a new process: a setup outside jit builds two programs (not one per operation); compare's modules import no matplotlib."""
+    """In a new process: a setup outside jit builds two programs (not one per operation);
+    compare's modules import no matplotlib."""
     script = (
         "import sys, jax\n"
         "import aligncore\n"
@@ -74,7 +75,8 @@ def test_a_study_setup_builds_two_programs_and_leaves_matplotlib_unimported():
         "from aligncore import filter as kf\n"
         "from aligncore.physics import scheme, sensor_errors\n"
         "built = []\n"
-        f"jax.monitoring.register_event_duration_secs_listener(lambda e, d, **kw: built.append(kw.get('fun_name')) if e == {TRACE_EVENT!r} else None)\n"
+        "jax.monitoring.register_event_duration_secs_listener("
+        f"lambda e, d, **kw: built.append(kw.get('fun_name')) if e == {TRACE_EVENT!r} else None)\n"
         "for name in ('two-position', 'three-position'):\n"
         "    kf.make_setup(scheme.preset(name, 600.0), sensor_errors.preset('paper'))\n"
         "print(sorted(built), 'matplotlib' in sys.modules)\n"

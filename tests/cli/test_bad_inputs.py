@@ -33,13 +33,15 @@ def _scheme_toml(tmp_path, body, name="s.toml"):
 
 
 TWO = (
-    '[[segments]]\nkind = "dwell"\nduration = 295.0\n\n[[segments]]\nkind = "rotate"\naxis = "z"\nangle_deg = 180.0\nduration = 10.0\n\n'
+    '[[segments]]\nkind = "dwell"\nduration = 295.0\n\n'
+    '[[segments]]\nkind = "rotate"\naxis = "z"\nangle_deg = 180.0\nduration = 10.0\n\n'
     '[[segments]]\nkind = "dwell"\nduration = 295.0\n'
 )
 
 STILL_LOG = H + "".join(f"{0.01 * (i + 1):.2f},0,5e-7,4e-7,0,0,0.0979\n" for i in range(1000))
 JERK = (
-    '[[segments]]\nkind = "dwell"\nduration = 25.0\n\n[[segments]]\nkind = "rotate"\naxis = "z"\nangle_deg = 180.0\nduration = 10.0\nramp = 0.001\n\n'
+    '[[segments]]\nkind = "dwell"\nduration = 25.0\n\n'
+    '[[segments]]\nkind = "rotate"\naxis = "z"\nangle_deg = 180.0\nduration = 10.0\nramp = 0.001\n\n'
     '[[segments]]\nkind = "dwell"\nduration = 25.0\n'
 )
 

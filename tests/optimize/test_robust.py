@@ -1,4 +1,5 @@
-"""Robust designs (one objective over several latitudes or true IMUs, in one vmapped pass), the true-error source, turntable limits."""
+"""Robust designs (one objective over several latitudes or true IMUs, in one vmapped pass), the true-error source,
+turntable limits."""
 
 import math
 

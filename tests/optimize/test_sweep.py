@@ -1,4 +1,5 @@
-"""optimize.sweep, optimize.target and optimize.check: the time-accuracy front, the shortest alignment for a target sigma, and their Monte Carlo check."""
+"""optimize.sweep, optimize.target and optimize.check: the time-accuracy front, the shortest alignment for a target sigma,
+and their Monte Carlo check."""
 
 import json
 import math
