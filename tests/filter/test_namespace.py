@@ -44,7 +44,20 @@ CURATED = [
     "assess",
     "Verdict",
 ]
-MODULES = ["auto_tuning", "coarse", "config", "innovations", "ins", "kalman", "model", "recorded", "riccati", "runs", "states"]
+MODULES = [
+    "auto_tuning",
+    "coarse",
+    "config",
+    "innovations",
+    "ins",
+    "kalman",
+    "model",
+    "recorded",
+    "riccati",
+    "runs",
+    "states",
+    "still_base",
+]
 
 
 def test_the_package_exports_the_curated_names_and_nothing_else():
