@@ -427,5 +427,5 @@ def main(argv=None):
     return aligncore_cli.main(argv, parser=aligncore_cli.build_parser(extra_commands=(add_command,)))
 
 
-if __name__ == "__main__":
-    sys.exit(main())
+if __name__ == "__main__":  # as the installed ``aligncore optimize``: with the console's handling of Ctrl-C
+    sys.exit(aligncore_cli.console(parser=aligncore_cli.build_parser(extra_commands=(add_command,))))

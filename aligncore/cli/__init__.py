@@ -12,6 +12,11 @@ import threading
 
 #: Exit status of an interrupted command (128 + SIGINT), as shells report it.
 INTERRUPTED = 130
+#: Seconds a command has after the first Ctrl-C to end by itself; past them the process exits with
+#: :data:`INTERRUPTED`. An interrupt can be lost in code that swallows exceptions without a trace
+#: (a callback from XLA's C++ into Python); the command then ran on to the end, replacing the files it
+#: was stopped to keep (one clean-clone CI run: ``optimize`` ran all 500 iterations after the Ctrl-C).
+INTERRUPT_GRACE_S = 10.0
 _INTERRUPTED_LINE = "\naligncore: interrupted\n"
 
 
@@ -70,6 +75,9 @@ def _on_sigint(signum, frame):
         # written atomically, and an unfinished result set has no manifest.
         _exit_interrupted()
     _on_sigint.seen = True
+    grace = threading.Timer(INTERRUPT_GRACE_S, _exit_interrupted)
+    grace.daemon = True
+    grace.start()
     raise KeyboardInterrupt
 
 
@@ -82,7 +90,10 @@ def console(argv=None, parser=None) -> int:
     An interrupt at any moment (while Python imports JAX, while XLA compiles, during a run)
     ends the process with 130 and the command's own message, without the interpreter's
     shutdown: XLA's compiler threads can still be running then, and tearing the interpreter
-    down under them crashed it with SIGSEGV in one of four tries.
+    down under them crashed it with SIGSEGV in one of four tries. A command that has not ended
+    :data:`INTERRUPT_GRACE_S` after the first Ctrl-C (its interrupt was lost, or its cleanup
+    hangs) is ended then, with 130 and ``aligncore: interrupted``; every file is written
+    atomically and a result set's manifest last, so nothing written before is lost.
     """
     signal.signal(signal.SIGINT, _on_sigint)
     try:

@@ -50,3 +50,19 @@ def test_ctrl_c_inside_an_import_exits_130_without_raising_into_it(tmp_path):
     proc = subprocess.run([sys.executable, "-c", script], cwd=tmp_path, capture_output=True, text=True, timeout=60)
     assert (proc.returncode, proc.stdout) == (130, ""), (proc.returncode, proc.stdout, proc.stderr)
     assert proc.stderr.strip() == "aligncore: interrupted"
+
+
+def test_a_lost_interrupt_still_ends_the_command_after_the_grace(tmp_path):
+    """An interrupt swallowed where it was raised (XLA's C++ calling back into Python clears it without a
+    trace; once a CI run's optimize went on for all 500 iterations): the process ends with 130 once
+    INTERRUPT_GRACE_S has passed, instead of running on and replacing the files it was stopped to keep."""
+    script = (
+        "import os, signal, time, aligncore.cli as cli\ncli.INTERRUPT_GRACE_S = 0.5\n"
+        "signal.signal(signal.SIGINT, cli._on_sigint)\n"
+        "try:\n    os.kill(os.getpid(), signal.SIGINT)\n    time.sleep(5)\nexcept KeyboardInterrupt:\n    pass  # lost\n"
+        "time.sleep(20)\nprint('ran on')\n"
+    )
+    t0 = time.monotonic()
+    proc = subprocess.run([sys.executable, "-c", script], cwd=tmp_path, capture_output=True, text=True, timeout=60)
+    assert (proc.returncode, proc.stdout, proc.stderr.strip()) == (130, "", "aligncore: interrupted")
+    assert time.monotonic() - t0 < 15.0
