@@ -153,12 +153,12 @@ def estimated_c_n_p(ins: Ins, scale: Float[Array, " n"]) -> Float[Array, "3 3"]:
     return frames.rotvec_to_dcm(phi) @ strapdown.c_n_p(ins.nav)
 
 
-def estimate_si(fcfg: FilterConfig, ins: Ins, scale: Float[Array, " n"]) -> Float[Array, " n"]:
+def estimate_si(ins: Ins, scale: Float[Array, " n"]) -> Float[Array, " n"]:
     """Total estimate (n,) of every state, SI (sensor states: compensation + filter state)."""
     return ins.fed_back + ins.x * scale
 
 
-def sigma_si(fcfg: FilterConfig, P: Float[Array, "n n"], scale: Float[Array, " n"]) -> Float[Array, " n"]:
+def sigma_si(P: Float[Array, "n n"], scale: Float[Array, " n"]) -> Float[Array, " n"]:
     """Filter sigma (n,) of every state, SI, from the scaled covariance P (n, n) (negative variances read 0)."""
     return jnp.sqrt(jnp.clip(jnp.diag(P), 0.0)) * scale
 
@@ -182,7 +182,7 @@ class StepConstants(NamedTuple):
 def step_constants(fcfg, tuning, fs_hz, dtype) -> StepConstants:
     """The :class:`StepConstants` of filter ``fcfg`` and ``tuning`` at ``fs_hz`` Hz, in ``dtype``."""
     return StepConstants(
-        measurement_matrix(fcfg, dtype), measurement_noise(tuning, fcfg), jnp.asarray(state_scale(fcfg), dtype), 1.0 / fs_hz
+        measurement_matrix(fcfg, dtype), measurement_noise(tuning), jnp.asarray(state_scale(fcfg), dtype), 1.0 / fs_hz
     )
 
 

@@ -153,8 +153,8 @@ def align_increments(
             c_est,
             frames.dcm_to_euler(c_nb),
             euler_sigma(c_nb, P_rep[0:3, 0:3] * c.scale[0] ** 2),  # pyright: ignore[reportArgumentType, reportCallIssue]
-            estimate_si(fcfg, ins, c.scale),
-            sigma_si(fcfg, P_rep, c.scale),  # pyright: ignore[reportArgumentType]
+            estimate_si(ins, c.scale),
+            sigma_si(P_rep, c.scale),  # pyright: ignore[reportArgumentType]
             health(P_own),  # pyright: ignore[reportArgumentType]
             normalized_error_fused(S, nu),  # pyright: ignore[reportArgumentType]
             nu * c.scale[3:6],

@@ -234,7 +234,7 @@ def riccati_step(setup: AlignSetup, cfg: RunConfig, substeps: int | None = None)
     """
     fcfg = cfg.filter
     H = step_measurement_matrix(setup, cfg)
-    R = measurement_noise(setup.tuning, fcfg)
+    R = measurement_noise(setup.tuning)
     step_model = nominal_step_model(setup, cfg, fcfg, substeps)
 
     def filter_step(P, s):
@@ -259,7 +259,7 @@ def consider_step(setup: AlignSetup, cfg: RunConfig, substeps: int | None = None
     m = n_states(ccfg)
     idx = jnp.asarray(consider_index(cfg.filter))
     H = step_measurement_matrix(setup, cfg)
-    R = measurement_noise(setup.tuning, cfg.filter)
+    R = measurement_noise(setup.tuning)
     step_model = nominal_step_model(setup, cfg, ccfg, substeps)
 
     def step(P_c, s, K):
@@ -310,7 +310,7 @@ def nominal_covariance(setup: AlignSetup, cfg: RunConfig, substeps: int | None =
     k, m, n_rec = steps(cfg)
     dtype = setup.truth.c_n_b.dtype
     scale = jnp.asarray(state_scale(fcfg), dtype)
-    H, R = step_measurement_matrix(setup, cfg), measurement_noise(setup.tuning, fcfg)
+    H, R = step_measurement_matrix(setup, cfg), measurement_noise(setup.tuning)
     step = riccati_step(setup, cfg, substeps)
 
     consider = consider_step(setup, cfg, substeps) if fcfg.consider else None
@@ -330,7 +330,7 @@ def nominal_covariance(setup: AlignSetup, cfg: RunConfig, substeps: int | None =
     def record(carry, b):
         carry, st = jax.lax.scan(fs, carry, b * (m // k) + jnp.arange(m // k))
         P, P_rep = (carry, carry) if consider is None else (carry[0], carry[1][np.ix_(idx, idx)])  # what the sigmas cover
-        return carry, Covariance(st.phi, st.gain, sigma_si(fcfg, P_rep, scale), health(P), P_rep, st.S[-1])  # pyright: ignore[reportArgumentType]  (P, P_rep: arrays)
+        return carry, Covariance(st.phi, st.gain, sigma_si(P_rep, scale), health(P), P_rep, st.S[-1])  # pyright: ignore[reportArgumentType]  (P, P_rep: arrays)
 
     rec = jax.checkpoint(record) if checkpoint else record
     P0 = start_covariance(setup, cfg, fcfg)  # a coarse start: from the window's end, with its covariance

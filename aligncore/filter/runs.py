@@ -247,7 +247,7 @@ def run(setup: AlignSetup, key, cfg: RunConfig, cov: Covariance | None = None, *
         c_true = signals.true_c_n_p(truth.profile, truth.c_n_b, t, truth.sway)
         c_est = estimated_c_n_p(ins, c.scale)
         c_p_b = jnp.swapaxes(scheme_mod.turntable_dcm(truth.profile, t), -1, -2)
-        est = estimate_si(fcfg, ins, c.scale)
+        est = estimate_si(ins, c.scale)
         v_err = ins.nav.v_n_mps if truth.sway is None else ins.nav.v_n_mps - sway_mod.imu_velocity_n(truth.sway, truth.c_n_b, t)
         tru = _true_state(fcfg, errors, markov, frames.attitude_error(c_true, strapdown.c_n_p(ins.nav)), v_err)
         P_own, P_rep = (P[0], P[1][np.ix_(c_idx, c_idx)]) if isinstance(P, tuple) else (P, P)  # the sigmas cover P_rep
@@ -265,7 +265,7 @@ def run(setup: AlignSetup, key, cfg: RunConfig, cov: Covariance | None = None, *
         )
         if nominal:  # sigma and health are the shared ones of cov
             return carry, Result(rec, None, None)  # pyright: ignore[reportArgumentType]  (cov's, after the scan)
-        return carry, Result(rec, sigma_si(fcfg, P_rep, c.scale), health(P_own))
+        return carry, Result(rec, sigma_si(P_rep, c.scale), health(P_own))
 
     S0 = jnp.zeros((), dtype) if nominal else jnp.eye(3, dtype=dtype)
     if b0:  # the coarse stage on the window's own samples, then the fine filter from its answer

@@ -224,7 +224,7 @@ def initial_covariance(cfg: FilterConfig, tuning: FilterTuning):
     return jnp.diag(d * d)
 
 
-def measurement_noise(tuning: FilterTuning, cfg: FilterConfig):
+def measurement_noise(tuning: FilterTuning):
     """R (3, 3), diagonal, in scaled velocity units, from ``tuning.velocity_noise_mps``."""
     r = tuning.velocity_noise_mps / STATE_UNITS["dv"]
     return jnp.diag(r * r)

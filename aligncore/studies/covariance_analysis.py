@@ -215,7 +215,7 @@ def analyse(
     lever = setup.tuning.lever_arm_m is not None and truth.sway is not None
     # phi and dv lead both layouts in the same units, so the truth's H takes the filter's attitude columns
     H_t = (lambda s: H_t0.at[:, 0:3].set(H_f(s)[:, 0:3])) if lever else (lambda s: H_t0)
-    R = kf.states.measurement_noise(tuning, fcfg)
+    R = kf.states.measurement_noise(tuning)
     M = jnp.asarray(embedding(fcfg, tcfg), dtype)
     D = jnp.diag(jnp.asarray(kf.ins.fed_back_mask(fcfg), dtype)) if fcfg.closed_loop else jnp.zeros((n, n), dtype)
     E = jnp.concatenate([jnp.eye(N, dtype=dtype), -M], 1)  # e = x_t - M x_f
@@ -274,7 +274,7 @@ def analyse(
             E @ mean * s_t,
             var_const * s_t[:, None] * s_t[None, :],
             jnp.stack([jnp.diag(E @ cv @ E.T) for cv in covs]) * s_t**2,
-            kf.ins.sigma_si(fcfg, P, s_f),
+            kf.ins.sigma_si(P, s_f),
         )
         return carry, out
 

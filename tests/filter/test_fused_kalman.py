@@ -155,7 +155,7 @@ def _scan(cfg, tuning, site, c0, dth, dv, algebra, consider=False):
     def step(carry, xs):
         ins, P = carry
         ins, P, nu, S = kf.ins.ins_filter_step(cfg, tuning, site, c, ins, P, xs[0], xs[1], algebra=algebra)
-        return (ins, P), (P, kf.ins.estimate_si(fcfg, ins, c.scale), S, nu)
+        return (ins, P), (P, kf.ins.estimate_si(ins, c.scale), S, nu)
 
     m = dth.shape[0] // k * k
     f = jax.jit(lambda a, b: jax.lax.scan(step, (ins0, P0), (a[:m].reshape(-1, k, 3), b[:m].reshape(-1, k, 3)))[1])

@@ -106,11 +106,10 @@ def test_step_model_serves_the_consider_covariance():
     assert float(np.max(np.abs(own - shared) / shared)) < 2e-9
 
 
-def test_open_loop_step_model_is_refused_even_past_the_constructor():
-    setup = kf.make_setup(scheme.preset("two-position", 60.0), se.preset("paper"))
-    fcfg = kf.FilterConfig(covariance="computed", model_rate="step")._replace(closed_loop=False)
+def test_open_loop_step_model_is_refused_by_a_copy_too():
+    # _replace validates as the constructor does, so the run never meets such a filter
     with pytest.raises(ValueError, match="filter.model_rate: 'step' needs the closed loop"):
-        kf.align(setup, jax.random.PRNGKey(0), kf.RunConfig(filter=fcfg, time_s=60.0))
+        kf.FilterConfig(covariance="computed", model_rate="step")._replace(closed_loop=False)
 
 
 def test_mid_sample_attitude_is_half_a_sample_of_the_strapdown():
