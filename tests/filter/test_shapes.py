@@ -108,9 +108,9 @@ def test_model_and_ins_shapes():
     with pytest.raises(TypeCheckError):
         est_c(ins, jnp.ones((2, N)))
     sigma = checked(kf.ins.sigma_si)
-    assert sigma(FCFG, _spd(N), scale).shape == (N,)
+    assert sigma(_spd(N), scale).shape == (N,)
     with pytest.raises(TypeCheckError):
-        sigma(FCFG, _spd(N), scale[:5])  # scale (5,) against P (13, 13)
+        sigma(_spd(N), scale[:5])  # scale (5,) against P (13, 13)
 
 
 def test_ins_filter_step_shapes():
