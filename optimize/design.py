@@ -482,35 +482,7 @@ def optimize_scheme(
         >>> sorted(d.presets_objective_arcsec), d.healthy
         (['rotation', 'three-position', 'two-position'], True)
     """
-    plan = _plan(
-        start,
-        positions,
-        axes,
-        objective,
-        t_min_s,
-        anytime_mode,
-        level_weight,
-        total_time_s,
-        turntable,
-        optimiser,
-        imu,
-        site,
-        filter,
-        velocity_noise_mps,
-        initial_velocity_sigma_mps,
-        name,
-        on_failure,
-        log,
-        starts,
-        starts_seed,
-        execution,
-        latitudes_deg,
-        robust,
-        source,
-        imu_scales,
-        base,
-        coarse_window_s,
-    )
+    plan = _plan(**locals())  # every argument of optimize_scheme, by name (the first statement: nothing else is local yet)
     prob = _problem(plan, parametrize.to_scheme(plan.template, plan.p0, "start"))
     res, results = _optimise(plan, prob)
     best_scheme = parametrize.to_scheme(plan.template, res.params, name)
@@ -552,7 +524,6 @@ class _Plan(NamedTuple):
     imu_name: str
     site_deg_m: list
     scenarios: list  # (site, latitude deg, IMU scale) per scenario; the site alone is one
-    robust_over: bool  # latitudes or IMU scales: a robust design
     lats: list | None
     scales: list | None
     sway: sway_mod.Sway | None
@@ -573,8 +544,14 @@ class _Plan(NamedTuple):
     starts_seed: int
     n_devices: int | None
 
+    @property
+    def robust_over(self) -> bool:
+        """Whether the design is robust over latitudes or IMU scales (more than the site and the IMU)."""
+        return self.lats is not None or self.scales is not None
+
 
 def _plan(
+    *,
     start,
     positions,
     axes,
@@ -655,9 +632,8 @@ def _plan(
         spec, velocity_noise_mps=velocity_noise_mps, initial_velocity_sigma_mps=initial_velocity_sigma_mps, lever_arm_m=lever
     )
     scenarios = [(x, lat, c) for x, lat in zip(sites or [site], lats or [site_deg_m[0]]) for c in scales or [1.0]]
-    robust_over = bool(sites or scales)
     per_scenario_of_sigma = None
-    if robust_over:
+    if sites or scales:
         per_scenario_of_sigma, of_sigma = of_sigma, objectives.robust_of_sigma(of_sigma, robust)
         over = " and ".join(w for w, on in (("latitudes", sites), ("IMU scales", scales)) if on)
         objective_name = f"{robust} over {over} of {objective_name}"
@@ -670,7 +646,6 @@ def _plan(
         imu_name,
         site_deg_m,
         scenarios,
-        robust_over,
         lats,
         scales,
         sway,
