@@ -16,10 +16,14 @@ def _strict(obj, path, found):
         found.append({"path": path, "value": repr(float(obj))})
         return None
     if isinstance(obj, dict):
-        return {k: _strict(v, f"{path}/{k}", found) for k, v in obj.items()}
+        return _strict_dict(obj, path, found)
     if isinstance(obj, (list, tuple)):
         return [_strict(v, f"{path}[{i}]", found) for i, v in enumerate(obj)]
     return obj
+
+
+def _strict_dict(obj: dict, path: str, found: list) -> dict:
+    return {k: _strict(v, f"{path}/{k}", found) for k, v in obj.items()}
 
 
 def dumps(obj: dict, **kw) -> str:
@@ -40,7 +44,7 @@ def dumps(obj: dict, **kw) -> str:
     if NON_FINITE_KEY in obj:
         raise ValueError(f"json_files.dumps: {NON_FINITE_KEY!r} is the key this writer fills; the dict already has it")
     found = []
-    out = {k: _strict(v, f"/{k}", found) for k, v in obj.items()}
+    out = _strict_dict(obj, "", found)
     if found:
         out[NON_FINITE_KEY] = found
     return json.dumps(out, allow_nan=False, **kw)
