@@ -196,9 +196,9 @@ def share_host_cores(timeout_s: float = DEFAULT_TIMEOUT_S) -> list | None:
     Call it after joining and before JAX's backend starts (:func:`initialize` does): XLA sizes its
     thread pools by the cores a process may run on: two processes x one device on two cores ran
     at 0.82x one process with two devices unpinned and at 0.98x pinned (benchmarks/distributed.py).
-    Processes on one host whose CPU sets overlap (two local
-    launches; not SLURM's bound tasks, which are disjoint already) split the union of their
-    cores into equal consecutive parts in process order; every thread moves to its part, and
+    Processes on one host whose CPU sets overlap (two local launches; not SLURM's bound tasks,
+    which are disjoint already) split the union of their cores into equal consecutive parts in
+    process order; every thread moves to its part, and
     threads started later inherit it. The host names and CPU sets go through the runtime's
     key-value store. Returns this process's cores, or None where nothing changed (alone on the
     host, already disjoint, fewer cores than processes, not Linux).
