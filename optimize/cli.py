@@ -119,6 +119,8 @@ def _sweep_options(args) -> dict:
         ("--objective", args.objective != "final"),
         ("--latitudes", args.latitudes is not None),
         ("--source", args.source != "filter"),
+        ("--source-runs", args.source_runs is not None),
+        ("--source-seed", args.source_seed != _default("source_seed")),
         ("--imu-scales", args.imu_scales is not None),
         ("--t-min", args.t_min is not None),
         ("--anytime-mode", args.anytime_mode is not None),
@@ -217,6 +219,8 @@ def cmd_optimize(args):
             latitudes_deg=_latitudes(args.latitudes),
             robust=args.robust,
             source=args.source,
+            source_runs=args.source_runs,
+            source_seed=args.source_seed,
             imu_scales=_imu_scales(args.imu_scales),
             base=args.base,
             coarse_window_s=core_commands.start_window(args.start_mode),
@@ -374,8 +378,19 @@ def add_command(sub):
         "--source",
         default=_default("source"),
         choices=objectives.SOURCES,
-        help="the objective's records: the filter's own sigma (default) or the true error's RMS from the "
-        "covariance analysis (every unmodelled term; about 6x slower)",
+        help="the objective's records: the filter's own sigma (default), the true error's RMS from the "
+        "covariance analysis (every unmodelled term; about 6x slower), or the RMS over --source-runs Monte Carlo "
+        "runs of each run's own filter sigma (per-run covariance, differentiated through the runs)",
+    )
+    o.add_argument(
+        "--source-runs",
+        type=int,
+        default=None,
+        metavar="N",
+        help=f"with --source per-run: the Monte Carlo runs (default {objectives.DEFAULT_PER_RUN_RUNS})",
+    )
+    o.add_argument(
+        "--source-seed", type=int, default=_default("source_seed"), help="with --source per-run: the seed of those runs"
     )
     core_cli.add_base(o)
     core_cli.add_start(o, "the fine filter of the design's objective", "--total-time", dest="start_mode")

@@ -40,6 +40,9 @@ FILES = ("scheme.toml", "report.json", "fig_objective_history.png", "fig_profile
 DEFAULT_TOTAL_TIME_S = 600.0
 #: Most starts of one multi-start design (each costs one covariance pass per optimiser evaluation).
 MAX_STARTS = 1024
+#: Most Monte Carlo runs of a per-run objective (each is a per-run filter per evaluation, with its
+#: reverse pass: 256 runs x 600 s hold about 2 GB of checkpoints).
+MAX_SOURCE_RUNS = 256
 DEFAULT_POSITIONS = 3
 
 
@@ -293,6 +296,21 @@ def _imu_scales(imu_scales, source) -> list | None:
     return [validate.nonnegative(f"imu_scales[{i}]", float(x)) for i, x in enumerate(c)]
 
 
+def _source_runs(source, source_runs, source_seed) -> tuple[int, int]:
+    """(runs, seed) of a per-run objective; (0, 0) for the other sources, which refuse either."""
+    if source != "per-run":
+        for name, given, default in (("source_runs", source_runs, None), ("source_seed", source_seed, 0)):
+            if given is not default and given != default:
+                raise ValueError(
+                    f"{name}: only the per-run source runs Monte Carlo runs (got {name}={given!r}, source={source!r})"
+                )
+        return 0, 0
+    runs = objectives.DEFAULT_PER_RUN_RUNS if source_runs is None else source_runs
+    if not validate.is_whole(runs) or not 1 <= runs <= MAX_SOURCE_RUNS:
+        raise ValueError(f"source_runs: must be a whole number in 1..{MAX_SOURCE_RUNS}, got {source_runs!r}")
+    return int(runs), validate.seed("source_seed", source_seed)
+
+
 def _axes(axes, k):
     if axes is None:
         return ("z",) * (k - 1)
@@ -380,6 +398,8 @@ def optimize_scheme(
     latitudes_deg=None,
     robust: str = "max",
     source: str = "filter",
+    source_runs: int | None = None,
+    source_seed: int = 0,
     imu_scales=None,
     base=None,
     coarse_window_s: float | None = None,
@@ -404,8 +424,15 @@ def optimize_scheme(
             attitude errors E, N, U first).
         source: what the objective scores: ``"filter"``, the filter's own sigma; ``"true"``,
             the true error's RMS from the covariance analysis (every unmodelled term:
-            misalignments, Markov drift, scale factors the filter lacks; about 6x the cost).
-            The presets are scored the same way.
+            misalignments, Markov drift, scale factors the filter lacks; about 6x the cost);
+            ``"per-run"``, the RMS over ``source_runs`` Monte Carlo runs of each run's own filter
+            sigma (:func:`~optimize.objectives.per_run_sigma`: F from the run's computed attitude
+            and measured increments, the coarse stage on the run's own window), differentiated
+            through the truth, the strapdown and the filter. The presets are scored the same way.
+        source_runs: with ``source="per-run"``, the number of runs (default
+            :data:`~optimize.objectives.DEFAULT_PER_RUN_RUNS`); refused with the other sources.
+        source_seed: with ``source="per-run"``, the study seed of those runs (run i is
+            :func:`aligncore.simulate`'s run i of this seed, the same at every iterate).
         t_min_s: anytime: the earliest stop time, s (<= the total time).
         anytime_mode: anytime: ``"mean"`` (RMS over the stop times) or ``"max"`` (smooth maximum).
         level_weight: weight of the level errors' variance in the objective (>= 0).
@@ -534,6 +561,8 @@ class _Plan(NamedTuple):
     of_sigma: Callable
     per_scenario_of_sigma: Callable | None
     source: str
+    source_runs: int
+    source_seed: int
     robust: str
     level_weight: float
     t_min_s: float
@@ -576,6 +605,8 @@ def _plan(
     latitudes_deg,
     robust,
     source,
+    source_runs,
+    source_seed,
     imu_scales,
     base,
     coarse_window_s,
@@ -616,6 +647,7 @@ def _plan(
     validate.one_of("robust", robust, objectives.ROBUST_MODES)
     validate.one_of("source", source, objectives.SOURCES)
     scales = _imu_scales(imu_scales, source)
+    source_runs, source_seed = _source_runs(source, source_runs, source_seed)
     sway, lever, window = scheme_runs.base_and_start(base, coarse_window_s)
     cfg = kf.RunConfig(filter=filter, time_s=t.total_s, coarse_window_s=window)
     kf.config.steps(cfg)
@@ -628,6 +660,8 @@ def _plan(
         )
     if source == "true":
         objective_name = f"true-error {objective_name}"
+    if source == "per-run":
+        objective_name = f"per-run ({source_runs} runs) {objective_name}"
     tuning = kf.make_tuning(
         spec, velocity_noise_mps=velocity_noise_mps, initial_velocity_sigma_mps=initial_velocity_sigma_mps, lever_arm_m=lever
     )
@@ -656,6 +690,8 @@ def _plan(
         of_sigma,
         per_scenario_of_sigma,
         source,
+        source_runs,
+        source_seed,
         robust,
         level_weight,
         t_min_s,
@@ -673,6 +709,7 @@ def _problem(plan: _Plan, sch) -> objectives.Problem:
 
     With a coarse start, the coarse stage is the one on ``sch``'s window.
     """
+    source = (plan.source, plan.source_runs, plan.source_seed)
 
     def setup_of(truth_spec, x):
         su = scheme_runs.make_scheme_setup(sch, truth_spec, x, plan.tuning, plan.cfg, plan.sway)
@@ -680,10 +717,8 @@ def _problem(plan: _Plan, sch) -> objectives.Problem:
 
     if plan.robust_over:
         setups = [setup_of(sensor_errors.scaled_constants(plan.spec, c), x) for x, _, c in plan.scenarios]
-        return objectives.Problem(
-            plan.template, objectives.stack_setups(setups), plan.cfg, scenarios=len(plan.scenarios), source=plan.source
-        )
-    return objectives.Problem(plan.template, setup_of(plan.spec, plan.scenarios[0][0]), plan.cfg, source=plan.source)
+        return objectives.Problem(plan.template, objectives.stack_setups(setups), plan.cfg, len(plan.scenarios), *source)
+    return objectives.Problem(plan.template, setup_of(plan.spec, plan.scenarios[0][0]), plan.cfg, 0, *source)
 
 
 def _optimise(plan: _Plan, prob: objectives.Problem) -> tuple:
@@ -714,6 +749,7 @@ def _optimise(plan: _Plan, prob: objectives.Problem) -> tuple:
             "latitudes_deg": plan.lats,
             "imu_scales": plan.scales,
             "source": plan.source,
+            **_source_settings(plan),
             "accel_limit_dps2": plan.turntable.accel_limit_dps2,
             "angle_range_deg": plan.turntable.angle_range_deg,
             "robust": plan.robust,
@@ -753,13 +789,27 @@ def _score_presets(plan: _Plan, prob: objectives.Problem) -> tuple:
     return presets, outside
 
 
+def _source_settings(plan: _Plan) -> dict:
+    """The per-run objective's runs and seed (no keys for the other sources, whose settings keep theirs)."""
+    return {"source_runs": plan.source_runs, "source_seed": plan.source_seed} if plan.source == "per-run" else {}
+
+
 def _health(plan: _Plan, prob: objectives.Problem, best_profile) -> dict:
-    """The filter covariance's health report over the best design's records (the worst scenario's)."""
+    """The filter covariance's health report over the best design's records (the worst scenario's, and run's)."""
     cfg = plan.cfg
-    health_of = lambda su: kf.nominal_covariance(su._replace(truth=su.truth._replace(profile=best_profile)), cfg).health  # noqa: E731
-    return consistency.health_report(
-        statistics.worst_health(jax.vmap(health_of)(prob.setup)) if prob.scenarios else health_of(prob.setup)
-    )
+
+    def health_of(su):
+        su = su._replace(truth=su.truth._replace(profile=best_profile))
+        if plan.source != "per-run":
+            return kf.nominal_covariance(su, cfg).health
+        computed = cfg._replace(filter=cfg.filter._replace(covariance="computed"))
+        keys = jax.vmap(lambda i: mc.run_key(plan.source_seed, i))(jnp.arange(plan.source_runs, dtype=jnp.uint32))
+        return jax.vmap(lambda key: kf.run(su, key, computed).health)(keys)
+
+    if plan.source == "per-run":
+        health_of = jax.jit(health_of)
+    h = jax.vmap(health_of)(prob.setup) if prob.scenarios else health_of(prob.setup)
+    return consistency.health_report(statistics.worst_health(jax.tree.map(lambda a: np.reshape(a, (-1, a.shape[-1])), h)))
 
 
 def _settings(plan: _Plan, prob, best_scheme, best_profile, health, noise_limit, limits, outside) -> dict:
@@ -772,6 +822,7 @@ def _settings(plan: _Plan, prob, best_scheme, best_profile, health, noise_limit,
         "tol_arcsec": opt.tol_arcsec,
         "objective": plan.objective_name,
         "source": plan.source,
+        **_source_settings(plan),
         "level_weight": plan.level_weight,
         "t_min_s": plan.t_min_s,
         "anytime_mode": plan.anytime_mode,

@@ -3,6 +3,10 @@
 They come from the filter's own covariance (fast) or the true-error covariance analysis
 (slow, with every unmodelled error term).
 
+The per-run source runs the filter itself: the RMS over a few Monte Carlo runs of each run's own
+covariance (its F from the run's computed attitude and measured increments), differentiated
+through the truth, the strapdown and the filter.
+
 An objective is a function of the filter's sigma records (R, n) SI (:func:`final_of_sigma`,
 :func:`anytime_of_sigma`, or one of :func:`sigma_objective`); :func:`params_objective` makes
 it a function of the design variables and :func:`scheme_objective` scores any scheme (a
@@ -20,12 +24,16 @@ from aligncore import units
 from aligncore._base import validate
 from aligncore.physics import scheme as scheme_mod
 from aligncore.studies import covariance_analysis
+from aligncore.studies import montecarlo as mc
 
 from . import parametrize
 
 OBJECTIVES = ("final", "anytime")
-#: What an objective's records are: the filter's own sigma, or the true error's RMS (covariance analysis).
-SOURCES = ("filter", "true")
+#: What an objective's records are: the filter's own sigma, the true error's RMS (covariance analysis),
+#: or the RMS of the per-run filters' own sigma over Monte Carlo runs (:func:`per_run_sigma`).
+SOURCES = ("filter", "true", "per-run")
+#: Monte Carlo runs of a per-run objective when a design names none.
+DEFAULT_PER_RUN_RUNS = 8
 ANYTIME_MODES = ("mean", "max")
 #: How a robust objective joins its scenarios' objectives (:func:`robust_of_sigma`).
 ROBUST_MODES = ("max", "mean")
@@ -46,8 +54,13 @@ class Problem(NamedTuple):
         source: the records an objective scores (:data:`SOURCES`): ``"filter"``, the filter's
             own sigma (R, n); ``"true"``, the true error's RMS (R, N) from the covariance
             analysis against ``setup.truth_spec``, with every unmodelled term (misalignments,
-            Markov drift, scale factors the filter lacks), about 6x the cost. Both start
-            with the attitude errors E, N, U, rad.
+            Markov drift, scale factors the filter lacks), about 6x the cost; ``"per-run"``,
+            the RMS over ``runs`` Monte Carlo runs of each run's own filter sigma (R, n)
+            (:func:`per_run_sigma`). All start with the attitude errors E, N, U, rad.
+        runs: with ``source="per-run"``, the Monte Carlo runs (>= 1); 0 with the other sources.
+        seed: with ``source="per-run"``, the study seed of those runs: run i is
+            :func:`aligncore.simulate`'s run i of this seed, for every value of the variables
+            (common random numbers), so the objective is a smooth function of them.
     """
 
     template: parametrize.Template
@@ -55,6 +68,8 @@ class Problem(NamedTuple):
     cfg: kf.RunConfig
     scenarios: int = 0
     source: str = "filter"
+    runs: int = 0
+    seed: int = 0
 
 
 def stack_setups(setups) -> kf.AlignSetup:
@@ -78,12 +93,57 @@ def _setup(problem: Problem, p: parametrize.Params):
     return problem.setup._replace(truth=problem.setup.truth._replace(profile=prof))
 
 
+def check_problem(problem: Problem) -> Problem:
+    """``problem`` if its source, runs and seed agree; else a ValueError that names the field and its value."""
+    validate.one_of("source", problem.source, SOURCES)
+    if problem.source == "per-run":
+        if not validate.is_whole(problem.runs) or problem.runs < 1:
+            raise ValueError(f"runs: the per-run source needs a whole number of Monte Carlo runs >= 1, got {problem.runs!r}")
+        validate.seed("seed", problem.seed)
+    elif problem.runs:
+        raise ValueError(f"runs: only the per-run source runs the filter (got runs={problem.runs!r}, source={problem.source!r})")
+    return problem
+
+
+def per_run_sigma(setup: kf.AlignSetup, cfg: kf.RunConfig, runs: int, seed: int = 0, checkpoint: bool = False):
+    """The RMS over ``runs`` Monte Carlo runs of each run's own filter sigma: (R, n) SI.
+
+    Each run is :func:`aligncore.filter.run` in the per-run covariance mode (``cfg``'s filter with
+    ``covariance="computed"``), keyed as :func:`aligncore.simulate` keys run i of study ``seed``:
+    the square root of the mean of the runs' variances is what ``simulate`` reports as the
+    per-run mode's sigma. Differentiable in ``setup`` (its turntable profile, its sway) through
+    the truth, the strapdown and the filter; the sensor draws are fixed by the keys.
+
+    Args:
+        setup: the alignment setup (float64).
+        cfg: the run configuration (static); its covariance mode is replaced.
+        runs: the number of runs (static, >= 1).
+        seed: the study seed.
+        checkpoint: recompute each record and filter step in reverse mode (static;
+            :func:`aligncore.filter.run`): gradient memory then holds one carry per record and run.
+
+    Cost: ``runs`` per-run filters, about 6x a nominal covariance pass per run (value), 4-5x
+    that for value and gradient.
+    """
+    cfg = cfg._replace(filter=cfg.filter._replace(covariance="computed"))
+    keys = jax.vmap(lambda i: mc.run_key(seed, i))(jnp.arange(runs, dtype=jnp.uint32))
+    sigma = jax.vmap(lambda key: kf.run(setup, key, cfg, checkpoint=checkpoint).sigma)(keys)
+    return jnp.sqrt(jnp.mean(sigma**2, axis=0))
+
+
 def _sigma_of_profile(problem: Problem, profile, substeps=1, checkpoint=False):
     """The records of ``problem.source`` for ``profile`` in the problem's setup: (R, n|N), or (S, R, n|N) over its scenarios."""
-    validate.one_of("source", problem.source, SOURCES)
+    check_problem(problem)
+    if problem.source == "per-run" and substeps != 1:
+        raise ValueError(
+            f"substeps: the per-run filter evaluates its model as its FilterConfig.model_rate says, not in substeps "
+            f"(got substeps={substeps!r})"
+        )
 
     def one(setup):
         su = setup._replace(truth=setup.truth._replace(profile=profile))
+        if problem.source == "per-run":
+            return per_run_sigma(su, problem.cfg, problem.runs, problem.seed, checkpoint=checkpoint)
         if problem.source == "true":
             return covariance_analysis.rms(
                 covariance_analysis.analyse(su, problem.cfg, checkpoint=checkpoint, substeps=substeps, split_noise=False)
@@ -110,7 +170,7 @@ def records(problem: Problem, p: parametrize.Params, substeps=1):
 
 def filter_sigma(problem: Problem, p: parametrize.Params, substeps=1):
     """The filter's own sigma (R, n) SI of the scheme of ``p``, whatever ``problem.source`` (:func:`records`)."""
-    return records(problem._replace(source="filter"), p, substeps)
+    return records(problem._replace(source="filter", runs=0), p, substeps)
 
 
 def robust_of_sigma(of_sigma: Callable, mode: str = "max") -> Callable:
@@ -284,12 +344,15 @@ def final(problem: Problem, p, level_weight=0.0, source=None):
         level_weight: weight of the level errors' variance.
         source: ``"filter"``: the filter's own sigma; ``"true"``: the true-error RMS
             (covariance analysis, about 4x slower, with every unmodelled error term);
+            ``"per-run"``: over ``problem.runs`` per-run filters (:func:`per_run_sigma`);
             None: ``problem.source``.
 
     Returns:
         The objective, arcsec (a JAX scalar, differentiable in ``p``).
     """
-    return final_of_sigma(records(problem if source is None else problem._replace(source=source), p), level_weight)
+    if source is not None:
+        problem = problem._replace(source=source, runs=problem.runs if source == "per-run" else 0)
+    return final_of_sigma(records(problem, p), level_weight)
 
 
 def anytime(problem: Problem, p, t_min_s=300.0, mode="mean", level_weight=0.0):

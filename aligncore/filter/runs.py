@@ -180,7 +180,9 @@ def _true_state(fcfg, errors: sensor_errors.ImuErrors, markov, phi_nav, v_nav):
     return stack_blocks(fcfg, errors, phi=phi_nav, dv=v_nav, markov=markov)
 
 
-def run(setup: AlignSetup, key, cfg: RunConfig, cov: Covariance | None = None, *, checks: bool = False) -> Result:
+def run(
+    setup: AlignSetup, key, cfg: RunConfig, cov: Covariance | None = None, *, checks: bool = False, checkpoint: bool = False
+) -> Result:
     """One alignment (pure; jit and vmap over ``key`` or ``setup``).
 
     Args:
@@ -192,6 +194,9 @@ def run(setup: AlignSetup, key, cfg: RunConfig, cov: Covariance | None = None, *
         checks: add the checks of :func:`check_result` (static); the call must then be
             traced inside ``jax.experimental.checkify.checkify`` (outside any vmap), as
             :func:`align` does. False adds nothing to the computation.
+        checkpoint: recompute each record and each filter step in reverse mode (nested, as
+            :func:`nominal_covariance` does), so that a gradient through the run holds one carry
+            per record instead of every step's intermediates (static). The values are the same bits.
 
     Returns:
         :class:`Result`. Its sigma and health are the filter's own: shared from ``cov`` in
@@ -238,10 +243,12 @@ def run(setup: AlignSetup, key, cfg: RunConfig, cov: Covariance | None = None, *
         )
         return RunCarry(ins, markov, P, nu, S if S is not None else carry.S), None
 
+    fs = jax.checkpoint(filter_step) if checkpoint else filter_step
+
     def record(carry: RunCarry, b):
         normals = _noise_block(cfg, k_noise, b, per_rec, k, dtype)
         z_noise = _measurement_noise(tuning, cfg, key, b, per_rec, dtype)
-        carry, _ = jax.lax.scan(filter_step, carry, (b * per_rec + jnp.arange(per_rec), normals, z_noise))
+        carry, _ = jax.lax.scan(fs, carry, (b * per_rec + jnp.arange(per_rec), normals, z_noise))
         ins, markov, P, nu, S = carry
         t = (b + 1) * m * c.dt
         c_true = signals.true_c_n_p(truth.profile, truth.c_n_b, t, truth.sway)
@@ -280,7 +287,7 @@ def run(setup: AlignSetup, key, cfg: RunConfig, cov: Covariance | None = None, *
         if fcfg.consider:
             P0 = (P0, start_covariance(setup, cfg, consider_config(fcfg)))
     carry = RunCarry(ins0, markov, P0, jnp.zeros(3, dtype), S0)
-    _, res = jax.lax.scan(record, carry, jnp.arange(b0, n_rec))
+    _, res = jax.lax.scan(jax.checkpoint(record) if checkpoint else record, carry, jnp.arange(b0, n_rec))
     if nominal:
         res = res._replace(sigma=cov.sigma, health=cov.health)  # pyright: ignore[reportOptionalMemberAccess]  (nominal: cov is set)
     if checks:

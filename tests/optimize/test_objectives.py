@@ -55,7 +55,7 @@ def test_the_true_source_scores_the_covariance_analysis_rms_and_presets_alike(sh
     )
     assert as_preset == pytest.approx(preset_rms, rel=1e-4)  # the template's turns are not quite the preset's
     assert float(objectives.final(prob._replace(source="true"), p)) == true
-    with pytest.raises(ValueError, match="source: must be one of filter, true; got 'truth'"):
+    with pytest.raises(ValueError, match="source: must be one of filter, true, per-run; got 'truth'"):
         objectives.final(prob, p, source="truth")
 
 
