@@ -43,6 +43,7 @@ from .objectives import anytime_of_sigma as anytime_of_sigma
 from .objectives import filter_sigma as filter_sigma
 from .objectives import final as final
 from .objectives import final_of_sigma as final_of_sigma
+from .objectives import per_run_sigma as per_run_sigma
 from .objectives import records as records
 from .objectives import robust_of_sigma as robust_of_sigma
 from .objectives import sigma_objective as sigma_objective
@@ -98,6 +99,7 @@ __all__ = [
     "to_scheme",
     "check_template",
     "final_of_sigma",
+    "per_run_sigma",
     "minimize",
     "minimize_starts",
     "StartResult",

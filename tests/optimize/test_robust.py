@@ -70,7 +70,7 @@ def test_a_robust_design_refuses_bad_latitudes_before_it_optimises(no_minimize, 
         (dict(source="true", imu_scales=[1.0, float("nan")]), r"imu_scales\[1\]"),
         (dict(source="true", imu_scales="1,2"), "imu_scales: expected one or more factors"),
         (dict(source="true", imu_scales=[]), "imu_scales: expected one or more factors"),
-        (dict(source="truth"), "source: must be one of filter, true; got 'truth'"),
+        (dict(source="truth"), "source: must be one of filter, true, per-run; got 'truth'"),
     ],
 )
 def test_a_design_refuses_bad_sources_and_imu_scales_before_it_optimises(no_minimize, options, message):
