@@ -195,8 +195,9 @@ def run(
             traced inside ``jax.experimental.checkify.checkify`` (outside any vmap), as
             :func:`align` does. False adds nothing to the computation.
         checkpoint: recompute each record and each filter step in reverse mode (nested, as
-            :func:`nominal_covariance` does), so that a gradient through the run holds one carry
-            per record instead of every step's intermediates (static). The values are the same bits.
+            :func:`nominal_covariance` does; the coarse window's too), so that a gradient through
+            the run holds one carry per record instead of every step's intermediates (static).
+            The values are the same bits.
 
     Returns:
         :class:`Result`. Its sigma and health are the filter's own: shared from ``cov`` in
@@ -276,7 +277,7 @@ def run(
 
     S0 = jnp.zeros((), dtype) if nominal else jnp.eye(3, dtype=dtype)
     if b0:  # the coarse stage on the window's own samples, then the fine filter from its answer
-        c_coarse, markov = _coarse_window(setup, cfg, k_noise, truth_step, errors.markov0_radps)
+        c_coarse, markov = _coarse_window(setup, cfg, k_noise, truth_step, errors.markov0_radps, checkpoint)
         n = n_states(fcfg)
         ins0 = Ins(strapdown.init(c_coarse, truth.site, jnp.zeros(3, dtype)), jnp.zeros(n, dtype), jnp.zeros(n, dtype))
     else:
@@ -295,12 +296,13 @@ def run(
     return res
 
 
-def _coarse_window(setup: AlignSetup, cfg: RunConfig, k_noise, truth_step, markov0):
+def _coarse_window(setup: AlignSetup, cfg: RunConfig, k_noise, truth_step, markov0, checkpoint=False):
     """A run's truth over its coarse window and the coarse stage on it: (C_n_p (3, 3) at the window's end, Markov drift there).
 
     The samples are the ones :func:`run` would feed its INS over the window (the same noise
     blocks), integrated step by step (:func:`aligncore.filter.coarse.relative_step`) without being
     kept; the fit reads each filter step's end (:func:`aligncore.filter.coarse.window_estimate`).
+    ``checkpoint``: recompute each record and step in reverse mode, as :func:`run` does (static).
     """
     start = shared_coarse(setup)
     k, m, _ = steps(cfg)
@@ -322,10 +324,12 @@ def _coarse_window(setup: AlignSetup, cfg: RunConfig, k_noise, truth_step, marko
 
     def record(carry, b):
         normals = _noise_block(cfg, k_noise, b, per_rec, k, dtype)
-        return jax.lax.scan(step, carry, (b * per_rec + jnp.arange(per_rec), normals))
+        return jax.lax.scan(jax.checkpoint(step) if checkpoint else step, carry, (b * per_rec + jnp.arange(per_rec), normals))
 
     z = jnp.zeros(3, dtype)
-    (markov, _, w2, f2), (rel, ends) = jax.lax.scan(record, (markov0, coarse_mod.relative_start(dtype), z, z), jnp.arange(b0))
+    (markov, _, w2, f2), (rel, ends) = jax.lax.scan(
+        jax.checkpoint(record) if checkpoint else record, (markov0, coarse_mod.relative_start(dtype), z, z), jnp.arange(b0)
+    )
     flat = lambda a: a.reshape((-1,) + a.shape[2:])  # noqa: E731  (records, steps per record) -> steps
     rel = tuple(flat(a) for a in rel)
     rates = None

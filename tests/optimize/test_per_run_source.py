@@ -130,3 +130,34 @@ def test_a_per_run_design_records_its_runs_and_checks_their_health():
             "three-position", total_time_s=60.0, optimiser=design.options_mod.Optimiser("adam", iterations=1)
         ).settings
     )
+
+
+@pytest.mark.slow
+def test_the_gradient_on_a_swaying_base_from_a_coarse_start_goes_through_the_runs_windows():
+    from aligncore.physics import sway as sw
+    from aligncore.studies import scheme_runs
+
+    T = 120.0
+    start = scheme.preset("three-position", T)
+    t = pz.check_template(pz.Template(axes=("z", "z"), total_s=T))
+    spec = se.preset("paper")
+    sway, lever, window = scheme_runs.base_and_start(
+        sw.make_sway([2.0, 3.0, 1.0], [6.0, 8.0, 10.0], [0.0, 30.0, 60.0], [0.3, 0.5, 1.0]), 40.0
+    )
+    cfg = kf.RunConfig(filter=kf.FilterConfig(specific_force="measured"), time_s=T, coarse_window_s=window)
+    setup = kf.config.check_start(
+        scheme_runs.make_scheme_setup(start, spec, None, kf.make_tuning(spec, lever_arm_m=lever), cfg, sway), cfg
+    )
+    prob = objectives.Problem(t, setup, cfg, source="per-run", runs=2)
+    p = pz.from_scheme(t, start)
+    plain = jax.jit(lambda q: objectives.final_of_sigma(objectives.per_run_sigma(objectives._setup(prob, q), cfg, 2)))
+    checkpointed = jax.jit(lambda q: objectives.final(prob, q))  # records: checkpointed, the coarse window's too
+    assert float(checkpointed(p)) == float(plain(p))  # the same bits
+    value, g = jax.jit(jax.value_and_grad(lambda q: objectives.final(prob, q)))(p)
+    assert float(value) == pytest.approx(float(plain(p)), rel=1e-12)  # another program: fused otherwise
+    assert abs(float(g.dwell_logits[0])) > 1.0  # the first dwell holds the window: the runs' coarse stage moves with it
+    h = 1e-5
+    for field, j in (("dwell_logits", 0), ("dwell_logits", 1), ("angle_raw", 0)):
+        arr = getattr(p, field)
+        up, dn = plain(p._replace(**{field: arr.at[j].add(h)})), plain(p._replace(**{field: arr.at[j].add(-h)}))
+        np.testing.assert_allclose(float(getattr(g, field)[j]), float((up - dn) / (2 * h)), rtol=1e-3, atol=1e-5)
