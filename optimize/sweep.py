@@ -251,6 +251,7 @@ class Context(NamedTuple):
 
 
 def context(
+    *,
     imu,
     site,
     filter,
@@ -429,18 +430,18 @@ def sweep_time(
     if log is not None and not callable(log):
         raise ValueError(f"log: expected a function of (time_s, iterate) or None, got {log!r}")
     ctx = context(
-        imu,
-        site,
-        filter,
-        turntable,
-        optimiser,
-        level_weight,
-        velocity_noise_mps,
-        initial_velocity_sigma_mps,
-        check_runs,
-        check_seed,
-        execution,
-        preset_check_runs,
+        imu=imu,
+        site=site,
+        filter=filter,
+        turntable=turntable,
+        optimiser=optimiser,
+        level_weight=level_weight,
+        velocity_noise_mps=velocity_noise_mps,
+        initial_velocity_sigma_mps=initial_velocity_sigma_mps,
+        check_runs=check_runs,
+        check_seed=check_seed,
+        execution=execution,
+        preset_check_runs=preset_check_runs,
     )
     check_times(times, start, positions, axes, ctx.limits)
     points, warm = [], None
