@@ -802,9 +802,7 @@ def _health(plan: _Plan, prob: objectives.Problem, best_profile) -> dict:
         su = su._replace(truth=su.truth._replace(profile=best_profile))
         if plan.source != "per-run":
             return kf.nominal_covariance(su, cfg).health
-        computed = cfg._replace(filter=cfg.filter._replace(covariance="computed"))
-        keys = jax.vmap(lambda i: mc.run_key(plan.source_seed, i))(jnp.arange(plan.source_runs, dtype=jnp.uint32))
-        return jax.vmap(lambda key: kf.run(su, key, computed).health)(keys)
+        return objectives.per_run_results(su, cfg, plan.source_runs, plan.source_seed).health
 
     if plan.source == "per-run":
         health_of = jax.jit(health_of)

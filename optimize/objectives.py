@@ -125,10 +125,18 @@ def per_run_sigma(setup: kf.AlignSetup, cfg: kf.RunConfig, runs: int, seed: int 
     Cost: ``runs`` per-run filters, about 6x a nominal covariance pass per run (value), 4-5x
     that for value and gradient.
     """
+    sigma = per_run_results(setup, cfg, runs, seed, checkpoint).sigma
+    return jnp.sqrt(jnp.mean(sigma**2, axis=0))
+
+
+def per_run_results(setup: kf.AlignSetup, cfg: kf.RunConfig, runs: int, seed: int = 0, checkpoint: bool = False):
+    """:class:`aligncore.filter.Result` (leading axis: runs) of runs 0..``runs``-1 of study ``seed``, per-run covariance.
+
+    The runs of :func:`per_run_sigma` (its arguments); a design reads their health from it.
+    """
     cfg = cfg._replace(filter=cfg.filter._replace(covariance="computed"))
     keys = jax.vmap(lambda i: mc.run_key(seed, i))(jnp.arange(runs, dtype=jnp.uint32))
-    sigma = jax.vmap(lambda key: kf.run(setup, key, cfg, checkpoint=checkpoint).sigma)(keys)
-    return jnp.sqrt(jnp.mean(sigma**2, axis=0))
+    return jax.vmap(lambda key: kf.run(setup, key, cfg, checkpoint=checkpoint))(keys)
 
 
 def _sigma_of_profile(problem: Problem, profile, substeps=1, checkpoint=False):
