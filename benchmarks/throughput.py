@@ -437,7 +437,8 @@ def step_profile(batch=512, samples=2000, doc: str | None = PER_RUN_DOC):
     Strapdown alone, plus the error model F, Q (``sample_model``), plus the step's Phi and Q
     accumulated in the fused form (``accumulate_rows``) or the dense one (``accumulate``); then per
     filter step (the fused form): F, Q once and ``whole_step`` (``model_rate="step"``), the predict
-    (``predict_rows``) and the update (``gain_fused`` + ``joseph_fused``).
+    (``predict_rows``) and the update (``velocity_gain`` + ``velocity_joseph``), each beside the dense form
+    (``predict``; ``gain`` + ``update_covariance``, LAPACK) measured in the same run.
     Writes the tables under ``STEP_SECTION`` of ``doc`` (replacing an older one).
     """
     import jax
@@ -519,21 +520,27 @@ def step_profile(batch=512, samples=2000, doc: str | None = PER_RUN_DOC):
     model = kf.kalman.whole_step(*kf.model.sample_model(fc, spec, site, c_mid, dth[0] * 10, dv[0] * 10, 0.1), 0.1, rows)
 
     def update(P):
-        K, _ = kf.kalman.gain_fused(P, H, R)
-        return kf.kalman.joseph_fused(P, K, H, R)
+        K, _, HP = kf.kalman.velocity_gain(P, R)
+        return kf.kalman.velocity_joseph(P, K, HP, R)
 
+    def dense_update(P):
+        return kf.kalman.update_covariance(P, kf.kalman.gain(P, H, R), H, R)
+
+    dense_model = kf.kalman.StepModel(jnp.eye(n).at[:6].set(model.phi), jnp.zeros((n, n)).at[:6, :6].set(model.q))
     t_step = {
         "F, Q once + whole_step (model_rate=step)": per_step(model_once),
         "predict (predict_rows)": per_step(lambda P: kf.kalman.predict_rows(jnp.zeros(n), P, model, rows)[1]),
-        "update (gain_fused + joseph_fused)": per_step(update),
+        "predict, dense (predict)": per_step(lambda P: kf.kalman.predict(jnp.zeros(n), P, dense_model)[1]),
+        "update (velocity_gain + velocity_joseph)": per_step(update),
+        "update, dense (gain + update_covariance)": per_step(dense_update),
     }
     lines += ["", "| per filter step (10 samples) | CPU ns |", "|---|---:|"] + [f"| {k} | {v:.0f} |" for k, v in t_step.items()]
     lines += [
         "",
         f"Multiplications per IMU sample: Phi and Q fused {2 * d * d * n + 2 * d**3:,} against {5 * n**3:,} dense; "
         f"per filter step (10 samples) the predict {d * n * n + d * d * n:,} against {2 * n**3:,} and the Joseph update "
-        f"about {12 * n * n:,} against {2 * n**3 + 3 * n * n:,}. The strapdown is a few hundred. The covariance still "
-        "dominates a per-run step: at these shapes XLA:CPU runs the written-out products at about 1-2 GFLOP/s.",
+        f"about {6 * n * n + 19 * n:,} against {2 * n**3 + 3 * n * n:,}. The strapdown is a few hundred. The covariance still "
+        "dominates a per-run step.",
         "",
     ]
     text = "\n".join(lines)

@@ -3,15 +3,15 @@
 This package exports what a user of the filter needs (``from aligncore import filter as kf``;
 ``kf.RunConfig``, ``kf.align``, ``kf.align_recorded``): the configuration, one simulated run, the
 nominal covariance, the coarse stage, the alignment of a recorded log and the verdict on it. Everything
-else lives in its module, which stays importable (``kf.kalman.joseph_fused``,
+else lives in its module, which stays importable (``kf.kalman.velocity_joseph``,
 ``from aligncore.filter import kalman``); the modules, in the order the data flows:
 
 * :mod:`.config`: what a run is (FilterConfig, FilterTuning, RunConfig, AlignSetup; the option
   sets ``SPECIFIC_FORCE_MODELS``, ``COVARIANCE_MODES``, ``MODEL_RATES``; ``steps``, ``check_start``).
 * :mod:`.states`: the state vector's blocks, names, units and scales (``layout``, ``block``,
   ``state_scale``, ``initial_covariance``, ``measurement_matrix``, ``STATE_UNITS``).
-* :mod:`.kalman`: predict, gain, update, health of P, and the scan's fused forms (``joseph_fused``,
-  ``gain_fused``, ``accumulate_rows``, ``cholesky_unrolled``, ``ldl_pivots``).
+* :mod:`.kalman`: predict, gain, update, health of P, and the scan's fused forms (``velocity_joseph``,
+  ``velocity_gain``, ``accumulate_rows``, ``cholesky_unrolled``, ``ldl_pivots``).
 * :mod:`.model`: the continuous INS error model F, Q (``continuous_model``, ``sample_model``) and its
   exact form for the open loop (``error_rates``).
 * :mod:`.ins`: compensation, feedback and one INS + filter step (``Ins``, ``ins_filter_step``).
@@ -30,7 +30,7 @@ Example:
     >>> from aligncore import filter as kf
     >>> kf.n_states(kf.THIRTEEN_STATE), kf.state_names(kf.TWELVE_STATE)[:3]
     (13, ['phi_E', 'phi_N', 'phi_U'])
-    >>> kf.kalman.joseph_fused is not None and "joseph_fused" not in kf.__all__
+    >>> kf.kalman.velocity_joseph is not None and "velocity_joseph" not in kf.__all__
     True
 """
 

@@ -43,13 +43,15 @@ from .kalman import (
     empty_row_step,
     empty_step,
     gain,
-    gain_fused,
     innovation_covariance,
-    joseph_fused,
     mat_mat,
+    measured_rows,
     predict,
     predict_rows,
+    symmetrize,
     update_covariance,
+    velocity_gain,
+    velocity_joseph,
     whole_step,
 )
 from .model import compensate, compensation, error_rates, sample_model
@@ -113,15 +115,25 @@ def lever_arm_velocity(
     return sway_mod.lever_arm_velocity_n(c_n_p @ c_b_p.T, c_b_p @ (omega_ip_p - w_bp_p - w_ie_p), r_b)
 
 
+def lever_arm_columns(v_lever_n: Float[Array, " 3"], scale: Float[Array, " n"]) -> Float[Array, "3 3"]:
+    """The attitude columns (3, 3), scaled units, of the lever-arm-compensated H: ``-[v_lever x]`` (module docstring).
+
+    Args:
+        v_lever_n: the lever-arm velocity (3,), m/s, n frame.
+        scale: the state scale S (n,), SI per scaled unit.
+    """
+    return -frames.skew(v_lever_n) * scale[0:3][None, :] / STATE_UNITS["dv"]
+
+
 def lever_arm_matrix(H: Float[Array, "3 n"], v_lever_n: Float[Array, " 3"], scale: Float[Array, " n"]) -> Float[Array, "3 n"]:
-    """H (3, n), scaled units, of the lever-arm-compensated measurement: attitude columns ``-[v_lever x]`` (module docstring).
+    """H (3, n), scaled units, of the lever-arm-compensated measurement: the still base's H (3, n), plus its attitude columns.
 
     Args:
         H: the still base's H (3, n), scaled units.
         v_lever_n: the lever-arm velocity (3,), m/s, n frame.
         scale: the state scale S (n,), SI per scaled unit.
     """
-    return H.at[:, 0:3].add(-frames.skew(v_lever_n) * scale[0:3][None, :] / STATE_UNITS["dv"])
+    return H.at[:, 0:3].add(lever_arm_columns(v_lever_n, scale))
 
 
 def _update_and_feedback(fcfg, ins: Ins, K, H, scale, z_noise, v_lever=None, mat_vec=jnp.matmul):
@@ -279,24 +291,27 @@ def ins_filter_step(
         model0 = empty(n, rows) if computed else None
         model_c0 = None if ccfg is None else empty(P_c.shape[0], rows_c)  # pyright: ignore[reportOptionalMemberAccess]  (P_c is set with ccfg)
         (ins, (model, model_c)), _ = jax.lax.scan(sample, (ins, (model0, model_c0)), (dtheta, dv))
-    v_lever, H = None, c.H
+    v_lever, lever, H = None, None, c.H
     if tuning.lever_arm_m is not None:
         w_k = compensate(comp, dtheta[-1], dv[-1], c.dt)[0] / c.dt
         w = w_k if dtheta.shape[0] < 2 else 1.5 * w_k - 0.5 * compensate(comp, dtheta[-2], dv[-2], c.dt)[0] / c.dt
         v_lever = lever_arm_velocity(tuning.lever_arm_m, strapdown.c_n_p(ins.nav), w, site, table)
-        H = lever_arm_matrix(c.H, v_lever, c.scale)
+        lever = lever_arm_columns(v_lever, c.scale)
+        H = c.H.at[:, 0:3].add(lever)
     S = None
-    if computed and fused:
+    if computed and fused:  # H = E_dv + lever E_phi (states.measurement_matrix): its selections are slices
         x, P = predict_rows(ins.x, P, model, rows)  # pyright: ignore[reportArgumentType]  (model is None in nominal mode only)
         x = ins.x if open_loop else x
-        K, S = gain_fused(P, H, c.R)
-        P = joseph_fused(P, K, H, c.R)
+        v0, phi0 = block(fcfg, "dv").start, block(fcfg, "phi").start  # pyright: ignore[reportOptionalMemberAccess]  (every layout has both)
+        K, S, HP = velocity_gain(P, c.R, v0, phi0, lever)
+        P = velocity_joseph(P, K, HP, c.R, v0, phi0, lever)
         if ccfg is not None:
-            idx = jnp.asarray(consider_index(fcfg))
+            idx = consider_index(fcfg)
             _, P_c = predict_rows(jnp.zeros(P_c.shape[0], P_c.dtype), P_c, model_c, rows_c)  # pyright: ignore[reportArgumentType, reportOptionalMemberAccess]  (set with ccfg)
-            H_c = jnp.zeros((3, P_c.shape[0]), P_c.dtype).at[:, idx].set(H)
-            S = innovation_covariance(P_c, H_c, c.R)
-            P_c = joseph_fused(P_c, jnp.zeros((P_c.shape[0], 3), P_c.dtype).at[idx].set(K), H_c, c.R)
+            v_c, phi_c = block(ccfg, "dv").start, block(ccfg, "phi").start  # pyright: ignore[reportOptionalMemberAccess]  (every layout has both)
+            HP_c = measured_rows(P_c, v_c, phi_c, lever)
+            S = symmetrize(measured_rows(HP_c.T, v_c, phi_c, lever).T + c.R)
+            P_c = velocity_joseph(P_c, jnp.zeros((P_c.shape[0], 3), P_c.dtype).at[idx].set(K), HP_c, c.R, v_c, phi_c, lever)
             P = (P, P_c)
     elif computed:
         x, P = predict(ins.x, P, model)  # pyright: ignore[reportArgumentType]  (model is None in nominal mode only)

@@ -10,8 +10,8 @@ Two forms of the same algebra:
 * the dense form (:func:`accumulate`, :func:`predict`, :func:`gain`, :func:`update_covariance`,
   :func:`normalized_error`): dense n x n products and LAPACK (``cho_factor``, ``cholesky``,
   ``solve_triangular``). The nominal Riccati pass uses it: it runs once, unbatched.
-* the fused form (:func:`accumulate_rows`, :func:`predict_rows`, :func:`gain_fused`,
-  :func:`joseph_fused`, :func:`normalized_error_fused`): what every run of the per-run
+* the fused form (:func:`accumulate_rows`, :func:`predict_rows`, :func:`velocity_gain`,
+  :func:`velocity_joseph`, :func:`normalized_error_fused`): what every run of the per-run
   covariance mode does. It holds no LAPACK call, so XLA fuses it into the run's loop and a
   batch of runs holds no batched custom call (whose ``ParallelBatchMap`` sub-tasks deadlocked
   XLA:CPU's thread pool). See :func:`accumulate_rows` for what it costs and what it buys.
@@ -257,17 +257,12 @@ Ranges = tuple  # ((start, stop), ...): static, ascending, disjoint index ranges
 
 def _take(a, ranges: Ranges, axis: int):
     """The entries of ``a`` in ``ranges`` along ``axis`` (static slices, concatenated)."""
-    parts = [jax.lax.slice_in_dim(a, s, e, axis=axis) for s, e in ranges]
+    return _join([jax.lax.slice_in_dim(a, s, e, axis=axis) for s, e in ranges], axis)
+
+
+def _join(parts, axis: int):
+    """``parts`` concatenated along ``axis`` (XLA fuses it; a slice write into a copy it does not)."""
     return parts[0] if len(parts) == 1 else jnp.concatenate(parts, axis=axis)
-
-
-def _put(a, ranges: Ranges, axis: int, values):
-    """``a`` with its entries in ``ranges`` along ``axis`` replaced by ``values`` (in order)."""
-    o = 0
-    for s, e in ranges:
-        a = jax.lax.dynamic_update_slice_in_dim(a, jax.lax.slice_in_dim(values, o, o + e - s, axis=axis), s, axis)
-        o += e - s
-    return a
 
 
 def mat_mat(a: Float[Array, "*b r m"], b: Float[Array, "*b m c"]) -> Float[Array, "*b r c"]:
@@ -292,15 +287,18 @@ def _dot(u, v):
     return out
 
 
-def complement(ranges: Ranges, n: int) -> Ranges:
-    """The ranges of ``[0, n)`` outside ``ranges``."""
-    out, i = [], 0
-    for s, e in ranges:
-        if s > i:
-            out.append((i, s))
-        i = e
-    if i < n:
-        out.append((i, n))
+def segments(rows: Ranges, n: int) -> tuple:
+    """``[0, n)`` cut at the edges of ``rows``: ``((start, stop, offset), ...)`` in order.
+
+    ``offset`` is where a segment inside ``rows`` starts among the d stacked rows of a
+    :class:`RowStep` (None for a segment outside them).
+    """
+    cuts = sorted({0, n, *(i for r in rows for i in r)})
+    out, offset = [], 0
+    for s, e in zip(cuts[:-1], cuts[1:]):
+        inside = any(a <= s < b for a, b in rows)
+        out.append((s, e, offset if inside else None))
+        offset += (e - s) if inside else 0
     return tuple(out)
 
 
@@ -354,7 +352,6 @@ def accumulate_rows(
     """
     dtype = F_s.dtype
     n = F_s.shape[-1]
-    others = complement(rows, n)
     a = _take(F_s, rows, 0) * dt  # (d, n)
     term = a
     p = empty_row_step(rows, n, dtype).phi + a
@@ -363,8 +360,9 @@ def accumulate_rows(
         p = p + term
     p_dd = _take(p, rows, 1)
     phi = mat_mat(p_dd, model.phi)
-    if others:
-        phi = _put(phi, others, 1, _take(phi, others, 1) + _take(p, others, 1))
+    segs = segments(rows, n)
+    if any(o is None for *_, o in segs):  # columns outside ``rows``: Phi_i adds its own entries there
+        phi = _join([phi[:, s:e] if o is not None else phi[:, s:e] + p[:, s:e] for s, e, o in segs], 1)
     q = mat_mat(mat_mat(p_dd, model.q), p_dd.T) + _take(_take(Q_s, rows, 0), rows, 1) * dt
     return RowStep(phi, q)
 
@@ -372,16 +370,33 @@ def accumulate_rows(
 def predict_rows(
     x: Float[Array, " n"], P: Float[Array, "n n"], model: RowStep, rows: Ranges
 ) -> tuple[Float[Array, " n"], Float[Array, "n n"]]:
-    """:func:`predict` through a :class:`RowStep`: ``Phi x`` (n,) and ``Phi P Phi^T + Q`` (n, n), symmetrised.
+    """:func:`predict` through a :class:`RowStep`: ``Phi x`` (n,) and ``Phi P Phi^T + Q`` (n, n), symmetric.
 
     With M = Phi[rows] P (d, n): rows ``rows`` of the result are M (their columns ``rows``:
-    ``M Phi[rows]^T + Q``), the other rows keep P's. ``d n^2 + d^2 n`` multiplications
-    against ``2 n^3``.
+    ``M Phi[rows]^T + Q``, symmetrised), columns ``rows`` are M^T, and the rest keeps P's
+    entries. ``d n^2 + d^2 n`` multiplications against ``2 n^3``. P must be symmetric (every
+    covariance here is: the start's and each update's); then so is the result, exactly. The
+    result is assembled block by block (a concatenation, which XLA fuses), not written into a
+    copy of P by slices: measured 4.5x faster for 512 runs of the 13-state filter.
     """
     M = mat_mat(model.phi, P)
-    Pp = _put(_put(P, rows, 0, M), rows, 1, M.T)
-    Pp = _put(Pp, rows, 0, _put(_take(Pp, rows, 0), rows, 1, mat_mat(M, model.phi.T) + model.q))
-    return _put(x, rows, 0, frames.mat_vec(model.phi, x)), symmetrize(Pp)
+    top = symmetrize(mat_mat(M, model.phi.T) + model.q)
+    segs = segments(rows, P.shape[-1])
+
+    def part(r, c):
+        (rs, re, ro), (cs, ce, co) = r, c
+        if ro is not None and co is not None:
+            return top[ro : ro + re - rs, co : co + ce - cs]
+        if ro is not None:
+            return M[ro : ro + re - rs, cs:ce]
+        if co is not None:
+            return M[co : co + ce - cs, rs:re].T
+        return P[rs:re, cs:ce]
+
+    Pp = _join([_join([part(r, c) for c in segs], 1) for r in segs], 0)
+    x_rows = frames.mat_vec(model.phi, x)
+    x = _join([x[s:e] if o is None else x_rows[o : o + e - s] for s, e, o in segs], 0)
+    return x, Pp
 
 
 def cholesky_unrolled(A: Float[Array, "m m"]) -> Float[Array, "m m"]:
@@ -430,32 +445,66 @@ def cholesky_solve(A: Float[Array, "m m"], B: Float[Array, "m ..."]) -> Float[Ar
     return back_substitute(L, forward_substitute(L, B))
 
 
-def gain_fused(
-    P: Float[Array, "n n"], H: Float[Array, "3 n"], R: Float[Array, "3 3"]
-) -> tuple[Float[Array, "n 3"], Float[Array, "3 3"]]:
-    """:func:`gain` with the 3 x 3 Cholesky written out: (K (n, 3), S (3, 3)).
+def measured_rows(P: Float[Array, "n m"], v: int, phi: int, lever: Float[Array, "3 3"] | None = None) -> Float[Array, "3 m"]:
+    """``H P`` (3, m) for the velocity measurement's ``H = E_v + lever E_phi`` (3, n), without H.
+
+    ``E_i`` (3, n) selects the three states from ``i`` (static): the velocity error at ``v``
+    and, with a lever arm, the attitude error at ``phi`` (``lever``: H's attitude columns
+    (3, 3), :func:`aligncore.filter.ins.lever_arm_columns`; None: they are zero). So ``H P``
+    is rows ``v`` of P plus ``lever P[phi]``: ``9 m`` multiplications with a lever arm, none
+    without, against ``3 n m`` for a dense H (whose products by its zeros XLA keeps: ``0 x``
+    is not ``0`` in IEEE arithmetic).
+    """
+    rows = P[v : v + 3]
+    return rows if lever is None else rows + mat_mat(lever, P[phi : phi + 3])
+
+
+def velocity_gain(
+    P: Float[Array, "n n"], R: Float[Array, "3 3"], v: int = 3, phi: int = 0, lever: Float[Array, "3 3"] | None = None
+) -> tuple[Float[Array, "n 3"], Float[Array, "3 3"], Float[Array, "3 n"]]:
+    """:func:`gain` of the velocity measurement (:func:`measured_rows`), Cholesky written out: (K (n, 3), S (3, 3), H P (3, n)).
 
     ``S = H P H^T + R`` (symmetrised), ``S = L L^T``, ``K^T = L^-T L^-1 (H P)``: the same
-    Cholesky solve as :func:`gain`, no explicit inverse, 3 square roots and about 10 n
-    multiplications besides ``H P``.
+    Cholesky solve as :func:`gain`, no explicit inverse and no LAPACK call, 3 square roots and
+    about ``10 n`` multiplications besides H's (:func:`measured_rows`).
     """
-    HP = mat_mat(H, P)
-    S = symmetrize(mat_mat(HP, H.T) + R)
+    HP = measured_rows(P, v, phi, lever)
+    S = symmetrize(measured_rows(HP.T, v, phi, lever).T + R)
     L = cholesky_unrolled(S)
-    return back_substitute(L, forward_substitute(L, HP)).T, S
+    return back_substitute(L, forward_substitute(L, HP)).T, S, HP
 
 
-def joseph_fused(
-    P: Float[Array, "n n"], K: Float[Array, "n 3"], H: Float[Array, "3 n"], R: Float[Array, "3 3"]
+def velocity_joseph(
+    P: Float[Array, "n n"],
+    K: Float[Array, "n 3"],
+    HP: Float[Array, "3 n"],
+    R: Float[Array, "3 3"],
+    v: int = 3,
+    phi: int = 0,
+    lever: Float[Array, "3 3"] | None = None,
 ) -> Float[Array, "n n"]:
-    """The Joseph form ``(I - K H) P (I - K H)^T + K R K^T`` (n, n), symmetrised, by rank-3 products.
+    """The Joseph form ``(I - K H) P (I - K H)^T + K R K^T`` (n, n), symmetrised, for the velocity measurement's H.
 
-    ``B = P - K (H P)`` is ``(I - K H) P`` and ``B - (B H^T) K^T`` is ``B (I - K H)^T``: the
-    same expression as :func:`update_covariance` (valid for any K, so also for the consider
-    covariance's gain), in ``12 n^2`` multiplications against ``2 n^3 + 3 n^2``.
+    ``B = P - K (H P)`` is ``(I - K H) P``, and the whole form is ``B - (B H^T - K R) K^T``:
+    the same expression as :func:`update_covariance`, valid for any K (so also for the
+    consider covariance's gain), and it stays the Joseph form, not ``(I - K H) P``, which
+    equals it only for the optimal gain and loses definiteness with rounding. ``B H^T`` is
+    :func:`measured_rows` of ``B^T``. ``6 n^2 + 9 n`` multiplications without a lever arm,
+    against ``2 n^3 + 3 n^2`` dense and ``12 n^2`` for a dense H by rank-3 products (measured
+    for 512 runs of the 13-state filter, gain included: 2.4x faster than the latter).
+
+    Args:
+        P: the prior covariance (n, n), scaled.
+        K: the gain (n, 3).
+        HP: ``H P`` (3, n), as :func:`velocity_gain` returns it.
+        R: the measurement noise (3, 3), scaled.
+        v: the velocity error's first state (static).
+        phi: the attitude error's first state (static).
+        lever: H's attitude columns (3, 3), or None (:func:`measured_rows`).
     """
-    B = P - mat_mat(K, mat_mat(H, P))
-    return symmetrize(B - mat_mat(mat_mat(B, H.T), K.T) + mat_mat(mat_mat(K, R), K.T))
+    B = P - mat_mat(K, HP)
+    BH = measured_rows(B.T, v, phi, lever).T
+    return symmetrize(B - mat_mat(BH - mat_mat(K, R), K.T))
 
 
 def normalized_error_fused(P: Float[Array, "q q"], e: Float[Array, " q"]) -> Float[Array, ""]:

@@ -1,6 +1,6 @@
 """The fused Kalman algebra of the per-run covariance mode against the dense LAPACK form.
 
-The fused form (kalman.accumulate_rows, predict_rows, gain_fused, joseph_fused,
+The fused form (kalman.accumulate_rows, predict_rows, velocity_gain, velocity_joseph,
 normalized_error_fused, ldl_pivots) must equal the dense one to rounding: 1e-10 relative in P
 (each entry against sqrt(P_ii P_jj)) and in the state (against |x| + its sigma), on the paper's
 three schemes, the 12-, 13- and full-state filters and the pyins fixture logs; and the per-run
@@ -25,6 +25,7 @@ from aligncore import filter as kf  # noqa: E402
 from aligncore.filter import ins as ins_mod  # noqa: E402
 from aligncore.physics import earth, frames, scheme, signals, strapdown  # noqa: E402
 from aligncore.physics import sensor_errors as se  # noqa: E402
+from aligncore.physics import sway as sw  # noqa: E402
 from aligncore.studies import montecarlo as mc  # noqa: E402
 
 TOL = 1e-10
@@ -70,15 +71,23 @@ def test_unrolled_cholesky_and_solves_match_lapack():
 def test_gain_and_joseph_update_match_the_dense_form(lever_arm):
     P = _spd(13, 2) * 40.0
     H = kf.states.measurement_matrix(kf.THIRTEEN_STATE, P.dtype)
-    if lever_arm:  # attitude columns -[v_lever x], as kf.ins.lever_arm_matrix
-        H = H.at[:, 0:3].set(jnp.asarray(np.random.default_rng(3).normal(size=(3, 3))))
+    lever = None
+    if lever_arm:  # attitude columns -[v_lever x], as kf.ins.lever_arm_columns
+        lever = kf.ins.lever_arm_columns(jnp.array([0.8, -2.0, 0.4]), jnp.asarray(kf.states.state_scale(kf.THIRTEEN_STATE)))
+        H = kf.ins.lever_arm_matrix(H, jnp.array([0.8, -2.0, 0.4]), jnp.asarray(kf.states.state_scale(kf.THIRTEEN_STATE)))
+        assert float(jnp.max(jnp.abs(lever))) > 0.1  # a lever arm that H feels
     R = jnp.diag(jnp.array([0.3, 0.5, 0.7]))
-    K, S = kf.kalman.gain_fused(P, H, R)
+    K, S, HP = kf.kalman.velocity_gain(P, R, 3, 0, lever)
+    np.testing.assert_allclose(HP, H @ P, rtol=1e-14, atol=1e-15)
     np.testing.assert_allclose(K, kf.kalman.gain(P, H, R), rtol=1e-11, atol=1e-14)
     np.testing.assert_allclose(S, kf.kalman.innovation_covariance(P, H, R), rtol=1e-14)
     K_any = K * 0.7  # the Joseph form holds for any gain (the consider covariance's)
-    _assert_P_close(kf.kalman.joseph_fused(P, K_any, H, R), kf.kalman.update_covariance(P, K_any, H, R), 1e-12)
-    assert float(jnp.max(jnp.abs(kf.kalman.joseph_fused(P, K, H, R) - kf.kalman.joseph_fused(P, K, H, R).T))) == 0.0
+    joseph = kf.kalman.velocity_joseph(P, K_any, HP, R, 3, 0, lever)
+    _assert_P_close(joseph, kf.kalman.update_covariance(P, K_any, H, R), 1e-12)
+    assert not np.allclose(joseph, P - K_any @ HP, rtol=1e-6)  # not (I - K H) P: that form needs the optimal gain
+    P_opt = kf.kalman.velocity_joseph(P, K, HP, R, 3, 0, lever)
+    _assert_P_close(P_opt, kf.kalman.update_covariance(P, K, H, R), 1e-12)
+    assert float(jnp.max(jnp.abs(P_opt - P_opt.T))) == 0.0
 
 
 def test_fused_normalized_error_matches_and_leaves_out_absent_states():
@@ -162,14 +171,14 @@ def _scan(cfg, tuning, site, c0, dth, dv, algebra, consider=False):
     return f(jnp.asarray(dth), jnp.asarray(dv))
 
 
-def _assert_runs_equal(fcfg, out_f, out_d):
+def _assert_runs_equal(fcfg, out_f, out_d, state_tol=TOL):
     (P_f, est_f, S_f, nu_f), (P_d, est_d, S_d, nu_d) = out_f, out_d
     for a, b in zip(jax.tree.leaves(P_f), jax.tree.leaves(P_d)):
         _assert_P_close(a, b)
     P = jax.tree.leaves(P_d)[0]
     sigma = np.sqrt(np.einsum("sii->si", np.asarray(P))) * kf.states.state_scale(fcfg)
     err = np.abs(np.asarray(est_f) - np.asarray(est_d)) / (np.abs(np.asarray(est_d)) + sigma)
-    assert float(err.max()) <= TOL, float(err.max())
+    assert float(err.max()) <= state_tol, float(err.max())
     _assert_P_close(S_f, S_d)
     np.testing.assert_allclose(nu_f, nu_d, rtol=0, atol=TOL * float(np.sqrt(np.max(np.asarray(S_d)))))
 
@@ -196,6 +205,26 @@ def test_fused_filter_equals_the_dense_one_on_the_paper_schemes(name, filt, time
         _scan(cfg, tuning, site, c0, dth, dv, "fused", consider),
         _scan(cfg, tuning, site, c0, dth, dv, "dense", consider),
     )
+
+
+def test_fused_filter_equals_the_dense_one_on_a_swaying_base_with_a_lever_arm():
+    """H's attitude columns (the lever-arm velocity of each step) in the fused update, with the consider covariance.
+
+    P and S agree to 1e-12. The state does to 4e-12 but during the turn, where the x-accelerometer bias
+    estimate's rounding difference peaks at 1.4e-10 of its |x| + sigma at 33.9 s (2.8e-10 with the former
+    update, which multiplied out a dense H): the closed loop on a swaying base carries rounding further, so
+    the state is held to 1e-9 here.
+    """
+    sway = sw.make_sway([2.0, 3.0, 1.0], [6.0, 8.0, 10.0], [0.0, 30.0, 60.0], [0.3, 0.5, 1.0])
+    time_s = 60.0
+    setup = kf.make_setup(scheme.preset("two-position", time_s), se.preset("paper"), body_euler_rad=(0.01, -0.02, 0.7), sway=sway)
+    tuning = kf.make_tuning(se.preset("paper"), lever_arm_m=sway.lever_arm_m)
+    cfg = kf.RunConfig(filter=kf.FilterConfig(covariance="computed", specific_force="measured"), time_s=time_s)
+    dth, dv = kf.measurements(setup, jax.random.PRNGKey(3), cfg)
+    truth = setup.truth
+    c0 = frames.apply_attitude_error(signals.true_c_n_p(truth.profile, truth.c_n_b, 0.0, sway), setup.phi0_rad)
+    args = (cfg, tuning, truth.site, c0, dth, dv)
+    _assert_runs_equal(cfg.filter, _scan(*args, "fused", True), _scan(*args, "dense", True), state_tol=1e-9)
 
 
 @pytest.mark.slow

@@ -2,7 +2,7 @@
 
 The package's ``__all__`` is pinned here: a name added to it or dropped from it is a change of the public
 API and is made here on purpose (and in the CHANGELOG). The internals (the scan's fused algebra, the state
-layout's helpers) stay reachable through their modules (``kf.kalman.joseph_fused``).
+layout's helpers) stay reachable through their modules (``kf.kalman.velocity_joseph``).
 """
 
 import types
@@ -77,7 +77,7 @@ def test_every_exported_name_is_its_modules_object():
 def test_the_internals_live_in_their_modules():
     assert all(isinstance(getattr(kf, m), types.ModuleType) for m in MODULES)
     for module, name in (
-        ("kalman", "joseph_fused"),
+        ("kalman", "velocity_joseph"),
         ("kalman", "cholesky_unrolled"),
         ("kalman", "accumulate_rows"),
         ("states", "layout"),
