@@ -32,7 +32,7 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 import numpy as np
-from jaxtyping import Array, Float
+from jaxtyping import Array, Bool, Float
 
 from ..physics import earth, frames, strapdown
 from ..physics import sway as sway_mod
@@ -211,6 +211,7 @@ def ins_filter_step(
     z_noise: Float[Array, " 3"] | None = None,
     table: tuple[Float[Array, "3 3"], Float[Array, " 3"]] | None = None,
     algebra: str = "fused",
+    boundary: Bool[Array, ""] | None = None,
 ) -> tuple[Ins, Float[Array, "n n"] | Float[Array, ""] | tuple, Float[Array, " 3"], Float[Array, "3 3"] | None]:
     """One filter step over k raw samples.
 
@@ -236,6 +237,9 @@ def ins_filter_step(
             no LAPACK call, so a batch of runs fuses and cannot deadlock XLA:CPU) or
             ``"dense"`` (the dense n x n products and LAPACK solves of the nominal pass; the
             reference the fused form is tested against, equal to rounding).
+        boundary: the fused algebra's products are written once at it
+            (:func:`aligncore.filter.kalman.materialize`): a traced True that no vmap batches, as
+            :func:`aligncore.filter.runs.run` passes; None: as XLA fuses them (the same values).
 
     With ``P = (P, P_consider)`` (computed mode) the step also carries the Schmidt consider
     covariance (m, m) of :func:`consider_config`: the covariance of this filter's error under the
@@ -261,13 +265,13 @@ def ins_filter_step(
     rows_c = dynamic_rows(ccfg) if ccfg is not None else None
 
     def acc(model, F_s, Q_s, rw, h=c.dt, order=2):
-        return accumulate_rows(model, F_s, Q_s, h, rw, order) if fused else accumulate(model, F_s, Q_s, h, order)
+        return accumulate_rows(model, F_s, Q_s, h, rw, order, boundary) if fused else accumulate(model, F_s, Q_s, h, order)
 
     def empty(m, rw):
         return empty_row_step(rw, m, ins.x.dtype) if fused else empty_step(m, ins.x.dtype)
 
     if computed and fcfg.model_rate == "step":  # F and Q once per filter step (closed loop: FilterConfig refuses the open one)
-        ins, (model, model_c) = _step_rate_model(cfg, tuning, site, c, comp, ins, dtheta, dv, fused, rows, ccfg, rows_c)
+        ins, (model, model_c) = _step_rate_model(cfg, tuning, site, c, comp, ins, dtheta, dv, fused, rows, ccfg, rows_c, boundary)
     else:
 
         def sample(carry, ys):
@@ -300,18 +304,19 @@ def ins_filter_step(
         H = c.H.at[:, 0:3].add(lever)
     S = None
     if computed and fused:  # H = E_dv + lever E_phi (states.measurement_matrix): its selections are slices
-        x, P = predict_rows(ins.x, P, model, rows)  # pyright: ignore[reportArgumentType]  (model is None in nominal mode only)
+        x, P = predict_rows(ins.x, P, model, rows, boundary)  # pyright: ignore[reportArgumentType]  (model is None in nominal mode only)
         x = ins.x if open_loop else x
         v0, phi0 = block(fcfg, "dv").start, block(fcfg, "phi").start  # pyright: ignore[reportOptionalMemberAccess]  (every layout has both)
-        K, S, HP = velocity_gain(P, c.R, v0, phi0, lever)
-        P = velocity_joseph(P, K, HP, c.R, v0, phi0, lever)
+        K, S, HP = velocity_gain(P, c.R, v0, phi0, lever, boundary)
+        P = velocity_joseph(P, K, HP, c.R, v0, phi0, lever, boundary)
         if ccfg is not None:
             idx = consider_index(fcfg)
-            _, P_c = predict_rows(jnp.zeros(P_c.shape[0], P_c.dtype), P_c, model_c, rows_c)  # pyright: ignore[reportArgumentType, reportOptionalMemberAccess]  (set with ccfg)
+            _, P_c = predict_rows(jnp.zeros(P_c.shape[0], P_c.dtype), P_c, model_c, rows_c, boundary)  # pyright: ignore[reportArgumentType, reportOptionalMemberAccess]  (set with ccfg)
             v_c, phi_c = block(ccfg, "dv").start, block(ccfg, "phi").start  # pyright: ignore[reportOptionalMemberAccess]  (every layout has both)
             HP_c = measured_rows(P_c, v_c, phi_c, lever)
             S = symmetrize(measured_rows(HP_c.T, v_c, phi_c, lever).T + c.R)
-            P_c = velocity_joseph(P_c, jnp.zeros((P_c.shape[0], 3), P_c.dtype).at[idx].set(K), HP_c, c.R, v_c, phi_c, lever)
+            K_c = jnp.zeros((P_c.shape[0], 3), P_c.dtype).at[idx].set(K)
+            P_c = velocity_joseph(P_c, K_c, HP_c, c.R, v_c, phi_c, lever, boundary)
             P = (P, P_c)
     elif computed:
         x, P = predict(ins.x, P, model)  # pyright: ignore[reportArgumentType]  (model is None in nominal mode only)
@@ -382,6 +387,7 @@ def _step_rate_model(
     rows,
     ccfg,
     rows_c,
+    boundary=None,
 ):
     """The strapdown over a filter step's k samples and its model formed once (``model_rate="step"``).
 
@@ -419,7 +425,7 @@ def _step_rate_model(
 
     def once(f, rw):
         F_s, Q_s = sample_model(f, tuning.spec, site, c_mid, sum_th, sum_v, T)
-        return whole_step(F_s, Q_s, T, rw if fused else None)
+        return whole_step(F_s, Q_s, T, rw if fused else None, boundary=boundary if fused else None)
 
     return ins, (once(fcfg, rows), None if ccfg is None else once(ccfg, rows_c))
 

@@ -198,6 +198,7 @@ def whole_step(
     T: Float[ArrayLike, ""],
     rows: "Ranges | None" = None,
     order: int = STEP_SERIES_ORDER,
+    boundary: "Boundary" = None,
 ) -> "StepModel | RowStep":
     """The model of a filter step of length T from one F, Q (``model_rate="step"``): Phi by the series, Q by the trapezoid rule.
 
@@ -215,6 +216,7 @@ def whole_step(
         rows: None: a dense :class:`StepModel` (:func:`accumulate`); the dynamic rows of F
             (static): a :class:`RowStep` (:func:`accumulate_rows`).
         order: order of the series (static).
+        boundary: with rows, the series and the model are materialised (:func:`materialize`) at it.
 
     Returns:
         :class:`StepModel` or :class:`RowStep`, scaled units.
@@ -223,7 +225,7 @@ def whole_step(
     if rows is None:
         return accumulate(StepModel(jnp.eye(n, dtype=F_s.dtype), half * T), F_s, half, T, order)
     start = empty_row_step(rows, n, F_s.dtype)._replace(q=_take(_take(half, rows, 0), rows, 1) * T)
-    return accumulate_rows(start, F_s, half, T, rows, order)
+    return materialize(accumulate_rows(start, F_s, half, T, rows, order, boundary), boundary)
 
 
 def transition(F_s: Float[Array, "n n"], dt: Float[ArrayLike, ""], order: int = 2) -> Float[Array, "n n"]:
@@ -263,6 +265,30 @@ def _take(a, ranges: Ranges, axis: int):
 def _join(parts, axis: int):
     """``parts`` concatenated along ``axis`` (XLA fuses it; a slice write into a copy it does not)."""
     return parts[0] if len(parts) == 1 else jnp.concatenate(parts, axis=axis)
+
+
+Boundary = Bool[Array, ""] | None
+
+
+def materialize(x, boundary: Boundary):
+    """``x`` (a pytree) computed once and written to memory where ``boundary`` is given; ``x`` itself for None.
+
+    XLA:CPU fuses an elementwise producer into each consumer and recomputes it for every element
+    the consumer reads, so a product that feeds another product (the series of Phi into
+    ``Phi P``, the gain into ``K (H P)``) is recomputed up to n times over. A conditional is a
+    boundary that fusion does not cross (``lax.optimization_barrier`` is not: XLA:CPU expands it
+    before fusion). ``boundary`` is a traced True that no vmap batches: :func:`aligncore.filter.runs.run`
+    passes ``step >= 0`` of its step counter. Batched, the conditional becomes a select, which
+    keeps the value and loses only the boundary; the other branch, never taken, is NaN, so a
+    false ``boundary`` could not pass for a result.
+
+    What it buys (``python benchmarks/throughput.py --per-run``): the per-run filter's run-steps/s
+    grow about 1.4x with ``model_rate="step"`` and 1.15x with ``"sample"``; the values are the
+    same expressions, evaluated once.
+    """
+    if boundary is None:
+        return x
+    return jax.lax.cond(boundary, lambda v: v, lambda v: jax.tree.map(lambda a: jnp.full_like(a, jnp.nan), v), x)
 
 
 def mat_mat(a: Float[Array, "*b r m"], b: Float[Array, "*b m c"]) -> Float[Array, "*b r c"]:
@@ -324,7 +350,13 @@ def empty_row_step(rows: Ranges, n: int, dtype) -> RowStep:
 
 
 def accumulate_rows(
-    model: RowStep, F_s: Float[Array, "n n"], Q_s: Float[Array, "n n"], dt: Float[ArrayLike, ""], rows: Ranges, order: int = 2
+    model: RowStep,
+    F_s: Float[Array, "n n"],
+    Q_s: Float[Array, "n n"],
+    dt: Float[ArrayLike, ""],
+    rows: Ranges,
+    order: int = 2,
+    boundary: Boundary = None,
 ) -> RowStep:
     """:func:`accumulate` for an F that is zero outside the rows ``rows``: the same Phi and Q, fewer products.
 
@@ -335,6 +367,7 @@ def accumulate_rows(
         dt: the interval, s.
         rows: the d rows where F and Q may be nonzero (static; :func:`aligncore.filter.states.dynamic_rows`).
         order: order of the series of :func:`transition` (static).
+        boundary: the series ``Phi_i[rows]`` is materialised (:func:`materialize`) at it.
 
     Returns:
         The step with the interval appended.
@@ -358,6 +391,7 @@ def accumulate_rows(
     for i in range(2, order + 1):
         term = mat_mat(_take(term, rows, 1), a) / i
         p = p + term
+    p = materialize(p, boundary)
     p_dd = _take(p, rows, 1)
     phi = mat_mat(p_dd, model.phi)
     segs = segments(rows, n)
@@ -368,7 +402,7 @@ def accumulate_rows(
 
 
 def predict_rows(
-    x: Float[Array, " n"], P: Float[Array, "n n"], model: RowStep, rows: Ranges
+    x: Float[Array, " n"], P: Float[Array, "n n"], model: RowStep, rows: Ranges, boundary: Boundary = None
 ) -> tuple[Float[Array, " n"], Float[Array, "n n"]]:
     """:func:`predict` through a :class:`RowStep`: ``Phi x`` (n,) and ``Phi P Phi^T + Q`` (n, n), symmetric.
 
@@ -377,9 +411,10 @@ def predict_rows(
     entries. ``d n^2 + d^2 n`` multiplications against ``2 n^3``. P must be symmetric (every
     covariance here is: the start's and each update's); then so is the result, exactly. The
     result is assembled block by block (a concatenation, which XLA fuses), not written into a
-    copy of P by slices: measured 4.5x faster for 512 runs of the 13-state filter.
+    copy of P by slices: measured 4.5x faster for 512 runs of the 13-state filter. M is
+    materialised (:func:`materialize`) at ``boundary``.
     """
-    M = mat_mat(model.phi, P)
+    M = materialize(mat_mat(model.phi, P), boundary)
     top = symmetrize(mat_mat(M, model.phi.T) + model.q)
     segs = segments(rows, P.shape[-1])
 
@@ -460,18 +495,24 @@ def measured_rows(P: Float[Array, "n m"], v: int, phi: int, lever: Float[Array, 
 
 
 def velocity_gain(
-    P: Float[Array, "n n"], R: Float[Array, "3 3"], v: int = 3, phi: int = 0, lever: Float[Array, "3 3"] | None = None
+    P: Float[Array, "n n"],
+    R: Float[Array, "3 3"],
+    v: int = 3,
+    phi: int = 0,
+    lever: Float[Array, "3 3"] | None = None,
+    boundary: Boundary = None,
 ) -> tuple[Float[Array, "n 3"], Float[Array, "3 3"], Float[Array, "3 n"]]:
     """:func:`gain` of the velocity measurement (:func:`measured_rows`), Cholesky written out: (K (n, 3), S (3, 3), H P (3, n)).
 
     ``S = H P H^T + R`` (symmetrised), ``S = L L^T``, ``K^T = L^-T L^-1 (H P)``: the same
     Cholesky solve as :func:`gain`, no explicit inverse and no LAPACK call, 3 square roots and
-    about ``10 n`` multiplications besides H's (:func:`measured_rows`).
+    about ``10 n`` multiplications besides H's (:func:`measured_rows`). K is materialised (:func:`materialize`)
+    at ``boundary``.
     """
     HP = measured_rows(P, v, phi, lever)
     S = symmetrize(measured_rows(HP.T, v, phi, lever).T + R)
     L = cholesky_unrolled(S)
-    return back_substitute(L, forward_substitute(L, HP)).T, S, HP
+    return materialize(back_substitute(L, forward_substitute(L, HP)).T, boundary), S, HP
 
 
 def velocity_joseph(
@@ -482,6 +523,7 @@ def velocity_joseph(
     v: int = 3,
     phi: int = 0,
     lever: Float[Array, "3 3"] | None = None,
+    boundary: Boundary = None,
 ) -> Float[Array, "n n"]:
     """The Joseph form ``(I - K H) P (I - K H)^T + K R K^T`` (n, n), symmetrised, for the velocity measurement's H.
 
@@ -501,8 +543,9 @@ def velocity_joseph(
         v: the velocity error's first state (static).
         phi: the attitude error's first state (static).
         lever: H's attitude columns (3, 3), or None (:func:`measured_rows`).
+        boundary: B is materialised (:func:`materialize`) at it.
     """
-    B = P - mat_mat(K, HP)
+    B = materialize(P - mat_mat(K, HP), boundary)
     BH = measured_rows(B.T, v, phi, lever).T
     return symmetrize(B - mat_mat(BH - mat_mat(K, R), K.T))
 

@@ -241,6 +241,7 @@ def run(
             (cov.phi[s - s0], cov.gain[s - s0]) if nominal else None,  # pyright: ignore[reportOptionalMemberAccess]  (nominal: cov is set)
             z_noise,
             table,
+            boundary=None if nominal else s >= 0,  # always True, and no vmap batches the step counter
         )
         return RunCarry(ins, markov, P, nu, S if S is not None else carry.S), None
 
