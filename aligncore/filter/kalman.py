@@ -367,7 +367,7 @@ def accumulate_rows(
         dt: the interval, s.
         rows: the d rows where F and Q may be nonzero (static; :func:`aligncore.filter.states.dynamic_rows`).
         order: order of the series of :func:`transition` (static).
-        boundary: the series ``Phi_i[rows]`` is materialised (:func:`materialize`) at it.
+        boundary: ``F dt`` and the series ``Phi_i[rows]`` are materialised (:func:`materialize`) at it.
 
     Returns:
         The step with the interval appended.
@@ -385,7 +385,7 @@ def accumulate_rows(
     """
     dtype = F_s.dtype
     n = F_s.shape[-1]
-    a = _take(F_s, rows, 0) * dt  # (d, n)
+    a = materialize(_take(F_s, rows, 0) * dt, boundary)  # (d, n)
     term = a
     p = empty_row_step(rows, n, dtype).phi + a
     for i in range(2, order + 1):
