@@ -14,7 +14,10 @@ Two forms of the same algebra:
   :func:`velocity_joseph`, :func:`normalized_error_fused`): what every run of the per-run
   covariance mode does. It holds no LAPACK call, so XLA fuses it into the run's loop and a
   batch of runs holds no batched custom call (whose ``ParallelBatchMap`` sub-tasks deadlocked
-  XLA:CPU's thread pool). See :func:`accumulate_rows` for what it costs and what it buys.
+  XLA:CPU's thread pool). See :func:`accumulate_rows` for what it costs and what it buys. H is
+  read as slices (:func:`measured_rows`), and the products that feed other products are
+  written once at a conditional (:func:`materialize`), which XLA:CPU's fusion would otherwise
+  recompute in every consumer.
   It equals the dense form to rounding (1e-10 relative in P and the state, tested on every
   scheme preset and the pyins fixtures).
 
@@ -282,9 +285,10 @@ def materialize(x, boundary: Boundary):
     keeps the value and loses only the boundary; the other branch, never taken, is NaN, so a
     false ``boundary`` could not pass for a result.
 
-    What it buys (``python benchmarks/throughput.py --per-run``): the per-run filter's run-steps/s
-    grow about 1.4x with ``model_rate="step"`` and 1.15x with ``"sample"``; the values are the
-    same expressions, evaluated once.
+    What it buys (``python benchmarks/throughput.py --boundaries``, 512 runs x 60 s): the per-run
+    chunk program runs 1.42x faster with ``model_rate="step"`` and 1.30x with ``"sample"``. The
+    values are the same expressions, evaluated once (the sigmas kept their bits in a test of 8
+    runs; the estimate moved by 1e-15).
     """
     if boundary is None:
         return x

@@ -59,7 +59,12 @@ def computed_mode_devices(n_devices: int) -> int:
     would break the rule that run i is the same for any device count; the dense LAPACK form of
     before did not. Not the written-out products: with every product of the fused step a jnp dot
     again the bits differ all the same; the row-restricted structure (slices, updates) or the
-    unrolled Cholesky remain suspects, not pinned down yet.
+    unrolled Cholesky remain suspects, not pinned down yet. Measured again 2026-12-24, after the
+    step lost its slice updates (``kalman.predict_rows`` joins blocks) and gained its
+    conditionals (``kalman.materialize``): 16 runs on two devices still differ from one device's
+    (up to 2.5e-14 relative in the sigmas), with the keys' sharding followed by jit and with
+    ``jax.shard_map`` alike (each device then runs the 8-run program that, on one device, gives
+    the 16-run program's bits).
     """
     return 1 if jax.devices()[0].platform == "cpu" else n_devices
 

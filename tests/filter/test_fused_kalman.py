@@ -287,6 +287,20 @@ def test_per_run_program_holds_no_lapack_call(fcfg):
 
 
 def test_compiled_per_run_program_holds_no_custom_call():
-    """The 13-state chunk program after XLA's passes: no custom call at all (nothing to batch over the runs)."""
+    """The 13-state chunk program after XLA's passes: no custom call at all (nothing to batch over the runs),
+    and the boundaries of kalman.materialize survive them (F dt, the series, M, K, B: five per filter step)."""
     hlo = _per_run_program(kf.THIRTEEN_STATE).compile().as_text()
     assert "custom_call_target" not in hlo and not LAPACK.search(hlo)
+    assert len(re.findall(r" conditional\(", hlo)) >= 5
+
+
+def test_materialize_keeps_the_value_and_its_gradient():
+    x = {"a": jnp.arange(3.0), "b": jnp.eye(2)}
+    on = jnp.asarray(True)
+    for got in (kf.kalman.materialize(x, on), kf.kalman.materialize(x, None)):
+        assert all(np.array_equal(got[k], x[k]) for k in x)
+    assert bool(jnp.isnan(kf.kalman.materialize(x, jnp.asarray(False))["a"]).all())  # the branch never taken is NaN
+    g = jax.grad(lambda v: jnp.sum(kf.kalman.materialize(v, on) ** 2))(jnp.arange(3.0))
+    np.testing.assert_array_equal(g, 2 * jnp.arange(3.0))
+    batched = jax.vmap(lambda v, b: kf.kalman.materialize(v, b))(jnp.ones((4, 2)), jnp.ones(4, bool))  # a select
+    np.testing.assert_array_equal(batched, jnp.ones((4, 2)))
