@@ -8,11 +8,13 @@ and prints one JSON line; the parent prints the table. Usage::
     python benchmarks/throughput.py --quick    # N = 1000 only
     python benchmarks/throughput.py --profile  # where the time goes
     python benchmarks/throughput.py --cli      # also 10,000 x 600 s through `aligncore compare` with its defaults
+    python benchmarks/throughput.py --cli-computed   # only that, with --covariance computed, beside the NumPy loop
     python benchmarks/throughput.py --per-run [--runs N --seconds T --devices 1 2]
         # the per-run covariance mode against the shared one and the NumPy loop, for both model
         # rates (FilterConfig.model_rate), on 1 and 2 devices, in this one run; writes its table
         # to docs/per_run_covariance.md
     python benchmarks/throughput.py --step-profile   # where a per-run step goes (a section of that page)
+    python benchmarks/throughput.py --boundaries     # the per-run program with and without kalman.materialize (a section)
     python benchmarks/throughput.py --model-rate-accuracy   # final sigma of model_rate="step" against "sample" (a section)
 
 Rows run in the default per-step noise mode unless NOISE says per-sample.
@@ -31,7 +33,7 @@ from aligncore.studies import statistics
 HERE = os.path.dirname(os.path.abspath(__file__))
 
 
-def _compare(runs, seconds, cache, out):
+def _compare(runs, seconds, cache, out, covariance=None):
     """(wall s, peak RSS MB) of `aligncore compare --schemes three-position` in a new process with the cache folder ``cache``.
 
     The RSS is the largest of this process's children so far (``RUSAGE_CHILDREN``): that command's own only
@@ -52,7 +54,7 @@ def _compare(runs, seconds, cache, out):
         "--out",
         out,
         "--no-figures",
-    ]
+    ] + (["--covariance", covariance] if covariance else [])
     before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
     t0 = time.perf_counter()
     r = subprocess.run(cmd, capture_output=True, text=True, env=env)
@@ -62,17 +64,18 @@ def _compare(runs, seconds, cache, out):
     return wall, max(before, resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss) / 1024.0
 
 
-def cli_row(runs=10_000, seconds=600.0):
+def cli_row(runs=10_000, seconds=600.0, covariance=None):
     """Wall time of `aligncore compare --schemes three-position --runs N` with every other default,
     in a new process with an empty compilation cache (so the compile is included), and its peak RSS;
-    then the compile a cached second process saves: a 64-run compare with an empty and then a warm cache."""
+    then the compile a cached second process saves: a 64-run compare with an empty and then a warm cache.
+    ``covariance``: the ``--covariance`` option (None: the CLI's default, shared)."""
     import tempfile
 
     with tempfile.TemporaryDirectory() as d:
-        wall, rss = _compare(runs, seconds, os.path.join(d, "cache"), os.path.join(d, "out"))
+        wall, rss = _compare(runs, seconds, os.path.join(d, "cache"), os.path.join(d, "out"), covariance)
         small = os.path.join(d, "small")
-        cold, _ = _compare(64, seconds, small, os.path.join(d, "o1"))
-        warm, _ = _compare(64, seconds, small, os.path.join(d, "o2"))
+        cold, _ = _compare(64, seconds, small, os.path.join(d, "o1"), covariance)
+        warm, _ = _compare(64, seconds, small, os.path.join(d, "o2"), covariance)
     return {
         "runs": runs,
         "alignment_s": seconds,
@@ -300,11 +303,7 @@ def per_run_table(runs: int, seconds: float, doc: str | None = PER_RUN_DOC, devi
     import datetime
     import platform
 
-    base = json.loads(
-        subprocess.run([sys.executable, __file__, "--numpy"], capture_output=True, text=True, check=True)
-        .stdout.strip()
-        .splitlines()[-1]
-    )
+    base = _numpy_row()
     rows = {}
     for rate in ("sample", "step"):
         for mode in ("nominal", "computed"):
@@ -353,19 +352,91 @@ def per_run_table(runs: int, seconds: float, doc: str | None = PER_RUN_DOC, devi
             f.write(
                 "# Per-run covariance throughput\n\n"
                 "The per-run covariance mode (`--covariance computed`) propagates every run's own P. Its Kalman step\n"
-                "is written out (`aligncore.filter.kalman`'s fused form: only the 6 rows of Phi that F moves, the 3 x 3\n"
-                "innovation covariance's Cholesky unrolled, the Joseph update by rank-3 products, the health check an\n"
-                "LDL^T pivot test), so a run holds no LAPACK call and a chunk of runs can neither deadlock XLA:CPU nor\n"
-                "needs a cap of its own: it runs in the shared mode's chunks (512 runs per CPU device). `simulate` still\n"
-                "keeps it on one CPU device (`montecarlo.computed_mode_devices`): on two emulated devices its bits differ.\n\n"
+                "is written out (`aligncore.filter.kalman`'s fused form: only the 6 rows of Phi that F moves, the predict\n"
+                "assembled by blocks, H's selections read as slices, the 3 x 3 innovation covariance's Cholesky unrolled,\n"
+                "the Joseph form as B - (B H^T - K R) K^T, the health check an LDL^T pivot test), so a run holds no\n"
+                "LAPACK call and a chunk of runs can neither deadlock XLA:CPU nor needs a cap of its own: it runs in the\n"
+                "shared mode's chunks (512 runs per CPU device). Its products are written once at a conditional\n"
+                "(`kalman.materialize`), because XLA:CPU would otherwise recompute each in every consumer (the section\n"
+                "on where a step goes). `simulate` still keeps it on one CPU device (`montecarlo.computed_mode_devices`):\n"
+                "on two emulated devices its bits differ.\n\n"
                 '`FilterConfig(model_rate="step")` forms the error model once per filter step (summed increments,\n'
                 "mid-step attitude, `kalman.whole_step`) instead of at every IMU sample, in both modes; the default\n"
                 'stays `"sample"`. What it changes in the sigmas: the section below the table.\n\n'
+                "Gradients flow through the per-run mode too: `optimize.per_run_sigma` is the RMS of N runs' own\n"
+                'sigma, and `optimize_scheme(..., source="per-run")` designs on it, with `kf.run(..., checkpoint=True)`\n'
+                "keeping the reverse pass to one carry per record and run\n"
+                "([Scheme design](design.md#designing-on-the-per-run-filter) measures time, memory and the agreement\n"
+                "with central differences).\n\n"
                 f"Measured {datetime.date.today().isoformat()} on {platform.machine()}, {os.cpu_count()} cores "
                 f"(a machine shared with other jobs: only the ratios within one run count), regenerated by\n\n"
                 f"    {cmd}\n\n{head}\n\n" + "\n".join(lines) + "\n" + kept
             )
     return [rows, base]
+
+
+BOUNDARY_SECTION = "## What the boundaries buy"
+
+
+def boundaries(runs=512, seconds=60.0, repeats=5, doc: str | None = PER_RUN_DOC):
+    """The per-run chunk program with and without ``kalman.materialize``'s conditionals, timed interleaved in one process.
+
+    Both model rates; the shared program of the same runs beside them. Each program is compiled
+    once, then each is run ``repeats`` times in turn and its best time is kept, so that the
+    machine's drift falls on all of them alike. Writes ``BOUNDARY_SECTION`` of ``doc``.
+    """
+    import jax
+    import jax.numpy as jnp
+
+    jax.config.update("jax_enable_x64", True)
+    from aligncore import filter as kf
+    from aligncore.physics import scheme
+    from aligncore.physics import sensor_errors as se
+    from aligncore.studies import montecarlo as mc
+
+    setup = kf.make_setup(scheme.preset("three-position", seconds), se.preset("paper"))
+    ids = jnp.arange(runs, dtype=jnp.uint32)
+    kept = kf.kalman.materialize
+
+    def program(cfg, cov=None):
+        f = jax.jit(lambda st, cv, i: jax.vmap(lambda r: mc._per_run(st, cfg, cv, mc.run_key(0, r)))(i))
+        jax.block_until_ready(f(setup, cov, ids))  # traced (and compiled) now, with materialize as it is now
+        return lambda: f(setup, cov, ids)
+
+    progs = {}
+    for rate in ("sample", "step"):
+        cfg = kf.RunConfig(filter=kf.FilterConfig(covariance="computed", model_rate=rate), time_s=seconds)
+        for name, mat in (("without", lambda x, boundary: x), ("with", kept)):
+            kf.kalman.materialize = mat
+            progs[rate, name] = program(cfg)
+        kf.kalman.materialize = kept
+    ncfg = kf.RunConfig(time_s=seconds)
+    progs["sample", "shared"] = program(ncfg, kf.nominal_covariance(setup, ncfg))
+    best = dict.fromkeys(progs, float("inf"))
+    for _ in range(repeats):
+        for k, f in progs.items():
+            t0 = time.perf_counter()
+            jax.block_until_ready(f())
+            best[k] = min(best[k], time.perf_counter() - t0)
+    shared = best["sample", "shared"]
+    lines = [
+        BOUNDARY_SECTION,
+        "",
+        f"The per-run chunk program ({runs} three-position runs x {seconds:g} s, 13-state filter, 10 Hz updates) with",
+        "the conditionals of `kalman.materialize` and without them (`materialize` replaced by the identity before",
+        f"tracing), best of {repeats} interleaved runs in one process; the shared program of the same runs beside them.",
+        "Measured by `python benchmarks/throughput.py --boundaries`:",
+        "",
+        "| model rate | per-run, without s | per-run, with s | with / without speed | shared s | per-run with / shared speed |",
+        "|---|---:|---:|---:|---:|---:|",
+    ]
+    for rate in ("sample", "step"):
+        w, wo = best[rate, "with"], best[rate, "without"]
+        lines.append(f"| {rate} | {wo:.3f} | {w:.3f} | {wo / w:.2f} | {shared:.3f} | {shared / w:.2f} |")
+    text = "\n".join(lines) + "\n"
+    print(text)
+    if doc is not None and os.path.exists(doc):
+        _replace_section(doc, BOUNDARY_SECTION, text)
 
 
 ACCURACY_SECTION = "## The step model against the sample model"
@@ -549,6 +620,24 @@ def step_profile(batch=512, samples=2000, doc: str | None = PER_RUN_DOC):
         _replace_section(doc, STEP_SECTION, text)
 
 
+def _numpy_row() -> dict:
+    out = subprocess.run([sys.executable, __file__, "--numpy"], capture_output=True, text=True, check=True).stdout
+    return json.loads(out.strip().splitlines()[-1])
+
+
+def cli_computed():
+    """``aligncore compare --covariance computed --runs 10000`` through the CLI's other defaults, beside the NumPy loop."""
+    base = _numpy_row()
+    c = cli_row(covariance="computed")
+    print(json.dumps(c), file=sys.stderr, flush=True)
+    print(
+        f"aligncore compare --covariance computed, three-position, {c['runs']} runs x {c['alignment_s']:g} s, other "
+        f"defaults, cold compile cache: {c['wall_s']:.1f} s wall, {c['run_steps_per_s']:.3g} run-steps/s, "
+        f"{c['run_steps_per_s'] / base['numpy_run_steps_per_s']:.0f}x the NumPy loop "
+        f"({base['numpy_run_steps_per_s']:.3g} run-steps/s), peak RSS {c['peak_rss_mb']:.0f} MB"
+    )
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument(
@@ -567,12 +656,26 @@ def main():
         action="store_true",
         help="final sigma of model_rate step vs sample; a section of docs/per_run_covariance.md",
     )
+    ap.add_argument(
+        "--boundaries", action="store_true", help="the per-run program with and without kalman.materialize; a section"
+    )
     ap.add_argument("--one", nargs="+", metavar="RUNS MODE DEVICES SECONDS CHUNK [MODEL_RATE]")
     ap.add_argument("--numpy", action="store_true")
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--profile", action="store_true", help="split the time: noise draws vs the rest")
     ap.add_argument("--cli", action="store_true", help="add the 10,000-run `aligncore compare` row")
+    ap.add_argument(
+        "--cli-computed",
+        action="store_true",
+        help="only `aligncore compare --covariance computed --runs 10000` (600 s, other defaults) against the NumPy loop",
+    )
     a = ap.parse_args()
+    if a.cli_computed:
+        cli_computed()
+        return
+    if a.boundaries:
+        boundaries()
+        return
     if a.profile:
         profile()
         return
@@ -606,11 +709,7 @@ def main():
             (10000, "computed", 2, 60, 1000),
         ]
     rows = []
-    base = json.loads(
-        subprocess.run([sys.executable, __file__, "--numpy"], capture_output=True, text=True, check=True)
-        .stdout.strip()
-        .splitlines()[-1]
-    )
+    base = _numpy_row()
     for c in configs:
         r = subprocess.run([sys.executable, __file__, "--one", *map(str, c)], capture_output=True, text=True)
         if r.returncode:
