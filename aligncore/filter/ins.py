@@ -48,9 +48,9 @@ from .kalman import (
     measured_rows,
     predict,
     predict_rows,
-    symmetrize,
     update_covariance,
     velocity_gain,
+    velocity_innovation,
     velocity_joseph,
     whole_step,
 )
@@ -301,7 +301,7 @@ def ins_filter_step(
         w = w_k if dtheta.shape[0] < 2 else 1.5 * w_k - 0.5 * compensate(comp, dtheta[-2], dv[-2], c.dt)[0] / c.dt
         v_lever = lever_arm_velocity(tuning.lever_arm_m, strapdown.c_n_p(ins.nav), w, site, table)
         lever = lever_arm_columns(v_lever, c.scale)
-        H = c.H.at[:, 0:3].add(lever)
+        H = lever_arm_matrix(c.H, v_lever, c.scale)
     S = None
     if computed and fused:  # H = E_dv + lever E_phi (states.measurement_matrix): its selections are slices
         x, P = predict_rows(ins.x, P, model, rows, boundary)  # pyright: ignore[reportArgumentType]  (model is None in nominal mode only)
@@ -314,7 +314,7 @@ def ins_filter_step(
             _, P_c = predict_rows(jnp.zeros(P_c.shape[0], P_c.dtype), P_c, model_c, rows_c, boundary)  # pyright: ignore[reportArgumentType, reportOptionalMemberAccess]  (set with ccfg)
             v_c, phi_c = block(ccfg, "dv").start, block(ccfg, "phi").start  # pyright: ignore[reportOptionalMemberAccess]  (every layout has both)
             HP_c = measured_rows(P_c, v_c, phi_c, lever)
-            S = symmetrize(measured_rows(HP_c.T, v_c, phi_c, lever).T + c.R)
+            S = velocity_innovation(HP_c, c.R, v_c, phi_c, lever)
             K_c = jnp.zeros((P_c.shape[0], 3), P_c.dtype).at[idx].set(K)
             P_c = velocity_joseph(P_c, K_c, HP_c, c.R, v_c, phi_c, lever, boundary)
             P = (P, P_c)

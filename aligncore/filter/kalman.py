@@ -498,6 +498,13 @@ def measured_rows(P: Float[Array, "n m"], v: int, phi: int, lever: Float[Array, 
     return rows if lever is None else rows + mat_mat(lever, P[phi : phi + 3])
 
 
+def velocity_innovation(
+    HP: Float[Array, "3 n"], R: Float[Array, "3 3"], v: int = 3, phi: int = 0, lever: Float[Array, "3 3"] | None = None
+) -> Float[Array, "3 3"]:
+    """The innovation covariance ``S = H P H^T + R`` (3, 3), symmetrised, from ``H P`` (3, n) (:func:`measured_rows`)."""
+    return symmetrize(measured_rows(HP.T, v, phi, lever).T + R)
+
+
 def velocity_gain(
     P: Float[Array, "n n"],
     R: Float[Array, "3 3"],
@@ -514,7 +521,7 @@ def velocity_gain(
     at ``boundary``.
     """
     HP = measured_rows(P, v, phi, lever)
-    S = symmetrize(measured_rows(HP.T, v, phi, lever).T + R)
+    S = velocity_innovation(HP, R, v, phi, lever)
     L = cholesky_unrolled(S)
     return materialize(back_substitute(L, forward_substitute(L, HP)).T, boundary), S, HP
 
