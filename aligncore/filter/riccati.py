@@ -108,11 +108,14 @@ class StepIntervals(NamedTuple):
         points: ``points(s)`` (m,): the interval points of filter step ``s`` (sample indices or times, s).
         interval: ``interval(x)``: ``(C_n_p (3, 3), dtheta (3,) rad, dv (3,) m/s, h s)`` of point ``x``.
         order: the order of each interval's transition series (see ``kalman.transition``).
+        whole: one interval per filter step (``model_rate="step"``), whose Q takes the trapezoid rule
+            of :func:`aligncore.filter.kalman.whole_step`; False: Q accumulates ``Qc h`` per interval.
     """
 
     points: Callable
     interval: Callable
     order: int
+    whole: bool = False
 
 
 def step_intervals(truth: motion.Truth, cfg: RunConfig, substeps: int | None = None) -> StepIntervals:
@@ -141,7 +144,7 @@ def step_intervals(truth: motion.Truth, cfg: RunConfig, substeps: int | None = N
             c_mid = signals.true_c_n_p(truth.profile, truth.c_n_b, (s * k + 0.5 * k) * dt, truth.sway)
             return c_mid, jnp.sum(dth, 0), jnp.sum(dv, 0), k * dt
 
-        return StepIntervals(lambda s: jnp.reshape(s, (1,)), one_interval, STEP_SERIES_ORDER)
+        return StepIntervals(lambda s: jnp.reshape(s, (1,)), one_interval, STEP_SERIES_ORDER, whole=True)
     if substeps is None:
 
         def sample(j):
@@ -198,7 +201,7 @@ def nominal_step_model(setup: AlignSetup, cfg: RunConfig, fcfg: FilterConfig, su
     n = n_states(fcfg)
     iv = step_intervals(truth, cfg, substeps)
 
-    if substeps is None and cfg.filter.model_rate == "step":  # one interval: the per-run mode's whole_step
+    if iv.whole:  # one interval: the per-run mode's whole_step
 
         def whole(s):
             c, dth, dv, h = iv.interval(s)

@@ -193,9 +193,9 @@ def analyse(
         cfg: the run's settings (static).
         checkpoint: recompute each record and each filter step in reverse mode (nested), so
             gradient memory holds one carry per record (static).
-        substeps: the models' intervals per filter step (``kf.riccati.step_intervals``): None for every
-            IMU sample (the runs' model); m for m midpoints (a design objective, about k/m
-            times cheaper) (static).
+        substeps: the models' intervals per filter step (``kf.riccati.step_intervals``): None for the
+            runs' own model (``cfg.filter.model_rate``: one interval per step, or every IMU sample); m
+            for m midpoints (a design objective, about k/m times cheaper) (static).
         split_noise: carry one covariance per noise source (for :func:`error_budget`), or one
             for all of them (the same :func:`rms`, about half the cost) (static).
 
@@ -228,11 +228,15 @@ def analyse(
         mf, mt, qs = carry
         c, dth, dv, h = iv.interval(x)
         F_f, Q_f = kf.model.sample_model(fcfg, tuning.spec, truth.site, c, dth, dv, h)
-        mf = kf.kalman.accumulate(mf, F_f, Q_f, h, order=iv.order)
         F_t, Q_t = kf.model.sample_model(tcfg, spec, truth.site, c, dth, dv, h)
         p = kf.kalman.transition(F_t, h, iv.order)
+        if iv.whole:  # the step's only interval: Q by the trapezoid rule, as the filter's own pass (kalman.whole_step)
+            mf = kf.kalman.whole_step(F_f, Q_f, h, order=iv.order)
+            qs = tuple(0.5 * h * (p @ (Q_t * mask) @ p.T + Q_t * mask) for mask in masks)
+        else:
+            mf = kf.kalman.accumulate(mf, F_f, Q_f, h, order=iv.order)
+            qs = tuple(p @ q @ p.T + Q_t * mask * h for q, mask in zip(qs, masks))
         mt = p @ mt
-        qs = tuple(p @ q @ p.T + Q_t * mask * h for q, mask in zip(qs, masks))
         return (mf, mt, qs), None
 
     def filter_step(carry, s):
