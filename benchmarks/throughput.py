@@ -87,7 +87,7 @@ def cli_row(runs=10_000, seconds=600.0, covariance=None):
     }
 
 
-def one(n_runs, mode, devices, seconds, chunk, model_rate="sample"):
+def one(n_runs, mode, devices, seconds, chunk, model_rate="step"):
     import jax
 
     jax.config.update("jax_enable_x64", True)
@@ -305,7 +305,7 @@ def per_run_table(runs: int, seconds: float, doc: str | None = PER_RUN_DOC, devi
 
     base = _numpy_row()
     rows = {}
-    for rate in ("sample", "step"):
+    for rate in ("step", "sample"):
         for mode in ("nominal", "computed"):
             for dev in devices:
                 r = subprocess.run(
@@ -319,27 +319,27 @@ def per_run_table(runs: int, seconds: float, doc: str | None = PER_RUN_DOC, devi
                 print(json.dumps(rows[rate, mode, dev]), file=sys.stderr, flush=True)
     np_rate = base["numpy_run_steps_per_s"]
     lines = [
-        "| model rate | covariance | devices | x NumPy | per-run / shared | x shared sample | x 1 device | "
+        "| model rate | covariance | devices | x NumPy | per-run / shared | x shared default | x 1 device | "
         "compile s | run s | peak RSS MB |",
         "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for (rate, mode, dev), r in rows.items():
         rate_s = r["run_steps_per_s"]
         vs_shared = rate_s / rows[rate, "nominal", dev]["run_steps_per_s"]
-        vs_sample = rate_s / rows["sample", "nominal", dev]["run_steps_per_s"]
+        vs_default = rate_s / rows["step", "nominal", dev]["run_steps_per_s"]
         scaling = rate_s / rows[rate, mode, devices[0]]["run_steps_per_s"]
         name = "shared (nominal)" if mode == "nominal" else "per-run (computed)"
         used = r.get("devices_used", dev)
         lines.append(
             f"| {rate} | {name} | {dev if used == dev else f'{dev} asked, {used} used'} | "
             f"{rate_s / np_rate:.0f} | {vs_shared:.2f} | "
-            f"{vs_sample:.2f} | {scaling:.2f} | {r['compile_s']:.1f} | {r['run_s']:.1f} | {r['peak_rss_mb']:.0f} |"
+            f"{vs_default:.2f} | {scaling:.2f} | {r['compile_s']:.1f} | {r['run_s']:.1f} | {r['peak_rss_mb']:.0f} |"
         )
     head = (
         f"{runs:,} three-position runs x {seconds:g} s, paper IMU, 13-state filter, 10 Hz updates, per-step noise. "
         "A run-step is one 100 Hz IMU sample of one run; x NumPy: against the NumPy loop (one run, per-run covariance, "
         "per-sample model) in the same run; per-run / shared: against the shared mode at the same model rate and device "
-        "count; x shared sample: against the shared mode with the default per-sample model."
+        "count; x shared default: against the shared mode with the default model rate (step)."
     )
     print(head)
     print("\n".join(lines))
@@ -360,9 +360,10 @@ def per_run_table(runs: int, seconds: float, doc: str | None = PER_RUN_DOC, devi
                 "(`kalman.materialize`), because XLA:CPU would otherwise recompute each in every consumer (the section\n"
                 "on where a step goes). `simulate` still keeps it on one CPU device (`montecarlo.computed_mode_devices`):\n"
                 "on two emulated devices its bits differ.\n\n"
-                '`FilterConfig(model_rate="step")` forms the error model once per filter step (summed increments,\n'
-                "mid-step attitude, `kalman.whole_step`) instead of at every IMU sample, in both modes; the default\n"
-                'stays `"sample"`. What it changes in the sigmas: the section below the table.\n\n'
+                'The default `FilterConfig(model_rate="step")` forms the error model once per filter step (summed\n'
+                'increments, mid-step attitude, `kalman.whole_step`), in both modes; `"sample"` forms it at every IMU\n'
+                "sample, the reference (and the default until 2026-12-24). What the choice changes in the sigmas: the\n"
+                "section below the table.\n\n"
                 "Gradients flow through the per-run mode too: `optimize.per_run_sigma` is the RMS of N runs' own\n"
                 'sigma, and `optimize_scheme(..., source="per-run")` designs on it, with `kf.run(..., checkpoint=True)`\n'
                 "keeping the reverse pass to one carry per record and run\n"
@@ -410,7 +411,7 @@ def boundaries(runs=512, seconds=60.0, repeats=5, doc: str | None = PER_RUN_DOC)
             kf.kalman.materialize = mat
             progs[rate, name] = program(cfg)
         kf.kalman.materialize = kept
-    ncfg = kf.RunConfig(time_s=seconds)
+    ncfg = kf.RunConfig(filter=kf.FilterConfig(model_rate="sample"), time_s=seconds)
     progs["sample", "shared"] = program(ncfg, kf.nominal_covariance(setup, ncfg))
     best = dict.fromkeys(progs, float("inf"))
     for _ in range(repeats):

@@ -317,8 +317,8 @@ def add_filter(p):
         "--model-rate",
         default=kf.FilterConfig().model_rate,
         choices=kf.config.MODEL_RATES,
-        help="where the error model F, Q is formed: at every IMU sample (default) or once per filter step "
-        "(step: several times faster with --covariance computed; closed loop only there)",
+        help="where the error model F, Q is formed: once per filter step (step, default) or at every IMU sample "
+        "(sample: the reference; 1.6x slower with --covariance computed, sigmas within 4e-5)",
     )
 
 

@@ -75,18 +75,22 @@ class FilterConfig(_FilterFields):
             then the consider covariance's, which covers them. In nominal mode the shared pass
             carries it (one 33-state Riccati pass per study); in computed mode every run does.
         model_rate: where the error model F, Q is evaluated inside a filter step of k IMU samples.
-            "sample" (default): at every sample, Phi and Q accumulated over the k samples
-            (second-order series per sample; k n x n products per step). "step": once per filter
-            step, from the step's summed increments (the mean rates), the attitude at the step's
-            middle and a fourth-order series over the whole step
-            (:func:`aligncore.filter.riccati.step_intervals`); the same in both covariance modes.
-            It costs the attitude's variation inside the step to second order (a turn at 20 deg/s
-            moves it 2 deg in a 0.1 s step: ``(w T)^2 / 24`` = 5e-5 relative in ``int C dt``) and
-            buys about k times fewer model products in the per-run mode. Measured
-            (docs/per_run_covariance.md): the per-run mode's run-steps/s 1.6x (0.33 of the shared
-            per-sample mode's, against 0.20), the shared mode's 1.14x; the final attitude sigmas
-            move by at most 4e-5 relative (2e-6 in azimuth; paper IMU, 600 s, 10 Hz). Not with the
-            computed covariance's open loop, which relinearises its error dynamics at every sample.
+            "step" (default): once per filter step, from the step's summed increments (the mean
+            rates), the attitude at the step's middle and a fourth-order series over the whole step
+            (:func:`aligncore.filter.riccati.step_intervals`); the same in both covariance modes, so
+            a run's own P on the nominal signals is the shared P to 2e-9 in sigma. It costs the
+            attitude's variation inside the step to second order (a turn at 20 deg/s moves it 2 deg
+            in a 0.1 s step: ``(w T)^2 / 24`` = 5e-5 relative in ``int C dt``) and buys k times
+            fewer model products in the per-run mode. "sample": at every sample, Phi and Q
+            accumulated over the k samples (second-order series per sample; k products per step),
+            the reference the step model is measured against; there a run's F reads each sample's
+            start attitude and the shared pass its middle, so fed the nominal signals the two
+            covariance modes differ by up to 3e-3 relative in sigma while the table turns. Measured (docs/per_run_covariance.md;
+            1,000 runs x 600 s, paper IMU, 10 Hz): the per-run mode runs 1.6x faster with "step"
+            (0.54 of the shared mode, against 0.32), the shared mode as fast with either; the final
+            attitude sigmas of the two models differ by at most 4e-5 relative (2e-6 in azimuth).
+            Both serve the computed covariance's open loop, whose estimate follows the exact error
+            dynamics at every sample: F is relinearised once per step or at every sample.
 
     Example:
         >>> FilterConfig(gyro_sf_axes="xyz", gyro_markov=True).covariance
@@ -107,7 +111,7 @@ class FilterConfig(_FilterFields):
         covariance: str = "nominal",
         specific_force: str = "gravity",
         consider: bool = False,
-        model_rate: str = "sample",
+        model_rate: str = "step",
     ):
         """Validate the fields (see the class docstring)."""
         axes = gyro_sf_axes
@@ -129,11 +133,6 @@ class FilterConfig(_FilterFields):
             raise ValueError(f"filter.specific_force: must be one of {', '.join(SPECIFIC_FORCE_MODELS)}; got {specific_force!r}")
         if model_rate not in MODEL_RATES:
             raise ValueError(f"filter.model_rate: must be one of {', '.join(MODEL_RATES)}; got {model_rate!r}")
-        if model_rate == "step" and covariance == "computed" and closed_loop is False:
-            raise ValueError(
-                "filter.model_rate: 'step' needs the closed loop with the computed covariance (the open-loop "
-                "filter relinearises its error dynamics at every sample); got closed_loop=False (--open-loop)"
-            )
         validate.number("filter.update_hz", update_hz, lo=0.0, lo_open=True, hi=signals.MAX_SAMPLE_RATE_HZ)
         return super().__new__(
             cls,

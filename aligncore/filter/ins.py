@@ -34,7 +34,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Bool, Float
 
-from ..physics import earth, frames, strapdown
+from ..physics import earth, frames, sensor_errors, strapdown
 from ..physics import sway as sway_mod
 from .config import FilterConfig, FilterTuning, RunConfig
 from .kalman import (
@@ -270,7 +270,7 @@ def ins_filter_step(
     def empty(m, rw):
         return empty_row_step(rw, m, ins.x.dtype) if fused else empty_step(m, ins.x.dtype)
 
-    if computed and fcfg.model_rate == "step":  # F and Q once per filter step (closed loop: FilterConfig refuses the open one)
+    if computed and fcfg.model_rate == "step":  # F and Q once per filter step
         ins, (model, model_c) = _step_rate_model(cfg, tuning, site, c, comp, ins, dtheta, dv, fused, rows, ccfg, rows_c, boundary)
     else:
 
@@ -279,12 +279,10 @@ def ins_filter_step(
             dth, dvk = compensate(comp, ys[0], ys[1], c.dt)
             c_ins = strapdown.c_n_p(ins.nav)
             if open_loop and computed:  # the estimate follows the exact error dynamics; F is relinearised about it
-                rates = lambda x_si: error_rates(fcfg, tuning.spec, x_si, c_ins, dth / c.dt, dvk / c.dt, site)  # noqa: E731
-                x_si = ins.x * c.scale
+                rates = open_loop_rates(fcfg, tuning.spec, site, c_ins, dth, dvk, c.dt)
                 _, Q_s = sample_model(fcfg, tuning.spec, site, c_ins, dth, dvk, c.dt)
-                F_s = jax.jacfwd(rates)(x_si) * c.scale[None, :] / c.scale[:, None]
-                model = acc(model, F_s, Q_s, rows)
-                ins = ins._replace(x=(x_si + rates(x_si) * c.dt) / c.scale)
+                model = acc(model, relinearised(rates, ins.x, c.scale), Q_s, rows)
+                ins = ins._replace(x=open_loop_advance(rates, ins.x, c.scale, c.dt))
             elif computed:
                 F_s, Q_s = sample_model(fcfg, tuning.spec, site, c_ins, dth, dvk, c.dt)
                 model = acc(model, F_s, Q_s, rows)
@@ -337,6 +335,34 @@ def ins_filter_step(
     mv = frames.mat_vec if computed and fused else jnp.matmul  # a run's own K: written out, as the fused algebra
     ins, nu = _update_and_feedback(fcfg, ins._replace(x=x), K, H, c.scale, z_noise, v_lever, mv)
     return ins, P, nu, S
+
+
+def open_loop_rates(
+    fcfg: FilterConfig,
+    spec: sensor_errors.ImuSpec,
+    site: earth.Site,
+    c_n_p: Float[Array, "3 3"],
+    dtheta: Float[Array, " 3"],
+    dv: Float[Array, " 3"],
+    h: float,
+):
+    """``x_si -> x_dot``: the open-loop filter's exact error dynamics (:func:`aligncore.filter.model.error_rates`), SI.
+
+    At the INS attitude ``c_n_p`` (3, 3) and the mean rates of the compensated increments ``dtheta``
+    (3,) rad and ``dv`` (3,) m/s over ``h`` s.
+    """
+    return lambda x_si: error_rates(fcfg, spec, x_si, c_n_p, dtheta / h, dv / h, site)
+
+
+def relinearised(rates, x: Float[Array, " n"], scale: Float[Array, " n"]) -> Float[Array, "n n"]:
+    """The open loop's scaled F (n, n), 1/s: the Jacobian of ``rates`` (:func:`open_loop_rates`) at the scaled ``x``."""
+    return jax.jacfwd(rates)(x * scale) * scale[None, :] / scale[:, None]
+
+
+def open_loop_advance(rates, x: Float[Array, " n"], scale: Float[Array, " n"], dt: float) -> Float[Array, " n"]:
+    """The scaled estimate ``x`` (n,) one sample of ``dt`` s on along ``rates`` (:func:`open_loop_rates`), Euler."""
+    x_si = x * scale
+    return (x_si + rates(x_si) * dt) / scale
 
 
 def mid_sample_attitude(
@@ -398,22 +424,31 @@ def _step_rate_model(
     :func:`aligncore.filter.riccati.step_intervals` forms from the nominal signals, so the per-run and
     the shared modes agree on them (tested to 1e-10 in P).
 
+    The open loop (``closed_loop=False``) advances its estimate along the exact error dynamics at every
+    sample, as the per-sample model does, and takes F once: the Jacobian of those dynamics at the step's
+    mean rates and middle attitude, about the estimate after k/2 samples (for odd k the middle sample's
+    start: the estimate moves by its rate times dt/2 there, which F reads only through the attitude error).
+
     Returns:
         (ins after the k samples, (model, consider model or None)).
     """
     fcfg = cfg.filter
+    open_loop = not fcfg.closed_loop
     k = dtheta.shape[0]
     half = k // 2
 
     def nav_sample(carry, ys):
         ins, (sum_th, sum_v) = carry
         dth, dvk = compensate(comp, ys[0], ys[1], c.dt)
+        if open_loop:  # the estimate follows the exact error dynamics sample by sample, as with model_rate="sample"
+            rates = open_loop_rates(fcfg, tuning.spec, site, strapdown.c_n_p(ins.nav), dth, dvk, c.dt)
+            ins = ins._replace(x=open_loop_advance(rates, ins.x, c.scale, c.dt))
         nav = strapdown.step(cfg.strapdown_cfg, ins.nav, dth, dvk, c.dt, site)
         return (ins._replace(nav=nav), (sum_th + dth, sum_v + dvk)), None
 
     z = jnp.zeros(3, ins.x.dtype)
     (ins, sums), _ = jax.lax.scan(nav_sample, (ins, (z, z)), (dtheta[:half], dv[:half]))
-    c_mid = strapdown.c_n_p(ins.nav)
+    c_mid, x_mid = strapdown.c_n_p(ins.nav), ins.x
     if k % 2:  # the middle falls inside sample `half`
         th = lambda i: compensate(comp, dtheta[i], dv[i], c.dt)[0]  # noqa: E731
         before = th(half - 1) if half else ins.nav.dtheta_prev
@@ -423,11 +458,13 @@ def _step_rate_model(
     (ins, (sum_th, sum_v)), _ = jax.lax.scan(nav_sample, (ins, sums), (dtheta[half:], dv[half:]))
     T = k * c.dt
 
-    def once(f, rw):
+    def once(f, rw, relinearise=False):
         F_s, Q_s = sample_model(f, tuning.spec, site, c_mid, sum_th, sum_v, T)
+        if relinearise:
+            F_s = relinearised(open_loop_rates(f, tuning.spec, site, c_mid, sum_th, sum_v, T), x_mid, c.scale)
         return whole_step(F_s, Q_s, T, rw if fused else None, boundary=boundary if fused else None)
 
-    return ins, (once(fcfg, rows), None if ccfg is None else once(ccfg, rows_c))
+    return ins, (once(fcfg, rows, open_loop), None if ccfg is None else once(ccfg, rows_c))
 
 
 def consider_config(fcfg: FilterConfig) -> FilterConfig:

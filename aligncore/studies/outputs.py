@@ -51,7 +51,7 @@ def settings_dict(spec, site, tuning: kf.FilterTuning, cfg: kf.RunConfig, runs, 
         "chunk_size": chunk_size,
         "devices": n_devices,
     }
-    if f.model_rate != "sample":  # the default's summary keeps its keys; a resume must not mix the two rates' runs
+    if f.model_rate != "sample":  # a summary without it ran "sample" (the default until 2026-12-24): a resume must not mix them
         settings["filter"]["model_rate"] = f.model_rate
     return settings
 

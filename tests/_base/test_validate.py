@@ -11,11 +11,7 @@ from optimize.options import Optimiser, Turntable
 @pytest.mark.parametrize(
     "obj, change, message",
     [
-        (
-            kf.FilterConfig(covariance="computed"),
-            {"closed_loop": False, "model_rate": "step"},
-            "filter.model_rate: 'step' needs the closed loop",
-        ),
+        (kf.FilterConfig(covariance="computed"), {"model_rate": "substep"}, "filter.model_rate: must be one of sample, step"),
         (kf.THIRTEEN_STATE, {"update_hz": 0.0}, "filter.update_hz"),
         (kf.RunConfig(), {"record_hz": -1.0}, "record_hz: must be > 0"),
         (Execution(), {"n_devices": 0}, "n_devices: must be a whole number >= 1, got 0"),

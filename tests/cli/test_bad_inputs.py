@@ -349,10 +349,6 @@ CLI = {
         "argument --specific-force: invalid choice: 'none'",
     ),
     "unknown model rate": (["compare", "--model-rate", "update"], "argument --model-rate: invalid choice: 'update'"),
-    "the step model of an open-loop per-run filter": (
-        ["compare", "--model-rate", "step", "--open-loop", "--covariance", "computed"],
-        "--model-rate: 'step' needs the closed loop with the computed covariance",
-    ),
     "unknown tuning mode": (
         ["align", "missing.csv", "--coarse", "--tuning", "guess"],
         "argument --tuning: invalid choice: 'guess'",

@@ -33,7 +33,7 @@ FULL = kf.FilterConfig(gyro_sf_axes="xyz", gyro_misalignment=True)  # the CLI's 
 EVERY_BLOCK = kf.FilterConfig(
     gyro_sf_axes="xyz", gyro_misalignment=True, gyro_markov=True, accel_sf=True, accel_misalignment=True
 )
-FILTERS = {"12": kf.TWELVE_STATE, "13": kf.THIRTEEN_STATE, "full": FULL, "13-step": kf.FilterConfig(model_rate="step")}
+FILTERS = {"12": kf.TWELVE_STATE, "13": kf.THIRTEEN_STATE, "full": FULL, "13-sample": kf.FilterConfig(model_rate="sample")}
 DATA = Path(__file__).resolve().parents[1] / "data"
 SITE = earth.site()
 
@@ -193,7 +193,7 @@ def _preset_case(name, fcfg, time_s):
 
 
 # default tier: one case (each compiles two scans); the slow tier runs every scheme x filter x consider
-CASES = [("rotation", "13", 60.0, True), ("rotation", "13-step", 60.0, True)]
+CASES = [("rotation", "13", 60.0, True), ("rotation", "13-sample", 60.0, True)]
 SLOW_CASES = [(s, f, 120.0, c) for s in ("two-position", "rotation", "three-position") for f in FILTERS for c in (False, True)]
 
 

@@ -41,7 +41,6 @@ def test_paper_state_vector_and_augmentations_by_configuration():
         (dict(covariance="shared"), "filter.covariance: must be one of nominal, computed; got 'shared'"),
         (dict(update_hz=0.0), "filter.update_hz: must be > 0, got 0"),
         (dict(model_rate="update"), "filter.model_rate: must be one of sample, step; got 'update'"),
-        (dict(model_rate="step", covariance="computed", closed_loop=False), "filter.model_rate: 'step' needs the closed loop"),
     ],
 )
 def test_bad_filter_config(bad, msg):

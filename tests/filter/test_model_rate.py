@@ -106,10 +106,21 @@ def test_step_model_serves_the_consider_covariance():
     assert float(np.max(np.abs(own - shared) / shared)) < 2e-9
 
 
-def test_open_loop_step_model_is_refused_by_a_copy_too():
-    # _replace validates as the constructor does, so the run never meets such a filter
-    with pytest.raises(ValueError, match="filter.model_rate: 'step' needs the closed loop"):
-        kf.FilterConfig(covariance="computed", model_rate="step")._replace(closed_loop=False)
+def test_open_loop_step_model_follows_the_per_sample_one_from_a_degree_start():
+    """The open loop relinearises F once per step about its estimate: from the paper's 0.5/0.5/1 deg start
+    (where the linear F is 179" off), it ends where the per-sample relinearisation ends, and so does its sigma.
+
+    Measured: the azimuth 0.40" apart (1.5e-3 of its 273" sigma at 60 s), the level 6e-4", every sigma
+    3.6e-5 relative; the closed loop's two models differ as much (0.42", 4.4e-5)."""
+    setup = kf.make_setup(scheme.preset("two-position", 60.0), se.preset("paper"))
+    out = {}
+    for rate in ("sample", "step"):
+        cfg = kf.RunConfig(filter=kf.FilterConfig(covariance="computed", closed_loop=False, model_rate=rate), time_s=60.0)
+        r = kf.align(setup, jax.random.PRNGKey(0), cfg)
+        out[rate] = np.asarray(r.record.phi_rad)[-1], np.asarray(r.sigma)[-1]
+    (e_sample, s_sample), (e_step, s_step) = out["sample"], out["step"]
+    assert np.all(np.abs(e_step - e_sample) < 5e-3 * s_sample[:3]), (e_step, e_sample, s_sample[:3])
+    assert float(np.max(np.abs(s_step - s_sample) / s_sample)) < 1e-4, (s_step, s_sample)
 
 
 def test_mid_sample_attitude_is_half_a_sample_of_the_strapdown():

@@ -131,8 +131,10 @@ def test_whole_record_smoothing_cannot_beat_the_filter_at_the_end(short_analysis
 
 
 def test_still_base_with_the_drawn_start_is_unchanged_bit_for_bit(short_analysis):
-    """Against the values saved before the swaying base and the coarse start entered the analysis."""
-    _, a = short_analysis
+    """Against the values saved before the swaying base and the coarse start entered the analysis (with the
+    per-sample model, the default then)."""
+    setup, _ = short_analysis
+    a = cv.analyse(setup, CFG._replace(filter=kf.FilterConfig(model_rate="sample")))
     ref = np.load(Path(__file__).parents[1] / "data" / "covariance_analysis_still.npz")
     np.testing.assert_array_equal(np.asarray(cv.rms(a)), ref["rms"])
     np.testing.assert_array_equal(np.asarray(a.filter_sigma), ref["filter_sigma"])

@@ -86,23 +86,23 @@ def test_per_run_covariance_run_i_is_identical_for_any_chunk_size_and_device_cou
     np.testing.assert_array_equal(reference_computed.block_sigma2, other.block_sigma2)
 
 
-CFG_STEP = CFG._replace(filter=kf.FilterConfig(covariance="computed", model_rate="step"))
+CFG_SAMPLE = CFG._replace(filter=kf.FilterConfig(covariance="computed", model_rate="sample"))
 
 
-def test_per_run_step_model_run_i_is_identical_for_any_chunk_size(setup):
-    """model_rate="step" adds the step's sums and its mid-step attitude to a run, written out as the rest."""
-    ref = mc.simulate(setup, CFG_STEP, 24, seed=3, execution=mc.Execution(1000))
-    other = mc.simulate(setup, CFG_STEP, 24, seed=3, execution=mc.Execution(7, 2))
+def test_per_run_sample_model_run_i_is_identical_for_any_chunk_size(setup):
+    """model_rate="sample" (CFG_C has the default "step") accumulates Phi and Q over every sample, written out as the rest."""
+    ref = mc.simulate(setup, CFG_SAMPLE, 24, seed=3, execution=mc.Execution(1000))
+    other = mc.simulate(setup, CFG_SAMPLE, 24, seed=3, execution=mc.Execution(7, 2))
     assert _same(ref, other)
     np.testing.assert_array_equal(ref.block_sigma2, other.block_sigma2)
 
 
 @pytest.mark.slow
-def test_per_run_step_model_run_ranges_merge_into_the_single_process_result(setup):
-    ref = mc.simulate(setup, CFG_STEP, 120, seed=3, execution=mc.Execution(1000))
+def test_per_run_sample_model_run_ranges_merge_into_the_single_process_result(setup):
+    ref = mc.simulate(setup, CFG_SAMPLE, 120, seed=3, execution=mc.Execution(1000))
     parts = [
-        mc.simulate(setup, CFG_STEP, 120, seed=3, run_range=(100, 120), execution=mc.Execution(9)),
-        mc.simulate(setup, CFG_STEP, 120, seed=3, run_range=(0, 100), execution=mc.Execution(64)),
+        mc.simulate(setup, CFG_SAMPLE, 120, seed=3, run_range=(100, 120), execution=mc.Execution(9)),
+        mc.simulate(setup, CFG_SAMPLE, 120, seed=3, run_range=(0, 100), execution=mc.Execution(64)),
     ]
     assert _same(ref, statistics.merge(parts))
 
