@@ -64,7 +64,12 @@ def computed_mode_devices(n_devices: int) -> int:
     conditionals (``kalman.materialize``): 16 runs on two devices still differ from one device's
     (up to 2.5e-14 relative in the sigmas), with the keys' sharding followed by jit and with
     ``jax.shard_map`` alike (each device then runs the 8-run program that, on one device, gives
-    the 16-run program's bits).
+    the 16-run program's bits). Compared again on 2026-12-24, as compiled (``.compile().as_text()``,
+    8 runs on one device against the shard_map body): the same dots but for the run-independent
+    3 x 3 products of the truth's attitude (25 against 18; written out elementwise in a scratch
+    branch, the two programs hold the same 15 dots and the bits still differ), the same numeric
+    slices, and 510 against 506 loop fusions. What is left is where XLA cuts the fusions: a
+    multiply and an add in one fusion may become one FMA, in two fusions not.
     """
     return 1 if jax.devices()[0].platform == "cpu" else n_devices
 
