@@ -88,7 +88,9 @@ class FilterConfig(_FilterFields):
             covariance modes differ by up to 3e-3 relative in sigma while the table turns. Measured (docs/per_run_covariance.md;
             1,000 runs x 600 s, paper IMU, 10 Hz): the per-run mode runs 1.6x faster with "step"
             (0.54 of the shared mode, against 0.32), the shared mode as fast with either; the final
-            attitude sigmas of the two models differ by at most 4e-5 relative (2e-6 in azimuth).
+            attitude sigmas of the two models differ by at most 4e-5 relative (2e-6 in azimuth). On
+            a swaying base from a coarse start (docs/design.md, 8 runs x 300 s) the per-run azimuth
+            sigma (RMS of the runs) moved by 0.37 %: to within 0.03 % of the shared one, from 0.4 %.
             Both serve the computed covariance's open loop, whose estimate follows the exact error
             dynamics at every sample: F is relinearised once per step or at every sample.
 
