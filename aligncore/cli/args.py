@@ -318,7 +318,7 @@ def add_filter(p):
         default=kf.FilterConfig().model_rate,
         choices=kf.config.MODEL_RATES,
         help="where the error model F, Q is formed: once per filter step (step, default) or at every IMU sample "
-        "(sample: the reference; 1.6x slower with --covariance computed, sigmas within 4e-5)",
+        "(sample: the reference; 1.6x slower with --covariance computed; sigmas within 4e-5 on a still base)",
     )
 
 
