@@ -113,7 +113,6 @@ def one(n_runs, mode, devices, seconds, chunk, model_rate="step"):
     steps = n_runs * cfg.n_samples
     compile_s = max(0.0, t_warm - t_run * min(chunk, n_runs) / n_runs)
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
-    used = devices if mode == "nominal" else mc.computed_mode_devices(devices)
     print(
         json.dumps(
             {
@@ -121,7 +120,6 @@ def one(n_runs, mode, devices, seconds, chunk, model_rate="step"):
                 "covariance": mode,
                 "model_rate": model_rate,
                 "devices": devices,
-                "devices_used": used,
                 "alignment_s": seconds,
                 "run_s": t_run,
                 "compile_s": compile_s,
@@ -329,9 +327,8 @@ def per_run_table(runs: int, seconds: float, doc: str | None = PER_RUN_DOC, devi
         vs_default = rate_s / rows["step", "nominal", dev]["run_steps_per_s"]
         scaling = rate_s / rows[rate, mode, devices[0]]["run_steps_per_s"]
         name = "shared (nominal)" if mode == "nominal" else "per-run (computed)"
-        used = r.get("devices_used", dev)
         lines.append(
-            f"| {rate} | {name} | {dev if used == dev else f'{dev} asked, {used} used'} | "
+            f"| {rate} | {name} | {dev} | "
             f"{rate_s / np_rate:.0f} | {vs_shared:.2f} | "
             f"{vs_default:.2f} | {scaling:.2f} | {r['compile_s']:.1f} | {r['run_s']:.1f} | {r['peak_rss_mb']:.0f} |"
         )
@@ -358,8 +355,8 @@ def per_run_table(runs: int, seconds: float, doc: str | None = PER_RUN_DOC, devi
                 "LAPACK call and a chunk of runs can neither deadlock XLA:CPU nor needs a cap of its own: it runs in the\n"
                 "shared mode's chunks (512 runs per CPU device). Its products are written once at a conditional\n"
                 "(`kalman.materialize`), because XLA:CPU would otherwise recompute each in every consumer (the section\n"
-                "on where a step goes). `simulate` still keeps it on one CPU device (`montecarlo.computed_mode_devices`):\n"
-                "on two emulated devices its bits differ.\n\n"
+                "on where a step goes). On several devices each device runs the one-device program on its part of a\n"
+                "chunk (`montecarlo.dispatch_chunk`), so run i is the same bits for any device count in both modes.\n\n"
                 'The default `FilterConfig(model_rate="step")` forms the error model once per filter step (summed\n'
                 'increments, mid-step attitude, `kalman.whole_step`), in both modes; `"sample"` forms it at every IMU\n'
                 "sample, the reference (and the default until 2026-12-24). What the choice changes in the sigmas: the\n"

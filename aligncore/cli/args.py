@@ -194,7 +194,7 @@ def start_devices(text) -> None:
 
 
 def n_devices(text) -> int:
-    """The devices a study shards over: all local ones for ``auto`` (the cores on a CPU, the GPUs), else the number."""
+    """The devices a study splits its runs over: all local ones for ``auto`` (the cores on a CPU, the GPUs), else the number."""
     want = devices_requested(text)
     if want == "auto":
         import jax

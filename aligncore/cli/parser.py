@@ -87,7 +87,7 @@ def build_parser(extra_commands=None):
     c.add_argument(
         "--devices",
         default="auto",
-        help="local devices to shard the runs over, or auto (default): every core on a CPU, every GPU",
+        help="local devices to split the runs over, or auto (default): every core on a CPU, every GPU",
     )
     c.add_argument("--run-range", default=None, help="START:STOP subset of run ids (multiples of 100) for split studies")
     c.add_argument("--no-figures", action="store_true", help="write summary.json and curves.npz only, no PNG figures")

@@ -3,9 +3,9 @@
 Every process runs the same command. :func:`initialize` joins them: from SLURM or Open MPI
 (detected by JAX), from ``JAX_COORDINATOR_ADDRESS``, ``JAX_NUM_PROCESSES`` and
 ``JAX_PROCESS_ID``, or from explicit values. From then on
-:func:`aligncore.studies.montecarlo.simulate` shards each chunk's runs over one global mesh of
-every process's devices and, after each chunk, hands the statistics blocks that finished
-anywhere to every process (:func:`exchange_blocks`): each process returns the single-process
+:func:`aligncore.studies.montecarlo.simulate` gives each process an equal share of the runs, which
+it runs on its own devices (the one-device chunk program on each), and, after each chunk, hands
+the statistics blocks that finished anywhere to every process (:func:`exchange_blocks`): each process returns the single-process
 result bit for bit, and only process 0 writes files.
 
 Failures end in bounded time: a study that cannot be joined within ``timeout_s`` ends the

@@ -5,8 +5,9 @@ from the run id): it is bit-identical whatever the chunk size, device count or p
 because every chunk is padded to a multiple of ``LANES`` runs per device (XLA's vectorised
 loops give identical bits in every lane of a full SIMD width, but not in a remainder loop).
 The chunks of a study are evened out and padded to one shape (:func:`balanced_chunk`), so a
-study compiles one chunk program. Over several processes (:mod:`.distributed`) the chunks run
-on one mesh of every process's devices.
+study compiles one chunk program, the same on every device: a chunk is split over the devices,
+each running the one-device program on its part. Over several processes (:mod:`.distributed`)
+each process runs its share of the chunks on its own devices.
 
 Statistics are exact under any split as well: per-record sums are formed over fixed
 blocks of ``BLOCK`` consecutive run ids (one ``np.sum`` per block), and block partials
@@ -49,31 +50,6 @@ MAX_RUNS = 10_000_000
 MAX_CHUNK_PER_DEVICE = 512
 
 
-def computed_mode_devices(n_devices: int) -> int:
-    """Devices the per-run covariance mode shards over: one on a CPU, ``n_devices`` elsewhere.
-
-    Not a deadlock any more (the chunk program holds no custom call; the watchdog runs 1,024
-    runs in one chunk on two emulated devices): run i's bits. With two emulated CPU devices the
-    per-run program gives other bits than on one (measured 2026-12-23: every field from record 0,
-    16 runs on two devices against 64 on one, while 8 and 64 runs on one device agree), which
-    would break the rule that run i is the same for any device count; the dense LAPACK form of
-    before did not. Not the written-out products: with every product of the fused step a jnp dot
-    again the bits differ all the same; the row-restricted structure (slices, updates) or the
-    unrolled Cholesky remain suspects, not pinned down yet. Measured again 2026-12-24, after the
-    step lost its slice updates (``kalman.predict_rows`` joins blocks) and gained its
-    conditionals (``kalman.materialize``): 16 runs on two devices still differ from one device's
-    (up to 2.5e-14 relative in the sigmas), with the keys' sharding followed by jit and with
-    ``jax.shard_map`` alike (each device then runs the 8-run program that, on one device, gives
-    the 16-run program's bits). Compared again on 2026-12-24, as compiled (``.compile().as_text()``,
-    8 runs on one device against the shard_map body): the same dots but for the run-independent
-    3 x 3 products of the truth's attitude (25 against 18; written out elementwise in a scratch
-    branch, the two programs hold the same 15 dots and the bits still differ), the same numeric
-    slices, and 510 against 506 loop fusions. What is left is where XLA cuts the fusions: a
-    multiply and an add in one fusion may become one FMA, in two fusions not.
-    """
-    return 1 if jax.devices()[0].platform == "cpu" else n_devices
-
-
 def chunk_cap(n_devices: int) -> int:
     """Most runs per chunk on ``n_devices`` devices, before the memory limit.
 
@@ -82,8 +58,7 @@ def chunk_cap(n_devices: int) -> int:
     its own cap (64 runs on one CPU device): its batched LAPACK calls (the health check's
     ``eigh``, the triangular solves) deadlocked XLA:CPU's thread pool above it. Its Kalman
     step is now written out (:func:`aligncore.filter.kalman.accumulate_rows`), a run holds
-    no custom call, and nothing in the chunk program can block (tests/studies/test_montecarlo_watchdog.py);
-    it still runs on one CPU device (:func:`computed_mode_devices`), for its bits.
+    no custom call, and nothing in the chunk program can block (tests/studies/test_montecarlo_watchdog.py).
     """
     return MAX_CHUNK_PER_DEVICE * n_devices if jax.devices()[0].platform == "cpu" else MAX_RUNS
 
@@ -197,17 +172,19 @@ def _nominal_covariance(setup, cfg):
     return _COMPILED["covariance", cfg](setup)
 
 
-def _place(run_ids, shared, n_devices):
-    """The run ids split over the first ``n_devices`` devices and the ``shared`` arrays copied onto each of them.
+def _on_devices(run_ids: np.ndarray, shared, n_devices: int) -> list:
+    """(ids, shared) for each of the first ``n_devices`` local devices: an equal slice of ``run_ids``, a copy of ``shared``.
 
-    Shared arrays that are already on one device (outputs of a kept program are) would otherwise
-    not go with run ids on several.
+    Every device runs the one-device chunk program on its slice, not one program partitioned
+    over the devices: XLA compiles a partitioned program into other fusions (510 against 506
+    loop fusions for the per-run covariance mode, measured 2026-12-24), whose bits differ from
+    one device's, while the one-device program is the same executable on every device. Run i is
+    therefore the same bits for any device count by construction, in either covariance mode.
+    The devices run their slices at once (dispatch returns before the work is done).
     """
-    if n_devices <= 1:
-        return run_ids, shared
-    mesh = jax.sharding.Mesh(np.asarray(jax.devices()[:n_devices]), ("runs",))
-    split, copied = (jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec(*p)) for p in (("runs",), ()))
-    return jax.device_put(run_ids, split), jax.device_put(shared, copied)
+    devices = jax.local_devices()[:n_devices]
+    parts = np.split(run_ids, len(devices))
+    return [(jax.device_put(part, d), jax.device_put(shared, d)) for part, d in zip(parts, devices)]
 
 
 def balanced_chunk(total: int, chunk_size: int, width: int) -> int:
@@ -223,23 +200,24 @@ def balanced_chunk(total: int, chunk_size: int, width: int) -> int:
 
 
 def dispatch_chunk(setup, cfg, cov, seed, run_ids, n_devices=1, pad_to=0):
-    """Start the runs ``run_ids`` and return at once: (ids, device records).
+    """Start the runs ``run_ids`` on the first ``n_devices`` local devices; return at once: (ids, each device's records).
 
-    The runs are padded to at least ``pad_to`` and to full lanes.
+    The runs are padded to at least ``pad_to`` and to full lanes on every device.
     """
     ids = np.asarray(run_ids, dtype=np.int64)
     width = LANES * n_devices
     pad = max(pad_to - len(ids), 0)
     pad += (-(len(ids) + pad)) % width
     padded = np.concatenate([ids, np.full(pad, ids[-1])]) if pad else ids
-    run_ids, (setup, cov) = _place(host_array(padded, np.uint32), (setup, cov), n_devices)
-    return ids, _chunk_fn(cfg)(setup, cov, np.int64(seed), run_ids)
+    fn = _chunk_fn(cfg)
+    parts = _on_devices(host_array(padded, np.uint32), (setup, cov), n_devices)
+    return ids, [fn(*shared, np.int64(seed), part) for part, shared in parts]
 
 
 def collect_chunk(dispatched) -> tuple[np.ndarray, dict]:
     """Wait for a :func:`dispatch_chunk` and return (ids, NumPy dict of (C, R, q) records)."""
-    ids, out = dispatched
-    return ids, {f: np.asarray(v)[: len(ids)] for f, v in out.items()}
+    ids, outs = dispatched
+    return ids, {f: np.concatenate([np.asarray(o[f]) for o in outs])[: len(ids)] for f in outs[0]}
 
 
 def run_chunk(setup, cfg, cov, seed, run_ids, n_devices=1):
@@ -259,7 +237,7 @@ class Execution(_ExecutionFields):
         chunk_size: runs vmapped together, or None (default): as many as allowed. A chunk is
             always capped by :func:`chunk_cap` and by what fits the machine's memory
             (:func:`memory_chunk_limit`); progress is reported after each chunk.
-        n_devices: local devices the runs of a chunk are sharded over.
+        n_devices: local devices the runs of a chunk are split over (each runs the one-device program on its part).
 
     Example:
         >>> Execution(chunk_size=0)
@@ -303,8 +281,8 @@ def check_execution(execution: Execution) -> Execution:
     """``execution`` if it is an Execution whose devices this process has, else ValueError."""
     if not isinstance(execution, Execution):
         raise ValueError(f"execution: expected an Execution, got {execution!r}")
-    if execution.n_devices > len(jax.devices()):
-        raise ValueError(f"devices: must be between 1 and {len(jax.devices())}, got {execution.n_devices!r}")
+    if execution.n_devices > len(jax.local_devices()):
+        raise ValueError(f"devices: must be between 1 and {len(jax.local_devices())}, got {execution.n_devices!r}")
     return execution
 
 
@@ -344,8 +322,6 @@ def simulate(
     kf.config.steps(cfg)
     kf.config.check_start(setup, cfg)
     nominal = cfg.filter.covariance == "nominal"
-    if not nominal:
-        n_devices = computed_mode_devices(n_devices)
     chunk_size = min(chunk_size or MAX_RUNS, chunk_cap(n_devices))
     chunk_size = min(chunk_size, memory_chunk_limit(cfg))
     cov = _nominal_covariance(setup, cfg) if nominal else None
@@ -397,30 +373,6 @@ def _run_local(setup, cfg, cov, seed, start, stop, chunk_size, n_devices, progre
     return blocks
 
 
-def _study_mesh(n_devices):
-    """The first ``n_devices`` local devices of every process, process by process: one mesh over the study."""
-    by_process = {}
-    for d in jax.devices():
-        by_process.setdefault(d.process_index, []).append(d)
-    devices = [d for p in sorted(by_process) for d in sorted(by_process[p], key=lambda d: d.id)[:n_devices]]
-    return jax.sharding.Mesh(np.asarray(devices), ("runs",))
-
-
-def _dispatch_global(setup, cfg, cov, seed, run_ids, width, mesh):
-    """This process's ``run_ids`` (padded to ``width``) as its rows of one chunk over the study's ``mesh``; returns at once."""
-    ids = np.asarray(run_ids, dtype=np.int64)
-    padded = np.concatenate([ids, np.full(width - len(ids), ids[-1] if len(ids) else 0)]).astype(np.uint32)
-    sharding = jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec("runs"))
-    padded = jax.make_array_from_process_local_data(sharding, padded, (width * jax.process_count(),))
-    return ids, _chunk_fn(cfg)(setup, cov, np.int64(seed), padded)
-
-
-def _local_rows(x) -> np.ndarray:
-    """This process's rows of a chunk's output, in order."""
-    shards = sorted(x.addressable_shards, key=lambda s: s.index[0].start or 0)
-    return np.concatenate([np.asarray(s.data) for s in shards])
-
-
 def _arrays_digest(tree) -> list:
     return [hashlib.sha256(np.ascontiguousarray(np.asarray(x)).tobytes()).hexdigest()[:16] for x in jax.tree.leaves(tree)]
 
@@ -428,8 +380,8 @@ def _arrays_digest(tree) -> list:
 def _run_processes(setup, cfg, cov, seed, n_runs, start, stop, chunk_size, n_devices, progress, on_block, done_blocks) -> dict:
     """Every block of the range, computed by all processes of a study together: block id -> BlockPartial, on each process.
 
-    Each process takes an equal share of the blocks to do and runs them on its devices of one
-    mesh over the study, chunk by chunk in step with the others (every chunk has the same
+    Each process takes an equal share of the blocks to do and runs them on its own devices
+    (:func:`dispatch_chunk`), chunk by chunk in step with the others (every chunk has the same
     shape everywhere); after each chunk the blocks finished anywhere go to every process.
     Process 0's ``done_blocks`` (a resumed study) are shared first; the others' are ignored.
     """
@@ -446,7 +398,6 @@ def _run_processes(setup, cfg, cov, seed, n_runs, start, stop, chunk_size, n_dev
     )
     width = LANES * n_devices
     chunk = int(np.min(distributed.gather(np.asarray(chunk_size, np.int64))))  # memory limits differ a little per process
-    setup, cov = jax.tree.map(np.asarray, (setup, cov))  # host values: the same on every process, replicated by jit
     shapes = jax.eval_shape(_chunk_fn(cfg), setup, cov, np.int64(seed), jax.ShapeDtypeStruct((width,), jnp.uint32))
     template = distributed.template_partial(shapes)
     blocks = distributed.share_blocks(done_blocks if me == 0 else {}, template)
@@ -456,21 +407,21 @@ def _run_processes(setup, cfg, cov, seed, n_runs, start, stop, chunk_size, n_dev
     chunk = balanced_chunk(max(max(counts), 1), max(chunk, width), width)
     total, n_chunks = sum(counts), max(math.ceil(n / chunk) for n in counts)
     slots = (chunk + BLOCK - 1) // BLOCK + 1  # most blocks one chunk can finish on one process
-    mesh = _study_mesh(n_devices)
     pending = []
     t0 = time.perf_counter()
 
     def dispatch(c0):
-        return _dispatch_global(setup, cfg, cov, seed, mine[c0 : c0 + chunk], chunk, mesh)
+        ids = mine[c0 : c0 + chunk]
+        return dispatch_chunk(setup, cfg, cov, seed, ids, n_devices, pad_to=chunk) if ids else (np.zeros(0, np.int64), [])
 
     inflight = dispatch(0) if n_chunks else None
     for c in range(n_chunks):
-        ids, out = inflight
+        done = inflight
         nxt = (c + 1) * chunk
         inflight = dispatch(nxt) if c + 1 < n_chunks else None
         new = {}
-        if len(ids):
-            pending.append((ids, {f: _local_rows(v)[: len(ids)] for f, v in out.items()}))
+        if len(done[0]):
+            pending.append(collect_chunk(done))
             pending = _flush(pending, new, stop, None)
         assert len(new) <= slots
         got = distributed.exchange_blocks(new, template, slots)

@@ -78,7 +78,8 @@ def reference_computed(setup):
 @pytest.mark.parametrize("chunk,devices", [(7, 2), pytest.param(40, 1, marks=pytest.mark.slow)])
 def test_per_run_covariance_run_i_is_identical_for_any_chunk_size_and_device_count(setup, reference_computed, chunk, devices):
     """The fused Kalman step writes its products out (kalman.mat_mat): a batched dot's bits could depend on the batch.
-    On two CPU devices simulate runs the per-run mode on one (montecarlo.computed_mode_devices)."""
+    On two devices each runs the one-device program on its half (montecarlo.dispatch_chunk); a program
+    partitioned over both (jit following the keys' sharding, or shard_map) gave other bits."""
     other = mc.simulate(setup, CFG_C, 120, seed=3, execution=mc.Execution(chunk, devices))
     assert _same(reference_computed, other)
     for h in kf.Health._fields:

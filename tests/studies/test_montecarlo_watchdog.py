@@ -5,9 +5,8 @@ XLA:CPU's thread pool from about 100 runs per chunk on one device and 32 on two 
 devices (jaxlib's ParallelBatchMap: both pool threads waiting for sub-tasks queued behind
 them); montecarlo kept the mode at 64 runs on one device. The Kalman step is now written out
 (aligncore.filter.kalman's fused form), so a run holds no custom call and nothing can block.
-The chunk runs through ``montecarlo.run_chunk`` (``simulate`` keeps the per-run mode on one
-CPU device for its bits: ``montecarlo.computed_mode_devices``), in a subprocess so that a hang
-fails the test at its timeout instead of holding the suite.
+The chunk runs through ``montecarlo.run_chunk``, 512 runs on each device, in a subprocess so
+that a hang fails the test at its timeout instead of holding the suite.
 """
 
 import os
@@ -33,7 +32,7 @@ from aligncore.physics import scheme, sensor_errors as se
 from aligncore.studies import montecarlo as mc
 setup = kf.make_setup(scheme.preset('two-position', 120.0), se.preset('paper'))
 cfg = kf.RunConfig(filter=kf.FilterConfig(covariance='computed'), time_s=120.0)
-out = mc.run_chunk(setup, cfg, None, 0, np.arange(1024), n_devices=2)  # one chunk, sharded over both devices
+out = mc.run_chunk(setup, cfg, None, 0, np.arange(1024), n_devices=2)  # one chunk, split over both devices
 print('runs', out['phi'].shape[0], 'positive', bool((out['health_min_pivot'] > 0).all()))
 """
 
