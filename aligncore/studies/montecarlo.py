@@ -20,7 +20,6 @@ state propagation runs per run (about 8x cheaper than a per-run covariance:
 docs/per_run_covariance.md).
 """
 
-import concurrent.futures
 import hashlib
 import math
 import os
@@ -212,11 +211,7 @@ def dispatch_chunk(setup, cfg, cov, seed, run_ids, n_devices=1, pad_to=0):
     padded = np.concatenate([ids, np.full(pad, ids[-1])]) if pad else ids
     fn = _chunk_fn(cfg)
     parts = _on_devices(host_array(padded, np.uint32), (setup, cov), n_devices)
-    if len(parts) == 1:
-        return ids, [fn(*parts[0][1], np.int64(seed), parts[0][0])]
-    # one thread per device: a device's first call compiles its executable, and XLA compiles without the GIL
-    with concurrent.futures.ThreadPoolExecutor(len(parts)) as pool:
-        return ids, list(pool.map(lambda p: fn(*p[1], np.int64(seed), p[0]), parts))
+    return ids, [fn(*shared, np.int64(seed), part) for part, shared in parts]
 
 
 def collect_chunk(dispatched) -> tuple[np.ndarray, dict]:
