@@ -101,8 +101,15 @@ def _settings() -> str:
 
 
 def _leaf_signature(x) -> str:
-    """Shape, dtype and weak type (``jax.typeof``), and the sharding with its devices in order."""
+    """Shape, dtype and weak type (``jax.typeof``), and the sharding with its devices in order.
+
+    A leaf on one device signs as on any one device: a one-device program is the same on each
+    (a study runs it on every device, :func:`aligncore.studies.montecarlo.dispatch_chunk`), so one
+    kept program serves them all.
+    """
     sharding = getattr(x, "sharding", None)
+    if isinstance(sharding, jax.sharding.SingleDeviceSharding):
+        return f"{jax.typeof(x)!r}|one device"
     mesh = getattr(sharding, "mesh", None)
     if mesh is not None:
         devices = tuple(d.id for d in mesh.devices.flat)
